@@ -33,6 +33,15 @@ def wrap_to_pi(angle):
     return np.where(out == -np.pi, np.pi, out)
 
 
+def _show(raw) -> str:
+    """A user's value as they would write it (no numpy reprs in error messages)."""
+    try:
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        return repr(raw)
+    return f"{float(arr):g}" if arr.ndim == 0 else f"an array of shape {arr.shape} with such values"
+
+
 @dataclass(frozen=True)
 class OrbitalElements:
     """Keplerian (mean) orbital elements; scalars or arrays of one broadcast shape ``(...)``.
@@ -60,15 +69,15 @@ class OrbitalElements:
             except (TypeError, ValueError):
                 raise ValueError(f"orbital element {name!r} must be a number, got {raw!r}") from None
             if not np.all(np.isfinite(val)):
-                raise ValueError(f"orbital element {name!r} must be finite, got {raw!r}")
+                raise ValueError(f"orbital element {name!r} must be finite, got {_show(raw)}")
             values[name] = val
         a, e, i = values["a"], values["e"], values["i"]
         if np.any(a <= 0.0):
-            raise ValueError(f"orbital element 'a' (semi-major axis, m) must be > 0, got {self.a!r}")
+            raise ValueError(f"orbital element 'a' (semi-major axis, m) must be > 0, got {_show(self.a)}")
         if np.any(e < 0.0) or np.any(e >= 1.0):
-            raise ValueError(f"orbital element 'e' (eccentricity) must satisfy 0 <= e < 1, got {self.e!r}")
+            raise ValueError(f"orbital element 'e' (eccentricity) must satisfy 0 <= e < 1, got {_show(self.e)}")
         if np.any(i < 0.0) or np.any(i > np.pi):
-            raise ValueError(f"orbital element 'i' (inclination, rad) must satisfy 0 <= i <= pi, got {self.i!r}")
+            raise ValueError(f"orbital element 'i' (inclination, rad) must satisfy 0 <= i <= pi, got {_show(self.i)}")
         try:
             shape = np.broadcast_shapes(*(v.shape for v in values.values()))
         except ValueError:

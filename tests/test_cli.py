@@ -1,0 +1,61 @@
+"""The command line: help, version, one-line errors with exit code 2, and the README/CI contract."""
+
+import json
+import pathlib
+import re
+import subprocess
+import sys
+
+import pytest
+
+from tradespace import __version__
+from tradespace.cli import main
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "tradespace.cli", *args], capture_output=True, text=True)
+
+
+def test_version_and_help():
+    r = run("--version")
+    assert r.returncode == 0 and __version__ in r.stdout
+    r = run("--help")
+    assert r.returncode == 0 and "drift" in r.stdout
+    r = run("drift", "--help")
+    assert r.returncode == 0 and "km" in r.stdout and "m/s" in r.stdout
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["drift", "--chief", "7000,1.2,50,0,0,0"], "'e'"),
+    (["drift", "--chief=-7000,0.01,50,0,0,0"], "'a'"),
+    (["drift", "--chief", "7000,0.01,200,0,0,0"], "'i'"),
+    (["drift", "--chief", "7000,0.01,50,0,0"], "expected 6"),
+    (["drift", "--chief", "7000,nan,50,0,0,0"], "finite"),
+    (["drift", "--dt", "abc"], "--dt"),
+    (["drift", "--steps", "0"], "--steps"),
+    (["drift", "--initial-rtn", "1,2,x,4,5,6"], "not a list of numbers"),
+    (["drift", "--kind", "cartesian"], "invalid choice"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_user_errors_are_one_line_exit_2(args, needle):
+    r = run(*args)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], r.stderr
+
+
+def test_drift_json_is_consistent(capsys):
+    assert main(["drift", "--steps", "10", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["t_s"]) == 10 and len(out["rtn"][0]) == 6
+    # Starts where it was asked to (exact map to ROE, first-order map back): within metres of -4 km, -17.5 km.
+    assert abs(out["rtn"][0][0] + 4000) < 50 and abs(out["rtn"][0][1] + 17500) < 50
+
+
+def test_readme_test_command_is_what_ci_runs():
+    ci = (ROOT / ".ci" / "run").read_text()
+    cmd = re.search(r'TEST_CMD="(.+)"', ci).group(1)
+    assert cmd in (ROOT / "README.md").read_text()
