@@ -1,0 +1,1 @@
+"""Trajectory optimization: convex relaxation, chance-constrained passive safety, SCvx*."""

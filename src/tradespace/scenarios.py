@@ -1,0 +1,217 @@
+"""The paper's two rendezvous scenarios (LEO, elliptic) and their seeded domain randomization.
+
+A :class:`Problem` is plain data: chief mean elements, ROE kind, time grid, boundary states (a·ROE,
+m), control bound, the passive-safety geometry and the uncertainty model. It round-trips through
+JSON. :func:`sample` draws instance ``index`` of a scenario from ``(seed, index)`` alone, so any
+instance can be regenerated without the ones before it.
+
+Values are the paper's Table "Domain randomization" and its appendix "Uncertainty models".
+Choices where the paper is open (each documented in docs/optimization.md):
+
+* "c ± linspace(lo, hi, n)" is read as the centre c plus one grid offset drawn uniformly.
+* Boundary states given in RTN are mapped to ROE with the *linear* map Ψ of the discretized model
+  at that epoch (x = Ψ⁻¹ x_RTN), so the optimizer's model reproduces the RTN values exactly.
+  The elliptic initial state is given as element differences and uses the exact eROE definition.
+* Flight time is N·Δt, the paper's convention (the last impulse is at t = (N−1)·Δt).
+* Drift epochs of the safety check are τ_i = linspace(0, τ^s, N_s) after each maneuver, the first
+  being the post-maneuver state itself.
+* LEO checks passive safety after every maneuver k = 1..N; the elliptic scenario relaxes the last
+  one (k = N), whose post-maneuver state is the fixed terminal waypoint, as the paper does.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tradespace import roe
+from tradespace.dynamics import LinearDynamics, discretize
+from tradespace.orbits import OrbitalElements
+
+SCENARIOS: tuple[str, ...] = ("leo", "elliptic")
+_SALT = {"leo": 1, "elliptic": 2}
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Passive safety after every maneuver: drift over τ^s, checked at N_s epochs.
+
+    The active domain at maneuver epoch t_k is the approach ellipsoid (sphere, radius r_ae) while
+    t_k < t_switch, the keep-out zone (sphere, radius r_koz) afterwards.
+    """
+
+    tau_s: float  # drift horizon, s
+    n_s: int  # number of drift epochs
+    r_ae: float  # approach-ellipsoid radius, m
+    r_koz: float  # keep-out-zone radius, m
+    t_switch: float  # switch time, s from the first epoch
+    relax_final: bool  # no safety check after the final maneuver (elliptic scenario)
+
+    def drift_times(self) -> np.ndarray:
+        """τ_i, s, shape (N_s,): linspace(0, τ^s, N_s)."""
+        return np.linspace(0.0, self.tau_s, self.n_s)
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Navigation, execution (Gates) and process noise, and the risk level (paper, appendix).
+
+    Navigation: per-component standard deviation ρ·s_j of the a·ROE state (m), ρ the range (m),
+    s interpolated between s1 (ρ ≥ ρ1) and s2 (ρ ≤ ρ2). This is the dimensionally consistent
+    reading of the paper's Σ_nav = ρ s sᵀ (which, read literally, is rank one with units m³): the
+    covariance used is diag((ρ s)²) in m².
+    """
+
+    s1: tuple[float, ...] = (4e-5, 400e-5, 4e-5, 2e-5, 2e-5, 4e-5)
+    s2: tuple[float, ...] = (1e-4, 40e-4, 20e-4, 20e-4, 20e-4, 20e-4)
+    rho1: float = 1e4  # m
+    rho2: float = 1e3  # m
+    sigma_m1: float = 2e-3  # m/s, magnitude error (fixed part)
+    sigma_m2: float = 3e-4  # magnitude error proportional to ‖u‖
+    sigma_p1: float = 0.3e-3  # m/s, pointing error (fixed part)
+    sigma_p2: float = 3e-4  # pointing error proportional to ‖u‖
+    q_process: float = 1e-6  # m², process noise Q = q I₆ added per drift step
+    delta: float = 0.003  # risk level Δ
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One rendezvous instance; x0 and xf are a·ROE in m, u_max in m/s, dt in s."""
+
+    scenario: str
+    seed: int
+    index: int
+    chief: OrbitalElements
+    kind: str
+    dt: float
+    n_steps: int
+    x0: np.ndarray
+    xf: np.ndarray
+    u_max: float
+    safety: SafetyParams
+    uncertainty: Uncertainty = field(default_factory=Uncertainty)
+    j2: bool = True
+
+    @property
+    def tof(self) -> float:
+        """Flight time N·Δt, s (the paper's convention)."""
+        return self.n_steps * self.dt
+
+    def dynamics(self) -> LinearDynamics:
+        """The discretized model this problem is posed on."""
+        return discretize(self.chief, self.dt, self.n_steps, self.kind, self.j2)
+
+    def with_steps(self, n_steps: int) -> "Problem":
+        """The same problem with another horizon; the RTN terminal waypoint is kept."""
+        d = self.to_dict()
+        d["n_steps"] = int(n_steps)
+        new = Problem.from_dict(d)
+        lin_old, lin_new = self.dynamics(), new.dynamics()
+        rtn_f = lin_old.psi[-1] @ self.xf
+        d["xf"] = np.linalg.solve(lin_new.psi[-1], rtn_f).tolist()
+        return Problem.from_dict(d)
+
+    # ----- plain-data round trip ------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "scenario": self.scenario, "seed": self.seed, "index": self.index,
+            "chief": dict(zip(("a", "e", "i", "raan", "argp", "M"), map(float, self.chief.as_array()))),
+            "kind": self.kind, "dt": self.dt, "n_steps": self.n_steps,
+            "x0": np.asarray(self.x0).tolist(), "xf": np.asarray(self.xf).tolist(), "u_max": self.u_max,
+            "safety": asdict(self.safety),
+            "uncertainty": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.uncertainty).items()},
+            "j2": self.j2,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Problem":
+        unc = {k: tuple(v) if isinstance(v, list) else v for k, v in d.get("uncertainty", {}).items()}
+        return cls(
+            scenario=d["scenario"], seed=int(d["seed"]), index=int(d["index"]),
+            chief=OrbitalElements(**d["chief"]), kind=roe.check_kind(d["kind"]), dt=float(d["dt"]),
+            n_steps=int(d["n_steps"]), x0=np.asarray(d["x0"], dtype=float), xf=np.asarray(d["xf"], dtype=float),
+            u_max=float(d["u_max"]), safety=SafetyParams(**d["safety"]), uncertainty=Uncertainty(**unc),
+            j2=bool(d.get("j2", True)),
+        )
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict())
+
+    @classmethod
+    def from_json(cls, text: str) -> "Problem":
+        return cls.from_dict(json.loads(text))
+
+
+# ----- the paper's table ---------------------------------------------------------------------
+
+LEO_CHIEF = OrbitalElements(6738.14e3, 5.58e-4, np.radians(51.641), np.radians(301.037), np.radians(26.18),
+                            np.radians(68.23))
+LEO = dict(dt=171.4, horizons=(30, 35, 40, 45, 50), kind="qns", u_max=5.0,
+           safety=SafetyParams(tau_s=91.7 * 60, n_s=30, r_ae=1.0e3, r_koz=0.5e3, t_switch=77 * 60,
+                               relax_final=False))
+ELLIPTIC = dict(dt=440.8, horizons=(35, 38, 41, 44, 47, 50), kind="eroe", u_max=7.0,
+                safety=SafetyParams(tau_s=360 * 60, n_s=30, r_ae=6.0e3, r_koz=1.0e3, t_switch=198 * 60,
+                                    relax_final=True))
+ELLIPTIC_CHIEF_GRID = dict(
+    a=np.linspace(6.5e6, 11e6, 10), e=np.linspace(1e-3, 0.35, 10), i=np.linspace(1e-3, np.pi - 1e-3, 10),
+    raan=np.linspace(0, 9 * np.pi / 5, 10), argp=np.linspace(0, 9 * np.pi / 5, 10), M=np.linspace(0, 9 * np.pi / 5, 10),
+)
+ELLIPTIC_INITIAL_GRID = dict(  # deputy − chief element differences
+    da=np.linspace(-20e3, -7e3, 10), de=np.linspace(-3e-4, 3e-4, 10), di=np.linspace(-6e-4, 6e-4, 10),
+    draan=np.linspace(-3e-4, 3e-4, 10), dargp=np.linspace(-3e-3, 3e-3, 10),
+)
+ELLIPTIC_DM = -0.03  # rad
+LEO_INITIAL_RTN = dict(  # centre (m, m/s) and offset grid
+    r=(-4.0e3, np.linspace(-1.4e3, 1.4e3, 1000)), t=(-17.5e3, np.linspace(-3.0e3, 3.0e3, 1000)),
+    vt=(6.849, np.linspace(-1.0, 1.0, 100)),
+)
+LEO_TERMINAL_RTN = np.array([[750.0, 0, 0, 0, 0, 0], [-750.0, 0, 0, 0, 0, 0],
+                             [0, 750.0, 0, 0, 0, 0], [0, -750.0, 0, 0, 0, 0]])
+ELLIPTIC_TERMINAL_RTN = np.array([0, 1.5e3, 0, 0, 0, 0])
+
+
+def _rtn_to_state(lin: LinearDynamics, k: int, rtn: np.ndarray) -> np.ndarray:
+    """a·ROE (m) whose linear RTN image at epoch k is ``rtn`` (m, m/s)."""
+    return np.linalg.solve(lin.psi[k], rtn)
+
+
+def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = None) -> Problem:
+    """Instance ``index`` of ``scenario`` ("leo" or "elliptic"), a function of (seed, index) only.
+
+    ``n_steps`` overrides the randomized horizon (it must be one of the scenario's choices or any
+    N ≥ 2 the user wants; the rest of the draw is unchanged).
+    """
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; expected one of {', '.join(SCENARIOS)}")
+    if int(seed) != seed or seed < 0 or int(index) != index or index < 0:
+        raise ValueError(f"seed and index must be non-negative integers, got seed={seed!r}, index={index!r}")
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(index), _SALT[scenario]]))
+    spec = LEO if scenario == "leo" else ELLIPTIC
+    n = int(rng.choice(spec["horizons"]))
+    if n_steps is not None:
+        if int(n_steps) != n_steps or n_steps < 2:
+            raise ValueError(f"n_steps must be an integer >= 2, got {n_steps!r}")
+        n = int(n_steps)
+    if scenario == "leo":
+        chief = LEO_CHIEF
+        lin = discretize(chief, spec["dt"], n, spec["kind"])
+        g = LEO_INITIAL_RTN
+        rtn0 = np.array([g["r"][0] + rng.choice(g["r"][1]), g["t"][0] + rng.choice(g["t"][1]), 0.0,
+                         0.0, g["vt"][0] + rng.choice(g["vt"][1]), 0.0])
+        x0 = _rtn_to_state(lin, 0, rtn0)
+        xf = _rtn_to_state(lin, n - 1, LEO_TERMINAL_RTN[rng.integers(len(LEO_TERMINAL_RTN))])
+    else:
+        cg = ELLIPTIC_CHIEF_GRID
+        chief = OrbitalElements(*(rng.choice(cg[k]) for k in ("a", "e", "i", "raan", "argp", "M")))
+        lin = discretize(chief, spec["dt"], n, spec["kind"])
+        ig = ELLIPTIC_INITIAL_GRID
+        deputy = OrbitalElements(chief.a + rng.choice(ig["da"]), chief.e + rng.choice(ig["de"]),
+                                 chief.i + rng.choice(ig["di"]), chief.raan + rng.choice(ig["draan"]),
+                                 chief.argp + rng.choice(ig["dargp"]), chief.M + ELLIPTIC_DM)
+        x0 = chief.a * roe.from_elements(chief, deputy, "eroe")
+        xf = _rtn_to_state(lin, n - 1, ELLIPTIC_TERMINAL_RTN)
+    return Problem(scenario=scenario, seed=int(seed), index=int(index), chief=chief, kind=spec["kind"],
+                   dt=spec["dt"], n_steps=n, x0=x0, xf=xf, u_max=spec["u_max"], safety=spec["safety"])
