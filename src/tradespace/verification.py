@@ -11,7 +11,10 @@ The pieces:
 * :func:`one_orbit_means`: centred one-period moving averages of the osculating chief elements
   and of the osculating ROE at any epochs. This is a cheap substitute for an analytic
   osculating→mean map: the J2 short-period terms are periodic in the mean anomaly and average out
-  over one orbit; secular drift (linear in t) passes a centred average unchanged.
+  over one orbit; secular drift (linear in t) passes a centred average unchanged. ``run_case``
+  uses two nested averages (a triangle window over two periods): a single one leaves a ripple of
+  ~1e-3 of the separation when the separation drifts, because the relative short-period amplitude
+  then grows linearly in time (see docs/verification.md).
 * :func:`run_case`: one complete comparison. It measures the mean state at every epoch of the
   ``discretize`` grid, seeds the STM chain with the mean chief and mean a·ROE at t = 0, and also
   propagates the mean elements of both spacecraft exactly (nonlinearly) with the secular J2 rates.
@@ -29,7 +32,8 @@ from scipy.integrate import solve_ivp
 from tradespace import roe
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 from tradespace.dynamics import LinearDynamics, discretize
-from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements, wrap_to_pi
+from tradespace.orbits import (OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements, secular_rates,
+                               wrap_to_pi)
 
 __all__ = [
     "j2_acceleration",
@@ -38,7 +42,10 @@ __all__ = [
     "one_orbit_means",
     "Case",
     "CaseResult",
+    "averaging_window",
     "run_case",
+    "kepler_second_order_dlambda",
+    "CASES",
 ]
 
 
@@ -117,51 +124,65 @@ def integrate_pair(r_c, v_c, r_d, v_d, t_min: float, t_max: float, j2: bool = Tr
 
 # ----- one-orbit mean extraction --------------------------------------------------------------
 
-def _window_average(values, axis=-1):
-    """Trapezoidal mean over a window sampled at N+1 equally spaced points (endpoints halved).
+def _window_weights(samples_per_orbit: int, passes: int) -> np.ndarray:
+    """Quadrature weights of ``passes`` nested one-period moving averages on a uniform grid.
 
-    For a periodic signal whose period equals the window this is the rectangle rule on one full
-    period: exact for every harmonic below N/2.
+    One pass: the trapezoid rule on N+1 points spanning one window (endpoints halved), i.e. the
+    rectangle rule on one full period, exact for every harmonic below N/2 of a signal with that
+    period. ``passes`` passes: the discrete convolution of that boxcar with itself (a triangle for
+    two), spanning ``passes`` windows on passes·N + 1 points. Its transfer function has a zero of
+    order ``passes`` at every harmonic, so it also annihilates harmonics whose amplitude drifts
+    linearly in time (two passes) and is far less sensitive to a window slightly off the period.
     """
-    n = values.shape[axis]
-    w = np.ones(n)
-    w[0] = w[-1] = 0.5
-    w /= w.sum()
-    return np.tensordot(values, w, axes=([axis], [0]))
+    n = int(samples_per_orbit)
+    box = np.ones(n + 1)
+    box[0] = box[-1] = 0.5
+    box /= box.sum()
+    w = np.ones(1)
+    for _ in range(int(passes)):
+        w = np.convolve(w, box)
+    return w
+
+
+def _average(values, weights):
+    """Weighted average along the last axis."""
+    return np.tensordot(values, weights, axes=([-1], [0]))
 
 
 def one_orbit_means(traj: PairTrajectory, t, window: float, kind: str = "qns",
-                    samples_per_orbit: int = 400) -> tuple[OrbitalElements, np.ndarray]:
+                    samples_per_orbit: int = 400, passes: int = 1) -> tuple[OrbitalElements, np.ndarray]:
     """Mean chief elements and mean ROE (dimensionless) at epochs t ``(K,)`` s, by one-orbit averaging.
 
     At each epoch the osculating chief elements and the osculating ROE (``roe.from_elements`` of
-    osculating chief and deputy) are sampled over [t − window/2, t + window/2] and averaged:
+    osculating chief and deputy) are sampled at ``samples_per_orbit`` points per window over
+    [t − passes·window/2, t + passes·window/2] and averaged (``passes`` nested centred moving
+    averages of length ``window`` s; ``passes=1`` is the plain one-period average):
 
     * chief a, i directly; e and ω through the e-vector (e cos ω, e sin ω), which is well behaved
       when e is small and ω swings; Ω unwrapped; the mean argument of latitude ω + M unwrapped, and
       M = mean(ω + M) − ω̄.
-    * ROE componentwise, δλ unwrapped (the eROE δλ and all others are smooth).
+    * ROE componentwise, δλ unwrapped within the window (the others are smooth).
 
-    Returns ``(chief_mean, roe_mean)``: elements with fields ``(K,)`` and an array ``(K, 6)``.
+    Returns ``(chief_mean, roe_mean)``: elements with fields ``(K,)`` and an array ``(K, 6)``;
+    the mean δλ is wrapped to (−π, π].
     """
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    s = np.linspace(-0.5, 0.5, int(samples_per_orbit) + 1) * window
-    tt = t[:, None] + s[None, :]                                       # (K, N+1)
-    r_c, v_c, r_d, v_d = traj.states(tt)
+    w = _window_weights(samples_per_orbit, passes)
+    s = (np.arange(w.size) / samples_per_orbit - 0.5 * passes) * window
+    r_c, v_c, r_d, v_d = traj.states(t[:, None] + s[None, :])        # (K, S, 3) each
     oc = rv_to_elements(r_c, v_c)
     od = rv_to_elements(r_d, v_d)
-    x = roe.from_elements(oc, od, kind)                                # (K, N+1, 6)
+    x = roe.from_elements(oc, od, kind)                                # (K, S, 6)
     x[..., 1] = np.unwrap(x[..., 1], axis=-1)
-    x_mean = _window_average(np.moveaxis(x, -1, 0), axis=-1).T        # (K, 6)
+    x_mean = _average(np.moveaxis(x, -1, 0), w).T                     # (K, 6)
     x_mean[:, 1] = wrap_to_pi(x_mean[:, 1])
 
-    ex = _window_average(oc.e * np.cos(oc.argp))
-    ey = _window_average(oc.e * np.sin(oc.argp))
-    e_m = np.hypot(ex, ey)
+    ex = _average(oc.e * np.cos(oc.argp), w)
+    ey = _average(oc.e * np.sin(oc.argp), w)
     w_m = np.arctan2(ey, ex)
-    u_m = _window_average(np.unwrap(oc.argp + oc.M, axis=-1))
-    chief = OrbitalElements(_window_average(oc.a), e_m, _window_average(oc.i),
-                            _window_average(np.unwrap(oc.raan, axis=-1)), w_m, u_m - w_m)
+    u_m = _average(np.unwrap(oc.argp + oc.M, axis=-1), w)
+    chief = OrbitalElements(_average(oc.a, w), np.hypot(ex, ey), _average(oc.i, w),
+                            _average(np.unwrap(oc.raan, axis=-1), w), w_m, u_m - w_m)
     return chief, x_mean
 
 
@@ -184,6 +205,9 @@ class Case:
     rtn: tuple[float, ...] | None = None
     aroe: tuple[float, ...] | None = None
     samples_per_orbit: int = 400
+    passes: int = 2
+    window: str = "keplerian"
+    rtol: float = 1e-12
 
     def deputy_state(self):
         r_c, v_c = elements_to_rv(self.chief)
@@ -206,7 +230,9 @@ class CaseResult:
     x_secular: exact nonlinear secular-J2 propagation of both mean element sets, as a·ROE, m.
     rtn_true:  osculating RTN relative state from the integration [m, m/s], ``(K, 6)``.
     rtn_psi:   lin.psi[k] @ x_stm[k] (first-order map). rtn_exact: roe.to_rtn of the STM mean ROE
-               about the mean chief (exact map; its residual is the osculating–mean offset).
+               about the mean chief (exact map: no Ψ linearization).
+    rtn_secular: roe.to_rtn of x_secular about the mean chief; its residual against rtn_true is
+               the osculating–mean offset (plus the small mean-theory error), with no STM error.
     """
 
     case: Case
@@ -219,6 +245,7 @@ class CaseResult:
     rtn_true: np.ndarray
     rtn_psi: np.ndarray
     rtn_exact: np.ndarray
+    rtn_secular: np.ndarray
     window: float
     n_rhs: int
     extra: dict = field(default_factory=dict)
@@ -262,6 +289,11 @@ class CaseResult:
         return float(np.max(np.linalg.norm(self.rtn_exact[:, :3] - self.rtn_true[:, :3], axis=-1)))
 
     @property
+    def err_pos_offset(self) -> float:
+        """Max |r(exact map of x_secular) − r_true|, m: the osculating–mean offset alone."""
+        return float(np.max(np.linalg.norm(self.rtn_secular[:, :3] - self.rtn_true[:, :3], axis=-1)))
+
+    @property
     def err_pos_kep(self) -> float:
         """Max |r − r_true| of the Keplerian chain mapped with the same psi, m."""
         r = np.einsum("kij,kj->ki", self.lin.psi, self.x_kep)
@@ -290,23 +322,44 @@ def _chain(lin: LinearDynamics, x0):
     return x
 
 
+WINDOWS = ("keplerian", "anomalistic", "draconic", "osculating")
+
+
+def averaging_window(chief_mean: OrbitalElements, which: str = "keplerian") -> float:
+    """Averaging window, s, from (first-pass) mean chief elements.
+
+    keplerian: 2π/n̄ (n̄ from the mean a); anomalistic: 2π/Ṁ; draconic: 2π/(Ṁ + ω̇), the period
+    of the mean argument of latitude, which carries the dominant near-circular J2 terms (in 2u).
+    """
+    raan_dot, argp_dot, M_dot = secular_rates(chief_mean)
+    values = {"keplerian": 2.0 * np.pi / chief_mean.mean_motion, "anomalistic": 2.0 * np.pi / M_dot,
+              "draconic": 2.0 * np.pi / (M_dot + argp_dot)}
+    if which not in values:
+        raise ValueError(f"unknown window {which!r}; expected one of {', '.join(WINDOWS)}")
+    return float(values[which])
+
+
 def run_case(case: Case) -> CaseResult:
     """Integrate ``case`` once and compare every linear prediction with it (see :class:`CaseResult`).
 
-    The averaging window is the Keplerian period 2π/n of the mean chief (one-orbit mean from a
-    first pass with the osculating period). The integration spans [−0.6 T, t_end + 0.6 T].
+    The integration spans [−(passes/2 + 0.1)·T, t_end + (passes/2 + 0.1)·T], T the osculating
+    Keplerian period at t = 0. The averaging window (``case.window``) comes from a first-pass
+    one-period mean of the chief at t = 0 taken with T (``"osculating"`` keeps T itself).
     """
     r_c, v_c, r_d, v_d = case.deputy_state()
     t = case.dt * np.arange(case.n_steps)
     t_end = float(t[-1])
     T0 = float(case.chief.period)
-    traj = integrate_pair(r_c, v_c, r_d, v_d, -0.6 * T0, t_end + 0.6 * T0, j2=True)
-    # Window: Keplerian period of the mean a (first pass with the osculating period).
-    c0, _ = one_orbit_means(traj, [0.0], T0, case.kind, case.samples_per_orbit)
-    window = float(2.0 * np.pi / np.sqrt(MU_EARTH / float(c0.a[0]) ** 3))
-    if window > 1.2 * T0 or window < 0.8 * T0:
+    margin = (0.5 * case.passes + 0.1) * T0
+    traj = integrate_pair(r_c, v_c, r_d, v_d, -margin, t_end + margin, j2=True, rtol=case.rtol)
+    if case.window == "osculating":
+        window = T0
+    else:
+        c0, _ = one_orbit_means(traj, [0.0], T0, case.kind, case.samples_per_orbit, passes=1)
+        window = averaging_window(c0[0], case.window)
+    if abs(window / T0 - 1.0) > 0.1 / case.passes:
         raise RuntimeError("mean period far from the osculating one; widen the integration span")
-    chief_m, x_m = one_orbit_means(traj, t, window, case.kind, case.samples_per_orbit)
+    chief_m, x_m = one_orbit_means(traj, t, window, case.kind, case.samples_per_orbit, case.passes)
     chief0 = chief_m[0]
     lin = discretize(chief0, case.dt, case.n_steps, case.kind, j2=True)
     lin_k = discretize(chief0, case.dt, case.n_steps, case.kind, j2=False)
@@ -325,6 +378,49 @@ def run_case(case: Case) -> CaseResult:
     rtn_true = roe.eci_to_rtn(rc, vc, rd, vd)
     rtn_psi = np.einsum("kij,kj->ki", lin.psi, x_stm)
     rtn_exact = roe.to_rtn(lin.chief, x_stm / a, case.kind)
+    rtn_secular = roe.to_rtn(lin.chief, x_secular / a, case.kind)
     return CaseResult(case=case, lin=lin, t=t, x_true=x_true, x_stm=x_stm, x_kep=x_kep, x_secular=x_secular,
-                      rtn_true=rtn_true, rtn_psi=rtn_psi, rtn_exact=rtn_exact, window=window, n_rhs=traj.n_rhs,
+                      rtn_true=rtn_true, rtn_psi=rtn_psi, rtn_exact=rtn_exact, rtn_secular=rtn_secular,
+                      window=window, n_rhs=traj.n_rhs,
                       extra={"chief_mean": chief_m})
+
+
+def kepler_second_order_dlambda(result: CaseResult) -> float:
+    """Predicted linearization error of a·δλ at the last epoch, m (exact secular minus STM).
+
+    The mean-motion difference is n[(1 + δa/a)^(−3/2) − 1] = n[−(3/2)δa/a + (15/8)(δa/a)² − …];
+    the STM keeps the first term, so a·δλ misses (15/8) n t (a δa)²/a, signed, for qns ROE. For the
+    eROE, a·δa_e = η² a·δa and δλ_e carries δM/η, so the same term is divided by η⁵.
+    """
+    chief0 = result.lin.chief[0]
+    a = float(result.lin.a)
+    t = float(result.t[-1])
+    x0 = float(result.x_true[0, 0])
+    val = 15.0 / 8.0 * float(chief0.mean_motion) * t * x0**2 / a
+    if result.case.kind == "eroe":
+        val /= float(chief0.eta) ** 5
+    return val
+
+
+# ----- the cases shared by the test and the benchmark script ----------------------------------
+
+_LEO_CHIEF = OrbitalElements(6738.14e3, 5.58e-4, np.radians(51.641), np.radians(301.037), np.radians(26.18),
+                             np.radians(68.23))
+_ELLIPTIC_CHIEFS = {  # perigee altitudes 747 km, 1222 km, 772 km
+    "e0.05": OrbitalElements(7.5e6, 0.05, 1.1, 0.3, 2.0, 4.0),
+    "e0.2": OrbitalElements(9.5e6, 0.2, 0.629, 0.0, 4.40, 2.51),
+    "e0.35": OrbitalElements(1.1e7, 0.35, 2.2, 5.0, 0.7, 1.3),
+}
+_REPRESENTATIVE_AROE = (-15.1e3, -300.0e3, 53.1e3, -19.6e3, 3.05e3, -0.18e3)  # m, eROE
+_LEO_RTN = (-4000.0, -17500.0, 0.0, 0.0, 6.849, 0.0)  # m, m/s: 4 km below, 17.5 km behind; vT = 1.5 n·4 km
+
+CASES: dict[str, Case] = {
+    # LEO, qns, dt = 171.4 s, 84 steps = 14,398 s ≈ 4 h (2.6 orbits).
+    "leo": Case("leo", _LEO_CHIEF, "qns", 171.4, 85, rtn=_LEO_RTN),
+    "leo-tight": Case("leo-tight", _LEO_CHIEF, "qns", 171.4, 85, rtn=tuple(0.01 * np.array(_LEO_RTN))),
+}
+for _name, _chief in _ELLIPTIC_CHIEFS.items():
+    # eROE, dt = 440.8 s, 98 steps = 43,198 s ≈ 12 h; the representative (300 km) and a 1/50 one (6 km).
+    CASES[f"{_name}-rep"] = Case(f"{_name}-rep", _chief, "eroe", 440.8, 99, aroe=_REPRESENTATIVE_AROE)
+    CASES[f"{_name}-tight"] = Case(f"{_name}-tight", _chief, "eroe", 440.8, 99,
+                                   aroe=tuple(np.array(_REPRESENTATIVE_AROE) / 50.0))

@@ -1,0 +1,58 @@
+"""The convex relaxation against an independent CVXPY formulation, and its basic properties."""
+
+import numpy as np
+import pytest
+
+from tradespace import scenarios
+from tradespace.optimize.cvx import solve_cvx
+from tradespace.optimize.result import rollout
+
+cp = pytest.importorskip("cvxpy")
+
+
+def cvxpy_reference(problem):
+    """The same problem written one constraint per step, as the public ART code does."""
+    lin = problem.dynamics()
+    n = problem.n_steps
+    x = cp.Variable((n, 6))
+    u = cp.Variable((n, 3))
+    cons = [x[0] == problem.x0, x[n - 1] + lin.cim[n - 1] @ u[n - 1] == problem.xf]
+    for k in range(n - 1):
+        cons.append(x[k + 1] == lin.stm[k] @ (x[k] + lin.cim[k] @ u[k]))
+    for k in range(n):
+        cons.append(cp.norm(u[k], 2) <= problem.u_max)
+    prob = cp.Problem(cp.Minimize(sum(cp.norm(u[k], 2) for k in range(n))), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return prob.value, u.value
+
+
+@pytest.mark.parametrize("scenario,index", [("leo", 0), ("leo", 3), ("leo", 11), ("elliptic", 0), ("elliptic", 5),
+                                            ("elliptic", 9)])
+def test_cvx_matches_cvxpy(scenario, index):
+    p = scenarios.sample(scenario, seed=0, index=index)
+    sol = solve_cvx(p)
+    ref, _ = cvxpy_reference(p)
+    assert sol.status == "optimal"
+    assert sol.cost == pytest.approx(ref, rel=1e-6)
+
+
+def test_cvx_solution_is_feasible_and_consistent():
+    p = scenarios.sample("elliptic", seed=0, index=2)
+    lin = p.dynamics()
+    sol = solve_cvx(p, lin)
+    np.testing.assert_allclose(rollout(lin, p.x0, sol.controls), sol.states, atol=1e-5)
+    np.testing.assert_allclose(sol.states[-1] + lin.cim[-1] @ sol.controls[-1], p.xf, atol=1e-5)
+    assert np.all(np.linalg.norm(sol.controls, axis=1) <= p.u_max + 1e-7)
+    assert sol.cost == pytest.approx(np.linalg.norm(sol.controls, axis=1).sum(), rel=1e-9)
+
+
+def test_tight_control_bound_raises_cost_and_impossible_one_is_infeasible():
+    p = scenarios.sample("leo", seed=0, index=0)
+    free = solve_cvx(p)
+    umax = np.linalg.norm(free.controls, axis=1).max()
+    d = p.to_dict()
+    d["u_max"] = 0.6 * umax
+    tight = solve_cvx(scenarios.Problem.from_dict(d))
+    assert tight.status == "optimal" and tight.cost >= free.cost - 1e-9
+    d["u_max"] = 1e-4
+    assert solve_cvx(scenarios.Problem.from_dict(d)).status == "infeasible"
