@@ -11,10 +11,14 @@ cp = pytest.importorskip("cvxpy")
 
 
 def cvxpy_reference(problem):
-    """The same problem written one constraint per step, as the public ART code does."""
+    """The same problem written one constraint per step, as the public ART code does.
+
+    States are in km here (x = 1000·x̃): in metres the problem is poorly scaled for CVXPY's
+    canonicalization and its optimum drifts by ~1e-6 relative with the solver tolerance.
+    """
     lin = problem.dynamics()
     n = problem.n_steps
-    x = cp.Variable((n, 6))
+    x = 1e3 * cp.Variable((n, 6))
     u = cp.Variable((n, 3))
     cons = [x[0] == problem.x0, x[n - 1] + lin.cim[n - 1] @ u[n - 1] == problem.xf]
     for k in range(n - 1):

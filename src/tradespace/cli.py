@@ -115,6 +115,54 @@ def cmd_drift(args: argparse.Namespace) -> int:
     return 0
 
 
+def non_negative_int(what: str) -> Callable[[str], int]:
+    """An argparse type: an integer ≥ 0."""
+
+    def convert(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be an integer, got {text!r}") from None
+        if value < 0:
+            raise argparse.ArgumentTypeError(f"{what} must be >= 0, got {text!r}")
+        return value
+
+    return convert
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    """Solve one sampled instance of a scenario with the convex relaxation or SCvx* (CVX-initialized)."""
+    from tradespace import scenarios
+    from tradespace.optimize import solve_cvx, solve_scp
+    from tradespace.optimize.safety import SafetyModel
+
+    if args.steps is not None and args.steps < 2:
+        raise CliError(f"--steps must be >= 2, got {args.steps}")
+    problem = scenarios.sample(args.scenario, seed=args.seed, index=args.index, n_steps=args.steps)
+    lin = problem.dynamics()
+    model = SafetyModel.build(problem, lin)
+    sol = solve_cvx(problem, lin)
+    if args.method == "scp" and sol.ok:
+        sol = solve_scp(problem, initial=sol, lin=lin, model=model)
+    if sol.violations is None and sol.ok:
+        sol.violations = int(model.evaluate(sol.states, sol.controls).c1)
+    if args.json:
+        out = {"scenario": args.scenario, "seed": args.seed, "index": args.index, "n_steps": problem.n_steps,
+               "tof_s": problem.tof, "problem": problem.to_dict(), **sol.to_dict()}
+        json.dump(out, sys.stdout, allow_nan=True)
+        sys.stdout.write("\n")
+        return 0
+    print(f"scenario {args.scenario}  seed {args.seed}  index {args.index}  N = {problem.n_steps}  "
+          f"flight time {problem.tof / 3600:.2f} h  ({problem.kind} ROE)")
+    print(f"method    {args.method}")
+    print(f"status    {sol.status}" + (f"  (converged after {sol.iterations} iterations)" if sol.converged else
+                                       f"  ({sol.iterations} iterations)" if args.method == "scp" else ""))
+    print(f"cost      {sol.cost:.4f} m/s  (Σ‖Δv‖)")
+    print(f"violations c1 = {sol.violations} of {len(model.steps)} constrained maneuvers")
+    print(f"runtime   {sol.runtime_s * 1e3:.1f} ms")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="tradespace", description=(
         "Rendezvous tradespace exploration: passively safe trajectories, Δv against flight time. "
@@ -137,6 +185,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-j2", action="store_true", help="Keplerian STM instead of J2")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_drift)
+
+    p = sub.add_parser("solve", help="solve one scenario instance (cvx or scp)", description=cmd_solve.__doc__)
+    p.add_argument("--scenario", choices=["leo", "elliptic"], required=True, help="the paper's scenario")
+    p.add_argument("--seed", type=non_negative_int("--seed"), default=0, help="sampler seed (default 0)")
+    p.add_argument("--index", type=non_negative_int("--index"), default=0, help="instance index (default 0)")
+    p.add_argument("--steps", type=non_negative_int("--steps"), default=None,
+                   help="horizon N in steps of the scenario's Δt (default: the sampled one)")
+    p.add_argument("--method", choices=["cvx", "scp"], required=True,
+                   help="cvx: convex relaxation without safety; scp: SCvx* from the CVX solution")
+    p.add_argument("--json", action="store_true", help="full result as JSON (states m, controls m/s)")
+    p.set_defaults(func=cmd_solve)
     return parser
 
 

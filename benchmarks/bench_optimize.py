@@ -1,0 +1,102 @@
+"""CVX and SCvx* performance and statistics over many instances of each scenario.
+
+Run:  python benchmarks/bench_optimize.py [--scenario leo elliptic] [--count 200] [--seed 1000] [--json FILE]
+
+Per scenario it reports, over ``count`` instances drawn with ``seed`` (medians unless stated):
+- CVX wall time per instance (discretization included), and the same problem built per instance in
+  CVXPY with one constraint per step (how the public ART code does it), on a subset, side by side;
+- SCP initialized from CVX: wall time, its split (setup / solver / model / other), convergence rate
+  and stop reasons, iteration distribution, cost increase over CVX;
+- the distribution of c_1 (chance-constraint violations) of the CVX solutions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+import time
+
+import numpy as np
+
+from tradespace import scenarios
+from tradespace.optimize import solve_cvx, solve_scp
+from tradespace.optimize.safety import SafetyModel
+
+
+def cvxpy_time(problem) -> float:
+    import cvxpy as cp
+
+    t0 = time.perf_counter()
+    lin = problem.dynamics()
+    n = problem.n_steps
+    x, u = cp.Variable((n, 6)), cp.Variable((n, 3))
+    cons = [x[0] == problem.x0, x[n - 1] + lin.cim[n - 1] @ u[n - 1] == problem.xf]
+    cons += [x[k + 1] == lin.stm[k] @ (x[k] + lin.cim[k] @ u[k]) for k in range(n - 1)]
+    cons += [cp.norm(u[k], 2) <= problem.u_max for k in range(n)]
+    cp.Problem(cp.Minimize(sum(cp.norm(u[k], 2) for k in range(n))), cons).solve(solver=cp.CLARABEL)
+    return time.perf_counter() - t0
+
+
+def run(scenario: str, count: int, seed: int, cvxpy_count: int) -> dict:
+    rows = []
+    for index in range(count):
+        p = scenarios.sample(scenario, seed=seed, index=index)
+        t0 = time.perf_counter()
+        cvx = solve_cvx(p)
+        t_cvx = time.perf_counter() - t0
+        lin = p.dynamics()
+        model = SafetyModel.build(p, lin)
+        c1 = int(model.evaluate(cvx.states, cvx.controls).c1)
+        t0 = time.perf_counter()
+        scp = solve_scp(p, initial=cvx, lin=lin)
+        t_scp = time.perf_counter() - t0
+        rows.append(dict(n=p.n_steps, t_cvx=t_cvx, t_scp=t_scp, c1=c1, cvx_cost=cvx.cost, scp_cost=scp.cost,
+                         status=scp.status, it=scp.iterations, split=scp.runtime_split, scp_c1=scp.violations))
+        print(f"\r{scenario}: {index + 1}/{count}", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    t_cvxpy = [cvxpy_time(scenarios.sample(scenario, seed=seed, index=i)) for i in range(min(cvxpy_count, count))]
+    t_cvx_paired = [r["t_cvx"] for r in rows[: len(t_cvxpy)]]
+    conv = [r for r in rows if r["status"] == "converged"]
+    c1 = np.array([r["c1"] for r in rows])
+    out = {
+        "scenario": scenario, "count": count, "seed": seed,
+        "cvx_median_ms": 1e3 * float(np.median([r["t_cvx"] for r in rows])),
+        "cvx_n50_median_ms": 1e3 * float(np.median([r["t_cvx"] for r in rows if r["n"] == 50] or [np.nan])),
+        "cvxpy_median_ms": 1e3 * float(np.median(t_cvxpy)),
+        "cvxpy_speedup": float(np.median(t_cvxpy) / np.median(t_cvx_paired)),
+        "scp_median_s": float(np.median([r["t_scp"] for r in rows])),
+        "scp_split_median_s": {k: float(np.median([r["split"][k] for r in rows])) for k in rows[0]["split"]},
+        "scp_convergence_rate": len(conv) / count,
+        "scp_status": dict(collections.Counter(r["status"] for r in rows)),
+        "scp_iterations_converged": dict(sorted(collections.Counter(r["it"] for r in conv).items())),
+        "scp_iterations_median": float(np.median([r["it"] for r in conv])) if conv else None,
+        "scp_cost_increase_median_mps": float(np.median([r["scp_cost"] - r["cvx_cost"] for r in conv])) if conv else None,
+        "scp_cost_increase_median_rel": float(np.median([r["scp_cost"] / r["cvx_cost"] - 1 for r in conv])) if conv else None,
+        "scp_converged_c1_max": int(max(r["scp_c1"] for r in conv)) if conv else None,
+        "cvx_c1_histogram": dict(sorted(collections.Counter(c1.tolist()).items())),
+        "cvx_c1_zero_fraction": float(np.mean(c1 == 0)),
+        "cvx_c1_median": float(np.median(c1)),
+    }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", nargs="+", default=["leo", "elliptic"], choices=scenarios.SCENARIOS)
+    ap.add_argument("--count", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--cvxpy-count", type=int, default=30, help="instances also built in CVXPY (slow)")
+    ap.add_argument("--json", help="write the results here as JSON")
+    args = ap.parse_args()
+    results = [run(s, args.count, args.seed, args.cvxpy_count) for s in args.scenario]
+    for r in results:
+        print(json.dumps(r, indent=1))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(results, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,439 @@
+"""Chance-constrained passive safety: the paper's Gaussian surrogate, its linearization, Monte Carlo.
+
+After maneuver k the servicer may lose control and drift. The drift starts from the post-maneuver
+state x⁺_k = x_k + Γ_k u_k (a·ROE, m) and is checked at the drift epochs t_k + τ_i,
+τ_i = linspace(0, τ^s, N_s) (τ_0 = 0 is the post-maneuver state itself). At each epoch the drifted
+RTN position r_{k,i} = B_{k,i} x⁺_k must lie outside the active sphere (radius r_k: the approach
+ellipsoid r_ae while t_k < t_switch, the keep-out zone r_koz afterwards; P_k = I₃/r_k²) with
+probability at least 1 − Δ.
+
+Surrogate (paper, Eq. con_ps_det), written in position space::
+
+    h_{k,i} = 1 − rᵀ P r + 2 q sqrt(rᵀ P Σ_r P r) ≤ 0,     q = Φ_N⁻¹(1 − Δ)
+    r       = B_{k,i} x⁺_k,       B_{k,i} = Ψ_pos(t_k + τ_i)/a · Φ(t_k + τ_i, t_k)        (3×6, m per m)
+    Σ_r     = B_{k,i} Σ_{k,0} B_{k,i}ᵀ + Q^pos_{k,i}                                      (3×3, m²)
+
+This equals the paper's 1 − x⁺ᵀ S x⁺ + q sqrt(gᵀ Σ_{k,i} g), S = (ΨΦ)ᵀ P (ΨΦ), g = −2 Φ⁻ᵀ S x⁺,
+Σ_{k,i} the drifted a·ROE covariance (g is the gradient of 1 − yᵀΨᵀPΨy at the drifted mean
+y = Φ x⁺, so gᵀΣg = 4 rᵀPΨΣΨᵀPr); the test suite checks the identity on a random case.
+The surrogate linearizes the (concave) function 1 − yᵀΨᵀPΨy about the drifted mean; the linear
+function bounds it from above, so h ≤ 0 implies Pr(inside the sphere at epoch i) ≤ Δ exactly for a
+Gaussian drifted state (the linearized unsafe half-space contains the sphere).
+
+Uncertainty model (paper, appendix "Uncertainty models"; the reading of Σ_nav is the one fixed in
+:class:`tradespace.scenarios.Uncertainty`):
+
+* Navigation, at the PRE-maneuver state x_k: Σ_nav = diag((ρ_k s_j(ρ_k))²) in m² of a·ROE, ρ_k the
+  range |r_RTN(x_k)| (m), s piecewise linear in ρ between s1 (ρ ≥ ρ1) and s2 (ρ ≤ ρ2).
+* Execution (Gates), in RTN: Σ_exe = a_m ûûᵀ + b_p (I − ûûᵀ), a_m = σ_m1² + σ_m2²‖u‖²,
+  b_p = σ_p1² + σ_p2²‖u‖² (m²/s²), û = u/‖u‖. For ‖u‖ < 1e-9 m/s the thrust direction is
+  undefined; it is blended smoothly into the isotropic covariance of the same trace (see
+  :func:`execution_covariance`).
+* Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ; Σ_{k,i+1} = Φ_step Σ_{k,i} Φ_stepᵀ + q_process I₆,
+  Φ_step the STM from t_k + τ_i to t_k + τ_{i+1} (no process noise at τ_0). The process-noise part
+  does not depend on the trajectory and is precomputed, already mapped to position.
+
+Everything is vectorized over the constrained steps k and the drift epochs i (batched STMs and Ψ of
+:mod:`tradespace.dynamics`, einsum / matmul); there is no Python loop over k or i except the
+sequential drift of the Monte Carlo samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.stats import norm
+
+from tradespace.dynamics import LinearDynamics, rtn_matrix, stm
+from tradespace.orbits import propagate_mean
+
+__all__ = [
+    "SafetyModel", "SafetyEvaluation", "MonteCarloResult", "monte_carlo",
+    "navigation_std", "navigation_covariance", "execution_covariance", "risk_quantile",
+]
+
+_U_EPS = 1e-9  # m/s: guard of û = u/‖u‖ in the Gates covariance
+VIOLATION_TOL = 1e-3
+"""h above which a step counts as violated (c_1, CTG): SCvx*'s ε. h is dimensionless; 1e-3 is
+about 0.05 % of r², i.e. a quarter of a metre on the 500 m keep-out sphere, so a trajectory that
+SCvx* calls feasible is not counted as violating by rounding."""
+_SQRT_EPS = 1e-300  # guard of sqrt(rᵀPΣPr) in the gradient
+
+
+def risk_quantile(delta: float) -> float:
+    """q(Δ) = Φ_N⁻¹(1 − Δ), the one-sided standard-normal quantile (Δ = 0.003 → 2.748)."""
+    delta = float(delta)
+    if not 0.0 < delta < 1.0:
+        raise ValueError(f"risk level delta must lie in (0, 1), got {delta!r}")
+    return float(norm.ppf(1.0 - delta))
+
+
+# ----- uncertainty model -----------------------------------------------------------------------
+
+def navigation_std(rho, unc) -> np.ndarray:
+    """Navigation standard deviations ρ·s(ρ), m of a·ROE, shape ``(..., 6)``.
+
+    ``rho``: range, m, shape ``(...)``. ``unc``: :class:`tradespace.scenarios.Uncertainty`.
+    s = s1 for ρ ≥ ρ1, s2 for ρ ≤ ρ2, linear in between (the paper's table).
+    """
+    rho = np.asarray(rho, dtype=float)
+    s1, s2 = np.asarray(unc.s1, dtype=float), np.asarray(unc.s2, dtype=float)
+    w = np.clip((rho - unc.rho2) / (unc.rho1 - unc.rho2), 0.0, 1.0)[..., None]
+    return rho[..., None] * (w * s1 + (1.0 - w) * s2)
+
+
+def navigation_covariance(rho, unc) -> np.ndarray:
+    """Σ_nav = diag((ρ s(ρ))²), m², shape ``(..., 6, 6)``; ``rho`` in m, shape ``(...)``."""
+    sd = navigation_std(rho, unc)
+    return sd[..., :, None] ** 2 * np.eye(6)
+
+
+def execution_covariance(u, unc) -> np.ndarray:
+    """Gates execution-error covariance in RTN, (m/s)², shape ``(..., 3, 3)``.
+
+    ``u``: RTN Δv, m/s, shape ``(..., 3)``. Gates: Σ = a_m ûûᵀ + b_p (I − ûûᵀ) with
+    a_m = σ_m1² + σ_m2²‖u‖² (magnitude, along û), b_p = σ_p1² + σ_p2²‖u‖² (pointing, across û).
+
+    Choice (the paper is silent): the direction û of a burn much smaller than the magnitude noise
+    σ_m1 is itself noise, and the raw model jumps discontinuously with it (an interior-point solver
+    returns "zero" burns of 1e-7 m/s in arbitrary directions, and each would carry a 20:1
+    anisotropic covariance). So the aligned covariance is blended with the isotropic one of the
+    same trace, (a_m + 2 b_p)/3 · I, by the weight w = ‖u‖²/(‖u‖² + σ_m1²): Gates exactly for
+    ‖u‖ ≫ σ_m1 (w = 0.96 at 10 mm/s), isotropic at ‖u‖ = 0, smooth in between.
+    """
+    u = np.asarray(u, dtype=float)
+    un2 = np.sum(u * u, axis=-1)
+    a_m = unc.sigma_m1**2 + unc.sigma_m2**2 * un2
+    b_p = unc.sigma_p1**2 + unc.sigma_p2**2 * un2
+    blend = un2 / (un2 + max(unc.sigma_m1, _U_EPS) ** 2)
+    uhat = u / np.sqrt(np.maximum(un2, _U_EPS**2))[..., None]
+    outer = uhat[..., :, None] * uhat[..., None, :]
+    eye = np.eye(3)
+    aligned = b_p[..., None, None] * eye + (a_m - b_p)[..., None, None] * outer
+    iso = ((a_m + 2.0 * b_p) / 3.0)[..., None, None] * eye
+    return blend[..., None, None] * aligned + (1.0 - blend)[..., None, None] * iso
+
+
+# ----- results ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SafetyEvaluation:
+    """The surrogate at one trajectory (Σ evaluated at that trajectory).
+
+    h:           ``(K, N_s)`` h_{k,i} (≤ 0 is safe), dimensionless.
+    worst:       ``(K,)`` max_i h_{k,i}.
+    worst_epoch: ``(K,)`` int, argmax_i h_{k,i} (index into the drift epochs).
+    violated:    ``(N,)`` bool per maneuver step, worst > tol; False at unconstrained steps.
+    c1:          number of violated steps.
+    ctg:         ``(N,)`` int, constraint-violation-to-go c_k = #{violated j ≥ k}.
+    steps:       ``(K,)`` int, the constrained maneuver indices the rows of h refer to.
+    """
+
+    h: np.ndarray
+    worst: np.ndarray
+    worst_epoch: np.ndarray
+    violated: np.ndarray
+    c1: int
+    ctg: np.ndarray
+    steps: np.ndarray
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """Empirical keep-out/approach-sphere entry rates of the drift trajectories.
+
+    per_epoch:     ``(K, N_s)`` fraction of samples inside the active sphere at drift epoch i. This
+                   is the quantity the chance constraint bounds by Δ (one constraint per (k, i)).
+    per_step:      ``(K,)`` fraction of samples inside at ANY epoch of drift k. It is not what the
+                   chance constraint bounds and may legitimately exceed Δ (union over N_s epochs).
+    max_per_epoch: max over (k, i) of per_epoch.
+    max_per_step:  max over k of per_step.
+    stderr:        ``(K, N_s)`` binomial standard error sqrt(p̂(1−p̂)/n) of per_epoch.
+    stderr_per_step: ``(K,)`` the same for per_step.
+    stderr_delta:  sqrt(Δ(1−Δ)/n), the standard error of a rate whose true value is Δ.
+    n_samples:     samples per constrained step; delta: the risk level Δ; steps: ``(K,)`` indices.
+    """
+
+    per_epoch: np.ndarray
+    per_step: np.ndarray
+    max_per_epoch: float
+    max_per_step: float
+    stderr: np.ndarray
+    stderr_per_step: np.ndarray
+    stderr_delta: float
+    n_samples: int
+    delta: float
+    steps: np.ndarray
+
+
+# ----- the model -------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SafetyModel:
+    """Trajectory-independent part of the passive-safety chance constraints of one problem.
+
+    K constrained maneuvers, N_s drift epochs. Arrays (a·ROE in m, positions in m, times in s):
+
+    steps:     ``(K,)`` int, constrained maneuver indices (0..N−1, or 0..N−2 with relax_final).
+    n_steps:   N, the horizon of the problem.
+    t:         ``(K,)`` maneuver epochs t_k, s.
+    tau:       ``(N_s,)`` drift times τ_i, s.
+    radius:    ``(K,)`` active sphere radius, m (r_ae if t_k < t_switch else r_koz); P = I/r².
+    q:         risk quantile q(Δ); delta: Δ.
+    cim:       ``(K, 6, 3)`` Γ_k (a-scaled, m per m/s) at the constrained steps.
+    psi_pos:   ``(K, 3, 6)`` position rows of Ψ(t_k)/a (range of the pre-maneuver state).
+    phi:       ``(K, N_s, 6, 6)`` Φ(t_k + τ_i, t_k).
+    phi_step:  ``(K, N_s−1, 6, 6)`` Φ(t_k + τ_{i+1}, t_k + τ_i).
+    psi_drift: ``(K, N_s, 3, 6)`` Ψ_pos(t_k + τ_i)/a.
+    B:         ``(K, N_s, 3, 6)`` psi_drift @ phi: x⁺_k → drifted RTN position, m per m.
+    q_pos:     ``(K, N_s, 3, 3)`` accumulated process noise mapped to position, m²
+               (zero at τ_0).
+    q_process: process-noise variance added per drift step, m² (Q = q_process I₆).
+    uncertainty: the :class:`tradespace.scenarios.Uncertainty` used.
+    """
+
+    steps: np.ndarray
+    n_steps: int
+    t: np.ndarray
+    tau: np.ndarray
+    radius: np.ndarray
+    q: float
+    delta: float
+    cim: np.ndarray
+    psi_pos: np.ndarray
+    phi: np.ndarray
+    phi_step: np.ndarray
+    psi_drift: np.ndarray
+    B: np.ndarray
+    q_pos: np.ndarray
+    q_process: float
+    uncertainty: object
+
+    # ----- construction ------------------------------------------------------------------------
+    @classmethod
+    def build(cls, problem, lin: LinearDynamics | None = None, delta: float | None = None) -> "SafetyModel":
+        """Precompute the model for ``problem`` (a :class:`tradespace.scenarios.Problem`).
+
+        ``lin`` defaults to ``problem.dynamics()`` (one chief, no batch axis). ``delta`` overrides
+        the problem's risk level Δ.
+        """
+        lin = problem.dynamics() if lin is None else lin
+        if lin.stm.ndim != 3:
+            raise ValueError("SafetyModel needs the dynamics of one chief (no batch axis)")
+        sp, unc = problem.safety, problem.uncertainty
+        n = lin.n_steps
+        steps = np.arange(n - 1 if sp.relax_final else n)
+        tau = sp.drift_times()
+        if tau.shape[0] < 1:
+            raise ValueError("passive safety needs at least one drift epoch (n_s >= 1)")
+        t = lin.t[steps]
+        a = float(lin.a)
+        kind, j2 = lin.kind, lin.j2
+
+        chief_k = lin.chief[steps, None]  # fields (K, 1)
+        chief_ki = propagate_mean(chief_k, tau[None, :], j2)  # fields (K, N_s)
+        phi = stm(chief_k, tau[None, :], kind, j2)  # (K, N_s, 6, 6)
+        psi_drift = rtn_matrix(chief_ki, kind)[..., :3, :] / a  # (K, N_s, 3, 6)
+        B = psi_drift @ phi
+        if tau.shape[0] > 1:
+            dtau = np.diff(tau)
+            phi_step = stm(chief_ki[:, :-1], dtau[None, :], kind, j2)  # (K, N_s-1, 6, 6)
+        else:
+            phi_step = np.zeros((steps.shape[0], 0, 6, 6))
+
+        # Process noise: Q_{k,i} = q Σ_{j=1..i} Φ(τ_i, τ_j) Φ(τ_i, τ_j)ᵀ with Φ(τ_i, τ_j) = Φ_i Φ_j⁻¹,
+        # i.e. q Φ_i [cumsum_j Φ_j⁻¹ Φ_j⁻ᵀ] Φ_iᵀ (j ≥ 1; nothing at τ_0).
+        qp = float(unc.q_process)
+        phi_inv = np.linalg.inv(phi)
+        m = phi_inv @ np.swapaxes(phi_inv, -1, -2)
+        m[:, 0] = 0.0
+        acc = qp * np.cumsum(m, axis=1)
+        q_pos = B @ acc @ np.swapaxes(B, -1, -2)
+        q_pos = 0.5 * (q_pos + np.swapaxes(q_pos, -1, -2))
+
+        radius = np.where(t < sp.t_switch, sp.r_ae, sp.r_koz).astype(float)
+        d = unc.delta if delta is None else delta
+        return cls(steps=steps, n_steps=n, t=t, tau=tau, radius=radius, q=risk_quantile(d), delta=float(d),
+                   cim=lin.cim[steps], psi_pos=lin.psi[steps, :3, :], phi=phi, phi_step=phi_step,
+                   psi_drift=psi_drift, B=B, q_pos=q_pos, q_process=qp, uncertainty=unc)
+
+    def with_delta(self, delta: float) -> "SafetyModel":
+        """The same model at another risk level Δ."""
+        return replace(self, delta=float(delta), q=risk_quantile(delta))
+
+    @property
+    def n_constrained(self) -> int:
+        """K."""
+        return int(self.steps.shape[0])
+
+    # ----- trajectory-dependent pieces -----------------------------------------------------------
+    def _check(self, states, controls) -> tuple[np.ndarray, np.ndarray]:
+        x = np.asarray(states, dtype=float)
+        u = np.asarray(controls, dtype=float)
+        if x.shape != (self.n_steps, 6) or u.shape != (self.n_steps, 3):
+            raise ValueError(f"expected states ({self.n_steps}, 6) and controls ({self.n_steps}, 3), "
+                             f"got {x.shape} and {u.shape}")
+        return x[self.steps], u[self.steps]
+
+    def post_maneuver(self, states, controls) -> np.ndarray:
+        """x⁺_k = x_k + Γ_k u_k, m (a·ROE), shape ``(K, 6)``.
+
+        ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s.
+        """
+        xk, uk = self._check(states, controls)
+        return xk + np.einsum("kij,kj->ki", self.cim, uk)
+
+    def initial_covariance(self, states, controls) -> np.ndarray:
+        """Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ, m² (a·ROE), shape ``(K, 6, 6)``.
+
+        ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s. The range is that of
+        the pre-maneuver state x_k.
+        """
+        xk, uk = self._check(states, controls)
+        rho = np.linalg.norm(np.einsum("kij,kj->ki", self.psi_pos, xk), axis=-1)
+        exe = execution_covariance(uk, self.uncertainty)
+        return navigation_covariance(rho, self.uncertainty) + self.cim @ exe @ np.swapaxes(self.cim, -1, -2)
+
+    def position_covariance(self, sigma0) -> np.ndarray:
+        """Σ_r = B Σ_{k,0} Bᵀ + Q^pos, m², shape ``(K, N_s, 3, 3)``; ``sigma0`` ``(K, 6, 6)`` m²."""
+        sigma0 = np.asarray(sigma0, dtype=float)
+        return self.B @ sigma0[:, None] @ np.swapaxes(self.B, -1, -2) + self.q_pos
+
+    def surrogate(self, xplus, sigma_r) -> np.ndarray:
+        """h_{k,i} ``(K, N_s)`` at post-maneuver states ``xplus`` ``(K, 6)`` (m) with the drifted
+        position covariance ``sigma_r`` ``(K, N_s, 3, 3)`` (m²) held as given."""
+        return self._terms(xplus, sigma_r)[0]
+
+    def _terms(self, xplus, sigma_r):
+        r = np.einsum("kicj,kj->kic", self.B, np.asarray(xplus, dtype=float))  # (K, N_s, 3)
+        inv_r2 = 1.0 / self.radius**2  # P = inv_r2 I
+        quad = inv_r2[:, None] * np.sum(r * r, axis=-1)
+        sr = np.einsum("kicd,kid->kic", sigma_r, r)  # Σ_r r
+        var = inv_r2[:, None] ** 2 * np.sum(r * sr, axis=-1)  # rᵀPΣ_rPr ≥ 0
+        std = np.sqrt(np.maximum(var, 0.0))
+        h = 1.0 - quad + 2.0 * self.q * std
+        return h, r, sr, std, inv_r2
+
+    def evaluate(self, states, controls, tol: float = VIOLATION_TOL) -> SafetyEvaluation:
+        """The surrogate at a trajectory, with Σ recomputed at it.
+
+        ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s. A step is violated
+        where max_i h_{k,i} > ``tol`` (default VIOLATION_TOL, the SCvx* feasibility tolerance).
+        """
+        xplus = self.post_maneuver(states, controls)
+        sigma_r = self.position_covariance(self.initial_covariance(states, controls))
+        h = self._terms(xplus, sigma_r)[0]
+        worst_epoch = np.argmax(h, axis=1)
+        worst = np.take_along_axis(h, worst_epoch[:, None], axis=1)[:, 0]
+        violated = np.zeros(self.n_steps, dtype=bool)
+        violated[self.steps] = worst > tol
+        ctg = np.cumsum(violated[::-1])[::-1].astype(int)
+        return SafetyEvaluation(h=h, worst=worst, worst_epoch=worst_epoch, violated=violated,
+                                c1=int(violated.sum()), ctg=ctg, steps=self.steps)
+
+    def linearize(self, states, controls, epochs=None) -> tuple[np.ndarray, np.ndarray]:
+        """Value and gradient of h at one epoch per constrained step, for the SCP subproblem.
+
+        ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s; ``epochs``: optional
+        ``(K,)`` drift-epoch indices, default the worst epoch i*_k at this trajectory (the same as
+        :meth:`evaluate`'s ``worst_epoch``).
+
+        Returns value ``(K,)`` = h_{k,i*} (dimensionless) and grad ``(K, 6)`` (per m) = ∂h/∂x⁺_k
+        with Σ frozen at this reference:
+        Bᵀ[−2 P r + 2 q P Σ_r P r / sqrt(rᵀPΣ_rPr)] (the second term is dropped where the square
+        root is 0). The caller chains through x⁺_k = x_k + Γ_k u_k.
+        """
+        xplus = self.post_maneuver(states, controls)
+        sigma_r = self.position_covariance(self.initial_covariance(states, controls))
+        h, r, sr, std, inv_r2 = self._terms(xplus, sigma_r)
+        if epochs is None:
+            epochs = np.argmax(h, axis=1)
+        epochs = np.asarray(epochs, dtype=int)
+        kk = np.arange(self.n_constrained)
+        value = h[kk, epochs]
+        r_, sr_, std_, B_ = r[kk, epochs], sr[kk, epochs], std[kk, epochs], self.B[kk, epochs]
+        safe = std_ > _SQRT_EPS
+        coef = np.where(safe, 2.0 * self.q * inv_r2**2 / np.where(safe, std_, 1.0), 0.0)
+        dr = -2.0 * inv_r2[:, None] * r_ + coef[:, None] * sr_  # ∂h/∂r, (K, 3)
+        grad = np.einsum("kcj,kc->kj", B_, dr)
+        return value, grad
+
+
+# ----- Monte Carlo -----------------------------------------------------------------------------
+
+def _psd_sqrt(cov: np.ndarray) -> np.ndarray:
+    """L with L Lᵀ = cov for PSD ``cov`` ``(..., n, n)`` (eigen-decomposition, tolerant of rank loss)."""
+    cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    w, v = np.linalg.eigh(cov)
+    return v * np.sqrt(np.maximum(w, 0.0))[..., None, :]
+
+
+def monte_carlo(model: SafetyModel, states, controls, n_samples: int, rng=None,
+                chunk: int | None = None) -> MonteCarloResult:
+    """Empirical probability that the drift after each constrained maneuver enters the active sphere.
+
+    ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s; ``n_samples`` per step;
+    ``rng``: ``numpy.random.Generator`` (or a seed for ``default_rng``).
+
+    For each constrained step k: x⁺ ~ N(x⁺_k, Σ_{k,0}) (Σ at this trajectory), drifted step by
+    step with the model's Φ_step and a sampled process noise N(0, q_process I₆) added after each
+    drift step, mapped to RTN position with Ψ_pos(t_k + τ_i)/a, and counted inside where
+    |r| < r_k at epoch i. Vectorized over steps and samples, in chunks of ``chunk`` samples
+    (default: about 4M doubles per state array).
+
+    The chance constraint is one per (k, i): compare ``per_epoch`` with Δ (the surrogate h ≤ 0
+    guarantees a true per-epoch rate ≤ Δ under the linear-Gaussian model). ``per_step`` (entry at
+    any epoch) is reported too; it is a union over N_s epochs and may exceed Δ legitimately.
+    """
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    n_samples = int(n_samples)
+    if n_samples < 1:
+        raise ValueError(f"n_samples must be >= 1, got {n_samples!r}")
+    xplus = model.post_maneuver(states, controls)  # (K, 6)
+    L = _psd_sqrt(model.initial_covariance(states, controls))  # (K, 6, 6), L Lᵀ = Σ_{k,0}
+    K, ns = model.n_constrained, model.tau.shape[0]
+    chunk = int(chunk) if chunk else max(1, (1 << 22) // max(1, 6 * K))
+    chunk = min(chunk, n_samples)
+    r2 = (model.radius**2)[:, None]
+    sq = np.float32(np.sqrt(model.q_process))
+    # Layout (K, 6, m): batched 6×6 @ 6×m products go to BLAS; buffers are preallocated because
+    # page-faulting fresh arrays costs more than the arithmetic here.
+    def buffers(m):
+        return (np.empty((K, 6, m)), np.empty((K, 6, m)), np.empty((K, 3, m)), np.empty((K, 6, m)),
+                np.empty((K, 6, m), dtype=np.float32), np.empty((K, m), dtype=bool))
+
+    x, x_next, r, z, w, any_in = buffers(chunk)
+    hits = np.zeros((K, ns), dtype=np.int64)
+    hits_any = np.zeros(K, dtype=np.int64)
+    done = 0
+    while done < n_samples:
+        m = min(chunk, n_samples - done)
+        if m != x.shape[-1]:  # last, shorter chunk (the RNG fills only contiguous arrays)
+            x, x_next, r, z, w, any_in = buffers(m)
+        rng.standard_normal(z.shape, out=z)
+        np.matmul(L, z, out=x)
+        x += xplus[:, :, None]
+        any_in[...] = False
+        for i in range(ns):  # sequential drift: the recursion the precomputed model is checked against
+            np.matmul(model.psi_drift[:, i], x, out=r)
+            inside = np.einsum("kcm,kcm->km", r, r) < r2
+            hits[:, i] += inside.sum(axis=1)
+            any_in |= inside
+            if i < ns - 1:
+                np.matmul(model.phi_step[:, i], x, out=x_next)
+                x, x_next = x_next, x
+                if sq > 0.0:  # process noise N(0, q I6); float32 draws (its std is ~1 mm)
+                    rng.standard_normal(w.shape, dtype=np.float32, out=w)
+                    w *= sq
+                    x += w
+        hits_any += any_in.sum(axis=1)
+        done += m
+    p = hits / n_samples
+    p_any = hits_any / n_samples
+    return MonteCarloResult(
+        per_epoch=p, per_step=p_any, max_per_epoch=float(p.max(initial=0.0)),
+        max_per_step=float(p_any.max(initial=0.0)), stderr=np.sqrt(p * (1.0 - p) / n_samples),
+        stderr_per_step=np.sqrt(p_any * (1.0 - p_any) / n_samples),
+        stderr_delta=float(np.sqrt(model.delta * (1.0 - model.delta) / n_samples)), n_samples=n_samples,
+        delta=model.delta, steps=model.steps)

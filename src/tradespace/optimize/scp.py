@@ -1,0 +1,225 @@
+"""SCvx* (Oguri 2023) for the chance-constrained, passively safe rendezvous problem.
+
+The subproblem at reference z̄ = (x̄, ū) is an SOCP with a diagonal quadratic penalty::
+
+    min  Σ t_k + λᵀξ + (w/2)‖ξ‖² + μᵀζ + (w/2)‖ζ‖²
+    s.t. x_1 = x_i,  x_{k+1} = Φ_k (x_k + Γ_k u_k)                 (exact: the dynamics are linear)
+         (x_N + Γ_N u_N − x_f) / 1 m = ξ                            (terminal constraint, softened)
+         h̄_k + ∇h̄_kᵀ (x_k + Γ_k u_k − x̄_k⁺) ≤ ζ_k,  ζ ≥ 0          (safety, worst epoch of step k)
+         ‖u_k‖ ≤ t_k ≤ u_max
+         |x_kj − x̄_kj| ≤ r s_x,j,  |u_kj − ū_kj| ≤ r s_u            (trust region, ∞-norm, scaled)
+
+Scaling: every variable is normalized by the initial guess — s_x,j = max_k |x_kj| of the guess
+(per ROE component, floored at 1 m) and s_u = max |u| of the guess (floored at 1 mm/s) — so that
+the trust radius r is in units of "fraction of the guess's range", as the paper does. The
+terminal residual enters the penalty in metres (divided by TERMINAL_UNIT = 1 m): scaled by the
+state range instead, a 1 % terminal miss on a 300 km approach would cost less than the Δv it saves
+and SCvx* would spend its iterations walking back to the waypoint. With 1 m, ε = 1e-3 means the
+converged trajectory reaches the waypoint within about a millimetre.
+
+Worst-epoch reduction: one multiplier μ_k per maneuver; h_k(z) = max_i h_{k,i}(z) over ALL drift
+epochs is used in J and χ, and only the active epoch i*_k (at the reference) is linearized.
+
+Iteration (the authors' reference order): solve; J(z*) and L; ΔJ = J(z̄) − J(z*), ΔL = J(z̄) − L,
+ρ = ΔJ/ΔL; stop if |ΔJ| ≤ ε and χ(z*) ≤ ε; update r by ρ; accept if ρ ≥ ρ0 and then, if
+|ΔJ| < δ, update λ, μ, w, δ.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from tradespace.dynamics import LinearDynamics
+from tradespace.optimize import conic
+from tradespace.optimize.result import Solution, control_cost, rollout
+from tradespace.optimize.safety import SafetyModel
+from tradespace.scenarios import Problem
+
+TERMINAL_UNIT = 1.0  # m: unit of the softened terminal residual in the penalty
+
+
+@dataclass(frozen=True)
+class SCvxParams:
+    """SCvx* hyperparameters; defaults are the paper's appendix table (Oguri's notation)."""
+
+    eps: float = 1e-3
+    rho0: float = 0.0
+    rho1: float = 0.25
+    rho2: float = 0.7
+    alpha1: float = 2.0
+    alpha2: float = 2.0
+    beta: float = 1.5
+    gamma: float = 0.9
+    r_init: float = 0.5
+    r_min: float = 1e-6
+    r_max: float = 10.0
+    w_init: float = 10.0
+    w_max: float = 1e9
+    max_iter: int = 50
+
+
+class _Subproblem:
+    """Static conic blocks of one problem plus the per-iteration rows of SCvx*."""
+
+    def __init__(self, problem: Problem, lin: LinearDynamics, model: SafetyModel, s_x: np.ndarray, s_u: float):
+        self.problem, self.lin, self.model = problem, lin, model
+        self.n = problem.n_steps
+        self.K = len(model.steps)
+        self.layout = conic.Layout(self.n, n_extra=6 + self.K)
+        self.xi_cols = self.layout.extra0 + np.arange(6)
+        self.zeta_cols = self.layout.extra0 + 6 + np.arange(self.K)
+        self.s_x, self.s_u = s_x, s_u
+        self.scale = self.layout.scale(s_x, s_u)
+        self.zero = conic.Block.stack([
+            conic.dynamics_block(lin, self.layout, problem.x0),
+            conic.terminal_block(lin, self.layout, problem.xf, self.xi_cols, np.full(6, TERMINAL_UNIT)),
+        ])
+        self.static_nonneg = conic.Block.stack([
+            conic.control_bound_block(self.layout, problem.u_max),
+            conic.Block(np.arange(self.K), self.zeta_cols, -np.ones(self.K), np.zeros(self.K)),  # ζ ≥ 0
+        ])
+        self.soc = conic.epigraph_block(self.layout)
+        # Trust-region rows are ±I on (x, u): fixed sparsity, right-hand side changes.
+        nxu = 9 * self.n
+        self.tr_cols = np.concatenate([self.layout.x_index().ravel(), self.layout.u_index().ravel()])
+        self.tr_scale = np.concatenate([np.tile(s_x, self.n), np.full(3 * self.n, s_u)])
+        self.tr_rows = np.arange(2 * nxu)
+        self.tr_vals = np.concatenate([np.ones(nxu), -np.ones(nxu)])
+        steps = model.steps
+        # x⁺_k = x_k + Γ_k u_k for the constrained steps: columns of x_k and u_k.
+        self.safety_cols = np.concatenate([self.layout.x_index()[steps], self.layout.u_index()[steps]], axis=1)
+        self.cim_steps = lin.cim[steps]
+
+    def solve(self, x_ref, u_ref, h_ref, grad, lam, mu, w, r) -> conic.ConicSolution:
+        steps = self.model.steps
+        xplus_ref = x_ref[steps] + np.einsum("kij,kj->ki", self.cim_steps, u_ref[steps])
+        # ∇ᵀx_k + (∇ᵀΓ_k) u_k − ζ_k ≤ ∇ᵀx̄⁺_k − h̄_k
+        coef = np.concatenate([grad, np.einsum("ki,kij->kj", grad, self.cim_steps)], axis=1)  # (K, 9)
+        rows = np.repeat(np.arange(self.K), 9)
+        safety = conic.Block(
+            np.concatenate([rows, np.arange(self.K)]),
+            np.concatenate([self.safety_cols.ravel(), self.zeta_cols]),
+            np.concatenate([coef.ravel(), -np.ones(self.K)]),
+            np.einsum("ki,ki->k", grad, xplus_ref) - h_ref,
+        )
+        ref = np.concatenate([x_ref.ravel(), u_ref.ravel()])
+        tr = conic.Block(self.tr_rows, np.concatenate([self.tr_cols, self.tr_cols]), self.tr_vals,
+                         np.concatenate([ref + r * self.tr_scale, -ref + r * self.tr_scale]))
+        nonneg = conic.Block.stack([self.static_nonneg, safety, tr])
+        q = np.zeros(self.layout.size)
+        q[self.layout.t_index()] = 1.0
+        q[self.xi_cols] = lam
+        q[self.zeta_cols] = mu
+        P = np.zeros(self.layout.size)
+        P[self.xi_cols] = w
+        P[self.zeta_cols] = w
+        return conic.solve(self.layout.size, q, self.zero, nonneg, self.soc, self.n, P_diag=P, scale=self.scale)
+
+    def terminal_residual(self, x, u) -> np.ndarray:
+        """g(z) = (x_N + Γ_N u_N − x_f)/TERMINAL_UNIT, dimensionless (6,)."""
+        return (x[-1] + self.lin.cim[-1] @ u[-1] - self.problem.xf) / TERMINAL_UNIT
+
+
+def _penalized_cost(cost, g, h, lam, mu, w) -> float:
+    hp = np.maximum(h, 0.0)
+    return float(cost + lam @ g + 0.5 * w * g @ g + mu @ hp + 0.5 * w * hp @ hp)
+
+
+def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxParams(),
+              lin: LinearDynamics | None = None, model: SafetyModel | None = None,
+              log: Callable[[str], None] | None = None) -> Solution:
+    """Refine ``initial`` (any trajectory: a CVX solution, an ART rollout) into a passively safe one.
+
+    Never raises for a numerical or solver failure; the result's status says why it stopped:
+    "converged", "iteration_limit", "solver_failure" or "numerical". ``log`` receives one line
+    per iteration (J, L, ΔJ, ΔL, ρ, r, χ, w) when given.
+    """
+    t_start = time.perf_counter()
+    lin = problem.dynamics() if lin is None else lin
+    model = SafetyModel.build(problem, lin) if model is None else model
+    x_ref = np.array(initial.states, dtype=float)
+    u_ref = np.array(initial.controls, dtype=float)
+    s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
+    s_u = max(float(np.max(np.abs(u_ref))), 1e-3)
+    sub = _Subproblem(problem, lin, model, s_x, s_u)
+    t_model = 0.0
+    t_solver = 0.0
+    t_setup = time.perf_counter() - t_start
+
+    lam = np.zeros(6)
+    mu = np.zeros(sub.K)
+    w, r, delta = params.w_init, params.r_init, np.inf
+    t0 = time.perf_counter()
+    ev = model.evaluate(x_ref, u_ref)
+    h_ref, grad = model.linearize(x_ref, u_ref)
+    t_model += time.perf_counter() - t0
+    g_ref = sub.terminal_residual(x_ref, u_ref)
+    cost_ref = control_cost(u_ref)
+    J_ref = _penalized_cost(cost_ref, g_ref, ev.worst, lam, mu, w)
+    cost_history, chi_history = [cost_ref], [float(np.linalg.norm(np.concatenate([g_ref, np.maximum(ev.worst, 0)])))]
+    status, converged, it = "iteration_limit", False, 0
+    for it in range(1, params.max_iter + 1):
+        res = sub.solve(x_ref, u_ref, h_ref, grad, lam, mu, w, r)
+        t_solver += res.solve_time_s
+        if not res.status.startswith("optimal"):
+            status = "solver_failure"
+            it -= 1
+            break
+        x_new, u_new, _, _ = sub.layout.split(res.z)
+        t0 = time.perf_counter()
+        ev_new = model.evaluate(x_new, u_new)
+        t_model += time.perf_counter() - t0
+        g_new = sub.terminal_residual(x_new, u_new)
+        cost_new = control_cost(u_new)
+        J_new = _penalized_cost(cost_new, g_new, ev_new.worst, lam, mu, w)
+        L = res.objective
+        dJ, dL = J_ref - J_new, J_ref - L
+        if not np.isfinite(J_new) or not np.isfinite(L):
+            status = "numerical"
+            break
+        rho = 1.0 if abs(dL) < 1e-12 else dJ / dL
+        chi = float(np.linalg.norm(np.concatenate([g_new, np.maximum(ev_new.worst, 0.0)])))
+        if log is not None:
+            log(f"it {it:2d} J {J_new:10.5f} L {L:10.5f} dJ {dJ:+.3e} dL {dL:+.3e} rho {rho:+.3f} "
+                f"r {r:.2e} chi {chi:.3e} w {w:.1e} cost {cost_new:.4f} c1 {ev_new.c1} "
+                f"viol {np.flatnonzero(ev_new.worst > 0).tolist()}")
+        if abs(dJ) <= params.eps and chi <= params.eps:
+            x_ref, u_ref, ev = x_new, u_new, ev_new
+            cost_history.append(cost_new)
+            chi_history.append(chi)
+            status, converged = "converged", True
+            break
+        if rho < params.rho1:
+            r = max(r / params.alpha1, params.r_min)
+        elif rho >= params.rho2:
+            r = min(params.alpha2 * r, params.r_max)
+        if rho >= params.rho0:
+            x_ref, u_ref, ev, g_ref = x_new, u_new, ev_new, g_new
+            if abs(dJ) < delta:
+                lam = lam + w * g_new
+                mu = np.maximum(0.0, mu + w * ev_new.worst)
+                w = min(params.beta * w, params.w_max)
+                delta = abs(dJ) if np.isinf(delta) else params.gamma * delta
+            t0 = time.perf_counter()
+            h_ref, grad = model.linearize(x_ref, u_ref)
+            t_model += time.perf_counter() - t0
+            J_ref = _penalized_cost(control_cost(u_ref), g_ref, ev.worst, lam, mu, w)
+        cost_history.append(control_cost(u_ref))
+        chi_history.append(float(np.linalg.norm(np.concatenate([g_ref, np.maximum(ev.worst, 0.0)]))))
+        if r <= params.r_min and rho < params.rho1:
+            status = "numerical"  # trust region collapsed: the linearization cannot make progress
+            break
+    # The returned trajectory is re-propagated from the controls so it satisfies the dynamics exactly.
+    x_out = rollout(lin, problem.x0, u_ref)
+    elapsed = time.perf_counter() - t_start
+    return Solution(
+        method="scp", status=status, states=x_out, controls=u_ref.copy(), cost=control_cost(u_ref),
+        runtime_s=elapsed, violations=int(model.evaluate(x_out, u_ref).c1), converged=converged, iterations=it,
+        cost_history=cost_history, violation_history=chi_history,
+        runtime_split={"setup": t_setup, "solver": t_solver, "model": t_model,
+                       "other": elapsed - t_setup - t_solver - t_model},
+    )

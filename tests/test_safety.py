@@ -1,0 +1,316 @@
+"""Chance-constrained passive safety: model, surrogate, gradient, uncertainty model, Monte Carlo."""
+
+import numpy as np
+import pytest
+
+from tradespace import scenarios
+from tradespace.dynamics import rtn_matrix, stm
+from tradespace.optimize.safety import (
+    SafetyModel, execution_covariance, monte_carlo, navigation_covariance, navigation_std, risk_quantile,
+)
+from tradespace.orbits import propagate_mean
+from tradespace.scenarios import Uncertainty
+
+
+@pytest.fixture(scope="module")
+def leo():
+    problem = scenarios.sample("leo", 0, 0, n_steps=30)
+    lin = problem.dynamics()
+    return problem, lin, SafetyModel.build(problem, lin)
+
+
+@pytest.fixture(scope="module")
+def elliptic():
+    problem = scenarios.sample("elliptic", 0, 3)
+    lin = problem.dynamics()
+    return problem, lin, SafetyModel.build(problem, lin)
+
+
+def _hand_trajectory(n, scale=1.0):
+    """A family of drifting e/i-separated relative orbits (a·ROE, m) with small controls (m/s)."""
+    k = np.arange(n)
+    base = scale * np.stack([np.zeros(n), 150.0 + 5.0 * k, np.zeros(n), np.full(n, 300.0), np.zeros(n),
+                             np.full(n, 250.0)], axis=1)
+    u = np.zeros((n, 3))
+    u[:, 0] = 0.005
+    u[:, 1] = 0.01 * np.cos(k)
+    return base, u
+
+
+def _scaled_to(model, base, u, target=0.0, iters=70):
+    """States α_k·base_k with α_k (per constrained step, bisection) such that max_i h_{k,i} = target."""
+    K = model.n_constrained
+    lo, hi = np.full(K, 1e-2), np.full(K, 50.0)
+
+    def worst(alpha):
+        a = np.ones(model.n_steps)
+        a[model.steps] = alpha
+        return model.evaluate(a[:, None] * base, u).worst - target
+
+    assert np.all(worst(lo) > 0) and np.all(worst(hi) < 0)
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        pos = worst(mid) > 0
+        lo, hi = np.where(pos, mid, lo), np.where(pos, hi, mid)
+    a = np.ones(model.n_steps)
+    a[model.steps] = hi
+    return a[:, None] * base
+
+
+# ----- structure -------------------------------------------------------------------------------
+
+def test_shapes_and_domains(leo, elliptic):
+    problem, lin, m = leo
+    N, K, ns = problem.n_steps, problem.n_steps, problem.safety.n_s
+    assert np.array_equal(m.steps, np.arange(N))
+    assert m.B.shape == (K, ns, 3, 6) and m.q_pos.shape == (K, ns, 3, 3) and m.phi.shape == (K, ns, 6, 6)
+    assert m.phi_step.shape == (K, ns - 1, 6, 6) and m.radius.shape == (K,)
+    assert m.q == pytest.approx(2.7477813854449926, rel=1e-12)
+    sp = problem.safety
+    assert np.array_equal(m.radius, np.where(lin.t < sp.t_switch, sp.r_ae, sp.r_koz))
+    assert m.radius[0] == sp.r_ae and m.radius[-1] == sp.r_koz
+    # τ_0 = 0: B is the position map of the step, Q is zero; the drift STMs compose
+    np.testing.assert_allclose(m.B[:, 0], lin.psi[:, :3, :], rtol=0, atol=1e-14)
+    assert np.all(m.q_pos[:, 0] == 0.0)
+    np.testing.assert_allclose(m.phi_step @ m.phi[:, :-1], m.phi[:, 1:], atol=1e-10)
+    x, u = _hand_trajectory(N)
+    ev = m.evaluate(x, u)
+    assert ev.h.shape == (K, ns) and ev.worst.shape == (K,) and ev.worst_epoch.shape == (K,)
+    assert ev.violated.shape == (N,) and ev.ctg.shape == (N,)
+    value, grad = m.linearize(x, u)
+    assert value.shape == (K,) and grad.shape == (K, 6)
+    np.testing.assert_array_equal(value, ev.worst)
+
+    problem_e, lin_e, m_e = elliptic
+    Ne = problem_e.n_steps
+    assert problem_e.safety.relax_final and np.array_equal(m_e.steps, np.arange(Ne - 1))
+    assert m_e.B.shape == (Ne - 1, ns, 3, 6)
+    x_in = np.tile([0.0, 100.0, 0, 0, 0, 0], (Ne, 1))  # inside the KOZ everywhere
+    ev_e = m_e.evaluate(x_in, np.zeros((Ne, 3)))
+    assert not ev_e.violated[-1] and ev_e.violated[:-1].all() and ev_e.c1 == Ne - 1
+    np.testing.assert_array_equal(ev_e.ctg, np.r_[np.arange(Ne - 1, 0, -1), 0])
+
+
+def test_process_noise_matches_recursion(leo):
+    """Precomputed Q^pos equals the explicit recursion Σ_{i+1} = Φ_step Σ_i Φ_stepᵀ + q I with Σ_0 = 0."""
+    _, _, m = leo
+    qp = m.q_process
+    for k in (0, 13, m.n_constrained - 1):
+        sig = np.zeros((6, 6))
+        for i in range(m.tau.shape[0]):
+            psi = m.psi_drift[k, i]  # sig is the drifted a·ROE covariance at epoch i
+            np.testing.assert_allclose(m.q_pos[k, i], psi @ sig @ psi.T, rtol=1e-9, atol=1e-16)
+            if i < m.tau.shape[0] - 1:
+                sig = m.phi_step[k, i] @ sig @ m.phi_step[k, i].T + qp * np.eye(6)
+
+
+def test_equivalent_to_paper_form(leo, elliptic):
+    """h = 1 − x⁺ᵀSx⁺ + q sqrt(gᵀΣg), S = (ΨΦ)ᵀP(ΨΦ), g = −2Φ⁻ᵀSx⁺, Σ by the paper's recursion."""
+    rng = np.random.default_rng(7)
+    for problem, lin, m in (leo, elliptic):
+        N = problem.n_steps
+        scale = 2.0 * m.radius.max()
+        x = rng.normal(scale=scale, size=(N, 6))
+        u = rng.normal(scale=0.2, size=(N, 3))
+        h = m.evaluate(x, u).h
+        sigma0 = m.initial_covariance(x, u)
+        xplus = x[m.steps] + np.einsum("kij,kj->ki", lin.cim[m.steps], u[m.steps])
+        a = float(lin.a)
+        tau = problem.safety.drift_times()
+        for k in rng.choice(m.n_constrained, size=3, replace=False):
+            chief_k = lin.chief[k]
+            P6 = np.diag([1.0 / m.radius[k] ** 2] * 3 + [0.0] * 3)
+            sig = sigma0[k].copy()
+            for i in range(tau.shape[0]):
+                phi = stm(chief_k, tau[i], lin.kind, lin.j2)
+                psi = rtn_matrix(propagate_mean(chief_k, tau[i], lin.j2), lin.kind) / a
+                S = (psi @ phi).T @ P6 @ (psi @ phi)
+                g = -2.0 * np.linalg.inv(phi).T @ (S @ xplus[k])
+                h_paper = 1.0 - xplus[k] @ S @ xplus[k] + m.q * np.sqrt(g @ sig @ g)
+                assert h[k, i] == pytest.approx(h_paper, rel=1e-9, abs=1e-9)
+                if i < tau.shape[0] - 1:
+                    step = stm(propagate_mean(chief_k, tau[i], lin.j2), tau[i + 1] - tau[i], lin.kind, lin.j2)
+                    sig = step @ sig @ step.T + m.q_process * np.eye(6)
+
+
+def test_gradient_matches_finite_differences(leo, elliptic):
+    for problem, _, m in (leo, elliptic):
+        sc = 10.0 if problem.scenario == "elliptic" else 1.0
+        x, u = _hand_trajectory(problem.n_steps, sc)
+        x = _scaled_to(m, x, u, target=0.05, iters=40)
+        value, grad = m.linearize(x, u)
+        ev = m.evaluate(x, u)
+        sigma_r = m.position_covariance(m.initial_covariance(x, u))
+        xplus = m.post_maneuver(x, u)
+        kk = np.arange(m.n_constrained)
+        eps = 1e-2  # m
+        fd = np.empty_like(grad)
+        for j in range(6):
+            d = np.zeros(6)
+            d[j] = eps
+            hp = m.surrogate(xplus + d, sigma_r)[kk, ev.worst_epoch]
+            hm = m.surrogate(xplus - d, sigma_r)[kk, ev.worst_epoch]
+            fd[:, j] = (hp - hm) / (2 * eps)
+        rel = np.linalg.norm(fd - grad, axis=1) / np.linalg.norm(grad, axis=1)
+        assert rel.max() <= 1e-6
+        np.testing.assert_allclose(value, 0.05, atol=1e-6)
+        # explicit epochs reproduce the default
+        v2, g2 = m.linearize(x, u, epochs=ev.worst_epoch)
+        np.testing.assert_array_equal(v2, value)
+        np.testing.assert_array_equal(g2, grad)
+
+
+def test_gradient_guard_at_zero_spread(leo):
+    """With zero covariance the sqrt term vanishes; its gradient is dropped, not NaN."""
+    _, _, m = leo
+    xplus = np.tile([0.0, 800.0, 0, 0, 0, 0], (m.n_constrained, 1))
+    zero = np.zeros((m.n_constrained, m.tau.shape[0], 3, 3))
+    h = m.surrogate(xplus, zero)
+    r = np.einsum("kicj,kj->kic", m.B, xplus)
+    np.testing.assert_allclose(h, 1.0 - np.sum(r * r, -1) / m.radius[:, None] ** 2)
+    origin = np.zeros((m.n_steps, 6))
+    value, grad = m.linearize(origin, np.zeros((m.n_steps, 3)))
+    assert np.all(np.isfinite(value)) and np.all(np.isfinite(grad))
+
+
+# ----- classification ---------------------------------------------------------------------------
+
+def test_far_trajectory_is_safe_and_koz_trajectory_is_not():
+    problem = scenarios.sample("leo", 0, 0)
+    m = SafetyModel.build(problem)
+    N = problem.n_steps
+    u = np.zeros((N, 3))
+    far = m.evaluate(np.tile([0.0, 20e3, 0, 0, 0, 0], (N, 1)), u)
+    assert far.c1 == 0 and not far.violated.any() and np.all(far.ctg == 0) and far.worst.max() < -100
+    near = m.evaluate(np.tile([0.0, 100.0, 0, 0, 0, 0], (N, 1)), u)
+    assert near.c1 == N and near.violated.all() and np.all(near.worst > 0.9)
+    np.testing.assert_array_equal(near.ctg, np.arange(N, 0, -1))
+
+
+def test_smaller_risk_only_increases_h(leo):
+    problem, _, m = leo
+    rng = np.random.default_rng(3)
+    x = rng.normal(scale=1500.0, size=(problem.n_steps, 6))
+    u = rng.normal(scale=0.1, size=(problem.n_steps, 3))
+    h1 = m.evaluate(x, u).h
+    strict = m.with_delta(1e-5)
+    assert strict.q > m.q
+    h2 = strict.evaluate(x, u).h
+    assert np.all(h2 >= h1) and np.any(h2 > h1)
+    assert np.all(m.with_delta(0.5).evaluate(x, u).h <= h1)  # q(0.5) = 0: deterministic constraint
+    assert risk_quantile(0.5) == 0.0
+    with pytest.raises(ValueError):
+        risk_quantile(0.0)
+
+
+# ----- uncertainty model -----------------------------------------------------------------------
+
+def test_navigation_interpolation_hand_values():
+    unc = Uncertainty()
+    np.testing.assert_allclose(navigation_std(500.0, unc), [0.05, 2.0, 1.0, 1.0, 1.0, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(navigation_std(20e3, unc), [0.8, 80.0, 0.8, 0.4, 0.4, 0.8], rtol=1e-12)
+    # ρ = 5 km: s = (4/9) s1 + (5/9) s2
+    np.testing.assert_allclose(navigation_std(5e3, unc), [11 / 30, 20.0, 50.8 / 9, 5.6, 5.6, 50.8 / 9], rtol=1e-12)
+    # the ends of the linear part are continuous
+    np.testing.assert_allclose(navigation_std(1e3, unc), 1e3 * np.array(unc.s2), rtol=1e-12)
+    np.testing.assert_allclose(navigation_std(1e4, unc), 1e4 * np.array(unc.s1), rtol=1e-12)
+    cov = navigation_covariance(np.array([500.0, 5e3]), unc)
+    assert cov.shape == (2, 6, 6)
+    np.testing.assert_allclose(np.diagonal(cov, axis1=-2, axis2=-1), navigation_std(np.array([500.0, 5e3]), unc) ** 2)
+    assert np.count_nonzero(cov - np.diagonal(cov, axis1=-2, axis2=-1)[..., None] * np.eye(6)) == 0
+
+
+def test_navigation_uses_pre_maneuver_range(leo):
+    problem, lin, m = leo
+    N = problem.n_steps
+    x = np.tile([0.0, 5e3, 0, 0, 0, 0], (N, 1))
+    u = np.zeros((N, 3))
+    u[:, 1] = 2.0  # big along-track burns: x⁺ differs a lot from x
+    cov = m.initial_covariance(x, u)
+    rho = np.linalg.norm(np.einsum("kij,kj->ki", lin.psi[:, :3], x), axis=1)
+    exe = execution_covariance(u, problem.uncertainty)
+    expect = navigation_covariance(rho, problem.uncertainty) + lin.cim @ exe @ np.swapaxes(lin.cim, -1, -2)
+    np.testing.assert_allclose(cov, expect, rtol=1e-12)
+
+
+def test_gates_covariance():
+    unc = Uncertainty()
+    u = np.array([0.3, -0.4, 1.2])  # |u| = 1.3 m/s
+    a_m = unc.sigma_m1**2 + unc.sigma_m2**2 * 1.69
+    b_p = unc.sigma_p1**2 + unc.sigma_p2**2 * 1.69
+    w = 1.69 / (1.69 + unc.sigma_m1**2)  # blend towards isotropic, ≈ 1 for a real burn
+    iso = (a_m + 2 * b_p) / 3
+    cov = execution_covariance(u, unc)
+    np.testing.assert_allclose(cov, cov.T, rtol=0, atol=0)
+    assert np.trace(cov) == pytest.approx(a_m + 2 * b_p, rel=1e-12)
+    uh = u / 1.3
+    assert uh @ cov @ uh == pytest.approx(w * a_m + (1 - w) * iso, rel=1e-12)
+    assert uh @ cov @ uh == pytest.approx(a_m, rel=1e-5)  # Gates, to 1e-5, for a 1.3 m/s burn
+    perp = np.cross(uh, [1.0, 0, 0])
+    perp /= np.linalg.norm(perp)
+    assert perp @ cov @ perp == pytest.approx(w * b_p + (1 - w) * iso, rel=1e-12)
+    np.testing.assert_allclose(cov @ uh, (uh @ cov @ uh) * uh, rtol=1e-12)  # û is an eigenvector
+    # zero burns: isotropic with the same trace
+    a0, b0 = unc.sigma_m1**2, unc.sigma_p1**2
+    np.testing.assert_allclose(execution_covariance(np.zeros(3), unc), (a0 + 2 * b0) / 3 * np.eye(3), rtol=1e-12)
+    batch = execution_covariance(np.stack([u, np.zeros(3)]), unc)
+    assert batch.shape == (2, 3, 3)
+    np.testing.assert_allclose(batch[0], cov)
+
+
+def test_gates_covariance_is_continuous_at_zero_burn():
+    """Tiny burns in opposite or orthogonal directions give nearly the same covariance (the raw
+    Gates model would flip a 20:1 anisotropy with the direction of a 1e-7 m/s solver residue)."""
+    unc = Uncertainty()
+    dirs = np.eye(3)
+    for mag in (1e-7, 1e-5):
+        covs = execution_covariance(mag * dirs, unc)
+        spread = np.max(np.abs(covs - covs[0]))
+        assert spread < 1e-3 * np.max(np.abs(covs)) * (mag / 1e-5) ** 2 + 1e-18
+    # and it is Gates for burns well above the 2 mm/s magnitude noise
+    big = execution_covariance(np.array([0.05, 0, 0]), unc)
+    a_m = unc.sigma_m1**2 + unc.sigma_m2**2 * 0.05**2
+    assert big[0, 0] == pytest.approx(a_m, rel=3e-3)
+
+
+# ----- Monte Carlo -----------------------------------------------------------------------------
+
+def test_monte_carlo_at_the_limit_stays_below_delta(leo):
+    """Every step scaled so that max_i h = 0: the empirical rate at each (k, i) is ≤ Δ + 3 SE."""
+    problem, _, m = leo
+    x, u = _hand_trajectory(problem.n_steps)
+    x = _scaled_to(m, x, u, target=0.0)
+    ev = m.evaluate(x, u)
+    np.testing.assert_allclose(ev.worst, 0.0, atol=1e-9)
+    res = monte_carlo(m, x, u, 20000, np.random.default_rng(2024))
+    assert res.per_epoch.shape == (m.n_constrained, m.tau.shape[0]) and res.per_step.shape == (m.n_constrained,)
+    assert res.n_samples == 20000 and res.stderr_delta == pytest.approx(np.sqrt(0.003 * 0.997 / 20000))
+    assert res.max_per_epoch <= m.delta + 3 * res.stderr_delta
+    at_worst = res.per_epoch[np.arange(m.n_constrained), ev.worst_epoch]
+    assert res.max_per_epoch == pytest.approx(res.per_epoch.max())
+    # not vacuous: at the limit the surrogate is close to tight where the sphere looks flat
+    assert at_worst.mean() > m.delta / 4
+    # the any-epoch rate is at least the per-epoch rate
+    assert np.all(res.per_step >= res.per_epoch.max(axis=1))
+
+
+def test_monte_carlo_positive_h_is_unsafe(leo):
+    problem, _, m = leo
+    x, u = _hand_trajectory(problem.n_steps)
+    x = _scaled_to(m, x, u, target=0.1)
+    res = monte_carlo(m, x, u, 2000, np.random.default_rng(5), chunk=700)
+    at_worst = res.per_epoch[np.arange(m.n_constrained), m.evaluate(x, u).worst_epoch]
+    assert at_worst.min() > 30 * m.delta and np.median(at_worst) > 0.5  # far above Δ
+    inside = monte_carlo(m, np.tile([0.0, 100.0, 0, 0, 0, 0], (problem.n_steps, 1)), np.zeros((problem.n_steps, 3)),
+                         500, 11)
+    assert inside.per_step.min() == 1.0
+
+
+def test_monte_carlo_is_seeded(leo):
+    problem, _, m = leo
+    x, u = _hand_trajectory(problem.n_steps)
+    a = monte_carlo(m, x, u, 300, np.random.default_rng(9))
+    b = monte_carlo(m, x, u, 300, np.random.default_rng(9))
+    np.testing.assert_array_equal(a.per_epoch, b.per_epoch)
+    with pytest.raises(ValueError):
+        monte_carlo(m, x, u, 0, 1)
