@@ -43,8 +43,10 @@ def main() -> int:
           f"samples/maneuver={n}")
     print(f"{'idx':>4} {'N':>3} {'conv':>5} {'c1 scp':>6} {'c1 cvx':>6} {'MC scp':>8} {'MC cvx':>8} "
           f"{'any scp':>8} {'dv scp':>8} {'dv cvx':>8} {'t_mc s':>7}")
-    worst_scp, worst_cvx, delta = [], [], None
-    for index in range(args.start, args.start + args.count):
+    worst_scp, worst_cvx, delta, skipped = [], [], None, []
+    index = args.start - 1
+    while len(worst_scp) < args.count and index < args.start + 10 * args.count:
+        index += 1
         problem = scenarios.sample(args.scenario, args.seed, index)
         model = SafetyModel.build(problem)
         delta = model.delta
@@ -63,6 +65,10 @@ def main() -> int:
         ev_cvx = model.evaluate(cvx.states, cvx.controls)
         dv = lambda r: float(np.linalg.norm(r.controls, axis=1).sum())  # noqa: E731
         conv = bool(getattr(scp, "converged", False))
+        if not conv:  # the chance constraint is only claimed for converged solutions
+            skipped.append(index)
+            print(f"{index:4d} {problem.n_steps:3d} {str(conv):>5}   (SCP did not converge: {scp.status}; skipped)")
+            continue
         print(f"{index:4d} {problem.n_steps:3d} {str(conv):>5} {ev_scp.c1:6d} {ev_cvx.c1:6d} "
               f"{mc_scp.max_per_epoch:8.5f} {mc_cvx.max_per_epoch:8.5f} {mc_scp.max_per_step:8.5f} "
               f"{dv(scp):8.3f} {dv(cvx):8.3f} {t_mc:7.2f}")
@@ -72,7 +78,8 @@ def main() -> int:
         print("no instance solved")
         return 1
     err3 = 3.0 * np.sqrt(delta * (1.0 - delta) / n)
-    print(f"summary: max per-epoch violation rate over {len(worst_scp)} instances: SCP {max(worst_scp):.5f}, "
+    print(f"skipped (SCP not converged): {skipped}")
+    print(f"summary: max per-epoch violation rate over {len(worst_scp)} converged instances: SCP {max(worst_scp):.5f}, "
           f"CVX {max(worst_cvx):.5f}; Δ = {delta}; samples/maneuver = {n}; 3σ Monte Carlo error at Δ = {err3:.5f} "
           f"(SCP passes if ≤ {delta + err3:.5f})")
     return 0

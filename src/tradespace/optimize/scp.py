@@ -15,7 +15,10 @@ the trust radius r is in units of "fraction of the guess's range", as the paper 
 terminal residual enters the penalty in metres (divided by TERMINAL_UNIT = 1 m): scaled by the
 state range instead, a 1 % terminal miss on a 300 km approach would cost less than the Δv it saves
 and SCvx* would spend its iterations walking back to the waypoint. With 1 m, ε = 1e-3 means the
-converged trajectory reaches the waypoint within about a millimetre.
+converged trajectory reaches the waypoint within about a millimetre. A guess that misses the
+waypoint by more than TERMINAL_SPAN = 100 m (an extreme case: the ART rollout closes its terminal
+state) uses miss/100 as the unit instead, so the first penalty stays within 10⁴ of the cost; a
+penalty 10⁸ times the cost leaves the interior-point solver without the precision to converge.
 
 Worst-epoch reduction: one multiplier μ_k per maneuver; h_k(z) = max_i h_{k,i}(z) over ALL drift
 epochs is used in J and χ, and only the active epoch i*_k (at the reference) is linearized.
@@ -39,7 +42,8 @@ from tradespace.optimize.result import Solution, control_cost, rollout
 from tradespace.optimize.safety import SafetyModel
 from tradespace.scenarios import Problem
 
-TERMINAL_UNIT = 1.0  # m: unit of the softened terminal residual in the penalty
+TERMINAL_UNIT = 1.0  # m: unit of the softened terminal residual in the penalty ...
+TERMINAL_SPAN = 100.0  # ... unless the guess misses the waypoint by more than 100 units (see above)
 
 
 @dataclass(frozen=True)
@@ -65,18 +69,19 @@ class SCvxParams:
 class _Subproblem:
     """Static conic blocks of one problem plus the per-iteration rows of SCvx*."""
 
-    def __init__(self, problem: Problem, lin: LinearDynamics, model: SafetyModel, s_x: np.ndarray, s_u: float):
+    def __init__(self, problem: Problem, lin: LinearDynamics, model: SafetyModel, s_x: np.ndarray, s_u: float,
+                 terminal_unit: float):
         self.problem, self.lin, self.model = problem, lin, model
         self.n = problem.n_steps
         self.K = len(model.steps)
         self.layout = conic.Layout(self.n, n_extra=6 + self.K)
         self.xi_cols = self.layout.extra0 + np.arange(6)
         self.zeta_cols = self.layout.extra0 + 6 + np.arange(self.K)
-        self.s_x, self.s_u = s_x, s_u
+        self.s_x, self.s_u, self.terminal_unit = s_x, s_u, terminal_unit
         self.scale = self.layout.scale(s_x, s_u)
         self.zero = conic.Block.stack([
             conic.dynamics_block(lin, self.layout, problem.x0),
-            conic.terminal_block(lin, self.layout, problem.xf, self.xi_cols, np.full(6, TERMINAL_UNIT)),
+            conic.terminal_block(lin, self.layout, problem.xf, self.xi_cols, np.full(6, terminal_unit)),
         ])
         self.static_nonneg = conic.Block.stack([
             conic.control_bound_block(self.layout, problem.u_max),
@@ -117,11 +122,16 @@ class _Subproblem:
         P = np.zeros(self.layout.size)
         P[self.xi_cols] = w
         P[self.zeta_cols] = w
-        return conic.solve(self.layout.size, q, self.zero, nonneg, self.soc, self.n, P_diag=P, scale=self.scale)
+        # The terminal slack is as large as the reference's terminal miss (up to 10⁴ in 1 m units for a
+        # guess that ignores the waypoint): scale its columns by that, so the solver sees O(1).
+        g_ref = self.terminal_residual(x_ref, u_ref)
+        scale = self.scale.copy()
+        scale[self.xi_cols] = max(1.0, float(np.max(np.abs(g_ref))))
+        return conic.solve(self.layout.size, q, self.zero, nonneg, self.soc, self.n, P_diag=P, scale=scale)
 
     def terminal_residual(self, x, u) -> np.ndarray:
-        """g(z) = (x_N + Γ_N u_N − x_f)/TERMINAL_UNIT, dimensionless (6,)."""
-        return (x[-1] + self.lin.cim[-1] @ u[-1] - self.problem.xf) / TERMINAL_UNIT
+        """g(z) = (x_N + Γ_N u_N − x_f)/terminal_unit, dimensionless (6,)."""
+        return (x[-1] + self.lin.cim[-1] @ u[-1] - self.problem.xf) / self.terminal_unit
 
 
 def _penalized_cost(cost, g, h, lam, mu, w) -> float:
@@ -143,9 +153,16 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     model = SafetyModel.build(problem, lin) if model is None else model
     x_ref = np.array(initial.states, dtype=float)
     u_ref = np.array(initial.controls, dtype=float)
+    if x_ref.shape != (problem.n_steps, 6) or u_ref.shape != (problem.n_steps, 3):
+        raise ValueError(f"initial guess must have states ({problem.n_steps}, 6) and controls "
+                         f"({problem.n_steps}, 3), got {x_ref.shape} and {u_ref.shape}")
+    if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
+        return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
+                        runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
     s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
-    s_u = max(float(np.max(np.abs(u_ref))), 1e-3)
-    sub = _Subproblem(problem, lin, model, s_x, s_u)
+    s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
+    miss = float(np.max(np.abs(x_ref[-1] + lin.cim[-1] @ u_ref[-1] - problem.xf)))
+    sub = _Subproblem(problem, lin, model, s_x, s_u, max(TERMINAL_UNIT, miss / TERMINAL_SPAN))
     t_model = 0.0
     t_solver = 0.0
     t_setup = time.perf_counter() - t_start

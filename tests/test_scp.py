@@ -1,0 +1,104 @@
+"""SCvx* on known cases, its failure modes, and the chance constraint of its solutions by Monte Carlo."""
+
+import numpy as np
+import pytest
+
+from tradespace import scenarios
+from tradespace.optimize import Solution, solve_cvx, solve_scp
+from tradespace.optimize.result import control_cost, rollout
+from tradespace.optimize.safety import SafetyModel, monte_carlo
+
+
+def _solve(scenario, index, seed=0):
+    p = scenarios.sample(scenario, seed=seed, index=index)
+    lin = p.dynamics()
+    model = SafetyModel.build(p, lin)
+    cvx = solve_cvx(p, lin)
+    return p, lin, model, cvx, solve_scp(p, initial=cvx, lin=lin, model=model)
+
+
+@pytest.fixture(scope="module")
+def leo_case():
+    return _solve("leo", 0)  # CVX violates 12 maneuvers; SCvx* converges
+
+
+@pytest.fixture(scope="module")
+def elliptic_case():
+    return _solve("elliptic", 4)
+
+
+@pytest.mark.parametrize("case", ["leo_case", "elliptic_case"])
+def test_converged_solution_is_safe_feasible_and_costs_more_than_the_relaxation(case, request):
+    p, lin, model, cvx, scp = request.getfixturevalue(case)
+    assert model.evaluate(cvx.states, cvx.controls).c1 > 0, "test case must start unsafe"
+    assert scp.converged and scp.status == "converged"
+    assert scp.violations == 0 and model.evaluate(scp.states, scp.controls).worst.max() <= 1e-3
+    np.testing.assert_allclose(scp.states, rollout(lin, p.x0, scp.controls), atol=1e-9)
+    assert np.abs(scp.states[-1] + lin.cim[-1] @ scp.controls[-1] - p.xf).max() < 1e-2  # m
+    assert np.linalg.norm(scp.controls, axis=1).max() <= p.u_max + 1e-6
+    assert scp.cost >= cvx.cost - 1e-6  # the relaxation is a lower bound
+    assert scp.cost == pytest.approx(control_cost(scp.controls))
+    assert len(scp.cost_history) == len(scp.violation_history) >= 2
+    assert scp.violation_history[-1] <= 1e-3
+    split = scp.runtime_split
+    assert set(split) == {"setup", "solver", "model", "other"}
+    assert sum(split.values()) == pytest.approx(scp.runtime_s, rel=1e-6)
+
+
+def test_safe_initial_guess_converges_at_once_to_itself():
+    p = scenarios.sample("leo", seed=0, index=2)  # its CVX solution happens to be safe (c1 = 0)
+    cvx = solve_cvx(p)
+    assert SafetyModel.build(p).evaluate(cvx.states, cvx.controls).c1 == 0
+    scp = solve_scp(p, initial=cvx)
+    assert scp.converged and scp.iterations <= 2
+    assert scp.cost == pytest.approx(cvx.cost, abs=2e-3)
+
+
+def test_any_initial_guess_is_accepted_even_one_that_misses_the_waypoint():
+    p = scenarios.sample("leo", seed=0, index=1)
+    lin = p.dynamics()
+    u = np.zeros((p.n_steps, 3))
+    guess = Solution("guess", "given", rollout(lin, p.x0, u), u, 0.0, 0.0)
+    scp = solve_scp(p, initial=guess, lin=lin)
+    assert scp.converged, scp.status
+    assert np.abs(scp.states[-1] + lin.cim[-1] @ scp.controls[-1] - p.xf).max() < 1e-2
+    assert scp.violations == 0
+
+
+def test_failures_are_results_not_exceptions():
+    p = scenarios.sample("leo", seed=0, index=1)
+    cvx = solve_cvx(p)
+    nan_guess = Solution("guess", "given", cvx.states * np.nan, cvx.controls, 0.0, 0.0)
+    assert solve_scp(p, initial=nan_guess).status == "numerical"
+    # controls far above a tightened bound: the first trust region cannot reach ‖u‖ ≤ u_max
+    d = p.to_dict()
+    d["u_max"] = 1e-3
+    tight = scenarios.Problem.from_dict(d)
+    res = solve_scp(tight, initial=cvx)
+    assert res.status == "solver_failure" and not res.converged
+    with pytest.raises(ValueError, match="initial guess"):
+        solve_scp(p, initial=Solution("guess", "given", cvx.states[:-1], cvx.controls[:-1], 0.0, 0.0))
+
+
+def test_deterministic(leo_case):
+    p, lin, model, cvx, scp = leo_case
+    again = solve_scp(p, initial=cvx, lin=lin, model=model)
+    np.testing.assert_array_equal(again.controls, scp.controls)
+    assert again.iterations == scp.iterations
+
+
+@pytest.mark.parametrize("case", ["leo_case", "elliptic_case"])
+def test_chance_constraint_holds_by_monte_carlo(case, request):
+    """Empirical per-(maneuver, epoch) entry rate ≤ Δ up to Monte Carlo error for SCvx*; CVX far worse.
+
+    4,000 samples per maneuver (σ ≈ 8.6e-4 at Δ = 0.003); the bound is Δ + 4σ because the maximum
+    is taken over ~1,500 (maneuver, epoch) estimates. The full-size run is benchmarks/monte_carlo_safety.py.
+    """
+    p, lin, model, cvx, scp = request.getfixturevalue(case)
+    rng = np.random.default_rng(0)
+    n = 4000
+    mc_scp = monte_carlo(model, scp.states, scp.controls, n, rng)
+    mc_cvx = monte_carlo(model, cvx.states, cvx.controls, n, rng)
+    sigma = np.sqrt(model.delta * (1 - model.delta) / n)
+    assert mc_scp.max_per_epoch <= model.delta + 4 * sigma
+    assert mc_cvx.max_per_epoch > 0.2
