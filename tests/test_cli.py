@@ -59,3 +59,33 @@ def test_readme_test_command_is_what_ci_runs():
     ci = (ROOT / ".ci" / "run").read_text()
     cmd = re.search(r'TEST_CMD="(.+)"', ci).group(1)
     assert cmd in (ROOT / "README.md").read_text()
+
+
+def test_solve_json_fields(capsys):
+    assert main(["solve", "--scenario", "leo", "--index", "2", "--method", "scp", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("scenario", "method", "status", "converged", "cost", "iterations", "runtime_s", "violations",
+                "states", "controls"):
+        assert key in out
+    assert out["method"] == "scp" and out["converged"] is True and out["violations"] == 0
+    assert len(out["states"]) == out["n_steps"] and len(out["controls"][0]) == 3
+
+
+def test_solve_summary_is_readable(capsys):
+    assert main(["solve", "--scenario", "elliptic", "--index", "0", "--method", "cvx", "--steps", "35"]) == 0
+    text = capsys.readouterr().out
+    assert "N = 35" in text and "m/s" in text and "violations c1 =" in text
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["solve", "--scenario", "geo", "--method", "cvx"], "invalid choice"),
+    (["solve", "--scenario", "leo", "--method", "art"], "invalid choice"),
+    (["solve", "--scenario", "leo", "--method", "cvx", "--seed", "-3"], "--seed"),
+    (["solve", "--scenario", "leo", "--method", "cvx", "--steps", "1"], "--steps"),
+    (["solve", "--scenario", "leo", "--method", "cvx", "--index", "x"], "--index"),
+    (["solve", "--scenario", "leo"], "--method"),
+])
+def test_solve_bad_options(args, needle):
+    r = run(*args)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr

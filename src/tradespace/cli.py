@@ -163,6 +163,57 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_dataset_generate(args: argparse.Namespace) -> int:
+    """Generate (or resume) a dataset: CVX and CVX-initialized SCvx* for each sampled instance."""
+    from tradespace import dataset
+
+    if args.workers is not None and args.workers < 1:
+        raise CliError(f"--workers must be >= 1, got {args.workers}")
+    try:
+        report = dataset.generate(args.scenario, args.count, args.out, seed=args.seed, workers=args.workers,
+                                  scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.quiet)
+    except dataset.DatasetError as exc:
+        raise CliError(str(exc)) from None
+    except KeyboardInterrupt:
+        print(f"tradespace: interrupted; finished shards are saved in {args.out}; "
+              "rerun the same command to resume", file=sys.stderr)
+        return 130
+    for note in report.notes:
+        print(f"note: {note}", file=sys.stderr)
+    failed = ", ".join(f"{k}: {v}" for k, v in sorted(report.failed.items())) or "none"
+    print(f"{report.out}: {report.done_shards}/{report.total_shards} shards, {report.kept} instances kept "
+          f"(SCP converged); not kept by status: {failed}; {report.elapsed_s:.1f} s")
+    return 0
+
+
+def cmd_dataset_info(args: argparse.Namespace) -> int:
+    """Summarize a dataset: counts, failures by status, horizons, c_1 histogram, costs."""
+    from tradespace import dataset
+
+    try:
+        summary = dataset.info(args.dir)
+    except dataset.DatasetError as exc:
+        raise CliError(str(exc)) from None
+    if args.json:
+        json.dump(summary, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(f"{summary['directory']}: scenario {summary['scenario']}, seed {summary['seed']}, "
+          f"{summary['instances']} instances kept of {summary['attempted']} attempted "
+          f"({summary['requested']} requested, {summary['shards']} shards)")
+    print(f"  not kept by status: {summary['failed'] or 'none'}")
+    print(f"  splits: {summary['splits']}")
+    print(f"  horizon N: {summary['n_steps']}")
+    print(f"  CVX c1 histogram: {summary['cvx_c1']}")
+    for key, label in [("cvx_cost_mps", "CVX cost"), ("scp_cost_mps", "SCP cost"),
+                       ("scp_minus_cvx_cost_mps", "SCP − CVX"), ("scp_iterations", "SCP iterations")]:
+        st = summary[key]
+        if st:
+            print(f"  {label:15s} mean {st['mean']:.4g}  median {st['median']:.4g}  min {st['min']:.4g}  "
+                  f"max {st['max']:.4g}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="tradespace", description=(
         "Rendezvous tradespace exploration: passively safe trajectories, Δv against flight time. "
@@ -196,6 +247,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="cvx: convex relaxation without safety; scp: SCvx* from the CVX solution")
     p.add_argument("--json", action="store_true", help="full result as JSON (states m, controls m/s)")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("dataset", help="generate and inspect training datasets")
+    dsub = p.add_subparsers(dest="dataset_command", metavar="ACTION", parser_class=_Parser, required=True)
+    g = dsub.add_parser("generate", help="solve N instances (CVX + SCP), sharded and resumable",
+                        description=cmd_dataset_generate.__doc__)
+    g.add_argument("--scenario", choices=["leo", "elliptic"], required=True)
+    g.add_argument("--count", type=positive(int, "--count"), required=True, help="number of instances (ids 0..N-1)")
+    g.add_argument("--out", required=True, help="dataset directory (created; rerun to resume)")
+    g.add_argument("--seed", type=non_negative_int("--seed"), default=0, help="sampler seed (default 0)")
+    ex = g.add_mutually_exclusive_group()
+    ex.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    ex.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster instead")
+    g.add_argument("--shard-size", type=positive(int, "--shard-size"), default=100,
+                   help="instances per shard file (default 100)")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.set_defaults(func=cmd_dataset_generate)
+    i = dsub.add_parser("info", help="summary of a dataset", description=cmd_dataset_info.__doc__)
+    i.add_argument("dir", help="dataset directory")
+    i.add_argument("--json", action="store_true", help="machine-readable summary")
+    i.set_defaults(func=cmd_dataset_info)
     return parser
 
 

@@ -1,0 +1,247 @@
+"""Dataset generation: CVX + CVX-initialized SCvx* per sampled instance, sharded, parallel, resumable.
+
+Work is split into shards of consecutive instance indices. A worker solves one shard and returns
+its data; only the coordinating process writes files (atomically, then the manifest), so a killed
+run leaves finished shards and an accurate manifest, and rerunning the same command solves exactly
+the missing shards: no instance is lost or duplicated. Workers are local processes by default
+(all cores) or the workers of a Dask distributed cluster (``scheduler="tcp://HOST:PORT"``); both
+run the same :func:`solve_shard`, and the result depends only on (scenario, seed, index).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+
+from tradespace import scenarios
+from tradespace.dataset.store import (
+    MANIFEST_FORMAT,
+    VERSION,
+    DatasetError,
+    InstanceRecord,
+    MethodRecord,
+    ShardData,
+    check_shard,
+    read_manifest,
+    sha256,
+    shard_name,
+    write_manifest,
+    write_shard,
+)
+
+DEFAULT_SHARD_SIZE = 100
+
+
+@dataclass(frozen=True)
+class ShardSpec:
+    scenario: str
+    seed: int
+    shard_id: int
+    start: int
+    stop: int
+
+
+def _method_record(sol, violated: np.ndarray) -> MethodRecord:
+    return MethodRecord(states=np.asarray(sol.states), controls=np.asarray(sol.controls), violated=violated,
+                        cost=float(sol.cost), c1=int(violated.sum()), iterations=int(sol.iterations),
+                        converged=bool(sol.converged), status=str(sol.status), runtime_s=float(sol.runtime_s))
+
+
+def solve_instance(scenario: str, seed: int, index: int) -> tuple[InstanceRecord | None, str]:
+    """Solve instance ``index``: (record, "converged") if SCP converged, else (None, why not)."""
+    from tradespace.optimize import solve_cvx, solve_scp
+    from tradespace.optimize.safety import SafetyModel
+
+    p = scenarios.sample(scenario, seed=seed, index=index)
+    lin = p.dynamics()
+    model = SafetyModel.build(p, lin)
+    cvx = solve_cvx(p, lin)
+    if not cvx.ok:
+        return None, f"cvx_{cvx.status}"
+    scp = solve_scp(p, initial=cvx, lin=lin, model=model)
+    if not scp.converged:
+        return None, scp.status
+    cvx.converged = True
+    rec = InstanceRecord(
+        index=index, problem_json=p.to_json(), chief=p.chief.as_array(), dt=p.dt, x0=p.x0, xf=p.xf,
+        cvx=_method_record(cvx, model.evaluate(cvx.states, cvx.controls).violated),
+        scp=_method_record(scp, model.evaluate(scp.states, scp.controls).violated),
+    )
+    return rec, "converged"
+
+
+def solve_shard(spec: ShardSpec) -> ShardData:
+    """Solve every instance of a shard (runs in a worker process or on a Dask worker)."""
+    t0 = time.perf_counter()
+    data = ShardData(spec.scenario, spec.seed, spec.shard_id, spec.start, spec.stop)
+    for index in range(spec.start, spec.stop):
+        rec, status = solve_instance(spec.scenario, spec.seed, index)
+        if rec is None:
+            data.failed.append((index, status))
+        else:
+            data.kept.append(rec)
+    data.runtime_s = time.perf_counter() - t0
+    return data
+
+
+# ----- planning and resuming -------------------------------------------------------------------
+
+def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int) -> tuple[dict, list[ShardSpec], list[str]]:
+    """Load or create the manifest; return it, the shards still to do, and messages about repairs.
+
+    A shard recorded in the manifest must exist with the recorded checksum; a shard file not in
+    the manifest (the run was killed between writing it and recording it) is adopted if it checks
+    out. Anything else is an error naming the file: it is never silently reused or overwritten.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    notes: list[str] = []
+    manifest = read_manifest(out)
+    if manifest is None:
+        if any(out.glob("shard-*.h5")):
+            raise DatasetError(f"{out}: has shard files but no manifest.json; refusing to mix datasets")
+        manifest = {"format": MANIFEST_FORMAT, "version": VERSION, "scenario": scenario, "seed": seed,
+                    "count": count, "shard_size": shard_size, "shards": {}}
+    else:
+        want = (scenario, seed, shard_size)
+        have = (manifest["scenario"], manifest["seed"], manifest["shard_size"])
+        if want != have:
+            raise DatasetError(f"{out}: holds a dataset with (scenario, seed, shard size) = {have}, not {want}; "
+                               "use another --out")
+        manifest["count"] = max(int(manifest["count"]), count)
+    specs = []
+    for shard_id, start in enumerate(range(0, count, shard_size)):
+        stop = min(start + shard_size, count)
+        name = shard_name(shard_id)
+        path = out / name
+        entry = manifest["shards"].get(name)
+        if entry is not None:
+            if (entry["start"], entry["stop"]) != (start, stop):
+                raise DatasetError(f"{name}: covers [{entry['start']}, {entry['stop']}) but this run needs "
+                                   f"[{start}, {stop}); a count that is not a multiple of the shard size can "
+                                   "only be extended with a new --out")
+            if not path.exists():
+                raise DatasetError(f"{name}: listed in the manifest but missing")
+            if sha256(path) != entry["sha256"]:
+                raise DatasetError(f"{name}: checksum does not match the manifest (corrupt); delete it to regenerate")
+            continue
+        if path.exists():
+            check_shard(path, scenario, seed, start, stop)
+            notes.append(f"{name}: found complete but unrecorded (previous run stopped); adopted")
+            manifest["shards"][name] = _entry_from_file(path, start, stop)
+            continue
+        specs.append(ShardSpec(scenario, seed, shard_id, start, stop))
+    write_manifest(out, manifest)
+    return manifest, specs, notes
+
+
+def _entry_from_file(path: Path, start: int, stop: int) -> dict:
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        kept = int(f["index"].shape[0])
+        failed: dict[str, int] = {}
+        for s in f["failed/status"].asstr()[:]:
+            failed[s] = failed.get(s, 0) + 1
+    return {"file": path.name, "start": start, "stop": stop, "kept": kept, "failed": failed,
+            "sha256": sha256(path), "runtime_s": None}
+
+
+# ----- executors -------------------------------------------------------------------------------
+
+def _local_results(specs: list[ShardSpec], workers: int) -> Iterator[ShardData]:
+    """Solve shards on a local process pool; yields as they finish. Interrupt-safe."""
+    if workers <= 1:
+        for spec in specs:
+            yield solve_shard(spec)
+        return
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # tiny matrices: one BLAS thread per process
+    ctx = multiprocessing.get_context("spawn")
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
+        futures = [pool.submit(solve_shard, s) for s in specs]
+        for fut in cf.as_completed(futures):
+            yield fut.result()
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _dask_results(specs: list[ShardSpec], scheduler: str) -> Iterator[ShardData]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise DatasetError("--scheduler needs dask distributed: pip install 'tradespace[cluster]'") from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except Exception as exc:  # noqa: BLE001 - an unreachable scheduler is a user error
+        raise DatasetError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
+    futures = []
+    try:
+        futures = [client.submit(solve_shard, s, pure=False) for s in specs]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        client.cancel(futures)
+        client.close()
+
+
+@dataclass
+class GenerateReport:
+    out: Path
+    done_shards: int
+    total_shards: int
+    kept: int
+    failed: dict[str, int]
+    notes: list[str]
+    elapsed_s: float
+
+
+def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers: int | None = None,
+             scheduler: str | None = None, shard_size: int = DEFAULT_SHARD_SIZE, progress: bool = True,
+             on_shard: Callable[[dict], None] | None = None) -> GenerateReport:
+    """Generate (or resume) ``count`` instances of ``scenario`` into ``out``.
+
+    ``workers``: local processes (default: all cores); ``scheduler``: a Dask scheduler address
+    instead. Returns a report; raises DatasetError for an unusable directory and lets
+    KeyboardInterrupt through after the finished shards are safely recorded.
+    """
+    if scenario not in scenarios.SCENARIOS:
+        raise DatasetError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
+    if count < 1 or shard_size < 1:
+        raise DatasetError("count and shard size must be >= 1")
+    out = Path(out)
+    t0 = time.perf_counter()
+    manifest, specs, notes = plan(out, scenario, count, seed, shard_size)
+    total = -(-count // shard_size)
+    done_instances = sum(e["stop"] - e["start"] for e in manifest["shards"].values() if e["stop"] <= count)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=count, initial=done_instances, unit="inst", desc=f"{scenario} dataset", smoothing=0.05)
+    try:
+        results = (_dask_results(specs, scheduler) if scheduler else
+                   _local_results(specs, workers or os.cpu_count() or 1))
+        for data in results:
+            entry = write_shard(out, data)
+            manifest["shards"][entry["file"]] = entry
+            write_manifest(out, manifest)
+            if bar is not None:
+                bar.update(data.stop - data.start)
+            if on_shard is not None:
+                on_shard(entry)
+    finally:
+        if bar is not None:
+            bar.close()
+    kept = sum(e["kept"] for e in manifest["shards"].values())
+    failed: dict[str, int] = {}
+    for e in manifest["shards"].values():
+        for k, v in e["failed"].items():
+            failed[k] = failed.get(k, 0) + v
+    return GenerateReport(out, len(manifest["shards"]), total, kept, failed, notes, time.perf_counter() - t0)

@@ -1,0 +1,180 @@
+"""Dataset generation: resume after interruption or kill, Dask equals local, corrupt/foreign shards
+are reported by name, the split rule, and train-only statistics."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tradespace import dataset
+from tradespace.dataset.reader import SPLIT_FRACTIONS, load, split_of
+from tradespace.dataset.store import DatasetError, read_manifest
+
+COUNT, SHARD = 8, 2
+ARGS = dict(scenario="leo", count=COUNT, seed=11, shard_size=SHARD, progress=False)
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory):
+    out = tmp_path_factory.mktemp("clean")
+    dataset.generate(out=out, workers=1, **ARGS)
+    return out
+
+
+def _same_data(a: Path, b: Path):
+    for method in ("cvx", "scp"):
+        x, y = load(a, method), load(b, method)
+        np.testing.assert_array_equal(x.index, y.index)
+        np.testing.assert_array_equal(x.states, y.states)
+        np.testing.assert_array_equal(x.controls, y.controls)
+        np.testing.assert_array_equal(x.violated, y.violated)
+        np.testing.assert_array_equal(x.cost, y.cost)
+    assert dataset.info(a)["failed"] == dataset.info(b)["failed"]
+
+
+def test_info_accounts_for_every_instance(clean):
+    info = dataset.info(clean)
+    assert info["instances"] + sum(info["failed"].values()) == COUNT
+    ids = info["instance_ids"]
+    assert ids == sorted(set(ids)) and all(0 <= i < COUNT for i in ids)
+    assert sum(info["n_steps"].values()) == info["instances"]
+    json.dumps(info)
+    scp = load(clean, "scp")
+    cvx = load(clean, "cvx")
+    np.testing.assert_array_equal(scp.index, cvx.index)
+    assert np.all(scp.c1 == 0) and np.all(scp.cost >= cvx.cost - 1e-6)
+    assert np.all(scp.mask.sum(1) == scp.n_steps) and np.all(scp.states[~scp.mask] == 0)
+    assert np.array_equal(cvx.c1, cvx.violated.sum(1))
+
+
+def test_interrupted_run_resumes_without_loss_or_duplicates(clean, tmp_path):
+    out = tmp_path / "ds"
+
+    def stop_after_first(entry):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        dataset.generate(out=out, workers=1, on_shard=stop_after_first, **ARGS)
+    assert len(read_manifest(out)["shards"]) == 1
+    report = dataset.generate(out=out, workers=1, **ARGS)
+    assert report.done_shards == report.total_shards == COUNT // SHARD
+    _same_data(out, clean)
+
+
+def test_killed_process_resumes(clean, tmp_path):
+    """SIGKILL in the middle of a run: finished shards survive, the rerun completes the rest."""
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "tradespace.cli", "dataset", "generate", "--scenario", "leo", "--count", str(COUNT),
+           "--seed", "11", "--shard-size", str(SHARD), "--workers", "1", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        m = read_manifest(out) if (out / "manifest.json").exists() else None
+        if m and len(m["shards"]) >= 1:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = len(read_manifest(out)["shards"])
+    assert 1 <= done <= COUNT // SHARD
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    _same_data(out, clean)
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_unrecorded_complete_shard_is_adopted_and_leftover_temp_is_ignored(clean, tmp_path):
+    out = tmp_path / "partial"
+    with pytest.raises(KeyboardInterrupt):
+        dataset.generate(out=out, workers=1, on_shard=lambda e: (_ for _ in ()).throw(KeyboardInterrupt()), **ARGS)
+    # a shard written but not yet recorded when the run died, and a half-written temporary file
+    name = next(n for n in sorted(read_manifest(clean)["shards"]) if n not in read_manifest(out)["shards"])
+    (out / name).write_bytes((clean / name).read_bytes())
+    (out / ".shard-000003.h5.abc.tmp").write_bytes(b"half a shard")
+    report = dataset.generate(out=out, workers=1, **ARGS)
+    assert any("adopted" in n for n in report.notes)
+    _same_data(out, clean)
+
+
+def test_corrupt_and_foreign_shards_are_reported_by_name(clean, tmp_path):
+    out = tmp_path / "corrupt"
+    out.mkdir()
+    for f in clean.iterdir():
+        (out / f.name).write_bytes(f.read_bytes())
+    shard = out / "shard-000001.h5"
+    data = bytearray(shard.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    shard.write_bytes(bytes(data))
+    with pytest.raises(DatasetError, match="shard-000001.h5"):
+        dataset.info(out)
+    with pytest.raises(DatasetError, match="shard-000001.h5"):
+        dataset.generate(out=out, workers=1, **ARGS)
+    # a shard from another dataset dropped into a directory is not silently used
+    other = tmp_path / "other"
+    dataset.generate(out=other, workers=1, **{**ARGS, "seed": 12, "count": 2})
+    foreign = tmp_path / "foreign"
+    with pytest.raises(KeyboardInterrupt):
+        dataset.generate(out=foreign, workers=1, on_shard=lambda e: (_ for _ in ()).throw(KeyboardInterrupt()), **ARGS)
+    (foreign / "shard-000001.h5").write_bytes((other / "shard-000000.h5").read_bytes())
+    with pytest.raises(DatasetError, match="shard-000001.h5.*another dataset"):
+        dataset.generate(out=foreign, workers=1, **ARGS)
+
+
+def test_local_process_pool_equals_serial(clean, tmp_path):
+    out = tmp_path / "pool"
+    dataset.generate(out=out, workers=2, **ARGS)
+    _same_data(out, clean)
+
+
+def test_dask_local_cluster_equals_local_run(clean, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    out = tmp_path / "dask"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        dataset.generate(out=out, scheduler=cl.scheduler_address, **ARGS)
+    _same_data(out, clean)
+
+
+def test_unreachable_scheduler_is_a_clear_error(tmp_path):
+    pytest.importorskip("distributed")
+    with pytest.raises(DatasetError, match="Dask scheduler"):
+        dataset.generate(out=tmp_path / "x", scheduler="tcp://127.0.0.1:9", **ARGS)
+
+
+def test_split_rule_is_deterministic_and_balanced():
+    ids = np.arange(20000)
+    s = split_of(3, ids)
+    np.testing.assert_array_equal(s, split_of(3, ids))
+    for name, frac in zip(("train", "val", "test"), SPLIT_FRACTIONS):
+        assert np.mean(s == name) == pytest.approx(frac, abs=0.01)
+    assert split_of(3, 17) == s[17]  # scalar form, independent of the other ids
+    assert not np.array_equal(s, split_of(4, ids))
+
+
+def test_statistics_use_the_training_split_only(clean):
+    stats = dataset.statistics(clean)
+    xs = []
+    for method in ("cvx", "scp"):
+        tr = load(clean, method, split="train")
+        assert set(split_of(11, tr.index)) == {"train"}
+        xs.append(tr.states[tr.mask])
+    x = np.concatenate(xs)
+    np.testing.assert_allclose(stats["state_mean"], x.mean(0))
+    np.testing.assert_allclose(stats["state_std"], x.std(0))
+
+
+def test_cli_info_json_and_errors(clean):
+    r = subprocess.run([sys.executable, "-m", "tradespace.cli", "dataset", "info", str(clean), "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0
+    out = json.loads(r.stdout)
+    assert isinstance(out["instances"], int) and isinstance(out["instance_ids"], list) and isinstance(out["failed"], dict)
+    for args in (["dataset", "info", "/nonexistent-dir"], ["dataset", "generate", "--scenario", "leo", "--count", "0",
+                                                            "--out", "/tmp/x"]):
+        r = subprocess.run([sys.executable, "-m", "tradespace.cli", *args], capture_output=True, text=True)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
