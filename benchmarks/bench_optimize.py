@@ -72,6 +72,7 @@ def run(scenario: str, count: int, seed: int, cvxpy_count: int) -> dict:
         "scp_status": dict(collections.Counter(r["status"] for r in rows)),
         "scp_iterations_converged": dict(sorted(collections.Counter(r["it"] for r in conv).items())),
         "scp_iterations_median": float(np.median([r["it"] for r in conv])) if conv else None,
+        "scp_iterations_p10_p50_p90": np.percentile([r["it"] for r in conv], [10, 50, 90]).tolist() if conv else None,
         "scp_cost_increase_median_mps": float(np.median([r["scp_cost"] - r["cvx_cost"] for r in conv])) if conv else None,
         "scp_cost_increase_median_rel": float(np.median([r["scp_cost"] / r["cvx_cost"] - 1 for r in conv])) if conv else None,
         "scp_converged_c1_max": int(max(r["scp_c1"] for r in conv)) if conv else None,

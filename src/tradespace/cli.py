@@ -214,6 +214,25 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    """Train an ART model on a dataset directory (seeded; --resume continues after a kill)."""
+    from tradespace.dataset import DatasetError
+    from tradespace.model.train import train
+
+    try:
+        res = train(args.data, args.out, preset_name=args.preset, device=args.device, max_steps=args.max_steps,
+                    resume=args.resume, seed=args.seed, progress=not args.quiet)
+    except (ValueError, DatasetError) as exc:
+        raise CliError(str(exc)) from None
+    except KeyboardInterrupt:
+        print(f"tradespace: interrupted; rerun with --resume to continue from the last checkpoint in {args.out}",
+              file=sys.stderr)
+        return 130
+    print(f"{res.out}: {res.steps} steps, train loss {res.train_loss:.4f}, validation loss {res.val_loss:.4f}, "
+          f"{res.n_params / 1e6:.2f} M parameters, {res.wall_s / 60:.1f} min; loss curves in {res.out / 'loss.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="tradespace", description=(
         "Rendezvous tradespace exploration: passively safe trajectories, Δv against flight time. "
@@ -267,6 +286,18 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("dir", help="dataset directory")
     i.add_argument("--json", action="store_true", help="machine-readable summary")
     i.set_defaults(func=cmd_dataset_info)
+
+    p = sub.add_parser("train", help="train an ART model on a dataset", description=cmd_train.__doc__)
+    p.add_argument("--data", required=True, help="dataset directory (tradespace dataset generate)")
+    p.add_argument("--preset", choices=["cpu", "paper"], default="cpu", help="model and optimizer preset")
+    p.add_argument("--out", required=True, help="checkpoint directory")
+    p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
+    p.add_argument("--max-steps", type=positive(int, "--max-steps"), default=None,
+                   help="optimizer steps (default: the preset's)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--seed", type=non_negative_int("--seed"), default=0)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
     return parser
 
 

@@ -1,0 +1,1 @@
+"""The Autonomous Rendezvous Transformer: tokens, network, training, checkpoints (and rollout)."""

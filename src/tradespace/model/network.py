@@ -1,0 +1,207 @@
+"""The Autonomous Rendezvous Transformer: a causal GPT over per-step token groups.
+
+Each step k contributes the tokens [g_k, x_k, r_k, c_k, (o_k), u_k], each embedded by its own
+linear layer, plus a learned timestep embedding shared by the step's tokens. A causal transformer
+(pre-LayerNorm blocks, ``F.scaled_dot_product_attention``, ReLU MLP as in the paper) reads them.
+Two linear heads: the control head at the token just before u_k predicts u_k; the state head at
+u_k predicts x_{k+1}.
+
+Padding: trajectories of different horizons are right-padded. Under causal attention a real token
+never attends to a later (padded) one, so predictions on real steps are exactly those of the
+trajectory alone; the loss masks the padded steps. Decoding uses a key/value cache
+(:class:`KVCache`): two incremental calls per step, no recomputation of the prefix.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+
+@dataclass(frozen=True)
+class ARTConfig:
+    """Model size and regularization; ``obs_dim`` is 10 for the elliptic scenario, 0 for LEO."""
+
+    n_layer: int = 3
+    n_head: int = 4
+    n_embd: int = 128
+    dropout: float = 0.1
+    context: int = 50  # steps
+    obs_dim: int = 0
+    state_dim: int = 6
+    control_dim: int = 3
+    rtg_dim: int = 2
+    ctg_dim: int = 1
+
+    @property
+    def tokens_per_step(self) -> int:
+        return 6 if self.obs_dim else 5
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ARTConfig":
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"unknown model config fields: {sorted(unknown)}")
+        return cls(**d)
+
+
+PRESETS: dict[str, ARTConfig] = {
+    # The paper's appendix table (≈ 11 M parameters).
+    "paper": ARTConfig(n_layer=6, n_head=6, n_embd=384, dropout=0.1, context=50),
+    # Small enough to train well on a 2-core CPU in minutes (see docs/model.md for the measurements).
+    "cpu": ARTConfig(n_layer=3, n_head=4, n_embd=128, dropout=0.1, context=50),
+}
+
+
+def preset(name: str, obs_dim: int = 0) -> ARTConfig:
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; expected one of {', '.join(PRESETS)}")
+    return replace(PRESETS[name], obs_dim=obs_dim)
+
+
+class KVCache:
+    """Keys and values of every layer for the tokens decoded so far: (B, heads, L, head_dim)."""
+
+    def __init__(self, n_layer: int):
+        self.k: list[torch.Tensor | None] = [None] * n_layer
+        self.v: list[torch.Tensor | None] = [None] * n_layer
+
+    @property
+    def length(self) -> int:
+        return 0 if self.k[0] is None else int(self.k[0].shape[2])
+
+
+class CausalSelfAttention(nn.Module):
+    def __init__(self, cfg: ARTConfig):
+        super().__init__()
+        assert cfg.n_embd % cfg.n_head == 0
+        self.n_head = cfg.n_head
+        self.qkv = nn.Linear(cfg.n_embd, 3 * cfg.n_embd)
+        self.proj = nn.Linear(cfg.n_embd, cfg.n_embd)
+        self.dropout = cfg.dropout
+        self.resid_drop = nn.Dropout(cfg.dropout)
+
+    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0) -> torch.Tensor:
+        B, T, C = x.shape
+        q, k, v = self.qkv(x).split(C, dim=2)
+        q, k, v = (t.view(B, T, self.n_head, C // self.n_head).transpose(1, 2) for t in (q, k, v))
+        drop = self.dropout if self.training else 0.0
+        if cache is None:
+            y = F.scaled_dot_product_attention(q, k, v, dropout_p=drop, is_causal=True)
+        else:
+            past = 0 if cache.k[layer] is None else int(cache.k[layer].shape[2])
+            if past:
+                k = torch.cat([cache.k[layer], k], dim=2)
+                v = torch.cat([cache.v[layer], v], dim=2)
+            cache.k[layer], cache.v[layer] = k, v
+            # new token j (absolute position past + j) sees every position ≤ past + j
+            allowed = torch.arange(past + T, device=x.device)[None, :] <= (past + torch.arange(T, device=x.device))[:, None]
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed, dropout_p=drop)
+        y = y.transpose(1, 2).contiguous().view(B, T, C)
+        return self.resid_drop(self.proj(y))
+
+
+class Block(nn.Module):
+    def __init__(self, cfg: ARTConfig):
+        super().__init__()
+        self.ln1 = nn.LayerNorm(cfg.n_embd)
+        self.attn = CausalSelfAttention(cfg)
+        self.ln2 = nn.LayerNorm(cfg.n_embd)
+        self.mlp = nn.Sequential(nn.Linear(cfg.n_embd, 4 * cfg.n_embd), nn.ReLU(),
+                                 nn.Linear(4 * cfg.n_embd, cfg.n_embd), nn.Dropout(cfg.dropout))
+
+    def forward(self, x, cache=None, layer=0):
+        x = x + self.attn(self.ln1(x), cache, layer)
+        return x + self.mlp(self.ln2(x))
+
+
+class ART(nn.Module):
+    """Causal transformer over [g, x, r, c, (o), u] per step; see the module docstring."""
+
+    def __init__(self, cfg: ARTConfig):
+        super().__init__()
+        self.cfg = cfg
+        H = cfg.n_embd
+        self.embed_goal = nn.Linear(cfg.state_dim, H)
+        self.embed_state = nn.Linear(cfg.state_dim, H)
+        self.embed_rtg = nn.Linear(cfg.rtg_dim, H)
+        self.embed_ctg = nn.Linear(cfg.ctg_dim, H)
+        self.embed_obs = nn.Linear(cfg.obs_dim, H) if cfg.obs_dim else None
+        self.embed_control = nn.Linear(cfg.control_dim, H)
+        self.embed_time = nn.Embedding(cfg.context, H)
+        self.ln_in = nn.LayerNorm(H)
+        self.drop = nn.Dropout(cfg.dropout)
+        self.blocks = nn.ModuleList(Block(cfg) for _ in range(cfg.n_layer))
+        self.ln_out = nn.LayerNorm(H)
+        self.head_control = nn.Linear(H, cfg.control_dim)
+        self.head_state = nn.Linear(H, cfg.state_dim)
+        self.apply(self._init)
+        for name, p in self.named_parameters():  # GPT-2 scaled init of the residual projections
+            if name.endswith("proj.weight") or name.endswith("mlp.2.weight"):
+                nn.init.normal_(p, mean=0.0, std=0.02 / math.sqrt(2 * cfg.n_layer))
+
+    @staticmethod
+    def _init(m):
+        if isinstance(m, nn.Linear):
+            nn.init.normal_(m.weight, mean=0.0, std=0.02)
+            nn.init.zeros_(m.bias)
+        elif isinstance(m, nn.Embedding):
+            nn.init.normal_(m.weight, mean=0.0, std=0.02)
+
+    def n_params(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    # ----- token assembly ----------------------------------------------------------------------
+    def _context_tokens(self, goal, state, rtg, ctg, obs, t_idx):
+        """(B, S, n_ctx, H): the step's tokens before u, in order [g, x, r, c, (o)]."""
+        parts = [self.embed_goal(goal), self.embed_state(state), self.embed_rtg(rtg), self.embed_ctg(ctg)]
+        if self.embed_obs is not None:
+            parts.append(self.embed_obs(obs))
+        time = self.embed_time(t_idx)[..., None, :]
+        return torch.stack(parts, dim=2) + time
+
+    def _run(self, tokens, cache=None):
+        h = self.drop(self.ln_in(tokens))
+        for layer, block in enumerate(self.blocks):
+            h = block(h, cache, layer)
+        return self.ln_out(h)
+
+    def forward(self, goal, state, rtg, ctg, obs, control):
+        """Teacher-forced pass. Inputs (B, N, ·) normalized; returns (u_hat (B,N,3), x_next_hat (B,N,6))."""
+        B, N, _ = state.shape
+        if N > self.cfg.context:
+            raise ValueError(f"horizon {N} exceeds the model context of {self.cfg.context} steps")
+        t_idx = torch.arange(N, device=state.device).expand(B, N)
+        ctx = self._context_tokens(goal, state, rtg, ctg, obs, t_idx)
+        u_tok = (self.embed_control(control) + self.embed_time(t_idx))[:, :, None, :]
+        T = self.cfg.tokens_per_step
+        tokens = torch.cat([ctx, u_tok], dim=2).reshape(B, N * T, -1)
+        h = self._run(tokens).reshape(B, N, T, -1)
+        return self.head_control(h[:, :, T - 2]), self.head_state(h[:, :, T - 1])
+
+    # ----- incremental decoding ------------------------------------------------------------------
+    @torch.no_grad()
+    def predict_control(self, cache: KVCache, k: int, goal, state, rtg, ctg, obs=None) -> torch.Tensor:
+        """Feed step k's context tokens (each (B, ·)); return the predicted normalized u_k (B, 3)."""
+        B = state.shape[0]
+        t_idx = torch.full((B, 1), k, dtype=torch.long, device=state.device)
+        ctx = self._context_tokens(goal[:, None], state[:, None], rtg[:, None], ctg[:, None],
+                                   None if obs is None else obs[:, None], t_idx)[:, 0]
+        h = self._run(ctx, cache)
+        return self.head_control(h[:, -1])
+
+    @torch.no_grad()
+    def feed_control(self, cache: KVCache, k: int, control) -> None:
+        """Feed step k's (normalized) control token (B, 3) into the cache."""
+        B = control.shape[0]
+        t_idx = torch.full((B,), k, dtype=torch.long, device=control.device)
+        tok = (self.embed_control(control) + self.embed_time(t_idx))[:, None, :]
+        self._run(tok, cache)

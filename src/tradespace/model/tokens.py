@@ -1,0 +1,129 @@
+"""Trajectory → token arrays for ART: per step [g_k, x_k, r_k, c_k, (o_k), u_k].
+
+g_k  goal: the terminal state x_f (a·ROE, m), held constant (the paper's stationary goal).
+x_k  state (a·ROE, m).
+r_k  reward-to-go as a vector: [−(Δv to go, m/s) = −Σ_{j≥k} ‖u_j‖, time to go N − k (steps)].
+     The time to go is what lets one model serve every flight time.
+c_k  constraint-to-go: the number of remaining steps j ≥ k whose chance constraint is violated.
+o_k  (elliptic only) the chief's mean elements at t_k as [a, e, sin i, cos i, sin Ω, cos Ω, sin ω,
+     cos ω, sin M, cos M]: no 2π jumps.
+u_k  control (RTN Δv, m/s).
+
+Normalization (:class:`Normalization`, computed on the training split only and stored with every
+checkpoint): states and goals by the training mean and standard deviation per component; controls
+by their standard deviation (zero mean kept, so a zero burn stays zero); Δv-to-go by the mean
+training cost; time and constraint to go by the context length; a by 10⁷ m.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from tradespace.orbits import OrbitalElements, propagate_mean
+
+OBS_DIM = 10
+A_SCALE = 1e7  # m, scale of a in the observation
+
+
+@dataclass(frozen=True)
+class Normalization:
+    state_mean: tuple[float, ...]
+    state_std: tuple[float, ...]
+    control_std: tuple[float, ...]
+    dv_scale: float  # m/s
+    context: int  # steps: scale of the time and constraint to go
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Normalization":
+        return cls(tuple(d["state_mean"]), tuple(d["state_std"]), tuple(d["control_std"]), float(d["dv_scale"]),
+                   int(d["context"]))
+
+    @classmethod
+    def fit(cls, states: np.ndarray, controls: np.ndarray, costs: np.ndarray, context: int) -> "Normalization":
+        """From training rows: states (R, 6) m, controls (R, 3) m/s, per-trajectory costs (M,) m/s."""
+        sd = np.maximum(states.std(0), 1e-3)
+        cd = np.maximum(np.sqrt(np.mean(controls**2, 0)), 1e-6)
+        return cls(tuple(states.mean(0)), tuple(sd), tuple(cd), float(max(np.mean(costs), 1e-3)), int(context))
+
+    def state(self, x):
+        return (x - np.asarray(self.state_mean)) / np.asarray(self.state_std)
+
+    def state_inverse(self, z):
+        return z * np.asarray(self.state_std) + np.asarray(self.state_mean)
+
+    def control(self, u):
+        return u / np.asarray(self.control_std)
+
+    def control_inverse(self, z):
+        return z * np.asarray(self.control_std)
+
+    def rtg(self, dv_to_go, steps_to_go):
+        """(..., 2): [−Δv to go / dv_scale, steps to go / context]."""
+        return np.stack([-np.asarray(dv_to_go) / self.dv_scale, np.asarray(steps_to_go) / self.context], axis=-1)
+
+    def ctg(self, violations_to_go):
+        return (np.asarray(violations_to_go, dtype=float) / self.context)[..., None]
+
+
+def observation(chief: np.ndarray, dt: np.ndarray, n_max: int) -> np.ndarray:
+    """o_k ``(M, n_max, 10)`` from mean chief elements at t_1 ``(M, 6)`` and Δt ``(M,)`` s."""
+    t = np.asarray(dt)[:, None] * np.arange(n_max)[None, :]
+    oe = propagate_mean(OrbitalElements.from_array(np.asarray(chief)[:, None, :]), t)
+    return np.stack([np.asarray(oe.a) / A_SCALE, oe.e, np.sin(oe.i), np.cos(oe.i), np.sin(oe.raan), np.cos(oe.raan),
+                     np.sin(oe.argp), np.cos(oe.argp), np.sin(oe.M), np.cos(oe.M)], axis=-1)
+
+
+@dataclass
+class TokenArrays:
+    """Normalized model inputs and targets for M trajectories padded to N steps (float32).
+
+    goal, state (M, N, 6); rtg (M, N, 2); ctg (M, N, 1); obs (M, N, 10) or None; control (M, N, 3);
+    next_state (M, N, 6) the target of the state head (x_{k+1}; undefined at the last step);
+    mask (M, N) real steps; next_mask (M, N) steps that have a next state.
+    """
+
+    goal: np.ndarray
+    state: np.ndarray
+    rtg: np.ndarray
+    ctg: np.ndarray
+    obs: np.ndarray | None
+    control: np.ndarray
+    next_state: np.ndarray
+    mask: np.ndarray
+    next_mask: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.state.shape[0])
+
+    def take(self, idx) -> "TokenArrays":
+        return TokenArrays(*(None if a is None else a[idx] for a in (
+            self.goal, self.state, self.rtg, self.ctg, self.obs, self.control, self.next_state, self.mask,
+            self.next_mask)))
+
+
+def tokenize(states, controls, violated, mask, xf, norm: Normalization, chief=None, dt=None) -> TokenArrays:
+    """Token arrays from padded trajectories: states (M, N, 6) m, controls (M, N, 3) m/s, violated (M, N),
+    mask (M, N), xf (M, 6) m; chief (M, 6) and dt (M,) s give the observation (elliptic)."""
+    M, N = mask.shape
+    n = mask.sum(1)
+    dv = np.linalg.norm(controls, axis=-1) * mask
+    dv_to_go = np.cumsum(dv[:, ::-1], axis=1)[:, ::-1]
+    steps_to_go = (n[:, None] - np.arange(N)[None, :]) * mask
+    viol_to_go = np.cumsum((violated & mask)[:, ::-1], axis=1)[:, ::-1]
+    goal = np.broadcast_to(norm.state(xf)[:, None, :], (M, N, 6)) * mask[..., None]
+    state = norm.state(states) * mask[..., None]
+    next_state = np.zeros_like(state)
+    next_state[:, :-1] = state[:, 1:]
+    next_mask = mask.copy()
+    next_mask[np.arange(M), n - 1] = False
+    obs = None if chief is None else observation(chief, dt, N) * mask[..., None]
+    f32 = lambda a: None if a is None else np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+    return TokenArrays(f32(goal), f32(state), f32(norm.rtg(dv_to_go, steps_to_go) * mask[..., None]),
+                       f32(norm.ctg(viol_to_go) * mask[..., None]), f32(obs),
+                       f32(norm.control(controls) * mask[..., None]), f32(next_state), mask.astype(bool),
+                       next_mask.astype(bool))

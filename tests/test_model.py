@@ -1,0 +1,175 @@
+"""ART: padding, causality, KV cache, overfitting a tiny dataset, checkpoints, resume, rollout."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from tradespace import dataset, scenarios  # noqa: E402
+from tradespace.model import checkpoint  # noqa: E402
+from tradespace.model.network import ART, ARTConfig, KVCache  # noqa: E402
+from tradespace.model.rollout import rollout  # noqa: E402
+from tradespace.model.train import TRAIN_PRESETS, evaluate, prepare, train  # noqa: E402
+from tradespace.optimize import solve_cvx  # noqa: E402
+
+TINY = ARTConfig(n_layer=2, n_head=2, n_embd=32, dropout=0.0, context=50)
+
+
+def _inputs(B, N, obs_dim=0, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    r = lambda d: torch.randn(B, N, d, generator=g)  # noqa: E731
+    return dict(goal=r(6), state=r(6), rtg=r(2), ctg=r(1), obs=r(obs_dim) if obs_dim else None, control=r(3))
+
+
+@pytest.mark.parametrize("obs_dim", [0, 10])
+def test_padded_batch_equals_each_alone(obs_dim):
+    torch.manual_seed(0)
+    model = ART(replace(TINY, obs_dim=obs_dim)).eval()
+    full = _inputs(3, 20, obs_dim)
+    lengths = [20, 13, 7]
+    batch = {k: (None if v is None else v.clone()) for k, v in full.items()}
+    for b, n in enumerate(lengths):  # garbage in the padding must not matter
+        for v in batch.values():
+            if v is not None:
+                v[b, n:] = 1e3
+    u_b, x_b = model(**batch)
+    for b, n in enumerate(lengths):
+        alone = {k: (None if v is None else v[b: b + 1, :n]) for k, v in full.items()}
+        u_a, x_a = model(**alone)
+        torch.testing.assert_close(u_b[b, :n], u_a[0], rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(x_b[b, :n], x_a[0], rtol=1e-5, atol=1e-5)
+
+
+def test_causality_later_tokens_never_change_earlier_predictions():
+    torch.manual_seed(1)
+    model = ART(TINY).eval()
+    inp = _inputs(2, 15)
+    u0, x0 = model(**inp)
+    k = 9
+    for name in ("goal", "state", "rtg", "ctg", "control"):
+        mod = {n: v.clone() for n, v in inp.items() if v is not None}
+        mod["obs"] = None
+        mod[name][:, k:] += 5.0
+        u1, x1 = model(**mod)
+        torch.testing.assert_close(u1[:, :k], u0[:, :k])
+        # the control at step k is predicted before u_k is seen
+        if name == "control":
+            torch.testing.assert_close(u1[:, k], u0[:, k])
+            torch.testing.assert_close(x1[:, :k], x0[:, :k])
+        else:
+            assert not torch.allclose(u1[:, k], u0[:, k])
+
+
+def test_kv_cache_decoding_equals_the_full_pass():
+    torch.manual_seed(2)
+    model = ART(replace(TINY, obs_dim=10)).eval()
+    inp = _inputs(3, 12, 10)
+    u_full, _ = model(**inp)
+    cache = KVCache(TINY.n_layer)
+    for k in range(12):
+        u_k = model.predict_control(cache, k, inp["goal"][:, k], inp["state"][:, k], inp["rtg"][:, k],
+                                    inp["ctg"][:, k], inp["obs"][:, k])
+        torch.testing.assert_close(u_k, u_full[:, k], rtol=1e-5, atol=1e-5)
+        model.feed_control(cache, k, inp["control"][:, k])
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny-data")
+    dataset.generate("leo", 6, out, seed=21, shard_size=3, workers=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tiny_data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny-model")
+    cfg = replace(TRAIN_PRESETS["cpu"], lr=3e-3, batch_size=8, warmup_steps=0, eval_every=50, checkpoint_every=100)
+    res = train(tiny_data, out, max_steps=400, progress=False, model_config=TINY, train_config=cfg)
+    return out, res
+
+
+def test_tiny_dataset_is_overfit(tiny_model, tiny_data):
+    out, res = tiny_model
+    ckpt = checkpoint.load(out)
+    final = evaluate(ckpt.model, prepare(tiny_data, 50).train, "cpu")
+    hist = json.loads((out / "history.json").read_text())
+    assert hist[0]["train"] > 50 * final
+    assert final < 0.05
+    assert (out / "loss.png").stat().st_size > 1000
+
+
+def test_checkpoint_round_trip_gives_identical_outputs(tiny_model):
+    out, _ = tiny_model
+    a, b = checkpoint.load(out), checkpoint.load(out)
+    inp = _inputs(2, 10)
+    ua, xa = a.model(**inp)
+    ub, xb = b.model(**inp)
+    assert torch.equal(ua, ub) and torch.equal(xa, xb)
+    assert a.scenario == "leo" and a.meta["data"]["manifest_hash"] == dataset.manifest_hash(a.meta["data"]["dir"])
+
+
+def test_bad_checkpoints_give_clear_errors(tiny_model, tmp_path):
+    out, _ = tiny_model
+    with pytest.raises(checkpoint.CheckpointError, match="no such checkpoint"):
+        checkpoint.load(tmp_path / "nothing")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for f in ("model.safetensors", "config.json"):
+        (bad / f).write_bytes((out / f).read_bytes())
+    cfg = json.loads((bad / "config.json").read_text())
+    cfg["model"]["n_embd"] = 64
+    (bad / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(checkpoint.CheckpointError, match="do not match"):
+        checkpoint.load(bad)
+    cfg["model"]["n_embd"] = 32
+    cfg["version"] = 99
+    (bad / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(checkpoint.CheckpointError, match="version 99"):
+        checkpoint.load(bad)
+    cfg["version"] = 1
+    (bad / "config.json").write_text(json.dumps(cfg))
+    (bad / "model.safetensors").write_bytes((out / "model.safetensors").read_bytes()[:1000])
+    with pytest.raises(checkpoint.CheckpointError, match="unreadable weights"):
+        checkpoint.load(bad)
+    (bad / "config.json").write_text("{not json")
+    with pytest.raises(checkpoint.CheckpointError, match="unreadable"):
+        checkpoint.load(bad)
+
+
+def test_resume_after_interruption_matches_an_uninterrupted_run(tiny_data, tmp_path):
+    cfg = replace(TRAIN_PRESETS["cpu"], batch_size=4, warmup_steps=5, eval_every=10, checkpoint_every=10)
+    kw = dict(progress=False, model_config=replace(TINY, dropout=0.1), train_config=cfg)
+    straight = tmp_path / "straight"
+    train(tiny_data, straight, max_steps=30, **kw)
+    resumed = tmp_path / "resumed"
+    train(tiny_data, resumed, max_steps=20, **kw)  # as if killed after the step-20 checkpoint
+    with pytest.raises(ValueError, match="--resume"):
+        train(tiny_data, resumed, max_steps=30, **kw)
+    train(tiny_data, resumed, max_steps=30, resume=True, **kw)
+    a, b = checkpoint.load(straight).model.state_dict(), checkpoint.load(resumed).model.state_dict()
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=1e-6, atol=1e-7)
+
+
+def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_model):
+    out, _ = tiny_model
+    ckpt = checkpoint.load(out)
+    problems = [scenarios.sample("leo", 21, i) for i in (0, 1)] + [scenarios.sample("leo", 5, 3, n_steps=30)]
+    rtg0 = np.array([solve_cvx(p).cost for p in problems])
+    res = rollout(ckpt, problems, rtg0)
+    for b, p in enumerate(problems):
+        lin = p.dynamics()
+        n = p.n_steps
+        x, u = res.states[b, :n], res.controls[b, :n]
+        for k in range(n - 1):
+            np.testing.assert_allclose(x[k + 1], lin.stm[k] @ (x[k] + lin.cim[k] @ u[k]), atol=1e-6)
+        np.testing.assert_allclose(x[-1] + lin.cim[-1] @ u[-1], p.xf, atol=1e-6)
+        assert np.all(res.controls[b, n:] == 0)
+        alone = rollout(ckpt, [p], rtg0[b: b + 1])
+        np.testing.assert_allclose(alone.controls[0, :n], u, rtol=1e-3, atol=1e-4)  # float32 rounding, fed back
+    raw = rollout(ckpt, problems, rtg0, close_terminal=0)
+    np.testing.assert_allclose(raw.terminal_error, res.terminal_error)
