@@ -16,7 +16,7 @@ from tradespace.model.rollout import rollout  # noqa: E402
 from tradespace.model.train import TRAIN_PRESETS, evaluate, prepare, train  # noqa: E402
 from tradespace.optimize import solve_cvx  # noqa: E402
 
-TINY = ARTConfig(n_layer=2, n_head=2, n_embd=32, dropout=0.0, context=50)
+TINY = ARTConfig(n_layer=2, n_head=2, n_embd=32, dropout=0.0, attn_dropout=0.0, context=50)
 
 
 def _inputs(B, N, obs_dim=0, seed=0):

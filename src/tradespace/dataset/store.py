@@ -36,8 +36,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,6 +44,7 @@ import h5py
 import numpy as np
 
 from tradespace import __version__
+from tradespace.atomic import atomic_write, atomic_write_bytes
 
 SHARD_FORMAT = "tradespace-dataset-shard"
 MANIFEST_FORMAT = "tradespace-dataset"
@@ -67,22 +66,6 @@ def sha256(path: Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that readers see the old file or the new one, never a mix."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a dataset is meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 # ----- what one instance yields ------------------------------------------------------------------
@@ -134,48 +117,42 @@ class ShardData:
 
 # ----- shard files -------------------------------------------------------------------------------
 
+def _write_shard_file(tmp: str, data: ShardData) -> None:
+    with h5py.File(tmp, "w") as f:
+        f.attrs.update(format=SHARD_FORMAT, version=VERSION, scenario=data.scenario, seed=data.seed,
+                       start=data.start, stop=data.stop, tradespace_version=__version__)
+        recs = data.kept
+        n = np.array([r.n_steps for r in recs], dtype=np.int32)
+        f["index"] = np.array([r.index for r in recs], dtype=np.int64)
+        f["n_steps"] = n
+        f["offset"] = np.concatenate([[0], np.cumsum(n, dtype=np.int64)])
+        f.create_dataset("problem", data=[r.problem_json for r in recs], dtype=h5py.string_dtype())
+        f["chief"] = np.array([r.chief for r in recs], dtype=float).reshape(-1, 6)
+        f["dt"] = np.array([r.dt for r in recs], dtype=float)
+        f["x0"] = np.array([r.x0 for r in recs], dtype=float).reshape(-1, 6)
+        f["xf"] = np.array([r.xf for r in recs], dtype=float).reshape(-1, 6)
+        for m in METHODS:
+            g = f.create_group(m)
+            mr = [getattr(r, m) for r in recs]
+            g["states"] = np.concatenate([x.states for x in mr]) if mr else np.zeros((0, 6))
+            g["controls"] = np.concatenate([x.controls for x in mr]) if mr else np.zeros((0, 3))
+            g["violated"] = np.concatenate([x.violated for x in mr]).astype(bool) if mr else np.zeros(0, bool)
+            g["cost"] = np.array([x.cost for x in mr], dtype=float)
+            g["c1"] = np.array([x.c1 for x in mr], dtype=np.int32)
+            g["iterations"] = np.array([x.iterations for x in mr], dtype=np.int32)
+            g["converged"] = np.array([x.converged for x in mr], dtype=bool)
+            g.create_dataset("status", data=[x.status for x in mr], dtype=h5py.string_dtype())
+            g["runtime_s"] = np.array([x.runtime_s for x in mr], dtype=float)
+        fg = f.create_group("failed")
+        fg["index"] = np.array([i for i, _ in data.failed], dtype=np.int64)
+        fg.create_dataset("status", data=[s for _, s in data.failed], dtype=h5py.string_dtype())
+
+
 def write_shard(directory: Path, data: ShardData) -> dict[str, Any]:
     """Write a shard atomically; return its manifest entry (counts, failures, checksum)."""
     directory = Path(directory)
     path = directory / shard_name(data.shard_id)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs.update(format=SHARD_FORMAT, version=VERSION, scenario=data.scenario, seed=data.seed,
-                           start=data.start, stop=data.stop, tradespace_version=__version__)
-            recs = data.kept
-            n = np.array([r.n_steps for r in recs], dtype=np.int32)
-            f["index"] = np.array([r.index for r in recs], dtype=np.int64)
-            f["n_steps"] = n
-            f["offset"] = np.concatenate([[0], np.cumsum(n, dtype=np.int64)])
-            f.create_dataset("problem", data=[r.problem_json for r in recs], dtype=h5py.string_dtype())
-            f["chief"] = np.array([r.chief for r in recs], dtype=float).reshape(-1, 6)
-            f["dt"] = np.array([r.dt for r in recs], dtype=float)
-            f["x0"] = np.array([r.x0 for r in recs], dtype=float).reshape(-1, 6)
-            f["xf"] = np.array([r.xf for r in recs], dtype=float).reshape(-1, 6)
-            for m in METHODS:
-                g = f.create_group(m)
-                mr = [getattr(r, m) for r in recs]
-                g["states"] = np.concatenate([x.states for x in mr]) if mr else np.zeros((0, 6))
-                g["controls"] = np.concatenate([x.controls for x in mr]) if mr else np.zeros((0, 3))
-                g["violated"] = np.concatenate([x.violated for x in mr]).astype(bool) if mr else np.zeros(0, bool)
-                g["cost"] = np.array([x.cost for x in mr], dtype=float)
-                g["c1"] = np.array([x.c1 for x in mr], dtype=np.int32)
-                g["iterations"] = np.array([x.iterations for x in mr], dtype=np.int32)
-                g["converged"] = np.array([x.converged for x in mr], dtype=bool)
-                g.create_dataset("status", data=[x.status for x in mr], dtype=h5py.string_dtype())
-                g["runtime_s"] = np.array([x.runtime_s for x in mr], dtype=float)
-            fg = f.create_group("failed")
-            fg["index"] = np.array([i for i, _ in data.failed], dtype=np.int64)
-            fg.create_dataset("status", data=[s for _, s in data.failed], dtype=h5py.string_dtype())
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda tmp: _write_shard_file(tmp, data))
     failed: dict[str, int] = {}
     for _, status in data.failed:
         failed[status] = failed.get(status, 0) + 1

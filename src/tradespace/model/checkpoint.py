@@ -8,14 +8,13 @@ a missing file, unreadable JSON, an unknown format version, weights that do not 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from tradespace.atomic import atomic_write
 from tradespace.model.network import ART, ARTConfig
 from tradespace.model.tokens import Normalization
 
@@ -38,29 +37,17 @@ class Checkpoint:
     meta: dict[str, Any]
 
 
-def _atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def save(directory: Path | str, model: ART, norm: Normalization, scenario: str, meta: dict[str, Any]) -> None:
     from safetensors.torch import save_file
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
-    _atomic(directory / WEIGHTS, lambda p: save_file(state, p))
+    atomic_write(directory / WEIGHTS, lambda p: save_file(state, p))
     doc = {"format": FORMAT, "version": VERSION, "scenario": scenario, "model": model.cfg.to_dict(),
            "normalization": norm.to_dict(), **meta}
     text = json.dumps(doc, indent=1) + "\n"
-    _atomic(directory / CONFIG, lambda p: Path(p).write_text(text))
+    atomic_write(directory / CONFIG, lambda p: Path(p).write_text(text))
 
 
 def load(directory: Path | str, device: str = "cpu") -> Checkpoint:

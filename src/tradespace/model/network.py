@@ -29,7 +29,8 @@ class ARTConfig:
     n_layer: int = 3
     n_head: int = 4
     n_embd: int = 128
-    dropout: float = 0.1
+    dropout: float = 0.1  # embeddings, residual branches, MLP
+    attn_dropout: float = 0.1  # on the attention weights (GPT-2's attn_pdrop)
     context: int = 50  # steps
     obs_dim: int = 0
     state_dim: int = 6
@@ -56,8 +57,10 @@ class ARTConfig:
 PRESETS: dict[str, ARTConfig] = {
     # The paper's appendix table (≈ 11 M parameters).
     "paper": ARTConfig(n_layer=6, n_head=6, n_embd=384, dropout=0.1, context=50),
-    # Small enough to train well on a 2-core CPU in minutes (see docs/model.md for the measurements).
-    "cpu": ARTConfig(n_layer=3, n_head=4, n_embd=128, dropout=0.1, context=50),
+    # Small enough to train on a 2-core CPU in minutes (docs/model.md has the measurements). No
+    # dropout on the attention weights: on the CPU it forces the unfused attention path and the
+    # dropout mask alone took a quarter of each training step.
+    "cpu": ARTConfig(n_layer=3, n_head=4, n_embd=128, dropout=0.1, attn_dropout=0.0, context=50),
 }
 
 
@@ -86,7 +89,7 @@ class CausalSelfAttention(nn.Module):
         self.n_head = cfg.n_head
         self.qkv = nn.Linear(cfg.n_embd, 3 * cfg.n_embd)
         self.proj = nn.Linear(cfg.n_embd, cfg.n_embd)
-        self.dropout = cfg.dropout
+        self.dropout = cfg.attn_dropout
         self.resid_drop = nn.Dropout(cfg.dropout)
 
     def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0) -> torch.Tensor:

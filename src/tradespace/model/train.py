@@ -13,8 +13,6 @@ at every checkpoint interval and at the end), ``resume.pt`` (optimizer, step, ra
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -23,6 +21,7 @@ import numpy as np
 import torch
 
 from tradespace import __version__
+from tradespace.atomic import atomic_write
 from tradespace.dataset import load as load_split
 from tradespace.dataset import manifest_hash
 from tradespace.model import checkpoint
@@ -54,11 +53,27 @@ TRAIN_PRESETS: dict[str, TrainConfig] = {
 
 
 def _tensors(tok: TokenArrays, idx, device) -> dict[str, torch.Tensor]:
+    """A batch as tensors, trimmed to its longest horizon (the rest is padding)."""
     t = tok.take(idx)
-    out = {k: torch.from_numpy(getattr(t, k)).to(device) for k in
+    n = int(t.mask.sum(1).max())
+    out = {k: torch.from_numpy(np.ascontiguousarray(getattr(t, k)[:, :n])).to(device) for k in
            ("goal", "state", "rtg", "ctg", "control", "next_state", "mask", "next_mask")}
-    out["obs"] = None if t.obs is None else torch.from_numpy(t.obs).to(device)
+    out["obs"] = None if t.obs is None else torch.from_numpy(np.ascontiguousarray(t.obs[:, :n])).to(device)
     return out
+
+
+def epoch_order(rng: np.random.Generator, lengths: np.ndarray, batch_size: int) -> np.ndarray:
+    """A shuffled epoch in which consecutive batches hold similar horizons (less padding).
+
+    Shuffle; sort each chunk of 64 batches by horizon; cut into batches; shuffle the batches.
+    """
+    perm = rng.permutation(len(lengths))
+    chunk = 64 * batch_size
+    parts = [p[np.argsort(lengths[p], kind="stable")] for p in np.split(perm, range(chunk, len(perm), chunk))]
+    flat = np.concatenate(parts)
+    n_full = len(flat) // batch_size
+    batches = flat[: n_full * batch_size].reshape(n_full, batch_size)
+    return batches[rng.permutation(n_full)].ravel()
 
 
 def loss_fn(model: ART, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
@@ -137,17 +152,6 @@ def evaluate(model: ART, tok: TokenArrays, device, batch_size: int = 128, limit:
     return total / max(weight, 1)
 
 
-def _atomic_torch_save(obj, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def plot_history(history: list[dict], path: Path, title: str) -> None:
     import matplotlib
 
@@ -201,7 +205,9 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
     model = ART(cfg).to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
     rng = np.random.default_rng(tcfg.seed)
-    step, history, order, pos, wall_before = 0, [], rng.permutation(len(data.train)), 0, 0.0
+    lengths = data.train.mask.sum(1)
+    bs = min(tcfg.batch_size, len(data.train))
+    step, history, order, pos, wall_before = 0, [], epoch_order(rng, lengths, bs), 0, 0.0
     if resume:
         st = torch.load(resume_path, map_location=device, weights_only=False)
         if st["data_hash"] != data.data_hash:
@@ -223,11 +229,11 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
         meta = {**meta_base, "steps": step, "train_loss": train_loss, "val_loss": val_loss, "wall_s": wall,
                 "n_params": model.n_params()}
         checkpoint.save(out, model, data.norm, data.scenario, meta)
-        _atomic_torch_save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step,
-                            "history": history, "order": order, "pos": pos, "wall_s": wall,
-                            "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-                            "data_hash": data.data_hash}, resume_path)
-        (out / "history.json").write_text(json.dumps(history))
+        state = {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "history": history,
+                 "order": order, "pos": pos, "wall_s": wall, "numpy_rng": rng.bit_generator.state,
+                 "torch_rng": torch.get_rng_state(), "data_hash": data.data_hash}
+        atomic_write(resume_path, lambda p: torch.save(state, p))
+        atomic_write(out / "history.json", lambda p: Path(p).write_text(json.dumps(history)))
         plot_history(history, out / "loss.png", f"{data.scenario}: ART {preset_name} preset, "
                                                  f"{model.n_params() / 1e6:.2f} M parameters")
 
@@ -246,10 +252,10 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
             opt.zero_grad(set_to_none=True)
             acc = 0.0
             for _ in range(tcfg.grad_accum):
-                if pos + tcfg.batch_size > len(order):
-                    order, pos = rng.permutation(len(data.train)), 0
-                idx = np.sort(order[pos: pos + tcfg.batch_size])
-                pos += tcfg.batch_size
+                if pos + bs > len(order):
+                    order, pos = epoch_order(rng, lengths, bs), 0
+                idx = np.sort(order[pos: pos + bs])
+                pos += bs
                 loss, _ = loss_fn(model, _tensors(data.train, idx, device))
                 (loss / tcfg.grad_accum).backward()
                 acc += float(loss.detach()) / tcfg.grad_accum
