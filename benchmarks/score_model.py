@@ -4,7 +4,7 @@ Run:  python benchmarks/score_model.py --model models/leo --count 100 [--seed 10
 
 For ``count`` instances of the model's scenario drawn with ``seed`` (use a seed the training data
 did not use: the shipped datasets use seed 0), it solves CVX, rolls ART out in one batch (RTG from
-the CVX optimum, CTG 0, terminal closed on the last 3 impulses), and runs SCvx* from both. Reports
+the CVX optimum, CTG 0, terminal miss closed by the least-norm correction of all impulses), and runs SCvx* from both. Reports
 medians and rates: ART Δv against CVX, the ART rollout's raw terminal miss, chance-constraint
 violations c₁ of CVX and ART, SCP convergence, cost and iterations from each initialization, and
 whether ART's Δv is closer than CVX's to the best converged SCP cost.

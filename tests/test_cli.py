@@ -79,7 +79,8 @@ def test_solve_summary_is_readable(capsys):
 
 @pytest.mark.parametrize("args,needle", [
     (["solve", "--scenario", "geo", "--method", "cvx"], "invalid choice"),
-    (["solve", "--scenario", "leo", "--method", "art"], "invalid choice"),
+    (["solve", "--scenario", "leo", "--method", "magic"], "invalid choice"),
+    (["solve", "--scenario", "leo", "--method", "art", "--model", "/nonexistent"], "no such checkpoint"),
     (["solve", "--scenario", "leo", "--method", "cvx", "--seed", "-3"], "--seed"),
     (["solve", "--scenario", "leo", "--method", "cvx", "--steps", "1"], "--steps"),
     (["solve", "--scenario", "leo", "--method", "cvx", "--index", "x"], "--index"),
@@ -89,3 +90,19 @@ def test_solve_bad_options(args, needle):
     r = run(*args)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr
+
+
+SHIPPED = ROOT / "models"
+
+
+@pytest.mark.parametrize("scenario", ["leo", "elliptic"])
+def test_solve_with_the_shipped_model(scenario, capsys):
+    if not (SHIPPED / scenario / "model.safetensors").exists():
+        pytest.skip("no shipped model")
+    assert main(["solve", "--scenario", scenario, "--index", "3", "--seed", "1000", "--method", "art-scp",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["method"] == "art-scp" and out["iterations"] >= 1 and len(out["controls"]) == out["n_steps"]
+    other = "elliptic" if scenario == "leo" else "leo"
+    r = run("solve", "--scenario", other, "--method", "art", "--model", str(SHIPPED / scenario))
+    assert r.returncode == 2 and "scenario" in r.stderr

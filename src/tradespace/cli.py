@@ -130,20 +130,53 @@ def non_negative_int(what: str) -> Callable[[str], int]:
     return convert
 
 
+def default_model_dir(scenario: str):
+    """The shipped model of a scenario: $TRADESPACE_MODELS/<scenario>, else the repository's models/."""
+    import os
+    from pathlib import Path
+
+    root = os.environ.get("TRADESPACE_MODELS")
+    base = Path(root) if root else Path(__file__).resolve().parents[2] / "models"
+    return base / scenario
+
+
+def load_model(path, scenario: str):
+    """A checkpoint for ``scenario`` (CliError if unusable or trained for another scenario)."""
+    from tradespace.model.checkpoint import CheckpointError, load
+
+    path = default_model_dir(scenario) if path is None else path
+    try:
+        ckpt = load(path)
+    except CheckpointError as exc:
+        raise CliError(str(exc)) from None
+    if ckpt.scenario != scenario:
+        raise CliError(f"{path}: a model of the {ckpt.scenario} scenario, not {scenario}")
+    return ckpt
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
-    """Solve one sampled instance of a scenario with the convex relaxation or SCvx* (CVX-initialized)."""
+    """Solve one sampled instance of a scenario: the convex relaxation (cvx), SCvx* from it (scp),
+    the ART rollout of the shipped model (art), or SCvx* from the rollout (art-scp)."""
     from tradespace import scenarios
     from tradespace.optimize import solve_cvx, solve_scp
     from tradespace.optimize.safety import SafetyModel
 
     if args.steps is not None and args.steps < 2:
         raise CliError(f"--steps must be >= 2, got {args.steps}")
+    ckpt = load_model(args.model, args.scenario) if args.method.startswith("art") else None
     problem = scenarios.sample(args.scenario, seed=args.seed, index=args.index, n_steps=args.steps)
+    if ckpt is not None and problem.n_steps > ckpt.config.context:
+        raise CliError(f"--steps {problem.n_steps} exceeds the model's context of {ckpt.config.context} steps")
     lin = problem.dynamics()
     model = SafetyModel.build(problem, lin)
     sol = solve_cvx(problem, lin)
-    if args.method == "scp" and sol.ok:
+    if ckpt is not None and sol.ok:
+        from tradespace.model.rollout import rollout
+
+        sol = rollout(ckpt, [problem], [sol.cost], [lin]).solution(0)
+    if args.method in ("scp", "art-scp") and sol.ok:
         sol = solve_scp(problem, initial=sol, lin=lin, model=model)
+        sol.method = args.method
     if sol.violations is None and sol.ok:
         sol.violations = int(model.evaluate(sol.states, sol.controls).c1)
     if args.json:
@@ -262,8 +295,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--index", type=non_negative_int("--index"), default=0, help="instance index (default 0)")
     p.add_argument("--steps", type=non_negative_int("--steps"), default=None,
                    help="horizon N in steps of the scenario's Δt (default: the sampled one)")
-    p.add_argument("--method", choices=["cvx", "scp"], required=True,
-                   help="cvx: convex relaxation without safety; scp: SCvx* from the CVX solution")
+    p.add_argument("--method", choices=["cvx", "scp", "art", "art-scp"], required=True,
+                   help="cvx: convex relaxation without safety; scp: SCvx* from the CVX solution; art: the "
+                        "transformer's rollout; art-scp: SCvx* from the rollout")
+    p.add_argument("--model", default=None, help="checkpoint directory for art/art-scp (default: models/<scenario>)")
     p.add_argument("--json", action="store_true", help="full result as JSON (states m, controls m/s)")
     p.set_defaults(func=cmd_solve)
 

@@ -8,10 +8,14 @@ time to go counts down; the CTG is held at zero (condition on a violation-free f
 problems are padded at the end: under causal attention their finished rows never influence the
 others, and a key/value cache makes every step cost O(tokens so far).
 
-Final step: autoregression leaves a terminal miss. With ``close_terminal = m`` (default 3) the
-last m impulses are corrected by the least-norm δu that makes x_N + Γ_N u_N = x_f exactly (6
-equations, 3m unknowns), so the trajectory handed to SCP is dynamically feasible AND reaches the
-waypoint; ``close_terminal = 0`` returns the raw rollout.
+Final step: autoregression leaves a terminal miss (the errors of every predicted impulse drift
+along-track). The trajectory is closed by the least-norm correction δu of the last m impulses that
+makes x_N + Γ_N u_N = x_f exactly (6 equations, 3m unknowns), so what SCP receives is dynamically
+feasible and reaches the waypoint. Default m = the whole horizon: spread over every impulse the
+correction is small. Measured on 20 LEO instances with a half-trained model (raw miss 1.8 km):
+m = 3 tripled the Δv (3.1× CVX) and SCP then converged in 85 % of cases; m = 10 gave 1.65× and
+95 %; m = N gave 1.22× (raw rollout: 1.14×) and 95 % in fewer iterations. ``close_terminal = 0``
+returns the raw rollout.
 """
 
 from __future__ import annotations
@@ -72,7 +76,7 @@ def _close_terminal(lin: LinearDynamics, x0, u, xf, m: int) -> np.ndarray:
 
 
 def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics] | None = None,
-            close_terminal: int = 3, device: str = "cpu") -> RolloutResult:
+            close_terminal: int | None = None, device: str = "cpu") -> RolloutResult:
     """Roll out ART on ``problems``; ``rtg0`` (B,) m/s initial reward-to-go (the CVX optima)."""
     t0 = time.perf_counter()
     model, norm, cfg = ckpt.model, ckpt.norm, ckpt.config
@@ -117,9 +121,10 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
         x = np.einsum("bij,bj->bi", stm[:, k], x + np.einsum("bij,bj->bi", cim[:, k], u))
     term = np.array([np.linalg.norm(states[b, n[b] - 1] + cim[b, n[b] - 1] @ controls[b, n[b] - 1] - xf[b])
                      for b in range(B)])
-    if close_terminal:
+    if close_terminal is None or close_terminal > 0:
         for b in range(B):
-            u_b = _close_terminal(lins[b], problems[b].x0, controls[b, : n[b]], xf[b], close_terminal)
+            m = int(n[b]) if close_terminal is None else close_terminal
+            u_b = _close_terminal(lins[b], problems[b].x0, controls[b, : n[b]], xf[b], m)
             controls[b, : n[b]] = u_b
             xb = problems[b].x0.copy()
             for k in range(n[b]):

@@ -48,7 +48,8 @@ class Normalization:
         """From training rows: states (R, 6) m, controls (R, 3) m/s, per-trajectory costs (M,) m/s."""
         sd = np.maximum(states.std(0), 1e-3)
         cd = np.maximum(np.sqrt(np.mean(controls**2, 0)), 1e-6)
-        return cls(tuple(states.mean(0)), tuple(sd), tuple(cd), float(max(np.mean(costs), 1e-3)), int(context))
+        return cls(tuple(map(float, states.mean(0))), tuple(map(float, sd)), tuple(map(float, cd)),
+                   float(max(np.mean(costs), 1e-3)), int(context))
 
     def state(self, x):
         return (x - np.asarray(self.state_mean)) / np.asarray(self.state_std)

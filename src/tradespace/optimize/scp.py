@@ -134,6 +134,11 @@ class _Subproblem:
         return (x[-1] + self.lin.cim[-1] @ u[-1] - self.problem.xf) / self.terminal_unit
 
 
+def _violation(g, h) -> float:
+    """χ = ‖[g; h₊]‖₂: terminal residual and positive parts of the worst-epoch safety values."""
+    return float(np.linalg.norm(np.concatenate([g, np.maximum(h, 0.0)])))
+
+
 def _penalized_cost(cost, g, h, lam, mu, w) -> float:
     hp = np.maximum(h, 0.0)
     return float(cost + lam @ g + 0.5 * w * g @ g + mu @ hp + 0.5 * w * hp @ hp)
@@ -177,7 +182,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     g_ref = sub.terminal_residual(x_ref, u_ref)
     cost_ref = control_cost(u_ref)
     J_ref = _penalized_cost(cost_ref, g_ref, ev.worst, lam, mu, w)
-    cost_history, chi_history = [cost_ref], [float(np.linalg.norm(np.concatenate([g_ref, np.maximum(ev.worst, 0)])))]
+    cost_history, chi_history = [cost_ref], [_violation(g_ref, ev.worst)]
     status, converged, it = "iteration_limit", False, 0
     for it in range(1, params.max_iter + 1):
         res = sub.solve(x_ref, u_ref, h_ref, grad, lam, mu, w, r)
@@ -199,7 +204,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
             status = "numerical"
             break
         rho = 1.0 if abs(dL) < 1e-12 else dJ / dL
-        chi = float(np.linalg.norm(np.concatenate([g_new, np.maximum(ev_new.worst, 0.0)])))
+        chi = _violation(g_new, ev_new.worst)
         if log is not None:
             log(f"it {it:2d} J {J_new:10.5f} L {L:10.5f} dJ {dJ:+.3e} dL {dL:+.3e} rho {rho:+.3f} "
                 f"r {r:.2e} chi {chi:.3e} w {w:.1e} cost {cost_new:.4f} c1 {ev_new.c1} "
@@ -226,7 +231,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
             t_model += time.perf_counter() - t0
             J_ref = _penalized_cost(control_cost(u_ref), g_ref, ev.worst, lam, mu, w)
         cost_history.append(control_cost(u_ref))
-        chi_history.append(float(np.linalg.norm(np.concatenate([g_ref, np.maximum(ev.worst, 0.0)]))))
+        chi_history.append(_violation(g_ref, ev.worst))
         if r <= params.r_min and rho < params.rho1:
             status = "numerical"  # trust region collapsed: the linearization cannot make progress
             break
