@@ -139,11 +139,14 @@ def prepare(data_dir: Path | str, context: int) -> Prepared:
 
 @torch.no_grad()
 def evaluate(model: ART, tok: TokenArrays, device, batch_size: int = 128, limit: int | None = None) -> float:
+    """Mean loss over ``tok`` (eval mode), or over ``limit`` sequences evenly spread through it (the
+    arrays hold the CVX copies first, then the SCP copies: a prefix would see only CVX ones)."""
     model.eval()
-    n = len(tok) if limit is None else min(limit, len(tok))
+    n = len(tok)
+    rows = np.arange(n) if limit is None or limit >= n else np.unique(np.linspace(0, n - 1, limit).astype(int))
     total, weight = 0.0, 0
-    for a in range(0, n, batch_size):
-        b = _tensors(tok, np.arange(a, min(a + batch_size, n)), device)
+    for a in range(0, len(rows), batch_size):
+        b = _tensors(tok, rows[a: a + batch_size], device)
         loss, _ = loss_fn(model, b)
         w = int(b["mask"].shape[0])
         total += float(loss) * w
