@@ -22,20 +22,13 @@ import numpy as np
 
 from tradespace import scenarios
 from tradespace.optimize import solve_cvx, solve_scp
+from tradespace.optimize.reference import solve_cvx_cvxpy
 from tradespace.optimize.safety import SafetyModel
 
 
 def cvxpy_time(problem) -> float:
-    import cvxpy as cp
-
     t0 = time.perf_counter()
-    lin = problem.dynamics()
-    n = problem.n_steps
-    x, u = cp.Variable((n, 6)), cp.Variable((n, 3))
-    cons = [x[0] == problem.x0, x[n - 1] + lin.cim[n - 1] @ u[n - 1] == problem.xf]
-    cons += [x[k + 1] == lin.stm[k] @ (x[k] + lin.cim[k] @ u[k]) for k in range(n - 1)]
-    cons += [cp.norm(u[k], 2) <= problem.u_max for k in range(n)]
-    cp.Problem(cp.Minimize(sum(cp.norm(u[k], 2) for k in range(n))), cons).solve(solver=cp.CLARABEL)
+    solve_cvx_cvxpy(problem)
     return time.perf_counter() - t0
 
 

@@ -7,27 +7,9 @@ from tradespace import scenarios
 from tradespace.optimize.cvx import solve_cvx
 from tradespace.optimize.result import rollout
 
-cp = pytest.importorskip("cvxpy")
+pytest.importorskip("cvxpy")
 
-
-def cvxpy_reference(problem):
-    """The same problem written one constraint per step, as the public ART code does.
-
-    States are in km here (x = 1000·x̃): in metres the problem is poorly scaled for CVXPY's
-    canonicalization and its optimum drifts by ~1e-6 relative with the solver tolerance.
-    """
-    lin = problem.dynamics()
-    n = problem.n_steps
-    x = 1e3 * cp.Variable((n, 6))
-    u = cp.Variable((n, 3))
-    cons = [x[0] == problem.x0, x[n - 1] + lin.cim[n - 1] @ u[n - 1] == problem.xf]
-    for k in range(n - 1):
-        cons.append(x[k + 1] == lin.stm[k] @ (x[k] + lin.cim[k] @ u[k]))
-    for k in range(n):
-        cons.append(cp.norm(u[k], 2) <= problem.u_max)
-    prob = cp.Problem(cp.Minimize(sum(cp.norm(u[k], 2) for k in range(n))), cons)
-    prob.solve(solver=cp.CLARABEL)
-    return prob.value, u.value
+from tradespace.optimize.reference import solve_cvx_cvxpy  # noqa: E402
 
 
 @pytest.mark.parametrize("scenario,index", [("leo", 0), ("leo", 3), ("leo", 11), ("elliptic", 0), ("elliptic", 5),
@@ -35,7 +17,7 @@ def cvxpy_reference(problem):
 def test_cvx_matches_cvxpy(scenario, index):
     p = scenarios.sample(scenario, seed=0, index=index)
     sol = solve_cvx(p)
-    ref, _ = cvxpy_reference(p)
+    ref, _ = solve_cvx_cvxpy(p)
     assert sol.status == "optimal"
     assert sol.cost == pytest.approx(ref, rel=1e-6)
 
