@@ -173,3 +173,19 @@ def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_mo
         np.testing.assert_allclose(alone.controls[0, :n], u, rtol=1e-3, atol=1e-4)  # float32 rounding, fed back
     raw = rollout(ckpt, problems, rtg0, close_terminal=0)
     np.testing.assert_allclose(raw.terminal_error, res.terminal_error)
+
+
+def test_train_command_from_the_cli(tiny_data, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "cli-model"
+    cmd = [sys.executable, "-m", "tradespace.cli", "train", "--data", str(tiny_data), "--preset", "cpu", "--out",
+           str(out), "--max-steps", "3", "--quiet"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "3 steps" in r.stdout and (out / "model.safetensors").exists() and (out / "loss.png").exists()
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode == 2 and "--resume" in again.stderr and "Traceback" not in again.stderr
+    more = subprocess.run(cmd[:-2] + ["5", "--quiet", "--resume"], capture_output=True, text=True)
+    assert more.returncode == 0 and "5 steps" in more.stdout
