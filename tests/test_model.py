@@ -153,6 +153,10 @@ def test_resume_after_interruption_matches_an_uninterrupted_run(tiny_data, tmp_p
     a, b = checkpoint.load(straight).model.state_dict(), checkpoint.load(resumed).model.state_dict()
     for k in a:
         torch.testing.assert_close(a[k], b[k], rtol=1e-6, atol=1e-7)
+    ha = json.loads((straight / "history.json").read_text())
+    hb = json.loads((resumed / "history.json").read_text())
+    assert [h["step"] for h in ha] == [h["step"] for h in hb]
+    np.testing.assert_allclose([h["train"] for h in ha], [h["train"] for h in hb], rtol=1e-5)
 
 
 def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_model):

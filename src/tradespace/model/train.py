@@ -220,6 +220,7 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
         step, history, order, pos, wall_before = st["step"], st["history"], st["order"], st["pos"], st["wall_s"]
         rng.bit_generator.state = st["numpy_rng"]
         torch.set_rng_state(st["torch_rng"])
+        running_resumed = st.get("running")
     out.mkdir(parents=True, exist_ok=True)
     meta_base = {"preset": preset_name, "train": asdict(tcfg), "data": {
         "dir": str(data_dir), "manifest_hash": data.data_hash, "train_instances": data.n_train_instances,
@@ -234,7 +235,7 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
         checkpoint.save(out, model, data.norm, data.scenario, meta)
         state = {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "history": history,
                  "order": order, "pos": pos, "wall_s": wall, "numpy_rng": rng.bit_generator.state,
-                 "torch_rng": torch.get_rng_state(), "data_hash": data.data_hash}
+                 "torch_rng": torch.get_rng_state(), "data_hash": data.data_hash, "running": running}
         atomic_write(resume_path, lambda p: torch.save(state, p))
         atomic_write(out / "history.json", lambda p: Path(p).write_text(json.dumps(history)))
         plot_history(history, out / "loss.png", f"{data.scenario}: ART {preset_name} preset, "
@@ -246,7 +247,7 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
 
         bar = tqdm(total=tcfg.max_steps, initial=step, unit="step", desc=f"train {data.scenario}")
     t0 = time.perf_counter()
-    running, val_loss = None, float("nan")
+    running, val_loss = (running_resumed if resume else None), float("nan")
     model.train()
     try:
         while step < tcfg.max_steps:
