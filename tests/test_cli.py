@@ -83,6 +83,7 @@ def test_solve_summary_is_readable(capsys):
     (["solve", "--scenario", "leo", "--method", "art", "--model", "/nonexistent"], "no such checkpoint"),
     (["solve", "--scenario", "leo", "--method", "cvx", "--seed", "-3"], "--seed"),
     (["solve", "--scenario", "leo", "--method", "cvx", "--steps", "1"], "--steps"),
+    (["solve", "--scenario", "leo", "--method", "scp", "--steps", "1000000"], "between 2 and 500"),
     (["solve", "--scenario", "leo", "--method", "cvx", "--index", "x"], "--index"),
     (["solve", "--scenario", "leo"], "--method"),
 ])

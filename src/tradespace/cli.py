@@ -16,6 +16,7 @@ import numpy as np
 from tradespace import __version__
 
 EXIT_USAGE = 2
+MAX_STEPS = 500  # a horizon beyond this is a typo, not a mission: refuse it instead of running for hours
 
 
 class CliError(Exception):
@@ -161,8 +162,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from tradespace.optimize import solve_cvx, solve_scp
     from tradespace.optimize.safety import SafetyModel
 
-    if args.steps is not None and args.steps < 2:
-        raise CliError(f"--steps must be >= 2, got {args.steps}")
+    if args.steps is not None and not 2 <= args.steps <= MAX_STEPS:
+        raise CliError(f"--steps must be between 2 and {MAX_STEPS} (the paper's scenarios use 30-50), "
+                       f"got {args.steps}")
     ckpt = load_model(args.model, args.scenario) if args.method.startswith("art") else None
     problem = scenarios.sample(args.scenario, seed=args.seed, index=args.index, n_steps=args.steps)
     if ckpt is not None and problem.n_steps > ckpt.config.context:

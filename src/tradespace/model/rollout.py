@@ -31,6 +31,7 @@ from tradespace.model.checkpoint import Checkpoint
 from tradespace.model.network import KVCache
 from tradespace.model.tokens import observation
 from tradespace.optimize.result import Solution
+from tradespace.optimize.result import rollout as propagate
 from tradespace.scenarios import Problem
 
 
@@ -65,10 +66,8 @@ def _close_terminal(lin: LinearDynamics, x0, u, xf, m: int) -> np.ndarray:
         if j > 0:
             T = T @ lin.stm[j - 1]
     A = np.concatenate(cols[::-1], axis=1)  # (6, 3m) for u_{N-m} .. u_{N-1}
-    x = x0.copy()
-    for k in range(n - 1):
-        x = lin.stm[k] @ (x + lin.cim[k] @ u[k])
-    miss = x + lin.cim[n - 1] @ u[n - 1] - xf
+    x_last = propagate(lin, x0, u)[-1]
+    miss = x_last + lin.cim[n - 1] @ u[n - 1] - xf
     du = -np.linalg.lstsq(A, miss, rcond=None)[0]
     out = u.copy()
     out[n - m:] += du.reshape(m, 3)
@@ -126,10 +125,6 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
             m = int(n[b]) if close_terminal is None else close_terminal
             u_b = _close_terminal(lins[b], problems[b].x0, controls[b, : n[b]], xf[b], m)
             controls[b, : n[b]] = u_b
-            xb = problems[b].x0.copy()
-            for k in range(n[b]):
-                states[b, k] = xb
-                if k < n[b] - 1:
-                    xb = lins[b].stm[k] @ (xb + lins[b].cim[k] @ u_b[k])
+            states[b, : n[b]] = propagate(lins[b], problems[b].x0, u_b)
     dv = np.array([np.linalg.norm(controls[b, : n[b]], axis=1).sum() for b in range(B)])
     return RolloutResult(states, controls, n, dv, term, time.perf_counter() - t0)
