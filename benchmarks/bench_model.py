@@ -15,7 +15,7 @@ import time
 import numpy as np
 import torch
 
-from tradespace.model.network import ART, KVCache, preset
+from tradespace.model.network import ART, preset
 from tradespace.model.train import TRAIN_PRESETS
 
 
@@ -51,12 +51,12 @@ def main() -> None:
         model.eval()
         roll = {}
         for b in (1, 64, 256):
-            cache = KVCache(cfg.n_layer)
+            cache = model.new_cache()
             z = lambda d: torch.zeros(b, d, device=dev)  # noqa: E731
             t0 = time.perf_counter()
+            u = None
             for k in range(N):
-                u = model.predict_control(cache, k, z(6), z(6), z(2), z(1), z(10) if cfg.obs_dim else None)
-                model.feed_control(cache, k, u)
+                u = model.decode(cache, k, z(6), z(6), z(2), z(1), z(10) if cfg.obs_dim else None, u)
             if dev == "cuda":
                 torch.cuda.synchronize()
             roll[b] = time.perf_counter() - t0

@@ -11,7 +11,7 @@ torch = pytest.importorskip("torch")
 
 from tradespace import dataset, scenarios  # noqa: E402
 from tradespace.model import checkpoint  # noqa: E402
-from tradespace.model.network import ART, ARTConfig, KVCache  # noqa: E402
+from tradespace.model.network import ART, ARTConfig  # noqa: E402
 from tradespace.model.rollout import rollout  # noqa: E402
 from tradespace.model.train import TRAIN_PRESETS, evaluate, prepare, train  # noqa: E402
 from tradespace.optimize import solve_cvx  # noqa: E402
@@ -69,12 +69,12 @@ def test_kv_cache_decoding_equals_the_full_pass():
     model = ART(replace(TINY, obs_dim=10)).eval()
     inp = _inputs(3, 12, 10)
     u_full, _ = model(**inp)
-    cache = KVCache(TINY.n_layer)
+    cache = model.new_cache()
     for k in range(12):
-        u_k = model.predict_control(cache, k, inp["goal"][:, k], inp["state"][:, k], inp["rtg"][:, k],
-                                    inp["ctg"][:, k], inp["obs"][:, k])
+        u_k = model.decode(cache, k, inp["goal"][:, k], inp["state"][:, k], inp["rtg"][:, k],
+                           inp["ctg"][:, k], inp["obs"][:, k], None if k == 0 else inp["control"][:, k - 1])
         torch.testing.assert_close(u_k, u_full[:, k], rtol=1e-5, atol=1e-5)
-        model.feed_control(cache, k, inp["control"][:, k])
+    assert cache.length == 12 * 6 - 1
 
 
 @pytest.fixture(scope="module")
@@ -177,6 +177,18 @@ def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_mo
         np.testing.assert_allclose(alone.controls[0, :n], u, rtol=1e-3, atol=1e-4)  # float32 rounding, fed back
     raw = rollout(ckpt, problems, rtg0, close_terminal=0)
     np.testing.assert_allclose(raw.terminal_error, res.terminal_error)
+    three = rollout(ckpt, problems, rtg0, close_terminal=3)  # only the last 3 impulses corrected
+    for b, p in enumerate(problems):
+        np.testing.assert_allclose(three.controls[b, : p.n_steps - 3], raw.controls[b, : p.n_steps - 3])
+    # mixed precision changes the controls only slightly and still closes the terminal exactly
+    half = rollout(ckpt, problems, rtg0, precision="bf16")
+    np.testing.assert_allclose(half.dv, res.dv, rtol=0.05)
+    for b, p in enumerate(problems):
+        n = p.n_steps
+        np.testing.assert_allclose(half.states[b, n - 1] + p.dynamics().cim[-1] @ half.controls[b, n - 1], p.xf,
+                                   atol=1e-6)
+    with pytest.raises(ValueError, match="precision"):
+        rollout(ckpt, problems, rtg0, precision="fp8")
 
 
 def test_train_command_from_the_cli(tiny_data, tmp_path):

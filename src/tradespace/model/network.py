@@ -9,7 +9,8 @@ u_k predicts x_{k+1}.
 Padding: trajectories of different horizons are right-padded. Under causal attention a real token
 never attends to a later (padded) one, so predictions on real steps are exactly those of the
 trajectory alone; the loss masks the padded steps. Decoding uses a key/value cache
-(:class:`KVCache`): two incremental calls per step, no recomputation of the prefix.
+(:class:`KVCache`): one incremental call per step ([u_{k-1}, g_k, x_k, r_k, c_k, (o_k)]), no
+recomputation of the prefix.
 """
 
 from __future__ import annotations
@@ -71,15 +72,30 @@ def preset(name: str, obs_dim: int = 0) -> ARTConfig:
 
 
 class KVCache:
-    """Keys and values of every layer for the tokens decoded so far: (B, heads, L, head_dim)."""
+    """Keys and values of every layer for the tokens decoded so far.
 
-    def __init__(self, n_layer: int):
+    Buffers (B, heads, capacity, head_dim) are allocated on the first write and filled in place:
+    growing them by concatenation copied the whole prefix every call and was half the rollout time.
+    """
+
+    def __init__(self, n_layer: int, capacity: int):
+        self.capacity = capacity
         self.k: list[torch.Tensor | None] = [None] * n_layer
         self.v: list[torch.Tensor | None] = [None] * n_layer
+        self.length = 0  # tokens stored (the same in every layer once a call has finished)
 
-    @property
-    def length(self) -> int:
-        return 0 if self.k[0] is None else int(self.k[0].shape[2])
+    def append(self, layer: int, k: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Store T new keys/values (B, heads, T, d) after ``self.length``; return all keys/values so far."""
+        B, H, T, D = k.shape
+        if self.k[layer] is None:
+            self.k[layer] = k.new_empty(B, H, self.capacity, D)
+            self.v[layer] = v.new_empty(B, H, self.capacity, D)
+        end = self.length + T
+        if end > self.capacity:
+            raise ValueError(f"KV cache full: {end} tokens > capacity {self.capacity}")
+        self.k[layer][:, :, self.length:end] = k
+        self.v[layer][:, :, self.length:end] = v
+        return self.k[layer][:, :, :end], self.v[layer][:, :, :end]
 
 
 class CausalSelfAttention(nn.Module):
@@ -92,7 +108,10 @@ class CausalSelfAttention(nn.Module):
         self.dropout = cfg.attn_dropout
         self.resid_drop = nn.Dropout(cfg.dropout)
 
-    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0,
+                last_only: bool = False) -> torch.Tensor:
+        """x (B, T, C) → (B, T, C); with ``last_only`` only the last token's output (B, 1, C) is
+        computed (its keys and values are still cached for every token)."""
         B, T, C = x.shape
         q, k, v = self.qkv(x).split(C, dim=2)
         q, k, v = (t.view(B, T, self.n_head, C // self.n_head).transpose(1, 2) for t in (q, k, v))
@@ -100,15 +119,16 @@ class CausalSelfAttention(nn.Module):
         if cache is None:
             y = F.scaled_dot_product_attention(q, k, v, dropout_p=drop, is_causal=True)
         else:
-            past = 0 if cache.k[layer] is None else int(cache.k[layer].shape[2])
-            if past:
-                k = torch.cat([cache.k[layer], k], dim=2)
-                v = torch.cat([cache.v[layer], v], dim=2)
-            cache.k[layer], cache.v[layer] = k, v
-            # new token j (absolute position past + j) sees every position ≤ past + j
-            allowed = torch.arange(past + T, device=x.device)[None, :] <= (past + torch.arange(T, device=x.device))[:, None]
-            y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed, dropout_p=drop)
-        y = y.transpose(1, 2).contiguous().view(B, T, C)
+            past = cache.length
+            k, v = cache.append(layer, k, v)
+            if last_only:  # the last new token sees every position: no mask, the fused path
+                q = q[:, :, -1:]
+                y = F.scaled_dot_product_attention(q, k, v, dropout_p=drop)
+            else:  # new token j (absolute position past + j) sees every position ≤ past + j
+                allowed = (torch.arange(past + T, device=x.device)[None, :]
+                           <= (past + torch.arange(T, device=x.device))[:, None])
+                y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed, dropout_p=drop)
+        y = y.transpose(1, 2).contiguous().view(B, y.shape[2], C)
         return self.resid_drop(self.proj(y))
 
 
@@ -121,8 +141,9 @@ class Block(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(cfg.n_embd, 4 * cfg.n_embd), nn.ReLU(),
                                  nn.Linear(4 * cfg.n_embd, cfg.n_embd), nn.Dropout(cfg.dropout))
 
-    def forward(self, x, cache=None, layer=0):
-        x = x + self.attn(self.ln1(x), cache, layer)
+    def forward(self, x, cache=None, layer=0, last_only=False):
+        a = self.attn(self.ln1(x), cache, layer, last_only)
+        x = (x[:, -1:] if last_only else x) + a
         return x + self.mlp(self.ln2(x))
 
 
@@ -171,10 +192,14 @@ class ART(nn.Module):
         time = self.embed_time(t_idx)[..., None, :]
         return torch.stack(parts, dim=2) + time
 
-    def _run(self, tokens, cache=None):
+    def _run(self, tokens, cache=None, last_only=False):
+        """Transformer over tokens (B, T, H); ``last_only``: the last layer computes only the last
+        token's output (the one the control head reads), the rest only feed their keys/values."""
         h = self.drop(self.ln_in(tokens))
         for layer, block in enumerate(self.blocks):
-            h = block(h, cache, layer)
+            h = block(h, cache, layer, last_only and layer == len(self.blocks) - 1)
+        if cache is not None:
+            cache.length += tokens.shape[1]
         return self.ln_out(h)
 
     def forward(self, goal, state, rtg, ctg, obs, control):
@@ -191,20 +216,25 @@ class ART(nn.Module):
         return self.head_control(h[:, :, T - 2]), self.head_state(h[:, :, T - 1])
 
     # ----- incremental decoding ------------------------------------------------------------------
-    @torch.no_grad()
-    def predict_control(self, cache: KVCache, k: int, goal, state, rtg, ctg, obs=None) -> torch.Tensor:
-        """Feed step k's context tokens (each (B, ·)); return the predicted normalized u_k (B, 3)."""
-        B = state.shape[0]
-        t_idx = torch.full((B, 1), k, dtype=torch.long, device=state.device)
-        ctx = self._context_tokens(goal[:, None], state[:, None], rtg[:, None], ctg[:, None],
-                                   None if obs is None else obs[:, None], t_idx)[:, 0]
-        h = self._run(ctx, cache)
-        return self.head_control(h[:, -1])
+    def new_cache(self) -> KVCache:
+        return KVCache(self.cfg.n_layer, self.cfg.context * self.cfg.tokens_per_step)
 
     @torch.no_grad()
-    def feed_control(self, cache: KVCache, k: int, control) -> None:
-        """Feed step k's (normalized) control token (B, 3) into the cache."""
-        B = control.shape[0]
-        t_idx = torch.full((B,), k, dtype=torch.long, device=control.device)
-        tok = (self.embed_control(control) + self.embed_time(t_idx))[:, None, :]
-        self._run(tok, cache)
+    def decode(self, cache: KVCache, k: int, goal, state, rtg, ctg, obs=None, prev_control=None) -> torch.Tensor:
+        """One decoding step: feed u_{k-1} (``prev_control``, normalized (B, 3); None at k = 0) and
+        step k's context tokens (each (B, ·)) in one call; return the predicted normalized u_k (B, 3).
+
+        One call per step instead of two (u_{k-1}, then the context) halves the attention passes
+        over the cache; the final layer computes only the token the control head reads.
+        """
+        B = state.shape[0]
+        if (k == 0) != (prev_control is None):
+            raise ValueError("prev_control is required for k > 0 and must be None at k = 0")
+        t_idx = torch.full((B, 1), k, dtype=torch.long, device=state.device)
+        tokens = self._context_tokens(goal[:, None], state[:, None], rtg[:, None], ctg[:, None],
+                                      None if obs is None else obs[:, None], t_idx)[:, 0]
+        if prev_control is not None:
+            u_tok = self.embed_control(prev_control) + self.embed_time(t_idx[:, 0] - 1)
+            tokens = torch.cat([u_tok[:, None], tokens], dim=1)
+        h = self._run(tokens, cache, last_only=True)
+        return self.head_control(h[:, -1])

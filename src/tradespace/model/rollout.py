@@ -31,7 +31,6 @@ from tradespace.model.checkpoint import Checkpoint
 from tradespace.model.network import KVCache
 from tradespace.model.tokens import observation
 from tradespace.optimize.result import Solution
-from tradespace.optimize.result import rollout as propagate
 from tradespace.scenarios import Problem
 
 
@@ -54,29 +53,50 @@ class RolloutResult:
                         runtime_s=self.runtime_s / len(self.n_steps))
 
 
-def _close_terminal(lin: LinearDynamics, x0, u, xf, m: int) -> np.ndarray:
-    """Least-norm correction of the last m impulses so that the terminal constraint holds."""
-    n = u.shape[0]
+def _propagate(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Batched x_{k+1} = Φ_k (x_k + Γ_k u_k): stm (B, N, 6, 6), cim (B, N, 6, 3), x0 (B, 6), u (B, N, 3)
+    → states (B, N, 6). Padded steps (zero Φ) give zero states, which callers ignore."""
+    x = np.empty(u.shape[:2] + (6,))
+    x[:, 0] = x0
+    for k in range(u.shape[1] - 1):
+        x[:, k + 1] = np.einsum("bij,bj->bi", stm[:, k], x[:, k] + np.einsum("bij,bj->bi", cim[:, k], u[:, k]))
+    return x
+
+
+def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndarray, xf: np.ndarray,
+                    m: int) -> np.ndarray:
+    """Least-norm correction of the last m impulses of G same-horizon trajectories so that
+    x_N + Γ_N u_N = x_f holds exactly. stm (G, N−1, 6, 6), cim (G, N, 6, 3), x0/xf (G, 6), u (G, N, 3)."""
+    G, n = u.shape[:2]
     m = min(m, n)
     # effect of u_j on z = x_{N-1} + Γ_{N-1} u_{N-1}: T_j Γ_j with T_j = Φ_{N-2}⋯Φ_j (T_{N-1} = I)
-    T = np.eye(6)
+    T = np.broadcast_to(np.eye(6), (G, 6, 6))
     cols = []
     for j in range(n - 1, n - 1 - m, -1):
-        cols.append(T @ lin.cim[j])
+        cols.append(T @ cim[:, j])
         if j > 0:
-            T = T @ lin.stm[j - 1]
-    A = np.concatenate(cols[::-1], axis=1)  # (6, 3m) for u_{N-m} .. u_{N-1}
-    x_last = propagate(lin, x0, u)[-1]
-    miss = x_last + lin.cim[n - 1] @ u[n - 1] - xf
-    du = -np.linalg.lstsq(A, miss, rcond=None)[0]
+            T = T @ stm[:, j - 1]
+    A = np.concatenate(cols[::-1], axis=2)  # (G, 6, 3m) for u_{N-m} .. u_{N-1}
+    x = x0.copy()
+    for k in range(n - 1):
+        x = np.einsum("gij,gj->gi", stm[:, k], x + np.einsum("gij,gj->gi", cim[:, k], u[:, k]))
+    miss = x + np.einsum("gij,gj->gi", cim[:, n - 1], u[:, n - 1]) - xf
+    du = -np.einsum("gij,gj->gi", np.linalg.pinv(A), miss)
     out = u.copy()
-    out[n - m:] += du.reshape(m, 3)
+    out[:, n - m:] += du.reshape(G, m, 3)
     return out
 
 
 def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics] | None = None,
-            close_terminal: int | None = None, device: str = "cpu") -> RolloutResult:
-    """Roll out ART on ``problems``; ``rtg0`` (B,) m/s initial reward-to-go (the CVX optima)."""
+            close_terminal: int | None = None, device: str = "cpu", precision: str = "fp32") -> RolloutResult:
+    """Roll out ART on ``problems``; ``rtg0`` (B,) m/s initial reward-to-go (the CVX optima).
+
+    ``precision``: "fp32" (default: a trajectory's result does not depend on its batch), or "bf16"
+    (autocast; on CPUs with AMX it makes large batches 1.5× faster, controls change by ~1e-3
+    relative; slower at small B; see benchmarks/bench_rollout.py).
+    """
+    if precision not in ("fp32", "bf16"):
+        raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
     t0 = time.perf_counter()
     model, norm, cfg = ckpt.model, ckpt.norm, ckpt.config
     B = len(problems)
@@ -90,6 +110,7 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     for b, lin in enumerate(lins):
         stm[b, : n[b] - 1] = lin.stm
         cim[b, : n[b]] = lin.cim
+    x0 = np.stack([p.x0 for p in problems]).astype(float)
     xf = np.stack([p.xf for p in problems])
     u_max = np.array([p.u_max for p in problems])
     obs = None
@@ -98,33 +119,39 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=device)  # noqa: E731
     goal = f32(norm.state(xf))
     ctg = torch.zeros((B, 1), device=device)
-    x = np.stack([p.x0 for p in problems]).astype(float)
+    x = x0.copy()
     states = np.zeros((B, N, 6))
     controls = np.zeros((B, N, 3))
     rtg = np.asarray(rtg0, dtype=float).copy()
-    cache = KVCache(cfg.n_layer)
+    cache = model.new_cache()
     model.eval()
-    for k in range(N):
-        states[:, k] = x
-        r = norm.rtg(rtg, np.maximum(n - k, 0))
-        u_n = model.predict_control(cache, k, goal, f32(norm.state(x)), f32(r), ctg,
-                                    None if obs is None else f32(obs[:, k]))
-        u = norm.control_inverse(u_n.cpu().numpy().astype(float))
-        mag = np.linalg.norm(u, axis=1)
-        u *= np.minimum(1.0, u_max / np.maximum(mag, 1e-12))[:, None]
-        active = k < n
-        u[~active] = 0.0
-        controls[:, k] = u
-        model.feed_control(cache, k, f32(norm.control(u)))
-        rtg = np.maximum(rtg - np.linalg.norm(u, axis=1), 0.0)
-        x = np.einsum("bij,bj->bi", stm[:, k], x + np.einsum("bij,bj->bi", cim[:, k], u))
-    term = np.array([np.linalg.norm(states[b, n[b] - 1] + cim[b, n[b] - 1] @ controls[b, n[b] - 1] - xf[b])
-                     for b in range(B)])
+    u_prev = None
+    amp = torch.autocast(device_type=torch.device(device).type, dtype=torch.bfloat16, enabled=precision == "bf16")
+    with torch.inference_mode(), amp:
+        for k in range(N):
+            states[:, k] = x
+            r = norm.rtg(rtg, np.maximum(n - k, 0))
+            u_n = model.decode(cache, k, goal, f32(norm.state(x)), f32(r), ctg,
+                               None if obs is None else f32(obs[:, k]), u_prev)
+            u = norm.control_inverse(u_n.float().cpu().numpy().astype(float))
+            mag = np.linalg.norm(u, axis=1)
+            u *= np.minimum(1.0, u_max / np.maximum(mag, 1e-12))[:, None]
+            u[k >= n] = 0.0
+            controls[:, k] = u
+            u_prev = f32(norm.control(u))
+            rtg = np.maximum(rtg - mag.clip(max=u_max), 0.0)
+            x = np.einsum("bij,bj->bi", stm[:, k], x + np.einsum("bij,bj->bi", cim[:, k], u))
+    last = n - 1
+    rows = np.arange(B)
+    term = np.linalg.norm(states[rows, last] + np.einsum("bij,bj->bi", cim[rows, last], controls[rows, last]) - xf,
+                          axis=1)
     if close_terminal is None or close_terminal > 0:
-        for b in range(B):
-            m = int(n[b]) if close_terminal is None else close_terminal
-            u_b = _close_terminal(lins[b], problems[b].x0, controls[b, : n[b]], xf[b], m)
-            controls[b, : n[b]] = u_b
-            states[b, : n[b]] = propagate(lins[b], problems[b].x0, u_b)
-    dv = np.array([np.linalg.norm(controls[b, : n[b]], axis=1).sum() for b in range(B)])
+        for horizon in np.unique(n):  # trajectories of one horizon are closed together
+            g = np.flatnonzero(n == horizon)
+            m = int(horizon) if close_terminal is None else close_terminal
+            controls[g, :horizon] = _close_terminal(stm[g, : horizon - 1], cim[g, :horizon], x0[g],
+                                                    controls[g, :horizon], xf[g], m)
+    states = _propagate(stm, cim, x0, controls)
+    states[np.arange(N)[None, :] >= n[:, None]] = 0.0
+    dv = np.linalg.norm(controls, axis=2).sum(1)
     return RolloutResult(states, controls, n, dv, term, time.perf_counter() - t0)

@@ -1,0 +1,1 @@
+"""Mission tools: catalogs, Pareto fronts over flight time, catalog sweeps."""
