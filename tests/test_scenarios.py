@@ -17,7 +17,8 @@ def test_leo_table():
     s = p.safety
     assert (s.tau_s, s.n_s, s.r_ae, s.r_koz, s.t_switch, s.relax_final) == (91.7 * 60, 30, 1e3, 500.0, 77 * 60, False)
     assert p.uncertainty.delta == 0.003 and p.uncertainty.q_process == 1e-6
-    assert scenarios.sample("leo", 0, 0, n_steps=50).tof / 60 == pytest.approx(142.8, abs=0.1)  # "t_f = 140 min"
+    assert scenarios.sample("leo", 0, 0, n_steps=50).tof / 60 == pytest.approx(140.0, abs=0.1)  # "t_f = 140 min"
+    assert scenarios.sample("elliptic", 0, 0, n_steps=50).tof / 60 == pytest.approx(360.0, abs=0.5)  # "360 min"
 
 
 def test_leo_boundary_states_reproduce_the_rtn_table():

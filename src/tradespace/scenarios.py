@@ -12,7 +12,10 @@ Choices where the paper is open (each documented in docs/optimization.md):
 * Boundary states given in RTN are mapped to ROE with the *linear* map Ψ of the discretized model
   at that epoch (x = Ψ⁻¹ x_RTN), so the optimizer's model reproduces the RTN values exactly.
   The elliptic initial state is given as element differences and uses the exact eROE definition.
-* Flight time is N·Δt, the paper's convention (the last impulse is at t = (N−1)·Δt).
+* Flight time is t_f = (N−1)·Δt, from the first impulse to the last one, which lands on the
+  waypoint. The paper's table fixes it: "when N = 50, t_f = 140 min" (LEO, 49 × 171.4 s) and
+  "360 min" (elliptic, 49 × 440.8 s); its representative range 4.16 h ≤ t_f ≤ 6.0 h is then
+  exactly the trained horizons N = 35..50.
 * Drift epochs of the safety check are τ_i = linspace(0, τ^s, N_s) after each maneuver, the first
   being the post-maneuver state itself.
 * LEO checks passive safety after every maneuver k = 1..N; the elliptic scenario relaxes the last
@@ -97,8 +100,8 @@ class Problem:
 
     @property
     def tof(self) -> float:
-        """Flight time N·Δt, s (the paper's convention)."""
-        return self.n_steps * self.dt
+        """Flight time (N−1)·Δt, s: first to last impulse (the paper's table: N = 50 ↔ 140 / 360 min)."""
+        return (self.n_steps - 1) * self.dt
 
     def dynamics(self) -> LinearDynamics:
         """The discretized model this problem is posed on."""

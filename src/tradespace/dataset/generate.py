@@ -10,17 +10,15 @@ run the same :func:`solve_shard`, and the result depends only on (scenario, seed
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import multiprocessing
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable
 
 import numpy as np
 
 from tradespace import scenarios
+from tradespace.parallel import ParallelError, run_tasks
 from tradespace.dataset.store import (
     MANIFEST_FORMAT,
     VERSION,
@@ -153,44 +151,6 @@ def _entry_from_file(path: Path, start: int, stop: int) -> dict:
             "sha256": sha256(path), "runtime_s": None}
 
 
-# ----- executors -------------------------------------------------------------------------------
-
-def _local_results(specs: list[ShardSpec], workers: int) -> Iterator[ShardData]:
-    """Solve shards on a local process pool; yields as they finish. Interrupt-safe."""
-    if workers <= 1:
-        for spec in specs:
-            yield solve_shard(spec)
-        return
-    os.environ.setdefault("OMP_NUM_THREADS", "1")  # tiny matrices: one BLAS thread per process
-    ctx = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
-    try:
-        futures = [pool.submit(solve_shard, s) for s in specs]
-        for fut in cf.as_completed(futures):
-            yield fut.result()
-    finally:
-        pool.shutdown(wait=False, cancel_futures=True)
-
-
-def _dask_results(specs: list[ShardSpec], scheduler: str) -> Iterator[ShardData]:
-    try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise DatasetError("--scheduler needs dask distributed: pip install 'tradespace[cluster]'") from None
-    try:
-        client = Client(scheduler, timeout="10s")
-    except Exception as exc:  # noqa: BLE001 - an unreachable scheduler is a user error
-        raise DatasetError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
-    futures = []
-    try:
-        futures = [client.submit(solve_shard, s, pure=False) for s in specs]
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        client.cancel(futures)
-        client.close()
-
-
 @dataclass
 class GenerateReport:
     out: Path
@@ -226,9 +186,7 @@ def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers:
 
         bar = tqdm(total=count, initial=done_instances, unit="inst", desc=f"{scenario} dataset", smoothing=0.05)
     try:
-        results = (_dask_results(specs, scheduler) if scheduler else
-                   _local_results(specs, workers or os.cpu_count() or 1))
-        for data in results:
+        for data in run_tasks(solve_shard, specs, workers=workers, scheduler=scheduler):
             entry = write_shard(out, data)
             manifest["shards"][entry["file"]] = entry
             write_manifest(out, manifest)
@@ -236,6 +194,8 @@ def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers:
                 bar.update(data.stop - data.start)
             if on_shard is not None:
                 on_shard(entry)
+    except ParallelError as exc:
+        raise DatasetError(str(exc)) from None
     finally:
         if bar is not None:
             bar.close()

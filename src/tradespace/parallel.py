@@ -1,0 +1,75 @@
+"""Run independent tasks on local processes (the default) or a Dask distributed cluster.
+
+One executor for every batch job (dataset shards, catalog sweeps, evaluations): ``run_tasks``
+yields each task's result as it finishes, so callers can write results and update progress bars
+as they arrive. Tasks must be picklable top-level functions whose results carry their own identity
+(completion order is not submission order). Local workers are spawned (no fork of a process that
+holds torch threads) with one BLAS thread each: the matrices are tiny and the parallelism is
+across tasks.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+from typing import Callable, Iterable, Iterator, TypeVar
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+class ParallelError(Exception):
+    """The executor itself is unusable (no Dask installed, unreachable scheduler)."""
+
+
+def default_workers() -> int:
+    return os.cpu_count() or 1
+
+
+def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None,
+              scheduler: str | None = None) -> Iterator[R]:
+    """``fn(item)`` for every item, yielded in completion order.
+
+    ``scheduler``: a Dask scheduler address ("tcp://HOST:PORT") instead of local processes;
+    ``workers``: local processes (default: all cores; 1 runs in this process, in order).
+    Interrupt-safe: pending tasks are cancelled when the caller stops iterating.
+    """
+    items = list(items)
+    if scheduler:
+        yield from _dask(fn, items, scheduler)
+        return
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise ParallelError(f"workers must be >= 1, got {workers}")
+    if workers == 1 or len(items) <= 1:
+        for item in items:
+            yield fn(item)
+        return
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = [pool.submit(fn, item) for item in items]
+        for fut in cf.as_completed(futures):
+            yield fut.result()
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _dask(fn, items, scheduler: str):
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ParallelError("--scheduler needs dask distributed: pip install 'tradespace[cluster]'") from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except Exception as exc:  # noqa: BLE001 - an unreachable scheduler is a user error
+        raise ParallelError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
+    futures = []
+    try:
+        futures = [client.submit(fn, item, pure=False) for item in items]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        client.cancel(futures)
+        client.close()
