@@ -268,6 +268,113 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def hours(what: str) -> Callable[[str], float]:
+    """An argparse type: a positive, finite number of hours, returned in seconds."""
+    convert = positive(float, what)
+    return lambda text: convert(text) * 3600.0
+
+
+def target_from_args(args: argparse.Namespace):
+    """(name, mean elements) of the target: --target, or --catalog with --object."""
+    if args.catalog is not None:
+        from tradespace.mission.catalog import CatalogError, find_object, read_catalog
+
+        if args.object is None:
+            raise CliError("--catalog needs --object NAME_OR_NORAD_ID to pick the target")
+        try:
+            entry = find_object(read_catalog(args.catalog), args.object)
+        except CatalogError as exc:
+            raise CliError(str(exc)) from None
+        return f"{entry.name or 'object'} (NORAD {entry.norad_id}, epoch {entry.epoch})", entry.elements
+    if args.object is not None:
+        raise CliError("--object needs --catalog FILE")
+    if args.target is None:
+        return None, None
+    return f"target {args.target}", parse_elements(args.target)
+
+
+def boundary_from_args(args: argparse.Namespace, chief, default_x0):
+    """Initial a·eROE (m) and terminal RTN waypoint from --initial-roe/--initial-rtn/--final-rtn."""
+    from tradespace import scenarios
+    from tradespace.dynamics import discretize
+
+    xf_rtn = parse_floats(args.final_rtn, 6, "--final-rtn (R,T,N m; vR,vT,vN m/s)")
+    if args.initial_roe is not None:
+        x0 = parse_floats(args.initial_roe, 6, "--initial-roe (a·eROE, m)")
+    elif args.initial_rtn is not None:
+        rtn = parse_floats(args.initial_rtn, 6, "--initial-rtn (R,T,N m; vR,vT,vN m/s)")
+        psi0 = discretize(chief, scenarios.ELLIPTIC["dt"], 2, "eroe").psi[0]
+        x0 = np.linalg.solve(psi0, rtn)
+    else:
+        x0 = default_x0
+    return x0, xf_rtn
+
+
+def cmd_pareto(args: argparse.Namespace) -> int:
+    """The Δv–flight-time trade for one target: CVX, ART (one batched pass), and with refinement
+    ART-SCP and CVX-SCP per flight time; a table, JSON, figures and an HTML report. With no
+    arguments: the paper's representative scenario with the shipped elliptic model."""
+    from pathlib import Path
+
+    from tradespace.mission import figures, pareto, report
+
+    name, chief = target_from_args(args)
+    rep = pareto.representative()
+    chief = rep.chief if chief is None else chief
+    x0, xf_rtn = boundary_from_args(args, chief, rep.x0)
+    tof_min = rep.tof_min_s if args.tof_min is None else args.tof_min
+    tof_max = rep.tof_max_s if args.tof_max is None else args.tof_max
+    try:
+        spec = pareto.TradeSpec(chief, x0, xf_rtn, tof_min, tof_max, args.count, name=name or rep.name)
+        problems = spec.problems()
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    ckpt = load_model(args.model, "elliptic")
+    longest = max(p.n_steps for p in problems)
+    if longest > ckpt.config.context:
+        raise CliError(f"--tof-max {tof_max / 3600:g} h needs {longest} steps of {spec.dt:g} s; the model's context "
+                       f"is {ckpt.config.context} steps, i.e. t_f <= {(ckpt.config.context - 1) * spec.dt / 3600:.2f} h")
+    issues = pareto.trained_range_issues(spec)
+    if issues and not args.force:
+        raise CliError("; ".join(issues) + " (the model was not trained there; --force runs it anyway, with a warning)")
+    for msg in issues:
+        print(f"tradespace: warning: {msg}; results are extrapolation", file=sys.stderr)
+    model_name = str(args.model or default_model_dir("elliptic"))
+    result = pareto.run(spec, ckpt, refine=args.refine, model_name=model_name)
+    result.warnings = issues
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
+    figs = figures.all_figures(result, out)
+    report.write_json(result, out / "pareto.json")
+    html = report.write_html(result, figs, out / "report.html")
+    if args.json:
+        json.dump(result.to_dict(), sys.stdout, default=report._json_default)
+        sys.stdout.write("\n")
+        return 0
+    print(f"{spec.name}: a = {chief.a / 1e3:.1f} km, e = {float(chief.e):.4f}; {len(problems)} flight times, "
+          f"{'refined with SCvx*' if args.refine else 'no refinement'}")
+    print(report.text_table(result))
+    for line in report.summary_lines(result):
+        print(line)
+    print(f"report: {html}  (figures and pareto.json beside it)")
+    return 0
+
+
+def add_boundary_options(p: argparse.ArgumentParser) -> None:
+    """--initial-roe | --initial-rtn and --final-rtn (pareto and sweep)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--initial-roe", metavar="X1,...,X6",
+                   help="servicer's initial a·eROE, m: a·(δa, δλ, δex, δey, δix, δiy) "
+                        "(default: the paper's representative −15.1, −300, 53.1, −19.6, 3.05, −0.18 km)")
+    g.add_argument("--initial-rtn", metavar="R,T,N,VR,VT,VN",
+                   help="servicer's initial state in the target's RTN frame: m and m/s (instead of --initial-roe)")
+    p.add_argument("--final-rtn", default="0,1500,0,0,0,0", metavar="R,T,N,VR,VT,VN",
+                   help="terminal waypoint in the target's RTN frame: m and m/s (default 1.5 km along-track, at rest)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="tradespace", description=(
         "Rendezvous tradespace exploration: passively safe trajectories, Δv against flight time. "
@@ -335,6 +442,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=non_negative_int("--seed"), default=0)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("pareto", help="Δv against flight time for one target (the main job)",
+                       description=cmd_pareto.__doc__)
+    tg = p.add_mutually_exclusive_group()
+    tg.add_argument("--target", metavar="A_KM,E,I_DEG,RAAN_DEG,ARGP_DEG,M_DEG",
+                    help="target mean elements: a in km, angles in degrees (default: the paper's representative "
+                         "target a = 9500 km, e = 0.195)")
+    tg.add_argument("--catalog", metavar="FILE", help="TLE/3LE or OMM (CSV, XML) catalog to pick the target from")
+    p.add_argument("--object", metavar="NAME_OR_NORAD_ID", help="the catalog object (name, or NORAD id)")
+    add_boundary_options(p)
+    p.add_argument("--tof-min", type=hours("--tof-min"), default=None, metavar="H",
+                   help="shortest flight time, hours (default 4.16)")
+    p.add_argument("--tof-max", type=hours("--tof-max"), default=None, metavar="H",
+                   help="longest flight time, hours (default 6.0; at most the model's context, 6.0 h)")
+    p.add_argument("--count", type=positive(int, "--count"), default=6, metavar="B",
+                   help="number of flight times, spread evenly (default 6)")
+    p.add_argument("--refine", action=argparse.BooleanOptionalAction, default=True,
+                   help="refine every ART and CVX trajectory with SCvx* (default: yes)")
+    p.add_argument("--model", default=None, help="elliptic checkpoint directory (default: the shipped models/elliptic)")
+    p.add_argument("--out", default="tradespace-pareto", help="directory for report.html, pareto.json and the "
+                                                              "figures (default ./tradespace-pareto)")
+    p.add_argument("--force", action="store_true", help="run even outside the model's trained range (with a warning)")
+    p.add_argument("--json", action="store_true", help="print the JSON result (trajectories included) instead of the table")
+    p.set_defaults(func=cmd_pareto)
+
     return parser
 
 

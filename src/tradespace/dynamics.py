@@ -293,3 +293,23 @@ def discretize(chief: OrbitalElements, dt: float, n_steps: int, kind: Kind = "qn
     gamma = control_matrix(chief_k, kind, near_circular) * a
     psi = rtn_matrix(chief_k, kind, near_circular) / a
     return LinearDynamics(stm=phi, cim=gamma, psi=psi, t=t, chief=chief_k, kind=kind, dt=dt, j2=j2)
+
+
+def coast_arcs(lin: LinearDynamics, states: np.ndarray, controls: np.ndarray, samples: int = 8) -> np.ndarray:
+    """RTN positions (m) along an impulsive trajectory, ``samples`` points per coast arc, for plots.
+
+    states (N, 6) a·ROE m, controls (N, 3) m/s on ``lin`` (one chief). Between impulses the
+    post-impulse state x_k + Γ_k u_k drifts with the STM from t_k; returns ((N−1)·samples + 1, 3):
+    each arc from t_k (post-impulse) to just before t_{k+1}, then the final post-impulse point.
+    """
+    n = lin.n_steps
+    tau = lin.dt * np.arange(samples) / samples  # (S,)
+    post = states + np.einsum("kij,kj->ki", lin.cim, controls)  # (N, 6)
+    chief_k = lin.chief[:-1, None]  # fields (N−1, 1)
+    phi = stm(chief_k, tau[None, :], lin.kind, lin.j2)  # (N−1, S, 6, 6)
+    x = np.einsum("ksij,kj->ksi", phi, post[:-1])
+    a = float(lin.a)
+    psi = rtn_matrix(propagate_mean(chief_k, tau[None, :], lin.j2), lin.kind)[..., :3, :] / a
+    r = np.einsum("ksij,ksj->ksi", psi, x).reshape(-1, 3)
+    r_end = lin.psi[n - 1, :3] @ post[-1]
+    return np.concatenate([r, r_end[None]], axis=0)

@@ -25,7 +25,8 @@ concerns another line of the record names it, e.g. ``line 2 (file line 17): ...`
 Checks on TLE records, beyond what ``sgp4`` checks: line lengths (69 columns after trailing
 whitespace is removed), both checksums (mod 10, digits plus 1 per ``-``), equal catalog numbers on
 lines 1 and 2, every numeric field numeric, inclination in [0°, 180°]. After initialisation
-``Satrec.error`` must be 0 (sgp4init: e outside [0, 1), decayed, ...). Text is decoded as UTF-8
+``Satrec.error`` must be 0 (sgp4init: e outside [0, 1), decayed, ...), e must lie in [0, 1) and
+both a and the perigee radius a(1 − e) must exceed ``R_EARTH`` (else "decayed or sub-surface"). Text is decoded as UTF-8
 with ``errors='replace'``; records touched by undecodable bytes are errors. CRLF, blank lines, a
 BOM and trailing whitespace are accepted everywhere.
 
@@ -34,22 +35,38 @@ Duplicate NORAD ids: ``entries`` holds one element set per object, the one with 
 a ``duplicate NORAD id`` reason, so every record of the file is in exactly one of the two lists.
 
 Mean elements. TLE and OMM element sets are SGP4 mean elements: Brouwer-type, with the mean
-motion given in Kozai's convention. The mean motion used here is SGP4's un-Kozai'd (Brouwer) mean
-motion ``no_unkozai`` (recovered exactly from ``Satrec.a`` because the compiled ``Satrec`` does not
-expose it: n = xke·a^(−3/2)); then a = (μ/n²)^(1/3) with μ = ``MU_EARTH`` (EGM2008), and
-e, i, Ω, ω, M = ``ecco``, ``inclo``, ``nodeo``, ``argpo``, ``mo``. SGP4 itself uses WGS-72
-(μ = 398600.8 km³/s²); with EGM2008's μ the semi-major axis is smaller by a constant
-(μ_EGM08/μ_WGS72)^(1/3) − 1 = {WGS72_NOTE}. Taking the Kozai mean motion instead would make
-a larger by ~(1/3)·1.5·J2·(R/p)²·η·(3cos²i − 1) ... of order 1e-3 relative, i.e. several km.
+motion given in Kozai's convention. Here n is SGP4's un-Kozai'd (Brouwer) mean motion
+``no_unkozai`` (the compiled ``Satrec`` does not expose it; it is recovered exactly from
+``Satrec.a = (no_unkozai·tumin)^(-2/3)`` as n = xke·a^(-3/2)), then a = (μ/n²)^(1/3) with
+μ = ``MU_EARTH`` (EGM2008), and e, i, Ω, ω, M = ``ecco``, ``inclo``, ``nodeo``, ``argpo``, ``mo``.
+SGP4 itself uses WGS-72 (μ = 398600.8 km³/s²): this a is smaller than SGP4's own ``Satrec.a`` by
+the constant factor (μ_EGM2008/μ_WGS72)^(1/3) − 1 = −3.0e-7 (measured −2.998e-7 on every object
+of the shared 2022 catalog; ~2 m at 7000 km).
 
 These elements are taken as the mean elements of the project's secular-J2 model. That is an
-approximation: SGP4's mean elements are defined by SGP4's own (truncated Brouwer/Lane) theory and
-fitted to observations with drag, not by the first-order secular-J2 averaging the STMs assume, so
-the two mean a can differ at the order J2·(R/a)² ≈ 1e-3 relative, i.e. up to kilometres.
-{MEAN_NOTE} This is fine for ranking targets and choosing a chief; it is not an ephemeris: for a
-precise initial state propagate with SGP4 itself and convert the osculating state.
+approximation, acceptable for ranking targets and choosing a chief, not for precise ephemerides
+(for those, propagate with SGP4 and convert the osculating state). SGP4's mean elements are defined
+by SGP4's own theory (Brouwer with a Kozai-convention mean motion, J3 long-period terms, drag,
+lunar-solar terms in deep space) and fitted to observations, not by first-order secular-J2
+averaging. Such definitions differ at order J2·(R/a)² ≈ 1e-3 relative, which is kilometres in a.
+Measured on the shared 2022 catalog (810 near-Earth objects, |B*| ≤ 1e-3), against the
+one-orbit time average of the osculating elements along SGP4's own trajectory (the project's
+notion of "mean", cf. ``tradespace.verification.one_orbit_means``):
 
-Speed: {SPEED_NOTE}
+* a: median 1.0e-6 relative (~7 m), 90 % within 2.7e-6, worst 3.9e-4 (objects decaying under
+  drag). The Kozai mean motion instead would be off by a median 3.9e-4 (~2.8 km), which is why
+  ``no_unkozai`` is used.
+* e, ω: SGP4 adds a J3 long-period term to the eccentricity vector, Δ(e sin ω) =
+  −½ (J3/J2)(R/p) sin i ≈ +1.2e-3 (R/p) sin i, that the J2-only model lacks: the averaged e-vector sits
+  a median 1.0e-3 from (ecco, argpo). So for near-circular objects (e ≲ 1e-2) e and ω are only
+  meaningful to ~1e-3; with that term removed the two agree to ~3e-6.
+* i: ~1e-5 deg. SGP4's secular dΩ/dt and dω/dt differ from ``orbits.secular_rates`` of these
+  elements by ~3e-3 relative (SGP4's J2², J4 terms and WGS-72's J2).
+* Deep space (SDP4, period ≥ 225 min): lunar-solar periodic terms move the osculating orbit much
+  more; at epoch SGP4's radius leaves [a(1−e), a(1+e)] by up to 5,840 km (VELA 3, e = 0.78).
+
+Speed: the shared 23,939-object 3LE file reads in ~1.6 s on the 2-core development machine, of
+which ~1.1 s is the validation in 23,938 ``OrbitalElements`` constructions.
 """
 
 from __future__ import annotations
@@ -403,6 +420,9 @@ def _entry(sat: Satrec, name: str, norad: int, line: int) -> CatalogEntry:
     a = (MU_EARTH / n**2) ** (1.0 / 3.0)
     if not a > R_EARTH:
         raise _Reject(f"semi-major axis {a / 1e3:.1f} km is not above the Earth's radius: decayed or sub-surface")
+    if a * (1.0 - e) <= R_EARTH:
+        raise _Reject(f"perigee radius {a * (1.0 - e) / 1e3:.1f} km is below the Earth's radius: decayed or "
+                      f"sub-surface")
     try:
         elements = OrbitalElements(a, e, sat.inclo, sat.nodeo, sat.argpo, sat.mo)
         epoch = _iso_epoch(sat.jdsatepoch, sat.jdsatepochF)

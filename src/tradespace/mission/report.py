@@ -1,0 +1,132 @@
+"""Outputs of a trade study: the text table, ``pareto.json`` and one self-contained HTML report
+(figures embedded as base64 PNG, no external files or scripts)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tradespace import __version__
+from tradespace.atomic import atomic_write
+from tradespace.mission.pareto import LABELS, METHODS, ParetoResult
+
+
+def _fmt_method(r) -> tuple[str, str, str]:
+    """(Δv, c₁, runtime) cells of one method."""
+    if r is None:
+        return "", "", ""
+    dv = f"{r.dv:.3f}" if r.ok else r.status
+    if r.ok and r.status not in ("optimal", "converged"):
+        dv += "*"  # an SCP run that stopped without converging
+    c1 = "" if r.violations is None else str(r.violations)
+    return dv, c1, f"{r.runtime_s * 1e3:.1f}"
+
+
+def table(result: ParetoResult) -> tuple[list[str], list[list[str]]]:
+    """Header and rows: flight time, N, then Δv [m/s], c₁, runtime [ms] per method."""
+    methods = [m for m in METHODS if any(p.method(m) is not None for p in result.points)]
+    header = ["t_f [h]", "N"]
+    for m in methods:
+        header += [f"{LABELS[m]} Δv", "c₁", "ms"]
+    rows = []
+    for p in result.points:
+        row = [f"{p.tof_h:.2f}", str(p.n_steps)]
+        for m in methods:
+            row += list(_fmt_method(p.method(m)))
+        rows.append(row)
+    return header, rows
+
+
+def text_table(result: ParetoResult) -> str:
+    header, rows = table(result)
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    line = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))  # noqa: E731
+    out = [line(header), line(["-" * w for w in widths])] + [line(r) for r in rows]
+    return "\n".join(out)
+
+
+def summary_lines(result: ParetoResult) -> list[str]:
+    """A few sentences under the table: the cheapest safe point and the runtimes."""
+    lines = []
+    for m in ("art_scp", "cvx_scp", "art"):
+        safe = [p for p in result.points if p.method(m) is not None and p.method(m).ok and p.method(m).violations == 0]
+        if safe:
+            best = min(safe, key=lambda p: p.method(m).dv)
+            lines.append(f"cheapest passively safe {LABELS[m]} trajectory: {best.method(m).dv:.3f} m/s at "
+                         f"t_f = {best.tof_h:.2f} h")
+            break
+    lines.append(f"ART: {len([p for p in result.points if p.art is not None])} trajectories in one batch, "
+                 f"{result.art_batch_runtime_s * 1e3:.0f} ms; whole study {result.total_runtime_s:.2f} s")
+    scp = [p.method(m) for p in result.points for m in ("art_scp", "cvx_scp") if p.method(m) is not None]
+    if any(not r.converged for r in scp):
+        lines.append("* SCP stopped without converging (iteration limit or solver failure): not a certified optimum")
+    return lines
+
+
+def write_json(result: ParetoResult, path: Path) -> Path:
+    text = json.dumps(result.to_dict(), allow_nan=False, default=_json_default) + "\n"
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
+    return path
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+def write_html(result: ParetoResult, figures: dict[str, Path], path: Path) -> Path:
+    s = result.spec
+    header, rows = table(result)
+    esc = html.escape
+    thead = "".join(f"<th>{esc(h)}</th>" for h in header)
+    tbody = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows)
+    imgs = "".join(
+        f'<figure><img alt="{esc(name)}" src="data:image/png;base64,'
+        f'{base64.b64encode(Path(p).read_bytes()).decode()}"/><figcaption>{esc(name)}</figcaption></figure>'
+        for name, p in figures.items())
+    c = s.chief
+    inputs = [
+        ("target", s.name),
+        ("mean elements", f"a = {c.a / 1e3:.1f} km, e = {float(c.e):.4f}, i = {np.degrees(c.i):.3f}°, "
+                          f"Ω = {np.degrees(c.raan):.3f}°, ω = {np.degrees(c.argp):.3f}°, M = {np.degrees(c.M):.3f}°"),
+        ("initial a·eROE [km]", ", ".join(f"{v / 1e3:.3f}" for v in s.x0)),
+        ("terminal waypoint RTN [km, m/s]", ", ".join(f"{v / 1e3:.3f}" for v in s.xf_rtn[:3]) + "; "
+         + ", ".join(f"{v:.3f}" for v in s.xf_rtn[3:])),
+        ("flight times", f"{s.tof_min_s / 3600:.2f} .. {s.tof_max_s / 3600:.2f} h, {s.count} requested, "
+                         f"Δt = {s.dt:.1f} s, t_f = (N−1)·Δt"),
+        ("model", result.model),
+        ("tradespace", __version__),
+    ]
+    dl = "".join(f"<tr><th>{esc(k)}</th><td>{esc(v)}</td></tr>" for k, v in inputs)
+    warn = "".join(f'<p class="warn">warning: {esc(w)}</p>' for w in result.warnings)
+    notes = "".join(f"<p>{esc(line)}</p>" for line in summary_lines(result))
+    doc = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>tradespace: {esc(s.name)}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
+table {{ border-collapse: collapse; margin: 1em 0; }}
+td, th {{ border: 1px solid #ccc; padding: 3px 8px; text-align: right; }}
+table.inputs th, table.inputs td {{ text-align: left; }}
+.warn {{ color: #a00; font-weight: bold; }}
+figure {{ display: inline-block; margin: 0.5em; }} img {{ max-width: 100%; }}
+</style></head><body>
+<h1>Δv–flight-time trade: {esc(s.name)}</h1>
+{warn}
+<table class="inputs">{dl}</table>
+<h2>Results</h2>
+<p>Δv in m/s (Σ‖Δv_k‖), c₁ = number of maneuvers whose passive-safety chance constraint is violated,
+runtime in ms (ART: its share of one batched pass). CVX ignores safety: it is the lower bound that
+initializes ART's reward-to-go. SCP = SCvx* with the chance constraints.</p>
+<table><thead><tr>{thead}</tr></thead><tbody>{tbody}</tbody></table>
+{notes}
+<h2>Figures</h2>
+{imgs}
+</body></html>
+"""
+    atomic_write(path, lambda tmp: Path(tmp).write_text(doc, encoding="utf-8"))
+    return path
