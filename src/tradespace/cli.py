@@ -363,6 +363,91 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Rank the targets of a catalog by the Δv ART predicts over a range of flight times (same
+    relative boundary conditions for every target); parallel over targets; CSV and a plot."""
+    from pathlib import Path
+
+    from tradespace.mission import pareto
+    from tradespace.mission.catalog import CatalogError, filter_entries, read_catalog
+    from tradespace.mission.sweep import SweepSpec, plot, sweep, write_csv
+    from tradespace.parallel import ParallelError
+
+    rng = pareto.trained_range()
+    a_range = tuple(args.a_range) if args.a_range else rng["a_km"]
+    e_range = tuple(args.e_range) if args.e_range else rng["e"]
+    for what, (lo, hi), (tlo, thi) in (("--a-range", a_range, rng["a_km"]), ("--e-range", e_range, rng["e"])):
+        if not (np.isfinite(lo) and np.isfinite(hi)) or lo >= hi:
+            raise CliError(f"{what}: need LOW < HIGH, got {lo:g} {hi:g}")
+        if (lo < tlo or hi > thi) and not args.force:
+            raise CliError(f"{what} {lo:g} {hi:g} leaves the model's trained range {tlo:g} .. {thi:g} "
+                           "(--force runs it anyway, with a warning)")
+        if lo < tlo or hi > thi:
+            print(f"tradespace: warning: {what} {lo:g} {hi:g} leaves the trained range {tlo:g} .. {thi:g}; "
+                  "those targets are extrapolation", file=sys.stderr)
+    rep = pareto.representative()
+    tof_min = rep.tof_min_s if args.tof_min is None else args.tof_min
+    tof_max = rep.tof_max_s if args.tof_max is None else args.tof_max
+    try:
+        catalog = read_catalog(args.catalog)
+    except CatalogError as exc:
+        raise CliError(str(exc)) from None
+    for err in catalog.errors[:5]:
+        print(f"tradespace: skipped {args.catalog}:{err.line}: {err.reason}", file=sys.stderr)
+    if len(catalog.errors) > 5:
+        print(f"tradespace: skipped {len(catalog.errors) - 5} more records (all listed in {args.out}/skipped.txt)",
+              file=sys.stderr)
+    entries = filter_entries(catalog.entries, a_range_m=(a_range[0] * 1e3, a_range[1] * 1e3), e_range=e_range,
+                             name_pattern=args.name)
+    if args.limit is not None:
+        entries = entries[: args.limit]
+    if not entries:
+        raise CliError(f"no target in {args.catalog} matches a in {a_range[0]:g}..{a_range[1]:g} km, "
+                       f"e in {e_range[0]:g}..{e_range[1]:g}" + (f", name {args.name!r}" if args.name else ""))
+    x0, xf_rtn = boundary_from_args(args, entries[0].elements, rep.x0) if args.initial_rtn is None else (None, None)
+    if args.initial_rtn is not None:
+        raise CliError("--initial-rtn depends on the target's orbit; a sweep takes --initial-roe (a·eROE, m)")
+    try:
+        spec = SweepSpec(x0, xf_rtn, tof_min, tof_max, args.count, refine=args.refine)
+        issues = pareto.trained_range_issues(spec.trade(entries[0]))
+        spec.trade(entries[0]).problems()
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    issues = [m for m in issues if "flight time" in m]
+    if issues and not args.force:
+        raise CliError("; ".join(issues) + " (--force runs it anyway, with a warning)")
+    model_dir = Path(args.model) if args.model else default_model_dir("elliptic")
+    ckpt = load_model(model_dir, "elliptic")
+    n_max = max(p.n_steps for p in spec.trade(entries[0]).problems())
+    if n_max > ckpt.config.context:
+        raise CliError(f"--tof-max needs {n_max} steps; the model's context is {ckpt.config.context} steps")
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
+    if catalog.errors:
+        text = "".join(f"{args.catalog}:{e.line}: {e.reason}\n" for e in catalog.errors)
+        (out / "skipped.txt").write_text(text, encoding="utf-8")
+    try:
+        result = sweep(entries, spec, str(model_dir), workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.quiet, precision=args.precision)
+    except ParallelError as exc:
+        raise CliError(str(exc)) from None
+    csv_path = write_csv(result, out / "sweep.csv")
+    png = plot(result, out / "sweep.png")
+    print(f"{len(result.targets)} targets from {args.catalog} ({catalog.format}, {len(catalog.entries)} read, "
+          f"{len(catalog.errors)} skipped) × {len(result.targets[0].tof_h) if result.targets else 0} flight times "
+          f"in {result.elapsed_s:.1f} s on {result.workers}")
+    print(f"{'rank':>4} {'NORAD':>6} {'name':24s} {'a [km]':>8} {'e':>7} {'best Δv':>8} {'at t_f':>7}")
+    for rank, t in enumerate(result.targets[: args.show], 1):
+        dv, tof = t.best()
+        print(f"{rank:4d} {t.norad_id:6d} {t.name[:24]:24s} {t.a_km:8.1f} {t.e:7.4f} {dv:8.3f} {tof:6.2f}h"
+              + ("" if t.status == "ok" else f"  {t.status}"))
+    print(f"ranking: {csv_path}; plot: {png}")
+    return 0
+
+
 def add_boundary_options(p: argparse.ArgumentParser) -> None:
     """--initial-roe | --initial-rtn and --final-rtn (pareto and sweep)."""
     g = p.add_mutually_exclusive_group()
@@ -466,6 +551,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="run even outside the model's trained range (with a warning)")
     p.add_argument("--json", action="store_true", help="print the JSON result (trajectories included) instead of the table")
     p.set_defaults(func=cmd_pareto)
+
+    p = sub.add_parser("sweep", help="rank catalog targets by predicted Δv over flight time",
+                       description=cmd_sweep.__doc__)
+    p.add_argument("--catalog", required=True, metavar="FILE", help="TLE/3LE text or OMM (CSV, XML) catalog")
+    p.add_argument("--a-range", nargs=2, type=float, metavar=("KM", "KM"),
+                   help="keep targets with LOW < a < HIGH, km (default: the trained range 6500 11000)")
+    p.add_argument("--e-range", nargs=2, type=float, metavar=("E", "E"),
+                   help="keep targets with LOW < e < HIGH (default: the trained range 0.001 0.35)")
+    p.add_argument("--name", metavar="PATTERN", help="keep names matching a glob, case-insensitive (e.g. '*DEB*')")
+    p.add_argument("--limit", type=positive(int, "--limit"), default=None, metavar="K",
+                   help="only the first K matching targets, in catalog order")
+    add_boundary_options(p)
+    p.add_argument("--tof-min", type=hours("--tof-min"), default=None, metavar="H", help="shortest flight time, h (default 4.16)")
+    p.add_argument("--tof-max", type=hours("--tof-max"), default=None, metavar="H", help="longest flight time, h (default 6.0)")
+    p.add_argument("--count", type=positive(int, "--count"), default=6, metavar="B", help="flight times per target (default 6)")
+    p.add_argument("--refine", action=argparse.BooleanOptionalAction, default=False,
+                   help="refine every rollout with SCvx* and rank by the converged Δv (default: no)")
+    p.add_argument("--model", default=None, help="elliptic checkpoint directory (default: the shipped models/elliptic)")
+    p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                   help="ART arithmetic: fp32 (default) or bf16 autocast (faster on CPUs with AMX)")
+    ex = p.add_mutually_exclusive_group()
+    ex.add_argument("--workers", type=positive(int, "--workers"), default=None, help="local worker processes (default: all cores)")
+    ex.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster instead")
+    p.add_argument("--out", default="tradespace-sweep", help="directory for sweep.csv and sweep.png (default ./tradespace-sweep)")
+    p.add_argument("--show", type=non_negative_int("--show"), default=10, help="rows of the ranking to print (default 10)")
+    p.add_argument("--force", action="store_true", help="allow ranges outside the model's trained range (with a warning)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
 
     return parser
 

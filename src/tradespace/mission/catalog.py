@@ -79,6 +79,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from os import PathLike
+from xml.etree import ElementTree
 
 from sgp4 import omm
 from sgp4.api import SGP4_ERRORS, Satrec
@@ -172,8 +173,7 @@ def read_catalog(path: str | PathLike) -> Catalog:
     except OSError as exc:
         raise CatalogError(f"cannot read catalog file {shown}: {exc.strerror or exc}") from None
     text = raw.decode("utf-8", errors="replace")
-    if text.startswith("\ufeff"):
-        text = text[1:]
+    text = text.removeprefix("\ufeff")
     if not text.strip():
         raise CatalogError(f"catalog file {shown} is empty")
     if "\x00" in text[:4096]:
@@ -241,7 +241,7 @@ def _read_tle(text: str, three_line: bool) -> tuple[list[CatalogEntry], list[Rec
             i += 1
             continue
         elif three_line and i + 1 < count and lines[i + 1][1].startswith("1 "):
-            name, j = (s[2:] if s.startswith("0 ") else s).strip(), i + 1
+            name, j = s.removeprefix("0 ").strip(), i + 1
         else:
             what = "a dangling name line (no TLE line 1 follows)" if three_line else "not a TLE line"
             errors.append(RecordError(start, f"{_clip(s)} is {what}"))
@@ -317,7 +317,9 @@ def _checksum(line: str) -> int:
 
 def _read_omm_csv(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
     """Entries and errors of an OMM CSV text (header row, one object per row)."""
-    reader = omm.parse_csv(io.StringIO(text))
+    body = text.lstrip()
+    offset = text[:len(text) - len(body)].count("\n")  # blank lines before the header
+    reader = omm.parse_csv(io.StringIO(body))
     if reader.fieldnames:
         reader.fieldnames = [name.strip().strip('"').strip().upper() for name in reader.fieldnames]
     entries: list[CatalogEntry] = []
@@ -328,9 +330,9 @@ def _read_omm_csv(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
         except StopIteration:
             break
         except csv.Error as exc:
-            errors.append(RecordError(reader.line_num, f"malformed CSV row: {exc}"))
+            errors.append(RecordError(offset + reader.line_num, f"malformed CSV row: {exc}"))
             continue
-        line = reader.line_num
+        line = offset + reader.line_num
         try:
             if None in row:
                 raise _Reject(f"row has {len(row[None])} more field(s) than the header")
@@ -361,7 +363,10 @@ def _read_omm_xml(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
                 raise _Reject("undecodable bytes (not UTF-8) in the <omm> element")
             try:
                 fields = next(omm.parse_xml(io.StringIO(chunk)), None)
-            except Exception as exc:  # ET.ParseError, or a missing <data>/<meanElements>/<tleParameters>
+            except ElementTree.ParseError as exc:
+                where = f" (file line {line + exc.position[0] - 1})" if exc.position else ""
+                raise _Reject(f"malformed OMM XML{where}: {_one_line(exc)}") from None
+            except Exception as exc:  # a missing <data>, <meanElements> or <tleParameters>
                 raise _Reject(f"malformed OMM XML: {_one_line(exc)}") from None
             if fields is None:
                 raise _Reject("no <segment> in the <omm> element")

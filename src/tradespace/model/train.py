@@ -24,6 +24,7 @@ from tradespace import __version__
 from tradespace.atomic import atomic_write
 from tradespace.dataset import load as load_split
 from tradespace.dataset import manifest_hash
+from tradespace.dataset.store import read_manifest
 from tradespace.model import checkpoint
 from tradespace.model.network import ART, ARTConfig, preset
 from tradespace.model.tokens import Normalization, TokenArrays, tokenize
@@ -223,7 +224,8 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
         running_resumed = st.get("running")
     out.mkdir(parents=True, exist_ok=True)
     meta_base = {"preset": preset_name, "train": asdict(tcfg), "data": {
-        "dir": str(data_dir), "manifest_hash": data.data_hash, "train_instances": data.n_train_instances,
+        "dir": str(data_dir), "seed": int(read_manifest(Path(data_dir))["seed"]), "manifest_hash": data.data_hash,
+        "train_instances": data.n_train_instances,
         "val_instances": data.n_val_instances, "train_sequences": len(data.train)}, "tradespace_version": __version__}
 
     def lr_at(s):
