@@ -149,3 +149,29 @@ def test_discretize_rejects_bad_arguments(bad):
     args = dict(dt=171.4, n_steps=10, kind="qns")
     with pytest.raises(ValueError):
         discretize(CHIEFS["leo"], **{**args, **bad})
+
+
+def test_coast_arcs_join_the_impulse_epochs():
+    """Dense plotting arcs start at each post-impulse state and end at the next pre-impulse one."""
+    from tradespace import scenarios
+    from tradespace.dynamics import coast_arcs
+
+    p = scenarios.sample("elliptic", 3, 1, n_steps=12)
+    lin = p.dynamics()
+    rng = np.random.default_rng(0)
+    u = rng.normal(scale=0.3, size=(12, 3))
+    x = np.empty((12, 6))
+    x[0] = p.x0
+    for k in range(11):
+        x[k + 1] = lin.stm[k] @ (x[k] + lin.cim[k] @ u[k])
+    s = 6
+    r = coast_arcs(lin, x, u, samples=s)
+    assert r.shape == (11 * s + 1, 3)
+    post = x + np.einsum("kij,kj->ki", lin.cim, u)
+    for k in range(11):
+        np.testing.assert_allclose(r[k * s], lin.psi[k, :3] @ post[k], rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(r[-1], lin.psi[-1, :3] @ post[-1], rtol=1e-9, atol=1e-6)
+    # the arc's last sample, one sub-step before t_{k+1}, is close to the pre-impulse state there
+    gap = np.linalg.norm(r[s - 1] - lin.psi[1, :3] @ x[1])
+    step = np.linalg.norm(r[s - 1] - r[s - 2])
+    assert gap < 2 * step

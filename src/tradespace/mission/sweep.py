@@ -133,7 +133,7 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
                     res.scp_dv = [float("nan")] * len(res.tof_h)
                     res.scp_converged = [False] * len(res.tof_h)
                 ref = solve_scp(p, initial=sol, lin=lin, model=model)
-                res.scp_dv[k] = float(ref.cost) if ref.ok else float("nan")
+                res.scp_dv[k] = float(ref.cost) if np.isfinite(ref.cost) else float("nan")
                 res.scp_converged[k] = bool(ref.converged)
     for res in results:
         if res.status == "ok" and not any(np.isfinite(res.cvx_dv)):
@@ -150,12 +150,13 @@ class SweepResult:
 
 
 def sweep(entries: list[CatalogEntry], spec: SweepSpec, model_dir: str, workers: int | None = None,
-          scheduler: str | None = None, progress: bool = True, precision: str = "fp32") -> SweepResult:
+          scheduler: str | None = None, progress: bool = True, precision: str = "fp32",
+          chunk_targets: int = CHUNK_TARGETS) -> SweepResult:
     """Run the study on every entry in parallel and rank the targets (see the module docstring)."""
     from tradespace.parallel import default_workers, run_tasks
 
     t0 = time.perf_counter()
-    chunks = [entries[i:i + CHUNK_TARGETS] for i in range(0, len(entries), CHUNK_TARGETS)]
+    chunks = [entries[i:i + chunk_targets] for i in range(0, len(entries), chunk_targets)]
     tasks = [SweepTask(c, spec, str(model_dir), precision) for c in chunks]
     bar = None
     if progress:

@@ -91,7 +91,8 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
             close_terminal: int | None = None, device: str = "cpu", precision: str = "fp32") -> RolloutResult:
     """Roll out ART on ``problems``; ``rtg0`` (B,) m/s initial reward-to-go (the CVX optima).
 
-    ``precision``: "fp32" (default: a trajectory's result does not depend on its batch), or "bf16"
+    ``precision``: "fp32" (default: a trajectory's result depends on its batch mates only through
+    float32 rounding in the kernels, ~1e-6 relative), or "bf16"
     (autocast; on CPUs with AMX it makes large batches 1.5× faster, controls change by ~1e-3
     relative; slower at small B; see benchmarks/bench_rollout.py).
     """

@@ -1,0 +1,135 @@
+"""Trade study (tradespace pareto): problem construction, the four methods, outputs, CLI refusals."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from tradespace import scenarios  # noqa: E402
+from tradespace.cli import default_model_dir, main  # noqa: E402
+from tradespace.mission import pareto  # noqa: E402
+from tradespace.model.checkpoint import load  # noqa: E402
+
+CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
+
+
+def test_representative_flight_times_are_the_trained_horizons():
+    spec = pareto.representative()
+    assert list(spec.horizons()) == [35, 38, 41, 44, 47, 50]  # t_f = (N−1)·Δt: 4.16 h ↔ 35, 6.0 h ↔ 50
+    problems = spec.problems()
+    for p in problems:
+        lin = p.dynamics()
+        np.testing.assert_allclose(lin.psi[-1] @ p.xf, scenarios.ELLIPTIC_TERMINAL_RTN, atol=1e-6)
+        np.testing.assert_array_equal(p.x0, pareto.REPRESENTATIVE_X0)
+    assert pareto.trained_range_issues(spec) == []
+    # merged horizons: more requested flight times than steps in the range
+    assert len(pareto.TradeSpec(spec.chief, spec.x0, spec.xf_rtn, 5 * 3600, 5.05 * 3600, 10).horizons()) == 1
+
+
+@pytest.mark.parametrize("kw, match", [(dict(tof_min_s=7200, tof_max_s=3600), "shorter"),
+                                       (dict(count=0), "integer"), (dict(x0=np.full(6, np.nan)), "finite")])
+def test_trade_spec_rejects_bad_requests(kw, match):
+    base = dict(chief=pareto.REPRESENTATIVE_CHIEF, x0=pareto.REPRESENTATIVE_X0,
+                xf_rtn=scenarios.ELLIPTIC_TERMINAL_RTN, tof_min_s=4 * 3600, tof_max_s=5 * 3600, count=3)
+    with pytest.raises(ValueError, match=match):
+        pareto.TradeSpec(**{**base, **kw})
+
+
+def test_trained_range_issues_name_the_bound():
+    spec = pareto.representative()
+    far = pareto.TradeSpec(pareto.REPRESENTATIVE_CHIEF.__class__(20000e3, 0.5, 1.0, 0, 0, 0), spec.x0, spec.xf_rtn,
+                           3600, 2 * 3600, 2)
+    issues = " ".join(pareto.trained_range_issues(far))
+    assert "6500 .. 11000" in issues and "0.001 .. 0.35" in issues and "flight time" in issues
+
+
+@pytest.fixture(scope="module")
+def study():
+    spec = pareto.representative(count=3)
+    return pareto.run(spec, load(default_model_dir("elliptic")), refine=True)
+
+
+def test_run_gives_all_four_methods_with_consistent_costs(study):
+    assert [p.n_steps for p in study.points] == [35, 42, 50]  # 5.08 h rounds to 41.5 steps → 42
+    for p, prob, lin in zip(study.points, study.problems, study.lins):
+        assert p.cvx.status == "optimal" and p.art is not None
+        # CVX is the relaxation's optimum: no safe trajectory and no ART rollout beats it
+        for m in (p.art, p.art_scp, p.cvx_scp):
+            assert m.dv >= p.cvx.dv * (1 - 1e-6)
+            # every returned trajectory obeys the dynamics and reaches the waypoint
+            np.testing.assert_allclose(m.states[-1] + lin.cim[-1] @ m.controls[-1], prob.xf, atol=1e-2)
+        for m in (p.art_scp, p.cvx_scp):
+            assert m.converged and m.violations == 0 and m.iterations >= 1
+        assert p.cvx.violations > 0  # the relaxation ignores safety: this is why SCP is needed
+    # longer flights are cheaper on this scenario (the front slopes down)
+    dv = [p.art_scp.dv for p in study.points]
+    assert dv[0] > dv[-1]
+    assert study.art_batch_runtime_s > 0
+
+
+def test_infeasible_flight_time_is_reported_not_fatal():
+    spec = pareto.representative()
+    short = pareto.TradeSpec(spec.chief, spec.x0, spec.xf_rtn, 0.3 * 3600, 0.3 * 3600, 1)
+    res = pareto.run(short, load(default_model_dir("elliptic")), refine=True)
+    (p,) = res.points
+    assert p.cvx.status != "optimal" and not p.cvx.ok and p.art is None and p.art_scp is None
+
+
+def test_cli_writes_table_json_figures_and_self_contained_report(tmp_path, capsys):
+    out = tmp_path / "rep"
+    assert main(["pareto", "--count", "2", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "ART-SCP Δv" in text and "CVX-SCP Δv" in text and "report:" in text
+    doc = json.loads((out / "pareto.json").read_text())
+    assert len(doc["points"]) == 2
+    for point in doc["points"]:
+        assert {"tof_h", "n_steps", "cvx", "art", "art_scp", "cvx_scp"} <= set(point)
+        for m in ("cvx", "art", "art_scp", "cvx_scp"):
+            assert {"dv", "violations", "runtime_s"} <= set(point[m])
+        assert {"converged", "iterations"} <= set(point["art_scp"])
+    for name in ("trajectories_rt.png", "pareto_front.png", "runtime_violations.png"):
+        assert (out / name).stat().st_size > 10_000
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 3 and "http" not in html.split("<body>")[1]
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "tradespace.cli", "pareto", *args], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--target", "20000,0.1,30,0,0,0"], "trained range 6500 .. 11000"),
+    (["--target", "9500,1.2,30,0,0,0"], "eccentricity"),
+    (["--tof-max", "9"], "context"),
+    (["--tof-max", "9", "--force"], "context"),
+    (["--tof-min", "5", "--tof-max", "4.5"], "shorter"),
+    (["--tof-min", "nan"], "--tof-min must be"),
+    (["--initial-roe", "1,2,3"], "expected 6"),
+    (["--object", "VANGUARD 1"], "--catalog"),
+    (["--model", "/nonexistent/model"], "no such checkpoint"),
+])
+def test_cli_refuses_bad_input_in_one_line(args, match, tmp_path):
+    r = _cli(*args, "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and match in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_cli_force_runs_outside_the_trained_range_with_a_warning(tmp_path):
+    r = _cli("--target", "12000,0.1,30,0,0,0", "--count", "1", "--no-refine", "--force", "--out", str(tmp_path / "f"))
+    assert r.returncode == 0, r.stderr
+    assert "warning" in r.stderr and "outside the trained range" in r.stderr
+    assert "outside the trained range" in (tmp_path / "f" / "report.html").read_text()
+
+
+@pytest.mark.skipif(not CATALOG.exists(), reason="shared catalog not present")
+def test_cli_target_from_a_catalog(tmp_path):
+    r = _cli("--catalog", str(CATALOG), "--object", "5", "--count", "1", "--no-refine", "--json",
+             "--out", str(tmp_path / "c"))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert "VANGUARD 1" in doc["target"]["name"] and doc["target"]["e"] == pytest.approx(0.1843365)

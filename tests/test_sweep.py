@@ -1,0 +1,112 @@
+"""Catalog sweep: ranking, bad records, parallel = serial, outputs, CLI."""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from tradespace.cli import default_model_dir, main  # noqa: E402
+from tradespace.mission import pareto  # noqa: E402
+from tradespace.mission.catalog import read_catalog  # noqa: E402
+from tradespace.mission.sweep import SweepSpec, sweep  # noqa: E402
+
+CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
+
+# Four public element sets (Vanguard 1, 2 and two rocket bodies), a corrupt record between them.
+THREE_LE = """0 VANGUARD 1
+1 00005U 58002B   22022.55771106  .00000105  00000-0  15609-3 0  9990
+2 00005  34.2401 228.9165 1843365 100.8944 280.3452 10.84849428268693
+0 VANGUARD 2
+1 00011U 59001A   22022.07744169  .00000743  00000-0  38448-3 0  9997
+2 00011  32.8783  23.9148 1466442 306.6810  40.7578 11.85869111344275
+0 BROKEN
+1 00099U 59001A   22022.07744169  .00000743  00000-0  38448-3 0  9990
+2 00099  32.8783  23.9148 1466442 306.6810  40.7578 11.85869111344271
+0 VANGUARD R/B
+1 00012U 59001B   22022.50382764  .00000760  00000-0  42726-3 0  9998
+2 00012  32.9118 107.2978 1665924 266.9559  74.0006 11.44504080346892
+0 VANGUARD R/B
+1 00016U 58002A   22022.00558311  .00000114  00000-0  14678-3 0  9998
+2 00016  34.2637 269.6746 2026603 178.2650 182.6409 10.48800609520106
+"""
+
+
+@pytest.fixture()
+def small_catalog(tmp_path):
+    path = tmp_path / "small.3le"
+    path.write_text(THREE_LE.replace("\n", "\r\n"))
+    return path
+
+
+def _spec(refine=False):
+    rep = pareto.representative()
+    return SweepSpec(rep.x0, rep.xf_rtn, 4.2 * 3600, 6.0 * 3600, 2, refine=refine)
+
+
+def test_sweep_ranks_targets_and_parallel_equals_serial(small_catalog):
+    entries = read_catalog(small_catalog).entries
+    assert len(entries) == 4
+    model = str(default_model_dir("elliptic"))
+    serial = sweep(entries, _spec(), model, workers=1, progress=False)
+    parallel = sweep(entries, _spec(), model, workers=2, progress=False, chunk_targets=2)
+    best = [t.best()[0] for t in serial.targets]
+    assert best == sorted(best) and all(np.isfinite(best))
+    assert [t.norad_id for t in serial.targets] == [t.norad_id for t in parallel.targets]
+    np.testing.assert_allclose([t.art_dv for t in serial.targets], [t.art_dv for t in parallel.targets], rtol=1e-4)
+    for t in serial.targets:
+        assert len(t.tof_h) == 2 and t.status == "ok"
+        assert np.all(np.array(t.art_dv) >= np.array(t.cvx_dv) * (1 - 1e-6))  # CVX is the lower bound
+        assert t.best()[0] == min(t.art_dv)
+
+
+def test_refined_sweep_ranks_by_converged_scp(small_catalog):
+    entries = [e for e in read_catalog(small_catalog).entries if e.norad_id == 12]
+    res = sweep(entries, _spec(refine=True), str(default_model_dir("elliptic")), workers=1, progress=False)
+    (t,) = res.targets
+    assert len(t.scp_dv) == 2 and all(t.scp_converged)
+    assert t.best()[0] == min(d for d, c in zip(t.scp_dv, t.scp_converged) if c)
+
+
+def test_cli_sweep_writes_ranking_plot_and_skipped_records(small_catalog, tmp_path, capsys):
+    out = tmp_path / "sw"
+    assert main(["sweep", "--catalog", str(small_catalog), "--count", "2", "--workers", "1", "--quiet",
+                 "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "skipped" in captured.err and ":7:" in captured.err  # the corrupt record's first line, reported
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [int(r["rank"]) for r in rows] == [1, 2, 3, 4]
+    dv = [float(r["best_dv_mps"]) for r in rows]
+    assert dv == sorted(dv)
+    assert (out / "sweep.png").stat().st_size > 10_000
+    assert ":7:" in (out / "skipped.txt").read_text()
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--a-range", "5000", "9000"], "trained range"),
+    (["--e-range", "0.2", "0.1"], "LOW < HIGH"),
+    (["--name", "NOTHING*"], "no target"),
+    (["--tof-max", "9"], "trained range 4.16 .. 6.00"),
+    (["--tof-max", "9", "--force"], "context"),
+])
+def test_cli_sweep_refusals(small_catalog, tmp_path, capsys, args, match):
+    assert main(["sweep", "--catalog", str(small_catalog), "--quiet", "--out", str(tmp_path / "r"), *args]) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_cli_sweep_missing_catalog(tmp_path, capsys):
+    assert main(["sweep", "--catalog", str(tmp_path / "none.txt"), "--quiet"]) == 2
+    assert "none.txt" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not CATALOG.exists(), reason="shared catalog not present")
+def test_sweep_on_the_shared_catalog(tmp_path, capsys):
+    out = tmp_path / "shared"
+    assert main(["sweep", "--catalog", str(CATALOG), "--a-range", "6500", "10000", "--e-range", "0.1", "0.3",
+                 "--limit", "20", "--count", "2", "--quiet", "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert len(rows) == 20
+    assert all(6500 < float(r["a_km"]) < 10000 and 0.1 < float(r["e"]) < 0.3 for r in rows)
+    assert "JWST" in (out / "skipped.txt").read_text() or "0.98" in (out / "skipped.txt").read_text()
