@@ -1,0 +1,84 @@
+"""Issue-6 performance targets: batched ART against CVX, sequential ART against SCP (in-process timings).
+
+Run:  python benchmarks/bench_mission.py [--count 256] [--seed 1000] [--sequential 20]
+
+* Batched: B elliptic instances (seed 1000, disjoint from training), their discretizations built
+  beforehand (shared by both methods). CVX: ``solve_cvx`` one after another, time per trajectory.
+  ART: one ``rollout`` of B = 64 and B = 256 (best of 3), time per trajectory, fp32 and bf16;
+  the rollout's own time, terminal closing included, CVX that gives its initial RTG excluded
+  (that cost is the CVX line). torch uses 2 threads, Clarabel 1: the line "ART, 1 thread" is the
+  equal-core comparison.
+* Sequential: for ``--sequential`` instances, ART at B = 1 against CVX-initialized SCvx* on the
+  same instance (median of the per-instance ratios).
+
+End-to-end timings of the commands (start-up and model load included) are taken from outside with
+farm-bench; the exact commands are in docs/mission.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from tradespace import scenarios
+from tradespace.cli import default_model_dir
+from tradespace.model.checkpoint import load
+from tradespace.model.rollout import rollout
+from tradespace.optimize import solve_cvx, solve_scp
+
+
+def best_of(fn, repeats: int = 3) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--count", type=int, default=256)
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--sequential", type=int, default=20)
+    args = ap.parse_args()
+    ckpt = load(default_model_dir("elliptic"))
+    problems = [scenarios.sample("elliptic", args.seed, i) for i in range(args.count)]
+    lins = [p.dynamics() for p in problems]
+    t0 = time.perf_counter()
+    cvx = [solve_cvx(p, lin) for p, lin in zip(problems, lins)]
+    cvx_per = (time.perf_counter() - t0) / len(problems)
+    rtg = np.array([s.cost for s in cvx])
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; elliptic seed {args.seed}, "
+          f"N = {sorted({p.n_steps for p in problems})}")
+    print(f"CVX: {cvx_per * 1e3:.2f} ms per trajectory (Clarabel, one after another, {len(problems)} instances)")
+    print(f"{'B':>5} {'precision':>9} {'threads':>7} {'ms/traj':>8} {'ART/CVX':>8}")
+    for b in (64, 256):
+        if b > len(problems):
+            continue
+        for precision, threads in (("fp32", 2), ("bf16", 2), ("fp32", 1), ("bf16", 1)):
+            torch.set_num_threads(threads)
+            t = best_of(lambda: rollout(ckpt, problems[:b], rtg[:b], lins[:b], precision=precision)) / b
+            print(f"{b:5d} {precision:>9} {threads:7d} {t * 1e3:8.2f} {t / cvx_per:8.2f}")
+    torch.set_num_threads(2)
+    ratios, art_t, scp_t = [], [], []
+    for j in range(min(args.sequential, len(problems))):
+        p, lin = problems[j], lins[j]
+        t_art = best_of(lambda: rollout(ckpt, [p], rtg[j:j + 1], [lin]), repeats=2)
+        t0 = time.perf_counter()
+        solve_scp(p, initial=cvx[j], lin=lin)
+        t_scp = time.perf_counter() - t0
+        art_t.append(t_art)
+        scp_t.append(t_scp)
+        ratios.append(t_scp / t_art)
+    print(f"sequential (B = 1) over {len(ratios)} instances: ART median {np.median(art_t) * 1e3:.1f} ms, "
+          f"SCP median {np.median(scp_t) * 1e3:.1f} ms; SCP/ART per instance: median {np.median(ratios):.2f}×, "
+          f"p10 {np.percentile(ratios, 10):.2f}×, p90 {np.percentile(ratios, 90):.2f}×")
+
+
+if __name__ == "__main__":
+    main()
