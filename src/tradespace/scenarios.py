@@ -181,12 +181,8 @@ def _rtn_to_state(lin: LinearDynamics, k: int, rtn: np.ndarray) -> np.ndarray:
     return np.linalg.solve(lin.psi[k], rtn)
 
 
-def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = None) -> Problem:
-    """Instance ``index`` of ``scenario`` ("leo" or "elliptic"), a function of (seed, index) only.
-
-    ``n_steps`` overrides the randomized horizon (it must be one of the scenario's choices or any
-    N ≥ 2 the user wants; the rest of the draw is unchanged).
-    """
+def _draw_start(scenario: str, seed: int, index: int, n_steps: int | None) -> tuple[np.random.Generator, int]:
+    """The instance's generator, after its first draw (the horizon N, or ``n_steps`` if given)."""
     if scenario not in SCENARIOS:
         raise ValueError(f"unknown scenario {scenario!r}; expected one of {', '.join(SCENARIOS)}")
     if int(seed) != seed or seed < 0 or int(index) != index or index < 0:
@@ -198,23 +194,52 @@ def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = N
         if int(n_steps) != n_steps or n_steps < 2:
             raise ValueError(f"n_steps must be an integer >= 2, got {n_steps!r}")
         n = int(n_steps)
-    if scenario == "leo":
-        chief = LEO_CHIEF
-        lin = discretize(chief, spec["dt"], n, spec["kind"])
-        g = LEO_INITIAL_RTN
-        rtn0 = np.array([g["r"][0] + rng.choice(g["r"][1]), g["t"][0] + rng.choice(g["t"][1]), 0.0,
-                         0.0, g["vt"][0] + rng.choice(g["vt"][1]), 0.0])
-        x0 = _rtn_to_state(lin, 0, rtn0)
-        xf = _rtn_to_state(lin, n - 1, LEO_TERMINAL_RTN[rng.integers(len(LEO_TERMINAL_RTN))])
-    else:
-        cg = ELLIPTIC_CHIEF_GRID
-        chief = OrbitalElements(*(rng.choice(cg[k]) for k in ("a", "e", "i", "raan", "argp", "M")))
-        lin = discretize(chief, spec["dt"], n, spec["kind"])
-        ig = ELLIPTIC_INITIAL_GRID
-        deputy = OrbitalElements(chief.a + rng.choice(ig["da"]), chief.e + rng.choice(ig["de"]),
-                                 chief.i + rng.choice(ig["di"]), chief.raan + rng.choice(ig["draan"]),
-                                 chief.argp + rng.choice(ig["dargp"]), chief.M + ELLIPTIC_DM)
-        x0 = chief.a * roe.from_elements(chief, deputy, "eroe")
-        xf = _rtn_to_state(lin, n - 1, ELLIPTIC_TERMINAL_RTN)
+    return rng, n
+
+
+def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = None) -> Problem:
+    """Instance ``index`` of ``scenario`` ("leo" or "elliptic"), a function of (seed, index) only.
+
+    ``n_steps`` overrides the randomized horizon (it must be one of the scenario's choices or any
+    N ≥ 2 the user wants; the rest of the draw is unchanged).
+    """
+    if scenario == "elliptic":
+        return elliptic_problem(seed, index, n_steps=n_steps)
+    rng, n = _draw_start(scenario, seed, index, n_steps)
+    spec = LEO
+    chief = LEO_CHIEF
+    lin = discretize(chief, spec["dt"], n, spec["kind"])
+    g = LEO_INITIAL_RTN
+    rtn0 = np.array([g["r"][0] + rng.choice(g["r"][1]), g["t"][0] + rng.choice(g["t"][1]), 0.0,
+                     0.0, g["vt"][0] + rng.choice(g["vt"][1]), 0.0])
+    x0 = _rtn_to_state(lin, 0, rtn0)
+    xf = _rtn_to_state(lin, n - 1, LEO_TERMINAL_RTN[rng.integers(len(LEO_TERMINAL_RTN))])
     return Problem(scenario=scenario, seed=int(seed), index=int(index), chief=chief, kind=spec["kind"],
+                   dt=spec["dt"], n_steps=n, x0=x0, xf=xf, u_max=spec["u_max"], safety=spec["safety"])
+
+
+def elliptic_problem(seed: int, index: int, chief: OrbitalElements | None = None,
+                     n_steps: int | None = None) -> Problem:
+    """Elliptic-scenario instance (seed, index) about ``chief`` (mean elements, SI; default: the
+    grid chief that :func:`sample` draws).
+
+    The horizon and the boundary conditions (initial element offsets, ``ELLIPTIC_DM``, terminal
+    waypoint ``ELLIPTIC_TERMINAL_RTN``) are drawn exactly as in ``sample("elliptic", seed, index)``;
+    the grid chief is always drawn (keeping the stream aligned) and then replaced by ``chief``, so
+    ``elliptic_problem(s, i, sample("elliptic", s, i).chief) == sample("elliptic", s, i)``.
+    Used by the debris experiment (a catalog object as the chief).
+    """
+    rng, n = _draw_start("elliptic", seed, index, n_steps)
+    spec = ELLIPTIC
+    cg = ELLIPTIC_CHIEF_GRID
+    grid_chief = OrbitalElements(*(rng.choice(cg[k]) for k in ("a", "e", "i", "raan", "argp", "M")))
+    chief = grid_chief if chief is None else chief
+    lin = discretize(chief, spec["dt"], n, spec["kind"])
+    ig = ELLIPTIC_INITIAL_GRID
+    deputy = OrbitalElements(chief.a + rng.choice(ig["da"]), chief.e + rng.choice(ig["de"]),
+                             chief.i + rng.choice(ig["di"]), chief.raan + rng.choice(ig["draan"]),
+                             chief.argp + rng.choice(ig["dargp"]), chief.M + ELLIPTIC_DM)
+    x0 = chief.a * roe.from_elements(chief, deputy, "eroe")
+    xf = _rtn_to_state(lin, n - 1, ELLIPTIC_TERMINAL_RTN)
+    return Problem(scenario="elliptic", seed=int(seed), index=int(index), chief=chief, kind=spec["kind"],
                    dt=spec["dt"], n_steps=n, x0=x0, xf=xf, u_max=spec["u_max"], safety=spec["safety"])
