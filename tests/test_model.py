@@ -205,3 +205,14 @@ def test_train_command_from_the_cli(tiny_data, tmp_path):
     assert again.returncode == 2 and "--resume" in again.stderr and "Traceback" not in again.stderr
     more = subprocess.run(cmd[:-2] + ["5", "--quiet", "--resume"], capture_output=True, text=True)
     assert more.returncode == 0 and "5 steps" in more.stdout
+
+
+def test_learning_rate_schedule_warms_up_holds_and_decays():
+    from tradespace.model.train import TrainConfig, learning_rate
+
+    cfg = TrainConfig(lr=1e-3, batch_size=8, grad_accum=1, warmup_steps=10, max_steps=100, decay_from=60)
+    lr = np.array([learning_rate(cfg, s) for s in range(100)])
+    assert lr[0] == pytest.approx(1e-4) and lr[9] == pytest.approx(1e-3)
+    assert np.all(lr[10:61] == pytest.approx(1e-3))
+    assert np.all(np.diff(lr[60:]) < 0) and learning_rate(cfg, 100) == pytest.approx(1e-4)
+    assert learning_rate(replace(cfg, decay_from=None), 99) == pytest.approx(1e-3)

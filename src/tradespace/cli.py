@@ -256,7 +256,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     try:
         res = train(args.data, args.out, preset_name=args.preset, device=args.device, max_steps=args.max_steps,
-                    resume=args.resume, seed=args.seed, progress=not args.quiet)
+                    resume=args.resume, seed=args.seed, progress=not args.quiet, decay_from=args.lr_decay_from)
     except (ValueError, DatasetError) as exc:
         raise CliError(str(exc)) from None
     except KeyboardInterrupt:
@@ -448,6 +448,60 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """The paper's RQ1/RQ2 experiments: CVX-SCP against ART-SCP on test scenarios disjoint from
+    training (leo, elliptic, or debris: catalog objects as chiefs); resumable, per-c1-bin summary,
+    results.json and figures."""
+    from pathlib import Path
+
+    from tradespace.evaluation import SCENARIO_OF, EvaluationConfig, EvaluationError, results_markdown, run
+    from tradespace.parallel import ParallelError
+
+    scenario = SCENARIO_OF[args.experiment]
+    if args.experiment == "debris" and args.catalog is None:
+        raise CliError("--experiment debris needs --catalog FILE (TLE/3LE or OMM catalog of the debris objects)")
+    if args.experiment != "debris" and args.catalog is not None:
+        raise CliError(f"--catalog is for --experiment debris, not {args.experiment}")
+    model_dir = Path(args.model) if args.model else default_model_dir(scenario)
+    ckpt = load_model(model_dir, scenario)
+    train_seed = ckpt.meta.get("data", {}).get("seed")
+    if train_seed is None:
+        print(f"tradespace: warning: {model_dir} does not record its training seed; disjointness unchecked",
+              file=sys.stderr)
+    elif args.seed == int(train_seed):
+        raise CliError(f"--seed {args.seed} is the training seed of {model_dir}; test scenarios must be disjoint "
+                       f"from training: pick another seed (default 1000)")
+    from tradespace import scenarios
+
+    longest = max((scenarios.LEO if scenario == "leo" else scenarios.ELLIPTIC)["horizons"])
+    if longest > ckpt.config.context:
+        raise CliError(f"{model_dir}: context {ckpt.config.context} steps is shorter than the scenario's horizons")
+    cfg = EvaluationConfig(args.experiment, args.count, Path(args.out or f"tradespace-eval-{args.experiment}"),
+                           model_dir, seed=args.seed, catalog=Path(args.catalog) if args.catalog else None,
+                           workers=args.workers, scheduler=args.scheduler, monte_carlo=args.monte_carlo,
+                           nonlinear=args.nonlinear, progress=not args.quiet)
+    try:
+        res = run(cfg)
+    except (EvaluationError, ParallelError) as exc:
+        raise CliError(str(exc)) from None
+    except KeyboardInterrupt:
+        print(f"tradespace: interrupted; finished chunks are saved in {cfg.out}; rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    for note in res.notes:
+        print(f"note: {note}", file=sys.stderr)
+    if args.json:
+        json.dump(res.summary, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(results_markdown(res.summary), end="")
+    per = res.summary.get("worker_seconds_per_scenario")
+    print(f"\n{res.solved} scenarios solved now, {res.summary['scenarios'] - res.solved} from earlier chunks"
+          + ("" if per is None else f"; {per:.2f} worker-s per scenario"))
+    print(f"results: {res.out / 'results.json'}; figures: " + ", ".join(p.name for p in res.files[1:]))
+    return 0
+
+
 def add_boundary_options(p: argparse.ArgumentParser) -> None:
     """--initial-roe | --initial-rtn and --final-rtn (pareto and sweep)."""
     g = p.add_mutually_exclusive_group()
@@ -524,6 +578,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=positive(int, "--max-steps"), default=None,
                    help="optimizer steps (default: the preset's)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--lr-decay-from", type=non_negative_int("--lr-decay-from"), default=None, metavar="STEP",
+                   help="decay the learning rate linearly from STEP to a tenth of it at --max-steps "
+                        "(default: constant after warm-up)")
     p.add_argument("--seed", type=non_negative_int("--seed"), default=0)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
@@ -579,6 +636,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="allow ranges outside the model's trained range (with a warning)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("evaluate", help="RQ1/RQ2: CVX-SCP against ART-SCP on held-out test scenarios",
+                       description=cmd_evaluate.__doc__)
+    p.add_argument("--experiment", choices=["leo", "elliptic", "debris"], required=True,
+                   help="leo / elliptic: the scenario's sampler; debris: catalog objects as elliptic chiefs")
+    p.add_argument("--count", type=positive(int, "--count"), default=2000, help="test scenarios (default 2000)")
+    p.add_argument("--seed", type=non_negative_int("--seed"), default=1000,
+                   help="test-scenario seed; must differ from the model's training seed (default 1000)")
+    p.add_argument("--model", default=None,
+                   help="checkpoint directory (default: models/leo for leo, models/elliptic otherwise)")
+    p.add_argument("--catalog", metavar="FILE", default=None, help="TLE/3LE or OMM catalog (debris only; required)")
+    p.add_argument("--out", default=None, help="results directory (default ./tradespace-eval-<experiment>; "
+                                               "rerun the same command to resume)")
+    ex = p.add_mutually_exclusive_group()
+    ex.add_argument("--workers", type=positive(int, "--workers"), default=None,
+                    help="local worker processes (default: all cores)")
+    ex.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster instead")
+    p.add_argument("--monte-carlo", type=non_negative_int("--monte-carlo"), default=20, metavar="K",
+                   help="Monte Carlo check of the chance constraint on K converged ART-SCP solutions (default 20)")
+    p.add_argument("--nonlinear", type=non_negative_int("--nonlinear"), default=20, metavar="K",
+                   help="fly K converged ART-SCP solutions through two-body + J2 (default 20)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON instead of the tables")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_evaluate)
 
     return parser
 

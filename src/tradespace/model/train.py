@@ -43,6 +43,18 @@ class TrainConfig:
     eval_sequences: int = 512
     checkpoint_every: int = 1000
     seed: int = 0
+    decay_from: int | None = None  # linear learning-rate decay from this step to max_steps ...
+    final_lr_fraction: float = 0.1  # ... down to this fraction of lr (None: constant after warm-up)
+
+
+def learning_rate(cfg: TrainConfig, step: int) -> float:
+    """The learning rate at optimizer step ``step`` (0-based): linear warm-up, constant, then the
+    optional linear decay to ``final_lr_fraction``·lr at ``max_steps``."""
+    lr = cfg.lr * min(1.0, (step + 1) / cfg.warmup_steps) if cfg.warmup_steps else cfg.lr
+    if cfg.decay_from is not None and step >= cfg.decay_from and cfg.max_steps > cfg.decay_from:
+        frac = (step - cfg.decay_from) / (cfg.max_steps - cfg.decay_from)
+        lr *= 1.0 - (1.0 - cfg.final_lr_fraction) * min(frac, 1.0)
+    return lr
 
 
 TRAIN_PRESETS: dict[str, TrainConfig] = {
@@ -190,6 +202,7 @@ class TrainResult:
 
 def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", device: str = "cpu",
           max_steps: int | None = None, resume: bool = False, seed: int = 0, progress: bool = True,
+          decay_from: int | None = None,
           model_config: ARTConfig | None = None, train_config: TrainConfig | None = None) -> TrainResult:
     """Train (or resume) an ART model on ``data_dir`` into ``out``; see the module docstring."""
     out = Path(out)
@@ -199,7 +212,10 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
     if resume and not resume_path.exists():
         raise ValueError(f"{out}: nothing to resume (no resume.pt)")
     tcfg = train_config or TRAIN_PRESETS[preset_name]
-    tcfg = replace(tcfg, seed=seed, max_steps=max_steps if max_steps is not None else tcfg.max_steps)
+    tcfg = replace(tcfg, seed=seed, max_steps=max_steps if max_steps is not None else tcfg.max_steps,
+                   decay_from=decay_from if decay_from is not None else tcfg.decay_from)
+    if tcfg.decay_from is not None and not 0 <= tcfg.decay_from < tcfg.max_steps:
+        raise ValueError(f"--lr-decay-from must be in [0, max steps = {tcfg.max_steps}), got {tcfg.decay_from}")
     if device == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda: no CUDA device available")
     data = prepare(data_dir, (model_config or preset(preset_name)).context)
@@ -228,9 +244,6 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
         "train_instances": data.n_train_instances,
         "val_instances": data.n_val_instances, "train_sequences": len(data.train)}, "tradespace_version": __version__}
 
-    def lr_at(s):
-        return tcfg.lr * min(1.0, (s + 1) / tcfg.warmup_steps) if tcfg.warmup_steps else tcfg.lr
-
     def save_all(train_loss, val_loss, wall):
         meta = {**meta_base, "steps": step, "train_loss": train_loss, "val_loss": val_loss, "wall_s": wall,
                 "n_params": model.n_params()}
@@ -254,7 +267,7 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
     try:
         while step < tcfg.max_steps:
             for g in opt.param_groups:
-                g["lr"] = lr_at(step)
+                g["lr"] = learning_rate(tcfg, step)
             opt.zero_grad(set_to_none=True)
             acc = 0.0
             for _ in range(tcfg.grad_accum):

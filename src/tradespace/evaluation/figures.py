@@ -1,0 +1,189 @@
+"""Figures of an evaluation (matplotlib Agg, PNG), the paper's RQ1/RQ2 panels.
+
+* success_rate.png — SCP success rate per CVX-c₁ bin, ART-SCP and CVX-SCP (bar labels: n).
+* delta_j.png — violins of ΔJ = J_SCP − J_CVX (m/s) per bin, converged runs.
+* iterations.png — violins of SCP iterations per bin, converged runs.
+* cost_prediction.png — (J_ART − J_CVX) against (J* − J_CVX) with the region where ART is the
+  better predictor shaded, and histograms of the relative offsets (J − J*)/J*.
+* runtime.png — runtime (s) against the c₁ of each method's output.
+* debris_elements.png — debris only: sampled chiefs (a–e coloured by i) over the filtered
+  catalog, and normalized histograms of a, e, i.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tradespace.evaluation.experiments import C1_BINS, bin_label, bin_of
+from tradespace.mission.figures import COLORS, _plt
+
+SCP_METHODS = ("art_scp", "cvx_scp")
+LABELS = {"cvx": "CVX", "art": "ART", "cvx_scp": "CVX-SCP", "art_scp": "ART-SCP"}
+
+
+def _ok(records: list[dict]) -> list[dict]:
+    return [r for r in records if r["status"] == "ok"]
+
+
+def _per_bin(records: list[dict], method: str, key: str) -> list[np.ndarray]:
+    """Values of ``method``'s ``key`` over its converged runs, one array per c₁ bin."""
+    out: list[list[float]] = [[] for _ in C1_BINS]
+    for r in records:
+        if r[method]["converged"]:
+            v = r[method]["cost"] - r["cvx"]["cost"] if key == "delta_j" else r[method][key]
+            out[bin_of(int(r["cvx"]["c1"]))].append(float(v))
+    return [np.asarray(v) for v in out]
+
+
+def success_rate(summary: dict[str, Any], path: Path) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 4))
+    x = np.arange(len(summary["bins"]))
+    for j, m in enumerate(SCP_METHODS):
+        rates = [100 * (b[m]["success_rate"] or 0.0) for b in summary["bins"]]
+        bars = ax.bar(x + (j - 0.5) * 0.38, rates, 0.38, color=COLORS[m], label=LABELS[m])
+        if j == 0:
+            for bar, b in zip(bars, summary["bins"]):
+                ax.annotate(f"n={b['n']}", (bar.get_x() + 0.38, 101), ha="center", fontsize=7)
+    ax.set_xticks(x, [b["label"] for b in summary["bins"]])
+    ax.set_ylim(0, 108)
+    ax.set_xlabel("c₁ of the CVX solution")
+    ax.set_ylabel("SCP success rate [%]")
+    ax.set_title(f"{summary['experiment']}: SCP convergence per c₁ bin")
+    ax.legend(loc="lower left", fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    return _save(fig, path)
+
+
+def _violins(records: list[dict], key: str, ylabel: str, title: str, path: Path) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 4))
+    x = np.arange(len(C1_BINS))
+    for j, m in enumerate(SCP_METHODS):
+        data = _per_bin(records, m, key)
+        pos = [xi + (j - 0.5) * 0.38 for xi, d in zip(x, data) if d.size]
+        vals = [d for d in data if d.size]
+        if vals:
+            parts = ax.violinplot(vals, positions=pos, widths=0.34, showmedians=True)
+            for body in parts["bodies"]:
+                body.set_facecolor(COLORS[m])
+                body.set_alpha(0.6)
+        ax.plot([], [], color=COLORS[m], lw=6, alpha=0.6, label=LABELS[m])
+    ax.set_xticks(x, [bin_label(lo, hi) for lo, hi in C1_BINS])
+    ax.set_xlabel("c₁ of the CVX solution")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    return _save(fig, path)
+
+
+def cost_prediction(records: list[dict], summary: dict[str, Any], path: Path) -> Path:
+    plt = _plt()
+    rows = []
+    for r in records:
+        conv = [r[m]["cost"] for m in SCP_METHODS if r[m]["converged"]]
+        if conv and r["art"]["cost"] is not None:
+            rows.append((min(conv), r["art"]["cost"], r["cvx"]["cost"]))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    if rows:
+        js, ja, jc = np.array(rows).T
+        x, y = js - jc, ja - jc
+        lim = max(float(np.max(np.abs(np.r_[x, y]))), 1e-3) * 1.05
+        grid = np.linspace(-lim, lim, 201)
+        # |y − x| < |x|: ART closer to J* than CVX (between y = 0 and y = 2x)
+        ax1.fill_between(grid, np.minimum(0, 2 * grid), np.maximum(0, 2 * grid), color="tab:orange", alpha=0.15,
+                         label="ART closer to J*")
+        ax1.plot(grid, grid, "k--", lw=0.8, label="J_ART = J*")
+        ax1.axhline(0, color="tab:gray", lw=0.8, label="J_ART = J_CVX")
+        ax1.scatter(x, y, s=6, color="tab:blue", alpha=0.6)
+        ax1.set_xlim(min(-0.05 * lim, float(x.min()) * 1.05), lim)
+        ax1.set_ylim(-lim, lim)
+        rel = [(ja - js) / js, (jc - js) / js]
+        bins = np.linspace(min(map(np.min, rel)), max(map(np.max, rel)), 40)
+        for vals, m in zip(rel, ("art", "cvx")):
+            ax2.hist(vals, bins=bins, alpha=0.6, color=COLORS[m], label=LABELS[m])
+    frac = summary["cost_prediction"]["fraction_art_closer"]
+    ax1.set_xlabel("J* − J_CVX [m/s]")
+    ax1.set_ylabel("J_ART − J_CVX [m/s]")
+    ax1.set_title("cost prediction" + ("" if frac is None else f" (ART closer in {100 * frac:.0f} %)"))
+    ax1.legend(fontsize=7)
+    ax1.grid(alpha=0.3)
+    ax2.axvline(0, color="k", lw=0.8)
+    ax2.set_xlabel("(J − J*)/J*")
+    ax2.set_ylabel("scenarios")
+    ax2.set_title("relative offset from the best converged SCP cost")
+    ax2.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def runtime(records: list[dict], path: Path) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for m in ("cvx", "art", "cvx_scp", "art_scp"):
+        pts = np.array([(r[m]["c1"], r[m]["runtime_s"]) for r in records if r[m]["c1"] is not None], dtype=float)
+        if pts.size:
+            jitter = np.random.default_rng(0).uniform(-0.25, 0.25, len(pts))
+            ax.scatter(pts[:, 0] + jitter, pts[:, 1], s=6, alpha=0.5, color=COLORS[m], label=LABELS[m])
+    ax.set_yscale("log")
+    ax.set_xlabel("c₁ of the method's trajectory")
+    ax.set_ylabel("runtime [s] (ART: batched, per trajectory)")
+    ax.set_title("runtime against constraint violation")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def debris_elements(pool: dict[str, np.ndarray], targets: list[dict], path: Path) -> Path:
+    """``pool``: filtered catalog arrays a_km, e, i_deg; ``targets``: DebrisTarget.to_dict() rows."""
+    plt = _plt()
+    ta = np.array([t["a_km"] for t in targets])
+    te = np.array([t["e"] for t in targets])
+    ti = np.array([t["i_deg"] for t in targets])
+    fig = plt.figure(figsize=(12, 6.5))
+    ax = fig.add_subplot(2, 3, (1, 2))
+    ax.scatter(pool["a_km"], pool["e"], s=2, color="0.8", label=f"filtered catalog ({len(pool['a_km'])})")
+    sc = ax.scatter(ta, te, c=ti, s=9, cmap="viridis", label=f"sampled ({len(ta)})")
+    fig.colorbar(sc, ax=ax, label="i [deg]")
+    ax.set_yscale("log")
+    ax.set_xlabel("a [km]")
+    ax.set_ylabel("e")
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title("debris chiefs: log-density sampling over (a, e) cells")
+    for k, (key, label, logx) in enumerate((("a_km", "a [km]", False), ("e", "e", True), ("i_deg", "i [deg]", False))):
+        axh = fig.add_subplot(2, 3, 4 + k)
+        vals = np.r_[pool[key], {"a_km": ta, "e": te, "i_deg": ti}[key]]
+        bins = np.geomspace(vals.min(), vals.max(), 30) if logx else np.linspace(vals.min(), vals.max(), 30)
+        axh.hist(pool[key], bins=bins, density=True, alpha=0.5, color="tab:gray", label="catalog")
+        axh.hist({"a_km": ta, "e": te, "i_deg": ti}[key], bins=bins, density=True, alpha=0.6, color="tab:blue",
+                 label="sampled")
+        if logx:
+            axh.set_xscale("log")
+        axh.set_xlabel(label)
+        axh.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def _save(fig, path: Path) -> Path:
+    from tradespace.atomic import atomic_write
+
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    _plt().close(fig)
+    return path
+
+
+def write_all(records: list[dict], summary: dict[str, Any], out: Path, pool: dict[str, np.ndarray] | None = None,
+              targets: list[dict] | None = None) -> list[Path]:
+    """Every figure of the evaluation into ``out``; returns the paths."""
+    ok = _ok(records)
+    files = [success_rate(summary, out / "success_rate.png"),
+             _violins(ok, "delta_j", "J_SCP − J_CVX [m/s]", "optimality gap to the CVX lower bound", out / "delta_j.png"),
+             _violins(ok, "iterations", "SCP iterations", "iterations to convergence", out / "iterations.png"),
+             cost_prediction(ok, summary, out / "cost_prediction.png"), runtime(ok, out / "runtime.png")]
+    if pool is not None and targets:
+        files.append(debris_elements(pool, targets, out / "debris_elements.png"))
+    return files
