@@ -177,6 +177,14 @@ def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_mo
         np.testing.assert_allclose(alone.controls[0, :n], u, rtol=1e-3, atol=1e-4)  # float32 rounding, fed back
     raw = rollout(ckpt, problems, rtg0, close_terminal=0)
     np.testing.assert_allclose(raw.terminal_error, res.terminal_error)
+    assert res.tensor().shape == (3, max(p.n_steps for p in problems), 9) and res.violations is None
+    np.testing.assert_array_equal(res.tensor()[..., :6], res.states)
+    with_c1 = rollout(ckpt, problems, rtg0, violations=True)
+    from tradespace.optimize.safety import SafetyModel
+    for b, p in enumerate(problems):
+        n = p.n_steps
+        assert with_c1.violations[b] == SafetyModel.build(p).evaluate(res.states[b, :n], res.controls[b, :n]).c1
+    assert np.all(res.dv <= res.dv_raw + np.linalg.norm(res.controls - raw.controls, axis=2).sum(1) + 1e-9)
     three = rollout(ckpt, problems, rtg0, close_terminal=3)  # only the last 3 impulses corrected
     for b, p in enumerate(problems):
         np.testing.assert_allclose(three.controls[b, : p.n_steps - 3], raw.controls[b, : p.n_steps - 3])

@@ -59,7 +59,7 @@ def positive(kind: Callable[[str], float | int], what: str) -> Callable[[str], f
         except ValueError:
             raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
         if not np.isfinite(value) or value <= 0:
-            raise argparse.ArgumentTypeError(f"{what} must be > 0, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{what} must be a finite number > 0, got {text!r}")
         return value
 
     return convert
@@ -404,9 +404,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if not entries:
         raise CliError(f"no target in {args.catalog} matches a in {a_range[0]:g}..{a_range[1]:g} km, "
                        f"e in {e_range[0]:g}..{e_range[1]:g}" + (f", name {args.name!r}" if args.name else ""))
-    x0, xf_rtn = boundary_from_args(args, entries[0].elements, rep.x0) if args.initial_rtn is None else (None, None)
     if args.initial_rtn is not None:
         raise CliError("--initial-rtn depends on the target's orbit; a sweep takes --initial-roe (a·eROE, m)")
+    x0, xf_rtn = boundary_from_args(args, entries[0].elements, rep.x0)
     try:
         spec = SweepSpec(x0, xf_rtn, tof_min, tof_max, args.count, refine=args.refine)
         issues = pareto.trained_range_issues(spec.trade(entries[0]))

@@ -197,7 +197,8 @@ def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt) -> 
     roll = rollout(ckpt, [j[1] for j in jobs], np.array([j[4].cost for j in jobs]), [j[2] for j in jobs])
     for b, (rec, p, lin, model, cvx) in enumerate(jobs):
         art = roll.solution(b)
-        rec["art"] = {**_method_record(art, model), "terminal_error_m": float(roll.terminal_error[b])}
+        rec["art"] = {**_method_record(art, model), "terminal_error_m": float(roll.terminal_error[b]),
+                      "raw_cost": float(roll.dv_raw[b])}
         rec["cvx_scp"] = _method_record(solve_scp(p, initial=cvx, lin=lin, model=model), model)
         rec["art_scp"] = _method_record(solve_scp(p, initial=art, lin=lin, model=model), model)
     return records
@@ -481,19 +482,32 @@ def bin_records(records: list[dict], bins: tuple[tuple[int, int | None], ...] = 
 
 def cost_prediction(records: list[dict]) -> dict[str, Any]:
     """ART and CVX as predictors of J* (lowest converged SCP cost): relative offsets (J − J*)/J*,
-    absolute offsets (m/s) and the fraction of scenarios where ART is strictly closer to J*."""
+    absolute offsets (m/s) and the fraction of scenarios where ART is strictly closer to J*.
+
+    Two ART costs: ``art`` is the delivered trajectory's (after the rollout's terminal closing);
+    ``art_raw`` the raw rollout's own Δv, before closing (the paper's "ART-inferred control cost";
+    NaN for records written before it was recorded).
+    """
     j_art, j_cvx = _values(records, "art", "cost"), _values(records, "cvx", "cost")
+    j_raw = np.array([np.nan if r["art"].get("raw_cost") is None else float(r["art"]["raw_cost"]) for r in records])
     scp = np.stack([np.where([r[m]["converged"] for r in records], _values(records, m, "cost"), np.nan)
                     for m in ("art_scp", "cvx_scp")]) if records else np.zeros((2, 0))
     has = np.any(np.isfinite(scp), axis=0)
     j_star = np.where(has, np.nanmin(np.where(np.isfinite(scp), scp, np.inf), axis=0), np.nan)
     ok = has & (j_star > 0) & np.isfinite(j_art)
     d_art, d_cvx = (j_art - j_star)[ok], (j_cvx - j_star)[ok]
-    return {"n": int(ok.sum()), "art_relative_offset": _stats(d_art / j_star[ok]),
-            "cvx_relative_offset": _stats(d_cvx / j_star[ok]),
-            "art_abs_offset_mps": _stats(np.abs(d_art)), "cvx_abs_offset_mps": _stats(np.abs(d_cvx)),
-            "fraction_art_closer": float(np.mean(np.abs(d_art) < np.abs(d_cvx))) if ok.any() else None,
-            "mean_improvement_mps": float(np.mean(np.abs(d_cvx) - np.abs(d_art))) if ok.any() else None}
+    out = {"n": int(ok.sum()), "art_relative_offset": _stats(d_art / j_star[ok]),
+           "cvx_relative_offset": _stats(d_cvx / j_star[ok]),
+           "art_abs_offset_mps": _stats(np.abs(d_art)), "cvx_abs_offset_mps": _stats(np.abs(d_cvx)),
+           "fraction_art_closer": float(np.mean(np.abs(d_art) < np.abs(d_cvx))) if ok.any() else None,
+           "mean_improvement_mps": float(np.mean(np.abs(d_cvx) - np.abs(d_art))) if ok.any() else None}
+    raw = ok & np.isfinite(j_raw)
+    d_raw, d_cvx_r = (j_raw - j_star)[raw], (j_cvx - j_star)[raw]
+    out.update({"n_raw": int(raw.sum()), "art_raw_relative_offset": _stats(d_raw / j_star[raw]),
+                "art_raw_abs_offset_mps": _stats(np.abs(d_raw)),
+                "fraction_art_raw_closer": float(np.mean(np.abs(d_raw) < np.abs(d_cvx_r))) if raw.any() else None,
+                "mean_improvement_raw_mps": float(np.mean(np.abs(d_cvx_r) - np.abs(d_raw))) if raw.any() else None})
+    return out
 
 
 def _check_summary(checks: list[dict]) -> dict[str, Any]:
@@ -547,9 +561,12 @@ def targets(summary: dict[str, Any]) -> list[dict[str, Any]]:
     a_i, c_i = art["median_iterations_both"], cvx["median_iterations_both"]
     out.append(_target("median ART-SCP iterations <= CVX-SCP (both converged)", "art <= cvx", [a_i, c_i],
                        a_i is not None and c_i is not None and a_i <= c_i))
-    frac = summary["cost_prediction"]["fraction_art_closer"]
     note = "" if SCENARIO_OF[summary["experiment"]] == "elliptic" else " (stated for the elliptic scenarios)"
-    out.append(_target("ART closer to J* than CVX" + note, ">= 0.70", frac, frac is not None and frac >= 0.70))
+    for key, what in (("fraction_art_raw_closer", "raw rollout Δv (the paper's ART cost)"),
+                      ("fraction_art_closer", "delivered trajectory's Δv (after closing)")):
+        frac = summary["cost_prediction"].get(key)
+        out.append(_target(f"ART closer to J* than CVX, {what}{note}", ">= 0.70", frac,
+                           frac is not None and frac >= 0.70))
     return out
 
 
@@ -812,10 +829,13 @@ def results_markdown(summary: dict[str, Any]) -> str:
               "| predictor | median (J − J*)/J* | mean (J − J*)/J* | mean abs offset [m/s] |", "|---|---:|---:|---:|",
               f"| ART | {_fmt(cp['art_relative_offset']['median'], '.4f')} | {_fmt(cp['art_relative_offset']['mean'], '.4f')}"
               f" | {_fmt(cp['art_abs_offset_mps']['mean'])} |",
+              f"| ART raw rollout (before closing) | {_fmt(cp['art_raw_relative_offset']['median'], '.4f')} | "
+              f"{_fmt(cp['art_raw_relative_offset']['mean'], '.4f')} | {_fmt(cp['art_raw_abs_offset_mps']['mean'])} |",
               f"| CVX | {_fmt(cp['cvx_relative_offset']['median'], '.4f')} | {_fmt(cp['cvx_relative_offset']['mean'], '.4f')}"
               f" | {_fmt(cp['cvx_abs_offset_mps']['mean'])} |", "",
               f"ART closer to J* than CVX in {_pct(cp['fraction_art_closer'])} of the scenarios "
-              f"(mean gain {_fmt(cp['mean_improvement_mps'])} m/s)."]
+              f"(mean gain {_fmt(cp['mean_improvement_mps'])} m/s); the raw rollout's Δv in "
+              f"{_pct(cp['fraction_art_raw_closer'])} (mean gain {_fmt(cp['mean_improvement_raw_mps'])} m/s)."]
     ch = s.get("checks", {})
     if "monte_carlo" in ch:
         m = ch["monte_carlo"]

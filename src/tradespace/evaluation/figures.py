@@ -87,10 +87,11 @@ def cost_prediction(records: list[dict], summary: dict[str, Any], path: Path) ->
     for r in records:
         conv = [r[m]["cost"] for m in SCP_METHODS if r[m]["converged"]]
         if conv and r["art"]["cost"] is not None:
-            rows.append((min(conv), r["art"]["cost"], r["cvx"]["cost"]))
+            raw = r["art"].get("raw_cost")  # the raw rollout's Δv (the paper's ART cost), if recorded
+            rows.append((min(conv), r["art"]["cost"] if raw is None else raw, r["cvx"]["cost"], r["art"]["cost"]))
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
     if rows:
-        js, ja, jc = np.array(rows).T
+        js, ja, jc, jd = np.array(rows).T
         x, y = js - jc, ja - jc
         lim = max(float(np.max(np.abs(np.r_[x, y]))), 1e-3) * 1.05
         grid = np.linspace(-lim, lim, 201)
@@ -102,13 +103,14 @@ def cost_prediction(records: list[dict], summary: dict[str, Any], path: Path) ->
         ax1.scatter(x, y, s=6, color="tab:blue", alpha=0.6)
         ax1.set_xlim(min(-0.05 * lim, float(x.min()) * 1.05), lim)
         ax1.set_ylim(-lim, lim)
-        rel = [(ja - js) / js, (jc - js) / js]
+        rel = [(ja - js) / js, (jd - js) / js, (jc - js) / js]
         bins = np.linspace(min(map(np.min, rel)), max(map(np.max, rel)), 40)
-        for vals, m in zip(rel, ("art", "cvx")):
-            ax2.hist(vals, bins=bins, alpha=0.6, color=COLORS[m], label=LABELS[m])
-    frac = summary["cost_prediction"]["fraction_art_closer"]
+        for vals, colour, label in zip(rel, (COLORS["art"], "tab:red", COLORS["cvx"]),
+                                       ("ART raw rollout", "ART after terminal closing", "CVX")):
+            ax2.hist(vals, bins=bins, alpha=0.5, color=colour, label=label)
+    frac = summary["cost_prediction"].get("fraction_art_raw_closer")
     ax1.set_xlabel("J* − J_CVX [m/s]")
-    ax1.set_ylabel("J_ART − J_CVX [m/s]")
+    ax1.set_ylabel("J_ART (raw rollout) − J_CVX [m/s]")
     ax1.set_title("cost prediction" + ("" if frac is None else f" (ART closer in {100 * frac:.0f} %)"))
     ax1.legend(fontsize=7)
     ax1.grid(alpha=0.3)

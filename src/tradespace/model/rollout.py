@@ -37,7 +37,8 @@ from tradespace.scenarios import Problem
 @dataclass
 class RolloutResult:
     """B rolled-out trajectories padded to N_max: states (B, N_max, 6) m, controls (B, N_max, 3) m/s,
-    n_steps (B,), dv (B,) m/s, terminal_error (B,) m (before closing), runtime_s (whole batch)."""
+    n_steps (B,), dv (B,) m/s; before the terminal closing: dv_raw (B,) m/s (the model's own Δv, the
+    paper's "ART-inferred cost") and terminal_error (B,) m; runtime_s (whole batch)."""
 
     states: np.ndarray
     controls: np.ndarray
@@ -45,6 +46,12 @@ class RolloutResult:
     dv: np.ndarray
     terminal_error: np.ndarray
     runtime_s: float
+    dv_raw: np.ndarray
+    violations: np.ndarray | None = None  # (B,) c₁ per trajectory, with ``rollout(..., violations=True)``
+
+    def tensor(self) -> np.ndarray:
+        """The batch as one (B, N_max, 9) array: [x (a·ROE, m), u (RTN Δv, m/s)] per step, zero-padded."""
+        return np.concatenate([self.states, self.controls], axis=-1)
 
     def solution(self, b: int) -> Solution:
         n = int(self.n_steps[b])
@@ -88,13 +95,15 @@ def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndar
 
 
 def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics] | None = None,
-            close_terminal: int | None = None, device: str = "cpu", precision: str = "fp32") -> RolloutResult:
+            close_terminal: int | None = None, device: str = "cpu", precision: str = "fp32",
+            violations: bool = False) -> RolloutResult:
     """Roll out ART on ``problems``; ``rtg0`` (B,) m/s initial reward-to-go (the CVX optima).
 
     ``precision``: "fp32" (default: a trajectory's result depends on its batch mates only through
     float32 rounding in the kernels, ~1e-6 relative), or "bf16"
     (autocast; on CPUs with AMX it makes large batches 1.5× faster, controls change by ~1e-3
-    relative; slower at small B; see benchmarks/bench_rollout.py).
+    relative; slower at small B; see benchmarks/bench_mission.py). ``violations``: also evaluate c₁
+    of every (closed) trajectory with its passive-safety model (about 10 ms per trajectory).
     """
     if precision not in ("fp32", "bf16"):
         raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
@@ -144,6 +153,7 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
             x = np.einsum("bij,bj->bi", stm[:, k], x + np.einsum("bij,bj->bi", cim[:, k], u))
     last = n - 1
     rows = np.arange(B)
+    dv_raw = np.linalg.norm(controls, axis=2).sum(1)
     term = np.linalg.norm(states[rows, last] + np.einsum("bij,bj->bi", cim[rows, last], controls[rows, last]) - xf,
                           axis=1)
     if close_terminal is None or close_terminal > 0:
@@ -155,4 +165,10 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     states = _propagate(stm, cim, x0, controls)
     states[np.arange(N)[None, :] >= n[:, None]] = 0.0
     dv = np.linalg.norm(controls, axis=2).sum(1)
-    return RolloutResult(states, controls, n, dv, term, time.perf_counter() - t0)
+    c1 = None
+    if violations:
+        from tradespace.optimize.safety import SafetyModel
+
+        c1 = np.array([SafetyModel.build(p, lin).evaluate(states[b, : n[b]], controls[b, : n[b]]).c1
+                       for b, (p, lin) in enumerate(zip(problems, lins))])
+    return RolloutResult(states, controls, n, dv, term, time.perf_counter() - t0, dv_raw, c1)
