@@ -3,8 +3,9 @@
 Run:  python benchmarks/bench_mission.py [--count 256] [--seed 1000] [--sequential 20]
 
 * Batched: B elliptic instances (seed 1000, disjoint from training), their discretizations built
-  beforehand (shared by both methods). CVX: ``solve_cvx`` one after another, time per trajectory.
-  ART: one ``rollout`` of B = 64 and B = 256 (best of 3), time per trajectory, fp32 and bf16;
+  beforehand (shared by both methods). In each of ``--rounds`` rounds CVX solves the B instances one
+  after another, then ART rolls them out in one batch (B = 64 and 256), fp32 and bf16; the ratio is
+  the median of the per-round ratios, so a drift of the machine's speed cancels;
   the rollout's own time, terminal closing included, CVX that gives its initial RTG excluded
   (that cost is the CVX line). torch uses 2 threads, Clarabel 1: the line "ART, 1 thread" is the
   equal-core comparison.
@@ -45,25 +46,35 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=256)
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--sequential", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
     ckpt = load(default_model_dir("elliptic"))
     problems = [scenarios.sample("elliptic", args.seed, i) for i in range(args.count)]
     lins = [p.dynamics() for p in problems]
-    t0 = time.perf_counter()
     cvx = [solve_cvx(p, lin) for p, lin in zip(problems, lins)]
-    cvx_per = (time.perf_counter() - t0) / len(problems)
     rtg = np.array([s.cost for s in cvx])
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; elliptic seed {args.seed}, "
-          f"N = {sorted({p.n_steps for p in problems})}")
-    print(f"CVX: {cvx_per * 1e3:.2f} ms per trajectory (Clarabel, one after another, {len(problems)} instances)")
-    print(f"{'B':>5} {'precision':>9} {'threads':>7} {'ms/traj':>8} {'ART/CVX':>8}")
+          f"N = {sorted({p.n_steps for p in problems})}; {args.rounds} paired rounds (CVX, then ART, on the "
+          f"same B instances), median of the per-round ratios")
+    print(f"{'B':>5} {'precision':>9} {'threads':>7} {'CVX ms/traj':>11} {'ART ms/traj':>11} {'ART/CVX':>8}")
     for b in (64, 256):
         if b > len(problems):
             continue
         for precision, threads in (("fp32", 2), ("bf16", 2), ("fp32", 1), ("bf16", 1)):
             torch.set_num_threads(threads)
-            t = best_of(lambda: rollout(ckpt, problems[:b], rtg[:b], lins[:b], precision=precision)) / b
-            print(f"{b:5d} {precision:>9} {threads:7d} {t * 1e3:8.2f} {t / cvx_per:8.2f}")
+            rollout(ckpt, problems[:b], rtg[:b], lins[:b], precision=precision)  # warm-up
+            t_cvx, t_art = [], []
+            for _ in range(args.rounds):
+                t0 = time.perf_counter()
+                for p, lin in zip(problems[:b], lins[:b]):
+                    solve_cvx(p, lin)
+                t_cvx.append((time.perf_counter() - t0) / b)
+                t0 = time.perf_counter()
+                rollout(ckpt, problems[:b], rtg[:b], lins[:b], precision=precision)
+                t_art.append((time.perf_counter() - t0) / b)
+            ratio = np.median(np.array(t_art) / np.array(t_cvx))
+            print(f"{b:5d} {precision:>9} {threads:7d} {np.median(t_cvx) * 1e3:11.2f} {np.median(t_art) * 1e3:11.2f} "
+                  f"{ratio:8.2f}")
     torch.set_num_threads(2)
     ratios, art_t, scp_t = [], [], []
     for j in range(min(args.sequential, len(problems))):

@@ -854,5 +854,16 @@ def results_markdown(summary: dict[str, Any]) -> str:
                   f"active sphere: {n['drift_enters_active']}; min drift margin {n['min_drift_margin_m']:.0f} m."]
     lines += ["", "| target | measured | met |", "|---|---|:---:|"]
     for t in s["targets"]:
-        lines.append(f"| {t['name']} ({t['threshold']}) | {json.dumps(t['measured'])} | {'yes' if t['met'] else 'no'} |")
+        lines.append(f"| {t['name']} ({t['threshold']}) | {_measured(t['measured'])} | {'yes' if t['met'] else 'no'} |")
     return "\n".join(lines) + "\n"
+
+
+def _measured(value: Any) -> str:
+    """A target's measured value for the table: per-bin success pairs as 'bin: ART/CVX %', numbers rounded."""
+    if isinstance(value, dict):
+        return "; ".join(f"{k}: {_pct(a)} / {_pct(c)}" for k, (a, c) in value.items()) + " (ART-SCP / CVX-SCP)"
+    if isinstance(value, (list, tuple)):
+        return " vs ".join(_fmt(v) for v in value)
+    if isinstance(value, float):
+        return f"{value:.3f}"
+    return json.dumps(value)

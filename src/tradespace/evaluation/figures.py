@@ -93,7 +93,7 @@ def cost_prediction(records: list[dict], summary: dict[str, Any], path: Path) ->
     if rows:
         js, ja, jc, jd = np.array(rows).T
         x, y = js - jc, ja - jc
-        lim = max(float(np.max(np.abs(np.r_[x, y]))), 1e-3) * 1.05
+        lim = max(float(np.percentile(np.abs(np.r_[x, y]), 99)), 1e-3) * 1.2  # the 1 % outliers fall outside
         grid = np.linspace(-lim, lim, 201)
         # |y − x| < |x|: ART closer to J* than CVX (between y = 0 and y = 2x)
         ax1.fill_between(grid, np.minimum(0, 2 * grid), np.maximum(0, 2 * grid), color="tab:orange", alpha=0.15,
@@ -101,7 +101,7 @@ def cost_prediction(records: list[dict], summary: dict[str, Any], path: Path) ->
         ax1.plot(grid, grid, "k--", lw=0.8, label="J_ART = J*")
         ax1.axhline(0, color="tab:gray", lw=0.8, label="J_ART = J_CVX")
         ax1.scatter(x, y, s=6, color="tab:blue", alpha=0.6)
-        ax1.set_xlim(min(-0.05 * lim, float(x.min()) * 1.05), lim)
+        ax1.set_xlim(max(min(-0.05 * lim, float(x.min()) * 1.05), -lim), lim)
         ax1.set_ylim(-lim, lim)
         rel = [(ja - js) / js, (jd - js) / js, (jc - js) / js]
         bins = np.linspace(min(map(np.min, rel)), max(map(np.max, rel)), 40)
