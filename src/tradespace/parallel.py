@@ -5,7 +5,7 @@ yields each task's result as it finishes, so callers can write results and updat
 as they arrive. Tasks must be picklable top-level functions whose results carry their own identity
 (completion order is not submission order). Local workers are spawned (no fork of a process that
 holds torch threads) with one BLAS thread each: the matrices are tiny and the parallelism is
-across tasks.
+across tasks. A worker exits by itself when its coordinator dies (killed, even with SIGKILL).
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import threading
+import time
 from typing import Callable, Iterable, Iterator, TypeVar
 
 T = TypeVar("T")
@@ -25,6 +27,18 @@ class ParallelError(Exception):
 
 def default_workers() -> int:
     return os.cpu_count() or 1
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Worker initializer: end this worker when its parent dies. A coordinator killed with SIGKILL
+    (or SIGTERM) cannot shut its pool down, and the workers would otherwise wait forever."""
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None,
@@ -47,7 +61,8 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = No
             yield fn(item)
         return
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"))
+    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_exit_with_parent, initargs=(os.getpid(),))
     try:
         futures = [pool.submit(fn, item) for item in items]
         for fut in cf.as_completed(futures):

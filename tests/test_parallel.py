@@ -1,0 +1,53 @@
+"""The task executor: results of every task, and no worker left behind when the coordinator is killed."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from tradespace.parallel import run_tasks
+
+
+def _square(x):
+    return x, x * x
+
+
+def test_local_processes_return_every_result():
+    assert sorted(run_tasks(_square, range(5), workers=2)) == [(x, x * x) for x in range(5)]
+    assert list(run_tasks(_square, [3], workers=1)) == [(3, 9)]
+
+
+SCRIPT = """
+import os, sys, time
+from pathlib import Path
+from tradespace.parallel import run_tasks
+
+def task(path):
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(60)
+    return path
+
+if __name__ == "__main__":
+    out = Path(sys.argv[1])
+    for _ in run_tasks(task, [str(out / f"{i}.pid") for i in range(2)], workers=2):
+        pass
+"""
+
+
+def test_workers_exit_when_the_coordinator_is_killed(tmp_path):
+    script = tmp_path / "coordinator.py"
+    script.write_text(SCRIPT)
+    proc = subprocess.Popen([sys.executable, str(script), str(tmp_path)])
+    deadline = time.time() + 60
+    while len(list(tmp_path.glob("*.pid"))) < 2 and time.time() < deadline:
+        time.sleep(0.2)
+    pids = [int(p.read_text()) for p in tmp_path.glob("*.pid")]
+    assert len(pids) == 2
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 10
+    while any(Path(f"/proc/{pid}").exists() for pid in pids) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not any(Path(f"/proc/{pid}").exists() for pid in pids), "workers outlived their coordinator"
