@@ -351,7 +351,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     report.write_json(result, out / "pareto.json")
     html = report.write_html(result, figs, out / "report.html")
     if args.json:
-        json.dump(result.to_dict(), sys.stdout, default=report._json_default)
+        json.dump(result.to_dict(), sys.stdout, default=report.json_default)
         sys.stdout.write("\n")
         return 0
     print(f"{spec.name}: a = {chief.a / 1e3:.1f} km, e = {float(chief.e):.4f}; {len(problems)} flight times, "

@@ -18,10 +18,11 @@ from typing import Any
 import numpy as np
 
 from tradespace.evaluation.experiments import C1_BINS, bin_label, bin_of
-from tradespace.mission.figures import COLORS, _plt
+from tradespace.mission.figures import COLORS
+from tradespace.mission.pareto import LABELS
+from tradespace.plotting import pyplot, save
 
 SCP_METHODS = ("art_scp", "cvx_scp")
-LABELS = {"cvx": "CVX", "art": "ART", "cvx_scp": "CVX-SCP", "art_scp": "ART-SCP"}
 
 
 def _ok(records: list[dict]) -> list[dict]:
@@ -39,7 +40,7 @@ def _per_bin(records: list[dict], method: str, key: str) -> list[np.ndarray]:
 
 
 def success_rate(summary: dict[str, Any], path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4))
     x = np.arange(len(summary["bins"]))
     for j, m in enumerate(SCP_METHODS):
@@ -55,11 +56,11 @@ def success_rate(summary: dict[str, Any], path: Path) -> Path:
     ax.set_title(f"{summary['experiment']}: SCP convergence per c₁ bin")
     ax.legend(loc="lower left", fontsize=8)
     ax.grid(alpha=0.3, axis="y")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _violins(records: list[dict], key: str, ylabel: str, title: str, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4))
     x = np.arange(len(C1_BINS))
     for j, m in enumerate(SCP_METHODS):
@@ -78,11 +79,11 @@ def _violins(records: list[dict], key: str, ylabel: str, title: str, path: Path)
     ax.set_title(title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def cost_prediction(records: list[dict], summary: dict[str, Any], path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     rows = []
     for r in records:
         conv = [r[m]["cost"] for m in SCP_METHODS if r[m]["converged"]]
@@ -119,11 +120,11 @@ def cost_prediction(records: list[dict], summary: dict[str, Any], path: Path) ->
     ax2.set_ylabel("scenarios")
     ax2.set_title("relative offset from the best converged SCP cost")
     ax2.legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def runtime(records: list[dict], path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for m in ("cvx", "art", "cvx_scp", "art_scp"):
         pts = np.array([(r[m]["c1"], r[m]["runtime_s"]) for r in records if r[m]["c1"] is not None], dtype=float)
@@ -136,12 +137,12 @@ def runtime(records: list[dict], path: Path) -> Path:
     ax.set_title("runtime against constraint violation")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def debris_elements(pool: dict[str, np.ndarray], targets: list[dict], path: Path) -> Path:
     """``pool``: filtered catalog arrays a_km, e, i_deg; ``targets``: DebrisTarget.to_dict() rows."""
-    plt = _plt()
+    plt = pyplot()
     ta = np.array([t["a_km"] for t in targets])
     te = np.array([t["e"] for t in targets])
     ti = np.array([t["i_deg"] for t in targets])
@@ -166,16 +167,7 @@ def debris_elements(pool: dict[str, np.ndarray], targets: list[dict], path: Path
             axh.set_xscale("log")
         axh.set_xlabel(label)
         axh.legend(fontsize=7)
-    return _save(fig, path)
-
-
-def _save(fig, path: Path) -> Path:
-    from tradespace.atomic import atomic_write
-
-    fig.tight_layout()
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    _plt().close(fig)
-    return path
+    return save(fig, path)
 
 
 def write_all(records: list[dict], summary: dict[str, Any], out: Path, pool: dict[str, np.ndarray] | None = None,

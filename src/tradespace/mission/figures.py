@@ -16,29 +16,14 @@ import numpy as np
 
 from tradespace.dynamics import coast_arcs
 from tradespace.mission.pareto import LABELS, METHODS, ParetoResult
+from tradespace.plotting import pyplot, save
 
 COLORS = {"cvx": "tab:gray", "art": "tab:orange", "art_scp": "tab:blue", "cvx_scp": "tab:green"}
 MARKERS = {"cvx": "s", "art": "o", "art_scp": "D", "cvx_scp": "^"}
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    _plt().close(fig)
-    return path
-
-
 def trajectories(result: ParetoResult, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     methods = [m for m in ("art", "art_scp") if any(p.method(m) is not None for p in result.points)] or ["cvx"]
     if methods == ["art"]:
         methods = ["cvx", "art"]
@@ -76,11 +61,11 @@ def trajectories(result: ParetoResult, path: Path) -> Path:
             ax.set_ylabel("R (radial) [km]")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, loc="best")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def front(result: ParetoResult, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for m in METHODS:
         pts = [(p.tof_h, p.method(m)) for p in result.points if p.method(m) is not None and p.method(m).ok]
@@ -98,11 +83,11 @@ def front(result: ParetoResult, path: Path) -> Path:
     ax.set_title("Δv against flight time (filled: passively safe)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def runtime_violations(result: ParetoResult, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for m in METHODS:
         rs = [p.method(m) for p in result.points if p.method(m) is not None and p.method(m).violations is not None]
@@ -115,7 +100,7 @@ def runtime_violations(result: ParetoResult, path: Path) -> Path:
     ax.set_title("Runtime against constraint violation")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def all_figures(result: ParetoResult, out: Path) -> dict[str, Path]:

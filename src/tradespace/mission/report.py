@@ -68,12 +68,12 @@ def summary_lines(result: ParetoResult) -> list[str]:
 
 
 def write_json(result: ParetoResult, path: Path) -> Path:
-    text = json.dumps(result.to_dict(), allow_nan=False, default=_json_default) + "\n"
+    text = json.dumps(result.to_dict(), allow_nan=False, default=json_default) + "\n"
     atomic_write(path, lambda tmp: Path(tmp).write_text(text))
     return path
 
 
-def _json_default(o):
+def json_default(o):
     if isinstance(o, np.generic):
         return o.item()
     raise TypeError(f"not JSON serializable: {type(o).__name__}")

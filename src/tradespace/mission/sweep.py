@@ -207,11 +207,9 @@ def write_csv(result: SweepResult, path: Path) -> Path:
 
 def plot(result: SweepResult, path: Path, top: int = 10) -> Path:
     """Left: targets in (a, e), coloured by their best Δv. Right: Δv against flight time of the top ones."""
-    import matplotlib
+    from tradespace.plotting import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.6))
     best = np.array([t.best()[0] for t in result.targets])
     a = np.array([t.a_km for t in result.targets])
@@ -235,7 +233,4 @@ def plot(result: SweepResult, path: Path, top: int = 10) -> Path:
     ax2.set_title(f"top {top} targets")
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)

@@ -169,11 +169,9 @@ def evaluate(model: ART, tok: TokenArrays, device, batch_size: int = 128, limit:
 
 
 def plot_history(history: list[dict], path: Path, title: str) -> None:
-    import matplotlib
+    from tradespace.plotting import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.6), dpi=120)
     st = [h["step"] for h in history if "train" in h]
     ax.plot(st, [h["train"] for h in history if "train" in h], lw=1, label="train (running mean)")
@@ -185,9 +183,7 @@ def plot_history(history: list[dict], path: Path, title: str) -> None:
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save(fig, path, dpi=None)
 
 
 @dataclass

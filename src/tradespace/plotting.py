@@ -1,0 +1,26 @@
+"""The one way figures are made and written: matplotlib without a display, PNG written atomically
+(a reader never sees a half-written figure)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tradespace.atomic import atomic_write
+
+
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (imported on first use: it is slow)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save(fig, path: Path | str, dpi: float | None = 110) -> Path:
+    """Lay out ``fig``, write it to ``path`` as PNG (``dpi`` None: the figure's own) and close it."""
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
+    pyplot().close(fig)
+    return Path(path)
