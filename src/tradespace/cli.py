@@ -340,7 +340,10 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     for msg in issues:
         print(f"tradespace: warning: {msg}; results are extrapolation", file=sys.stderr)
     model_name = str(args.model or default_model_dir("elliptic"))
-    result = pareto.run(spec, ckpt, refine=args.refine, model_name=model_name)
+    try:
+        result = pareto.run(spec, ckpt, refine=args.refine, model_name=model_name)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     result.warnings = issues
     out = Path(args.out)
     try:

@@ -164,11 +164,9 @@ def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt) -> 
     "cvx_failed", "failed: …"), and per method cvx, art, cvx_scp, art_scp a dict of
     :func:`_method_record` (art adds terminal_error_m, the rollout's miss before closing).
     """
-    from tradespace.model.rollout import rollout
-    from tradespace.optimize import solve_cvx, solve_scp
-    from tradespace.optimize.safety import SafetyModel
+    from tradespace.mission import pipeline
 
-    records, jobs = [], []  # jobs: (record, problem, lin, model, cvx solution)
+    records, problems = [], []
     for index in indices:
         p = source.problem(index)
         rec: dict[str, Any] = {"index": int(index), "n_steps": p.n_steps, "tof_s": p.tof,
@@ -178,29 +176,20 @@ def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt) -> 
         if t is not None:
             rec["norad_id"] = source.targets[t].norad_id
         records.append(rec)
-        try:
-            lin = p.dynamics()
-            if not (np.all(np.isfinite(lin.stm)) and np.all(np.isfinite(lin.cim))):
-                raise ValueError("non-finite relative dynamics")
-            model = SafetyModel.build(p, lin)
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            rec["status"] = f"failed: {exc}"
+        problems.append(p)
+    outcomes, _ = pipeline.run(problems, ckpt, art_scp=True, cvx_scp=True)
+    for rec, o in zip(records, outcomes):
+        if o.error:
+            rec["status"] = f"failed: {o.error}"
             continue
-        cvx = solve_cvx(p, lin)
-        rec["cvx"] = _method_record(cvx, model)
-        if not cvx.ok:
+        rec["cvx"] = _method_record(o.cvx, o.safety)
+        if o.art is None:
             rec["status"] = "cvx_failed"
             continue
-        jobs.append((rec, p, lin, model, cvx))
-    if not jobs:
-        return records
-    roll = rollout(ckpt, [j[1] for j in jobs], np.array([j[4].cost for j in jobs]), [j[2] for j in jobs])
-    for b, (rec, p, lin, model, cvx) in enumerate(jobs):
-        art = roll.solution(b)
-        rec["art"] = {**_method_record(art, model), "terminal_error_m": float(roll.terminal_error[b]),
-                      "raw_cost": float(roll.dv_raw[b])}
-        rec["cvx_scp"] = _method_record(solve_scp(p, initial=cvx, lin=lin, model=model), model)
-        rec["art_scp"] = _method_record(solve_scp(p, initial=art, lin=lin, model=model), model)
+        rec["art"] = {**_method_record(o.art, o.safety), "terminal_error_m": o.art_terminal_error,
+                      "raw_cost": o.art_raw_dv}
+        rec["cvx_scp"] = _method_record(o.cvx_scp, o.safety)
+        rec["art_scp"] = _method_record(o.art_scp, o.safety)
     return records
 
 
@@ -396,19 +385,17 @@ def run_check(task: CheckTask) -> dict[str, Any]:
     """A worker's task: {"index", "art_scp_cost", "monte_carlo"?, "nonlinear"?} (JSON-able)."""
     import torch
 
+    from tradespace.mission import pipeline
     from tradespace.model.checkpoint import load
-    from tradespace.model.rollout import rollout
-    from tradespace.optimize import solve_cvx, solve_scp
-    from tradespace.optimize.safety import SafetyModel, monte_carlo
+    from tradespace.optimize.safety import monte_carlo
 
     torch.set_num_threads(1)
     ckpt = load(task.model_dir)
     p = task.source.problem(task.index)
-    lin = p.dynamics()
-    model = SafetyModel.build(p, lin)
-    cvx = solve_cvx(p, lin)
-    art = rollout(ckpt, [p], np.array([cvx.cost]), [lin]).solution(0)
-    sol = solve_scp(p, initial=art, lin=lin, model=model)
+    (o,), _ = pipeline.run([p], ckpt, art_scp=True)
+    if o.art_scp is None:
+        return {"index": task.index, "art_scp_cost": None, "converged": False}
+    sol, lin, model = o.art_scp, o.lin, o.safety
     out: dict[str, Any] = {"index": task.index, "art_scp_cost": _num(sol.cost), "converged": bool(sol.converged)}
     if not sol.converged:
         return out

@@ -27,9 +27,8 @@ import numpy as np
 
 from tradespace import scenarios
 from tradespace.dynamics import LinearDynamics
-from tradespace.optimize import solve_cvx, solve_scp
+from tradespace.mission import pipeline
 from tradespace.optimize.result import Solution
-from tradespace.optimize.safety import SafetyModel
 from tradespace.orbits import OrbitalElements
 from tradespace.scenarios import Problem
 
@@ -142,9 +141,11 @@ class MethodResult:
     controls: np.ndarray | None = None
 
     @classmethod
-    def of(cls, sol: Solution, violations: int | None, runtime_s: float | None = None) -> "MethodResult":
-        return cls(float(sol.cost) if sol.ok else float("nan"), violations,
-                   float(sol.runtime_s if runtime_s is None else runtime_s), sol.status, bool(sol.converged),
+    def of(cls, sol: Solution) -> "MethodResult":
+        """From a solution whose c₁ is in ``violations`` (shown only for a usable trajectory); an ART
+        rollout's runtime is already its share of the batch."""
+        return cls(float(sol.cost) if sol.ok else float("nan"), sol.violations if sol.ok else None,
+                   float(sol.runtime_s), sol.status, bool(sol.converged),
                    int(sol.iterations), np.asarray(sol.states), np.asarray(sol.controls))
 
     @property
@@ -206,47 +207,29 @@ class ParetoResult:
         }
 
 
-def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", progress=None) -> ParetoResult:
+def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "") -> ParetoResult:
     """CVX and ART for every flight time (ART in one batch); with ``refine`` also ART-SCP and CVX-SCP.
 
     ``ckpt``: a loaded elliptic :class:`tradespace.model.checkpoint.Checkpoint`. A flight time whose
     relaxation is infeasible (too short for the control bound) keeps its CVX status and no other
-    method. ``progress``: optional callable(str) told what is running.
+    method. Raises ValueError when the target's relative dynamics cannot be built.
     """
-    from tradespace.model.rollout import rollout
-
     t_start = time.perf_counter()
-    say = progress or (lambda _msg: None)
     problems = spec.problems()
     if max(p.n_steps for p in problems) > ckpt.config.context:
         raise ValueError(f"the longest flight time needs {max(p.n_steps for p in problems)} steps; the model's "
                          f"context is {ckpt.config.context} steps ({(ckpt.config.context - 1) * spec.dt / 3600:.2f} h)")
-    lins = [p.dynamics() for p in problems]
-    models = [SafetyModel.build(p, lin) for p, lin in zip(problems, lins)]
-    say(f"CVX for {len(problems)} flight times")
-    cvx = [solve_cvx(p, lin) for p, lin in zip(problems, lins)]
-    points = [ParetoPoint(p.tof / 3600, p.n_steps, MethodResult.of(s, _c1(m, s))) for p, s, m in zip(problems, cvx, models)]
-    ok = [j for j, s in enumerate(cvx) if s.ok]
-    batch_s = 0.0
-    if ok:
-        say(f"ART rollout, one batch of {len(ok)}")
-        res = rollout(ckpt, [problems[j] for j in ok], np.array([cvx[j].cost for j in ok]), [lins[j] for j in ok])
-        batch_s = res.runtime_s
-        for b, j in enumerate(ok):
-            sol = res.solution(b)
-            points[j].art = MethodResult.of(sol, _c1(models[j], sol), batch_s / len(ok))
-            if refine:
-                say(f"SCP refinement {j + 1}/{len(problems)}")
-                points[j].art_scp = _refine(problems[j], lins[j], models[j], sol, "art_scp")
-                points[j].cvx_scp = _refine(problems[j], lins[j], models[j], cvx[j], "cvx_scp")
-    return ParetoResult(spec, problems, lins, points, batch_s, model_name, total_runtime_s=time.perf_counter() - t_start)
-
-
-def _c1(model: SafetyModel, sol: Solution) -> int | None:
-    return int(model.evaluate(sol.states, sol.controls).c1) if sol.ok else None
-
-
-def _refine(problem, lin, model, initial: Solution, method: str) -> MethodResult:
-    sol = solve_scp(problem, initial=initial, lin=lin, model=model)
-    sol.method = method
-    return MethodResult.of(sol, _c1(model, sol))
+    outcomes, batch_s = pipeline.run(problems, ckpt, art_scp=refine, cvx_scp=refine)
+    failed = next((o.error for o in outcomes if o.error), None)
+    if failed:
+        raise ValueError(f"{spec.name}: {failed}")
+    points = []
+    for o in outcomes:
+        pt = ParetoPoint(o.problem.tof / 3600, o.problem.n_steps, MethodResult.of(o.cvx))
+        if o.art is not None:
+            pt.art = MethodResult.of(o.art)
+            pt.art_scp = None if o.art_scp is None else MethodResult.of(o.art_scp)
+            pt.cvx_scp = None if o.cvx_scp is None else MethodResult.of(o.cvx_scp)
+        points.append(pt)
+    return ParetoResult(spec, problems, [o.lin for o in outcomes], points, batch_s, model_name,
+                        total_runtime_s=time.perf_counter() - t_start)

@@ -91,50 +91,37 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
     """The whole pipeline for one chunk of targets (a worker's task; loads the model itself)."""
     import torch
 
+    from tradespace.mission import pipeline
     from tradespace.model.checkpoint import load
-    from tradespace.model.rollout import rollout
-    from tradespace.optimize import solve_cvx, solve_scp
-    from tradespace.optimize.safety import SafetyModel
 
     torch.set_num_threads(1)
     ckpt = load(task.model_dir)
-    results, jobs = [], []  # jobs: (result index, problem, lin, cvx solution)
+    results, problems, owner = [], [], []  # owner[j]: the result that problem j belongs to
     for entry in task.entries:
         oe = entry.elements
         res = TargetResult(entry.norad_id, entry.name, float(oe.a) / 1e3, float(oe.e), float(np.degrees(oe.i)))
         results.append(res)
         try:
-            for p in task.spec.trade(entry).problems():
-                lin = p.dynamics()
-                if not (np.all(np.isfinite(lin.stm)) and np.all(np.isfinite(lin.cim))):
-                    raise ValueError("non-finite relative dynamics (singular elements)")
-                sol = solve_cvx(p, lin)
-                res.tof_h.append(p.tof / 3600)
-                res.n_steps.append(p.n_steps)
-                res.cvx_dv.append(sol.cost if sol.ok else float("nan"))
-                res.art_dv.append(float("nan"))
-                res.art_c1.append(-1)
-                if sol.ok:
-                    jobs.append((len(results) - 1, len(res.tof_h) - 1, p, lin, sol))
-        except (ValueError, np.linalg.LinAlgError) as exc:
+            mine = task.spec.trade(entry).problems()
+        except ValueError as exc:
             res.status = f"failed: {exc}"
-            jobs = [j for j in jobs if j[0] != len(results) - 1]
-    if jobs:
-        roll = rollout(ckpt, [j[2] for j in jobs], np.array([j[4].cost for j in jobs]), [j[3] for j in jobs],
-                       precision=task.precision)
-        for b, (r, k, p, lin, _) in enumerate(jobs):
-            res = results[r]
-            sol = roll.solution(b)
-            model = SafetyModel.build(p, lin)
-            res.art_dv[k] = float(sol.cost)
-            res.art_c1[k] = int(model.evaluate(sol.states, sol.controls).c1)
-            if task.spec.refine:
-                if not res.scp_dv:
-                    res.scp_dv = [float("nan")] * len(res.tof_h)
-                    res.scp_converged = [False] * len(res.tof_h)
-                ref = solve_scp(p, initial=sol, lin=lin, model=model)
-                res.scp_dv[k] = float(ref.cost) if np.isfinite(ref.cost) else float("nan")
-                res.scp_converged[k] = bool(ref.converged)
+            continue
+        problems += mine
+        owner += [res] * len(mine)
+    outcomes, _ = pipeline.run(problems, ckpt, art_scp=task.spec.refine, precision=task.precision)
+    nan = float("nan")
+    for res, o in zip(owner, outcomes):
+        res.tof_h.append(o.problem.tof / 3600)
+        res.n_steps.append(o.problem.n_steps)
+        res.cvx_dv.append(o.cvx.cost if o.cvx is not None and o.cvx.ok else nan)
+        res.art_dv.append(nan if o.art is None else float(o.art.cost))
+        res.art_c1.append(-1 if o.art is None else int(o.art.violations))
+        if task.spec.refine:
+            scp = o.art_scp
+            res.scp_dv.append(float(scp.cost) if scp is not None and np.isfinite(scp.cost) else nan)
+            res.scp_converged.append(scp is not None and bool(scp.converged))
+        if o.error and res.status == "ok":
+            res.status = f"failed: {o.error}"
     for res in results:
         if res.status == "ok" and not any(np.isfinite(res.cvx_dv)):
             res.status = "infeasible: no flight time admits a transfer within the control bound"
