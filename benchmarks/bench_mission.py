@@ -11,6 +11,8 @@ Run:  python benchmarks/bench_mission.py [--count 256] [--seed 1000] [--sequenti
   equal-core comparison.
 * Sequential: for ``--sequential`` instances, ART at B = 1 against CVX-initialized SCvx* on the
   same instance (median of the per-instance ratios).
+* bf16 fidelity: relative Δv difference of the bf16 rollout against fp32 over the B instances.
+* Catalog: time to read ``--catalog`` (default: the shared test catalog, skipped when absent).
 
 End-to-end timings of the commands (start-up and model load included) are taken from outside with
 farm-bench; the exact commands are in docs/mission.md.
@@ -20,12 +22,14 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from tradespace import scenarios
 from tradespace.cli import default_model_dir
+from tradespace.mission.catalog import read_catalog
 from tradespace.model.checkpoint import load
 from tradespace.model.rollout import rollout
 from tradespace.optimize import solve_cvx, solve_scp
@@ -47,6 +51,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--sequential", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--catalog", default=str(Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog"
+                                             / "odap_3le_2022.txt"))
     args = ap.parse_args()
     ckpt = load(default_model_dir("elliptic"))
     problems = [scenarios.sample("elliptic", args.seed, i) for i in range(args.count)]
@@ -89,6 +95,15 @@ def main() -> None:
     print(f"sequential (B = 1) over {len(ratios)} instances: ART median {np.median(art_t) * 1e3:.1f} ms, "
           f"SCP median {np.median(scp_t) * 1e3:.1f} ms; SCP/ART per instance: median {np.median(ratios):.2f}×, "
           f"p10 {np.percentile(ratios, 10):.2f}×, p90 {np.percentile(ratios, 90):.2f}×")
+    fp32 = rollout(ckpt, problems, rtg, lins).dv
+    bf16 = rollout(ckpt, problems, rtg, lins, precision="bf16").dv
+    rel = np.abs(bf16 / fp32 - 1)
+    print(f"bf16 against fp32 over {len(problems)} rollouts: |Δv difference| median {np.median(rel) * 100:.2f} %, "
+          f"max {rel.max() * 100:.2f} %")
+    if Path(args.catalog).is_file():
+        t = best_of(lambda: read_catalog(args.catalog), repeats=2)
+        cat = read_catalog(args.catalog)
+        print(f"catalog {Path(args.catalog).name}: {len(cat.entries)} entries, {len(cat.errors)} skipped, read in {t:.2f} s")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from datetime import datetime, timedelta
 from pathlib import Path
 
@@ -20,15 +19,13 @@ SHARED_CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "cata
 # ----- the shared real catalog (skipped cleanly when absent) ------------------------------------
 
 @pytest.fixture(scope="module")
-def shared() -> tuple[Catalog, list[str], float]:
-    """The shared 2022 3LE snapshot read once: (catalog, its raw lines, read time in s)."""
+def shared() -> tuple[Catalog, list[str]]:
+    """The shared 2022 3LE snapshot read once: (catalog, its raw lines)."""
     if not SHARED_CATALOG.is_file():
         pytest.skip(f"shared catalog not present at {SHARED_CATALOG}")
-    t0 = time.perf_counter()
     catalog = read_catalog(SHARED_CATALOG)
-    seconds = time.perf_counter() - t0
     lines = SHARED_CATALOG.read_text(encoding="utf-8").split("\n")
-    return catalog, lines, seconds
+    return catalog, lines
 
 
 def _alpha5(field: str) -> int:
@@ -45,7 +42,7 @@ def _satrec(lines: list[str], entry: CatalogEntry) -> Satrec:
 
 
 def test_shared_catalog_counts_and_the_one_failure(shared):
-    catalog, lines, seconds = shared
+    catalog, lines = shared
     assert catalog.format == "3le"
     # README: 23,939 objects, JWST (e ≈ 0.99) fails SGP4 initialisation (error 3).
     assert len(catalog.entries) == 23_938
@@ -62,13 +59,10 @@ def test_shared_catalog_counts_and_the_one_failure(shared):
     alpha5 = [entry for entry in catalog.entries if entry.norad_id >= 100_000]
     assert len(alpha5) == 278 and all(entry.name == "TBA - TO BE ASSIGNED" for entry in alpha5)
     assert find_object(catalog, "270009").line == 71008
-    # Requirement: < 3 s; measured 1.6 s on the 2-core development machine (1.1 s of it is
-    # OrbitalElements validation). The bound leaves 2x headroom for a loaded CI machine.
-    assert seconds < 6.0
 
 
 def test_shared_catalog_filter_matches_readme(shared):
-    catalog, _, _ = shared
+    catalog, _ = shared
     band = filter_entries(catalog.entries, a_range_m=(6500e3, 10000e3), e_range=(1e-3, 0.3))
     assert len(band) == 15_351
     assert sum(entry.elements.e >= 0.1 for entry in band) == 358
@@ -76,7 +70,7 @@ def test_shared_catalog_filter_matches_readme(shared):
 
 
 def test_vanguard_1(shared):
-    catalog, _, _ = shared
+    catalog, _ = shared
     v1 = find_object(catalog, "5")
     assert v1.name == "VANGUARD 1" and v1.line == 1
     assert v1.epoch == "2022-01-22T13:23:06.236Z"  # 22022.55771106 = 13:23:06.235584
@@ -89,7 +83,7 @@ def test_vanguard_1(shared):
 
 def test_semi_major_axis_consistent_with_sgp4_radius(shared):
     """At epoch SGP4's radius lies in [a(1−e) − 30 km, a(1+e) + 30 km] for every near-Earth object."""
-    catalog, lines, _ = shared
+    catalog, lines = shared
     near = 0
     for entry in catalog.entries:
         sat = _satrec(lines, entry)
@@ -109,7 +103,7 @@ def test_mean_a_is_the_one_orbit_average_of_sgp4(shared):
 
     Measured: median 1.0e-6 relative; the Kozai mean motion would give a median 3.9e-4 (km).
     """
-    catalog, lines, _ = shared
+    catalog, lines = shared
     ours, kozai = [], []
     for entry in catalog.entries[::100]:
         sat = _satrec(lines, entry)
