@@ -314,8 +314,6 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     """The Δv–flight-time trade for one target: CVX, ART (one batched pass), and with refinement
     ART-SCP and CVX-SCP per flight time; a table, JSON, figures and an HTML report. With no
     arguments: the paper's representative scenario with the shipped elliptic model."""
-    from pathlib import Path
-
     from tradespace.mission import figures, pareto, report
 
     name, chief = target_from_args(args)
@@ -340,16 +338,12 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     for msg in issues:
         print(f"tradespace: warning: {msg}; results are extrapolation", file=sys.stderr)
     model_name = str(args.model or default_model_dir("elliptic"))
+    out = make_out_dir(args.out)
     try:
         result = pareto.run(spec, ckpt, refine=args.refine, model_name=model_name)
     except ValueError as exc:
         raise CliError(str(exc)) from None
     result.warnings = issues
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CliError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
     figs = figures.all_figures(result, out)
     report.write_json(result, out / "pareto.json")
     html = report.write_html(result, figs, out / "report.html")
@@ -424,11 +418,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     n_max = max(p.n_steps for p in spec.trade(entries[0]).problems())
     if n_max > ckpt.config.context:
         raise CliError(f"--tof-max needs {n_max} steps; the model's context is {ckpt.config.context} steps")
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CliError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
+    out = make_out_dir(args.out)
     if catalog.errors:
         text = "".join(f"{args.catalog}:{e.line}: {e.reason}\n" for e in catalog.errors)
         (out / "skipped.txt").write_text(text, encoding="utf-8")
@@ -503,6 +493,18 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
           + ("" if per is None else f"; {per:.2f} worker-s per scenario"))
     print(f"results: {res.out / 'results.json'}; figures: " + ", ".join(p.name for p in res.files[1:]))
     return 0
+
+
+def make_out_dir(path: str):
+    """The output directory ``path``, created before any work is done (CliError if impossible)."""
+    from pathlib import Path
+
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
+    return out
 
 
 def add_boundary_options(p: argparse.ArgumentParser) -> None:
