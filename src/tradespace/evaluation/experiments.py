@@ -745,7 +745,8 @@ def run(cfg: EvaluationConfig) -> EvaluationResult:
     for i in sorted(want_mc | want_nl):
         have = _read_json(out / "checks" / f"{i:06d}.json") or {"index": i}
         checks[i] = have
-        need_mc, need_nl = i in want_mc and "monte_carlo" not in have, i in want_nl and "nonlinear" not in have
+        need_mc, need_nl = (i in want_mc and "monte_carlo" not in have,
+                            i in want_nl and "nonlinear" not in have and "nonlinear_error" not in have)
         if need_mc or need_nl:
             check_tasks.append(CheckTask(source, i, str(cfg.model_dir), need_mc, need_nl))
     with _progress(len(check_tasks), "checks", cfg.progress) as bar:
