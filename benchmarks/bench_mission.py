@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from tradespace import scenarios
-from tradespace.cli import default_model_dir
+from tradespace.model.checkpoint import shipped
 from tradespace.mission.catalog import read_catalog
 from tradespace.model.checkpoint import load
 from tradespace.model.rollout import rollout
@@ -54,7 +54,7 @@ def main() -> None:
     ap.add_argument("--catalog", default=str(Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog"
                                              / "odap_3le_2022.txt"))
     args = ap.parse_args()
-    ckpt = load(default_model_dir("elliptic"))
+    ckpt = load(shipped("elliptic"))
     problems = [scenarios.sample("elliptic", args.seed, i) for i in range(args.count)]
     lins = [p.dynamics() for p in problems]
     cvx = [solve_cvx(p, lin) for p, lin in zip(problems, lins)]

@@ -43,8 +43,8 @@ def main() -> None:
     rows = []
     for b, (p, lin, m, c) in enumerate(zip(problems, lins, models, cvx)):
         art = roll.solution(b)
-        cs = solve_scp(p, initial=c, lin=lin, model=m)
-        as_ = solve_scp(p, initial=art, lin=lin, model=m)
+        cs = solve_scp(p, initial=c, lin=lin, safety=m)
+        as_ = solve_scp(p, initial=art, lin=lin, safety=m)
         rows.append(dict(cvx=c.cost, art=art.cost, cvx_c1=m.evaluate(c.states, c.controls).c1,
                          art_c1=m.evaluate(art.states, art.controls).c1, miss=float(roll.terminal_error[b]),
                          cs_conv=cs.converged, cs_cost=cs.cost, cs_it=cs.iterations,

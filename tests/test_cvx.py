@@ -5,7 +5,6 @@ import pytest
 
 from tradespace import scenarios
 from tradespace.optimize.cvx import solve_cvx
-from tradespace.optimize.result import rollout
 
 pytest.importorskip("cvxpy")
 
@@ -26,7 +25,7 @@ def test_cvx_solution_is_feasible_and_consistent():
     p = scenarios.sample("elliptic", seed=0, index=2)
     lin = p.dynamics()
     sol = solve_cvx(p, lin)
-    np.testing.assert_allclose(rollout(lin, p.x0, sol.controls), sol.states, atol=1e-5)
+    np.testing.assert_allclose(lin.propagate(p.x0, sol.controls), sol.states, atol=1e-5)
     np.testing.assert_allclose(sol.states[-1] + lin.cim[-1] @ sol.controls[-1], p.xf, atol=1e-5)
     assert np.all(np.linalg.norm(sol.controls, axis=1) <= p.u_max + 1e-7)
     assert sol.cost == pytest.approx(np.linalg.norm(sol.controls, axis=1).sum(), rel=1e-9)

@@ -175,3 +175,31 @@ def test_coast_arcs_join_the_impulse_epochs():
     gap = np.linalg.norm(r[s - 1] - lin.psi[1, :3] @ x[1])
     step = np.linalg.norm(r[s - 1] - r[s - 2])
     assert gap < 2 * step
+
+
+def test_propagate_is_the_model_for_one_and_for_a_padded_batch():
+    """lin.propagate follows x[k+1] = Φ_k (x[k] + Γ_k u[k]) written out per step; the padded
+    batch of two horizons (dynamics.stack) gives each trajectory's states, zeros past its end."""
+    from tradespace import scenarios
+    from tradespace.dynamics import propagate, stack
+
+    rng = np.random.default_rng(3)
+    problems = [scenarios.sample("elliptic", 5, j, n_steps=n) for j, n in ((0, 9), (1, 14))]
+    lins = [p.dynamics() for p in problems]
+    us = [rng.normal(scale=0.2, size=(p.n_steps, 3)) for p in problems]
+    for p, lin, u in zip(problems, lins, us):
+        x = lin.propagate(p.x0, u)
+        assert x.shape == (p.n_steps, 6)
+        np.testing.assert_array_equal(x[0], p.x0)
+        for k in range(p.n_steps - 1):
+            np.testing.assert_allclose(x[k + 1], lin.stm[k] @ (x[k] + lin.cim[k] @ u[k]), rtol=1e-12, atol=1e-6)
+        drift = lin.propagate(p.x0)  # no controls: free drift
+        np.testing.assert_allclose(drift[-1], np.linalg.multi_dot(lin.stm[::-1]) @ p.x0, rtol=1e-9, atol=1e-3)
+    stm_b, cim_b = stack(lins)
+    assert stm_b.shape == (2, 14, 6, 6) and cim_b.shape == (2, 14, 6, 3)
+    u_b = np.zeros((2, 14, 3))
+    u_b[0, :9], u_b[1] = us
+    x_b = propagate(stm_b, cim_b, np.stack([p.x0 for p in problems]), u_b)
+    np.testing.assert_array_equal(x_b[0, :9], lins[0].propagate(problems[0].x0, us[0]))
+    np.testing.assert_array_equal(x_b[1], lins[1].propagate(problems[1].x0, us[1]))
+    assert np.all(x_b[0, 9:] == 0.0)

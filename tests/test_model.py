@@ -95,7 +95,7 @@ def tiny_model(tiny_data, tmp_path_factory):
 def test_tiny_dataset_is_overfit(tiny_model, tiny_data):
     out, res = tiny_model
     ckpt = checkpoint.load(out)
-    final = evaluate(ckpt.model, prepare(tiny_data, 50).train, "cpu")
+    final = evaluate(ckpt.net, prepare(tiny_data, ckpt.config).train, "cpu")
     hist = json.loads((out / "history.json").read_text())
     assert hist[0]["train"] > 50 * final
     assert final < 0.05
@@ -106,8 +106,8 @@ def test_checkpoint_round_trip_gives_identical_outputs(tiny_model):
     out, _ = tiny_model
     a, b = checkpoint.load(out), checkpoint.load(out)
     inp = _inputs(2, 10)
-    ua, xa = a.model(**inp)
-    ub, xb = b.model(**inp)
+    ua, xa = a.net(**inp)
+    ub, xb = b.net(**inp)
     assert torch.equal(ua, ub) and torch.equal(xa, xb)
     assert a.scenario == "leo" and a.meta["data"]["manifest_hash"] == dataset.manifest_hash(a.meta["data"]["dir"])
 
@@ -150,7 +150,7 @@ def test_resume_after_interruption_matches_an_uninterrupted_run(tiny_data, tmp_p
     with pytest.raises(ValueError, match="--resume"):
         train(tiny_data, resumed, max_steps=30, **kw)
     train(tiny_data, resumed, max_steps=30, resume=True, **kw)
-    a, b = checkpoint.load(straight).model.state_dict(), checkpoint.load(resumed).model.state_dict()
+    a, b = checkpoint.load(straight).net.state_dict(), checkpoint.load(resumed).net.state_dict()
     for k in a:
         torch.testing.assert_close(a[k], b[k], rtol=1e-6, atol=1e-7)
     ha = json.loads((straight / "history.json").read_text())

@@ -11,9 +11,10 @@ import pytest
 pytest.importorskip("torch")
 
 from tradespace import scenarios  # noqa: E402
-from tradespace.cli import default_model_dir, main  # noqa: E402
+from tradespace.errors import InputError  # noqa: E402
+from tradespace.cli import main  # noqa: E402
 from tradespace.mission import pareto  # noqa: E402
-from tradespace.model.checkpoint import load  # noqa: E402
+from tradespace.model.checkpoint import load, shipped  # noqa: E402
 
 CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
 
@@ -25,8 +26,8 @@ def test_representative_flight_times_are_the_trained_horizons():
     for p in problems:
         lin = p.dynamics()
         np.testing.assert_allclose(lin.psi[-1] @ p.xf, scenarios.ELLIPTIC_TERMINAL_RTN, atol=1e-6)
-        np.testing.assert_array_equal(p.x0, pareto.REPRESENTATIVE_X0)
-    assert pareto.trained_range_issues(spec) == []
+        np.testing.assert_array_equal(p.x0, scenarios.REPRESENTATIVE.x0)
+    assert pareto.check(spec, load(shipped("elliptic"))) == []
     # merged horizons: more requested flight times than steps in the range
     assert len(pareto.TradeSpec(spec.chief, spec.x0, spec.xf_rtn, 5 * 3600, 5.05 * 3600, 10).horizons()) == 1
 
@@ -34,7 +35,7 @@ def test_representative_flight_times_are_the_trained_horizons():
 @pytest.mark.parametrize("kw, match", [(dict(tof_min_s=7200, tof_max_s=3600), "shorter"),
                                        (dict(count=0), "integer"), (dict(x0=np.full(6, np.nan)), "finite")])
 def test_trade_spec_rejects_bad_requests(kw, match):
-    base = dict(chief=pareto.REPRESENTATIVE_CHIEF, x0=pareto.REPRESENTATIVE_X0,
+    base = dict(chief=scenarios.REPRESENTATIVE.chief, x0=scenarios.REPRESENTATIVE.x0,
                 xf_rtn=scenarios.ELLIPTIC_TERMINAL_RTN, tof_min_s=4 * 3600, tof_max_s=5 * 3600, count=3)
     with pytest.raises(ValueError, match=match):
         pareto.TradeSpec(**{**base, **kw})
@@ -42,16 +43,19 @@ def test_trade_spec_rejects_bad_requests(kw, match):
 
 def test_trained_range_issues_name_the_bound():
     spec = pareto.representative()
-    far = pareto.TradeSpec(pareto.REPRESENTATIVE_CHIEF.__class__(20000e3, 0.5, 1.0, 0, 0, 0), spec.x0, spec.xf_rtn,
+    far = pareto.TradeSpec(scenarios.REPRESENTATIVE.chief.__class__(20000e3, 0.5, 1.0, 0, 0, 0), spec.x0, spec.xf_rtn,
                            3600, 2 * 3600, 2)
-    issues = " ".join(pareto.trained_range_issues(far))
+    ckpt = load(shipped("elliptic"))
+    issues = " ".join(pareto.check(far, ckpt, force=True))
     assert "6500 .. 11000" in issues and "0.001 .. 0.35" in issues and "flight time" in issues
+    with pytest.raises(InputError, match="--force"):
+        pareto.check(far, ckpt)
 
 
 @pytest.fixture(scope="module")
 def study():
     spec = pareto.representative(count=3)
-    return pareto.run(spec, load(default_model_dir("elliptic")), refine=True)
+    return pareto.run(spec, load(shipped("elliptic")), refine=True)
 
 
 def test_run_gives_all_four_methods_with_consistent_costs(study):
@@ -60,14 +64,14 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
         assert p.cvx.status == "optimal" and p.art is not None
         # CVX is the relaxation's optimum: no safe trajectory and no ART rollout beats it
         for m in (p.art, p.art_scp, p.cvx_scp):
-            assert m.dv >= p.cvx.dv * (1 - 1e-6)
+            assert m.cost >= p.cvx.cost * (1 - 1e-6)
             # every returned trajectory obeys the dynamics and reaches the waypoint
             np.testing.assert_allclose(m.states[-1] + lin.cim[-1] @ m.controls[-1], prob.xf, atol=1e-2)
         for m in (p.art_scp, p.cvx_scp):
-            assert m.converged and m.violations == 0 and m.iterations >= 1
-        assert p.cvx.violations > 0  # the relaxation ignores safety: this is why SCP is needed
+            assert m.converged and m.c1 == 0 and m.iterations >= 1
+        assert p.cvx.c1 > 0  # the relaxation ignores safety: this is why SCP is needed
     # longer flights are cheaper on this scenario (the front slopes down)
-    dv = [p.art_scp.dv for p in study.points]
+    dv = [p.art_scp.cost for p in study.points]
     assert dv[0] > dv[-1]
     assert study.art_batch_runtime_s > 0
 
@@ -75,9 +79,9 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
 def test_infeasible_flight_time_is_reported_not_fatal():
     spec = pareto.representative()
     short = pareto.TradeSpec(spec.chief, spec.x0, spec.xf_rtn, 0.3 * 3600, 0.3 * 3600, 1)
-    res = pareto.run(short, load(default_model_dir("elliptic")), refine=True)
+    res = pareto.run(short, load(shipped("elliptic")), refine=True)
     (p,) = res.points
-    assert p.cvx.status != "optimal" and not p.cvx.ok and p.art is None and p.art_scp is None
+    assert p.cvx.status != "optimal" and not p.cvx.usable and p.art is None and p.art_scp is None
 
 
 def test_cli_writes_table_json_figures_and_self_contained_report(tmp_path, capsys):

@@ -40,7 +40,7 @@ def test_elliptic_table_and_initial_element_offsets():
         assert p.kind == "eroe" and p.dt == 440.8 and p.u_max == 7.0 and p.n_steps in (35, 38, 41, 44, 47, 50)
         assert p.safety.relax_final and p.safety.r_ae == 6e3 and p.safety.r_koz == 1e3
         for name, value in zip(("a", "e", "i", "raan", "argp", "M"), p.chief.as_array()):
-            assert np.min(np.abs(grid[name] - value)) < 1e-9, name
+            assert np.min(np.abs(getattr(grid, name) - value)) < 1e-9, name
         deputy = roe.to_elements(p.chief, p.x0 / p.chief.a, "eroe")
         assert deputy.a - p.chief.a == pytest.approx(np.round((deputy.a - p.chief.a) / 1e3, 6) * 1e3)
         assert -20e3 - 1e-3 <= deputy.a - p.chief.a <= -7e3 + 1e-3

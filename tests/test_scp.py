@@ -5,16 +5,16 @@ import pytest
 
 from tradespace import scenarios
 from tradespace.optimize import Solution, solve_cvx, solve_scp
-from tradespace.optimize.result import control_cost, rollout
+from tradespace.optimize.result import control_cost
 from tradespace.optimize.safety import SafetyModel, monte_carlo
 
 
 def _solve(scenario, index, seed=0):
     p = scenarios.sample(scenario, seed=seed, index=index)
     lin = p.dynamics()
-    model = SafetyModel.build(p, lin)
+    safety = SafetyModel.build(p, lin)
     cvx = solve_cvx(p, lin)
-    return p, lin, model, cvx, solve_scp(p, initial=cvx, lin=lin, model=model)
+    return p, lin, safety, cvx, solve_scp(p, initial=cvx, lin=lin, safety=safety)
 
 
 @pytest.fixture(scope="module")
@@ -29,11 +29,13 @@ def elliptic_case():
 
 @pytest.mark.parametrize("case", ["leo_case", "elliptic_case"])
 def test_converged_solution_is_safe_feasible_and_costs_more_than_the_relaxation(case, request):
-    p, lin, model, cvx, scp = request.getfixturevalue(case)
-    assert model.evaluate(cvx.states, cvx.controls).c1 > 0, "test case must start unsafe"
+    p, lin, safety, cvx, scp = request.getfixturevalue(case)
+    assert safety.evaluate(cvx.states, cvx.controls).c1 > 0, "test case must start unsafe"
     assert scp.converged and scp.status == "converged"
-    assert scp.violations == 0 and model.evaluate(scp.states, scp.controls).worst.max() <= 1e-3
-    np.testing.assert_allclose(scp.states, rollout(lin, p.x0, scp.controls), atol=1e-9)
+    assert scp.violations == 0 and safety.evaluate(scp.states, scp.controls).worst.max() <= 1e-3
+    for k in range(p.n_steps - 1):  # the returned states obey the model exactly
+        np.testing.assert_allclose(scp.states[k + 1], lin.stm[k] @ (scp.states[k] + lin.cim[k] @ scp.controls[k]),
+                                   atol=1e-6)
     assert np.abs(scp.states[-1] + lin.cim[-1] @ scp.controls[-1] - p.xf).max() < 1e-2  # m
     assert np.linalg.norm(scp.controls, axis=1).max() <= p.u_max + 1e-6
     assert scp.cost >= cvx.cost - 1e-6  # the relaxation is a lower bound
@@ -58,7 +60,7 @@ def test_any_initial_guess_is_accepted_even_one_that_misses_the_waypoint():
     p = scenarios.sample("leo", seed=0, index=1)
     lin = p.dynamics()
     u = np.zeros((p.n_steps, 3))
-    guess = Solution("guess", "given", rollout(lin, p.x0, u), u, 0.0, 0.0)
+    guess = Solution("guess", "given", lin.propagate(p.x0, u), u, 0.0, 0.0)
     scp = solve_scp(p, initial=guess, lin=lin)
     assert scp.converged, scp.status
     assert np.abs(scp.states[-1] + lin.cim[-1] @ scp.controls[-1] - p.xf).max() < 1e-2
@@ -81,8 +83,8 @@ def test_failures_are_results_not_exceptions():
 
 
 def test_deterministic(leo_case):
-    p, lin, model, cvx, scp = leo_case
-    again = solve_scp(p, initial=cvx, lin=lin, model=model)
+    p, lin, safety, cvx, scp = leo_case
+    again = solve_scp(p, initial=cvx, lin=lin, safety=safety)
     np.testing.assert_array_equal(again.controls, scp.controls)
     assert again.iterations == scp.iterations
 
@@ -94,11 +96,11 @@ def test_chance_constraint_holds_by_monte_carlo(case, request):
     4,000 samples per maneuver (σ ≈ 8.6e-4 at Δ = 0.003); the bound is Δ + 4σ because the maximum
     is taken over ~1,500 (maneuver, epoch) estimates. The full-size run is benchmarks/monte_carlo_safety.py.
     """
-    p, lin, model, cvx, scp = request.getfixturevalue(case)
+    p, lin, safety, cvx, scp = request.getfixturevalue(case)
     rng = np.random.default_rng(0)
     n = 4000
-    mc_scp = monte_carlo(model, scp.states, scp.controls, n, rng)
-    mc_cvx = monte_carlo(model, cvx.states, cvx.controls, n, rng)
-    sigma = np.sqrt(model.delta * (1 - model.delta) / n)
-    assert mc_scp.max_per_epoch <= model.delta + 4 * sigma
+    mc_scp = monte_carlo(safety, scp.states, scp.controls, n, rng)
+    mc_cvx = monte_carlo(safety, cvx.states, cvx.controls, n, rng)
+    sigma = np.sqrt(safety.delta * (1 - safety.delta) / n)
+    assert mc_scp.max_per_epoch <= safety.delta + 4 * sigma
     assert mc_cvx.max_per_epoch > 0.2

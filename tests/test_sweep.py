@@ -8,7 +8,8 @@ import pytest
 
 pytest.importorskip("torch")
 
-from tradespace.cli import default_model_dir, main  # noqa: E402
+from tradespace.cli import main  # noqa: E402
+from tradespace.model.checkpoint import shipped  # noqa: E402
 from tradespace.mission import pareto  # noqa: E402
 from tradespace.mission.catalog import read_catalog  # noqa: E402
 from tradespace.mission.sweep import SweepSpec, sweep  # noqa: E402
@@ -49,25 +50,27 @@ def _spec(refine=False):
 def test_sweep_ranks_targets_and_parallel_equals_serial(small_catalog):
     entries = read_catalog(small_catalog).entries
     assert len(entries) == 4
-    model = str(default_model_dir("elliptic"))
+    model = str(shipped("elliptic"))
     serial = sweep(entries, _spec(), model, workers=1, progress=False)
     parallel = sweep(entries, _spec(), model, workers=2, progress=False, chunk_targets=2)
     best = [t.best()[0] for t in serial.targets]
     assert best == sorted(best) and all(np.isfinite(best))
     assert [t.norad_id for t in serial.targets] == [t.norad_id for t in parallel.targets]
-    np.testing.assert_allclose([t.art_dv for t in serial.targets], [t.art_dv for t in parallel.targets], rtol=1e-4)
+    np.testing.assert_allclose([t.costs("art") for t in serial.targets], [t.costs("art") for t in parallel.targets],
+                               rtol=1e-4)
     for t in serial.targets:
         assert len(t.tof_h) == 2 and t.status == "ok"
-        assert np.all(np.array(t.art_dv) >= np.array(t.cvx_dv) * (1 - 1e-6))  # CVX is the lower bound
-        assert t.best()[0] == min(t.art_dv)
+        assert np.all(t.costs("art") >= t.costs("cvx") * (1 - 1e-6))  # CVX is the lower bound
+        assert all(p.art.c1 is not None and p.art.states is None for p in t.points)  # costs only, no trajectories
+        assert t.best()[0] == min(t.costs("art"))
 
 
 def test_refined_sweep_ranks_by_converged_scp(small_catalog):
     entries = [e for e in read_catalog(small_catalog).entries if e.norad_id == 12]
-    res = sweep(entries, _spec(refine=True), str(default_model_dir("elliptic")), workers=1, progress=False)
+    res = sweep(entries, _spec(refine=True), str(shipped("elliptic")), workers=1, progress=False)
     (t,) = res.targets
-    assert len(t.scp_dv) == 2 and all(t.scp_converged)
-    assert t.best()[0] == min(d for d, c in zip(t.scp_dv, t.scp_converged) if c)
+    assert len(t.points) == 2 and all(t.converged())
+    assert t.best()[0] == min(d for d, c in zip(t.costs("scp"), t.converged()) if c)
 
 
 def test_cli_sweep_writes_ranking_plot_and_skipped_records(small_catalog, tmp_path, capsys):
@@ -88,7 +91,8 @@ def test_cli_sweep_writes_ranking_plot_and_skipped_records(small_catalog, tmp_pa
     (["--a-range", "5000", "9000"], "trained range"),
     (["--e-range", "0.2", "0.1"], "LOW < HIGH"),
     (["--name", "NOTHING*"], "no target"),
-    (["--tof-max", "9"], "trained range 4.16 .. 6.00"),
+    (["--tof-min", "3"], "trained range 4.16 .. 6.00"),
+    (["--tof-max", "9"], "context"),  # a hard limit: --force cannot lift it
     (["--tof-max", "9", "--force"], "context"),
 ])
 def test_cli_sweep_refusals(small_catalog, tmp_path, capsys, args, match):

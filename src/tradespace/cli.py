@@ -1,7 +1,9 @@
-"""The ``tradespace`` command line.
+"""The ``tradespace`` command line: parsing, printing and exit codes; the work is in the package.
 
-Every user mistake (a malformed number, e ≥ 1, an unknown option) ends in one line on stderr and
-exit code 2; a traceback means a bug in tradespace, never in the input.
+Every user mistake (a malformed number, e ≥ 1, an unknown option, a horizon the model cannot
+see) ends in one line on stderr and exit code 2: argparse's own errors, and every
+:class:`tradespace.errors.TradespaceError` the package raises. A traceback means a bug in
+tradespace, never in the input.
 """
 
 from __future__ import annotations
@@ -9,18 +11,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
 from tradespace import __version__
+from tradespace.errors import TradespaceError
 
 EXIT_USAGE = 2
 MAX_STEPS = 500  # a horizon beyond this is a typo, not a mission: refuse it instead of running for hours
 
 
-class CliError(Exception):
-    """A user error: printed as one line, exit code 2."""
+class CliError(TradespaceError):
+    """A combination of options that makes no sense (one line, exit code 2)."""
 
 
 # ----- argument parsing helpers ------------------------------------------------------------------
@@ -40,29 +44,45 @@ def parse_floats(text: str, count: int, what: str) -> np.ndarray:
 
 
 def parse_elements(text: str):
-    """Orbital elements from 'a_km,e,i_deg,raan_deg,argp_deg,M_deg'."""
+    """Orbital elements from 'a_km,e,i_deg,raan_deg,argp_deg,M_deg' (InputError if not an orbit)."""
     from tradespace.orbits import OrbitalElements
 
-    v = parse_floats(text, 6, "orbital elements (a_km,e,i_deg,raan_deg,argp_deg,M_deg)")
-    try:
-        return OrbitalElements.from_degrees(*v)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
+    return OrbitalElements.from_degrees(*parse_floats(text, 6, "orbital elements (a_km,e,i_deg,raan_deg,argp_deg,M_deg)"))
 
 
-def positive(kind: Callable[[str], float | int], what: str) -> Callable[[str], float | int]:
-    """An argparse type: a finite positive number of the given kind."""
+def number(kind: Callable[[str], float | int], what: str, low: float = 0.0, high: float = np.inf,
+           low_inclusive: bool = False) -> Callable[[str], float | int]:
+    """An argparse type: a finite number of ``kind`` above ``low`` (or at it) and at most ``high``."""
 
     def convert(text: str):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
-        if not np.isfinite(value) or value <= 0:
-            raise argparse.ArgumentTypeError(f"{what} must be a finite number > 0, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{what} must be {'an integer' if kind is int else 'a number'}, "
+                                             f"got {text!r}") from None
+        if not np.isfinite(value) or value > high or value < low or (value == low and not low_inclusive):
+            rule = (f"between {low:g} and {high:g}" if np.isfinite(high)
+                    else f">= {low:g}" if low_inclusive else f"a finite number > {low:g}")
+            raise argparse.ArgumentTypeError(f"{what} must be {rule}, got {text!r}")
         return value
 
     return convert
+
+
+def positive(kind: Callable[[str], float | int], what: str) -> Callable[[str], float | int]:
+    """An argparse type: a finite positive number of the given kind."""
+    return number(kind, what)
+
+
+def non_negative_int(what: str) -> Callable[[str], int]:
+    """An argparse type: an integer ≥ 0."""
+    return number(int, what, low_inclusive=True)
+
+
+def hours(what: str) -> Callable[[str], float]:
+    """An argparse type: a positive, finite number of hours, returned in seconds."""
+    convert = positive(float, what)
+    return lambda text: convert(text) * 3600.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -72,39 +92,60 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
+def _shipped(scenario: str) -> Path:
+    from tradespace.model.checkpoint import shipped  # imported when needed: it brings torch
+
+    return shipped(scenario)
+
+
+def load_model(path, scenario: str):
+    """The checkpoint in ``path`` (default: the shipped model of ``scenario``), trained for ``scenario``."""
+    from tradespace.model.checkpoint import load
+
+    return load(_shipped(scenario) if path is None else path, scenario=scenario)
+
+
+def make_out_dir(path: str) -> Path:
+    """The output directory ``path``, created before any work is done (CliError if impossible)."""
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
+    return out
+
+
+def warn(messages: list[str], consequence: str = "results are extrapolation") -> None:
+    for msg in messages:
+        print(f"tradespace: warning: {msg}; {consequence}", file=sys.stderr)
+
+
+def print_json(obj, **kw) -> int:
+    json.dump(obj, sys.stdout, **kw)
+    sys.stdout.write("\n")
+    return 0
+
+
 # ----- commands ----------------------------------------------------------------------------------
-
-LEO_CHIEF_TEXT = "6738.14,5.58e-4,51.641,301.037,26.18,68.23"
-
 
 def cmd_drift(args: argparse.Namespace) -> int:
     """Free drift of a deputy about a chief with the J2 STM (a demo of the dynamics layer)."""
-    from tradespace import roe
+    from tradespace import roe, scenarios
     from tradespace.dynamics import discretize
 
-    chief = parse_elements(args.chief)
+    chief = scenarios.LEO_CHIEF if args.chief is None else parse_elements(args.chief)
     if args.initial_roe is not None:
         x0 = parse_floats(args.initial_roe, 6, "--initial-roe (a·ROE, m)")
     else:
-        rtn = parse_floats(args.initial_rtn, 6, "--initial-rtn (R,T,N m; vR,vT,vN m/s)")
-        try:
-            x0 = chief.a * roe.from_rtn(chief, rtn, args.kind)
-        except ValueError as exc:
-            raise CliError(f"--initial-rtn: {exc}") from None
-    try:
-        lin = discretize(chief, dt=args.dt, n_steps=args.steps, kind=args.kind, j2=not args.no_j2)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-    x = np.empty((lin.n_steps, 6))
-    x[0] = x0
-    for k in range(lin.n_steps - 1):
-        x[k + 1] = lin.stm[k] @ x[k]
+        rtn = (scenarios.LEO_INITIAL_RTN.nominal_rtn if args.initial_rtn is None
+               else parse_floats(args.initial_rtn, 6, "--initial-rtn (R,T,N m; vR,vT,vN m/s)"))
+        x0 = chief.a * roe.from_rtn(chief, rtn, args.kind)
+    lin = discretize(chief, dt=args.dt, n_steps=args.steps, kind=args.kind, j2=not args.no_j2)
+    x = lin.propagate(x0)
     rtn_traj = np.einsum("kij,kj->ki", lin.psi, x)
     if args.json:
-        json.dump({"kind": args.kind, "dt_s": lin.dt, "t_s": lin.t.tolist(), "roe_m": x.tolist(),
-                   "rtn": rtn_traj.tolist()}, sys.stdout)
-        sys.stdout.write("\n")
-        return 0
+        return print_json({"kind": args.kind, "dt_s": lin.dt, "t_s": lin.t.tolist(), "roe_m": x.tolist(),
+                           "rtn": rtn_traj.tolist()})
     print(f"free drift, {args.kind} ROE, {'J2' if not args.no_j2 else 'Keplerian'} STM, "
           f"dt = {lin.dt:g} s, {lin.n_steps} steps")
     print(f"{'t [min]':>9} {'R [km]':>10} {'T [km]':>10} {'N [km]':>10}   a·ROE [m]")
@@ -116,84 +157,37 @@ def cmd_drift(args: argparse.Namespace) -> int:
     return 0
 
 
-def non_negative_int(what: str) -> Callable[[str], int]:
-    """An argparse type: an integer ≥ 0."""
-
-    def convert(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{what} must be an integer, got {text!r}") from None
-        if value < 0:
-            raise argparse.ArgumentTypeError(f"{what} must be >= 0, got {text!r}")
-        return value
-
-    return convert
-
-
-def default_model_dir(scenario: str):
-    """The shipped model of a scenario: $TRADESPACE_MODELS/<scenario>, else the repository's models/."""
-    import os
-    from pathlib import Path
-
-    root = os.environ.get("TRADESPACE_MODELS")
-    base = Path(root) if root else Path(__file__).resolve().parents[2] / "models"
-    return base / scenario
-
-
-def load_model(path, scenario: str):
-    """A checkpoint for ``scenario`` (CliError if unusable or trained for another scenario)."""
-    from tradespace.model.checkpoint import CheckpointError, load
-
-    path = default_model_dir(scenario) if path is None else path
-    try:
-        ckpt = load(path)
-    except CheckpointError as exc:
-        raise CliError(str(exc)) from None
-    if ckpt.scenario != scenario:
-        raise CliError(f"{path}: a model of the {ckpt.scenario} scenario, not {scenario}")
-    return ckpt
+SOLVE_METHODS = {"cvx": "cvx", "scp": "cvx_scp", "art": "art", "art-scp": "art_scp"}  # CLI name → pipeline's
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
     """Solve one sampled instance of a scenario: the convex relaxation (cvx), SCvx* from it (scp),
     the ART rollout of the shipped model (art), or SCvx* from the rollout (art-scp)."""
     from tradespace import scenarios
-    from tradespace.optimize import solve_cvx, solve_scp
-    from tradespace.optimize.safety import SafetyModel
+    from tradespace.mission import pipeline
 
-    if args.steps is not None and not 2 <= args.steps <= MAX_STEPS:
-        raise CliError(f"--steps must be between 2 and {MAX_STEPS} (the paper's scenarios use 30-50), "
-                       f"got {args.steps}")
     ckpt = load_model(args.model, args.scenario) if args.method.startswith("art") else None
     problem = scenarios.sample(args.scenario, seed=args.seed, index=args.index, n_steps=args.steps)
-    if ckpt is not None and problem.n_steps > ckpt.config.context:
-        raise CliError(f"--steps {problem.n_steps} exceeds the model's context of {ckpt.config.context} steps")
-    lin = problem.dynamics()
-    model = SafetyModel.build(problem, lin)
-    sol = solve_cvx(problem, lin)
-    if ckpt is not None and sol.ok:
-        from tradespace.model.rollout import rollout
-
-        sol = rollout(ckpt, [problem], [sol.cost], [lin]).solution(0)
-    if args.method in ("scp", "art-scp") and sol.ok:
-        sol = solve_scp(problem, initial=sol, lin=lin, model=model)
-        sol.method = args.method
-    if sol.violations is None and sol.ok:
-        sol.violations = int(model.evaluate(sol.states, sol.controls).c1)
+    if ckpt is not None:
+        ckpt.config.check_horizon(problem.n_steps, problem.dt, what="--steps")
+    (o,), _ = pipeline.run([problem], ckpt, art_scp=args.method == "art-scp", cvx_scp=args.method == "scp")
+    if o.error:
+        raise CliError(f"scenario {args.scenario} index {args.index}: {o.error}")
+    name = SOLVE_METHODS[args.method]
+    sol, rec = (o.cvx, o.result("cvx")) if o.result(name) is None else (getattr(o, name), o.result(name))
+    c1 = rec.c1
     if args.json:
-        out = {"scenario": args.scenario, "seed": args.seed, "index": args.index, "n_steps": problem.n_steps,
-               "tof_s": problem.tof, "problem": problem.to_dict(), **sol.to_dict()}
-        json.dump(out, sys.stdout, allow_nan=True)
-        sys.stdout.write("\n")
-        return 0
+        return print_json({"scenario": args.scenario, "seed": args.seed, "index": args.index,
+                           "n_steps": problem.n_steps, "tof_s": problem.tof, "problem": problem.to_dict(),
+                           **sol.to_dict(), "method": args.method if sol is not o.cvx else "cvx", "violations": c1},
+                          allow_nan=True)
     print(f"scenario {args.scenario}  seed {args.seed}  index {args.index}  N = {problem.n_steps}  "
           f"flight time {problem.tof / 3600:.2f} h  ({problem.kind} ROE)")
     print(f"method    {args.method}")
     print(f"status    {sol.status}" + (f"  (converged after {sol.iterations} iterations)" if sol.converged else
                                        f"  ({sol.iterations} iterations)" if args.method == "scp" else ""))
     print(f"cost      {sol.cost:.4f} m/s  (Σ‖Δv‖)")
-    print(f"violations c1 = {sol.violations} of {len(model.steps)} constrained maneuvers")
+    print(f"violations c1 = {c1} of {len(o.safety.steps)} constrained maneuvers")
     print(f"runtime   {sol.runtime_s * 1e3:.1f} ms")
     return 0
 
@@ -202,17 +196,8 @@ def cmd_dataset_generate(args: argparse.Namespace) -> int:
     """Generate (or resume) a dataset: CVX and CVX-initialized SCvx* for each sampled instance."""
     from tradespace import dataset
 
-    if args.workers is not None and args.workers < 1:
-        raise CliError(f"--workers must be >= 1, got {args.workers}")
-    try:
-        report = dataset.generate(args.scenario, args.count, args.out, seed=args.seed, workers=args.workers,
-                                  scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.quiet)
-    except dataset.DatasetError as exc:
-        raise CliError(str(exc)) from None
-    except KeyboardInterrupt:
-        print(f"tradespace: interrupted; finished shards are saved in {args.out}; "
-              "rerun the same command to resume", file=sys.stderr)
-        return 130
+    report = dataset.generate(args.scenario, args.count, args.out, seed=args.seed, workers=args.workers,
+                              scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.quiet)
     for note in report.notes:
         print(f"note: {note}", file=sys.stderr)
     failed = ", ".join(f"{k}: {v}" for k, v in sorted(report.failed.items())) or "none"
@@ -225,14 +210,9 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
     """Summarize a dataset: counts, failures by status, horizons, c_1 histogram, costs."""
     from tradespace import dataset
 
-    try:
-        summary = dataset.info(args.dir)
-    except dataset.DatasetError as exc:
-        raise CliError(str(exc)) from None
+    summary = dataset.info(args.dir)
     if args.json:
-        json.dump(summary, sys.stdout)
-        sys.stdout.write("\n")
-        return 0
+        return print_json(summary)
     print(f"{summary['directory']}: scenario {summary['scenario']}, seed {summary['seed']}, "
           f"{summary['instances']} instances kept of {summary['attempted']} attempted "
           f"({summary['requested']} requested, {summary['shards']} shards)")
@@ -251,40 +231,23 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
 
 def cmd_train(args: argparse.Namespace) -> int:
     """Train an ART model on a dataset directory (seeded; --resume continues after a kill)."""
-    from tradespace.dataset import DatasetError
     from tradespace.model.train import train
 
-    try:
-        res = train(args.data, args.out, preset_name=args.preset, device=args.device, max_steps=args.max_steps,
-                    resume=args.resume, seed=args.seed, progress=not args.quiet, decay_from=args.lr_decay_from)
-    except (ValueError, DatasetError) as exc:
-        raise CliError(str(exc)) from None
-    except KeyboardInterrupt:
-        print(f"tradespace: interrupted; rerun with --resume to continue from the last checkpoint in {args.out}",
-              file=sys.stderr)
-        return 130
+    res = train(args.data, args.out, preset_name=args.preset, device=args.device, max_steps=args.max_steps,
+                resume=args.resume, seed=args.seed, progress=not args.quiet, decay_from=args.lr_decay_from)
     print(f"{res.out}: {res.steps} steps, train loss {res.train_loss:.4f}, validation loss {res.val_loss:.4f}, "
           f"{res.n_params / 1e6:.2f} M parameters, {res.wall_s / 60:.1f} min; loss curves in {res.out / 'loss.png'}")
     return 0
 
 
-def hours(what: str) -> Callable[[str], float]:
-    """An argparse type: a positive, finite number of hours, returned in seconds."""
-    convert = positive(float, what)
-    return lambda text: convert(text) * 3600.0
-
-
 def target_from_args(args: argparse.Namespace):
-    """(name, mean elements) of the target: --target, or --catalog with --object."""
+    """(name, mean elements) of the target: --target, or --catalog with --object; (None, None) if neither."""
     if args.catalog is not None:
-        from tradespace.mission.catalog import CatalogError, find_object, read_catalog
+        from tradespace.mission.catalog import find_object, read_catalog
 
         if args.object is None:
             raise CliError("--catalog needs --object NAME_OR_NORAD_ID to pick the target")
-        try:
-            entry = find_object(read_catalog(args.catalog), args.object)
-        except CatalogError as exc:
-            raise CliError(str(exc)) from None
+        entry = find_object(read_catalog(args.catalog), args.object)
         return f"{entry.name or 'object'} (NORAD {entry.norad_id}, epoch {entry.epoch})", entry.elements
     if args.object is not None:
         raise CliError("--object needs --catalog FILE")
@@ -303,11 +266,19 @@ def boundary_from_args(args: argparse.Namespace, chief, default_x0):
         x0 = parse_floats(args.initial_roe, 6, "--initial-roe (a·eROE, m)")
     elif args.initial_rtn is not None:
         rtn = parse_floats(args.initial_rtn, 6, "--initial-rtn (R,T,N m; vR,vT,vN m/s)")
-        psi0 = discretize(chief, scenarios.ELLIPTIC["dt"], 2, "eroe").psi[0]
+        psi0 = discretize(chief, scenarios.ELLIPTIC.dt, 2, scenarios.ELLIPTIC.kind).psi[0]
         x0 = np.linalg.solve(psi0, rtn)
     else:
         x0 = default_x0
     return x0, xf_rtn
+
+
+def flight_times(args: argparse.Namespace) -> tuple[float, float]:
+    """--tof-min and --tof-max in s, defaulting to the representative scenario's 4.16 .. 6.0 h."""
+    from tradespace import scenarios
+
+    lo, hi = scenarios.REPRESENTATIVE.tof_h
+    return (lo * 3600 if args.tof_min is None else args.tof_min), (hi * 3600 if args.tof_max is None else args.tof_max)
 
 
 def cmd_pareto(args: argparse.Namespace) -> int:
@@ -320,38 +291,18 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     rep = pareto.representative()
     chief = rep.chief if chief is None else chief
     x0, xf_rtn = boundary_from_args(args, chief, rep.x0)
-    tof_min = rep.tof_min_s if args.tof_min is None else args.tof_min
-    tof_max = rep.tof_max_s if args.tof_max is None else args.tof_max
-    try:
-        spec = pareto.TradeSpec(chief, x0, xf_rtn, tof_min, tof_max, args.count, name=name or rep.name)
-        problems = spec.problems()
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
+    spec = pareto.TradeSpec(chief, x0, xf_rtn, *flight_times(args), args.count, name=name or rep.name)
     ckpt = load_model(args.model, "elliptic")
-    longest = max(p.n_steps for p in problems)
-    if longest > ckpt.config.context:
-        raise CliError(f"--tof-max {tof_max / 3600:g} h needs {longest} steps of {spec.dt:g} s; the model's context "
-                       f"is {ckpt.config.context} steps, i.e. t_f <= {(ckpt.config.context - 1) * spec.dt / 3600:.2f} h")
-    issues = pareto.trained_range_issues(spec)
-    if issues and not args.force:
-        raise CliError("; ".join(issues) + " (the model was not trained there; --force runs it anyway, with a warning)")
-    for msg in issues:
-        print(f"tradespace: warning: {msg}; results are extrapolation", file=sys.stderr)
-    model_name = str(args.model or default_model_dir("elliptic"))
+    warn(pareto.check(spec, ckpt, args.force))
     out = make_out_dir(args.out)
-    try:
-        result = pareto.run(spec, ckpt, refine=args.refine, model_name=model_name)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-    result.warnings = issues
+    result = pareto.run(spec, ckpt, refine=args.refine, model_name=str(args.model or _shipped("elliptic")),
+                        force=args.force)
     figs = figures.all_figures(result, out)
     report.write_json(result, out / "pareto.json")
     html = report.write_html(result, figs, out / "report.html")
     if args.json:
-        json.dump(result.to_dict(), sys.stdout, default=report.json_default)
-        sys.stdout.write("\n")
-        return 0
-    print(f"{spec.name}: a = {chief.a / 1e3:.1f} km, e = {float(chief.e):.4f}; {len(problems)} flight times, "
+        return print_json(result.to_dict(), default=report.json_default)
+    print(f"{spec.name}: a = {chief.a / 1e3:.1f} km, e = {float(chief.e):.4f}; {len(result.points)} flight times, "
           f"{'refined with SCvx*' if args.refine else 'no refinement'}")
     print(report.text_table(result))
     for line in report.summary_lines(result):
@@ -363,70 +314,39 @@ def cmd_pareto(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Rank the targets of a catalog by the Δv ART predicts over a range of flight times (same
     relative boundary conditions for every target); parallel over targets; CSV and a plot."""
-    from pathlib import Path
-
     from tradespace.mission import pareto
-    from tradespace.mission.catalog import CatalogError, filter_entries, read_catalog
-    from tradespace.mission.sweep import SweepSpec, plot, sweep, write_csv
-    from tradespace.parallel import ParallelError
+    from tradespace.mission.catalog import filter_entries, read_catalog
+    from tradespace.mission.sweep import SweepSpec, check, plot, sweep, write_csv
 
-    rng = pareto.trained_range()
-    a_range = tuple(args.a_range) if args.a_range else rng["a_km"]
-    e_range = tuple(args.e_range) if args.e_range else rng["e"]
-    for what, (lo, hi), (tlo, thi) in (("--a-range", a_range, rng["a_km"]), ("--e-range", e_range, rng["e"])):
+    if args.initial_rtn is not None:
+        raise CliError("--initial-rtn depends on the target's orbit; a sweep takes --initial-roe (a·eROE, m)")
+    model_dir = Path(args.model) if args.model else _shipped("elliptic")
+    ckpt = load_model(model_dir, "elliptic")
+    a_range = tuple(args.a_range) if args.a_range else ckpt.trained_range.a_km
+    e_range = tuple(args.e_range) if args.e_range else ckpt.trained_range.e
+    for what, (lo, hi) in (("--a-range", a_range), ("--e-range", e_range)):
         if not (np.isfinite(lo) and np.isfinite(hi)) or lo >= hi:
             raise CliError(f"{what}: need LOW < HIGH, got {lo:g} {hi:g}")
-        if (lo < tlo or hi > thi) and not args.force:
-            raise CliError(f"{what} {lo:g} {hi:g} leaves the model's trained range {tlo:g} .. {thi:g} "
-                           "(--force runs it anyway, with a warning)")
-        if lo < tlo or hi > thi:
-            print(f"tradespace: warning: {what} {lo:g} {hi:g} leaves the trained range {tlo:g} .. {thi:g}; "
-                  "those targets are extrapolation", file=sys.stderr)
-    rep = pareto.representative()
-    tof_min = rep.tof_min_s if args.tof_min is None else args.tof_min
-    tof_max = rep.tof_max_s if args.tof_max is None else args.tof_max
-    try:
-        catalog = read_catalog(args.catalog)
-    except CatalogError as exc:
-        raise CliError(str(exc)) from None
+    catalog = read_catalog(args.catalog)
+    entries = filter_entries(catalog.entries, a_range_m=(a_range[0] * 1e3, a_range[1] * 1e3), e_range=e_range,
+                             name_pattern=args.name)[: args.limit]
+    if not entries:
+        raise CliError(f"no target in {args.catalog} matches a in {a_range[0]:g}..{a_range[1]:g} km, "
+                       f"e in {e_range[0]:g}..{e_range[1]:g}" + (f", name {args.name!r}" if args.name else ""))
+    x0, xf_rtn = boundary_from_args(args, entries[0].elements, pareto.representative().x0)
+    spec = SweepSpec(x0, xf_rtn, *flight_times(args), args.count, refine=args.refine)
+    warn(check(spec, ckpt, a_range, e_range, entries[0], args.force))
     for err in catalog.errors[:5]:
         print(f"tradespace: skipped {args.catalog}:{err.line}: {err.reason}", file=sys.stderr)
     if len(catalog.errors) > 5:
         print(f"tradespace: skipped {len(catalog.errors) - 5} more records (all listed in {args.out}/skipped.txt)",
               file=sys.stderr)
-    entries = filter_entries(catalog.entries, a_range_m=(a_range[0] * 1e3, a_range[1] * 1e3), e_range=e_range,
-                             name_pattern=args.name)
-    if args.limit is not None:
-        entries = entries[: args.limit]
-    if not entries:
-        raise CliError(f"no target in {args.catalog} matches a in {a_range[0]:g}..{a_range[1]:g} km, "
-                       f"e in {e_range[0]:g}..{e_range[1]:g}" + (f", name {args.name!r}" if args.name else ""))
-    if args.initial_rtn is not None:
-        raise CliError("--initial-rtn depends on the target's orbit; a sweep takes --initial-roe (a·eROE, m)")
-    x0, xf_rtn = boundary_from_args(args, entries[0].elements, rep.x0)
-    try:
-        spec = SweepSpec(x0, xf_rtn, tof_min, tof_max, args.count, refine=args.refine)
-        issues = pareto.trained_range_issues(spec.trade(entries[0]))
-        spec.trade(entries[0]).problems()
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-    issues = [m for m in issues if "flight time" in m]
-    if issues and not args.force:
-        raise CliError("; ".join(issues) + " (--force runs it anyway, with a warning)")
-    model_dir = Path(args.model) if args.model else default_model_dir("elliptic")
-    ckpt = load_model(model_dir, "elliptic")
-    n_max = max(p.n_steps for p in spec.trade(entries[0]).problems())
-    if n_max > ckpt.config.context:
-        raise CliError(f"--tof-max needs {n_max} steps; the model's context is {ckpt.config.context} steps")
     out = make_out_dir(args.out)
     if catalog.errors:
         text = "".join(f"{args.catalog}:{e.line}: {e.reason}\n" for e in catalog.errors)
         (out / "skipped.txt").write_text(text, encoding="utf-8")
-    try:
-        result = sweep(entries, spec, str(model_dir), workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.quiet, precision=args.precision)
-    except ParallelError as exc:
-        raise CliError(str(exc)) from None
+    result = sweep(entries, spec, str(model_dir), workers=args.workers, scheduler=args.scheduler,
+                   progress=not args.quiet, precision=args.precision)
     csv_path = write_csv(result, out / "sweep.csv")
     png = plot(result, out / "sweep.png")
     print(f"{len(result.targets)} targets from {args.catalog} ({catalog.format}, {len(catalog.entries)} read, "
@@ -445,66 +365,29 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     """The paper's RQ1/RQ2 experiments: CVX-SCP against ART-SCP on test scenarios disjoint from
     training (leo, elliptic, or debris: catalog objects as chiefs); resumable, per-c1-bin summary,
     results.json and figures."""
-    from pathlib import Path
+    from tradespace.evaluation import SCENARIO_OF, EvaluationConfig, check, results_markdown, run
 
-    from tradespace.evaluation import SCENARIO_OF, EvaluationConfig, EvaluationError, results_markdown, run
-    from tradespace.parallel import ParallelError
-
-    scenario = SCENARIO_OF[args.experiment]
     if args.experiment == "debris" and args.catalog is None:
         raise CliError("--experiment debris needs --catalog FILE (TLE/3LE or OMM catalog of the debris objects)")
     if args.experiment != "debris" and args.catalog is not None:
         raise CliError(f"--catalog is for --experiment debris, not {args.experiment}")
-    model_dir = Path(args.model) if args.model else default_model_dir(scenario)
-    ckpt = load_model(model_dir, scenario)
-    train_seed = ckpt.meta.get("data", {}).get("seed")
-    if train_seed is None:
-        print(f"tradespace: warning: {model_dir} does not record its training seed; disjointness unchecked",
-              file=sys.stderr)
-    elif args.seed == int(train_seed):
-        raise CliError(f"--seed {args.seed} is the training seed of {model_dir}; test scenarios must be disjoint "
-                       f"from training: pick another seed (default 1000)")
-    from tradespace import scenarios
-
-    longest = max((scenarios.LEO if scenario == "leo" else scenarios.ELLIPTIC)["horizons"])
-    if longest > ckpt.config.context:
-        raise CliError(f"{model_dir}: context {ckpt.config.context} steps is shorter than the scenario's horizons")
+    model_dir = Path(args.model) if args.model else _shipped(SCENARIO_OF[args.experiment])
     cfg = EvaluationConfig(args.experiment, args.count, Path(args.out or f"tradespace-eval-{args.experiment}"),
                            model_dir, seed=args.seed, catalog=Path(args.catalog) if args.catalog else None,
                            workers=args.workers, scheduler=args.scheduler, monte_carlo=args.monte_carlo,
                            nonlinear=args.nonlinear, progress=not args.quiet)
-    try:
-        res = run(cfg)
-    except (EvaluationError, ParallelError) as exc:
-        raise CliError(str(exc)) from None
-    except KeyboardInterrupt:
-        print(f"tradespace: interrupted; finished chunks are saved in {cfg.out}; rerun the same command to resume",
-              file=sys.stderr)
-        return 130
+    warn(check(cfg, load_model(model_dir, SCENARIO_OF[args.experiment])), "disjointness unchecked")
+    res = run(cfg)
     for note in res.notes:
         print(f"note: {note}", file=sys.stderr)
     if args.json:
-        json.dump(res.summary, sys.stdout)
-        sys.stdout.write("\n")
-        return 0
+        return print_json(res.summary)
     print(results_markdown(res.summary), end="")
     per = res.summary.get("worker_seconds_per_scenario")
     print(f"\n{res.solved} scenarios solved now, {res.summary['scenarios'] - res.solved} from earlier chunks"
           + ("" if per is None else f"; {per:.2f} worker-s per scenario"))
     print(f"results: {res.out / 'results.json'}; figures: " + ", ".join(p.name for p in res.files[1:]))
     return 0
-
-
-def make_out_dir(path: str):
-    """The output directory ``path``, created before any work is done (CliError if impossible)."""
-    from pathlib import Path
-
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CliError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
-    return out
 
 
 def add_boundary_options(p: argparse.ArgumentParser) -> None:
@@ -528,11 +411,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("drift", help="free drift with the J2 relative dynamics (dynamics demo)",
                        description=cmd_drift.__doc__)
-    p.add_argument("--chief", default=LEO_CHIEF_TEXT, metavar="A_KM,E,I_DEG,RAAN_DEG,ARGP_DEG,M_DEG",
+    p.add_argument("--chief", default=None, metavar="A_KM,E,I_DEG,RAAN_DEG,ARGP_DEG,M_DEG",
                    help="chief mean elements: a in km, angles in degrees (default: the paper's LEO chief)")
     p.add_argument("--kind", choices=["qns", "eroe"], default="qns", help="ROE set (default qns)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--initial-rtn", default="-4000,-17500,0,0,6.849,0", metavar="R,T,N,VR,VT,VN",
+    g.add_argument("--initial-rtn", default=None, metavar="R,T,N,VR,VT,VN",
                    help="initial relative state in the chief RTN frame: m and m/s "
                         "(default: the LEO scenario's nominal start)")
     g.add_argument("--initial-roe", metavar="X1,...,X6", help="initial a·ROE in m (instead of --initial-rtn)")
@@ -546,7 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", choices=["leo", "elliptic"], required=True, help="the paper's scenario")
     p.add_argument("--seed", type=non_negative_int("--seed"), default=0, help="sampler seed (default 0)")
     p.add_argument("--index", type=non_negative_int("--index"), default=0, help="instance index (default 0)")
-    p.add_argument("--steps", type=non_negative_int("--steps"), default=None,
+    p.add_argument("--steps", type=number(int, "--steps", 2, MAX_STEPS, low_inclusive=True), default=None,
                    help="horizon N in steps of the scenario's Δt (default: the sampled one)")
     p.add_argument("--method", choices=["cvx", "scp", "art", "art-scp"], required=True,
                    help="cvx: convex relaxation without safety; scp: SCvx* from the CVX solution; art: the "
@@ -564,12 +447,14 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help="dataset directory (created; rerun to resume)")
     g.add_argument("--seed", type=non_negative_int("--seed"), default=0, help="sampler seed (default 0)")
     ex = g.add_mutually_exclusive_group()
-    ex.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    ex.add_argument("--workers", type=positive(int, "--workers"), default=None,
+                    help="local worker processes (default: all cores)")
     ex.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster instead")
     g.add_argument("--shard-size", type=positive(int, "--shard-size"), default=100,
                    help="instances per shard file (default 100)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
-    g.set_defaults(func=cmd_dataset_generate)
+    g.set_defaults(func=cmd_dataset_generate,
+                   resume_hint="finished shards are saved in {out}; rerun the same command to resume")
     i = dsub.add_parser("info", help="summary of a dataset", description=cmd_dataset_info.__doc__)
     i.add_argument("dir", help="dataset directory")
     i.add_argument("--json", action="store_true", help="machine-readable summary")
@@ -588,7 +473,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: constant after warm-up)")
     p.add_argument("--seed", type=non_negative_int("--seed"), default=0)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_train)
+    p.set_defaults(func=cmd_train, resume_hint="rerun with --resume to continue from the last checkpoint in {out}")
 
     p = sub.add_parser("pareto", help="Δv against flight time for one target (the main job)",
                        description=cmd_pareto.__doc__)
@@ -664,7 +549,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fly K converged ART-SCP solutions through two-body + J2 (default 20)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of the tables")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_evaluate)
+    p.set_defaults(func=cmd_evaluate,
+                   resume_hint="finished chunks are saved in {out}; rerun the same command to resume")
 
     return parser
 
@@ -677,11 +563,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         return int(args.func(args) or 0)
-    except CliError as exc:
+    except TradespaceError as exc:
         print(f"tradespace: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("tradespace: interrupted", file=sys.stderr)
+        hint = getattr(args, "resume_hint", None)  # what an interrupted command has kept, and how to go on
+        out = getattr(args, "out", None) or f"tradespace-eval-{getattr(args, 'experiment', '')}"
+        print("tradespace: interrupted" + ("" if hint is None else "; " + hint.format(out=out)), file=sys.stderr)
         return 130
 
 

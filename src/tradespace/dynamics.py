@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tradespace.constants import MU_EARTH
+from tradespace.errors import InputError
 from tradespace.orbits import OrbitalElements, j2_kappa, propagate_mean
 from tradespace.roe import Kind, check_kind, element_jacobian, qns_to_eroe_matrix
 
@@ -270,6 +271,49 @@ class LinearDynamics:
         """Scale of the state: chief mean semi-major axis, m, shape ``(...)``."""
         return np.asarray(self.chief.a)[..., 0]
 
+    def propagate(self, x0: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
+        """States ``(..., n_steps, 6)`` (a·ROE, m) from x0 ``(..., 6)`` under controls ``(..., n_steps, 3)``
+        (RTN Δv, m/s; None: free drift); see :func:`propagate`."""
+        return propagate(self.stm, self.cim, x0, controls)
+
+
+def step(stm_k: np.ndarray, cim_k: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """One step of the model: x_{k+1} = Φ_k (x_k + Γ_k u_k), batched over any leading shape.
+
+    stm_k ``(..., 6, 6)``, cim_k ``(..., 6, 3)``, x ``(..., 6)`` a·ROE m, u ``(..., 3)`` RTN Δv m/s.
+    """
+    return np.einsum("...ij,...j->...i", stm_k, x + np.einsum("...ij,...j->...i", cim_k, u))
+
+
+def propagate(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
+    """The states of an impulsive trajectory: x[0] = x0, x[k+1] = Φ_k (x[k] + Γ_k u[k]).
+
+    stm ``(..., ≥ N−1, 6, 6)``, cim ``(..., N, 6, 3)``, x0 ``(..., 6)`` a·ROE m, controls ``(..., N, 3)``
+    RTN Δv m/s or None (free drift); returns ``(..., N, 6)``. The one propagation of the project:
+    the optimizers' outputs, the rollout (padded batches: steps past a trajectory's end have zero
+    Φ and give zero states, which callers ignore) and the demos all use it.
+    """
+    n = cim.shape[-3]
+    x0 = np.asarray(x0, dtype=float)
+    u = np.zeros(x0.shape[:-1] + (n, 3)) if controls is None else np.asarray(controls, dtype=float)
+    x = np.empty(u.shape[:-1] + (6,))
+    x[..., 0, :] = x0
+    for k in range(n - 1):
+        x[..., k + 1, :] = step(stm[..., k, :, :], cim[..., k, :, :], x[..., k, :], u[..., k, :])
+    return x
+
+
+def stack(lins: list[LinearDynamics], n_max: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The matrices of B single-chief models of different horizons, right-padded with zeros to
+    ``n_max`` (default: the longest) epochs: stm ``(B, n_max, 6, 6)``, cim ``(B, n_max, 6, 3)``."""
+    n_max = max(lin.n_steps for lin in lins) if n_max is None else int(n_max)
+    stm_b = np.zeros((len(lins), n_max, 6, 6))
+    cim_b = np.zeros((len(lins), n_max, 6, 3))
+    for b, lin in enumerate(lins):
+        stm_b[b, : lin.n_steps - 1] = lin.stm
+        cim_b[b, : lin.n_steps] = lin.cim
+    return stm_b, cim_b
+
 
 def discretize(chief: OrbitalElements, dt: float, n_steps: int, kind: Kind = "qns", j2: bool = True,
                near_circular: bool = False) -> LinearDynamics:
@@ -281,9 +325,9 @@ def discretize(chief: OrbitalElements, dt: float, n_steps: int, kind: Kind = "qn
     check_kind(kind)
     dt = float(dt)
     if not np.isfinite(dt) or dt <= 0.0:
-        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
     if int(n_steps) != n_steps or n_steps < 2:
-        raise ValueError(f"n_steps must be an integer >= 2, got {n_steps!r}")
+        raise InputError(f"n_steps must be an integer >= 2, got {n_steps!r}")
     n_steps = int(n_steps)
     t = dt * np.arange(n_steps)
     base = OrbitalElements.from_array(chief.as_array()[..., None, :])

@@ -16,6 +16,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
+from tradespace.errors import InputError
 
 TWO_PI = 2.0 * np.pi
 
@@ -67,21 +68,21 @@ class OrbitalElements:
             try:
                 val = np.asarray(raw, dtype=float)
             except (TypeError, ValueError):
-                raise ValueError(f"orbital element {name!r} must be a number, got {raw!r}") from None
+                raise InputError(f"orbital element {name!r} must be a number, got {raw!r}") from None
             if not np.all(np.isfinite(val)):
-                raise ValueError(f"orbital element {name!r} must be finite, got {_show(raw)}")
+                raise InputError(f"orbital element {name!r} must be finite, got {_show(raw)}")
             values[name] = val
         a, e, i = values["a"], values["e"], values["i"]
         if np.any(a <= 0.0):
-            raise ValueError(f"orbital element 'a' (semi-major axis, m) must be > 0, got {_show(self.a)}")
+            raise InputError(f"orbital element 'a' (semi-major axis, m) must be > 0, got {_show(self.a)}")
         if np.any(e < 0.0) or np.any(e >= 1.0):
-            raise ValueError(f"orbital element 'e' (eccentricity) must satisfy 0 <= e < 1, got {_show(self.e)}")
+            raise InputError(f"orbital element 'e' (eccentricity) must satisfy 0 <= e < 1, got {_show(self.e)}")
         if np.any(i < 0.0) or np.any(i > np.pi):
-            raise ValueError(f"orbital element 'i' (inclination, rad) must satisfy 0 <= i <= pi, got {_show(self.i)}")
+            raise InputError(f"orbital element 'i' (inclination, rad) must satisfy 0 <= i <= pi, got {_show(self.i)}")
         try:
             shape = np.broadcast_shapes(*(v.shape for v in values.values()))
         except ValueError:
-            raise ValueError("orbital element arrays must have broadcastable shapes") from None
+            raise InputError("orbital element arrays must have broadcastable shapes") from None
         for name in ("raan", "argp", "M"):
             values[name] = wrap_to_2pi(values[name])
         for name in _FIELDS:

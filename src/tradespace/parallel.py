@@ -17,11 +17,13 @@ import threading
 import time
 from typing import Callable, Iterable, Iterator, TypeVar
 
+from tradespace.errors import TradespaceError
+
 T = TypeVar("T")
 R = TypeVar("R")
 
 
-class ParallelError(Exception):
+class ParallelError(TradespaceError):
     """The executor itself is unusable (no Dask installed, unreachable scheduler)."""
 
 

@@ -33,6 +33,7 @@ from typing import Literal
 
 import numpy as np
 
+from tradespace.errors import InputError
 from tradespace.orbits import (
     OrbitalElements,
     elements_to_rv,
@@ -47,7 +48,7 @@ KINDS: tuple[str, ...] = ("qns", "eroe")
 def check_kind(kind: str) -> str:
     """Return ``kind`` if it names a supported ROE set, else raise ValueError."""
     if kind not in KINDS:
-        raise ValueError(f"unknown ROE kind {kind!r}; expected one of {', '.join(KINDS)}")
+        raise InputError(f"unknown ROE kind {kind!r}; expected one of {', '.join(KINDS)}")
     return kind
 
 
@@ -93,7 +94,7 @@ def to_elements(chief: OrbitalElements, x, kind: Kind = "qns") -> OrbitalElement
     a, e, i, O, w, M = (np.asarray(v) for v in (chief.a, chief.e, chief.i, chief.raan, chief.argp, chief.M))
     si = np.sin(i)
     if np.any(np.abs(si) < 1e-300):
-        raise ValueError("ROE inverse is singular for an exactly equatorial chief (sin i = 0)")
+        raise InputError("ROE inverse is singular for an exactly equatorial chief (sin i = 0)")
     if kind == "qns":
         a_d = a * (1.0 + x1)
         i_d = i + x5
@@ -106,7 +107,7 @@ def to_elements(chief: OrbitalElements, x, kind: Kind = "qns") -> OrbitalElement
         M_d = u_d - w_d
     else:
         if np.any(e <= 0.0):
-            raise ValueError("eROE inverse is singular for a circular chief (e = 0); use kind='qns'")
+            raise InputError("eROE inverse is singular for a circular chief (e = 0); use kind='qns'")
         eta = np.sqrt(1.0 - e**2)
         a_d = a * (1.0 + x1 / eta**2)
         i_d = i + x5 / eta**2

@@ -32,6 +32,7 @@ import numpy as np
 
 from tradespace import roe
 from tradespace.dynamics import LinearDynamics, discretize
+from tradespace.errors import InputError
 from tradespace.orbits import OrbitalElements
 
 SCENARIOS: tuple[str, ...] = ("leo", "elliptic")
@@ -150,30 +151,110 @@ class Problem:
 
 # ----- the paper's table ---------------------------------------------------------------------
 
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """What a scenario fixes for every instance: Δt (s), the horizons N it draws from, the ROE
+    set, the per-impulse bound ‖u_k‖ ≤ u_max (m/s) and the passive-safety geometry."""
+
+    name: str
+    dt: float
+    horizons: tuple[int, ...]
+    kind: str
+    u_max: float
+    safety: SafetyParams
+
+    @property
+    def tof_range_s(self) -> tuple[float, float]:
+        """Shortest and longest flight time (N−1)·Δt over the horizons, s."""
+        return (min(self.horizons) - 1) * self.dt, (max(self.horizons) - 1) * self.dt
+
+
+@dataclass(frozen=True)
+class ChiefGrid:
+    """Values each chief element is drawn from (a m, angles rad), in the order they are drawn."""
+
+    a: np.ndarray
+    e: np.ndarray
+    i: np.ndarray
+    raan: np.ndarray
+    argp: np.ndarray
+    M: np.ndarray
+
+
+@dataclass(frozen=True)
+class OffsetGrid:
+    """Elliptic initial state: deputy − chief element differences drawn from these values (a m,
+    angles rad), and the fixed mean-anomaly offset dM (rad)."""
+
+    da: np.ndarray
+    de: np.ndarray
+    di: np.ndarray
+    draan: np.ndarray
+    dargp: np.ndarray
+    dM: float
+
+
+@dataclass(frozen=True)
+class LeoStartGrid:
+    """LEO initial RTN state: centre plus one offset drawn from each grid (R and T m, vT m/s)."""
+
+    r: tuple[float, np.ndarray]
+    t: tuple[float, np.ndarray]
+    vt: tuple[float, np.ndarray]
+
+    @property
+    def nominal_rtn(self) -> np.ndarray:
+        """The centre state [R, T, N m; vR, vT, vN m/s]: 4 km below, 17.5 km behind, vT = 1.5 n·4 km."""
+        return np.array([self.r[0], self.t[0], 0.0, 0.0, self.vt[0], 0.0])
+
+
 LEO_CHIEF = OrbitalElements(6738.14e3, 5.58e-4, np.radians(51.641), np.radians(301.037), np.radians(26.18),
                             np.radians(68.23))
-LEO = dict(dt=171.4, horizons=(30, 35, 40, 45, 50), kind="qns", u_max=5.0,
-           safety=SafetyParams(tau_s=91.7 * 60, n_s=30, r_ae=1.0e3, r_koz=0.5e3, t_switch=77 * 60,
-                               relax_final=False))
-ELLIPTIC = dict(dt=440.8, horizons=(35, 38, 41, 44, 47, 50), kind="eroe", u_max=7.0,
-                safety=SafetyParams(tau_s=360 * 60, n_s=30, r_ae=6.0e3, r_koz=1.0e3, t_switch=198 * 60,
-                                    relax_final=True))
-ELLIPTIC_CHIEF_GRID = dict(
+LEO = ScenarioSpec("leo", dt=171.4, horizons=(30, 35, 40, 45, 50), kind="qns", u_max=5.0,
+                   safety=SafetyParams(tau_s=91.7 * 60, n_s=30, r_ae=1.0e3, r_koz=0.5e3, t_switch=77 * 60,
+                                       relax_final=False))
+ELLIPTIC = ScenarioSpec("elliptic", dt=440.8, horizons=(35, 38, 41, 44, 47, 50), kind="eroe", u_max=7.0,
+                        safety=SafetyParams(tau_s=360 * 60, n_s=30, r_ae=6.0e3, r_koz=1.0e3, t_switch=198 * 60,
+                                            relax_final=True))
+SPECS: dict[str, ScenarioSpec] = {"leo": LEO, "elliptic": ELLIPTIC}
+ELLIPTIC_CHIEF_GRID = ChiefGrid(
     a=np.linspace(6.5e6, 11e6, 10), e=np.linspace(1e-3, 0.35, 10), i=np.linspace(1e-3, np.pi - 1e-3, 10),
     raan=np.linspace(0, 9 * np.pi / 5, 10), argp=np.linspace(0, 9 * np.pi / 5, 10), M=np.linspace(0, 9 * np.pi / 5, 10),
 )
-ELLIPTIC_INITIAL_GRID = dict(  # deputy − chief element differences
+ELLIPTIC_INITIAL_GRID = OffsetGrid(
     da=np.linspace(-20e3, -7e3, 10), de=np.linspace(-3e-4, 3e-4, 10), di=np.linspace(-6e-4, 6e-4, 10),
-    draan=np.linspace(-3e-4, 3e-4, 10), dargp=np.linspace(-3e-3, 3e-3, 10),
+    draan=np.linspace(-3e-4, 3e-4, 10), dargp=np.linspace(-3e-3, 3e-3, 10), dM=-0.03,
 )
-ELLIPTIC_DM = -0.03  # rad
-LEO_INITIAL_RTN = dict(  # centre (m, m/s) and offset grid
+LEO_INITIAL_RTN = LeoStartGrid(
     r=(-4.0e3, np.linspace(-1.4e3, 1.4e3, 1000)), t=(-17.5e3, np.linspace(-3.0e3, 3.0e3, 1000)),
     vt=(6.849, np.linspace(-1.0, 1.0, 100)),
 )
 LEO_TERMINAL_RTN = np.array([[750.0, 0, 0, 0, 0, 0], [-750.0, 0, 0, 0, 0, 0],
                              [0, 750.0, 0, 0, 0, 0], [0, -750.0, 0, 0, 0, 0]])
 ELLIPTIC_TERMINAL_RTN = np.array([0, 1.5e3, 0, 0, 0, 0])
+
+
+@dataclass(frozen=True)
+class TradeScenario:
+    """A trade study's defaults: chief mean elements (SI), the servicer's a·eROE at t0 (m), the
+    flight-time range (h) and the number of flight times."""
+
+    chief: OrbitalElements
+    x0: np.ndarray
+    tof_h: tuple[float, float]
+    count: int
+
+
+REPRESENTATIVE = TradeScenario(  # the paper's representative scenario (its Eq. "rep_scenario"), a·x_e(t0) in km
+    chief=OrbitalElements(9.50e6, 0.195, 0.629, 0.0, 4.40, 2.51),
+    x0=np.array([-15.1, -300.0, 53.1, -19.6, 3.05, -0.18]) * 1e3, tof_h=(4.16, 6.0), count=6)
+
+
+def spec(scenario: str) -> ScenarioSpec:
+    """The table of ``scenario`` ("leo" or "elliptic")."""
+    if scenario not in SPECS:
+        raise InputError(f"unknown scenario {scenario!r}; expected one of {', '.join(SCENARIOS)}")
+    return SPECS[scenario]
 
 
 def _rtn_to_state(lin: LinearDynamics, k: int, rtn: np.ndarray) -> np.ndarray:
@@ -183,16 +264,14 @@ def _rtn_to_state(lin: LinearDynamics, k: int, rtn: np.ndarray) -> np.ndarray:
 
 def _draw_start(scenario: str, seed: int, index: int, n_steps: int | None) -> tuple[np.random.Generator, int]:
     """The instance's generator, after its first draw (the horizon N, or ``n_steps`` if given)."""
-    if scenario not in SCENARIOS:
-        raise ValueError(f"unknown scenario {scenario!r}; expected one of {', '.join(SCENARIOS)}")
+    table = spec(scenario)
     if int(seed) != seed or seed < 0 or int(index) != index or index < 0:
-        raise ValueError(f"seed and index must be non-negative integers, got seed={seed!r}, index={index!r}")
+        raise InputError(f"seed and index must be non-negative integers, got seed={seed!r}, index={index!r}")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(index), _SALT[scenario]]))
-    spec = LEO if scenario == "leo" else ELLIPTIC
-    n = int(rng.choice(spec["horizons"]))
+    n = int(rng.choice(table.horizons))
     if n_steps is not None:
         if int(n_steps) != n_steps or n_steps < 2:
-            raise ValueError(f"n_steps must be an integer >= 2, got {n_steps!r}")
+            raise InputError(f"n_steps must be an integer >= 2, got {n_steps!r}")
         n = int(n_steps)
     return rng, n
 
@@ -206,16 +285,15 @@ def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = N
     if scenario == "elliptic":
         return elliptic_problem(seed, index, n_steps=n_steps)
     rng, n = _draw_start(scenario, seed, index, n_steps)
-    spec = LEO
     chief = LEO_CHIEF
-    lin = discretize(chief, spec["dt"], n, spec["kind"])
+    lin = discretize(chief, LEO.dt, n, LEO.kind)
     g = LEO_INITIAL_RTN
-    rtn0 = np.array([g["r"][0] + rng.choice(g["r"][1]), g["t"][0] + rng.choice(g["t"][1]), 0.0,
-                     0.0, g["vt"][0] + rng.choice(g["vt"][1]), 0.0])
+    rtn0 = np.array([g.r[0] + rng.choice(g.r[1]), g.t[0] + rng.choice(g.t[1]), 0.0,
+                     0.0, g.vt[0] + rng.choice(g.vt[1]), 0.0])
     x0 = _rtn_to_state(lin, 0, rtn0)
     xf = _rtn_to_state(lin, n - 1, LEO_TERMINAL_RTN[rng.integers(len(LEO_TERMINAL_RTN))])
-    return Problem(scenario=scenario, seed=int(seed), index=int(index), chief=chief, kind=spec["kind"],
-                   dt=spec["dt"], n_steps=n, x0=x0, xf=xf, u_max=spec["u_max"], safety=spec["safety"])
+    return Problem(scenario=scenario, seed=int(seed), index=int(index), chief=chief, kind=LEO.kind,
+                   dt=LEO.dt, n_steps=n, x0=x0, xf=xf, u_max=LEO.u_max, safety=LEO.safety)
 
 
 def elliptic_problem(seed: int, index: int, chief: OrbitalElements | None = None,
@@ -223,23 +301,22 @@ def elliptic_problem(seed: int, index: int, chief: OrbitalElements | None = None
     """Elliptic-scenario instance (seed, index) about ``chief`` (mean elements, SI; default: the
     grid chief that :func:`sample` draws).
 
-    The horizon and the boundary conditions (initial element offsets, ``ELLIPTIC_DM``, terminal
+    The horizon and the boundary conditions (initial element offsets, ``ELLIPTIC_INITIAL_GRID.dM``, terminal
     waypoint ``ELLIPTIC_TERMINAL_RTN``) are drawn exactly as in ``sample("elliptic", seed, index)``;
     the grid chief is always drawn (keeping the stream aligned) and then replaced by ``chief``, so
     ``elliptic_problem(s, i, sample("elliptic", s, i).chief) == sample("elliptic", s, i)``.
     Used by the debris experiment (a catalog object as the chief).
     """
     rng, n = _draw_start("elliptic", seed, index, n_steps)
-    spec = ELLIPTIC
     cg = ELLIPTIC_CHIEF_GRID
-    grid_chief = OrbitalElements(*(rng.choice(cg[k]) for k in ("a", "e", "i", "raan", "argp", "M")))
+    grid_chief = OrbitalElements(*(rng.choice(v) for v in (cg.a, cg.e, cg.i, cg.raan, cg.argp, cg.M)))
     chief = grid_chief if chief is None else chief
-    lin = discretize(chief, spec["dt"], n, spec["kind"])
+    lin = discretize(chief, ELLIPTIC.dt, n, ELLIPTIC.kind)
     ig = ELLIPTIC_INITIAL_GRID
-    deputy = OrbitalElements(chief.a + rng.choice(ig["da"]), chief.e + rng.choice(ig["de"]),
-                             chief.i + rng.choice(ig["di"]), chief.raan + rng.choice(ig["draan"]),
-                             chief.argp + rng.choice(ig["dargp"]), chief.M + ELLIPTIC_DM)
+    deputy = OrbitalElements(chief.a + rng.choice(ig.da), chief.e + rng.choice(ig.de),
+                             chief.i + rng.choice(ig.di), chief.raan + rng.choice(ig.draan),
+                             chief.argp + rng.choice(ig.dargp), chief.M + ig.dM)
     x0 = chief.a * roe.from_elements(chief, deputy, "eroe")
     xf = _rtn_to_state(lin, n - 1, ELLIPTIC_TERMINAL_RTN)
-    return Problem(scenario="elliptic", seed=int(seed), index=int(index), chief=chief, kind=spec["kind"],
-                   dt=spec["dt"], n_steps=n, x0=x0, xf=xf, u_max=spec["u_max"], safety=spec["safety"])
+    return Problem(scenario="elliptic", seed=int(seed), index=int(index), chief=chief, kind=ELLIPTIC.kind,
+                   dt=ELLIPTIC.dt, n_steps=n, x0=x0, xf=xf, u_max=ELLIPTIC.u_max, safety=ELLIPTIC.safety)

@@ -59,18 +59,18 @@ def solve_instance(scenario: str, seed: int, index: int) -> tuple[InstanceRecord
 
     p = scenarios.sample(scenario, seed=seed, index=index)
     lin = p.dynamics()
-    model = SafetyModel.build(p, lin)
+    safety = SafetyModel.build(p, lin)
     cvx = solve_cvx(p, lin)
     if not cvx.ok:
         return None, f"cvx_{cvx.status}"
-    scp = solve_scp(p, initial=cvx, lin=lin, model=model)
+    scp = solve_scp(p, initial=cvx, lin=lin, safety=safety)
     if not scp.converged:
         return None, scp.status
     cvx.converged = True
     rec = InstanceRecord(
         index=index, problem_json=p.to_json(), chief=p.chief.as_array(), dt=p.dt, x0=p.x0, xf=p.xf,
-        cvx=_method_record(cvx, model.evaluate(cvx.states, cvx.controls).violated),
-        scp=_method_record(scp, model.evaluate(scp.states, scp.controls).violated),
+        cvx=_method_record(cvx, safety.evaluate(cvx.states, cvx.controls).violated),
+        scp=_method_record(scp, safety.evaluate(scp.states, scp.controls).violated),
     )
     return rec, "converged"
 

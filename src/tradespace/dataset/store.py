@@ -43,6 +43,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from tradespace.errors import TradespaceError
 from tradespace import __version__
 from tradespace.atomic import atomic_write, atomic_write_bytes
 
@@ -52,7 +53,7 @@ VERSION = 1
 METHODS = ("cvx", "scp")
 
 
-class DatasetError(Exception):
+class DatasetError(TradespaceError):
     """A dataset directory or shard that cannot be used (corrupt, foreign, inconsistent)."""
 
 

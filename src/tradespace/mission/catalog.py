@@ -84,6 +84,7 @@ from xml.etree import ElementTree
 from sgp4 import omm
 from sgp4.api import SGP4_ERRORS, Satrec
 
+from tradespace.errors import TradespaceError
 from tradespace.constants import MU_EARTH, R_EARTH
 from tradespace.orbits import OrbitalElements
 
@@ -152,7 +153,7 @@ class Catalog:
     errors: list[RecordError]
 
 
-class CatalogError(Exception):
+class CatalogError(TradespaceError):
     """The file as a whole is unusable: missing, unreadable, unknown format, or no usable record."""
 
 

@@ -38,7 +38,7 @@ def trajectories(result: ParetoResult, path: Path) -> Path:
             ax = axes[row, col]
             for p, prob, lin in zip(result.points, result.problems, result.lins):
                 r = p.method(m)
-                if r is None or not r.ok:
+                if r is None or not r.usable:
                     continue
                 rtn = coast_arcs(lin, r.states, r.controls) / 1e3
                 colour = cmap((p.tof_h - tofs.min()) / span)
@@ -68,12 +68,12 @@ def front(result: ParetoResult, path: Path) -> Path:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for m in METHODS:
-        pts = [(p.tof_h, p.method(m)) for p in result.points if p.method(m) is not None and p.method(m).ok]
+        pts = [(p.tof_h, p.method(m)) for p in result.points if p.method(m) is not None and p.method(m).usable]
         if not pts:
             continue
         t = np.array([a for a, _ in pts])
-        dv = np.array([r.dv for _, r in pts])
-        safe = np.array([r.violations == 0 for _, r in pts])
+        dv = np.array([r.cost for _, r in pts])
+        safe = np.array([r.c1 == 0 for _, r in pts])
         ax.plot(t, dv, "-", color=COLORS[m], lw=1, alpha=0.7)
         ax.plot(t[safe], dv[safe], MARKERS[m], color=COLORS[m], label=LABELS[m] if safe.any() else None)
         ax.plot(t[~safe], dv[~safe], MARKERS[m], mfc="none", color=COLORS[m],
@@ -90,9 +90,9 @@ def runtime_violations(result: ParetoResult, path: Path) -> Path:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for m in METHODS:
-        rs = [p.method(m) for p in result.points if p.method(m) is not None and p.method(m).violations is not None]
+        rs = [p.method(m) for p in result.points if p.method(m) is not None and p.method(m).usable]
         if rs:
-            ax.scatter([r.runtime_s for r in rs], [r.violations for r in rs], marker=MARKERS[m], color=COLORS[m],
+            ax.scatter([r.runtime_s for r in rs], [r.c1 for r in rs], marker=MARKERS[m], color=COLORS[m],
                        label=LABELS[m], alpha=0.8)
     ax.set_xscale("log")
     ax.set_xlabel("runtime per trajectory [s] (ART: its share of the batch)")

@@ -1,31 +1,36 @@
-"""CVX → ART → SCvx* on a batch of problems: the one pipeline behind `pareto`, `sweep` and `evaluate`.
+"""CVX → ART → SCvx* on a batch of problems: the one pipeline behind `solve`, `pareto`, `sweep` and `evaluate`.
 
 For every problem: its dynamics and passive-safety model, the convex relaxation (CVX), and, where
-CVX solved, the ART rollout (all such problems in ONE batched rollout, RTG₀ = the CVX optimum) and
-optionally SCvx* from the rollout (ART-SCP) and from the relaxation (CVX-SCP). Every returned
-solution carries its c₁ in ``Solution.violations``. A problem whose dynamics cannot be built (or are
-not finite: singular elements) gets an ``error`` and nothing else; it never stops the others.
+CVX solved and a checkpoint is given, the ART rollout (all such problems in ONE batched rollout,
+RTG₀ = the CVX optimum) and optionally SCvx* from the rollout (ART-SCP) and from the relaxation
+(CVX-SCP). Every solution that ran also comes as a :class:`MethodResult` record (c₁ filled in)
+in ``Outcome.results``: the form every report is built from. A problem whose dynamics cannot be
+built (or are not finite: singular elements) gets an ``error`` and nothing else; it never stops
+the others.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from tradespace.dynamics import LinearDynamics
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.result import Solution
+from tradespace.optimize.result import MethodResult, Solution
 from tradespace.optimize.safety import SafetyModel
 from tradespace.scenarios import Problem
+
+METHODS = ("cvx", "art", "art_scp", "cvx_scp")
 
 
 @dataclass
 class Outcome:
     """One problem through the pipeline. Methods not run (or not reachable: CVX failed) are None.
 
-    art_raw_dv: the rollout's own Σ‖Δv‖ before its terminal closing, m/s; art_terminal_error: its
-    terminal miss before closing, m.
+    results: the record of each method that ran, keyed by name (``METHODS``); art_raw_dv: the
+    rollout's own Σ‖Δv‖ before its terminal closing, m/s; art_terminal_error: its terminal miss
+    before closing, m.
     """
 
     problem: Problem
@@ -38,20 +43,25 @@ class Outcome:
     art_scp: Solution | None = None
     cvx_scp: Solution | None = None
     error: str | None = None
+    results: dict[str, MethodResult] = field(default_factory=dict)
+
+    def result(self, method: str) -> MethodResult | None:
+        """The record of ``method`` ("cvx", "art", "art_scp", "cvx_scp"), None if it did not run."""
+        return self.results.get(method)
+
+    def _record(self, method: str, sol: Solution, trajectory: bool) -> None:
+        setattr(self, method, sol)
+        self.results[method] = MethodResult.of(sol, self.safety, trajectory)
 
 
-def _with_c1(sol: Solution, safety: SafetyModel) -> Solution:
-    if sol.violations is None and sol.ok:
-        sol.violations = int(safety.evaluate(sol.states, sol.controls).c1)
-    return sol
+def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool = False,
+        precision: str = "fp32", trajectories: bool = True) -> tuple[list[Outcome], float]:
+    """The pipeline on ``problems``; returns (outcomes in order, the batched rollout's wall time in s).
 
-
-def run(problems: list[Problem], ckpt, art_scp: bool = False, cvx_scp: bool = False,
-        precision: str = "fp32") -> tuple[list[Outcome], float]:
-    """The pipeline on ``problems`` with the checkpoint ``ckpt``; returns (outcomes in order, the
-    batched rollout's wall time in s)."""
-    from tradespace.model.rollout import rollout
-
+    ``ckpt``: a loaded :class:`tradespace.model.checkpoint.Checkpoint`, or None for no ART (then
+    ``art_scp`` has nothing to refine). ``trajectories``: keep states and controls in the records
+    (a catalog sweep drops them: it reports costs only).
+    """
     outcomes = [Outcome(p) for p in problems]
     for o in outcomes:
         try:
@@ -62,23 +72,27 @@ def run(problems: list[Problem], ckpt, art_scp: bool = False, cvx_scp: bool = Fa
         except (ValueError, np.linalg.LinAlgError) as exc:
             o.error, o.lin, o.safety = str(exc), None, None
             continue
-        o.cvx = _with_c1(solve_cvx(o.problem, o.lin), o.safety)
+        o._record("cvx", solve_cvx(o.problem, o.lin), trajectories)
     ok = [o for o in outcomes if o.cvx is not None and o.cvx.ok]
-    if not ok:
-        return outcomes, 0.0
-    roll = rollout(ckpt, [o.problem for o in ok], np.array([o.cvx.cost for o in ok]), [o.lin for o in ok],
-                   precision=precision)
-    for b, o in enumerate(ok):
-        o.art = _with_c1(roll.solution(b), o.safety)
-        o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
+    batch_s = 0.0
+    if ok and ckpt is not None:
+        from tradespace.model.rollout import rollout
+
+        roll = rollout(ckpt, [o.problem for o in ok], np.array([o.cvx.cost for o in ok]), [o.lin for o in ok],
+                       precision=precision)
+        batch_s = roll.runtime_s
+        for b, o in enumerate(ok):
+            o._record("art", roll.solution(b), trajectories)
+            o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
+    for o in ok:
         if cvx_scp:
-            o.cvx_scp = _refined(o, o.cvx, "cvx_scp")
-        if art_scp:
-            o.art_scp = _refined(o, o.art, "art_scp")
-    return outcomes, roll.runtime_s
+            o._record("cvx_scp", _refined(o, o.cvx, "cvx_scp"), trajectories)
+        if art_scp and o.art is not None:
+            o._record("art_scp", _refined(o, o.art, "art_scp"), trajectories)
+    return outcomes, batch_s
 
 
 def _refined(o: Outcome, initial: Solution, method: str) -> Solution:
-    sol = solve_scp(o.problem, initial=initial, lin=o.lin, model=o.safety)
+    sol = solve_scp(o.problem, initial=initial, lin=o.lin, safety=o.safety)
     sol.method = method
-    return _with_c1(sol, o.safety)
+    return sol

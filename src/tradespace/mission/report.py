@@ -19,10 +19,10 @@ def _fmt_method(r) -> tuple[str, str, str]:
     """(Δv, c₁, runtime) cells of one method."""
     if r is None:
         return "", "", ""
-    dv = f"{r.dv:.3f}" if r.ok else r.status
-    if r.ok and r.status not in ("optimal", "converged"):
+    dv = f"{r.cost:.3f}" if r.usable else r.status
+    if r.usable and r.status not in ("optimal", "converged"):
         dv += "*"  # an SCP run that stopped without converging
-    c1 = "" if r.violations is None else str(r.violations)
+    c1 = str(r.c1) if r.usable and r.c1 is not None else ""
     return dv, c1, f"{r.runtime_s * 1e3:.1f}"
 
 
@@ -53,10 +53,10 @@ def summary_lines(result: ParetoResult) -> list[str]:
     """A few sentences under the table: the cheapest safe point and the runtimes."""
     lines = []
     for m in ("art_scp", "cvx_scp", "art"):
-        safe = [p for p in result.points if p.method(m) is not None and p.method(m).ok and p.method(m).violations == 0]
+        safe = [p for p in result.points if p.method(m) is not None and p.method(m).usable and p.method(m).c1 == 0]
         if safe:
-            best = min(safe, key=lambda p: p.method(m).dv)
-            lines.append(f"cheapest passively safe {LABELS[m]} trajectory: {best.method(m).dv:.3f} m/s at "
+            best = min(safe, key=lambda p: p.method(m).cost)
+            lines.append(f"cheapest passively safe {LABELS[m]} trajectory: {best.method(m).cost:.3f} m/s at "
                          f"t_f = {best.tof_h:.2f} h")
             break
     lines.append(f"ART: {len([p for p in result.points if p.art is not None])} trajectories in one batch, "

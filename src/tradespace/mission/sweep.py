@@ -28,6 +28,7 @@ import numpy as np
 from tradespace.atomic import atomic_write
 from tradespace.mission.catalog import CatalogEntry
 from tradespace.mission.pareto import TradeSpec
+from tradespace.optimize.result import MethodResult
 
 CHUNK_TARGETS = 25  # targets per task: a rollout batch of 25 × count trajectories
 
@@ -48,31 +49,57 @@ class SweepSpec:
                          name=entry.name)
 
 
+def check(spec: SweepSpec, ckpt, a_range_km: tuple[float, float], e_range: tuple[float, float],
+          entry: CatalogEntry, force: bool = False) -> list[str]:
+    """Validate a sweep before any work, as :func:`tradespace.mission.pareto.check` does a study
+    (``entry``: the first target, whose horizons every target shares); the trained-range test
+    covers the a and e filters and the flight times. Returns the warnings (issues under ``force``)."""
+    trade = spec.trade(entry)
+    ckpt.config.check_horizon(max(p.n_steps for p in trade.problems()), trade.dt, what="the longest flight time")
+    return ckpt.trained_range.admit(a_range_km, e_range, (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force)
+
+
+@dataclass
+class SweepPoint:
+    """One flight time of one target: the records of CVX, the ART rollout and, with refinement,
+    ART-SCP (``scp``); None where a method did not run (CVX infeasible: nothing after it)."""
+
+    tof_h: float
+    n_steps: int
+    cvx: MethodResult | None
+    art: MethodResult | None = None
+    scp: MethodResult | None = None
+
+
 @dataclass
 class TargetResult:
-    """One target: per flight time (lists of equal length) the CVX Δv, the ART Δv and c₁, and with
-    refinement the SCP Δv and whether it converged (Δv in m/s; NaN where a method failed)."""
+    """One target: its elements (a km, i deg) and one :class:`SweepPoint` per flight time."""
 
     norad_id: int
     name: str
     a_km: float
     e: float
     i_deg: float
-    tof_h: list[float] = field(default_factory=list)
-    n_steps: list[int] = field(default_factory=list)
-    cvx_dv: list[float] = field(default_factory=list)
-    art_dv: list[float] = field(default_factory=list)
-    art_c1: list[int] = field(default_factory=list)
-    scp_dv: list[float] = field(default_factory=list)
-    scp_converged: list[bool] = field(default_factory=list)
+    points: list[SweepPoint] = field(default_factory=list)
+    refined: bool = False
     status: str = "ok"
+
+    @property
+    def tof_h(self) -> list[float]:
+        return [p.tof_h for p in self.points]
+
+    def costs(self, method: str) -> np.ndarray:
+        """Σ‖Δv‖ (m/s) of ``method`` ("cvx", "art", "scp") per flight time; NaN where it did not
+        run or has no finite cost (an unconverged SCP keeps its cost: see ``converged``)."""
+        return np.array([np.nan if getattr(p, method) is None else getattr(p, method).cost for p in self.points])
+
+    def converged(self) -> np.ndarray:
+        """Per flight time: whether the refinement converged (all False without refinement)."""
+        return np.array([p.scp is not None and p.scp.converged for p in self.points], dtype=bool)
 
     def best(self) -> tuple[float, float]:
         """(lowest Δv m/s, its flight time h): refined and converged if refined, else ART's."""
-        if self.scp_dv:
-            dv = np.where(self.scp_converged, self.scp_dv, np.nan)
-        else:
-            dv = np.asarray(self.art_dv, dtype=float)
+        dv = np.where(self.converged(), self.costs("scp"), np.nan) if self.refined else self.costs("art")
         if dv.size == 0 or not np.any(np.isfinite(dv)):
             return float("nan"), float("nan")
         j = int(np.nanargmin(dv))
@@ -99,7 +126,8 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
     results, problems, owner = [], [], []  # owner[j]: the result that problem j belongs to
     for entry in task.entries:
         oe = entry.elements
-        res = TargetResult(entry.norad_id, entry.name, float(oe.a) / 1e3, float(oe.e), float(np.degrees(oe.i)))
+        res = TargetResult(entry.norad_id, entry.name, float(oe.a) / 1e3, float(oe.e), float(np.degrees(oe.i)),
+                           refined=task.spec.refine)
         results.append(res)
         try:
             mine = task.spec.trade(entry).problems()
@@ -108,22 +136,15 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
             continue
         problems += mine
         owner += [res] * len(mine)
-    outcomes, _ = pipeline.run(problems, ckpt, art_scp=task.spec.refine, precision=task.precision)
-    nan = float("nan")
+    outcomes, _ = pipeline.run(problems, ckpt, art_scp=task.spec.refine, precision=task.precision,
+                               trajectories=False)
     for res, o in zip(owner, outcomes):
-        res.tof_h.append(o.problem.tof / 3600)
-        res.n_steps.append(o.problem.n_steps)
-        res.cvx_dv.append(o.cvx.cost if o.cvx is not None and o.cvx.ok else nan)
-        res.art_dv.append(nan if o.art is None else float(o.art.cost))
-        res.art_c1.append(-1 if o.art is None else int(o.art.violations))
-        if task.spec.refine:
-            scp = o.art_scp
-            res.scp_dv.append(float(scp.cost) if scp is not None and np.isfinite(scp.cost) else nan)
-            res.scp_converged.append(scp is not None and bool(scp.converged))
+        res.points.append(SweepPoint(o.problem.tof / 3600, o.problem.n_steps, o.result("cvx"), o.result("art"),
+                                     o.result("art_scp")))
         if o.error and res.status == "ok":
             res.status = f"failed: {o.error}"
     for res in results:
-        if res.status == "ok" and not any(np.isfinite(res.cvx_dv)):
+        if res.status == "ok" and not any(np.isfinite(res.costs("cvx"))):
             res.status = "infeasible: no flight time admits a transfer within the control bound"
     return results
 
@@ -182,10 +203,11 @@ def write_csv(result: SweepResult, path: Path) -> Path:
     for rank, t in enumerate(result.targets, 1):
         dv, tof = t.best()
         row = [rank, t.norad_id, t.name, f"{t.a_km:.3f}", f"{t.e:.6f}", f"{t.i_deg:.4f}", fmt(dv), fmt(tof), t.status]
-        for k in range(len(t.tof_h)):
-            row += [fmt(t.art_dv[k]), t.art_c1[k] if t.art_c1[k] >= 0 else "", fmt(t.cvx_dv[k])]
+        for p in t.points:
+            row += [fmt(np.nan if p.art is None else p.art.cost), "" if p.art is None else p.art.c1,
+                    fmt(np.nan if p.cvx is None else p.cvx.cost)]
             if refined:
-                row += [fmt(t.scp_dv[k]) if t.scp_dv else "", int(t.scp_converged[k]) if t.scp_dv else ""]
+                row += [fmt(np.nan if p.scp is None else p.scp.cost), int(p.scp is not None and p.scp.converged)]
         w.writerow(row)
     text = buf.getvalue()
     atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
@@ -212,9 +234,9 @@ def plot(result: SweepResult, path: Path, top: int = 10) -> Path:
     ax1.set_ylabel("e")
     ax1.set_title(f"{len(result.targets)} candidate targets")
     ax1.grid(alpha=0.3)
-    key = "scp_dv" if result.spec.refine else "art_dv"
+    key = "scp" if result.spec.refine else "art"
     for t in [t for t in result.targets if np.isfinite(t.best()[0])][:top]:
-        ax2.plot(t.tof_h, getattr(t, key), "o-", ms=3, label=f"{t.name or t.norad_id} ({t.norad_id})")
+        ax2.plot(t.tof_h, t.costs(key), "o-", ms=3, label=f"{t.name or t.norad_id} ({t.norad_id})")
     ax2.set_xlabel("flight time [h]")
     ax2.set_ylabel(("refined" if result.spec.refine else "ART-predicted") + " Δv [m/s]")
     ax2.set_title(f"top {top} targets")

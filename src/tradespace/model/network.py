@@ -22,6 +22,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from tradespace.errors import InputError
+
 
 @dataclass(frozen=True)
 class ARTConfig:
@@ -42,6 +44,16 @@ class ARTConfig:
     @property
     def tokens_per_step(self) -> int:
         return 6 if self.obs_dim else 5
+
+    def check_horizon(self, n_steps: int, dt_s: float | None = None, what: str = "the horizon") -> None:
+        """Refuse a horizon the model cannot see at once (InputError): N ≤ ``context`` steps. With
+        ``dt_s`` (s) the message also gives the longest flight time (N−1)·Δt the model covers.
+        The one place this rule lives: training, rollout and every command call it."""
+        if int(n_steps) > self.context:
+            limit = "" if dt_s is None else (f", i.e. t_f <= {(self.context - 1) * dt_s / 3600:.2f} h "
+                                             f"at Δt = {dt_s:g} s")
+            raise InputError(f"{what} ({int(n_steps)} steps) exceeds the model's context of {self.context} steps"
+                             + limit)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -67,7 +79,7 @@ PRESETS: dict[str, ARTConfig] = {
 
 def preset(name: str, obs_dim: int = 0) -> ARTConfig:
     if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; expected one of {', '.join(PRESETS)}")
+        raise InputError(f"unknown preset {name!r}; expected one of {', '.join(PRESETS)}")
     return replace(PRESETS[name], obs_dim=obs_dim)
 
 
@@ -205,8 +217,7 @@ class ART(nn.Module):
     def forward(self, goal, state, rtg, ctg, obs, control):
         """Teacher-forced pass. Inputs (B, N, ·) normalized; returns (u_hat (B,N,3), x_next_hat (B,N,6))."""
         B, N, _ = state.shape
-        if N > self.cfg.context:
-            raise ValueError(f"horizon {N} exceeds the model context of {self.cfg.context} steps")
+        self.cfg.check_horizon(N)
         t_idx = torch.arange(N, device=state.device).expand(B, N)
         ctx = self._context_tokens(goal, state, rtg, ctg, obs, t_idx)
         u_tok = (self.embed_control(control) + self.embed_time(t_idx))[:, :, None, :]

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from tradespace.dynamics import LinearDynamics
+from tradespace.dynamics import LinearDynamics, propagate, stack, step
+from tradespace.errors import InputError
 from tradespace.model.checkpoint import Checkpoint
 from tradespace.model.network import KVCache
 from tradespace.model.tokens import observation
@@ -60,14 +61,9 @@ class RolloutResult:
                         runtime_s=self.runtime_s / len(self.n_steps))
 
 
-def _propagate(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Batched x_{k+1} = Φ_k (x_k + Γ_k u_k): stm (B, N, 6, 6), cim (B, N, 6, 3), x0 (B, 6), u (B, N, 3)
-    → states (B, N, 6). Padded steps (zero Φ) give zero states, which callers ignore."""
-    x = np.empty(u.shape[:2] + (6,))
-    x[:, 0] = x0
-    for k in range(u.shape[1] - 1):
-        x[:, k + 1] = np.einsum("bij,bj->bi", stm[:, k], x[:, k] + np.einsum("bij,bj->bi", cim[:, k], u[:, k]))
-    return x
+def _arrival(x_last: np.ndarray, cim_last: np.ndarray, u_last: np.ndarray) -> np.ndarray:
+    """The post-maneuver state at the last epoch, x_N + Γ_N u_N ``(B, 6)``: what must equal x_f."""
+    return x_last + np.einsum("bij,bj->bi", cim_last, u_last)
 
 
 def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndarray, xf: np.ndarray,
@@ -84,10 +80,7 @@ def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndar
         if j > 0:
             T = T @ stm[:, j - 1]
     A = np.concatenate(cols[::-1], axis=2)  # (G, 6, 3m) for u_{N-m} .. u_{N-1}
-    x = x0.copy()
-    for k in range(n - 1):
-        x = np.einsum("gij,gj->gi", stm[:, k], x + np.einsum("gij,gj->gi", cim[:, k], u[:, k]))
-    miss = x + np.einsum("gij,gj->gi", cim[:, n - 1], u[:, n - 1]) - xf
+    miss = _arrival(propagate(stm, cim, x0, u)[:, -1], cim[:, n - 1], u[:, n - 1]) - xf
     du = -np.einsum("gij,gj->gi", np.linalg.pinv(A), miss)
     out = u.copy()
     out[:, n - m:] += du.reshape(G, m, 3)
@@ -106,20 +99,15 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     of every (closed) trajectory with its passive-safety model (about 10 ms per trajectory).
     """
     if precision not in ("fp32", "bf16"):
-        raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
+        raise InputError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
     t0 = time.perf_counter()
-    model, norm, cfg = ckpt.model, ckpt.norm, ckpt.config
+    net, norm, cfg = ckpt.net, ckpt.norm, ckpt.config
     B = len(problems)
     lins = [p.dynamics() for p in problems] if lins is None else lins
     n = np.array([p.n_steps for p in problems])
     N = int(n.max())
-    if N > cfg.context:
-        raise ValueError(f"horizon {N} exceeds the model context of {cfg.context} steps")
-    stm = np.zeros((B, N, 6, 6))
-    cim = np.zeros((B, N, 6, 3))
-    for b, lin in enumerate(lins):
-        stm[b, : n[b] - 1] = lin.stm
-        cim[b, : n[b]] = lin.cim
+    cfg.check_horizon(N)
+    stm, cim = stack(lins, N)
     x0 = np.stack([p.x0 for p in problems]).astype(float)
     xf = np.stack([p.xf for p in problems])
     u_max = np.array([p.u_max for p in problems])
@@ -133,15 +121,15 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     states = np.zeros((B, N, 6))
     controls = np.zeros((B, N, 3))
     rtg = np.asarray(rtg0, dtype=float).copy()
-    cache = model.new_cache()
-    model.eval()
+    cache = net.new_cache()
+    net.eval()
     u_prev = None
     amp = torch.autocast(device_type=torch.device(device).type, dtype=torch.bfloat16, enabled=precision == "bf16")
     with torch.inference_mode(), amp:
         for k in range(N):
             states[:, k] = x
             r = norm.rtg(rtg, np.maximum(n - k, 0))
-            u_n = model.decode(cache, k, goal, f32(norm.state(x)), f32(r), ctg,
+            u_n = net.decode(cache, k, goal, f32(norm.state(x)), f32(r), ctg,
                                None if obs is None else f32(obs[:, k]), u_prev)
             u = norm.control_inverse(u_n.float().cpu().numpy().astype(float))
             mag = np.linalg.norm(u, axis=1)
@@ -150,19 +138,18 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
             controls[:, k] = u
             u_prev = f32(norm.control(u))
             rtg = np.maximum(rtg - mag.clip(max=u_max), 0.0)
-            x = np.einsum("bij,bj->bi", stm[:, k], x + np.einsum("bij,bj->bi", cim[:, k], u))
+            x = step(stm[:, k], cim[:, k], x, u)
     last = n - 1
     rows = np.arange(B)
     dv_raw = np.linalg.norm(controls, axis=2).sum(1)
-    term = np.linalg.norm(states[rows, last] + np.einsum("bij,bj->bi", cim[rows, last], controls[rows, last]) - xf,
-                          axis=1)
+    term = np.linalg.norm(_arrival(states[rows, last], cim[rows, last], controls[rows, last]) - xf, axis=1)
     if close_terminal is None or close_terminal > 0:
         for horizon in np.unique(n):  # trajectories of one horizon are closed together
             g = np.flatnonzero(n == horizon)
             m = int(horizon) if close_terminal is None else close_terminal
             controls[g, :horizon] = _close_terminal(stm[g, : horizon - 1], cim[g, :horizon], x0[g],
                                                     controls[g, :horizon], xf[g], m)
-    states = _propagate(stm, cim, x0, controls)
+    states = propagate(stm, cim, x0, controls)
     states[np.arange(N)[None, :] >= n[:, None]] = 0.0
     dv = np.linalg.norm(controls, axis=2).sum(1)
     c1 = None

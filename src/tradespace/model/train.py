@@ -25,9 +25,12 @@ from tradespace.atomic import atomic_write
 from tradespace.dataset import load as load_split
 from tradespace.dataset import manifest_hash
 from tradespace.dataset.store import read_manifest
+from tradespace.errors import InputError
 from tradespace.model import checkpoint
 from tradespace.model.network import ART, ARTConfig, preset
 from tradespace.model.tokens import Normalization, TokenArrays, tokenize
+
+RESUME = "resume.pt"  # optimizer, step, random states: what --resume needs
 
 
 @dataclass(frozen=True)
@@ -89,8 +92,8 @@ def epoch_order(rng: np.random.Generator, lengths: np.ndarray, batch_size: int) 
     return batches[rng.permutation(n_full)].ravel()
 
 
-def loss_fn(model: ART, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
-    u_hat, x_hat = model(b["goal"], b["state"], b["rtg"], b["ctg"], b["obs"], b["control"])
+def loss_fn(net: ART, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+    u_hat, x_hat = net(b["goal"], b["state"], b["rtg"], b["ctg"], b["obs"], b["control"])
     m, nm = b["mask"], b["next_mask"]
     lu = ((u_hat - b["control"]) ** 2).sum(-1)[m].mean()
     lx = ((x_hat - b["next_state"]) ** 2).sum(-1)[nm].mean()
@@ -108,20 +111,19 @@ class Prepared:
     n_val_instances: int
 
 
-def prepare(data_dir: Path | str, context: int) -> Prepared:
+def prepare(data_dir: Path | str, cfg: ARTConfig) -> Prepared:
     """Token arrays for the training and validation splits (CVX and SCP copies of each instance)."""
     data_dir = Path(data_dir)
     tr = {m: load_split(data_dir, m, split="train") for m in ("cvx", "scp")}
     va = {m: load_split(data_dir, m, split="val") for m in ("cvx", "scp")}
     scenario = tr["scp"].scenario
     if len(tr["scp"]) == 0:
-        raise ValueError(f"{data_dir}: the training split is empty")
-    if int(tr["scp"].n_steps.max()) > context:
-        raise ValueError(f"{data_dir}: horizons up to {tr['scp'].n_steps.max()} exceed the context {context}")
+        raise InputError(f"{data_dir}: the training split is empty")
+    cfg.check_horizon(int(tr["scp"].n_steps.max()), what=f"{data_dir}: its longest horizon")
     rows_x = np.concatenate([t.states[t.mask] for t in tr.values()])
     rows_u = np.concatenate([t.controls[t.mask] for t in tr.values()])
     costs = np.concatenate([t.cost for t in tr.values()])
-    norm = Normalization.fit(rows_x, rows_u, costs, context)
+    norm = Normalization.fit(rows_x, rows_u, costs, cfg.context)
     elliptic = scenario == "elliptic"
 
     def tok(t):
@@ -151,20 +153,20 @@ def prepare(data_dir: Path | str, context: int) -> Prepared:
 
 
 @torch.no_grad()
-def evaluate(model: ART, tok: TokenArrays, device, batch_size: int = 128, limit: int | None = None) -> float:
+def evaluate(net: ART, tok: TokenArrays, device, batch_size: int = 128, limit: int | None = None) -> float:
     """Mean loss over ``tok`` (eval mode), or over ``limit`` sequences evenly spread through it (the
     arrays hold the CVX copies first, then the SCP copies: a prefix would see only CVX ones)."""
-    model.eval()
+    net.eval()
     n = len(tok)
     rows = np.arange(n) if limit is None or limit >= n else np.unique(np.linspace(0, n - 1, limit).astype(int))
     total, weight = 0.0, 0
     for a in range(0, len(rows), batch_size):
         b = _tensors(tok, rows[a: a + batch_size], device)
-        loss, _ = loss_fn(model, b)
+        loss, _ = loss_fn(net, b)
         w = int(b["mask"].shape[0])
         total += float(loss) * w
         weight += w
-    model.train()
+    net.train()
     return total / max(weight, 1)
 
 
@@ -196,103 +198,137 @@ class TrainResult:
     n_params: int
 
 
+@dataclass
+class _Progress:
+    """Where a run stands: everything ``resume.pt`` keeps besides the weights and optimizer.
+
+    step: optimizer steps done; history: [{"step", "train", "val"?}]; order/pos: this epoch's
+    sequence order and position in it; running: the training loss's running mean; wall_s: training
+    wall time before this process, s.
+    """
+
+    step: int
+    history: list[dict]
+    order: np.ndarray
+    pos: int
+    running: float | None
+    wall_s: float
+
+
+def _check_request(out: Path, resume: bool, tcfg: TrainConfig, device: str) -> None:
+    """Refuse a run that would overwrite a checkpoint, resume nothing, or cannot start (InputError)."""
+    if (out / checkpoint.CONFIG).exists() and not resume:
+        raise InputError(f"{out}: already holds a checkpoint; pass --resume to continue it or choose another --out")
+    if resume and not (out / RESUME).exists():
+        raise InputError(f"{out}: nothing to resume (no {RESUME})")
+    if tcfg.decay_from is not None and not 0 <= tcfg.decay_from < tcfg.max_steps:
+        raise InputError(f"--lr-decay-from must be in [0, max steps = {tcfg.max_steps}), got {tcfg.decay_from}")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise InputError("--device cuda: no CUDA device available")
+
+
+def _restore(out: Path, net: ART, opt: torch.optim.Optimizer, rng: np.random.Generator, data_hash: str,
+             device: str) -> _Progress:
+    """Load ``resume.pt`` into ``net``, ``opt``, ``rng`` and torch's generator; the run's progress."""
+    st = torch.load(out / RESUME, map_location=device, weights_only=False)
+    if st["data_hash"] != data_hash:
+        raise InputError(f"{out}: was trained on another dataset (manifest hash differs); cannot resume")
+    net.load_state_dict(st["model"])
+    opt.load_state_dict(st["optimizer"])
+    rng.bit_generator.state = st["numpy_rng"]
+    torch.set_rng_state(st["torch_rng"])
+    return _Progress(st["step"], st["history"], st["order"], st["pos"], st.get("running"), st["wall_s"])
+
+
+def _save(out: Path, net: ART, opt: torch.optim.Optimizer, rng: np.random.Generator, data: Prepared,
+          prog: _Progress, meta: dict, val_loss: float, wall_s: float, title: str) -> None:
+    """The checkpoint, ``resume.pt``, ``history.json`` and ``loss.png``, each written atomically."""
+    checkpoint.save(out, net, data.norm, data.scenario,
+                    {**meta, "steps": prog.step, "train_loss": prog.running, "val_loss": val_loss, "wall_s": wall_s,
+                     "n_params": net.n_params()})
+    state = {"model": net.state_dict(), "optimizer": opt.state_dict(), "step": prog.step, "history": prog.history,
+             "order": prog.order, "pos": prog.pos, "wall_s": wall_s, "numpy_rng": rng.bit_generator.state,
+             "torch_rng": torch.get_rng_state(), "data_hash": data.data_hash, "running": prog.running}
+    atomic_write(out / RESUME, lambda p: torch.save(state, p))
+    atomic_write(out / "history.json", lambda p: Path(p).write_text(json.dumps(prog.history)))
+    plot_history(prog.history, out / "loss.png", title)
+
+
+def _optimizer_step(net: ART, opt: torch.optim.Optimizer, tcfg: TrainConfig, data: Prepared, prog: _Progress,
+                    rng: np.random.Generator, lengths: np.ndarray, bs: int, device: str) -> None:
+    """One optimizer step over ``grad_accum`` batches; advances ``prog`` (step, epoch position, running loss)."""
+    for g in opt.param_groups:
+        g["lr"] = learning_rate(tcfg, prog.step)
+    opt.zero_grad(set_to_none=True)
+    acc = 0.0
+    for _ in range(tcfg.grad_accum):
+        if prog.pos + bs > len(prog.order):
+            prog.order, prog.pos = epoch_order(rng, lengths, bs), 0
+        idx = np.sort(prog.order[prog.pos: prog.pos + bs])
+        prog.pos += bs
+        loss, _ = loss_fn(net, _tensors(data.train, idx, device))
+        (loss / tcfg.grad_accum).backward()
+        acc += float(loss.detach()) / tcfg.grad_accum
+    torch.nn.utils.clip_grad_norm_(net.parameters(), tcfg.grad_clip)
+    opt.step()
+    prog.step += 1
+    prog.running = acc if prog.running is None else 0.98 * prog.running + 0.02 * acc
+
+
 def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", device: str = "cpu",
           max_steps: int | None = None, resume: bool = False, seed: int = 0, progress: bool = True,
           decay_from: int | None = None,
           model_config: ARTConfig | None = None, train_config: TrainConfig | None = None) -> TrainResult:
     """Train (or resume) an ART model on ``data_dir`` into ``out``; see the module docstring."""
     out = Path(out)
-    resume_path = out / "resume.pt"
-    if (out / checkpoint.CONFIG).exists() and not resume:
-        raise ValueError(f"{out}: already holds a checkpoint; pass --resume to continue it or choose another --out")
-    if resume and not resume_path.exists():
-        raise ValueError(f"{out}: nothing to resume (no resume.pt)")
     tcfg = train_config or TRAIN_PRESETS[preset_name]
     tcfg = replace(tcfg, seed=seed, max_steps=max_steps if max_steps is not None else tcfg.max_steps,
                    decay_from=decay_from if decay_from is not None else tcfg.decay_from)
-    if tcfg.decay_from is not None and not 0 <= tcfg.decay_from < tcfg.max_steps:
-        raise ValueError(f"--lr-decay-from must be in [0, max steps = {tcfg.max_steps}), got {tcfg.decay_from}")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("--device cuda: no CUDA device available")
-    data = prepare(data_dir, (model_config or preset(preset_name)).context)
+    _check_request(out, resume, tcfg, device)
+    data = prepare(data_dir, model_config or preset(preset_name))
     obs_dim = 10 if data.scenario == "elliptic" else 0
     cfg = replace(model_config, obs_dim=obs_dim) if model_config else preset(preset_name, obs_dim)
     torch.manual_seed(tcfg.seed)
-    model = ART(cfg).to(device)
-    opt = torch.optim.AdamW(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
+    net = ART(cfg).to(device)
+    opt = torch.optim.AdamW(net.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
     rng = np.random.default_rng(tcfg.seed)
     lengths = data.train.mask.sum(1)
     bs = min(tcfg.batch_size, len(data.train))
-    step, history, order, pos, wall_before = 0, [], epoch_order(rng, lengths, bs), 0, 0.0
-    if resume:
-        st = torch.load(resume_path, map_location=device, weights_only=False)
-        if st["data_hash"] != data.data_hash:
-            raise ValueError(f"{out}: was trained on another dataset (manifest hash differs); cannot resume")
-        model.load_state_dict(st["model"])
-        opt.load_state_dict(st["optimizer"])
-        step, history, order, pos, wall_before = st["step"], st["history"], st["order"], st["pos"], st["wall_s"]
-        rng.bit_generator.state = st["numpy_rng"]
-        torch.set_rng_state(st["torch_rng"])
-        running_resumed = st.get("running")
+    prog = (_restore(out, net, opt, rng, data.data_hash, device) if resume
+            else _Progress(0, [], epoch_order(rng, lengths, bs), 0, None, 0.0))
     out.mkdir(parents=True, exist_ok=True)
-    meta_base = {"preset": preset_name, "train": asdict(tcfg), "data": {
+    meta = {"preset": preset_name, "train": asdict(tcfg), "data": {
         "dir": str(data_dir), "seed": int(read_manifest(Path(data_dir))["seed"]), "manifest_hash": data.data_hash,
         "train_instances": data.n_train_instances,
         "val_instances": data.n_val_instances, "train_sequences": len(data.train)}, "tradespace_version": __version__}
-
-    def save_all(train_loss, val_loss, wall):
-        meta = {**meta_base, "steps": step, "train_loss": train_loss, "val_loss": val_loss, "wall_s": wall,
-                "n_params": model.n_params()}
-        checkpoint.save(out, model, data.norm, data.scenario, meta)
-        state = {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "history": history,
-                 "order": order, "pos": pos, "wall_s": wall, "numpy_rng": rng.bit_generator.state,
-                 "torch_rng": torch.get_rng_state(), "data_hash": data.data_hash, "running": running}
-        atomic_write(resume_path, lambda p: torch.save(state, p))
-        atomic_write(out / "history.json", lambda p: Path(p).write_text(json.dumps(history)))
-        plot_history(history, out / "loss.png", f"{data.scenario}: ART {preset_name} preset, "
-                                                 f"{model.n_params() / 1e6:.2f} M parameters")
-
+    title = f"{data.scenario}: ART {preset_name} preset, {net.n_params() / 1e6:.2f} M parameters"
+    wall_before, val_loss = prog.wall_s, float("nan")
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=tcfg.max_steps, initial=step, unit="step", desc=f"train {data.scenario}")
+        bar = tqdm(total=tcfg.max_steps, initial=prog.step, unit="step", desc=f"train {data.scenario}")
     t0 = time.perf_counter()
-    running, val_loss = (running_resumed if resume else None), float("nan")
-    model.train()
+    net.train()
     try:
-        while step < tcfg.max_steps:
-            for g in opt.param_groups:
-                g["lr"] = learning_rate(tcfg, step)
-            opt.zero_grad(set_to_none=True)
-            acc = 0.0
-            for _ in range(tcfg.grad_accum):
-                if pos + bs > len(order):
-                    order, pos = epoch_order(rng, lengths, bs), 0
-                idx = np.sort(order[pos: pos + bs])
-                pos += bs
-                loss, _ = loss_fn(model, _tensors(data.train, idx, device))
-                (loss / tcfg.grad_accum).backward()
-                acc += float(loss.detach()) / tcfg.grad_accum
-            torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
-            opt.step()
-            step += 1
-            running = acc if running is None else 0.98 * running + 0.02 * acc
-            rec = {"step": step, "train": running}
-            if step % tcfg.eval_every == 0 or step == tcfg.max_steps:
-                val_loss = evaluate(model, data.val, device, limit=tcfg.eval_sequences)
+        while prog.step < tcfg.max_steps:
+            _optimizer_step(net, opt, tcfg, data, prog, rng, lengths, bs, device)
+            rec = {"step": prog.step, "train": prog.running}
+            if prog.step % tcfg.eval_every == 0 or prog.step == tcfg.max_steps:
+                val_loss = evaluate(net, data.val, device, limit=tcfg.eval_sequences)
                 rec["val"] = val_loss
-            history.append(rec)
+            prog.history.append(rec)
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(train=f"{running:.4f}", val=f"{val_loss:.4f}")
-            if step % tcfg.checkpoint_every == 0:
-                save_all(running, val_loss, wall_before + time.perf_counter() - t0)
-        final_val = evaluate(model, data.val, device)
-        history[-1]["val"] = final_val
+                bar.set_postfix(train=f"{prog.running:.4f}", val=f"{val_loss:.4f}")
+            if prog.step % tcfg.checkpoint_every == 0:
+                _save(out, net, opt, rng, data, prog, meta, val_loss, wall_before + time.perf_counter() - t0, title)
+        final_val = evaluate(net, data.val, device)
+        prog.history[-1]["val"] = final_val
         wall = wall_before + time.perf_counter() - t0
-        save_all(running, final_val, wall)
+        _save(out, net, opt, rng, data, prog, meta, final_val, wall, title)
     finally:
         if bar is not None:
             bar.close()
-    return TrainResult(out, step, float(running if running is not None else np.nan), final_val, wall, model.n_params())
+    return TrainResult(out, prog.step, float(prog.running if prog.running is not None else np.nan), final_val, wall,
+                       net.n_params())

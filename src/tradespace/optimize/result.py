@@ -1,10 +1,15 @@
-"""The result every trajectory method returns (CVX, SCP, and later ART and ART-SCP)."""
+"""What trajectory methods return: the full :class:`Solution` of one method, and the
+:class:`MethodResult` record every report is built from (pareto.json, sweep.csv, evaluation records)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from tradespace.optimize.safety import SafetyModel
 
 
 @dataclass
@@ -53,11 +58,44 @@ def control_cost(controls: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(controls, axis=-1)))
 
 
-def rollout(lin, x_init: np.ndarray, controls: np.ndarray) -> np.ndarray:
-    """States (N, 6) from x_init through x[k+1] = Φ_k (x[k] + Γ_k u[k])."""
-    n = controls.shape[0]
-    x = np.empty((n, 6))
-    x[0] = x_init
-    for k in range(n - 1):
-        x[k + 1] = lin.stm[k] @ (x[k] + lin.cim[k] @ controls[k])
-    return x
+@dataclass(frozen=True)
+class MethodResult:
+    """One method's result on one problem, as every report states it.
+
+    method, status, converged, iterations, runtime_s: as in :class:`Solution` (an ART rollout's
+    runtime is its share of the batch). usable: the solution's ``ok`` (solver finished, finite
+    trajectory). cost: Σ‖Δv‖, m/s, NaN if not finite. c1: the number of maneuvers whose chance
+    constraint the trajectory violates (None when unknown: no usable trajectory). states ``(N, 6)``
+    a·ROE m and controls ``(N, 3)`` RTN Δv m/s; None when built with ``trajectory=False``.
+    """
+
+    method: str
+    status: str
+    usable: bool
+    cost: float
+    c1: int | None
+    converged: bool
+    iterations: int
+    runtime_s: float
+    states: np.ndarray | None = None
+    controls: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, sol: Solution, safety: "SafetyModel", trajectory: bool = True) -> "MethodResult":
+        """The record of ``sol``; c₁ is the solver's own where it reported one (SCvx*, even when it
+        stopped unconverged), else evaluated with ``safety`` (the problem's passive-safety model) for
+        a usable trajectory, else None. This is the one place c₁ is filled in."""
+        c1 = sol.violations
+        if c1 is None and sol.ok:
+            c1 = int(safety.evaluate(sol.states, sol.controls).c1)
+        cost = float(sol.cost)
+        return cls(sol.method, sol.status, sol.ok, cost if np.isfinite(cost) else float("nan"), c1,
+                   bool(sol.converged), int(sol.iterations), float(sol.runtime_s),
+                   np.asarray(sol.states) if trajectory else None, np.asarray(sol.controls) if trajectory else None)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON record (no trajectory): status, converged, cost (m/s, null if not finite),
+        iterations, runtime_s, c1. The evaluation's chunk records store exactly this."""
+        return {"status": self.status, "converged": self.converged,
+                "cost": self.cost if np.isfinite(self.cost) else None, "iterations": self.iterations,
+                "runtime_s": self.runtime_s, "c1": self.c1}

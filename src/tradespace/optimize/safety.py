@@ -46,6 +46,7 @@ import numpy as np
 from scipy.stats import norm
 
 from tradespace.dynamics import LinearDynamics, rtn_matrix, stm
+from tradespace.errors import InputError
 from tradespace.orbits import propagate_mean
 
 __all__ = [
@@ -65,7 +66,7 @@ def risk_quantile(delta: float) -> float:
     """q(Δ) = Φ_N⁻¹(1 − Δ), the one-sided standard-normal quantile (Δ = 0.003 → 2.748)."""
     delta = float(delta)
     if not 0.0 < delta < 1.0:
-        raise ValueError(f"risk level delta must lie in (0, 1), got {delta!r}")
+        raise InputError(f"risk level delta must lie in (0, 1), got {delta!r}")
     return float(norm.ppf(1.0 - delta))
 
 
@@ -369,7 +370,7 @@ def _psd_sqrt(cov: np.ndarray) -> np.ndarray:
     return v * np.sqrt(np.maximum(w, 0.0))[..., None, :]
 
 
-def monte_carlo(model: SafetyModel, states, controls, n_samples: int, rng=None,
+def monte_carlo(safety: SafetyModel, states, controls, n_samples: int, rng=None,
                 chunk: int | None = None) -> MonteCarloResult:
     """Empirical probability that the drift after each constrained maneuver enters the active sphere.
 
@@ -390,13 +391,13 @@ def monte_carlo(model: SafetyModel, states, controls, n_samples: int, rng=None,
     n_samples = int(n_samples)
     if n_samples < 1:
         raise ValueError(f"n_samples must be >= 1, got {n_samples!r}")
-    xplus = model.post_maneuver(states, controls)  # (K, 6)
-    L = _psd_sqrt(model.initial_covariance(states, controls))  # (K, 6, 6), L Lᵀ = Σ_{k,0}
-    K, ns = model.n_constrained, model.tau.shape[0]
+    xplus = safety.post_maneuver(states, controls)  # (K, 6)
+    L = _psd_sqrt(safety.initial_covariance(states, controls))  # (K, 6, 6), L Lᵀ = Σ_{k,0}
+    K, ns = safety.n_constrained, safety.tau.shape[0]
     chunk = int(chunk) if chunk else max(1, (1 << 22) // max(1, 6 * K))
     chunk = min(chunk, n_samples)
-    r2 = (model.radius**2)[:, None]
-    sq = np.float32(np.sqrt(model.q_process))
+    r2 = (safety.radius**2)[:, None]
+    sq = np.float32(np.sqrt(safety.q_process))
     # Layout (K, 6, m): batched 6×6 @ 6×m products go to BLAS; buffers are preallocated because
     # page-faulting fresh arrays costs more than the arithmetic here.
     def buffers(m):
@@ -416,12 +417,12 @@ def monte_carlo(model: SafetyModel, states, controls, n_samples: int, rng=None,
         x += xplus[:, :, None]
         any_in[...] = False
         for i in range(ns):  # sequential drift: the recursion the precomputed model is checked against
-            np.matmul(model.psi_drift[:, i], x, out=r)
+            np.matmul(safety.psi_drift[:, i], x, out=r)
             inside = np.einsum("kcm,kcm->km", r, r) < r2
             hits[:, i] += inside.sum(axis=1)
             any_in |= inside
             if i < ns - 1:
-                np.matmul(model.phi_step[:, i], x, out=x_next)
+                np.matmul(safety.phi_step[:, i], x, out=x_next)
                 x, x_next = x_next, x
                 if sq > 0.0:  # process noise N(0, q I6); float32 draws (its std is ~1 mm)
                     rng.standard_normal(w.shape, dtype=np.float32, out=w)
@@ -435,5 +436,5 @@ def monte_carlo(model: SafetyModel, states, controls, n_samples: int, rng=None,
         per_epoch=p, per_step=p_any, max_per_epoch=float(p.max(initial=0.0)),
         max_per_step=float(p_any.max(initial=0.0)), stderr=np.sqrt(p * (1.0 - p) / n_samples),
         stderr_per_step=np.sqrt(p_any * (1.0 - p_any) / n_samples),
-        stderr_delta=float(np.sqrt(model.delta * (1.0 - model.delta) / n_samples)), n_samples=n_samples,
-        delta=model.delta, steps=model.steps)
+        stderr_delta=float(np.sqrt(safety.delta * (1.0 - safety.delta) / n_samples)), n_samples=n_samples,
+        delta=safety.delta, steps=safety.steps)

@@ -38,7 +38,7 @@ import numpy as np
 
 from tradespace.dynamics import LinearDynamics
 from tradespace.optimize import conic
-from tradespace.optimize.result import Solution, control_cost, rollout
+from tradespace.optimize.result import Solution, control_cost
 from tradespace.optimize.safety import SafetyModel
 from tradespace.scenarios import Problem
 
@@ -69,11 +69,11 @@ class SCvxParams:
 class _Subproblem:
     """Static conic blocks of one problem plus the per-iteration rows of SCvx*."""
 
-    def __init__(self, problem: Problem, lin: LinearDynamics, model: SafetyModel, s_x: np.ndarray, s_u: float,
+    def __init__(self, problem: Problem, lin: LinearDynamics, safety: SafetyModel, s_x: np.ndarray, s_u: float,
                  terminal_unit: float):
-        self.problem, self.lin, self.model = problem, lin, model
+        self.problem, self.lin, self.safety = problem, lin, safety
         self.n = problem.n_steps
-        self.K = len(model.steps)
+        self.K = len(safety.steps)
         self.layout = conic.Layout(self.n, n_extra=6 + self.K)
         self.xi_cols = self.layout.extra0 + np.arange(6)
         self.zeta_cols = self.layout.extra0 + 6 + np.arange(self.K)
@@ -94,13 +94,13 @@ class _Subproblem:
         self.tr_scale = np.concatenate([np.tile(s_x, self.n), np.full(3 * self.n, s_u)])
         self.tr_rows = np.arange(2 * nxu)
         self.tr_vals = np.concatenate([np.ones(nxu), -np.ones(nxu)])
-        steps = model.steps
+        steps = safety.steps
         # x⁺_k = x_k + Γ_k u_k for the constrained steps: columns of x_k and u_k.
         self.safety_cols = np.concatenate([self.layout.x_index()[steps], self.layout.u_index()[steps]], axis=1)
         self.cim_steps = lin.cim[steps]
 
     def solve(self, x_ref, u_ref, h_ref, grad, lam, mu, w, r) -> conic.ConicSolution:
-        steps = self.model.steps
+        steps = self.safety.steps
         xplus_ref = x_ref[steps] + np.einsum("kij,kj->ki", self.cim_steps, u_ref[steps])
         # ∇ᵀx_k + (∇ᵀΓ_k) u_k − ζ_k ≤ ∇ᵀx̄⁺_k − h̄_k
         coef = np.concatenate([grad, np.einsum("ki,kij->kj", grad, self.cim_steps)], axis=1)  # (K, 9)
@@ -144,8 +144,26 @@ def _penalized_cost(cost, g, h, lam, mu, w) -> float:
     return float(cost + lam @ g + 0.5 * w * g @ g + mu @ hp + 0.5 * w * hp @ hp)
 
 
+def _guess(problem: Problem, initial: Solution) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of the initial states (N, 6) and controls (N, 3); ValueError if they do not fit the problem."""
+    x, u = np.array(initial.states, dtype=float), np.array(initial.controls, dtype=float)
+    if x.shape != (problem.n_steps, 6) or u.shape != (problem.n_steps, 3):
+        raise ValueError(f"initial guess must have states ({problem.n_steps}, 6) and controls "
+                         f"({problem.n_steps}, 3), got {x.shape} and {u.shape}")
+    return x, u
+
+
+def _trust_radius(r: float, rho: float, params: SCvxParams) -> float:
+    """SCvx*'s trust-region update from the ratio ρ of actual to predicted decrease."""
+    if rho < params.rho1:
+        return max(r / params.alpha1, params.r_min)
+    if rho >= params.rho2:
+        return min(params.alpha2 * r, params.r_max)
+    return r
+
+
 def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxParams(),
-              lin: LinearDynamics | None = None, model: SafetyModel | None = None,
+              lin: LinearDynamics | None = None, safety: SafetyModel | None = None,
               log: Callable[[str], None] | None = None) -> Solution:
     """Refine ``initial`` (any trajectory: a CVX solution, an ART rollout) into a passively safe one.
 
@@ -155,20 +173,16 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     """
     t_start = time.perf_counter()
     lin = problem.dynamics() if lin is None else lin
-    model = SafetyModel.build(problem, lin) if model is None else model
-    x_ref = np.array(initial.states, dtype=float)
-    u_ref = np.array(initial.controls, dtype=float)
-    if x_ref.shape != (problem.n_steps, 6) or u_ref.shape != (problem.n_steps, 3):
-        raise ValueError(f"initial guess must have states ({problem.n_steps}, 6) and controls "
-                         f"({problem.n_steps}, 3), got {x_ref.shape} and {u_ref.shape}")
+    safety = SafetyModel.build(problem, lin) if safety is None else safety
+    x_ref, u_ref = _guess(problem, initial)
     if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
         return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
                         runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
     s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
     s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
     miss = float(np.max(np.abs(x_ref[-1] + lin.cim[-1] @ u_ref[-1] - problem.xf)))
-    sub = _Subproblem(problem, lin, model, s_x, s_u, max(TERMINAL_UNIT, miss / TERMINAL_SPAN))
-    t_model = 0.0
+    sub = _Subproblem(problem, lin, safety, s_x, s_u, max(TERMINAL_UNIT, miss / TERMINAL_SPAN))
+    t_safety = 0.0
     t_solver = 0.0
     t_setup = time.perf_counter() - t_start
 
@@ -176,9 +190,9 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     mu = np.zeros(sub.K)
     w, r, delta = params.w_init, params.r_init, np.inf
     t0 = time.perf_counter()
-    ev = model.evaluate(x_ref, u_ref)
-    h_ref, grad = model.linearize(x_ref, u_ref)
-    t_model += time.perf_counter() - t0
+    ev = safety.evaluate(x_ref, u_ref)
+    h_ref, grad = safety.linearize(x_ref, u_ref)
+    t_safety += time.perf_counter() - t0
     g_ref = sub.terminal_residual(x_ref, u_ref)
     cost_ref = control_cost(u_ref)
     J_ref = _penalized_cost(cost_ref, g_ref, ev.worst, lam, mu, w)
@@ -193,8 +207,8 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
             break
         x_new, u_new, _, _ = sub.layout.split(res.z)
         t0 = time.perf_counter()
-        ev_new = model.evaluate(x_new, u_new)
-        t_model += time.perf_counter() - t0
+        ev_new = safety.evaluate(x_new, u_new)
+        t_safety += time.perf_counter() - t0
         g_new = sub.terminal_residual(x_new, u_new)
         cost_new = control_cost(u_new)
         J_new = _penalized_cost(cost_new, g_new, ev_new.worst, lam, mu, w)
@@ -215,10 +229,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
             chi_history.append(chi)
             status, converged = "converged", True
             break
-        if rho < params.rho1:
-            r = max(r / params.alpha1, params.r_min)
-        elif rho >= params.rho2:
-            r = min(params.alpha2 * r, params.r_max)
+        r = _trust_radius(r, rho, params)
         if rho >= params.rho0:
             x_ref, u_ref, ev, g_ref = x_new, u_new, ev_new, g_new
             if abs(dJ) < delta:
@@ -227,8 +238,8 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
                 w = min(params.beta * w, params.w_max)
                 delta = abs(dJ) if np.isinf(delta) else params.gamma * delta
             t0 = time.perf_counter()
-            h_ref, grad = model.linearize(x_ref, u_ref)
-            t_model += time.perf_counter() - t0
+            h_ref, grad = safety.linearize(x_ref, u_ref)
+            t_safety += time.perf_counter() - t0
             J_ref = _penalized_cost(control_cost(u_ref), g_ref, ev.worst, lam, mu, w)
         cost_history.append(control_cost(u_ref))
         chi_history.append(_violation(g_ref, ev.worst))
@@ -236,12 +247,12 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
             status = "numerical"  # trust region collapsed: the linearization cannot make progress
             break
     # The returned trajectory is re-propagated from the controls so it satisfies the dynamics exactly.
-    x_out = rollout(lin, problem.x0, u_ref)
+    x_out = lin.propagate(problem.x0, u_ref)
     elapsed = time.perf_counter() - t_start
     return Solution(
         method="scp", status=status, states=x_out, controls=u_ref.copy(), cost=control_cost(u_ref),
-        runtime_s=elapsed, violations=int(model.evaluate(x_out, u_ref).c1), converged=converged, iterations=it,
+        runtime_s=elapsed, violations=int(safety.evaluate(x_out, u_ref).c1), converged=converged, iterations=it,
         cost_history=cost_history, violation_history=chi_history,
-        runtime_split={"setup": t_setup, "solver": t_solver, "model": t_model,
-                       "other": elapsed - t_setup - t_solver - t_model},
+        runtime_split={"setup": t_setup, "solver": t_solver, "model": t_safety,
+                       "other": elapsed - t_setup - t_solver - t_safety},
     )
