@@ -26,7 +26,8 @@ import time
 
 import numpy as np
 
-from tradespace.verification import CASES, WINDOWS, kepler_second_order_dlambda, run_case
+from tradespace.flight import WINDOWS
+from tradespace.verification import CASES, kepler_second_order_dlambda, run_case
 
 COMP = ("da", "dl", "dex", "dey", "dix", "diy")
 

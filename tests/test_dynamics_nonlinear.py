@@ -1,7 +1,8 @@
 """The linear J2 STM chain (``discretize``) against full nonlinear two-body + J2 integration.
 
-Recipe: roe-formulas.md §8.3, implemented in ``tradespace.verification`` (shared with
-``benchmarks/verify_nonlinear.py``, which prints the full error table; see docs/verification.md).
+Recipe: roe-formulas.md §8.3, implemented in ``tradespace.verification`` on top of the nonlinear
+flight of ``tradespace.flight`` (shared with ``benchmarks/verify_nonlinear.py``, which prints the
+full error table; see docs/verification.md).
 Chief and deputy are integrated once per case (DOP853, rtol 1e-12; converged: rtol 1e-13 moves the
 mean a·ROE by < 1 µm). Mean chief elements and mean ROE come from TWO nested centred one-period
 moving averages (a triangle window over two Keplerian periods, 400 samples per orbit): one
@@ -53,14 +54,8 @@ import pytest
 from tradespace import roe
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean
-from tradespace.verification import (
-    CASES,
-    integrate_pair,
-    j2_acceleration,
-    kepler_second_order_dlambda,
-    one_orbit_means,
-    run_case,
-)
+from tradespace.flight import integrate_pair, j2_acceleration, one_orbit_means
+from tradespace.verification import CASES, kepler_second_order_dlambda, run_case
 
 
 class Measured(NamedTuple):

@@ -8,7 +8,8 @@ import pytest
 
 from tradespace import scenarios
 from tradespace.cli import main
-from tradespace.evaluation import experiments as ev
+from tradespace import flight
+from tradespace.evaluation import markdown, sources, summary
 
 CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
 SMALL = ["--workers", "1", "--quiet", "--monte-carlo", "1", "--nonlinear", "1"]
@@ -36,7 +37,7 @@ def test_cli_end_to_end_writes_results(leo_run):
     assert s["checks"]["nonlinear"]["k"] == 1 and s["checks"]["monte_carlo"]["k"] == 1
     for name in ("success_rate.png", "delta_j.png", "iterations.png", "cost_prediction.png", "runtime.png"):
         assert (leo_run / name).stat().st_size > 0
-    md = ev.results_markdown(s)
+    md = markdown.results_markdown(s)
     assert "| CVX c1 |" in md and "ART closer to J*" in md
 
 
@@ -83,7 +84,7 @@ def test_bins_on_hand_made_records():
             _rec(1, (True, 1.3, 6), (True, 1.4, 8)),
             _rec(7, (False, None, 50), (True, 2.0, 30)),
             _rec(25, (True, 3.0, 20), (True, 4.0, 40), cvx_cost=2.0)]
-    bins = ev.bin_records(recs)
+    bins = summary.bin_records(recs)
     assert [b["label"] for b in bins] == ["0", "1-2", "3-5", "6-10", "11-20", ">20"]
     assert [b["n"] for b in bins] == [1, 2, 0, 1, 0, 1]
     b12 = bins[1]
@@ -92,7 +93,7 @@ def test_bins_on_hand_made_records():
     assert b12["art_scp"]["median_iterations"] == 8 and b12["cvx_scp"]["median_iterations"] == 8
     assert bins[3]["art_scp"]["success_rate"] == 0.0 and bins[3]["art_scp"]["median_delta_j"] is None
     assert bins[2]["art_scp"]["success_rate"] is None
-    s = ev.summarize(recs, "elliptic")
+    s = summary.summarize(recs, "elliptic")
     assert s["both_converged"] == 3  # records 0, 2 and 4
     assert s["art_scp"]["median_cost_both"] == pytest.approx(1.3) and s["cvx_scp"]["median_cost_both"] == pytest.approx(1.4)
     assert s["art_scp"]["success_rate"] == pytest.approx(0.8) and s["cvx_scp"]["success_rate"] == pytest.approx(0.8)
@@ -107,14 +108,17 @@ def test_bins_on_hand_made_records():
 def test_debris_sampling_flattens_the_density():
     from tradespace.mission.catalog import filter_entries, read_catalog
 
-    entries = filter_entries(read_catalog(CATALOG).entries, a_range_m=ev.DEBRIS_A_RANGE_M, e_range=ev.DEBRIS_E_RANGE)
-    targets = ev.sample_debris(entries, seed=1000)
-    assert len(targets) == ev.DEBRIS_TARGETS == len({t.norad_id for t in targets})
-    assert targets == ev.sample_debris(entries, seed=1000)
-    n_cells = ev.DEBRIS_GRID[0] * ev.DEBRIS_GRID[1]
-    raw = ev.debris_cells(np.array([float(x.elements.a) for x in entries]), np.array([float(x.elements.e) for x in entries]))
-    got = ev.debris_cells(np.array([float(t.elements.a) for t in targets]), np.array([float(t.elements.e) for t in targets]))
-    assert ev.normalized_entropy(got, n_cells) > ev.normalized_entropy(raw, n_cells) + 0.1
+    entries = filter_entries(read_catalog(CATALOG).entries, a_range_m=sources.DEBRIS_A_RANGE_M,
+                             e_range=sources.DEBRIS_E_RANGE)
+    targets = sources.sample_debris(entries, seed=1000)
+    assert len(targets) == sources.DEBRIS_TARGETS == len({t.norad_id for t in targets})
+    assert targets == sources.sample_debris(entries, seed=1000)
+    n_cells = sources.DEBRIS_GRID[0] * sources.DEBRIS_GRID[1]
+    raw = sources.debris_cells(np.array([float(x.elements.a) for x in entries]),
+                               np.array([float(x.elements.e) for x in entries]))
+    got = sources.debris_cells(np.array([float(t.elements.a) for t in targets]),
+                               np.array([float(t.elements.e) for t in targets]))
+    assert sources.normalized_entropy(got, n_cells) > sources.normalized_entropy(raw, n_cells) + 0.1
     share = lambda c: np.bincount(c, minlength=n_cells).max() / len(c)  # noqa: E731
     assert share(got) < 0.6 * share(raw)  # measured 3.4 % against 6.5 % (entropy 0.95 against 0.80)
     e_raw = np.array([float(x.elements.e) for x in entries])
@@ -127,8 +131,8 @@ def test_debris_builder_reproduces_the_elliptic_sampler():
         ref = scenarios.sample("elliptic", seed=1000, index=index)
         assert scenarios.elliptic_problem(1000, index, chief=ref.chief).to_json() == ref.to_json()
     chief = scenarios.sample("elliptic", seed=5, index=3).chief
-    target = ev.DebrisTarget(1, "X", chief)
-    src = ev.ScenarioSource("debris", 1000, (target,))
+    target = sources.DebrisTarget(1, "X", chief)
+    src = sources.ScenarioSource("debris", 1000, (target,))
     p = src.problem(4)
     ref = scenarios.sample("elliptic", seed=1000, index=4)
     assert p.chief == chief and p.n_steps == ref.n_steps
@@ -141,11 +145,11 @@ def test_nonlinear_flight_of_a_converged_trajectory_lands_near_the_waypoint():
 
     p = scenarios.sample("leo", seed=1000, index=0)
     lin = p.dynamics()
-    model = SafetyModel.build(p, lin)
-    sol = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, model=model)
+    safety = SafetyModel.build(p, lin)
+    sol = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, safety=safety)
     assert sol.converged
-    flown = ev.fly_impulses(p, lin, sol.controls, model)
-    free = ev.fly_impulses(p, lin, np.zeros_like(sol.controls), model)
+    flown = flight.fly_impulses(p, lin, sol.controls, safety)
+    free = flight.fly_impulses(p, lin, np.zeros_like(sol.controls), safety)
     assert flown.initial_separation_m > 10e3
     assert flown.relative_miss < 0.01  # measured 0.4 % (linearization: separation²/a ≈ 40 m)
     assert flown.terminal_miss_m < 0.005 * free.terminal_miss_m  # the impulses do the work
@@ -156,11 +160,11 @@ def test_osculating_start_of_a_near_circular_chief_reproduces_its_means():
     """The fixed point works in nonsingular elements: e = 1e-3 must not be driven below zero."""
     from tradespace import roe
     from tradespace.orbits import OrbitalElements, elements_to_rv
-    from tradespace.verification import averaging_window, integrate_pair, one_orbit_means
+    from tradespace.flight import averaging_window, integrate_pair, one_orbit_means
 
     chief = OrbitalElements(7000e3, 1e-3, 1.0, 0.3, 0.2, 0.1)
     p = scenarios.elliptic_problem(1000, 5, chief=chief)
-    c_osc, x_osc = ev.osculating_start(p.chief, p.x0, p.kind)
+    c_osc, x_osc = flight.osculating_start(p.chief, p.x0, p.kind)
     period = averaging_window(chief, "keplerian")
     r_c, v_c = elements_to_rv(c_osc)
     r_d, v_d = elements_to_rv(roe.to_elements(c_osc, x_osc, p.kind))

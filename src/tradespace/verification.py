@@ -1,25 +1,17 @@
 """Verification of the linear J2 model against full nonlinear two-body + J2 integration.
 
 Used by ``tests/test_dynamics_nonlinear.py`` and ``benchmarks/verify_nonlinear.py``; the recipe is
-``roe-formulas.md`` §8.3. Units are SI throughout: m, s, rad, m/s; a·ROE in m.
+``roe-formulas.md`` §8.3. Units are SI throughout: m, s, rad, m/s; a·ROE in m. The nonlinear side
+(integration of chief and deputy, one-orbit mean extraction, averaging windows) lives in
+:mod:`tradespace.flight`; this module holds the comparison and its cases:
 
-The pieces:
-
-* :func:`j2_acceleration`: point mass + J2 acceleration in ECI (vectorized over ``(..., 3)``).
-* :func:`integrate_pair`: chief and deputy integrated together as one 12-state system
-  (``solve_ivp``, DOP853), backwards and forwards from t = 0, with dense output.
-* :func:`one_orbit_means`: centred one-period moving averages of the osculating chief elements
-  and of the osculating ROE at any epochs. This is a cheap substitute for an analytic
-  osculating→mean map: the J2 short-period terms are periodic in the mean anomaly and average out
-  over one orbit; secular drift (linear in t) passes a centred average unchanged. ``run_case``
-  uses two nested averages (a triangle window over two periods): a single one leaves a ripple of
-  ~1e-3 of the separation when the separation drifts, because the relative short-period amplitude
-  then grows linearly in time (see docs/verification.md).
 * :func:`run_case`: one complete comparison. It measures the mean state at every epoch of the
   ``discretize`` grid, seeds the STM chain with the mean chief and mean a·ROE at t = 0, and also
   propagates the mean elements of both spacecraft exactly (nonlinearly) with the secular J2 rates.
   That third trajectory splits the STM error in two: linearization (STM vs exact secular) and
   mean J2 theory plus mean extraction (exact secular vs integration).
+* :func:`kepler_second_order_dlambda`: the predicted Keplerian second-order δλ error.
+* ``CASES``: the cases shared by the test and the benchmark script.
 """
 
 from __future__ import annotations
@@ -27,163 +19,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from tradespace import roe
-from tradespace.constants import J2, MU_EARTH, R_EARTH
+from tradespace import roe, scenarios
 from tradespace.dynamics import LinearDynamics, discretize
-from tradespace.orbits import (OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements, secular_rates,
-                               wrap_to_pi)
+from tradespace.flight import averaging_window, integrate_pair, one_orbit_means
+from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean
 
 __all__ = [
-    "j2_acceleration",
-    "PairTrajectory",
-    "integrate_pair",
-    "one_orbit_means",
     "Case",
     "CaseResult",
-    "averaging_window",
     "run_case",
     "kepler_second_order_dlambda",
     "CASES",
 ]
-
-
-# ----- dynamics -------------------------------------------------------------------------------
-
-def j2_acceleration(r, j2: bool = True) -> np.ndarray:
-    """ECI acceleration (m/s²), ``(..., 3)``, of point-mass gravity plus (optionally) J2 at r (m).
-
-    a = −μ r/|r|³ + (3/2) J2 μ R_E²/|r|⁵ · [x(5z²/r² − 1), y(5z²/r² − 1), z(5z²/r² − 3)].
-    """
-    r = np.asarray(r, dtype=float)
-    r2 = np.sum(r * r, axis=-1, keepdims=True)
-    rn = np.sqrt(r2)
-    acc = -MU_EARTH * r / (r2 * rn)
-    if j2:
-        z2 = r[..., 2:3] ** 2 / r2
-        k = 1.5 * J2 * MU_EARTH * R_EARTH**2 / (r2 * r2 * rn)
-        fac = np.concatenate([5.0 * z2 - 1.0, 5.0 * z2 - 1.0, 5.0 * z2 - 3.0], axis=-1)
-        acc = acc + k * r * fac
-    return acc
-
-
-def _rhs(j2: bool):
-    def f(_t, y):
-        s = y.reshape(2, 6)
-        out = np.empty((2, 6))
-        out[:, :3] = s[:, 3:]
-        out[:, 3:] = j2_acceleration(s[:, :3], j2)
-        return out.ravel()
-    return f
-
-
-@dataclass(frozen=True)
-class PairTrajectory:
-    """Dense nonlinear trajectory of chief and deputy on [t_min, t_max] (s from the epoch t = 0)."""
-
-    backward: object  # OdeSolution on [t_min, 0]
-    forward: object   # OdeSolution on [0, t_max]
-    t_min: float
-    t_max: float
-    n_rhs: int        # right-hand-side evaluations used (cost)
-
-    def states(self, t):
-        """(r_c, v_c, r_d, v_d) at times t (any shape ``(...)``), each ``(..., 3)``, m and m/s."""
-        t = np.asarray(t, dtype=float)
-        flat = t.ravel()
-        if flat.size and (flat.min() < self.t_min - 1e-6 or flat.max() > self.t_max + 1e-6):
-            raise ValueError(f"times outside the integrated span [{self.t_min}, {self.t_max}] s")
-        y = np.empty((flat.size, 12))
-        neg = flat < 0.0
-        if np.any(neg):
-            y[neg] = self.backward(flat[neg]).T
-        if np.any(~neg):
-            y[~neg] = self.forward(flat[~neg]).T
-        y = y.reshape(t.shape + (12,))
-        return y[..., 0:3], y[..., 3:6], y[..., 6:9], y[..., 9:12]
-
-
-def integrate_pair(r_c, v_c, r_d, v_d, t_min: float, t_max: float, j2: bool = True,
-                   rtol: float = 1e-12, atol_pos: float = 1e-6, atol_vel: float = 1e-9) -> PairTrajectory:
-    """Integrate chief and deputy (ECI states at t = 0, m and m/s) over [t_min ≤ 0, t_max ≥ 0] s.
-
-    One 12-state system, so both spacecraft take the same steps and the integration error of the
-    relative state stays far below that of either absolute state. DOP853 with dense output.
-    """
-    y0 = np.concatenate([r_c, v_c, r_d, v_d]).astype(float)
-    atol = np.tile(np.r_[np.full(3, atol_pos), np.full(3, atol_vel)], 2)
-    kw = dict(method="DOP853", rtol=rtol, atol=atol, dense_output=True)
-    f = _rhs(j2)
-    back = solve_ivp(f, (0.0, float(t_min)), y0, **kw)
-    fwd = solve_ivp(f, (0.0, float(t_max)), y0, **kw)
-    if not (back.success and fwd.success):
-        raise RuntimeError(f"integration failed: {back.message} / {fwd.message}")
-    return PairTrajectory(back.sol, fwd.sol, float(t_min), float(t_max), int(back.nfev + fwd.nfev))
-
-
-# ----- one-orbit mean extraction --------------------------------------------------------------
-
-def _window_weights(samples_per_orbit: int, passes: int) -> np.ndarray:
-    """Quadrature weights of ``passes`` nested one-period moving averages on a uniform grid.
-
-    One pass: the trapezoid rule on N+1 points spanning one window (endpoints halved), i.e. the
-    rectangle rule on one full period, exact for every harmonic below N/2 of a signal with that
-    period. ``passes`` passes: the discrete convolution of that boxcar with itself (a triangle for
-    two), spanning ``passes`` windows on passes·N + 1 points. Its transfer function has a zero of
-    order ``passes`` at every harmonic, so it also annihilates harmonics whose amplitude drifts
-    linearly in time (two passes) and is far less sensitive to a window slightly off the period.
-    """
-    n = int(samples_per_orbit)
-    box = np.ones(n + 1)
-    box[0] = box[-1] = 0.5
-    box /= box.sum()
-    w = np.ones(1)
-    for _ in range(int(passes)):
-        w = np.convolve(w, box)
-    return w
-
-
-def _average(values, weights):
-    """Weighted average along the last axis."""
-    return np.tensordot(values, weights, axes=([-1], [0]))
-
-
-def one_orbit_means(traj: PairTrajectory, t, window: float, kind: str = "qns",
-                    samples_per_orbit: int = 400, passes: int = 1) -> tuple[OrbitalElements, np.ndarray]:
-    """Mean chief elements and mean ROE (dimensionless) at epochs t ``(K,)`` s, by one-orbit averaging.
-
-    At each epoch the osculating chief elements and the osculating ROE (``roe.from_elements`` of
-    osculating chief and deputy) are sampled at ``samples_per_orbit`` points per window over
-    [t − passes·window/2, t + passes·window/2] and averaged (``passes`` nested centred moving
-    averages of length ``window`` s; ``passes=1`` is the plain one-period average):
-
-    * chief a, i directly; e and ω through the e-vector (e cos ω, e sin ω), which is well behaved
-      when e is small and ω swings; Ω unwrapped; the mean argument of latitude ω + M unwrapped, and
-      M = mean(ω + M) − ω̄.
-    * ROE componentwise, δλ unwrapped within the window (the others are smooth).
-
-    Returns ``(chief_mean, roe_mean)``: elements with fields ``(K,)`` and an array ``(K, 6)``;
-    the mean δλ is wrapped to (−π, π].
-    """
-    t = np.atleast_1d(np.asarray(t, dtype=float))
-    w = _window_weights(samples_per_orbit, passes)
-    s = (np.arange(w.size) / samples_per_orbit - 0.5 * passes) * window
-    r_c, v_c, r_d, v_d = traj.states(t[:, None] + s[None, :])        # (K, S, 3) each
-    oc = rv_to_elements(r_c, v_c)
-    od = rv_to_elements(r_d, v_d)
-    x = roe.from_elements(oc, od, kind)                                # (K, S, 6)
-    x[..., 1] = np.unwrap(x[..., 1], axis=-1)
-    x_mean = _average(np.moveaxis(x, -1, 0), w).T                     # (K, 6)
-    x_mean[:, 1] = wrap_to_pi(x_mean[:, 1])
-
-    ex = _average(oc.e * np.cos(oc.argp), w)
-    ey = _average(oc.e * np.sin(oc.argp), w)
-    w_m = np.arctan2(ey, ex)
-    u_m = _average(np.unwrap(oc.argp + oc.M, axis=-1), w)
-    chief = OrbitalElements(_average(oc.a, w), np.hypot(ex, ey), _average(oc.i, w),
-                            _average(np.unwrap(oc.raan, axis=-1), w), w_m, u_m - w_m)
-    return chief, x_mean
 
 
 # ----- one complete comparison ----------------------------------------------------------------
@@ -314,30 +162,6 @@ class CaseResult:
         return self.separation * self.drift / float(self.lin.a)
 
 
-def _chain(lin: LinearDynamics, x0):
-    x = np.empty((lin.n_steps, 6))
-    x[0] = x0
-    for k in range(lin.n_steps - 1):
-        x[k + 1] = lin.stm[k] @ x[k]
-    return x
-
-
-WINDOWS = ("keplerian", "anomalistic", "draconic", "osculating")
-
-
-def averaging_window(chief_mean: OrbitalElements, which: str = "keplerian") -> float:
-    """Averaging window, s, from (first-pass) mean chief elements.
-
-    keplerian: 2π/n̄ (n̄ from the mean a); anomalistic: 2π/Ṁ; draconic: 2π/(Ṁ + ω̇), the period
-    of the mean argument of latitude, which carries the dominant near-circular J2 terms (in 2u).
-    """
-    raan_dot, argp_dot, M_dot = secular_rates(chief_mean)
-    values = {"keplerian": 2.0 * np.pi / chief_mean.mean_motion, "anomalistic": 2.0 * np.pi / M_dot,
-              "draconic": 2.0 * np.pi / (M_dot + argp_dot)}
-    if which not in values:
-        raise ValueError(f"unknown window {which!r}; expected one of {', '.join(WINDOWS)}")
-    return float(values[which])
-
 
 def run_case(case: Case) -> CaseResult:
     """Integrate ``case`` once and compare every linear prediction with it (see :class:`CaseResult`).
@@ -366,8 +190,8 @@ def run_case(case: Case) -> CaseResult:
     a = float(lin.a)
     x_true = a * x_m
     x_true[:, 1] = a * np.unwrap(x_m[:, 1])
-    x_stm = _chain(lin, x_true[0])
-    x_kep = _chain(lin_k, x_true[0])
+    x_stm = lin.propagate(x_true[0])
+    x_kep = lin_k.propagate(x_true[0])
     # Exact secular propagation of both mean element sets (no linearization).
     dep0 = roe.to_elements(chief0, x_m[0], case.kind)
     xs = roe.from_elements(propagate_mean(chief0, t), propagate_mean(dep0, t), case.kind)
@@ -404,23 +228,22 @@ def kepler_second_order_dlambda(result: CaseResult) -> float:
 
 # ----- the cases shared by the test and the benchmark script ----------------------------------
 
-_LEO_CHIEF = OrbitalElements(6738.14e3, 5.58e-4, np.radians(51.641), np.radians(301.037), np.radians(26.18),
-                             np.radians(68.23))
 _ELLIPTIC_CHIEFS = {  # perigee altitudes 747 km, 1222 km, 772 km
     "e0.05": OrbitalElements(7.5e6, 0.05, 1.1, 0.3, 2.0, 4.0),
     "e0.2": OrbitalElements(9.5e6, 0.2, 0.629, 0.0, 4.40, 2.51),
     "e0.35": OrbitalElements(1.1e7, 0.35, 2.2, 5.0, 0.7, 1.3),
 }
-_REPRESENTATIVE_AROE = (-15.1e3, -300.0e3, 53.1e3, -19.6e3, 3.05e3, -0.18e3)  # m, eROE
-_LEO_RTN = (-4000.0, -17500.0, 0.0, 0.0, 6.849, 0.0)  # m, m/s: 4 km below, 17.5 km behind; vT = 1.5 n·4 km
+_REPRESENTATIVE_AROE = tuple(scenarios.REPRESENTATIVE.x0)  # m, eROE
+_LEO_RTN = tuple(scenarios.LEO_INITIAL_RTN.nominal_rtn)  # m, m/s: 4 km below, 17.5 km behind; vT = 1.5 n·4 km
 
 CASES: dict[str, Case] = {
     # LEO, qns, dt = 171.4 s, 84 steps = 14,398 s ≈ 4 h (2.6 orbits).
-    "leo": Case("leo", _LEO_CHIEF, "qns", 171.4, 85, rtn=_LEO_RTN),
-    "leo-tight": Case("leo-tight", _LEO_CHIEF, "qns", 171.4, 85, rtn=tuple(0.01 * np.array(_LEO_RTN))),
+    "leo": Case("leo", scenarios.LEO_CHIEF, "qns", scenarios.LEO.dt, 85, rtn=_LEO_RTN),
+    "leo-tight": Case("leo-tight", scenarios.LEO_CHIEF, "qns", scenarios.LEO.dt, 85,
+                      rtn=tuple(0.01 * np.array(_LEO_RTN))),
 }
 for _name, _chief in _ELLIPTIC_CHIEFS.items():
     # eROE, dt = 440.8 s, 98 steps = 43,198 s ≈ 12 h; the representative (300 km) and a 1/50 one (6 km).
-    CASES[f"{_name}-rep"] = Case(f"{_name}-rep", _chief, "eroe", 440.8, 99, aroe=_REPRESENTATIVE_AROE)
-    CASES[f"{_name}-tight"] = Case(f"{_name}-tight", _chief, "eroe", 440.8, 99,
+    CASES[f"{_name}-rep"] = Case(f"{_name}-rep", _chief, "eroe", scenarios.ELLIPTIC.dt, 99, aroe=_REPRESENTATIVE_AROE)
+    CASES[f"{_name}-tight"] = Case(f"{_name}-tight", _chief, "eroe", scenarios.ELLIPTIC.dt, 99,
                                    aroe=tuple(np.array(_REPRESENTATIVE_AROE) / 50.0))

@@ -3,10 +3,17 @@
     from tradespace.evaluation import EvaluationConfig, run, results_markdown
     res = run(EvaluationConfig("leo", count=2000, out=Path("eval-leo"), model_dir=Path("models/leo")))
     print(results_markdown(res.summary))
+
+Modules: ``sources`` (experiments, debris chiefs), ``tasks`` (worker tasks: a chunk of scenarios,
+the checks of one), ``summary`` (c₁ bins, statistics, targets), ``runner`` (the resumable
+:func:`run`), ``markdown`` (the tables), ``figures`` (the PNGs). The nonlinear flight of the
+checks is :mod:`tradespace.flight`.
 """
 
-from tradespace.evaluation.experiments import (DEFAULT_SEED, EXPERIMENTS, SCENARIO_OF, EvaluationConfig,
-                                               EvaluationError, EvaluationResult, results_markdown, run, summarize)
+from tradespace.evaluation.markdown import results_markdown
+from tradespace.evaluation.runner import EvaluationConfig, EvaluationError, EvaluationResult, check, run
+from tradespace.evaluation.sources import DEFAULT_SEED, EXPERIMENTS, SCENARIO_OF
+from tradespace.evaluation.summary import summarize
 
 __all__ = ["DEFAULT_SEED", "EXPERIMENTS", "SCENARIO_OF", "EvaluationConfig", "EvaluationError", "EvaluationResult",
-           "results_markdown", "run", "summarize"]
+           "check", "results_markdown", "run", "summarize"]

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from tradespace.evaluation.experiments import C1_BINS, bin_label, bin_of
+from tradespace.evaluation.summary import C1_BINS, bin_label, bin_of
 from tradespace.mission.figures import COLORS
 from tradespace.mission.pareto import LABELS
 from tradespace.plotting import pyplot, save

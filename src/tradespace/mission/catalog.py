@@ -51,7 +51,7 @@ lunar-solar terms in deep space) and fitted to observations, not by first-order 
 averaging. Such definitions differ at order J2·(R/a)² ≈ 1e-3 relative, which is kilometres in a.
 Measured on the shared 2022 catalog (810 near-Earth objects, |B*| ≤ 1e-3), against the
 one-orbit time average of the osculating elements along SGP4's own trajectory (the project's
-notion of "mean", cf. ``tradespace.verification.one_orbit_means``):
+notion of "mean", cf. ``tradespace.flight.one_orbit_means``):
 
 * a: median 1.0e-6 relative (~7 m), 90 % within 2.7e-6, worst 3.9e-4 (objects decaying under
   drag). The Kozai mean motion instead would be off by a median 3.9e-4 (~2.8 km), which is why

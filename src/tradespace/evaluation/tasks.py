@@ -1,0 +1,143 @@
+"""The evaluation's worker tasks: one chunk of scenarios, and the checks of one scenario.
+
+Per scenario (one JSON-able record, see :func:`evaluate_scenarios`): CVX, c₁ of the CVX solution,
+the ART rollout (RTG₀ = CVX cost), CVX-SCP and ART-SCP (cost, converged, iterations, runtime, c₁).
+
+Checks (:func:`run_check`, beyond the paper) re-solve one scenario deterministically (CVX → ART →
+ART-SCP) and, if ART-SCP converged, run the Monte Carlo of the chance constraint
+(``MC_SAMPLES`` samples per constrained maneuver) and/or the nonlinear two-body + J2 flight
+(:func:`tradespace.flight.fly_impulses`).
+
+Both task types are picklable dataclasses run by :func:`tradespace.parallel.run_tasks`; each
+worker loads the model itself, with one torch thread.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+import numpy as np
+
+from tradespace.evaluation.sources import ScenarioSource
+from tradespace.flight import fly_impulses
+
+MC_SAMPLES = 20_000  # Monte Carlo samples per constrained maneuver (binomial s.e. at Δ = 0.003: 3.9e-4)
+_MC_SALT = 32
+
+
+def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt) -> list[dict[str, Any]]:
+    """The whole comparison for scenarios ``indices``; one ART rollout batch for all of them.
+
+    Record keys: index, n_steps, tof_s, chief {a_km, e, i_deg}, norad_id (debris), status ("ok",
+    "cvx_failed", "failed: …"), and per method cvx, art, cvx_scp, art_scp the method's
+    :meth:`tradespace.optimize.result.MethodResult.to_dict` (status, converged, cost, iterations,
+    runtime_s, c1); art adds terminal_error_m (the rollout's miss before closing, m) and raw_cost
+    (its own Δv before closing, m/s). A failed CVX has c1 null: it has no trajectory to check.
+    """
+    from tradespace.mission import pipeline
+
+    records, problems = [], []
+    for index in indices:
+        p = source.problem(index)
+        rec: dict[str, Any] = {"index": int(index), "n_steps": p.n_steps, "tof_s": p.tof,
+                               "chief": {"a_km": float(p.chief.a) / 1e3, "e": float(p.chief.e),
+                                         "i_deg": float(np.degrees(p.chief.i))}, "status": "ok"}
+        t = source.target_index(index)
+        if t is not None:
+            rec["norad_id"] = source.targets[t].norad_id
+        records.append(rec)
+        problems.append(p)
+    outcomes, _ = pipeline.run(problems, ckpt, art_scp=True, cvx_scp=True)
+    for rec, o in zip(records, outcomes):
+        if o.error:
+            rec["status"] = f"failed: {o.error}"
+            continue
+        rec["cvx"] = o.result("cvx").to_dict()
+        if o.art is None:
+            rec["status"] = "cvx_failed"
+            continue
+        rec["art"] = {**o.result("art").to_dict(), "terminal_error_m": o.art_terminal_error,
+                      "raw_cost": o.art_raw_dv}
+        rec["cvx_scp"] = o.result("cvx_scp").to_dict()
+        rec["art_scp"] = o.result("art_scp").to_dict()
+    return records
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """Scenarios start..stop−1 of ``source`` with the checkpoint in ``model_dir``."""
+
+    source: ScenarioSource
+    start: int
+    stop: int
+    model_dir: str
+
+
+@dataclass
+class ChunkResult:
+    """The records of one finished chunk (one :func:`evaluate_scenarios` record per index)."""
+
+    start: int
+    stop: int
+    records: list[dict[str, Any]]
+    elapsed_s: float  # wall time of the task, s (one core)
+
+
+def run_chunk(task: ChunkTask) -> ChunkResult:
+    """A worker's task: load the model (one torch thread) and evaluate the chunk."""
+    import torch
+
+    from tradespace.model.checkpoint import load
+
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    ckpt = load(task.model_dir)
+    records = evaluate_scenarios(task.source, range(task.start, task.stop), ckpt)
+    return ChunkResult(task.start, task.stop, records, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class CheckTask:
+    """Re-solve scenario ``index`` (CVX → ART → ART-SCP) and run the requested checks."""
+
+    source: ScenarioSource
+    index: int
+    model_dir: str
+    monte_carlo: bool
+    nonlinear: bool
+
+
+def run_check(task: CheckTask) -> dict[str, Any]:
+    """A worker's task: {"index", "art_scp_cost", "monte_carlo"?, "nonlinear"?} (JSON-able)."""
+    import torch
+
+    from tradespace.mission import pipeline
+    from tradespace.model.checkpoint import load
+    from tradespace.optimize.safety import monte_carlo
+
+    torch.set_num_threads(1)
+    ckpt = load(task.model_dir)
+    p = task.source.problem(task.index)
+    (o,), _ = pipeline.run([p], ckpt, art_scp=True)
+    if o.art_scp is None:
+        return {"index": task.index, "art_scp_cost": None, "converged": False}
+    sol, lin, safety = o.art_scp, o.lin, o.safety
+    out: dict[str, Any] = {"index": task.index, "art_scp_cost": o.result("art_scp").to_dict()["cost"],
+                           "converged": bool(sol.converged)}
+    if not sol.converged:
+        return out
+    if task.monte_carlo:
+        rng = np.random.default_rng(np.random.SeedSequence([task.source.seed, task.index, _MC_SALT]))
+        mc = monte_carlo(safety, sol.states, sol.controls, MC_SAMPLES, rng=rng)
+        out["monte_carlo"] = {"n_samples": mc.n_samples, "delta": mc.delta, "max_per_epoch": mc.max_per_epoch,
+                              "max_per_step": mc.max_per_step, "stderr_delta": mc.stderr_delta,
+                              "cells_over_delta": int(np.sum(mc.per_epoch > mc.delta)),
+                              "cells": int(mc.per_epoch.size)}
+    if task.nonlinear:
+        try:
+            out["nonlinear"] = fly_impulses(p, lin, sol.controls, safety).to_dict()
+        except (ValueError, RuntimeError) as exc:  # a check that cannot run must not end the evaluation
+            out["nonlinear_error"] = str(exc)
+    return out

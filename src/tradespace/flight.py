@@ -1,0 +1,357 @@
+"""Nonlinear flight: two-body + J2 integration of spacecraft, one-orbit means, impulses flown.
+
+The package's one home for full nonlinear propagation (the truth the linear ROE model is checked
+against). Units are SI throughout: m, s, rad, m/s; ECI states r (m), v (m/s); a·ROE in m (ROE
+themselves are dimensionless).
+
+* :func:`j2_acceleration`: point mass + J2 acceleration in ECI (vectorized over ``(..., 3)``).
+* :func:`integrate_bodies`: the one integrator: M independent bodies as one 6M-state system
+  (``solve_ivp``, DOP853), so all take the same steps and the integration error of a relative
+  state stays far below that of either absolute state. Its two users keep their own tolerances:
+* :func:`integrate_pair`: chief and deputy, backwards and forwards from t = 0, with dense output
+  (:class:`PairTrajectory`); used by mean extraction and ``tradespace.verification``.
+* :func:`propagate_bodies`: M bodies sampled on a uniform grid; used by :func:`fly_impulses`.
+* :func:`one_orbit_means`: centred one-period moving averages of the osculating chief elements
+  and of the osculating ROE at any epochs. This is a cheap substitute for an analytic
+  osculating→mean map: the J2 short-period terms are periodic in the mean anomaly and average out
+  over one orbit; secular drift (linear in t) passes a centred average unchanged.
+  ``verification.run_case`` uses two nested averages (a triangle window over two periods): a
+  single one leaves a ripple of ~1e-3 of the separation when the separation drifts, because the
+  relative short-period amplitude then grows linearly in time (see docs/verification.md).
+* :func:`osculating_start`: osculating chief and ROE whose one-orbit means are given ones.
+* :func:`fly_impulses`: an impulse sequence flown from that start, with the free drift after every
+  constrained maneuver (:class:`NonlinearCheck`); the evaluation's nonlinear check.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from tradespace import roe
+from tradespace.constants import J2, MU_EARTH, R_EARTH
+from tradespace.orbits import (OrbitalElements, elements_to_rv, rv_to_elements, secular_rates, wrap_to_2pi,
+                               wrap_to_pi)
+
+if TYPE_CHECKING:
+    from tradespace.dynamics import LinearDynamics
+    from tradespace.optimize.safety import SafetyModel
+    from tradespace.scenarios import Problem
+
+__all__ = [
+    "j2_acceleration",
+    "integrate_bodies",
+    "PairTrajectory",
+    "integrate_pair",
+    "propagate_bodies",
+    "WINDOWS",
+    "averaging_window",
+    "one_orbit_means",
+    "osculating_start",
+    "NonlinearCheck",
+    "fly_impulses",
+    "SEGMENT_SAMPLES",
+    "DRIFT_OVERSAMPLE",
+]
+
+_RTOL = 1e-11  # propagate_bodies' tolerances (the evaluation's flights)
+_ATOL = (1e-5, 1e-8)  # m, m/s
+SEGMENT_SAMPLES = 9  # range samples per coast arc, ends included
+DRIFT_OVERSAMPLE = 4  # drift range samples per interval of the SafetyModel's drift epochs τ^s
+
+
+# ----- dynamics -------------------------------------------------------------------------------
+
+def j2_acceleration(r, j2: bool = True) -> np.ndarray:
+    """ECI acceleration (m/s²), ``(..., 3)``, of point-mass gravity plus (optionally) J2 at r (m).
+
+    a = −μ r/|r|³ + (3/2) J2 μ R_E²/|r|⁵ · [x(5z²/r² − 1), y(5z²/r² − 1), z(5z²/r² − 3)].
+    """
+    r = np.asarray(r, dtype=float)
+    r2 = np.sum(r * r, axis=-1, keepdims=True)
+    rn = np.sqrt(r2)
+    acc = -MU_EARTH * r / (r2 * rn)
+    if j2:
+        z2 = r[..., 2:3] ** 2 / r2
+        k = 1.5 * J2 * MU_EARTH * R_EARTH**2 / (r2 * r2 * rn)
+        fac = np.concatenate([5.0 * z2 - 1.0, 5.0 * z2 - 1.0, 5.0 * z2 - 3.0], axis=-1)
+        acc = acc + k * r * fac
+    return acc
+
+
+def _rhs(n_bodies: int, j2: bool):
+    """d/dt of the stacked state ``(6M,)`` = [r_1, v_1, …, r_M, v_M] (m, m/s): [v_j, a(r_j)]."""
+    def f(_t, y):
+        s = y.reshape(n_bodies, 6)
+        out = np.empty((n_bodies, 6))
+        out[:, :3] = s[:, 3:]
+        out[:, 3:] = j2_acceleration(s[:, :3], j2)
+        return out.ravel()
+    return f
+
+
+def integrate_bodies(r, v, t_end: float, *, j2: bool, rtol: float, atol_pos: float, atol_vel: float,
+                     t_eval: np.ndarray | None = None, dense_output: bool = False):
+    """Fly M bodies (ECI r m, v m/s at t = 0, each ``(M, 3)``) from t = 0 to ``t_end`` s (either sign).
+
+    One 6M-state DOP853 system (absolute tolerances ``atol_pos`` m and ``atol_vel`` m/s per
+    component), so every body takes the same steps. Returns scipy's ``OdeResult`` (``y``:
+    ``(6M, n_t)``, bodies in order, each [r, v]); the caller checks ``success``.
+    """
+    from scipy.integrate import solve_ivp
+
+    r, v = np.asarray(r, dtype=float), np.asarray(v, dtype=float)
+    m = r.shape[0]
+    y0 = np.concatenate([r, v], axis=1).ravel()
+    atol = np.tile(np.r_[np.full(3, atol_pos), np.full(3, atol_vel)], m)
+    return solve_ivp(_rhs(m, j2), (0.0, float(t_end)), y0, method="DOP853", rtol=rtol, atol=atol,
+                     t_eval=t_eval, dense_output=dense_output)
+
+
+@dataclass(frozen=True)
+class PairTrajectory:
+    """Dense nonlinear trajectory of chief and deputy on [t_min, t_max] (s from the epoch t = 0)."""
+
+    backward: object  # OdeSolution on [t_min, 0]
+    forward: object   # OdeSolution on [0, t_max]
+    t_min: float
+    t_max: float
+    n_rhs: int        # right-hand-side evaluations used (cost)
+
+    def states(self, t):
+        """(r_c, v_c, r_d, v_d) at times t (any shape ``(...)``), each ``(..., 3)``, m and m/s."""
+        t = np.asarray(t, dtype=float)
+        flat = t.ravel()
+        if flat.size and (flat.min() < self.t_min - 1e-6 or flat.max() > self.t_max + 1e-6):
+            raise ValueError(f"times outside the integrated span [{self.t_min}, {self.t_max}] s")
+        y = np.empty((flat.size, 12))
+        neg = flat < 0.0
+        if np.any(neg):
+            y[neg] = self.backward(flat[neg]).T
+        if np.any(~neg):
+            y[~neg] = self.forward(flat[~neg]).T
+        y = y.reshape(t.shape + (12,))
+        return y[..., 0:3], y[..., 3:6], y[..., 6:9], y[..., 9:12]
+
+
+def integrate_pair(r_c, v_c, r_d, v_d, t_min: float, t_max: float, j2: bool = True,
+                   rtol: float = 1e-12, atol_pos: float = 1e-6, atol_vel: float = 1e-9) -> PairTrajectory:
+    """Integrate chief and deputy (ECI states at t = 0, m and m/s, each ``(3,)``) over
+    [t_min ≤ 0, t_max ≥ 0] s: :func:`integrate_bodies` backwards and forwards, with dense output.
+    """
+    r, v = np.stack([r_c, r_d]), np.stack([v_c, v_d])
+    kw = dict(j2=j2, rtol=rtol, atol_pos=atol_pos, atol_vel=atol_vel, dense_output=True)
+    back = integrate_bodies(r, v, t_min, **kw)
+    fwd = integrate_bodies(r, v, t_max, **kw)
+    if not (back.success and fwd.success):
+        raise RuntimeError(f"integration failed: {back.message} / {fwd.message}")
+    return PairTrajectory(back.sol, fwd.sol, float(t_min), float(t_max), int(back.nfev + fwd.nfev))
+
+
+def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
+                     j2: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Two-body (+ J2 unless ``j2`` is False) flight of M independent bodies (ECI r m, v m/s, each
+    ``(M, 3)``) over ``duration`` s (:func:`integrate_bodies`, rtol 1e-11, atol 1e-5 m and
+    1e-8 m/s); returns r, v ``(n_eval, M, 3)`` at ``linspace(0, duration, n_eval)``."""
+    m = r.shape[0]
+    sol = integrate_bodies(r, v, duration, j2=j2, rtol=_RTOL, atol_pos=_ATOL[0], atol_vel=_ATOL[1],
+                           t_eval=np.linspace(0.0, float(duration), n_eval))
+    if not sol.success:
+        raise RuntimeError(f"integration failed: {sol.message}")
+    y = sol.y.T.reshape(n_eval, m, 6)
+    return y[..., :3], y[..., 3:]
+
+
+# ----- one-orbit mean extraction --------------------------------------------------------------
+
+def _window_weights(samples_per_orbit: int, passes: int) -> np.ndarray:
+    """Quadrature weights of ``passes`` nested one-period moving averages on a uniform grid.
+
+    One pass: the trapezoid rule on N+1 points spanning one window (endpoints halved), i.e. the
+    rectangle rule on one full period, exact for every harmonic below N/2 of a signal with that
+    period. ``passes`` passes: the discrete convolution of that boxcar with itself (a triangle for
+    two), spanning ``passes`` windows on passes·N + 1 points. Its transfer function has a zero of
+    order ``passes`` at every harmonic, so it also annihilates harmonics whose amplitude drifts
+    linearly in time (two passes) and is far less sensitive to a window slightly off the period.
+    """
+    n = int(samples_per_orbit)
+    box = np.ones(n + 1)
+    box[0] = box[-1] = 0.5
+    box /= box.sum()
+    w = np.ones(1)
+    for _ in range(int(passes)):
+        w = np.convolve(w, box)
+    return w
+
+
+def _average(values, weights):
+    """Weighted average along the last axis."""
+    return np.tensordot(values, weights, axes=([-1], [0]))
+
+
+def one_orbit_means(traj: PairTrajectory, t, window: float, kind: str = "qns",
+                    samples_per_orbit: int = 400, passes: int = 1) -> tuple[OrbitalElements, np.ndarray]:
+    """Mean chief elements and mean ROE (dimensionless) at epochs t ``(K,)`` s, by one-orbit averaging.
+
+    At each epoch the osculating chief elements and the osculating ROE (``roe.from_elements`` of
+    osculating chief and deputy) are sampled at ``samples_per_orbit`` points per window over
+    [t − passes·window/2, t + passes·window/2] and averaged (``passes`` nested centred moving
+    averages of length ``window`` s; ``passes=1`` is the plain one-period average):
+
+    * chief a, i directly; e and ω through the e-vector (e cos ω, e sin ω), which is well behaved
+      when e is small and ω swings; Ω unwrapped; the mean argument of latitude ω + M unwrapped, and
+      M = mean(ω + M) − ω̄.
+    * ROE componentwise, δλ unwrapped within the window (the others are smooth).
+
+    Returns ``(chief_mean, roe_mean)``: elements with fields ``(K,)`` and an array ``(K, 6)``;
+    the mean δλ is wrapped to (−π, π].
+    """
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    w = _window_weights(samples_per_orbit, passes)
+    s = (np.arange(w.size) / samples_per_orbit - 0.5 * passes) * window
+    r_c, v_c, r_d, v_d = traj.states(t[:, None] + s[None, :])        # (K, S, 3) each
+    oc = rv_to_elements(r_c, v_c)
+    od = rv_to_elements(r_d, v_d)
+    x = roe.from_elements(oc, od, kind)                                # (K, S, 6)
+    x[..., 1] = np.unwrap(x[..., 1], axis=-1)
+    x_mean = _average(np.moveaxis(x, -1, 0), w).T                     # (K, 6)
+    x_mean[:, 1] = wrap_to_pi(x_mean[:, 1])
+
+    ex = _average(oc.e * np.cos(oc.argp), w)
+    ey = _average(oc.e * np.sin(oc.argp), w)
+    w_m = np.arctan2(ey, ex)
+    u_m = _average(np.unwrap(oc.argp + oc.M, axis=-1), w)
+    chief = OrbitalElements(_average(oc.a, w), np.hypot(ex, ey), _average(oc.i, w),
+                            _average(np.unwrap(oc.raan, axis=-1), w), w_m, u_m - w_m)
+    return chief, x_mean
+
+
+WINDOWS = ("keplerian", "anomalistic", "draconic", "osculating")
+
+
+def averaging_window(chief_mean: OrbitalElements, which: str = "keplerian") -> float:
+    """Averaging window, s, from (first-pass) mean chief elements.
+
+    keplerian: 2π/n̄ (n̄ from the mean a); anomalistic: 2π/Ṁ; draconic: 2π/(Ṁ + ω̇), the period
+    of the mean argument of latitude, which carries the dominant near-circular J2 terms (in 2u).
+    """
+    raan_dot, argp_dot, M_dot = secular_rates(chief_mean)
+    values = {"keplerian": 2.0 * np.pi / chief_mean.mean_motion, "anomalistic": 2.0 * np.pi / M_dot,
+              "draconic": 2.0 * np.pi / (M_dot + argp_dot)}
+    if which not in values:
+        raise ValueError(f"unknown window {which!r}; expected one of {', '.join(WINDOWS)}")
+    return float(values[which])
+
+
+# ----- impulses flown from mean initial conditions --------------------------------------------
+
+def osculating_start(chief: OrbitalElements, x0: np.ndarray, kind: str, j2: bool = True,
+                     iterations: int = 4) -> tuple[OrbitalElements, np.ndarray]:
+    """Osculating chief elements and ROE (dimensionless ``(6,)``) at t_0 whose one-orbit means
+    (:func:`one_orbit_means`) are ``chief`` and ``x0`` (a·ROE, m ``(6,)``): a fixed-point iteration
+    on the measured mean (each step one integration over ±0.6 orbit)."""
+    target = np.asarray(x0, dtype=float) / float(chief.a)
+    c_osc, x_osc = chief, target.copy()
+    if not j2:
+        return c_osc, x_osc  # Keplerian: mean = osculating
+    period = averaging_window(chief, "keplerian")
+    # the chief is corrected in nonsingular elements (a, e cos ω, e sin ω, i, Ω, ω + M): with e and ω
+    # separately, a near-circular chief's correction can push e below zero
+    goal = _nonsingular(chief)
+    for _ in range(iterations):
+        r_c, v_c = elements_to_rv(c_osc)
+        r_d, v_d = elements_to_rv(roe.to_elements(c_osc, x_osc, kind))
+        traj = integrate_pair(r_c, v_c, r_d, v_d, -0.6 * period, 0.6 * period)
+        c_mean, x_mean = one_orbit_means(traj, [0.0], period, kind)
+        dc = goal - _nonsingular(c_mean[0])
+        dc[3:] = wrap_to_pi(dc[3:])
+        dx = target - x_mean[0]
+        dx[1] = wrap_to_pi(dx[1])
+        c_osc, x_osc = _from_nonsingular(_nonsingular(c_osc) + dc), x_osc + dx
+    return c_osc, x_osc
+
+
+def _nonsingular(oe: OrbitalElements) -> np.ndarray:
+    """(a, e cos ω, e sin ω, i, Ω, ω + M) of one set of elements (m, –, –, rad, rad, rad)."""
+    a, e, i, raan, w, m = (float(v) for v in oe.as_array())
+    return np.array([a, e * np.cos(w), e * np.sin(w), i, raan, w + m])
+
+
+def _from_nonsingular(z: np.ndarray) -> OrbitalElements:
+    """Inverse of :func:`_nonsingular`, angles wrapped to [0, 2π)."""
+    e = float(np.hypot(z[1], z[2]))
+    w = float(np.arctan2(z[2], z[1]))
+    return OrbitalElements(z[0], e, z[3], wrap_to_2pi(z[4]), wrap_to_2pi(w), wrap_to_2pi(z[5] - w))
+
+
+@dataclass(frozen=True)
+class NonlinearCheck:
+    """An impulse sequence flown through two-body + J2 (the problem's force model), started from
+    the osculating states whose one-orbit means are the problem's chief and x0 (:func:`osculating_start`).
+
+    terminal_miss_m / terminal_velocity_miss_mps: |flown − waypoint| after the last impulse, RTN
+    position (m) and velocity (m/s), waypoint Ψ_N x_f; initial_separation_m: |r_RTN(t_0)|, m;
+    min_controlled_range_m: closest approach along the controlled coasts, m; min_drift_margin_m:
+    min over constrained maneuvers k and drift samples of (range − active radius r_k), m; flags:
+    whether the controlled path / any drift enters the keep-out sphere, a drift the active sphere.
+    """
+
+    terminal_miss_m: float
+    terminal_velocity_miss_mps: float
+    initial_separation_m: float
+    min_controlled_range_m: float
+    controlled_enters_koz: bool
+    min_drift_range_m: float
+    min_drift_margin_m: float
+    drift_enters_active: bool
+    drift_enters_koz: bool
+
+    @property
+    def relative_miss(self) -> float:
+        """terminal_miss_m / initial_separation_m (dimensionless)."""
+        return self.terminal_miss_m / self.initial_separation_m
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**asdict(self), "relative_miss": self.relative_miss}
+
+
+def fly_impulses(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: SafetyModel) -> NonlinearCheck:
+    """Fly ``controls`` ``(N, 3)`` (RTN Δv, m/s, applied at t_k in the chief's RTN frame) from x0
+    (mean a·ROE about the mean chief, see :func:`osculating_start`) and drift after every constrained
+    maneuver over τ^s (``safety``: the problem's SafetyModel; ``lin``: its linear dynamics, for the
+    waypoint Ψ_N x_f)."""
+    chief, x_osc = osculating_start(problem.chief, problem.x0, problem.kind, problem.j2)
+    r_c, v_c = elements_to_rv(chief)
+    r_d, v_d = elements_to_rv(roe.to_elements(chief, x_osc, problem.kind))
+    sep0 = float(np.linalg.norm(roe.eci_to_rtn(r_c, v_c, r_d, v_d)[:3]))
+    n = problem.n_steps
+    post = np.empty((n, 4, 3))  # post-burn r_c, v_c, r_d, v_d at each t_k
+    ranges = []
+    for k in range(n):
+        v_d = v_d + roe.rtn_to_eci(r_c, v_c, np.r_[0.0, 0.0, 0.0, controls[k]])[1] - v_c
+        post[k] = r_c, v_c, r_d, v_d
+        if k == n - 1:
+            break
+        r, v = propagate_bodies(np.stack([r_c, r_d]), np.stack([v_c, v_d]), problem.dt, SEGMENT_SAMPLES, problem.j2)
+        ranges.append(np.linalg.norm(roe.eci_to_rtn(r[:, 0], v[:, 0], r[:, 1], v[:, 1])[:, :3], axis=-1))
+        r_c, v_c, r_d, v_d = r[-1, 0], v[-1, 0], r[-1, 1], v[-1, 1]
+    final = roe.eci_to_rtn(*post[-1])
+    target = lin.psi[-1] @ problem.xf
+    k_s = safety.steps
+    n_eval = DRIFT_OVERSAMPLE * (len(safety.tau) - 1) + 1
+    r, v = propagate_bodies(np.concatenate([post[k_s, 0], post[k_s, 2]]), np.concatenate([post[k_s, 1], post[k_s, 3]]),
+                            float(safety.tau[-1]), n_eval, problem.j2)
+    K = len(k_s)
+    drift = np.linalg.norm(roe.eci_to_rtn(r[:, :K], v[:, :K], r[:, K:], v[:, K:])[..., :3], axis=-1)  # (n_eval, K)
+    ctrl = np.concatenate(ranges) if ranges else np.array([np.inf])
+    koz = problem.safety.r_koz
+    margin = drift - safety.radius[None, :]
+    return NonlinearCheck(
+        terminal_miss_m=float(np.linalg.norm(final[:3] - target[:3])),
+        terminal_velocity_miss_mps=float(np.linalg.norm(final[3:] - target[3:])),
+        initial_separation_m=sep0, min_controlled_range_m=float(ctrl.min()),
+        controlled_enters_koz=bool(ctrl.min() < koz), min_drift_range_m=float(drift.min()),
+        min_drift_margin_m=float(margin.min()), drift_enters_active=bool(margin.min() < 0),
+        drift_enters_koz=bool(drift.min() < koz))
