@@ -175,20 +175,20 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if o.error:
         raise CliError(f"scenario {args.scenario} index {args.index}: {o.error}")
     name = SOLVE_METHODS[args.method]
-    sol, rec = (o.cvx, o.result("cvx")) if o.result(name) is None else (getattr(o, name), o.result(name))
-    c1 = rec.c1
+    shown = args.method if o.result(name) is not None else "cvx"  # CVX failed: nothing after it ran
+    sol, c1 = getattr(o, SOLVE_METHODS[shown]), o.result(SOLVE_METHODS[shown]).c1
     if args.json:
         return print_json({"scenario": args.scenario, "seed": args.seed, "index": args.index,
                            "n_steps": problem.n_steps, "tof_s": problem.tof, "problem": problem.to_dict(),
-                           **sol.to_dict(), "method": args.method if sol is not o.cvx else "cvx", "violations": c1},
-                          allow_nan=True)
+                           **sol.to_dict(), "method": shown, "violations": c1}, allow_nan=True)
     print(f"scenario {args.scenario}  seed {args.seed}  index {args.index}  N = {problem.n_steps}  "
           f"flight time {problem.tof / 3600:.2f} h  ({problem.kind} ROE)")
-    print(f"method    {args.method}")
+    print(f"method    {shown}")
     print(f"status    {sol.status}" + (f"  (converged after {sol.iterations} iterations)" if sol.converged else
                                        f"  ({sol.iterations} iterations)" if args.method == "scp" else ""))
     print(f"cost      {sol.cost:.4f} m/s  (Σ‖Δv‖)")
-    print(f"violations c1 = {c1} of {len(o.safety.steps)} constrained maneuvers")
+    print(f"violations c1 = {'n/a (no trajectory)' if c1 is None else c1} of {len(o.safety.steps)} "
+          "constrained maneuvers")
     print(f"runtime   {sol.runtime_s * 1e3:.1f} ms")
     return 0
 
