@@ -12,6 +12,7 @@ pytest.importorskip("torch")
 
 from tradespace import scenarios  # noqa: E402
 from tradespace.errors import InputError  # noqa: E402
+from tradespace.meanj2 import MeanJ2Dynamics  # noqa: E402
 from tradespace.cli import main  # noqa: E402
 from tradespace.mission import pareto  # noqa: E402
 from tradespace.model.checkpoint import load, shipped  # noqa: E402
@@ -63,10 +64,15 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
     for p, prob, lin in zip(study.points, study.problems, study.lins):
         assert p.cvx.status == "optimal" and p.art is not None
         # CVX is the relaxation's optimum: no safe trajectory and no ART rollout beats it
+        exact = MeanJ2Dynamics(lin)
         for m in (p.art, p.art_scp, p.cvx_scp):
             assert m.cost >= p.cvx.cost * (1 - 1e-6)
-            # every returned trajectory obeys the dynamics and reaches the waypoint
-            np.testing.assert_allclose(m.states[-1] + lin.cim[-1] @ m.controls[-1], prob.xf, atol=1e-2)
+        # every returned trajectory obeys its model and reaches the waypoint: the rollout the LTV
+        # model it ran on, the refinements (fidelity mean-j2) the exact secular-J2 dynamics
+        np.testing.assert_allclose(p.art.states[-1] + lin.cim[-1] @ p.art.controls[-1], prob.xf, atol=1e-2)
+        for m in (p.art_scp, p.cvx_scp):
+            np.testing.assert_allclose(m.states, exact.propagate(prob.x0, m.controls), atol=1e-3)
+            np.testing.assert_allclose(exact.impulse(prob.n_steps - 1, m.states[-1], m.controls[-1]), prob.xf, atol=1e-2)
         for m in (p.art_scp, p.cvx_scp):
             assert m.converged and m.c1 == 0 and m.iterations >= 1
         assert p.cvx.c1 > 0  # the relaxation ignores safety: this is why SCP is needed

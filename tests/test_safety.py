@@ -16,14 +16,14 @@ from tradespace.scenarios import Uncertainty
 def leo():
     problem = scenarios.sample("leo", 0, 0, n_steps=30)
     lin = problem.dynamics()
-    return problem, lin, SafetyModel.build(problem, lin)
+    return problem, lin, SafetyModel.build(problem, lin, oversample=1)  # the paper's N_s epochs
 
 
 @pytest.fixture(scope="module")
 def elliptic():
     problem = scenarios.sample("elliptic", 0, 3)
     lin = problem.dynamics()
-    return problem, lin, SafetyModel.build(problem, lin)
+    return problem, lin, SafetyModel.build(problem, lin, oversample=1)  # the paper's N_s epochs
 
 
 def _hand_trajectory(n, scale=1.0):
@@ -77,9 +77,10 @@ def test_shapes_and_domains(leo, elliptic):
     ev = m.evaluate(x, u)
     assert ev.h.shape == (K, ns) and ev.worst.shape == (K,) and ev.worst_epoch.shape == (K,)
     assert ev.violated.shape == (N,) and ev.ctg.shape == (N,)
-    value, grad = m.linearize(x, u)
-    assert value.shape == (K,) and grad.shape == (K, 6)
-    np.testing.assert_array_equal(value, ev.worst)
+    value, grad, grad_u = m.linearize(x, u)
+    assert value.shape == (K,) and grad.shape == (K, 6) and grad_u.shape == (K, 3)
+    np.testing.assert_allclose(value, ev.worst, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(grad_u, np.einsum("kij,ki->kj", m.cim, grad), rtol=1e-10)  # x⁺ = x + Γu
 
     problem_e, lin_e, m_e = elliptic
     Ne = problem_e.n_steps
@@ -138,7 +139,7 @@ def test_gradient_matches_finite_differences(leo, elliptic):
         sc = 10.0 if problem.scenario == "elliptic" else 1.0
         x, u = _hand_trajectory(problem.n_steps, sc)
         x = _scaled_to(m, x, u, target=0.05, iters=40)
-        value, grad = m.linearize(x, u)
+        value, grad, _ = m.linearize(x, u)
         ev = m.evaluate(x, u)
         sigma_r = m.position_covariance(m.initial_covariance(x, u))
         xplus = m.post_maneuver(x, u)
@@ -155,7 +156,7 @@ def test_gradient_matches_finite_differences(leo, elliptic):
         assert rel.max() <= 1e-6
         np.testing.assert_allclose(value, 0.05, atol=1e-6)
         # explicit epochs reproduce the default
-        v2, g2 = m.linearize(x, u, epochs=ev.worst_epoch)
+        v2, g2, _ = m.linearize(x, u, epochs=ev.worst_epoch)
         np.testing.assert_array_equal(v2, value)
         np.testing.assert_array_equal(g2, grad)
 
@@ -169,8 +170,8 @@ def test_gradient_guard_at_zero_spread(leo):
     r = np.einsum("kicj,kj->kic", m.B, xplus)
     np.testing.assert_allclose(h, 1.0 - np.sum(r * r, -1) / m.radius[:, None] ** 2)
     origin = np.zeros((m.n_steps, 6))
-    value, grad = m.linearize(origin, np.zeros((m.n_steps, 3)))
-    assert np.all(np.isfinite(value)) and np.all(np.isfinite(grad))
+    value, grad, grad_u = m.linearize(origin, np.zeros((m.n_steps, 3)))
+    assert np.all(np.isfinite(value)) and np.all(np.isfinite(grad)) and np.all(np.isfinite(grad_u))
 
 
 # ----- classification ---------------------------------------------------------------------------

@@ -171,7 +171,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     problem = scenarios.sample(args.scenario, seed=args.seed, index=args.index, n_steps=args.steps)
     if ckpt is not None:
         ckpt.config.check_horizon(problem.n_steps, problem.dt, what="--steps")
-    (o,), _ = pipeline.run([problem], ckpt, art_scp=args.method == "art-scp", cvx_scp=args.method == "scp")
+    (o,), _ = pipeline.run([problem], ckpt, art_scp=args.method == "art-scp", cvx_scp=args.method == "scp",
+                           fidelity=args.fidelity)
     if o.error:
         raise CliError(f"scenario {args.scenario} index {args.index}: {o.error}")
     name = SOLVE_METHODS[args.method]
@@ -297,7 +298,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     warn(pareto.check(spec, ckpt, args.force))
     out = make_out_dir(args.out)
     result = pareto.run(spec, ckpt, refine=args.refine, model_name=str(args.model or _shipped("elliptic")),
-                        force=args.force)
+                        force=args.force, fidelity=args.fidelity)
     figs = figures.all_figures(result, out)
     report.write_json(result, out / "pareto.json")
     html = report.write_html(result, figs, out / "report.html")
@@ -335,7 +336,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise CliError(f"no target in {args.catalog} matches a in {a_range[0]:g}..{a_range[1]:g} km, "
                        f"e in {e_range[0]:g}..{e_range[1]:g}" + (f", name {args.name!r}" if args.name else ""))
     x0, xf_rtn = boundary_from_args(args, entries[0].elements, pareto.representative().x0)
-    spec = SweepSpec(x0, xf_rtn, *flight_times(args), args.count, refine=args.refine)
+    spec = SweepSpec(x0, xf_rtn, *flight_times(args), args.count, refine=args.refine, fidelity=args.fidelity)
     warn(check(spec, ckpt, a_range, e_range, entries[0], args.force))
     for err in catalog.errors[:5]:
         print(f"tradespace: skipped {args.catalog}:{err.line}: {err.reason}", file=sys.stderr)
@@ -376,7 +377,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     cfg = EvaluationConfig(args.experiment, args.count, Path(args.out or f"tradespace-eval-{args.experiment}"),
                            model_dir, seed=args.seed, catalog=Path(args.catalog) if args.catalog else None,
                            workers=args.workers, scheduler=args.scheduler, monte_carlo=args.monte_carlo,
-                           nonlinear=args.nonlinear, progress=not args.quiet)
+                           nonlinear=args.nonlinear, progress=not args.quiet, fidelity=args.fidelity)
     res = run(cfg)
     for note in res.notes:
         print(f"note: {note}", file=sys.stderr)
@@ -400,6 +401,13 @@ def add_boundary_options(p: argparse.ArgumentParser) -> None:
                    help="servicer's initial state in the target's RTN frame: m and m/s (instead of --initial-roe)")
     p.add_argument("--final-rtn", default="0,1500,0,0,0,0", metavar="R,T,N,VR,VT,VN",
                    help="terminal waypoint in the target's RTN frame: m and m/s (default 1.5 km along-track, at rest)")
+
+
+def add_fidelity_option(p: argparse.ArgumentParser) -> None:
+    """--fidelity linear|mean-j2 (solve, pareto, sweep, evaluate)."""
+    p.add_argument("--fidelity", choices=["mean-j2", "linear"], default="mean-j2",
+                   help="the model SCvx* refines on and c₁ is counted on: mean-j2, the exact secular-J2 relative "
+                        "motion (default), or linear, the paper's LTV model (datasets, ablations)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -436,6 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "transformer's rollout; art-scp: SCvx* from the rollout")
     p.add_argument("--model", default=None, help="checkpoint directory for art/art-scp (default: models/<scenario>)")
     p.add_argument("--json", action="store_true", help="full result as JSON (states m, controls m/s)")
+    add_fidelity_option(p)
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("dataset", help="generate and inspect training datasets")
@@ -497,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                               "figures (default ./tradespace-pareto)")
     p.add_argument("--force", action="store_true", help="run even outside the model's trained range (with a warning)")
     p.add_argument("--json", action="store_true", help="print the JSON result (trajectories included) instead of the table")
+    add_fidelity_option(p)
     p.set_defaults(func=cmd_pareto)
 
     p = sub.add_parser("sweep", help="rank catalog targets by predicted Δv over flight time",
@@ -525,6 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--show", type=non_negative_int("--show"), default=10, help="rows of the ranking to print (default 10)")
     p.add_argument("--force", action="store_true", help="allow ranges outside the model's trained range (with a warning)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_fidelity_option(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("evaluate", help="RQ1/RQ2: CVX-SCP against ART-SCP on held-out test scenarios",
@@ -549,6 +560,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fly K converged ART-SCP solutions through two-body + J2 (default 20)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of the tables")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_fidelity_option(p)
     p.set_defaults(func=cmd_evaluate,
                    resume_hint="finished chunks are saved in {out}; rerun the same command to resume")
 

@@ -59,7 +59,7 @@ def solve_instance(scenario: str, seed: int, index: int) -> tuple[InstanceRecord
 
     p = scenarios.sample(scenario, seed=seed, index=index)
     lin = p.dynamics()
-    safety = SafetyModel.build(p, lin)
+    safety = SafetyModel.build(p, lin, fidelity="linear", oversample=1)  # the paper's model: what the shipped ART saw
     cvx = solve_cvx(p, lin)
     if not cvx.ok:
         return None, f"cvx_{cvx.status}"

@@ -25,8 +25,10 @@ from tradespace.errors import TradespaceError
 from tradespace.evaluation.sources import DEFAULT_SEED, EXPERIMENTS, SCENARIO_OF, ScenarioSource, debris_source
 from tradespace.evaluation.summary import C1_BINS, summarize
 from tradespace.evaluation.tasks import CheckTask, ChunkTask, run_check, run_chunk
+from tradespace.mission.pipeline import DEFAULT_FIDELITY
 
 CHUNK_SIZE = 20  # scenarios per task and per chunk file
+_BEFORE_PINNED = {"fidelity": "linear"}  # what a manifest written before an entry was pinned meant by it
 FORMAT = "tradespace-evaluation"
 VERSION = 1
 
@@ -51,6 +53,7 @@ class EvaluationConfig:
     nonlinear: int = 20
     chunk_size: int = CHUNK_SIZE
     progress: bool = True
+    fidelity: str = DEFAULT_FIDELITY
 
 
 @dataclass
@@ -182,7 +185,7 @@ def _pin_manifest(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
     from tradespace.dataset.store import sha256
 
     pinned = {"format": FORMAT, "version": VERSION, "experiment": cfg.experiment, "seed": cfg.seed,
-              "model_sha256": sha256(Path(cfg.model_dir) / "model.safetensors")}
+              "model_sha256": sha256(Path(cfg.model_dir) / "model.safetensors"), "fidelity": cfg.fidelity}
     if debris_info is not None:
         pinned["catalog_sha256"] = debris_info["catalog_sha256"]
         pinned["debris_targets"] = [t.norad_id for t in source.targets]
@@ -202,8 +205,9 @@ def _pin_manifest(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
 def _check_pinned(old: dict[str, Any], pinned: dict[str, Any], out: Path) -> None:
     """EvaluationError naming the first pinned entry in which ``old`` differs from ``pinned``."""
     for key, value in pinned.items():
-        if old.get(key) != value:
-            shown = "the debris targets" if key == "debris_targets" else f"{key} {old.get(key)!r}, not {value!r}"
+        was = old.get(key, _BEFORE_PINNED.get(key))
+        if was != value:
+            shown = "the debris targets" if key == "debris_targets" else f"{key} {was!r}, not {value!r}"
             raise EvaluationError(f"{out} holds another evaluation ({shown}); use another --out")
 
 
@@ -229,7 +233,7 @@ def _solve_missing(cfg: EvaluationConfig, out: Path, source: ScenarioSource, rec
     from tradespace.parallel import run_tasks
 
     missing = _missing_ranges(set(records), cfg.count, cfg.chunk_size)
-    tasks = [ChunkTask(source, a, b, str(cfg.model_dir)) for a, b in missing]
+    tasks = [ChunkTask(source, a, b, str(cfg.model_dir), cfg.fidelity) for a, b in missing]
     solved = 0
     with _progress(sum(b - a for a, b in missing), f"evaluate {cfg.experiment}", cfg.progress) as bar:
         for res in run_tasks(run_chunk, tasks, workers=cfg.workers, scheduler=cfg.scheduler):
@@ -251,6 +255,7 @@ def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
     from tradespace.parallel import run_tasks
 
     conv = [r["index"] for r in recs if r["status"] == "ok" and r["art_scp"]["converged"]]
+    controls = {r["index"]: r["art_scp"].get("controls_mps") for r in recs if r["status"] == "ok"}
     want_mc, want_nl = set(conv[: cfg.monte_carlo]), set(conv[: cfg.nonlinear])
     checks: dict[int, dict] = {}
     check_tasks = []
@@ -260,7 +265,7 @@ def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
         need_mc, need_nl = (i in want_mc and "monte_carlo" not in have,
                             i in want_nl and "nonlinear" not in have and "nonlinear_error" not in have)
         if need_mc or need_nl:
-            check_tasks.append(CheckTask(source, i, str(cfg.model_dir), need_mc, need_nl))
+            check_tasks.append(CheckTask(source, i, str(cfg.model_dir), need_mc, need_nl, cfg.fidelity, controls[i]))
     with _progress(len(check_tasks), "checks", cfg.progress) as bar:
         for res in run_tasks(run_check, check_tasks, workers=cfg.workers, scheduler=cfg.scheduler):
             merged = {**checks[res["index"]], **res}
@@ -290,7 +295,7 @@ def _summary_meta(cfg: EvaluationConfig, manifest: dict[str, Any], work: _Work,
                   debris_info: dict[str, Any] | None) -> dict[str, Any]:
     """The run's entries at the head of the summary: seed, count, model, bins, worker time, debris."""
     meta = {"seed": cfg.seed, "count": cfg.count, "model": str(cfg.model_dir), "model_sha256": manifest["model_sha256"],
-            "c1_bins": [list(b) for b in C1_BINS],
+            "fidelity": cfg.fidelity, "c1_bins": [list(b) for b in C1_BINS],
             "worker_seconds_per_scenario": work.seconds / work.scenarios if work.scenarios else None}
     if debris_info is not None:
         meta["debris"] = debris_info

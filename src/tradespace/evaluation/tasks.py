@@ -21,13 +21,16 @@ from typing import Any, Iterable
 import numpy as np
 
 from tradespace.evaluation.sources import ScenarioSource
+from tradespace.mission.pipeline import DEFAULT_FIDELITY
+from tradespace.optimize.result import MethodResult
 from tradespace.flight import fly_impulses
 
 MC_SAMPLES = 20_000  # Monte Carlo samples per constrained maneuver (binomial s.e. at Δ = 0.003: 3.9e-4)
 _MC_SALT = 32
 
 
-def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt) -> list[dict[str, Any]]:
+def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt,
+                       fidelity: str = DEFAULT_FIDELITY) -> list[dict[str, Any]]:
     """The whole comparison for scenarios ``indices``; one ART rollout batch for all of them.
 
     Record keys: index, n_steps, tof_s, chief {a_km, e, i_deg}, norad_id (debris), status ("ok",
@@ -49,7 +52,7 @@ def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt) -> 
             rec["norad_id"] = source.targets[t].norad_id
         records.append(rec)
         problems.append(p)
-    outcomes, _ = pipeline.run(problems, ckpt, art_scp=True, cvx_scp=True)
+    outcomes, _ = pipeline.run(problems, ckpt, art_scp=True, cvx_scp=True, fidelity=fidelity)
     for rec, o in zip(records, outcomes):
         if o.error:
             rec["status"] = f"failed: {o.error}"
@@ -62,6 +65,8 @@ def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt) -> 
                       "raw_cost": o.art_raw_dv}
         rec["cvx_scp"] = o.result("cvx_scp").to_dict()
         rec["art_scp"] = o.result("art_scp").to_dict()
+        if o.art_scp.converged:  # the checks fly exactly this trajectory (a re-solve may not reproduce it)
+            rec["art_scp"]["controls_mps"] = np.asarray(o.art_scp.controls).tolist()
     return records
 
 
@@ -73,6 +78,7 @@ class ChunkTask:
     start: int
     stop: int
     model_dir: str
+    fidelity: str = DEFAULT_FIDELITY
 
 
 @dataclass
@@ -94,7 +100,7 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     ckpt = load(task.model_dir)
-    records = evaluate_scenarios(task.source, range(task.start, task.stop), ckpt)
+    records = evaluate_scenarios(task.source, range(task.start, task.stop), ckpt, task.fidelity)
     return ChunkResult(task.start, task.stop, records, time.perf_counter() - t0)
 
 
@@ -107,6 +113,22 @@ class CheckTask:
     model_dir: str
     monte_carlo: bool
     nonlinear: bool
+    fidelity: str = DEFAULT_FIDELITY
+    controls: list | None = None  # the chunk record's converged ART-SCP controls (N, 3) m/s, if it kept them
+
+
+def _recorded(p, controls: np.ndarray, fidelity: str):
+    """The recorded converged ART-SCP trajectory of ``p`` (states propagated from its controls with
+    the fidelity's model), its dynamics and its safety model."""
+    from tradespace.optimize.result import Solution, control_cost
+    from tradespace.optimize.safety import SafetyModel
+
+    lin = p.dynamics()
+    safety = SafetyModel.build(p, lin, fidelity=fidelity)
+    states = (lin.propagate(p.x0, controls) if safety.exact is None
+              else safety.exact.propagate(p.x0, controls))
+    sol = Solution("art_scp", "converged", states, controls, control_cost(controls), 0.0, converged=True)
+    return sol, lin, safety
 
 
 def run_check(task: CheckTask) -> dict[str, Any]:
@@ -118,13 +140,15 @@ def run_check(task: CheckTask) -> dict[str, Any]:
     from tradespace.optimize.safety import monte_carlo
 
     torch.set_num_threads(1)
-    ckpt = load(task.model_dir)
     p = task.source.problem(task.index)
-    (o,), _ = pipeline.run([p], ckpt, art_scp=True)
-    if o.art_scp is None:
-        return {"index": task.index, "art_scp_cost": None, "converged": False}
-    sol, lin, safety = o.art_scp, o.lin, o.safety
-    out: dict[str, Any] = {"index": task.index, "art_scp_cost": o.result("art_scp").to_dict()["cost"],
+    if task.controls is not None:
+        sol, lin, safety = _recorded(p, np.asarray(task.controls, dtype=float), task.fidelity)
+    else:  # a record written before the controls were kept: re-solve (CVX → ART → ART-SCP)
+        (o,), _ = pipeline.run([p], load(task.model_dir), art_scp=True, fidelity=task.fidelity)
+        if o.art_scp is None:
+            return {"index": task.index, "art_scp_cost": None, "converged": False}
+        sol, lin, safety = o.art_scp, o.lin, o.safety
+    out: dict[str, Any] = {"index": task.index, "art_scp_cost": MethodResult.of(sol, safety).to_dict()["cost"],
                            "converged": bool(sol.converged)}
     if not sol.converged:
         return out

@@ -150,6 +150,7 @@ class ParetoResult:
     model: str
     warnings: list[str] = field(default_factory=list)
     total_runtime_s: float = 0.0
+    fidelity: str = pipeline.DEFAULT_FIDELITY  # the model SCvx* refined on and c₁ counts on
 
     def to_dict(self, trajectory: bool = True) -> dict:
         s = self.spec
@@ -160,11 +161,13 @@ class ParetoResult:
             "initial_roe_m": np.asarray(s.x0).tolist(), "final_rtn": np.asarray(s.xf_rtn).tolist(),
             "tof_range_h": [s.tof_min_s / 3600, s.tof_max_s / 3600], "dt_s": s.dt, "model": self.model,
             "art_batch_runtime_s": self.art_batch_runtime_s, "total_runtime_s": self.total_runtime_s,
+            "fidelity": self.fidelity,
             "warnings": self.warnings, "points": [p.to_dict(trajectory) for p in self.points],
         }
 
 
-def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True) -> ParetoResult:
+def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,
+        fidelity: str = pipeline.DEFAULT_FIDELITY) -> ParetoResult:
     """CVX and ART for every flight time (ART in one batch); with ``refine`` also ART-SCP and CVX-SCP.
 
     ``ckpt``: a loaded elliptic :class:`tradespace.model.checkpoint.Checkpoint`. A flight time whose
@@ -176,10 +179,10 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)
     problems = spec.problems()
-    outcomes, batch_s = pipeline.run(problems, ckpt, art_scp=refine, cvx_scp=refine)
+    outcomes, batch_s = pipeline.run(problems, ckpt, art_scp=refine, cvx_scp=refine, fidelity=fidelity)
     failed = next((o.error for o in outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
     points = [ParetoPoint(o.problem.tof / 3600, o.problem.n_steps, **o.results) for o in outcomes]
     return ParetoResult(spec, problems, [o.lin for o in outcomes], points, batch_s, model_name, warnings,
-                        total_runtime_s=time.perf_counter() - t_start)
+                        total_runtime_s=time.perf_counter() - t_start, fidelity=fidelity)

@@ -22,6 +22,7 @@ from tradespace.optimize.safety import SafetyModel
 from tradespace.scenarios import Problem
 
 METHODS = ("cvx", "art", "art_scp", "cvx_scp")
+DEFAULT_FIDELITY = "mean-j2"  # what every command a user runs refines on (the dataset keeps "linear")
 
 
 @dataclass
@@ -55,12 +56,15 @@ class Outcome:
 
 
 def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool = False,
-        precision: str = "fp32", trajectories: bool = True) -> tuple[list[Outcome], float]:
+        precision: str = "fp32", trajectories: bool = True,
+        fidelity: str = DEFAULT_FIDELITY) -> tuple[list[Outcome], float]:
     """The pipeline on ``problems``; returns (outcomes in order, the batched rollout's wall time in s).
 
     ``ckpt``: a loaded :class:`tradespace.model.checkpoint.Checkpoint`, or None for no ART (then
     ``art_scp`` has nothing to refine). ``trajectories``: keep states and controls in the records
-    (a catalog sweep drops them: it reports costs only).
+    (a catalog sweep drops them: it reports costs only). ``fidelity``: the model SCvx* refines on
+    and c₁ is counted on (``mean-j2``, the exact secular-J2 drift and dynamics, or ``linear``, the
+    paper's LTV model); CVX and the ART rollout always use the LTV model they were built on.
     """
     outcomes = [Outcome(p) for p in problems]
     for o in outcomes:
@@ -68,7 +72,7 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
             o.lin = o.problem.dynamics()
             if not (np.all(np.isfinite(o.lin.stm)) and np.all(np.isfinite(o.lin.cim))):
                 raise ValueError("non-finite relative dynamics (singular elements)")
-            o.safety = SafetyModel.build(o.problem, o.lin)
+            o.safety = SafetyModel.build(o.problem, o.lin, fidelity=fidelity)
         except (ValueError, np.linalg.LinAlgError) as exc:
             o.error, o.lin, o.safety = str(exc), None, None
             continue

@@ -43,6 +43,7 @@ class SweepSpec:
     tof_max_s: float
     count: int
     refine: bool = False
+    fidelity: str = "mean-j2"  # the model the refinement and c₁ use (tradespace.mission.pipeline)
 
     def trade(self, entry: CatalogEntry) -> TradeSpec:
         return TradeSpec(entry.elements, self.x0, self.xf_rtn, self.tof_min_s, self.tof_max_s, self.count,
@@ -137,7 +138,7 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
         problems += mine
         owner += [res] * len(mine)
     outcomes, _ = pipeline.run(problems, ckpt, art_scp=task.spec.refine, precision=task.precision,
-                               trajectories=False)
+                               trajectories=False, fidelity=task.spec.fidelity)
     for res, o in zip(owner, outcomes):
         res.points.append(SweepPoint(o.problem.tof / 3600, o.problem.n_steps, o.result("cvx"), o.result("art"),
                                      o.result("art_scp")))

@@ -102,26 +102,35 @@ def _dense_rows(row0: np.ndarray, cols: np.ndarray, mats: np.ndarray):
     return rows.ravel(), cc.ravel(), mats.ravel()
 
 
-def dynamics_block(lin: LinearDynamics, layout: Layout, x_init: np.ndarray) -> Block:
-    """Zero-cone rows: x_0 = x_init and x_{k+1} − Φ_k x_k − Φ_k Γ_k u_k = 0 (6N rows)."""
+def dynamics_block(layout: Layout, x_init: np.ndarray, A: np.ndarray, Bu: np.ndarray,
+                   c: np.ndarray | None = None) -> Block:
+    """Zero-cone rows: x_0 = x_init and x_{k+1} − A_k x_k − Bu_k u_k = c_k (6N rows).
+
+    A ``(N−1, 6, 6)``, Bu ``(N−1, 6, 3)``, c ``(N−1, 6)`` (default 0): the LTV model is A = Φ,
+    Bu = ΦΓ, c = 0; SCvx* on the exact model passes its step Jacobians at the reference and
+    c_k = f_k(x̄_k, ū_k) − A_k x̄_k − Bu_k ū_k.
+    """
     n = layout.n_steps
     xi, ui = layout.x_index(), layout.u_index()
     eye_rows = np.arange(6 * n)
     parts = [(eye_rows, xi.ravel(), np.ones(6 * n))]  # +x_0 and +x_{k+1}
     row0 = 6 + 6 * np.arange(n - 1)
-    parts.append(_dense_rows(row0, xi[:-1], -lin.stm))
-    parts.append(_dense_rows(row0, ui[:-1], -(lin.stm @ lin.cim[:-1])))
+    parts.append(_dense_rows(row0, xi[:-1], -A))
+    parts.append(_dense_rows(row0, ui[:-1], -Bu))
     b = np.zeros(6 * n)
     b[:6] = x_init
+    if c is not None:
+        b[6:] = np.asarray(c).ravel()
     return Block(*(np.concatenate(p) for p in zip(*parts)), b)
 
 
-def terminal_block(lin: LinearDynamics, layout: Layout, x_final: np.ndarray,
+def terminal_block(layout: Layout, x_final: np.ndarray, Ju: np.ndarray, Jx: np.ndarray | None = None,
                    slack_cols: np.ndarray | None = None, slack_scale: np.ndarray | None = None) -> Block:
-    """Zero-cone rows x_{N−1} + Γ_{N−1} u_{N−1} (− diag(scale) ξ) = x_final (6 rows)."""
-    n = layout.n_steps
+    """Zero-cone rows Jx x_{N−1} + Ju u_{N−1} (− diag(scale) ξ) = x_final (6 rows): the post-maneuver
+    state at arrival, x_{N−1} + Γ_{N−1} u_{N−1} in the LTV model (Jx = I, Ju = Γ_{N−1})."""
     xi, ui = layout.x_index(), layout.u_index()
-    parts = [(np.arange(6), xi[-1], np.ones(6)), _dense_rows(np.array([0]), ui[-1:], lin.cim[-1:])]
+    x_part = (np.arange(6), xi[-1], np.ones(6)) if Jx is None else _dense_rows(np.array([0]), xi[-1:], Jx[None])
+    parts = [x_part, _dense_rows(np.array([0]), ui[-1:], np.asarray(Ju)[None])]
     if slack_cols is not None:
         parts.append((np.arange(6), slack_cols, -slack_scale))
     return Block(*(np.concatenate(p) for p in zip(*parts)), np.asarray(x_final, dtype=float).copy())

@@ -41,11 +41,13 @@ sequential drift of the Monte Carlo samples.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 from scipy.stats import norm
 
 from tradespace.dynamics import LinearDynamics, rtn_matrix, stm
+from tradespace.roe import qns_to_eroe_matrix
 from tradespace.errors import InputError
 from tradespace.orbits import propagate_mean
 
@@ -55,6 +57,15 @@ __all__ = [
 ]
 
 _U_EPS = 1e-9  # m/s: guard of û = u/‖u‖ in the Gates covariance
+FIDELITIES = ("linear", "mean-j2")
+"""How the drift (and, in SCvx*, the trajectory) is computed: ``linear``, the paper's LTV model
+(Φ, Γ, Ψ), kept for datasets and ablations; ``mean-j2``, the exact secular-J2 model of
+:mod:`tradespace.meanj2`, the default for everything a user sees."""
+DRIFT_OVERSAMPLE = 16
+"""Dense drift epochs per interval of the paper's N_s grid: passive safety is checked on
+(N_s − 1)·16 + 1 = 465 epochs (46 s apart on the elliptic 6 h drift, 12 s in LEO), and the worst
+of them is the one SCvx* linearizes (docs/optimization.md has the measured clearance this buys:
+on an 8× finer grid no converged drift comes closer to the sphere than 16 m)."""
 VIOLATION_TOL = 1e-3
 """h above which a step counts as violated (c_1, CTG): SCvx*'s ε. h is dimensionless; 1e-3 is
 about 0.05 % of r², i.e. a quarter of a metre on the 500 m keep-out sphere, so a trajectory that
@@ -176,16 +187,24 @@ class SafetyModel:
 
     K constrained maneuvers, N_s drift epochs. Arrays (a·ROE in m, positions in m, times in s):
 
+    The drift epochs are dense: M = (N_s − 1)·oversample + 1 times τ_i over [0, τ^s], of which
+    every ``oversample``-th is one of the paper's N_s (``noise_epochs`` marks where the paper's
+    process noise enters: at its epochs 1..N_s−1). Positions come from the LTV model (``exact``
+    None: r = B x⁺) or from the exact secular-J2 drift (``exact``: a
+    :class:`tradespace.meanj2.MeanJ2Dynamics`); the covariance always propagates with the LTV
+    matrices (Φ at zero separation: the exact model's Jacobian differs from it by O(δ/a), a few
+    per cent of the 3σ term at 300 km, and keeping Φ keeps Σ's propagation precomputed).
+
     steps:     ``(K,)`` int, constrained maneuver indices (0..N−1, or 0..N−2 with relax_final).
     n_steps:   N, the horizon of the problem.
     t:         ``(K,)`` maneuver epochs t_k, s.
-    tau:       ``(N_s,)`` drift times τ_i, s.
+    tau:       ``(M,)`` drift times τ_i, s (dense; below, N_s stands for M).
     radius:    ``(K,)`` active sphere radius, m (r_ae if t_k < t_switch else r_koz); P = I/r².
     q:         risk quantile q(Δ); delta: Δ.
     cim:       ``(K, 6, 3)`` Γ_k (a-scaled, m per m/s) at the constrained steps.
     psi_pos:   ``(K, 3, 6)`` position rows of Ψ(t_k)/a (range of the pre-maneuver state).
     phi:       ``(K, N_s, 6, 6)`` Φ(t_k + τ_i, t_k).
-    phi_step:  ``(K, N_s−1, 6, 6)`` Φ(t_k + τ_{i+1}, t_k + τ_i).
+    chief_drift: mean chief elements at t_k + τ_i, fields ``(K, N_s)``; kind, j2: the ROE set and J2 flag.
     psi_drift: ``(K, N_s, 3, 6)`` Ψ_pos(t_k + τ_i)/a.
     B:         ``(K, N_s, 3, 6)`` psi_drift @ phi: x⁺_k → drifted RTN position, m per m.
     q_pos:     ``(K, N_s, 3, 3)`` accumulated process noise mapped to position, m²
@@ -203,61 +222,97 @@ class SafetyModel:
     delta: float
     cim: np.ndarray
     psi_pos: np.ndarray
-    phi: np.ndarray
-    phi_step: np.ndarray
-    psi_drift: np.ndarray
+    chief_drift: object
     B: np.ndarray
     q_pos: np.ndarray
     q_process: float
     uncertainty: object
+    noise_epochs: np.ndarray
+    oversample: int = 1
+    exact: object | None = None
+    exact_frames: tuple | None = None  # the chief's drift positions and axes (exact model), precomputed
+    kind: str = "qns"
+    j2: bool = True
+
+    @property
+    def fidelity(self) -> str:
+        return "linear" if self.exact is None else "mean-j2"
+
+    @cached_property
+    def phi(self) -> np.ndarray:
+        """``(K, N_s, 6, 6)`` Φ(t_k + τ_i, t_k) (computed on use: the constraints need only B)."""
+        return stm(self.chief_drift[:, :1], self.tau[None, :], self.kind, self.j2)
+
+    @cached_property
+    def psi_drift(self) -> np.ndarray:
+        """``(K, N_s, 3, 6)`` Ψ_pos(t_k + τ_i)/a (computed on use: the Monte Carlo's position map)."""
+        return rtn_matrix(self.chief_drift, self.kind)[..., :3, :] / float(self.chief_drift.a[0, 0])
+
+    @cached_property
+    def phi_step(self) -> np.ndarray:
+        """``(K, M−1, 6, 6)`` Φ(t_k + τ_{i+1}, t_k + τ_i), for the Monte Carlo's sequential drift (computed on use)."""
+        if self.tau.shape[0] < 2:
+            return np.zeros((self.n_constrained, 0, 6, 6))
+        return stm(self.chief_drift[:, :-1], np.diff(self.tau)[None, :], self.kind, self.j2)
 
     # ----- construction ------------------------------------------------------------------------
     @classmethod
-    def build(cls, problem, lin: LinearDynamics | None = None, delta: float | None = None) -> "SafetyModel":
+    def build(cls, problem, lin: LinearDynamics | None = None, delta: float | None = None,
+              fidelity: str = "linear", oversample: int = DRIFT_OVERSAMPLE) -> "SafetyModel":
         """Precompute the model for ``problem`` (a :class:`tradespace.scenarios.Problem`).
 
         ``lin`` defaults to ``problem.dynamics()`` (one chief, no batch axis). ``delta`` overrides
-        the problem's risk level Δ.
+        the problem's risk level Δ. ``fidelity``: one of ``FIDELITIES``. ``oversample``: dense drift
+        epochs per interval of the paper's grid (1: the paper's N_s epochs only).
         """
+        from tradespace.meanj2 import MeanJ2Dynamics
+
+        if fidelity not in FIDELITIES:
+            raise InputError(f"fidelity must be one of {', '.join(FIDELITIES)}, got {fidelity!r}")
+        if int(oversample) != oversample or oversample < 1:
+            raise InputError(f"oversample must be an integer >= 1, got {oversample!r}")
         lin = problem.dynamics() if lin is None else lin
         if lin.stm.ndim != 3:
             raise ValueError("SafetyModel needs the dynamics of one chief (no batch axis)")
         sp, unc = problem.safety, problem.uncertainty
         n = lin.n_steps
         steps = np.arange(n - 1 if sp.relax_final else n)
-        tau = sp.drift_times()
-        if tau.shape[0] < 1:
+        if sp.drift_times().shape[0] < 1:
             raise ValueError("passive safety needs at least one drift epoch (n_s >= 1)")
+        m = int(oversample)
+        dense = max(1, (sp.n_s - 1) * m + 1)
+        tau = np.linspace(0.0, sp.tau_s, dense) if sp.n_s > 1 else sp.drift_times()
+        noise = (np.arange(dense) % m == 0) & (np.arange(dense) > 0)
         t = lin.t[steps]
         a = float(lin.a)
         kind, j2 = lin.kind, lin.j2
 
         chief_k = lin.chief[steps, None]  # fields (K, 1)
-        chief_ki = propagate_mean(chief_k, tau[None, :], j2)  # fields (K, N_s)
-        phi = stm(chief_k, tau[None, :], kind, j2)  # (K, N_s, 6, 6)
-        psi_drift = rtn_matrix(chief_ki, kind)[..., :3, :] / a  # (K, N_s, 3, 6)
-        B = psi_drift @ phi
-        if tau.shape[0] > 1:
-            dtau = np.diff(tau)
-            phi_step = stm(chief_ki[:, :-1], dtau[None, :], kind, j2)  # (K, N_s-1, 6, 6)
-        else:
-            phi_step = np.zeros((steps.shape[0], 0, 6, 6))
-
-        # Process noise: Q_{k,i} = q Σ_{j=1..i} Φ(τ_i, τ_j) Φ(τ_i, τ_j)ᵀ with Φ(τ_i, τ_j) = Φ_i Φ_j⁻¹,
-        # i.e. q Φ_i [cumsum_j Φ_j⁻¹ Φ_j⁻ᵀ] Φ_iᵀ (j ≥ 1; nothing at τ_0).
+        chief_ki = propagate_mean(chief_k, tau[None, :], j2)  # fields (K, M)
+        # B = Ψ_pos(τ) Φ(τ) / a. For eROE, Φ_e = T(τ) Φ_qns T(t_k)⁻¹ and Ψ_e = Ψ_qns T(τ)⁻¹ (T: the
+        # qns → eROE matrix), so the dense T(τ) and its inverse cancel and only T(t_k)⁻¹ is formed.
+        B = (rtn_matrix(chief_ki, "qns")[..., :3, :] / a) @ stm(chief_k, tau[None, :], "qns", j2)
+        if kind == "eroe":
+            B = B @ np.linalg.inv(qns_to_eroe_matrix(chief_k))
+        # Process noise q I₆ enters at the paper's drift epochs 1..N_s−1 (noise): Q_{k,i} =
+        # q Σ_{j ≤ i, noise} Φ(τ_i, τ_j) Φ(τ_i, τ_j)ᵀ with Φ(τ_i, τ_j) = Φ_i Φ_j⁻¹,
+        # i.e. q Φ_i [cumsum_j Φ_j⁻¹ Φ_j⁻ᵀ] Φ_iᵀ (and B_i = Ψ_i Φ_i absorbs the outer Φ_i).
         qp = float(unc.q_process)
-        phi_inv = np.linalg.inv(phi)
-        m = phi_inv @ np.swapaxes(phi_inv, -1, -2)
-        m[:, 0] = 0.0
-        acc = qp * np.cumsum(m, axis=1)
+        phi_inv = np.linalg.inv(stm(chief_k, tau[None, noise], kind, j2))
+        mm = np.zeros(B.shape[:2] + (6, 6))
+        mm[:, noise] = phi_inv @ np.swapaxes(phi_inv, -1, -2)
+        acc = qp * np.cumsum(mm, axis=1)
         q_pos = B @ acc @ np.swapaxes(B, -1, -2)
         q_pos = 0.5 * (q_pos + np.swapaxes(q_pos, -1, -2))
 
         radius = np.where(t < sp.t_switch, sp.r_ae, sp.r_koz).astype(float)
         d = unc.delta if delta is None else delta
+        exact = MeanJ2Dynamics(lin) if fidelity == "mean-j2" else None
         return cls(steps=steps, n_steps=n, t=t, tau=tau, radius=radius, q=risk_quantile(d), delta=float(d),
-                   cim=lin.cim[steps], psi_pos=lin.psi[steps, :3, :], phi=phi, phi_step=phi_step,
-                   psi_drift=psi_drift, B=B, q_pos=q_pos, q_process=qp, uncertainty=unc)
+                   cim=lin.cim[steps], psi_pos=lin.psi[steps, :3, :], chief_drift=chief_ki,
+                   B=B, q_pos=q_pos, q_process=qp, uncertainty=unc, noise_epochs=noise,
+                   oversample=m, exact=exact, exact_frames=None if exact is None else exact.drift_frames(steps, tau),
+                   kind=kind, j2=j2)
 
     def with_delta(self, delta: float) -> "SafetyModel":
         """The same model at another risk level Δ."""
@@ -278,12 +333,21 @@ class SafetyModel:
         return x[self.steps], u[self.steps]
 
     def post_maneuver(self, states, controls) -> np.ndarray:
-        """x⁺_k = x_k + Γ_k u_k, m (a·ROE), shape ``(K, 6)``.
+        """x⁺_k, m (a·ROE), shape ``(K, 6)``: x_k + Γ_k u_k (linear), or the exact impulse (mean-j2).
 
         ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s.
         """
         xk, uk = self._check(states, controls)
-        return xk + np.einsum("kij,kj->ki", self.cim, uk)
+        if self.exact is None:
+            return xk + np.einsum("kij,kj->ki", self.cim, uk)
+        return self.exact.impulse(self.steps, xk, uk)
+
+    def positions(self, states, controls) -> np.ndarray:
+        """Drifted RTN positions r_{k,i} ``(K, M, 3)``, m, of the drift after every constrained maneuver."""
+        xplus = self.post_maneuver(states, controls)
+        if self.exact is None:
+            return np.einsum("kicj,kj->kic", self.B, xplus)
+        return self.exact.drift_positions(self.steps, xplus, self.tau, frames=self.exact_frames)
 
     def initial_covariance(self, states, controls) -> np.ndarray:
         """Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ, m² (a·ROE), shape ``(K, 6, 6)``.
@@ -301,13 +365,24 @@ class SafetyModel:
         sigma0 = np.asarray(sigma0, dtype=float)
         return self.B @ sigma0[:, None] @ np.swapaxes(self.B, -1, -2) + self.q_pos
 
-    def surrogate(self, xplus, sigma_r) -> np.ndarray:
-        """h_{k,i} ``(K, N_s)`` at post-maneuver states ``xplus`` ``(K, 6)`` (m) with the drifted
-        position covariance ``sigma_r`` ``(K, N_s, 3, 3)`` (m²) held as given."""
-        return self._terms(xplus, sigma_r)[0]
+    def values(self, states, controls) -> np.ndarray:
+        """h_{k,i} ``(K, N_s)`` at a trajectory (Σ recomputed at it), without forming Σ_r:
+        rᵀPΣ_rPr = (Bᵀr)ᵀ Σ_{k,0} (Bᵀr)/r_k⁴ + rᵀ Q^pos r/r_k⁴."""
+        r = self.positions(states, controls)
+        w = np.matmul(r[..., None, :], self.B)[..., 0, :]  # Bᵀr, (K, N_s, 6)
+        sw = np.matmul(w, self.initial_covariance(states, controls))  # (Σ_{k,0} Bᵀr)ᵀ, Σ symmetric
+        qr = np.matmul(r[..., None, :], self.q_pos)[..., 0, :]
+        inv_r2 = 1.0 / self.radius**2
+        var = (np.sum(w * sw, axis=-1) + np.sum(r * qr, axis=-1)) * inv_r2[:, None] ** 2
+        return 1.0 - inv_r2[:, None] * np.sum(r * r, axis=-1) + 2.0 * self.q * np.sqrt(np.maximum(var, 0.0))
 
-    def _terms(self, xplus, sigma_r):
-        r = np.einsum("kicj,kj->kic", self.B, np.asarray(xplus, dtype=float))  # (K, N_s, 3)
+    def surrogate(self, xplus, sigma_r) -> np.ndarray:
+        """h_{k,i} ``(K, N_s)`` of the LTV drift from post-maneuver states ``xplus`` ``(K, 6)`` (m)
+        with the drifted position covariance ``sigma_r`` ``(K, N_s, 3, 3)`` (m²) held as given."""
+        return self._terms(np.einsum("kicj,kj->kic", self.B, np.asarray(xplus, dtype=float)), sigma_r)[0]
+
+    def _terms(self, r, sigma_r):
+        """h and its pieces from drifted positions r ``(K, N_s, 3)`` (m) and their covariance."""
         inv_r2 = 1.0 / self.radius**2  # P = inv_r2 I
         quad = inv_r2[:, None] * np.sum(r * r, axis=-1)
         sr = np.einsum("kicd,kid->kic", sigma_r, r)  # Σ_r r
@@ -322,9 +397,7 @@ class SafetyModel:
         ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s. A step is violated
         where max_i h_{k,i} > ``tol`` (default VIOLATION_TOL, the SCvx* feasibility tolerance).
         """
-        xplus = self.post_maneuver(states, controls)
-        sigma_r = self.position_covariance(self.initial_covariance(states, controls))
-        h = self._terms(xplus, sigma_r)[0]
+        h = self.values(states, controls)
         worst_epoch = np.argmax(h, axis=1)
         worst = np.take_along_axis(h, worst_epoch[:, None], axis=1)[:, 0]
         violated = np.zeros(self.n_steps, dtype=bool)
@@ -333,32 +406,42 @@ class SafetyModel:
         return SafetyEvaluation(h=h, worst=worst, worst_epoch=worst_epoch, violated=violated,
                                 c1=int(violated.sum()), ctg=ctg, steps=self.steps)
 
-    def linearize(self, states, controls, epochs=None) -> tuple[np.ndarray, np.ndarray]:
-        """Value and gradient of h at one epoch per constrained step, for the SCP subproblem.
+    def linearize(self, states, controls, epochs=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Value and gradients of h at one epoch per constrained step, for the SCP subproblem.
 
         ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s; ``epochs``: optional
         ``(K,)`` drift-epoch indices, default the worst epoch i*_k at this trajectory (the same as
         :meth:`evaluate`'s ``worst_epoch``).
 
-        Returns value ``(K,)`` = h_{k,i*} (dimensionless) and grad ``(K, 6)`` (per m) = ∂h/∂x⁺_k
-        with Σ frozen at this reference:
-        Bᵀ[−2 P r + 2 q P Σ_r P r / sqrt(rᵀPΣ_rPr)] (the second term is dropped where the square
-        root is 0). The caller chains through x⁺_k = x_k + Γ_k u_k.
+        Returns value ``(K,)`` = h_{k,i*} (dimensionless), grad_x ``(K, 6)`` (per m) = ∂h/∂x_k and
+        grad_u ``(K, 3)`` (per m/s) = ∂h/∂u_k with Σ frozen at this reference:
+        ∂h/∂r = −2 P r + 2 q P Σ_r P r / sqrt(rᵀPΣ_rPr) (the second term dropped where the square
+        root is 0), chained through r = B (x_k + Γ_k u_k) (linear) or the exact impulse and drift.
         """
-        xplus = self.post_maneuver(states, controls)
-        sigma_r = self.position_covariance(self.initial_covariance(states, controls))
-        h, r, sr, std, inv_r2 = self._terms(xplus, sigma_r)
+        sigma0 = self.initial_covariance(states, controls)
         if epochs is None:
-            epochs = np.argmax(h, axis=1)
-        epochs = np.asarray(epochs, dtype=int)
+            epochs = self.evaluate(states, controls).worst_epoch
         kk = np.arange(self.n_constrained)
-        value = h[kk, epochs]
-        r_, sr_, std_, B_ = r[kk, epochs], sr[kk, epochs], std[kk, epochs], self.B[kk, epochs]
+        epochs = np.asarray(epochs, dtype=int)
+        sigma_r = (self.B[kk, epochs] @ sigma0 @ np.swapaxes(self.B[kk, epochs], -1, -2) + self.q_pos[kk, epochs])
+        xk, uk = self._check(states, controls)
+        if self.exact is None:
+            r = np.einsum("kcj,kj->kc", self.B[kk, epochs], xk + np.einsum("kij,kj->ki", self.cim, uk))
+        else:
+            xplus, _, dplus_dx, dplus_du = self.exact.impulse(self.steps, xk, uk, jacobian=True)
+            r, jp = self.exact.drift_positions(self.steps, xplus, self.tau[epochs][:, None], jacobian=True)
+            r = r[:, 0]
+        h, r_, sr_, std_, inv_r2 = self._terms(r[:, None], sigma_r[:, None])
+        value, r_, sr_, std_ = h[:, 0], r_[:, 0], sr_[:, 0], std_[:, 0]
         safe = std_ > _SQRT_EPS
         coef = np.where(safe, 2.0 * self.q * inv_r2**2 / np.where(safe, std_, 1.0), 0.0)
         dr = -2.0 * inv_r2[:, None] * r_ + coef[:, None] * sr_  # ∂h/∂r, (K, 3)
-        grad = np.einsum("kcj,kc->kj", B_, dr)
-        return value, grad
+        if self.exact is None:
+            jx = self.B[kk, epochs]  # (K, 3, 6)
+            ju = jx @ self.cim
+        else:
+            jx, ju = jp[:, 0] @ dplus_dx, jp[:, 0] @ dplus_du
+        return value, np.einsum("kcj,kc->kj", jx, dr), np.einsum("kcj,kc->kj", ju, dr)
 
 
 # ----- Monte Carlo -----------------------------------------------------------------------------
@@ -377,10 +460,11 @@ def monte_carlo(safety: SafetyModel, states, controls, n_samples: int, rng=None,
     ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s; ``n_samples`` per step;
     ``rng``: ``numpy.random.Generator`` (or a seed for ``default_rng``).
 
-    For each constrained step k: x⁺ ~ N(x⁺_k, Σ_{k,0}) (Σ at this trajectory), drifted step by
-    step with the model's Φ_step and a sampled process noise N(0, q_process I₆) added after each
-    drift step, mapped to RTN position with Ψ_pos(t_k + τ_i)/a, and counted inside where
-    |r| < r_k at epoch i. Vectorized over steps and samples, in chunks of ``chunk`` samples
+    For each constrained step k: the deviation δ ~ N(0, Σ_{k,0}) (Σ at this trajectory) of the
+    post-maneuver state, drifted step by step with the model's Φ_step and a sampled process noise
+    N(0, q_process I₆) added at the paper's drift epochs (``noise_epochs``), mapped to RTN position
+    with Ψ_pos(t_k + τ_i)/a and added to the mean drift's position r_{k,i} (the model's own:
+    linear or exact), and counted inside where |r| < r_k at epoch i. Vectorized over steps and samples, in chunks of ``chunk`` samples
     (default: about 4M doubles per state array).
 
     The chance constraint is one per (k, i): compare ``per_epoch`` with Δ (the surrogate h ≤ 0
@@ -391,7 +475,7 @@ def monte_carlo(safety: SafetyModel, states, controls, n_samples: int, rng=None,
     n_samples = int(n_samples)
     if n_samples < 1:
         raise ValueError(f"n_samples must be >= 1, got {n_samples!r}")
-    xplus = safety.post_maneuver(states, controls)  # (K, 6)
+    r_mean = safety.positions(states, controls)  # (K, N_s, 3): the mean drift, m
     L = _psd_sqrt(safety.initial_covariance(states, controls))  # (K, 6, 6), L Lᵀ = Σ_{k,0}
     K, ns = safety.n_constrained, safety.tau.shape[0]
     chunk = int(chunk) if chunk else max(1, (1 << 22) // max(1, 6 * K))
@@ -413,18 +497,18 @@ def monte_carlo(safety: SafetyModel, states, controls, n_samples: int, rng=None,
         if m != x.shape[-1]:  # last, shorter chunk (the RNG fills only contiguous arrays)
             x, x_next, r, z, w, any_in = buffers(m)
         rng.standard_normal(z.shape, out=z)
-        np.matmul(L, z, out=x)
-        x += xplus[:, :, None]
+        np.matmul(L, z, out=x)  # the deviation from the mean drift
         any_in[...] = False
         for i in range(ns):  # sequential drift: the recursion the precomputed model is checked against
             np.matmul(safety.psi_drift[:, i], x, out=r)
+            r += r_mean[:, i, :, None]
             inside = np.einsum("kcm,kcm->km", r, r) < r2
             hits[:, i] += inside.sum(axis=1)
             any_in |= inside
             if i < ns - 1:
                 np.matmul(safety.phi_step[:, i], x, out=x_next)
                 x, x_next = x_next, x
-                if sq > 0.0:  # process noise N(0, q I6); float32 draws (its std is ~1 mm)
+                if sq > 0.0 and safety.noise_epochs[i + 1]:  # process noise N(0, q I6); float32 (std ~1 mm)
                     rng.standard_normal(w.shape, dtype=np.float32, out=w)
                     w *= sq
                     x += w

@@ -66,12 +66,48 @@ class SCvxParams:
     max_iter: int = 50
 
 
+class _Motion:
+    """The trajectory model SCvx* works on: the LTV model, or the exact secular-J2 one (single
+    shooting: the states are always the propagation of the controls)."""
+
+    def __init__(self, problem: Problem, lin: LinearDynamics, exact):
+        self.problem, self.lin, self.exact = problem, lin, exact
+        self.A = lin.stm  # the latest step Jacobians: the Newton sweeps of the exact propagation start from them
+
+    def propagate(self, controls: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        """States (N, 6) of ``controls`` (N, 3) from the problem's x0 (``guess``: states near them)."""
+        if self.exact is None:
+            return self.lin.propagate(self.problem.x0, controls)
+        return self.exact.propagate(self.problem.x0, controls, guess=guess, jacobians=self.A)
+
+    def arrival(self, x, u) -> np.ndarray:
+        """The post-maneuver state at the last epoch (6,): what must equal x_f."""
+        if self.exact is None:
+            return x[-1] + self.lin.cim[-1] @ u[-1]
+        return self.exact.impulse(self.problem.n_steps - 1, x[-1], u[-1])
+
+    def zero_rows(self, layout: conic.Layout, xi_cols, unit: float, x_ref=None, u_ref=None) -> conic.Block:
+        """Dynamics and softened terminal rows: constant for the LTV model; for the exact model the
+        affine model about the reference (x̄ the propagation of ū, so it carries no defect there)."""
+        lin, p, scale = self.lin, self.problem, np.full(6, unit)
+        if self.exact is None:
+            return conic.Block.stack([conic.dynamics_block(layout, p.x0, lin.stm, lin.stm @ lin.cim[:-1]),
+                                      conic.terminal_block(layout, p.xf, lin.cim[-1], None, xi_cols, scale)])
+        A, Bu, f = self.exact.linearize(x_ref, u_ref)
+        self.A = A
+        c = f - np.einsum("kij,kj->ki", A, x_ref[:-1]) - np.einsum("kij,kj->ki", Bu, u_ref[:-1])
+        arr, _, jx, ju = self.exact.impulse(p.n_steps - 1, x_ref[-1], u_ref[-1], jacobian=True)
+        return conic.Block.stack([conic.dynamics_block(layout, p.x0, A, Bu, c),
+                                  conic.terminal_block(layout, p.xf - (arr - jx @ x_ref[-1] - ju @ u_ref[-1]), ju, jx,
+                                                       xi_cols, scale)])
+
+
 class _Subproblem:
     """Static conic blocks of one problem plus the per-iteration rows of SCvx*."""
 
-    def __init__(self, problem: Problem, lin: LinearDynamics, safety: SafetyModel, s_x: np.ndarray, s_u: float,
+    def __init__(self, problem: Problem, motion: _Motion, safety: SafetyModel, s_x: np.ndarray, s_u: float,
                  terminal_unit: float):
-        self.problem, self.lin, self.safety = problem, lin, safety
+        self.problem, self.motion, self.safety = problem, motion, safety
         self.n = problem.n_steps
         self.K = len(safety.steps)
         self.layout = conic.Layout(self.n, n_extra=6 + self.K)
@@ -79,10 +115,7 @@ class _Subproblem:
         self.zeta_cols = self.layout.extra0 + 6 + np.arange(self.K)
         self.s_x, self.s_u, self.terminal_unit = s_x, s_u, terminal_unit
         self.scale = self.layout.scale(s_x, s_u)
-        self.zero = conic.Block.stack([
-            conic.dynamics_block(lin, self.layout, problem.x0),
-            conic.terminal_block(lin, self.layout, problem.xf, self.xi_cols, np.full(6, terminal_unit)),
-        ])
+        self.zero = motion.zero_rows(self.layout, self.xi_cols, terminal_unit) if motion.exact is None else None
         self.static_nonneg = conic.Block.stack([
             conic.control_bound_block(self.layout, problem.u_max),
             conic.Block(np.arange(self.K), self.zeta_cols, -np.ones(self.K), np.zeros(self.K)),  # ζ ≥ 0
@@ -95,26 +128,26 @@ class _Subproblem:
         self.tr_rows = np.arange(2 * nxu)
         self.tr_vals = np.concatenate([np.ones(nxu), -np.ones(nxu)])
         steps = safety.steps
-        # x⁺_k = x_k + Γ_k u_k for the constrained steps: columns of x_k and u_k.
+        # h̄_k depends on (x_k, u_k) of the constrained steps: their columns.
         self.safety_cols = np.concatenate([self.layout.x_index()[steps], self.layout.u_index()[steps]], axis=1)
-        self.cim_steps = lin.cim[steps]
 
-    def solve(self, x_ref, u_ref, h_ref, grad, lam, mu, w, r) -> conic.ConicSolution:
+    def solve(self, x_ref, u_ref, h_ref, grad_x, grad_u, lam, mu, w, r) -> conic.ConicSolution:
         steps = self.safety.steps
-        xplus_ref = x_ref[steps] + np.einsum("kij,kj->ki", self.cim_steps, u_ref[steps])
-        # ∇ᵀx_k + (∇ᵀΓ_k) u_k − ζ_k ≤ ∇ᵀx̄⁺_k − h̄_k
-        coef = np.concatenate([grad, np.einsum("ki,kij->kj", grad, self.cim_steps)], axis=1)  # (K, 9)
+        # ∇ₓᵀx_k + ∇ᵤᵀu_k − ζ_k ≤ ∇ₓᵀx̄_k + ∇ᵤᵀū_k − h̄_k
+        coef = np.concatenate([grad_x, grad_u], axis=1)  # (K, 9)
         rows = np.repeat(np.arange(self.K), 9)
         safety = conic.Block(
             np.concatenate([rows, np.arange(self.K)]),
             np.concatenate([self.safety_cols.ravel(), self.zeta_cols]),
             np.concatenate([coef.ravel(), -np.ones(self.K)]),
-            np.einsum("ki,ki->k", grad, xplus_ref) - h_ref,
+            np.einsum("ki,ki->k", grad_x, x_ref[steps]) + np.einsum("ki,ki->k", grad_u, u_ref[steps]) - h_ref,
         )
         ref = np.concatenate([x_ref.ravel(), u_ref.ravel()])
         tr = conic.Block(self.tr_rows, np.concatenate([self.tr_cols, self.tr_cols]), self.tr_vals,
                          np.concatenate([ref + r * self.tr_scale, -ref + r * self.tr_scale]))
         nonneg = conic.Block.stack([self.static_nonneg, safety, tr])
+        zero = self.zero if self.zero is not None else self.motion.zero_rows(
+            self.layout, self.xi_cols, self.terminal_unit, x_ref, u_ref)
         q = np.zeros(self.layout.size)
         q[self.layout.t_index()] = 1.0
         q[self.xi_cols] = lam
@@ -127,11 +160,11 @@ class _Subproblem:
         g_ref = self.terminal_residual(x_ref, u_ref)
         scale = self.scale.copy()
         scale[self.xi_cols] = max(1.0, float(np.max(np.abs(g_ref))))
-        return conic.solve(self.layout.size, q, self.zero, nonneg, self.soc, self.n, P_diag=P, scale=scale)
+        return conic.solve(self.layout.size, q, zero, nonneg, self.soc, self.n, P_diag=P, scale=scale)
 
     def terminal_residual(self, x, u) -> np.ndarray:
-        """g(z) = (x_N + Γ_N u_N − x_f)/terminal_unit, dimensionless (6,)."""
-        return (x[-1] + self.lin.cim[-1] @ u[-1] - self.problem.xf) / self.terminal_unit
+        """g(z) = (x_N⁺ − x_f)/terminal_unit, dimensionless (6,): the arrival miss."""
+        return (self.motion.arrival(x, u) - self.problem.xf) / self.terminal_unit
 
 
 def _violation(g, h) -> float:
@@ -164,24 +197,31 @@ def _trust_radius(r: float, rho: float, params: SCvxParams) -> float:
 
 def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxParams(),
               lin: LinearDynamics | None = None, safety: SafetyModel | None = None,
-              log: Callable[[str], None] | None = None) -> Solution:
+              log: Callable[[str], None] | None = None, fidelity: str = "mean-j2") -> Solution:
     """Refine ``initial`` (any trajectory: a CVX solution, an ART rollout) into a passively safe one.
 
-    Never raises for a numerical or solver failure; the result's status says why it stopped:
+    The trajectory model is the safety model's (``safety.fidelity``; built with ``fidelity`` when
+    ``safety`` is None): ``linear``, the LTV model, or ``mean-j2``, the exact secular-J2 model in
+    single shooting (the states are always the exact propagation of the controls; the subproblem
+    uses the step Jacobians at the reference). Never raises for a numerical or solver failure;
+    the result's status says why it stopped:
     "converged", "iteration_limit", "solver_failure" or "numerical". ``log`` receives one line
     per iteration (J, L, ΔJ, ΔL, ρ, r, χ, w) when given.
     """
     t_start = time.perf_counter()
     lin = problem.dynamics() if lin is None else lin
-    safety = SafetyModel.build(problem, lin) if safety is None else safety
+    safety = SafetyModel.build(problem, lin, fidelity=fidelity) if safety is None else safety
+    motion = _Motion(problem, lin, safety.exact)
     x_ref, u_ref = _guess(problem, initial)
     if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
         return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
                         runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
+    if motion.exact is not None:  # single shooting: the guess's states are those of its controls
+        x_ref = motion.propagate(u_ref, guess=x_ref)
     s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
     s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
-    miss = float(np.max(np.abs(x_ref[-1] + lin.cim[-1] @ u_ref[-1] - problem.xf)))
-    sub = _Subproblem(problem, lin, safety, s_x, s_u, max(TERMINAL_UNIT, miss / TERMINAL_SPAN))
+    miss = float(np.max(np.abs(motion.arrival(x_ref, u_ref) - problem.xf)))
+    sub = _Subproblem(problem, motion, safety, s_x, s_u, max(TERMINAL_UNIT, miss / TERMINAL_SPAN))
     t_safety = 0.0
     t_solver = 0.0
     t_setup = time.perf_counter() - t_start
@@ -191,7 +231,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     w, r, delta = params.w_init, params.r_init, np.inf
     t0 = time.perf_counter()
     ev = safety.evaluate(x_ref, u_ref)
-    h_ref, grad = safety.linearize(x_ref, u_ref)
+    h_ref, grad_x, grad_u = safety.linearize(x_ref, u_ref, ev.worst_epoch)
     t_safety += time.perf_counter() - t0
     g_ref = sub.terminal_residual(x_ref, u_ref)
     cost_ref = control_cost(u_ref)
@@ -199,13 +239,15 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     cost_history, chi_history = [cost_ref], [_violation(g_ref, ev.worst)]
     status, converged, it = "iteration_limit", False, 0
     for it in range(1, params.max_iter + 1):
-        res = sub.solve(x_ref, u_ref, h_ref, grad, lam, mu, w, r)
+        res = sub.solve(x_ref, u_ref, h_ref, grad_x, grad_u, lam, mu, w, r)
         t_solver += res.solve_time_s
         if not res.status.startswith("optimal"):
             status = "solver_failure"
             it -= 1
             break
         x_new, u_new, _, _ = sub.layout.split(res.z)
+        if motion.exact is not None:
+            x_new = motion.propagate(u_new, guess=x_new)
         t0 = time.perf_counter()
         ev_new = safety.evaluate(x_new, u_new)
         t_safety += time.perf_counter() - t0
@@ -238,7 +280,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
                 w = min(params.beta * w, params.w_max)
                 delta = abs(dJ) if np.isinf(delta) else params.gamma * delta
             t0 = time.perf_counter()
-            h_ref, grad = safety.linearize(x_ref, u_ref)
+            h_ref, grad_x, grad_u = safety.linearize(x_ref, u_ref, ev.worst_epoch)
             t_safety += time.perf_counter() - t0
             J_ref = _penalized_cost(control_cost(u_ref), g_ref, ev.worst, lam, mu, w)
         cost_history.append(control_cost(u_ref))
@@ -247,7 +289,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
             status = "numerical"  # trust region collapsed: the linearization cannot make progress
             break
     # The returned trajectory is re-propagated from the controls so it satisfies the dynamics exactly.
-    x_out = lin.propagate(problem.x0, u_ref)
+    x_out = motion.propagate(u_ref, guess=x_ref)
     elapsed = time.perf_counter() - t_start
     return Solution(
         method="scp", status=status, states=x_out, controls=u_ref.copy(), cost=control_cost(u_ref),

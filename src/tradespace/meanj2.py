@@ -1,0 +1,305 @@
+"""Exact secular-J2 relative motion: the model the J2 STMs linearize, with its Jacobians.
+
+Mean elements under secular J2 move in closed form (a, e, i constant; Ω, ω, M linear in time:
+:func:`tradespace.orbits.propagate_mean`). The relative state x = a·ROE (qns or eROE, m; a the
+chief's mean semi-major axis) maps exactly to the servicer's mean elements and back
+(:func:`tradespace.roe.to_elements`, :func:`tradespace.roe.from_elements`), so one step of the
+impulsive trajectory is, with no linearization::
+
+    x_{k+1} = f_k(x_k, u_k):  x_k → servicer elements → ECI state, v += C_kᵀ u_k → elements
+                              → secular propagation over Δt (servicer and chief) → x_{k+1}
+
+Choices (docs/optimization.md):
+
+* **The impulse** u (m/s) is given in the CHIEF's RTN frame at t_k (C_k: its rows R, T, N in
+  ECI), the frame of the LTV model's Γ and of the osculating check in :mod:`tradespace.flight`;
+  the two frames differ by the separation angle (≈ 3e-2 rad at 300 km on a 9,500 km orbit).
+* **Mean as osculating at the impulse.** The servicer's mean elements are treated as osculating
+  for the Δv (elements → r, v → add Δv → elements): the short-period J2 terms are not in this
+  model; :mod:`tradespace.flight` flies the osculating truth.
+* **Drift positions** are the exact RTN position of the drifted pair (both elements → ECI →
+  chief RTN), not Ψ's first-order image.
+
+Jacobians are analytic (chain rule through the three maps): ∂ROE/∂(servicer elements)
+(:func:`roe_jacobian`), ∂(r, v)/∂elements (:func:`rv_jacobian`) and the secular propagation
+I + τ ∂(Ω̇, ω̇, Ṁ)/∂(a, e, i) (:func:`propagation_jacobian`). The tests check them against central
+differences and check that as the separation → 0 they become the STM Φ and ΦΓ of
+:mod:`tradespace.dynamics`. Units: SI (m, s, rad, m/s); everything is batched over leading axes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from tradespace import roe
+from tradespace.constants import MU_EARTH
+from tradespace.dynamics import LinearDynamics
+from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_true, propagate_mean,
+                               rv_to_elements)
+
+__all__ = ["rate_jacobian", "propagation_jacobian", "roe_jacobian", "rv_jacobian", "rtn_axes", "MeanJ2Dynamics"]
+
+
+# ----- Jacobians of the three maps --------------------------------------------------------------
+
+def rate_jacobian(oe: OrbitalElements, j2: bool = True) -> np.ndarray:
+    """∂(Ω̇, ω̇, Ṁ)/∂(a, e, i) ``(..., 3, 3)`` (rad/s per m, per 1, per rad) of the secular rates."""
+    a, e, i = (np.asarray(v, dtype=float) for v in (oe.a, oe.e, oe.i))
+    n = np.sqrt(MU_EARTH / a**3)
+    out = np.zeros(np.broadcast(a, e, i).shape + (3, 3))
+    out[..., 2, 0] = -1.5 * n / a
+    if not j2:
+        return out
+    kappa = j2_kappa(oe)
+    eta2 = 1.0 - e**2
+    eta = np.sqrt(eta2)
+    dk_da, dk_de = -3.5 * kappa / a, 4.0 * kappa * e / eta2  # κ ∝ a^(−7/2) η^(−4)
+    c, s = np.cos(i), np.sin(i)
+    P, Q = 3.0 * c**2 - 1.0, 5.0 * c**2 - 1.0
+    out[..., 0, :] = np.stack([-2.0 * c * dk_da, -2.0 * c * dk_de, 2.0 * kappa * s], axis=-1)
+    out[..., 1, :] = np.stack([Q * dk_da, Q * dk_de, -10.0 * kappa * c * s], axis=-1)
+    out[..., 2, 0] += eta * P * dk_da
+    out[..., 2, 1] = P * (eta * dk_de - kappa * e / eta)
+    out[..., 2, 2] = -6.0 * kappa * eta * c * s
+    return out
+
+
+def propagation_jacobian(oe: OrbitalElements, tau, j2: bool = True) -> np.ndarray:
+    """∂ propagate_mean(oe, τ) / ∂oe ``(..., 6, 6)``: I + τ ∂(Ω̇, ω̇, Ṁ)/∂(a, e, i) (τ in s, broadcast)."""
+    rj = rate_jacobian(oe, j2)
+    tau = np.asarray(tau, dtype=float)
+    shape = np.broadcast_shapes(rj.shape[:-2], tau.shape)
+    out = np.broadcast_to(np.eye(6), shape + (6, 6)).copy()
+    out[..., 3:, :3] += tau[..., None, None] * rj
+    return out
+
+
+def roe_jacobian(chief: OrbitalElements, deputy: OrbitalElements, kind: str) -> np.ndarray:
+    """∂ from_elements(chief, deputy) / ∂(a_d, e_d, i_d, Ω_d, ω_d, M_d) ``(..., 6, 6)`` (ROE per m, per rad).
+
+    eROE is affine in the deputy's elements (chief-dependent coefficients); qns only through
+    (e_d cos ω_d, e_d sin ω_d)."""
+    a, e, i, w = (np.asarray(v, dtype=float) for v in (chief.a, chief.e, chief.i, chief.argp))
+    e_d, w_d = np.asarray(deputy.e, dtype=float), np.asarray(deputy.argp, dtype=float)
+    shape = np.broadcast(a, e, i, w, e_d, w_d).shape
+    J = np.zeros(shape + (6, 6))
+    ci, si = np.cos(i), np.sin(i)
+    if kind == "qns":
+        J[..., 0, 0] = 1.0 / a
+        J[..., 1, 3], J[..., 1, 4], J[..., 1, 5] = ci, 1.0, 1.0
+        J[..., 2, 1], J[..., 2, 4] = np.cos(w_d), -e_d * np.sin(w_d)
+        J[..., 3, 1], J[..., 3, 4] = np.sin(w_d), e_d * np.cos(w_d)
+        J[..., 4, 2] = 1.0
+        J[..., 5, 3] = si
+        return J
+    eta2 = 1.0 - e**2
+    eta = np.sqrt(eta2)
+    J[..., 0, 0] = eta2 / a
+    J[..., 1, 3], J[..., 1, 4], J[..., 1, 5] = eta2 * ci, eta2, 1.0 / eta
+    J[..., 2, 1], J[..., 2, 5] = np.cos(w), e / eta * np.sin(w)
+    J[..., 3, 1], J[..., 3, 5] = np.sin(w), -e / eta * np.cos(w)
+    J[..., 4, 2] = eta2
+    J[..., 5, 3] = eta2 * si
+    return J
+
+
+def _rotations(oe: OrbitalElements) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Perifocal → ECI rotation R = R3(Ω) R1(i) R3(ω) and its derivatives by Ω, i, ω, each ``(..., 3, 3)``."""
+    def r3(t):
+        c, s = np.cos(t), np.sin(t)
+        m = np.zeros(np.shape(t) + (3, 3))
+        m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1], m[..., 2, 2] = c, -s, s, c, 1.0
+        d = np.zeros_like(m)
+        d[..., 0, 0], d[..., 0, 1], d[..., 1, 0], d[..., 1, 1] = -s, -c, c, -s
+        return m, d
+
+    def r1(t):
+        c, s = np.cos(t), np.sin(t)
+        m = np.zeros(np.shape(t) + (3, 3))
+        m[..., 0, 0], m[..., 1, 1], m[..., 1, 2], m[..., 2, 1], m[..., 2, 2] = 1.0, c, -s, s, c
+        d = np.zeros_like(m)
+        d[..., 1, 1], d[..., 1, 2], d[..., 2, 1], d[..., 2, 2] = -s, -c, c, -s
+        return m, d
+
+    (RO, dRO), (Ri, dRi), (Rw, dRw) = (r3(np.asarray(oe.raan, dtype=float)), r1(np.asarray(oe.i, dtype=float)),
+                                       r3(np.asarray(oe.argp, dtype=float)))
+    return RO @ Ri @ Rw, dRO @ Ri @ Rw, RO @ dRi @ Rw, RO @ Ri @ dRw
+
+
+def rv_jacobian(oe: OrbitalElements) -> np.ndarray:
+    """∂(r, v)/∂(a, e, i, Ω, ω, M) ``(..., 6, 6)`` of :func:`tradespace.orbits.elements_to_rv`
+    (m and m/s per m, per 1, per rad)."""
+    a, e = np.asarray(oe.a, dtype=float), np.asarray(oe.e, dtype=float)
+    f = mean_to_true(oe.M, e)
+    cf, sf = np.cos(f), np.sin(f)
+    p = a * (1.0 - e**2)
+    den = 1.0 + e * cf
+    r = p / den
+    k = np.sqrt(MU_EARTH / p)
+    zero = np.zeros_like(r)
+    rp = np.stack([r * cf, r * sf, zero], -1)
+    vp = np.stack([-k * sf, k * (e + cf), zero], -1)
+    dr_f = r * e * sf / den  # dr/df
+    rp_f = np.stack([dr_f * cf - r * sf, dr_f * sf + r * cf, zero], -1)
+    vp_f = np.stack([-k * cf, -k * sf, zero], -1)
+    dp_e = -2.0 * a * e
+    dr_e = dp_e / den - p * cf / den**2
+    dk_e = -0.5 * k / p * dp_e
+    rp_e = np.stack([dr_e * cf, dr_e * sf, zero], -1)
+    vp_e = np.stack([-dk_e * sf, dk_e * (e + cf) + k, zero], -1)
+    eta2 = 1.0 - e**2
+    df_e = sf * (2.0 + e * cf) / eta2  # at fixed M
+    df_M = den**2 / eta2**1.5
+    R, dR_O, dR_i, dR_w = _rotations(oe)
+    cols_r = [rp / a[..., None], rp_e + rp_f * df_e[..., None], None, None, None, rp_f * df_M[..., None]]
+    cols_v = [-0.5 * vp / a[..., None], vp_e + vp_f * df_e[..., None], None, None, None, vp_f * df_M[..., None]]
+    J = np.empty(np.broadcast(a, e, oe.i, oe.raan, oe.argp).shape + (6, 6))
+    for j, (cr, cv) in enumerate(zip(cols_r, cols_v)):
+        if cr is not None:
+            J[..., :3, j] = np.einsum("...ij,...j->...i", R, cr)
+            J[..., 3:, j] = np.einsum("...ij,...j->...i", R, cv)
+    for j, dR in ((2, dR_i), (3, dR_O), (4, dR_w)):
+        J[..., :3, j] = np.einsum("...ij,...j->...i", dR, rp)
+        J[..., 3:, j] = np.einsum("...ij,...j->...i", dR, vp)
+    return J
+
+
+def rtn_axes(oe: OrbitalElements) -> np.ndarray:
+    """The RTN frame of an orbit: rows R, T, N as ECI unit vectors, ``(..., 3, 3)``."""
+    r, v = elements_to_rv(oe)
+    return roe._rtn_basis(r, v)[0]
+
+
+# ----- the model on a problem's grid -------------------------------------------------------------
+
+@dataclass(frozen=True)
+class MeanJ2Dynamics:
+    """The exact secular-J2 model on the grid of ``lin`` (its chief, Δt, ROE kind and J2 flag).
+
+    States x are a·ROE (m), controls u RTN Δv in the chief's frame (m/s), as in the LTV model;
+    ``k`` always indexes the grid's epochs t_k.
+    """
+
+    lin: LinearDynamics
+
+    @property
+    def a(self) -> float:
+        return float(self.lin.a)
+
+    @cached_property
+    def _axes(self) -> np.ndarray:
+        """The chief's RTN axes at every epoch ``(N, 3, 3)`` (trajectory-independent, computed once)."""
+        return rtn_axes(self.lin.chief)
+
+    def _chief(self, k) -> OrbitalElements:
+        return self.lin.chief[np.asarray(k)]
+
+    def servicer(self, k, x) -> OrbitalElements:
+        """Servicer mean elements at epochs ``k`` ``(...)`` from states x ``(..., 6)``."""
+        return roe.to_elements(self._chief(k), np.asarray(x, dtype=float) / self.a, self.lin.kind)
+
+    def state(self, chief: OrbitalElements, servicer: OrbitalElements) -> np.ndarray:
+        """x = a·ROE ``(..., 6)`` of a servicer about a chief (both mean elements)."""
+        return self.a * roe.from_elements(chief, servicer, self.lin.kind)
+
+    def impulse(self, k, x, u, jacobian: bool = False):
+        """Post-maneuver state x⁺ = x_k after the Δv u ``(..., 3)`` at epochs k; with ``jacobian``
+        also (servicer elements after the impulse, ∂x⁺/∂x ``(..., 6, 6)``, ∂x⁺/∂u ``(..., 6, 3)``)."""
+        chief = self._chief(k)
+        oe = self.servicer(k, x)
+        r, v = elements_to_rv(oe)
+        C = self._axes[np.asarray(k)]
+        oe_plus = rv_to_elements(r, v + np.einsum("...ji,...j->...i", C, np.asarray(u, dtype=float)))
+        x_plus = self.state(chief, oe_plus)
+        if not jacobian:
+            return x_plus
+        T_plus = self.a * roe_jacobian(chief, oe_plus, self.lin.kind)  # ∂x⁺/∂oe⁺
+        G_inv = np.linalg.inv(rv_jacobian(oe_plus))  # ∂oe⁺/∂(r, v)
+        d_oe_dx = np.linalg.inv(self.a * roe_jacobian(chief, oe, self.lin.kind))
+        d_plus_dx = T_plus @ G_inv @ rv_jacobian(oe) @ d_oe_dx
+        d_plus_du = T_plus @ G_inv[..., :, 3:] @ np.swapaxes(C, -1, -2)
+        return x_plus, oe_plus, d_plus_dx, d_plus_du
+
+    def step(self, k, x, u) -> np.ndarray:
+        """f_k(x_k, u_k) ``(..., 6)``: the state at t_{k+1} after the impulse at t_k and the coast of Δt
+        (k, x, u batched alike: all steps of a trajectory in one call)."""
+        k = np.asarray(k)
+        x_plus = self.impulse(k, x, u)
+        oe_plus = self.servicer(k, x_plus)
+        return self.state(self._chief(k + 1), propagate_mean(oe_plus, self.lin.dt, self.lin.j2))
+
+    def propagate(self, x0: np.ndarray, controls: np.ndarray, guess: np.ndarray | None = None,
+                  jacobians: np.ndarray | None = None, tol: float = 1e-5, max_sweeps: int = 15) -> np.ndarray:
+        """States ``(N, 6)`` from x0 ``(6,)`` under controls ``(N, 3)``: x[k+1] = f_k(x[k], u[k]).
+
+        Solved as the system X_{k+1} = f_k(X_k, u_k) by Newton sweeps, each one batched evaluation of
+        every step (the sequential recursion is 50 small evaluations, 10× slower): from ``guess``
+        (default: the LTV propagation) with step Jacobians ``jacobians`` ``(N−1, 6, 6)`` (default Φ),
+        δ_{k+1} = A_k δ_k + (f_k(X_k, u_k) − X_{k+1}), until every defect is below ``tol`` m (10 µm:
+        one evaluation of f_k carries ~1e-6 m of rounding on a 10⁴ km orbit). It converges to the
+        recursion's own result (its unique fixed point), typically in 3–4 sweeps; if it has not after
+        ``max_sweeps``, the recursion is run instead.
+        """
+        u = np.asarray(controls, dtype=float)
+        X = self.lin.propagate(x0, u) if guess is None else np.array(guess, dtype=float)
+        X[0] = x0
+        A = self.lin.stm if jacobians is None else jacobians
+        k = np.arange(self.lin.n_steps - 1)
+        for _ in range(max_sweeps):
+            d = self.step(k, X[:-1], u[:-1]) - X[1:]
+            if np.max(np.abs(d)) <= tol:
+                return X
+            delta = np.zeros(6)
+            for j in k:
+                delta = A[j] @ delta + d[j]
+                X[j + 1] += delta
+        for j in k:  # not converged: the plain recursion
+            X[j + 1] = self.step(j, X[j], u[j])
+        return X
+
+    def linearize(self, states: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Step Jacobians at a reference, all steps at once: A ``(N−1, 6, 6)`` = ∂f_k/∂x_k,
+        B ``(N−1, 6, 3)`` = ∂f_k/∂u_k, and f_k(x̄_k, ū_k) ``(N−1, 6)`` (the defect is
+        f_k − x̄_{k+1}; zero when the reference is the propagation of its controls)."""
+        k = np.arange(self.lin.n_steps - 1)
+        x_plus, oe_plus, dx, du = self.impulse(k, states[:-1], controls[:-1], jacobian=True)
+        chief_next = self._chief(k + 1)
+        j2, dt = self.lin.j2, self.lin.dt
+        oe_next = propagate_mean(oe_plus, dt, j2)
+        T_next = self.a * roe_jacobian(chief_next, oe_next, self.lin.kind)
+        P = propagation_jacobian(oe_plus, dt, j2)
+        d_oe_plus = np.linalg.inv(self.a * roe_jacobian(self._chief(k), oe_plus, self.lin.kind))
+        M = T_next @ P @ d_oe_plus  # ∂x_{k+1}/∂x⁺_k
+        return M @ dx, M @ du, self.state(chief_next, oe_next)
+
+    def drift_frames(self, k, tau) -> tuple[np.ndarray, np.ndarray]:
+        """The chief's ECI position ``(K, M, 3)`` (m) and RTN axes ``(K, M, 3, 3)`` at t_k + τ
+        (epochs k ``(K,)``, τ ``(M,)`` s): what :meth:`drift_positions` needs of the chief, to precompute."""
+        chief_t = propagate_mean(self._chief(np.asarray(k))[:, None], np.asarray(tau, dtype=float)[None, :],
+                                 self.lin.j2)
+        return elements_to_rv(chief_t)[0], rtn_axes(chief_t)
+
+    def drift_positions(self, k, x_plus, tau, jacobian: bool = False, frames=None):
+        """Exact RTN positions ``(K, M, 3)`` (m) of drifts from post-maneuver states x_plus ``(K, 6)``
+        at epochs k ``(K,)`` after τ s (``(M,)`` shared, or ``(K, M)``); with ``jacobian`` also
+        ∂r/∂x⁺ ``(K, M, 3, 6)``. ``frames``: :meth:`drift_frames` of the same (k, τ), if precomputed."""
+        k = np.asarray(k)
+        oe_plus = self.servicer(k, x_plus)
+        j2 = self.lin.j2
+        tau = np.asarray(tau, dtype=float)
+        tau = tau[None, :] if tau.ndim == 1 else tau
+        if frames is None:
+            chief_t = propagate_mean(self._chief(k)[:, None], tau, j2)
+            frames = elements_to_rv(chief_t)[0], rtn_axes(chief_t)
+        r_c, C = frames
+        oe_t = propagate_mean(oe_plus[:, None], tau, j2)
+        r_d, _ = elements_to_rv(oe_t)
+        pos = np.einsum("...ij,...j->...i", C, r_d - r_c)
+        if not jacobian:
+            return pos
+        d_oe = np.linalg.inv(self.a * roe_jacobian(self._chief(k), oe_plus, self.lin.kind))  # (K, 6, 6)
+        J = C @ rv_jacobian(oe_t)[..., :3, :] @ propagation_jacobian(oe_plus[:, None], tau, j2) @ d_oe[:, None]
+        return pos, J

@@ -1,0 +1,137 @@
+"""The exact secular-J2 relative motion (tradespace.meanj2): against an oracle that propagates both
+orbits, its Jacobians against central differences, the small-separation limit (the STM and Γ),
+and SCvx* on it (fidelity "mean-j2") re-propagated exactly."""
+
+import numpy as np
+import pytest
+
+from tradespace import roe, scenarios
+from tradespace.meanj2 import MeanJ2Dynamics, rv_jacobian
+from tradespace.optimize import solve_cvx, solve_scp
+from tradespace.optimize.safety import SafetyModel
+from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements
+
+
+def _oracle(p, controls):
+    """Both orbits flown one by one: servicer elements from the ROE, the impulse added to its ECI
+    velocity along the chief's RTN axes (roe.rtn_to_eci), both propagated with the secular rates."""
+    lin = p.dynamics()
+    a = float(lin.a)
+    chief = lin.chief[0]
+    dep = roe.to_elements(chief, p.x0 / a, p.kind)
+    x = [p.x0]
+    for k in range(p.n_steps - 1):
+        r_c, v_c = elements_to_rv(chief)
+        r_d, v_d = elements_to_rv(dep)
+        dv = roe.rtn_to_eci(r_c, v_c, np.r_[0.0, 0.0, 0.0, controls[k]])[1] - v_c
+        dep = propagate_mean(rv_to_elements(r_d, v_d + dv), p.dt)
+        chief = propagate_mean(chief, p.dt)
+        x.append(a * roe.from_elements(chief, dep, p.kind))
+    return np.array(x)
+
+
+@pytest.fixture(scope="module", params=[("leo", 2), ("elliptic", 5)], ids=["leo", "elliptic"])
+def case(request):
+    scenario, index = request.param
+    p = scenarios.sample(scenario, 7, index)
+    u = np.random.default_rng(index).normal(scale=0.4, size=(p.n_steps, 3))
+    return p, MeanJ2Dynamics(p.dynamics()), u
+
+
+def test_propagation_equals_flying_both_orbits(case):
+    p, model, u = case
+    x = model.propagate(p.x0, u)
+    ref = _oracle(p, u)
+    assert np.abs(x - ref).max() < 1e-4  # m, on states of up to 300 km
+    # and it is not the linear model: the LTV chain misses by the second-order term
+    assert np.abs(p.dynamics().propagate(p.x0, u) - ref).max() > 1.0
+
+
+def test_step_jacobians_match_central_differences(case):
+    p, model, u = case
+    x = model.propagate(p.x0, u)
+    A, B, f = model.linearize(x, u)
+    np.testing.assert_allclose(f, x[1:], atol=1e-4)  # no defect at a propagated reference
+    for k in (0, p.n_steps // 2, p.n_steps - 2):
+        fd_a = np.empty((6, 6))
+        for j in range(6):
+            d = np.zeros(6)
+            d[j] = 1e-2  # m
+            fd_a[:, j] = (model.step(k, x[k] + d, u[k]) - model.step(k, x[k] - d, u[k])) / 2e-2
+        fd_b = np.empty((6, 3))
+        for j in range(3):
+            d = np.zeros(3)
+            d[j] = 1e-4  # m/s
+            fd_b[:, j] = (model.step(k, x[k], u[k] + d) - model.step(k, x[k], u[k] - d)) / 2e-4
+        np.testing.assert_allclose(A[k], fd_a, atol=1e-5)
+        np.testing.assert_allclose(B[k], fd_b, rtol=1e-6, atol=1e-3)
+
+
+def test_drift_position_jacobian_matches_central_differences(case):
+    p, model, u = case
+    x = model.propagate(p.x0, u)
+    k = np.arange(4)
+    xp = model.impulse(k, x[:4], u[:4])
+    tau = np.linspace(0.0, p.safety.tau_s, 7)
+    pos, J = model.drift_positions(k, xp, tau, jacobian=True)
+    fd = np.empty_like(J)
+    for j in range(6):
+        d = np.zeros(6)
+        d[j] = 1e-2
+        fd[..., j] = (model.drift_positions(k, xp + d, tau) - model.drift_positions(k, xp - d, tau)) / 2e-2
+    np.testing.assert_allclose(J, fd, atol=2e-5)  # the positions carry ~1e-7 m of rounding
+    # at τ = 0 the position is the exact RTN image of the post-maneuver state
+    np.testing.assert_allclose(pos[:, 0], roe.to_rtn(model.lin.chief[k], xp / model.a, p.kind)[:, :3], atol=1e-6)
+
+
+def test_rv_jacobian_matches_central_differences():
+    oe = OrbitalElements(9.5e6, 0.195, 0.629, 0.3, 4.40, 2.51)
+    J = rv_jacobian(oe)
+    steps = np.array([1.0, 1e-7, 1e-7, 1e-7, 1e-7, 1e-7])
+    base = oe.as_array()
+    for j in range(6):
+        hi, lo = base.copy(), base.copy()
+        hi[j] += steps[j]
+        lo[j] -= steps[j]
+        fd = np.concatenate(np.subtract(elements_to_rv(OrbitalElements(*hi)), elements_to_rv(OrbitalElements(*lo))))
+        np.testing.assert_allclose(J[:, j], fd / (2 * steps[j]), rtol=1e-6, atol=1e-6 * np.abs(J[:, j]).max())
+
+
+@pytest.mark.parametrize("scenario, index", [("leo", 1), ("elliptic", 2)])
+def test_small_separation_limit_is_the_linear_model(scenario, index):
+    """Jacobians → Φ and ΦΓ as the separation → 0, the gap shrinking linearly with it."""
+    p = scenarios.sample(scenario, 3, index)
+    lin = p.dynamics()
+    model = MeanJ2Dynamics(lin)
+    gaps = []
+    for scale in (1e-1, 1e-2, 1e-3):
+        x0 = p.x0 * scale
+        u = np.zeros((p.n_steps, 3))
+        x = model.propagate(x0, u)
+        A, B, _ = model.linearize(x, u)
+        gaps.append((np.abs(A - lin.stm).max(), np.abs(B - lin.stm @ lin.cim[:-1]).max() / np.abs(B).max()))
+    (a1, b1), (a2, b2), (a3, b3) = gaps
+    assert a3 < 1e-5 and b3 < 1e-4
+    assert a2 < 0.2 * a1 and a3 < 0.2 * a2 and b2 < 0.2 * b1  # first order in the separation
+
+
+@pytest.mark.parametrize("scenario, index", [("leo", 0), ("elliptic", 4)])
+def test_scp_on_the_exact_model_meets_the_waypoint_and_stays_safe(scenario, index):
+    """SCvx* with fidelity mean-j2: its controls, re-propagated exactly by the oracle, reach the
+    waypoint to < 1 m and no drift enters the safety domain on a grid 4× finer than it used."""
+    p = scenarios.sample(scenario, 20261215, index)
+    lin = p.dynamics()
+    sol = solve_scp(p, solve_cvx(p, lin), lin=lin, fidelity="mean-j2")
+    assert sol.converged and sol.violations == 0
+    x = _oracle(p, sol.controls)
+    model = MeanJ2Dynamics(lin)
+    arrival = model.impulse(p.n_steps - 1, x[-1], sol.controls[-1])
+    assert np.linalg.norm((lin.psi[-1] @ (arrival - p.xf))[:3]) < 1.0  # m
+    fine = SafetyModel.build(p, lin, fidelity="mean-j2", oversample=64)
+    clearance = np.linalg.norm(fine.positions(x, sol.controls), axis=-1) - fine.radius[:, None]
+    assert clearance.min() > 0.0
+    # the same problem refined on the linear model misses the waypoint in the exact dynamics
+    lin_sol = solve_scp(p, solve_cvx(p, lin), lin=lin, fidelity="linear")
+    x_lin = _oracle(p, lin_sol.controls)
+    miss = np.linalg.norm((lin.psi[-1] @ (model.impulse(p.n_steps - 1, x_lin[-1], lin_sol.controls[-1]) - p.xf))[:3])
+    assert miss > 10.0
