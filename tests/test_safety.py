@@ -8,7 +8,8 @@ from tradespace.dynamics import rtn_matrix, stm
 from tradespace.optimize.safety import (
     SafetyModel, execution_covariance, monte_carlo, navigation_covariance, navigation_std, risk_quantile,
 )
-from tradespace.orbits import propagate_mean
+from tradespace.optimize import solve_cvx
+from tradespace.orbits import OrbitalElements, propagate_mean
 from tradespace.scenarios import Uncertainty
 
 
@@ -315,3 +316,54 @@ def test_monte_carlo_is_seeded(leo):
     np.testing.assert_array_equal(a.per_epoch, b.per_epoch)
     with pytest.raises(ValueError):
         monte_carlo(m, x, u, 0, 1)
+
+
+# ----- the dense drift grid and the exact model ---------------------------------------------------
+
+def test_dense_grid_contains_the_papers_epochs_and_catches_what_falls_between():
+    """The paper's N_s epochs are every oversample-th dense one; a trajectory whose drift is safe at
+    those 30 instants but not in between is violated on the dense grid (the safety promise is about
+    the whole drift)."""
+    problem = scenarios.sample("elliptic", 20261215, 2)
+    lin = problem.dynamics()
+    from tradespace.optimize import solve_scp
+
+    paper = SafetyModel.build(problem, lin, oversample=1)
+    dense = SafetyModel.build(problem, lin)
+    np.testing.assert_allclose(dense.tau[:: dense.oversample], paper.tau)
+    np.testing.assert_allclose(dense.B[:, :: dense.oversample], paper.B, atol=1e-12)
+    np.testing.assert_allclose(dense.q_pos[:, :: dense.oversample], paper.q_pos, rtol=1e-9, atol=1e-12)
+    sol = solve_scp(problem, solve_cvx(problem, lin), lin=lin, safety=paper)  # safe at the 30 epochs only
+    assert sol.converged and paper.evaluate(sol.states, sol.controls).c1 == 0
+    assert dense.evaluate(sol.states, sol.controls).c1 > 0
+
+
+@pytest.mark.parametrize("fidelity", ["linear", "mean-j2"])
+def test_shorter_horizon_model_is_a_slice_of_the_longest(fidelity):
+    from tradespace.mission import pareto
+
+    problems = pareto.representative(count=3).problems()
+    longest = SafetyModel.build(problems[-1], fidelity=fidelity)
+    for p in problems[:-1]:
+        lin = p.dynamics()
+        c = solve_cvx(p, lin)
+        fresh = SafetyModel.build(p, lin, fidelity=fidelity).evaluate(c.states, c.controls)
+        sliced = longest.prefix(p, lin).evaluate(c.states, c.controls)
+        np.testing.assert_array_equal(fresh.h, sliced.h)
+
+
+def test_a_trajectory_the_exact_model_cannot_represent_is_not_a_crash():
+    """Near-circular chief, eROE: a large δe makes the servicer's eccentricity negative; c1 is then
+    unknown (None) and SCvx* on the exact model reports it instead of raising."""
+    from tradespace.optimize import solve_scp
+    from tradespace.optimize.result import MethodResult, Solution
+
+    p = scenarios.elliptic_problem(0, 1, chief=OrbitalElements(8.0e6, 1.2e-3, 0.9, 0.3, 1.0, 2.0))
+    lin = p.dynamics()
+    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
+    x = np.tile(p.x0, (p.n_steps, 1))
+    x[:, 2] = -2.0 * 1.2e-3 * 8.0e6  # a·δe_x: e_d cos ω_d below zero
+    u = np.zeros((p.n_steps, 3))
+    sol = Solution("guess", "optimal", x, u, 0.0, 0.0)
+    assert MethodResult.of(sol, safety).c1 is None
+    assert solve_scp(p, sol, lin=lin, safety=safety).status == "numerical"

@@ -67,12 +67,13 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
     paper's LTV model); CVX and the ART rollout always use the LTV model they were built on.
     """
     outcomes = [Outcome(p) for p in problems]
+    models = _safety_models(problems, fidelity)
     for o in outcomes:
         try:
             o.lin = o.problem.dynamics()
             if not (np.all(np.isfinite(o.lin.stm)) and np.all(np.isfinite(o.lin.cim))):
                 raise ValueError("non-finite relative dynamics (singular elements)")
-            o.safety = SafetyModel.build(o.problem, o.lin, fidelity=fidelity)
+            o.safety = models(o.problem, o.lin)
         except (ValueError, np.linalg.LinAlgError) as exc:
             o.error, o.lin, o.safety = str(exc), None, None
             continue
@@ -94,6 +95,30 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
         if art_scp and o.art is not None:
             o._record("art_scp", _refined(o, o.art, "art_scp"), trajectories)
     return outcomes, batch_s
+
+
+def _safety_models(problems: list[Problem], fidelity: str):
+    """A function (problem, lin) → its SafetyModel that builds one model per chief and slices it
+    for the shorter horizons (the flight times of one target share everything but N)."""
+    longest: dict[tuple, Problem] = {}
+    for p in problems:
+        key = _chief_key(p)
+        if key not in longest or p.n_steps > longest[key].n_steps:
+            longest[key] = p
+    built: dict[tuple, SafetyModel] = {}
+
+    def model(p: Problem, lin: LinearDynamics) -> SafetyModel:
+        key = _chief_key(p)
+        if key not in built:
+            q = longest[key]
+            built[key] = SafetyModel.build(q, lin if q is p else q.dynamics(), fidelity=fidelity)
+        return built[key] if built[key].n_steps == p.n_steps else built[key].prefix(p, lin)
+
+    return model
+
+
+def _chief_key(p: Problem) -> tuple:
+    return (tuple(p.chief.as_array().round(12)), p.dt, p.kind, p.j2, p.safety, p.uncertainty)
 
 
 def _refined(o: Outcome, initial: Solution, method: str) -> Solution:

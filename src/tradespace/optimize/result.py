@@ -65,7 +65,8 @@ class MethodResult:
     method, status, converged, iterations, runtime_s: as in :class:`Solution` (an ART rollout's
     runtime is its share of the batch). usable: the solution's ``ok`` (solver finished, finite
     trajectory). cost: Σ‖Δv‖, m/s, NaN if not finite. c1: the number of maneuvers whose chance
-    constraint the trajectory violates (None when unknown: no usable trajectory). states ``(N, 6)``
+    constraint the trajectory violates (None when unknown: no usable trajectory, or one the exact
+    secular-J2 model cannot represent, its servicer leaving 0 ≤ e < 1). states ``(N, 6)``
     a·ROE m and controls ``(N, 3)`` RTN Δv m/s; None when built with ``trajectory=False``.
     """
 
@@ -87,7 +88,10 @@ class MethodResult:
         a usable trajectory, else None. This is the one place c₁ is filled in."""
         c1 = sol.violations
         if c1 is None and sol.ok:
-            c1 = int(safety.evaluate(sol.states, sol.controls).c1)
+            try:
+                c1 = int(safety.evaluate(sol.states, sol.controls).c1)
+            except ValueError:  # the trajectory leaves the exact model's domain (servicer e < 0 or ≥ 1)
+                c1 = None
         cost = float(sol.cost)
         return cls(sol.method, sol.status, sol.ok, cost if np.isfinite(cost) else float("nan"), c1,
                    bool(sol.converged), int(sol.iterations), float(sol.runtime_s),

@@ -318,6 +318,23 @@ class SafetyModel:
         """The same model at another risk level Δ."""
         return replace(self, delta=float(delta), q=risk_quantile(delta))
 
+    def prefix(self, problem, lin: LinearDynamics) -> "SafetyModel":
+        """The model of ``problem``, a shorter horizon of this one's (same chief, Δt, ROE set, safety
+        and uncertainty: every flight time of a trade study), by slicing instead of rebuilding: the
+        drift after maneuver k depends only on t_k. ``lin``: the problem's own dynamics."""
+        from tradespace.meanj2 import MeanJ2Dynamics
+
+        n = lin.n_steps
+        K = n - 1 if problem.safety.relax_final else n
+        if n > self.n_steps or K > self.n_constrained:
+            raise ValueError(f"a horizon of {n} steps is not a prefix of {self.n_steps}")
+        cut = slice(0, K)
+        frames = None if self.exact_frames is None else tuple(f[cut] for f in self.exact_frames)
+        return replace(self, steps=self.steps[cut], n_steps=n, t=self.t[cut], radius=self.radius[cut],
+                       cim=lin.cim[self.steps[cut]], psi_pos=lin.psi[self.steps[cut], :3, :],
+                       chief_drift=self.chief_drift[cut], B=self.B[cut], q_pos=self.q_pos[cut],
+                       exact=None if self.exact is None else MeanJ2Dynamics(lin), exact_frames=frames)
+
     @property
     def n_constrained(self) -> int:
         """K."""

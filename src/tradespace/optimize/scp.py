@@ -217,7 +217,11 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
                         runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
     if motion.exact is not None:  # single shooting: the guess's states are those of its controls
-        x_ref = motion.propagate(u_ref, guess=x_ref)
+        try:
+            x_ref = motion.propagate(u_ref, guess=x_ref)
+        except ValueError:  # the guess leaves the exact model's domain (servicer e < 0 or ≥ 1)
+            return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
+                            runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
     s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
     s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
     miss = float(np.max(np.abs(motion.arrival(x_ref, u_ref) - problem.xf)))
@@ -246,11 +250,20 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
             it -= 1
             break
         x_new, u_new, _, _ = sub.layout.split(res.z)
-        if motion.exact is not None:
-            x_new = motion.propagate(u_new, guess=x_new)
-        t0 = time.perf_counter()
-        ev_new = safety.evaluate(x_new, u_new)
-        t_safety += time.perf_counter() - t0
+        try:
+            if motion.exact is not None:
+                x_new = motion.propagate(u_new, guess=x_new)
+            t0 = time.perf_counter()
+            ev_new = safety.evaluate(x_new, u_new)
+            t_safety += time.perf_counter() - t0
+        except ValueError:  # the step leaves the exact model's domain: reject it, shrink the trust region
+            r = max(r / params.alpha1, params.r_min)
+            cost_history.append(control_cost(u_ref))
+            chi_history.append(_violation(g_ref, ev.worst))
+            if r <= params.r_min:
+                status = "numerical"
+                break
+            continue
         g_new = sub.terminal_residual(x_new, u_new)
         cost_new = control_cost(u_new)
         J_new = _penalized_cost(cost_new, g_new, ev_new.worst, lam, mu, w)
