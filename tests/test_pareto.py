@@ -102,6 +102,14 @@ def test_cli_writes_table_json_figures_and_self_contained_report(tmp_path, capsy
         for m in ("cvx", "art", "art_scp", "cvx_scp"):
             assert {"dv", "violations", "runtime_s"} <= set(point[m])
         assert {"converged", "iterations"} <= set(point["art_scp"])
+        # every refined trajectory was flown through two-body + J2; the relaxation and the rollout were not
+        for m in ("art_scp", "cvx_scp"):
+            flown = point[m]["osculating"]
+            assert flown["initial_separation_m"] > 1e5 and 0 <= flown["terminal_miss_m"] < flown["initial_separation_m"]
+            assert flown["koz_margin_m"] >= flown["min_drift_margin_m"] - 1e-9  # the KOZ sits inside the AE
+        assert "osculating" not in point["cvx"] and "osculating" not in point["art"]
+    assert doc["fidelity"] == "mean-j2"
+    assert "miss m" in text and "margin m" in text and "two-body + J2" in text
     for name in ("trajectories_rt.png", "pareto_front.png", "runtime_violations.png"):
         assert (out / name).stat().st_size > 10_000
     html = (out / "report.html").read_text()

@@ -298,7 +298,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     warn(pareto.check(spec, ckpt, args.force))
     out = make_out_dir(args.out)
     result = pareto.run(spec, ckpt, refine=args.refine, model_name=str(args.model or _shipped("elliptic")),
-                        force=args.force, fidelity=args.fidelity)
+                        force=args.force, fidelity=args.fidelity, osculating=args.osculating)
     figs = figures.all_figures(result, out)
     report.write_json(result, out / "pareto.json")
     html = report.write_html(result, figs, out / "report.html")
@@ -507,6 +507,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="run even outside the model's trained range (with a warning)")
     p.add_argument("--json", action="store_true", help="print the JSON result (trajectories included) instead of the table")
     add_fidelity_option(p)
+    p.add_argument("--osculating", action=argparse.BooleanOptionalAction, default=True,
+                   help="fly every refined trajectory through two-body + J2 from osculating states and report its "
+                        "terminal miss and drift margins, m (default: yes; about 0.3 s each)")
     p.set_defaults(func=cmd_pareto)
 
     p = sub.add_parser("sweep", help="rank catalog targets by predicted Δv over flight time",

@@ -294,7 +294,8 @@ class NonlinearCheck:
     terminal_miss_m / terminal_velocity_miss_mps: |flown − waypoint| after the last impulse, RTN
     position (m) and velocity (m/s), waypoint Ψ_N x_f; initial_separation_m: |r_RTN(t_0)|, m;
     min_controlled_range_m: closest approach along the controlled coasts, m; min_drift_margin_m:
-    min over constrained maneuvers k and drift samples of (range − active radius r_k), m; flags:
+    min over constrained maneuvers k and drift samples of (range − active radius r_k), m;
+    koz_margin_m: min over all drifts of (range − keep-out radius), m (negative: entered); flags:
     whether the controlled path / any drift enters the keep-out sphere, a drift the active sphere.
     """
 
@@ -307,6 +308,7 @@ class NonlinearCheck:
     min_drift_margin_m: float
     drift_enters_active: bool
     drift_enters_koz: bool
+    koz_margin_m: float
 
     @property
     def relative_miss(self) -> float:
@@ -354,4 +356,4 @@ def fly_impulses(problem: Problem, lin: LinearDynamics, controls: np.ndarray, sa
         initial_separation_m=sep0, min_controlled_range_m=float(ctrl.min()),
         controlled_enters_koz=bool(ctrl.min() < koz), min_drift_range_m=float(drift.min()),
         min_drift_margin_m=float(margin.min()), drift_enters_active=bool(margin.min() < 0),
-        drift_enters_koz=bool(drift.min() < koz))
+        drift_enters_koz=bool(drift.min() < koz), koz_margin_m=float(drift.min() - koz))

@@ -91,6 +91,17 @@ class OrbitalElements:
 
     # ----- construction and views -------------------------------------------------------------
     @classmethod
+    def _derived(cls, a, e, i, raan, argp, M) -> "OrbitalElements":
+        """Elements derived from valid ones (a secular propagation, a slice, an inertial state): the
+        fields broadcast to one shape, no checks and no re-wrapping of the angles. For the hot
+        loops of the exact model, where validating every intermediate set cost a fifth of SCvx*."""
+        values = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a, e, i, raan, argp, M)))
+        obj = object.__new__(cls)
+        for name, v in zip(_FIELDS, values):
+            object.__setattr__(obj, name, v if v.ndim else float(v))
+        return obj
+
+    @classmethod
     def from_array(cls, arr) -> "OrbitalElements":
         """Elements from an array ``(..., 6)`` ordered [a (m), e, i, Ω, ω, M (rad)]."""
         arr = np.asarray(arr, dtype=float)
@@ -118,7 +129,7 @@ class OrbitalElements:
         if not self.shape:
             raise TypeError("scalar OrbitalElements cannot be indexed")
         index = index if isinstance(index, tuple) else (index,)
-        return OrbitalElements(*np.moveaxis(self.as_array(), -1, 0)[(slice(None),) + index])
+        return OrbitalElements._derived(*(np.asarray(getattr(self, n))[index] for n in _FIELDS))
 
     def __len__(self) -> int:
         if not self.shape:
@@ -264,7 +275,7 @@ def rv_to_elements(r, v) -> OrbitalElements:
     theta = np.arctan2(np.sum(r * q_hat, -1), np.sum(r * p_hat, -1))
     f = theta - argp
     M = true_to_mean(wrap_to_2pi(f), e)
-    return OrbitalElements(a, e, i, raan, argp, M)
+    return OrbitalElements._derived(a, e, i, wrap_to_2pi(raan), wrap_to_2pi(argp), M)
 
 
 # ----- mean J2 secular motion -----------------------------------------------------------------
@@ -297,5 +308,5 @@ def propagate_mean(oe: OrbitalElements, dt, j2: bool = True) -> OrbitalElements:
     """
     raan_dot, argp_dot, M_dot = secular_rates(oe, j2)
     dt = np.asarray(dt, dtype=float)
-    return OrbitalElements(oe.a, oe.e, oe.i, oe.raan + raan_dot * dt, oe.argp + argp_dot * dt,
-                           oe.M + M_dot * dt)
+    return OrbitalElements._derived(oe.a, oe.e, oe.i, oe.raan + raan_dot * dt, oe.argp + argp_dot * dt,
+                                    oe.M + M_dot * dt)

@@ -29,6 +29,7 @@ import numpy as np
 from tradespace import scenarios
 from tradespace.dynamics import LinearDynamics
 from tradespace.errors import InputError
+from tradespace.flight import NonlinearCheck, fly_impulses
 from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS
 from tradespace.optimize.result import MethodResult
@@ -108,13 +109,16 @@ def check(spec: TradeSpec, ckpt, force: bool = False) -> list[str]:
                                     (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force)
 
 
-def method_dict(r: MethodResult | None, trajectory: bool = True) -> dict | None:
+def method_dict(r: MethodResult | None, trajectory: bool = True, flown: NonlinearCheck | None = None) -> dict | None:
     """One method in pareto.json: dv (Σ‖Δv‖ m/s) and violations (c₁) only for a usable
-    trajectory (else null), runtime_s, status, converged, iterations, states_m, controls_mps."""
+    trajectory (else null), runtime_s, status, converged, iterations, states_m, controls_mps, and
+    for a refined one ``osculating``: its flight through two-body + J2 (:class:`NonlinearCheck`)."""
     if r is None:
         return None
     d = {"dv": r.cost if r.usable else None, "violations": r.c1 if r.usable else None, "runtime_s": r.runtime_s,
          "status": r.status, "converged": r.converged, "iterations": r.iterations}
+    if flown is not None:
+        d["osculating"] = flown.to_dict()
     if trajectory and r.states is not None:
         d["states_m"] = r.states.tolist()
         d["controls_mps"] = r.controls.tolist()
@@ -131,13 +135,14 @@ class ParetoPoint:
     art: MethodResult | None = None
     art_scp: MethodResult | None = None
     cvx_scp: MethodResult | None = None
+    flown: dict[str, NonlinearCheck] = field(default_factory=dict)  # refined methods through two-body + J2
 
     def method(self, name: str) -> MethodResult | None:
         return getattr(self, name)
 
     def to_dict(self, trajectory: bool = True) -> dict:
         return {"tof_h": self.tof_h, "n_steps": self.n_steps,
-                **{m: method_dict(self.method(m), trajectory) for m in METHODS}}
+                **{m: method_dict(self.method(m), trajectory, self.flown.get(m)) for m in METHODS}}
 
 
 @dataclass
@@ -167,7 +172,7 @@ class ParetoResult:
 
 
 def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,
-        fidelity: str = pipeline.DEFAULT_FIDELITY) -> ParetoResult:
+        fidelity: str = pipeline.DEFAULT_FIDELITY, osculating: bool = True) -> ParetoResult:
     """CVX and ART for every flight time (ART in one batch); with ``refine`` also ART-SCP and CVX-SCP.
 
     ``ckpt``: a loaded elliptic :class:`tradespace.model.checkpoint.Checkpoint`. A flight time whose
@@ -175,6 +180,8 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     method. Raises InputError when the request fails :func:`check` or the target's relative
     dynamics cannot be built. ``force`` (default: a library call runs what it is asked) runs outside
     the trained range with the issues in ``warnings``; the CLI passes its ``--force``.
+    ``osculating``: fly every refined trajectory through two-body + J2 from osculating states
+    (:func:`tradespace.flight.fly_impulses`, ~0.3 s each) and keep the result in ``ParetoPoint.flown``.
     """
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)
@@ -184,5 +191,10 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     if failed:
         raise InputError(f"{spec.name}: {failed}")
     points = [ParetoPoint(o.problem.tof / 3600, o.problem.n_steps, **o.results) for o in outcomes]
+    for pt, o in zip(points, outcomes if osculating else []):
+        for m in ("art_scp", "cvx_scp"):
+            sol = getattr(o, m)
+            if sol is not None and sol.ok:
+                pt.flown[m] = fly_impulses(o.problem, o.lin, sol.controls, o.safety)
     return ParetoResult(spec, problems, [o.lin for o in outcomes], points, batch_s, model_name, warnings,
                         total_runtime_s=time.perf_counter() - t_start, fidelity=fidelity)

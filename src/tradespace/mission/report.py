@@ -27,16 +27,21 @@ def _fmt_method(r) -> tuple[str, str, str]:
 
 
 def table(result: ParetoResult) -> tuple[list[str], list[list[str]]]:
-    """Header and rows: flight time, N, then Δv [m/s], c₁, runtime [ms] per method."""
+    """Header and rows: flight time, N, then Δv [m/s], c₁, runtime [ms] per method, and for a
+    refined method flown through two-body + J2 its terminal miss and drift margin [m]."""
     methods = [m for m in METHODS if any(p.method(m) is not None for p in result.points)]
+    flown = {m for p in result.points for m in p.flown}
     header = ["t_f [h]", "N"]
     for m in methods:
-        header += [f"{LABELS[m]} Δv", "c₁", "ms"]
+        header += [f"{LABELS[m]} Δv", "c₁", "ms"] + (["miss m", "margin m"] if m in flown else [])
     rows = []
     for p in result.points:
         row = [f"{p.tof_h:.2f}", str(p.n_steps)]
         for m in methods:
             row += list(_fmt_method(p.method(m)))
+            if m in flown:
+                f = p.flown.get(m)
+                row += ["", ""] if f is None else [f"{f.terminal_miss_m:.0f}", f"{f.min_drift_margin_m:.0f}"]
         rows.append(row)
     return header, rows
 
@@ -59,6 +64,14 @@ def summary_lines(result: ParetoResult) -> list[str]:
             lines.append(f"cheapest passively safe {LABELS[m]} trajectory: {best.method(m).cost:.3f} m/s at "
                          f"t_f = {best.tof_h:.2f} h")
             break
+    flown = [f for p in result.points for f in p.flown.values()]
+    if flown:
+        miss = np.array([f.terminal_miss_m for f in flown])
+        lines.append(f"flown through two-body + J2 from osculating states ({len(flown)} refined trajectories): "
+                     f"terminal miss median {np.median(miss):.0f} m (max {miss.max():.0f} m); smallest drift margin "
+                     f"to the active sphere {min(f.min_drift_margin_m for f in flown):.0f} m, to the keep-out zone "
+                     f"{min(f.koz_margin_m for f in flown):.0f} m (negative: a drift enters; the refinement's model "
+                     f"leaves out J2's short-period terms)")
     lines.append(f"ART: {len([p for p in result.points if p.art is not None])} trajectories in one batch, "
                  f"{result.art_batch_runtime_s * 1e3:.0f} ms; whole study {result.total_runtime_s:.2f} s")
     scp = [p.method(m) for p in result.points for m in ("art_scp", "cvx_scp") if p.method(m) is not None]
