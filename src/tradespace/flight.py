@@ -53,13 +53,13 @@ __all__ = [
     "NonlinearCheck",
     "fly_impulses",
     "SEGMENT_SAMPLES",
-    "DRIFT_OVERSAMPLE",
+    "FLIGHT_SAMPLES",
 ]
 
 _RTOL = 1e-11  # propagate_bodies' tolerances (the evaluation's flights)
 _ATOL = (1e-5, 1e-8)  # m, m/s
 SEGMENT_SAMPLES = 9  # range samples per coast arc, ends included
-DRIFT_OVERSAMPLE = 4  # drift range samples per interval of the SafetyModel's drift epochs τ^s
+FLIGHT_SAMPLES = 4  # flown drift range samples per interval of the SafetyModel's (dense) drift epochs
 
 
 # ----- dynamics -------------------------------------------------------------------------------
@@ -342,7 +342,7 @@ def fly_impulses(problem: Problem, lin: LinearDynamics, controls: np.ndarray, sa
     final = roe.eci_to_rtn(*post[-1])
     target = lin.psi[-1] @ problem.xf
     k_s = safety.steps
-    n_eval = DRIFT_OVERSAMPLE * (len(safety.tau) - 1) + 1
+    n_eval = FLIGHT_SAMPLES * (len(safety.tau) - 1) + 1
     r, v = propagate_bodies(np.concatenate([post[k_s, 0], post[k_s, 2]]), np.concatenate([post[k_s, 1], post[k_s, 3]]),
                             float(safety.tau[-1]), n_eval, problem.j2)
     K = len(k_s)

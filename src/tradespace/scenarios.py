@@ -16,7 +16,8 @@ Choices where the paper is open (each documented in docs/optimization.md):
   waypoint. The paper's table fixes it: "when N = 50, t_f = 140 min" (LEO, 49 × 171.4 s) and
   "360 min" (elliptic, 49 × 440.8 s); its representative range 4.16 h ≤ t_f ≤ 6.0 h is then
   exactly the trained horizons N = 35..50.
-* Drift epochs of the safety check are τ_i = linspace(0, τ^s, N_s) after each maneuver, the first
+* Drift epochs of the safety check are τ_i = linspace(0, τ^s, N_s) after each maneuver (the
+  safety model checks 16 dense epochs per interval of them: the whole drift), the first
   being the post-maneuver state itself.
 * LEO checks passive safety after every maneuver k = 1..N; the elliptic scenario relaxes the last
   one (k = N), whose post-maneuver state is the fixed terminal waypoint, as the paper does.

@@ -2,7 +2,8 @@
 
 After maneuver k the servicer may lose control and drift. The drift starts from the post-maneuver
 state x⁺_k = x_k + Γ_k u_k (a·ROE, m) and is checked at the drift epochs t_k + τ_i,
-τ_i = linspace(0, τ^s, N_s) (τ_0 = 0 is the post-maneuver state itself). At each epoch the drifted
+τ_i = linspace(0, τ^s, M) (τ_0 = 0 is the post-maneuver state itself; M = (N_s − 1)·oversample + 1
+dense epochs, the paper's N_s among them, see ``DRIFT_OVERSAMPLE``). At each epoch the drifted
 RTN position r_{k,i} = B_{k,i} x⁺_k must lie outside the active sphere (radius r_k: the approach
 ellipsoid r_ae while t_k < t_switch, the keep-out zone r_koz afterwards; P_k = I₃/r_k²) with
 probability at least 1 − Δ.
