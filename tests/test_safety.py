@@ -5,8 +5,9 @@ import pytest
 
 from tradespace import scenarios
 from tradespace.dynamics import rtn_matrix, stm
+from tradespace.optimize.montecarlo import monte_carlo
 from tradespace.optimize.safety import (
-    SafetyModel, execution_covariance, monte_carlo, navigation_covariance, navigation_std, risk_quantile,
+    SafetyModel, execution_covariance, navigation_covariance, navigation_std, risk_quantile,
 )
 from tradespace.optimize import solve_cvx
 from tradespace.orbits import OrbitalElements, propagate_mean

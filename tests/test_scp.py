@@ -6,7 +6,8 @@ import pytest
 from tradespace import scenarios
 from tradespace.optimize import Solution, solve_cvx, solve_scp
 from tradespace.optimize.result import control_cost
-from tradespace.optimize.safety import SafetyModel, monte_carlo
+from tradespace.optimize.montecarlo import monte_carlo
+from tradespace.optimize.safety import SafetyModel
 
 
 def _solve(scenario, index, seed=0):
@@ -104,3 +105,28 @@ def test_chance_constraint_holds_by_monte_carlo(case, request):
     sigma = np.sqrt(safety.delta * (1 - safety.delta) / n)
     assert mc_scp.max_per_epoch <= safety.delta + 4 * sigma
     assert mc_cvx.max_per_epoch > 0.2
+
+
+def test_chance_constraint_holds_when_the_sources_are_sampled():
+    """The uncertainty sources of the paper's table (navigation, Gates execution, process noise)
+    sampled and flown through the exact secular-J2 impulse and drift of a mean-j2 solution: the
+    per-(maneuver, epoch) entry rates stay within Δ + 4σ; the covariance model the surrogate uses
+    (Σ_nav + Γ Σ_exe Γᵀ, LTV propagation) predicts them: the rates match the Σ-sampled ones."""
+    from tradespace.optimize.montecarlo import monte_carlo_sources
+
+    p = scenarios.sample("elliptic", 0, 4)
+    lin = p.dynamics()
+    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
+    sol = solve_scp(p, solve_cvx(p, lin), lin=lin, safety=safety)
+    assert sol.converged
+    n = 4000
+    src = monte_carlo_sources(safety, sol.states, sol.controls, n, np.random.default_rng(1))
+    cov = monte_carlo(safety, sol.states, sol.controls, n, np.random.default_rng(1))
+    sigma = np.sqrt(safety.delta * (1 - safety.delta) / n)
+    assert src.per_epoch.shape == (safety.n_constrained, safety.tau.shape[0])
+    assert src.max_per_epoch <= safety.delta + 4 * sigma
+    both = np.sqrt(src.stderr**2 + cov.stderr**2) + 1.0 / n
+    assert np.all(np.abs(src.per_epoch - cov.per_epoch) <= 5 * both)
+    # and a CVX trajectory, sampled the same way, is unsafe
+    cvx = solve_cvx(p, lin)
+    assert monte_carlo_sources(safety, cvx.states, cvx.controls, 500, np.random.default_rng(2)).max_per_epoch > 0.2

@@ -76,14 +76,18 @@ def _cost_lines(cp: dict[str, Any]) -> list[str]:
 def _check_lines(ch: dict[str, Any]) -> list[str]:
     """One paragraph per check that ran (Monte Carlo, nonlinear flight); none if neither did."""
     lines: list[str] = []
-    if "monte_carlo" in ch:
-        m = ch["monte_carlo"]
-        lines += ["", f"Monte Carlo ({m['k']} converged ART-SCP trajectories, {m['n_samples']} samples per maneuver): "
+    for key, what in (("monte_carlo", "Monte Carlo of the model's Σ"),
+                      ("monte_carlo_sources", "Monte Carlo of the uncertainty sources, flown")):
+        if key not in ch:
+            continue
+        m = ch[key]
+        lines += ["", f"{what} ({m['k']} converged ART-SCP trajectories, {m['n_samples']} samples per maneuver): "
                   f"max per-(maneuver, epoch) entry rate median {_fmt(m['max_per_epoch']['median'], '.5f')}, worst "
                   f"{_fmt(m['max_per_epoch']['max'], '.5f')} vs Δ = {m['delta']:g} (s.e. {m['stderr_delta']:.1e}); "
                   f"{m['trajectories_with_max_le_delta']}/{m['k']} trajectories at or below Δ, "
                   f"{m['trajectories_with_max_le_delta_3se']}/{m['k']} within Δ + 3 s.e.; "
-                  f"{m['cells_over_delta']} of {m['cells']} cells above Δ."]
+                  f"{m['cells_over_delta']} of {m['cells']} cells above Δ, "
+                  f"{m.get('cells_over_delta_3se', 0)} above Δ + 3 s.e."]
     if "nonlinear" in ch:
         n = ch["nonlinear"]
         lines += ["", f"Nonlinear two-body + J2 flight ({n['k']} converged ART-SCP trajectories): terminal miss median "

@@ -262,7 +262,7 @@ def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
     for i in sorted(want_mc | want_nl):
         have = _read_json(out / "checks" / f"{i:06d}.json") or {"index": i}
         checks[i] = have
-        need_mc, need_nl = (i in want_mc and "monte_carlo" not in have,
+        need_mc, need_nl = (i in want_mc and not {"monte_carlo", "monte_carlo_sources"} <= set(have),
                             i in want_nl and "nonlinear" not in have and "nonlinear_error" not in have)
         if need_mc or need_nl:
             check_tasks.append(CheckTask(source, i, str(cfg.model_dir), need_mc, need_nl, cfg.fidelity, controls[i]))
@@ -276,12 +276,13 @@ def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
 
 
 def _used_checks(checks: dict[int, dict], want_mc: set[int], want_nl: set[int]) -> list[dict]:
-    """Per wanted index (sorted): {"index", "monte_carlo"?, "nonlinear"?}, only the checks asked for."""
+    """Per wanted index (sorted): {"index", "monte_carlo"?, "monte_carlo_sources"?, "nonlinear"?},
+    only the checks asked for."""
     use = []
+    wanted = (("monte_carlo", want_mc), ("monte_carlo_sources", want_mc), ("nonlinear", want_nl))
     for i in sorted(want_mc | want_nl):
         c = checks[i]
-        use.append({"index": i, **{k: c[k] for k, want in (("monte_carlo", want_mc), ("nonlinear", want_nl))
-                                   if i in want and k in c}})
+        use.append({"index": i, **{k: c[k] for k, want in wanted if i in want and k in c}})
     return use
 
 

@@ -111,18 +111,21 @@ def cost_prediction(records: list[dict]) -> dict[str, Any]:
 def _check_summary(checks: list[dict]) -> dict[str, Any]:
     """Monte Carlo and nonlinear checks aggregated over the checked scenarios, plus the errors of
     nonlinear checks that could not run."""
-    mc = [c["monte_carlo"] for c in checks if "monte_carlo" in c]
     nl = [c["nonlinear"] for c in checks if "nonlinear" in c]
     out: dict[str, Any] = {"nonlinear_errors": [f"{c['index']}: {c['nonlinear_error']}" for c in checks
                                                 if "nonlinear_error" in c]}
-    if mc:
+    for key in ("monte_carlo", "monte_carlo_sources"):  # the model's Σ sampled; the sources sampled
+        mc = [c[key] for c in checks if key in c]
+        if not mc:
+            continue
         mx = np.array([m["max_per_epoch"] for m in mc])
-        out["monte_carlo"] = {
+        out[key] = {
             "k": len(mc), "n_samples": mc[0]["n_samples"], "delta": mc[0]["delta"],
             "stderr_delta": mc[0]["stderr_delta"], "max_per_epoch": _stats(mx),
             "trajectories_with_max_le_delta": int(np.sum(mx <= mc[0]["delta"])),
             "trajectories_with_max_le_delta_3se": int(np.sum(mx <= mc[0]["delta"] + 3 * mc[0]["stderr_delta"])),
             "cells_over_delta": int(sum(m["cells_over_delta"] for m in mc)),
+            "cells_over_delta_3se": int(sum(m.get("cells_over_delta_3se", 0) for m in mc)),
             "cells": int(sum(m["cells"] for m in mc)),
             "max_per_step": _stats(np.array([m["max_per_step"] for m in mc]))}
     if nl:

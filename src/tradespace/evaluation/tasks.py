@@ -27,6 +27,17 @@ from tradespace.flight import fly_impulses
 
 MC_SAMPLES = 20_000  # Monte Carlo samples per constrained maneuver (binomial s.e. at Δ = 0.003: 3.9e-4)
 _MC_SALT = 32
+_MC_SOURCES_SALT = 33
+
+
+def _mc_record(mc) -> dict[str, Any]:
+    """A Monte Carlo result as a check record: the worst rates, their s.e. at Δ, and how many of the
+    (maneuver, epoch) cells lie above Δ and above Δ + 3 s.e."""
+    return {"n_samples": mc.n_samples, "delta": mc.delta, "max_per_epoch": mc.max_per_epoch,
+            "max_per_step": mc.max_per_step, "stderr_delta": mc.stderr_delta,
+            "cells_over_delta": int(np.sum(mc.per_epoch > mc.delta)),
+            "cells_over_delta_3se": int(np.sum(mc.per_epoch > mc.delta + 3.0 * mc.stderr_delta)),
+            "cells": int(mc.per_epoch.size)}
 
 
 def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt,
@@ -137,7 +148,7 @@ def run_check(task: CheckTask) -> dict[str, Any]:
 
     from tradespace.mission import pipeline
     from tradespace.model.checkpoint import load
-    from tradespace.optimize.safety import monte_carlo
+    from tradespace.optimize.montecarlo import monte_carlo, monte_carlo_sources
 
     torch.set_num_threads(1)
     p = task.source.problem(task.index)
@@ -152,13 +163,11 @@ def run_check(task: CheckTask) -> dict[str, Any]:
                            "converged": bool(sol.converged)}
     if not sol.converged:
         return out
-    if task.monte_carlo:
-        rng = np.random.default_rng(np.random.SeedSequence([task.source.seed, task.index, _MC_SALT]))
-        mc = monte_carlo(safety, sol.states, sol.controls, MC_SAMPLES, rng=rng)
-        out["monte_carlo"] = {"n_samples": mc.n_samples, "delta": mc.delta, "max_per_epoch": mc.max_per_epoch,
-                              "max_per_step": mc.max_per_step, "stderr_delta": mc.stderr_delta,
-                              "cells_over_delta": int(np.sum(mc.per_epoch > mc.delta)),
-                              "cells": int(mc.per_epoch.size)}
+    if task.monte_carlo:  # the model's Σ sampled, and the uncertainty sources sampled and flown
+        for key, sampler, salt in (("monte_carlo", monte_carlo, _MC_SALT),
+                                   ("monte_carlo_sources", monte_carlo_sources, _MC_SOURCES_SALT)):
+            rng = np.random.default_rng(np.random.SeedSequence([task.source.seed, task.index, salt]))
+            out[key] = _mc_record(sampler(safety, sol.states, sol.controls, MC_SAMPLES, rng=rng))
     if task.nonlinear:
         try:
             out["nonlinear"] = fly_impulses(p, lin, sol.controls, safety).to_dict()

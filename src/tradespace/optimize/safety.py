@@ -53,7 +53,7 @@ from tradespace.errors import InputError
 from tradespace.orbits import propagate_mean
 
 __all__ = [
-    "SafetyModel", "SafetyEvaluation", "MonteCarloResult", "monte_carlo",
+    "SafetyModel", "SafetyEvaluation",
     "navigation_std", "navigation_covariance", "execution_covariance", "risk_quantile",
 ]
 
@@ -149,34 +149,6 @@ class SafetyEvaluation:
     violated: np.ndarray
     c1: int
     ctg: np.ndarray
-    steps: np.ndarray
-
-
-@dataclass(frozen=True)
-class MonteCarloResult:
-    """Empirical keep-out/approach-sphere entry rates of the drift trajectories.
-
-    per_epoch:     ``(K, N_s)`` fraction of samples inside the active sphere at drift epoch i. This
-                   is the quantity the chance constraint bounds by Δ (one constraint per (k, i)).
-    per_step:      ``(K,)`` fraction of samples inside at ANY epoch of drift k. It is not what the
-                   chance constraint bounds and may legitimately exceed Δ (union over N_s epochs).
-    max_per_epoch: max over (k, i) of per_epoch.
-    max_per_step:  max over k of per_step.
-    stderr:        ``(K, N_s)`` binomial standard error sqrt(p̂(1−p̂)/n) of per_epoch.
-    stderr_per_step: ``(K,)`` the same for per_step.
-    stderr_delta:  sqrt(Δ(1−Δ)/n), the standard error of a rate whose true value is Δ.
-    n_samples:     samples per constrained step; delta: the risk level Δ; steps: ``(K,)`` indices.
-    """
-
-    per_epoch: np.ndarray
-    per_step: np.ndarray
-    max_per_epoch: float
-    max_per_step: float
-    stderr: np.ndarray
-    stderr_per_step: np.ndarray
-    stderr_delta: float
-    n_samples: int
-    delta: float
     steps: np.ndarray
 
 
@@ -460,83 +432,3 @@ class SafetyModel:
         else:
             jx, ju = jp[:, 0] @ dplus_dx, jp[:, 0] @ dplus_du
         return value, np.einsum("kcj,kc->kj", jx, dr), np.einsum("kcj,kc->kj", ju, dr)
-
-
-# ----- Monte Carlo -----------------------------------------------------------------------------
-
-def _psd_sqrt(cov: np.ndarray) -> np.ndarray:
-    """L with L Lᵀ = cov for PSD ``cov`` ``(..., n, n)`` (eigen-decomposition, tolerant of rank loss)."""
-    cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
-    w, v = np.linalg.eigh(cov)
-    return v * np.sqrt(np.maximum(w, 0.0))[..., None, :]
-
-
-def monte_carlo(safety: SafetyModel, states, controls, n_samples: int, rng=None,
-                chunk: int | None = None) -> MonteCarloResult:
-    """Empirical probability that the drift after each constrained maneuver enters the active sphere.
-
-    ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s; ``n_samples`` per step;
-    ``rng``: ``numpy.random.Generator`` (or a seed for ``default_rng``).
-
-    For each constrained step k: the deviation δ ~ N(0, Σ_{k,0}) (Σ at this trajectory) of the
-    post-maneuver state, drifted step by step with the model's Φ_step and a sampled process noise
-    N(0, q_process I₆) added at the paper's drift epochs (``noise_epochs``), mapped to RTN position
-    with Ψ_pos(t_k + τ_i)/a and added to the mean drift's position r_{k,i} (the model's own:
-    linear or exact), and counted inside where |r| < r_k at epoch i. Vectorized over steps and samples, in chunks of ``chunk`` samples
-    (default: about 4M doubles per state array).
-
-    The chance constraint is one per (k, i): compare ``per_epoch`` with Δ (the surrogate h ≤ 0
-    guarantees a true per-epoch rate ≤ Δ under the linear-Gaussian model). ``per_step`` (entry at
-    any epoch) is reported too; it is a union over N_s epochs and may exceed Δ legitimately.
-    """
-    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    n_samples = int(n_samples)
-    if n_samples < 1:
-        raise ValueError(f"n_samples must be >= 1, got {n_samples!r}")
-    r_mean = safety.positions(states, controls)  # (K, N_s, 3): the mean drift, m
-    L = _psd_sqrt(safety.initial_covariance(states, controls))  # (K, 6, 6), L Lᵀ = Σ_{k,0}
-    K, ns = safety.n_constrained, safety.tau.shape[0]
-    chunk = int(chunk) if chunk else max(1, (1 << 22) // max(1, 6 * K))
-    chunk = min(chunk, n_samples)
-    r2 = (safety.radius**2)[:, None]
-    sq = np.float32(np.sqrt(safety.q_process))
-    # Layout (K, 6, m): batched 6×6 @ 6×m products go to BLAS; buffers are preallocated because
-    # page-faulting fresh arrays costs more than the arithmetic here.
-    def buffers(m):
-        return (np.empty((K, 6, m)), np.empty((K, 6, m)), np.empty((K, 3, m)), np.empty((K, 6, m)),
-                np.empty((K, 6, m), dtype=np.float32), np.empty((K, m), dtype=bool))
-
-    x, x_next, r, z, w, any_in = buffers(chunk)
-    hits = np.zeros((K, ns), dtype=np.int64)
-    hits_any = np.zeros(K, dtype=np.int64)
-    done = 0
-    while done < n_samples:
-        m = min(chunk, n_samples - done)
-        if m != x.shape[-1]:  # last, shorter chunk (the RNG fills only contiguous arrays)
-            x, x_next, r, z, w, any_in = buffers(m)
-        rng.standard_normal(z.shape, out=z)
-        np.matmul(L, z, out=x)  # the deviation from the mean drift
-        any_in[...] = False
-        for i in range(ns):  # sequential drift: the recursion the precomputed model is checked against
-            np.matmul(safety.psi_drift[:, i], x, out=r)
-            r += r_mean[:, i, :, None]
-            inside = np.einsum("kcm,kcm->km", r, r) < r2
-            hits[:, i] += inside.sum(axis=1)
-            any_in |= inside
-            if i < ns - 1:
-                np.matmul(safety.phi_step[:, i], x, out=x_next)
-                x, x_next = x_next, x
-                if sq > 0.0 and safety.noise_epochs[i + 1]:  # process noise N(0, q I6); float32 (std ~1 mm)
-                    rng.standard_normal(w.shape, dtype=np.float32, out=w)
-                    w *= sq
-                    x += w
-        hits_any += any_in.sum(axis=1)
-        done += m
-    p = hits / n_samples
-    p_any = hits_any / n_samples
-    return MonteCarloResult(
-        per_epoch=p, per_step=p_any, max_per_epoch=float(p.max(initial=0.0)),
-        max_per_step=float(p_any.max(initial=0.0)), stderr=np.sqrt(p * (1.0 - p) / n_samples),
-        stderr_per_step=np.sqrt(p_any * (1.0 - p_any) / n_samples),
-        stderr_delta=float(np.sqrt(safety.delta * (1.0 - safety.delta) / n_samples)), n_samples=n_samples,
-        delta=safety.delta, steps=safety.steps)
