@@ -167,6 +167,35 @@ class _Subproblem:
         return (self.motion.arrival(x, u) - self.problem.xf) / self.terminal_unit
 
 
+@dataclass
+class _Penalty:
+    """The augmented Lagrangian's multipliers λ (terminal), μ (safety), weight w and threshold δ."""
+
+    lam: np.ndarray
+    mu: np.ndarray
+    w: float
+    delta: float = np.inf
+
+    def cost(self, cost: float, g: np.ndarray, h: np.ndarray) -> float:
+        return _penalized_cost(cost, g, h, self.lam, self.mu, self.w)
+
+    def update(self, g: np.ndarray, h: np.ndarray, dJ: float, params: SCvxParams) -> None:
+        """SCvx*'s update on an accepted step with |ΔJ| < δ."""
+        if abs(dJ) < self.delta:
+            self.lam = self.lam + self.w * g
+            self.mu = np.maximum(0.0, self.mu + self.w * h)
+            self.w = min(params.beta * self.w, params.w_max)
+            self.delta = abs(dJ) if np.isinf(self.delta) else params.gamma * self.delta
+
+
+def _timed(clock: dict[str, float], fn, *args):
+    """fn(*args), its wall time added to clock["model"] (the safety model's share of the runtime)."""
+    t0 = time.perf_counter()
+    out = fn(*args)
+    clock["model"] += time.perf_counter() - t0
+    return out
+
+
 def _violation(g, h) -> float:
     """χ = ‖[g; h₊]‖₂: terminal residual and positive parts of the worst-epoch safety values."""
     return float(np.linalg.norm(np.concatenate([g, np.maximum(h, 0.0)])))
@@ -184,6 +213,18 @@ def _guess(problem: Problem, initial: Solution) -> tuple[np.ndarray, np.ndarray]
         raise ValueError(f"initial guess must have states ({problem.n_steps}, 6) and controls "
                          f"({problem.n_steps}, 3), got {x.shape} and {u.shape}")
     return x, u
+
+
+def _candidate(motion: _Motion, safety: SafetyModel, sub: _Subproblem, res: conic.ConicSolution):
+    """The subproblem's solution as a candidate (x, u, its safety evaluation); the states are the
+    exact propagation of its controls for the exact model. None if it leaves the model's domain."""
+    x_new, u_new, _, _ = sub.layout.split(res.z)
+    try:
+        if motion.exact is not None:
+            x_new = motion.propagate(u_new, guess=x_new)
+        return x_new, u_new, safety.evaluate(x_new, u_new)
+    except ValueError:
+        return None
 
 
 def _trust_radius(r: float, rho: float, params: SCvxParams) -> float:
@@ -213,50 +254,35 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     safety = SafetyModel.build(problem, lin, fidelity=fidelity) if safety is None else safety
     motion = _Motion(problem, lin, safety.exact)
     x_ref, u_ref = _guess(problem, initial)
-    if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
+    try:
+        if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
+            raise ValueError("non-finite initial guess")
+        if motion.exact is not None:  # single shooting: the guess's states are those of its controls
+            x_ref = motion.propagate(u_ref, guess=x_ref)
+    except ValueError:  # ... or it leaves the exact model's domain (servicer e < 0 or ≥ 1)
         return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
                         runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
-    if motion.exact is not None:  # single shooting: the guess's states are those of its controls
-        try:
-            x_ref = motion.propagate(u_ref, guess=x_ref)
-        except ValueError:  # the guess leaves the exact model's domain (servicer e < 0 or ≥ 1)
-            return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
-                            runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
     s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
     s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
     miss = float(np.max(np.abs(motion.arrival(x_ref, u_ref) - problem.xf)))
     sub = _Subproblem(problem, motion, safety, s_x, s_u, max(TERMINAL_UNIT, miss / TERMINAL_SPAN))
-    t_safety = 0.0
-    t_solver = 0.0
-    t_setup = time.perf_counter() - t_start
-
-    lam = np.zeros(6)
-    mu = np.zeros(sub.K)
-    w, r, delta = params.w_init, params.r_init, np.inf
-    t0 = time.perf_counter()
-    ev = safety.evaluate(x_ref, u_ref)
-    h_ref, grad_x, grad_u = safety.linearize(x_ref, u_ref, ev.worst_epoch)
-    t_safety += time.perf_counter() - t0
+    clock = {"setup": time.perf_counter() - t_start, "solver": 0.0, "model": 0.0}
+    pen = _Penalty(np.zeros(6), np.zeros(sub.K), params.w_init)
+    r = params.r_init
+    ev = _timed(clock, safety.evaluate, x_ref, u_ref)
+    lin_ref = _timed(clock, safety.linearize, x_ref, u_ref, ev.worst_epoch)
     g_ref = sub.terminal_residual(x_ref, u_ref)
-    cost_ref = control_cost(u_ref)
-    J_ref = _penalized_cost(cost_ref, g_ref, ev.worst, lam, mu, w)
-    cost_history, chi_history = [cost_ref], [_violation(g_ref, ev.worst)]
+    J_ref = pen.cost(control_cost(u_ref), g_ref, ev.worst)
+    cost_history, chi_history = [control_cost(u_ref)], [_violation(g_ref, ev.worst)]
     status, converged, it = "iteration_limit", False, 0
     for it in range(1, params.max_iter + 1):
-        res = sub.solve(x_ref, u_ref, h_ref, grad_x, grad_u, lam, mu, w, r)
-        t_solver += res.solve_time_s
+        res = sub.solve(x_ref, u_ref, *lin_ref, pen.lam, pen.mu, pen.w, r)
+        clock["solver"] += res.solve_time_s
         if not res.status.startswith("optimal"):
-            status = "solver_failure"
-            it -= 1
+            status, it = "solver_failure", it - 1
             break
-        x_new, u_new, _, _ = sub.layout.split(res.z)
-        try:
-            if motion.exact is not None:
-                x_new = motion.propagate(u_new, guess=x_new)
-            t0 = time.perf_counter()
-            ev_new = safety.evaluate(x_new, u_new)
-            t_safety += time.perf_counter() - t0
-        except ValueError:  # the step leaves the exact model's domain: reject it, shrink the trust region
+        candidate = _timed(clock, _candidate, motion, safety, sub, res)
+        if candidate is None:  # the step leaves the exact model's domain: reject it, shrink the trust region
             r = max(r / params.alpha1, params.r_min)
             cost_history.append(control_cost(u_ref))
             chi_history.append(_violation(g_ref, ev.worst))
@@ -264,10 +290,9 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
                 status = "numerical"
                 break
             continue
-        g_new = sub.terminal_residual(x_new, u_new)
-        cost_new = control_cost(u_new)
-        J_new = _penalized_cost(cost_new, g_new, ev_new.worst, lam, mu, w)
-        L = res.objective
+        x_new, u_new, ev_new = candidate
+        g_new, cost_new = sub.terminal_residual(x_new, u_new), control_cost(u_new)
+        J_new, L = pen.cost(cost_new, g_new, ev_new.worst), res.objective
         dJ, dL = J_ref - J_new, J_ref - L
         if not np.isfinite(J_new) or not np.isfinite(L):
             status = "numerical"
@@ -276,7 +301,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         chi = _violation(g_new, ev_new.worst)
         if log is not None:
             log(f"it {it:2d} J {J_new:10.5f} L {L:10.5f} dJ {dJ:+.3e} dL {dL:+.3e} rho {rho:+.3f} "
-                f"r {r:.2e} chi {chi:.3e} w {w:.1e} cost {cost_new:.4f} c1 {ev_new.c1} "
+                f"r {r:.2e} chi {chi:.3e} w {pen.w:.1e} cost {cost_new:.4f} c1 {ev_new.c1} "
                 f"viol {np.flatnonzero(ev_new.worst > 0).tolist()}")
         if abs(dJ) <= params.eps and chi <= params.eps:
             x_ref, u_ref, ev = x_new, u_new, ev_new
@@ -287,15 +312,9 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         r = _trust_radius(r, rho, params)
         if rho >= params.rho0:
             x_ref, u_ref, ev, g_ref = x_new, u_new, ev_new, g_new
-            if abs(dJ) < delta:
-                lam = lam + w * g_new
-                mu = np.maximum(0.0, mu + w * ev_new.worst)
-                w = min(params.beta * w, params.w_max)
-                delta = abs(dJ) if np.isinf(delta) else params.gamma * delta
-            t0 = time.perf_counter()
-            h_ref, grad_x, grad_u = safety.linearize(x_ref, u_ref, ev.worst_epoch)
-            t_safety += time.perf_counter() - t0
-            J_ref = _penalized_cost(control_cost(u_ref), g_ref, ev.worst, lam, mu, w)
+            pen.update(g_new, ev_new.worst, dJ, params)
+            lin_ref = _timed(clock, safety.linearize, x_ref, u_ref, ev.worst_epoch)
+            J_ref = pen.cost(control_cost(u_ref), g_ref, ev.worst)
         cost_history.append(control_cost(u_ref))
         chi_history.append(_violation(g_ref, ev.worst))
         if r <= params.r_min and rho < params.rho1:
@@ -308,6 +327,5 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         method="scp", status=status, states=x_out, controls=u_ref.copy(), cost=control_cost(u_ref),
         runtime_s=elapsed, violations=int(safety.evaluate(x_out, u_ref).c1), converged=converged, iterations=it,
         cost_history=cost_history, violation_history=chi_history,
-        runtime_split={"setup": t_setup, "solver": t_solver, "model": t_safety,
-                       "other": elapsed - t_setup - t_solver - t_safety},
+        runtime_split={**clock, "other": elapsed - sum(clock.values())},
     )
