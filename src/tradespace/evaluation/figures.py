@@ -35,7 +35,8 @@ def _per_bin(records: list[dict], method: str, key: str) -> list[np.ndarray]:
     for r in records:
         if r[method]["converged"]:
             v = r[method]["cost"] - r["cvx"]["cost"] if key == "delta_j" else r[method][key]
-            out[bin_of(int(r["cvx"]["c1"]))].append(float(v))
+            if r["cvx"]["c1"] is not None:  # unknown: the CVX trajectory leaves the exact model's domain
+                out[bin_of(int(r["cvx"]["c1"]))].append(float(v))
     return [np.asarray(v) for v in out]
 
 

@@ -69,10 +69,12 @@ def _method_stats(records: list[dict], method: str) -> dict[str, Any]:
 
 def bin_records(records: list[dict], bins: tuple[tuple[int, int | None], ...] = C1_BINS) -> list[dict[str, Any]]:
     """Per CVX-c₁ bin: n and, for each SCP method, success rate, median ΔJ (m/s) and iterations
-    over its converged runs. ``records``: the "ok" records (CVX solved)."""
+    over its converged runs. ``records``: the "ok" records (CVX solved); one whose CVX c₁ is unknown
+    (its trajectory outside the exact model's domain) is in no bin (counted in the summary)."""
     groups: list[list[dict]] = [[] for _ in bins]
     for r in records:
-        groups[bin_of(int(r["cvx"]["c1"]), bins)].append(r)
+        if r["cvx"]["c1"] is not None:
+            groups[bin_of(int(r["cvx"]["c1"]), bins)].append(r)
     return [{"label": bin_label(lo, hi), "lo": lo, "hi": hi, "n": len(g),
              "art_scp": _method_stats(g, "art_scp"), "cvx_scp": _method_stats(g, "cvx_scp")}
             for (lo, hi), g in zip(bins, groups)]
@@ -182,7 +184,8 @@ def summarize(records: list[dict], experiment: str, checks: list[dict] | None = 
     summary: dict[str, Any] = {"experiment": experiment, **(meta or {}), "scenarios": len(records),
                                "evaluated": len(ok), "cvx_failed": sum(r["status"] == "cvx_failed" for r in records),
                                "failed": sum(r["status"].startswith("failed") for r in records),
-                               "both_converged": len(both)}
+                               "both_converged": len(both),
+                               "cvx_c1_unknown": sum(r["cvx"]["c1"] is None for r in ok)}
     for m in ("art_scp", "cvx_scp"):
         st = _method_stats(ok, m)
         conv = [r for r in ok if r[m]["converged"]]
