@@ -205,14 +205,18 @@ class MeanJ2Dynamics:
         """x = a·ROE ``(..., 6)`` of a servicer about a chief (both mean elements)."""
         return self.a * roe.from_elements(chief, servicer, self.lin.kind)
 
+    def _burn(self, k, x, u) -> tuple[OrbitalElements, OrbitalElements, np.ndarray]:
+        """The servicer's elements before and after the Δv u at epochs k, and the chief's axes there."""
+        oe = self.servicer(k, x)
+        r, v = elements_to_rv(oe)
+        C = self._axes[np.asarray(k)]
+        return oe, rv_to_elements(r, v + np.einsum("...ji,...j->...i", C, np.asarray(u, dtype=float))), C
+
     def impulse(self, k, x, u, jacobian: bool = False):
         """Post-maneuver state x⁺ = x_k after the Δv u ``(..., 3)`` at epochs k; with ``jacobian``
         also (servicer elements after the impulse, ∂x⁺/∂x ``(..., 6, 6)``, ∂x⁺/∂u ``(..., 6, 3)``)."""
         chief = self._chief(k)
-        oe = self.servicer(k, x)
-        r, v = elements_to_rv(oe)
-        C = self._axes[np.asarray(k)]
-        oe_plus = rv_to_elements(r, v + np.einsum("...ji,...j->...i", C, np.asarray(u, dtype=float)))
+        oe, oe_plus, C = self._burn(k, x, u)
         x_plus = self.state(chief, oe_plus)
         if not jacobian:
             return x_plus
@@ -227,9 +231,7 @@ class MeanJ2Dynamics:
         """f_k(x_k, u_k) ``(..., 6)``: the state at t_{k+1} after the impulse at t_k and the coast of Δt
         (k, x, u batched alike: all steps of a trajectory in one call)."""
         k = np.asarray(k)
-        x_plus = self.impulse(k, x, u)
-        oe_plus = self.servicer(k, x_plus)
-        return self.state(self._chief(k + 1), propagate_mean(oe_plus, self.lin.dt, self.lin.j2))
+        return self.state(self._chief(k + 1), propagate_mean(self._burn(k, x, u)[1], self.lin.dt, self.lin.j2))
 
     def propagate(self, x0: np.ndarray, controls: np.ndarray, guess: np.ndarray | None = None,
                   jacobians: np.ndarray | None = None, tol: float = 1e-5, max_sweeps: int = 15) -> np.ndarray:
