@@ -140,8 +140,8 @@ def run(cfg: EvaluationConfig) -> EvaluationResult:
     from tradespace.evaluation import figures
 
     warnings = check(cfg)
+    source, debris_info, pool = _source(cfg)  # a bad catalog is refused before anything is written
     out = _make_dirs(Path(cfg.out))
-    source, debris_info, pool = _source(cfg)
     manifest = _pin_manifest(cfg, out, source, debris_info)
     records, work = _load_chunks(out)
     solved = _solve_missing(cfg, out, source, records, work)
