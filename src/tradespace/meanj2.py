@@ -279,8 +279,10 @@ class MeanJ2Dynamics:
 
     def drift_frames(self, k, tau) -> tuple[np.ndarray, np.ndarray]:
         """The chief's ECI position ``(K, M, 3)`` (m) and RTN axes ``(K, M, 3, 3)`` at t_k + τ
-        (epochs k ``(K,)``, τ ``(M,)`` s): what :meth:`drift_positions` needs of the chief, to precompute."""
-        chief_t = propagate_mean(self._chief(np.asarray(k))[:, None], np.asarray(tau, dtype=float)[None, :],
+        (epochs k ``(K,)``, τ s ``(M,)`` or ``(K, M)``): what :meth:`drift_positions` needs of the
+        chief, to precompute."""
+        tau = np.asarray(tau, dtype=float)
+        chief_t = propagate_mean(self._chief(np.asarray(k))[:, None], tau[None, :] if tau.ndim == 1 else tau,
                                  self.lin.j2)
         return elements_to_rv(chief_t)[0], rtn_axes(chief_t)
 
@@ -293,10 +295,7 @@ class MeanJ2Dynamics:
         j2 = self.lin.j2
         tau = np.asarray(tau, dtype=float)
         tau = tau[None, :] if tau.ndim == 1 else tau
-        if frames is None:
-            chief_t = propagate_mean(self._chief(k)[:, None], tau, j2)
-            frames = elements_to_rv(chief_t)[0], rtn_axes(chief_t)
-        r_c, C = frames
+        r_c, C = self.drift_frames(k, tau) if frames is None else frames
         oe_t = propagate_mean(oe_plus[:, None], tau, j2)
         r_d, _ = elements_to_rv(oe_t)
         pos = np.einsum("...ij,...j->...i", C, r_d - r_c)
