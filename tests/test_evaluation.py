@@ -169,8 +169,8 @@ def test_osculating_start_of_a_near_circular_chief_reproduces_its_means():
     period = averaging_window(chief, "keplerian")
     r_c, v_c = elements_to_rv(c_osc)
     r_d, v_d = elements_to_rv(roe.to_elements(c_osc, x_osc, p.kind))
-    c_mean, x_mean = one_orbit_means(integrate_pair(r_c, v_c, r_d, v_d, -0.6 * period, 0.6 * period), [0.0], period,
-                                     p.kind)
-    assert abs(float(c_mean[0].a) - chief.a) < 1.0  # m
-    assert abs(float(c_mean[0].e) - chief.e) < 1e-5
-    assert np.max(np.abs(x_mean[0] * chief.a - p.x0)) < 5.0  # m
+    c_mean, x_mean = one_orbit_means(integrate_pair(r_c, v_c, r_d, v_d, -1.05 * period, 1.05 * period), [0.0], period,
+                                     p.kind, passes=2)
+    assert abs(float(c_mean[0].a) - chief.a) < 0.05  # m
+    assert abs(float(c_mean[0].e) - chief.e) < 1e-8
+    assert np.max(np.abs(x_mean[0] * chief.a - p.x0)) < 0.1  # m, at 190 km (two fixed-point steps)

@@ -9,22 +9,32 @@ from tradespace import roe, scenarios
 from tradespace.meanj2 import MeanJ2Dynamics, rv_jacobian
 from tradespace.optimize import solve_cvx, solve_scp
 from tradespace.optimize.safety import SafetyModel
-from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements
+from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements, wrap_to_pi
+from tradespace.shortperiod import from_nonsingular, mean_to_osculating, nonsingular, osculating_to_mean, sense
 
 
-def _oracle(p, controls):
+def _oracle(p, controls, short_period: bool = True):
     """Both orbits flown one by one: servicer elements from the ROE, the impulse added to its ECI
-    velocity along the chief's RTN axes (roe.rtn_to_eci), both propagated with the secular rates."""
+    velocity along the chief's RTN axes (roe.rtn_to_eci), both propagated with the secular rates.
+    With ``short_period`` the impulse acts on the osculating states through the full short-period
+    maps (tradespace.shortperiod; the model expands them about the chief instead)."""
     lin = p.dynamics()
     a = float(lin.a)
     chief = lin.chief[0]
+    I = sense(chief)
     dep = roe.to_elements(chief, p.x0 / a, p.kind)
     x = [p.x0]
     for k in range(p.n_steps - 1):
-        r_c, v_c = elements_to_rv(chief)
-        r_d, v_d = elements_to_rv(dep)
+        r_c, v_c = elements_to_rv(mean_to_osculating(chief) if short_period else chief)
+        osc = mean_to_osculating(dep) if short_period else dep
+        r_d, v_d = elements_to_rv(osc)
         dv = roe.rtn_to_eci(r_c, v_c, np.r_[0.0, 0.0, 0.0, controls[k]])[1] - v_c
-        dep = propagate_mean(rv_to_elements(r_d, v_d + dv), p.dt)
+        after = rv_to_elements(r_d, v_d + dv)
+        if short_period:
+            d = nonsingular(osculating_to_mean(after), I) - nonsingular(osculating_to_mean(osc), I)
+            d[5] = wrap_to_pi(d[5])
+            after = from_nonsingular(nonsingular(dep, I) + d, I)
+        dep = propagate_mean(after, p.dt)
         chief = propagate_mean(chief, p.dt)
         x.append(a * roe.from_elements(chief, dep, p.kind))
     return np.array(x)
@@ -40,15 +50,25 @@ def case(request):
 
 def test_propagation_equals_flying_both_orbits(case):
     p, model, u = case
-    x = model.propagate(p.x0, u)
-    ref = _oracle(p, u)
-    assert np.abs(x - ref).max() < 1e-4  # m, on states of up to 300 km
+    secular = MeanJ2Dynamics(model.lin, short_period=False)
+    ref = _oracle(p, u, short_period=False)
+    assert np.abs(secular.propagate(p.x0, u) - ref).max() < 1e-4  # m, on states of up to 300 km
     # and it is not the linear model: the LTV chain misses by the second-order term
     assert np.abs(p.dynamics().propagate(p.x0, u) - ref).max() > 1.0
+    # impulses on osculating states: the expansion about the chief stays within 1 m of the full maps
+    # over 50 burns of ~0.7 m/s, while leaving the short-period terms out is off by > 5 m
+    x = model.propagate(p.x0, u)
+    ref_sp = _oracle(p, u)
+    assert np.abs(x - ref_sp).max() < 1.0
+    assert np.abs(ref - ref_sp).max() > 5.0
 
 
-def test_step_jacobians_match_central_differences(case):
+@pytest.mark.parametrize("short_period", [False, True], ids=["secular", "short-period"])
+def test_step_jacobians_match_central_differences(case, short_period):
+    """Analytic (secular impulse) or analytic ∂/∂x with differenced ∂/∂u (short-period impulse: its
+    ∂/∂x leaves out the short-period terms' derivatives, < 1e-3 of Φ)."""
     p, model, u = case
+    model = MeanJ2Dynamics(model.lin, short_period=short_period)
     x = model.propagate(p.x0, u)
     A, B, f = model.linearize(x, u)
     np.testing.assert_allclose(f, x[1:], atol=1e-4)  # no defect at a propagated reference
@@ -63,8 +83,8 @@ def test_step_jacobians_match_central_differences(case):
             d = np.zeros(3)
             d[j] = 1e-4  # m/s
             fd_b[:, j] = (model.step(k, x[k], u[k] + d) - model.step(k, x[k], u[k] - d)) / 2e-4
-        np.testing.assert_allclose(A[k], fd_a, atol=1e-5)
-        np.testing.assert_allclose(B[k], fd_b, rtol=1e-6, atol=1e-3)
+        np.testing.assert_allclose(A[k], fd_a, atol=1e-3 if short_period else 1e-5)
+        np.testing.assert_allclose(B[k], fd_b, rtol=1e-6, atol=1e-2 if short_period else 1e-3)
 
 
 def test_drift_position_jacobian_matches_central_differences(case):
@@ -99,10 +119,16 @@ def test_rv_jacobian_matches_central_differences():
 
 @pytest.mark.parametrize("scenario, index", [("leo", 1), ("elliptic", 2)])
 def test_small_separation_limit_is_the_linear_model(scenario, index):
-    """Jacobians → Φ and ΦΓ as the separation → 0, the gap shrinking linearly with it."""
+    """Jacobians → Φ and ΦΓ as the separation → 0, the gap shrinking linearly with it (secular
+    impulses: the LTV model's Γ treats mean elements as osculating too; with short-period impulses
+    ∂x⁺/∂u differs from Γ by the short-period terms, ≈ 1e-3 relative, at any separation)."""
     p = scenarios.sample(scenario, 3, index)
     lin = p.dynamics()
-    model = MeanJ2Dynamics(lin)
+    sp = MeanJ2Dynamics(lin)
+    x = sp.propagate(p.x0 * 1e-3, np.zeros((p.n_steps, 3)))
+    _, B, _ = sp.linearize(x, np.zeros((p.n_steps, 3)))
+    assert 1e-4 < np.abs(B - lin.stm @ lin.cim[:-1]).max() / np.abs(B).max() < 1e-2
+    model = MeanJ2Dynamics(lin, short_period=False)
     gaps = []
     for scale in (1e-1, 1e-2, 1e-3):
         x0 = p.x0 * scale
@@ -117,16 +143,24 @@ def test_small_separation_limit_is_the_linear_model(scenario, index):
 
 @pytest.mark.parametrize("scenario, index", [("leo", 0), ("elliptic", 4)])
 def test_scp_on_the_exact_model_meets_the_waypoint_and_stays_safe(scenario, index):
-    """SCvx* with fidelity mean-j2: its controls, re-propagated exactly by the oracle, reach the
-    waypoint to < 1 m and no drift enters the safety domain on a grid 4× finer than it used."""
+    """SCvx* with fidelity mean-j2: its controls, re-propagated exactly (the model's step one epoch
+    at a time, not the Newton sweeps SCvx* uses), reach the waypoint to < 1 m and no drift enters
+    the safety domain on a grid 4× finer than it used; with the full short-period maps at every
+    burn (the oracle) they still reach it to < 3 m."""
     p = scenarios.sample(scenario, 20261215, index)
     lin = p.dynamics()
     sol = solve_scp(p, solve_cvx(p, lin), lin=lin, fidelity="mean-j2")
     assert sol.converged and sol.violations == 0
-    x = _oracle(p, sol.controls)
     model = MeanJ2Dynamics(lin)
+    x = [p.x0]
+    for k in range(p.n_steps - 1):
+        x.append(model.step(k, x[-1], sol.controls[k]))
+    x = np.array(x)
     arrival = model.impulse(p.n_steps - 1, x[-1], sol.controls[-1])
     assert np.linalg.norm((lin.psi[-1] @ (arrival - p.xf))[:3]) < 1.0  # m
+    x_full = _oracle(p, sol.controls)
+    arrival_full = model.impulse(p.n_steps - 1, x_full[-1], sol.controls[-1])
+    assert np.linalg.norm((lin.psi[-1] @ (arrival_full - p.xf))[:3]) < 3.0  # m
     fine = SafetyModel.build(p, lin, fidelity="mean-j2", oversample=64)
     clearance = np.linalg.norm(fine.positions(x, sol.controls), axis=-1) - fine.radius[:, None]
     assert clearance.min() > 0.0

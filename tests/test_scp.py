@@ -52,7 +52,7 @@ def test_safe_initial_guess_converges_at_once_to_itself():
     p = scenarios.sample("leo", seed=0, index=2)  # its CVX solution happens to be safe (c1 = 0)
     cvx = solve_cvx(p)
     assert SafetyModel.build(p).evaluate(cvx.states, cvx.controls).c1 == 0
-    scp = solve_scp(p, initial=cvx)
+    scp = solve_scp(p, initial=cvx, fidelity="linear")  # safe in the model it was solved in
     assert scp.converged and scp.iterations <= 2
     assert scp.cost == pytest.approx(cvx.cost, abs=2e-3)
 

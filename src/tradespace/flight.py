@@ -34,6 +34,7 @@ from tradespace import roe
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 from tradespace.orbits import (OrbitalElements, elements_to_rv, rv_to_elements, secular_rates, wrap_to_2pi,
                                wrap_to_pi)
+from tradespace.shortperiod import from_nonsingular, mean_to_osculating, nonsingular, sense
 
 if TYPE_CHECKING:
     from tradespace.dynamics import LinearDynamics
@@ -195,15 +196,15 @@ def one_orbit_means(traj: PairTrajectory, t, window: float, kind: str = "qns",
                     samples_per_orbit: int = 400, passes: int = 1) -> tuple[OrbitalElements, np.ndarray]:
     """Mean chief elements and mean ROE (dimensionless) at epochs t ``(K,)`` s, by one-orbit averaging.
 
-    At each epoch the osculating chief elements and the osculating ROE (``roe.from_elements`` of
-    osculating chief and deputy) are sampled at ``samples_per_orbit`` points per window over
-    [t − passes·window/2, t + passes·window/2] and averaged (``passes`` nested centred moving
-    averages of length ``window`` s; ``passes=1`` is the plain one-period average):
-
-    * chief a, i directly; e and ω through the e-vector (e cos ω, e sin ω), which is well behaved
-      when e is small and ω swings; Ω unwrapped; the mean argument of latitude ω + M unwrapped, and
-      M = mean(ω + M) − ω̄.
-    * ROE componentwise, δλ unwrapped within the window (the others are smooth).
+    At each epoch the osculating elements of chief and deputy are sampled at ``samples_per_orbit``
+    points per window over [t − passes·window/2, t + passes·window/2] and averaged (``passes``
+    nested centred moving averages of length ``window`` s; ``passes=1`` is the plain one-period
+    average), each body on its own, in nonsingular (equinoctial) elements of the chief's
+    orientation (:func:`tradespace.shortperiod.nonsingular`: regular at e → 0 and i → 0 or π; the
+    mean longitude unwrapped). The mean ROE are then the ROE of the two mean element sets, the
+    definition the secular model and the STMs use. (Averaging the osculating ROE instead differs by
+    products of short-period terms: measured 3 m per m/s of along-track Δv at 290 km on an e = 0.08
+    chief.)
 
     Returns ``(chief_mean, roe_mean)``: elements with fields ``(K,)`` and an array ``(K, 6)``;
     the mean δλ is wrapped to (−π, π].
@@ -213,18 +214,16 @@ def one_orbit_means(traj: PairTrajectory, t, window: float, kind: str = "qns",
     s = (np.arange(w.size) / samples_per_orbit - 0.5 * passes) * window
     r_c, v_c, r_d, v_d = traj.states(t[:, None] + s[None, :])        # (K, S, 3) each
     oc = rv_to_elements(r_c, v_c)
-    od = rv_to_elements(r_d, v_d)
-    x = roe.from_elements(oc, od, kind)                                # (K, S, 6)
-    x[..., 1] = np.unwrap(x[..., 1], axis=-1)
-    x_mean = _average(np.moveaxis(x, -1, 0), w).T                     # (K, 6)
-    x_mean[:, 1] = wrap_to_pi(x_mean[:, 1])
+    orientation = float(sense(oc[0, 0]))
 
-    ex = _average(oc.e * np.cos(oc.argp), w)
-    ey = _average(oc.e * np.sin(oc.argp), w)
-    w_m = np.arctan2(ey, ex)
-    u_m = _average(np.unwrap(oc.argp + oc.M, axis=-1), w)
-    chief = OrbitalElements(_average(oc.a, w), np.hypot(ex, ey), _average(oc.i, w),
-                            _average(np.unwrap(oc.raan, axis=-1), w), w_m, u_m - w_m)
+    def mean(osc: OrbitalElements) -> OrbitalElements:
+        z = nonsingular(osc, orientation)
+        z[..., 5] = np.unwrap(z[..., 5], axis=-1)
+        return from_nonsingular(np.moveaxis(_average(np.moveaxis(z, -1, 0), w), 0, -1), orientation)
+
+    chief = mean(oc)
+    x_mean = roe.from_elements(chief, mean(rv_to_elements(r_d, v_d)), kind)
+    x_mean[:, 1] = wrap_to_pi(x_mean[:, 1])
     return chief, x_mean
 
 
@@ -248,42 +247,37 @@ def averaging_window(chief_mean: OrbitalElements, which: str = "keplerian") -> f
 # ----- impulses flown from mean initial conditions --------------------------------------------
 
 def osculating_start(chief: OrbitalElements, x0: np.ndarray, kind: str, j2: bool = True,
-                     iterations: int = 4) -> tuple[OrbitalElements, np.ndarray]:
-    """Osculating chief elements and ROE (dimensionless ``(6,)``) at t_0 whose one-orbit means
-    (:func:`one_orbit_means`) are ``chief`` and ``x0`` (a·ROE, m ``(6,)``): a fixed-point iteration
-    on the measured mean (each step one integration over ±0.6 orbit)."""
+                     iterations: int = 2) -> tuple[OrbitalElements, np.ndarray]:
+    """Osculating chief elements and ROE (dimensionless ``(6,)``) at t_0 whose one-orbit means are
+    ``chief`` and ``x0`` (a·ROE, m ``(6,)``).
+
+    Started from the analytic short-period map (:mod:`tradespace.shortperiod`, ≈ 10 m off in a on
+    LEO), then a fixed-point iteration on the measured mean: each step one integration over
+    ±1.05 orbit and :func:`one_orbit_means` with two nested passes. One pass is not enough: when
+    the separation drifts, the relative short-period amplitude grows linearly in time and a single
+    centred average keeps ≈ 1/(4π) of its growth per orbit (measured: 2–13 m of mean δa on LEO
+    starts 16–20 km apart, ≈ 50 m of terminal miss after one orbit)."""
     target = np.asarray(x0, dtype=float) / float(chief.a)
-    c_osc, x_osc = chief, target.copy()
     if not j2:
-        return c_osc, x_osc  # Keplerian: mean = osculating
+        return chief, target.copy()  # Keplerian: mean = osculating
+    c_osc = mean_to_osculating(chief)
+    x_osc = roe.from_elements(c_osc, mean_to_osculating(roe.to_elements(chief, target, kind)), kind)
     period = averaging_window(chief, "keplerian")
-    # the chief is corrected in nonsingular elements (a, e cos ω, e sin ω, i, Ω, ω + M): with e and ω
-    # separately, a near-circular chief's correction can push e below zero
-    goal = _nonsingular(chief)
+    # the chief is corrected in nonsingular (equinoctial) elements: with e, ω, i and Ω separately, a
+    # near-circular or near-equatorial chief's correction can push e or i out of range
+    I = sense(chief)
+    goal = nonsingular(chief, I)
     for _ in range(iterations):
         r_c, v_c = elements_to_rv(c_osc)
         r_d, v_d = elements_to_rv(roe.to_elements(c_osc, x_osc, kind))
-        traj = integrate_pair(r_c, v_c, r_d, v_d, -0.6 * period, 0.6 * period)
-        c_mean, x_mean = one_orbit_means(traj, [0.0], period, kind)
-        dc = goal - _nonsingular(c_mean[0])
-        dc[3:] = wrap_to_pi(dc[3:])
+        traj = integrate_pair(r_c, v_c, r_d, v_d, -1.05 * period, 1.05 * period)
+        c_mean, x_mean = one_orbit_means(traj, [0.0], period, kind, passes=2)
+        dc = goal - nonsingular(c_mean[0], I)
+        dc[5] = wrap_to_pi(dc[5])
         dx = target - x_mean[0]
         dx[1] = wrap_to_pi(dx[1])
-        c_osc, x_osc = _from_nonsingular(_nonsingular(c_osc) + dc), x_osc + dx
+        c_osc, x_osc = from_nonsingular(nonsingular(c_osc, I) + dc, I), x_osc + dx
     return c_osc, x_osc
-
-
-def _nonsingular(oe: OrbitalElements) -> np.ndarray:
-    """(a, e cos ω, e sin ω, i, Ω, ω + M) of one set of elements (m, –, –, rad, rad, rad)."""
-    a, e, i, raan, w, m = (float(v) for v in oe.as_array())
-    return np.array([a, e * np.cos(w), e * np.sin(w), i, raan, w + m])
-
-
-def _from_nonsingular(z: np.ndarray) -> OrbitalElements:
-    """Inverse of :func:`_nonsingular`, angles wrapped to [0, 2π)."""
-    e = float(np.hypot(z[1], z[2]))
-    w = float(np.arctan2(z[2], z[1]))
-    return OrbitalElements(z[0], e, z[3], wrap_to_2pi(z[4]), wrap_to_2pi(w), wrap_to_2pi(z[5] - w))
 
 
 @dataclass(frozen=True)

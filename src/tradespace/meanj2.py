@@ -14,9 +14,17 @@ Choices (docs/optimization.md):
 * **The impulse** u (m/s) is given in the CHIEF's RTN frame at t_k (C_k: its rows R, T, N in
   ECI), the frame of the LTV model's Γ and of the osculating check in :mod:`tradespace.flight`;
   the two frames differ by the separation angle (≈ 3e-2 rad at 300 km on a 9,500 km orbit).
-* **Mean as osculating at the impulse.** The servicer's mean elements are treated as osculating
-  for the Δv (elements → r, v → add Δv → elements): the short-period J2 terms are not in this
-  model; :mod:`tradespace.flight` flies the osculating truth.
+* **The impulse acts on the osculating state** (``short_period=True``, the default). A Δv changes
+  the osculating elements; the mean ones change by that minus the change of the short-period
+  terms, ≈ 1e-3 of it (:mod:`tradespace.shortperiod`). Treating mean elements as osculating at
+  the burn misstates the mean Δa by ≈ 0.7 m per m/s of along-track Δv in LEO, ≈ 7 m of
+  along-track drift per orbit. So the burn is: mean → osculating (r, v), v += Cᵀu with C the
+  OSCULATING chief's RTN axes, → osculating elements, and the mean after it is
+  mean⁻ + m(osc⁺) − m(osc⁻) in nonsingular elements (m: the osculating → mean map). The
+  difference form cancels the map's O(J2²) round-trip error: u = 0 leaves the state unchanged.
+  ∂x⁺/∂u is then taken by forward differences (one batched call; the short-period terms change
+  it by ≈ 1e-3, enough to stall SCvx*'s convergence test); ∂x⁺/∂x stays the analytic secular one,
+  to which the short-period terms add < 1e-6 (they cancel between before and after the burn).
 * **Drift positions** are the exact RTN position of the drifted pair (both elements → ECI →
   chief RTN), not Ψ's first-order image.
 
@@ -29,7 +37,7 @@ differences and check that as the separation → 0 they become the STM Φ and Φ
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -37,10 +45,21 @@ import numpy as np
 from tradespace import roe
 from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
-from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_true, propagate_mean,
-                               rv_to_elements)
+from tradespace.orbits import (OrbitalElements, elements_to_r, elements_to_rv, j2_kappa, mean_to_true, propagate_mean,
+                               rv_to_elements, wrap_to_pi)
+from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
+
+_MEMO_ROWS = 50_000  # burns kept by MeanJ2Dynamics._burn (≈ 6 MB), then forgotten at once
+_DU_MPS = 1e-3  # m/s: forward-difference step of ∂x⁺/∂u (rounding ~1e-6 m, curvature ~0.5 m/(m/s)²: < 1e-6 relative)
 
 __all__ = ["rate_jacobian", "propagation_jacobian", "roe_jacobian", "rv_jacobian", "rtn_axes", "MeanJ2Dynamics"]
+
+
+def _angle_diff(dz: np.ndarray) -> np.ndarray:
+    """A difference of nonsingular elements ``(..., 6)`` with its angle (the mean longitude) wrapped to (−π, π]."""
+    out = np.array(dz, dtype=float)
+    out[..., 5] = wrap_to_pi(out[..., 5])
+    return out
 
 
 # ----- Jacobians of the three maps --------------------------------------------------------------
@@ -184,15 +203,44 @@ class MeanJ2Dynamics:
     """
 
     lin: LinearDynamics
+    short_period: bool = True  # impulses on the osculating state (module docstring); False: mean as osculating
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # see _burn
 
     @property
     def a(self) -> float:
         return float(self.lin.a)
 
+    @property
+    def _osculating(self) -> bool:
+        return self.short_period and bool(self.lin.j2)
+
+    @cached_property
+    def _about_chief(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The short-period maps expanded about the chief at every epoch (trajectory-independent,
+        computed once): nonsingular chief z_c ``(N, 6)``, its mean → osculating change d_c ``(N, 6)``
+        and derivative S ``(N, 6, 6)``, and L = ∂(osculating → mean)/∂z at the osculating chief
+        ``(N, 6, 6)``. A servicer δz from the chief maps with d_c + S δz: the expansion's error is
+        ≈ (δz/a)·1e-3, < 0.1 m per m/s of Δv at the elliptic scenario's 300 km."""
+        chief = self.lin.chief
+        I = self._orientation
+        z_c = nonsingular(chief, I)
+        d_c, S = periodic_terms(chief, +1.0, I)
+        _, D = periodic_terms(from_nonsingular(z_c + d_c, I), -1.0, I)
+        return z_c, d_c, S, np.eye(6) + D
+
+    @property
+    def _orientation(self) -> float:
+        """The orientation of the nonsingular elements, ±1: the chief's (prograde or retrograde)."""
+        return float(sense(self.lin.chief[0]))
+
     @cached_property
     def _axes(self) -> np.ndarray:
-        """The chief's RTN axes at every epoch ``(N, 3, 3)`` (trajectory-independent, computed once)."""
-        return rtn_axes(self.lin.chief)
+        """The chief's RTN axes at every epoch ``(N, 3, 3)``, the osculating chief's when impulses
+        act on osculating states (trajectory-independent, computed once)."""
+        if not self._osculating:
+            return rtn_axes(self.lin.chief)
+        z_c, d_c, _, _ = self._about_chief
+        return rtn_axes(from_nonsingular(z_c + d_c, self._orientation))
 
     def _chief(self, k) -> OrbitalElements:
         return self.lin.chief[np.asarray(k)]
@@ -205,33 +253,70 @@ class MeanJ2Dynamics:
         """x = a·ROE ``(..., 6)`` of a servicer about a chief (both mean elements)."""
         return self.a * roe.from_elements(chief, servicer, self.lin.kind)
 
-    def _burn(self, k, x, u) -> tuple[OrbitalElements, OrbitalElements, np.ndarray]:
-        """The servicer's elements before and after the Δv u at epochs k, and the chief's axes there."""
+    def _burn(self, k, x, u) -> OrbitalElements:
+        """The servicer's mean elements after the Δv u at epochs k.
+
+        Memoized per (k, x, u) row: within one SCvx* iteration the same burns are asked for by the
+        propagation, the safety evaluation, the terminal residual and the linearizations (measured:
+        half of them repeats). A row is recomputed unless its bytes match exactly."""
+        k, x, u = np.asarray(k), np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+        shape = np.broadcast_shapes(k.shape, x.shape[:-1], u.shape[:-1])
+        kf = np.broadcast_to(k, shape).ravel()
+        xf = np.broadcast_to(x, shape + (6,)).reshape(-1, 6)
+        uf = np.broadcast_to(u, shape + (3,)).reshape(-1, 3)
+        keys = [kf[j].tobytes() + xf[j].tobytes() + uf[j].tobytes() for j in range(kf.size)]
+        memo = self._memo
+        todo = [j for j, key in enumerate(keys) if key not in memo]
+        if todo:
+            if len(memo) > _MEMO_ROWS:
+                memo.clear()
+            new = self._burn_rows(kf[todo], xf[todo], uf[todo]).as_array()
+            memo.update(zip((keys[j] for j in todo), new))
+        plus = np.stack([memo[key] for key in keys]).reshape(shape + (6,))
+        return OrbitalElements._derived(*np.moveaxis(plus, -1, 0))
+
+    def _burn_rows(self, k: np.ndarray, x: np.ndarray, u: np.ndarray) -> OrbitalElements:
+        """The servicer's mean elements after the Δv u ``(n, 3)`` at epochs k ``(n,)`` from x ``(n, 6)``."""
         oe = self.servicer(k, x)
-        r, v = elements_to_rv(oe)
-        C = self._axes[np.asarray(k)]
-        return oe, rv_to_elements(r, v + np.einsum("...ji,...j->...i", C, np.asarray(u, dtype=float))), C
+        C = self._axes[k]
+        dv = np.einsum("...ji,...j->...i", C, u)
+        if not self._osculating:
+            r, v = elements_to_rv(oe)
+            return rv_to_elements(r, v + dv)
+        z_c, d_c, S, L = (arr[np.asarray(k)] for arr in self._about_chief)
+        I = self._orientation
+        z = nonsingular(oe, I)
+        z_osc = z + d_c + np.einsum("...ij,...j->...i", S, _angle_diff(z - z_c))
+        r, v = elements_to_rv(from_nonsingular(z_osc, I))
+        dz_osc = _angle_diff(nonsingular(rv_to_elements(r, v + dv), I) - z_osc)
+        return from_nonsingular(z + np.einsum("...ij,...j->...i", L, dz_osc), I)
 
     def impulse(self, k, x, u, jacobian: bool = False):
         """Post-maneuver state x⁺ = x_k after the Δv u ``(..., 3)`` at epochs k; with ``jacobian``
         also (servicer elements after the impulse, ∂x⁺/∂x ``(..., 6, 6)``, ∂x⁺/∂u ``(..., 6, 3)``)."""
         chief = self._chief(k)
-        oe, oe_plus, C = self._burn(k, x, u)
+        oe_plus = self._burn(k, x, u)
         x_plus = self.state(chief, oe_plus)
         if not jacobian:
             return x_plus
+        oe, C = self.servicer(k, x), self._axes[np.asarray(k)]
         T_plus = self.a * roe_jacobian(chief, oe_plus, self.lin.kind)  # ∂x⁺/∂oe⁺
         G_inv = np.linalg.inv(rv_jacobian(oe_plus))  # ∂oe⁺/∂(r, v)
         d_oe_dx = np.linalg.inv(self.a * roe_jacobian(chief, oe, self.lin.kind))
         d_plus_dx = T_plus @ G_inv @ rv_jacobian(oe) @ d_oe_dx
-        d_plus_du = T_plus @ G_inv[..., :, 3:] @ np.swapaxes(C, -1, -2)
+        if self._osculating:  # ∂x⁺/∂u with the short-period terms' derivatives: central differences
+            steps = np.eye(3) * _DU_MPS
+            u_h = np.asarray(u, dtype=float)[None] + steps.reshape((3,) + (1,) * (np.ndim(u) - 1) + (3,))
+            d_plus_du = np.moveaxis((self.state(chief, self._burn(k, x, u_h)) - x_plus) / _DU_MPS, 0, -1)
+        else:
+            d_plus_du = T_plus @ G_inv[..., :, 3:] @ np.swapaxes(C, -1, -2)
         return x_plus, oe_plus, d_plus_dx, d_plus_du
 
     def step(self, k, x, u) -> np.ndarray:
         """f_k(x_k, u_k) ``(..., 6)``: the state at t_{k+1} after the impulse at t_k and the coast of Δt
         (k, x, u batched alike: all steps of a trajectory in one call)."""
         k = np.asarray(k)
-        return self.state(self._chief(k + 1), propagate_mean(self._burn(k, x, u)[1], self.lin.dt, self.lin.j2))
+        return self.state(self._chief(k + 1), propagate_mean(self._burn(k, x, u), self.lin.dt, self.lin.j2))
 
     def propagate(self, x0: np.ndarray, controls: np.ndarray, guess: np.ndarray | None = None,
                   jacobians: np.ndarray | None = None, tol: float = 1e-5, max_sweeps: int = 15) -> np.ndarray:
@@ -284,7 +369,7 @@ class MeanJ2Dynamics:
         tau = np.asarray(tau, dtype=float)
         chief_t = propagate_mean(self._chief(np.asarray(k))[:, None], tau[None, :] if tau.ndim == 1 else tau,
                                  self.lin.j2)
-        return elements_to_rv(chief_t)[0], rtn_axes(chief_t)
+        return elements_to_r(chief_t), rtn_axes(chief_t)
 
     def drift_positions(self, k, x_plus, tau, jacobian: bool = False, frames=None):
         """Exact RTN positions ``(K, M, 3)`` (m) of drifts from post-maneuver states x_plus ``(K, 6)``
@@ -297,7 +382,7 @@ class MeanJ2Dynamics:
         tau = tau[None, :] if tau.ndim == 1 else tau
         r_c, C = self.drift_frames(k, tau) if frames is None else frames
         oe_t = propagate_mean(oe_plus[:, None], tau, j2)
-        r_d, _ = elements_to_rv(oe_t)
+        r_d = elements_to_r(oe_t)
         pos = np.einsum("...ij,...j->...i", C, r_d - r_c)
         if not jacobian:
             return pos

@@ -166,11 +166,16 @@ class OrbitalElements:
 
 # ----- anomalies ------------------------------------------------------------------------------
 
-def mean_to_eccentric(M, e, tol: float = 1e-15, max_iter: int = 50):
-    """Solve Kepler's equation M = E − e sin E for E (rad); vectorized Newton iteration."""
+def mean_to_eccentric(M, e, tol: float = 1e-12, max_iter: int = 50):
+    """Solve Kepler's equation M = E − e sin E for E (rad); vectorized Newton iteration.
+
+    Stops once every step is below ``tol``: Newton converges quadratically, so the step after which
+    it stops leaves an error ≈ tol², i.e. rounding. (A tolerance at rounding level itself, 1e-15,
+    is never met on large arrays, whose steps oscillate at a few ulp: it ran all 50 iterations.)"""
     M = wrap_to_2pi(np.asarray(M, dtype=float))
     e = np.asarray(e, dtype=float)
-    E = np.where(e < 0.8, M, np.pi * np.ones_like(M))
+    sM = np.sin(M)  # start: the series E ≈ M + e sin M + e² sin M cos M (Newton then needs ~3 steps for e ≤ 0.35)
+    E = np.where(e < 0.8, M + e * sM * (1.0 + e * np.cos(M)), np.pi * np.ones_like(M))
     for _ in range(max_iter):
         f = E - e * np.sin(E) - M
         dE = f / (1.0 - e * np.cos(E))
@@ -240,6 +245,19 @@ def elements_to_rv(oe: OrbitalElements) -> tuple[np.ndarray, np.ndarray]:
     v_pf = np.stack([-sqrt_mu_p * np.sin(f), sqrt_mu_p * (e + np.cos(f)), np.zeros_like(r)], axis=-1)
     R = _perifocal_to_eci(oe.raan, oe.argp, oe.i)
     return np.einsum("...ij,...j->...i", R, r_pf), np.einsum("...ij,...j->...i", R, v_pf)
+
+
+def elements_to_r(oe: OrbitalElements) -> np.ndarray:
+    """ECI position (m) ``(..., 3)`` of (osculating) elements: :func:`elements_to_rv` without the
+    velocity and the rotation matrix (r along the argument of latitude u = ω + f), for the dense
+    drift grids where it is the hot loop."""
+    a, e = np.asarray(oe.a), np.asarray(oe.e)
+    f = mean_to_true(oe.M, e)
+    r = a * (1.0 - e**2) / (1.0 + e * np.cos(f))
+    u = np.asarray(oe.argp) + f
+    cu, su = np.cos(u), np.sin(u)
+    cO, sO, ci = np.cos(oe.raan), np.sin(oe.raan), np.cos(oe.i)
+    return np.stack([r * (cu * cO - su * ci * sO), r * (cu * sO + su * ci * cO), r * su * np.sin(oe.i)], axis=-1)
 
 
 def rv_to_elements(r, v) -> OrbitalElements:
