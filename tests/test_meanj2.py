@@ -83,8 +83,8 @@ def test_step_jacobians_match_central_differences(case, short_period):
             d = np.zeros(3)
             d[j] = 1e-4  # m/s
             fd_b[:, j] = (model.step(k, x[k], u[k] + d) - model.step(k, x[k], u[k] - d)) / 2e-4
-        np.testing.assert_allclose(A[k], fd_a, atol=1e-3 if short_period else 1e-5)
-        np.testing.assert_allclose(B[k], fd_b, rtol=1e-6, atol=1e-2 if short_period else 1e-3)
+        np.testing.assert_allclose(A[k], fd_a, atol=2e-5 if short_period else 1e-5)
+        np.testing.assert_allclose(B[k], fd_b, rtol=1e-6, atol=3e-3 if short_period else 1e-3)
 
 
 def test_drift_position_jacobian_matches_central_differences(case):

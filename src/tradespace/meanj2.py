@@ -22,9 +22,10 @@ Choices (docs/optimization.md):
   OSCULATING chief's RTN axes, → osculating elements, and the mean after it is
   mean⁻ + m(osc⁺) − m(osc⁻) in nonsingular elements (m: the osculating → mean map). The
   difference form cancels the map's O(J2²) round-trip error: u = 0 leaves the state unchanged.
-  ∂x⁺/∂u is then taken by forward differences (one batched call; the short-period terms change
-  it by ≈ 1e-3, enough to stall SCvx*'s convergence test); ∂x⁺/∂x stays the analytic secular one,
-  to which the short-period terms add < 1e-6 (they cancel between before and after the burn).
+  The impulse's Jacobians are then taken by forward differences (one batched call of nine burns,
+  accurate to ~1e-6): the secular ones miss the short-period terms' derivatives, ≈ 1e-3 of ∂x⁺/∂u
+  and 3e-4 of ∂x⁺/∂x, enough for SCvx*'s trust region to collapse near convergence (measured:
+  the linear prediction and the actual decrease disagree in sign at r ≈ 1e-4).
 * **Drift positions** are the exact RTN position of the drifted pair (both elements → ECI →
   chief RTN), not Ψ's first-order image.
 
@@ -51,6 +52,7 @@ from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms
 
 _MEMO_ROWS = 50_000  # burns kept by MeanJ2Dynamics._burn (≈ 6 MB), then forgotten at once
 _DU_MPS = 1e-3  # m/s: forward-difference step of ∂x⁺/∂u (rounding ~1e-6 m, curvature ~0.5 m/(m/s)²: < 1e-6 relative)
+_DX_M = 1.0  # m: forward-difference step of ∂x⁺/∂x (rounding ~1e-6 m, curvature ~1/a: ~1e-6)
 
 __all__ = ["rate_jacobian", "propagation_jacobian", "roe_jacobian", "rv_jacobian", "rtn_axes", "MeanJ2Dynamics"]
 
@@ -299,17 +301,21 @@ class MeanJ2Dynamics:
         x_plus = self.state(chief, oe_plus)
         if not jacobian:
             return x_plus
+        if self._osculating:  # with the short-period terms' derivatives: forward differences, one batched call
+            x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+            lead = (1,) * (np.ndim(x) - 1)
+            xs = x[None] + np.concatenate([np.eye(6) * _DX_M, np.zeros((3, 6))]).reshape((9,) + lead + (6,))
+            us = u[None] + np.concatenate([np.zeros((6, 3)), np.eye(3) * _DU_MPS]).reshape((9,) + lead + (3,))
+            d = self.state(chief, self._burn(k, xs, us)) - x_plus
+            d_plus_dx = np.moveaxis(d[:6] / _DX_M, 0, -1)
+            d_plus_du = np.moveaxis(d[6:] / _DU_MPS, 0, -1)
+            return x_plus, oe_plus, d_plus_dx, d_plus_du
         oe, C = self.servicer(k, x), self._axes[np.asarray(k)]
         T_plus = self.a * roe_jacobian(chief, oe_plus, self.lin.kind)  # ∂x⁺/∂oe⁺
         G_inv = np.linalg.inv(rv_jacobian(oe_plus))  # ∂oe⁺/∂(r, v)
         d_oe_dx = np.linalg.inv(self.a * roe_jacobian(chief, oe, self.lin.kind))
         d_plus_dx = T_plus @ G_inv @ rv_jacobian(oe) @ d_oe_dx
-        if self._osculating:  # ∂x⁺/∂u with the short-period terms' derivatives: central differences
-            steps = np.eye(3) * _DU_MPS
-            u_h = np.asarray(u, dtype=float)[None] + steps.reshape((3,) + (1,) * (np.ndim(u) - 1) + (3,))
-            d_plus_du = np.moveaxis((self.state(chief, self._burn(k, x, u_h)) - x_plus) / _DU_MPS, 0, -1)
-        else:
-            d_plus_du = T_plus @ G_inv[..., :, 3:] @ np.swapaxes(C, -1, -2)
+        d_plus_du = T_plus @ G_inv[..., :, 3:] @ np.swapaxes(C, -1, -2)
         return x_plus, oe_plus, d_plus_dx, d_plus_du
 
     def step(self, k, x, u) -> np.ndarray:

@@ -18,6 +18,13 @@ the constant in M + ω + Ω) left out. Choices and why:
   alone could make e negative. i and Ω are corrected additively: δi ∝ sin i keeps i in [0, π]
   (Lyddane's sin(i/2) form fails at retrograde i → π, which the elliptic scenario samples).
 
+Measured against one-orbit means of two-body + J2 flight (``tests/test_shortperiod.py``): a, e and i
+agree to J2² (≈ 5–50 m from LEO to a 7,500 km perigee, against kilometres for mean-as-osculating);
+the mean longitude keeps a first-order residual ≈ 1.5 e γ₂' a sin M at i → 0 (≈ 300 m at e = 0.08 on
+8,500 km; it falls with inclination and vanishes as e → 0), which this transcription of App. F's
+M + ω + Ω does not capture. Through its derivative it leaves ≈ 0.3–0.5 m of mean longitude per m/s
+of an impulse (:mod:`tradespace.meanj2`), against ≈ 2–3 m per m/s without the map.
+
 Units: a in m, angles in rad; every function is vectorized over the element arrays ``(...)``.
 """
 

@@ -70,8 +70,7 @@ def summary_lines(result: ParetoResult) -> list[str]:
         lines.append(f"flown through two-body + J2 from osculating states ({len(flown)} refined trajectories): "
                      f"terminal miss median {np.median(miss):.0f} m (max {miss.max():.0f} m); smallest drift margin "
                      f"to the active sphere {min(f.min_drift_margin_m for f in flown):.0f} m, to the keep-out zone "
-                     f"{min(f.koz_margin_m for f in flown):.0f} m (negative: a drift enters; the refinement's model "
-                     f"leaves out J2's short-period terms)")
+                     f"{min(f.koz_margin_m for f in flown):.0f} m (negative: a drift enters)")
     lines.append(f"ART: {len([p for p in result.points if p.art is not None])} trajectories in one batch, "
                  f"{result.art_batch_runtime_s * 1e3:.0f} ms; whole study {result.total_runtime_s:.2f} s")
     scp = [p.method(m) for p in result.points for m in ("art_scp", "cvx_scp") if p.method(m) is not None]
