@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -56,7 +57,7 @@ def test_trained_range_issues_name_the_bound():
 @pytest.fixture(scope="module")
 def study():
     spec = pareto.representative(count=3)
-    return pareto.run(spec, load(shipped("elliptic")), refine=True)
+    return pareto.run(spec, load(shipped("elliptic")), refine=True, workers=2)
 
 
 def test_run_gives_all_four_methods_with_consistent_costs(study):
@@ -80,6 +81,21 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
     dv = [p.art_scp.cost for p in study.points]
     assert dv[0] > dv[-1]
     assert study.art_batch_runtime_s > 0
+
+
+def test_refinements_in_worker_processes_equal_the_serial_ones(study):
+    """The study fixture ran its refinements and flights on two worker processes; in this process
+    one flight time gives the same bits (CVX-SCP; ART-SCP starts from a rollout batched with other
+    flight times there, alone here, so only to rounding)."""
+    spec = pareto.representative(count=3)
+    one = replace(spec, tof_min_s=spec.tof_max_s, count=1)
+    serial = pareto.run(one, load(shipped("elliptic")), refine=True, workers=1)
+    (p,) = serial.points
+    q = study.points[-1]
+    assert p.n_steps == q.n_steps
+    np.testing.assert_array_equal(p.cvx_scp.controls, q.cvx_scp.controls)
+    assert p.flown["cvx_scp"].terminal_miss_m == q.flown["cvx_scp"].terminal_miss_m
+    assert p.art_scp.cost == pytest.approx(q.art_scp.cost, rel=1e-4)
 
 
 def test_infeasible_flight_time_is_reported_not_fatal():

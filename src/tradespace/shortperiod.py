@@ -23,7 +23,7 @@ agree to J2² (≈ 5–50 m from LEO to a 7,500 km perigee, against kilometres f
 the mean longitude keeps a first-order residual ≈ 1.5 e γ₂' a sin M at i → 0 (≈ 300 m at e = 0.08 on
 8,500 km; it falls with inclination and vanishes as e → 0), which this transcription of App. F's
 M + ω + Ω does not capture. Through its derivative it leaves ≈ 0.3–0.5 m of mean longitude per m/s
-of an impulse (:mod:`tradespace.meanj2`), against ≈ 2–3 m per m/s without the map.
+of an impulse (:mod:`tradespace.meanj2`), against up to 2 m per m/s (and 0.7 m of a) without the map.
 
 Units: a in m, angles in rad; every function is vectorized over the element arrays ``(...)``.
 """

@@ -33,6 +33,7 @@ from tradespace.flight import NonlinearCheck, fly_impulses
 from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS
 from tradespace.optimize.result import MethodResult
+from tradespace.parallel import run_tasks
 from tradespace.orbits import OrbitalElements
 from tradespace.scenarios import Problem
 
@@ -171,8 +172,28 @@ class ParetoResult:
         }
 
 
+@dataclass(frozen=True)
+class _Job:
+    """One refinement of a study (picklable: it runs in a worker process)."""
+
+    index: int
+    method: str
+    problem: Problem
+    lin: LinearDynamics
+    safety: object
+    initial: object
+    osculating: bool
+
+
+def _refine_and_fly(job: _Job) -> tuple[int, str, object, NonlinearCheck | None]:
+    """SCvx* from the job's initial solution and, with ``osculating``, its two-body + J2 flight."""
+    sol = pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method)
+    flown = fly_impulses(job.problem, job.lin, sol.controls, job.safety) if job.osculating and sol.ok else None
+    return job.index, job.method, sol, flown
+
+
 def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,
-        fidelity: str = pipeline.DEFAULT_FIDELITY, osculating: bool = True) -> ParetoResult:
+        fidelity: str = pipeline.DEFAULT_FIDELITY, osculating: bool = True, workers: int | None = None) -> ParetoResult:
     """CVX and ART for every flight time (ART in one batch); with ``refine`` also ART-SCP and CVX-SCP.
 
     ``ckpt``: a loaded elliptic :class:`tradespace.model.checkpoint.Checkpoint`. A flight time whose
@@ -181,20 +202,28 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     dynamics cannot be built. ``force`` (default: a library call runs what it is asked) runs outside
     the trained range with the issues in ``warnings``; the CLI passes its ``--force``.
     ``osculating``: fly every refined trajectory through two-body + J2 from osculating states
-    (:func:`tradespace.flight.fly_impulses`, ~0.3 s each) and keep the result in ``ParetoPoint.flown``.
+    (:func:`tradespace.flight.fly_impulses`, ~1 s each) and keep the result in ``ParetoPoint.flown``.
+    ``workers``: local processes for the refinements and flights (:func:`tradespace.parallel.run_tasks`;
+    default all cores, 1 in this process); the results do not depend on it.
     """
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)
     problems = spec.problems()
-    outcomes, batch_s = pipeline.run(problems, ckpt, art_scp=refine, cvx_scp=refine, fidelity=fidelity)
+    outcomes, batch_s = pipeline.run(problems, ckpt, fidelity=fidelity)  # CVX and the batched ART
     failed = next((o.error for o in outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
+    jobs = [_Job(b, m, o.problem, o.lin, o.safety, initial, osculating)
+            for b, o in enumerate(outcomes) if refine and o.cvx is not None and o.cvx.ok
+            for m, initial in (("art_scp", o.art), ("cvx_scp", o.cvx)) if initial is not None]
+    done = sorted(run_tasks(_refine_and_fly, jobs, workers), key=lambda r: (r[0], r[1]))
+    flown: dict[tuple[int, str], NonlinearCheck] = {}
+    for b, m, sol, check_ in done:
+        outcomes[b].record(m, sol, True)
+        if check_ is not None:
+            flown[b, m] = check_
     points = [ParetoPoint(o.problem.tof / 3600, o.problem.n_steps, **o.results) for o in outcomes]
-    for pt, o in zip(points, outcomes if osculating else []):
-        for m in ("art_scp", "cvx_scp"):
-            sol = getattr(o, m)
-            if sol is not None and sol.ok:
-                pt.flown[m] = fly_impulses(o.problem, o.lin, sol.controls, o.safety)
+    for b, pt in enumerate(points):
+        pt.flown.update({m: flown[b, m] for m in ("art_scp", "cvx_scp") if (b, m) in flown})
     return ParetoResult(spec, problems, [o.lin for o in outcomes], points, batch_s, model_name, warnings,
                         total_runtime_s=time.perf_counter() - t_start, fidelity=fidelity)

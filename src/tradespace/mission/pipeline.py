@@ -50,7 +50,8 @@ class Outcome:
         """The record of ``method`` ("cvx", "art", "art_scp", "cvx_scp"), None if it did not run."""
         return self.results.get(method)
 
-    def _record(self, method: str, sol: Solution, trajectory: bool) -> None:
+    def record(self, method: str, sol: Solution, trajectory: bool) -> None:
+        """Keep ``sol`` as ``method``'s solution and its record (c₁ on this outcome's safety model)."""
         setattr(self, method, sol)
         self.results[method] = MethodResult.of(sol, self.safety, trajectory)
 
@@ -77,7 +78,7 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
         except (ValueError, np.linalg.LinAlgError) as exc:
             o.error, o.lin, o.safety = str(exc), None, None
             continue
-        o._record("cvx", solve_cvx(o.problem, o.lin), trajectories)
+        o.record("cvx", solve_cvx(o.problem, o.lin), trajectories)
     ok = [o for o in outcomes if o.cvx is not None and o.cvx.ok]
     batch_s = 0.0
     if ok and ckpt is not None:
@@ -87,13 +88,13 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
                        precision=precision)
         batch_s = roll.runtime_s
         for b, o in enumerate(ok):
-            o._record("art", roll.solution(b), trajectories)
+            o.record("art", roll.solution(b), trajectories)
             o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
     for o in ok:
         if cvx_scp:
-            o._record("cvx_scp", _refined(o, o.cvx, "cvx_scp"), trajectories)
+            o.record("cvx_scp", _refined(o, o.cvx, "cvx_scp"), trajectories)
         if art_scp and o.art is not None:
-            o._record("art_scp", _refined(o, o.art, "art_scp"), trajectories)
+            o.record("art_scp", _refined(o, o.art, "art_scp"), trajectories)
     return outcomes, batch_s
 
 
@@ -122,6 +123,11 @@ def _chief_key(p: Problem) -> tuple:
 
 
 def _refined(o: Outcome, initial: Solution, method: str) -> Solution:
-    sol = solve_scp(o.problem, initial=initial, lin=o.lin, safety=o.safety)
+    return refine(o.problem, o.lin, o.safety, initial, method)
+
+
+def refine(problem: Problem, lin: LinearDynamics, safety: SafetyModel, initial: Solution, method: str) -> Solution:
+    """SCvx* from ``initial`` on ``safety``'s model, the solution named ``method`` ("art_scp", "cvx_scp")."""
+    sol = solve_scp(problem, initial=initial, lin=lin, safety=safety)
     sol.method = method
     return sol
