@@ -269,9 +269,10 @@ class MeanJ2Dynamics:
         keys = [kf[j].tobytes() + xf[j].tobytes() + uf[j].tobytes() for j in range(kf.size)]
         memo = self._memo
         todo = [j for j, key in enumerate(keys) if key not in memo]
+        if todo and len(memo) + len(todo) > _MEMO_ROWS:  # full: forget everything, recompute this call's rows
+            memo.clear()
+            todo = list(range(len(keys)))
         if todo:
-            if len(memo) > _MEMO_ROWS:
-                memo.clear()
             new = self._burn_rows(kf[todo], xf[todo], uf[todo]).as_array()
             memo.update(zip((keys[j] for j in todo), new))
         plus = np.stack([memo[key] for key in keys]).reshape(shape + (6,))
