@@ -6,8 +6,9 @@ chief's mean semi-major axis) maps exactly to the servicer's mean elements and b
 (:func:`tradespace.roe.to_elements`, :func:`tradespace.roe.from_elements`), so one step of the
 impulsive trajectory is, with no linearization::
 
-    x_{k+1} = f_k(x_k, u_k):  x_k → servicer elements → ECI state, v += C_kᵀ u_k → elements
-                              → secular propagation over Δt (servicer and chief) → x_{k+1}
+    x_{k+1} = f_k(x_k, u_k):  x_k → servicer mean elements → osculating ECI state, v += C_kᵀ u_k
+                              → the mean change of the burn → secular propagation over Δt
+                              (servicer and chief) → x_{k+1}
 
 Choices (docs/optimization.md):
 
@@ -22,6 +23,9 @@ Choices (docs/optimization.md):
   OSCULATING chief's RTN axes, → osculating elements, and the mean after it is
   mean⁻ + m(osc⁺) − m(osc⁻) in nonsingular elements (m: the osculating → mean map). The
   difference form cancels the map's O(J2²) round-trip error: u = 0 leaves the state unchanged.
+  Both maps are expanded to first order about the chief's state at t_k (precomputed per epoch,
+  :meth:`MeanJ2Dynamics._about_chief`): 2–3× cheaper than the full maps at the servicer, and
+  within 0.7 m of them over 50 random burns at 300 km (``tests/test_meanj2.py``).
   The impulse's Jacobians are then taken by forward differences (one batched call of nine burns,
   accurate to ~1e-6): the secular ones miss the short-period terms' derivatives, ≈ 1e-3 of ∂x⁺/∂u
   and 3e-4 of ∂x⁺/∂x, enough for SCvx*'s trust region to collapse near convergence (measured:
@@ -29,11 +33,11 @@ Choices (docs/optimization.md):
 * **Drift positions** are the exact RTN position of the drifted pair (both elements → ECI →
   chief RTN), not Ψ's first-order image.
 
-Jacobians are analytic (chain rule through the three maps): ∂ROE/∂(servicer elements)
-(:func:`roe_jacobian`), ∂(r, v)/∂elements (:func:`rv_jacobian`) and the secular propagation
-I + τ ∂(Ω̇, ω̇, Ṁ)/∂(a, e, i) (:func:`propagation_jacobian`). The tests check them against central
-differences and check that as the separation → 0 they become the STM Φ and ΦΓ of
-:mod:`tradespace.dynamics`. Units: SI (m, s, rad, m/s); everything is batched over leading axes.
+The coast's and the drift's Jacobians (and the secular impulse's, ``short_period=False``) are
+analytic (chain rule through the three maps): ∂ROE/∂(servicer elements) (:func:`roe_jacobian`),
+∂(r, v)/∂elements (:func:`rv_jacobian`) and the secular propagation I + τ ∂(Ω̇, ω̇, Ṁ)/∂(a, e, i)
+(:func:`propagation_jacobian`). The tests check them against central differences and check that
+as the separation → 0 the secular ones become the STM Φ and ΦΓ of :mod:`tradespace.dynamics`. Units: SI (m, s, rad, m/s); everything is batched over leading axes.
 """
 
 from __future__ import annotations
