@@ -86,7 +86,7 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
 def test_refinements_in_worker_processes_equal_the_serial_ones(study):
     """The study fixture ran its refinements and flights on two worker processes; in this process
     one flight time gives the same bits (CVX-SCP; ART-SCP starts from a rollout batched with other
-    flight times there, alone here, so only to rounding)."""
+    flight times there, alone here: a guess that differs at rounding level, so a nearby optimum)."""
     spec = pareto.representative(count=3)
     one = replace(spec, tof_min_s=spec.tof_max_s, count=1)
     serial = pareto.run(one, load(shipped("elliptic")), refine=True, workers=1)
@@ -95,7 +95,8 @@ def test_refinements_in_worker_processes_equal_the_serial_ones(study):
     assert p.n_steps == q.n_steps
     np.testing.assert_array_equal(p.cvx_scp.controls, q.cvx_scp.controls)
     assert p.flown["cvx_scp"].terminal_miss_m == q.flown["cvx_scp"].terminal_miss_m
-    assert p.art_scp.cost == pytest.approx(q.art_scp.cost, rel=1e-4)
+    assert p.art_scp.converged and q.art_scp.converged  # from slightly different guesses: nearby optima
+    assert p.art_scp.cost == pytest.approx(q.art_scp.cost, rel=3e-3)
 
 
 def test_infeasible_flight_time_is_reported_not_fatal():

@@ -94,6 +94,27 @@ def test_shapes_and_domains(leo, elliptic):
     np.testing.assert_array_equal(ev_e.ctg, np.r_[np.arange(Ne - 1, 0, -1), 0])
 
 
+def test_smooth_maximum_bounds_the_worst_epoch_and_its_gradient_is_its_derivative(leo):
+    """SCvx*'s safety value: ≥ the worst epoch's h (so smooth ≤ 0 keeps every epoch safe), within
+    τ·ln N_s of it; where one epoch dominates, its gradient is that epoch's."""
+    from tradespace.optimize.safety import SMOOTH_TAU
+
+    problem, lin, m = leo
+    x, u = _hand_trajectory(problem.n_steps)
+    ev = m.evaluate(x, u)
+    assert np.all(ev.smooth >= ev.worst)
+    assert np.all(ev.smooth - ev.worst <= SMOOTH_TAU * np.log(ev.h.shape[1]) + 1e-15)
+    value, gx, gu = m.linearize_smooth(x, u, ev)
+    np.testing.assert_array_equal(value, ev.smooth)
+    hard_value, hard_gx, _ = m.linearize(x, u)
+    assert gx.shape == hard_gx.shape and gu.shape == (m.n_constrained, 3)
+    # where one epoch dominates, the smooth gradient is the worst epoch's
+    top2 = np.sort(ev.h, axis=1)[:, -2:]
+    clear = (top2[:, 1] - top2[:, 0]) > 20 * SMOOTH_TAU
+    assert clear.any()
+    np.testing.assert_allclose(gx[clear], hard_gx[clear], rtol=1e-6, atol=1e-12)
+
+
 def test_process_noise_matches_recursion(leo):
     """Precomputed Q^pos equals the explicit recursion Σ_{i+1} = Φ_step Σ_i Φ_stepᵀ + q I with Σ_0 = 0."""
     _, _, m = leo

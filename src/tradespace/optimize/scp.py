@@ -5,7 +5,7 @@ The subproblem at reference z̄ = (x̄, ū) is an SOCP with a diagonal quadratic
     min  Σ t_k + λᵀξ + (w/2)‖ξ‖² + μᵀζ + (w/2)‖ζ‖²
     s.t. x_1 = x_i,  x_{k+1} = Φ_k (x_k + Γ_k u_k)                 (exact: the dynamics are linear)
          (x_N + Γ_N u_N − x_f) / 1 m = ξ                            (terminal constraint, softened)
-         h̄_k + ∇h̄_kᵀ (x_k + Γ_k u_k − x̄_k⁺) ≤ ζ_k,  ζ ≥ 0          (safety, worst epoch of step k)
+         h̄_k + ∇h̄_kᵀ (x_k + Γ_k u_k − x̄_k⁺) ≤ ζ_k,  ζ ≥ 0          (safety: smooth max over step k's epochs)
          ‖u_k‖ ≤ t_k ≤ u_max
          |x_kj − x̄_kj| ≤ r s_x,j,  |u_kj − ū_kj| ≤ r s_u            (trust region, ∞-norm, scaled)
 
@@ -197,7 +197,8 @@ def _timed(clock: dict[str, float], fn, *args):
 
 
 def _violation(g, h) -> float:
-    """χ = ‖[g; h₊]‖₂: terminal residual and positive parts of the worst-epoch safety values."""
+    """χ = ‖[g; h₊]‖₂: terminal residual and positive parts of the safety values (their smooth
+    maximum over the drift epochs, ≥ the worst epoch's: SafetyEvaluation.smooth)."""
     return float(np.linalg.norm(np.concatenate([g, np.maximum(h, 0.0)])))
 
 
@@ -270,10 +271,10 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     pen = _Penalty(np.zeros(6), np.zeros(sub.K), params.w_init)
     r = params.r_init
     ev = _timed(clock, safety.evaluate, x_ref, u_ref)
-    lin_ref = _timed(clock, safety.linearize, x_ref, u_ref, ev.worst_epoch)
+    lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
     g_ref = sub.terminal_residual(x_ref, u_ref)
-    J_ref = pen.cost(control_cost(u_ref), g_ref, ev.worst)
-    cost_history, chi_history = [control_cost(u_ref)], [_violation(g_ref, ev.worst)]
+    J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
+    cost_history, chi_history = [control_cost(u_ref)], [_violation(g_ref, ev.smooth)]
     status, converged, it = "iteration_limit", False, 0
     for it in range(1, params.max_iter + 1):
         res = sub.solve(x_ref, u_ref, *lin_ref, pen.lam, pen.mu, pen.w, r)
@@ -285,20 +286,20 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         if candidate is None:  # the step leaves the exact model's domain: reject it, shrink the trust region
             r = max(r / params.alpha1, params.r_min)
             cost_history.append(control_cost(u_ref))
-            chi_history.append(_violation(g_ref, ev.worst))
+            chi_history.append(_violation(g_ref, ev.smooth))
             if r <= params.r_min:
                 status = "numerical"
                 break
             continue
         x_new, u_new, ev_new = candidate
         g_new, cost_new = sub.terminal_residual(x_new, u_new), control_cost(u_new)
-        J_new, L = pen.cost(cost_new, g_new, ev_new.worst), res.objective
+        J_new, L = pen.cost(cost_new, g_new, ev_new.smooth), res.objective
         dJ, dL = J_ref - J_new, J_ref - L
         if not np.isfinite(J_new) or not np.isfinite(L):
             status = "numerical"
             break
         rho = 1.0 if abs(dL) < 1e-12 else dJ / dL
-        chi = _violation(g_new, ev_new.worst)
+        chi = _violation(g_new, ev_new.smooth)
         if log is not None:
             log(f"it {it:2d} J {J_new:10.5f} L {L:10.5f} dJ {dJ:+.3e} dL {dL:+.3e} rho {rho:+.3f} "
                 f"r {r:.2e} chi {chi:.3e} w {pen.w:.1e} cost {cost_new:.4f} c1 {ev_new.c1} "
@@ -312,11 +313,11 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         r = _trust_radius(r, rho, params)
         if rho >= params.rho0:
             x_ref, u_ref, ev, g_ref = x_new, u_new, ev_new, g_new
-            pen.update(g_new, ev_new.worst, dJ, params)
-            lin_ref = _timed(clock, safety.linearize, x_ref, u_ref, ev.worst_epoch)
-            J_ref = pen.cost(control_cost(u_ref), g_ref, ev.worst)
+            pen.update(g_new, ev_new.smooth, dJ, params)
+            lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
+            J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
         cost_history.append(control_cost(u_ref))
-        chi_history.append(_violation(g_ref, ev.worst))
+        chi_history.append(_violation(g_ref, ev.smooth))
         if r <= params.r_min and rho < params.rho1:
             status = "numerical"  # trust region collapsed: the linearization cannot make progress
             break
