@@ -32,8 +32,7 @@ import numpy as np
 
 from tradespace import roe
 from tradespace.constants import J2, MU_EARTH, R_EARTH
-from tradespace.orbits import (OrbitalElements, elements_to_rv, rv_to_elements, secular_rates, wrap_to_2pi,
-                               wrap_to_pi)
+from tradespace.orbits import OrbitalElements, elements_to_rv, rv_to_elements, secular_rates, wrap_to_pi
 from tradespace.shortperiod import from_nonsingular, mean_to_osculating, nonsingular, sense
 
 if TYPE_CHECKING:

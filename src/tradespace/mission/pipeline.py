@@ -92,9 +92,9 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
             o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
     for o in ok:
         if cvx_scp:
-            o.record("cvx_scp", _refined(o, o.cvx, "cvx_scp"), trajectories)
+            o.record("cvx_scp", refine(o.problem, o.lin, o.safety, o.cvx, "cvx_scp"), trajectories)
         if art_scp and o.art is not None:
-            o.record("art_scp", _refined(o, o.art, "art_scp"), trajectories)
+            o.record("art_scp", refine(o.problem, o.lin, o.safety, o.art, "art_scp"), trajectories)
     return outcomes, batch_s
 
 
@@ -120,10 +120,6 @@ def _safety_models(problems: list[Problem], fidelity: str):
 
 def _chief_key(p: Problem) -> tuple:
     return (tuple(p.chief.as_array().round(12)), p.dt, p.kind, p.j2, p.safety, p.uncertainty)
-
-
-def _refined(o: Outcome, initial: Solution, method: str) -> Solution:
-    return refine(o.problem, o.lin, o.safety, initial, method)
 
 
 def refine(problem: Problem, lin: LinearDynamics, safety: SafetyModel, initial: Solution, method: str) -> Solution:

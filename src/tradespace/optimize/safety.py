@@ -58,7 +58,7 @@ __all__ = [
 ]
 
 _U_EPS = 1e-9  # m/s: guard of û = u/‖u‖ in the Gates covariance
-SMOOTH_TAU = 1e-4  # temperature of the smooth maximum over drift epochs (h is dimensionless: 1 − |r|²/r_k² + ...)
+SMOOTH_TAU = 3e-4  # temperature of the smooth maximum over drift epochs (h is dimensionless: 1 − |r|²/r_k² + ...)
 SMOOTH_EPOCHS = 3  # highest epochs whose weighted gradients make the smooth maximum's gradient
 FIDELITIES = ("linear", "mean-j2")
 """How the drift (and, in SCvx*, the trajectory) is computed: ``linear``, the paper's LTV model
