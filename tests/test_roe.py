@@ -56,8 +56,10 @@ def test_batched_maps_match_loop(rng):
     x = rng.normal(scale=1e-4, size=(n, 6))
     for kind in roe.KINDS:
         batch = roe.to_rtn(chief, x, kind)
+        # atol: the RTN position is a difference of two 10⁴ km ECI positions, each exact to a few ulp
+        # (2e-9 m; numpy's SIMD and scalar sin/cos differ by one): 3e-8 m is ~10 ulp of either
         for j in (0, 17, 63):
-            np.testing.assert_allclose(batch[j], roe.to_rtn(chief[j], x[j], kind), rtol=1e-13, atol=1e-9)
+            np.testing.assert_allclose(batch[j], roe.to_rtn(chief[j], x[j], kind), rtol=1e-13, atol=3e-8)
 
 
 def test_wrapping_gives_small_roe_not_two_pi():

@@ -312,12 +312,16 @@ class NonlinearCheck:
         return {**asdict(self), "relative_miss": self.relative_miss}
 
 
-def fly_impulses(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: SafetyModel) -> NonlinearCheck:
+def fly_impulses(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: SafetyModel,
+                 start: tuple[OrbitalElements, np.ndarray] | None = None) -> NonlinearCheck:
     """Fly ``controls`` ``(N, 3)`` (RTN Δv, m/s, applied at t_k in the chief's RTN frame) from x0
     (mean a·ROE about the mean chief, see :func:`osculating_start`) and drift after every constrained
     maneuver over τ^s (``safety``: the problem's SafetyModel; ``lin``: its linear dynamics, for the
-    waypoint Ψ_N x_f)."""
-    chief, x_osc = osculating_start(problem.chief, problem.x0, problem.kind, problem.j2)
+    waypoint Ψ_N x_f). ``start``: the problem's :func:`osculating_start`, if already computed (the
+    flight times of a trade study share their chief and x0, so one start serves them all; ~0.5 s)."""
+    if start is None:
+        start = osculating_start(problem.chief, problem.x0, problem.kind, problem.j2)
+    chief, x_osc = start
     r_c, v_c = elements_to_rv(chief)
     r_d, v_d = elements_to_rv(roe.to_elements(chief, x_osc, problem.kind))
     sep0 = float(np.linalg.norm(roe.eci_to_rtn(r_c, v_c, r_d, v_d)[:3]))

@@ -50,8 +50,8 @@ import numpy as np
 from tradespace import roe
 from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
-from tradespace.orbits import (OrbitalElements, elements_to_r, elements_to_rv, j2_kappa, mean_to_true, propagate_mean,
-                               rv_to_elements, wrap_to_pi)
+from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_true, propagate_mean,
+                               propagated_positions, rv_to_elements, wrap_to_pi)
 from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
 
 _MEMO_ROWS = 50_000  # burns kept by MeanJ2Dynamics._burn (≈ 6 MB), then forgotten at once
@@ -270,7 +270,8 @@ class MeanJ2Dynamics:
         kf = np.broadcast_to(k, shape).ravel()
         xf = np.broadcast_to(x, shape + (6,)).reshape(-1, 6)
         uf = np.broadcast_to(u, shape + (3,)).reshape(-1, 3)
-        keys = [kf[j].tobytes() + xf[j].tobytes() + uf[j].tobytes() for j in range(kf.size)]
+        rows = np.concatenate([kf[:, None].astype(float), xf, uf], axis=1)  # (n, 10), one key per row
+        keys = rows.view(np.dtype((np.void, rows.itemsize * 10))).ravel().tolist()
         memo = self._memo
         todo = [j for j, key in enumerate(keys) if key not in memo]
         if todo and len(memo) + len(todo) > _MEMO_ROWS:  # full: forget everything, recompute this call's rows
@@ -279,7 +280,7 @@ class MeanJ2Dynamics:
         if todo:
             new = self._burn_rows(kf[todo], xf[todo], uf[todo]).as_array()
             memo.update(zip((keys[j] for j in todo), new))
-        plus = np.stack([memo[key] for key in keys]).reshape(shape + (6,))
+        plus = np.array([memo[key] for key in keys]).reshape(shape + (6,))
         return OrbitalElements._derived(*np.moveaxis(plus, -1, 0))
 
     def _burn_rows(self, k: np.ndarray, x: np.ndarray, u: np.ndarray) -> OrbitalElements:
@@ -380,7 +381,7 @@ class MeanJ2Dynamics:
         tau = np.asarray(tau, dtype=float)
         chief_t = propagate_mean(self._chief(np.asarray(k))[:, None], tau[None, :] if tau.ndim == 1 else tau,
                                  self.lin.j2)
-        return elements_to_r(chief_t), rtn_axes(chief_t)
+        return elements_to_rv(chief_t)[0], rtn_axes(chief_t)
 
     def drift_positions(self, k, x_plus, tau, jacobian: bool = False, frames=None):
         """Exact RTN positions ``(K, M, 3)`` (m) of drifts from post-maneuver states x_plus ``(K, 6)``
@@ -392,11 +393,10 @@ class MeanJ2Dynamics:
         tau = np.asarray(tau, dtype=float)
         tau = tau[None, :] if tau.ndim == 1 else tau
         r_c, C = self.drift_frames(k, tau) if frames is None else frames
-        oe_t = propagate_mean(oe_plus[:, None], tau, j2)
-        r_d = elements_to_r(oe_t)
-        pos = np.einsum("...ij,...j->...i", C, r_d - r_c)
+        pos = np.einsum("...ij,...j->...i", C, propagated_positions(oe_plus[:, None], tau, j2) - r_c)
         if not jacobian:
             return pos
+        oe_t = propagate_mean(oe_plus[:, None], tau, j2)
         d_oe = np.linalg.inv(self.a * roe_jacobian(self._chief(k), oe_plus, self.lin.kind))  # (K, 6, 6)
         J = C @ rv_jacobian(oe_t)[..., :3, :] @ propagation_jacobian(oe_plus[:, None], tau, j2) @ d_oe[:, None]
         return pos, J

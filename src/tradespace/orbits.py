@@ -166,21 +166,26 @@ class OrbitalElements:
 
 # ----- anomalies ------------------------------------------------------------------------------
 
-def mean_to_eccentric(M, e, tol: float = 1e-12, max_iter: int = 50):
+def mean_to_eccentric(M, e, tol: float = 1e-15, max_iter: int = 50):
     """Solve Kepler's equation M = E − e sin E for E (rad); vectorized Newton iteration.
 
-    Stops once every step is below ``tol``: Newton converges quadratically, so the step after which
-    it stops leaves an error ≈ tol², i.e. rounding. (A tolerance at rounding level itself, 1e-15,
-    is never met on large arrays, whose steps oscillate at a few ulp: it ran all 50 iterations.)"""
+    Stops once every remaining error is below ``tol`` (rad, default: rounding): after a Newton
+    step dE the error is ≈ (e sin E / 2(1 − e cos E))·dE² ≤ e·dE²/(2(1 − e)), so the test is on
+    that bound (with |dE| < 1e-3, inside the quadratic regime), not on dE itself. On a
+    near-circular drift grid this saves the step that only confirmed convergence (2 → 1 Newton
+    steps at e = 1e-3), and unlike a test on the step it is met at rounding level (the steps of a
+    large array oscillate at a few ulp, so |dE| < 1e-15 never holds: it ran all 50 iterations)."""
     M = wrap_to_2pi(np.asarray(M, dtype=float))
     e = np.asarray(e, dtype=float)
     sM = np.sin(M)  # start: the series E ≈ M + e sin M + e² sin M cos M (Newton then needs ~3 steps for e ≤ 0.35)
     E = np.where(e < 0.8, M + e * sM * (1.0 + e * np.cos(M)), np.pi * np.ones_like(M))
+    gain = e / (2.0 * (1.0 - e))  # bounds the next error by gain·dE²
     for _ in range(max_iter):
         f = E - e * np.sin(E) - M
         dE = f / (1.0 - e * np.cos(E))
         E = E - dE
-        if np.all(np.abs(dE) < tol):
+        big = np.max(np.abs(dE))
+        if big < 1e-3 and np.all(gain * dE * dE < tol):
             break
     return E
 
@@ -216,48 +221,29 @@ def true_to_mean(f, e):
 
 # ----- inertial state -------------------------------------------------------------------------
 
-def _perifocal_to_eci(raan, argp, i):
-    """Rotation matrices ``(..., 3, 3)`` from the perifocal (P, Q, W) frame to ECI."""
+def _perifocal_axes(raan, argp, i) -> tuple[np.ndarray, np.ndarray]:
+    """The perifocal P (to periapsis) and Q (90° ahead in the orbit plane) unit vectors in ECI,
+    each ``(..., 3)``."""
     cO, sO = np.cos(raan), np.sin(raan)
     cw, sw = np.cos(argp), np.sin(argp)
     ci, si = np.cos(i), np.sin(i)
-    R = np.empty(np.broadcast(cO, cw, ci).shape + (3, 3))
-    R[..., 0, 0] = cO * cw - sO * sw * ci
-    R[..., 0, 1] = -cO * sw - sO * cw * ci
-    R[..., 0, 2] = sO * si
-    R[..., 1, 0] = sO * cw + cO * sw * ci
-    R[..., 1, 1] = -sO * sw + cO * cw * ci
-    R[..., 1, 2] = -cO * si
-    R[..., 2, 0] = sw * si
-    R[..., 2, 1] = cw * si
-    R[..., 2, 2] = ci
-    return R
+    P = np.stack(np.broadcast_arrays(cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si), axis=-1)
+    Q = np.stack(np.broadcast_arrays(-cO * sw - sO * cw * ci, -sO * sw + cO * cw * ci, cw * si), axis=-1)
+    return P, Q
 
 
 def elements_to_rv(oe: OrbitalElements) -> tuple[np.ndarray, np.ndarray]:
-    """ECI position (m) and velocity (m/s), each ``(..., 3)``, of (osculating) elements."""
-    a, e = np.asarray(oe.a), np.asarray(oe.e)
-    f = mean_to_true(oe.M, e)
-    p = a * (1.0 - e**2)
-    r = p / (1.0 + e * np.cos(f))
-    sqrt_mu_p = np.sqrt(MU_EARTH / p)
-    r_pf = np.stack([r * np.cos(f), r * np.sin(f), np.zeros_like(r)], axis=-1)
-    v_pf = np.stack([-sqrt_mu_p * np.sin(f), sqrt_mu_p * (e + np.cos(f)), np.zeros_like(r)], axis=-1)
-    R = _perifocal_to_eci(oe.raan, oe.argp, oe.i)
-    return np.einsum("...ij,...j->...i", R, r_pf), np.einsum("...ij,...j->...i", R, v_pf)
-
-
-def elements_to_r(oe: OrbitalElements) -> np.ndarray:
-    """ECI position (m) ``(..., 3)`` of (osculating) elements: :func:`elements_to_rv` without the
-    velocity and the rotation matrix (r along the argument of latitude u = ω + f), for the dense
-    drift grids where it is the hot loop."""
-    a, e = np.asarray(oe.a), np.asarray(oe.e)
-    f = mean_to_true(oe.M, e)
-    r = a * (1.0 - e**2) / (1.0 + e * np.cos(f))
-    u = np.asarray(oe.argp) + f
-    cu, su = np.cos(u), np.sin(u)
-    cO, sO, ci = np.cos(oe.raan), np.sin(oe.raan), np.cos(oe.i)
-    return np.stack([r * (cu * cO - su * ci * sO), r * (cu * sO + su * ci * cO), r * su * np.sin(oe.i)], axis=-1)
+    """ECI position (m) and velocity (m/s), each ``(..., 3)``, of (osculating) elements (from the
+    eccentric anomaly: r = a(cos E − e) P + aη sin E Q, v = √(μa)/r (−sin E P + η cos E Q))."""
+    a, e = np.asarray(oe.a, dtype=float), np.asarray(oe.e, dtype=float)
+    E = mean_to_eccentric(oe.M, e)
+    cE, sE = np.cos(E), np.sin(E)
+    eta = np.sqrt(1.0 - e**2)
+    P, Q = _perifocal_axes(oe.raan, oe.argp, oe.i)
+    r = (a * (cE - e))[..., None] * P + (a * eta * sE)[..., None] * Q
+    speed = np.sqrt(MU_EARTH * a) / (a * (1.0 - e * cE))
+    v = (-speed * sE)[..., None] * P + (speed * eta * cE)[..., None] * Q
+    return r, v
 
 
 def rv_to_elements(r, v) -> OrbitalElements:
@@ -265,32 +251,37 @@ def rv_to_elements(r, v) -> OrbitalElements:
 
     Singular cases follow the usual conventions: an equatorial orbit has Ω = 0 and a circular
     orbit has ω = 0 (the angle then sits in M). Hyperbolic or degenerate states raise ValueError.
+    (Vector algebra by components: np.cross on small batches costs more than the arithmetic.)
     """
     r = np.asarray(r, dtype=float)
     v = np.asarray(v, dtype=float)
-    rn = np.linalg.norm(r, axis=-1)
-    h = np.cross(r, v)
-    hn = np.linalg.norm(h, axis=-1)
-    energy = 0.5 * np.sum(v * v, axis=-1) - MU_EARTH / rn
+    rx, ry, rz = r[..., 0], r[..., 1], r[..., 2]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    rn = np.sqrt(rx * rx + ry * ry + rz * rz)
+    hx, hy, hz = ry * vz - rz * vy, rz * vx - rx * vz, rx * vy - ry * vx  # h = r × v
+    node_n = np.hypot(hx, hy)  # |z × h|
+    hn = np.sqrt(node_n * node_n + hz * hz)
+    energy = 0.5 * (vx * vx + vy * vy + vz * vz) - MU_EARTH / rn
     if np.any(energy >= 0.0) or np.any(hn <= 0.0):
         raise ValueError("state is not a bound, non-degenerate orbit (energy >= 0 or zero angular momentum)")
     a = -MU_EARTH / (2.0 * energy)
-    e_vec = np.cross(v, h) / MU_EARTH - r / rn[..., None]
-    e = np.linalg.norm(e_vec, axis=-1)
-    i = np.arccos(np.clip(h[..., 2] / hn, -1.0, 1.0))
-    node = np.stack([-h[..., 1], h[..., 0], np.zeros_like(hn)], axis=-1)  # z × h
-    node_n = np.linalg.norm(node, axis=-1)
+    # e = v × h / μ − r / |r|
+    ex = (vy * hz - vz * hy) / MU_EARTH - rx / rn
+    ey = (vz * hx - vx * hz) / MU_EARTH - ry / rn
+    ez = (vx * hy - vy * hx) / MU_EARTH - rz / rn
+    e = np.sqrt(ex * ex + ey * ey + ez * ez)
+    i = np.arccos(np.clip(hz / hn, -1.0, 1.0))
     equatorial = node_n < 1e-12 * hn
-    raan = np.where(equatorial, 0.0, np.arctan2(node[..., 1], node[..., 0]))
-    # In-plane basis: P along the node line, Q = W × P.
-    w_hat = h / hn[..., None]
-    p_hat = np.stack([np.cos(raan), np.sin(raan), np.zeros_like(raan)], axis=-1)
-    q_hat = np.cross(w_hat, p_hat)
-    argp = np.arctan2(np.sum(e_vec * q_hat, -1), np.sum(e_vec * p_hat, -1))
+    raan = np.where(equatorial, 0.0, np.arctan2(hx, -hy))  # the node line z × h = (−h_y, h_x, 0)
+    # In-plane basis: P along the node line, Q = W × P (W = h/|h|).
+    cO, sO = np.cos(raan), np.sin(raan)
+    wx, wy, wz = hx / hn, hy / hn, hz / hn
+    qx, qy, qz = -wz * sO, wz * cO, wx * sO - wy * cO
+    argp = np.arctan2(ex * qx + ey * qy + ez * qz, ex * cO + ey * sO)
     circular = e < 1e-14
     argp = np.where(circular, 0.0, argp)
     # True argument of latitude θ = ω + f, then f, then M.
-    theta = np.arctan2(np.sum(r * q_hat, -1), np.sum(r * p_hat, -1))
+    theta = np.arctan2(rx * qx + ry * qy + rz * qz, rx * cO + ry * sO)
     f = theta - argp
     M = true_to_mean(wrap_to_2pi(f), e)
     return OrbitalElements._derived(a, e, i, wrap_to_2pi(raan), wrap_to_2pi(argp), M)
@@ -328,3 +319,23 @@ def propagate_mean(oe: OrbitalElements, dt, j2: bool = True) -> OrbitalElements:
     dt = np.asarray(dt, dtype=float)
     return OrbitalElements._derived(oe.a, oe.e, oe.i, oe.raan + raan_dot * dt, oe.argp + argp_dot * dt,
                                     oe.M + M_dot * dt)
+
+
+def propagated_positions(oe: OrbitalElements, dt, j2: bool = True) -> np.ndarray:
+    """ECI positions (m) ``shape + (3,)`` of mean elements ``oe`` (fields of a shape that broadcasts
+    against dt) after dt s of secular motion, taken as osculating: :func:`propagate_mean` then
+    :func:`elements_to_rv`'s position, for the dense drift grids where this is the hot loop.
+
+    Only Ω, ω and M move, so a, e, i stay at the elements' own shape (a drift's (K, 1), not its
+    (K, M)) and the position comes from the eccentric anomaly (no true anomaly, no velocity)."""
+    a, e, i = (np.asarray(v, dtype=float) for v in (oe.a, oe.e, oe.i))
+    raan_dot, argp_dot, M_dot = secular_rates(oe, j2)
+    dt = np.asarray(dt, dtype=float)
+    E = mean_to_eccentric(np.asarray(oe.M) + M_dot * dt, e)
+    xp, yp = a * (np.cos(E) - e), (a * np.sqrt(1.0 - e**2)) * np.sin(E)  # perifocal
+    argp, raan = np.asarray(oe.argp) + argp_dot * dt, np.asarray(oe.raan) + raan_dot * dt
+    cw, sw = np.cos(argp), np.sin(argp)
+    xn, yn = xp * cw - yp * sw, xp * sw + yp * cw  # in the node frame (x along the ascending node)
+    cO, sO = np.cos(raan), np.sin(raan)
+    ci, si = np.cos(i), np.sin(i)
+    return np.stack([xn * cO - yn * ci * sO, xn * sO + yn * ci * cO, yn * si], axis=-1)

@@ -29,7 +29,7 @@ import numpy as np
 from tradespace import scenarios
 from tradespace.dynamics import LinearDynamics
 from tradespace.errors import InputError
-from tradespace.flight import NonlinearCheck, fly_impulses
+from tradespace.flight import NonlinearCheck, fly_impulses, osculating_start
 from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS
 from tradespace.optimize.result import MethodResult
@@ -182,13 +182,14 @@ class _Job:
     lin: LinearDynamics
     safety: object
     initial: object
-    osculating: bool
+    start: object  # the study's osculating start (flight.osculating_start), None: no flight
 
 
 def _refine_and_fly(job: _Job) -> tuple[int, str, object, NonlinearCheck | None]:
     """SCvx* from the job's initial solution and, with ``osculating``, its two-body + J2 flight."""
     sol = pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method)
-    flown = fly_impulses(job.problem, job.lin, sol.controls, job.safety) if job.osculating and sol.ok else None
+    ok = job.start is not None and sol.ok
+    flown = fly_impulses(job.problem, job.lin, sol.controls, job.safety, job.start) if ok else None
     return job.index, job.method, sol, flown
 
 
@@ -213,7 +214,9 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     failed = next((o.error for o in outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
-    jobs = [_Job(b, m, o.problem, o.lin, o.safety, initial, osculating)
+    p0 = problems[0]  # every flight time starts from the same chief and x0: one osculating start
+    start = osculating_start(p0.chief, p0.x0, p0.kind, p0.j2) if refine and osculating else None
+    jobs = [_Job(b, m, o.problem, o.lin, o.safety, initial, start)
             for b, o in enumerate(outcomes) if refine and o.cvx is not None and o.cvx.ok
             for m, initial in (("art_scp", o.art), ("cvx_scp", o.cvx)) if initial is not None]
     done = sorted(run_tasks(_refine_and_fly, jobs, workers), key=lambda r: (r[0], r[1]))

@@ -45,7 +45,7 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
-from scipy.stats import norm
+from scipy.special import ndtri  # the standard normal quantile (scipy.stats costs 1 s of import)
 
 from tradespace.dynamics import LinearDynamics, rtn_matrix, stm
 from tradespace.roe import qns_to_eroe_matrix
@@ -81,7 +81,7 @@ def risk_quantile(delta: float) -> float:
     delta = float(delta)
     if not 0.0 < delta < 1.0:
         raise InputError(f"risk level delta must lie in (0, 1), got {delta!r}")
-    return float(norm.ppf(1.0 - delta))
+    return float(ndtri(1.0 - delta))
 
 
 # ----- uncertainty model -----------------------------------------------------------------------
@@ -366,7 +366,7 @@ class SafetyModel:
         r = self.positions(states, controls)
         w = np.matmul(r[..., None, :], self.B)[..., 0, :]  # Bᵀr, (K, N_s, 6)
         sw = np.matmul(w, self.initial_covariance(states, controls))  # (Σ_{k,0} Bᵀr)ᵀ, Σ symmetric
-        qr = np.matmul(r[..., None, :], self.q_pos)[..., 0, :]
+        qr = np.einsum("kic,kicd->kid", r, self.q_pos)  # (Q^pos r)ᵀ; einsum: 3× matmul on stacks of 3×3
         inv_r2 = 1.0 / self.radius**2
         var = (np.sum(w * sw, axis=-1) + np.sum(r * qr, axis=-1)) * inv_r2[:, None] ** 2
         return 1.0 - inv_r2[:, None] * np.sum(r * r, axis=-1) + 2.0 * self.q * np.sqrt(np.maximum(var, 0.0))
@@ -414,11 +414,8 @@ class SafetyModel:
         top = np.argsort(-ev.h, axis=1)[:, :SMOOTH_EPOCHS]
         w = np.exp((np.take_along_axis(ev.h, top, axis=1) - ev.worst[:, None]) / SMOOTH_TAU)
         w /= w.sum(axis=1, keepdims=True)
-        grad_x, grad_u = 0.0, 0.0
-        for j in range(top.shape[1]):
-            _, gx, gu = self.linearize(states, controls, top[:, j])
-            grad_x, grad_u = grad_x + w[:, j, None] * gx, grad_u + w[:, j, None] * gu
-        return ev.smooth, grad_x, grad_u
+        _, gx, gu = self._gradients(states, controls, top)
+        return ev.smooth, np.einsum("kp,kpj->kj", w, gx), np.einsum("kp,kpj->kj", w, gu)
 
     def linearize(self, states, controls, epochs=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Value and gradients of h at one epoch per constrained step, for the SCP subproblem.
@@ -432,27 +429,32 @@ class SafetyModel:
         ∂h/∂r = −2 P r + 2 q P Σ_r P r / sqrt(rᵀPΣ_rPr) (the second term dropped where the square
         root is 0), chained through r = B (x_k + Γ_k u_k) (linear) or the exact impulse and drift.
         """
-        sigma0 = self.initial_covariance(states, controls)
         if epochs is None:
             epochs = self.evaluate(states, controls).worst_epoch
-        kk = np.arange(self.n_constrained)
-        epochs = np.asarray(epochs, dtype=int)
-        sigma_r = (self.B[kk, epochs] @ sigma0 @ np.swapaxes(self.B[kk, epochs], -1, -2) + self.q_pos[kk, epochs])
+        value, gx, gu = self._gradients(states, controls, np.asarray(epochs, dtype=int)[:, None])
+        return value[:, 0], gx[:, 0], gu[:, 0]
+
+    def _gradients(self, states, controls, epochs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`linearize` at P epochs per constrained step, ``epochs`` ``(K, P)``: values ``(K, P)``,
+        grad_x ``(K, P, 6)``, grad_u ``(K, P, 3)`` (one impulse Jacobian and one drift call for all P)."""
+        sigma0 = self.initial_covariance(states, controls)
+        kk = np.arange(self.n_constrained)[:, None]
+        Bk = self.B[kk, epochs]  # (K, P, 3, 6)
+        sigma_r = Bk @ sigma0[:, None] @ np.swapaxes(Bk, -1, -2) + self.q_pos[kk, epochs]
         xk, uk = self._check(states, controls)
         if self.exact is None:
-            r = np.einsum("kcj,kj->kc", self.B[kk, epochs], xk + np.einsum("kij,kj->ki", self.cim, uk))
+            r = np.einsum("kpcj,kj->kpc", Bk, xk + np.einsum("kij,kj->ki", self.cim, uk))
         else:
             xplus, _, dplus_dx, dplus_du = self.exact.impulse(self.steps, xk, uk, jacobian=True)
-            r, jp = self.exact.drift_positions(self.steps, xplus, self.tau[epochs][:, None], jacobian=True)
-            r = r[:, 0]
-        h, r_, sr_, std_, inv_r2 = self._terms(r[:, None], sigma_r[:, None])
-        value, r_, sr_, std_ = h[:, 0], r_[:, 0], sr_[:, 0], std_[:, 0]
-        safe = std_ > _SQRT_EPS
-        coef = np.where(safe, 2.0 * self.q * inv_r2**2 / np.where(safe, std_, 1.0), 0.0)
-        dr = -2.0 * inv_r2[:, None] * r_ + coef[:, None] * sr_  # ∂h/∂r, (K, 3)
+            frames = tuple(f[kk, epochs] for f in self.exact_frames)  # the chief's, at these grid epochs
+            r, jp = self.exact.drift_positions(self.steps, xplus, self.tau[epochs], jacobian=True, frames=frames)
+        h, r, sr, std, inv_r2 = self._terms(r, sigma_r)
+        safe = std > _SQRT_EPS
+        coef = np.where(safe, 2.0 * self.q * inv_r2[:, None] ** 2 / np.where(safe, std, 1.0), 0.0)
+        dr = -2.0 * inv_r2[:, None, None] * r + coef[..., None] * sr  # ∂h/∂r, (K, P, 3)
         if self.exact is None:
-            jx = self.B[kk, epochs]  # (K, 3, 6)
-            ju = jx @ self.cim
+            jx = Bk  # (K, P, 3, 6)
+            ju = jx @ self.cim[:, None]
         else:
-            jx, ju = jp[:, 0] @ dplus_dx, jp[:, 0] @ dplus_du
-        return value, np.einsum("kcj,kc->kj", jx, dr), np.einsum("kcj,kc->kj", ju, dr)
+            jx, ju = jp @ dplus_dx[:, None], jp @ dplus_du[:, None]
+        return h, np.einsum("kpcj,kpc->kpj", jx, dr), np.einsum("kpcj,kpc->kpj", ju, dr)
