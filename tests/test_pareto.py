@@ -124,9 +124,12 @@ def test_cli_writes_table_json_figures_and_self_contained_report(tmp_path, capsy
             flown = point[m]["osculating"]
             assert flown["initial_separation_m"] > 1e5 and 0 <= flown["terminal_miss_m"] < flown["initial_separation_m"]
             assert flown["koz_margin_m"] >= flown["min_drift_margin_m"] - 1e-9  # the KOZ sits inside the AE
+            # after the osculating closure: within its trigger tolerance of the waypoint, outside the spheres
+            assert flown["closure_rounds"] in (0, 1, 2) and flown["terminal_miss_m"] <= 5.0
+            assert not flown["drift_enters_active"]
         assert "osculating" not in point["cvx"] and "osculating" not in point["art"]
     assert doc["fidelity"] == "mean-j2"
-    assert "miss m" in text and "margin m" in text and "two-body + J2" in text
+    assert "miss m" in text and "margin m" in text and "two-body + J2" in text and "osculating closure" in text
     for name in ("trajectories_rt.png", "pareto_front.png", "runtime_violations.png"):
         assert (out / name).stat().st_size > 10_000
     html = (out / "report.html").read_text()

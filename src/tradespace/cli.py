@@ -508,8 +508,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the JSON result (trajectories included) instead of the table")
     add_fidelity_option(p)
     p.add_argument("--osculating", action=argparse.BooleanOptionalAction, default=True,
-                   help="fly every refined trajectory through two-body + J2 from osculating states and report its "
-                        "terminal miss and drift margins, m (default: yes; about 0.3 s each)")
+                   help="fly every refined trajectory through two-body + J2 from osculating states, re-solve it once "
+                        "on the flown offsets where the flight shows the model's error (the osculating closure), and "
+                        "report its terminal miss and drift margins, m (default: yes; about 0.5 s each, plus a warm "
+                        "SCvx* per closure round)")
     p.set_defaults(func=cmd_pareto)
 
     p = sub.add_parser("sweep", help="rank catalog targets by predicted Δv over flight time",

@@ -52,6 +52,8 @@ __all__ = [
     "osculating_start",
     "NonlinearCheck",
     "fly_impulses",
+    "fly",
+    "FlownPath",
     "SEGMENT_SAMPLES",
     "FLIGHT_SAMPLES",
 ]
@@ -312,8 +314,51 @@ class NonlinearCheck:
         return {**asdict(self), "relative_miss": self.relative_miss}
 
 
+@dataclass(frozen=True)
+class FlownPath:
+    """An impulse sequence flown through two-body + J2 (:func:`fly`): what the check
+    (:meth:`check`) and the osculating closure (:mod:`tradespace.optimize.closure`) read.
+
+    final_rtn / target_rtn: ``(6,)`` RTN state after the last impulse and the waypoint Ψ_N x_f
+    (m, m/s); drift_rtn: ``(n_eval, K, 3)`` RTN positions (m) of the drift after every constrained
+    maneuver at linspace(0, τ^s, n_eval), n_eval = FLIGHT_SAMPLES·(M − 1) + 1, so every
+    FLIGHT_SAMPLES-th sample is one of the safety model's M drift epochs; controlled_ranges: the
+    range (m) sampled along the controlled coasts; initial_separation_m: |r_RTN(t_0)|. Frames: the
+    osculating chief's RTN axes (ranges do not depend on them)."""
+
+    final_rtn: np.ndarray
+    target_rtn: np.ndarray
+    drift_rtn: np.ndarray
+    controlled_ranges: np.ndarray
+    initial_separation_m: float
+
+    def drift_at_model_epochs(self) -> np.ndarray:
+        """``(K, M, 3)`` the flown drift positions at the safety model's drift epochs, m."""
+        return np.swapaxes(self.drift_rtn[::FLIGHT_SAMPLES], 0, 1)
+
+    def check(self, problem: Problem, safety: SafetyModel) -> "NonlinearCheck":
+        """The summary of this flight against the problem's safety geometry."""
+        drift = np.linalg.norm(self.drift_rtn, axis=-1)  # (n_eval, K)
+        ctrl = self.controlled_ranges if self.controlled_ranges.size else np.array([np.inf])
+        koz = problem.safety.r_koz
+        margin = drift - safety.radius[None, :]
+        return NonlinearCheck(
+            terminal_miss_m=float(np.linalg.norm(self.final_rtn[:3] - self.target_rtn[:3])),
+            terminal_velocity_miss_mps=float(np.linalg.norm(self.final_rtn[3:] - self.target_rtn[3:])),
+            initial_separation_m=self.initial_separation_m, min_controlled_range_m=float(ctrl.min()),
+            controlled_enters_koz=bool(ctrl.min() < koz), min_drift_range_m=float(drift.min()),
+            min_drift_margin_m=float(margin.min()), drift_enters_active=bool(margin.min() < 0),
+            drift_enters_koz=bool(drift.min() < koz), koz_margin_m=float(drift.min() - koz))
+
+
 def fly_impulses(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: SafetyModel,
-                 start: tuple[OrbitalElements, np.ndarray] | None = None) -> NonlinearCheck:
+                 start: tuple[OrbitalElements, np.ndarray] | None = None) -> "NonlinearCheck":
+    """:func:`fly` summarized (:meth:`FlownPath.check`)."""
+    return fly(problem, lin, controls, safety, start).check(problem, safety)
+
+
+def fly(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: SafetyModel,
+        start: tuple[OrbitalElements, np.ndarray] | None = None) -> FlownPath:
     """Fly ``controls`` ``(N, 3)`` (RTN Δv, m/s, applied at t_k in the chief's RTN frame) from x0
     (mean a·ROE about the mean chief, see :func:`osculating_start`) and drift after every constrained
     maneuver over τ^s (``safety``: the problem's SafetyModel; ``lin``: its linear dynamics, for the
@@ -336,21 +381,12 @@ def fly_impulses(problem: Problem, lin: LinearDynamics, controls: np.ndarray, sa
         r, v = propagate_bodies(np.stack([r_c, r_d]), np.stack([v_c, v_d]), problem.dt, SEGMENT_SAMPLES, problem.j2)
         ranges.append(np.linalg.norm(roe.eci_to_rtn(r[:, 0], v[:, 0], r[:, 1], v[:, 1])[:, :3], axis=-1))
         r_c, v_c, r_d, v_d = r[-1, 0], v[-1, 0], r[-1, 1], v[-1, 1]
-    final = roe.eci_to_rtn(*post[-1])
-    target = lin.psi[-1] @ problem.xf
     k_s = safety.steps
     n_eval = FLIGHT_SAMPLES * (len(safety.tau) - 1) + 1
     r, v = propagate_bodies(np.concatenate([post[k_s, 0], post[k_s, 2]]), np.concatenate([post[k_s, 1], post[k_s, 3]]),
                             float(safety.tau[-1]), n_eval, problem.j2)
     K = len(k_s)
-    drift = np.linalg.norm(roe.eci_to_rtn(r[:, :K], v[:, :K], r[:, K:], v[:, K:])[..., :3], axis=-1)  # (n_eval, K)
-    ctrl = np.concatenate(ranges) if ranges else np.array([np.inf])
-    koz = problem.safety.r_koz
-    margin = drift - safety.radius[None, :]
-    return NonlinearCheck(
-        terminal_miss_m=float(np.linalg.norm(final[:3] - target[:3])),
-        terminal_velocity_miss_mps=float(np.linalg.norm(final[3:] - target[3:])),
-        initial_separation_m=sep0, min_controlled_range_m=float(ctrl.min()),
-        controlled_enters_koz=bool(ctrl.min() < koz), min_drift_range_m=float(drift.min()),
-        min_drift_margin_m=float(margin.min()), drift_enters_active=bool(margin.min() < 0),
-        drift_enters_koz=bool(drift.min() < koz), koz_margin_m=float(drift.min() - koz))
+    drift = roe.eci_to_rtn(r[:, :K], v[:, :K], r[:, K:], v[:, K:])[..., :3]  # (n_eval, K, 3)
+    return FlownPath(final_rtn=roe.eci_to_rtn(*post[-1]), target_rtn=lin.psi[-1] @ problem.xf, drift_rtn=drift,
+                     controlled_ranges=np.concatenate(ranges) if ranges else np.zeros(0),
+                     initial_separation_m=sep0)

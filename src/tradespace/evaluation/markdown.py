@@ -95,6 +95,12 @@ def _check_lines(ch: dict[str, Any]) -> list[str]:
                   f"median {_pct(n['relative_miss']['median'])} of the initial separation); keep-out entries: "
                   f"controlled {n['controlled_enters_koz']}, drift {n['drift_enters_koz']}; drifts entering the "
                   f"active sphere: {n['drift_enters_active']}; min drift margin {n['min_drift_margin_m']:.0f} m."]
+        if "nonlinear_open" in ch:
+            o = ch["nonlinear_open"]
+            lines[-1] += (f" After the osculating closure ({n.get('closed', 0)} of {n['k']} re-solved on their flown "
+                          f"offsets); before it: terminal miss median {_fmt(o['terminal_miss_m']['median'], '.1f')} m "
+                          f"(max {_fmt(o['terminal_miss_m']['max'], '.1f')} m), drifts entering the active sphere "
+                          f"{o['drift_enters_active']}, min drift margin {o['min_drift_margin_m']:.0f} m.")
     return lines
 
 

@@ -263,7 +263,7 @@ def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
         have = _read_json(out / "checks" / f"{i:06d}.json") or {"index": i}
         checks[i] = have
         need_mc, need_nl = (i in want_mc and not {"monte_carlo", "monte_carlo_sources"} <= set(have),
-                            i in want_nl and "nonlinear" not in have and "nonlinear_error" not in have)
+                            i in want_nl and "closure_rounds" not in have and "nonlinear_error" not in have)
         if need_mc or need_nl:
             check_tasks.append(CheckTask(source, i, str(cfg.model_dir), need_mc, need_nl, cfg.fidelity, controls[i]))
     with _progress(len(check_tasks), "checks", cfg.progress) as bar:

@@ -130,18 +130,27 @@ def _check_summary(checks: list[dict]) -> dict[str, Any]:
             "cells_over_delta_3se": int(sum(m.get("cells_over_delta_3se", 0) for m in mc)),
             "cells": int(sum(m["cells"] for m in mc)),
             "max_per_step": _stats(np.array([m["max_per_step"] for m in mc]))}
-    if nl:
-        get = lambda key: np.array([float(x[key]) for x in nl])  # noqa: E731
-        out["nonlinear"] = {
-            "k": len(nl), "terminal_miss_m": _stats(get("terminal_miss_m")),
-            "relative_miss": _stats(get("relative_miss")),
-            "terminal_velocity_miss_mps": _stats(get("terminal_velocity_miss_mps")),
-            "min_controlled_range_m": float(get("min_controlled_range_m").min()),
-            "min_drift_margin_m": float(get("min_drift_margin_m").min()),
-            "controlled_enters_koz": int(sum(x["controlled_enters_koz"] for x in nl)),
-            "drift_enters_koz": int(sum(x["drift_enters_koz"] for x in nl)),
-            "drift_enters_active": int(sum(x["drift_enters_active"] for x in nl))}
+    if nl:  # after the osculating closure; "nonlinear_open": the same flights before it
+        out["nonlinear"] = _flight_stats(nl)
+        out["nonlinear"]["closed"] = int(sum(c.get("closure_rounds", 0) > 0 for c in checks if "nonlinear" in c))
+        opened = [c["nonlinear_open"] for c in checks if "nonlinear_open" in c]
+        if opened:
+            out["nonlinear_open"] = _flight_stats(opened)
     return out
+
+
+def _flight_stats(nl: list[dict]) -> dict[str, Any]:
+    """Statistics of osculating flights (:class:`tradespace.flight.NonlinearCheck` dicts)."""
+    get = lambda key: np.array([float(x[key]) for x in nl])  # noqa: E731
+    return {
+        "k": len(nl), "terminal_miss_m": _stats(get("terminal_miss_m")),
+        "relative_miss": _stats(get("relative_miss")),
+        "terminal_velocity_miss_mps": _stats(get("terminal_velocity_miss_mps")),
+        "min_controlled_range_m": float(get("min_controlled_range_m").min()),
+        "min_drift_margin_m": float(get("min_drift_margin_m").min()),
+        "controlled_enters_koz": int(sum(x["controlled_enters_koz"] for x in nl)),
+        "drift_enters_koz": int(sum(x["drift_enters_koz"] for x in nl)),
+        "drift_enters_active": int(sum(x["drift_enters_active"] for x in nl))}
 
 
 def _target(name: str, threshold: str, measured: Any, met: bool) -> dict[str, Any]:

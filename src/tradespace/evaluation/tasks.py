@@ -23,7 +23,7 @@ import numpy as np
 from tradespace.evaluation.sources import ScenarioSource
 from tradespace.mission.pipeline import DEFAULT_FIDELITY
 from tradespace.optimize.result import MethodResult
-from tradespace.flight import fly_impulses
+from tradespace.optimize.closure import close
 
 MC_SAMPLES = 20_000  # Monte Carlo samples per constrained maneuver (binomial s.e. at Δ = 0.003: 3.9e-4)
 _MC_SALT = 32
@@ -168,9 +168,11 @@ def run_check(task: CheckTask) -> dict[str, Any]:
                                    ("monte_carlo_sources", monte_carlo_sources, _MC_SOURCES_SALT)):
             rng = np.random.default_rng(np.random.SeedSequence([task.source.seed, task.index, salt]))
             out[key] = _mc_record(sampler(safety, sol.states, sol.controls, MC_SAMPLES, rng=rng))
-    if task.nonlinear:
+    if task.nonlinear:  # flown, and closed on the flight where it shows the model's error
         try:
-            out["nonlinear"] = fly_impulses(p, lin, sol.controls, safety).to_dict()
+            closed = close(p, lin, safety, sol)
+            out["nonlinear"], out["nonlinear_open"] = closed.flown.to_dict(), closed.open_flown.to_dict()
+            out["closure_rounds"] = closed.rounds
         except (ValueError, RuntimeError) as exc:  # a check that cannot run must not end the evaluation
             out["nonlinear_error"] = str(exc)
     return out

@@ -29,9 +29,10 @@ import numpy as np
 from tradespace import scenarios
 from tradespace.dynamics import LinearDynamics
 from tradespace.errors import InputError
-from tradespace.flight import NonlinearCheck, fly_impulses, osculating_start
+from tradespace.flight import NonlinearCheck, osculating_start
 from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS
+from tradespace.optimize.closure import Closed, close
 from tradespace.optimize.result import MethodResult
 from tradespace.parallel import run_tasks
 from tradespace.orbits import OrbitalElements
@@ -110,16 +111,18 @@ def check(spec: TradeSpec, ckpt, force: bool = False) -> list[str]:
                                     (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force)
 
 
-def method_dict(r: MethodResult | None, trajectory: bool = True, flown: NonlinearCheck | None = None) -> dict | None:
+def method_dict(r: MethodResult | None, trajectory: bool = True, flown: NonlinearCheck | None = None,
+                closure_rounds: int | None = None) -> dict | None:
     """One method in pareto.json: dv (Σ‖Δv‖ m/s) and violations (c₁) only for a usable
     trajectory (else null), runtime_s, status, converged, iterations, states_m, controls_mps, and
-    for a refined one ``osculating``: its flight through two-body + J2 (:class:`NonlinearCheck`)."""
+    for a refined one ``osculating``: its flight through two-body + J2 (:class:`NonlinearCheck`)
+    after the osculating closure, with ``closure_rounds`` (0: the first flight needed none)."""
     if r is None:
         return None
     d = {"dv": r.cost if r.usable else None, "violations": r.c1 if r.usable else None, "runtime_s": r.runtime_s,
          "status": r.status, "converged": r.converged, "iterations": r.iterations}
     if flown is not None:
-        d["osculating"] = flown.to_dict()
+        d["osculating"] = {**flown.to_dict(), "closure_rounds": closure_rounds}
     if trajectory and r.states is not None:
         d["states_m"] = r.states.tolist()
         d["controls_mps"] = r.controls.tolist()
@@ -137,13 +140,15 @@ class ParetoPoint:
     art_scp: MethodResult | None = None
     cvx_scp: MethodResult | None = None
     flown: dict[str, NonlinearCheck] = field(default_factory=dict)  # refined methods through two-body + J2
+    closure_rounds: dict[str, int] = field(default_factory=dict)  # osculating-closure rounds per refined method
 
     def method(self, name: str) -> MethodResult | None:
         return getattr(self, name)
 
     def to_dict(self, trajectory: bool = True) -> dict:
         return {"tof_h": self.tof_h, "n_steps": self.n_steps,
-                **{m: method_dict(self.method(m), trajectory, self.flown.get(m)) for m in METHODS}}
+                **{m: method_dict(self.method(m), trajectory, self.flown.get(m), self.closure_rounds.get(m))
+                   for m in METHODS}}
 
 
 @dataclass
@@ -185,12 +190,15 @@ class _Job:
     start: object  # the study's osculating start (flight.osculating_start), None: no flight
 
 
-def _refine_and_fly(job: _Job) -> tuple[int, str, object, NonlinearCheck | None]:
-    """SCvx* from the job's initial solution and, with ``osculating``, its two-body + J2 flight."""
+def _refine_and_fly(job: _Job) -> tuple[int, str, object, object, Closed | None]:
+    """SCvx* from the job's initial solution and, with an osculating start, its two-body + J2
+    flight and the osculating closure (:func:`tradespace.optimize.closure.close`); returns
+    (index, method, solution, the model c₁ counts on, the closure's result or None)."""
     sol = pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method)
-    ok = job.start is not None and sol.ok
-    flown = fly_impulses(job.problem, job.lin, sol.controls, job.safety, job.start) if ok else None
-    return job.index, job.method, sol, flown
+    if job.start is None or not sol.converged:
+        return job.index, job.method, sol, job.safety, None
+    closed = close(job.problem, job.lin, job.safety, sol, job.start)
+    return job.index, job.method, closed.solution, closed.safety, closed
 
 
 def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,
@@ -202,8 +210,10 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     method. Raises InputError when the request fails :func:`check` or the target's relative
     dynamics cannot be built. ``force`` (default: a library call runs what it is asked) runs outside
     the trained range with the issues in ``warnings``; the CLI passes its ``--force``.
-    ``osculating``: fly every refined trajectory through two-body + J2 from osculating states
-    (:func:`tradespace.flight.fly_impulses`, ~1 s each) and keep the result in ``ParetoPoint.flown``.
+    ``osculating``: fly every converged refinement through two-body + J2 from osculating states
+    and close it on that flight (:func:`tradespace.optimize.closure.close`: re-solved once on the
+    flown offsets where the flight shows the model's error), keeping the final flight in
+    ``ParetoPoint.flown`` and the rounds in ``ParetoPoint.closure_rounds``.
     ``workers``: local processes for the refinements and flights (:func:`tradespace.parallel.run_tasks`;
     default all cores, 1 in this process); the results do not depend on it.
     """
@@ -220,13 +230,15 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
             for b, o in enumerate(outcomes) if refine and o.cvx is not None and o.cvx.ok
             for m, initial in (("art_scp", o.art), ("cvx_scp", o.cvx)) if initial is not None]
     done = sorted(run_tasks(_refine_and_fly, jobs, workers), key=lambda r: (r[0], r[1]))
-    flown: dict[tuple[int, str], NonlinearCheck] = {}
-    for b, m, sol, check_ in done:
-        outcomes[b].record(m, sol, True)
-        if check_ is not None:
-            flown[b, m] = check_
+    closed: dict[tuple[int, str], Closed] = {}
+    for b, m, sol, model, c in done:
+        outcomes[b].record(m, sol, True, model)
+        if c is not None:
+            closed[b, m] = c
     points = [ParetoPoint(o.problem.tof / 3600, o.problem.n_steps, **o.results) for o in outcomes]
     for b, pt in enumerate(points):
-        pt.flown.update({m: flown[b, m] for m in ("art_scp", "cvx_scp") if (b, m) in flown})
+        for m in ("art_scp", "cvx_scp"):
+            if (b, m) in closed:
+                pt.flown[m], pt.closure_rounds[m] = closed[b, m].flown, closed[b, m].rounds
     return ParetoResult(spec, problems, [o.lin for o in outcomes], points, batch_s, model_name, warnings,
                         total_runtime_s=time.perf_counter() - t_start, fidelity=fidelity)

@@ -50,10 +50,11 @@ class Outcome:
         """The record of ``method`` ("cvx", "art", "art_scp", "cvx_scp"), None if it did not run."""
         return self.results.get(method)
 
-    def record(self, method: str, sol: Solution, trajectory: bool) -> None:
-        """Keep ``sol`` as ``method``'s solution and its record (c₁ on this outcome's safety model)."""
+    def record(self, method: str, sol: Solution, trajectory: bool, safety: SafetyModel | None = None) -> None:
+        """Keep ``sol`` as ``method``'s solution and its record (c₁ on ``safety``, default this
+        outcome's model; the osculating closure passes the biased model it refined on)."""
         setattr(self, method, sol)
-        self.results[method] = MethodResult.of(sol, self.safety, trajectory)
+        self.results[method] = MethodResult.of(sol, self.safety if safety is None else safety, trajectory)
 
 
 def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool = False,

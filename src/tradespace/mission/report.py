@@ -13,6 +13,7 @@ import numpy as np
 from tradespace import __version__
 from tradespace.atomic import atomic_write
 from tradespace.mission.pareto import LABELS, METHODS, ParetoResult
+from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M
 
 
 def _fmt_method(r) -> tuple[str, str, str]:
@@ -71,6 +72,10 @@ def summary_lines(result: ParetoResult) -> list[str]:
                      f"terminal miss median {np.median(miss):.0f} m (max {miss.max():.0f} m); smallest drift margin "
                      f"to the active sphere {min(f.min_drift_margin_m for f in flown):.0f} m, to the keep-out zone "
                      f"{min(f.koz_margin_m for f in flown):.0f} m (negative: a drift enters)")
+        rounds = [n for p in result.points for n in p.closure_rounds.values()]
+        lines.append(f"osculating closure: {sum(n > 0 for n in rounds)} of {len(rounds)} re-solved on their flown "
+                     f"offsets (a terminal miss above {MISS_TOL_M:g} m or a drift margin {MARGIN_TOL_M:g} m below "
+                     f"the model's); the figures above are after it")
     lines.append(f"ART: {len([p for p in result.points if p.art is not None])} trajectories in one batch, "
                  f"{result.art_batch_runtime_s * 1e3:.0f} ms; whole study {result.total_runtime_s:.2f} s")
     scp = [p.method(m) for p in result.points for m in ("art_scp", "cvx_scp") if p.method(m) is not None]

@@ -189,6 +189,9 @@ class SafetyModel:
                (zero at τ_0).
     q_process: process-noise variance added per drift step, m² (Q = q_process I₆).
     uncertainty: the :class:`tradespace.scenarios.Uncertainty` used.
+    position_bias: ``(K, N_s, 3)`` m added to every drifted position, or None: the flown-minus-model
+               offsets of the osculating closure (:mod:`tradespace.optimize.closure`), constant in
+               the trajectory (so the position Jacobians are unchanged).
     """
 
     steps: np.ndarray
@@ -211,6 +214,7 @@ class SafetyModel:
     exact_frames: tuple | None = None  # the chief's drift positions and axes (exact model), precomputed
     kind: str = "qns"
     j2: bool = True
+    position_bias: np.ndarray | None = None
 
     @property
     def fidelity(self) -> str:
@@ -311,7 +315,8 @@ class SafetyModel:
         return replace(self, steps=self.steps[cut], n_steps=n, t=self.t[cut], radius=self.radius[cut],
                        cim=lin.cim[self.steps[cut]], psi_pos=lin.psi[self.steps[cut], :3, :],
                        chief_drift=self.chief_drift[cut], B=self.B[cut], q_pos=self.q_pos[cut],
-                       exact=None if self.exact is None else MeanJ2Dynamics(lin), exact_frames=frames)
+                       exact=None if self.exact is None else MeanJ2Dynamics(lin), exact_frames=frames,
+                       position_bias=None if self.position_bias is None else self.position_bias[cut])
 
     @property
     def n_constrained(self) -> int:
@@ -341,8 +346,17 @@ class SafetyModel:
         """Drifted RTN positions r_{k,i} ``(K, M, 3)``, m, of the drift after every constrained maneuver."""
         xplus = self.post_maneuver(states, controls)
         if self.exact is None:
-            return np.einsum("kicj,kj->kic", self.B, xplus)
-        return self.exact.drift_positions(self.steps, xplus, self.tau, frames=self.exact_frames)
+            r = np.einsum("kicj,kj->kic", self.B, xplus)
+        else:
+            r = self.exact.drift_positions(self.steps, xplus, self.tau, frames=self.exact_frames)
+        return r if self.position_bias is None else r + self.position_bias
+
+    def with_bias(self, position_bias: np.ndarray | None) -> "SafetyModel":
+        """The same model with ``position_bias`` ``(K, N_s, 3)`` m added to its drift positions."""
+        if position_bias is not None and np.shape(position_bias) != (self.n_constrained, self.tau.shape[0], 3):
+            raise ValueError(f"position bias must have shape {(self.n_constrained, self.tau.shape[0], 3)}, "
+                             f"got {np.shape(position_bias)}")
+        return replace(self, position_bias=None if position_bias is None else np.asarray(position_bias, dtype=float))
 
     def initial_covariance(self, states, controls) -> np.ndarray:
         """Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ, m² (a·ROE), shape ``(K, 6, 6)``.
@@ -448,6 +462,8 @@ class SafetyModel:
             xplus, _, dplus_dx, dplus_du = self.exact.impulse(self.steps, xk, uk, jacobian=True)
             frames = tuple(f[kk, epochs] for f in self.exact_frames)  # the chief's, at these grid epochs
             r, jp = self.exact.drift_positions(self.steps, xplus, self.tau[epochs], jacobian=True, frames=frames)
+        if self.position_bias is not None:
+            r = r + self.position_bias[kk, epochs]
         h, r, sr, std, inv_r2 = self._terms(r, sigma_r)
         safe = std > _SQRT_EPS
         coef = np.where(safe, 2.0 * self.q * inv_r2[:, None] ** 2 / np.where(safe, std, 1.0), 0.0)

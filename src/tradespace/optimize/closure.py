@@ -1,0 +1,108 @@
+"""The osculating closure: SCvx* corrected by its own two-body + J2 flight where that flight
+shows the model's residual error.
+
+The refinement model (fidelity ``mean-j2``: exact secular J2, first-order short-period map at the
+burns) still differs from the real dynamics by J2's higher-order terms. Flown through two-body + J2,
+its solutions miss the waypoint by metres to tens of metres on eccentric chiefs, and a drift's
+closest approach moves by as much: enough, where the chance constraint's 3σ term leaves only a few
+metres of mean clearance, to enter the keep-out zone (measured, docs/optimization.md).
+
+The closure flies the converged solution, takes the flown-minus-model offsets as constant biases
+of the model and solves again from it:
+
+* every drift position r_{k,i} gets b_{k,i} = flown − model (RTN, m; ``SafetyModel.position_bias``),
+  so the chance constraint holds about the flown mean drift;
+* the arrival gets b_T = Ψ_N⁻¹(flown − waypoint) − (model arrival − x_f) (a·ROE, m), applied as
+  the shifted target x_f − b_T, so the flown miss goes to the model's own.
+
+The biases are model errors: they change slowly with the controls, so the fixed point is reached
+in a round or two (each round: one flight, ~0.5 s, and a warm-started SCvx*). A round runs only
+when the last flight shows the error (a terminal miss above ``miss_tol_m`` or a drift closer to its
+sphere than the model says by more than ``margin_tol_m``); a flight that shows none ends it, so
+on most problems the closure costs the one flight the osculating check makes anyway.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from tradespace.dynamics import LinearDynamics
+from tradespace.flight import FlownPath, NonlinearCheck, fly, osculating_start
+from tradespace.optimize.result import Solution
+from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.scp import solve_scp
+from tradespace.scenarios import Problem
+
+MISS_TOL_M = 5.0  # m: a flown terminal miss above this starts a round
+MARGIN_TOL_M = 5.0  # m: a flown drift margin this much below the model's (mean) margin starts one (≈ 20 % of a typical 3σ term)
+ROUNDS = 2  # rounds at most (measured: one brings the miss below a metre)
+
+
+@dataclass
+class Closed:
+    """A refinement after the closure: the solution, the model it was last refined on (the
+    biased SafetyModel; c₁ is counted on it), its flight (:class:`NonlinearCheck`), the number
+    of closure rounds that ran (0: the first flight showed no model error worth a round) and the
+    flight before them."""
+
+    solution: Solution
+    safety: SafetyModel
+    flown: NonlinearCheck
+    rounds: int
+    open_flown: NonlinearCheck  # the flight of the solution as given, before any round
+
+
+def model_margin(safety: SafetyModel, states: np.ndarray, controls: np.ndarray) -> float:
+    """Smallest mean clearance of the model's drifts to their active spheres, m (no 3σ term)."""
+    r = safety.positions(states, controls)
+    return float((np.linalg.norm(r, axis=-1) - safety.radius[:, None]).min())
+
+
+def biases(problem: Problem, lin: LinearDynamics, safety: SafetyModel, sol: Solution,
+           path: FlownPath) -> tuple[np.ndarray, np.ndarray]:
+    """(drift position bias ``(K, M, 3)`` m, arrival bias ``(6,)`` a·ROE m) of ``sol`` from its
+    flight ``path``: flown minus the model without bias (so repeated rounds do not accumulate)."""
+    plain = safety.with_bias(None)
+    drift = path.drift_at_model_epochs() - plain.positions(sol.states, sol.controls)
+    exact = safety.exact
+    n = problem.n_steps
+    if exact is None:
+        arrival = sol.states[-1] + lin.cim[-1] @ sol.controls[-1]
+    else:
+        arrival = exact.impulse(n - 1, sol.states[-1], sol.controls[-1])
+    flown_roe = np.linalg.solve(lin.psi[-1], path.final_rtn - path.target_rtn)  # flown miss as a·ROE
+    return drift, flown_roe - (arrival - problem.xf)
+
+
+def close(problem: Problem, lin: LinearDynamics, safety: SafetyModel, sol: Solution, start=None,
+          rounds: int = ROUNDS, miss_tol_m: float = MISS_TOL_M, margin_tol_m: float = MARGIN_TOL_M) -> Closed:
+    """Fly ``sol`` (a refinement of ``problem`` on ``safety``) and, while the flight shows the
+    model's error and rounds are left, re-solve on the model biased by it (module docstring).
+    ``start``: the problem's ``flight.osculating_start`` if already computed. A round whose SCvx*
+    does not converge is discarded: the last converged solution stands."""
+    if start is None:
+        start = osculating_start(problem.chief, problem.x0, problem.kind, problem.j2)
+    path = fly(problem, lin, sol.controls, safety, start)
+    flown, model, done = path.check(problem, safety), safety, 0
+    first = flown
+    runtime = sol.runtime_s
+    for _ in range(rounds):
+        needs = (flown.terminal_miss_m > miss_tol_m
+                 or flown.min_drift_margin_m < model_margin(model, sol.states, sol.controls) - margin_tol_m)
+        if not needs:
+            break
+        drift, arrival = biases(problem, lin, model, sol, path)
+        biased = model.with_bias(drift)
+        target = replace(problem, xf=problem.xf - arrival)
+        new = solve_scp(target, initial=sol, lin=lin, safety=biased)
+        runtime += new.runtime_s
+        if not new.converged:
+            break
+        new.method = sol.method
+        sol, model, done = new, biased, done + 1
+        path = fly(problem, lin, sol.controls, safety, start)
+        flown = path.check(problem, safety)
+    sol.runtime_s = runtime
+    return Closed(sol, model, flown, done, first)

@@ -1,0 +1,69 @@
+"""The osculating closure: re-solved on its flown offsets, a refinement meets its waypoint and keeps
+its clearance in two-body + J2 flight; biases enter the model as constants."""
+
+import numpy as np
+import pytest
+
+from tradespace import scenarios
+from tradespace.flight import fly
+from tradespace.optimize import solve_cvx, solve_scp
+from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M, biases, close, model_margin
+from tradespace.optimize.safety import SafetyModel
+
+
+@pytest.fixture(scope="module")
+def refined():
+    """An elliptic instance whose mean-j2 refinement misses by ~15 m in osculating flight (seed 500)."""
+    p = scenarios.sample("elliptic", seed=500, index=13)
+    lin = p.dynamics()
+    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
+    sol = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, safety=safety)
+    assert sol.converged
+    return p, lin, safety, sol
+
+
+def test_closure_brings_the_flown_miss_below_a_metre_and_the_clearance_to_the_model(refined):
+    p, lin, safety, sol = refined
+    closed = close(p, lin, safety, sol)
+    before, after = closed.open_flown, closed.flown
+    assert before.terminal_miss_m > MISS_TOL_M  # the case needs a round (else this tests nothing)
+    assert closed.rounds >= 1 and closed.solution.converged
+    assert after.terminal_miss_m < 1.0
+    assert after.min_drift_margin_m > 0.0 and not after.drift_enters_koz
+    # the flown clearance is now the model's own (within the trigger tolerance), not ~15 m below it
+    assert after.min_drift_margin_m >= model_margin(closed.safety, closed.solution.states,
+                                                     closed.solution.controls) - MARGIN_TOL_M
+    assert closed.solution.violations == 0  # on the biased model it was refined on
+    assert abs(closed.solution.cost - sol.cost) < 0.05 * sol.cost  # a correction, not another trajectory
+
+
+def test_biases_are_flown_minus_model_and_the_biased_gradients_match_differences(refined):
+    p, lin, safety, sol = refined
+    path = fly(p, lin, sol.controls, safety)
+    drift, arrival = biases(p, lin, safety, sol, path)
+    assert drift.shape == (safety.n_constrained, safety.tau.shape[0], 3) and arrival.shape == (6,)
+    biased = safety.with_bias(drift)
+    # with the bias, the model's drift positions are the flown ones (at the model's epochs)
+    np.testing.assert_allclose(biased.positions(sol.states, sol.controls), path.drift_at_model_epochs(), atol=1e-6)
+    # h_{k,i} depends on (x_k, u_k) only: a control perturbation moves it by ε ∂h/∂u_k · d_k
+    epochs = biased.evaluate(sol.states, sol.controls).worst_epoch
+    value, _, gu = biased.linearize(sol.states, sol.controls, epochs)
+    d = np.random.default_rng(0).normal(size=sol.controls.shape)
+    eps = 1e-4  # m/s
+    kk = np.arange(biased.n_constrained)
+    moved = biased.values(sol.states, sol.controls + eps * d)[kk, epochs]
+    predicted = eps * np.einsum("kj,kj->k", gu, d[biased.steps])
+    # the gradient freezes Σ at the reference, the values recompute it (execution error ∝ |u|): a few per cent
+    np.testing.assert_allclose(moved - value, predicted, atol=0.05 * np.abs(predicted).max())
+    assert np.corrcoef(moved - value, predicted)[0, 1] > 0.999
+    with pytest.raises(ValueError, match="position bias must have shape"):
+        safety.with_bias(drift[:, :3])
+
+
+def test_a_flight_that_shows_no_model_error_costs_no_round():
+    p = scenarios.sample("leo", seed=500, index=0)
+    lin = p.dynamics()
+    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
+    sol = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, safety=safety)
+    closed = close(p, lin, safety, sol, miss_tol_m=1e3, margin_tol_m=1e3)
+    assert closed.rounds == 0 and closed.solution is sol and closed.flown == closed.open_flown
