@@ -171,3 +171,36 @@ def test_cli_target_from_a_catalog(tmp_path):
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert "VANGUARD 1" in doc["target"]["name"] and doc["target"]["e"] == pytest.approx(0.1843365)
+
+
+def test_verify_reflies_a_saved_study_and_a_saved_trajectory(tmp_path, capsys):
+    """`tradespace verify` flies what a pareto.json holds and finds the study's own flights (the
+    same controls from the same osculating start); a bad file is one line and exit code 2."""
+    from tradespace.mission import verify
+
+    out = tmp_path / "rep"
+    assert main(["pareto", "--count", "1", "--out", str(out)]) == 0
+    doc = json.loads((out / "pareto.json").read_text())
+    capsys.readouterr()
+    assert main(["verify", str(out / "pareto.json"), "--json"]) == 0
+    flown = json.loads(capsys.readouterr().out)
+    (point,) = doc["points"]
+    assert [f["label"].split()[-1] for f in flown] == ["ART-SCP", "CVX-SCP"]
+    for f, m in zip(flown, ("art_scp", "cvx_scp")):
+        assert f["safe"] and f["n_steps"] == point["n_steps"]
+        assert f["terminal_miss_m"] == pytest.approx(point[m]["osculating"]["terminal_miss_m"], rel=1e-5, abs=1e-4)
+        assert f["min_drift_margin_m"] == pytest.approx(point[m]["osculating"]["min_drift_margin_m"], rel=1e-6)
+    every = verify.read(out / "pareto.json", everything=True)
+    assert [t.refined for t in every] == [True, True, False, False]
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"points": [{"tof_h": 1}]}')
+    assert main(["verify", str(bad)]) == 2
+    assert "malformed" in capsys.readouterr().err
+    bad.write_text("not json")
+    assert main(["verify", str(bad)]) == 2
+    # an unsafe refinement is exit code 1: the CVX relaxation's controls, relabelled as a refinement
+    doc["points"][0]["art_scp"]["controls_mps"] = doc["points"][0]["cvx"]["controls_mps"]
+    doc["points"][0]["cvx_scp"] = None
+    (tmp_path / "unsafe.json").write_text(json.dumps(doc))
+    assert main(["verify", str(tmp_path / "unsafe.json")]) == 1
+    assert "NOT SAFE" in capsys.readouterr().out

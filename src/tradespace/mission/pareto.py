@@ -78,19 +78,24 @@ class TradeSpec:
         return np.unique(np.rint(tofs / self.dt).astype(int) + 1)
 
     def problems(self) -> list[Problem]:
-        """One problem per horizon; the waypoint is mapped to a·ROE with the model's Ψ at arrival."""
-        table = scenarios.ELLIPTIC
+        """One problem per horizon (:meth:`problem`)."""
         out = []
         for j, n in enumerate(self.horizons()):
             if n < 2:
                 raise InputError(f"flight time {self.tof_min_s / 3600:g} h is shorter than one step "
                                  f"({self.dt:g} s)")
-            p = Problem(scenario=SCENARIO, seed=0, index=j, chief=self.chief, kind=table.kind, dt=self.dt,
-                        n_steps=int(n), x0=np.asarray(self.x0, dtype=float), xf=np.zeros(6), u_max=table.u_max,
-                        safety=table.safety)
-            xf = np.linalg.solve(p.dynamics().psi[-1], np.asarray(self.xf_rtn, dtype=float))
-            out.append(replace(p, xf=xf))
+            out.append(self.problem(int(n), j))
         return out
+
+    def problem(self, n_steps: int, index: int = 0) -> Problem:
+        """The problem of horizon N = ``n_steps``; the waypoint is mapped to a·ROE with the model's Ψ
+        at arrival."""
+        table = scenarios.ELLIPTIC
+        p = Problem(scenario=SCENARIO, seed=0, index=index, chief=self.chief, kind=table.kind, dt=self.dt,
+                    n_steps=int(n_steps), x0=np.asarray(self.x0, dtype=float), xf=np.zeros(6), u_max=table.u_max,
+                    safety=table.safety)
+        xf = np.linalg.solve(p.dynamics().psi[-1], np.asarray(self.xf_rtn, dtype=float))
+        return replace(p, xf=xf)
 
 
 def representative(count: int = scenarios.REPRESENTATIVE.count) -> TradeSpec:
