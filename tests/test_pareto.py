@@ -1,5 +1,7 @@
 """Trade study (tradespace pareto): problem construction, the four methods, outputs, CLI refusals."""
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -107,10 +109,18 @@ def test_infeasible_flight_time_is_reported_not_fatal():
     assert p.cvx.status != "optimal" and not p.cvx.usable and p.art is None and p.art_scp is None
 
 
-def test_cli_writes_table_json_figures_and_self_contained_report(tmp_path, capsys):
-    out = tmp_path / "rep"
-    assert main(["pareto", "--count", "2", "--out", str(out)]) == 0
-    text = capsys.readouterr().out
+@pytest.fixture(scope="module")
+def saved_study(tmp_path_factory):
+    """`tradespace pareto --count 2` once for the module: (its output directory, what it printed)."""
+    out = tmp_path_factory.mktemp("study") / "rep"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["pareto", "--count", "2", "--out", str(out)]) == 0
+    return out, buf.getvalue()
+
+
+def test_cli_writes_table_json_figures_and_self_contained_report(saved_study):
+    out, text = saved_study
     assert "ART-SCP Δv" in text and "CVX-SCP Δv" in text and "report:" in text
     doc = json.loads((out / "pareto.json").read_text())
     assert len(doc["points"]) == 2
@@ -173,32 +183,30 @@ def test_cli_target_from_a_catalog(tmp_path):
     assert "VANGUARD 1" in doc["target"]["name"] and doc["target"]["e"] == pytest.approx(0.1843365)
 
 
-def test_verify_reflies_a_saved_study_and_a_saved_trajectory(tmp_path, capsys):
+def test_verify_reflies_a_saved_study_and_a_saved_trajectory(saved_study, tmp_path, capsys):
     """`tradespace verify` flies what a pareto.json holds and finds the study's own flights (the
     same controls from the same osculating start); a bad file is one line and exit code 2."""
     from tradespace.mission import verify
 
-    out = tmp_path / "rep"
-    assert main(["pareto", "--count", "1", "--out", str(out)]) == 0
+    out, _ = saved_study
     doc = json.loads((out / "pareto.json").read_text())
-    capsys.readouterr()
     assert main(["verify", str(out / "pareto.json"), "--json"]) == 0
     flown = json.loads(capsys.readouterr().out)
-    (point,) = doc["points"]
-    assert [f["label"].split()[-1] for f in flown] == ["ART-SCP", "CVX-SCP"]
-    for f, m in zip(flown, ("art_scp", "cvx_scp")):
+    assert [f["label"].split()[-1] for f in flown] == ["ART-SCP", "CVX-SCP"] * 2
+    for f, (point, m) in zip(flown, [(pt, m) for pt in doc["points"] for m in ("art_scp", "cvx_scp")]):
         assert f["safe"] and f["n_steps"] == point["n_steps"]
         assert f["terminal_miss_m"] == pytest.approx(point[m]["osculating"]["terminal_miss_m"], rel=1e-5, abs=1e-4)
         assert f["min_drift_margin_m"] == pytest.approx(point[m]["osculating"]["min_drift_margin_m"], rel=1e-6)
     every = verify.read(out / "pareto.json", everything=True)
-    assert [t.refined for t in every] == [True, True, False, False]
+    assert [t.refined for t in every] == [True, True, False, False] * 2
     bad = tmp_path / "bad.json"
     bad.write_text('{"points": [{"tof_h": 1}]}')
     assert main(["verify", str(bad)]) == 2
     assert "malformed" in capsys.readouterr().err
     bad.write_text("not json")
     assert main(["verify", str(bad)]) == 2
-    # an unsafe refinement is exit code 1: the CVX relaxation's controls, relabelled as a refinement
+    # an unsafe refinement is exit code 1: the CVX relaxation's controls (it enters), relabelled as a refinement
+    doc["points"] = doc["points"][:1]
     doc["points"][0]["art_scp"]["controls_mps"] = doc["points"][0]["cvx"]["controls_mps"]
     doc["points"][0]["cvx_scp"] = None
     (tmp_path / "unsafe.json").write_text(json.dumps(doc))
