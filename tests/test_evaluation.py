@@ -35,6 +35,8 @@ def test_cli_end_to_end_writes_results(leo_run):
     assert sum(b["n"] for b in s["bins"]) == s["evaluated"]
     assert all({"name", "measured", "met"} <= set(t) for t in s["targets"])
     assert s["checks"]["nonlinear"]["k"] == 1 and s["checks"]["monte_carlo"]["k"] == 1
+    # the flight after the osculating closure, and the same flight before it
+    assert s["checks"]["nonlinear_open"]["k"] == 1 and s["checks"]["nonlinear"]["closed"] in (0, 1)
     assert s["checks"]["monte_carlo_sources"]["k"] == 1 and s["fidelity"] == "mean-j2"
     for name in ("success_rate.png", "delta_j.png", "iterations.png", "cost_prediction.png", "runtime.png"):
         assert (leo_run / name).stat().st_size > 0

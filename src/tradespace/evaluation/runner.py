@@ -276,10 +276,11 @@ def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
 
 
 def _used_checks(checks: dict[int, dict], want_mc: set[int], want_nl: set[int]) -> list[dict]:
-    """Per wanted index (sorted): {"index", "monte_carlo"?, "monte_carlo_sources"?, "nonlinear"?},
-    only the checks asked for."""
+    """Per wanted index (sorted): {"index", "monte_carlo"?, "monte_carlo_sources"?, "nonlinear"?,
+    "nonlinear_open"?, "closure_rounds"?, "nonlinear_error"?}, only the checks asked for."""
     use = []
-    wanted = (("monte_carlo", want_mc), ("monte_carlo_sources", want_mc), ("nonlinear", want_nl))
+    wanted = (("monte_carlo", want_mc), ("monte_carlo_sources", want_mc), ("nonlinear", want_nl),
+              ("nonlinear_open", want_nl), ("closure_rounds", want_nl), ("nonlinear_error", want_nl))
     for i in sorted(want_mc | want_nl):
         c = checks[i]
         use.append({"index": i, **{k: c[k] for k, want in wanted if i in want and k in c}})

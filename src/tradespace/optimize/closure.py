@@ -19,7 +19,11 @@ The biases are model errors: they change slowly with the controls, so the fixed 
 in a round or two (each round: one flight, ~0.5 s, and a warm-started SCvx*). A round runs only
 when the last flight shows the error (a terminal miss above ``miss_tol_m`` or a drift closer to its
 sphere than the model says by more than ``margin_tol_m``); a flight that shows none ends it, so
-on most problems the closure costs the one flight the osculating check makes anyway.
+on most problems the closure costs the one flight the osculating check makes anyway. A round is
+kept only if its own flight shows less error (the larger of miss/miss_tol_m and margin loss/
+margin_tol_m): a re-solve can land on another local optimum, whose error the biases (measured
+on the old trajectory) do not describe (seen: a 19 m miss became 64 m), and a re-solve that does
+not converge is discarded; either ends the closure with the last kept solution.
 """
 
 from __future__ import annotations
@@ -84,14 +88,18 @@ def close(problem: Problem, lin: LinearDynamics, safety: SafetyModel, sol: Solut
     does not converge is discarded: the last converged solution stands."""
     if start is None:
         start = osculating_start(problem.chief, problem.x0, problem.kind, problem.j2)
+
+    def error(flight: NonlinearCheck, model: SafetyModel, s: Solution) -> float:
+        """The flight's model error in units of the tolerances (≤ 1: nothing to close)."""
+        loss = model_margin(model, s.states, s.controls) - flight.min_drift_margin_m
+        return max(flight.terminal_miss_m / miss_tol_m, loss / margin_tol_m)
+
     path = fly(problem, lin, sol.controls, safety, start)
     flown, model, done = path.check(problem, safety), safety, 0
-    first = flown
+    first, err = flown, error(flown, safety, sol)
     runtime = sol.runtime_s
     for _ in range(rounds):
-        needs = (flown.terminal_miss_m > miss_tol_m
-                 or flown.min_drift_margin_m < model_margin(model, sol.states, sol.controls) - margin_tol_m)
-        if not needs:
+        if err <= 1.0:
             break
         drift, arrival = biases(problem, lin, model, sol, path)
         biased = model.with_bias(drift)
@@ -100,9 +108,12 @@ def close(problem: Problem, lin: LinearDynamics, safety: SafetyModel, sol: Solut
         runtime += new.runtime_s
         if not new.converged:
             break
+        new_path = fly(problem, lin, new.controls, safety, start)
+        new_flown = new_path.check(problem, safety)
+        new_err = error(new_flown, biased, new)
+        if new_err >= err:  # the re-solve moved to another trajectory, whose error the biases do not describe
+            break
         new.method = sol.method
-        sol, model, done = new, biased, done + 1
-        path = fly(problem, lin, sol.controls, safety, start)
-        flown = path.check(problem, safety)
+        sol, model, done, path, flown, err = new, biased, done + 1, new_path, new_flown, new_err
     sol.runtime_s = runtime
     return Closed(sol, model, flown, done, first)
