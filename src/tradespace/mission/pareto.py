@@ -195,15 +195,14 @@ class _Job:
     start: object  # the study's osculating start (flight.osculating_start), None: no flight
 
 
-def _refine_and_fly(job: _Job) -> tuple[int, str, object, object, Closed | None]:
+def _refine_and_fly(job: _Job) -> tuple[int, str, object, Closed | None]:
     """SCvx* from the job's initial solution and, with an osculating start, its two-body + J2
     flight and the osculating closure (:func:`tradespace.optimize.closure.close`); returns
-    (index, method, solution, the model c₁ counts on, the closure's result or None)."""
+    (index, method, the refinement, the closure's result or None: then its solution stands)."""
     sol = pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method)
     if job.start is None or not sol.converged:
-        return job.index, job.method, sol, job.safety, None
-    closed = close(job.problem, job.lin, job.safety, sol, job.start)
-    return job.index, job.method, closed.solution, closed.safety, closed
+        return job.index, job.method, sol, None
+    return job.index, job.method, sol, close(job.problem, job.lin, job.safety, sol, job.start)
 
 
 def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,
@@ -236,9 +235,11 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
             for m, initial in (("art_scp", o.art), ("cvx_scp", o.cvx)) if initial is not None]
     done = sorted(run_tasks(_refine_and_fly, jobs, workers), key=lambda r: (r[0], r[1]))
     closed: dict[tuple[int, str], Closed] = {}
-    for b, m, sol, model, c in done:
-        outcomes[b].record(m, sol, True, model)
-        if c is not None:
+    for b, m, sol, c in done:
+        if c is None:
+            outcomes[b].record(m, sol, True)
+        else:  # c₁ on the biased model the closure refined on
+            outcomes[b].record(m, c.solution, True, c.safety)
             closed[b, m] = c
     points = [ParetoPoint(o.problem.tof / 3600, o.problem.n_steps, **o.results) for o in outcomes]
     for b, pt in enumerate(points):
