@@ -44,12 +44,18 @@ def _satrec(lines: list[str], entry: CatalogEntry) -> Satrec:
 def test_shared_catalog_counts_and_the_one_failure(shared):
     catalog, lines = shared
     assert catalog.format == "3le"
-    # README: 23,939 objects, JWST (e ≈ 0.99) fails SGP4 initialisation (error 3).
-    assert len(catalog.entries) == 23_938
-    assert len(catalog.errors) == 1
-    (err,) = catalog.errors
-    assert lines[err.line - 1].strip() == "0 JWST"
+    # README: 23,939 objects, JWST (e ≈ 0.99) fails SGP4 initialisation (error 3); 23 equatorial
+    # objects (GEO, i < 0.01°) are not flyable with the quasi-nonsingular ROE, nor CHANG'E 5 (apogee
+    # 590,000 km, beyond the Moon).
+    assert len(catalog.entries) == 23_914
+    assert len(catalog.errors) == 25
+    (err,) = [e for e in catalog.errors if e.kind == "malformed"]
+    assert lines[err.line - 1].strip() == "0 JWST" and err.norad_id == 50463 and err.name == "JWST"
     assert "SGP4" in err.reason and "\n" not in err.reason
+    flyless = [e for e in catalog.errors if e.kind == "not flyable"]
+    assert len(flyless) == 24 and sum("equatorial" in e.reason for e in flyless) == 23
+    assert any(e.name == "CHANG'E 5" and "apogee" in e.reason for e in flyless)
+    assert all(np.sin(entry.elements.i) >= np.sin(np.radians(0.01)) for entry in catalog.entries)
     assert len({entry.norad_id for entry in catalog.entries}) == len(catalog.entries)
     # Every entry's line is its name line, and the TLE after it carries its catalog number.
     for entry in catalog.entries[::97]:
@@ -192,6 +198,7 @@ def test_bad_records_are_skipped_with_their_line_numbers(tmp_path):
     add("0 NON NUMERIC", l1, l2 + _checksum(l2), expect="inclination")
     add("0 JWST-LIKE", *_tle(10007, ecc="9884983", n=0.01958082, rev=27), expect="SGP4")
     add("0 DECAYED", *_tle(10008, ecc="0001000", n=18.5), expect="decayed")
+    add("0 EQUATORIAL", *_tle(10015, incl=0.0050, ecc="0002000", n=1.00270000), expect="equatorial")
     l1, l2 = _tle(10009)
     add("0 SHORT LINE", l1[:50], l2, expect="columns")
     add("0 MISMATCH", _tle(10010)[0], _tle(10011)[1], expect="differ")
@@ -309,11 +316,13 @@ def test_omm_xml_agrees_with_tle(tmp_path):
     rows = [_omm_fields(kw, name) for name, kw in OBJECTS.items()]
     broken = omm_element({**rows[0], "NORAD_CAT_ID": "90003"})
     broken[3] = broken[3].replace("</ECCENTRICITY>", "")  # not well-formed
+    no_params = omm_element({**rows[0], "NORAD_CAT_ID": "90004"})
+    no_params[4] = no_params[4].split("<tleParameters>")[0] + "</data></segment></body>"  # well-formed, incomplete
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
            ('<ndm xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" '
             'xsi:noNamespaceSchemaLocation="https://sanaregistry.org/r/ndmxml_unqualified/ndmxml-2.0.0-master-2.0.xsd">')]
     starts = []
-    for element in (omm_element(rows[0]), omm_element(rows[1]), broken, omm_element(rows[2]),
+    for element in (omm_element(rows[0]), omm_element(rows[1]), broken, no_params, omm_element(rows[2]),
                     omm_element(rows[3])):
         starts.append(len(out) + 1)
         out += element
@@ -321,9 +330,11 @@ def test_omm_xml_agrees_with_tle(tmp_path):
     catalog = read_catalog(_write(tmp_path, out, "objects.xml"))
     assert catalog.format == "omm-xml"
     _assert_same_as_tle(catalog, tle)
-    assert [entry.line for entry in catalog.entries] == [starts[0], starts[1], starts[3], starts[4]]
-    assert [err.line for err in catalog.errors] == [starts[2]]
+    assert [entry.line for entry in catalog.entries] == [starts[0], starts[1], starts[4], starts[5]]
+    assert [err.line for err in catalog.errors] == [starts[2], starts[3]]
     assert f"XML (file line {starts[2] + 3})" in catalog.errors[0].reason
+    assert catalog.errors[1].reason.startswith("no <tleParameters> in the <omm> element")  # not "'NoneType' ..."
+    assert (catalog.errors[1].norad_id, catalog.errors[1].name) == (None, rows[0]["OBJECT_NAME"])  # the id was in it
 
 
 def test_duplicates_keep_the_latest_epoch(tmp_path):
@@ -359,6 +370,18 @@ def test_find_object(small):
         find_object(small, "cosmos")  # several substrings, no exact name
     with pytest.raises(CatalogError, match=r"no object 'HUBBLE' in .*cat\.txt"):
         find_object(small, "HUBBLE")
+
+
+def test_find_object_says_why_a_skipped_object_is_missing(tmp_path):
+    """'no object 5' for an object whose record was skipped sent users hunting; say where and why."""
+    l1, l2 = _tle(5)
+    lines = ["0 VANGUARD 1", l1, l2[:-1] + str((int(l2[-1]) + 1) % 10), *_three_line({"ISS (ZARYA)": OBJECTS["ISS (ZARYA)"]})]
+    catalog = read_catalog(_write(tmp_path, lines))
+    for query in ("5", "vanguard 1", "VANGUARD"):
+        with pytest.raises(CatalogError, match=r"object '.*' in .*cat\.txt was skipped: line 1: line 2 checksum"):
+            find_object(catalog, query)
+    with pytest.raises(CatalogError, match=r"^no object '6' in"):
+        find_object(catalog, "6")
 
 
 def test_find_object_digits_are_ids(small):

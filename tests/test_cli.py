@@ -38,6 +38,12 @@ def test_version_and_help():
     (["drift", "--initial-rtn", "1,2,x,4,5,6"], "not a list of numbers"),
     (["drift", "--kind", "cartesian"], "invalid choice"),
     (["frobnicate"], "invalid choice"),
+    # physically impossible orbits are refused up front, --force or not, with no warnings before
+    (["drift", "--chief", "7000,0.001,0,0,0,0"], "equatorial"),
+    (["pareto", "--target", "7000,0.1,50,0,0,0", "--force"], "perigee altitude a(1-e) - R_E = -78 km"),
+    (["pareto", "--target", "6500,0.34,50,0,0,0"], "below the Earth's surface"),
+    (["pareto", "--target", "3000,0,50,0,0,0", "--force"], "perigee"),
+    (["pareto", "--target", "1e300,0.1,50,0,0,0"], "apogee"),
 ])
 def test_user_errors_are_one_line_exit_2(args, needle):
     r = run(*args)

@@ -111,10 +111,20 @@ def test_corrupt_and_foreign_shards_are_reported_by_name(clean, tmp_path):
     data = bytearray(shard.read_bytes())
     data[len(data) // 2] ^= 0xFF
     shard.write_bytes(bytes(data))
-    with pytest.raises(DatasetError, match="shard-000001.h5"):
+    with pytest.raises(DatasetError, match="shard-000001.h5.*corrupt.*rerun `tradespace dataset generate"):
         dataset.info(out)
-    with pytest.raises(DatasetError, match="shard-000001.h5"):
-        dataset.generate(out=out, workers=1, **ARGS)
+    # following the advice repairs it: the corrupt file is set aside, the shard solved again
+    report = dataset.generate(out=out, workers=1, **ARGS)
+    assert any("shard-000001.h5" in n and "corrupt" in n for n in report.notes)
+    assert (out / "shard-000001.h5.corrupt").read_bytes() == bytes(data)
+    _same_data(out, clean)
+    # and so does deleting a shard (what an earlier message advised)
+    (out / "shard-000002.h5").unlink()
+    with pytest.raises(DatasetError, match="shard-000002.h5: listed in the manifest but missing; rerun"):
+        dataset.info(out)
+    report = dataset.generate(out=out, workers=1, **ARGS)
+    assert any("shard-000002.h5" in n and "missing" in n for n in report.notes)
+    _same_data(out, clean)
     # a shard from another dataset dropped into a directory is not silently used
     other = tmp_path / "other"
     dataset.generate(out=other, workers=1, **{**ARGS, "seed": 12, "count": 2})
@@ -124,6 +134,26 @@ def test_corrupt_and_foreign_shards_are_reported_by_name(clean, tmp_path):
     (foreign / "shard-000001.h5").write_bytes((other / "shard-000000.h5").read_bytes())
     with pytest.raises(DatasetError, match="shard-000001.h5.*another dataset"):
         dataset.generate(out=foreign, workers=1, **ARGS)
+
+
+def test_second_writer_is_refused_and_a_dead_writer_leaves_no_lock(clean, tmp_path):
+    """Two runs on one --out used to interleave and corrupt a shard; a crashed one must not block."""
+    from tradespace.atomic import OutputError
+
+    out = tmp_path / "shared"
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom tradespace.atomic import output_directory\n"
+                               f"with output_directory({str(out)!r}):\n print('held', flush=True); time.sleep(60)"],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(OutputError, match=rf"--out {out}: in use by another tradespace process \(pid {holder.pid}\)"):
+            dataset.generate(out=out, workers=1, **ARGS)
+        assert not (out / "manifest.json").exists()
+    finally:
+        holder.kill()  # like a crash: no cleanup runs
+        holder.wait()
+    dataset.generate(out=out, workers=1, **{**ARGS, "count": 2})
+    assert len(read_manifest(out)["shards"]) == 1
 
 
 def test_local_process_pool_equals_serial(clean, tmp_path):

@@ -85,6 +85,12 @@ def test_cli_sweep_writes_ranking_plot_and_skipped_records(small_catalog, tmp_pa
     assert dv == sorted(dv)
     assert (out / "sweep.png").stat().st_size > 10_000
     assert ":7:" in (out / "skipped.txt").read_text()
+    # a second sweep of a clean catalog into the same --out must not leave the first one's list behind
+    clean = tmp_path / "clean.3le"
+    clean.write_text("\n".join(THREE_LE.splitlines()[:6]) + "\n")
+    assert main(["sweep", "--catalog", str(clean), "--count", "1", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    assert not (out / "skipped.txt").exists()
+    assert len(list(csv.DictReader((out / "sweep.csv").open()))) == 2
 
 
 @pytest.mark.parametrize("args, match", [

@@ -9,15 +9,18 @@ tradespace, never in the input.
 from __future__ import annotations
 
 import argparse
-import json
 import os
+import signal
 import sys
+import threading
+import time
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, NoReturn, Sequence
 
 import numpy as np
 
 from tradespace import __version__
+from tradespace.atomic import atomic_write_text, output_directory
 from tradespace.errors import TradespaceError
 
 EXIT_USAGE = 2
@@ -44,11 +47,14 @@ def parse_floats(text: str, count: int, what: str) -> np.ndarray:
     return values
 
 
-def parse_elements(text: str):
-    """Orbital elements from 'a_km,e,i_deg,raan_deg,argp_deg,M_deg' (InputError if not an orbit)."""
-    from tradespace.orbits import OrbitalElements
+def parse_elements(text: str, what: str):
+    """Orbital elements from 'a_km,e,i_deg,raan_deg,argp_deg,M_deg' for option ``what``: InputError
+    if not an orbit, or not one the models can fly (perigee, apogee, equatorial; refused even with
+    --force, which is for extrapolation, not for impossible orbits)."""
+    from tradespace.orbits import OrbitalElements, check_physical
 
-    return OrbitalElements.from_degrees(*parse_floats(text, 6, "orbital elements (a_km,e,i_deg,raan_deg,argp_deg,M_deg)"))
+    values = parse_floats(text, 6, f"{what} (a_km,e,i_deg,raan_deg,argp_deg,M_deg)")
+    return check_physical(OrbitalElements.from_degrees(*values), what)
 
 
 def number(kind: Callable[[str], float | int], what: str, low: float = 0.0, high: float = np.inf,
@@ -106,24 +112,16 @@ def load_model(path, scenario: str):
     return load(_shipped(scenario) if path is None else path, scenario=scenario)
 
 
-def make_out_dir(path: str) -> Path:
-    """The output directory ``path``, created before any work is done (CliError if impossible)."""
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CliError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
-    return out
-
-
 def warn(messages: list[str], consequence: str = "results are extrapolation") -> None:
     for msg in messages:
         print(f"tradespace: warning: {msg}; {consequence}", file=sys.stderr)
 
 
 def print_json(obj, **kw) -> int:
-    json.dump(obj, sys.stdout, **kw)
-    sys.stdout.write("\n")
+    """``obj`` as strict JSON on stdout: a value that does not exist (NaN) is null."""
+    from tradespace import jsonio
+
+    sys.stdout.write(jsonio.dumps(obj, **kw) + "\n")
     return 0
 
 
@@ -134,7 +132,7 @@ def cmd_drift(args: argparse.Namespace) -> int:
     from tradespace import roe, scenarios
     from tradespace.dynamics import discretize
 
-    chief = scenarios.LEO_CHIEF if args.chief is None else parse_elements(args.chief)
+    chief = scenarios.LEO_CHIEF if args.chief is None else parse_elements(args.chief, "--chief")
     if args.initial_roe is not None:
         x0 = parse_floats(args.initial_roe, 6, "--initial-roe (a·ROE, m)")
     else:
@@ -181,7 +179,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.json:
         return print_json({"scenario": args.scenario, "seed": args.seed, "index": args.index,
                            "n_steps": problem.n_steps, "tof_s": problem.tof, "problem": problem.to_dict(),
-                           **sol.to_dict(), "method": shown, "violations": c1}, allow_nan=True)
+                           **sol.to_dict(), "method": shown, "violations": c1})
     print(f"scenario {args.scenario}  seed {args.seed}  index {args.index}  N = {problem.n_steps}  "
           f"flight time {problem.tof / 3600:.2f} h  ({problem.kind} ROE)")
     print(f"method    {shown}")
@@ -255,7 +253,7 @@ def target_from_args(args: argparse.Namespace):
         raise CliError("--object needs --catalog FILE")
     if args.target is None:
         return None, None
-    return f"target {args.target}", parse_elements(args.target)
+    return f"target {args.target}", parse_elements(args.target, "--target")
 
 
 def boundary_from_args(args: argparse.Namespace, chief, default_x0):
@@ -296,14 +294,15 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     spec = pareto.TradeSpec(chief, x0, xf_rtn, *flight_times(args), args.count, name=name or rep.name)
     ckpt = load_model(args.model, "elliptic")
     warn(pareto.check(spec, ckpt, args.force))
-    out = make_out_dir(args.out)
-    result = pareto.run(spec, ckpt, refine=args.refine, model_name=str(args.model or _shipped("elliptic")),
-                        force=args.force, fidelity=args.fidelity, osculating=args.osculating)
-    figs = figures.all_figures(result, out)
-    report.write_json(result, out / "pareto.json")
-    html = report.write_html(result, figs, out / "report.html")
+    with output_directory(args.out) as out:  # checked writable before the study, ours alone while it runs
+        result = pareto.run(spec, ckpt, refine=args.refine, model_name=str(args.model or _shipped("elliptic")),
+                            force=args.force, fidelity=args.fidelity, osculating=args.osculating)
+        text = report.json_text(result)  # serialized before any file is written: no new figures beside an old report
+        figs = figures.all_figures(result, out)
+        atomic_write_text(out / "pareto.json", text)
+        html = report.write_html(result, figs, out / "report.html")
     if args.json:
-        return print_json(result.to_dict(), default=report.json_default)
+        return print_json(result.to_dict())
     print(f"{spec.name}: a = {chief.a / 1e3:.1f} km, e = {float(chief.e):.4f}; {len(result.points)} flight times, "
           f"{'refined with SCvx*' if args.refine else 'no refinement'}")
     print(report.text_table(result))
@@ -338,19 +337,23 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     x0, xf_rtn = boundary_from_args(args, entries[0].elements, pareto.representative().x0)
     spec = SweepSpec(x0, xf_rtn, *flight_times(args), args.count, refine=args.refine, fidelity=args.fidelity)
     warn(check(spec, ckpt, a_range, e_range, entries[0], args.force))
-    for err in catalog.errors[:5]:
+    malformed = [e for e in catalog.errors if e.kind == "malformed"]
+    for err in malformed[:5]:
         print(f"tradespace: skipped {args.catalog}:{err.line}: {err.reason}", file=sys.stderr)
-    if len(catalog.errors) > 5:
-        print(f"tradespace: skipped {len(catalog.errors) - 5} more records (all listed in {args.out}/skipped.txt)",
-              file=sys.stderr)
-    out = make_out_dir(args.out)
-    if catalog.errors:
-        text = "".join(f"{args.catalog}:{e.line}: {e.reason}\n" for e in catalog.errors)
-        (out / "skipped.txt").write_text(text, encoding="utf-8")
-    result = sweep(entries, spec, str(model_dir), workers=args.workers, scheduler=args.scheduler,
-                   progress=not args.quiet, precision=args.precision)
-    csv_path = write_csv(result, out / "sweep.csv")
-    png = plot(result, out / "sweep.png")
+    others = len(catalog.errors) - min(len(malformed), 5)
+    if others:
+        print(f"tradespace: skipped {others} {'more ' if malformed else ''}records (malformed, superseded element sets, "
+              f"or orbits the models cannot fly; all listed in {args.out}/skipped.txt)", file=sys.stderr)
+    with output_directory(args.out) as out:
+        skipped = out / "skipped.txt"
+        if catalog.errors:
+            atomic_write_text(skipped, "".join(f"{args.catalog}:{e.line}: {e.reason}\n" for e in catalog.errors))
+        else:
+            skipped.unlink(missing_ok=True)  # an earlier sweep's list describes another run
+        result = sweep(entries, spec, str(model_dir), workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.quiet, precision=args.precision)
+        csv_path = write_csv(result, out / "sweep.csv")
+        png = plot(result, out / "sweep.png")
     print(f"{len(result.targets)} targets from {args.catalog} ({catalog.format}, {len(catalog.entries)} read, "
           f"{len(catalog.errors)} skipped) × {len(result.targets[0].tof_h) if result.targets else 0} flight times "
           f"in {result.elapsed_s:.1f} s on {result.workers}")
@@ -605,25 +608,96 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# ----- how a command ends ------------------------------------------------------------------------
+
+class Stopped(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived: the command stops, keeps what it finished, exits 128 + signal."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+STOP_GRACE_S = 5.0  # after the first signal, the process is gone within this, cleanup or not
+
+
+def _on_signal(signum: int, frame) -> None:
+    """The first SIGINT/SIGTERM raises :class:`Stopped` in the main thread; later ones are ignored,
+    and a watchdog ends the process after STOP_GRACE_S whatever the cleanup is doing."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+
+    def watchdog():
+        time.sleep(STOP_GRACE_S)
+        os._exit(128 + signum)
+
+    threading.Thread(target=watchdog, daemon=True).start()
+    raise Stopped(signum)
+
+
+def _end(code: int) -> "NoReturn":
+    """Leave now: flush what was printed, end any worker processes, release multiprocessing's
+    semaphores (its own exit hook), and skip the rest of the interpreter's shutdown: joining the
+    executor threads there is where interrupted runs used to hang, and tearing down torch's threads
+    mid-signal once ended in a fatal error."""
+    import multiprocessing
+    import multiprocessing.util
+
+    from tradespace.parallel import end_processes
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    end_processes(multiprocessing.active_children())
+    multiprocessing.util._exit_function()  # noqa: SLF001 - the atexit hook os._exit would skip
+    os._exit(code)
+
+
+def _stop_message(args: argparse.Namespace, signum: int) -> str:
+    hint = getattr(args, "resume_hint", None)  # what an interrupted command has kept, and how to go on
+    out = getattr(args, "out", None) or f"tradespace-eval-{getattr(args, 'experiment', '')}"
+    what = "interrupted" if signum == signal.SIGINT else "terminated"
+    return f"tradespace: {what}" + ("" if hint is None else "; " + hint.format(out=out))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 0
+    """Run one command. Exit codes: 0 done; 1 the command's own negative answer (verify: not safe)
+    or a closed output pipe; 2 a user error, one line on stderr (bad input, an unusable file, an
+    output that cannot be written: full disk, read-only, another process's directory); 130/143
+    interrupted by SIGINT/SIGTERM, finished work kept."""
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    if in_main_thread:
+        previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return int(args.func(args) or 0)
-    except TradespaceError as exc:
-        print(f"tradespace: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except BrokenPipeError:  # the reader went away (`tradespace drift | head`): stop quietly
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 1
-    except KeyboardInterrupt:
-        hint = getattr(args, "resume_hint", None)  # what an interrupted command has kept, and how to go on
-        out = getattr(args, "out", None) or f"tradespace-eval-{getattr(args, 'experiment', '')}"
-        print("tradespace: interrupted" + ("" if hint is None else "; " + hint.format(out=out)), file=sys.stderr)
-        return 130
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 0
+        try:
+            code = int(args.func(args) or 0)
+            sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's shutdown
+            return code
+        except TradespaceError as exc:
+            print(f"tradespace: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except BrokenPipeError:  # the reader went away (`tradespace sweep | head`): stop quietly
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 1
+        except Stopped as exc:
+            print(_stop_message(args, exc.signum), file=sys.stderr)
+            if __name__ == "__main__" or argv is None:  # a process of its own: leave at once, nothing left behind
+                _end(128 + exc.signum)
+            return 128 + exc.signum
+        except KeyboardInterrupt:  # raised by the code itself (tests), not by a signal
+            print(_stop_message(args, signal.SIGINT), file=sys.stderr)
+            return 130
+    finally:
+        if in_main_thread:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

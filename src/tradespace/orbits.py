@@ -43,6 +43,54 @@ def _show(raw) -> str:
     return f"{float(arr):g}" if arr.ndim == 0 else f"an array of shape {arr.shape} with such values"
 
 
+MIN_PERIGEE_ALTITUDE_M = 80e3
+"""Lowest perigee altitude of a target, m: an orbit whose perigee dips below about 80 km (the
+mesopause, where re-entry heating begins) does not survive its next perigee pass, and a perigee
+below the surface is no orbit at all. Decaying rocket bodies at 85-95 km, which catalogs list and
+a debris-removal study may want, stay in."""
+
+MAX_APOGEE_RADIUS_M = 500e6
+"""Highest apogee radius of a target, m: beyond about the Moon's distance the Moon, not J2, shapes
+the motion and the Earth's sphere of influence ends (≈ 925,000 km)."""
+
+MIN_SIN_INCLINATION = np.sin(np.radians(0.01))
+"""Smallest sin i supported (0.01° ≤ i ≤ 179.99°): the relative elements' δi_y = sin i · ΔΩ makes
+the map between them and the servicer's elements singular at an equatorial orbit. Measured on the
+representative study (N = 40, mean-j2 SCvx*, flown through two-body + J2): i = 30°, 0.057° (the
+elliptic grid's bound), 0.047° and 0.01° all converge with a flown miss of 1-2.3 m; at 0.002° SCvx*
+no longer converges. Below the grid's 0.057° the model is extrapolating (it saw no such chief)."""
+
+
+def physical_issues(oe: "OrbitalElements") -> list[str]:
+    """Why a target orbit cannot be flown by these models (empty if it can): a perigee below
+    :data:`MIN_PERIGEE_ALTITUDE_M`, an apogee beyond :data:`MAX_APOGEE_RADIUS_M`, an equatorial
+    inclination. The user-input rule (CLI elements, catalog records); the paper's sampled grids
+    are taken as its table states them. ``oe`` is one orbit (scalar fields)."""
+    a, e, i = float(oe.a), float(oe.e), float(oe.i)
+    out = []
+    perigee_alt = a * (1.0 - e) - R_EARTH
+    if perigee_alt < MIN_PERIGEE_ALTITUDE_M:
+        where = "below the Earth's surface" if perigee_alt < 0 else "inside the atmosphere"
+        out.append(f"perigee altitude a(1-e) - R_E = {perigee_alt / 1e3:.0f} km is {where} "
+                   f"(at least {MIN_PERIGEE_ALTITUDE_M / 1e3:.0f} km is needed)")
+    if a * (1.0 + e) > MAX_APOGEE_RADIUS_M:
+        out.append(f"apogee radius a(1+e) = {a * (1.0 + e) / 1e3:.4g} km is beyond "
+                   f"{MAX_APOGEE_RADIUS_M / 1e3:.0f} km, where J2 no longer shapes the motion")
+    if np.sin(i) < MIN_SIN_INCLINATION:
+        out.append(f"inclination {np.degrees(i):.4g} deg is equatorial: the quasi-nonsingular relative elements "
+                   f"are singular there (supported: {np.degrees(np.arcsin(MIN_SIN_INCLINATION)):.2f} to "
+                   f"{180 - np.degrees(np.arcsin(MIN_SIN_INCLINATION)):.2f} deg)")
+    return out
+
+
+def check_physical(oe: "OrbitalElements", what: str = "target") -> "OrbitalElements":
+    """``oe`` if :func:`physical_issues` finds nothing, else InputError naming ``what`` and every reason."""
+    found = physical_issues(oe)
+    if found:
+        raise InputError(f"{what}: " + "; ".join(found))
+    return oe
+
+
 @dataclass(frozen=True)
 class OrbitalElements:
     """Keplerian (mean) orbital elements; scalars or arrays of one broadcast shape ``(...)``.

@@ -6,6 +6,11 @@ as they arrive. Tasks must be picklable top-level functions whose results carry 
 (completion order is not submission order). Local workers are spawned (no fork of a process that
 holds torch threads) with one BLAS thread each: the matrices are tiny and the parallelism is
 across tasks. A worker exits by itself when its coordinator dies (killed, even with SIGKILL).
+
+Interruption: the coordinator alone decides. Workers ignore SIGINT (a Ctrl-C reaches the whole
+process group, and a worker that died of it mid-task used to leave the pool waiting forever);
+when the coordinator stops iterating, for whatever reason, it cancels what is pending and ends its
+workers (SIGTERM, then SIGKILL after a grace period), so no worker outlives the call.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from typing import Callable, Iterable, Iterator, TypeVar
@@ -31,9 +37,11 @@ def default_workers() -> int:
     return os.cpu_count() or 1
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Worker initializer: end this worker when its parent dies. A coordinator killed with SIGKILL
-    (or SIGTERM) cannot shut its pool down, and the workers would otherwise wait forever."""
+def _worker_init(parent: int) -> None:
+    """Worker initializer: ignore SIGINT (the coordinator handles it and ends the pool), and end
+    this worker when its parent dies. A coordinator killed with SIGKILL cannot shut its pool down,
+    and the workers would otherwise wait forever."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch():
         while os.getppid() == parent:
@@ -64,13 +72,38 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = No
         return
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_exit_with_parent, initargs=(os.getpid(),))
+                                  initializer=_worker_init, initargs=(os.getpid(),))
+    finished = False
     try:
         futures = [pool.submit(fn, item) for item in items]
         for fut in cf.as_completed(futures):
-            yield fut.result()
+            try:
+                result = fut.result()
+            except cf.process.BrokenProcessPool:
+                raise ParallelError("a worker process died unexpectedly (killed, or out of memory); "
+                                    "finished work is kept, rerun to resume") from None
+            yield result
+        finished = True
     finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # interrupted, failed, or the caller stopped early: nothing may keep running
+            workers_now = list((pool._processes or {}).values())  # shutdown forgets them
+            pool.shutdown(wait=False, cancel_futures=True)
+            end_processes(workers_now)
+
+
+def end_processes(processes: list, grace_s: float = 2.0) -> None:
+    """Terminate ``processes`` (multiprocessing.Process), then kill any still alive after ``grace_s``."""
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + grace_s
+    for proc in processes:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
 
 
 def _dask(fn, items, scheduler: str):

@@ -10,6 +10,7 @@ run the same :func:`solve_shard`, and the result depends only on (scenario, seed
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ from typing import Callable
 import numpy as np
 
 from tradespace import scenarios
+from tradespace.atomic import file_sha256, output_directory
 from tradespace.parallel import ParallelError, run_tasks
 from tradespace.dataset.store import (
     MANIFEST_FORMAT,
@@ -28,7 +30,6 @@ from tradespace.dataset.store import (
     ShardData,
     check_shard,
     read_manifest,
-    sha256,
     shard_name,
     write_manifest,
     write_shard,
@@ -94,11 +95,12 @@ def solve_shard(spec: ShardSpec) -> ShardData:
 def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int) -> tuple[dict, list[ShardSpec], list[str]]:
     """Load or create the manifest; return it, the shards still to do, and messages about repairs.
 
-    A shard recorded in the manifest must exist with the recorded checksum; a shard file not in
-    the manifest (the run was killed between writing it and recording it) is adopted if it checks
-    out. Anything else is an error naming the file: it is never silently reused or overwritten.
+    A shard file not in the manifest (the run was killed between writing it and recording it) is
+    adopted if it checks out. A recorded shard that is missing, or whose checksum no longer matches,
+    is solved again; a corrupt file is first renamed to ``<name>.corrupt`` (kept for inspection,
+    never reused or silently overwritten). Anything else that does not fit is an error naming the
+    file. The caller holds ``out`` (:func:`tradespace.atomic.output_directory`).
     """
-    out.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     manifest = read_manifest(out)
     if manifest is None:
@@ -124,12 +126,17 @@ def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int) -> tu
                 raise DatasetError(f"{name}: covers [{entry['start']}, {entry['stop']}) but this run needs "
                                    f"[{start}, {stop}); a count that is not a multiple of the shard size can "
                                    "only be extended with a new --out")
-            if not path.exists():
-                raise DatasetError(f"{name}: listed in the manifest but missing")
-            if sha256(path) != entry["sha256"]:
-                raise DatasetError(f"{name}: checksum does not match the manifest (corrupt); delete it to regenerate")
-            continue
-        if path.exists():
+            if path.exists() and file_sha256(path) == entry["sha256"]:
+                continue
+            del manifest["shards"][name]
+            if path.exists():
+                kept = path.with_name(name + ".corrupt")
+                os.replace(path, kept)
+                notes.append(f"{name}: checksum did not match the manifest (corrupt); moved to {kept.name}, solving "
+                             "it again")
+            else:
+                notes.append(f"{name}: listed in the manifest but missing; solving it again")
+        elif path.exists():
             check_shard(path, scenario, seed, start, stop)
             notes.append(f"{name}: found complete but unrecorded (previous run stopped); adopted")
             manifest["shards"][name] = _entry_from_file(path, start, stop)
@@ -148,7 +155,7 @@ def _entry_from_file(path: Path, start: int, stop: int) -> dict:
         for s in f["failed/status"].asstr()[:]:
             failed[s] = failed.get(s, 0) + 1
     return {"file": path.name, "start": start, "stop": stop, "kept": kept, "failed": failed,
-            "sha256": sha256(path), "runtime_s": None}
+            "sha256": file_sha256(path), "runtime_s": None}
 
 
 @dataclass
@@ -168,14 +175,20 @@ def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers:
     """Generate (or resume) ``count`` instances of ``scenario`` into ``out``.
 
     ``workers``: local processes (default: all cores); ``scheduler``: a Dask scheduler address
-    instead. Returns a report; raises DatasetError for an unusable directory and lets
+    instead. Returns a report; raises DatasetError for an unusable directory, OutputError for one
+    that cannot be written or that another run holds (one writer per directory), and lets
     KeyboardInterrupt through after the finished shards are safely recorded.
     """
     if scenario not in scenarios.SCENARIOS:
         raise DatasetError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
     if count < 1 or shard_size < 1:
         raise DatasetError("count and shard size must be >= 1")
-    out = Path(out)
+    with output_directory(out) as out:
+        return _generate(scenario, count, out, seed, workers, scheduler, shard_size, progress, on_shard)
+
+
+def _generate(scenario: str, count: int, out: Path, seed: int, workers: int | None, scheduler: str | None,
+              shard_size: int, progress: bool, on_shard: Callable[[dict], None] | None) -> GenerateReport:
     t0 = time.perf_counter()
     manifest, specs, notes = plan(out, scenario, count, seed, shard_size)
     total = -(-count // shard_size)

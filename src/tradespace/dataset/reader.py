@@ -15,7 +15,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from tradespace.dataset.store import METHODS, DatasetError, check_shard, read_manifest, sha256
+from tradespace.atomic import file_sha256
+from tradespace.dataset.store import METHODS, DatasetError, check_shard, read_manifest
 
 SPLITS = ("train", "val", "test")
 SPLIT_FRACTIONS = (0.90, 0.05, 0.05)
@@ -69,10 +70,13 @@ def _verified_shards(directory: Path) -> tuple[dict, list[Path]]:
     paths = []
     for name, entry in sorted(manifest["shards"].items()):
         path = directory / name
+        again = (f"rerun `tradespace dataset generate --scenario {manifest['scenario']} --seed {manifest['seed']} "
+                 f"--shard-size {manifest['shard_size']} --count {manifest['count']} --out {directory}` to solve it again")
         if not path.exists():
-            raise DatasetError(f"{name}: listed in the manifest but missing")
-        if sha256(path) != entry["sha256"]:
-            raise DatasetError(f"{name}: checksum does not match the manifest (corrupt)")
+            raise DatasetError(f"{directory / name}: listed in the manifest but missing; {again}")
+        if file_sha256(path) != entry["sha256"]:
+            raise DatasetError(f"{directory / name}: checksum does not match the manifest (corrupt); {again} "
+                               "(the corrupt file is kept as .corrupt)")
         check_shard(path, manifest["scenario"], manifest["seed"], entry["start"], entry["stop"])
         paths.append(path)
     return manifest, paths

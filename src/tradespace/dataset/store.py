@@ -35,6 +35,7 @@ trajectories are stored.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,7 +46,7 @@ import numpy as np
 
 from tradespace.errors import TradespaceError
 from tradespace import __version__
-from tradespace.atomic import atomic_write, atomic_write_bytes
+from tradespace.atomic import atomic_write_bytes, file_sha256
 
 SHARD_FORMAT = "tradespace-dataset-shard"
 MANIFEST_FORMAT = "tradespace-dataset"
@@ -59,14 +60,6 @@ class DatasetError(TradespaceError):
 
 def shard_name(shard_id: int) -> str:
     return f"shard-{shard_id:06d}.h5"
-
-
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 # ----- what one instance yields ------------------------------------------------------------------
@@ -118,8 +111,11 @@ class ShardData:
 
 # ----- shard files -------------------------------------------------------------------------------
 
-def _write_shard_file(tmp: str, data: ShardData) -> None:
-    with h5py.File(tmp, "w") as f:
+def _shard_bytes(data: ShardData) -> bytes:
+    """The shard as an HDF5 file image, built in memory: HDF5 never touches the disk, so a full disk
+    is an ordinary OSError on the one write of these bytes (HDF5 writing to a full disk crashed)."""
+    buf = io.BytesIO()
+    with h5py.File(buf, "w") as f:
         f.attrs.update(format=SHARD_FORMAT, version=VERSION, scenario=data.scenario, seed=data.seed,
                        start=data.start, stop=data.stop, tradespace_version=__version__)
         recs = data.kept
@@ -147,18 +143,19 @@ def _write_shard_file(tmp: str, data: ShardData) -> None:
         fg = f.create_group("failed")
         fg["index"] = np.array([i for i, _ in data.failed], dtype=np.int64)
         fg.create_dataset("status", data=[s for _, s in data.failed], dtype=h5py.string_dtype())
+    return buf.getvalue()
 
 
 def write_shard(directory: Path, data: ShardData) -> dict[str, Any]:
     """Write a shard atomically; return its manifest entry (counts, failures, checksum)."""
     directory = Path(directory)
     path = directory / shard_name(data.shard_id)
-    atomic_write(path, lambda tmp: _write_shard_file(tmp, data))
+    atomic_write_bytes(path, _shard_bytes(data))
     failed: dict[str, int] = {}
     for _, status in data.failed:
         failed[status] = failed.get(status, 0) + 1
     return {"file": path.name, "start": data.start, "stop": data.stop, "kept": len(data.kept),
-            "failed": failed, "sha256": sha256(path), "runtime_s": data.runtime_s}
+            "failed": failed, "sha256": file_sha256(path), "runtime_s": data.runtime_s}
 
 
 def check_shard(path: Path, scenario: str, seed: int, start: int, stop: int) -> None:

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from tradespace import scenarios
-from tradespace.atomic import atomic_write
+from tradespace import jsonio
+from tradespace.atomic import atomic_write_text, output_directory
 from tradespace.errors import TradespaceError
 from tradespace.evaluation.sources import DEFAULT_SEED, EXPERIMENTS, SCENARIO_OF, ScenarioSource, debris_source
 from tradespace.evaluation.summary import C1_BINS, summarize
@@ -80,9 +81,8 @@ class _Work:
 
 
 def _write_json(path: Path, obj: Any) -> None:
-    """Write ``obj`` as one line of strict JSON, atomically."""
-    text = json.dumps(obj, allow_nan=False, indent=None)
-    atomic_write(path, lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
+    """Write ``obj`` as one line of strict JSON (non-finite numbers as null), atomically."""
+    atomic_write_text(path, jsonio.dumps(obj) + "\n")
 
 
 def _read_json(path: Path) -> Any | None:
@@ -137,11 +137,16 @@ def check(cfg: EvaluationConfig) -> list[str]:
 def run(cfg: EvaluationConfig) -> EvaluationResult:
     """Evaluate (or resume) ``cfg.experiment`` into ``cfg.out``: chunks, checks, results.json, figures.
     The run is first validated (:func:`check`); its warnings lead the result's notes."""
-    from tradespace.evaluation import figures
-
     warnings = check(cfg)
     source, debris_info, pool = _source(cfg)  # a bad catalog is refused before anything is written
-    out = _make_dirs(Path(cfg.out))
+    with output_directory(cfg.out) as out:  # writable, and ours alone while the run lasts
+        return _run(cfg, _make_dirs(out), warnings, source, debris_info, pool)
+
+
+def _run(cfg: EvaluationConfig, out: Path, warnings: list[str], source: ScenarioSource,
+         debris_info: dict[str, Any] | None, pool: dict[str, np.ndarray] | None) -> EvaluationResult:
+    from tradespace.evaluation import figures
+
     manifest = _pin_manifest(cfg, out, source, debris_info)
     records, work = _load_chunks(out)
     solved = _solve_missing(cfg, out, source, records, work)
@@ -156,8 +161,8 @@ def run(cfg: EvaluationConfig) -> EvaluationResult:
 
 
 def _make_dirs(out: Path) -> Path:
-    """Create ``out``, ``out/chunks`` and ``out/checks`` (EvaluationError if impossible)."""
-    for d in (out, out / "chunks", out / "checks"):
+    """Create ``out/chunks`` and ``out/checks`` (EvaluationError if impossible)."""
+    for d in (out / "chunks", out / "checks"):
         try:
             d.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -182,10 +187,10 @@ def _pin_manifest(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
     The pinned entries (format, experiment, seed, model weights, catalog and debris targets) must
     equal those of an existing manifest (resume); count is the largest requested so far.
     """
-    from tradespace.dataset.store import sha256
+    from tradespace.atomic import file_sha256
 
     pinned = {"format": FORMAT, "version": VERSION, "experiment": cfg.experiment, "seed": cfg.seed,
-              "model_sha256": sha256(Path(cfg.model_dir) / "model.safetensors"), "fidelity": cfg.fidelity}
+              "model_sha256": file_sha256(Path(cfg.model_dir) / "model.safetensors"), "fidelity": cfg.fidelity}
     if debris_info is not None:
         pinned["catalog_sha256"] = debris_info["catalog_sha256"]
         pinned["debris_targets"] = [t.norad_id for t in source.targets]

@@ -116,7 +116,7 @@ def debris_source(catalog_path: Path, seed: int) -> tuple[ScenarioSource, dict[s
     Raises :class:`tradespace.mission.catalog.CatalogError` for an unusable catalog and for one
     with no object in the debris range.
     """
-    from tradespace.dataset.store import sha256
+    from tradespace.atomic import file_sha256
     from tradespace.mission.catalog import CatalogError, filter_entries, read_catalog
 
     catalog = read_catalog(catalog_path)
@@ -131,7 +131,7 @@ def debris_source(catalog_path: Path, seed: int) -> tuple[ScenarioSource, dict[s
     n_cells = DEBRIS_GRID[0] * DEBRIS_GRID[1]
     ta = np.array([float(t.elements.a) for t in targets_])
     te = np.array([float(t.elements.e) for t in targets_])
-    info = {"catalog": str(catalog_path), "catalog_sha256": sha256(Path(catalog_path)), "read": len(catalog.entries),
+    info = {"catalog": str(catalog_path), "catalog_sha256": file_sha256(Path(catalog_path)), "read": len(catalog.entries),
             "skipped": len(catalog.errors), "filtered": len(entries), "targets": len(targets_),
             "grid": list(DEBRIS_GRID),
             "entropy_filtered": normalized_entropy(debris_cells(pool["a_km"] * 1e3, pool["e"]), n_cells),

@@ -66,7 +66,7 @@ notion of "mean", cf. ``tradespace.flight.one_orbit_means``):
   more; at epoch SGP4's radius leaves [a(1−e), a(1+e)] by up to 5,840 km (VELA 3, e = 0.78).
 
 Speed: the shared 23,939-object 3LE file reads in ~1.6 s on the 2-core development machine, of
-which ~1.1 s is the validation in 23,938 ``OrbitalElements`` constructions.
+which ~1.1 s is the validation in ~23,900 ``OrbitalElements`` constructions.
 """
 
 from __future__ import annotations
@@ -85,8 +85,8 @@ from sgp4 import omm
 from sgp4.api import SGP4_ERRORS, Satrec
 
 from tradespace.errors import TradespaceError
-from tradespace.constants import MU_EARTH, R_EARTH
-from tradespace.orbits import OrbitalElements
+from tradespace.constants import MU_EARTH
+from tradespace.orbits import OrbitalElements, physical_issues
 
 FORMATS: tuple[str, ...] = ("tle", "3le", "omm-csv", "omm-xml")
 
@@ -141,6 +141,9 @@ class RecordError:
 
     line: int
     reason: str  # one line, e.g. "line 2 checksum 7 does not match computed 3"
+    norad_id: int | None = None  # when the record still says whose it is
+    name: str = ""
+    kind: str = "malformed"  # or "superseded" (an older element set of an object), "not flyable" (see physical_issues)
 
 
 @dataclass
@@ -158,7 +161,17 @@ class CatalogError(TradespaceError):
 
 
 class _Reject(Exception):
-    """Internal: one record is malformed; the message is the RecordError reason."""
+    """Internal: one record is malformed or not flyable; the message is the RecordError reason."""
+
+    def __init__(self, reason: str, kind: str = "malformed"):
+        super().__init__(reason)
+        self.kind = kind
+
+
+def _norad_of(line1: str) -> int | None:
+    """The catalog number in TLE line 1 columns 3-7, if it is one (plain digits)."""
+    field = line1[2:7].strip()
+    return int(field) if field.isdigit() else None
 
 
 # ----- reading ----------------------------------------------------------------------------------
@@ -264,7 +277,7 @@ def _read_tle(text: str, three_line: bool) -> tuple[list[CatalogEntry], list[Rec
                 raise _Reject(f"sgp4 cannot parse the record: {exc}") from None
             entries.append(_entry(sat, name, sat.satnum, start))
         except _Reject as exc:
-            errors.append(RecordError(start, str(exc)))
+            errors.append(RecordError(start, str(exc), _norad_of(l1), name, exc.kind))
         i = j + 2
     return entries, errors
 
@@ -341,8 +354,17 @@ def _read_omm_csv(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
                 raise _Reject("undecodable bytes (not UTF-8) in the row")
             entries.append(_omm_entry(row, line))
         except _Reject as exc:
-            errors.append(RecordError(line, str(exc)))
+            errors.append(RecordError(line, str(exc), *_omm_identity(row), exc.kind))
     return entries, errors
+
+
+def _omm_identity(fields: dict | None) -> tuple[int | None, str]:
+    """(NORAD id or None, name) of an OMM record, as far as it can be read."""
+    if not fields:
+        return None, ""
+    norad = str(fields.get("NORAD_CAT_ID") or "").strip()
+    name = fields.get("OBJECT_NAME")
+    return (int(norad) if norad.isdigit() else None), (name.strip() if isinstance(name, str) else "")
 
 
 def _read_omm_xml(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
@@ -368,13 +390,25 @@ def _read_omm_xml(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
                 where = f" (file line {line + exc.position[0] - 1})" if exc.position else ""
                 raise _Reject(f"malformed OMM XML{where}: {_one_line(exc)}") from None
             except Exception as exc:  # a missing <data>, <meanElements> or <tleParameters>
-                raise _Reject(f"malformed OMM XML: {_one_line(exc)}") from None
+                absent = [tag for tag in _OMM_SECTIONS if not re.search(rf"<(\w+:)?{tag}\b", chunk)]
+                raise _Reject(f"no <{absent[0]}> in the <omm> element (SGP4 needs its mean elements, mean-motion "
+                              "derivatives and B*)" if absent else f"malformed OMM XML: {_one_line(exc)}") from None
             if fields is None:
                 raise _Reject("no <segment> in the <omm> element")
             entries.append(_omm_entry(fields, line))
         except _Reject as exc:
-            errors.append(RecordError(line, str(exc)))
+            errors.append(RecordError(line, str(exc), *_xml_identity(text[begin:following]), exc.kind))
     return entries, errors
+
+
+_OMM_SECTIONS = ("segment", "metadata", "data", "meanElements", "tleParameters")
+
+
+def _xml_identity(chunk: str) -> tuple[int | None, str]:
+    """(NORAD id or None, name) from the raw text of a rejected <omm> element."""
+    norad = re.search(r"<(?:\w+:)?NORAD_CAT_ID>\s*(\d+)\s*<", chunk)
+    name = re.search(r"<(?:\w+:)?OBJECT_NAME>([^<]*)<", chunk)
+    return (int(norad.group(1)) if norad else None), (name.group(1).strip() if name else "")
 
 
 def _omm_entry(fields: dict, line: int) -> CatalogEntry:
@@ -424,16 +458,14 @@ def _entry(sat: Satrec, name: str, norad: int, line: int) -> CatalogEntry:
         raise _Reject(f"eccentricity {e:g} is outside [0, 1)")
     n = sat.xke * sat.a ** -1.5 / 60.0  # Brouwer mean motion no_unkozai, rad/s
     a = (MU_EARTH / n**2) ** (1.0 / 3.0)
-    if not a > R_EARTH:
-        raise _Reject(f"semi-major axis {a / 1e3:.1f} km is not above the Earth's radius: decayed or sub-surface")
-    if a * (1.0 - e) <= R_EARTH:
-        raise _Reject(f"perigee radius {a * (1.0 - e) / 1e3:.1f} km is below the Earth's radius: decayed or "
-                      f"sub-surface")
     try:
         elements = OrbitalElements(a, e, sat.inclo, sat.nodeo, sat.argpo, sat.mo)
         epoch = _iso_epoch(sat.jdsatepoch, sat.jdsatepochF)
     except (ValueError, OverflowError) as exc:
         raise _Reject(_one_line(exc)) from None
+    issues = physical_issues(elements)  # decayed, sub-surface, equatorial: not a target these models can fly
+    if issues:
+        raise _Reject("not flyable: " + "; ".join(issues), kind="not flyable")
     return CatalogEntry(name=name, norad_id=int(norad), epoch=epoch, elements=elements, line=line)
 
 
@@ -454,7 +486,8 @@ def _latest_per_object(parsed: list[CatalogEntry]) -> tuple[list[CatalogEntry], 
             continue
         kept, dropped = (k, j) if entry.epoch >= parsed[j].epoch else (j, k)
         superseded.append(RecordError(parsed[dropped].line, f"duplicate NORAD id {entry.norad_id}: superseded "
-                                      f"by the element set at line {parsed[kept].line} (epoch {parsed[kept].epoch})"))
+                                      f"by the element set at line {parsed[kept].line} (epoch {parsed[kept].epoch})",
+                                      entry.norad_id, parsed[dropped].name, "superseded"))
         best[entry.norad_id] = kept
     return [parsed[k] for k in sorted(best.values())], superseded
 
@@ -485,7 +518,7 @@ def find_object(catalog: Catalog, query: str) -> CatalogEntry:
         for entry in catalog.entries:
             if entry.norad_id == norad:
                 return entry
-        raise CatalogError(f"no object {q!r} in {catalog.path}")
+        raise CatalogError(_not_found(catalog, q, [e for e in catalog.errors if e.norad_id == norad]))
     key = q.casefold()
     matches = [entry for entry in catalog.entries if entry.name.casefold() == key]
     if not matches:
@@ -493,11 +526,21 @@ def find_object(catalog: Catalog, query: str) -> CatalogEntry:
     if len(matches) == 1:
         return matches[0]
     if not matches:
-        raise CatalogError(f"no object {q!r} in {catalog.path}")
+        raise CatalogError(_not_found(catalog, q, [e for e in catalog.errors if e.name.casefold() == key]
+                                      or [e for e in catalog.errors if e.name and key in e.name.casefold()]))
     shown = ", ".join(f"{entry.name} ({entry.norad_id})" for entry in matches[:5])
     more = f" and {len(matches) - 5} more" if len(matches) > 5 else ""
     raise CatalogError(f"{q!r} matches {len(matches)} objects in {catalog.path}: {shown}{more}; "
                        f"give the NORAD id")
+
+
+def _not_found(catalog: Catalog, query: str, skipped: list[RecordError]) -> str:
+    """Why ``query`` names no usable entry: its records were skipped (where and why), or it is absent."""
+    if not skipped:
+        return f"no object {query!r} in {catalog.path}"
+    shown = "; ".join(f"line {e.line}: {e.reason}" for e in skipped[:3])
+    more = f" (and {len(skipped) - 3} more records)" if len(skipped) > 3 else ""
+    return f"object {query!r} in {catalog.path} was skipped: {shown}{more}"
 
 
 def filter_entries(entries: Iterable[CatalogEntry], a_range_m: tuple[float, float] | None = None,

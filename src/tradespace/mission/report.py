@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from pathlib import Path
 
 import numpy as np
 
 from tradespace import __version__
-from tradespace.atomic import atomic_write
+from tradespace import jsonio
+from tradespace.atomic import atomic_write_text
 from tradespace.mission.pareto import LABELS, METHODS, ParetoResult
 from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M
 
@@ -84,16 +84,9 @@ def summary_lines(result: ParetoResult) -> list[str]:
     return lines
 
 
-def write_json(result: ParetoResult, path: Path) -> Path:
-    text = json.dumps(result.to_dict(), allow_nan=False, default=json_default) + "\n"
-    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
-    return path
-
-
-def json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+def json_text(result: ParetoResult) -> str:
+    """pareto.json's content: strict JSON (a value that does not exist is null)."""
+    return jsonio.dumps(result.to_dict()) + "\n"
 
 
 def write_html(result: ParetoResult, figures: dict[str, Path], path: Path) -> Path:
@@ -145,5 +138,5 @@ initializes ART's reward-to-go. SCP = SCvx* with the chance constraints.</p>
 {imgs}
 </body></html>
 """
-    atomic_write(path, lambda tmp: Path(tmp).write_text(doc, encoding="utf-8"))
+    atomic_write_text(path, doc)
     return path

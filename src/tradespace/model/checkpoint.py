@@ -2,11 +2,14 @@
 scenario, dataset manifest hash, training record). Both written atomically.
 
 Loading validates everything and raises :class:`CheckpointError` with one line naming the problem:
-a missing file, unreadable JSON, an unknown format version, weights that do not match the config.
+a missing file, unreadable JSON, an unknown format version, a malformed model config or
+normalization (types, ranges, shapes), weights whose SHA-256 differs from the one config.json
+records (``weights_sha256``: corrupt or replaced), weights that do not match the config.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -17,15 +20,17 @@ import numpy as np
 import torch
 
 from tradespace import scenarios
-from tradespace.atomic import atomic_write
+from tradespace.atomic import atomic_write_bytes, atomic_write_text, file_sha256
 from tradespace.errors import InputError, TradespaceError
 from tradespace.model.network import ART, ARTConfig
-from tradespace.model.tokens import Normalization
+from tradespace.model.tokens import OBS_DIM, Normalization
 
 FORMAT = "tradespace-art-checkpoint"
 VERSION = 1
 WEIGHTS = "model.safetensors"
 CONFIG = "config.json"
+CHECKSUM = "weights_sha256"  # config.json's key for the SHA-256 (hex) of the weights file
+_RESERVED = ("format", "version", "scenario", CHECKSUM, "model", "normalization")  # not training metadata
 
 
 class CheckpointError(TradespaceError):
@@ -113,16 +118,20 @@ def shipped(scenario: str) -> Path:
 
 
 def save(directory: Path | str, net: ART, norm: Normalization, scenario: str, meta: dict[str, Any]) -> None:
-    from safetensors.torch import save_file
+    """Write the weights, then config.json with their SHA-256 (each atomically). Interrupted in
+    between, the directory holds new weights under an old checksum: :func:`load` refuses it."""
+    from safetensors.torch import save as serialize
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
-    atomic_write(directory / WEIGHTS, lambda p: save_file(state, p))
-    doc = {"format": FORMAT, "version": VERSION, "scenario": scenario, "model": net.cfg.to_dict(),
-           "normalization": norm.to_dict(), **meta}
+    weights = serialize(state)  # in memory: a full disk is then one clean OSError on the write
+    atomic_write_bytes(directory / WEIGHTS, weights)
+    digest = hashlib.sha256(weights).hexdigest()  # of the bytes written, not of the tensors
+    doc = {"format": FORMAT, "version": VERSION, "scenario": scenario, CHECKSUM: digest, "model": net.cfg.to_dict(),
+           "normalization": norm.to_dict(), **{k: v for k, v in meta.items() if k not in _RESERVED}}
     text = json.dumps(doc, indent=1) + "\n"
-    atomic_write(directory / CONFIG, lambda p: Path(p).write_text(text))
+    atomic_write_text(directory / CONFIG, text)
 
 
 def load(directory: Path | str, device: str = "cpu", scenario: str | None = None) -> Checkpoint:
@@ -138,23 +147,49 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
             raise CheckpointError(f"{directory}: missing {name} (not a tradespace checkpoint)")
     try:
         doc = json.loads((directory / CONFIG).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise CheckpointError(f"{directory / CONFIG}: unreadable ({exc})") from None
-    if doc.get("format") != FORMAT:
+    except (OSError, ValueError, RecursionError) as exc:  # ValueError: bad JSON or not UTF-8
+        raise CheckpointError(f"{directory / CONFIG}: unreadable ({_one_line(exc)})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise CheckpointError(f"{directory / CONFIG}: not a tradespace ART checkpoint")
     if doc.get("version") != VERSION:
         raise CheckpointError(f"{directory / CONFIG}: checkpoint version {doc.get('version')} is not supported "
                               f"(this tradespace reads version {VERSION})")
+    if CHECKSUM not in doc:
+        raise CheckpointError(f"{directory / CONFIG}: no {CHECKSUM} (the checkpoint predates weight checksums and "
+                              f"its weights cannot be verified); retrain it or use a shipped model")
     try:
+        expected = doc[CHECKSUM]
+        if not (isinstance(expected, str) and len(expected) == 64 and set(expected) <= set("0123456789abcdef")):
+            raise ValueError(f"{CHECKSUM} = {expected!r:.80}: must be 64 lowercase hex digits")
         cfg = ARTConfig.from_dict(doc["model"])
         norm = Normalization.from_dict(doc["normalization"])
-        trained_for = str(doc["scenario"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"{directory / CONFIG}: malformed ({exc})") from None
+        trained_for = doc["scenario"]
+        if trained_for not in scenarios.SCENARIOS:
+            raise ValueError(f"scenario = {trained_for!r:.80}: must be one of {', '.join(scenarios.SCENARIOS)}")
+        obs_dim = OBS_DIM if trained_for == "elliptic" else 0
+        if cfg.obs_dim != obs_dim:
+            raise ValueError(f"model.obs_dim = {cfg.obs_dim}: must be {obs_dim} for the {trained_for} scenario")
+        if norm.context != cfg.context:  # training fits the time-to-go scale to the model's context
+            raise ValueError(f"normalization.context = {norm.context}: must equal model.context = {cfg.context}")
+    except KeyError as exc:
+        raise CheckpointError(f"{directory / CONFIG}: malformed (missing {exc})") from None
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"{directory / CONFIG}: malformed ({_one_line(exc)})") from None
+    try:
+        actual = file_sha256(directory / WEIGHTS)
+    except OSError as exc:
+        raise CheckpointError(f"{directory / WEIGHTS}: unreadable weights ({_one_line(exc)})") from None
+    if actual != expected:
+        raise CheckpointError(f"{directory / WEIGHTS}: checksum does not match {CONFIG} (corrupt or replaced "
+                              f"weights); restore the file or retrain")
     try:
         state = load_file(str(directory / WEIGHTS), device=device)
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
-        raise CheckpointError(f"{directory / WEIGHTS}: unreadable weights ({exc})") from None
+        raise CheckpointError(f"{directory / WEIGHTS}: unreadable weights ({_one_line(exc)})") from None
+    bad = next((k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())), None)
+    if bad is not None:
+        raise CheckpointError(f"{directory / WEIGHTS}: tensor {bad} holds NaN or infinite values (a diverged "
+                              f"training run?); retrain")
     net = ART(cfg)
     try:
         net.load_state_dict(state, strict=True)
@@ -165,5 +200,10 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
     net.to(device).eval()
     if scenario is not None and trained_for != scenario:
         raise CheckpointError(f"{directory}: a model of the {trained_for} scenario, not {scenario}")
-    meta = {k: v for k, v in doc.items() if k not in ("format", "version", "scenario", "model", "normalization")}
+    meta = {k: v for k, v in doc.items() if k not in _RESERVED}
     return Checkpoint(net, cfg, norm, trained_for, meta)
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception's message on one line (a CheckpointError is printed as one)."""
+    return " ".join(str(exc).split())

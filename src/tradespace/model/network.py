@@ -23,6 +23,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from tradespace.errors import InputError
+from tradespace.model.tokens import exact_fields, is_number, shown
 
 
 @dataclass(frozen=True)
@@ -60,11 +61,38 @@ class ARTConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "ARTConfig":
-        known = {f for f in cls.__dataclass_fields__}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"unknown model config fields: {sorted(unknown)}")
-        return cls(**d)
+        """The config a checkpoint's ``model`` object describes, validated (InputError, a ValueError,
+        naming the field, its value and the rule): every field present and no other; the sizes are
+        integers ≥ 1 (not bools, not 128.5); n_embd divisible by n_head; the dropouts in [0, 1);
+        obs_dim 0 or 10 and the token widths those of the tokens (6, 3, 2, 1): nothing else fits
+        :mod:`tradespace.model.tokens` and the rollout."""
+        exact_fields(cls, d, "model config")
+        for name in ("n_layer", "n_head", "n_embd", "context"):
+            _require_int(name, d[name], 1)
+        if d["n_embd"] % d["n_head"]:
+            raise InputError(f"model.n_head = {d['n_head']}: must divide model.n_embd = {d['n_embd']}")
+        for name in ("dropout", "attn_dropout"):
+            v = d[name]
+            if not is_number(v) or not 0.0 <= v < 1.0:
+                raise InputError(f"model.{name} = {shown(v)}: must be a number in [0, 1)")
+        for name, allowed in _TOKEN_WIDTHS.items():
+            _require_int(name, d[name], 0)
+            if d[name] not in allowed:
+                rule = " or ".join(map(str, allowed))
+                raise InputError(f"model.{name} = {d[name]}: must be {rule} (the width of its tokens)")
+        return cls(**{k: float(v) if k in ("dropout", "attn_dropout") else v for k, v in d.items()})
+
+
+# The token widths the tokens and the rollout produce (tokens.py: states and goals 6, controls 3,
+# reward-to-go 2, constraint-to-go 1, observation 10 or none).
+_TOKEN_WIDTHS: dict[str, tuple[int, ...]] = {"obs_dim": (0, 10), "state_dim": (6,), "control_dim": (3,),
+                                             "rtg_dim": (2,), "ctg_dim": (1,)}
+
+
+def _require_int(name: str, v, minimum: int) -> None:
+    """``v`` is an int (not a bool, not 128.5, not "3") ≥ ``minimum``, else InputError."""
+    if not isinstance(v, int) or isinstance(v, bool) or v < minimum:
+        raise InputError(f"model.{name} = {shown(v)}: must be an integer >= {minimum}")
 
 
 PRESETS: dict[str, ARTConfig] = {

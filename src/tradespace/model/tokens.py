@@ -17,10 +17,12 @@ training cost; time and constraint to go by the context length; a by 10⁷ m.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from tradespace.errors import InputError
 from tradespace.orbits import OrbitalElements, propagate_mean
 
 OBS_DIM = 10
@@ -40,8 +42,21 @@ class Normalization:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Normalization":
-        return cls(tuple(d["state_mean"]), tuple(d["state_std"]), tuple(d["control_std"]), float(d["dv_scale"]),
-                   int(d["context"]))
+        """The normalization a checkpoint stores, validated (InputError, a ValueError, naming the field,
+        its value and the rule): state_mean 6 finite numbers, state_std 6 and control_std 3 finite
+        numbers > 0, dv_scale finite > 0, context an integer ≥ 1; no field missing, none unknown.
+        (A zero or NaN scale would turn every model input into NaN.)"""
+        exact_fields(cls, d, "normalization")
+        mean = _vector("state_mean", d["state_mean"], 6, positive=False)
+        std = _vector("state_std", d["state_std"], 6, positive=True)
+        cstd = _vector("control_std", d["control_std"], 3, positive=True)
+        dv = d["dv_scale"]
+        if not is_number(dv) or not math.isfinite(dv) or dv <= 0:
+            raise InputError(f"normalization.dv_scale = {shown(dv)}: must be a finite number > 0 (m/s)")
+        ctx = d["context"]
+        if not isinstance(ctx, int) or isinstance(ctx, bool) or ctx < 1:
+            raise InputError(f"normalization.context = {shown(ctx)}: must be an integer >= 1 (steps)")
+        return cls(mean, std, cstd, float(dv), ctx)
 
     @classmethod
     def fit(cls, states: np.ndarray, controls: np.ndarray, costs: np.ndarray, context: int) -> "Normalization":
@@ -69,6 +84,40 @@ class Normalization:
 
     def ctg(self, violations_to_go):
         return (np.asarray(violations_to_go, dtype=float) / self.context)[..., None]
+
+
+def exact_fields(cls, d, what: str) -> None:
+    """``d`` is a JSON object with exactly the fields of dataclass ``cls`` (InputError naming ``what``)."""
+    if not isinstance(d, dict):
+        raise InputError(f"{what}: expected an object, got {shown(d)}")
+    known = set(cls.__dataclass_fields__)
+    unknown, missing = set(d) - known, known - set(d)
+    if unknown:
+        raise InputError(f"unknown {what} fields: {sorted(unknown)}")
+    if missing:
+        raise InputError(f"missing {what} fields: {sorted(missing)}")
+
+
+def shown(v) -> str:
+    """A config value as a message shows it: short and on one line."""
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def is_number(v) -> bool:
+    """A real JSON number (int or float, not a bool); NaN and infinities are numbers here."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _vector(name: str, v, n: int, positive: bool) -> tuple[float, ...]:
+    """``v`` as ``n`` finite floats (each > 0 with ``positive``), else InputError naming ``name``."""
+    if not isinstance(v, (list, tuple)) or len(v) != n or not all(is_number(x) for x in v):
+        raise InputError(f"normalization.{name} = {shown(v)}: must be a list of {n} numbers")
+    if not all(math.isfinite(x) for x in v):
+        raise InputError(f"normalization.{name} = {shown(v)}: must be finite")
+    if positive and not all(x > 0 for x in v):
+        raise InputError(f"normalization.{name} = {shown(v)}: every entry must be > 0 (a scale)")
+    return tuple(float(x) for x in v)
 
 
 def observation(chief: np.ndarray, dt: np.ndarray, n_max: int) -> np.ndarray:

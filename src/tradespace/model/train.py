@@ -12,7 +12,7 @@ at every checkpoint interval and at the end), ``resume.pt`` (optimizer, step, ra
 
 from __future__ import annotations
 
-import json
+import io
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tradespace import __version__
-from tradespace.atomic import atomic_write
+from tradespace import __version__, jsonio
+from tradespace.atomic import atomic_write_bytes, atomic_write_text, output_directory
 from tradespace.dataset import load as load_split
 from tradespace.dataset import manifest_hash
 from tradespace.dataset.store import read_manifest
@@ -249,8 +249,10 @@ def _save(out: Path, net: ART, opt: torch.optim.Optimizer, rng: np.random.Genera
     state = {"model": net.state_dict(), "optimizer": opt.state_dict(), "step": prog.step, "history": prog.history,
              "order": prog.order, "pos": prog.pos, "wall_s": wall_s, "numpy_rng": rng.bit_generator.state,
              "torch_rng": torch.get_rng_state(), "data_hash": data.data_hash, "running": prog.running}
-    atomic_write(out / RESUME, lambda p: torch.save(state, p))
-    atomic_write(out / "history.json", lambda p: Path(p).write_text(json.dumps(prog.history)))
+    buf = io.BytesIO()  # serialized in memory: a full disk is then one clean OSError, not a torch RuntimeError
+    torch.save(state, buf)
+    atomic_write_bytes(out / RESUME, buf.getvalue())
+    atomic_write_text(out / "history.json", jsonio.dumps(prog.history))
     plot_history(prog.history, out / "loss.png", title)
 
 
@@ -279,8 +281,16 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
           max_steps: int | None = None, resume: bool = False, seed: int = 0, progress: bool = True,
           decay_from: int | None = None,
           model_config: ARTConfig | None = None, train_config: TrainConfig | None = None) -> TrainResult:
-    """Train (or resume) an ART model on ``data_dir`` into ``out``; see the module docstring."""
-    out = Path(out)
+    """Train (or resume) an ART model on ``data_dir`` into ``out``; see the module docstring. ``out``
+    is created, checked writable and locked for the run (:func:`tradespace.atomic.output_directory`)."""
+    with output_directory(out) as out:
+        return _train(data_dir, out, preset_name, device, max_steps, resume, seed, progress, decay_from,
+                      model_config, train_config)
+
+
+def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_steps: int | None, resume: bool,
+           seed: int, progress: bool, decay_from: int | None, model_config: ARTConfig | None,
+           train_config: TrainConfig | None) -> TrainResult:
     tcfg = train_config or TRAIN_PRESETS[preset_name]
     tcfg = replace(tcfg, seed=seed, max_steps=max_steps if max_steps is not None else tcfg.max_steps,
                    decay_from=decay_from if decay_from is not None else tcfg.decay_from)
@@ -296,7 +306,6 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
     bs = min(tcfg.batch_size, len(data.train))
     prog = (_restore(out, net, opt, rng, data.data_hash, device) if resume
             else _Progress(0, [], epoch_order(rng, lengths, bs), 0, None, 0.0))
-    out.mkdir(parents=True, exist_ok=True)
     meta = {"preset": preset_name, "train": asdict(tcfg), "data": {
         "dir": str(data_dir), "seed": int(read_manifest(Path(data_dir))["seed"]), "manifest_hash": data.data_hash,
         "train_instances": data.n_train_instances,
