@@ -1,4 +1,7 @@
-"""Shared fixtures: the paper's chiefs."""
+"""Shared fixtures: the paper's chiefs, and one saved trade study."""
+
+import contextlib
+import io
 
 import numpy as np
 import pytest
@@ -21,3 +24,19 @@ def leo_chief() -> OrbitalElements:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+STUDY_EPOCH = "2026-12-16T00:00:00.000Z"
+
+
+@pytest.fixture(scope="session")
+def saved_study(tmp_path_factory):
+    """`tradespace pareto --count 2 --export --epoch STUDY_EPOCH` once for the session (tests of the
+    study, of verify and of export share it): (its output directory, what it printed)."""
+    from tradespace.cli import main
+
+    out = tmp_path_factory.mktemp("study") / "rep"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["pareto", "--count", "2", "--out", str(out), "--export", "--epoch", STUDY_EPOCH]) == 0
+    return out, buf.getvalue()

@@ -1,7 +1,5 @@
 """Trade study (tradespace pareto): problem construction, the four methods, outputs, CLI refusals."""
 
-import contextlib
-import io
 import json
 import subprocess
 import sys
@@ -107,16 +105,6 @@ def test_infeasible_flight_time_is_reported_not_fatal():
     res = pareto.run(short, load(shipped("elliptic")), refine=True)
     (p,) = res.points
     assert p.cvx.status != "optimal" and not p.cvx.usable and p.art is None and p.art_scp is None
-
-
-@pytest.fixture(scope="module")
-def saved_study(tmp_path_factory):
-    """`tradespace pareto --count 2` once for the module: (its output directory, what it printed)."""
-    out = tmp_path_factory.mktemp("study") / "rep"
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert main(["pareto", "--count", "2", "--out", str(out)]) == 0
-    return out, buf.getvalue()
 
 
 def test_cli_writes_table_json_figures_and_self_contained_report(saved_study):

@@ -241,19 +241,21 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def target_from_args(args: argparse.Namespace):
-    """(name, mean elements) of the target: --target, or --catalog with --object; (None, None) if neither."""
+    """(name, mean elements, epoch ISO UTC or None, frame) of the target: --target, or --catalog with
+    --object; (None, None, None, "GCRF") if neither."""
     if args.catalog is not None:
         from tradespace.mission.catalog import find_object, read_catalog
 
         if args.object is None:
             raise CliError("--catalog needs --object NAME_OR_NORAD_ID to pick the target")
         entry = find_object(read_catalog(args.catalog), args.object)
-        return f"{entry.name or 'object'} (NORAD {entry.norad_id}, epoch {entry.epoch})", entry.elements
+        return (f"{entry.name or 'object'} (NORAD {entry.norad_id}, epoch {entry.epoch})", entry.elements,
+                entry.epoch, "TEME")
     if args.object is not None:
         raise CliError("--object needs --catalog FILE")
     if args.target is None:
-        return None, None
-    return f"target {args.target}", parse_elements(args.target, "--target")
+        return None, None, None, "GCRF"
+    return f"target {args.target}", parse_elements(args.target, "--target"), None, "GCRF"
 
 
 def boundary_from_args(args: argparse.Namespace, chief, default_x0):
@@ -287,11 +289,16 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     arguments: the paper's representative scenario with the shipped elliptic model."""
     from tradespace.mission import figures, pareto, report
 
-    name, chief = target_from_args(args)
+    name, chief, epoch, frame = target_from_args(args)
     rep = pareto.representative()
     chief = rep.chief if chief is None else chief
     x0, xf_rtn = boundary_from_args(args, chief, rep.x0)
-    spec = pareto.TradeSpec(chief, x0, xf_rtn, *flight_times(args), args.count, name=name or rep.name)
+    if args.epoch is not None:
+        from tradespace.mission.export import parse_epoch
+
+        epoch = parse_epoch(args.epoch, "--epoch").isot + "Z"
+    spec = pareto.TradeSpec(chief, x0, xf_rtn, *flight_times(args), args.count, name=name or rep.name,
+                            epoch_utc=epoch, frame=frame)
     ckpt = load_model(args.model, "elliptic")
     warn(pareto.check(spec, ckpt, args.force))
     with output_directory(args.out) as out:  # checked writable before the study, ours alone while it runs
@@ -301,6 +308,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
         figs = figures.all_figures(result, out)
         atomic_write_text(out / "pareto.json", text)
         html = report.write_html(result, figs, out / "report.html")
+        exported = _export_cheapest(result, out, args) if args.export else []
     if args.json:
         return print_json(result.to_dict())
     print(f"{spec.name}: a = {chief.a / 1e3:.1f} km, e = {float(chief.e):.4f}; {len(result.points)} flight times, "
@@ -309,6 +317,35 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     for line in report.summary_lines(result):
         print(line)
     print(f"report: {html}  (figures and pareto.json beside it)")
+    if exported:
+        print("export: " + ", ".join(str(f) for f in exported))
+    return 0
+
+
+def _export_cheapest(result, out: Path, args: argparse.Namespace) -> list[Path]:
+    """``pareto --export``: the cheapest passively safe refined trajectory of the study, exported
+    (OEM and maneuver plan) into ``out/export``."""
+    from tradespace.mission import export
+
+    best = min(((p.method(m).cost, p.tof_h, m) for p in result.points for m in ("art_scp", "cvx_scp")
+                if p.method(m) is not None and p.method(m).converged and p.method(m).c1 == 0), default=None)
+    if best is None:
+        raise CliError("--export: no refined trajectory of the study is passively safe; nothing to export")
+    target = out / "export"
+    target.mkdir(exist_ok=True)
+    return export.export(out / "pareto.json", best[1], best[2].replace("_", "-"), target, step_s=args.export_step)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Export one trajectory of a saved pareto.json for other tools: the servicer's and the target's
+    ephemerides as CCSDS OEM (KVN and XML, GCRF, UTC) flown through two-body + J2, and the maneuver
+    plan (maneuvers.csv: UTC epoch, Δv in RTN and GCRF, m/s)."""
+    from tradespace.mission import export
+
+    with output_directory(args.out) as out:
+        files = export.export(args.file, args.tof / 3600, args.method, out, epoch=args.epoch, step_s=args.step)
+    for f in files:
+        print(f)
     return 0
 
 
@@ -535,6 +572,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="run even outside the model's trained range (with a warning)")
     p.add_argument("--json", action="store_true", help="print the JSON result (trajectories included) instead of the table")
     add_fidelity_option(p)
+    p.add_argument("--epoch", metavar="ISO_UTC", default=None,
+                   help="the epoch of the target's elements, UTC (e.g. 2022-01-22T13:23:06.236Z; default: the catalog "
+                        "element set's epoch, none for --target); the export's ephemerides count from it")
+    p.add_argument("--export", action="store_true",
+                   help="also export the cheapest passively safe refined trajectory into OUT/export (CCSDS OEM and "
+                        "maneuvers.csv; see `tradespace export`)")
+    p.add_argument("--export-step", type=positive(float, "--export-step"), default=60.0, metavar="S",
+                   help="ephemeris step for --export, s (default 60)")
     p.add_argument("--osculating", action=argparse.BooleanOptionalAction, default=True,
                    help="fly every refined trajectory through two-body + J2 from osculating states, re-solve it once "
                         "on the flown offsets where the flight shows the model's error (the osculating closure), and "
@@ -596,6 +641,19 @@ def build_parser() -> argparse.ArgumentParser:
     add_fidelity_option(p)
     p.set_defaults(func=cmd_evaluate,
                    resume_hint="finished chunks are saved in {out}; rerun the same command to resume")
+
+    p = sub.add_parser("export", help="a saved trajectory as CCSDS OEM ephemerides and a maneuver plan",
+                       description=cmd_export.__doc__)
+    p.add_argument("file", help="a pareto.json written by `tradespace pareto`")
+    p.add_argument("--tof", type=hours("--tof"), required=True, metavar="H", help="the flight time, h (as in the table)")
+    p.add_argument("--method", choices=["art-scp", "cvx-scp", "art", "cvx"], default="art-scp",
+                   help="which trajectory at that flight time (default art-scp)")
+    p.add_argument("--epoch", metavar="ISO_UTC", default=None,
+                   help="UTC epoch of the study's t = 0 (default: the study's, from its catalog element set)")
+    p.add_argument("--step", type=positive(float, "--step"), default=60.0, metavar="S",
+                   help="ephemeris step, s (default 60; the largest step not above it that divides the burn interval)")
+    p.add_argument("--out", default="tradespace-export", help="directory for the files (default ./tradespace-export)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("verify", help="fly saved trajectories (pareto.json or solve --json) through two-body + J2",
                        description=cmd_verify.__doc__)

@@ -19,6 +19,8 @@ themselves are dimensionless).
   single one leaves a ripple of ~1e-3 of the separation when the separation drifts, because the
   relative short-period amplitude then grows linearly in time (see docs/verification.md).
 * :func:`osculating_start`: osculating chief and ROE whose one-orbit means are given ones.
+* :func:`fly_controlled`: the one impulse loop (burns applied in the chief's RTN frame, coasts
+  flown), sampled per coast; behind :func:`fly` and the export's ephemerides.
 * :func:`fly_impulses`: an impulse sequence flown from that start, with the free drift after every
   constrained maneuver (:class:`NonlinearCheck`); the evaluation's nonlinear check.
 """
@@ -53,6 +55,8 @@ __all__ = [
     "NonlinearCheck",
     "fly_impulses",
     "fly",
+    "fly_controlled",
+    "start_states",
     "FlownPath",
     "SEGMENT_SAMPLES",
     "FLIGHT_SAMPLES",
@@ -357,6 +361,38 @@ def fly_impulses(problem: Problem, lin: LinearDynamics, controls: np.ndarray, sa
     return fly(problem, lin, controls, safety, start).check(problem, safety)
 
 
+def start_states(problem: Problem, start: tuple[OrbitalElements, np.ndarray]) -> tuple[np.ndarray, ...]:
+    """(r_c, v_c, r_d, v_d) ECI (m, m/s) at t_0 of an :func:`osculating_start`, in the frame of the
+    chief's elements."""
+    chief, x_osc = start
+    r_c, v_c = elements_to_rv(chief)
+    r_d, v_d = elements_to_rv(roe.to_elements(chief, x_osc, problem.kind))
+    return r_c, v_c, r_d, v_d
+
+
+def fly_controlled(problem: Problem, controls: np.ndarray, start: tuple[OrbitalElements, np.ndarray],
+                   samples_per_coast: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    """The controlled path: ``controls`` ``(N, 3)`` (RTN Δv, m/s) applied at t_k = k·Δt to the
+    deputy's velocity in the chief's RTN frame, both bodies flown through two-body + J2 between
+    burns. Returns the post-burn states ``(N, 4, 3)`` (r_c, v_c, r_d, v_d at each t_k, m and m/s)
+    and, per coast k (t_k to t_{k+1}), r and v ``(samples, 2, 3)`` (chief, deputy) at
+    ``linspace(0, Δt, samples_per_coast)`` after t_k (the first: post-burn k, the last: before burn
+    k + 1). The one impulse loop: the flights' check and the export's ephemerides both fly it."""
+    r_c, v_c, r_d, v_d = start_states(problem, start)
+    n = problem.n_steps
+    post = np.empty((n, 4, 3))
+    coasts = []
+    for k in range(n):
+        v_d = v_d + roe.rtn_to_eci(r_c, v_c, np.r_[0.0, 0.0, 0.0, controls[k]])[1] - v_c
+        post[k] = r_c, v_c, r_d, v_d
+        if k == n - 1:
+            break
+        r, v = propagate_bodies(np.stack([r_c, r_d]), np.stack([v_c, v_d]), problem.dt, samples_per_coast, problem.j2)
+        coasts.append((r, v))
+        r_c, v_c, r_d, v_d = r[-1, 0], v[-1, 0], r[-1, 1], v[-1, 1]
+    return post, coasts
+
+
 def fly(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: SafetyModel,
         start: tuple[OrbitalElements, np.ndarray] | None = None) -> FlownPath:
     """Fly ``controls`` ``(N, 3)`` (RTN Δv, m/s, applied at t_k in the chief's RTN frame) from x0
@@ -366,21 +402,9 @@ def fly(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: Saf
     flight times of a trade study share their chief and x0, so one start serves them all; ~0.5 s)."""
     if start is None:
         start = osculating_start(problem.chief, problem.x0, problem.kind, problem.j2)
-    chief, x_osc = start
-    r_c, v_c = elements_to_rv(chief)
-    r_d, v_d = elements_to_rv(roe.to_elements(chief, x_osc, problem.kind))
-    sep0 = float(np.linalg.norm(roe.eci_to_rtn(r_c, v_c, r_d, v_d)[:3]))
-    n = problem.n_steps
-    post = np.empty((n, 4, 3))  # post-burn r_c, v_c, r_d, v_d at each t_k
-    ranges = []
-    for k in range(n):
-        v_d = v_d + roe.rtn_to_eci(r_c, v_c, np.r_[0.0, 0.0, 0.0, controls[k]])[1] - v_c
-        post[k] = r_c, v_c, r_d, v_d
-        if k == n - 1:
-            break
-        r, v = propagate_bodies(np.stack([r_c, r_d]), np.stack([v_c, v_d]), problem.dt, SEGMENT_SAMPLES, problem.j2)
-        ranges.append(np.linalg.norm(roe.eci_to_rtn(r[:, 0], v[:, 0], r[:, 1], v[:, 1])[:, :3], axis=-1))
-        r_c, v_c, r_d, v_d = r[-1, 0], v[-1, 0], r[-1, 1], v[-1, 1]
+    post, coasts = fly_controlled(problem, controls, start, SEGMENT_SAMPLES)
+    sep0 = float(np.linalg.norm(roe.eci_to_rtn(*start_states(problem, start))[:3]))
+    ranges = [np.linalg.norm(roe.eci_to_rtn(r[:, 0], v[:, 0], r[:, 1], v[:, 1])[:, :3], axis=-1) for r, v in coasts]
     k_s = safety.steps
     n_eval = FLIGHT_SAMPLES * (len(safety.tau) - 1) + 1
     r, v = propagate_bodies(np.concatenate([post[k_s, 0], post[k_s, 2]]), np.concatenate([post[k_s, 1], post[k_s, 3]]),

@@ -40,6 +40,7 @@ from tradespace.scenarios import Problem
 
 SCENARIO = "elliptic"  # the template: Δt, control bound, safety, uncertainty
 LABELS = {"cvx": "CVX", "art": "ART", "art_scp": "ART-SCP", "cvx_scp": "CVX-SCP"}
+FORMAT, VERSION = "tradespace-pareto", 2  # pareto.json; version 2 added the target's epoch and frame
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,8 @@ class TradeSpec:
     tof_max_s: float
     count: int
     name: str = "target"
+    epoch_utc: str | None = None  # ISO 8601 UTC epoch of the elements (a catalog's element set), if known
+    frame: str = "GCRF"  # the inertial frame of the elements: TEME for SGP4 catalog elements; typed ones are taken as GCRF
 
     def __post_init__(self):
         for what, v in (("x0", self.x0), ("xf_rtn", self.xf_rtn)):
@@ -171,9 +174,11 @@ class ParetoResult:
     def to_dict(self, trajectory: bool = True) -> dict:
         s = self.spec
         return {
+            "format": FORMAT, "version": VERSION,
             "target": {"name": s.name, "a_km": float(s.chief.a) / 1e3, "e": float(s.chief.e),
                        "i_deg": float(np.degrees(s.chief.i)), "raan_deg": float(np.degrees(s.chief.raan)),
-                       "argp_deg": float(np.degrees(s.chief.argp)), "M_deg": float(np.degrees(s.chief.M))},
+                       "argp_deg": float(np.degrees(s.chief.argp)), "M_deg": float(np.degrees(s.chief.M)),
+                       "epoch_utc": s.epoch_utc, "frame": s.frame},
             "initial_roe_m": np.asarray(s.x0).tolist(), "final_rtn": np.asarray(s.xf_rtn).tolist(),
             "tof_range_h": [s.tof_min_s / 3600, s.tof_max_s / 3600], "dt_s": s.dt, "model": self.model,
             "art_batch_runtime_s": self.art_batch_runtime_s, "total_runtime_s": self.total_runtime_s,

@@ -1,0 +1,264 @@
+"""Export of a trade study's trajectory for other tools: CCSDS OEM ephemerides and a maneuver plan.
+
+One trajectory of a pareto.json (a flight time and a method) is flown through two-body + J2
+(:func:`tradespace.flight.fly_controlled`, the flights' own integrator) from the osculating states
+that the study's mean elements map to (:func:`tradespace.flight.osculating_start`), and written as
+
+- ``servicer.oem`` / ``servicer.xml``: the servicer's ephemeris, CCSDS OEM 2.0 in KVN and XML (the
+  ``oem`` library), one segment per coast arc (an impulse makes the velocity jump, and an OEM
+  segment must be continuous); the arc's first state is after its burn, its last before the next;
+- ``target.oem`` / ``target.xml``: the target's ephemeris over the same span, one segment;
+- ``maneuvers.csv``: per burn its UTC epoch, Δv in the target's RTN frame and in the OEM frame
+  (m/s), and its magnitude.
+
+Frames and time (astropy): states are written in GCRF, km and km/s, at UTC epochs counted in SI
+seconds from the study's epoch (leap seconds included). Elements from a TLE/OMM catalog are SGP4's
+TEME of date: the flight runs in TEME (whose pole is the one J2 acts about) and each state is
+rotated to GCRF at its epoch (astropy's TEME → GCRS; for a geocentric state GCRS and GCRF share
+their axes). Typed elements (``--target``) have no frame of their own: they are taken as GCRF
+mean elements, and the files say so in a COMMENT.
+
+The sampling step is the largest one not above the requested step that divides the burn interval
+Δt, so every burn epoch is a sample.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tradespace import roe
+from tradespace.atomic import atomic_write_text
+from tradespace.errors import InputError
+from tradespace.flight import fly_controlled, osculating_start
+from tradespace.mission.pareto import FORMAT, LABELS, VERSION
+from tradespace.mission.verify import Trajectory, read as read_trajectories
+
+METHODS = {"art-scp": "art_scp", "cvx-scp": "cvx_scp", "art": "art", "cvx": "cvx"}  # CLI name → pareto.json key
+OUTPUT_FRAME = "GCRF"
+SOURCE_FRAMES = ("GCRF", "TEME")
+
+
+def parse_epoch(text: str, what: str = "--epoch"):
+    """An ISO 8601 UTC epoch ('2022-01-22T13:23:06.236Z') as an astropy Time (InputError if not one)."""
+    from astropy.time import Time
+
+    try:
+        return Time(str(text).strip().removesuffix("Z").removesuffix("z"), format="isot", scale="utc")
+    except ValueError:
+        raise InputError(f"{what}: not an ISO 8601 UTC epoch (like 2022-01-22T13:23:06.236Z): {text!r}") from None
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The trajectory to export and what the file says of its target."""
+
+    trajectory: Trajectory
+    method: str  # pareto.json key
+    tof_h: float
+    target_name: str
+    epoch_utc: str | None
+    frame: str  # of the study's elements
+
+
+def choose(path: Path | str, tof_h: float, method: str) -> Choice:
+    """The ``method`` trajectory at flight time ``tof_h`` (h, to 0.01 h) of a pareto.json; InputError
+    (one line) for another file version, a flight time not in it, a method that did not converge."""
+    path = Path(path)
+    if method not in METHODS:
+        raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
+    key = METHODS[method]
+    trajectories = read_trajectories(path, everything=True)  # every malformed-file error, in one line
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    if doc.get("format") != FORMAT or doc.get("version") != VERSION:
+        raise InputError(f"{path}: a pareto.json of version {doc.get('version', 1)}; export reads version {VERSION} "
+                         "(rerun `tradespace pareto` with this tradespace)")
+    tofs = [float(p["tof_h"]) for p in doc["points"]]
+    j = int(np.argmin([abs(t - tof_h) for t in tofs]))
+    if abs(tofs[j] - tof_h) > 0.005:
+        raise InputError(f"{path}: no flight time {tof_h:g} h; it has " + ", ".join(f"{t:.2f}" for t in tofs) + " h")
+    r = doc["points"][j].get(key)
+    if r is None or r.get("controls_mps") is None:
+        raise InputError(f"{path}: no {LABELS[key]} trajectory at {tofs[j]:.2f} h (not run; a study without "
+                         "refinement has only ART and CVX)")
+    if key.endswith("_scp") and not r.get("converged"):
+        raise InputError(f"{path}: {LABELS[key]} at {tofs[j]:.2f} h did not converge (status {r.get('status')}); "
+                         "export a converged method")
+    label = f"{tofs[j]:.2f} h {LABELS[key]}"
+    trajectory = next(t for t in trajectories if t.label == label)
+    target = doc["target"]
+    frame = str(target.get("frame") or "GCRF")
+    if frame not in SOURCE_FRAMES:
+        raise InputError(f"{path}: unknown frame of the target's elements {frame!r} (expected one of "
+                         f"{', '.join(SOURCE_FRAMES)})")
+    return Choice(trajectory, key, tofs[j], str(target.get("name", "target")), target.get("epoch_utc"), frame)
+
+
+@dataclass
+class Ephemerides:
+    """The flown trajectory in the output frame. Times ``t_s`` from the epoch (s); per coast arc
+    k the servicer's states ``servicer[k]`` ``(S, 6)`` (m, m/s) at ``arc_t_s[k]``; the target's
+    ``target`` ``(T, 6)`` at ``target_t_s``; per burn the epoch offset, Δv RTN and Δv in the output
+    frame ``(N, 3)`` m/s."""
+
+    epoch: object  # astropy Time (UTC)
+    step_s: float
+    arc_t_s: list[np.ndarray]
+    servicer: list[np.ndarray]
+    target_t_s: np.ndarray
+    target: np.ndarray
+    burn_t_s: np.ndarray
+    dv_rtn: np.ndarray
+    dv_frame: np.ndarray
+    source_frame: str
+
+
+def fly(choice: Choice, epoch, step_s: float) -> Ephemerides:
+    """Fly the chosen trajectory from its osculating start and sample it every ≤ ``step_s`` s."""
+    if not (math.isfinite(step_s) and step_s > 0):
+        raise InputError(f"--step must be a positive number of seconds, got {step_s!r}")
+    p = choice.trajectory.problem
+    u = choice.trajectory.controls
+    samples = int(math.ceil(p.dt / step_s - 1e-9)) + 1
+    post, coasts = fly_controlled(p, u, osculating_start(p.chief, p.x0, p.kind, p.j2), samples)
+    dt_arc = np.linspace(0.0, p.dt, samples)
+    arc_t = [k * p.dt + dt_arc for k in range(len(coasts))]
+    # burns: Δv applied to the deputy's velocity in the chief's RTN frame at the post-burn chief state
+    dv_src = np.stack([roe.rtn_to_eci(post[k, 0], post[k, 1], np.r_[0.0, 0.0, 0.0, u[k]])[1] - post[k, 1]
+                       for k in range(p.n_steps)])
+    burn_t = np.arange(p.n_steps) * p.dt
+    chief_t = np.concatenate([arc_t[0]] + [t[1:] for t in arc_t[1:]]) if coasts else np.zeros(1)
+    chief_r = np.concatenate([coasts[0][0][:, 0]] + [r[1:, 0] for r, _ in coasts[1:]]) if coasts else post[:1, 0]
+    chief_v = np.concatenate([coasts[0][1][:, 0]] + [v[1:, 0] for _, v in coasts[1:]]) if coasts else post[:1, 1]
+    rotate = _to_output(epoch, choice.frame)
+    servicer = [rotate(t, r[:, 1], v[:, 1]) for t, (r, v) in zip(arc_t, coasts)]
+    target = rotate(chief_t, chief_r, chief_v)
+    # a direction rotates with the frame: Δv in the output frame = v'(r, v + Δv) − v'(r, v)
+    after = rotate(burn_t, post[:, 2], post[:, 3])[:, 3:]
+    before = rotate(burn_t, post[:, 2], post[:, 3] - dv_src)[:, 3:]
+    return Ephemerides(epoch, p.dt / (samples - 1), arc_t, servicer, chief_t, target, burn_t, np.asarray(u, float),
+                       after - before, choice.frame)
+
+
+def _to_output(epoch, frame: str):
+    """(t_s (T,), r (T,3) m, v (T,3) m/s) in ``frame`` → states (T, 6) in GCRF (m, m/s)."""
+    if frame == OUTPUT_FRAME:
+        return lambda t, r, v: np.concatenate([r, v], axis=1)
+    from astropy import units
+    from astropy.coordinates import GCRS, TEME, CartesianDifferential, CartesianRepresentation
+    from astropy.time import TimeDelta
+
+    from astropy.utils import iers
+
+    def rotate(t, r, v):
+        when = epoch + TimeDelta(np.asarray(t, dtype=float), format="sec")
+        rep = CartesianRepresentation(r.T * units.m, differentials=CartesianDifferential(v.T * units.m / units.s))
+        # offline: astropy's bundled Earth-orientation tables; beyond them (a future epoch) polar motion
+        # and UT1 − UTC are extrapolated, an arcsecond-level effect, so their warnings are not shown
+        with iers.conf.set_temp("auto_download", False), iers.conf.set_temp("iers_degraded_accuracy", "warn"), \
+                warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            g = TEME(rep, obstime=when).transform_to(GCRS(obstime=when))
+        c = g.cartesian
+        return np.concatenate([c.xyz.to_value(units.m).T, c.differentials["s"].d_xyz.to_value(units.m / units.s).T],
+                              axis=1)
+
+    return rotate
+
+
+# ----- files ----------------------------------------------------------------------------------------
+
+def _oem(name: str, epoch, segments: list[tuple[np.ndarray, np.ndarray]], comments: list[str]):
+    """An OrbitEphemerisMessage of one object: segments of (t_s (S,), states (S, 6) m, m/s)."""
+    from astropy.time import Time, TimeDelta
+    from oem import OrbitEphemerisMessage
+    from oem.components import EphemerisSegment, HeaderSection, MetaDataSection
+    from oem.tools import parse_epoch as oem_epoch
+
+    header = HeaderSection({"CCSDS_OEM_VERS": "2.0", "CREATION_DATE": Time.now().utc.isot,
+                            "ORIGINATOR": "tradespace"})
+    out = []
+    for t, x in segments:
+        when = [(epoch + TimeDelta(float(s), format="sec")).isot for s in t]
+        meta = MetaDataSection({"OBJECT_NAME": name, "OBJECT_ID": name, "CENTER_NAME": "EARTH",
+                                "REF_FRAME": OUTPUT_FRAME, "TIME_SYSTEM": "UTC", "START_TIME": when[0],
+                                "STOP_TIME": when[-1], "INTERPOLATION": "LAGRANGE", "INTERPOLATION_DEGREE": "7"})
+        km = np.asarray(x, dtype=float) / 1e3
+        out.append(EphemerisSegment(meta, (tuple(oem_epoch(w, meta) for w in when), *km.T)))
+    message = OrbitEphemerisMessage(header, out)
+    return message, comments
+
+
+def _write_oem(message, comments: list[str], path: Path, file_format: str) -> None:
+    """Write through the library (to a buffer first: every output file is written atomically)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        scratch = Path(tmp) / path.name
+        message.save_as(str(scratch), file_format=file_format)
+        text = scratch.read_text(encoding="utf-8")
+    if file_format == "kvn":  # COMMENT lines belong after the header keywords (CCSDS 502.0-B-2, 7.8)
+        lines = text.splitlines(keepends=True)
+        at = next(k for k, line in enumerate(lines) if line.startswith("ORIGINATOR"))
+        text = "".join(lines[: at + 1] + [f"COMMENT {c}\n" for c in comments] + lines[at + 1:])
+    atomic_write_text(path, text)
+
+
+def write(choice: Choice, eph: Ephemerides, out: Path) -> list[Path]:
+    """servicer.oem/.xml, target.oem/.xml and maneuvers.csv in ``out``; returns their paths."""
+    source = ("SGP4 mean elements in TEME of date, flown in TEME and rotated to GCRF" if eph.source_frame == "TEME"
+              else "typed mean elements, taken as GCRF")
+    comments = [f"tradespace {LABELS[choice.method]} trajectory, flight time {choice.tof_h:.2f} h, target "
+                f"{choice.target_name}",
+                f"two-body + J2 flight from the osculating states of the study's mean elements ({source})",
+                f"step {eph.step_s:.3f} s; servicer: one segment per coast arc between impulses"]
+    files = []
+    svc, tgt = _oem("SERVICER", eph.epoch, list(zip(eph.arc_t_s, eph.servicer)), comments), \
+        _oem("TARGET", eph.epoch, [(eph.target_t_s, eph.target)], comments)
+    for name, (message, notes) in (("servicer", svc), ("target", tgt)):
+        for ext, fmt in (("oem", "kvn"), ("xml", "xml")):
+            path = out / f"{name}.{ext}"
+            _write_oem(message, notes, path, fmt)
+            files.append(path)
+    files.append(write_plan(eph, out / "maneuvers.csv"))
+    return files
+
+
+PLAN_COLUMNS = ("burn", "epoch_utc", "t_s", "dv_r_mps", "dv_t_mps", "dv_n_mps", "dv_x_mps", "dv_y_mps", "dv_z_mps",
+                "dv_mps")
+
+
+def write_plan(eph: Ephemerides, path: Path) -> Path:
+    """The maneuver plan: per burn its UTC epoch, time from the epoch (s), Δv in the target's RTN
+    frame and in GCRF (m/s), and its magnitude (m/s); every burn of the plan, zero ones included."""
+    from astropy.time import TimeDelta
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(PLAN_COLUMNS)
+    for k, t in enumerate(eph.burn_t_s):
+        when = (eph.epoch + TimeDelta(float(t), format="sec")).isot + "Z"
+        w.writerow([k, when, f"{t:.3f}", *(f"{x:.9f}" for x in eph.dv_rtn[k]), *(f"{x:.9f}" for x in eph.dv_frame[k]),
+                    f"{np.linalg.norm(eph.dv_rtn[k]):.9f}"])
+    atomic_write_text(path, buf.getvalue())
+    return path
+
+
+def export(path: Path | str, tof_h: float, method: str, out: Path, epoch: str | None = None,
+           step_s: float = 60.0) -> list[Path]:
+    """The whole export of one trajectory of a pareto.json into ``out`` (which the caller holds);
+    ``epoch``: ISO UTC, overriding (or supplying) the study's."""
+    choice = choose(path, tof_h, method)
+    text = epoch if epoch is not None else choice.epoch_utc
+    if text is None:
+        raise InputError(f"{path}: the study has no epoch (typed elements); pass --epoch YYYY-MM-DDTHH:MM:SS[.sss]Z")
+    with warnings.catch_warnings():  # an epoch past the bundled leap-second table: UTC is extrapolated, as it must be
+        warnings.filterwarnings("ignore", message=".*dubious year.*")
+        return write(choice, fly(choice, parse_epoch(text), step_s), out)
