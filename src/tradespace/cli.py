@@ -354,7 +354,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     relative boundary conditions for every target); parallel over targets; CSV and a plot."""
     from tradespace.mission import pareto
     from tradespace.mission.catalog import filter_entries, read_catalog
-    from tradespace.mission.sweep import SweepSpec, check, plot, sweep, write_csv
+    from tradespace.mission.sweep import SweepSpec, check, plot, sweep, write_csv, write_html
 
     if args.initial_rtn is not None:
         raise CliError("--initial-rtn depends on the target's orbit; a sweep takes --initial-roe (a·eROE, m)")
@@ -391,6 +391,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                        progress=not args.quiet, precision=args.precision)
         csv_path = write_csv(result, out / "sweep.csv")
         png = plot(result, out / "sweep.png")
+        page = write_html(result, png, out / "sweep.html")
     print(f"{len(result.targets)} targets from {args.catalog} ({catalog.format}, {len(catalog.entries)} read, "
           f"{len(catalog.errors)} skipped) × {len(result.targets[0].tof_h) if result.targets else 0} flight times "
           f"in {result.elapsed_s:.1f} s on {result.workers}")
@@ -399,7 +400,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         dv, tof = t.best()
         print(f"{rank:4d} {t.norad_id:6d} {t.name[:24]:24s} {t.a_km:8.1f} {t.e:7.4f} {dv:8.3f} {tof:6.2f}h"
               + ("" if t.status == "ok" else f"  {t.status}"))
-    print(f"ranking: {csv_path}; plot: {png}")
+    print(f"ranking: {csv_path}; plot: {png}; interactive: {page}")
     return 0
 
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from tradespace import __version__
 from tradespace import jsonio
+from tradespace.mission import interactive
 from tradespace.atomic import atomic_write_text
 from tradespace.mission.pareto import LABELS, METHODS, ParetoResult
 from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M
@@ -115,8 +116,10 @@ def write_html(result: ParetoResult, figures: dict[str, Path], path: Path) -> Pa
     dl = "".join(f"<tr><th>{esc(k)}</th><td>{esc(v)}</td></tr>" for k, v in inputs)
     warn = "".join(f'<p class="warn">warning: {esc(w)}</p>' for w in result.warnings)
     notes = "".join(f"<p>{esc(line)}</p>" for line in summary_lines(result))
+    plots = "".join(interactive.pareto_figures(result))
     doc = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>tradespace: {esc(s.name)}</title>
+{interactive.page_script()}
 <style>
 body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
 table {{ border-collapse: collapse; margin: 1em 0; }}
@@ -134,6 +137,8 @@ runtime in ms (ART: its share of one batched pass). CVX ignores safety: it is th
 initializes ART's reward-to-go. SCP = SCvx* with the chance constraints.</p>
 <table><thead><tr>{thead}</tr></thead><tbody>{tbody}</tbody></table>
 {notes}
+<h2>Explore</h2>
+{plots}
 <h2>Figures</h2>
 {imgs}
 </body></html>
