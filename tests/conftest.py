@@ -40,3 +40,15 @@ def saved_study(tmp_path_factory):
     with contextlib.redirect_stdout(buf):
         assert main(["pareto", "--count", "2", "--out", str(out), "--export", "--epoch", STUDY_EPOCH]) == 0
     return out, buf.getvalue()
+
+
+@pytest.fixture(scope="session")
+def leo_run(tmp_path_factory):
+    """One small LEO evaluation (6 scenarios) shared by the evaluation and browser tests."""
+    from tradespace.cli import main
+
+    out = tmp_path_factory.mktemp("eval") / "leo"
+    rc = main(["evaluate", "--experiment", "leo", "--count", "6", "--out", str(out), "--workers", "1", "--quiet",
+               "--monte-carlo", "1", "--nonlinear", "1"])
+    assert rc == 0
+    return out

@@ -2,7 +2,6 @@
 are reported by name, the split rule, and train-only statistics."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -12,16 +12,7 @@ from tradespace import flight
 from tradespace.evaluation import markdown, sources, summary
 
 CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
-SMALL = ["--workers", "1", "--quiet", "--monte-carlo", "1", "--nonlinear", "1"]
-
-
-@pytest.fixture(scope="module")
-def leo_run(tmp_path_factory):
-    """One small LEO evaluation (6 scenarios) shared by the CLI tests."""
-    out = tmp_path_factory.mktemp("eval") / "leo"
-    rc = main(["evaluate", "--experiment", "leo", "--count", "6", "--out", str(out), *SMALL])
-    assert rc == 0
-    return out
+SMALL = ["--workers", "1", "--quiet", "--monte-carlo", "1", "--nonlinear", "1"]  # as conftest's leo_run
 
 
 def test_cli_end_to_end_writes_results(leo_run):
@@ -38,7 +29,8 @@ def test_cli_end_to_end_writes_results(leo_run):
     # the flight after the osculating closure, and the same flight before it
     assert s["checks"]["nonlinear_open"]["k"] == 1 and s["checks"]["nonlinear"]["closed"] in (0, 1)
     assert s["checks"]["monte_carlo_sources"]["k"] == 1 and s["fidelity"] == "mean-j2"
-    for name in ("success_rate.png", "delta_j.png", "iterations.png", "cost_prediction.png", "runtime.png"):
+    for name in ("success_rate.png", "delta_j.png", "iterations.png", "cost_prediction.png", "runtime.png",
+                 "report.html"):
         assert (leo_run / name).stat().st_size > 0
     md = markdown.results_markdown(s)
     assert "| CVX c1 |" in md and "ART closer to J*" in md

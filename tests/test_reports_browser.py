@@ -74,3 +74,7 @@ def test_sweep_report_renders_without_errors(tmp_path, capsys):
     page = tmp_path / "sw" / "sweep.html"
     assert "VANGUARD" in page.read_text(encoding="utf-8")
     _assert_rendered(_probe(page, tmp_path), {"sweep-targets"})
+
+
+def test_evaluation_report_renders_without_errors(leo_run, tmp_path):
+    _assert_rendered(_probe(leo_run / "report.html", tmp_path), {"success-per-bin", "cost-prediction"})

@@ -85,12 +85,7 @@ def _violins(records: list[dict], key: str, ylabel: str, title: str, path: Path)
 
 def cost_prediction(records: list[dict], summary: dict[str, Any], path: Path) -> Path:
     plt = pyplot()
-    rows = []
-    for r in records:
-        conv = [r[m]["cost"] for m in SCP_METHODS if r[m]["converged"]]
-        if conv and r["art"]["cost"] is not None:
-            raw = r["art"].get("raw_cost")  # the raw rollout's Δv (the paper's ART cost), if recorded
-            rows.append((min(conv), r["art"]["cost"] if raw is None else raw, r["cvx"]["cost"], r["art"]["cost"]))
+    rows = [row[1:] for row in _cost_rows(records)]  # raw: the rollout's Δv (the paper's ART cost), if recorded
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
     if rows:
         js, ja, jc, jd = np.array(rows).T
@@ -169,6 +164,79 @@ def debris_elements(pool: dict[str, np.ndarray], targets: list[dict], path: Path
         axh.set_xlabel(label)
         axh.legend(fontsize=7)
     return save(fig, path)
+
+
+def _cost_rows(records: list[dict]) -> list[tuple]:
+    """(index, J*, J_ART raw, J_CVX, J_ART delivered) of every scenario with a converged SCP (m/s)."""
+    rows = []
+    for r in records:
+        conv = [r[m]["cost"] for m in SCP_METHODS if r[m]["converged"]]
+        if conv and r["art"]["cost"] is not None:
+            raw = r["art"].get("raw_cost")
+            rows.append((r.get("index"), min(conv), r["art"]["cost"] if raw is None else raw, r["cvx"]["cost"],
+                         r["art"]["cost"]))
+    return rows
+
+
+def write_html(records: list[dict], summary: dict[str, Any], markdown: str, files: list[Path], path: Path) -> Path:
+    """report.html of an evaluation: one self-contained page (offline) with interactive success rates
+    per c₁ bin (hover: n and rate; click the legend to toggle a method), the cost prediction per
+    scenario (hover: scenario, J*, J_ART, J_CVX), the summary tables and the PNG figures."""
+    import base64
+    import html
+
+    import plotly.graph_objects as go
+
+    from tradespace.atomic import atomic_write_text
+    from tradespace.mission import interactive
+
+    bars = go.Figure()
+    for m in SCP_METHODS:
+        bars.add_trace(go.Bar(x=[b["label"] for b in summary["bins"]], name=LABELS[m], marker_color=interactive.PLOTLY_COLORS[m],
+                              y=[100 * (b[m]["success_rate"] or 0.0) for b in summary["bins"]],
+                              customdata=[[b["n"], b[m]["n_converged"]] for b in summary["bins"]],
+                              hovertemplate=(f"<b>{LABELS[m]}</b><br>c₁ bin %{{x}}<br>success %{{y:.1f}} % "
+                                             "(%{customdata[1]} of %{customdata[0]})<extra></extra>")))
+    bars.update_layout(barmode="group", title=f"{summary['experiment']}: SCP success per c₁ bin of the CVX solution",
+                       xaxis_title="c₁ of the CVX solution", yaxis_title="success rate [%]", height=460,
+                       template="plotly_white")
+    scatter = go.Figure()
+    rows = _cost_rows(_ok(records))
+    if rows:
+        idx, js, ja, jc, jd = (np.array([r[k] for r in rows], dtype=float) for k in range(5))
+        lim = float(np.percentile(np.abs(np.r_[js - jc, ja - jc]), 99)) * 1.2 or 1e-3
+        scatter.add_trace(go.Scatter(x=[-lim, 0, lim], y=[-2 * lim, 0, 2 * lim], mode="lines", name="y = 2x",
+                                     line=dict(color="#ff7f0e", dash="dot"), hoverinfo="skip"))
+        scatter.add_trace(go.Scatter(x=[-lim, lim], y=[-lim, lim], mode="lines", name="J_ART = J*",
+                                     line=dict(color="black", dash="dash"), hoverinfo="skip"))
+        scatter.add_trace(go.Scatter(
+            x=js - jc, y=ja - jc, mode="markers", name="scenarios", marker=dict(size=5, color="#1f77b4", opacity=0.6),
+            customdata=np.stack([idx, js, ja, jc, jd], axis=1),
+            hovertemplate=("scenario %{customdata[0]:.0f}<br>J* %{customdata[1]:.3f} m/s<br>ART raw %{customdata[2]:.3f}, "
+                           "delivered %{customdata[4]:.3f}<br>CVX %{customdata[3]:.3f}<extra></extra>")))
+        scatter.update_xaxes(range=[-lim, lim])
+        scatter.update_yaxes(range=[-lim, lim])
+    scatter.update_layout(title="cost prediction: ART is the better predictor between y = 0 and y = 2x",
+                          xaxis_title="J* − J_CVX [m/s]", yaxis_title="J_ART (raw rollout) − J_CVX [m/s]", height=520,
+                          template="plotly_white")
+    imgs = "".join(f'<figure><img alt="{html.escape(f.stem)}" src="data:image/png;base64,'
+                   f'{base64.b64encode(Path(f).read_bytes()).decode()}"/></figure>' for f in files if f.suffix == ".png")
+    doc = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>tradespace evaluate: {html.escape(summary['experiment'])}</title>
+{interactive.page_script()}
+<style>body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
+pre {{ white-space: pre-wrap; font-size: 12px; }} img {{ max-width: 100%; }}</style></head><body>
+<h1>Evaluation: {html.escape(summary['experiment'])}, {summary['scenarios']} scenarios (seed {summary['seed']})</h1>
+{interactive.div(bars, "success-per-bin")}
+{interactive.div(scatter, "cost-prediction")}
+<h2>Summary</h2>
+<pre>{html.escape(markdown)}</pre>
+<h2>Figures</h2>
+{imgs}
+</body></html>
+"""
+    atomic_write_text(path, doc)
+    return path
 
 
 def write_all(records: list[dict], summary: dict[str, Any], out: Path, pool: dict[str, np.ndarray] | None = None,

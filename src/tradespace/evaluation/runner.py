@@ -24,6 +24,7 @@ from tradespace import jsonio
 from tradespace.atomic import atomic_write_text, output_directory
 from tradespace.errors import TradespaceError
 from tradespace.evaluation.sources import DEFAULT_SEED, EXPERIMENTS, SCENARIO_OF, ScenarioSource, debris_source
+from tradespace.evaluation.markdown import results_markdown
 from tradespace.evaluation.summary import C1_BINS, summarize
 from tradespace.evaluation.tasks import CheckTask, ChunkTask, run_check, run_chunk
 from tradespace.mission.pipeline import DEFAULT_FIDELITY
@@ -157,7 +158,8 @@ def _run(cfg: EvaluationConfig, out: Path, warnings: list[str], source: Scenario
                               targets=[t.to_dict() for t in source.targets] if pool is not None else None)
     _write_json(out / "results.json", {"manifest": manifest, "summary": summary,
                                        "figures": [p.name for p in files]})
-    return EvaluationResult(summary, out, [out / "results.json", *files], solved, warnings + notes)
+    page = figures.write_html(recs, summary, results_markdown(summary), files, out / "report.html")
+    return EvaluationResult(summary, out, [out / "results.json", *files, page], solved, warnings + notes)
 
 
 def _make_dirs(out: Path) -> Path:
