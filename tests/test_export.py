@@ -164,3 +164,27 @@ def test_cli_export_and_its_errors(exported, tmp_path, capsys):
     assert err.startswith("tradespace: error:") and "no flight time 9 h" in err and len(err.splitlines()) == 1
     assert main(["export", str(tmp_path / "none.json"), "--tof", "5", "--out", str(tmp_path / "z")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_the_opm_holds_the_plan(exported):
+    """maneuvers.opm (KVN) and maneuvers_opm.xml read back through ccsds-ndm to the CSV's burns
+    (those of at least 1 µm/s) and to the servicer's OEM state before its first burn."""
+    from ccsds_ndm.ndm_io import NdmIo
+
+    out, files, doc, plan = exported
+    dv = {int(r["burn"]): (r["epoch_utc"], np.array([float(r[f"dv_{c}_mps"]) for c in "xyz"])) for r in plan}
+    wanted = [k for k, (_, v) in dv.items() if np.linalg.norm(v) >= export.MIN_OPM_DV_MPS]
+    first = _states(files / "servicer.oem")[0][1][0].copy()
+    first[3:] -= dv[0][1]
+    for name in ("maneuvers.opm", "maneuvers_opm.xml"):
+        opm = NdmIo().from_path(files / name)
+        data = opm.body.segment.data
+        assert opm.body.segment.metadata.ref_frame == "GCRF"
+        sv = data.state_vector
+        got = 1e3 * np.array([sv.x.value, sv.y.value, sv.z.value, sv.x_dot.value, sv.y_dot.value, sv.z_dot.value])
+        np.testing.assert_allclose(got, first, rtol=0, atol=1e-4)
+        assert len(data.maneuver_parameters) == len(wanted) > 0
+        for k, man in zip(wanted, data.maneuver_parameters):
+            assert man.man_epoch_ignition == dv[k][0].removesuffix("Z") and man.man_ref_frame == "GCRF"
+            got = 1e3 * np.array([man.man_dv_1.value, man.man_dv_2.value, man.man_dv_3.value])
+            np.testing.assert_allclose(got, dv[k][1], rtol=0, atol=2e-9)

@@ -9,7 +9,9 @@ that the study's mean elements map to (:func:`tradespace.flight.osculating_start
   segment must be continuous); the arc's first state is after its burn, its last before the next;
 - ``target.oem`` / ``target.xml``: the target's ephemeris over the same span, one segment;
 - ``maneuvers.csv``: per burn its UTC epoch, Δv in the target's RTN frame and in the OEM frame
-  (m/s), and its magnitude.
+  (m/s), and its magnitude;
+- ``maneuvers.opm`` / ``maneuvers_opm.xml``: the same plan as a CCSDS OPM 2.0 (the ``ccsds-ndm``
+  library): the servicer's initial state and one impulsive maneuver block per burn, Δv in GCRF.
 
 Frames and time (astropy): states are written in GCRF, km and km/s, at UTC epochs counted in SI
 seconds from the study's epoch (leap seconds included). Elements from a TLE/OMM catalog are SGP4's
@@ -228,6 +230,52 @@ def write(choice: Choice, eph: Ephemerides, out: Path) -> list[Path]:
             _write_oem(message, notes, path, fmt)
             files.append(path)
     files.append(write_plan(eph, out / "maneuvers.csv"))
+    files += write_opm(eph, out, comments)
+    return files
+
+
+MIN_OPM_DV_MPS = 1e-6  # burns below this (m/s) are left out of the OPM (they stay in maneuvers.csv)
+
+
+def write_opm(eph: Ephemerides, out: Path, comments: list[str]) -> list[Path]:
+    """The maneuver plan as a CCSDS OPM 2.0 (``ccsds-ndm``), KVN ``maneuvers.opm`` and XML
+    ``maneuvers_opm.xml``: the servicer's state at the epoch before its first burn, and one impulsive
+    maneuver block per burn of at least MIN_OPM_DV_MPS, Δv in GCRF (km/s), duration 0. The mass is
+    not modelled: MAN_DELTA_MASS is 0 (a COMMENT says so)."""
+    import ccsds_ndm.models.ndmxml2 as ndm
+    from astropy.time import Time, TimeDelta
+    from ccsds_ndm.ndm_io import NDMFileFormats, NdmIo
+
+    def at(t: float) -> str:
+        return (eph.epoch + TimeDelta(float(t), format="sec")).isot
+
+    first = eph.servicer[0][0].copy()
+    first[3:] -= eph.dv_frame[0]  # before burn 0
+    km = first / 1e3
+    pos, vel = (lambda v: ndm.PositionType(value=float(v))), (lambda v: ndm.VelocityType(value=float(v)))
+    burns = [ndm.ManeuverParametersType(
+        comment=[f"burn {k}: RTN (target frame) {', '.join(f'{x:.6f}' for x in eph.dv_rtn[k])} m/s"],
+        man_epoch_ignition=at(t), man_duration=ndm.DurationType(value=0.0), man_delta_mass=ndm.DeltamassType(value=0.0),
+        man_ref_frame=OUTPUT_FRAME, man_dv_1=vel(eph.dv_frame[k, 0] / 1e3), man_dv_2=vel(eph.dv_frame[k, 1] / 1e3),
+        man_dv_3=vel(eph.dv_frame[k, 2] / 1e3))
+        for k, t in enumerate(eph.burn_t_s) if np.linalg.norm(eph.dv_rtn[k]) >= MIN_OPM_DV_MPS]
+    message = ndm.Opm(
+        header=ndm.NdmHeader(comment=[], creation_date=Time.now().utc.isot, originator="tradespace"),
+        body=ndm.OpmBody(segment=ndm.OpmSegment(
+            metadata=ndm.OpmMetadata(comment=comments + ["impulsive maneuvers; the mass is not modelled "
+                                                         "(MAN_DELTA_MASS = 0)"],
+                                     object_name="SERVICER", object_id="SERVICER", center_name="EARTH",
+                                     ref_frame=OUTPUT_FRAME, ref_frame_epoch=None, time_system="UTC"),
+            data=ndm.OpmData(comment=[], state_vector=ndm.StateVectorType(
+                comment=[], epoch=at(0.0), x=pos(km[0]), y=pos(km[1]), z=pos(km[2]), x_dot=vel(km[3]),
+                y_dot=vel(km[4]), z_dot=vel(km[5])),
+                keplerian_elements=None, spacecraft_parameters=None, covariance_matrix=None,
+                user_defined_parameters=None, maneuver_parameters=burns))))
+    io_ = NdmIo()
+    files = []
+    for name, fmt in (("maneuvers.opm", NDMFileFormats.KVN), ("maneuvers_opm.xml", NDMFileFormats.XML)):
+        atomic_write_text(out / name, io_.to_string(message, fmt))
+        files.append(out / name)
     return files
 
 
