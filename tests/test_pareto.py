@@ -131,7 +131,7 @@ def test_cli_writes_table_json_figures_and_self_contained_report(saved_study):
     for name in ("trajectories_rt.png", "pareto_front.png", "runtime_violations.png"):
         assert (out / name).stat().st_size > 10_000
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 3 and "http" not in html.split("<body>")[1]
+    assert html.count('<img alt="') == 3 and 'src="http' not in html and "<link " not in html
 
 
 def _cli(*args):

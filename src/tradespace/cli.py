@@ -685,6 +685,8 @@ def _on_signal(signum: int, frame) -> None:
     and a watchdog ends the process after STOP_GRACE_S whatever the cleanup is doing."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_IGN)
+    # background threads (the executor's manager) fail as their workers are ended: expected, not news
+    threading.excepthook = lambda args: None
 
     def watchdog():
         time.sleep(STOP_GRACE_S)
