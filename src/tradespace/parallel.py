@@ -71,6 +71,7 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = No
             yield fn(item)
         return
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _quiet_resource_tracker()
     pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"),
                                   initializer=_worker_init, initargs=(os.getpid(),))
     finished = False
@@ -91,6 +92,19 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = No
             workers_now = list((pool._processes or {}).values())  # shutdown forgets them
             pool.shutdown(wait=False, cancel_futures=True)
             end_processes(workers_now)
+
+
+_TRACKER_FILTER = "ignore::UserWarning:multiprocessing.resource_tracker"
+
+
+def _quiet_resource_tracker() -> None:
+    """multiprocessing's resource tracker (a child process that inherits our stderr and environment)
+    unlinks the semaphores of a pool whose workers were ended by a stop signal, and says so in two
+    warnings after our own one-line message. That cleanup is what it is for, so its warnings are
+    filtered; set before the tracker starts (with the first pool)."""
+    current = os.environ.get("PYTHONWARNINGS", "")
+    if _TRACKER_FILTER not in current.split(","):
+        os.environ["PYTHONWARNINGS"] = ",".join(filter(None, [current, _TRACKER_FILTER]))
 
 
 def end_processes(processes: list, grace_s: float = 2.0) -> None:
