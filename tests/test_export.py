@@ -38,12 +38,17 @@ def exported(saved_study):
     return out, files, doc, plan
 
 
-def test_oem_reads_back_to_the_flown_states_in_kvn_and_xml(exported):
-    out, files, doc, plan = exported
+def _exported_choice(out, files) -> export.Choice:
+    """The trajectory `pareto --export` chose, as its OEM's COMMENT names it."""
     comment = (files / "servicer.oem").read_text()
     tof = float(comment.split("flight time ")[1].split(" h")[0])
     method = "art-scp" if "ART-SCP" in comment.splitlines()[3] else "cvx-scp"
-    choice = export.choose(out / "pareto.json", tof, method)
+    return export.choose(out / "pareto.json", tof, method)
+
+
+def test_oem_reads_back_to_the_flown_states_in_kvn_and_xml(exported):
+    out, files, doc, plan = exported
+    choice = _exported_choice(out, files)
     eph = export.fly(choice, export.parse_epoch(STUDY_EPOCH), 60.0)
     for name, flown in (("servicer", eph.servicer), ("target", [eph.target])):
         kvn, xml = _states(files / f"{name}.oem"), _states(files / f"{name}.xml")
@@ -64,12 +69,9 @@ def test_relative_states_agree_with_the_study(exported):
     out, files, doc, plan = exported
     servicer, (target,) = _states(files / "servicer.oem"), _states(files / "target.oem")
     t_target = np.array([(t - target[0][0]).sec for t in target[0]])
-    comment = (files / "servicer.oem").read_text()
-    tof = float(comment.split("flight time ")[1].split(" h")[0])
-    method = "art-scp" if "ART-SCP" in comment.splitlines()[3] else "cvx-scp"
-    choice = export.choose(out / "pareto.json", tof, method)
+    choice = _exported_choice(out, files)
     p = choice.trajectory.problem
-    point = next(pt for pt in doc["points"] if abs(pt["tof_h"] - tof) < 0.005)
+    point = next(pt for pt in doc["points"] if abs(pt["tof_h"] - choice.tof_h) < 0.005)
     # the study's mean a·ROE at t_k, mapped exactly (no linear Ψ: its second-order error is km at 250 km)
     x = np.asarray(point[choice.method]["states_m"]) / float(p.chief.a)
     chief_k = propagate_mean(p.chief, np.arange(p.n_steps) * p.dt)
@@ -147,7 +149,7 @@ def test_bad_requests_are_one_line(exported, tmp_path, edit, args, match):
     path.write_text(json.dumps(doc))
     kw = {"tof_h": doc["points"][0]["tof_h"], "method": "art-scp", **args}
     with pytest.raises(InputError, match=match) as err:
-        export.export(path, kw["tof_h"], kw["method"], tmp_path, step_s=600.0)
+        export.prepare(path, kw["tof_h"], kw["method"])
     assert "\n" not in str(err.value)
 
 

@@ -331,9 +331,10 @@ def _export_cheapest(result, out: Path, args: argparse.Namespace) -> list[Path]:
                 if p.method(m) is not None and p.method(m).converged and p.method(m).c1 == 0), default=None)
     if best is None:
         raise CliError("--export: no refined trajectory of the study is passively safe; nothing to export")
+    choice, epoch = export.prepare(out / "pareto.json", best[1], best[2].replace("_", "-"))
     target = out / "export"
     target.mkdir(exist_ok=True)
-    return export.export(out / "pareto.json", best[1], best[2].replace("_", "-"), target, step_s=args.export_step)
+    return export.export(choice, epoch, target, args.export_step)
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -342,8 +343,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     plan (maneuvers.csv: UTC epoch, Δv in RTN and GCRF, m/s)."""
     from tradespace.mission import export
 
+    choice, epoch = export.prepare(args.file, args.tof / 3600, args.method, args.epoch)  # before any directory
     with output_directory(args.out) as out:
-        files = export.export(args.file, args.tof / 3600, args.method, out, epoch=args.epoch, step_s=args.step)
+        files = export.export(choice, epoch, out, args.step)
     for f in files:
         print(f)
     return 0

@@ -221,20 +221,15 @@ def write_html(records: list[dict], summary: dict[str, Any], markdown: str, file
                           template="plotly_white")
     imgs = "".join(f'<figure><img alt="{html.escape(f.stem)}" src="data:image/png;base64,'
                    f'{base64.b64encode(Path(f).read_bytes()).decode()}"/></figure>' for f in files if f.suffix == ".png")
-    doc = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>tradespace evaluate: {html.escape(summary['experiment'])}</title>
-{interactive.page_script()}
-<style>body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
-pre {{ white-space: pre-wrap; font-size: 12px; }} img {{ max-width: 100%; }}</style></head><body>
-<h1>Evaluation: {html.escape(summary['experiment'])}, {summary['scenarios']} scenarios (seed {summary['seed']})</h1>
+    body = f"""<h1>Evaluation: {html.escape(summary['experiment'])}, {summary['scenarios']} scenarios (seed {summary['seed']})</h1>
 {interactive.div(bars, "success-per-bin")}
 {interactive.div(scatter, "cost-prediction")}
 <h2>Summary</h2>
 <pre>{html.escape(markdown)}</pre>
 <h2>Figures</h2>
-{imgs}
-</body></html>
-"""
+{imgs}"""
+    doc = interactive.page(f"tradespace evaluate: {summary['experiment']}", body,
+                           "pre { white-space: pre-wrap; font-size: 12px; }")
     atomic_write_text(path, doc)
     return path
 

@@ -177,7 +177,7 @@ def _to_output(epoch, frame: str):
 
 # ----- files ----------------------------------------------------------------------------------------
 
-def _oem(name: str, epoch, segments: list[tuple[np.ndarray, np.ndarray]], comments: list[str]):
+def _oem(name: str, epoch, segments: list[tuple[np.ndarray, np.ndarray]]):
     """An OrbitEphemerisMessage of one object: segments of (t_s (S,), states (S, 6) m, m/s)."""
     from astropy.time import Time, TimeDelta
     from oem import OrbitEphemerisMessage
@@ -194,8 +194,7 @@ def _oem(name: str, epoch, segments: list[tuple[np.ndarray, np.ndarray]], commen
                                 "STOP_TIME": when[-1], "INTERPOLATION": "LAGRANGE", "INTERPOLATION_DEGREE": "7"})
         km = np.asarray(x, dtype=float) / 1e3
         out.append(EphemerisSegment(meta, (tuple(oem_epoch(w, meta) for w in when), *km.T)))
-    message = OrbitEphemerisMessage(header, out)
-    return message, comments
+    return OrbitEphemerisMessage(header, out)
 
 
 def _write_oem(message, comments: list[str], path: Path, file_format: str) -> None:
@@ -222,12 +221,12 @@ def write(choice: Choice, eph: Ephemerides, out: Path) -> list[Path]:
                 f"two-body + J2 flight from the osculating states of the study's mean elements ({source})",
                 f"step {eph.step_s:.3f} s; servicer: one segment per coast arc between impulses"]
     files = []
-    svc, tgt = _oem("SERVICER", eph.epoch, list(zip(eph.arc_t_s, eph.servicer)), comments), \
-        _oem("TARGET", eph.epoch, [(eph.target_t_s, eph.target)], comments)
-    for name, (message, notes) in (("servicer", svc), ("target", tgt)):
+    for name, segments in (("servicer", list(zip(eph.arc_t_s, eph.servicer))),
+                           ("target", [(eph.target_t_s, eph.target)])):
+        message = _oem(name.upper(), eph.epoch, segments)
         for ext, fmt in (("oem", "kvn"), ("xml", "xml")):
             path = out / f"{name}.{ext}"
-            _write_oem(message, notes, path, fmt)
+            _write_oem(message, comments, path, fmt)
             files.append(path)
     files.append(write_plan(eph, out / "maneuvers.csv"))
     files += write_opm(eph, out, comments)
@@ -299,14 +298,18 @@ def write_plan(eph: Ephemerides, path: Path) -> Path:
     return path
 
 
-def export(path: Path | str, tof_h: float, method: str, out: Path, epoch: str | None = None,
-           step_s: float = 60.0) -> list[Path]:
-    """The whole export of one trajectory of a pareto.json into ``out`` (which the caller holds);
-    ``epoch``: ISO UTC, overriding (or supplying) the study's."""
+def prepare(path: Path | str, tof_h: float, method: str, epoch: str | None = None) -> tuple[Choice, object]:
+    """The trajectory to export and its epoch (astropy Time, UTC): every check of the request, done
+    before anything is written. ``epoch``: ISO UTC, overriding (or supplying) the study's."""
     choice = choose(path, tof_h, method)
     text = epoch if epoch is not None else choice.epoch_utc
     if text is None:
         raise InputError(f"{path}: the study has no epoch (typed elements); pass --epoch YYYY-MM-DDTHH:MM:SS[.sss]Z")
+    return choice, parse_epoch(text)
+
+
+def export(choice: Choice, epoch, out: Path, step_s: float = 60.0) -> list[Path]:
+    """The export of a :func:`prepare`d trajectory into ``out`` (which the caller holds)."""
     with warnings.catch_warnings():  # an epoch past the bundled leap-second table: UTC is extrapolated, as it must be
         warnings.filterwarnings("ignore", message=".*dubious year.*")
-        return write(choice, fly(choice, parse_epoch(text), step_s), out)
+        return write(choice, fly(choice, epoch, step_s), out)

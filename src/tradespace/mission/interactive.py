@@ -27,6 +27,20 @@ def page_script() -> str:
     return f'<script type="text/javascript">{get_plotlyjs()}</script>'
 
 
+BASE_CSS = ("body { font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }\n"
+            "table { border-collapse: collapse; } td, th { border: 1px solid #ccc; padding: 3px 8px; }\n"
+            "img { max-width: 100%; }")
+
+
+def page(title: str, body: str, css: str = "") -> str:
+    """A whole report: one offline HTML document with plotly.js inside, the common style plus ``css``,
+    and ``body`` (HTML). ``title`` is text (escaped here)."""
+    import html
+
+    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>\n'
+            f"{page_script()}\n<style>\n{BASE_CSS}\n{css}\n</style></head><body>\n{body}\n</body></html>\n")
+
+
 def div(fig, div_id: str) -> str:
     """One figure as a ``<div>`` for a page that already holds plotly.js (:func:`page_script`)."""
     return fig.to_html(full_html=False, include_plotlyjs=False, div_id=div_id,

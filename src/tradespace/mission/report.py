@@ -117,18 +117,11 @@ def write_html(result: ParetoResult, figures: dict[str, Path], path: Path) -> Pa
     warn = "".join(f'<p class="warn">warning: {esc(w)}</p>' for w in result.warnings)
     notes = "".join(f"<p>{esc(line)}</p>" for line in summary_lines(result))
     plots = "".join(interactive.pareto_figures(result))
-    doc = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>tradespace: {esc(s.name)}</title>
-{interactive.page_script()}
-<style>
-body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
-table {{ border-collapse: collapse; margin: 1em 0; }}
-td, th {{ border: 1px solid #ccc; padding: 3px 8px; text-align: right; }}
-table.inputs th, table.inputs td {{ text-align: left; }}
-.warn {{ color: #a00; font-weight: bold; }}
-figure {{ display: inline-block; margin: 0.5em; }} img {{ max-width: 100%; }}
-</style></head><body>
-<h1>Δv–flight-time trade: {esc(s.name)}</h1>
+    css = """td, th { text-align: right; } table { margin: 1em 0; }
+table.inputs th, table.inputs td { text-align: left; }
+.warn { color: #a00; font-weight: bold; }
+figure { display: inline-block; margin: 0.5em; }"""
+    body = f"""<h1>Δv–flight-time trade: {esc(s.name)}</h1>
 {warn}
 <table class="inputs">{dl}</table>
 <h2>Results</h2>
@@ -140,8 +133,7 @@ initializes ART's reward-to-go. SCP = SCvx* with the chance constraints.</p>
 <h2>Explore</h2>
 {plots}
 <h2>Figures</h2>
-{imgs}
-</body></html>
-"""
+{imgs}"""
+    doc = interactive.page(f"tradespace: {s.name}", body, css)
     atomic_write_text(path, doc)
     return path

@@ -261,20 +261,13 @@ def write_html(result: SweepResult, png: Path, path: Path, top: int = 20) -> Pat
         rows.append(f"<tr><td>{rank}</td><td>{t.norad_id}</td><td>{esc(t.name)}</td><td>{t.a_km:.1f}</td>"
                     f"<td>{t.e:.4f}</td><td>{'' if not np.isfinite(dv) else f'{dv:.3f}'}</td>"
                     f"<td>{'' if not np.isfinite(tof) else f'{tof:.2f}'}</td><td>{esc(t.status)}</td></tr>")
-    doc = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>tradespace sweep: {len(result.targets)} targets</title>
-{interactive.page_script()}
-<style>body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
-table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #ccc; padding: 3px 8px; }}
-img {{ max-width: 100%; }}</style></head><body>
-<h1>Catalog sweep: {len(result.targets)} targets ranked by {"refined" if result.spec.refine else "ART-predicted"} Δv</h1>
+    body = f"""<h1>Catalog sweep: {len(result.targets)} targets ranked by {"refined" if result.spec.refine else "ART-predicted"} Δv</h1>
 {interactive.sweep_figure(result)}
 <h2>Ranking (first {min(top, len(result.targets))}; all in sweep.csv)</h2>
 <table><thead><tr><th>rank</th><th>NORAD</th><th>name</th><th>a [km]</th><th>e</th><th>best Δv [m/s]</th>
 <th>at t_f [h]</th><th>status</th></tr></thead><tbody>{"".join(rows)}</tbody></table>
 <h2>Figure</h2>
-<img alt="sweep" src="data:image/png;base64,{base64.b64encode(Path(png).read_bytes()).decode()}"/>
-</body></html>
-"""
+<img alt="sweep" src="data:image/png;base64,{base64.b64encode(Path(png).read_bytes()).decode()}"/>"""
+    doc = interactive.page(f"tradespace sweep: {len(result.targets)} targets", body)
     atomic_write_text(path, doc)
     return path
