@@ -51,7 +51,7 @@ def main() -> None:
         model.eval()
         roll = {}
         for b in (1, 64, 256):
-            cache = model.new_cache()
+            cache = model.new_cache(b)
             z = lambda d: torch.zeros(b, d, device=dev)  # noqa: E731
             t0 = time.perf_counter()
             u = None

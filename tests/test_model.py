@@ -69,7 +69,7 @@ def test_kv_cache_decoding_equals_the_full_pass():
     model = ART(replace(TINY, obs_dim=10)).eval()
     inp = _inputs(3, 12, 10)
     u_full, _ = model(**inp)
-    cache = model.new_cache()
+    cache = model.new_cache(3)
     for k in range(12):
         u_k = model.decode(cache, k, inp["goal"][:, k], inp["state"][:, k], inp["rtg"][:, k],
                            inp["ctg"][:, k], inp["obs"][:, k], None if k == 0 else inp["control"][:, k - 1])

@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +98,9 @@ class Checkpoint:
     norm: Normalization
     scenario: str
     meta: dict[str, Any]
+    directory: Path | None = None  # where it was loaded from (None: built in memory)
+    weights_sha256: str = ""  # of model.safetensors, as config.json records it ("" when built in memory)
+    runtime: dict = field(default_factory=dict, repr=False)  # built on use: ONNX Runtime sessions (model.compiled)
 
     @property
     def trained_range(self) -> TrainedRange:
@@ -201,7 +204,7 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
     if scenario is not None and trained_for != scenario:
         raise CheckpointError(f"{directory}: a model of the {trained_for} scenario, not {scenario}")
     meta = {k: v for k, v in doc.items() if k not in _RESERVED}
-    return Checkpoint(net, cfg, norm, trained_for, meta)
+    return Checkpoint(net, cfg, norm, trained_for, meta, directory, expected)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -8,9 +8,14 @@ u_k predicts x_{k+1}.
 
 Padding: trajectories of different horizons are right-padded. Under causal attention a real token
 never attends to a later (padded) one, so predictions on real steps are exactly those of the
-trajectory alone; the loss masks the padded steps. Decoding uses a key/value cache
-(:class:`KVCache`): one incremental call per step ([u_{k-1}, g_k, x_k, r_k, c_k, (o_k)]), no
-recomputation of the prefix.
+trajectory alone; the loss masks the padded steps.
+
+Decoding is one function, :meth:`ART.step`: step k's new tokens ([u_{k-1}, g_k, x_k, r_k, c_k,
+(o_k)]; no u at k = 0) attend to the cached keys and values of every earlier token and to each other
+(causally), and the step returns the control and the new tokens' keys and values, which the caller
+appends to its :class:`KVCache`. The cache is read, never written, inside the step: that makes the
+step a pure function of arrays, so the same code runs eagerly in torch and, exported once, in ONNX
+Runtime (:mod:`tradespace.model.compiled`) with the cache as inputs and the new keys as outputs.
 """
 
 from __future__ import annotations
@@ -112,30 +117,63 @@ def preset(name: str, obs_dim: int = 0) -> ARTConfig:
 
 
 class KVCache:
-    """Keys and values of every layer for the tokens decoded so far.
+    """Keys and values of every layer for the tokens decoded so far, float32 tensors on the model's
+    device, one buffer per layer: keys transposed, ``kT[l]`` (B, heads, head_dim, capacity), values
+    ``v[l]`` (B, heads, capacity, head_dim), and ``bias`` (capacity,): 0 where a token is stored,
+    −inf after the last one (the additive attention mask of the free slots).
 
-    Buffers (B, heads, capacity, head_dim) are allocated on the first write and filled in place:
-    growing them by concatenation copied the whole prefix every call and was half the rollout time.
+    Keys are kept transposed so that scores are one matmul against a buffer, and each layer has its
+    own buffer so that an exported graph reads each one in place (a slice of a stacked buffer would
+    be copied every step). The buffers grow in blocks of ``initial`` tokens up to ``limit``:
+    attention over the whole buffer then reads at most ``initial`` free slots per sequence.
     """
 
-    def __init__(self, n_layer: int, capacity: int):
-        self.capacity = capacity
-        self.k: list[torch.Tensor | None] = [None] * n_layer
-        self.v: list[torch.Tensor | None] = [None] * n_layer
-        self.length = 0  # tokens stored (the same in every layer once a call has finished)
+    def __init__(self, cfg: "ARTConfig", batch: int, limit: int | None = None, initial: int = 64,
+                 device: str | torch.device = "cpu"):
+        self.cfg = cfg
+        self.batch = int(batch)
+        self.limit = cfg.context * cfg.tokens_per_step if limit is None else int(limit)
+        self.device = torch.device(device)
+        self.length = 0  # tokens stored
+        self.block = int(initial)
+        self.kT: list[torch.Tensor] = []
+        self.v: list[torch.Tensor] = []
+        self._alloc(min(initial, self.limit))
 
-    def append(self, layer: int, k: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Store T new keys/values (B, heads, T, d) after ``self.length``; return all keys/values so far."""
-        B, H, T, D = k.shape
-        if self.k[layer] is None:
-            self.k[layer] = k.new_empty(B, H, self.capacity, D)
-            self.v[layer] = v.new_empty(B, H, self.capacity, D)
+    def _alloc(self, capacity: int) -> None:
+        H, D, n = self.cfg.n_head, self.cfg.n_embd // self.cfg.n_head, self.length
+        kT = [torch.zeros((self.batch, H, D, capacity), device=self.device) for _ in range(self.cfg.n_layer)]
+        v = [torch.zeros((self.batch, H, capacity, D), device=self.device) for _ in range(self.cfg.n_layer)]
+        for layer in range(len(self.kT)):
+            kT[layer][..., :n] = self.kT[layer][..., :n]
+            v[layer][:, :, :n] = self.v[layer][:, :, :n]
+        self.bias = torch.full((capacity,), float("-inf"), device=self.device)
+        self.bias[:n] = 0.0
+        self.kT, self.v = kT, v
+
+    @property
+    def capacity(self) -> int:
+        return int(self.bias.shape[0])
+
+    def past(self) -> tuple[list[torch.Tensor], list[torch.Tensor], torch.Tensor]:
+        """Views of the stored tokens only: (kT per layer, v per layer, bias) with P = ``length``."""
+        n = self.length
+        return [k[..., :n] for k in self.kT], [v[:, :, :n] for v in self.v], self.bias[:n]
+
+    def append(self, kT_new, v_new) -> None:
+        """Store T new tokens (tensors or arrays), per layer: ``kT_new[l]`` (B, heads, head_dim, T),
+        ``v_new[l]`` (B, heads, T, head_dim)."""
+        T = kT_new[0].shape[-1]
         end = self.length + T
+        if end > self.limit:
+            raise ValueError(f"KV cache full: {end} tokens > limit {self.limit}")
         if end > self.capacity:
-            raise ValueError(f"KV cache full: {end} tokens > capacity {self.capacity}")
-        self.k[layer][:, :, self.length:end] = k
-        self.v[layer][:, :, self.length:end] = v
-        return self.k[layer][:, :, :end], self.v[layer][:, :, :end]
+            self._alloc(min(self.limit, self.capacity + self.block * -(-(end - self.capacity) // self.block)))
+        for layer in range(self.cfg.n_layer):
+            self.kT[layer][..., self.length:end] = torch.as_tensor(kT_new[layer], device=self.device)
+            self.v[layer][:, :, self.length:end] = torch.as_tensor(v_new[layer], device=self.device)
+        self.bias[self.length:end] = 0.0
+        self.length = end
 
 
 class CausalSelfAttention(nn.Module):
@@ -148,28 +186,48 @@ class CausalSelfAttention(nn.Module):
         self.dropout = cfg.attn_dropout
         self.resid_drop = nn.Dropout(cfg.dropout)
 
-    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0,
-                last_only: bool = False) -> torch.Tensor:
-        """x (B, T, C) → (B, T, C); with ``last_only`` only the last token's output (B, 1, C) is
-        computed (its keys and values are still cached for every token)."""
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Causal self-attention over the whole sequence (training): x (B, T, C) → (B, T, C)."""
         B, T, C = x.shape
         q, k, v = self.qkv(x).split(C, dim=2)
         q, k, v = (t.view(B, T, self.n_head, C // self.n_head).transpose(1, 2) for t in (q, k, v))
         drop = self.dropout if self.training else 0.0
-        if cache is None:
-            y = F.scaled_dot_product_attention(q, k, v, dropout_p=drop, is_causal=True)
+        y = F.scaled_dot_product_attention(q, k, v, dropout_p=drop, is_causal=True)
+        return self.resid_drop(self.proj(y.transpose(1, 2).contiguous().view(B, T, C)))
+
+    def step(self, x: torch.Tensor, past: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None, n_tokens: int,
+             last_only: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """T = ``n_tokens`` new tokens per sequence, as rows x (B·T, C), against the cache ``past`` =
+        (kT (B, heads, d, P), v (B, heads, P, d), bias (P,)) or None (nothing cached). Returns
+        (output rows (B·T, C), or (B, C) with ``last_only``: the last new token's only; the new keys
+        transposed (B, heads, d, T); the new values (B, heads, T, d)).
+
+        Scores against the past and against the new tokens are computed apart and share one
+        softmax: the same numbers as attention over the concatenation, without copying the cache.
+        Tokens travel as 2-D rows (the linear layers are then single GEMMs with their bias) and
+        shapes are written with constants (T, heads, d) and −1 for the batch, so that an exported
+        graph has no shape arithmetic."""
+        T, H = n_tokens, self.n_head
+        C = x.shape[-1]
+        D = C // H
+        q, k, v = self.qkv(x).split(C, dim=1)
+        q = q.reshape(-1, T, H, D).transpose(1, 2)
+        kT = k.reshape(-1, T, H, D).permute(0, 2, 3, 1)
+        v = v.reshape(-1, T, H, D).transpose(1, 2)
+        causal = torch.full((T, T), float("-inf"), device=x.device).triu(1)  # additive mask
+        if last_only:
+            q, causal = q[:, :, -1:], causal[-1:]
+        q = q * (1.0 / math.sqrt(D))
+        s_new = q @ kT + causal
+        if past is None:
+            y = torch.softmax(s_new, dim=-1) @ v
         else:
-            past = cache.length
-            k, v = cache.append(layer, k, v)
-            if last_only:  # the last new token sees every position: no mask, the fused path
-                q = q[:, :, -1:]
-                y = F.scaled_dot_product_attention(q, k, v, dropout_p=drop)
-            else:  # new token j (absolute position past + j) sees every position ≤ past + j
-                allowed = (torch.arange(past + T, device=x.device)[None, :]
-                           <= (past + torch.arange(T, device=x.device))[:, None])
-                y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed, dropout_p=drop)
-        y = y.transpose(1, 2).contiguous().view(B, y.shape[2], C)
-        return self.resid_drop(self.proj(y))
+            past_kT, past_v, bias = past
+            s_past = q @ past_kT + bias
+            p = torch.softmax(torch.cat([s_past, s_new], dim=-1), dim=-1)
+            y = p[..., : s_past.shape[-1]] @ past_v + p[..., s_past.shape[-1]:] @ v
+        y = y.transpose(1, 2).reshape(-1, C)
+        return self.proj(y), kT, v
 
 
 class Block(nn.Module):
@@ -181,10 +239,16 @@ class Block(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(cfg.n_embd, 4 * cfg.n_embd), nn.ReLU(),
                                  nn.Linear(4 * cfg.n_embd, cfg.n_embd), nn.Dropout(cfg.dropout))
 
-    def forward(self, x, cache=None, layer=0, last_only=False):
-        a = self.attn(self.ln1(x), cache, layer, last_only)
-        x = (x[:, -1:] if last_only else x) + a
+    def forward(self, x):
+        x = x + self.attn(self.ln1(x))
         return x + self.mlp(self.ln2(x))
+
+    def step(self, x, past, n_tokens: int, last_only: bool):
+        """:meth:`CausalSelfAttention.step` through the block, on rows x (B·T, C): (output rows, new
+        kT, new v); with ``last_only`` the output is the last token's of each sequence, (B, C)."""
+        a, kT, v = self.attn.step(self.ln1(x), past, n_tokens, last_only)
+        x = (x.reshape(-1, n_tokens, x.shape[-1])[:, -1] if last_only else x) + a
+        return x + self.mlp(self.ln2(x)), kT, v
 
 
 class ART(nn.Module):
@@ -224,56 +288,65 @@ class ART(nn.Module):
         return sum(p.numel() for p in self.parameters())
 
     # ----- token assembly ----------------------------------------------------------------------
-    def _context_tokens(self, goal, state, rtg, ctg, obs, t_idx):
-        """(B, S, n_ctx, H): the step's tokens before u, in order [g, x, r, c, (o)]."""
+    def _context_tokens(self, goal, state, rtg, ctg, obs, time):
+        """(..., n_ctx, H): the step's tokens before u, in order [g, x, r, c, (o)]; inputs (..., ·),
+        ``time`` the timestep embedding (..., H) or anything that broadcasts to it."""
         parts = [self.embed_goal(goal), self.embed_state(state), self.embed_rtg(rtg), self.embed_ctg(ctg)]
         if self.embed_obs is not None:
             parts.append(self.embed_obs(obs))
-        time = self.embed_time(t_idx)[..., None, :]
-        return torch.stack(parts, dim=2) + time
-
-    def _run(self, tokens, cache=None, last_only=False):
-        """Transformer over tokens (B, T, H); ``last_only``: the last layer computes only the last
-        token's output (the one the control head reads), the rest only feed their keys/values."""
-        h = self.drop(self.ln_in(tokens))
-        for layer, block in enumerate(self.blocks):
-            h = block(h, cache, layer, last_only and layer == len(self.blocks) - 1)
-        if cache is not None:
-            cache.length += tokens.shape[1]
-        return self.ln_out(h)
+        return torch.stack(parts, dim=-2) + time[..., None, :]
 
     def forward(self, goal, state, rtg, ctg, obs, control):
         """Teacher-forced pass. Inputs (B, N, ·) normalized; returns (u_hat (B,N,3), x_next_hat (B,N,6))."""
         B, N, _ = state.shape
         self.cfg.check_horizon(N)
-        t_idx = torch.arange(N, device=state.device).expand(B, N)
-        ctx = self._context_tokens(goal, state, rtg, ctg, obs, t_idx)
-        u_tok = (self.embed_control(control) + self.embed_time(t_idx))[:, :, None, :]
+        time = self.embed_time(torch.arange(N, device=state.device))  # (N, H), shared by the batch
+        ctx = self._context_tokens(goal, state, rtg, ctg, obs, time)
+        u_tok = (self.embed_control(control) + time)[:, :, None, :]
         T = self.cfg.tokens_per_step
         tokens = torch.cat([ctx, u_tok], dim=2).reshape(B, N * T, -1)
-        h = self._run(tokens).reshape(B, N, T, -1)
+        h = self.drop(self.ln_in(tokens))
+        for block in self.blocks:
+            h = block(h)
+        h = self.ln_out(h).reshape(B, N, T, -1)
         return self.head_control(h[:, :, T - 2]), self.head_state(h[:, :, T - 1])
 
     # ----- incremental decoding ------------------------------------------------------------------
-    def new_cache(self) -> KVCache:
-        return KVCache(self.cfg.n_layer, self.cfg.context * self.cfg.tokens_per_step)
+    def step(self, t, goal, state, rtg, ctg, obs=None, prev_control=None, past=None):
+        """One decoding step, a pure function (eval mode). ``t``: the step index k (a long tensor of
+        shape (1,)); step k's inputs (B, ·), normalized; ``prev_control``: u_{k-1} (B, 3), None at
+        k = 0; ``past``: the cache, (kT per layer (B, heads, d, P), v per layer (B, heads, P, d),
+        bias (P,): 0 for a stored token, −inf for a free slot), None at k = 0.
+
+        Returns (u_k normalized (B, 3), the new tokens' keys transposed per layer (B, heads, d, T),
+        their values per layer (B, heads, T, d)). The last layer computes only the token the
+        control head reads.
+        """
+        tokens = self._context_tokens(goal, state, rtg, ctg, obs, self.embed_time(t))  # (B, n_ctx, H)
+        if prev_control is not None:
+            u_tok = self.embed_control(prev_control) + self.embed_time(t - 1)
+            tokens = torch.cat([u_tok[:, None], tokens], dim=1)
+        n_tokens = self.cfg.tokens_per_step - (prev_control is None)  # a constant: no shape arithmetic in a graph
+        h = self.ln_in(tokens).reshape(-1, tokens.shape[-1])  # rows (B·T, H)
+        keys, values = [], []
+        for layer, block in enumerate(self.blocks):
+            mine = None if past is None else (past[0][layer], past[1][layer], past[2])
+            h, kT, v = block.step(h, mine, n_tokens, last_only=layer == len(self.blocks) - 1)
+            keys.append(kT)
+            values.append(v)
+        return self.head_control(self.ln_out(h)), keys, values
+
+    def new_cache(self, batch: int, limit: int | None = None) -> KVCache:
+        """An empty cache for ``batch`` sequences of at most ``limit`` tokens (default the context)."""
+        return KVCache(self.cfg, batch, limit, device=self.embed_time.weight.device)
 
     @torch.no_grad()
     def decode(self, cache: KVCache, k: int, goal, state, rtg, ctg, obs=None, prev_control=None) -> torch.Tensor:
-        """One decoding step: feed u_{k-1} (``prev_control``, normalized (B, 3); None at k = 0) and
-        step k's context tokens (each (B, ·)) in one call; return the predicted normalized u_k (B, 3).
-
-        One call per step instead of two (u_{k-1}, then the context) halves the attention passes
-        over the cache; the final layer computes only the token the control head reads.
-        """
-        B = state.shape[0]
+        """:meth:`step` in eager torch on ``cache`` (appended to): feed u_{k-1} (``prev_control``,
+        normalized (B, 3); None at k = 0) and step k's tokens (each (B, ·)); return u_k (B, 3)."""
         if (k == 0) != (prev_control is None):
             raise ValueError("prev_control is required for k > 0 and must be None at k = 0")
-        t_idx = torch.full((B, 1), k, dtype=torch.long, device=state.device)
-        tokens = self._context_tokens(goal[:, None], state[:, None], rtg[:, None], ctg[:, None],
-                                      None if obs is None else obs[:, None], t_idx)[:, 0]
-        if prev_control is not None:
-            u_tok = self.embed_control(prev_control) + self.embed_time(t_idx[:, 0] - 1)
-            tokens = torch.cat([u_tok[:, None], tokens], dim=1)
-        h = self._run(tokens, cache, last_only=True)
-        return self.head_control(h[:, -1])
+        t = torch.full((1,), k, dtype=torch.long, device=state.device)
+        u, kT, v = self.step(t, goal, state, rtg, ctg, obs, prev_control, cache.past() if cache.length else None)
+        cache.append([x.float() for x in kT], [x.float() for x in v])
+        return u

@@ -24,12 +24,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import torch
-
 from tradespace.dynamics import LinearDynamics, propagate, stack, step
 from tradespace.errors import InputError
 from tradespace.model.checkpoint import Checkpoint
-from tradespace.model.network import KVCache
 from tradespace.model.tokens import observation
 from tradespace.optimize.result import Solution
 from tradespace.scenarios import Problem
@@ -49,6 +46,8 @@ class RolloutResult:
     runtime_s: float
     dv_raw: np.ndarray
     violations: np.ndarray | None = None  # (B,) c₁ per trajectory, with ``rollout(..., violations=True)``
+    backend: str = "eager"  # how the network's step ran: "onnx" or "eager"
+    timing: dict[str, float] | None = None  # s: setup, network, loop (dynamics, RTG, clipping), closing, c1
 
     def tensor(self) -> np.ndarray:
         """The batch as one (B, N_max, 9) array: [x (a·ROE, m), u (RTN Δv, m/s)] per step, zero-padded."""
@@ -89,20 +88,25 @@ def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndar
 
 def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics] | None = None,
             close_terminal: int | None = None, device: str = "cpu", precision: str = "fp32",
-            violations: bool = False) -> RolloutResult:
+            violations: bool = False, backend: str = "auto") -> RolloutResult:
     """Roll out ART on ``problems``; ``rtg0`` (B,) m/s initial reward-to-go (the CVX optima).
 
-    ``precision``: "fp32" (default: a trajectory's result depends on its batch mates only through
-    float32 rounding in the kernels, ~1e-6 relative), or "bf16"
-    (autocast; on CPUs with AMX it makes large batches 1.5× faster, controls change by ~1e-3
-    relative; slower at small B; see benchmarks/bench_mission.py). ``violations``: also evaluate c₁
-    of every (closed) trajectory with its passive-safety model (about 10 ms per trajectory).
+    ``backend``: how the network's step runs (:func:`tradespace.model.compiled.decoder`): "auto"
+    (ONNX Runtime for small CPU fp32 batches, where it is the faster, else eager torch), "onnx" or "eager". ``precision``: "fp32"
+    (default: a trajectory's result depends on its batch mates only through float32 rounding in the
+    kernels, ~1e-6 relative), or "bf16" (eager torch under autocast; faster only on CPUs with AMX,
+    controls change by ~1e-3 relative). ``violations``: also evaluate c₁ of every (closed)
+    trajectory with its passive-safety model (about 10 ms per trajectory). ``RolloutResult.timing``
+    splits the wall time into the network, the loop around it, the terminal closing and c₁.
     """
+    from tradespace.model.compiled import decoder
+
     if precision not in ("fp32", "bf16"):
         raise InputError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
     t0 = time.perf_counter()
-    net, norm, cfg = ckpt.net, ckpt.norm, ckpt.config
+    norm, cfg = ckpt.norm, ckpt.config
     B = len(problems)
+    dec = decoder(ckpt, B, backend, device, precision)
     lins = [p.dynamics() for p in problems] if lins is None else lins
     n = np.array([p.n_steps for p in problems])
     N = int(n.max())
@@ -113,32 +117,44 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     u_max = np.array([p.u_max for p in problems])
     obs = None
     if cfg.obs_dim:
-        obs = observation(np.stack([p.chief.as_array() for p in problems]), np.array([p.dt for p in problems]), N)
-    f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=device)  # noqa: E731
-    goal = f32(norm.state(xf))
-    ctg = torch.zeros((B, 1), device=device)
+        obs = observation(np.stack([p.chief.as_array() for p in problems]), np.array([p.dt for p in problems]),
+                          N).astype(np.float32)
+    # every input the loop needs, normalized once: per step only the state and the RTG change
+    s_mean, s_std = np.asarray(norm.state_mean), np.asarray(norm.state_std)
+    c_std = np.asarray(norm.control_std)
+    goal = norm.state(xf).astype(np.float32)
+    ctg = np.zeros((B, 1), np.float32)
+    rtg_in = np.empty((B, 2), np.float32)
+    steps_to_go = np.maximum(n[None, :] - np.arange(N)[:, None], 0) / norm.context  # (N, B)
     x = x0.copy()
     states = np.zeros((B, N, 6))
     controls = np.zeros((B, N, 3))
     rtg = np.asarray(rtg0, dtype=float).copy()
-    cache = net.new_cache()
-    net.eval()
+    cache = dec.new_cache(B, N * cfg.tokens_per_step)
     u_prev = None
-    amp = torch.autocast(device_type=torch.device(device).type, dtype=torch.bfloat16, enabled=precision == "bf16")
-    with torch.inference_mode(), amp:
-        for k in range(N):
-            states[:, k] = x
-            r = norm.rtg(rtg, np.maximum(n - k, 0))
-            u_n = net.decode(cache, k, goal, f32(norm.state(x)), f32(r), ctg,
-                               None if obs is None else f32(obs[:, k]), u_prev)
-            u = norm.control_inverse(u_n.float().cpu().numpy().astype(float))
-            mag = np.linalg.norm(u, axis=1)
-            u *= np.minimum(1.0, u_max / np.maximum(mag, 1e-12))[:, None]
-            u[k >= n] = 0.0
-            controls[:, k] = u
-            u_prev = f32(norm.control(u))
-            rtg = np.maximum(rtg - mag.clip(max=u_max), 0.0)
-            x = step(stm[:, k], cim[:, k], x, u)
+    active = np.ones(B, dtype=bool)
+    t_net = 0.0
+    t_loop0 = time.perf_counter()
+    for k in range(N):
+        states[:, k] = x
+        rtg_in[:, 0] = -rtg / norm.dv_scale
+        rtg_in[:, 1] = steps_to_go[k]
+        t1 = time.perf_counter()
+        u_n = dec.step(cache, k, goal, ((x - s_mean) / s_std).astype(np.float32), rtg_in, ctg,
+                       None if obs is None else obs[:, k], u_prev)
+        t_net += time.perf_counter() - t1
+        u = u_n.astype(float) * c_std
+        mag = np.sqrt(np.einsum("bi,bi->b", u, u))
+        scale = np.minimum(1.0, u_max / np.maximum(mag, 1e-12))
+        np.greater(n, k, out=active)
+        scale *= active  # finished rows: no impulse
+        u *= scale[:, None]
+        controls[:, k] = u
+        u_prev = (u / c_std).astype(np.float32)
+        rtg = np.maximum(rtg - mag * scale, 0.0)
+        x = step(stm[:, k], cim[:, k], x, u)
+    t_loop = time.perf_counter() - t_loop0 - t_net
+    t2 = time.perf_counter()
     last = n - 1
     rows = np.arange(B)
     dv_raw = np.linalg.norm(controls, axis=2).sum(1)
@@ -152,10 +168,13 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     states = propagate(stm, cim, x0, controls)
     states[np.arange(N)[None, :] >= n[:, None]] = 0.0
     dv = np.linalg.norm(controls, axis=2).sum(1)
+    t3 = time.perf_counter()
     c1 = None
     if violations:
         from tradespace.optimize.safety import SafetyModel
 
         c1 = np.array([SafetyModel.build(p, lin).evaluate(states[b, : n[b]], controls[b, : n[b]]).c1
                        for b, (p, lin) in enumerate(zip(problems, lins))])
-    return RolloutResult(states, controls, n, dv, term, time.perf_counter() - t0, dv_raw, c1)
+    t4 = time.perf_counter()
+    timing = {"setup": t_loop0 - t0, "network": t_net, "loop": t_loop, "closing": t3 - t2, "c1": t4 - t3}
+    return RolloutResult(states, controls, n, dv, term, t4 - t0, dv_raw, c1, dec.name, timing)

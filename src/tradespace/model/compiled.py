@@ -1,0 +1,292 @@
+"""The decoding step, run eagerly by torch or exported once and run by ONNX Runtime.
+
+Why: a rollout is N calls of :meth:`tradespace.model.network.ART.step`. In eager torch each call is
+about a hundred small kernels, each paying the framework's dispatch (tens of µs on this project's
+CPUs), so at B = 1 the rollout was almost all overhead. The step is a pure function of arrays (the
+key/value cache is an input, the new keys and values are outputs), so the *same* function is
+exported to an ONNX graph (torch's TorchScript-based exporter, about 2 s) and run by ONNX Runtime,
+whose per-node overhead is a few µs. There is no second implementation of the network: the graph is
+a trace of ``ART.step``, and tests hold its output to the eager step's within float32 rounding.
+
+Two graphs per checkpoint: ``first`` (k = 0: no previous control, nothing cached) and ``next``.
+Both have a dynamic batch size and cache length. They are cached on disk next to the checkpoint
+(``<checkpoint>/.compiled/``, or the user cache directory where that is not writable), under a key
+made of the weights' SHA-256, the torch and onnx versions and this package's network source, so a
+retrained model, another library version or an edited network is exported again and a stale graph
+is never used. Export or load failures fall back to the eager step with one logged line.
+
+``Decoder.step`` is the interface the rollout uses: normalized float32 arrays in, u_k out, the cache
+appended.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tradespace.atomic import atomic_write_bytes
+from tradespace.errors import InputError
+from tradespace.model.network import ART, KVCache
+
+log = logging.getLogger(__name__)
+
+BACKENDS = ("auto", "onnx", "eager")
+_VARIANTS = ("first", "next")
+_CACHE_DIR = ".compiled"
+
+
+class Decoder:
+    """One decoding step on a cache: eager torch (:class:`EagerDecoder`) or ONNX Runtime
+    (:class:`OnnxDecoder`); ``name`` says which."""
+
+    name = "eager"
+
+    def __init__(self, net: ART):
+        self.net = net
+
+    def new_cache(self, batch: int, limit: int) -> KVCache:
+        return self.net.new_cache(batch, limit)
+
+    def step(self, cache: KVCache, k: int, goal: np.ndarray, state: np.ndarray, rtg: np.ndarray, ctg: np.ndarray,
+             obs: np.ndarray | None, prev_control: np.ndarray | None) -> np.ndarray:
+        """Step k: inputs normalized float32 (B, ·) (``prev_control`` None at k = 0); returns the
+        normalized u_k (B, 3) float32 and appends the step's tokens to ``cache``."""
+        raise NotImplementedError
+
+
+class EagerDecoder(Decoder):
+    """:meth:`ART.decode` in torch on ``device``; ``precision`` "bf16" runs it under autocast."""
+
+    def __init__(self, net: ART, device: str = "cpu", precision: str = "fp32"):
+        super().__init__(net)
+        self.device = torch.device(device)
+        self.precision = precision
+
+    def step(self, cache, k, goal, state, rtg, ctg, obs, prev_control):
+        dev = self.device
+        t = lambda a: None if a is None else torch.as_tensor(a, device=dev)  # noqa: E731
+        amp = torch.autocast(device_type=dev.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
+        with torch.inference_mode(), amp:
+            u = self.net.decode(cache, k, t(goal), t(state), t(rtg), t(ctg), t(obs), t(prev_control))
+        return u.float().cpu().numpy()
+
+
+class OnnxDecoder(Decoder):
+    """The exported step run by ONNX Runtime with ``threads`` intra-op threads (CPU)."""
+
+    name = "onnx"
+
+    def __init__(self, net: ART, sessions: dict, has_obs: bool):
+        super().__init__(net)
+        self.sessions = sessions
+        self.has_obs = has_obs
+
+    def new_cache(self, batch: int, limit: int) -> KVCache:
+        return KVCache(self.net.cfg, batch, limit, device="cpu")
+
+    def step(self, cache, k, goal, state, rtg, ctg, obs, prev_control):
+        feeds = {"t": np.array([k], dtype=np.int64), "goal": goal, "state": state, "rtg": rtg, "ctg": ctg}
+        if self.has_obs:
+            feeds["obs"] = obs
+        if k == 0:
+            sess = self.sessions["first"]
+        else:  # the whole buffer (contiguous, read in place); free slots are masked by the bias
+            sess = self.sessions["next"]
+            feeds["prev_control"] = prev_control
+            for layer in range(self.net.cfg.n_layer):
+                feeds[f"past_kT{layer}"] = cache.kT[layer].numpy()
+                feeds[f"past_v{layer}"] = cache.v[layer].numpy()
+            feeds["past_bias"] = cache.bias.numpy()
+        out = sess.run(None, feeds)
+        L = self.net.cfg.n_layer
+        cache.append(out[1:1 + L], out[1 + L:])
+        return out[0]
+
+
+class _StepGraph(torch.nn.Module):
+    """``ART.step`` with positional inputs in the order of :func:`_input_names` (what the exporter traces)."""
+
+    def __init__(self, net: ART, variant: str):
+        super().__init__()
+        self.net, self.variant = net, variant
+
+    def forward(self, *inputs):
+        d = dict(zip(_input_names(self.net, self.variant), inputs))
+        L = self.net.cfg.n_layer
+        past = None
+        if self.variant == "next":
+            past = ([d[f"past_kT{i}"] for i in range(L)], [d[f"past_v{i}"] for i in range(L)], d["past_bias"])
+        u, kT, v = self.net.step(d["t"], d["goal"], d["state"], d["rtg"], d["ctg"], d.get("obs"),
+                                 d.get("prev_control"), past)
+        return (u, *kT, *v)
+
+
+def _input_names(net: ART, variant: str) -> list[str]:
+    names = ["t", "goal", "state", "rtg", "ctg"] + (["obs"] if net.cfg.obs_dim else [])
+    if variant == "first":
+        return names
+    L = net.cfg.n_layer
+    return names + ["prev_control"] + [f"past_kT{i}" for i in range(L)] + [f"past_v{i}" for i in range(L)] + ["past_bias"]
+
+
+def _output_names(net: ART) -> list[str]:
+    L = net.cfg.n_layer
+    return ["u"] + [f"kT{i}" for i in range(L)] + [f"v{i}" for i in range(L)]
+
+
+def _example(net: ART, variant: str, batch: int = 2, past: int = 7) -> tuple:
+    cfg = net.cfg
+    H, D = cfg.n_head, cfg.n_embd // cfg.n_head
+    widths = {"goal": cfg.state_dim, "state": cfg.state_dim, "rtg": cfg.rtg_dim, "ctg": cfg.ctg_dim,
+              "obs": cfg.obs_dim, "prev_control": cfg.control_dim}
+    out = []
+    for name in _input_names(net, variant):
+        if name == "t":
+            out.append(torch.tensor([3], dtype=torch.long))
+        elif name.startswith("past_kT"):
+            out.append(torch.zeros(batch, H, D, past))
+        elif name.startswith("past_v"):
+            out.append(torch.zeros(batch, H, past, D))
+        elif name == "past_bias":
+            out.append(torch.zeros(past))
+        else:
+            out.append(torch.zeros(batch, widths[name]))
+    return tuple(out)
+
+
+def export(net: ART, variant: str) -> bytes:
+    """The ONNX graph (bytes) of ``net.step`` for ``variant`` ("first" or "next")."""
+    import warnings
+
+    names = _input_names(net, variant)
+    dynamic = {n: {0: "B"} for n in names if n != "t"}  # every input's batch axis ...
+    for n in names:  # ... and the cache length
+        if n.startswith("past_kT"):
+            dynamic[n] = {0: "B", 3: "P"}
+        elif n.startswith("past_v"):
+            dynamic[n] = {0: "B", 2: "P"}
+        elif n == "past_bias":
+            dynamic[n] = {0: "P"}
+    dynamic.update({n: {0: "B"} for n in _output_names(net)})
+    buf = io.BytesIO()
+    graph = _StepGraph(net, variant).eval()
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer notes
+        torch.onnx.export(graph, _example(net, variant), buf, dynamo=False, input_names=names,
+                          output_names=_output_names(net), dynamic_axes=dynamic, opset_version=17)
+    return buf.getvalue()
+
+
+def cache_key(weights_sha256: str) -> str:
+    """What a cached graph depends on: the weights, the exporter's versions and the network's code."""
+    import onnx
+
+    source = Path(__file__).with_name("network.py").read_bytes() + Path(__file__).read_bytes()
+    parts = [weights_sha256, torch.__version__, onnx.__version__, hashlib.sha256(source).hexdigest()]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:20]
+
+
+def _state_sha256(net: ART) -> str:
+    """The SHA-256 of a network's parameters (a checkpoint built in memory has no file checksum)."""
+    h = hashlib.sha256()
+    for name, t in net.state_dict().items():
+        h.update(name.encode())
+        h.update(t.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()
+
+
+def cache_directories(checkpoint_dir: Path | None) -> list[Path]:
+    """Where graphs are looked up and written, in order: next to the checkpoint, then the user cache."""
+    user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tradespace" / "compiled"
+    return ([Path(checkpoint_dir) / _CACHE_DIR] if checkpoint_dir is not None else []) + [user]
+
+
+@dataclass
+class _Built:
+    paths: dict[str, Path]
+    exported: bool  # whether this call exported (False: found on disk)
+
+
+def prepare(net: ART, weights_sha256: str, checkpoint_dir: Path | None, force: bool = False) -> _Built:
+    """The two graph files of a checkpoint, exported and written now if no directory has them
+    (``force``: export and write again, e.g. over a damaged file)."""
+    key = cache_key(weights_sha256)
+    dirs = cache_directories(checkpoint_dir)
+    for d in dirs if not force else []:
+        paths = {v: d / f"decode-{key}-{v}.onnx" for v in _VARIANTS}
+        if all(p.is_file() for p in paths.values()):
+            return _Built(paths, False)
+    graphs = {v: export(net, v) for v in _VARIANTS}
+    errors = []
+    for d in dirs:
+        paths = {v: d / f"decode-{key}-{v}.onnx" for v in _VARIANTS}
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            for v in _VARIANTS:
+                atomic_write_bytes(paths[v], graphs[v])
+            return _Built(paths, True)
+        except OSError as exc:
+            errors.append(f"{d}: {exc.strerror or exc}")
+    raise OSError("cannot write the exported graph to " + "; ".join(errors))
+
+
+def _session(path: Path, threads: int):
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = int(threads)
+    so.inter_op_num_threads = 1
+    so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    so.log_severity_level = 3  # errors only
+    return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+
+
+# Below this batch size "auto" runs the exported step. Measured on the 2-core CPU machine (shipped
+# elliptic model, benchmarks/bench_mission.py): at B = 1 ONNX Runtime is 2.5x faster than eager
+# torch (the eager step is dispatch-bound), at B = 16 1.2x, at B = 32 even; above, eager torch with
+# two threads wins (MKL's batched GEMMs over the cache use both cores, ONNX Runtime's thread pool
+# did not speed up on this machine). Both run the same ART.step.
+ONNX_MAX_BATCH = 32
+
+
+def decoder(ckpt, batch: int, backend: str = "auto", device: str = "cpu", precision: str = "fp32",
+            threads: int = 1) -> Decoder:
+    """The decoder of a loaded checkpoint for ``batch`` sequences. ``backend``: "onnx" (ONNX
+    Runtime, CPU, fp32, ``threads`` intra-op threads), "eager" (torch on ``device``), or "auto":
+    ONNX Runtime where it is the faster (CPU, fp32, batch < ``ONNX_MAX_BATCH``) and works, else
+    eager, with one logged line if the export or ONNX Runtime failed."""
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    net = ckpt.net
+    cpu32 = torch.device(device).type == "cpu" and precision == "fp32"
+    if backend == "onnx" and not cpu32:
+        raise InputError(f"the onnx backend runs on the CPU in fp32, not on {device} in {precision}; use eager")
+    if backend == "eager" or (backend == "auto" and (not cpu32 or batch >= ONNX_MAX_BATCH)):
+        return EagerDecoder(net, device, precision)
+    try:
+        key = ("onnx", int(threads))
+        if key not in ckpt.runtime:  # built once per loaded checkpoint
+            sha = ckpt.weights_sha256 or _state_sha256(net)
+            built = prepare(net, sha, ckpt.directory)
+            try:
+                sessions = {v: _session(p, threads) for v, p in built.paths.items()}
+            except Exception:  # noqa: BLE001 - a damaged cached file (truncated, edited): export again
+                if not built.exported:
+                    built = prepare(net, sha, ckpt.directory, force=True)
+                sessions = {v: _session(p, threads) for v, p in built.paths.items()}
+            ckpt.runtime[key] = sessions
+        return OnnxDecoder(net, ckpt.runtime[key], bool(net.cfg.obs_dim))
+    except Exception as exc:  # noqa: BLE001 - any export or runtime failure: the eager step still works
+        if backend == "onnx":
+            raise
+        log.warning("tradespace: the compiled decoding step is unavailable (%s); using eager torch",
+                    " ".join(f"{type(exc).__name__}: {exc}".split())[:300])
+        return EagerDecoder(net, device, precision)

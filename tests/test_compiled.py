@@ -1,0 +1,129 @@
+"""The exported decoding step (ONNX Runtime) against the eager one, its on-disk cache and its fallback."""
+
+import logging
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("onnxruntime")
+
+from tradespace import scenarios  # noqa: E402
+from tradespace.model import checkpoint, compiled  # noqa: E402
+from tradespace.model.network import ART, ARTConfig  # noqa: E402
+from tradespace.model.rollout import rollout  # noqa: E402
+from tradespace.model.tokens import Normalization  # noqa: E402
+from tradespace.optimize import solve_cvx  # noqa: E402
+
+TINY = ARTConfig(n_layer=2, n_head=2, n_embd=32, dropout=0.0, attn_dropout=0.0, context=50)
+
+
+@pytest.fixture(autouse=True)
+def _user_cache(tmp_path, monkeypatch):
+    """Graphs of in-memory models go to the user cache: keep it inside the test's directory."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+
+
+def _ckpt(obs_dim: int, seed: int = 0, directory=None) -> checkpoint.Checkpoint:
+    torch.manual_seed(seed)
+    net = ART(replace(TINY, obs_dim=obs_dim)).eval()
+    norm = Normalization((0.0,) * 6, (1.0,) * 6, (1.0,) * 3, 1.0, TINY.context)
+    return checkpoint.Checkpoint(net, net.cfg, norm, "elliptic" if obs_dim else "leo", {}, directory)
+
+
+def _decode_all(dec, ckpt, B: int, N: int, seed: int) -> np.ndarray:
+    """Decode N steps of random inputs (teacher-forced controls); the normalized u (B, N, 3)."""
+    g = np.random.default_rng(seed)
+    r = lambda d: g.standard_normal((B, d)).astype(np.float32)  # noqa: E731
+    cache = dec.new_cache(B, N * ckpt.config.tokens_per_step)
+    out, prev = [], None
+    for k in range(N):
+        obs = r(ckpt.config.obs_dim) if ckpt.config.obs_dim else None
+        out.append(dec.step(cache, k, r(6), r(6), r(2), r(1), obs, prev))
+        prev = r(3)
+    assert cache.length == N * ckpt.config.tokens_per_step - 1
+    return np.stack(out, axis=1)
+
+
+@pytest.mark.parametrize("obs_dim", [0, 10])
+@pytest.mark.parametrize("B", [1, 3, 40])
+def test_the_exported_step_gives_the_eager_output_to_float32_rounding(obs_dim, B):
+    ckpt = _ckpt(obs_dim)
+    fast = compiled.decoder(ckpt, B, backend="onnx")
+    assert fast.name == "onnx"
+    # 30 steps: the cache grows past its first 64-token block (growth copies the stored tokens)
+    u_fast = _decode_all(fast, ckpt, B, 30, seed=B)
+    u_eager = _decode_all(compiled.decoder(ckpt, B, backend="eager"), ckpt, B, 30, seed=B)
+    np.testing.assert_allclose(u_fast, u_eager, rtol=1e-4, atol=2e-5)
+    assert np.abs(u_eager).max() > 0.05  # not a comparison of zeros
+
+
+def test_a_mixed_horizon_rollout_is_the_same_on_both_backends():
+    ckpt = checkpoint.load(checkpoint.shipped("elliptic"))
+    problems = [scenarios.sample("elliptic", 1000, i) for i in range(5)]
+    assert len({p.n_steps for p in problems}) > 1
+    lins = [p.dynamics() for p in problems]
+    rtg = np.array([solve_cvx(p, lin).cost for p, lin in zip(problems, lins)])
+    fast = rollout(ckpt, problems, rtg, lins, backend="onnx")
+    eager = rollout(ckpt, problems, rtg, lins, backend="eager")
+    assert (fast.backend, eager.backend) == ("onnx", "eager")
+    u_max = max(p.u_max for p in problems)
+    np.testing.assert_allclose(fast.controls, eager.controls, rtol=0, atol=1e-5 * u_max)
+    np.testing.assert_allclose(fast.dv, eager.dv, rtol=1e-5)
+    # auto: the exported step for a small batch (the graphs are already on disk: no export)
+    assert rollout(ckpt, problems[:2], rtg[:2], lins[:2]).backend == "onnx"
+
+
+def test_graphs_are_cached_next_to_the_checkpoint_and_keyed_by_its_weights(tmp_path):
+    model = tmp_path / "model"
+    shutil.copytree(checkpoint.shipped("leo"), model, ignore=shutil.ignore_patterns(".compiled"))
+    ckpt = checkpoint.load(model)
+    first = compiled.prepare(ckpt.net, ckpt.weights_sha256, ckpt.directory)
+    assert first.exported and all(p.parent == model / ".compiled" for p in first.paths.values())
+    again = compiled.prepare(ckpt.net, ckpt.weights_sha256, ckpt.directory)
+    assert not again.exported and again.paths == first.paths
+    other = compiled.prepare(ckpt.net, "0" * 64, ckpt.directory)  # other weights: another graph
+    assert other.exported and set(other.paths.values()).isdisjoint(first.paths.values())
+
+
+def test_an_unwritable_checkpoint_directory_uses_the_user_cache(tmp_path):
+    ckpt = _ckpt(0, directory=tmp_path / "not-a-dir-file")
+    (tmp_path / "not-a-dir-file").write_text("a file where the directory would be")
+    built = compiled.prepare(ckpt.net, "1" * 64, ckpt.directory)
+    assert all(p.is_relative_to(tmp_path / "xdg") for p in built.paths.values())
+
+
+def test_a_corrupt_cached_graph_is_exported_again(tmp_path):
+    model = tmp_path / "model"
+    shutil.copytree(checkpoint.shipped("leo"), model, ignore=shutil.ignore_patterns(".compiled"))
+    ckpt = checkpoint.load(model)
+    built = compiled.prepare(ckpt.net, ckpt.weights_sha256, ckpt.directory)
+    built.paths["next"].write_bytes(b"not an onnx graph")
+    dec = compiled.decoder(checkpoint.load(model), 2, backend="onnx")
+    assert dec.name == "onnx"
+    assert built.paths["next"].stat().st_size > 1000
+
+
+def test_a_failing_export_falls_back_to_eager_with_one_logged_line(monkeypatch, caplog):
+    def broken(net, variant):
+        raise RuntimeError("exporter exploded\nsecond line")
+
+    monkeypatch.setattr(compiled, "export", broken)
+    ckpt = _ckpt(0, seed=5)
+    with caplog.at_level(logging.WARNING):
+        dec = compiled.decoder(ckpt, 2)
+    assert dec.name == "eager"
+    msgs = [r.getMessage() for r in caplog.records]
+    assert len(msgs) == 1 and "exporter exploded second line" in msgs[0] and "\n" not in msgs[0]
+    with pytest.raises(RuntimeError):
+        compiled.decoder(ckpt, 2, backend="onnx")
+
+
+def test_auto_picks_eager_for_large_batches_bf16_and_other_devices():
+    ckpt = _ckpt(0, seed=6)
+    assert compiled.decoder(ckpt, compiled.ONNX_MAX_BATCH).name == "eager"
+    assert compiled.decoder(ckpt, 2, precision="bf16").name == "eager"
+    with pytest.raises(ValueError, match="CPU in fp32"):
+        compiled.decoder(ckpt, 2, backend="onnx", precision="bf16")
