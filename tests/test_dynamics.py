@@ -4,7 +4,7 @@ composition, and the public ``discretize`` API."""
 import numpy as np
 import pytest
 
-from tradespace import dynamics, roe
+from tradespace import dynamics, roe, scenarios
 from tradespace.dynamics import discretize
 from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements
 
@@ -203,3 +203,17 @@ def test_propagate_is_the_model_for_one_and_for_a_padded_batch():
     np.testing.assert_array_equal(x_b[0, :9], lins[0].propagate(problems[0].x0, us[0]))
     np.testing.assert_array_equal(x_b[1], lins[1].propagate(problems[1].x0, us[1]))
     assert np.all(x_b[0, 9:] == 0.0)
+
+
+def test_a_prefix_of_the_model_is_the_model_of_the_shorter_horizon():
+    """pipeline.run discretizes one flight time per target and cuts the others from it."""
+    p = scenarios.sample("elliptic", 1000, 0)
+    full = p.dynamics()
+    short = p.with_steps(p.n_steps - 7).dynamics()
+    cut = full.prefix(short.n_steps)
+    for name in ("stm", "cim", "psi", "t"):
+        np.testing.assert_array_equal(getattr(cut, name), getattr(short, name))
+    np.testing.assert_array_equal(cut.chief.as_array(), short.chief.as_array())
+    assert full.prefix(full.n_steps) is full
+    with pytest.raises(ValueError):
+        full.prefix(full.n_steps + 1)

@@ -471,11 +471,11 @@ def add_boundary_options(p: argparse.ArgumentParser) -> None:
                    help="terminal waypoint in the target's RTN frame: m and m/s (default 1.5 km along-track, at rest)")
 
 
-def add_fidelity_option(p: argparse.ArgumentParser) -> None:
+def add_fidelity_option(p: argparse.ArgumentParser, default: str | None = "mean-j2", note: str = "default") -> None:
     """--fidelity linear|mean-j2 (solve, pareto, sweep, evaluate)."""
-    p.add_argument("--fidelity", choices=["mean-j2", "linear"], default="mean-j2",
+    p.add_argument("--fidelity", choices=["mean-j2", "linear"], default=default,
                    help="the model SCvx* refines on and c₁ is counted on: mean-j2, the exact secular-J2 relative "
-                        "motion (default), or linear, the paper's LTV model (datasets, ablations)")
+                        f"motion ({note}), or linear, the paper's LTV model (datasets, ablations)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -616,7 +616,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--show", type=non_negative_int("--show"), default=10, help="rows of the ranking to print (default 10)")
     p.add_argument("--force", action="store_true", help="allow ranges outside the model's trained range (with a warning)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_fidelity_option(p)
+    add_fidelity_option(p, default=None, note="the default with --refine; without, c₁ counts the rollout's "
+                                               "violations on the LTV model it was rolled out on")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("evaluate", help="RQ1/RQ2: CVX-SCP against ART-SCP on held-out test scenarios",

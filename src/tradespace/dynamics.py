@@ -26,7 +26,7 @@ stm over 2Δt equals the product of the two per-step STMs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -270,6 +270,17 @@ class LinearDynamics:
     def a(self) -> np.ndarray:
         """Scale of the state: chief mean semi-major axis, m, shape ``(...)``."""
         return np.asarray(self.chief.a)[..., 0]
+
+    def prefix(self, n_steps: int) -> "LinearDynamics":
+        """The model of the first ``n_steps`` epochs: the same arrays cut (a shorter flight time of
+        the same chief and Δt: step k depends only on t_k, so nothing is recomputed)."""
+        n = int(n_steps)
+        if not 1 <= n <= self.n_steps:
+            raise ValueError(f"a prefix of {n} steps does not exist in a model of {self.n_steps}")
+        if n == self.n_steps:
+            return self
+        return replace(self, stm=self.stm[..., : n - 1, :, :], cim=self.cim[..., :n, :, :],
+                       psi=self.psi[..., :n, :, :], t=self.t[:n], chief=self.chief[..., :n])
 
     def propagate(self, x0: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
         """States ``(..., n_steps, 6)`` (a·ROE, m) from x0 ``(..., 6)`` under controls ``(..., n_steps, 3)``

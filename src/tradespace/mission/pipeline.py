@@ -50,16 +50,18 @@ class Outcome:
         """The record of ``method`` ("cvx", "art", "art_scp", "cvx_scp"), None if it did not run."""
         return self.results.get(method)
 
-    def record(self, method: str, sol: Solution, trajectory: bool, safety: SafetyModel | None = None) -> None:
+    def record(self, method: str, sol: Solution, trajectory: bool, safety: SafetyModel | None = None,
+               count: bool = True) -> None:
         """Keep ``sol`` as ``method``'s solution and its record (c₁ on ``safety``, default this
-        outcome's model; the osculating closure passes the biased model it refined on)."""
+        outcome's model; the osculating closure passes the biased model it refined on; none
+        without ``count``)."""
         setattr(self, method, sol)
-        self.results[method] = MethodResult.of(sol, self.safety if safety is None else safety, trajectory)
+        self.results[method] = MethodResult.of(sol, self.safety if safety is None else safety, trajectory, count)
 
 
 def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool = False,
         precision: str = "fp32", trajectories: bool = True,
-        fidelity: str = DEFAULT_FIDELITY) -> tuple[list[Outcome], float]:
+        fidelity: str = DEFAULT_FIDELITY, cvx_c1: bool = True) -> tuple[list[Outcome], float]:
     """The pipeline on ``problems``; returns (outcomes in order, the batched rollout's wall time in s).
 
     ``ckpt``: a loaded :class:`tradespace.model.checkpoint.Checkpoint`, or None for no ART (then
@@ -67,19 +69,22 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
     (a catalog sweep drops them: it reports costs only). ``fidelity``: the model SCvx* refines on
     and c₁ is counted on (``mean-j2``, the exact secular-J2 drift and dynamics, or ``linear``, the
     paper's LTV model); CVX and the ART rollout always use the LTV model they were built on.
+    ``cvx_c1``: count the relaxation's c₁ too (a catalog sweep reports ART's only). Problems that
+    share a chief (the flight times of one target) share one discretization and one safety model,
+    cut to each horizon.
     """
     outcomes = [Outcome(p) for p in problems]
-    models = _safety_models(problems, fidelity)
+    dynamics, models = _per_chief(problems, fidelity)
     for o in outcomes:
         try:
-            o.lin = o.problem.dynamics()
+            o.lin = dynamics(o.problem)
             if not (np.all(np.isfinite(o.lin.stm)) and np.all(np.isfinite(o.lin.cim))):
                 raise ValueError("non-finite relative dynamics (singular elements)")
             o.safety = models(o.problem, o.lin)
         except (ValueError, np.linalg.LinAlgError) as exc:
             o.error, o.lin, o.safety = str(exc), None, None
             continue
-        o.record("cvx", solve_cvx(o.problem, o.lin), trajectories)
+        o.record("cvx", solve_cvx(o.problem, o.lin), trajectories, count=cvx_c1)
     ok = [o for o in outcomes if o.cvx is not None and o.cvx.ok]
     batch_s = 0.0
     if ok and ckpt is not None:
@@ -99,24 +104,31 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
     return outcomes, batch_s
 
 
-def _safety_models(problems: list[Problem], fidelity: str):
-    """A function (problem, lin) → its SafetyModel that builds one model per chief and slices it
-    for the shorter horizons (the flight times of one target share everything but N)."""
+def _per_chief(problems: list[Problem], fidelity: str):
+    """Two functions, problem → its LinearDynamics and (problem, lin) → its SafetyModel, that
+    build one of each per chief (the longest horizon's) and cut it to the shorter horizons: the
+    flight times of one target share everything but N, and step k depends only on t_k."""
     longest: dict[tuple, Problem] = {}
     for p in problems:
         key = _chief_key(p)
         if key not in longest or p.n_steps > longest[key].n_steps:
             longest[key] = p
+    lins: dict[tuple, LinearDynamics] = {}
     built: dict[tuple, SafetyModel] = {}
+
+    def dynamics(p: Problem) -> LinearDynamics:
+        key = _chief_key(p)
+        if key not in lins:
+            lins[key] = longest[key].dynamics()
+        return lins[key].prefix(p.n_steps)
 
     def model(p: Problem, lin: LinearDynamics) -> SafetyModel:
         key = _chief_key(p)
         if key not in built:
-            q = longest[key]
-            built[key] = SafetyModel.build(q, lin if q is p else q.dynamics(), fidelity=fidelity)
+            built[key] = SafetyModel.build(longest[key], dynamics(longest[key]), fidelity=fidelity)
         return built[key] if built[key].n_steps == p.n_steps else built[key].prefix(p, lin)
 
-    return model
+    return dynamics, model
 
 
 def _chief_key(p: Problem) -> tuple:

@@ -43,7 +43,15 @@ class SweepSpec:
     tof_max_s: float
     count: int
     refine: bool = False
-    fidelity: str = "mean-j2"  # the model the refinement and c₁ use (tradespace.mission.pipeline)
+    # The model the refinement and c₁ use (tradespace.mission.pipeline). None: mean-j2 with
+    # ``refine`` (what a user flies), linear without: an unrefined sweep is a screening by ART's Δv,
+    # and its c₁ then counts the rollout's violations on the LTV model it was rolled out on (25 %
+    # of an unrefined sweep's time went to the exact drift model).
+    fidelity: str | None = None
+
+    def __post_init__(self):
+        if self.fidelity is None:
+            object.__setattr__(self, "fidelity", "mean-j2" if self.refine else "linear")
 
     def trade(self, entry: CatalogEntry) -> TradeSpec:
         return TradeSpec(entry.elements, self.x0, self.xf_rtn, self.tof_min_s, self.tof_max_s, self.count,
@@ -138,7 +146,7 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
         problems += mine
         owner += [res] * len(mine)
     outcomes, _ = pipeline.run(problems, ckpt, art_scp=task.spec.refine, precision=task.precision,
-                               trajectories=False, fidelity=task.spec.fidelity)
+                               trajectories=False, fidelity=task.spec.fidelity, cvx_c1=False)
     for res, o in zip(owner, outcomes):
         res.points.append(SweepPoint(o.problem.tof / 3600, o.problem.n_steps, o.result("cvx"), o.result("art"),
                                      o.result("art_scp")))

@@ -52,7 +52,8 @@ class Decoder:
         self.net = net
 
     def new_cache(self, batch: int, limit: int) -> KVCache:
-        return self.net.new_cache(batch, limit)
+        """Eager attention reads only the stored tokens: one buffer of the full size, never grown."""
+        return KVCache(self.net.cfg, batch, limit, initial=limit, device=self.net.embed_time.weight.device)
 
     def step(self, cache: KVCache, k: int, goal: np.ndarray, state: np.ndarray, rtg: np.ndarray, ctg: np.ndarray,
              obs: np.ndarray | None, prev_control: np.ndarray | None) -> np.ndarray:
@@ -89,6 +90,7 @@ class OnnxDecoder(Decoder):
         self.has_obs = has_obs
 
     def new_cache(self, batch: int, limit: int) -> KVCache:
+        """The graph reads whole buffers: grown in blocks, so that it never reads many free slots."""
         return KVCache(self.net.cfg, batch, limit, device="cpu")
 
     def step(self, cache, k, goal, state, rtg, ctg, obs, prev_control):
@@ -101,9 +103,9 @@ class OnnxDecoder(Decoder):
             sess = self.sessions["next"]
             feeds["prev_control"] = prev_control
             for layer in range(self.net.cfg.n_layer):
-                feeds[f"past_kT{layer}"] = cache.kT[layer].numpy()
-                feeds[f"past_v{layer}"] = cache.v[layer].numpy()
-            feeds["past_bias"] = cache.bias.numpy()
+                feeds[f"past_kT{layer}"] = cache.kT[layer]
+                feeds[f"past_v{layer}"] = cache.v[layer]
+            feeds["past_bias"] = cache.bias
         out = sess.run(None, feeds)
         L = self.net.cfg.n_layer
         cache.append(out[1:1 + L], out[1 + L:])

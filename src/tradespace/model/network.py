@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
+import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
@@ -117,10 +118,12 @@ def preset(name: str, obs_dim: int = 0) -> ARTConfig:
 
 
 class KVCache:
-    """Keys and values of every layer for the tokens decoded so far, float32 tensors on the model's
-    device, one buffer per layer: keys transposed, ``kT[l]`` (B, heads, head_dim, capacity), values
-    ``v[l]`` (B, heads, capacity, head_dim), and ``bias`` (capacity,): 0 where a token is stored,
-    −inf after the last one (the additive attention mask of the free slots).
+    """Keys and values of every layer for the tokens decoded so far, float32, one buffer per layer:
+    keys transposed, ``kT[l]`` (B, heads, head_dim, capacity), values ``v[l]`` (B, heads,
+    capacity, head_dim), and ``bias`` (capacity,): 0 where a token is stored, −inf after the last
+    one (the additive attention mask of the free slots). On the CPU the buffers are numpy arrays
+    (torch reads them in place through ``torch.from_numpy``; small numpy writes cost ~1 µs where a
+    torch indexing op costs tens), on another device torch tensors there.
 
     Keys are kept transposed so that scores are one matmul against a buffer, and each layer has its
     own buffer so that an exported graph reads each one in place (a slice of a stacked buffer would
@@ -136,18 +139,23 @@ class KVCache:
         self.device = torch.device(device)
         self.length = 0  # tokens stored
         self.block = int(initial)
-        self.kT: list[torch.Tensor] = []
-        self.v: list[torch.Tensor] = []
+        self.kT: list = []
+        self.v: list = []
         self._alloc(min(initial, self.limit))
+
+    def _zeros(self, shape):
+        if self.device.type == "cpu":
+            return np.zeros(shape, np.float32)
+        return torch.zeros(shape, device=self.device)
 
     def _alloc(self, capacity: int) -> None:
         H, D, n = self.cfg.n_head, self.cfg.n_embd // self.cfg.n_head, self.length
-        kT = [torch.zeros((self.batch, H, D, capacity), device=self.device) for _ in range(self.cfg.n_layer)]
-        v = [torch.zeros((self.batch, H, capacity, D), device=self.device) for _ in range(self.cfg.n_layer)]
+        kT = [self._zeros((self.batch, H, D, capacity)) for _ in range(self.cfg.n_layer)]
+        v = [self._zeros((self.batch, H, capacity, D)) for _ in range(self.cfg.n_layer)]
         for layer in range(len(self.kT)):
             kT[layer][..., :n] = self.kT[layer][..., :n]
             v[layer][:, :, :n] = self.v[layer][:, :, :n]
-        self.bias = torch.full((capacity,), float("-inf"), device=self.device)
+        self.bias = self._zeros((capacity,)) - float("inf")
         self.bias[:n] = 0.0
         self.kT, self.v = kT, v
 
@@ -156,22 +164,27 @@ class KVCache:
         return int(self.bias.shape[0])
 
     def past(self) -> tuple[list[torch.Tensor], list[torch.Tensor], torch.Tensor]:
-        """Views of the stored tokens only: (kT per layer, v per layer, bias) with P = ``length``."""
+        """Torch views of the stored tokens only: (kT per layer, v per layer, bias), P = ``length``."""
         n = self.length
-        return [k[..., :n] for k in self.kT], [v[:, :, :n] for v in self.v], self.bias[:n]
+        t = torch.from_numpy if self.device.type == "cpu" else (lambda a: a)
+        return [t(k[..., :n]) for k in self.kT], [t(v[:, :, :n]) for v in self.v], t(self.bias[:n])
 
     def append(self, kT_new, v_new) -> None:
-        """Store T new tokens (tensors or arrays), per layer: ``kT_new[l]`` (B, heads, head_dim, T),
-        ``v_new[l]`` (B, heads, T, head_dim)."""
+        """Store T new tokens per layer: ``kT_new[l]`` (B, heads, head_dim, T), ``v_new[l]`` (B,
+        heads, T, head_dim), arrays or tensors."""
         T = kT_new[0].shape[-1]
         end = self.length + T
         if end > self.limit:
             raise ValueError(f"KV cache full: {end} tokens > limit {self.limit}")
         if end > self.capacity:
             self._alloc(min(self.limit, self.capacity + self.block * -(-(end - self.capacity) // self.block)))
+        cpu = self.device.type == "cpu"
         for layer in range(self.cfg.n_layer):
-            self.kT[layer][..., self.length:end] = torch.as_tensor(kT_new[layer], device=self.device)
-            self.v[layer][:, :, self.length:end] = torch.as_tensor(v_new[layer], device=self.device)
+            k, v = kT_new[layer], v_new[layer]
+            if cpu and isinstance(k, torch.Tensor):
+                k, v = k.detach().cpu().numpy(), v.detach().cpu().numpy()
+            self.kT[layer][..., self.length:end] = k
+            self.v[layer][:, :, self.length:end] = v
         self.bias[self.length:end] = 0.0
         self.length = end
 

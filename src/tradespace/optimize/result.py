@@ -82,12 +82,12 @@ class MethodResult:
     controls: np.ndarray | None = None
 
     @classmethod
-    def of(cls, sol: Solution, safety: "SafetyModel", trajectory: bool = True) -> "MethodResult":
+    def of(cls, sol: Solution, safety: "SafetyModel", trajectory: bool = True, count: bool = True) -> "MethodResult":
         """The record of ``sol``; c₁ is the solver's own where it reported one (SCvx*, even when it
         stopped unconverged), else evaluated with ``safety`` (the problem's passive-safety model) for
-        a usable trajectory, else None. This is the one place c₁ is filled in."""
+        a usable trajectory (unless not ``count``), else None. This is the one place c₁ is filled in."""
         c1 = sol.violations
-        if c1 is None and sol.ok:
+        if c1 is None and sol.ok and count:
             try:
                 c1 = int(safety.evaluate(sol.states, sol.controls).c1)
             except ValueError:  # the trajectory leaves the exact model's domain (servicer e < 0 or ≥ 1)
