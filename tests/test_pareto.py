@@ -83,6 +83,23 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
     assert study.art_batch_runtime_s > 0
 
 
+def test_the_front_is_the_best_converged_safe_refinement_whichever_warm_start(study):
+    """SCP-min: at each flight time the cheaper of ART-SCP and CVX-SCP among those converged with
+    c₁ = 0; the study's cheapest point is the lowest of those; a failed refinement never counts."""
+    for p in study.points:
+        ok = {m: p.method(m).cost for m in ("art_scp", "cvx_scp") if p.method(m).converged and p.method(m).c1 == 0}
+        assert p.best_refined() == min(ok, key=ok.get)
+        assert p.to_dict(trajectory=False)["best_refined"] == {"method": p.best_refined(), "dv": min(ok.values())}
+    point, method = study.cheapest()
+    assert point.method(method).cost == min(min(p.art_scp.cost, p.cvx_scp.cost) for p in study.points)
+    q = study.points[0]
+    cheaper = "cvx_scp" if q.best_refined() == "art_scp" else "art_scp"
+    failed = replace(q, **{cheaper: replace(q.method(cheaper), converged=False, cost=0.0)})
+    assert failed.best_refined() == q.best_refined()  # an unconverged "cost 0" is not the front
+    worse = replace(q, **{q.best_refined(): replace(q.method(q.best_refined()), c1=2)})
+    assert worse.best_refined() == cheaper  # an unsafe one neither
+
+
 def test_refinements_in_worker_processes_equal_the_serial_ones(study):
     """The study fixture ran its refinements and flights on two worker processes; in this process
     one flight time gives the same bits (CVX-SCP; ART-SCP starts from a rollout batched with other
@@ -126,7 +143,9 @@ def test_cli_writes_table_json_figures_and_self_contained_report(saved_study):
             assert flown["closure_rounds"] in (0, 1, 2) and flown["terminal_miss_m"] <= 5.0
             assert not flown["drift_enters_active"]
         assert "osculating" not in point["cvx"] and "osculating" not in point["art"]
+        assert point["best_refined"]["method"] in ("art_scp", "cvx_scp")
     assert doc["fidelity"] == "mean-j2"
+    assert "cheapest passively safe trajectory:" in text and "whichever warm start" in text
     assert "miss m" in text and "margin m" in text and "two-body + J2" in text and "osculating closure" in text
     for name in ("trajectories_rt.png", "pareto_front.png", "runtime_violations.png"):
         assert (out / name).stat().st_size > 10_000

@@ -327,11 +327,10 @@ def _export_cheapest(result, out: Path, args: argparse.Namespace) -> list[Path]:
     (OEM and maneuver plan) into ``out/export``."""
     from tradespace.mission import export
 
-    best = min(((p.method(m).cost, p.tof_h, m) for p in result.points for m in ("art_scp", "cvx_scp")
-                if p.method(m) is not None and p.method(m).converged and p.method(m).c1 == 0), default=None)
+    best = result.cheapest()
     if best is None:
         raise CliError("--export: no refined trajectory of the study is passively safe; nothing to export")
-    choice, epoch = export.prepare(out / "pareto.json", best[1], best[2].replace("_", "-"))
+    choice, epoch = export.prepare(out / "pareto.json", best[0].tof_h, best[1].replace("_", "-"))
     target = out / "export"
     target.mkdir(exist_ok=True)
     return export.export(choice, epoch, target, args.export_step)

@@ -78,6 +78,10 @@ def front(result: ParetoResult, path: Path) -> Path:
         ax.plot(t[safe], dv[safe], MARKERS[m], color=COLORS[m], label=LABELS[m] if safe.any() else None)
         ax.plot(t[~safe], dv[~safe], MARKERS[m], mfc="none", color=COLORS[m],
                 label=f"{LABELS[m]} (c₁ > 0)" if (~safe).any() else None)
+    best = [(p.tof_h, p.method(m).cost) for p in result.points if (m := p.best_refined()) is not None]
+    if best:
+        ax.plot(*zip(*best), "-", color="black", lw=2.2, alpha=0.5, zorder=0,
+                label="front: best converged safe refinement")
     ax.set_xlabel("flight time [h]")
     ax.set_ylabel("Δv = Σ‖Δv_k‖ [m/s]")
     ax.set_title("Δv against flight time (filled: passively safe)")

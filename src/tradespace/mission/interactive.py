@@ -68,6 +68,13 @@ def pareto_figures(result) -> list[str]:
             hovertemplate=(f"<b>{LABELS[m]}</b><br>flight time %{{x:.2f}} h (N = %{{customdata[2]}})<br>"
                            "Δv %{y:.3f} m/s<br>c₁ = %{customdata[0]} (passively safe: %{customdata[3]})<br>"
                            "runtime %{customdata[1]:.1f} ms<extra></extra>")))
+    best = [(p, m) for p in result.points if (m := p.best_refined()) is not None]
+    if best:
+        front.add_trace(go.Scatter(
+            x=[p.tof_h for p, _ in best], y=[p.method(m).cost for p, m in best], mode="lines",
+            name="front: best converged safe refinement", line=dict(color="black", width=5), opacity=0.35,
+            customdata=[LABELS[m] for _, m in best],
+            hovertemplate="<b>front</b><br>%{x:.2f} h: %{y:.3f} m/s (%{customdata})<extra></extra>"))
     front.update_layout(title="Δv against flight time (filled: passively safe, c₁ = 0; click the legend to toggle)",
                         xaxis_title="flight time [h]", yaxis_title="Δv = Σ‖Δv_k‖ [m/s]", height=480,
                         template="plotly_white")

@@ -40,6 +40,7 @@ from tradespace.scenarios import Problem
 
 SCENARIO = "elliptic"  # the template: Δt, control bound, safety, uncertainty
 LABELS = {"cvx": "CVX", "art": "ART", "art_scp": "ART-SCP", "cvx_scp": "CVX-SCP"}
+REFINED = ("art_scp", "cvx_scp")
 FORMAT, VERSION = "tradespace-pareto", 2  # pareto.json; version 2 added the target's epoch and frame
 
 
@@ -153,10 +154,19 @@ class ParetoPoint:
     def method(self, name: str) -> MethodResult | None:
         return getattr(self, name)
 
+    def best_refined(self) -> str | None:
+        """The paper's SCP-min at this flight time: the refinement ("art_scp" or "cvx_scp") with the
+        lowest Δv among those that converged passively safe (c₁ = 0), whichever warm start reached
+        it; None if neither did. What the front, the "cheapest" line and ``--export`` use."""
+        ok = [m for m in REFINED if (r := self.method(m)) is not None and r.converged and r.usable and r.c1 == 0]
+        return min(ok, key=lambda m: self.method(m).cost, default=None)
+
     def to_dict(self, trajectory: bool = True) -> dict:
+        best = self.best_refined()
         return {"tof_h": self.tof_h, "n_steps": self.n_steps,
                 **{m: method_dict(self.method(m), trajectory, self.flown.get(m), self.closure_rounds.get(m))
-                   for m in METHODS}}
+                   for m in METHODS},
+                "best_refined": None if best is None else {"method": best, "dv": self.method(best).cost}}
 
 
 @dataclass
@@ -170,6 +180,12 @@ class ParetoResult:
     warnings: list[str] = field(default_factory=list)
     total_runtime_s: float = 0.0
     fidelity: str = pipeline.DEFAULT_FIDELITY  # the model SCvx* refined on and c₁ counts on
+
+    def cheapest(self) -> tuple["ParetoPoint", str] | None:
+        """(flight time, method) of the study's cheapest passively safe refined trajectory: the
+        lowest :meth:`ParetoPoint.best_refined`; None if no refinement converged safe."""
+        best = [(p, m) for p in self.points if (m := p.best_refined()) is not None]
+        return min(best, key=lambda pm: pm[0].method(pm[1]).cost, default=None)
 
     def to_dict(self, trajectory: bool = True) -> dict:
         s = self.spec

@@ -59,13 +59,18 @@ def text_table(result: ParetoResult) -> str:
 def summary_lines(result: ParetoResult) -> list[str]:
     """A few sentences under the table: the cheapest safe point and the runtimes."""
     lines = []
-    for m in ("art_scp", "cvx_scp", "art"):
-        safe = [p for p in result.points if p.method(m) is not None and p.method(m).usable and p.method(m).c1 == 0]
+    cheapest = result.cheapest()
+    if cheapest is not None:
+        p, m = cheapest
+        lines.append(f"cheapest passively safe trajectory: {p.method(m).cost:.3f} m/s at t_f = {p.tof_h:.2f} h "
+                     f"(the best converged refinement at each flight time, whichever warm start reached it; "
+                     f"here {LABELS[m]})")
+    else:
+        safe = [p for p in result.points if p.art is not None and p.art.usable and p.art.c1 == 0]
         if safe:
-            best = min(safe, key=lambda p: p.method(m).cost)
-            lines.append(f"cheapest passively safe {LABELS[m]} trajectory: {best.method(m).cost:.3f} m/s at "
+            best = min(safe, key=lambda p: p.art.cost)
+            lines.append(f"no refined trajectory; cheapest passively safe ART rollout: {best.art.cost:.3f} m/s at "
                          f"t_f = {best.tof_h:.2f} h")
-            break
     flown = [f for p in result.points for f in p.flown.values()]
     if flown:
         miss = np.array([f.terminal_miss_m for f in flown])
