@@ -102,6 +102,37 @@ def test_tiny_dataset_is_overfit(tiny_model, tiny_data):
     assert (out / "loss.png").stat().st_size > 1000
 
 
+def test_closed_loop_selection_keeps_the_best_scoring_network_and_resumes_with_it(tiny_data, tmp_path):
+    """The checkpoint holds the network of the lowest selector score, not the last one; resume.pt the
+    latest; a resumed run keeps comparing against the best so far."""
+    scores = {50: 0.5, 100: 0.2, 150: 0.9, 200: 0.3}
+    seen = {}
+
+    def selector(ck):
+        step = 50 * (len(seen) + 1)
+        seen[step] = {k: v.detach().clone() for k, v in ck.net.state_dict().items()}
+        assert not ck.net.training  # scored in eval mode (no dropout in the rollout)
+        return {"score": scores[step], "art_scp_success": 1.0}
+
+    cfg = replace(TRAIN_PRESETS["cpu"], lr=3e-3, batch_size=8, warmup_steps=0, eval_every=50, checkpoint_every=50)
+    out = tmp_path / "m"
+    res = train(tiny_data, out, max_steps=150, progress=False, model_config=TINY, train_config=cfg,
+                select_every=50, selector=selector)
+    assert res.selection["step"] == 100 and res.selection["score"] == 0.2
+    doc = json.loads((out / "config.json").read_text())
+    assert doc["selection"]["step"] == 100 and doc["steps"] == 100
+    for k, v in checkpoint.load(out).net.state_dict().items():
+        torch.testing.assert_close(v, seen[100][k], rtol=0, atol=0)
+    hist = json.loads((out / "history.json").read_text())
+    assert [h["select"]["score"] for h in hist if "select" in h] == [0.5, 0.2, 0.9]
+    res2 = train(tiny_data, out, max_steps=200, progress=False, model_config=TINY, train_config=cfg, resume=True,
+                 select_every=50, selector=selector)
+    assert res2.selection["step"] == 100  # 0.3 at step 200 does not beat 0.2 at step 100
+    assert json.loads((out / "config.json").read_text())["selection"]["step"] == 100
+    with pytest.raises(ValueError, match="selector"):
+        train(tiny_data, tmp_path / "other", max_steps=10, progress=False, model_config=TINY, select_every=5)
+
+
 def test_checkpoint_round_trip_gives_identical_outputs(tiny_model):
     out, _ = tiny_model
     a, b = checkpoint.load(out), checkpoint.load(out)

@@ -233,10 +233,25 @@ def cmd_train(args: argparse.Namespace) -> int:
     """Train an ART model on a dataset directory (seeded; --resume continues after a kill)."""
     from tradespace.model.train import train
 
+    selector = None
+    if args.select_every is not None:
+        from tradespace.dataset.store import read_manifest
+        from tradespace.evaluation.selection import SELECTION_SEED, SelectionSet, score
+
+        scenario = read_manifest(Path(args.data))["scenario"]
+        print(f"closed-loop selection: CVX-SCP on {args.select_count} {scenario} problems of seed {SELECTION_SEED} "
+              f"({args.fidelity}) ...", file=sys.stderr)
+        sset = SelectionSet.build(scenario, args.select_count, fidelity=args.fidelity)
+        selector = lambda ck: score(ck, sset)  # noqa: E731
     res = train(args.data, args.out, preset_name=args.preset, device=args.device, max_steps=args.max_steps,
-                resume=args.resume, seed=args.seed, progress=not args.quiet, decay_from=args.lr_decay_from)
+                resume=args.resume, seed=args.seed, progress=not args.quiet, decay_from=args.lr_decay_from,
+                select_every=args.select_every, selector=selector)
     print(f"{res.out}: {res.steps} steps, train loss {res.train_loss:.4f}, validation loss {res.val_loss:.4f}, "
           f"{res.n_params / 1e6:.2f} M parameters, {res.wall_s / 60:.1f} min; loss curves in {res.out / 'loss.png'}")
+    if res.selection is not None:
+        b = res.selection
+        print(f"selected: step {b['step']}, score {b['score']:.3f} (ART-SCP success {b['art_scp_success']:.0%}, "
+              f"ART Δv error {b['dv_error']:.1%}, CVX's {b['dv_error_cvx']:.1%}, ART c₁ {b['art_c1']:.2f})")
     return 0
 
 
@@ -548,6 +563,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="decay the learning rate linearly from STEP to a tenth of it at --max-steps "
                         "(default: constant after warm-up)")
     p.add_argument("--seed", type=non_negative_int("--seed"), default=0)
+    p.add_argument("--select-every", type=positive(int, "--select-every"), default=None, metavar="STEPS",
+                   help="closed-loop model selection: every STEPS steps score the network on fixed validation "
+                        "problems (ART-SCP failures + ART's Δv error against the refined cost) and keep the best "
+                        "(default: keep the last network)")
+    p.add_argument("--select-count", type=positive(int, "--select-count"), default=32, metavar="K",
+                   help="validation problems of the closed-loop selection (default 32)")
+    add_fidelity_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train, resume_hint="rerun with --resume to continue from the last checkpoint in {out}")
 

@@ -6,7 +6,7 @@
 
 Modules: ``sources`` (experiments, debris chiefs), ``tasks`` (worker tasks: a chunk of scenarios,
 the checks of one), ``summary`` (c₁ bins, statistics, targets), ``runner`` (the resumable
-:func:`run`), ``markdown`` (the tables), ``figures`` (the PNGs). The nonlinear flight of the
+:func:`run`), ``markdown`` (the tables), ``figures`` (the PNGs), ``selection`` (closed-loop model selection during training). The nonlinear flight of the
 checks is :mod:`tradespace.flight`.
 """
 

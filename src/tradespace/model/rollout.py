@@ -105,6 +105,7 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
         raise InputError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
     t0 = time.perf_counter()
     norm, cfg = ckpt.norm, ckpt.config
+    ckpt.net.eval()  # inference: no dropout
     B = len(problems)
     dec = decoder(ckpt, B, backend, device, precision)
     lins = [p.dynamics() for p in problems] if lins is None else lins

@@ -8,12 +8,19 @@ normalized next states, each averaged over real (unpadded) steps.
 Files in the output directory: ``model.safetensors`` + ``config.json`` (the checkpoint, rewritten
 at every checkpoint interval and at the end), ``resume.pt`` (optimizer, step, random states: what
 ``--resume`` needs), ``history.json`` and ``loss.png`` (train/validation loss against step).
+
+Closed-loop selection (``select_every`` with a ``selector``, e.g.
+:func:`tradespace.evaluation.selection.score`): every ``select_every`` steps and at the end the
+network is scored by the selector (lower ``score`` is better); the checkpoint files then hold the
+best-scoring network so far (config.json's ``selection`` says at which step and with what
+metrics), ``resume.pt`` the latest, and ``history.json`` every score.
 """
 
 from __future__ import annotations
 
 import io
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -48,6 +55,7 @@ class TrainConfig:
     seed: int = 0
     decay_from: int | None = None  # linear learning-rate decay from this step to max_steps ...
     final_lr_fraction: float = 0.1  # ... down to this fraction of lr (None: constant after warm-up)
+    select_every: int | None = None  # closed-loop selection interval, steps (None: keep the last network)
 
 
 def learning_rate(cfg: TrainConfig, step: int) -> float:
@@ -196,6 +204,7 @@ class TrainResult:
     val_loss: float
     wall_s: float
     n_params: int
+    selection: dict | None = None  # the selected network's closed-loop record (step, score, metrics)
 
 
 @dataclass
@@ -213,6 +222,7 @@ class _Progress:
     pos: int
     running: float | None
     wall_s: float
+    best: dict | None = None  # the best closed-loop score so far: {"step", metrics...}
 
 
 def _check_request(out: Path, resume: bool, tcfg: TrainConfig, device: str) -> None:
@@ -237,23 +247,44 @@ def _restore(out: Path, net: ART, opt: torch.optim.Optimizer, rng: np.random.Gen
     opt.load_state_dict(st["optimizer"])
     rng.bit_generator.state = st["numpy_rng"]
     torch.set_rng_state(st["torch_rng"])
-    return _Progress(st["step"], st["history"], st["order"], st["pos"], st.get("running"), st["wall_s"])
+    return _Progress(st["step"], st["history"], st["order"], st["pos"], st.get("running"), st["wall_s"],
+                     st.get("best"))
 
 
 def _save(out: Path, net: ART, opt: torch.optim.Optimizer, rng: np.random.Generator, data: Prepared,
-          prog: _Progress, meta: dict, val_loss: float, wall_s: float, title: str) -> None:
-    """The checkpoint, ``resume.pt``, ``history.json`` and ``loss.png``, each written atomically."""
-    checkpoint.save(out, net, data.norm, data.scenario,
-                    {**meta, "steps": prog.step, "train_loss": prog.running, "val_loss": val_loss, "wall_s": wall_s,
-                     "n_params": net.n_params()})
+          prog: _Progress, meta: dict, val_loss: float, wall_s: float, title: str, weights: bool = True) -> None:
+    """The checkpoint (unless not ``weights``: closed-loop selection writes it only for a new best),
+    ``resume.pt``, ``history.json`` and ``loss.png``, each written atomically."""
+    if weights:
+        _save_checkpoint(out, net, data, prog, meta, val_loss, wall_s)
     state = {"model": net.state_dict(), "optimizer": opt.state_dict(), "step": prog.step, "history": prog.history,
              "order": prog.order, "pos": prog.pos, "wall_s": wall_s, "numpy_rng": rng.bit_generator.state,
-             "torch_rng": torch.get_rng_state(), "data_hash": data.data_hash, "running": prog.running}
+             "torch_rng": torch.get_rng_state(), "data_hash": data.data_hash, "running": prog.running,
+             "best": prog.best}
     buf = io.BytesIO()  # serialized in memory: a full disk is then one clean OSError, not a torch RuntimeError
     torch.save(state, buf)
     atomic_write_bytes(out / RESUME, buf.getvalue())
     atomic_write_text(out / "history.json", jsonio.dumps(prog.history))
     plot_history(prog.history, out / "loss.png", title)
+
+
+def _save_checkpoint(out: Path, net: ART, data: Prepared, prog: _Progress, meta: dict, val_loss: float,
+                     wall_s: float) -> None:
+    extra = {} if prog.best is None else {"selection": prog.best}
+    checkpoint.save(out, net, data.norm, data.scenario,
+                    {**meta, "steps": prog.step, "train_loss": prog.running, "val_loss": val_loss, "wall_s": wall_s,
+                     "n_params": net.n_params(), **extra})
+
+
+def _select(net: ART, data: Prepared, selector: Callable, prog: _Progress) -> tuple[dict, bool]:
+    """Score the network in its current state, in eval mode; (the record, whether it is the best so far)."""
+    net.eval()
+    metrics = {k: float(v) for k, v in selector(checkpoint.Checkpoint(net, net.cfg, data.norm, data.scenario, {})).items()}
+    rec = {"step": prog.step, **metrics}
+    better = prog.best is None or metrics["score"] < prog.best["score"]
+    if better:
+        prog.best = rec
+    return rec, better
 
 
 def _optimizer_step(net: ART, opt: torch.optim.Optimizer, tcfg: TrainConfig, data: Prepared, prog: _Progress,
@@ -280,20 +311,28 @@ def _optimizer_step(net: ART, opt: torch.optim.Optimizer, tcfg: TrainConfig, dat
 def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", device: str = "cpu",
           max_steps: int | None = None, resume: bool = False, seed: int = 0, progress: bool = True,
           decay_from: int | None = None,
-          model_config: ARTConfig | None = None, train_config: TrainConfig | None = None) -> TrainResult:
+          model_config: ARTConfig | None = None, train_config: TrainConfig | None = None,
+          select_every: int | None = None, selector: Callable | None = None) -> TrainResult:
     """Train (or resume) an ART model on ``data_dir`` into ``out``; see the module docstring. ``out``
-    is created, checked writable and locked for the run (:func:`tradespace.atomic.output_directory`)."""
+    is created, checked writable and locked for the run (:func:`tradespace.atomic.output_directory`).
+    ``selector``: a function Checkpoint → {"score": lower is better, ...} for closed-loop selection
+    every ``select_every`` steps."""
+    if (select_every is None) != (selector is None):
+        raise InputError("closed-loop selection needs both a selection interval and a selector")
     with output_directory(out) as out:
         return _train(data_dir, out, preset_name, device, max_steps, resume, seed, progress, decay_from,
-                      model_config, train_config)
+                      model_config, train_config, select_every, selector)
 
 
 def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_steps: int | None, resume: bool,
            seed: int, progress: bool, decay_from: int | None, model_config: ARTConfig | None,
-           train_config: TrainConfig | None) -> TrainResult:
+           train_config: TrainConfig | None, select_every: int | None, selector: Callable | None) -> TrainResult:
     tcfg = train_config or TRAIN_PRESETS[preset_name]
     tcfg = replace(tcfg, seed=seed, max_steps=max_steps if max_steps is not None else tcfg.max_steps,
-                   decay_from=decay_from if decay_from is not None else tcfg.decay_from)
+                   decay_from=decay_from if decay_from is not None else tcfg.decay_from,
+                   select_every=select_every if select_every is not None else tcfg.select_every)
+    if tcfg.select_every is not None and selector is None:
+        raise InputError("the training config asks for closed-loop selection but no selector was given")
     _check_request(out, resume, tcfg, device)
     data = prepare(data_dir, model_config or preset(preset_name))
     obs_dim = 10 if data.scenario == "elliptic" else 0
@@ -326,18 +365,27 @@ def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_s
             if prog.step % tcfg.eval_every == 0 or prog.step == tcfg.max_steps:
                 val_loss = evaluate(net, data.val, device, limit=tcfg.eval_sequences)
                 rec["val"] = val_loss
+            selecting = selector is not None and (prog.step % tcfg.select_every == 0 or prog.step == tcfg.max_steps)
+            improved = False
+            if selecting:
+                rec["select"], improved = _select(net, data, selector, prog)
+                net.train()
             prog.history.append(rec)
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(train=f"{prog.running:.4f}", val=f"{val_loss:.4f}")
+                bar.set_postfix(train=f"{prog.running:.4f}", val=f"{val_loss:.4f}",
+                                **({"best": f"{prog.best['score']:.3f}@{prog.best['step']}"} if prog.best else {}))
+            wall = wall_before + time.perf_counter() - t0
+            if improved:
+                _save_checkpoint(out, net, data, prog, meta, val_loss, wall)
             if prog.step % tcfg.checkpoint_every == 0:
-                _save(out, net, opt, rng, data, prog, meta, val_loss, wall_before + time.perf_counter() - t0, title)
+                _save(out, net, opt, rng, data, prog, meta, val_loss, wall, title, weights=selector is None)
         final_val = evaluate(net, data.val, device)
         prog.history[-1]["val"] = final_val
         wall = wall_before + time.perf_counter() - t0
-        _save(out, net, opt, rng, data, prog, meta, final_val, wall, title)
+        _save(out, net, opt, rng, data, prog, meta, final_val, wall, title, weights=selector is None)
     finally:
         if bar is not None:
             bar.close()
     return TrainResult(out, prog.step, float(prog.running if prog.running is not None else np.nan), final_val, wall,
-                       net.n_params())
+                       net.n_params(), prog.best)
