@@ -368,6 +368,28 @@ def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_mo
                                    atol=1e-6)
     with pytest.raises(ValueError, match="precision"):
         rollout(ckpt, problems, rtg0, precision="fp8")
+    with pytest.raises(ValueError, match="closing"):
+        rollout(ckpt, problems, rtg0, closing="magic")
+
+
+def test_the_least_dv_closing_keeps_the_burn_pattern_and_adds_less_than_least_norm():
+    """Both closings reach the waypoint exactly; least-dv re-balances ART's burns (idle epochs stay
+    nearly idle) and delivers less Δv than the least-norm correction, which fires at every epoch."""
+    ckpt = checkpoint.load(checkpoint.shipped("elliptic"))
+    problems = [scenarios.sample("elliptic", 4242, i) for i in range(8)]
+    lins = [p.dynamics() for p in problems]
+    rtg0 = np.array([solve_cvx(p, lin).cost for p, lin in zip(problems, lins)])
+    raw = rollout(ckpt, problems, rtg0, lins, close_terminal=0)
+    closed = {c: rollout(ckpt, problems, rtg0, lins, closing=c) for c in ("least-norm", "least-dv")}
+    for res in closed.values():
+        np.testing.assert_allclose(res.dv_raw, raw.dv)  # the same rollout before its closing
+        for b, (p, lin) in enumerate(zip(problems, lins)):
+            n = p.n_steps
+            np.testing.assert_allclose(res.states[b, n - 1] + lin.cim[-1] @ res.controls[b, n - 1], p.xf, atol=1e-5)
+    assert np.mean(closed["least-dv"].dv) < np.mean(closed["least-norm"].dv)
+    idle = np.linalg.norm(raw.controls, axis=2) < 1e-3 * raw.controls.max()  # epochs ART leaves idle
+    added = {c: np.linalg.norm(r.controls, axis=2)[idle].sum() for c, r in closed.items()}
+    assert added["least-dv"] < 0.1 * added["least-norm"]
 
 
 def test_train_command_from_the_cli(tiny_data, tmp_path):

@@ -9,13 +9,14 @@ problems are padded at the end: under causal attention their finished rows never
 others, and a key/value cache makes every step cost O(tokens so far).
 
 Final step: autoregression leaves a terminal miss (the errors of every predicted impulse drift
-along-track). The trajectory is closed by the least-norm correction δu of the last m impulses that
-makes x_N + Γ_N u_N = x_f exactly (6 equations, 3m unknowns), so what SCP receives is dynamically
-feasible and reaches the waypoint. Default m = the whole horizon: spread over every impulse the
-correction is small. Measured on 20 LEO instances with a half-trained model (raw miss 1.8 km):
-m = 3 tripled the Δv (3.1× CVX) and SCP then converged in 85 % of cases; m = 10 gave 1.65× and
-95 %; m = N gave 1.22× (raw rollout: 1.14×) and 95 % in fewer iterations. ``close_terminal = 0``
-returns the raw rollout.
+along-track). The trajectory is closed by correcting the last m impulses so that x_N + Γ_N u_N = x_f
+holds exactly (6 equations, 3m unknowns), so what SCP receives is dynamically feasible and reaches
+the waypoint. Default m = the whole horizon. Measured on 20 LEO instances with a half-trained model
+(raw miss 1.8 km, least-norm closing): m = 3 tripled the Δv (3.1× CVX) and SCP then converged in
+85 % of cases; m = 10 gave 1.65× and 95 %; m = N gave 1.22× (raw rollout: 1.14×) and 95 % in fewer
+iterations. How the correction is chosen (``closing``, default "least-dv": ART's burns re-balanced,
+idle epochs kept idle, rather than the least-norm δu) is in :func:`_close_terminal`.
+``close_terminal = 0`` returns the raw rollout.
 """
 
 from __future__ import annotations
@@ -65,10 +66,29 @@ def _arrival(x_last: np.ndarray, cim_last: np.ndarray, u_last: np.ndarray) -> np
     return x_last + np.einsum("bij,bj->bi", cim_last, u_last)
 
 
+CLOSINGS = ("least-dv", "least-norm")
+_IDLE_WEIGHT = 0.02  # least-dv: weight of an idle epoch, as a fraction of the trajectory's mean impulse
+
+
 def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndarray, xf: np.ndarray,
-                    m: int) -> np.ndarray:
-    """Least-norm correction of the last m impulses of G same-horizon trajectories so that
-    x_N + Γ_N u_N = x_f holds exactly. stm (G, N−1, 6, 6), cim (G, N, 6, 3), x0/xf (G, 6), u (G, N, 3)."""
+                    m: int, closing: str = "least-dv") -> np.ndarray:
+    """The last m impulses of G same-horizon trajectories corrected so that x_N + Γ_N u_N = x_f
+    holds exactly. stm (G, N−1, 6, 6), cim (G, N, 6, 3), x0/xf (G, 6), u (G, N, 3) m/s.
+
+    ``closing``:
+
+    * "least-norm": the correction δ of least Σ‖δ_j‖². It spreads over every epoch, and each idle
+      epoch then gets a new small burn: on 40 elliptic validation problems (seed 4242,
+      benchmarks/art_levers.py) it added 0.35–0.7 m/s to the rollout's Δv.
+    * "least-dv" (default): the controls u′ of least Σ‖u′_j‖²/w_j that reach the waypoint, with
+      w_j = ‖u_j‖ + 2 % of the mean impulse. This is one step of iteratively reweighted least
+      squares for the minimum-fuel problem, started from ART's own burns. Equivalently, it is the
+      minimizer of the second-order expansion of the delivered Δv, Σ‖u_j + δ_j‖ ≈ Σ ‖u_j‖ + û_j·δ_j
+      + ‖δ_j‖²/2w_j, under the terminal equality: ART's burn pattern is kept (idle epochs stay
+      nearly idle), and its magnitudes are re-balanced. On the same problems the delivered Δv came
+      within 0.475 m/s (mean absolute) of the best refined cost, against 1.22 for least-norm and
+      0.508 for the relaxation.
+    """
     G, n = u.shape[:2]
     m = min(m, n)
     # effect of u_j on z = x_{N-1} + Γ_{N-1} u_{N-1}: T_j Γ_j with T_j = Φ_{N-2}⋯Φ_j (T_{N-1} = I)
@@ -80,15 +100,20 @@ def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndar
             T = T @ stm[:, j - 1]
     A = np.concatenate(cols[::-1], axis=2)  # (G, 6, 3m) for u_{N-m} .. u_{N-1}
     miss = _arrival(propagate(stm, cim, x0, u)[:, -1], cim[:, n - 1], u[:, n - 1]) - xf
-    du = -np.einsum("gij,gj->gi", np.linalg.pinv(A), miss)
     out = u.copy()
-    out[:, n - m:] += du.reshape(G, m, 3)
+    if closing == "least-norm":
+        out[:, n - m:] += -np.einsum("gij,gj->gi", np.linalg.pinv(A), miss).reshape(G, m, 3)
+        return out
+    mag = np.linalg.norm(u[:, n - m:], axis=2)  # (G, m)
+    root = np.repeat(np.sqrt(mag + _IDLE_WEIGHT * mag.mean(axis=1, keepdims=True) + 1e-12), 3, axis=1)  # W^(1/2)
+    target = np.einsum("gij,gj->gi", A, u[:, n - m:].reshape(G, 3 * m)) - miss  # what the m impulses must do
+    out[:, n - m:] = (root * np.einsum("gij,gj->gi", np.linalg.pinv(A * root[:, None, :]), target)).reshape(G, m, 3)
     return out
 
 
 def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics] | None = None,
             close_terminal: int | None = None, device: str = "cpu", precision: str = "fp32",
-            violations: bool = False, backend: str = "auto") -> RolloutResult:
+            violations: bool = False, backend: str = "auto", closing: str = "least-dv") -> RolloutResult:
     """Roll out ART on ``problems``; ``rtg0`` (B,) m/s initial reward-to-go (the CVX optima).
 
     ``backend``: how the network's step runs (:func:`tradespace.model.compiled.decoder`): "auto"
@@ -103,6 +128,8 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
 
     if precision not in ("fp32", "bf16"):
         raise InputError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
+    if closing not in CLOSINGS:
+        raise InputError(f"closing must be one of {', '.join(CLOSINGS)}, got {closing!r}")
     t0 = time.perf_counter()
     norm, cfg = ckpt.norm, ckpt.config
     ckpt.net.eval()  # inference: no dropout
@@ -165,7 +192,7 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
             g = np.flatnonzero(n == horizon)
             m = int(horizon) if close_terminal is None else close_terminal
             controls[g, :horizon] = _close_terminal(stm[g, : horizon - 1], cim[g, :horizon], x0[g],
-                                                    controls[g, :horizon], xf[g], m)
+                                                    controls[g, :horizon], xf[g], m, closing)
     states = propagate(stm, cim, x0, controls)
     states[np.arange(N)[None, :] >= n[:, None]] = 0.0
     dv = np.linalg.norm(controls, axis=2).sum(1)
