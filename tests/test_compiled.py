@@ -86,6 +86,7 @@ def test_graphs_are_cached_next_to_the_checkpoint_and_keyed_by_its_weights(tmp_p
     assert not again.exported and again.paths == first.paths
     other = compiled.prepare(ckpt.net, "0" * 64, ckpt.directory)  # other weights: another graph
     assert other.exported and set(other.paths.values()).isdisjoint(first.paths.values())
+    assert sorted((model / ".compiled").glob("*.onnx")) == sorted(other.paths.values())  # the stale ones went
 
 
 def test_an_unwritable_checkpoint_directory_uses_the_user_cache(tmp_path):

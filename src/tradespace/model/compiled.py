@@ -13,7 +13,7 @@ Both have a dynamic batch size and cache length. They are cached on disk next to
 (``<checkpoint>/.compiled/``, or the user cache directory where that is not writable), under a key
 made of the weights' SHA-256, the torch and onnx versions and this package's network source, so a
 retrained model, another library version or an edited network is exported again and a stale graph
-is never used. Export or load failures fall back to the eager step with one logged line.
+is never used (writing a checkpoint's own directory removes its older graphs). Export or load failures fall back to the eager step with one logged line.
 
 ``Decoder.step`` is the interface the rollout uses: normalized float32 arrays in, u_k out, the cache
 appended.
@@ -187,11 +187,13 @@ def export(net: ART, variant: str) -> bytes:
 
 
 def cache_key(weights_sha256: str) -> str:
-    """What a cached graph depends on: the weights, the exporter's versions and the network's code."""
-    import onnx
+    """What a cached graph depends on: the weights, the exporter's versions and the network's code.
+    (The onnx version is read from its metadata: importing onnx takes seconds, and a cached graph
+    needs only ONNX Runtime.)"""
+    from importlib.metadata import version
 
     source = Path(__file__).with_name("network.py").read_bytes() + Path(__file__).read_bytes()
-    parts = [weights_sha256, torch.__version__, onnx.__version__, hashlib.sha256(source).hexdigest()]
+    parts = [weights_sha256, torch.__version__, version("onnx"), hashlib.sha256(source).hexdigest()]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:20]
 
 
@@ -233,6 +235,10 @@ def prepare(net: ART, weights_sha256: str, checkpoint_dir: Path | None, force: b
             d.mkdir(parents=True, exist_ok=True)
             for v in _VARIANTS:
                 atomic_write_bytes(paths[v], graphs[v])
+            if checkpoint_dir is not None and d == dirs[0]:  # this checkpoint's own: older graphs are stale
+                for old in d.glob("decode-*.onnx"):
+                    if old not in paths.values():
+                        old.unlink(missing_ok=True)
             return _Built(paths, True)
         except OSError as exc:
             errors.append(f"{d}: {exc.strerror or exc}")
