@@ -69,8 +69,11 @@ def test_refined_sweep_ranks_by_converged_scp(small_catalog):
     entries = [e for e in read_catalog(small_catalog).entries if e.norad_id == 12]
     res = sweep(entries, _spec(refine=True), str(shipped("elliptic")), workers=1, progress=False)
     (t,) = res.targets
-    assert len(t.points) == 2 and all(t.converged())
+    assert len(t.points) == 2 and any(t.converged())
+    # the best is the lowest converged refinement; an unconverged one (here, with the least-dv
+    # closing, the 6 h refinement stops "numerical" at 9.92 m/s) never ranks, whatever its cost
     assert t.best()[0] == min(d for d, c in zip(t.costs("scp"), t.converged()) if c)
+    assert all(np.isfinite(t.costs("scp")))
 
 
 def test_cli_sweep_writes_ranking_plot_and_skipped_records(small_catalog, tmp_path, capsys):
