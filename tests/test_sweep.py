@@ -86,6 +86,7 @@ def test_cli_sweep_writes_ranking_plot_and_skipped_records(small_catalog, tmp_pa
     assert [int(r["rank"]) for r in rows] == [1, 2, 3, 4]
     dv = [float(r["best_dv_mps"]) for r in rows]
     assert dv == sorted(dv)
+    assert {r["best_dv_source"] for r in rows} == {"art"}  # not refined: the rollout's Δv, and it says so
     assert (out / "sweep.png").stat().st_size > 10_000
     assert ":7:" in (out / "skipped.txt").read_text()
     # a second sweep of a clean catalog into the same --out must not leave the first one's list behind

@@ -106,6 +106,12 @@ class TargetResult:
         """Per flight time: whether the refinement converged (all False without refinement)."""
         return np.array([p.scp is not None and p.scp.converged for p in self.points], dtype=bool)
 
+    @property
+    def best_source(self) -> str:
+        """What :meth:`best` is: "art-scp" (the converged refinement) with refinement, else "art"
+        (the rollout's delivered Δv, after its least-dv closing)."""
+        return "art-scp" if self.refined else "art"
+
     def best(self) -> tuple[float, float]:
         """(lowest Δv m/s, its flight time h): refined and converged if refined, else ART's."""
         dv = np.where(self.converged(), self.costs("scp"), np.nan) if self.refined else self.costs("art")
@@ -196,11 +202,13 @@ def sweep(entries: list[CatalogEntry], spec: SweepSpec, model_dir: str, workers:
 
 
 def write_csv(result: SweepResult, path: Path) -> Path:
-    """One row per target, ranked: best Δv and flight time, then Δv and c₁ at each flight time."""
+    """One row per target, ranked: best Δv, its flight time and what it is (``best_dv_source``:
+    "art-scp", the converged refinement, or "art", the rollout), then Δv and c₁ at each flight time."""
     n_tof = max((len(t.tof_h) for t in result.targets), default=0)
     tofs = next((t.tof_h for t in result.targets if len(t.tof_h) == n_tof), [])
     refined = result.spec.refine
-    header = ["rank", "norad_id", "name", "a_km", "e", "i_deg", "best_dv_mps", "best_tof_h", "status"]
+    header = ["rank", "norad_id", "name", "a_km", "e", "i_deg", "best_dv_mps", "best_tof_h", "best_dv_source",
+              "status"]
     for tof in tofs:
         header += [f"art_dv_{tof:.2f}h", f"art_c1_{tof:.2f}h", f"cvx_dv_{tof:.2f}h"]
         if refined:
@@ -211,7 +219,8 @@ def write_csv(result: SweepResult, path: Path) -> Path:
     fmt = lambda v: "" if not np.isfinite(v) else f"{v:.4f}"  # noqa: E731
     for rank, t in enumerate(result.targets, 1):
         dv, tof = t.best()
-        row = [rank, t.norad_id, t.name, f"{t.a_km:.3f}", f"{t.e:.6f}", f"{t.i_deg:.4f}", fmt(dv), fmt(tof), t.status]
+        row = [rank, t.norad_id, t.name, f"{t.a_km:.3f}", f"{t.e:.6f}", f"{t.i_deg:.4f}", fmt(dv), fmt(tof),
+               t.best_source if np.isfinite(dv) else "", t.status]
         for p in t.points:
             row += [fmt(np.nan if p.art is None else p.art.cost), "" if p.art is None else p.art.c1,
                     fmt(np.nan if p.cvx is None else p.cvx.cost)]
@@ -274,6 +283,7 @@ def write_html(result: SweepResult, png: Path, path: Path, top: int = 20) -> Pat
 <h2>Ranking (first {min(top, len(result.targets))}; all in sweep.csv)</h2>
 <table><thead><tr><th>rank</th><th>NORAD</th><th>name</th><th>a [km]</th><th>e</th><th>best Δv [m/s]</th>
 <th>at t_f [h]</th><th>status</th></tr></thead><tbody>{"".join(rows)}</tbody></table>
+<p>Best Δv: {"the converged ART-SCP refinement" if result.spec.refine else "ART's delivered rollout (after its least-dv terminal closing), not refined"}.</p>
 <h2>Figure</h2>
 <img alt="sweep" src="data:image/png;base64,{base64.b64encode(Path(png).read_bytes()).decode()}"/>"""
     doc = interactive.page(f"tradespace sweep: {len(result.targets)} targets", body)
