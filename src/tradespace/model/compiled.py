@@ -13,7 +13,8 @@ Both have a dynamic batch size and cache length. They are cached on disk next to
 (``<checkpoint>/.compiled/``, or the user cache directory where that is not writable), under a key
 made of the weights' SHA-256, the torch and onnx versions and this package's network source, so a
 retrained model, another library version or an edited network is exported again and a stale graph
-is never used (writing a checkpoint's own directory removes its older graphs). Export or load failures fall back to the eager step with one logged line.
+is never used (writing a checkpoint's own directory removes its older graphs). Export or load
+failures fall back to the eager step with one logged line.
 
 ``Decoder.step`` is the interface the rollout uses: normalized float32 arrays in, u_k out, the cache
 appended.
