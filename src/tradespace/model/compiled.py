@@ -259,7 +259,7 @@ def _session(path: Path, threads: int):
 
 
 # Below this batch size "auto" runs the exported step. Measured on the 2-core CPU machine (shipped
-# elliptic model, benchmarks/bench_mission.py): at B = 1 ONNX Runtime is 2.5x faster than eager
+# elliptic model, benchmarks/bench_mission.py): at B = 1 ONNX Runtime is 3x faster than eager
 # torch (the eager step is dispatch-bound), at B = 16 1.2x, at B = 32 even; above, eager torch with
 # two threads wins (MKL's batched GEMMs over the cache use both cores, ONNX Runtime's thread pool
 # did not speed up on this machine). Both run the same ART.step.
