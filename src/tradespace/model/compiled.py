@@ -53,8 +53,8 @@ class Decoder:
         self.net = net
 
     def new_cache(self, batch: int, limit: int) -> KVCache:
-        """Eager attention reads only the stored tokens: one buffer of the full size, never grown."""
-        return KVCache(self.net.cfg, batch, limit, initial=limit, device=self.net.embed_time.weight.device)
+        """An empty cache for ``batch`` sequences of at most ``limit`` tokens, laid out for this decoder."""
+        raise NotImplementedError
 
     def step(self, cache: KVCache, k: int, goal: np.ndarray, state: np.ndarray, rtg: np.ndarray, ctg: np.ndarray,
              obs: np.ndarray | None, prev_control: np.ndarray | None) -> np.ndarray:
@@ -70,6 +70,10 @@ class EagerDecoder(Decoder):
         super().__init__(net)
         self.device = torch.device(device)
         self.precision = precision
+
+    def new_cache(self, batch: int, limit: int) -> KVCache:
+        """Eager attention reads only the stored tokens: one buffer of the full size, never grown."""
+        return KVCache(self.net.cfg, batch, limit, initial=limit, device=self.net.embed_time.weight.device)
 
     def step(self, cache, k, goal, state, rtg, ctg, obs, prev_control):
         dev = self.device
