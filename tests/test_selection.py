@@ -5,7 +5,7 @@ import pytest
 
 pytest.importorskip("torch")
 
-from tradespace.evaluation.selection import SELECTION_SEED, SelectionSet, score  # noqa: E402
+from tradespace.evaluation.selection import SELECTION_SEED, SelectionSet, Selector, score  # noqa: E402
 from tradespace.evaluation.sources import DEFAULT_SEED  # noqa: E402
 from tradespace.mission import pipeline  # noqa: E402
 from tradespace.model.checkpoint import load, shipped  # noqa: E402
@@ -27,3 +27,9 @@ def test_the_score_is_failures_plus_the_delivered_dv_error_against_scp_min():
     assert s["score"] == pytest.approx(1 - np.mean(ok) + err, rel=1e-6)
     assert s["dv_error_cvx"] >= 0 and s["art_c1"] >= 0
     assert not ckpt.net.training
+    # what training is given: the same score, its set built on the first call only, for the
+    # checkpoint's scenario
+    lines = []
+    sel = Selector(3, "linear", log=lines.append)
+    assert sel(ckpt) == pytest.approx(s) and sel(ckpt) == pytest.approx(s)
+    assert len(lines) == 1 and "3 leo problems" in lines[0]

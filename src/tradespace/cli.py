@@ -235,14 +235,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     selector = None
     if args.select_every is not None:
-        from tradespace.dataset.store import read_manifest
-        from tradespace.evaluation.selection import SELECTION_SEED, SelectionSet, score
+        from tradespace.evaluation.selection import Selector
 
-        scenario = read_manifest(Path(args.data))["scenario"]
-        print(f"closed-loop selection: CVX-SCP on {args.select_count} {scenario} problems of seed {SELECTION_SEED} "
-              f"({args.fidelity}) ...", file=sys.stderr)
-        sset = SelectionSet.build(scenario, args.select_count, fidelity=args.fidelity)
-        selector = lambda ck: score(ck, sset)  # noqa: E731
+        selector = Selector(args.select_count, args.fidelity, log=lambda line: print(line, file=sys.stderr))
     res = train(args.data, args.out, preset_name=args.preset, device=args.device, max_steps=args.max_steps,
                 resume=args.resume, seed=args.seed, progress=not args.quiet, decay_from=args.lr_decay_from,
                 select_every=args.select_every, selector=selector)

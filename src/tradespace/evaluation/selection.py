@@ -22,7 +22,8 @@ the mission tools.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -81,3 +82,25 @@ def score(ckpt, sset: SelectionSet) -> dict[str, float]:
     return {"score": (1.0 - success) + dv_error, "art_scp_success": success, "dv_error": dv_error,
             "art_c1": float(np.mean(c1)) if c1 else float("nan"),
             "dv_error_cvx": float(np.mean(err_cvx)) if err_cvx else float("nan")}
+
+
+@dataclass
+class Selector:
+    """The scorer training is given (``train(..., selector=Selector(32))``): builds its
+    :class:`SelectionSet` on the first call, for the scenario of the checkpoint it scores, so that
+    nothing is solved before training has validated its request. ``log`` receives one line when
+    the set is being built (it solves CVX-SCP on every problem)."""
+
+    count: int
+    fidelity: str = pipeline.DEFAULT_FIDELITY
+    seed: int = SELECTION_SEED
+    log: Callable[[str], None] | None = None
+    _set: SelectionSet | None = field(default=None, init=False, repr=False)
+
+    def __call__(self, ckpt) -> dict[str, float]:
+        if self._set is None:
+            if self.log is not None:
+                self.log(f"closed-loop selection: CVX-SCP on {self.count} {ckpt.scenario} problems of seed "
+                         f"{self.seed} ({self.fidelity}) ...")
+            self._set = SelectionSet.build(ckpt.scenario, self.count, self.seed, self.fidelity)
+        return score(ckpt, self._set)
