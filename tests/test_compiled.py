@@ -26,11 +26,12 @@ def _user_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
 
 
-def _ckpt(obs_dim: int, seed: int = 0, directory=None) -> checkpoint.Checkpoint:
+def _ckpt(obs_dim: int, seed: int = 0, directory=None, sha: str = "") -> checkpoint.Checkpoint:
+    """A tiny checkpoint in memory; ``sha``: the weights checksum it claims (as one loaded from disk)."""
     torch.manual_seed(seed)
     net = ART(replace(TINY, obs_dim=obs_dim)).eval()
     norm = Normalization((0.0,) * 6, (1.0,) * 6, (1.0,) * 3, 1.0, TINY.context)
-    return checkpoint.Checkpoint(net, net.cfg, norm, "elliptic" if obs_dim else "leo", {}, directory)
+    return checkpoint.Checkpoint(net, net.cfg, norm, "elliptic" if obs_dim else "leo", {}, directory, sha)
 
 
 def _decode_all(dec, ckpt, B: int, N: int, seed: int) -> np.ndarray:
@@ -112,7 +113,7 @@ def test_a_failing_export_falls_back_to_eager_with_one_logged_line(monkeypatch, 
         raise RuntimeError("exporter exploded\nsecond line")
 
     monkeypatch.setattr(compiled, "export", broken)
-    ckpt = _ckpt(0, seed=5)
+    ckpt = _ckpt(0, seed=5, sha="f" * 64)
     with caplog.at_level(logging.WARNING):
         dec = compiled.decoder(ckpt, 2)
     assert dec.name == "eager"
@@ -122,9 +123,11 @@ def test_a_failing_export_falls_back_to_eager_with_one_logged_line(monkeypatch, 
         compiled.decoder(ckpt, 2, backend="onnx")
 
 
-def test_auto_picks_eager_for_large_batches_bf16_and_other_devices():
-    ckpt = _ckpt(0, seed=6)
+def test_auto_picks_eager_for_large_batches_bf16_and_in_memory_networks(monkeypatch):
+    ckpt = _ckpt(0, seed=6, sha="e" * 64)
     assert compiled.decoder(ckpt, compiled.ONNX_MAX_BATCH).name == "eager"
+    monkeypatch.setattr(compiled, "export", lambda net, variant: pytest.fail("exported"))
+    assert compiled.decoder(_ckpt(0, seed=6), 2).name == "eager"  # training's networks: never exported
     assert compiled.decoder(ckpt, 2, precision="bf16").name == "eager"
     with pytest.raises(ValueError, match="CPU in fp32"):
         compiled.decoder(ckpt, 2, backend="onnx", precision="bf16")

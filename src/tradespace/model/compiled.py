@@ -274,15 +274,19 @@ def decoder(ckpt, batch: int, backend: str = "auto", device: str = "cpu", precis
             threads: int = 1) -> Decoder:
     """The decoder of a loaded checkpoint for ``batch`` sequences. ``backend``: "onnx" (ONNX
     Runtime, CPU, fp32, ``threads`` intra-op threads), "eager" (torch on ``device``), or "auto":
-    ONNX Runtime where it is the faster (CPU, fp32, batch < ``ONNX_MAX_BATCH``) and works, else
-    eager, with one logged line if the export or ONNX Runtime failed."""
+    ONNX Runtime where it is the faster (CPU, fp32, batch < ``ONNX_MAX_BATCH``) and works, for a
+    checkpoint loaded from disk, else eager, with one logged line if the export or ONNX Runtime
+    failed."""
     if backend not in BACKENDS:
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     net = ckpt.net
     cpu32 = torch.device(device).type == "cpu" and precision == "fp32"
     if backend == "onnx" and not cpu32:
         raise InputError(f"the onnx backend runs on the CPU in fp32, not on {device} in {precision}; use eager")
-    if backend == "eager" or (backend == "auto" and (not cpu32 or batch >= ONNX_MAX_BATCH)):
+    # a checkpoint built in memory (training's closed-loop selection) changes with every step: an
+    # export would be paid at each call and left in the user cache
+    on_disk = bool(ckpt.weights_sha256)
+    if backend == "eager" or (backend == "auto" and (not cpu32 or batch >= ONNX_MAX_BATCH or not on_disk)):
         return EagerDecoder(net, device, precision)
     try:
         key = ("onnx", int(threads))

@@ -147,38 +147,29 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     if cfg.obs_dim:
         obs = observation(np.stack([p.chief.as_array() for p in problems]), np.array([p.dt for p in problems]),
                           N).astype(np.float32)
-    # every input the loop needs, normalized once: per step only the state and the RTG change
-    s_mean, s_std = np.asarray(norm.state_mean), np.asarray(norm.state_std)
-    c_std = np.asarray(norm.control_std)
-    goal = norm.state(xf).astype(np.float32)
+    f32 = lambda a: np.asarray(a, dtype=np.float32)  # noqa: E731  (the network's inputs)
+    goal = f32(norm.state(xf))
     ctg = np.zeros((B, 1), np.float32)
-    rtg_in = np.empty((B, 2), np.float32)
-    steps_to_go = np.maximum(n[None, :] - np.arange(N)[:, None], 0) / norm.context  # (N, B)
     x = x0.copy()
     states = np.zeros((B, N, 6))
     controls = np.zeros((B, N, 3))
     rtg = np.asarray(rtg0, dtype=float).copy()
     cache = dec.new_cache(B, N * cfg.tokens_per_step)
     u_prev = None
-    active = np.ones(B, dtype=bool)
     t_net = 0.0
     t_loop0 = time.perf_counter()
     for k in range(N):
         states[:, k] = x
-        rtg_in[:, 0] = -rtg / norm.dv_scale
-        rtg_in[:, 1] = steps_to_go[k]
+        r = f32(norm.rtg(rtg, np.maximum(n - k, 0)))
         t1 = time.perf_counter()
-        u_n = dec.step(cache, k, goal, ((x - s_mean) / s_std).astype(np.float32), rtg_in, ctg,
-                       None if obs is None else obs[:, k], u_prev)
+        u_n = dec.step(cache, k, goal, f32(norm.state(x)), r, ctg, None if obs is None else obs[:, k], u_prev)
         t_net += time.perf_counter() - t1
-        u = u_n.astype(float) * c_std
-        mag = np.sqrt(np.einsum("bi,bi->b", u, u))
-        scale = np.minimum(1.0, u_max / np.maximum(mag, 1e-12))
-        np.greater(n, k, out=active)
-        scale *= active  # finished rows: no impulse
+        u = norm.control_inverse(u_n.astype(float))
+        mag = np.linalg.norm(u, axis=1)
+        scale = np.minimum(1.0, u_max / np.maximum(mag, 1e-12)) * (k < n)  # finished rows: no impulse
         u *= scale[:, None]
         controls[:, k] = u
-        u_prev = (u / c_std).astype(np.float32)
+        u_prev = f32(norm.control(u))
         rtg = np.maximum(rtg - mag * scale, 0.0)
         x = step(stm[:, k], cim[:, k], x, u)
     t_loop = time.perf_counter() - t_loop0 - t_net
