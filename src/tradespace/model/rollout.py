@@ -86,8 +86,8 @@ def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndar
       minimizer of the second-order expansion of the delivered Δv, Σ‖u_j + δ_j‖ ≈ Σ ‖u_j‖ + û_j·δ_j
       + ‖δ_j‖²/2w_j, under the terminal equality: ART's burn pattern is kept (idle epochs stay
       nearly idle), and its magnitudes are re-balanced. On the same problems the delivered Δv came
-      within 0.475 m/s (mean absolute) of the best refined cost, against 1.22 for least-norm and
-      0.508 for the relaxation.
+      within 0.368 m/s (mean absolute) of the best refined cost, against 1.11 for least-norm and
+      0.363 for the relaxation (`benchmarks/art_levers.py --count 40 --seed 4242 --refine`).
     """
     G, n = u.shape[:2]
     m = min(m, n)
