@@ -90,6 +90,23 @@ def test_deterministic(leo_case):
     assert again.iterations == scp.iterations
 
 
+def test_rejections_skipped_without_a_solve_leave_the_iterates_unchanged(monkeypatch):
+    """A rejected step the shrunk trust region still admits is not solved again: same iterates,
+    same result as solving every iteration (elliptic seed 1000 #2: 7 of 14 iterations skipped)."""
+    from tradespace.optimize import scp as scp_module
+
+    p = scenarios.sample("elliptic", seed=1000, index=2)
+    init = solve_cvx(p)
+    lines: list[str] = []
+    fast = solve_scp(p, init, fidelity="linear", log=lines.append)
+    assert sum("same candidate" in line for line in lines) >= 3
+    monkeypatch.setattr(scp_module, "_SAME_STEP", np.inf)  # never skip: every iteration solved
+    slow = solve_scp(p, init, fidelity="linear")
+    assert (fast.status, fast.iterations) == (slow.status, slow.iterations)
+    np.testing.assert_allclose(fast.cost_history, slow.cost_history, rtol=1e-7)
+    np.testing.assert_allclose(fast.controls, slow.controls, atol=1e-6 * p.u_max)
+
+
 @pytest.mark.parametrize("case", ["leo_case", "elliptic_case"])
 def test_chance_constraint_holds_by_monte_carlo(case, request):
     """Empirical per-(maneuver, epoch) entry rate ≤ Δ up to Monte Carlo error for SCvx*; CVX far worse.

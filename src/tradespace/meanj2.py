@@ -50,7 +50,8 @@ import numpy as np
 from tradespace import roe
 from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
-from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_true, propagate_mean,
+from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_eccentric, mean_to_true,
+                               propagate_mean,
                                propagated_positions, rv_to_elements, wrap_to_pi)
 from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
 
@@ -374,14 +375,18 @@ class MeanJ2Dynamics:
         M = T_next @ P @ d_oe_plus  # ∂x_{k+1}/∂x⁺_k
         return M @ dx, M @ du, self.state(chief_next, oe_next)
 
-    def drift_frames(self, k, tau) -> tuple[np.ndarray, np.ndarray]:
-        """The chief's ECI position ``(K, M, 3)`` (m) and RTN axes ``(K, M, 3, 3)`` at t_k + τ
-        (epochs k ``(K,)``, τ s ``(M,)`` or ``(K, M)``): what :meth:`drift_positions` needs of the
-        chief, to precompute."""
+    def drift_frames(self, k, tau) -> tuple[np.ndarray, ...]:
+        """What :meth:`drift_positions` needs of the chief at t_k + τ (epochs k ``(K,)``, τ s ``(M,)``
+        or ``(K, M)``), to precompute: its ECI position ``(K, M, 3)`` (m), RTN axes ``(K, M, 3, 3)``,
+        and its Kepler solution (e, E, sin E, cos E), each ``(K, M)``, from which the servicer's
+        is started (:func:`tradespace.orbits.mean_to_eccentric_near`)."""
         tau = np.asarray(tau, dtype=float)
         chief_t = propagate_mean(self._chief(np.asarray(k))[:, None], tau[None, :] if tau.ndim == 1 else tau,
                                  self.lin.j2)
-        return elements_to_rv(chief_t)[0], rtn_axes(chief_t)
+        E = mean_to_eccentric(chief_t.M, chief_t.e)
+        e = np.broadcast_to(np.asarray(chief_t.e, dtype=float), E.shape)
+        r, v = elements_to_rv(chief_t)
+        return r, roe._rtn_basis(r, v)[0], e, E, np.sin(E), np.cos(E)
 
     def drift_positions(self, k, x_plus, tau, jacobian: bool = False, frames=None):
         """Exact RTN positions ``(K, M, 3)`` (m) of drifts from post-maneuver states x_plus ``(K, 6)``
@@ -392,8 +397,8 @@ class MeanJ2Dynamics:
         j2 = self.lin.j2
         tau = np.asarray(tau, dtype=float)
         tau = tau[None, :] if tau.ndim == 1 else tau
-        r_c, C = self.drift_frames(k, tau) if frames is None else frames
-        pos = np.einsum("...ij,...j->...i", C, propagated_positions(oe_plus[:, None], tau, j2) - r_c)
+        r_c, C, *kepler = self.drift_frames(k, tau) if frames is None else frames
+        pos = np.einsum("...ij,...j->...i", C, propagated_positions(oe_plus[:, None], tau, j2, near=kepler) - r_c)
         if not jacobian:
             return pos
         oe_t = propagate_mean(oe_plus[:, None], tau, j2)

@@ -25,7 +25,10 @@ epochs is used in J and χ, and only the active epoch i*_k (at the reference) is
 
 Iteration (the authors' reference order): solve; J(z*) and L; ΔJ = J(z̄) − J(z*), ΔL = J(z̄) − L,
 ρ = ΔJ/ΔL; stop if |ΔJ| ≤ ε and χ(z*) ≤ ε; update r by ρ; accept if ρ ≥ ρ0 and then, if
-|ΔJ| < δ, update λ, μ, w, δ.
+|ΔJ| < δ, update λ, μ, w, δ. One shortcut with the same iterates: after a rejection nothing but
+r changes, so while the shrunk radius still admits the rejected step (the trust region was not
+active) the next subproblem would return that step again; those iterations are counted without
+being solved (measured on the representative problem's neighbours: 2–3 of 25 iterations).
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ from tradespace.scenarios import Problem
 
 TERMINAL_UNIT = 1.0  # m: unit of the softened terminal residual in the penalty ...
 TERMINAL_SPAN = 100.0  # ... unless the guess misses the waypoint by more than 100 units (see above)
+_SAME_STEP = 1e-3  # a trust radius above the rejected step by this fraction admits the same step
 
 
 @dataclass(frozen=True)
@@ -162,6 +166,12 @@ class _Subproblem:
         scale[self.xi_cols] = max(1.0, float(np.max(np.abs(g_ref))))
         return conic.solve(self.layout.size, q, zero, nonneg, self.soc, self.n, P_diag=P, scale=scale)
 
+    def step_length(self, x_ref, u_ref, res: conic.ConicSolution) -> float:
+        """The subproblem step's scaled ∞-norm max(|x − x̄|/s_x, |u − ū|/s_u): the smallest trust
+        radius that admits it (dimensionless, like r)."""
+        x, u, _, _ = self.layout.split(res.z)
+        return float(max(np.max(np.abs(x - x_ref) / self.s_x), np.max(np.abs(u - u_ref)) / self.s_u))
+
     def terminal_residual(self, x, u) -> np.ndarray:
         """g(z) = (x_N⁺ − x_f)/terminal_unit, dimensionless (6,): the arrival miss."""
         return (self.motion.arrival(x, u) - self.problem.xf) / self.terminal_unit
@@ -276,7 +286,8 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
     cost_history, chi_history = [control_cost(u_ref)], [_violation(g_ref, ev.smooth)]
     status, converged, it = "iteration_limit", False, 0
-    for it in range(1, params.max_iter + 1):
+    while it < params.max_iter:
+        it += 1
         res = sub.solve(x_ref, u_ref, *lin_ref, pen.lam, pen.mu, pen.w, r)
         clock["solver"] += res.solve_time_s
         if not res.status.startswith("optimal"):
@@ -316,6 +327,18 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
             pen.update(g_new, ev_new.smooth, dJ, params)
             lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
             J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
+        else:
+            # Rejected: the reference and the penalty stay, so while the shrunk radius still admits
+            # this step the next subproblem has the same solution and is rejected again. Those
+            # iterations are counted (the iterates are the reference algorithm's) but not solved.
+            step = sub.step_length(x_ref, u_ref, res)
+            while it < params.max_iter and r > params.r_min and r >= step * (1.0 + _SAME_STEP):
+                it += 1
+                cost_history.append(control_cost(u_ref))
+                chi_history.append(_violation(g_ref, ev.smooth))
+                if log is not None:
+                    log(f"it {it:2d} same candidate (the step {step:.2e} < r {r:.2e}): rejected again")
+                r = max(r / params.alpha1, params.r_min)
         cost_history.append(control_cost(u_ref))
         chi_history.append(_violation(g_ref, ev.smooth))
         if r <= params.r_min and rho < params.rho1:
