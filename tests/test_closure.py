@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from tradespace import scenarios
-from tradespace.flight import fly
+from tradespace.flight import fly, fly_batch, osculating_start
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M, biases, close, model_margin
+from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M, biases, close, close_batch, model_margin
 from tradespace.optimize.safety import SafetyModel
 
 
@@ -67,3 +67,32 @@ def test_a_flight_that_shows_no_model_error_costs_no_round():
     sol = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, safety=safety)
     closed = close(p, lin, safety, sol, miss_tol_m=1e3, margin_tol_m=1e3)
     assert closed.rounds == 0 and closed.solution is sol and closed.flown == closed.open_flown
+
+
+def test_flights_and_closures_batched_are_each_ones_own(refined):
+    """A trade study's flights fly together (one start, mixed horizons): each path is the one its
+    sequence flies alone, to the integrator's tolerance, and each closure ends where its own does."""
+    p, lin, safety, sol = refined
+    short = p.with_steps(p.n_steps - 3)
+    lin_s = short.dynamics()
+    safety_s = SafetyModel.build(short, lin_s, fidelity="mean-j2")
+    sol_s = solve_scp(short, initial=solve_cvx(short, lin_s), lin=lin_s, safety=safety_s)
+    assert sol_s.converged
+    start = osculating_start(p.chief, p.x0, p.kind, p.j2)
+    flights = [(p, lin, sol.controls, safety), (short, lin_s, sol_s.controls, safety_s),
+               (p, lin, np.zeros_like(sol.controls), safety)]  # the last: a free drift
+    paths = fly_batch(*[list(f) for f in zip(*flights)], start)
+    for (q, lq, u, sq), batched in zip(flights, paths):
+        alone = fly(q, lq, u, sq, start)
+        np.testing.assert_allclose(batched.final_rtn[:3], alone.final_rtn[:3], atol=1e-3)  # m
+        np.testing.assert_allclose(batched.drift_rtn, alone.drift_rtn, atol=1e-2)  # m, over the whole drift
+        np.testing.assert_allclose(batched.controlled_ranges, alone.controlled_ranges, atol=1e-3)
+        assert batched.controlled_ranges.shape == ((q.n_steps - 1) * 9,)
+    items = [(p, lin, safety, sol), (short, lin_s, safety_s, sol_s)]
+    both = close_batch(items, start)
+    for (q, lq, sq, s), c in zip(items, both):
+        own = close(q, lq, sq, s, start)
+        assert c.rounds == own.rounds
+        assert abs(c.open_flown.terminal_miss_m - own.open_flown.terminal_miss_m) < 1e-3
+        assert abs(c.flown.terminal_miss_m - own.flown.terminal_miss_m) < 0.05
+        assert abs(c.solution.cost - own.solution.cost) < 1e-3  # m/s

@@ -101,9 +101,11 @@ def test_the_front_is_the_best_converged_safe_refinement_whichever_warm_start(st
 
 
 def test_refinements_in_worker_processes_equal_the_serial_ones(study):
-    """The study fixture ran its refinements and flights on two worker processes; in this process
-    one flight time gives the same bits (CVX-SCP; ART-SCP starts from a rollout batched with other
-    flight times there, alone here: a guess that differs at rounding level, so a nearby optimum)."""
+    """The study fixture ran its refinements on two worker processes; in this process one flight
+    time gives the same bits (CVX-SCP; ART-SCP starts from a rollout batched with other flight
+    times there, alone here: a guess that differs at rounding level, so a nearby optimum). Its
+    flight was flown in one system with the study's other trajectories there, alone here: the
+    same to the integrator's tolerance (the step sizes are chosen over the whole system)."""
     spec = pareto.representative(count=3)
     one = replace(spec, tof_min_s=spec.tof_max_s, count=1)
     serial = pareto.run(one, load(shipped("elliptic")), refine=True, workers=1)
@@ -111,7 +113,8 @@ def test_refinements_in_worker_processes_equal_the_serial_ones(study):
     q = study.points[-1]
     assert p.n_steps == q.n_steps
     np.testing.assert_array_equal(p.cvx_scp.controls, q.cvx_scp.controls)
-    assert p.flown["cvx_scp"].terminal_miss_m == q.flown["cvx_scp"].terminal_miss_m
+    assert p.flown["cvx_scp"].terminal_miss_m == pytest.approx(q.flown["cvx_scp"].terminal_miss_m, abs=1e-4)
+    assert p.flown["cvx_scp"].min_drift_margin_m == pytest.approx(q.flown["cvx_scp"].min_drift_margin_m, abs=1e-4)
     assert p.art_scp.converged and q.art_scp.converged  # from slightly different guesses: nearby optima
     assert p.art_scp.cost == pytest.approx(q.art_scp.cost, rel=3e-3)
 

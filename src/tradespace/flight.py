@@ -55,6 +55,8 @@ __all__ = [
     "NonlinearCheck",
     "fly_impulses",
     "fly",
+    "fly_batch",
+    "fly_controlled_batch",
     "fly_controlled",
     "start_states",
     "FlownPath",
@@ -377,19 +379,39 @@ def fly_controlled(problem: Problem, controls: np.ndarray, start: tuple[OrbitalE
     burns. Returns the post-burn states ``(N, 4, 3)`` (r_c, v_c, r_d, v_d at each t_k, m and m/s)
     and, per coast k (t_k to t_{k+1}), r and v ``(samples, 2, 3)`` (chief, deputy) at
     ``linspace(0, Δt, samples_per_coast)`` after t_k (the first: post-burn k, the last: before burn
-    k + 1). The one impulse loop: the flights' check and the export's ephemerides both fly it."""
-    r_c, v_c, r_d, v_d = start_states(problem, start)
-    n = problem.n_steps
-    post = np.empty((n, 4, 3))
+    k + 1). :func:`fly_controlled_batch` of one sequence."""
+    post, coasts = fly_controlled_batch([problem], [controls], start, samples_per_coast)
+    return post[0], coasts
+
+
+def fly_controlled_batch(problems: list[Problem], controls: list[np.ndarray], start: tuple[OrbitalElements, np.ndarray],
+                         samples_per_coast: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    """The one impulse loop, for B impulse sequences from one start (a trade study's flight times:
+    one chief, x0 and Δt; horizons N_b may differ): one chief and B deputies flown as one system,
+    each deputy's burns ``controls[b]`` ``(N_b, 3)`` (RTN Δv, m/s) applied at t_k = k·Δt in the
+    chief's RTN frame. Returns the post-burn states ``(B, max N_b, 4, 3)`` (r_c, v_c, r_d, v_d;
+    NaN past a sequence's last burn) and, per coast k, r and v ``(samples, 1 + B, 3)`` (the chief,
+    then the deputies; a deputy past its last burn coasts on, unused). The flights' check, the
+    closure and the export's ephemerides all fly this loop."""
+    p0 = problems[0]
+    if any((p.dt, p.kind, p.j2) != (p0.dt, p0.kind, p0.j2) for p in problems):
+        raise ValueError("a batch of flights must share Δt, the ROE kind and the force model")
+    r_c, v_c, r_1, v_1 = start_states(p0, start)
+    n = np.array([p.n_steps for p in problems])
+    B, n_max = len(problems), int(n.max())
+    r_d, v_d = np.tile(r_1, (B, 1)), np.tile(v_1, (B, 1))
+    post = np.full((B, n_max, 4, 3), np.nan)
     coasts = []
-    for k in range(n):
-        v_d = v_d + roe.rtn_to_eci(r_c, v_c, np.r_[0.0, 0.0, 0.0, controls[k]])[1] - v_c
-        post[k] = r_c, v_c, r_d, v_d
-        if k == n - 1:
+    for k in range(n_max):
+        burning = np.flatnonzero(k < n)
+        u = np.array([controls[b][k] for b in burning])
+        v_d[burning] += roe.rtn_to_eci(r_c, v_c, np.concatenate([np.zeros_like(u), u], axis=1))[1] - v_c
+        post[burning, k] = np.stack(np.broadcast_arrays(r_c, v_c, r_d[burning], v_d[burning]), axis=1)
+        if k == n_max - 1:
             break
-        r, v = propagate_bodies(np.stack([r_c, r_d]), np.stack([v_c, v_d]), problem.dt, samples_per_coast, problem.j2)
+        r, v = propagate_bodies(np.vstack([r_c, r_d]), np.vstack([v_c, v_d]), p0.dt, samples_per_coast, p0.j2)
         coasts.append((r, v))
-        r_c, v_c, r_d, v_d = r[-1, 0], v[-1, 0], r[-1, 1], v[-1, 1]
+        r_c, v_c, r_d, v_d = r[-1, 0], v[-1, 0], r[-1, 1:], v[-1, 1:]
     return post, coasts
 
 
@@ -399,18 +421,47 @@ def fly(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: Saf
     (mean a·ROE about the mean chief, see :func:`osculating_start`) and drift after every constrained
     maneuver over τ^s (``safety``: the problem's SafetyModel; ``lin``: its linear dynamics, for the
     waypoint Ψ_N x_f). ``start``: the problem's :func:`osculating_start`, if already computed (the
-    flight times of a trade study share their chief and x0, so one start serves them all; ~0.5 s)."""
+    flight times of a trade study share their chief and x0, so one start serves them all; ~0.5 s).
+    :func:`fly_batch` of one."""
     if start is None:
         start = osculating_start(problem.chief, problem.x0, problem.kind, problem.j2)
-    post, coasts = fly_controlled(problem, controls, start, SEGMENT_SAMPLES)
-    sep0 = float(np.linalg.norm(roe.eci_to_rtn(*start_states(problem, start))[:3]))
-    ranges = [np.linalg.norm(roe.eci_to_rtn(r[:, 0], v[:, 0], r[:, 1], v[:, 1])[:, :3], axis=-1) for r, v in coasts]
-    k_s = safety.steps
-    n_eval = FLIGHT_SAMPLES * (len(safety.tau) - 1) + 1
-    r, v = propagate_bodies(np.concatenate([post[k_s, 0], post[k_s, 2]]), np.concatenate([post[k_s, 1], post[k_s, 3]]),
-                            float(safety.tau[-1]), n_eval, problem.j2)
-    K = len(k_s)
-    drift = roe.eci_to_rtn(r[:, :K], v[:, :K], r[:, K:], v[:, K:])[..., :3]  # (n_eval, K, 3)
-    return FlownPath(final_rtn=roe.eci_to_rtn(*post[-1]), target_rtn=lin.psi[-1] @ problem.xf, drift_rtn=drift,
-                     controlled_ranges=np.concatenate(ranges) if ranges else np.zeros(0),
-                     initial_separation_m=sep0)
+    return fly_batch([problem], [lin], [controls], [safety], start)[0]
+
+
+def fly_batch(problems: list[Problem], lins: list[LinearDynamics], controls: list[np.ndarray],
+              safeties: list[SafetyModel], start: tuple[OrbitalElements, np.ndarray]) -> list[FlownPath]:
+    """:func:`fly` for B impulse sequences from one osculating ``start`` (a trade study's flight
+    times and methods: one chief, x0 and Δt), flown together: the controlled paths as one system
+    (:func:`fly_controlled_batch`), and every drift of every sequence as another, with the chief
+    once per maneuver epoch. One integration instead of B: each costs about what one sequence's
+    did (measured on the representative study's 12 refinements: docs/mission.md)."""
+    post, coasts = fly_controlled_batch(problems, controls, start, SEGMENT_SAMPLES)
+    sep0 = float(np.linalg.norm(roe.eci_to_rtn(*start_states(problems[0], start))[:3]))
+    taus = {(float(s.tau[-1]), len(s.tau)) for s in safeties}
+    if len(taus) != 1:
+        raise ValueError("a batch of flights must share the drift grid (τ^s and its epochs)")
+    (tau_s, m), = taus
+    n_eval = FLIGHT_SAMPLES * (m - 1) + 1
+    steps = [s.steps for s in safeties]
+    k_all = np.unique(np.concatenate(steps))  # maneuver epochs some drift starts from: the chief once each
+    owner = np.concatenate([np.full(len(ks), b) for b, ks in enumerate(steps)])
+    k_d = np.concatenate(steps)
+    longest = int(np.argmax([p.n_steps for p in problems]))  # the chief's states at every maneuver epoch
+    r, v = propagate_bodies(np.concatenate([post[longest, k_all, 0], post[owner, k_d, 2]]),
+                            np.concatenate([post[longest, k_all, 1], post[owner, k_d, 3]]), tau_s, n_eval,
+                            problems[0].j2)
+    chief = np.searchsorted(k_all, k_d)  # each drift's chief column
+    c0 = len(k_all)
+    axes = roe._rtn_basis(r[:, :c0], v[:, :c0])[0][:, chief]  # the chief's RTN axes, (n_eval, Σ K_b, 3, 3)
+    drift = np.einsum("...ij,...j->...i", axes, r[:, c0:] - r[:, chief])  # RTN positions, (n_eval, Σ K_b, 3)
+    # ranges along the coasts (a rotation keeps lengths: no frame needed), (coasts, samples, B)
+    ranges = np.linalg.norm(np.stack([rr[:, 1:] - rr[:, :1] for rr, _ in coasts]), axis=-1) if coasts \
+        else np.zeros((0, SEGMENT_SAMPLES, len(problems)))
+    out, first = [], 0
+    for b, (p, lin) in enumerate(zip(problems, lins)):
+        n, K = p.n_steps, len(steps[b])
+        out.append(FlownPath(final_rtn=roe.eci_to_rtn(*post[b, n - 1]), target_rtn=lin.psi[-1] @ p.xf,
+                             drift_rtn=drift[:, first:first + K], controlled_ranges=ranges[: n - 1, :, b].ravel(),
+                             initial_separation_m=sep0))
+        first += K
+    return out

@@ -32,7 +32,8 @@ from tradespace.errors import InputError
 from tradespace.flight import NonlinearCheck, osculating_start
 from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS
-from tradespace.optimize.closure import Closed, close
+from tradespace.optimize import solve_scp
+from tradespace.optimize.closure import Closed, close_batch
 from tradespace.optimize.result import MethodResult
 from tradespace.parallel import run_tasks
 from tradespace.orbits import OrbitalElements
@@ -213,17 +214,18 @@ class _Job:
     lin: LinearDynamics
     safety: object
     initial: object
-    start: object  # the study's osculating start (flight.osculating_start), None: no flight
 
 
-def _refine_and_fly(job: _Job) -> tuple[int, str, object, Closed | None]:
-    """SCvx* from the job's initial solution and, with an osculating start, its two-body + J2
-    flight and the osculating closure (:func:`tradespace.optimize.closure.close`); returns
-    (index, method, the refinement, the closure's result or None: then its solution stands)."""
-    sol = pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method)
-    if job.start is None or not sol.converged:
-        return job.index, job.method, sol, None
-    return job.index, job.method, sol, close(job.problem, job.lin, job.safety, sol, job.start)
+def _refine(job: _Job) -> tuple[int, str, object]:
+    """SCvx* from the job's initial solution: (index, method, the refinement)."""
+    return job.index, job.method, pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method)
+
+
+def _resolve(task: tuple[int, tuple]) -> tuple[int, object]:
+    """One re-solve of the osculating closure, (position, (target, lin, biased model, warm start)) →
+    (position, solution) (:func:`tradespace.optimize.closure.close_batch`'s ``resolve``, on the pool)."""
+    i, (target, lin, biased, sol) = task
+    return i, solve_scp(target, initial=sol, lin=lin, safety=biased)
 
 
 def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,
@@ -239,8 +241,10 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     and close it on that flight (:func:`tradespace.optimize.closure.close`: re-solved once on the
     flown offsets where the flight shows the model's error), keeping the final flight in
     ``ParetoPoint.flown`` and the rounds in ``ParetoPoint.closure_rounds``.
-    ``workers``: local processes for the refinements and flights (:func:`tradespace.parallel.run_tasks`;
-    default all cores, 1 in this process); the results do not depend on it.
+    ``workers``: local processes for the refinements and the closure's re-solves
+    (:func:`tradespace.parallel.run_tasks`; default all cores, 1 in this process); the flights run
+    here, all of a round in one batch (:func:`tradespace.flight.fly_batch`). The results do not
+    depend on it.
     """
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)
@@ -251,17 +255,26 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
         raise InputError(f"{spec.name}: {failed}")
     p0 = problems[0]  # every flight time starts from the same chief and x0: one osculating start
     start = osculating_start(p0.chief, p0.x0, p0.kind, p0.j2) if refine and osculating else None
-    jobs = [_Job(b, m, o.problem, o.lin, o.safety, initial, start)
+    jobs = [_Job(b, m, o.problem, o.lin, o.safety, initial)
             for b, o in enumerate(outcomes) if refine and o.cvx is not None and o.cvx.ok
             for m, initial in (("art_scp", o.art), ("cvx_scp", o.cvx)) if initial is not None]
-    done = sorted(run_tasks(_refine_and_fly, jobs, workers), key=lambda r: (r[0], r[1]))
+    jobs.sort(key=lambda j: -j.problem.n_steps)  # the longest first: the pool's last task is a short one
+    done = sorted(run_tasks(_refine, jobs, workers), key=lambda r: (r[0], r[1]))
     closed: dict[tuple[int, str], Closed] = {}
-    for b, m, sol, c in done:
-        if c is None:
+    if start is not None:  # every converged refinement flown (one batch per round) and closed on its flight
+        conv = [(b, m, sol) for b, m, sol in done if sol.converged]
+
+        def resolve(batch):
+            got = dict(run_tasks(_resolve, list(enumerate(batch)), workers))
+            return [got[i] for i in range(len(batch))]
+
+        items = [(outcomes[b].problem, outcomes[b].lin, outcomes[b].safety, sol) for b, _, sol in conv]
+        closed = {(b, m): c for (b, m, _), c in zip(conv, close_batch(items, start, resolve=resolve))}
+    for b, m, sol in done:
+        if (b, m) in closed:  # c₁ on the biased model the closure refined on
+            outcomes[b].record(m, closed[b, m].solution, True, closed[b, m].safety)
+        else:
             outcomes[b].record(m, sol, True)
-        else:  # c₁ on the biased model the closure refined on
-            outcomes[b].record(m, c.solution, True, c.safety)
-            closed[b, m] = c
     points = [ParetoPoint(o.problem.tof / 3600, o.problem.n_steps, **o.results) for o in outcomes]
     for b, pt in enumerate(points):
         for m in ("art_scp", "cvx_scp"):

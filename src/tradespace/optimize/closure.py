@@ -29,11 +29,12 @@ not converge is discarded; either ends the closure with the last kept solution.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 
 from tradespace.dynamics import LinearDynamics
-from tradespace.flight import FlownPath, NonlinearCheck, fly, osculating_start
+from tradespace.flight import FlownPath, NonlinearCheck, fly_batch, osculating_start
 from tradespace.optimize.result import Solution
 from tradespace.optimize.safety import SafetyModel
 from tradespace.optimize.scp import solve_scp
@@ -85,35 +86,75 @@ def close(problem: Problem, lin: LinearDynamics, safety: SafetyModel, sol: Solut
     """Fly ``sol`` (a refinement of ``problem`` on ``safety``) and, while the flight shows the
     model's error and rounds are left, re-solve on the model biased by it (module docstring).
     ``start``: the problem's ``flight.osculating_start`` if already computed. A round whose SCvx*
-    does not converge is discarded: the last converged solution stands."""
+    does not converge is discarded: the last converged solution stands. :func:`close_batch` of one."""
     if start is None:
         start = osculating_start(problem.chief, problem.x0, problem.kind, problem.j2)
+    return close_batch([(problem, lin, safety, sol)], start, rounds=rounds, miss_tol_m=miss_tol_m,
+                       margin_tol_m=margin_tol_m)[0]
+
+
+Resolve = Callable[[list[tuple[Problem, LinearDynamics, SafetyModel, Solution]]], list[Solution]]
+
+
+def _resolve_here(items) -> list[Solution]:
+    """The closure's re-solves one after another: SCvx* of each (target, lin, biased model, warm start)."""
+    return [solve_scp(target, initial=sol, lin=lin, safety=biased) for target, lin, biased, sol in items]
+
+
+def close_batch(items: list[tuple[Problem, LinearDynamics, SafetyModel, Solution]], start, rounds: int = ROUNDS,
+                miss_tol_m: float = MISS_TOL_M, margin_tol_m: float = MARGIN_TOL_M,
+                resolve: Resolve = _resolve_here) -> list[Closed]:
+    """:func:`close` of several refinements that share one osculating ``start`` (a trade study's
+    flight times and methods), their flights flown together in each round (:func:`tradespace.flight.fly_batch`).
+    ``items``: (problem, lin, safety, converged solution) each. ``resolve``: runs a round's re-solves,
+    (target problem, lin, biased model, warm start) → solution each, in order (default here, one
+    after another; a trade study passes its process pool). Each item's rounds are exactly
+    :func:`close`'s; the results do not depend on what is batched with it."""
 
     def error(flight: NonlinearCheck, model: SafetyModel, s: Solution) -> float:
         """The flight's model error in units of the tolerances (≤ 1: nothing to close)."""
         loss = model_margin(model, s.states, s.controls) - flight.min_drift_margin_m
         return max(flight.terminal_miss_m / miss_tol_m, loss / margin_tol_m)
 
-    path = fly(problem, lin, sol.controls, safety, start)
-    flown, model, done = path.check(problem, safety), safety, 0
-    first, err = flown, error(flown, safety, sol)
-    runtime = sol.runtime_s
+    def flights(which: list[int], solutions: list[Solution]) -> list[FlownPath]:
+        return fly_batch([items[j][0] for j in which], [items[j][1] for j in which], [s.controls for s in solutions],
+                         [items[j][2] for j in which], start) if which else []
+
+    state = []  # per item: [solution, model, rounds done, path, flight, error, runtime]
+    for (problem, lin, safety, sol), path in zip(items, flights(list(range(len(items))), [it[3] for it in items])):
+        flown = path.check(problem, safety)
+        state.append([sol, safety, 0, path, flown, error(flown, safety, sol), sol.runtime_s])
+    first = [st[4] for st in state]
+    active = list(range(len(items)))
     for _ in range(rounds):
-        if err <= 1.0:
+        active = [j for j in active if state[j][5] > 1.0]
+        if not active:
             break
-        drift, arrival = biases(problem, lin, model, sol, path)
-        biased = model.with_bias(drift)
-        target = replace(problem, xf=problem.xf - arrival)
-        new = solve_scp(target, initial=sol, lin=lin, safety=biased)
-        runtime += new.runtime_s
-        if not new.converged:
-            break
-        new_path = fly(problem, lin, new.controls, safety, start)
-        new_flown = new_path.check(problem, safety)
-        new_err = error(new_flown, biased, new)
-        if new_err >= err:  # the re-solve moved to another trajectory, whose error the biases do not describe
-            break
-        new.method = sol.method
-        sol, model, done, path, flown, err = new, biased, done + 1, new_path, new_flown, new_err
-    sol.runtime_s = runtime
-    return Closed(sol, model, flown, done, first)
+        jobs = []
+        for j in active:
+            problem, lin, _, _ = items[j]
+            sol, model, _, path, _, _, _ = state[j]
+            drift, arrival = biases(problem, lin, model, sol, path)
+            jobs.append((replace(problem, xf=problem.xf - arrival), lin, model.with_bias(drift), sol))
+        new = resolve(jobs)
+        for j, s_new in zip(active, new):
+            state[j][6] += s_new.runtime_s
+        kept = [(j, s_new, job[2]) for j, s_new, job in zip(active, new, jobs) if s_new.converged]
+        paths = flights([j for j, _, _ in kept], [s_new for _, s_new, _ in kept])
+        still = []
+        for (j, s_new, biased), new_path in zip(kept, paths):
+            problem, _, safety, _ = items[j]
+            new_flown = new_path.check(problem, safety)
+            new_err = error(new_flown, biased, s_new)
+            if new_err >= state[j][5]:  # the re-solve moved to another trajectory, whose error the biases do not describe
+                continue
+            s_new.method = state[j][0].method
+            state[j][:6] = [s_new, biased, state[j][2] + 1, new_path, new_flown, new_err]
+            still.append(j)
+        active = still  # an item whose round was discarded (no convergence, no less error) is done
+    out = []
+    for st, f in zip(state, first):
+        sol, model, done, _, flown, _, runtime = st
+        sol.runtime_s = runtime
+        out.append(Closed(sol, model, flown, done, f))
+    return out
