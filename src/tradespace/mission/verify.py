@@ -5,7 +5,7 @@ A file is either a trade study's ``pareto.json`` (its refined trajectories, ART-
 at every flight time: the ones it reports as passively safe; with ``everything`` also the ART
 rollouts and the relaxations, which make no such claim) or one trajectory as ``tradespace solve --json`` prints it (its ``problem`` and
 ``controls``). Each trajectory's controls are flown from the osculating states whose one-orbit
-means are the problem's chief and x0 (:func:`tradespace.flight.fly`, the flight `pareto` and
+means are the problem's chief and x0 (:func:`tradespace.flight.fly_batch`, the flight `pareto` and
 `evaluate` report), with the free drift after every constrained maneuver; the states in the file
 are not used. A trajectory is **safe** when no drift enters its active sphere (the approach
 ellipsoid, then the keep-out zone) and no controlled coast enters the keep-out zone.
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from tradespace.errors import InputError
-from tradespace.flight import NonlinearCheck, fly, osculating_start
+from tradespace.flight import NonlinearCheck, fly_batch, osculating_start
 from tradespace.mission.pareto import LABELS, TradeSpec
 from tradespace.optimize.safety import SafetyModel
 from tradespace.orbits import OrbitalElements
@@ -112,15 +112,22 @@ def _controls(raw, problem: Problem) -> np.ndarray:
 
 
 def verify(trajectories: list[Trajectory]) -> list[Verified]:
-    """Fly every trajectory (one osculating start per chief and x0: a study's share one)."""
-    starts: dict[bytes, tuple] = {}
-    out = []
-    for tr in trajectories:
+    """Fly every trajectory, those that share a chief, x0 and Δt (a study's) from one osculating
+    start and as one system (:func:`tradespace.flight.fly_batch`); results in the given order."""
+    groups: dict[bytes, list[int]] = {}
+    for j, tr in enumerate(trajectories):
         p = tr.problem
-        key = p.chief.as_array().tobytes() + np.asarray(p.x0, dtype=float).tobytes() + p.kind.encode()
-        if key not in starts:
-            starts[key] = osculating_start(p.chief, p.x0, p.kind, p.j2)
-        lin = p.dynamics()
-        safety = SafetyModel.build(p, lin)  # the drift grid and the spheres (the flight needs no more)
-        out.append(Verified(tr, fly(p, lin, tr.controls, safety, starts[key]).check(p, safety)))
+        key = (p.chief.as_array().tobytes() + np.asarray(p.x0, dtype=float).tobytes()
+               + np.float64(p.dt).tobytes() + p.kind.encode() + bytes([p.j2]))
+        groups.setdefault(key, []).append(j)
+    out: list[Verified | None] = [None] * len(trajectories)
+    for members in groups.values():
+        probs = [trajectories[j].problem for j in members]
+        p = probs[0]
+        start = osculating_start(p.chief, p.x0, p.kind, p.j2)
+        lins = [q.dynamics() for q in probs]
+        safeties = [SafetyModel.build(q, lin) for q, lin in zip(probs, lins)]  # the drift grid and the spheres
+        paths = fly_batch(probs, lins, [trajectories[j].controls for j in members], safeties, start)
+        for j, q, safety, path in zip(members, probs, safeties, paths):
+            out[j] = Verified(trajectories[j], path.check(q, safety))
     return out
