@@ -297,6 +297,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     """The Δv–flight-time trade for one target: CVX, ART (one batched pass), and with refinement
     ART-SCP and CVX-SCP per flight time; a table, JSON, figures and an HTML report. With no
     arguments: the paper's representative scenario with the shipped elliptic model."""
+    from tradespace import plotting
     from tradespace.mission import figures, pareto, report
 
     name, chief, epoch, frame = target_from_args(args)
@@ -312,8 +313,10 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     ckpt = load_model(args.model, "elliptic")
     warn(pareto.check(spec, ckpt, args.force))
     with output_directory(args.out) as out:  # checked writable before the study, ours alone while it runs
+        libraries = plotting.preload()  # imported while the study's workers compute
         result = pareto.run(spec, ckpt, refine=args.refine, model_name=str(args.model or _shipped("elliptic")),
                             force=args.force, fidelity=args.fidelity, osculating=args.osculating)
+        libraries.join()
         text = report.json_text(result)  # serialized before any file is written: no new figures beside an old report
         figs = figures.all_figures(result, out)
         atomic_write_text(out / "pareto.json", text)

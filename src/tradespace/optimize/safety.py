@@ -378,7 +378,7 @@ class SafetyModel:
         """h_{k,i} ``(K, N_s)`` at a trajectory (Σ recomputed at it), without forming Σ_r:
         rᵀPΣ_rPr = (Bᵀr)ᵀ Σ_{k,0} (Bᵀr)/r_k⁴ + rᵀ Q^pos r/r_k⁴."""
         r = self.positions(states, controls)
-        w = np.matmul(r[..., None, :], self.B)[..., 0, :]  # Bᵀr, (K, N_s, 6)
+        w = np.einsum("kic,kicj->kij", r, self.B)  # Bᵀr, (K, N_s, 6) (einsum: half a stacked 1×3 @ 3×6 matmul's time)
         sw = np.matmul(w, self.initial_covariance(states, controls))  # (Σ_{k,0} Bᵀr)ᵀ, Σ symmetric
         qr = np.einsum("kic,kicd->kid", r, self.q_pos)  # (Q^pos r)ᵀ; einsum: 3× matmul on stacks of 3×3
         inv_r2 = 1.0 / self.radius**2
