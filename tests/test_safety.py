@@ -366,6 +366,8 @@ def test_shorter_horizon_model_is_a_slice_of_the_longest(fidelity):
 
     problems = pareto.representative(count=3).problems()
     longest = SafetyModel.build(problems[-1], fidelity=fidelity)
+    c = solve_cvx(problems[-1])
+    longest.evaluate(c.states, c.controls)  # the exact model's per-epoch chief maps computed: the prefix slices them
     for p in problems[:-1]:
         lin = p.dynamics()
         c = solve_cvx(p, lin)

@@ -313,10 +313,9 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     ckpt = load_model(args.model, "elliptic")
     warn(pareto.check(spec, ckpt, args.force))
     with output_directory(args.out) as out:  # checked writable before the study, ours alone while it runs
-        libraries = plotting.preload()  # imported while the study's workers compute
         result = pareto.run(spec, ckpt, refine=args.refine, model_name=str(args.model or _shipped("elliptic")),
-                            force=args.force, fidelity=args.fidelity, osculating=args.osculating)
-        libraries.join()
+                            force=args.force, fidelity=args.fidelity, osculating=args.osculating,
+                            side_tasks=(plotting.import_libraries,))  # imported while the workers refine
         text = report.json_text(result)  # serialized before any file is written: no new figures beside an old report
         figs = figures.all_figures(result, out)
         atomic_write_text(out / "pareto.json", text)

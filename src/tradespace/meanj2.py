@@ -249,6 +249,17 @@ class MeanJ2Dynamics:
         z_c, d_c, _, _ = self._about_chief
         return rtn_axes(from_nonsingular(z_c + d_c, self._orientation))
 
+    def prefix(self, lin: LinearDynamics) -> "MeanJ2Dynamics":
+        """The model on ``lin``, a shorter horizon of this one's grid (same chief and Δt): the
+        per-epoch chief maps already computed here are sliced, not recomputed."""
+        out = MeanJ2Dynamics(lin, self.short_period)
+        n = lin.n_steps
+        for name in ("_about_chief", "_axes"):
+            if name in self.__dict__:  # computed (cached_property keeps it in the instance dict)
+                value = self.__dict__[name]
+                out.__dict__[name] = tuple(v[:n] for v in value) if isinstance(value, tuple) else value[:n]
+        return out
+
     def _chief(self, k) -> OrbitalElements:
         return self.lin.chief[np.asarray(k)]
 

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 
 from tradespace.atomic import atomic_write
@@ -19,18 +18,12 @@ def pyplot():
     return plt
 
 
-def preload() -> threading.Thread:
-    """Import the figure libraries (matplotlib's pyplot and plotly's graph objects: about 1.8 s) on
-    a background thread and return it: for a command whose main thread only waits meanwhile (a
-    trade study's, on its worker processes). Join it before drawing; nothing is drawn on it."""
-
-    def work() -> None:
-        pyplot()
-        import plotly.graph_objects  # noqa: F401  (the HTML report's interactive figures)
-
-    thread = threading.Thread(target=work, name="tradespace-preload", daemon=True)
-    thread.start()
-    return thread
+def import_libraries() -> None:
+    """Import the figure libraries (matplotlib's pyplot and plotly's graph objects: about 1.8 s),
+    for a command to do while it would otherwise wait (a trade study's side thread,
+    :func:`tradespace.mission.pareto.run`); nothing is drawn."""
+    pyplot()
+    import plotly.graph_objects  # noqa: F401  (the HTML report's interactive figures)
 
 
 def save(fig, path: Path | str, dpi: float | None = 110) -> Path:

@@ -22,7 +22,9 @@ unless ``force`` is given, and then returns the issues as warnings for the repor
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
+from typing import Callable
 
 import numpy as np
 
@@ -229,7 +231,8 @@ def _resolve(task: tuple[int, tuple]) -> tuple[int, object]:
 
 
 def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,
-        fidelity: str = pipeline.DEFAULT_FIDELITY, osculating: bool = True, workers: int | None = None) -> ParetoResult:
+        fidelity: str = pipeline.DEFAULT_FIDELITY, osculating: bool = True, workers: int | None = None,
+        side_tasks: tuple[Callable[[], object], ...] = ()) -> ParetoResult:
     """CVX and ART for every flight time (ART in one batch); with ``refine`` also ART-SCP and CVX-SCP.
 
     ``ckpt``: a loaded elliptic :class:`tradespace.model.checkpoint.Checkpoint`. A flight time whose
@@ -244,7 +247,9 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     ``workers``: local processes for the refinements and the closure's re-solves
     (:func:`tradespace.parallel.run_tasks`; default all cores, 1 in this process); the flights run
     here, all of a round in one batch (:func:`tradespace.flight.fly_batch`). The results do not
-    depend on it.
+    depend on it. ``side_tasks``: callables run on a side thread of this process while the workers
+    refine, after the osculating start (a caller's imports for its report, say); their results are
+    dropped and their exceptions raised.
     """
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)
@@ -253,13 +258,18 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     failed = next((o.error for o in outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
-    p0 = problems[0]  # every flight time starts from the same chief and x0: one osculating start
-    start = osculating_start(p0.chief, p0.x0, p0.kind, p0.j2) if refine and osculating else None
     jobs = [_Job(b, m, o.problem, o.lin, o.safety, initial)
             for b, o in enumerate(outcomes) if refine and o.cvx is not None and o.cvx.ok
             for m, initial in (("art_scp", o.art), ("cvx_scp", o.cvx)) if initial is not None]
     jobs.sort(key=lambda j: -j.problem.n_steps)  # the longest first: the pool's last task is a short one
-    done = sorted(run_tasks(_refine, jobs, workers), key=lambda r: (r[0], r[1]))
+    p0 = problems[0]  # every flight time starts from the same chief and x0: one osculating start,
+    with ThreadPoolExecutor(1) as side:  # computed here while the workers refine (this process only waits)
+        starting = side.submit(osculating_start, p0.chief, p0.x0, p0.kind, p0.j2) if refine and osculating else None
+        extra = [side.submit(task) for task in side_tasks]
+        done = sorted(run_tasks(_refine, jobs, workers), key=lambda r: (r[0], r[1]))
+        start = None if starting is None else starting.result()
+        for task in extra:
+            task.result()
     closed: dict[tuple[int, str], Closed] = {}
     if start is not None:  # every converged refinement flown (one batch per round) and closed on its flight
         conv = [(b, m, sol) for b, m, sol in done if sol.converged]

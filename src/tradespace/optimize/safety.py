@@ -304,8 +304,6 @@ class SafetyModel:
         """The model of ``problem``, a shorter horizon of this one's (same chief, Δt, ROE set, safety
         and uncertainty: every flight time of a trade study), by slicing instead of rebuilding: the
         drift after maneuver k depends only on t_k. ``lin``: the problem's own dynamics."""
-        from tradespace.meanj2 import MeanJ2Dynamics
-
         n = lin.n_steps
         K = n - 1 if problem.safety.relax_final else n
         if n > self.n_steps or K > self.n_constrained:
@@ -315,7 +313,7 @@ class SafetyModel:
         return replace(self, steps=self.steps[cut], n_steps=n, t=self.t[cut], radius=self.radius[cut],
                        cim=lin.cim[self.steps[cut]], psi_pos=lin.psi[self.steps[cut], :3, :],
                        chief_drift=self.chief_drift[cut], B=self.B[cut], q_pos=self.q_pos[cut],
-                       exact=None if self.exact is None else MeanJ2Dynamics(lin), exact_frames=frames,
+                       exact=None if self.exact is None else self.exact.prefix(lin), exact_frames=frames,
                        position_bias=None if self.position_bias is None else self.position_bias[cut])
 
     @property
