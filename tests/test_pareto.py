@@ -81,6 +81,8 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
     dv = [p.art_scp.cost for p in study.points]
     assert dv[0] > dv[-1]
     assert study.art_batch_runtime_s > 0
+    assert set(study.timing_s) == {"cvx_and_art", "refinements", "closure"}  # the phases, in pareto.json too
+    assert 0 < sum(study.timing_s.values()) <= study.total_runtime_s
 
 
 def test_the_front_is_the_best_converged_safe_refinement_whichever_warm_start(study):

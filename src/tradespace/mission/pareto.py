@@ -182,6 +182,9 @@ class ParetoResult:
     model: str
     warnings: list[str] = field(default_factory=list)
     total_runtime_s: float = 0.0
+    # wall seconds of the study's phases: "cvx_and_art" (the relaxations, safety models, one ART
+    # batch), "refinements" (SCvx* on the workers), "closure" (the osculating flights and re-solves)
+    timing_s: dict[str, float] = field(default_factory=dict)
     fidelity: str = pipeline.DEFAULT_FIDELITY  # the model SCvx* refined on and c₁ counts on
 
     def cheapest(self) -> tuple["ParetoPoint", str] | None:
@@ -201,6 +204,7 @@ class ParetoResult:
             "initial_roe_m": np.asarray(s.x0).tolist(), "final_rtn": np.asarray(s.xf_rtn).tolist(),
             "tof_range_h": [s.tof_min_s / 3600, s.tof_max_s / 3600], "dt_s": s.dt, "model": self.model,
             "art_batch_runtime_s": self.art_batch_runtime_s, "total_runtime_s": self.total_runtime_s,
+            "timing_s": self.timing_s,
             "fidelity": self.fidelity,
             "warnings": self.warnings, "points": [p.to_dict(trajectory) for p in self.points],
         }
@@ -255,6 +259,7 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     warnings = check(spec, ckpt, force)
     problems = spec.problems()
     outcomes, batch_s = pipeline.run(problems, ckpt, fidelity=fidelity)  # CVX and the batched ART
+    timing = {"cvx_and_art": time.perf_counter() - t_start}
     failed = next((o.error for o in outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
@@ -270,6 +275,7 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
         start = None if starting is None else starting.result()
         for task in extra:
             task.result()
+    timing["refinements"] = time.perf_counter() - t_start - timing["cvx_and_art"]
     closed: dict[tuple[int, str], Closed] = {}
     if start is not None:  # every converged refinement flown (one batch per round) and closed on its flight
         conv = [(b, m, sol) for b, m, sol in done if sol.converged]
@@ -279,7 +285,9 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
             return [got[i] for i in range(len(batch))]
 
         items = [(outcomes[b].problem, outcomes[b].lin, outcomes[b].safety, sol) for b, _, sol in conv]
+        t_close = time.perf_counter()
         closed = {(b, m): c for (b, m, _), c in zip(conv, close_batch(items, start, resolve=resolve))}
+        timing["closure"] = time.perf_counter() - t_close
     for b, m, sol in done:
         if (b, m) in closed:  # c₁ on the biased model the closure refined on
             outcomes[b].record(m, closed[b, m].solution, True, closed[b, m].safety)
@@ -291,4 +299,4 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
             if (b, m) in closed:
                 pt.flown[m], pt.closure_rounds[m] = closed[b, m].flown, closed[b, m].rounds
     return ParetoResult(spec, problems, [o.lin for o in outcomes], points, batch_s, model_name, warnings,
-                        total_runtime_s=time.perf_counter() - t_start, fidelity=fidelity)
+                        total_runtime_s=time.perf_counter() - t_start, fidelity=fidelity, timing_s=timing)

@@ -56,6 +56,9 @@ def text_table(result: ParetoResult) -> str:
     return "\n".join(out)
 
 
+_PHASES = {"cvx_and_art": "CVX and ART", "refinements": "refinements", "closure": "flights and closure"}
+
+
 def summary_lines(result: ParetoResult) -> list[str]:
     """A few sentences under the table: the cheapest safe point and the runtimes."""
     lines = []
@@ -83,7 +86,9 @@ def summary_lines(result: ParetoResult) -> list[str]:
                      f"offsets (a terminal miss above {MISS_TOL_M:g} m or a drift margin {MARGIN_TOL_M:g} m below "
                      f"the model's); the figures above are after it")
     lines.append(f"ART: {len([p for p in result.points if p.art is not None])} trajectories in one batch, "
-                 f"{result.art_batch_runtime_s * 1e3:.0f} ms; whole study {result.total_runtime_s:.2f} s")
+                 f"{result.art_batch_runtime_s * 1e3:.0f} ms; whole study {result.total_runtime_s:.2f} s"
+                 + (" (" + ", ".join(f"{_PHASES[k]} {v:.2f} s" for k, v in result.timing_s.items() if k in _PHASES) + ")"
+                    if result.timing_s else ""))
     scp = [p.method(m) for p in result.points for m in ("art_scp", "cvx_scp") if p.method(m) is not None]
     if any(not r.converged for r in scp):
         lines.append("* SCP stopped without converging (iteration limit or solver failure): not a certified optimum")
