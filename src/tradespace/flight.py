@@ -19,10 +19,15 @@ themselves are dimensionless).
   single one leaves a ripple of ~1e-3 of the separation when the separation drifts, because the
   relative short-period amplitude then grows linearly in time (see docs/verification.md).
 * :func:`osculating_start`: osculating chief and ROE whose one-orbit means are given ones.
-* :func:`fly_controlled`: the one impulse loop (burns applied in the chief's RTN frame, coasts
-  flown), sampled per coast; behind :func:`fly` and the export's ephemerides.
-* :func:`fly_impulses`: an impulse sequence flown from that start, with the free drift after every
-  constrained maneuver (:class:`NonlinearCheck`); the evaluation's nonlinear check.
+* :func:`fly_controlled_batch`: the one impulse loop (burns applied in the chief's RTN frame, coasts
+  flown), sampled per coast, for B sequences from one start flown as one system (a trade study's
+  flight times: one chief and B deputies); :func:`fly_controlled` is its batch of one (the
+  export's ephemerides).
+* :func:`fly_batch` / :func:`fly`: impulse sequences flown from that start, with the free drift
+  after every constrained maneuver, all drifts of a batch in one integration (:class:`FlownPath`);
+  :func:`fly_impulses` summarizes one (:class:`NonlinearCheck`), the evaluation's nonlinear check.
+  A batch's flights equal the ones flown alone to the integrator's tolerance (≈ 1e-4 m: the
+  adaptive step is chosen over the whole system), not bit for bit.
 """
 
 from __future__ import annotations
