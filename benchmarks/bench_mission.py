@@ -95,7 +95,7 @@ def main() -> None:
         return gpu(ckpt, problems, rtg, lins, flops)
 
     t0 = time.perf_counter()
-    built = compiled.prepare(ckpt.net, ckpt.weights_sha256, ckpt.directory)
+    built = compiled.prepare(ckpt, ckpt.weights_sha256)
     print(f"export of the decoding step: {'done in %.1f s' % (time.perf_counter() - t0) if built.exported else 'cached'}"
           f" ({built.paths['next'].parent})")
 

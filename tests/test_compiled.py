@@ -77,15 +77,52 @@ def test_a_mixed_horizon_rollout_is_the_same_on_both_backends():
     assert rollout(ckpt, problems[:2], rtg[:2], lins[:2]).backend == "onnx"
 
 
+def test_a_rollout_from_the_cached_graph_never_imports_torch(tmp_path):
+    """Loading a checkpoint and decoding with ONNX Runtime from its cached graph needs no torch (its
+    import costs seconds); an edited config misses the cache (the key holds it) and is refused
+    when its network is built, in one line."""
+    import json
+    import subprocess
+    import sys
+
+    model = tmp_path / "model"
+    shutil.copytree(checkpoint.shipped("elliptic"), model, ignore=shutil.ignore_patterns(".compiled"))
+    compiled.prepare(checkpoint.load(model), checkpoint.load(model).weights_sha256)  # the graphs, exported here
+    code = f"""
+import sys
+import numpy as np
+from tradespace import scenarios
+from tradespace.model import checkpoint
+from tradespace.model.rollout import rollout
+ckpt = checkpoint.load({str(model)!r})
+p = scenarios.sample("elliptic", 1000, 0)
+out = rollout(ckpt, [p], np.array([10.0]))
+assert out.backend == "onnx", out.backend
+assert "torch" not in sys.modules, "torch was imported"
+print("ok", out.dv[0])
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and done.stdout.startswith("ok"), done.stderr[-2000:]
+    doc = json.loads((model / "config.json").read_text())
+    doc["model"]["n_embd"] = 64  # a valid config on its own, not the weights'
+    (model / "config.json").write_text(json.dumps(doc))
+    edited = checkpoint.load(model)
+    assert compiled.cache_key(edited.weights_sha256, edited.config) != compiled.cache_key(
+        edited.weights_sha256, checkpoint.load(checkpoint.shipped("elliptic")).config)
+    with pytest.raises(checkpoint.CheckpointError, match="weights do not match config.json") as info:
+        rollout(edited, [scenarios.sample("elliptic", 1000, 0)], np.array([10.0]))
+    assert "\n" not in str(info.value)
+
+
 def test_graphs_are_cached_next_to_the_checkpoint_and_keyed_by_its_weights(tmp_path):
     model = tmp_path / "model"
     shutil.copytree(checkpoint.shipped("leo"), model, ignore=shutil.ignore_patterns(".compiled"))
     ckpt = checkpoint.load(model)
-    first = compiled.prepare(ckpt.net, ckpt.weights_sha256, ckpt.directory)
+    first = compiled.prepare(ckpt, ckpt.weights_sha256)
     assert first.exported and all(p.parent == model / ".compiled" for p in first.paths.values())
-    again = compiled.prepare(ckpt.net, ckpt.weights_sha256, ckpt.directory)
+    again = compiled.prepare(ckpt, ckpt.weights_sha256)
     assert not again.exported and again.paths == first.paths
-    other = compiled.prepare(ckpt.net, "0" * 64, ckpt.directory)  # other weights: another graph
+    other = compiled.prepare(ckpt, "0" * 64)  # other weights: another graph
     assert other.exported and set(other.paths.values()).isdisjoint(first.paths.values())
     assert sorted((model / ".compiled").glob("*.onnx")) == sorted(other.paths.values())  # the stale ones went
 
@@ -93,7 +130,7 @@ def test_graphs_are_cached_next_to_the_checkpoint_and_keyed_by_its_weights(tmp_p
 def test_an_unwritable_checkpoint_directory_uses_the_user_cache(tmp_path):
     ckpt = _ckpt(0, directory=tmp_path / "not-a-dir-file")
     (tmp_path / "not-a-dir-file").write_text("a file where the directory would be")
-    built = compiled.prepare(ckpt.net, "1" * 64, ckpt.directory)
+    built = compiled.prepare(ckpt, "1" * 64)
     assert all(p.is_relative_to(tmp_path / "xdg") for p in built.paths.values())
 
 
@@ -101,7 +138,7 @@ def test_a_corrupt_cached_graph_is_exported_again(tmp_path):
     model = tmp_path / "model"
     shutil.copytree(checkpoint.shipped("leo"), model, ignore=shutil.ignore_patterns(".compiled"))
     ckpt = checkpoint.load(model)
-    built = compiled.prepare(ckpt.net, ckpt.weights_sha256, ckpt.directory)
+    built = compiled.prepare(ckpt, ckpt.weights_sha256)
     built.paths["next"].write_bytes(b"not an onnx graph")
     dec = compiled.decoder(checkpoint.load(model), 2, backend="onnx")
     assert dec.name == "onnx"

@@ -154,8 +154,9 @@ def test_bad_checkpoints_give_clear_errors(tiny_model, tmp_path):
     cfg = json.loads((bad / "config.json").read_text())
     cfg["model"]["n_embd"] = 64
     (bad / "config.json").write_text(json.dumps(cfg))
-    with pytest.raises(checkpoint.CheckpointError, match="do not match"):
-        checkpoint.load(bad)
+    loaded = checkpoint.load(bad)  # the config is valid on its own; the weights are checked against it
+    with pytest.raises(checkpoint.CheckpointError, match="do not match"):  # ... when the network is built
+        loaded.net
     cfg["model"]["n_embd"] = 32
     cfg["version"] = 99
     (bad / "config.json").write_text(json.dumps(cfg))

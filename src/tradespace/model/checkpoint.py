@@ -14,16 +14,18 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
 from tradespace import scenarios
 from tradespace.atomic import atomic_write_bytes, atomic_write_text, file_sha256
 from tradespace.errors import InputError, TradespaceError
-from tradespace.model.network import ART, ARTConfig
+from tradespace.model.config import ARTConfig
 from tradespace.model.tokens import OBS_DIM, Normalization
+
+if TYPE_CHECKING:
+    from tradespace.model.network import ART
 
 FORMAT = "tradespace-art-checkpoint"
 VERSION = 1
@@ -91,9 +93,13 @@ class TrainedRange:
 @dataclass
 class Checkpoint:
     """A loaded model: the network, its config and normalization, the scenario it was trained on
-    and the training record (``meta``: dataset, steps, losses)."""
+    and the training record (``meta``: dataset, steps, losses).
 
-    net: ART
+    The torch network (:attr:`net`) is built from the weights on first use: a rollout run by ONNX
+    Runtime from the cached graph (:mod:`tradespace.model.compiled`) never needs it, and importing
+    torch costs seconds (3 s, and 0.6 s more at exit, on the 2-core machine)."""
+
+    _net: ART | None  # the network, or None until :attr:`net` builds it from ``_weights``
     config: ARTConfig
     norm: Normalization
     scenario: str
@@ -101,6 +107,17 @@ class Checkpoint:
     directory: Path | None = None  # where it was loaded from (None: built in memory)
     weights_sha256: str = ""  # of model.safetensors, as config.json records it ("" when built in memory)
     runtime: dict = field(default_factory=dict, repr=False)  # built on use: ONNX Runtime sessions (model.compiled)
+    _weights: dict | None = field(default=None, repr=False)  # name → numpy array, read and checked by load
+    _device: str = "cpu"
+
+    @property
+    def net(self) -> ART:
+        """The torch network (built here on first use; CheckpointError if the weights do not fit
+        the config)."""
+        if self._net is None:
+            self._net = _build(self._weights, self.config, self._device, self.directory)
+            self._weights = None
+        return self._net
 
     @property
     def trained_range(self) -> TrainedRange:
@@ -138,9 +155,12 @@ def save(directory: Path | str, net: ART, norm: Normalization, scenario: str, me
 
 
 def load(directory: Path | str, device: str = "cpu", scenario: str | None = None) -> Checkpoint:
-    """The checkpoint in ``directory``; with ``scenario``, refuse one trained for another scenario."""
+    """The checkpoint in ``directory``; with ``scenario``, refuse one trained for another scenario.
+    The config, the weights' checksum and their values (finite) are checked here; that the weights
+    fit the config is checked when the torch network is built (:attr:`Checkpoint.net`), and an
+    exported graph is keyed by the config, so a stale one is never run with another."""
     from safetensors import SafetensorError
-    from safetensors.torch import load_file
+    from safetensors.numpy import load_file
 
     directory = Path(directory)
     if not directory.is_dir():
@@ -186,25 +206,34 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
         raise CheckpointError(f"{directory / WEIGHTS}: checksum does not match {CONFIG} (corrupt or replaced "
                               f"weights); restore the file or retrain")
     try:
-        state = load_file(str(directory / WEIGHTS), device=device)
+        state = load_file(str(directory / WEIGHTS))
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
         raise CheckpointError(f"{directory / WEIGHTS}: unreadable weights ({_one_line(exc)})") from None
-    bad = next((k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())), None)
+    bad = next((k for k, v in state.items() if np.issubdtype(v.dtype, np.floating) and not np.isfinite(v).all()),
+               None)
     if bad is not None:
         raise CheckpointError(f"{directory / WEIGHTS}: tensor {bad} holds NaN or infinite values (a diverged "
                               f"training run?); retrain")
+    if scenario is not None and trained_for != scenario:
+        raise CheckpointError(f"{directory}: a model of the {trained_for} scenario, not {scenario}")
+    meta = {k: v for k, v in doc.items() if k not in _RESERVED}
+    return Checkpoint(None, cfg, norm, trained_for, meta, directory, expected, _weights=state, _device=device)
+
+
+def _build(weights: dict, cfg: ARTConfig, device: str, directory: Path | None) -> ART:
+    """The torch network of ``cfg`` holding ``weights`` (name → numpy array), in eval mode on ``device``."""
+    import torch
+
+    from tradespace.model.network import ART
+
     net = ART(cfg)
     try:
-        net.load_state_dict(state, strict=True)
+        net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in weights.items()}, strict=True)
     except RuntimeError as exc:
         first = str(exc).strip().splitlines()
         raise CheckpointError(f"{directory / WEIGHTS}: weights do not match config.json "
                               f"({first[1].strip() if len(first) > 1 else first[0]})") from None
-    net.to(device).eval()
-    if scenario is not None and trained_for != scenario:
-        raise CheckpointError(f"{directory}: a model of the {trained_for} scenario, not {scenario}")
-    meta = {k: v for k, v in doc.items() if k not in _RESERVED}
-    return Checkpoint(net, cfg, norm, trained_for, meta, directory, expected)
+    return net.to(device).eval()
 
 
 def _one_line(exc: BaseException) -> str:

@@ -29,12 +29,17 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import torch
 
 from tradespace.atomic import atomic_write_bytes
-from tradespace.errors import InputError
-from tradespace.model.network import ART, KVCache
+from tradespace.errors import InputError, TradespaceError
+from tradespace.model.cache import KVCache
+from tradespace.model.config import ARTConfig
+
+if TYPE_CHECKING:
+    from tradespace.model.network import ART
 
 log = logging.getLogger(__name__)
 
@@ -49,8 +54,8 @@ class Decoder:
 
     name = "eager"
 
-    def __init__(self, net: ART):
-        self.net = net
+    def __init__(self, cfg: ARTConfig):
+        self.cfg = cfg
 
     def new_cache(self, batch: int, limit: int) -> KVCache:
         """An empty cache for ``batch`` sequences of at most ``limit`` tokens, laid out for this decoder."""
@@ -67,15 +72,20 @@ class EagerDecoder(Decoder):
     """:meth:`ART.decode` in torch on ``device``; ``precision`` "bf16" runs it under autocast."""
 
     def __init__(self, net: ART, device: str = "cpu", precision: str = "fp32"):
-        super().__init__(net)
+        import torch
+
+        super().__init__(net.cfg)
+        self.net = net.eval()  # inference: no dropout
         self.device = torch.device(device)
         self.precision = precision
 
     def new_cache(self, batch: int, limit: int) -> KVCache:
         """Eager attention reads only the stored tokens: one buffer of the full size, never grown."""
-        return KVCache(self.net.cfg, batch, limit, initial=limit, device=self.net.embed_time.weight.device)
+        return KVCache(self.cfg, batch, limit, initial=limit, device=self.net.embed_time.weight.device)
 
     def step(self, cache, k, goal, state, rtg, ctg, obs, prev_control):
+        import torch
+
         dev = self.device
         t = lambda a: None if a is None else torch.as_tensor(a, device=dev)  # noqa: E731
         amp = torch.autocast(device_type=dev.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
@@ -89,14 +99,14 @@ class OnnxDecoder(Decoder):
 
     name = "onnx"
 
-    def __init__(self, net: ART, sessions: dict, has_obs: bool):
-        super().__init__(net)
+    def __init__(self, cfg: ARTConfig, sessions: dict):
+        super().__init__(cfg)
         self.sessions = sessions
-        self.has_obs = has_obs
+        self.has_obs = bool(cfg.obs_dim)
 
     def new_cache(self, batch: int, limit: int) -> KVCache:
         """The graph reads whole buffers: grown in blocks, so that it never reads many free slots."""
-        return KVCache(self.net.cfg, batch, limit, device="cpu")
+        return KVCache(self.cfg, batch, limit, device="cpu")
 
     def step(self, cache, k, goal, state, rtg, ctg, obs, prev_control):
         feeds = {"t": np.array([k], dtype=np.int64), "goal": goal, "state": state, "rtg": rtg, "ctg": ctg}
@@ -107,54 +117,60 @@ class OnnxDecoder(Decoder):
         else:  # the whole buffer (contiguous, read in place); free slots are masked by the bias
             sess = self.sessions["next"]
             feeds["prev_control"] = prev_control
-            for layer in range(self.net.cfg.n_layer):
+            for layer in range(self.cfg.n_layer):
                 feeds[f"past_kT{layer}"] = cache.kT[layer]
                 feeds[f"past_v{layer}"] = cache.v[layer]
             feeds["past_bias"] = cache.bias
         out = sess.run(None, feeds)
-        L = self.net.cfg.n_layer
+        L = self.cfg.n_layer
         cache.append(out[1:1 + L], out[1 + L:])
         return out[0]
 
 
-class _StepGraph(torch.nn.Module):
-    """``ART.step`` with positional inputs in the order of :func:`_input_names` (what the exporter traces)."""
+def _step_graph(net: ART, variant: str):
+    """``ART.step`` as a module with positional inputs in the order of :func:`_input_names` (what
+    the exporter traces)."""
+    import torch
 
-    def __init__(self, net: ART, variant: str):
-        super().__init__()
-        self.net, self.variant = net, variant
+    class StepGraph(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.net = net
 
-    def forward(self, *inputs):
-        d = dict(zip(_input_names(self.net, self.variant), inputs))
-        L = self.net.cfg.n_layer
-        past = None
-        if self.variant == "next":
-            past = ([d[f"past_kT{i}"] for i in range(L)], [d[f"past_v{i}"] for i in range(L)], d["past_bias"])
-        u, kT, v = self.net.step(d["t"], d["goal"], d["state"], d["rtg"], d["ctg"], d.get("obs"),
-                                 d.get("prev_control"), past)
-        return (u, *kT, *v)
+        def forward(self, *inputs):
+            d = dict(zip(_input_names(net.cfg, variant), inputs))
+            L = net.cfg.n_layer
+            past = None
+            if variant == "next":
+                past = ([d[f"past_kT{i}"] for i in range(L)], [d[f"past_v{i}"] for i in range(L)], d["past_bias"])
+            u, kT, v = self.net.step(d["t"], d["goal"], d["state"], d["rtg"], d["ctg"], d.get("obs"),
+                                     d.get("prev_control"), past)
+            return (u, *kT, *v)
+
+    return StepGraph()
 
 
-def _input_names(net: ART, variant: str) -> list[str]:
-    names = ["t", "goal", "state", "rtg", "ctg"] + (["obs"] if net.cfg.obs_dim else [])
+def _input_names(cfg: ARTConfig, variant: str) -> list[str]:
+    names = ["t", "goal", "state", "rtg", "ctg"] + (["obs"] if cfg.obs_dim else [])
     if variant == "first":
         return names
-    L = net.cfg.n_layer
+    L = cfg.n_layer
     return names + ["prev_control"] + [f"past_kT{i}" for i in range(L)] + [f"past_v{i}" for i in range(L)] + ["past_bias"]
 
 
-def _output_names(net: ART) -> list[str]:
-    L = net.cfg.n_layer
+def _output_names(cfg: ARTConfig) -> list[str]:
+    L = cfg.n_layer
     return ["u"] + [f"kT{i}" for i in range(L)] + [f"v{i}" for i in range(L)]
 
 
-def _example(net: ART, variant: str, batch: int = 2, past: int = 7) -> tuple:
-    cfg = net.cfg
+def _example(cfg: ARTConfig, variant: str, batch: int = 2, past: int = 7) -> tuple:
+    import torch
+
     H, D = cfg.n_head, cfg.n_embd // cfg.n_head
     widths = {"goal": cfg.state_dim, "state": cfg.state_dim, "rtg": cfg.rtg_dim, "ctg": cfg.ctg_dim,
               "obs": cfg.obs_dim, "prev_control": cfg.control_dim}
     out = []
-    for name in _input_names(net, variant):
+    for name in _input_names(cfg, variant):
         if name == "t":
             out.append(torch.tensor([3], dtype=torch.long))
         elif name.startswith("past_kT"):
@@ -172,7 +188,9 @@ def export(net: ART, variant: str) -> bytes:
     """The ONNX graph (bytes) of ``net.step`` for ``variant`` ("first" or "next")."""
     import warnings
 
-    names = _input_names(net, variant)
+    import torch
+
+    names = _input_names(net.cfg, variant)
     dynamic = {n: {0: "B"} for n in names if n != "t"}  # every input's batch axis ...
     for n in names:  # ... and the cache length
         if n.startswith("past_kT"):
@@ -181,24 +199,25 @@ def export(net: ART, variant: str) -> bytes:
             dynamic[n] = {0: "B", 2: "P"}
         elif n == "past_bias":
             dynamic[n] = {0: "P"}
-    dynamic.update({n: {0: "B"} for n in _output_names(net)})
+    dynamic.update({n: {0: "B"} for n in _output_names(net.cfg)})
     buf = io.BytesIO()
-    graph = _StepGraph(net, variant).eval()
+    graph = _step_graph(net, variant).eval()
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer notes
-        torch.onnx.export(graph, _example(net, variant), buf, dynamo=False, input_names=names,
-                          output_names=_output_names(net), dynamic_axes=dynamic, opset_version=17)
+        torch.onnx.export(graph, _example(net.cfg, variant), buf, dynamo=False, input_names=names,
+                          output_names=_output_names(net.cfg), dynamic_axes=dynamic, opset_version=17)
     return buf.getvalue()
 
 
-def cache_key(weights_sha256: str) -> str:
-    """What a cached graph depends on: the weights, the exporter's versions and the network's code.
-    (The onnx version is read from its metadata: importing onnx takes seconds, and a cached graph
-    needs only ONNX Runtime.)"""
+def cache_key(weights_sha256: str, cfg: ARTConfig) -> str:
+    """What a cached graph depends on: the weights, the config they are read with, the exporter's
+    versions and the network's code. (The torch and onnx versions are read from their metadata:
+    importing them takes seconds, and a cached graph needs only ONNX Runtime.)"""
     from importlib.metadata import version
 
     source = Path(__file__).with_name("network.py").read_bytes() + Path(__file__).read_bytes()
-    parts = [weights_sha256, torch.__version__, version("onnx"), hashlib.sha256(source).hexdigest()]
+    parts = [weights_sha256, repr(sorted(cfg.to_dict().items())), version("torch"), version("onnx"),
+             hashlib.sha256(source).hexdigest()]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:20]
 
 
@@ -223,16 +242,18 @@ class _Built:
     exported: bool  # whether this call exported (False: found on disk)
 
 
-def prepare(net: ART, weights_sha256: str, checkpoint_dir: Path | None, force: bool = False) -> _Built:
-    """The two graph files of a checkpoint, exported and written now if no directory has them
-    (``force``: export and write again, e.g. over a damaged file)."""
-    key = cache_key(weights_sha256)
+def prepare(ckpt, weights_sha256: str, force: bool = False) -> _Built:
+    """The two graph files of a loaded checkpoint, exported from its network (built only then) and
+    written now if no directory has them (``force``: export and write again, e.g. over a damaged
+    file)."""
+    checkpoint_dir = ckpt.directory
+    key = cache_key(weights_sha256, ckpt.config)
     dirs = cache_directories(checkpoint_dir)
     for d in dirs if not force else []:
         paths = {v: d / f"decode-{key}-{v}.onnx" for v in _VARIANTS}
         if all(p.is_file() for p in paths.values()):
             return _Built(paths, False)
-    graphs = {v: export(net, v) for v in _VARIANTS}
+    graphs = {v: export(ckpt.net, v) for v in _VARIANTS}
     errors = []
     for d in dirs:
         paths = {v: d / f"decode-{key}-{v}.onnx" for v in _VARIANTS}
@@ -279,31 +300,32 @@ def decoder(ckpt, batch: int, backend: str = "auto", device: str = "cpu", precis
     failed."""
     if backend not in BACKENDS:
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    net = ckpt.net
-    cpu32 = torch.device(device).type == "cpu" and precision == "fp32"
+    cpu32 = str(device).split(":")[0] == "cpu" and precision == "fp32"
     if backend == "onnx" and not cpu32:
         raise InputError(f"the onnx backend runs on the CPU in fp32, not on {device} in {precision}; use eager")
     # a checkpoint built in memory (training's closed-loop selection) changes with every step: an
     # export would be paid at each call and left in the user cache
     on_disk = bool(ckpt.weights_sha256)
     if backend == "eager" or (backend == "auto" and (not cpu32 or batch >= ONNX_MAX_BATCH or not on_disk)):
-        return EagerDecoder(net, device, precision)
+        return EagerDecoder(ckpt.net, device, precision)
     try:
         key = ("onnx", int(threads))
         if key not in ckpt.runtime:  # built once per loaded checkpoint
-            sha = ckpt.weights_sha256 or _state_sha256(net)
-            built = prepare(net, sha, ckpt.directory)
+            sha = ckpt.weights_sha256 or _state_sha256(ckpt.net)
+            built = prepare(ckpt, sha)
             try:
                 sessions = {v: _session(p, threads) for v, p in built.paths.items()}
             except Exception:  # noqa: BLE001 - a damaged cached file (truncated, edited): export again
                 if not built.exported:
-                    built = prepare(net, sha, ckpt.directory, force=True)
+                    built = prepare(ckpt, sha, force=True)
                 sessions = {v: _session(p, threads) for v, p in built.paths.items()}
             ckpt.runtime[key] = sessions
-        return OnnxDecoder(net, ckpt.runtime[key], bool(net.cfg.obs_dim))
+        return OnnxDecoder(ckpt.config, ckpt.runtime[key])
+    except TradespaceError:  # the checkpoint itself is bad (its weights do not fit its config): no fallback
+        raise
     except Exception as exc:  # noqa: BLE001 - any export or runtime failure: the eager step still works
         if backend == "onnx":
             raise
         log.warning("tradespace: the compiled decoding step is unavailable (%s); using eager torch",
                     " ".join(f"{type(exc).__name__}: {exc}".split())[:300])
-        return EagerDecoder(net, device, precision)
+        return EagerDecoder(ckpt.net, device, precision)

@@ -132,7 +132,6 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
         raise InputError(f"closing must be one of {', '.join(CLOSINGS)}, got {closing!r}")
     t0 = time.perf_counter()
     norm, cfg = ckpt.norm, ckpt.config
-    ckpt.net.eval()  # inference: no dropout
     B = len(problems)
     dec = decoder(ckpt, B, backend, device, precision)
     lins = [p.dynamics() for p in problems] if lins is None else lins
