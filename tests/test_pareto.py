@@ -81,7 +81,7 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
     dv = [p.art_scp.cost for p in study.points]
     assert dv[0] > dv[-1]
     assert study.art_batch_runtime_s > 0
-    assert set(study.timing_s) == {"cvx_and_art", "refinements", "closure"}  # the phases, in pareto.json too
+    assert set(study.timing_s) == {"cvx_and_art", "refinements", "closure"}  # the phases (in pareto.json too) that ran
     assert 0 < sum(study.timing_s.values()) <= study.total_runtime_s
 
 
@@ -193,6 +193,7 @@ def test_cli_target_from_a_catalog(tmp_path):
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert "VANGUARD 1" in doc["target"]["name"] and doc["target"]["e"] == pytest.approx(0.1843365)
+    assert set(doc["timing_s"]) == {"cvx_and_art"}  # no refinement, no flights: only the phase that ran
 
 
 def test_verify_reflies_a_saved_study_and_a_saved_trajectory(saved_study, tmp_path, capsys):

@@ -272,10 +272,11 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
         starting = side.submit(osculating_start, p0.chief, p0.x0, p0.kind, p0.j2) if refine and osculating else None
         extra = [side.submit(task) for task in side_tasks]
         done = sorted(run_tasks(_refine, jobs, workers), key=lambda r: (r[0], r[1]))
+        if jobs:
+            timing["refinements"] = time.perf_counter() - t_start - timing["cvx_and_art"]
         start = None if starting is None else starting.result()
         for task in extra:
             task.result()
-    timing["refinements"] = time.perf_counter() - t_start - timing["cvx_and_art"]
     closed: dict[tuple[int, str], Closed] = {}
     if start is not None:  # every converged refinement flown (one batch per round) and closed on its flight
         conv = [(b, m, sol) for b, m, sol in done if sol.converged]
