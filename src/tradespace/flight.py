@@ -457,8 +457,11 @@ def fly_batch(problems: list[Problem], lins: list[LinearDynamics], controls: lis
                             problems[0].j2)
     chief = np.searchsorted(k_all, k_d)  # each drift's chief column
     c0 = len(k_all)
-    axes = roe._rtn_basis(r[:, :c0], v[:, :c0])[0][:, chief]  # the chief's RTN axes, (n_eval, Σ K_b, 3, 3)
-    drift = np.einsum("...ij,...j->...i", axes, r[:, c0:] - r[:, chief])  # RTN positions, (n_eval, Σ K_b, 3)
+    axes = roe._rtn_basis(r[:, :c0], v[:, :c0])[0]  # the chiefs' RTN axes, (n_eval, chiefs, 3, 3)
+    drift = np.empty((n_eval, len(k_d), 3))  # RTN positions; rotated per chief (no (n_eval, Σ K_b, 3, 3) copy)
+    for c in range(c0):
+        mine = np.flatnonzero(chief == c)
+        drift[:, mine] = np.einsum("tij,tmj->tmi", axes[:, c], r[:, c0 + mine] - r[:, c:c + 1])
     # ranges along the coasts (a rotation keeps lengths: no frame needed), (coasts, samples, B)
     ranges = np.linalg.norm(np.stack([rr[:, 1:] - rr[:, :1] for rr, _ in coasts]), axis=-1) if coasts \
         else np.zeros((0, SEGMENT_SAMPLES, len(problems)))
