@@ -51,8 +51,7 @@ from tradespace import roe
 from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
 from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_eccentric, mean_to_true,
-                               propagate_mean,
-                               propagated_positions, rv_to_elements, wrap_to_pi)
+                               propagate_mean, propagated_positions, rv_to_elements, wrap_to_pi)
 from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
 
 _MEMO_ROWS = 50_000  # burns kept by MeanJ2Dynamics._burn (≈ 6 MB), then forgotten at once

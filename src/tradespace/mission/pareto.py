@@ -34,8 +34,7 @@ from tradespace.errors import InputError
 from tradespace.flight import NonlinearCheck, osculating_start
 from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS
-from tradespace.optimize import solve_scp
-from tradespace.optimize.closure import Closed, close_batch
+from tradespace.optimize.closure import Closed, close_batch, resolve_one
 from tradespace.optimize.result import MethodResult
 from tradespace.parallel import run_tasks
 from tradespace.orbits import OrbitalElements
@@ -228,10 +227,10 @@ def _refine(job: _Job) -> tuple[int, str, object]:
 
 
 def _resolve(task: tuple[int, tuple]) -> tuple[int, object]:
-    """One re-solve of the osculating closure, (position, (target, lin, biased model, warm start)) →
-    (position, solution) (:func:`tradespace.optimize.closure.close_batch`'s ``resolve``, on the pool)."""
-    i, (target, lin, biased, sol) = task
-    return i, solve_scp(target, initial=sol, lin=lin, safety=biased)
+    """(position, re-solve job) → (position, :func:`tradespace.optimize.closure.resolve_one` of it):
+    the closure's re-solves on the pool."""
+    i, job = task
+    return i, resolve_one(job)
 
 
 def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,

@@ -96,9 +96,29 @@ def close(problem: Problem, lin: LinearDynamics, safety: SafetyModel, sol: Solut
 Resolve = Callable[[list[tuple[Problem, LinearDynamics, SafetyModel, Solution]]], list[Solution]]
 
 
-def _resolve_here(items) -> list[Solution]:
-    """The closure's re-solves one after another: SCvx* of each (target, lin, biased model, warm start)."""
-    return [solve_scp(target, initial=sol, lin=lin, safety=biased) for target, lin, biased, sol in items]
+def resolve_one(job: tuple[Problem, LinearDynamics, SafetyModel, Solution]) -> Solution:
+    """One re-solve of a round: SCvx* of (target problem, lin, biased model, warm start)."""
+    target, lin, biased, sol = job
+    return solve_scp(target, initial=sol, lin=lin, safety=biased)
+
+
+def _resolve_here(jobs) -> list[Solution]:
+    """A round's re-solves one after another, in this process."""
+    return [resolve_one(job) for job in jobs]
+
+
+@dataclass
+class _Item:
+    """Where one refinement's closure stands: its solution and the model it was refined on, the
+    rounds done, its last flight and that flight's error (in tolerance units), the runtime so far."""
+
+    solution: Solution
+    model: SafetyModel
+    rounds: int
+    path: FlownPath
+    flown: NonlinearCheck
+    error: float
+    runtime_s: float
 
 
 def close_batch(items: list[tuple[Problem, LinearDynamics, SafetyModel, Solution]], start, rounds: int = ROUNDS,
@@ -120,25 +140,25 @@ def close_batch(items: list[tuple[Problem, LinearDynamics, SafetyModel, Solution
         return fly_batch([items[j][0] for j in which], [items[j][1] for j in which], [s.controls for s in solutions],
                          [items[j][2] for j in which], start) if which else []
 
-    state = []  # per item: [solution, model, rounds done, path, flight, error, runtime]
+    state = []
     for (problem, lin, safety, sol), path in zip(items, flights(list(range(len(items))), [it[3] for it in items])):
         flown = path.check(problem, safety)
-        state.append([sol, safety, 0, path, flown, error(flown, safety, sol), sol.runtime_s])
-    first = [st[4] for st in state]
+        state.append(_Item(sol, safety, 0, path, flown, error(flown, safety, sol), sol.runtime_s))
+    first = [st.flown for st in state]
     active = list(range(len(items)))
     for _ in range(rounds):
-        active = [j for j in active if state[j][5] > 1.0]
+        active = [j for j in active if state[j].error > 1.0]
         if not active:
             break
         jobs = []
         for j in active:
-            problem, lin, _, _ = items[j]
-            sol, model, _, path, _, _, _ = state[j]
-            drift, arrival = biases(problem, lin, model, sol, path)
-            jobs.append((replace(problem, xf=problem.xf - arrival), lin, model.with_bias(drift), sol))
+            problem, lin = items[j][:2]
+            drift, arrival = biases(problem, lin, state[j].model, state[j].solution, state[j].path)
+            jobs.append((replace(problem, xf=problem.xf - arrival), lin, state[j].model.with_bias(drift),
+                         state[j].solution))
         new = resolve(jobs)
         for j, s_new in zip(active, new):
-            state[j][6] += s_new.runtime_s
+            state[j].runtime_s += s_new.runtime_s
         kept = [(j, s_new, job[2]) for j, s_new, job in zip(active, new, jobs) if s_new.converged]
         paths = flights([j for j, _, _ in kept], [s_new for _, s_new, _ in kept])
         still = []
@@ -146,15 +166,16 @@ def close_batch(items: list[tuple[Problem, LinearDynamics, SafetyModel, Solution
             problem, _, safety, _ = items[j]
             new_flown = new_path.check(problem, safety)
             new_err = error(new_flown, biased, s_new)
-            if new_err >= state[j][5]:  # the re-solve moved to another trajectory, whose error the biases do not describe
+            if new_err >= state[j].error:  # the re-solve moved to another trajectory, whose error the biases do not describe
                 continue
-            s_new.method = state[j][0].method
-            state[j][:6] = [s_new, biased, state[j][2] + 1, new_path, new_flown, new_err]
+            s_new.method = state[j].solution.method
+            st = state[j]
+            st.solution, st.model, st.rounds, st.path, st.flown, st.error = (s_new, biased, st.rounds + 1, new_path,
+                                                                             new_flown, new_err)
             still.append(j)
         active = still  # an item whose round was discarded (no convergence, no less error) is done
     out = []
     for st, f in zip(state, first):
-        sol, model, done, _, flown, _, runtime = st
-        sol.runtime_s = runtime
-        out.append(Closed(sol, model, flown, done, f))
+        st.solution.runtime_s = st.runtime_s
+        out.append(Closed(st.solution, st.model, st.flown, st.rounds, f))
     return out

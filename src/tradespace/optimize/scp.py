@@ -28,7 +28,8 @@ Iteration (the authors' reference order): solve; J(z*) and L; ΔJ = J(z̄) − J
 |ΔJ| < δ, update λ, μ, w, δ. One shortcut with the same iterates: after a rejection nothing but
 r changes, so while the shrunk radius still admits the rejected step (the trust region was not
 active) the next subproblem would return that step again; those iterations are counted without
-being solved (measured on the representative problem's neighbours: 2–3 of 25 iterations).
+being solved (measured on elliptic instances of seed 1000: up to half the iterations with the
+linear model, a few with mean-j2).
 """
 
 from __future__ import annotations
