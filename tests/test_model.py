@@ -13,7 +13,9 @@ from tradespace import dataset, scenarios  # noqa: E402
 from tradespace.model import checkpoint  # noqa: E402
 from tradespace.model.network import ART, ARTConfig  # noqa: E402
 from tradespace.model.rollout import rollout  # noqa: E402
-from tradespace.model.train import TRAIN_PRESETS, evaluate, prepare, train  # noqa: E402
+from tradespace.dynamics import stack  # noqa: E402
+from tradespace.model.tokens import drift_to_end, tokenize, zero_effort_miss  # noqa: E402
+from tradespace.model.train import TRAIN_PRESETS, drift_maps, evaluate, prepare, train  # noqa: E402
 from tradespace.optimize import solve_cvx  # noqa: E402
 
 TINY = ARTConfig(n_layer=2, n_head=2, n_embd=32, dropout=0.0, attn_dropout=0.0, context=50)
@@ -249,6 +251,8 @@ MALFORMED = [  # (section, field, value, what the message must say)
     ("model", "state_dim", 7, r"model\.state_dim = 7: must be 6"),
     ("model", "obs_dim", 5, r"model\.obs_dim = 5: must be 0 or 10"),
     ("model", "obs_dim", 0, r"model\.obs_dim = 0: must be 10 for the elliptic scenario"),
+    ("model", "zem", "yes", r"model\.zem = 'yes': must be true or false"),
+    ("model", "zem", True, r"model\.obs_dim = 10: must be 6 or 16"),
     ("model", "colour", "blue", r"unknown model config fields: \['colour'\]"),
     ("normalization", "state_std", "abc", r"normalization\.state_std = 'abc': must be a list of 6 numbers"),
     ("normalization", "state_std", [0.0] * 6, r"normalization\.state_std = .*every entry must be > 0"),
@@ -407,6 +411,62 @@ def test_train_command_from_the_cli(tiny_data, tmp_path):
     assert again.returncode == 2 and "--resume" in again.stderr and "Traceback" not in again.stderr
     more = subprocess.run(cmd[:-2] + ["5", "--quiet", "--resume"], capture_output=True, text=True)
     assert more.returncode == 0 and "5 steps" in more.stdout
+
+
+def test_the_zero_effort_miss_is_where_a_free_drift_arrives_and_training_computes_the_rollouts():
+    from types import SimpleNamespace
+
+    problems = [scenarios.sample("elliptic", 3, i, n_steps=n) for i, n in enumerate((35, 50, 41))]
+    lins = [p.dynamics() for p in problems]
+    n = np.array([p.n_steps for p in problems])
+    stm, _ = stack(lins)  # the rollout's padded matrices
+    drift = drift_to_end(stm, n)
+    # training rebuilds the maps from a split's stored chiefs and Δt (a split of these three problems)
+    split = SimpleNamespace(scenario="elliptic", mask=np.arange(50)[None, :] < n[:, None], dt=np.full(3, problems[0].dt),
+                            chief=np.stack([p.chief.as_array() for p in problems]), n_steps=n)
+    np.testing.assert_allclose(drift_maps(split), drift, rtol=1e-12, atol=1e-12)
+    g = np.random.default_rng(0)
+    states = g.standard_normal((3, 50, 6)) * 1e4
+    xf = np.stack([p.xf for p in problems])
+    zem = zero_effort_miss(drift, states, xf)
+    for b, (p, lin) in enumerate(zip(problems, lins)):
+        for k in (0, 17, p.n_steps - 2, p.n_steps - 1):
+            x = states[b, k]
+            for j in range(k, p.n_steps - 1):  # coast, no burn, to the last epoch
+                x = lin.stm[j] @ x
+            np.testing.assert_allclose(zem[b, k], x - p.xf, rtol=1e-9, atol=1e-6)
+        np.testing.assert_array_equal(drift[b, p.n_steps - 1:], np.broadcast_to(np.eye(6), (50 - p.n_steps + 1, 6, 6)))
+
+
+def test_a_zem_model_is_fed_in_the_rollout_the_observation_it_was_trained_on(tiny_data, tmp_path, monkeypatch):
+    from tradespace.model import compiled
+
+    out = tmp_path / "zem"
+    tcfg = replace(TRAIN_PRESETS["cpu"], batch_size=8, warmup_steps=0, eval_every=10, checkpoint_every=10)
+    train(tiny_data, out, max_steps=10, progress=False, model_config=replace(TINY, zem=True), train_config=tcfg)
+    ckpt = checkpoint.load(out)
+    assert ckpt.config.zem and ckpt.config.obs_dim == 6 and ckpt.config.tokens_per_step == 6
+    assert json.loads((out / "config.json").read_text())["model"]["zem"] is True
+    fed = []
+    real = compiled.decoder
+
+    def spy(*args, **kwargs):
+        dec = real(*args, **kwargs)
+        step = dec.step
+        dec.step = lambda cache, k, goal, state, rtg, ctg, obs, prev: (fed.append(obs.copy()),
+                                                                        step(cache, k, goal, state, rtg, ctg, obs,
+                                                                             prev))[1]
+        return dec
+
+    monkeypatch.setattr(compiled, "decoder", spy)
+    problems = [scenarios.sample("leo", 21, 0), scenarios.sample("leo", 5, 3, n_steps=30)]
+    res = rollout(ckpt, problems, np.array([solve_cvx(p).cost for p in problems]), close_terminal=0)
+    n = res.n_steps
+    mask = np.arange(n.max())[None, :] < n[:, None]
+    stm, _ = stack([p.dynamics() for p in problems])
+    tok = tokenize(res.states, res.controls, np.zeros(mask.shape, bool), mask, np.stack([p.xf for p in problems]),
+                   ckpt.norm, drift=drift_to_end(stm, n))
+    np.testing.assert_allclose(np.stack(fed, axis=1)[mask], tok.obs[mask], rtol=1e-5, atol=1e-6)
 
 
 def test_learning_rate_schedule_warms_up_holds_and_decays():

@@ -240,7 +240,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         selector = Selector(args.select_count, args.fidelity, log=lambda line: print(line, file=sys.stderr))
     res = train(args.data, args.out, preset_name=args.preset, device=args.device, max_steps=args.max_steps,
                 resume=args.resume, seed=args.seed, progress=not args.quiet, decay_from=args.lr_decay_from,
-                select_every=args.select_every, selector=selector)
+                select_every=args.select_every, selector=selector, zem=args.zem)
     print(f"{res.out}: {res.steps} steps, train loss {res.train_loss:.4f}, validation loss {res.val_loss:.4f}, "
           f"{res.n_params / 1e6:.2f} M parameters, {res.wall_s / 60:.1f} min; loss curves in {res.out / 'loss.png'}")
     if res.selection is not None:
@@ -564,6 +564,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="closed-loop model selection: every STEPS steps score the network on fixed validation "
                         "problems (ART-SCP failures + ART's Δv error against the refined cost) and keep the best "
                         "(default: keep the last network)")
+    p.add_argument("--zem", action="store_true",
+                   help="add the zero-effort miss T_k x_k - x_f (where the servicer would arrive with no more "
+                        "burns, relative to the waypoint) to the model's observation")
     p.add_argument("--select-count", type=positive(int, "--select-count"), default=32, metavar="K",
                    help="validation problems of the closed-loop selection (default 32)")
     add_fidelity_option(p)

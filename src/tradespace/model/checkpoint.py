@@ -22,7 +22,7 @@ from tradespace import scenarios
 from tradespace.atomic import atomic_write_bytes, atomic_write_text, file_sha256
 from tradespace.errors import InputError, TradespaceError
 from tradespace.model.config import ARTConfig
-from tradespace.model.tokens import OBS_DIM, Normalization
+from tradespace.model.tokens import Normalization, observation_width
 
 if TYPE_CHECKING:
     from tradespace.model.network import ART
@@ -189,9 +189,10 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
         trained_for = doc["scenario"]
         if trained_for not in scenarios.SCENARIOS:
             raise ValueError(f"scenario = {trained_for!r:.80}: must be one of {', '.join(scenarios.SCENARIOS)}")
-        obs_dim = OBS_DIM if trained_for == "elliptic" else 0
+        obs_dim = observation_width(trained_for, cfg.zem)
         if cfg.obs_dim != obs_dim:
-            raise ValueError(f"model.obs_dim = {cfg.obs_dim}: must be {obs_dim} for the {trained_for} scenario")
+            raise ValueError(f"model.obs_dim = {cfg.obs_dim}: must be {obs_dim} for the {trained_for} scenario"
+                             + (" with the zero-effort miss" if cfg.zem else ""))
         if norm.context != cfg.context:  # training fits the time-to-go scale to the model's context
             raise ValueError(f"normalization.context = {norm.context}: must equal model.context = {cfg.context}")
     except KeyError as exc:

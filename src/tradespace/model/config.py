@@ -7,12 +7,14 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 from tradespace.errors import InputError
-from tradespace.model.tokens import exact_fields, is_number, shown
+from tradespace.model.tokens import OBS_DIM, ZEM_DIM, exact_fields, is_number, shown
 
 
 @dataclass(frozen=True)
 class ARTConfig:
-    """Model size and regularization; ``obs_dim`` is 10 for the elliptic scenario, 0 for LEO."""
+    """Model size and regularization. ``obs_dim``: the width of o_k, 10 for the elliptic scenario
+    (the chief's elements), 0 for LEO, plus 6 when ``zem`` (the zero-effort miss is observed;
+    :mod:`tradespace.model.tokens`)."""
 
     n_layer: int = 3
     n_head: int = 4
@@ -25,6 +27,7 @@ class ARTConfig:
     control_dim: int = 3
     rtg_dim: int = 2
     ctg_dim: int = 1
+    zem: bool = False
 
     @property
     def tokens_per_step(self) -> int:
@@ -48,9 +51,13 @@ class ARTConfig:
         """The config a checkpoint's ``model`` object describes, validated (InputError, a ValueError,
         naming the field, its value and the rule): every field present and no other; the sizes are
         integers ≥ 1 (not bools, not 128.5); n_embd divisible by n_head; the dropouts in [0, 1);
-        obs_dim 0 or 10 and the token widths those of the tokens (6, 3, 2, 1): nothing else fits
-        :mod:`tradespace.model.tokens` and the rollout."""
+        ``zem`` a bool (absent in checkpoints written before it existed: False); obs_dim 0 or 10
+        (plus 6 with ``zem``) and the token widths those of the tokens (6, 3, 2, 1): nothing else
+        fits :mod:`tradespace.model.tokens` and the rollout."""
+        d = {"zem": False, **d} if isinstance(d, dict) else d
         exact_fields(cls, d, "model config")
+        if not isinstance(d["zem"], bool):
+            raise InputError(f"model.zem = {shown(d['zem'])}: must be true or false")
         for name in ("n_layer", "n_head", "n_embd", "context"):
             _require_int(name, d[name], 1)
         if d["n_embd"] % d["n_head"]:
@@ -61,6 +68,8 @@ class ARTConfig:
                 raise InputError(f"model.{name} = {shown(v)}: must be a number in [0, 1)")
         for name, allowed in _TOKEN_WIDTHS.items():
             _require_int(name, d[name], 0)
+            if name == "obs_dim" and d["zem"]:
+                allowed = tuple(w + ZEM_DIM for w in allowed)
             if d[name] not in allowed:
                 rule = " or ".join(map(str, allowed))
                 raise InputError(f"model.{name} = {d[name]}: must be {rule} (the width of its tokens)")
@@ -68,8 +77,8 @@ class ARTConfig:
 
 
 # The token widths the tokens and the rollout produce (tokens.py: states and goals 6, controls 3,
-# reward-to-go 2, constraint-to-go 1, observation 10 or none).
-_TOKEN_WIDTHS: dict[str, tuple[int, ...]] = {"obs_dim": (0, 10), "state_dim": (6,), "control_dim": (3,),
+# reward-to-go 2, constraint-to-go 1, observation 10 or none, plus the zero-effort miss's 6 with zem).
+_TOKEN_WIDTHS: dict[str, tuple[int, ...]] = {"obs_dim": (0, OBS_DIM), "state_dim": (6,), "control_dim": (3,),
                                              "rtg_dim": (2,), "ctg_dim": (1,)}
 
 
@@ -89,7 +98,7 @@ PRESETS: dict[str, ARTConfig] = {
 }
 
 
-def preset(name: str, obs_dim: int = 0) -> ARTConfig:
+def preset(name: str, obs_dim: int = 0, zem: bool = False) -> ARTConfig:
     if name not in PRESETS:
         raise InputError(f"unknown preset {name!r}; expected one of {', '.join(PRESETS)}")
-    return replace(PRESETS[name], obs_dim=obs_dim)
+    return replace(PRESETS[name], obs_dim=obs_dim, zem=zem)

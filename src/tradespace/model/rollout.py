@@ -1,7 +1,8 @@
 """Batched autoregressive ART rollout with the dynamics in the loop.
 
 For B problems at once (different horizons, even different chiefs), step k:
-feed [g, x_k, r_k, c_k = 0, (o_k)] → the control head gives u_k (clipped to ‖u‖ ≤ u_max) →
+feed [g, x_k, r_k, c_k = 0, (o_k: the chief's elements, the zero-effort miss of x_k, as the model
+was trained)] → the control head gives u_k (clipped to ‖u‖ ≤ u_max) →
 x_{k+1} = Φ_k (x_k + Γ_k u_k) with the very matrices the optimizer uses → feed u_k. The RTG starts
 at the CVX optimum of each problem (a lower bound on its cost) and is decremented by ‖u_k‖; the
 time to go counts down; the CTG is held at zero (condition on a violation-free future). Shorter
@@ -28,7 +29,7 @@ import numpy as np
 from tradespace.dynamics import LinearDynamics, propagate, stack, step
 from tradespace.errors import InputError
 from tradespace.model.checkpoint import Checkpoint
-from tradespace.model.tokens import observation
+from tradespace.model.tokens import ZEM_DIM, drift_to_end, observation
 from tradespace.optimize.result import Solution
 from tradespace.scenarios import Problem
 
@@ -142,10 +143,11 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     x0 = np.stack([p.x0 for p in problems]).astype(float)
     xf = np.stack([p.xf for p in problems])
     u_max = np.array([p.u_max for p in problems])
-    obs = None
-    if cfg.obs_dim:
+    obs = np.zeros((B, N, 0), np.float32) if cfg.obs_dim else None
+    if cfg.obs_dim - ZEM_DIM * cfg.zem:
         obs = observation(np.stack([p.chief.as_array() for p in problems]), np.array([p.dt for p in problems]),
                           N).astype(np.float32)
+    drift = drift_to_end(stm, n) if cfg.zem else None
     f32 = lambda a: np.asarray(a, dtype=np.float32)  # noqa: E731  (the network's inputs)
     goal = f32(norm.state(xf))
     ctg = np.zeros((B, 1), np.float32)
@@ -161,7 +163,10 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
         states[:, k] = x
         r = f32(norm.rtg(rtg, np.maximum(n - k, 0)))
         t1 = time.perf_counter()
-        u_n = dec.step(cache, k, goal, f32(norm.state(x)), r, ctg, None if obs is None else obs[:, k], u_prev)
+        o = None if obs is None else obs[:, k]
+        if drift is not None:  # the zero-effort miss of this step's state
+            o = np.concatenate([o, f32(norm.zem(np.einsum("bij,bj->bi", drift[:, k], x) - xf))], axis=1)
+        u_n = dec.step(cache, k, goal, f32(norm.state(x)), r, ctg, o, u_prev)
         t_net += time.perf_counter() - t1
         u = norm.control_inverse(u_n.astype(float))
         mag = np.linalg.norm(u, axis=1)

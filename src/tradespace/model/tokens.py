@@ -5,14 +5,21 @@ x_k  state (a·ROE, m).
 r_k  reward-to-go as a vector: [−(Δv to go, m/s) = −Σ_{j≥k} ‖u_j‖, time to go N − k (steps)].
      The time to go is what lets one model serve every flight time.
 c_k  constraint-to-go: the number of remaining steps j ≥ k whose chance constraint is violated.
-o_k  (elliptic only) the chief's mean elements at t_k as [a, e, sin i, cos i, sin Ω, cos Ω, sin ω,
-     cos ω, sin M, cos M]: no 2π jumps.
+o_k  the observation, the concatenation of
+     - (elliptic only) the chief's mean elements at t_k as [a, e, sin i, cos i, sin Ω, cos Ω, sin ω,
+       cos ω, sin M, cos M]: no 2π jumps;
+     - (models with ``ARTConfig.zem``) the zero-effort miss T_k x_k − x_f (a·ROE, m), T_k = Φ_{N−2}⋯Φ_k
+       the free drift from t_k to the last epoch t_{N−1}: where the servicer would arrive if it
+       burned no more, relative to the waypoint. For an unconstrained minimum-energy transfer the
+       optimal remaining impulses are linear in it, so it makes the remaining error visible to the
+       model; it is computed with the very LTV matrices the rollout steps with.
 u_k  control (RTN Δv, m/s).
 
 Normalization (:class:`Normalization`, computed on the training split only and stored with every
 checkpoint): states and goals by the training mean and standard deviation per component; controls
 by their standard deviation (zero mean kept, so a zero burn stays zero); Δv-to-go by the mean
-training cost; time and constraint to go by the context length; a by 10⁷ m.
+training cost; time and constraint to go by the context length; a by 10⁷ m; the zero-effort miss,
+a difference of states, by the states' standard deviation (no mean).
 """
 
 from __future__ import annotations
@@ -25,7 +32,8 @@ import numpy as np
 from tradespace.errors import InputError
 from tradespace.orbits import OrbitalElements, propagate_mean
 
-OBS_DIM = 10
+OBS_DIM = 10  # the chief's part of o_k (elliptic)
+ZEM_DIM = 6  # the zero-effort miss's part of o_k
 A_SCALE = 1e7  # m, scale of a in the observation
 
 
@@ -71,6 +79,10 @@ class Normalization:
 
     def state_inverse(self, z):
         return z * np.asarray(self.state_std) + np.asarray(self.state_mean)
+
+    def zem(self, miss):
+        """A zero-effort miss (..., 6) m, normalized: scaled by the states' deviation, not centred."""
+        return np.asarray(miss) / np.asarray(self.state_std)
 
     def control(self, u):
         return u / np.asarray(self.control_std)
@@ -120,6 +132,29 @@ def _vector(name: str, v, n: int, positive: bool) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
 
 
+def observation_width(scenario: str, zem: bool) -> int:
+    """The width of o_k: the chief's 10 elements for the elliptic scenario, plus 6 with the zero-effort miss."""
+    return (OBS_DIM if scenario == "elliptic" else 0) + (ZEM_DIM if zem else 0)
+
+
+def drift_to_end(stm: np.ndarray, n_steps: np.ndarray) -> np.ndarray:
+    """T_k = Φ_{n−2}⋯Φ_k ``(M, N, 6, 6)``: the free drift from epoch k to each trajectory's last epoch
+    n−1 (the identity at k ≥ n−1, padding included). stm ``(M, ≥ N−1, 6, 6)``, n_steps ``(M,)``."""
+    M, N = len(n_steps), int(np.max(n_steps))
+    n = np.asarray(n_steps)
+    T = np.empty((M, N, 6, 6))
+    T[:, N - 1] = np.eye(6)
+    for k in range(N - 2, -1, -1):
+        T[:, k] = np.where((k >= n - 1)[:, None, None], np.eye(6), T[:, k + 1] @ stm[:, k])
+    return T
+
+
+def zero_effort_miss(drift: np.ndarray, states: np.ndarray, xf: np.ndarray) -> np.ndarray:
+    """T_k x_k − x_f ``(M, N, 6)`` m from drift (M, N, 6, 6) (:func:`drift_to_end`), states (M, N, 6) m
+    and xf (M, 6) m: where each state would arrive with no more burns, relative to the waypoint."""
+    return np.einsum("mkij,mkj->mki", drift, states) - np.asarray(xf)[:, None, :]
+
+
 def observation(chief: np.ndarray, dt: np.ndarray, n_max: int) -> np.ndarray:
     """o_k ``(M, n_max, 10)`` from mean chief elements at t_1 ``(M, 6)`` and Δt ``(M,)`` s."""
     t = np.asarray(dt)[:, None] * np.arange(n_max)[None, :]
@@ -132,7 +167,7 @@ def observation(chief: np.ndarray, dt: np.ndarray, n_max: int) -> np.ndarray:
 class TokenArrays:
     """Normalized model inputs and targets for M trajectories padded to N steps (float32).
 
-    goal, state (M, N, 6); rtg (M, N, 2); ctg (M, N, 1); obs (M, N, 10) or None; control (M, N, 3);
+    goal, state (M, N, 6); rtg (M, N, 2); ctg (M, N, 1); obs (M, N, obs_dim) or None; control (M, N, 3);
     next_state (M, N, 6) the target of the state head (x_{k+1}; undefined at the last step);
     mask (M, N) real steps; next_mask (M, N) steps that have a next state.
     """
@@ -156,9 +191,11 @@ class TokenArrays:
             self.next_mask)))
 
 
-def tokenize(states, controls, violated, mask, xf, norm: Normalization, chief=None, dt=None) -> TokenArrays:
+def tokenize(states, controls, violated, mask, xf, norm: Normalization, chief=None, dt=None,
+             drift=None) -> TokenArrays:
     """Token arrays from padded trajectories: states (M, N, 6) m, controls (M, N, 3) m/s, violated (M, N),
-    mask (M, N), xf (M, 6) m; chief (M, 6) and dt (M,) s give the observation (elliptic)."""
+    mask (M, N), xf (M, 6) m; chief (M, 6) and dt (M,) s give the chief's observation (elliptic);
+    drift (M, N, 6, 6) (:func:`drift_to_end`) the zero-effort miss's."""
     M, N = mask.shape
     n = mask.sum(1)
     dv = np.linalg.norm(controls, axis=-1) * mask
@@ -171,7 +208,10 @@ def tokenize(states, controls, violated, mask, xf, norm: Normalization, chief=No
     next_state[:, :-1] = state[:, 1:]
     next_mask = mask.copy()
     next_mask[np.arange(M), n - 1] = False
-    obs = None if chief is None else observation(chief, dt, N) * mask[..., None]
+    parts = [] if chief is None else [observation(chief, dt, N)]
+    if drift is not None:
+        parts.append(norm.zem(zero_effort_miss(drift, states, xf)))
+    obs = np.concatenate(parts, axis=-1) * mask[..., None] if parts else None
     f32 = lambda a: None if a is None else np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
     return TokenArrays(f32(goal), f32(state), f32(norm.rtg(dv_to_go, steps_to_go) * mask[..., None]),
                        f32(norm.ctg(viol_to_go) * mask[..., None]), f32(obs),

@@ -29,13 +29,17 @@ import torch
 
 from tradespace import __version__, jsonio
 from tradespace.atomic import atomic_write_bytes, atomic_write_text, output_directory
+from tradespace.dataset import Trajectories
 from tradespace.dataset import load as load_split
+from tradespace.dynamics import discretize
 from tradespace.dataset import manifest_hash
 from tradespace.dataset.store import read_manifest
 from tradespace.errors import InputError
 from tradespace.model import checkpoint
 from tradespace.model.network import ART, ARTConfig, preset
-from tradespace.model.tokens import Normalization, TokenArrays, tokenize
+from tradespace.model.tokens import Normalization, TokenArrays, drift_to_end, observation_width, tokenize
+from tradespace.orbits import OrbitalElements
+from tradespace.scenarios import spec
 
 RESUME = "resume.pt"  # optimizer, step, random states: what --resume needs
 
@@ -119,8 +123,23 @@ class Prepared:
     n_val_instances: int
 
 
+def drift_maps(t: Trajectories) -> np.ndarray:
+    """The free-drift maps to the last epoch, T_k ``(M, N_max, 6, 6)`` (:func:`tokens.drift_to_end`),
+    of a split's trajectories: their LTV models rebuilt from the stored chiefs and Δt, as
+    :meth:`tradespace.scenarios.Problem.dynamics` builds them for the rollout (one vectorized
+    discretization per distinct Δt)."""
+    M, N = t.mask.shape
+    out = np.empty((M, N, 6, 6))
+    for dt in np.unique(t.dt):
+        g = np.flatnonzero(t.dt == dt)
+        lin = discretize(OrbitalElements.from_array(t.chief[g]), float(dt), N, spec(t.scenario).kind)
+        out[g] = drift_to_end(lin.stm, t.n_steps[g])
+    return out
+
+
 def prepare(data_dir: Path | str, cfg: ARTConfig) -> Prepared:
-    """Token arrays for the training and validation splits (CVX and SCP copies of each instance)."""
+    """Token arrays for the training and validation splits (CVX and SCP copies of each instance);
+    ``cfg.zem`` adds the zero-effort miss to the observation."""
     data_dir = Path(data_dir)
     tr = {m: load_split(data_dir, m, split="train") for m in ("cvx", "scp")}
     va = {m: load_split(data_dir, m, split="val") for m in ("cvx", "scp")}
@@ -138,7 +157,8 @@ def prepare(data_dir: Path | str, cfg: ARTConfig) -> Prepared:
         if len(t) == 0:
             return None
         return tokenize(t.states, t.controls, t.violated, t.mask, t.xf, norm,
-                        chief=t.chief if elliptic else None, dt=t.dt if elliptic else None)
+                        chief=t.chief if elliptic else None, dt=t.dt if elliptic else None,
+                        drift=drift_maps(t) if cfg.zem else None)
 
     def cat(parts):
         parts = [p for p in parts if p is not None]
@@ -312,21 +332,23 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
           max_steps: int | None = None, resume: bool = False, seed: int = 0, progress: bool = True,
           decay_from: int | None = None,
           model_config: ARTConfig | None = None, train_config: TrainConfig | None = None,
-          select_every: int | None = None, selector: Callable | None = None) -> TrainResult:
+          select_every: int | None = None, selector: Callable | None = None, zem: bool = False) -> TrainResult:
     """Train (or resume) an ART model on ``data_dir`` into ``out``; see the module docstring. ``out``
     is created, checked writable and locked for the run (:func:`tradespace.atomic.output_directory`).
     ``selector``: a function Checkpoint → {"score": lower is better, ...} for closed-loop selection
-    every ``select_every`` steps."""
+    every ``select_every`` steps. ``zem``: observe the zero-effort miss (a preset's model; a given
+    ``model_config`` says it itself)."""
     if (select_every is None) != (selector is None):
         raise InputError("closed-loop selection needs both a selection interval and a selector")
     with output_directory(out) as out:
         return _train(data_dir, out, preset_name, device, max_steps, resume, seed, progress, decay_from,
-                      model_config, train_config, select_every, selector)
+                      model_config, train_config, select_every, selector, zem)
 
 
 def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_steps: int | None, resume: bool,
            seed: int, progress: bool, decay_from: int | None, model_config: ARTConfig | None,
-           train_config: TrainConfig | None, select_every: int | None, selector: Callable | None) -> TrainResult:
+           train_config: TrainConfig | None, select_every: int | None, selector: Callable | None,
+           zem: bool) -> TrainResult:
     tcfg = train_config or TRAIN_PRESETS[preset_name]
     tcfg = replace(tcfg, seed=seed, max_steps=max_steps if max_steps is not None else tcfg.max_steps,
                    decay_from=decay_from if decay_from is not None else tcfg.decay_from,
@@ -334,9 +356,9 @@ def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_s
     if tcfg.select_every is not None and selector is None:
         raise InputError("the training config asks for closed-loop selection but no selector was given")
     _check_request(out, resume, tcfg, device)
-    data = prepare(data_dir, model_config or preset(preset_name))
-    obs_dim = 10 if data.scenario == "elliptic" else 0
-    cfg = replace(model_config, obs_dim=obs_dim) if model_config else preset(preset_name, obs_dim)
+    cfg = model_config or preset(preset_name, zem=zem)
+    data = prepare(data_dir, cfg)
+    cfg = replace(cfg, obs_dim=observation_width(data.scenario, cfg.zem))
     torch.manual_seed(tcfg.seed)
     net = ART(cfg).to(device)
     opt = torch.optim.AdamW(net.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
