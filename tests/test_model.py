@@ -409,6 +409,9 @@ def test_train_command_from_the_cli(tiny_data, tmp_path):
     assert "3 steps" in r.stdout and (out / "model.safetensors").exists() and (out / "loss.png").exists()
     again = subprocess.run(cmd, capture_output=True, text=True)
     assert again.returncode == 2 and "--resume" in again.stderr and "Traceback" not in again.stderr
+    other = subprocess.run(cmd[:-2] + ["5", "--quiet", "--resume", "--zem"], capture_output=True, text=True)
+    assert other.returncode == 2 and "was started with another model (zem = False)" in other.stderr
+    assert "Traceback" not in other.stderr and len(other.stderr.strip().splitlines()) == 1
     more = subprocess.run(cmd[:-2] + ["5", "--quiet", "--resume"], capture_output=True, text=True)
     assert more.returncode == 0 and "5 steps" in more.stdout
 

@@ -19,6 +19,7 @@ metrics), ``resume.pt`` the latest, and ``history.json`` every score.
 from __future__ import annotations
 
 import io
+import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
@@ -245,12 +246,24 @@ class _Progress:
     best: dict | None = None  # the best closed-loop score so far: {"step", metrics...}
 
 
-def _check_request(out: Path, resume: bool, tcfg: TrainConfig, device: str) -> None:
-    """Refuse a run that would overwrite a checkpoint, resume nothing, or cannot start (InputError)."""
+def _check_request(out: Path, resume: bool, tcfg: TrainConfig, device: str, cfg: ARTConfig) -> None:
+    """Refuse a run that would overwrite a checkpoint, resume nothing or another model (a run started
+    with another preset or ``zem`` setting), or cannot start (InputError), before any data is read."""
     if (out / checkpoint.CONFIG).exists() and not resume:
         raise InputError(f"{out}: already holds a checkpoint; pass --resume to continue it or choose another --out")
     if resume and not (out / RESUME).exists():
         raise InputError(f"{out}: nothing to resume (no {RESUME})")
+    if resume:
+        try:
+            saved = {"zem": False, **json.loads((out / checkpoint.CONFIG).read_text())["model"]}
+        except (OSError, ValueError, KeyError, TypeError):
+            saved = None  # no readable config.json yet: resume.pt's weights are checked when loaded
+        asked = {k: v for k, v in cfg.to_dict().items() if k != "obs_dim"}  # obs_dim follows the dataset
+        differ = [] if saved is None else sorted(k for k, v in asked.items() if saved.get(k) != v)
+        if differ:
+            was = ", ".join(f"{k} = {saved.get(k)}" for k in differ)
+            raise InputError(f"{out}: was started with another model ({was}); resume it with the options it was "
+                             "started with, or train into another --out")
     if tcfg.decay_from is not None and not 0 <= tcfg.decay_from < tcfg.max_steps:
         raise InputError(f"--lr-decay-from must be in [0, max steps = {tcfg.max_steps}), got {tcfg.decay_from}")
     if device == "cuda" and not torch.cuda.is_available():
@@ -263,7 +276,11 @@ def _restore(out: Path, net: ART, opt: torch.optim.Optimizer, rng: np.random.Gen
     st = torch.load(out / RESUME, map_location=device, weights_only=False)
     if st["data_hash"] != data_hash:
         raise InputError(f"{out}: was trained on another dataset (manifest hash differs); cannot resume")
-    net.load_state_dict(st["model"])
+    try:
+        net.load_state_dict(st["model"])
+    except RuntimeError:
+        raise InputError(f"{out}: its {RESUME} holds another model (another preset or --zem setting); resume it "
+                         "with the options it was started with, or train into another --out") from None
     opt.load_state_dict(st["optimizer"])
     rng.bit_generator.state = st["numpy_rng"]
     torch.set_rng_state(st["torch_rng"])
@@ -355,8 +372,8 @@ def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_s
                    select_every=select_every if select_every is not None else tcfg.select_every)
     if tcfg.select_every is not None and selector is None:
         raise InputError("the training config asks for closed-loop selection but no selector was given")
-    _check_request(out, resume, tcfg, device)
     cfg = model_config or preset(preset_name, zem=zem)
+    _check_request(out, resume, tcfg, device, cfg)
     data = prepare(data_dir, cfg)
     cfg = replace(cfg, obs_dim=observation_width(data.scenario, cfg.zem))
     torch.manual_seed(tcfg.seed)
