@@ -29,7 +29,7 @@ import numpy as np
 from tradespace.dynamics import LinearDynamics, propagate, stack, step
 from tradespace.errors import InputError
 from tradespace.model.checkpoint import Checkpoint
-from tradespace.model.tokens import ZEM_DIM, drift_to_end, observation
+from tradespace.model.tokens import ZEM_DIM, drift_to_end, observation, zero_effort_miss
 from tradespace.optimize.result import Solution
 from tradespace.scenarios import Problem
 
@@ -165,7 +165,7 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
         t1 = time.perf_counter()
         o = None if obs is None else obs[:, k]
         if drift is not None:  # the zero-effort miss of this step's state
-            o = np.concatenate([o, f32(norm.zem(np.einsum("bij,bj->bi", drift[:, k], x) - xf))], axis=1)
+            o = np.concatenate([o, f32(norm.zem(zero_effort_miss(drift[:, k: k + 1], x[:, None], xf)[:, 0]))], axis=1)
         u_n = dec.step(cache, k, goal, f32(norm.state(x)), r, ctg, o, u_prev)
         t_net += time.perf_counter() - t1
         u = norm.control_inverse(u_n.astype(float))
