@@ -20,6 +20,8 @@ import numpy as np
 def records(run: Path) -> dict[int, dict]:
     """Scenario index → its chunk record (OUT/chunks/*.json of an evaluation)."""
     out = {}
+    if not any(Path(run, "chunks").glob("*.json")):
+        sys.exit(f"{run}: no chunk records (not a `tradespace evaluate` output directory)")
     for f in sorted(Path(run, "chunks").glob("*.json")):
         for r in json.loads(f.read_text())["records"]:
             out[r["index"]] = r

@@ -32,9 +32,9 @@ from tradespace import __version__, jsonio
 from tradespace.atomic import atomic_write_bytes, atomic_write_text, output_directory
 from tradespace.dataset import Trajectories
 from tradespace.dataset import load as load_split
-from tradespace.dynamics import discretize
 from tradespace.dataset import manifest_hash
 from tradespace.dataset.store import read_manifest
+from tradespace.dynamics import discretize
 from tradespace.errors import InputError
 from tradespace.model import checkpoint
 from tradespace.model.network import ART, ARTConfig, preset
@@ -154,12 +154,14 @@ def prepare(data_dir: Path | str, cfg: ARTConfig) -> Prepared:
     norm = Normalization.fit(rows_x, rows_u, costs, cfg.context)
     elliptic = scenario == "elliptic"
 
-    def tok(t):
+    def tok(t, drift):
         if len(t) == 0:
             return None
         return tokenize(t.states, t.controls, t.violated, t.mask, t.xf, norm,
-                        chief=t.chief if elliptic else None, dt=t.dt if elliptic else None,
-                        drift=drift_maps(t) if cfg.zem else None)
+                        chief=t.chief if elliptic else None, dt=t.dt if elliptic else None, drift=drift)
+
+    def drift(split):  # one split's maps, shared by its CVX and SCP copies (the same instances, same order)
+        return drift_maps(split["scp"]) if cfg.zem and len(split["scp"]) else None
 
     def cat(parts):
         parts = [p for p in parts if p is not None]
@@ -176,8 +178,10 @@ def prepare(data_dir: Path | str, cfg: ARTConfig) -> Prepared:
         return TokenArrays(*(None if getattr(parts[0], f) is None else
                              np.concatenate([pad(getattr(p, f)) for p in parts]) for f in fields))
 
-    train = cat([tok(tr["cvx"]), tok(tr["scp"])])
-    val = cat([tok(va["cvx"]), tok(va["scp"])]) if len(va["scp"]) else train.take(slice(0, min(64, len(train))))
+    d_tr, d_va = drift(tr), drift(va)
+    train = cat([tok(tr["cvx"], d_tr), tok(tr["scp"], d_tr)])
+    val = (cat([tok(va["cvx"], d_va), tok(va["scp"], d_va)]) if len(va["scp"])
+           else train.take(slice(0, min(64, len(train)))))
     return Prepared(scenario, norm, train, val, manifest_hash(data_dir), len(tr["scp"]), len(va["scp"]))
 
 
