@@ -37,6 +37,26 @@ def test_closure_brings_the_flown_miss_below_a_metre_and_the_clearance_to_the_mo
     assert abs(closed.solution.cost - sol.cost) < 0.05 * sol.cost  # a correction, not another trajectory
 
 
+def test_a_re_solve_continues_the_refinement_and_reaches_what_starting_over_reaches(refined):
+    """The round's re-solve continues from the refinement's own SCvx* state: far fewer iterations
+    than SCvx* started over on the same biased problem, the same trajectory's cost and a flown
+    miss as small."""
+    from dataclasses import replace
+
+    from tradespace.optimize.closure import resolve_one
+
+    p, lin, safety, sol = refined
+    start = osculating_start(p.chief, p.x0, p.kind, p.j2)
+    drift, arrival = biases(p, lin, safety, sol, fly(p, lin, sol.controls, safety, start))
+    job = (replace(p, xf=p.xf - arrival), lin, safety.with_bias(drift), sol)
+    continued = resolve_one(job)
+    over = solve_scp(*job[:1], initial=sol, lin=lin, safety=job[2])
+    assert continued.converged and over.converged
+    assert continued.iterations <= 10 and 2 * continued.iterations < over.iterations
+    assert continued.cost == pytest.approx(over.cost, abs=0.02)
+    assert fly(p, lin, continued.controls, safety, start).check(p, safety).terminal_miss_m < 1.0
+
+
 def test_biases_are_flown_minus_model_and_the_biased_gradients_match_differences(refined):
     p, lin, safety, sol = refined
     path = fly(p, lin, sol.controls, safety)

@@ -90,6 +90,21 @@ def test_deterministic(leo_case):
     assert again.iterations == scp.iterations
 
 
+def test_a_run_continued_on_its_own_problem_stops_within_a_few_iterations_where_it_was(elliptic_case):
+    """``resume``: the multipliers, weight and trust radius of a converged run, on the same problem,
+    leave nothing to do; a state of another problem's size is refused."""
+    p, lin, safety, cvx, scp = elliptic_case
+    state = scp.scvx_state
+    assert state is not None and state.w > 10.0 and np.all(state.mu >= 0)  # the penalty grew from w_init
+    again = solve_scp(p, initial=scp, lin=lin, safety=safety, resume=state)
+    assert again.converged and again.iterations <= 5 and 2 * again.iterations < scp.iterations
+    assert again.cost == pytest.approx(scp.cost, abs=1e-3)
+    from dataclasses import replace
+
+    with pytest.raises(ValueError, match="multipliers"):
+        solve_scp(p, initial=scp, lin=lin, safety=safety, resume=replace(state, mu=state.mu[:-1]))
+
+
 def test_rejections_skipped_without_a_solve_leave_the_iterates_unchanged(monkeypatch):
     """A rejected step the shrunk trust region still admits is not solved again: same iterates,
     same result as solving every iteration (elliptic seed 1000 #2: 7 of 14 iterations skipped)."""

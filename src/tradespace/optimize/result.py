@@ -36,6 +36,7 @@ class Solution:
     cost_history: list[float] = field(default_factory=list)
     violation_history: list[float] = field(default_factory=list)
     runtime_split: dict[str, float] = field(default_factory=dict)
+    scvx_state: Any = field(default=None, repr=False)  # SCvx*: where it stopped (tradespace.optimize.scp.SCvxState), to continue from
 
     @property
     def ok(self) -> bool:

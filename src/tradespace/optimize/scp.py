@@ -178,6 +178,24 @@ class _Subproblem:
         return (self.motion.arrival(x, u) - self.problem.xf) / self.terminal_unit
 
 
+@dataclass(frozen=True)
+class SCvxState:
+    """Where an SCvx* run stopped, to continue from on a nearby problem (the osculating closure's
+    re-solve: the same problem with slightly biased constraints): the multipliers λ ``(6,)`` and
+    μ ``(K,)``, the weight w, the threshold δ, the trust radius r, and the scaling the run used
+    (state ranges s_x ``(6,)`` m, control range s_u m/s, terminal unit m), so that λ, μ, w and r
+    keep their meaning."""
+
+    lam: np.ndarray
+    mu: np.ndarray
+    w: float
+    delta: float
+    r: float
+    s_x: np.ndarray
+    s_u: float
+    terminal_unit: float
+
+
 @dataclass
 class _Penalty:
     """The augmented Lagrangian's multipliers λ (terminal), μ (safety), weight w and threshold δ."""
@@ -250,7 +268,8 @@ def _trust_radius(r: float, rho: float, params: SCvxParams) -> float:
 
 def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxParams(),
               lin: LinearDynamics | None = None, safety: SafetyModel | None = None,
-              log: Callable[[str], None] | None = None, fidelity: str = "mean-j2") -> Solution:
+              log: Callable[[str], None] | None = None, fidelity: str = "mean-j2",
+              resume: SCvxState | None = None) -> Solution:
     """Refine ``initial`` (any trajectory: a CVX solution, an ART rollout) into a passively safe one.
 
     The trajectory model is the safety model's (``safety.fidelity``; built with ``fidelity`` when
@@ -259,11 +278,17 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     uses the step Jacobians at the reference). Never raises for a numerical or solver failure;
     the result's status says why it stopped:
     "converged", "iteration_limit", "solver_failure" or "numerical". ``log`` receives one line
-    per iteration (J, L, ΔJ, ΔL, ρ, r, χ, w) when given.
+    per iteration (J, L, ΔJ, ΔL, ρ, r, χ, w) when given. ``resume``: continue from where an
+    earlier run stopped (its ``Solution.scvx_state``: multipliers, weight, trust radius and scaling)
+    instead of the paper's initial w and r, for a problem close to that run's (ValueError if its
+    number of constrained maneuvers differs); the result's ``scvx_state`` is where this run stopped.
     """
     t_start = time.perf_counter()
     lin = problem.dynamics() if lin is None else lin
     safety = SafetyModel.build(problem, lin, fidelity=fidelity) if safety is None else safety
+    if resume is not None and len(resume.mu) != len(safety.steps):
+        raise ValueError(f"resume: the state has {len(resume.mu)} safety multipliers, the problem "
+                         f"{len(safety.steps)} constrained maneuvers")
     motion = _Motion(problem, lin, safety.exact)
     x_ref, u_ref = _guess(problem, initial)
     try:
@@ -274,13 +299,18 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     except ValueError:  # ... or it leaves the exact model's domain (servicer e < 0 or ≥ 1)
         return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
                         runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
-    s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
-    s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
-    miss = float(np.max(np.abs(motion.arrival(x_ref, u_ref) - problem.xf)))
-    sub = _Subproblem(problem, motion, safety, s_x, s_u, max(TERMINAL_UNIT, miss / TERMINAL_SPAN))
+    if resume is None:
+        s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
+        s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
+        miss = float(np.max(np.abs(motion.arrival(x_ref, u_ref) - problem.xf)))
+        unit = max(TERMINAL_UNIT, miss / TERMINAL_SPAN)
+        pen, r = _Penalty(np.zeros(6), np.zeros(len(safety.steps)), params.w_init), params.r_init
+    else:
+        s_x, s_u, unit = resume.s_x, resume.s_u, resume.terminal_unit
+        pen = _Penalty(resume.lam.copy(), resume.mu.copy(), resume.w, resume.delta)
+        r = float(np.clip(resume.r, params.r_min, params.r_max))
+    sub = _Subproblem(problem, motion, safety, s_x, s_u, unit)
     clock = {"setup": time.perf_counter() - t_start, "solver": 0.0, "model": 0.0}
-    pen = _Penalty(np.zeros(6), np.zeros(sub.K), params.w_init)
-    r = params.r_init
     ev = _timed(clock, safety.evaluate, x_ref, u_ref)
     lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
     g_ref = sub.terminal_residual(x_ref, u_ref)
@@ -353,4 +383,5 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         runtime_s=elapsed, violations=int(safety.evaluate(x_out, u_ref).c1), converged=converged, iterations=it,
         cost_history=cost_history, violation_history=chi_history,
         runtime_split={**clock, "other": elapsed - sum(clock.values())},
+        scvx_state=SCvxState(pen.lam.copy(), pen.mu.copy(), pen.w, pen.delta, r, s_x, s_u, unit),
     )
