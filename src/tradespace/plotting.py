@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from tradespace.atomic import atomic_write
@@ -26,9 +27,35 @@ def import_libraries() -> None:
     import plotly.graph_objects  # noqa: F401  (the HTML report's interactive figures)
 
 
-def save(fig, path: Path | str, dpi: float | None = 110) -> Path:
-    """Lay out ``fig``, write it to ``path`` as PNG (``dpi`` None: the figure's own) and close it."""
-    fig.tight_layout()
+@dataclass(frozen=True)
+class Margins:
+    """Fixed figure margins and gaps between subplots, inches: what a figure drawn on every run
+    (the trade study's) uses instead of ``tight_layout``, whose measuring pass draws the figure a
+    second time (measured: 1.3 of the study's 2.7 s of figures)."""
+
+    left: float = 0.8
+    bottom: float = 0.55
+    right: float = 0.15
+    top: float = 0.35
+    wgap: float = 1.0
+    hgap: float = 0.75
+
+    def apply(self, fig) -> None:
+        w, h = fig.get_size_inches()
+        rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry() if fig.axes else (1, 1)
+        ax_w = (w - self.left - self.right - (cols - 1) * self.wgap) / cols
+        ax_h = (h - self.bottom - self.top - (rows - 1) * self.hgap) / rows
+        fig.subplots_adjust(left=self.left / w, right=1 - self.right / w, bottom=self.bottom / h, top=1 - self.top / h,
+                            wspace=self.wgap / ax_w, hspace=self.hgap / ax_h)
+
+
+def save(fig, path: Path | str, dpi: float | None = 110, margins: Margins | None = None) -> Path:
+    """Lay out ``fig`` (``margins``: fixed ones; default ``tight_layout``), write it to ``path`` as
+    PNG (``dpi`` None: the figure's own) and close it."""
+    if margins is None:
+        fig.tight_layout()
+    else:
+        margins.apply(fig)
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
     pyplot().close(fig)
     return Path(path)

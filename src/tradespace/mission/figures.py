@@ -16,10 +16,11 @@ import numpy as np
 
 from tradespace.dynamics import coast_arcs
 from tradespace.mission.pareto import LABELS, METHODS, ParetoResult
-from tradespace.plotting import pyplot, save
+from tradespace.plotting import Margins, pyplot, save
 
 COLORS = {"cvx": "tab:gray", "art": "tab:orange", "art_scp": "tab:blue", "cvx_scp": "tab:green"}
 MARKERS = {"cvx": "s", "art": "o", "art_scp": "D", "cvx_scp": "^"}
+MARGINS = Margins()  # fixed: these figures are drawn on every study (plotting.Margins)
 
 
 def trajectories(result: ParetoResult, path: Path) -> Path:
@@ -61,7 +62,7 @@ def trajectories(result: ParetoResult, path: Path) -> Path:
             ax.set_ylabel("R (radial) [km]")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, loc="best")
-    return save(fig, path)
+    return save(fig, path, margins=MARGINS)
 
 
 def front(result: ParetoResult, path: Path) -> Path:
@@ -87,7 +88,7 @@ def front(result: ParetoResult, path: Path) -> Path:
     ax.set_title("Δv against flight time (filled: passively safe)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return save(fig, path)
+    return save(fig, path, margins=MARGINS)
 
 
 def runtime_violations(result: ParetoResult, path: Path) -> Path:
@@ -104,7 +105,7 @@ def runtime_violations(result: ParetoResult, path: Path) -> Path:
     ax.set_title("Runtime against constraint violation")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    return save(fig, path)
+    return save(fig, path, margins=MARGINS)
 
 
 def all_figures(result: ParetoResult, out: Path) -> dict[str, Path]:
