@@ -366,13 +366,14 @@ def test_shorter_horizon_model_is_a_slice_of_the_longest(fidelity):
 
     problems = pareto.representative(count=3).problems()
     longest = SafetyModel.build(problems[-1], fidelity=fidelity)
-    c = solve_cvx(problems[-1])
-    longest.evaluate(c.states, c.controls)  # the exact model's per-epoch chief maps computed: the prefix slices them
     for p in problems[:-1]:
         lin = p.dynamics()
         c = solve_cvx(p, lin)
         fresh = SafetyModel.build(p, lin, fidelity=fidelity).evaluate(c.states, c.controls)
-        sliced = longest.prefix(p, lin).evaluate(c.states, c.controls)
+        model = longest.prefix(p, lin)
+        if fidelity == "mean-j2":  # the per-epoch chief maps are the longest's, sliced, not computed again
+            assert model.exact.__dict__["_about_chief"][0].base is longest.exact.__dict__["_about_chief"][0]
+        sliced = model.evaluate(c.states, c.controls)
         np.testing.assert_array_equal(fresh.h, sliced.h)
 
 

@@ -253,10 +253,10 @@ class MeanJ2Dynamics:
         per-epoch chief maps already computed here are sliced, not recomputed."""
         out = MeanJ2Dynamics(lin, self.short_period)
         n = lin.n_steps
-        for name in ("_about_chief", "_axes"):
-            if name in self.__dict__:  # computed (cached_property keeps it in the instance dict)
-                value = self.__dict__[name]
-                out.__dict__[name] = tuple(v[:n] for v in value) if isinstance(value, tuple) else value[:n]
+        names = ("_about_chief", "_axes") if self._osculating else ("_axes",)
+        for name in names:  # computed here once (cached_property keeps it in the instance dict), then sliced
+            value = getattr(self, name)
+            out.__dict__[name] = tuple(v[:n] for v in value) if isinstance(value, tuple) else value[:n]
         return out
 
     def _chief(self, k) -> OrbitalElements:

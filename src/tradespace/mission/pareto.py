@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from tradespace import scenarios
-from tradespace.dynamics import LinearDynamics
+from tradespace.dynamics import LinearDynamics, discretize
 from tradespace.errors import InputError
 from tradespace.flight import NonlinearCheck, osculating_start
 from tradespace.mission import pipeline
@@ -100,8 +100,9 @@ class TradeSpec:
         p = Problem(scenario=SCENARIO, seed=0, index=index, chief=self.chief, kind=table.kind, dt=self.dt,
                     n_steps=int(n_steps), x0=np.asarray(self.x0, dtype=float), xf=np.zeros(6), u_max=table.u_max,
                     safety=table.safety)
-        xf = np.linalg.solve(p.dynamics().psi[-1], np.asarray(self.xf_rtn, dtype=float))
-        return replace(p, xf=xf)
+        # Ψ at arrival alone: the same map a discretization of all N steps ends with (t_N = (N−1)·Δt)
+        psi_f = discretize(p.chief, p.tof, 2, p.kind, p.j2).psi[-1]
+        return replace(p, xf=np.linalg.solve(psi_f, np.asarray(self.xf_rtn, dtype=float)))
 
 
 def representative(count: int = scenarios.REPRESENTATIVE.count) -> TradeSpec:

@@ -121,6 +121,7 @@ class _Subproblem:
         self.s_x, self.s_u, self.terminal_unit = s_x, s_u, terminal_unit
         self.scale = self.layout.scale(s_x, s_u)
         self.zero = motion.zero_rows(self.layout, self.xi_cols, terminal_unit) if motion.exact is None else None
+        self._last_zero = None  # (x̄, ū, rows) of the exact model's last affine rows
         self.static_nonneg = conic.Block.stack([
             conic.control_bound_block(self.layout, problem.u_max),
             conic.Block(np.arange(self.K), self.zeta_cols, -np.ones(self.K), np.zeros(self.K)),  # ζ ≥ 0
@@ -151,8 +152,7 @@ class _Subproblem:
         tr = conic.Block(self.tr_rows, np.concatenate([self.tr_cols, self.tr_cols]), self.tr_vals,
                          np.concatenate([ref + r * self.tr_scale, -ref + r * self.tr_scale]))
         nonneg = conic.Block.stack([self.static_nonneg, safety, tr])
-        zero = self.zero if self.zero is not None else self.motion.zero_rows(
-            self.layout, self.xi_cols, self.terminal_unit, x_ref, u_ref)
+        zero = self.zero if self.zero is not None else self._exact_zero_rows(x_ref, u_ref)
         q = np.zeros(self.layout.size)
         q[self.layout.t_index()] = 1.0
         q[self.xi_cols] = lam
@@ -166,6 +166,16 @@ class _Subproblem:
         scale = self.scale.copy()
         scale[self.xi_cols] = max(1.0, float(np.max(np.abs(g_ref))))
         return conic.solve(self.layout.size, q, zero, nonneg, self.soc, self.n, P_diag=P, scale=scale)
+
+    def _exact_zero_rows(self, x_ref, u_ref) -> conic.Block:
+        """The exact model's affine rows about (x̄, ū), kept for the next solve: after a rejected
+        step the reference is the same (about half the solves near convergence), and so are they."""
+        last = self._last_zero
+        if last is not None and np.array_equal(last[0], x_ref) and np.array_equal(last[1], u_ref):
+            return last[2]
+        rows = self.motion.zero_rows(self.layout, self.xi_cols, self.terminal_unit, x_ref, u_ref)
+        self._last_zero = (x_ref.copy(), u_ref.copy(), rows)
+        return rows
 
     def step_length(self, x_ref, u_ref, res: conic.ConicSolution) -> float:
         """The subproblem step's scaled ∞-norm max(|x − x̄|/s_x, |u − ū|/s_u): the smallest trust
