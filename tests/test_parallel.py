@@ -51,3 +51,32 @@ def test_workers_exit_when_the_coordinator_is_killed(tmp_path):
     while any(Path(f"/proc/{pid}").exists() for pid in pids) and time.time() < deadline:
         time.sleep(0.2)
     assert not any(Path(f"/proc/{pid}").exists() for pid in pids), "workers outlived their coordinator"
+
+
+def _pid(x):
+    return x, os.getpid()
+
+
+def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them():
+    """LocalPool (a trade study's refinements, then its re-solves): every result of every call,
+    from the pool's own two workers (started before the first task), none left after the block,
+    nor after an error inside it."""
+    import pytest
+
+    from tradespace.parallel import LocalPool, ParallelError
+
+    with LocalPool(2, warm="tradespace.parallel") as pool:
+        first = sorted(run_tasks(_pid, range(6), pool=pool))
+        second = sorted(run_tasks(_pid, range(4), pool=pool))
+        procs = list(pool.executor._processes.values())
+    assert [x for x, _ in first] == list(range(6)) and [x for x, _ in second] == list(range(4))
+    pids = {pid for _, pid in first + second}
+    assert pids <= {p.pid for p in procs} and os.getpid() not in pids
+    assert not any(p.is_alive() for p in procs)
+    with pytest.raises(RuntimeError, match="stop"):
+        with LocalPool(2) as pool:
+            procs = list(pool.executor._processes.values())
+            raise RuntimeError("stop")
+    assert not any(p.is_alive() for p in procs)
+    with pytest.raises(ParallelError, match="not open"):
+        list(run_tasks(_pid, range(3), pool=pool))

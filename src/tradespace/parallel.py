@@ -51,32 +51,83 @@ def _worker_init(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+class LocalPool:
+    """Local worker processes started before their tasks exist, for several ``run_tasks`` calls
+    (a trade study: its refinements, then its closure's re-solves), so that their start-up (a
+    spawned interpreter and its imports, ~1 s here) overlaps the caller's own work instead of
+    following it. ``warm``: a module each worker imports at once (the one the tasks live in).
+
+    A context manager: on a normal exit it waits for the workers; on an exception (or Ctrl-C) it
+    cancels what is pending and ends them, as ``run_tasks`` does for its own pool."""
+
+    def __init__(self, workers: int, warm: str | None = None):
+        if workers < 2:
+            raise ParallelError(f"a local pool needs >= 2 workers, got {workers}")
+        self.workers, self.warm = int(workers), warm
+        self.executor: cf.ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> "LocalPool":
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+        _quiet_resource_tracker()
+        self.executor = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                               initializer=_worker_init, initargs=(os.getpid(),))
+        for _ in range(self.workers):  # one submission per worker: each starts (and imports) now
+            self.executor.submit(_import, self.warm)
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        pool, self.executor = self.executor, None
+        if exc_type is None:
+            pool.shutdown(wait=True)
+        else:
+            processes = list((pool._processes or {}).values())  # shutdown forgets them
+            pool.shutdown(wait=False, cancel_futures=True)
+            end_processes(processes)
+
+
+def _import(module: str | None) -> None:
+    """A :class:`LocalPool` worker's first task: import ``module`` (None: nothing)."""
+    if module:
+        import importlib
+
+        importlib.import_module(module)
+
+
 def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None,
-              scheduler: str | None = None) -> Iterator[R]:
+              scheduler: str | None = None, pool: LocalPool | None = None) -> Iterator[R]:
     """``fn(item)`` for every item, yielded in completion order.
 
     ``scheduler``: a Dask scheduler address ("tcp://HOST:PORT") instead of local processes;
-    ``workers``: local processes (default: all cores; 1 runs in this process, in order).
-    Interrupt-safe: pending tasks are cancelled when the caller stops iterating.
+    ``workers``: local processes (default: all cores; 1 runs in this process, in order);
+    ``pool``: an open :class:`LocalPool` to run on instead of a pool of this call's own (then
+    ``workers`` is the pool's). Interrupt-safe: pending tasks are cancelled when the caller stops
+    iterating (and this call's own workers ended; a given pool's are its owner's to end).
     """
     items = list(items)
     if scheduler:
         yield from _dask(fn, items, scheduler)
         return
-    workers = default_workers() if workers is None else workers
+    workers = (pool.workers if pool is not None else default_workers()) if workers is None else workers
     if workers < 1:
         raise ParallelError(f"workers must be >= 1, got {workers}")
     if workers == 1 or len(items) <= 1:
         for item in items:
             yield fn(item)
         return
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    _quiet_resource_tracker()
-    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_worker_init, initargs=(os.getpid(),))
-    finished = False
+    if pool is not None:
+        if pool.executor is None:
+            raise ParallelError("the local pool is not open (use it inside its with-block)")
+        yield from _completed(pool.executor, fn, items)
+        return
+    with LocalPool(min(workers, len(items))) as own:
+        yield from _completed(own.executor, fn, items)
+
+
+def _completed(executor: cf.ProcessPoolExecutor, fn, items) -> Iterator:
+    """Submit ``fn(item)`` for every item to ``executor``; yield the results as they finish, and
+    cancel what is still pending if the caller stops early (or a worker dies)."""
+    futures = [executor.submit(fn, item) for item in items]
     try:
-        futures = [pool.submit(fn, item) for item in items]
         for fut in cf.as_completed(futures):
             try:
                 result = fut.result()
@@ -84,14 +135,9 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = No
                 raise ParallelError("a worker process died unexpectedly (killed, or out of memory); "
                                     "finished work is kept, rerun to resume") from None
             yield result
-        finished = True
     finally:
-        if finished:
-            pool.shutdown(wait=True)
-        else:  # interrupted, failed, or the caller stopped early: nothing may keep running
-            workers_now = list((pool._processes or {}).values())  # shutdown forgets them
-            pool.shutdown(wait=False, cancel_futures=True)
-            end_processes(workers_now)
+        for fut in futures:
+            fut.cancel()
 
 
 _TRACKER_FILTER = "ignore::UserWarning:multiprocessing.resource_tracker"

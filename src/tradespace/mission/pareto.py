@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -36,7 +37,7 @@ from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS
 from tradespace.optimize.closure import Closed, close_batch, resolve_one
 from tradespace.optimize.result import MethodResult
-from tradespace.parallel import run_tasks
+from tradespace.parallel import LocalPool, default_workers, run_tasks
 from tradespace.orbits import OrbitalElements
 from tradespace.scenarios import Problem
 
@@ -256,7 +257,18 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     dropped and their exceptions raised.
     """
     t_start = time.perf_counter()
-    warnings = check(spec, ckpt, force)
+    warnings = check(spec, ckpt, force)  # before any worker starts
+    n_workers = default_workers() if workers is None else int(workers)
+    with ExitStack() as stack:  # the workers start (and import) while this process runs CVX and ART
+        pool = stack.enter_context(LocalPool(n_workers, warm=__name__)) if refine and n_workers > 1 else None
+        return _run(spec, ckpt, refine, model_name, fidelity, osculating, pool, side_tasks, warnings, t_start)
+
+
+def _run(spec: TradeSpec, ckpt, refine: bool, model_name: str, fidelity: str, osculating: bool,
+         pool: LocalPool | None, side_tasks: tuple[Callable[[], object], ...], warnings: list[str],
+         t_start: float) -> ParetoResult:
+    """:func:`run` after its check, on an open pool (None: everything in this process)."""
+    workers = 1 if pool is None else pool.workers
     problems = spec.problems()
     outcomes, batch_s = pipeline.run(problems, ckpt, fidelity=fidelity)  # CVX and the batched ART
     timing = {"cvx_and_art": time.perf_counter() - t_start}
@@ -271,7 +283,7 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     with ThreadPoolExecutor(1) as side:  # computed here while the workers refine (this process only waits)
         starting = side.submit(osculating_start, p0.chief, p0.x0, p0.kind, p0.j2) if refine and osculating else None
         extra = [side.submit(task) for task in side_tasks]
-        done = sorted(run_tasks(_refine, jobs, workers), key=lambda r: (r[0], r[1]))
+        done = sorted(run_tasks(_refine, jobs, workers, pool=pool), key=lambda r: (r[0], r[1]))
         if jobs:
             timing["refinements"] = time.perf_counter() - t_start - timing["cvx_and_art"]
         start = None if starting is None else starting.result()
@@ -282,7 +294,7 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
         conv = [(b, m, sol) for b, m, sol in done if sol.converged]
 
         def resolve(batch):
-            got = dict(run_tasks(_resolve, list(enumerate(batch)), workers))
+            got = dict(run_tasks(_resolve, list(enumerate(batch)), workers, pool=pool))
             return [got[i] for i in range(len(batch))]
 
         items = [(outcomes[b].problem, outcomes[b].lin, outcomes[b].safety, sol) for b, _, sol in conv]
