@@ -16,7 +16,8 @@ of the model and solves again from it:
   the shifted target x_f − b_T, so the flown miss goes to the model's own.
 
 The biases are model errors: they change slowly with the controls, so the fixed point is reached
-in a round or two (each round: one flight, ~0.5 s, and a warm-started SCvx*). A round runs only
+in a round or two (each round: one flight, ~0.5 s, and SCvx* continued from where the
+refinement's own run stopped: ``resolve_one``). A round runs only
 when the last flight shows the error (a terminal miss above ``miss_tol_m`` or a drift closer to its
 sphere than the model says by more than ``margin_tol_m``); a flight that shows none ends it, so
 on most problems the closure costs the one flight the osculating check makes anyway. A round is
