@@ -36,6 +36,23 @@ def test_cli_end_to_end_writes_results(leo_run):
     assert "| CVX c1 |" in md and "ART closer to J*" in md
 
 
+def test_a_record_keeps_where_its_refinement_stopped_for_the_closure(leo_run):
+    """A converged ART-SCP record keeps its SCvx* state (strict JSON), so the nonlinear check's
+    closure continues that run as `pareto`'s does, instead of starting SCvx* over."""
+    from tradespace.optimize.scp import SCvxState
+
+    recs = json.loads((leo_run / "chunks" / "000000-000006.json").read_text())
+    recs = recs["records"] if isinstance(recs, dict) else recs
+    conv = [r for r in recs if r.get("status") == "ok" and r["art_scp"]["converged"]]
+    assert conv
+    for r in conv:
+        state = SCvxState.from_dict(r["art_scp"]["scvx_state"])
+        assert state.w >= 10.0 and state.s_u > 0 and np.all(state.mu >= 0)
+        n = len(r["art_scp"]["controls_mps"])
+        assert len(state.mu) in (n - 1, n)  # one multiplier per constrained maneuver (the last one's unless relaxed)
+        assert json.loads(json.dumps(state.to_dict(), allow_nan=False)) == r["art_scp"]["scvx_state"]
+
+
 def test_resume_solves_only_missing_chunks(leo_run, capsys):
     first = leo_run / "chunks" / "000000-000006.json"
     before = (first.stat().st_mtime_ns, first.read_bytes())

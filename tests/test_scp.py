@@ -103,6 +103,10 @@ def test_a_run_continued_on_its_own_problem_stops_within_a_few_iterations_where_
 
     with pytest.raises(ValueError, match="multipliers"):
         solve_scp(p, initial=scp, lin=lin, safety=safety, resume=replace(state, mu=state.mu[:-1]))
+    from tradespace.optimize.scp import SCvxState
+
+    never = SCvxState.from_dict(replace(state, delta=np.inf).to_dict())  # δ never set: null in JSON, ∞ back
+    assert never.delta == np.inf and np.array_equal(never.mu, state.mu) and never.w == state.w
 
 
 def test_rejections_skipped_without_a_solve_leave_the_iterates_unchanged(monkeypatch):

@@ -263,6 +263,7 @@ def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
 
     conv = [r["index"] for r in recs if r["status"] == "ok" and r["art_scp"]["converged"]]
     controls = {r["index"]: r["art_scp"].get("controls_mps") for r in recs if r["status"] == "ok"}
+    states = {r["index"]: r["art_scp"].get("scvx_state") for r in recs if r["status"] == "ok"}
     want_mc, want_nl = set(conv[: cfg.monte_carlo]), set(conv[: cfg.nonlinear])
     checks: dict[int, dict] = {}
     check_tasks = []
@@ -272,7 +273,8 @@ def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
         need_mc, need_nl = (i in want_mc and not {"monte_carlo", "monte_carlo_sources"} <= set(have),
                             i in want_nl and "closure_rounds" not in have and "nonlinear_error" not in have)
         if need_mc or need_nl:
-            check_tasks.append(CheckTask(source, i, str(cfg.model_dir), need_mc, need_nl, cfg.fidelity, controls[i]))
+            check_tasks.append(CheckTask(source, i, str(cfg.model_dir), need_mc, need_nl, cfg.fidelity, controls[i],
+                                         states[i]))
     with _progress(len(check_tasks), "checks", cfg.progress) as bar:
         for res in run_tasks(run_check, check_tasks, workers=cfg.workers, scheduler=cfg.scheduler):
             merged = {**checks[res["index"]], **res}

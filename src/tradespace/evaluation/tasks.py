@@ -24,6 +24,7 @@ from tradespace.evaluation.sources import ScenarioSource
 from tradespace.mission.pipeline import DEFAULT_FIDELITY
 from tradespace.optimize.result import MethodResult
 from tradespace.optimize.closure import close
+from tradespace.optimize.scp import SCvxState
 
 MC_SAMPLES = 20_000  # Monte Carlo samples per constrained maneuver (binomial s.e. at Δ = 0.003: 3.9e-4)
 _MC_SALT = 32
@@ -78,6 +79,7 @@ def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt,
         rec["art_scp"] = o.result("art_scp").to_dict()
         if o.art_scp.converged:  # the checks fly exactly this trajectory (a re-solve may not reproduce it)
             rec["art_scp"]["controls_mps"] = np.asarray(o.art_scp.controls).tolist()
+            rec["art_scp"]["scvx_state"] = o.art_scp.scvx_state.to_dict()  # the closure continues from it
     return records
 
 
@@ -126,6 +128,7 @@ class CheckTask:
     nonlinear: bool
     fidelity: str = DEFAULT_FIDELITY
     controls: list | None = None  # the chunk record's converged ART-SCP controls (N, 3) m/s, if it kept them
+    scvx_state: dict | None = None  # and where its SCvx* stopped (SCvxState.to_dict), if it kept that
 
 
 def _recorded(p, controls: np.ndarray, fidelity: str):
@@ -154,6 +157,8 @@ def run_check(task: CheckTask) -> dict[str, Any]:
     p = task.source.problem(task.index)
     if task.controls is not None:
         sol, lin, safety = _recorded(p, np.asarray(task.controls, dtype=float), task.fidelity)
+        if task.scvx_state is not None:
+            sol.scvx_state = SCvxState.from_dict(task.scvx_state)
     else:  # a record written before the controls were kept: re-solve (CVX → ART → ART-SCP)
         (o,), _ = pipeline.run([p], load(task.model_dir), art_scp=True, fidelity=task.fidelity)
         if o.art_scp is None:

@@ -205,6 +205,18 @@ class SCvxState:
     s_u: float
     terminal_unit: float
 
+    def to_dict(self) -> dict:
+        """JSON-able (an evaluation record keeps it for its checks' closure); δ = ∞ (never set) is null."""
+        return {"lam": self.lam.tolist(), "mu": self.mu.tolist(), "w": self.w,
+                "delta": None if np.isinf(self.delta) else self.delta, "r": self.r, "s_x": self.s_x.tolist(),
+                "s_u": self.s_u, "terminal_unit": self.terminal_unit}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SCvxState":
+        return cls(np.asarray(d["lam"], dtype=float), np.asarray(d["mu"], dtype=float), float(d["w"]),
+                   np.inf if d["delta"] is None else float(d["delta"]), float(d["r"]),
+                   np.asarray(d["s_x"], dtype=float), float(d["s_u"]), float(d["terminal_unit"]))
+
 
 @dataclass
 class _Penalty:
