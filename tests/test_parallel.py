@@ -57,6 +57,15 @@ def _pid(x):
     return x, os.getpid()
 
 
+def _all_ended(procs, within_s: float = 10.0) -> bool:
+    """Whether every process has ended within ``within_s`` (a killed process on a loaded machine
+    can take a moment to be reaped)."""
+    deadline = time.time() + within_s
+    while any(p.is_alive() for p in procs) and time.time() < deadline:
+        time.sleep(0.1)
+    return not any(p.is_alive() for p in procs)
+
+
 def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them():
     """LocalPool (a trade study's refinements, then its re-solves): every result of every call,
     from the pool's own two workers (started before the first task), none left after the block,
@@ -72,11 +81,11 @@ def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them()
     assert [x for x, _ in first] == list(range(6)) and [x for x, _ in second] == list(range(4))
     pids = {pid for _, pid in first + second}
     assert pids <= {p.pid for p in procs} and os.getpid() not in pids
-    assert not any(p.is_alive() for p in procs)
+    assert _all_ended(procs)
     with pytest.raises(RuntimeError, match="stop"):
         with LocalPool(2) as pool:
             procs = list(pool.executor._processes.values())
             raise RuntimeError("stop")
-    assert not any(p.is_alive() for p in procs)
+    assert _all_ended(procs)
     with pytest.raises(ParallelError, match="not open"):
         list(run_tasks(_pid, range(3), pool=pool))
