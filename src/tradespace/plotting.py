@@ -41,6 +41,7 @@ class Margins:
     hgap: float = 0.75
 
     def apply(self, fig) -> None:
+        """Place ``fig``'s grid of subplots with these margins (converted to figure fractions)."""
         w, h = fig.get_size_inches()
         rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry() if fig.axes else (1, 1)
         ax_w = (w - self.left - self.right - (cols - 1) * self.wgap) / cols

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import ExitStack
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -259,8 +259,8 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)  # before any worker starts
     n_workers = default_workers() if workers is None else int(workers)
-    with ExitStack() as stack:  # the workers start (and import) while this process runs CVX and ART
-        pool = stack.enter_context(LocalPool(n_workers, warm=__name__)) if refine and n_workers > 1 else None
+    # the workers start (and import) while this process runs CVX and ART
+    with LocalPool(n_workers, warm=__name__) if refine and n_workers > 1 else nullcontext() as pool:
         return _run(spec, ckpt, refine, model_name, fidelity, osculating, pool, side_tasks, warnings, t_start)
 
 

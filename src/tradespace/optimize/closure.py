@@ -100,14 +100,13 @@ Resolve = Callable[[list[tuple[Problem, LinearDynamics, SafetyModel, Solution]]]
 def resolve_one(job: tuple[Problem, LinearDynamics, SafetyModel, Solution]) -> Solution:
     """One re-solve of a round: SCvx* of (target problem, lin, biased model, warm start), continued
     from where the warm start's own SCvx* stopped (its multipliers, weight, trust radius and
-    scaling: ``Solution.scvx_state``) where it has that state. The biases move the optimum by
+    scaling: ``Solution.scvx_state``; None: started over). The biases move the optimum by
     metres, so SCvx* started over (w = 10, r = 0.5) would spend 16–29 iterations walking back;
     continued it takes 3–7 (the representative study's six CVX-SCP refinements, each re-solved on
     its own flight's biases: 0.18–0.44 s against 0.68–1.63 s, flown terminal miss ≤ 0.01 m against
     ≤ 0.21 m, the same Δv within 0.007 m/s; docs/mission.md)."""
     target, lin, biased, sol = job
-    state = sol.scvx_state if sol.scvx_state is not None and len(sol.scvx_state.mu) == len(biased.steps) else None
-    return solve_scp(target, initial=sol, lin=lin, safety=biased, resume=state)
+    return solve_scp(target, initial=sol, lin=lin, safety=biased, resume=sol.scvx_state)
 
 
 def _resolve_here(jobs) -> list[Solution]:
