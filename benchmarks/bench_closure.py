@@ -6,7 +6,8 @@ For ``count`` instances of each scenario (seed 500: a validation seed, neither t
 nor the test seed 1000 that `tradespace evaluate` reports on), SCvx* (mean-j2) from CVX, then the
 closure: per converged instance the two-body + J2 flight before and after it (terminal miss, the
 smallest drift margin to the active sphere, and the model's own mean margin), the rounds that ran,
-the cost change and the closure's wall time (flights and re-solves).
+the cost change, the closure's wall time (flights and re-solves) and the iterations of its
+last re-solve against the refinement's own.
 """
 
 from __future__ import annotations
@@ -36,12 +37,13 @@ def run(scenario: str, count: int, seed: int) -> dict:
             continue
         t0 = time.perf_counter()
         c = close(p, lin, safety, sol)
-        rows.append(dict(index=index, rounds=c.rounds, seconds=time.perf_counter() - t0,
+        rows.append(dict(index=index, rounds=c.rounds, refine_iterations=sol.iterations, seconds=time.perf_counter() - t0,
                          miss_before=c.open_flown.terminal_miss_m, miss_after=c.flown.terminal_miss_m,
                          margin_before=c.open_flown.min_drift_margin_m, margin_after=c.flown.min_drift_margin_m,
                          model_margin_before=model_margin(safety, sol.states, sol.controls),
                          model_margin_after=model_margin(c.safety, c.solution.states, c.solution.controls),
-                         cost_before=sol.cost, cost_after=c.solution.cost, c1_after=c.solution.violations))
+                         cost_before=sol.cost, cost_after=c.solution.cost, c1_after=c.solution.violations,
+                         resolve_iterations=c.solution.iterations if c.rounds else None))
     print(file=sys.stderr)
     col = lambda k: np.array([r[k] for r in rows])  # noqa: E731
     loss_before = col("model_margin_before") - col("margin_before")
@@ -60,6 +62,8 @@ def run(scenario: str, count: int, seed: int) -> dict:
         "c1_after_max": int(col("c1_after").max()),
         "seconds_median_closed": float(np.median(col("seconds")[col("rounds") > 0])) if np.any(col("rounds") > 0) else None,
         "seconds_median_open": float(np.median(col("seconds")[col("rounds") == 0])) if np.any(col("rounds") == 0) else None,
+        "resolve_iterations_closed": sorted(r["resolve_iterations"] for r in rows if r["rounds"] > 0),
+        "refine_iterations": sorted(r["refine_iterations"] for r in rows),
         "rows": rows,
     }
 
