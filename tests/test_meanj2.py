@@ -169,22 +169,3 @@ def test_scp_on_the_exact_model_meets_the_waypoint_and_stays_safe(scenario, inde
     x_lin = _oracle(p, lin_sol.controls)
     miss = np.linalg.norm((lin.psi[-1] @ (model.impulse(p.n_steps - 1, x_lin[-1], lin_sol.controls[-1]) - p.xf))[:3])
     assert miss > 10.0
-
-
-def test_burn_memo_is_transparent_even_when_it_overflows(case, monkeypatch):
-    """The per-row memo of burns returns what a fresh model computes, also across its reset."""
-    import tradespace.meanj2 as meanj2
-
-    p, model, u = case
-    x = p.dynamics().propagate(p.x0, u)
-    k = np.arange(p.n_steps)
-    fresh = MeanJ2Dynamics(model.lin).impulse(k, x, u)
-    monkeypatch.setattr(meanj2, "_MEMO_ROWS", 30)  # fewer than one call's rows: every call resets it
-    small = MeanJ2Dynamics(model.lin)
-    u2 = u.copy()
-    u2[0] += 0.1  # one new row among remembered ones
-    fresh2 = MeanJ2Dynamics(model.lin).impulse(k, x, u2)
-    for _ in range(2):
-        np.testing.assert_array_equal(small.impulse(k, x, u), fresh)
-        np.testing.assert_array_equal(small.impulse(k, x, u2), fresh2)
-        np.testing.assert_array_equal(small.impulse(k[:5], x[:5], u[:5]), fresh[:5])

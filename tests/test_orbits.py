@@ -37,21 +37,6 @@ def test_anomaly_round_trips(e):
     np.testing.assert_allclose(np.cos(f), (np.cos(E) - e) / r, atol=1e-12)
 
 
-@pytest.mark.parametrize("e_ref,de,dM", [(0.2, 2e-3, 0.03), (0.35, -5e-3, 0.1), (1e-3, 1e-3, 1.0), (0.0, 1e-4, -2.0)])
-def test_kepler_from_a_nearby_orbit(rng, e_ref, de, dM):
-    """Started from a neighbour's solution (a drift's chief), the solve gives the plain one's E,
-    sin E and cos E, across the 0/2π seam (M and the reference on either side of it)."""
-    M_ref = np.concatenate([rng.uniform(0, 2 * np.pi, 300), [0.0, 1e-9, 2 * np.pi - 1e-9, np.pi]])
-    E_ref = orbits.mean_to_eccentric(M_ref, e_ref)
-    e = e_ref + de
-    M = M_ref + dM + 1e-3 * rng.standard_normal(M_ref.shape) + 2 * np.pi * rng.integers(-2, 3, M_ref.shape)
-    E, s, c = orbits.mean_to_eccentric_near(M, e, (np.full_like(E_ref, e_ref), E_ref, np.sin(E_ref), np.cos(E_ref)))
-    E_plain = orbits.mean_to_eccentric(M, e)
-    np.testing.assert_allclose(orbits.wrap_to_pi(E - E_plain), 0.0, atol=1e-14)  # a few ulp of |M| ≤ 6π
-    np.testing.assert_allclose(s, np.sin(E_plain), atol=1e-14)
-    np.testing.assert_allclose(c, np.cos(E_plain), atol=1e-14)
-
-
 def test_rv_round_trip_and_energy(rng):
     n = 200
     oe = OrbitalElements(rng.uniform(6.6e6, 4e7, n), rng.uniform(1e-4, 0.8, n), rng.uniform(0.01, np.pi - 0.01, n),

@@ -1,5 +1,7 @@
 """Chance-constrained passive safety: model, surrogate, gradient, uncertainty model, Monte Carlo."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -391,4 +393,7 @@ def test_a_trajectory_the_exact_model_cannot_represent_is_not_a_crash():
     u = np.zeros((p.n_steps, 3))
     sol = Solution("guess", "optimal", x, u, 0.0, 0.0)
     assert MethodResult.of(sol, safety).c1 is None
-    assert solve_scp(p, sol, lin=lin, safety=safety).status == "numerical"
+    # SCvx* shoots from the problem's x0 (the guess's states are not used): from a start the model
+    # cannot represent it stops at once with "numerical"
+    bad = replace(p, x0=x[0])
+    assert solve_scp(bad, sol, lin=lin, safety=safety).status == "numerical"

@@ -42,19 +42,18 @@ as the separation → 0 the secular ones become the STM Φ and ΦΓ of :mod:`tra
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
-from tradespace import roe
+from tradespace import kernels, roe
 from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
 from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_eccentric, mean_to_true,
-                               propagate_mean, propagated_positions, rv_to_elements, wrap_to_pi)
+                               propagate_mean, wrap_to_pi)
 from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
 
-_MEMO_ROWS = 50_000  # burns kept by MeanJ2Dynamics._burn (≈ 6 MB), then forgotten at once
 _DU_MPS = 1e-3  # m/s: forward-difference step of ∂x⁺/∂u (rounding ~1e-6 m, curvature ~0.5 m/(m/s)²: < 1e-6 relative)
 _DX_M = 1.0  # m: forward-difference step of ∂x⁺/∂x (rounding ~1e-6 m, curvature ~1/a: ~1e-6)
 
@@ -210,7 +209,6 @@ class MeanJ2Dynamics:
 
     lin: LinearDynamics
     short_period: bool = True  # impulses on the osculating state (module docstring); False: mean as osculating
-    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # see _burn
 
     @property
     def a(self) -> float:
@@ -270,45 +268,37 @@ class MeanJ2Dynamics:
         """x = a·ROE ``(..., 6)`` of a servicer about a chief (both mean elements)."""
         return self.a * roe.from_elements(chief, servicer, self.lin.kind)
 
-    def _burn(self, k, x, u) -> OrbitalElements:
-        """The servicer's mean elements after the Δv u at epochs k.
+    @cached_property
+    def _ctx(self) -> tuple:
+        """The per-epoch chief data the compiled loops read (:mod:`tradespace.kernels`): chief mean
+        elements ``(N, 6)``, a (m), the ROE kind (0 qns, 1 eROE), whether burns act on osculating
+        states, the orientation ±1, z_c, d_c ``(N, 6)``, S, L ``(N, 6, 6)`` (zeros when not
+        osculating) and the RTN axes ``(N, 3, 3)``."""
+        chief = np.ascontiguousarray(self.lin.chief.as_array(), dtype=float)
+        n = chief.shape[0]
+        if self._osculating:
+            z_c, d_c, S, L = (np.ascontiguousarray(v, dtype=float) for v in self._about_chief)
+        else:
+            z_c, d_c, S, L = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6, 6)), np.zeros((n, 6, 6))
+        return (chief, self.a, 0 if self.lin.kind == "qns" else 1, self._osculating, self._orientation,
+                z_c, d_c, S, L, np.ascontiguousarray(self._axes, dtype=float))
 
-        Memoized per (k, x, u) row: within one SCvx* iteration the same burns are asked for by the
-        propagation, the safety evaluation, the terminal residual and the linearizations (measured:
-        half of them repeats). A row is recomputed unless its bytes match exactly."""
+    def _rows(self, k, x, u) -> tuple[tuple, np.ndarray, np.ndarray, np.ndarray]:
+        """k, x, u broadcast together and flattened to rows ``(n,)``, ``(n, 6)``, ``(n, 3)``, with their shape."""
         k, x, u = np.asarray(k), np.asarray(x, dtype=float), np.asarray(u, dtype=float)
         shape = np.broadcast_shapes(k.shape, x.shape[:-1], u.shape[:-1])
-        kf = np.broadcast_to(k, shape).ravel()
-        xf = np.broadcast_to(x, shape + (6,)).reshape(-1, 6)
-        uf = np.broadcast_to(u, shape + (3,)).reshape(-1, 3)
-        rows = np.concatenate([kf[:, None].astype(float), xf, uf], axis=1)  # (n, 10), one key per row
-        keys = rows.view(np.dtype((np.void, rows.itemsize * 10))).ravel().tolist()
-        memo = self._memo
-        todo = [j for j, key in enumerate(keys) if key not in memo]
-        if todo and len(memo) + len(todo) > _MEMO_ROWS:  # full: forget everything, recompute this call's rows
-            memo.clear()
-            todo = list(range(len(keys)))
-        if todo:
-            new = self._burn_rows(kf[todo], xf[todo], uf[todo]).as_array()
-            memo.update(zip((keys[j] for j in todo), new))
-        plus = np.array([memo[key] for key in keys]).reshape(shape + (6,))
-        return OrbitalElements._derived(*np.moveaxis(plus, -1, 0))
+        kf = np.ascontiguousarray(np.broadcast_to(k, shape).ravel(), dtype=np.int64)
+        xf = np.ascontiguousarray(np.broadcast_to(x, shape + (6,)).reshape(-1, 6))
+        uf = np.ascontiguousarray(np.broadcast_to(u, shape + (3,)).reshape(-1, 3))
+        return shape, kf, xf, uf
 
-    def _burn_rows(self, k: np.ndarray, x: np.ndarray, u: np.ndarray) -> OrbitalElements:
-        """The servicer's mean elements after the Δv u ``(n, 3)`` at epochs k ``(n,)`` from x ``(n, 6)``."""
-        oe = self.servicer(k, x)
-        C = self._axes[k]
-        dv = np.einsum("...ji,...j->...i", C, u)
-        if not self._osculating:
-            r, v = elements_to_rv(oe)
-            return rv_to_elements(r, v + dv)
-        z_c, d_c, S, L = (arr[np.asarray(k)] for arr in self._about_chief)
-        I = self._orientation
-        z = nonsingular(oe, I)
-        z_osc = z + d_c + np.einsum("...ij,...j->...i", S, _angle_diff(z - z_c))
-        r, v = elements_to_rv(from_nonsingular(z_osc, I))
-        dz_osc = _angle_diff(nonsingular(rv_to_elements(r, v + dv), I) - z_osc)
-        return from_nonsingular(z + np.einsum("...ij,...j->...i", L, dz_osc), I)
+    def _burn(self, k, x, u) -> OrbitalElements:
+        """The servicer's mean elements after the Δv u at epochs k (k, x ``(..., 6)``, u ``(..., 3)``
+        broadcast alike): one compiled loop over the rows (:func:`tradespace.kernels.burn_rows`, the
+        maps of the module docstring). ValueError if a row leaves the model's domain (e ∉ [0, 1))."""
+        shape, kf, xf, uf = self._rows(k, x, u)
+        plus = kernels.burn_rows(kf, xf, uf, *self._ctx).reshape(shape + (6,))
+        return OrbitalElements._derived(*np.moveaxis(plus, -1, 0))
 
     def impulse(self, k, x, u, jacobian: bool = False):
         """Post-maneuver state x⁺ = x_k after the Δv u ``(..., 3)`` at epochs k; with ``jacobian``
@@ -338,37 +328,17 @@ class MeanJ2Dynamics:
     def step(self, k, x, u) -> np.ndarray:
         """f_k(x_k, u_k) ``(..., 6)``: the state at t_{k+1} after the impulse at t_k and the coast of Δt
         (k, x, u batched alike: all steps of a trajectory in one call)."""
-        k = np.asarray(k)
-        return self.state(self._chief(k + 1), propagate_mean(self._burn(k, x, u), self.lin.dt, self.lin.j2))
+        shape, kf, xf, uf = self._rows(k, x, u)
+        return kernels.step_rows(kf, xf, uf, *self._ctx, float(self.lin.dt), bool(self.lin.j2)).reshape(shape + (6,))
 
-    def propagate(self, x0: np.ndarray, controls: np.ndarray, guess: np.ndarray | None = None,
-                  jacobians: np.ndarray | None = None, tol: float = 1e-5, max_sweeps: int = 15) -> np.ndarray:
-        """States ``(N, 6)`` from x0 ``(6,)`` under controls ``(N, 3)``: x[k+1] = f_k(x[k], u[k]).
-
-        Solved as the system X_{k+1} = f_k(X_k, u_k) by Newton sweeps, each one batched evaluation of
-        every step (the sequential recursion is 50 small evaluations, 10× slower): from ``guess``
-        (default: the LTV propagation) with step Jacobians ``jacobians`` ``(N−1, 6, 6)`` (default Φ),
-        δ_{k+1} = A_k δ_k + (f_k(X_k, u_k) − X_{k+1}), until every defect is below ``tol`` m (10 µm:
-        one evaluation of f_k carries ~1e-6 m of rounding on a 10⁴ km orbit). It converges to the
-        recursion's own result (its unique fixed point), typically in 3–4 sweeps; if it has not after
-        ``max_sweeps``, the recursion is run instead.
-        """
-        u = np.asarray(controls, dtype=float)
-        X = self.lin.propagate(x0, u) if guess is None else np.array(guess, dtype=float)
-        X[0] = x0
-        A = self.lin.stm if jacobians is None else jacobians
-        k = np.arange(self.lin.n_steps - 1)
-        for _ in range(max_sweeps):
-            d = self.step(k, X[:-1], u[:-1]) - X[1:]
-            if np.max(np.abs(d)) <= tol:
-                return X
-            delta = np.zeros(6)
-            for j in k:
-                delta = A[j] @ delta + d[j]
-                X[j + 1] += delta
-        for j in k:  # not converged: the plain recursion
-            X[j + 1] = self.step(j, X[j], u[j])
-        return X
+    def propagate(self, x0: np.ndarray, controls: np.ndarray) -> np.ndarray:
+        """States ``(N, 6)`` from x0 ``(6,)`` under controls ``(N, 3)``: the recursion x[k+1] = f_k(x[k], u[k]),
+        one compiled loop (:func:`tradespace.kernels.propagate`)."""
+        u = np.ascontiguousarray(controls, dtype=float)
+        if u.shape != (self.lin.n_steps, 3):
+            raise ValueError(f"expected controls ({self.lin.n_steps}, 3), got {u.shape}")
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        return kernels.propagate(x0, u, *self._ctx, float(self.lin.dt), bool(self.lin.j2))
 
     def linearize(self, states: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Step Jacobians at a reference, all steps at once: A ``(N−1, 6, 6)`` = ∂f_k/∂x_k,
@@ -389,7 +359,7 @@ class MeanJ2Dynamics:
         """What :meth:`drift_positions` needs of the chief at t_k + τ (epochs k ``(K,)``, τ s ``(M,)``
         or ``(K, M)``), to precompute: its ECI position ``(K, M, 3)`` (m), RTN axes ``(K, M, 3, 3)``,
         and its Kepler solution (e, E, sin E, cos E), each ``(K, M)``, from which the servicer's
-        is started (:func:`tradespace.orbits.mean_to_eccentric_near`)."""
+        is started (:func:`tradespace.kernels.drift_positions`)."""
         tau = np.asarray(tau, dtype=float)
         chief_t = propagate_mean(self._chief(np.asarray(k))[:, None], tau[None, :] if tau.ndim == 1 else tau,
                                  self.lin.j2)
@@ -408,7 +378,11 @@ class MeanJ2Dynamics:
         tau = np.asarray(tau, dtype=float)
         tau = tau[None, :] if tau.ndim == 1 else tau
         r_c, C, *kepler = self.drift_frames(k, tau) if frames is None else frames
-        pos = np.einsum("...ij,...j->...i", C, propagated_positions(oe_plus[:, None], tau, j2, near=kepler) - r_c)
+        shape = r_c.shape[:2]
+        pos = kernels.drift_positions(np.ascontiguousarray(oe_plus.as_array()),
+                                      *(np.ascontiguousarray(np.broadcast_to(v, s), dtype=float) for v, s in
+                                        ((tau, shape), (r_c, shape + (3,)), (C, shape + (3, 3)),
+                                         *((f, shape) for f in kepler))), bool(j2))
         if not jacobian:
             return pos
         oe_t = propagate_mean(oe_plus[:, None], tau, j2)

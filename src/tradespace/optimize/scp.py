@@ -77,13 +77,12 @@ class _Motion:
 
     def __init__(self, problem: Problem, lin: LinearDynamics, exact):
         self.problem, self.lin, self.exact = problem, lin, exact
-        self.A = lin.stm  # the latest step Jacobians: the Newton sweeps of the exact propagation start from them
 
-    def propagate(self, controls: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        """States (N, 6) of ``controls`` (N, 3) from the problem's x0 (``guess``: states near them)."""
+    def propagate(self, controls: np.ndarray) -> np.ndarray:
+        """States (N, 6) of ``controls`` (N, 3) from the problem's x0."""
         if self.exact is None:
             return self.lin.propagate(self.problem.x0, controls)
-        return self.exact.propagate(self.problem.x0, controls, guess=guess, jacobians=self.A)
+        return self.exact.propagate(self.problem.x0, controls)
 
     def arrival(self, x, u) -> np.ndarray:
         """The post-maneuver state at the last epoch (6,): what must equal x_f."""
@@ -99,7 +98,6 @@ class _Motion:
             return conic.Block.stack([conic.dynamics_block(layout, p.x0, lin.stm, lin.stm @ lin.cim[:-1]),
                                       conic.terminal_block(layout, p.xf, lin.cim[-1], None, xi_cols, scale)])
         A, Bu, f = self.exact.linearize(x_ref, u_ref)
-        self.A = A
         c = f - np.einsum("kij,kj->ki", A, x_ref[:-1]) - np.einsum("kij,kj->ki", Bu, u_ref[:-1])
         arr, _, jx, ju = self.exact.impulse(p.n_steps - 1, x_ref[-1], u_ref[-1], jacobian=True)
         return conic.Block.stack([conic.dynamics_block(layout, p.x0, A, Bu, c),
@@ -273,7 +271,7 @@ def _candidate(motion: _Motion, safety: SafetyModel, sub: _Subproblem, res: coni
     x_new, u_new, _, _ = sub.layout.split(res.z)
     try:
         if motion.exact is not None:
-            x_new = motion.propagate(u_new, guess=x_new)
+            x_new = motion.propagate(u_new)
         return x_new, u_new, safety.evaluate(x_new, u_new)
     except ValueError:
         return None
@@ -317,7 +315,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
             raise ValueError("non-finite initial guess")
         if motion.exact is not None:  # single shooting: the guess's states are those of its controls
-            x_ref = motion.propagate(u_ref, guess=x_ref)
+            x_ref = motion.propagate(u_ref)
     except ValueError:  # ... or it leaves the exact model's domain (servicer e < 0 or ≥ 1)
         return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
                         runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
@@ -398,7 +396,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
             status = "numerical"  # trust region collapsed: the linearization cannot make progress
             break
     # The returned trajectory is re-propagated from the controls so it satisfies the dynamics exactly.
-    x_out = motion.propagate(u_ref, guess=x_ref)
+    x_out = motion.propagate(u_ref)
     elapsed = time.perf_counter() - t_start
     return Solution(
         method="scp", status=status, states=x_out, controls=u_ref.copy(), cost=control_cost(u_ref),

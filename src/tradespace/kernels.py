@@ -1,0 +1,336 @@
+"""Compiled loops of the exact secular-J2 model (:mod:`tradespace.meanj2`): the burn, the step
+and the drift positions, one row or one drift epoch at a time.
+
+Why: the model's numpy form is a few dozen array operations per call on arrays of 50 rows (the
+burns of a trajectory) or 2·10⁴ elements (46 drifts × 465 epochs). At this project's CPU speed each
+operation costs 5–70 µs of dispatch and temporaries, so the exact model cost more per SCvx*
+iteration than the conic solve. Here each row is a straight-line scalar computation compiled by
+numba (``cache=True``: compiled once per machine and library version into ``__pycache__``, then
+loaded in ~0.1 s; a fresh checkout pays the compilation, a few seconds, on first use).
+
+The maths is that of :mod:`tradespace.orbits`, :mod:`tradespace.roe` and
+:mod:`tradespace.shortperiod`, written for one element set: Kepler's equation by Newton's method to
+rounding, the elements ↔ ECI maps, the ROE ↔ deputy elements maps (qns and eROE), the nonsingular
+elements, the secular J2 rates. ``tests/test_kernels.py`` holds every kernel to those numpy
+functions (to rounding, ~1e-9 m on a 10⁴ km orbit) and the invalid cases to the same ``ValueError``.
+
+Layout of the per-epoch chief data (``ctx``, built by :meth:`tradespace.meanj2.MeanJ2Dynamics._ctx`):
+``chief`` ``(N, 6)`` mean [a, e, i, Ω, ω, M], ``z_c``/``d_c`` ``(N, 6)``, ``S``/``L`` ``(N, 6, 6)``,
+``axes`` ``(N, 3, 3)`` (rows R, T, N in ECI). Units SI (m, s, rad, m/s).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from tradespace.constants import J2, MU_EARTH, R_EARTH
+
+__all__ = ["burn_rows", "step_rows", "propagate", "drift_positions"]
+
+_TWO_PI = 2.0 * np.pi
+_QNS, _EROE = 0, 1
+_KEPLER_TOL = 1e-15  # the stopping test of tradespace.orbits.mean_to_eccentric
+
+
+@njit(cache=True)
+def _wrap_2pi(x):
+    y = x % _TWO_PI
+    return y if y >= 0.0 else y + _TWO_PI
+
+
+@njit(cache=True)
+def _wrap_pi(x):
+    """(−π, π], as tradespace.orbits.wrap_to_pi."""
+    y = (x + np.pi) % _TWO_PI - np.pi
+    return np.pi if y == -np.pi else y
+
+
+@njit(cache=True)
+def _kepler(M, e):
+    """E from M = E − e sin E (M wrapped to [0, 2π)); the series start and stopping test of
+    tradespace.orbits.mean_to_eccentric."""
+    M = _wrap_2pi(M)
+    E = M + e * np.sin(M) * (1.0 + e * np.cos(M)) if e < 0.8 else np.pi
+    gain = e / (2.0 * (1.0 - e))
+    for _ in range(50):
+        dE = (E - e * np.sin(E) - M) / (1.0 - e * np.cos(E))
+        E -= dE
+        if abs(dE) < 1e-3 and gain * dE * dE < _KEPLER_TOL:
+            break
+    return E
+
+
+@njit(cache=True)
+def _secular(a, e, i, j2):
+    """(Ω̇, ω̇, Ṁ) rad/s of mean elements (tradespace.orbits.secular_rates)."""
+    n = np.sqrt(MU_EARTH / a**3)
+    if not j2:
+        return 0.0, 0.0, n
+    p = a * (1.0 - e * e)
+    kappa = 0.75 * n * J2 * (R_EARTH / p) ** 2
+    ci = np.cos(i)
+    return -2.0 * kappa * ci, kappa * (5.0 * ci * ci - 1.0), n + kappa * np.sqrt(1.0 - e * e) * (3.0 * ci * ci - 1.0)
+
+
+@njit(cache=True)
+def _to_rv(oe, r, v):
+    """ECI r (m), v (m/s) of elements oe [a, e, i, Ω, ω, M] into r, v (tradespace.orbits.elements_to_rv)."""
+    a, e, i, raan, argp = oe[0], oe[1], oe[2], oe[3], oe[4]
+    E = _kepler(oe[5], e)
+    cE, sE = np.cos(E), np.sin(E)
+    eta = np.sqrt(1.0 - e * e)
+    cO, sO, cw, sw, ci, si = np.cos(raan), np.sin(raan), np.cos(argp), np.sin(argp), np.cos(i), np.sin(i)
+    P0, P1, P2 = cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si
+    Q0, Q1, Q2 = -cO * sw - sO * cw * ci, -sO * sw + cO * cw * ci, cw * si
+    xp, yp = a * (cE - e), a * eta * sE
+    r[0], r[1], r[2] = xp * P0 + yp * Q0, xp * P1 + yp * Q1, xp * P2 + yp * Q2
+    speed = np.sqrt(MU_EARTH * a) / (a * (1.0 - e * cE))
+    vp, vq = -speed * sE, speed * eta * cE
+    v[0], v[1], v[2] = vp * P0 + vq * Q0, vp * P1 + vq * Q1, vp * P2 + vq * Q2
+
+
+@njit(cache=True)
+def _from_rv(r, v, out):
+    """Osculating elements of (r, v) into out (tradespace.orbits.rv_to_elements, its conventions)."""
+    rx, ry, rz, vx, vy, vz = r[0], r[1], r[2], v[0], v[1], v[2]
+    rn = np.sqrt(rx * rx + ry * ry + rz * rz)
+    hx, hy, hz = ry * vz - rz * vy, rz * vx - rx * vz, rx * vy - ry * vx
+    node_n = np.hypot(hx, hy)
+    hn = np.sqrt(node_n * node_n + hz * hz)
+    energy = 0.5 * (vx * vx + vy * vy + vz * vz) - MU_EARTH / rn
+    if energy >= 0.0 or hn <= 0.0:
+        raise ValueError("state is not a bound, non-degenerate orbit (energy >= 0 or zero angular momentum)")
+    a = -MU_EARTH / (2.0 * energy)
+    ex = (vy * hz - vz * hy) / MU_EARTH - rx / rn
+    ey = (vz * hx - vx * hz) / MU_EARTH - ry / rn
+    ez = (vx * hy - vy * hx) / MU_EARTH - rz / rn
+    e = np.sqrt(ex * ex + ey * ey + ez * ez)
+    i = np.arccos(min(1.0, max(-1.0, hz / hn)))
+    raan = 0.0 if node_n < 1e-12 * hn else np.arctan2(hx, -hy)
+    cO, sO = np.cos(raan), np.sin(raan)
+    wx, wy, wz = hx / hn, hy / hn, hz / hn
+    qx, qy, qz = -wz * sO, wz * cO, wx * sO - wy * cO
+    argp = 0.0 if e < 1e-14 else np.arctan2(ex * qx + ey * qy + ez * qz, ex * cO + ey * sO)
+    theta = np.arctan2(rx * qx + ry * qy + rz * qz, rx * cO + ry * sO)
+    f = _wrap_2pi(theta - argp)
+    beta = e / (1.0 + np.sqrt(1.0 - e * e))  # true → eccentric → mean, as tradespace.orbits.true_to_mean
+    E = _wrap_2pi(f - 2.0 * np.arctan2(beta * np.sin(f), 1.0 + beta * np.cos(f)))
+    out[0], out[1], out[2] = a, e, i
+    out[3], out[4], out[5] = _wrap_2pi(raan), _wrap_2pi(argp), _wrap_2pi(E - e * np.sin(E))
+
+
+@njit(cache=True)
+def _nonsingular(oe, I, z):
+    """Nonsingular elements of oe with orientation I = ±1 into z (tradespace.shortperiod.nonsingular)."""
+    zeta = oe[4] + I * oe[3]
+    t = np.tan(0.5 * (oe[2] if I > 0 else np.pi - oe[2]))
+    z[0], z[1], z[2] = oe[0], oe[1] * np.cos(zeta), oe[1] * np.sin(zeta)
+    z[3], z[4], z[5] = t * np.cos(oe[3]), t * np.sin(oe[3]), zeta + oe[5]
+
+
+@njit(cache=True)
+def _from_nonsingular(z, I, oe):
+    """Inverse of _nonsingular into oe, angles in [0, 2π) (tradespace.shortperiod.from_nonsingular)."""
+    raan = np.arctan2(z[4], z[3])
+    half = np.arctan(np.hypot(z[3], z[4]))
+    zeta = np.arctan2(z[2], z[1])
+    oe[0], oe[1] = z[0], np.hypot(z[1], z[2])
+    oe[2] = 2.0 * half if I > 0 else np.pi - 2.0 * half
+    oe[3], oe[4], oe[5] = _wrap_2pi(raan), _wrap_2pi(zeta - I * raan), _wrap_2pi(z[5] - zeta)
+
+
+@njit(cache=True)
+def _roe_to_elements(c, x, kind, oe):
+    """Deputy elements from chief c and dimensionless ROE x into oe, validated as
+    tradespace.orbits.OrbitalElements would (ValueError outside 0 ≤ e < 1, 0 ≤ i ≤ π, a > 0)."""
+    a, e, i, O, w, M = c[0], c[1], c[2], c[3], c[4], c[5]
+    si, ci = np.sin(i), np.cos(i)
+    if abs(si) < 1e-300:
+        raise ValueError("ROE inverse is singular for an exactly equatorial chief (sin i = 0)")
+    if kind == _QNS:
+        a_d, i_d, dO = a * (1.0 + x[0]), i + x[4], x[5] / si
+        exd, eyd = e * np.cos(w) + x[2], e * np.sin(w) + x[3]
+        e_d = np.hypot(exd, eyd)
+        w_d = np.arctan2(eyd, exd) if e_d > 0.0 else 0.0
+        M_d = M + w + x[1] - dO * ci - w_d
+    else:
+        if e <= 0.0:
+            raise ValueError("eROE inverse is singular for a circular chief (e = 0); use kind='qns'")
+        eta2 = 1.0 - e * e
+        eta = np.sqrt(eta2)
+        a_d, i_d, dO = a * (1.0 + x[0] / eta2), i + x[4] / eta2, x[5] / (eta2 * si)
+        cw, sw = np.cos(w), np.sin(w)
+        dM = eta * (sw * x[2] - cw * x[3]) / e
+        e_d = e + cw * x[2] + sw * x[3]
+        w_d = w + (x[1] - dM / eta) / eta2 - dO * ci
+        M_d = M + dM
+    if not (np.isfinite(a_d) and np.isfinite(e_d) and np.isfinite(i_d) and np.isfinite(w_d) and np.isfinite(M_d)):
+        raise ValueError("servicer elements are not finite")
+    if a_d <= 0.0 or e_d < 0.0 or e_d >= 1.0 or i_d < 0.0 or i_d > np.pi:
+        raise ValueError("servicer elements outside 0 <= e < 1, 0 <= i <= pi, a > 0")
+    oe[0], oe[1], oe[2] = a_d, e_d, i_d
+    oe[3], oe[4], oe[5] = _wrap_2pi(O + dO), _wrap_2pi(w_d), _wrap_2pi(M_d)
+
+
+@njit(cache=True)
+def _roe_from_elements(c, d, kind, x):
+    """Dimensionless ROE of deputy d about chief c into x (tradespace.roe.from_elements)."""
+    a, e, i, w = c[0], c[1], c[2], c[4]
+    dM, dw, dO = _wrap_pi(d[5] - c[5]), _wrap_pi(d[4] - c[4]), _wrap_pi(d[3] - c[3])
+    ci, si = np.cos(i), np.sin(i)
+    if kind == _QNS:
+        x[0] = (d[0] - a) / a
+        x[1] = _wrap_pi(dM + dw + dO * ci)
+        x[2] = d[1] * np.cos(d[4]) - e * np.cos(w)
+        x[3] = d[1] * np.sin(d[4]) - e * np.sin(w)
+        x[4] = d[2] - i
+        x[5] = dO * si
+    else:
+        eta = np.sqrt(1.0 - e * e)
+        eta2, de = eta * eta, d[1] - e
+        cw, sw = np.cos(w), np.sin(w)
+        x[0] = eta2 * (d[0] - a) / a
+        x[1] = dM / eta + eta2 * (dw + dO * ci)
+        x[2] = de * cw + (e / eta) * dM * sw
+        x[3] = de * sw - (e / eta) * dM * cw
+        x[4] = eta2 * (d[2] - i)
+        x[5] = eta2 * dO * si
+
+
+@njit(cache=True)
+def _burn(c, x, u, a_ref, kind, osculating, I, z_c, d_c, S, L, C, out):
+    """The servicer's mean elements after the Δv u (chief RTN, m/s) from state x (a·ROE, m) into out
+    (tradespace.meanj2.MeanJ2Dynamics._burn_rows, one row; z_c, d_c, S, L, C at this epoch)."""
+    xs = np.empty(6)
+    for j in range(6):
+        xs[j] = x[j] / a_ref
+    oe = np.empty(6)
+    _roe_to_elements(c, xs, kind, oe)
+    dv = np.empty(3)
+    for j in range(3):
+        dv[j] = C[0, j] * u[0] + C[1, j] * u[1] + C[2, j] * u[2]
+    r, v = np.empty(3), np.empty(3)
+    if not osculating:
+        _to_rv(oe, r, v)
+        for j in range(3):
+            v[j] += dv[j]
+        _from_rv(r, v, out)
+        return
+    z = np.empty(6)
+    _nonsingular(oe, I, z)
+    dz = np.empty(6)
+    for j in range(6):
+        dz[j] = z[j] - z_c[j]
+    dz[5] = _wrap_pi(dz[5])
+    z_osc = np.empty(6)
+    for j in range(6):
+        acc = z[j] + d_c[j]
+        for m in range(6):
+            acc += S[j, m] * dz[m]
+        z_osc[j] = acc
+    osc = np.empty(6)
+    _from_nonsingular(z_osc, I, osc)
+    _to_rv(osc, r, v)
+    for j in range(3):
+        v[j] += dv[j]
+    _from_rv(r, v, osc)
+    _nonsingular(osc, I, dz)
+    for j in range(6):
+        dz[j] -= z_osc[j]
+    dz[5] = _wrap_pi(dz[5])
+    for j in range(6):
+        acc = z[j]
+        for m in range(6):
+            acc += L[j, m] * dz[m]
+        z_osc[j] = acc
+    _from_nonsingular(z_osc, I, out)
+
+
+@njit(cache=True)
+def burn_rows(k, x, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes):
+    """Mean elements ``(n, 6)`` after the Δv u ``(n, 3)`` at epochs k ``(n,)`` from states x ``(n, 6)``."""
+    n = k.shape[0]
+    out = np.empty((n, 6))
+    for r in range(n):
+        j = k[r]
+        _burn(chief[j], x[r], u[r], a_ref, kind, osculating, I, z_c[j], d_c[j], S[j], L[j], axes[j], out[r])
+    return out
+
+
+@njit(cache=True)
+def _step(j, x, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2, out):
+    """f_j(x, u) into out: burn at t_j, secular coast of dt, state about the chief at t_{j+1}."""
+    oe = np.empty(6)
+    _burn(chief[j], x, u, a_ref, kind, osculating, I, z_c[j], d_c[j], S[j], L[j], axes[j], oe)
+    dO, dw, dM = _secular(oe[0], oe[1], oe[2], j2)
+    oe[3] += dO * dt
+    oe[4] += dw * dt
+    oe[5] += dM * dt
+    _roe_from_elements(chief[j + 1], oe, kind, out)
+    for m in range(6):
+        out[m] *= a_ref
+
+
+@njit(cache=True)
+def step_rows(k, x, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2):
+    """f_k(x_k, u_k) ``(n, 6)`` for rows of epochs k ``(n,)``, states x ``(n, 6)``, controls u ``(n, 3)``."""
+    n = k.shape[0]
+    out = np.empty((n, 6))
+    for r in range(n):
+        _step(k[r], x[r], u[r], chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2, out[r])
+    return out
+
+
+@njit(cache=True)
+def propagate(x0, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2):
+    """States ``(N, 6)`` from x0 ``(6,)`` under controls u ``(N, 3)``: the recursion x_{k+1} = f_k(x_k, u_k)."""
+    n = u.shape[0]
+    X = np.empty((n, 6))
+    X[0] = x0
+    for j in range(n - 1):
+        _step(j, X[j], u[j], chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2, X[j + 1])
+    return X
+
+
+@njit(cache=True)
+def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
+    """RTN positions ``(K, M, 3)`` (m) of the servicers oe_plus ``(K, 6)`` (mean elements taken as
+    osculating) after τ ``(K, M)`` s of secular motion, relative to the chief at r_c ``(K, M, 3)`` with
+    axes C ``(K, M, 3, 3)``; Kepler's equation is started from the chief's solution (e_r, E_r, sin E_r,
+    cos E_r) ``(K, M)`` as in tradespace.orbits.mean_to_eccentric_near (two Newton steps)."""
+    K, M = tau.shape
+    out = np.empty((K, M, 3))
+    for k in range(K):
+        a, e, i = oe_plus[k, 0], oe_plus[k, 1], oe_plus[k, 2]
+        dO, dw, dMdt = _secular(a, e, i, j2)
+        b = a * np.sqrt(1.0 - e * e)
+        ci, si = np.cos(i), np.sin(i)
+        gain = e / (2.0 * (1.0 - e))
+        for m in range(M):
+            t = tau[k, m]
+            Mk = oe_plus[k, 5] + dMdt * t
+            M_r = E_r[k, m] - e_r[k, m] * s_r[k, m]
+            dMa = Mk - M_r
+            dMa -= _TWO_PI * np.rint(dMa / _TWO_PI)
+            Mk = M_r + dMa
+            E = E_r[k, m] + (dMa + (e - e_r[k, m]) * s_r[k, m]) / (1.0 - e * c_r[k, m])
+            s, c = np.sin(E), np.cos(E)
+            for _ in range(50):
+                dE = (E - e * s - Mk) / (1.0 - e * c)
+                E -= dE
+                if abs(dE) < 1e-7 and gain * dE * dE < _KEPLER_TOL:
+                    half = 0.5 * dE * dE
+                    s, c = s * (1.0 - half) - dE * c, c * (1.0 - half) + dE * s
+                    break
+                s, c = np.sin(E), np.cos(E)
+            xp, yp = a * (c - e), b * s
+            argp, raan = oe_plus[k, 4] + dw * t, oe_plus[k, 3] + dO * t
+            cw, sw, cO, sO = np.cos(argp), np.sin(argp), np.cos(raan), np.sin(raan)
+            xn, yn = xp * cw - yp * sw, xp * sw + yp * cw
+            d0 = xn * cO - yn * ci * sO - r_c[k, m, 0]
+            d1 = xn * sO + yn * ci * cO - r_c[k, m, 1]
+            d2 = yn * si - r_c[k, m, 2]
+            for q in range(3):
+                out[k, m, q] = C[k, m, q, 0] * d0 + C[k, m, q, 1] * d1 + C[k, m, q, 2] * d2
+    return out
