@@ -1,5 +1,6 @@
-"""Compiled loops of the exact secular-J2 model (:mod:`tradespace.meanj2`): the burn, the step
-and the drift positions, one row or one drift epoch at a time.
+"""Compiled loops of SCvx*'s hot paths: the exact secular-J2 model's burn, step and drift positions
+(:mod:`tradespace.meanj2`), and the chance constraint's values on the dense drift grid
+(:meth:`tradespace.optimize.safety.SafetyModel.values`), one row or one drift epoch at a time.
 
 Why: the model's numpy form is a few dozen array operations per call on arrays of 50 rows (the
 burns of a trajectory) or 2·10⁴ elements (46 drifts × 465 epochs). At this project's CPU speed each
@@ -26,7 +27,7 @@ from numba import njit
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 
-__all__ = ["burn_rows", "step_rows", "propagate", "drift_positions"]
+__all__ = ["burn_rows", "step_rows", "propagate", "drift_positions", "chance_values"]
 
 _TWO_PI = 2.0 * np.pi
 _QNS, _EROE = 0, 1
@@ -333,4 +334,34 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
             d2 = yn * si - r_c[k, m, 2]
             for q in range(3):
                 out[k, m, q] = C[k, m, q, 0] * d0 + C[k, m, q, 1] * d1 + C[k, m, q, 2] * d2
+    return out
+
+
+@njit(cache=True)
+def chance_values(r, B, sigma0, q_pos, inv_r2, q):
+    """h_{k,i} ``(K, M)`` of the chance-constrained keep-out surrogate (dimensionless) from drifted
+    positions r ``(K, M, 3)`` (m): 1 − |r|²/r_k² + 2q·sqrt(rᵀPΣ_rPr), with Σ_r = B Σ₀ Bᵀ + Q^pos never
+    formed: rᵀΣ_r r = (Bᵀr)ᵀ Σ₀ (Bᵀr) + rᵀQ^pos r. B ``(K, M, 3, 6)`` m/m, Σ₀ ``(K, 6, 6)`` m²,
+    Q^pos ``(K, M, 3, 3)`` m², inv_r2 ``(K,)`` 1/r_k² (1/m²), q the risk quantile."""
+    K, M = r.shape[0], r.shape[1]
+    out = np.empty((K, M))
+    w = np.empty(6)
+    for k in range(K):
+        S = sigma0[k]
+        for m in range(M):
+            r0, r1, r2 = r[k, m, 0], r[k, m, 1], r[k, m, 2]
+            Bk = B[k, m]
+            for j in range(6):
+                w[j] = Bk[0, j] * r0 + Bk[1, j] * r1 + Bk[2, j] * r2
+            var = 0.0
+            for j in range(6):
+                acc = 0.0
+                for l in range(6):
+                    acc += S[j, l] * w[l]
+                var += w[j] * acc
+            Q = q_pos[k, m]
+            var += (r0 * (Q[0, 0] * r0 + Q[0, 1] * r1 + Q[0, 2] * r2) + r1 * (Q[1, 0] * r0 + Q[1, 1] * r1 + Q[1, 2] * r2)
+                    + r2 * (Q[2, 0] * r0 + Q[2, 1] * r1 + Q[2, 2] * r2))
+            var *= inv_r2[k] * inv_r2[k]
+            out[k, m] = 1.0 - inv_r2[k] * (r0 * r0 + r1 * r1 + r2 * r2) + 2.0 * q * np.sqrt(max(var, 0.0))
     return out

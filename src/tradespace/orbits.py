@@ -253,36 +253,6 @@ def mean_to_eccentric(M, e, tol: float = 1e-15, max_iter: int = 50):
     return E
 
 
-def mean_to_eccentric_near(M, e, ref, tol: float = 1e-15, max_iter: int = 50):
-    """Kepler's equation solved from a nearby solved orbit: (E, sin E, cos E), rad, shape of M.
-
-    ``ref`` = (e_r, E_r, sin E_r, cos E_r), arrays broadcasting against M: the solution of a
-    neighbouring orbit at the same epochs (the chief's, for a servicer's drift). The start
-    E_r + (ΔM + Δe sin E_r)/(1 − e cos E_r) is off by O(ΔE²), so two Newton steps reach rounding
-    where :func:`mean_to_eccentric` takes three from its series start; and sin E, cos E come back
-    with it (the last step, below 1e-7 rad, is applied to them by its rotation instead of new
-    trigonometry). Same stopping test as :func:`mean_to_eccentric`. E is on the branch of E_r
-    (not wrapped)."""
-    e_r, E_r, s_r, c_r = ref
-    e = np.asarray(e, dtype=float)
-    M_r = E_r - e_r * s_r  # the reference's own mean anomaly, on E_r's branch
-    dM = np.asarray(M, dtype=float) - M_r
-    dM = dM - TWO_PI * np.rint(dM / TWO_PI)  # to [−π, π] (np.mod costs 5× as much on a drift grid)
-    M = M_r + dM
-    E = E_r + (dM + (e - e_r) * s_r) / (1.0 - e * c_r)
-    gain = e / (2.0 * (1.0 - e))
-    s, c = np.sin(E), np.cos(E)
-    for _ in range(max_iter):
-        dE = (E - e * s - M) / (1.0 - e * c)
-        E = E - dE
-        if np.max(np.abs(dE)) < 1e-7 and np.all(gain * dE * dE < tol):
-            half = 0.5 * dE * dE  # rotation by −dE to second order: the dropped terms are < 1e-28
-            s, c = s * (1.0 - half) - dE * c, c * (1.0 - half) + dE * s
-            break
-        s, c = np.sin(E), np.cos(E)
-    return E, s, c
-
-
 def eccentric_to_true(E, e):
     """True anomaly f (rad, [0, 2π)) from eccentric anomaly E."""
     e = np.asarray(e, dtype=float)
@@ -412,30 +382,3 @@ def propagate_mean(oe: OrbitalElements, dt, j2: bool = True) -> OrbitalElements:
     dt = np.asarray(dt, dtype=float)
     return OrbitalElements._derived(oe.a, oe.e, oe.i, oe.raan + raan_dot * dt, oe.argp + argp_dot * dt,
                                     oe.M + M_dot * dt)
-
-
-def propagated_positions(oe: OrbitalElements, dt, j2: bool = True, near=None) -> np.ndarray:
-    """ECI positions (m) ``shape + (3,)`` of mean elements ``oe`` (fields of a shape that broadcasts
-    against dt) after dt s of secular motion, taken as osculating: :func:`propagate_mean` then
-    :func:`elements_to_rv`'s position, for the dense drift grids where this is the hot loop.
-
-    Only Ω, ω and M move, so a, e, i stay at the elements' own shape (a drift's (K, 1), not its
-    (K, M)) and the position comes from the eccentric anomaly (no true anomaly, no velocity).
-    ``near``: the Kepler solution of a nearby orbit at the same epochs, for
-    :func:`mean_to_eccentric_near` (the chief's, precomputed: half the trigonometry)."""
-    a, e, i = (np.asarray(v, dtype=float) for v in (oe.a, oe.e, oe.i))
-    raan_dot, argp_dot, M_dot = secular_rates(oe, j2)
-    dt = np.asarray(dt, dtype=float)
-    M = np.asarray(oe.M) + M_dot * dt
-    if near is None:
-        E = mean_to_eccentric(M, e)
-        sE, cE = np.sin(E), np.cos(E)
-    else:
-        _, sE, cE = mean_to_eccentric_near(M, e, near)
-    xp, yp = a * (cE - e), (a * np.sqrt(1.0 - e**2)) * sE  # perifocal
-    argp, raan = np.asarray(oe.argp) + argp_dot * dt, np.asarray(oe.raan) + raan_dot * dt
-    cw, sw = np.cos(argp), np.sin(argp)
-    xn, yn = xp * cw - yp * sw, xp * sw + yp * cw  # in the node frame (x along the ascending node)
-    cO, sO = np.cos(raan), np.sin(raan)
-    ci, si = np.cos(i), np.sin(i)
-    return np.stack([xn * cO - yn * ci * sO, xn * sO + yn * ci * cO, yn * si], axis=-1)

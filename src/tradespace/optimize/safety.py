@@ -47,6 +47,7 @@ from functools import cached_property
 import numpy as np
 from scipy.special import ndtri  # the standard normal quantile (scipy.stats costs 1 s of import)
 
+from tradespace import kernels
 from tradespace.dynamics import LinearDynamics, rtn_matrix, stm
 from tradespace.roe import qns_to_eroe_matrix
 from tradespace.errors import InputError
@@ -374,14 +375,12 @@ class SafetyModel:
 
     def values(self, states, controls) -> np.ndarray:
         """h_{k,i} ``(K, N_s)`` at a trajectory (Σ recomputed at it), without forming Σ_r:
-        rᵀPΣ_rPr = (Bᵀr)ᵀ Σ_{k,0} (Bᵀr)/r_k⁴ + rᵀ Q^pos r/r_k⁴."""
-        r = self.positions(states, controls)
-        w = np.einsum("kic,kicj->kij", r, self.B)  # Bᵀr, (K, N_s, 6) (einsum: half a stacked 1×3 @ 3×6 matmul's time)
-        sw = np.matmul(w, self.initial_covariance(states, controls))  # (Σ_{k,0} Bᵀr)ᵀ, Σ symmetric
-        qr = np.einsum("kic,kicd->kid", r, self.q_pos)  # (Q^pos r)ᵀ; einsum: 3× matmul on stacks of 3×3
-        inv_r2 = 1.0 / self.radius**2
-        var = (np.sum(w * sw, axis=-1) + np.sum(r * qr, axis=-1)) * inv_r2[:, None] ** 2
-        return 1.0 - inv_r2[:, None] * np.sum(r * r, axis=-1) + 2.0 * self.q * np.sqrt(np.maximum(var, 0.0))
+        rᵀPΣ_rPr = (Bᵀr)ᵀ Σ_{k,0} (Bᵀr)/r_k⁴ + rᵀ Q^pos r/r_k⁴ (one compiled loop over the epochs,
+        :func:`tradespace.kernels.chance_values`)."""
+        r = np.ascontiguousarray(self.positions(states, controls))
+        sigma0 = np.ascontiguousarray(self.initial_covariance(states, controls))
+        B, q_pos = (np.ascontiguousarray(v, dtype=float) for v in (self.B, self.q_pos))  # no copy: built contiguous
+        return kernels.chance_values(r, B, sigma0, q_pos, 1.0 / self.radius**2, float(self.q))
 
     def surrogate(self, xplus, sigma_r) -> np.ndarray:
         """h_{k,i} ``(K, N_s)`` of the LTV drift from post-maneuver states ``xplus`` ``(K, 6)`` (m)
