@@ -57,6 +57,17 @@ def _pid(x):
     return x, os.getpid()
 
 
+_WARMED = []  # in a LocalPool worker: set by its warm-up function before any task
+
+
+def _warm_marker():
+    _WARMED.append(os.getpid())
+
+
+def _pid_after_warm(x):
+    return x, os.getpid() if _WARMED == [os.getpid()] else None
+
+
 def _all_ended(procs, within_s: float = 10.0) -> bool:
     """Whether every process has ended within ``within_s`` (a killed process on a loaded machine
     can take a moment to be reaped)."""
@@ -68,15 +79,16 @@ def _all_ended(procs, within_s: float = 10.0) -> bool:
 
 def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them():
     """LocalPool (a trade study's refinements, then its re-solves): every result of every call,
-    from the pool's own two workers (started before the first task), none left after the block,
+    from the pool's own two workers (started before the first task, each having run its warm-up
+    function first), none left after the block,
     nor after an error inside it."""
     import pytest
 
     from tradespace.parallel import LocalPool, ParallelError
 
-    with LocalPool(2, warm="tradespace.parallel") as pool:
-        first = sorted(run_tasks(_pid, range(6), pool=pool))
-        second = sorted(run_tasks(_pid, range(4), pool=pool))
+    with LocalPool(2, warm=_warm_marker) as pool:
+        first = sorted(run_tasks(_pid_after_warm, range(6), pool=pool))
+        second = sorted(run_tasks(_pid_after_warm, range(4), pool=pool))
         procs = list(pool.executor._processes.values())
     assert [x for x, _ in first] == list(range(6)) and [x for x, _ in second] == list(range(4))
     pids = {pid for _, pid in first + second}

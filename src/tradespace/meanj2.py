@@ -274,22 +274,22 @@ class MeanJ2Dynamics:
         elements ``(N, 6)``, a (m), the ROE kind (0 qns, 1 eROE), whether burns act on osculating
         states, the orientation ±1, z_c, d_c ``(N, 6)``, S, L ``(N, 6, 6)`` (zeros when not
         osculating) and the RTN axes ``(N, 3, 3)``."""
-        chief = np.ascontiguousarray(self.lin.chief.as_array(), dtype=float)
+        chief = kernels.plain(self.lin.chief.as_array())
         n = chief.shape[0]
         if self._osculating:
-            z_c, d_c, S, L = (np.ascontiguousarray(v, dtype=float) for v in self._about_chief)
+            z_c, d_c, S, L = (kernels.plain(v) for v in self._about_chief)
         else:
             z_c, d_c, S, L = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6, 6)), np.zeros((n, 6, 6))
         return (chief, self.a, 0 if self.lin.kind == "qns" else 1, self._osculating, self._orientation,
-                z_c, d_c, S, L, np.ascontiguousarray(self._axes, dtype=float))
+                z_c, d_c, S, L, kernels.plain(self._axes))
 
     def _rows(self, k, x, u) -> tuple[tuple, np.ndarray, np.ndarray, np.ndarray]:
         """k, x, u broadcast together and flattened to rows ``(n,)``, ``(n, 6)``, ``(n, 3)``, with their shape."""
         k, x, u = np.asarray(k), np.asarray(x, dtype=float), np.asarray(u, dtype=float)
         shape = np.broadcast_shapes(k.shape, x.shape[:-1], u.shape[:-1])
-        kf = np.ascontiguousarray(np.broadcast_to(k, shape).ravel(), dtype=np.int64)
-        xf = np.ascontiguousarray(np.broadcast_to(x, shape + (6,)).reshape(-1, 6))
-        uf = np.ascontiguousarray(np.broadcast_to(u, shape + (3,)).reshape(-1, 3))
+        kf = kernels.plain(np.broadcast_to(k, shape).ravel(), dtype=np.int64)
+        xf = kernels.plain(np.broadcast_to(x, shape + (6,)).reshape(-1, 6))
+        uf = kernels.plain(np.broadcast_to(u, shape + (3,)).reshape(-1, 3))
         return shape, kf, xf, uf
 
     def _burn(self, k, x, u) -> OrbitalElements:
@@ -328,16 +328,16 @@ class MeanJ2Dynamics:
     def step(self, k, x, u) -> np.ndarray:
         """f_k(x_k, u_k) ``(..., 6)``: the state at t_{k+1} after the impulse at t_k and the coast of Δt
         (k, x, u batched alike: all steps of a trajectory in one call)."""
-        shape, kf, xf, uf = self._rows(k, x, u)
-        return kernels.step_rows(kf, xf, uf, *self._ctx, float(self.lin.dt), bool(self.lin.j2)).reshape(shape + (6,))
+        k = np.asarray(k)
+        return self.state(self._chief(k + 1), propagate_mean(self._burn(k, x, u), self.lin.dt, self.lin.j2))
 
     def propagate(self, x0: np.ndarray, controls: np.ndarray) -> np.ndarray:
         """States ``(N, 6)`` from x0 ``(6,)`` under controls ``(N, 3)``: the recursion x[k+1] = f_k(x[k], u[k]),
         one compiled loop (:func:`tradespace.kernels.propagate`)."""
-        u = np.ascontiguousarray(controls, dtype=float)
+        u = kernels.plain(controls)
         if u.shape != (self.lin.n_steps, 3):
             raise ValueError(f"expected controls ({self.lin.n_steps}, 3), got {u.shape}")
-        x0 = np.ascontiguousarray(x0, dtype=float)
+        x0 = kernels.plain(x0, (6,))
         return kernels.propagate(x0, u, *self._ctx, float(self.lin.dt), bool(self.lin.j2))
 
     def linearize(self, states: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -379,10 +379,9 @@ class MeanJ2Dynamics:
         tau = tau[None, :] if tau.ndim == 1 else tau
         r_c, C, *kepler = self.drift_frames(k, tau) if frames is None else frames
         shape = r_c.shape[:2]
-        pos = kernels.drift_positions(np.ascontiguousarray(oe_plus.as_array()),
-                                      *(np.ascontiguousarray(np.broadcast_to(v, s), dtype=float) for v, s in
-                                        ((tau, shape), (r_c, shape + (3,)), (C, shape + (3, 3)),
-                                         *((f, shape) for f in kepler))), bool(j2))
+        pos = kernels.drift_positions(kernels.plain(oe_plus.as_array(), (len(k), 6)),
+                                      *(kernels.plain(v, s) for v, s in ((tau, shape), (r_c, shape + (3,)), (C, shape + (3, 3)),
+                                                                  *((f, shape) for f in kepler))), bool(j2))
         if not jacobian:
             return pos
         oe_t = propagate_mean(oe_plus[:, None], tau, j2)

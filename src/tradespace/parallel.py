@@ -55,12 +55,13 @@ class LocalPool:
     """Local worker processes started before their tasks exist, for several ``run_tasks`` calls
     (a trade study: its refinements, then its closure's re-solves), so that their start-up (a
     spawned interpreter and its imports, ~1 s here) overlaps the caller's own work instead of
-    following it. ``warm``: a module each worker imports at once (the one the tasks live in).
+    following it. ``warm``: a picklable top-level function each worker runs at once (unpickling it
+    imports its module, the one the tasks live in; it may prepare more, such as compiled loops).
 
     A context manager: on a normal exit it waits for the workers; on an exception (or Ctrl-C) it
     cancels what is pending and ends them, as ``run_tasks`` does for its own pool."""
 
-    def __init__(self, workers: int, warm: str | None = None):
+    def __init__(self, workers: int, warm: Callable[[], object] | None = None):
         if workers < 2:
             raise ParallelError(f"a local pool needs >= 2 workers, got {workers}")
         self.workers, self.warm = int(workers), warm
@@ -72,7 +73,7 @@ class LocalPool:
         self.executor = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
                                                initializer=_worker_init, initargs=(os.getpid(),))
         for _ in range(self.workers):  # one submission per worker: each starts (and imports) now
-            self.executor.submit(_import, self.warm)
+            self.executor.submit(_warm, self.warm)
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -85,12 +86,10 @@ class LocalPool:
             end_processes(processes)
 
 
-def _import(module: str | None) -> None:
-    """A :class:`LocalPool` worker's first task: import ``module`` (None: nothing)."""
-    if module:
-        import importlib
-
-        importlib.import_module(module)
+def _warm(fn: Callable[[], object] | None) -> None:
+    """A :class:`LocalPool` worker's first task: run ``fn`` (None: nothing)."""
+    if fn is not None:
+        fn()
 
 
 def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None,

@@ -29,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-from tradespace import scenarios
+from tradespace import kernels, scenarios
 from tradespace.dynamics import LinearDynamics, discretize
 from tradespace.errors import InputError
 from tradespace.flight import NonlinearCheck, osculating_start
@@ -223,6 +223,12 @@ class _Job:
     initial: object
 
 
+def _prepare_worker() -> None:
+    """A study worker's first task, while this process runs CVX and ART: the exact model's
+    compiled loops, loaded from their cache (compiled on a machine's first study)."""
+    kernels.load()
+
+
 def _refine(job: _Job) -> tuple[int, str, object]:
     """SCvx* from the job's initial solution: (index, method, the refinement)."""
     return job.index, job.method, pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method)
@@ -260,7 +266,7 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     warnings = check(spec, ckpt, force)  # before any worker starts
     n_workers = default_workers() if workers is None else int(workers)
     # the workers start (and import) while this process runs CVX and ART
-    with LocalPool(n_workers, warm=__name__) if refine and n_workers > 1 else nullcontext() as pool:
+    with LocalPool(n_workers, warm=_prepare_worker) if refine and n_workers > 1 else nullcontext() as pool:
         return _run(spec, ckpt, refine, model_name, fidelity, osculating, pool, side_tasks, warnings, t_start)
 
 

@@ -377,10 +377,9 @@ class SafetyModel:
         """h_{k,i} ``(K, N_s)`` at a trajectory (Σ recomputed at it), without forming Σ_r:
         rᵀPΣ_rPr = (Bᵀr)ᵀ Σ_{k,0} (Bᵀr)/r_k⁴ + rᵀ Q^pos r/r_k⁴ (one compiled loop over the epochs,
         :func:`tradespace.kernels.chance_values`)."""
-        r = np.ascontiguousarray(self.positions(states, controls))
-        sigma0 = np.ascontiguousarray(self.initial_covariance(states, controls))
-        B, q_pos = (np.ascontiguousarray(v, dtype=float) for v in (self.B, self.q_pos))  # no copy: built contiguous
-        return kernels.chance_values(r, B, sigma0, q_pos, 1.0 / self.radius**2, float(self.q))
+        r, sigma0, B, q_pos = (kernels.plain(v) for v in (self.positions(states, controls),
+                                                          self.initial_covariance(states, controls), self.B, self.q_pos))
+        return kernels.chance_values(r, B, sigma0, q_pos, kernels.plain(1.0 / self.radius**2), float(self.q))
 
     def surrogate(self, xplus, sigma_r) -> np.ndarray:
         """h_{k,i} ``(K, N_s)`` of the LTV drift from post-maneuver states ``xplus`` ``(K, 6)`` (m)
