@@ -35,7 +35,6 @@ __all__ = ["load", "plain", "burn_rows", "propagate", "drift_positions", "chance
 _TWO_PI = 2.0 * np.pi
 _QNS, _EROE = 0, 1
 _KEPLER_TOL = 1e-15  # the stopping test of tradespace.orbits.mean_to_eccentric
-_SMALL = 0.1  # rad: angle offsets up to this are rotated by their series, not by sin and cos
 
 
 def plain(v, shape: tuple | None = None, dtype=float) -> np.ndarray:
@@ -300,25 +299,6 @@ def propagate(x0, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt
 
 
 @njit(cache=True, error_model="numpy")
-def _sincos_small(x):
-    """(sin x, cos x) for |x| ≤ _SMALL by their Taylor series to x¹⁰ (truncation < 1e-19)."""
-    x2 = x * x
-    s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0 * (1.0 - x2 / 110.0)))))
-    c = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (1.0 - x2 / 90.0))))
-    return s, c
-
-
-@njit(cache=True, error_model="numpy")
-def _sincos_from(s0, c0, x):
-    """(sin, cos) of θ₀ + x from sin θ₀, cos θ₀: by angle addition with the series when x is small."""
-    if abs(x) <= _SMALL:
-        sx, cx = _sincos_small(x)
-        return s0 * cx + c0 * sx, c0 * cx - s0 * sx
-    t = np.arctan2(s0, c0) + x
-    return np.sin(t), np.cos(t)
-
-
-@njit(cache=True, error_model="numpy")
 def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
     """RTN positions ``(K, M, 3)`` (m) of the servicers oe_plus ``(K, 6)`` (mean elements taken as
     osculating) after τ ``(K, M)`` s of secular motion, relative to the chief at r_c ``(K, M, 3)`` with
@@ -327,9 +307,9 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
     Kepler's equation is started from the chief's solution at the same epoch (e_r, E_r, sin E_r,
     cos E_r) ``(K, M)``: the first-order start E_r + (ΔM + Δe sin E_r)/(1 − e cos E_r) is off by
     O(ΔE²), so one Newton step usually reaches rounding, and the last step (< 1e-7 rad) is applied to
-    sin E and cos E as a rotation. The sines and cosines of the start, of ω(τ) and of Ω(τ) come from
-    the chief's and the initial ones by angle addition (the offsets, ≤ 0.1 rad, by their series):
-    no trigonometric call per epoch on a drift near its chief, where this loop spent its time."""
+    sin E and cos E as a rotation instead of new trigonometry. (Rotating the start's, ω(τ)'s and
+    Ω(τ)'s sines and cosines from known ones by series instead of calling sin and cos saved 5 % of
+    this loop's time: not kept.)"""
     K, M = tau.shape
     out = np.empty((K, M, 3))
     for k in range(K):
@@ -337,7 +317,6 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
         dO, dw, dMdt = _secular(a, e, i, j2)
         b = a * np.sqrt(1.0 - e * e)
         ci, si = np.cos(i), np.sin(i)
-        sw0, cw0, sO0, cO0 = np.sin(oe_plus[k, 4]), np.cos(oe_plus[k, 4]), np.sin(oe_plus[k, 3]), np.cos(oe_plus[k, 3])
         gain = e / (2.0 * (1.0 - e))
         for m in range(M):
             t = tau[k, m]
@@ -345,9 +324,8 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
             dMa = oe_plus[k, 5] + dMdt * t - M_r
             dMa -= _TWO_PI * np.rint(dMa / _TWO_PI)
             Mk = M_r + dMa
-            start = (dMa + (e - e_r[k, m]) * s_r[k, m]) / (1.0 - e * c_r[k, m])
-            E = E_r[k, m] + start
-            s, c = _sincos_from(s_r[k, m], c_r[k, m], start)
+            E = E_r[k, m] + (dMa + (e - e_r[k, m]) * s_r[k, m]) / (1.0 - e * c_r[k, m])
+            s, c = np.sin(E), np.cos(E)
             for _ in range(50):
                 dE = (E - e * s - Mk) / (1.0 - e * c)
                 E -= dE
@@ -357,8 +335,8 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
                     break
                 s, c = np.sin(E), np.cos(E)
             xp, yp = a * (c - e), b * s
-            sw, cw = _sincos_from(sw0, cw0, dw * t)
-            sO, cO = _sincos_from(sO0, cO0, dO * t)
+            argp, raan = oe_plus[k, 4] + dw * t, oe_plus[k, 3] + dO * t
+            cw, sw, cO, sO = np.cos(argp), np.sin(argp), np.cos(raan), np.sin(raan)
             xn, yn = xp * cw - yp * sw, xp * sw + yp * cw
             d0 = xn * cO - yn * ci * sO - r_c[k, m, 0]
             d1 = xn * sO + yn * ci * cO - r_c[k, m, 1]
@@ -400,8 +378,8 @@ def chance_values(r, B, sigma0, q_pos, inv_r2, q):
 
 def load() -> None:
     """Every loop here run once on a tiny valid input, with the argument types of the real calls:
-    compiled on this machine's first use (≈ 15 s on the 2-core CI machine), loaded from the on-disk
-    cache afterwards (≈ 0.4 s). A trade study's workers do it while the main process runs CVX and
+    compiled on this machine's first use (≈ 13 s on the 2-core CI machine), loaded from the on-disk
+    cache afterwards (≈ 0.6 s). A trade study's workers do it while the main process runs CVX and
     ART, so that neither cost falls on the refinements' critical path."""
     chief = np.array([[7.0e6, 0.01, 0.9, 0.1, 0.2, 0.3], [7.0e6, 0.01, 0.9, 0.1, 0.2, 0.31]])
     z6, z66 = np.zeros((2, 6)), np.zeros((2, 6, 6))
