@@ -37,10 +37,10 @@ def default_workers() -> int:
     return os.cpu_count() or 1
 
 
-def _worker_init(parent: int) -> None:
-    """Worker initializer: ignore SIGINT (the coordinator handles it and ends the pool), and end
-    this worker when its parent dies. A coordinator killed with SIGKILL cannot shut its pool down,
-    and the workers would otherwise wait forever."""
+def _worker_init(parent: int, warm: Callable[[], object] | None = None) -> None:
+    """Worker initializer: ignore SIGINT (the coordinator handles it and ends the pool), end this
+    worker when its parent dies (a coordinator killed with SIGKILL cannot shut its pool down, and
+    the workers would otherwise wait forever), then run ``warm`` (a :class:`LocalPool`'s)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch():
@@ -49,14 +49,17 @@ def _worker_init(parent: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True).start()
+    if warm is not None:
+        warm()
 
 
 class LocalPool:
     """Local worker processes started before their tasks exist, for several ``run_tasks`` calls
     (a trade study: its refinements, then its closure's re-solves), so that their start-up (a
     spawned interpreter and its imports, ~1 s here) overlaps the caller's own work instead of
-    following it. ``warm``: a picklable top-level function each worker runs at once (unpickling it
-    imports its module, the one the tasks live in; it may prepare more, such as compiled loops).
+    following it. ``warm``: a picklable top-level function every worker runs as it starts, before any
+    task (unpickling it imports its module, the one the tasks live in; it may prepare more, such as
+    compiled loops).
 
     A context manager: on a normal exit it waits for the workers; on an exception (or Ctrl-C) it
     cancels what is pending and ends them, as ``run_tasks`` does for its own pool."""
@@ -71,9 +74,9 @@ class LocalPool:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         _quiet_resource_tracker()
         self.executor = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                               initializer=_worker_init, initargs=(os.getpid(),))
-        for _ in range(self.workers):  # one submission per worker: each starts (and imports) now
-            self.executor.submit(_warm, self.warm)
+                                               initializer=_worker_init, initargs=(os.getpid(), self.warm))
+        for _ in range(self.workers):  # one submission per worker: each starts (and warms up) now
+            self.executor.submit(_nothing)
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -86,10 +89,8 @@ class LocalPool:
             end_processes(processes)
 
 
-def _warm(fn: Callable[[], object] | None) -> None:
-    """A :class:`LocalPool` worker's first task: run ``fn`` (None: nothing)."""
-    if fn is not None:
-        fn()
+def _nothing() -> None:
+    """A task that makes the executor start a worker (it starts them on demand)."""
 
 
 def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None,
