@@ -9,9 +9,17 @@ import numpy as np
 import pytest
 
 from tradespace import kernels, roe, scenarios
-from tradespace.meanj2 import MeanJ2Dynamics, _angle_diff
-from tradespace.orbits import OrbitalElements, elements_to_rv, mean_to_eccentric, propagate_mean, rv_to_elements
+from tradespace.meanj2 import MeanJ2Dynamics
+from tradespace.orbits import (OrbitalElements, elements_to_rv, mean_to_eccentric, propagate_mean, rv_to_elements,
+                               wrap_to_pi)
 from tradespace.shortperiod import from_nonsingular, nonsingular
+
+
+def _angle_diff(dz: np.ndarray) -> np.ndarray:
+    """A difference of nonsingular elements ``(..., 6)`` with its mean longitude wrapped to (−π, π]."""
+    out = np.array(dz, dtype=float)
+    out[..., 5] = wrap_to_pi(out[..., 5])
+    return out
 
 
 def _reference_burn(model: MeanJ2Dynamics, k, x, u) -> np.ndarray:

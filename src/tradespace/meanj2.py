@@ -51,20 +51,13 @@ from tradespace import kernels, roe
 from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
 from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_eccentric, mean_to_true,
-                               propagate_mean, wrap_to_pi)
+                               propagate_mean)
 from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
 
 _DU_MPS = 1e-3  # m/s: forward-difference step of ∂x⁺/∂u (rounding ~1e-6 m, curvature ~0.5 m/(m/s)²: < 1e-6 relative)
 _DX_M = 1.0  # m: forward-difference step of ∂x⁺/∂x (rounding ~1e-6 m, curvature ~1/a: ~1e-6)
 
 __all__ = ["rate_jacobian", "propagation_jacobian", "roe_jacobian", "rv_jacobian", "rtn_axes", "MeanJ2Dynamics"]
-
-
-def _angle_diff(dz: np.ndarray) -> np.ndarray:
-    """A difference of nonsingular elements ``(..., 6)`` with its angle (the mean longitude) wrapped to (−π, π]."""
-    out = np.array(dz, dtype=float)
-    out[..., 5] = wrap_to_pi(out[..., 5])
-    return out
 
 
 # ----- Jacobians of the three maps --------------------------------------------------------------
