@@ -51,6 +51,19 @@ def test_control_and_rtn_matrices_match_finite_differences(kind, e, M):
 
 
 @pytest.mark.parametrize("kind", roe.KINDS)
+@pytest.mark.parametrize("near_circular", [False, True])
+def test_rtn_position_rows_alone_are_the_full_maps_rows(kind, near_circular):
+    """The drift grids' position-only Ψ is the full Ψ's first three rows (batched, both kinds)."""
+    rng = np.random.default_rng(3)
+    chief = OrbitalElements(rng.uniform(7e6, 1e7, (4, 5)), rng.uniform(1e-3, 0.3, (4, 5)), 1.0, 0.5, 2.2,
+                            rng.uniform(0, 2 * np.pi, (4, 5)))
+    full = dynamics.rtn_matrix(chief, kind, near_circular)
+    pos = dynamics.rtn_matrix(chief, kind, near_circular, position_only=True)
+    assert pos.shape == (4, 5, 3, 6)
+    np.testing.assert_array_equal(pos, full[..., :3, :])
+
+
+@pytest.mark.parametrize("kind", roe.KINDS)
 @pytest.mark.parametrize("e", [1e-3, 1e-2])
 def test_near_circular_forms_are_off_by_order_e(kind, e):
     chief = OrbitalElements(7.0e6, e, 1.0, 0.5, 2.2, 0.4)

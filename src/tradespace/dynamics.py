@@ -180,22 +180,26 @@ def control_matrix(chief: OrbitalElements, kind: Kind = "qns", near_circular: bo
 
 # ----- map to RTN ------------------------------------------------------------------------------
 
-def rtn_matrix(chief: OrbitalElements, kind: Kind = "qns", near_circular: bool = False) -> np.ndarray:
-    """Ψ ``(..., 6, 6)``: [r_RTN (m), v_RTN (m/s)] ≈ Ψ · ROE (dimensionless), first order."""
+def rtn_matrix(chief: OrbitalElements, kind: Kind = "qns", near_circular: bool = False,
+               position_only: bool = False) -> np.ndarray:
+    """Ψ ``(..., 6, 6)``: [r_RTN (m), v_RTN (m/s)] ≈ Ψ · ROE (dimensionless), first order.
+    ``position_only``: the position rows alone ``(..., 3, 6)`` (the dense drift grids: half the work)."""
     check_kind(kind)
     a, e, i, _, w, M = _chief_arrays(chief)
     oe = OrbitalElements(a, e, i, 0.0, w, M)
     n = oe.mean_motion
-    P = np.zeros(a.shape + (6, 6))
+    rows = 3 if position_only else 6
+    P = np.zeros(a.shape + (rows, 6))
     if near_circular:
         u = w + M
         cu, su = np.cos(u), np.sin(u)
         P[..., 0, 0], P[..., 0, 2], P[..., 0, 3] = 1.0, -cu, -su
         P[..., 1, 1], P[..., 1, 2], P[..., 1, 3] = 1.0, 2.0 * su, -2.0 * cu
         P[..., 2, 4], P[..., 2, 5] = su, -cu
-        P[..., 3, 2], P[..., 3, 3] = su, -cu
-        P[..., 4, 0], P[..., 4, 2], P[..., 4, 3] = -1.5, 2.0 * cu, 2.0 * su
-        P[..., 5, 4], P[..., 5, 5] = cu, su
+        if not position_only:
+            P[..., 3, 2], P[..., 3, 3] = su, -cu
+            P[..., 4, 0], P[..., 4, 2], P[..., 4, 3] = -1.5, 2.0 * cu, 2.0 * su
+            P[..., 5, 4], P[..., 5, 5] = cu, su
     else:
         f = oe.true_anomaly
         eta = np.sqrt(1.0 - e**2)
@@ -219,19 +223,20 @@ def rtn_matrix(chief: OrbitalElements, kind: Kind = "qns", near_circular: bool =
         P[..., 1, 5] = e * g * cot / (eta * k)
         P[..., 2, 4] = eta**2 * np.sin(th) / k
         P[..., 2, 5] = -(eta**2) * np.cos(th) / k
-        P[..., 3, 0] = -e * sf / (2.0 * eta)
-        P[..., 3, 1] = e * k2 * cf / eta4
-        P[..., 3, 2] = k2 * (sf * cw / eta3 + cf * sw / eta4)
-        P[..., 3, 3] = k2 * (sf * sw / eta3 - cf * cw / eta4)
-        P[..., 3, 5] = -e * k2 * cf * cot / eta4
-        P[..., 4, 0] = -1.5 * k / eta
-        P[..., 4, 1] = -e * k2 * sf / eta4
-        P[..., 4, 2] = (e + (1.0 + k2) * cf) * cw / eta3 - (k2 + eta3) * sf * sw / eta4
-        P[..., 4, 3] = (e + (1.0 + k2) * cf) * sw / eta3 + (k2 + eta3) * sf * cw / eta4
-        P[..., 4, 5] = e * sf * (k2 + eta3) * cot / eta4
-        P[..., 5, 4] = (np.cos(th) + ex) / eta
-        P[..., 5, 5] = (np.sin(th) + ey) / eta
-    scale = np.stack([a, a, a, a * n, a * n, a * n], axis=-1)
+        if not position_only:
+            P[..., 3, 0] = -e * sf / (2.0 * eta)
+            P[..., 3, 1] = e * k2 * cf / eta4
+            P[..., 3, 2] = k2 * (sf * cw / eta3 + cf * sw / eta4)
+            P[..., 3, 3] = k2 * (sf * sw / eta3 - cf * cw / eta4)
+            P[..., 3, 5] = -e * k2 * cf * cot / eta4
+            P[..., 4, 0] = -1.5 * k / eta
+            P[..., 4, 1] = -e * k2 * sf / eta4
+            P[..., 4, 2] = (e + (1.0 + k2) * cf) * cw / eta3 - (k2 + eta3) * sf * sw / eta4
+            P[..., 4, 3] = (e + (1.0 + k2) * cf) * sw / eta3 + (k2 + eta3) * sf * cw / eta4
+            P[..., 4, 5] = e * sf * (k2 + eta3) * cot / eta4
+            P[..., 5, 4] = (np.cos(th) + ex) / eta
+            P[..., 5, 5] = (np.sin(th) + ey) / eta
+    scale = np.stack([a, a, a, a * n, a * n, a * n][:rows], axis=-1)
     P = scale[..., :, None] * P
     if kind == "eroe":
         P = P @ np.linalg.inv(qns_to_eroe_matrix(oe))
@@ -364,7 +369,7 @@ def coast_arcs(lin: LinearDynamics, states: np.ndarray, controls: np.ndarray, sa
     phi = stm(chief_k, tau[None, :], lin.kind, lin.j2)  # (N−1, S, 6, 6)
     x = np.einsum("ksij,kj->ksi", phi, post[:-1])
     a = float(lin.a)
-    psi = rtn_matrix(propagate_mean(chief_k, tau[None, :], lin.j2), lin.kind)[..., :3, :] / a
+    psi = rtn_matrix(propagate_mean(chief_k, tau[None, :], lin.j2), lin.kind, position_only=True) / a
     r = np.einsum("ksij,ksj->ksi", psi, x).reshape(-1, 3)
     r_end = lin.psi[n - 1, :3] @ post[-1]
     return np.concatenate([r, r_end[None]], axis=0)

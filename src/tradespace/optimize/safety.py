@@ -229,7 +229,7 @@ class SafetyModel:
     @cached_property
     def psi_drift(self) -> np.ndarray:
         """``(K, N_s, 3, 6)`` Ψ_pos(t_k + τ_i)/a (computed on use: the Monte Carlo's position map)."""
-        return rtn_matrix(self.chief_drift, self.kind)[..., :3, :] / float(self.chief_drift.a[0, 0])
+        return rtn_matrix(self.chief_drift, self.kind, position_only=True) / float(self.chief_drift.a[0, 0])
 
     @cached_property
     def phi_step(self) -> np.ndarray:
@@ -274,7 +274,7 @@ class SafetyModel:
         chief_ki = propagate_mean(chief_k, tau[None, :], j2)  # fields (K, M)
         # B = Ψ_pos(τ) Φ(τ) / a. For eROE, Φ_e = T(τ) Φ_qns T(t_k)⁻¹ and Ψ_e = Ψ_qns T(τ)⁻¹ (T: the
         # qns → eROE matrix), so the dense T(τ) and its inverse cancel and only T(t_k)⁻¹ is formed.
-        B = (rtn_matrix(chief_ki, "qns")[..., :3, :] / a) @ stm(chief_k, tau[None, :], "qns", j2)
+        B = (rtn_matrix(chief_ki, "qns", position_only=True) / a) @ stm(chief_k, tau[None, :], "qns", j2)
         if kind == "eroe":
             B = B @ np.linalg.inv(qns_to_eroe_matrix(chief_k))
         # Process noise q I₆ enters at the paper's drift epochs 1..N_s−1 (noise): Q_{k,i} =
