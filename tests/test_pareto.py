@@ -121,12 +121,20 @@ def test_refinements_in_worker_processes_equal_the_serial_ones(study):
     assert p.art_scp.cost == pytest.approx(q.art_scp.cost, rel=3e-3)
 
 
-def test_infeasible_flight_time_is_reported_not_fatal():
+def test_infeasible_flight_time_is_reported_not_fatal(tmp_path):
+    import warnings
+
+    from tradespace.mission import figures
+
     spec = pareto.representative()
     short = pareto.TradeSpec(spec.chief, spec.x0, spec.xf_rtn, 0.3 * 3600, 0.3 * 3600, 1)
     res = pareto.run(short, load(shipped("elliptic")), refine=True)
     (p,) = res.points
     assert p.cvx.status != "optimal" and not p.cvx.usable and p.art is None and p.art_scp is None
+    with warnings.catch_warnings():  # nothing drawn: the figures are still written, with no warning for the user
+        warnings.simplefilter("error")
+        for draw in (figures.trajectories, figures.front, figures.runtime_violations):
+            assert draw(res, tmp_path / f"{draw.__name__}.png").is_file()
 
 
 def test_cli_writes_table_json_figures_and_self_contained_report(saved_study):

@@ -23,6 +23,13 @@ MARKERS = {"cvx": "s", "art": "o", "art_scp": "D", "cvx_scp": "^"}
 MARGINS = Margins()  # fixed: these figures are drawn on every study (plotting.Margins)
 
 
+def _legend(ax, **kw) -> None:
+    """A legend where something is drawn (a study whose every flight time is infeasible draws nothing:
+    matplotlib would warn on the user's terminal)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)
+
+
 def trajectories(result: ParetoResult, path: Path) -> Path:
     plt = pyplot()
     methods = [m for m in ("art", "art_scp") if any(p.method(m) is not None for p in result.points)] or ["cvx"]
@@ -61,7 +68,7 @@ def trajectories(result: ParetoResult, path: Path) -> Path:
             ax.set_xlabel("T (along-track) [km]")
             ax.set_ylabel("R (radial) [km]")
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=7, loc="best")
+            _legend(ax, fontsize=7, loc="best")
     return save(fig, path, margins=MARGINS)
 
 
@@ -87,7 +94,7 @@ def front(result: ParetoResult, path: Path) -> Path:
     ax.set_ylabel("Δv = Σ‖Δv_k‖ [m/s]")
     ax.set_title("Δv against flight time (filled: passively safe)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     return save(fig, path, margins=MARGINS)
 
 
@@ -104,7 +111,7 @@ def runtime_violations(result: ParetoResult, path: Path) -> Path:
     ax.set_ylabel("constraint violations c₁")
     ax.set_title("Runtime against constraint violation")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     return save(fig, path, margins=MARGINS)
 
 
