@@ -357,7 +357,7 @@ class MeanJ2Dynamics:
         chief_t = propagate_mean(self._chief(np.asarray(k))[:, None], tau[None, :] if tau.ndim == 1 else tau,
                                  self.lin.j2)
         E = mean_to_eccentric(chief_t.M, chief_t.e)
-        e = np.broadcast_to(np.asarray(chief_t.e, dtype=float), E.shape)
+        e = kernels.plain(chief_t.e, E.shape)  # an array of its own: not copied again by every drift call
         r, v = elements_to_rv(chief_t)
         return r, roe._rtn_basis(r, v)[0], e, E, np.sin(E), np.cos(E)
 

@@ -224,8 +224,9 @@ class _Job:
 
 
 def _prepare_worker() -> None:
-    """A study worker's first task, while this process runs CVX and ART: the exact model's
-    compiled loops, loaded from their cache (compiled on a machine's first study)."""
+    """A study worker's warm-up as it starts (the pool's initializer), while this process runs CVX
+    and ART: unpickling it imports this module, the tasks' own, and it loads the exact model's
+    compiled loops from their cache (compiles them on a machine's first study)."""
     kernels.load()
 
 
