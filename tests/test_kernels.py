@@ -149,3 +149,19 @@ def test_a_burn_out_of_the_domain_is_a_value_error():
         model.propagate(np.where(np.arange(6) == 2, 2.0 * model.a, 0.0), np.zeros((p.n_steps, 3)))
     with pytest.raises(ValueError):
         roe.to_elements(p.dynamics().chief[0], x[0] / model.a, p.kind)
+
+
+@pytest.mark.parametrize("j2", [True, False])
+def test_gravity_rhs_is_the_numpy_acceleration(rng, j2):
+    """The flight's compiled right-hand side: velocities copied, accelerations those of
+    flight.j2_acceleration to rounding, body by body (a wrong index or J2 factor shows here)."""
+    from tradespace.flight import j2_acceleration
+
+    r = rng.normal(size=(7, 3)) * 8.0e6
+    v = rng.normal(size=(7, 3)) * 7.0e3
+    out = kernels.gravity_rhs(np.concatenate([r, v], axis=1).ravel(), j2).reshape(7, 6)
+    assert np.array_equal(out[:, :3], v)
+    acc = j2_acceleration(r, j2)
+    assert np.allclose(out[:, 3:], acc, rtol=1e-14, atol=0.0)
+    if j2:  # and J2 is in it: the point mass alone differs by ~1e-3 relative
+        assert not np.allclose(out[:, 3:], j2_acceleration(r, False), rtol=1e-6, atol=0.0)

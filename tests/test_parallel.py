@@ -101,3 +101,35 @@ def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them()
     assert _all_ended(procs)
     with pytest.raises(ParallelError, match="not open"):
         list(run_tasks(_pid, range(3), pool=pool))
+
+
+def test_a_forked_pool_inherits_its_warm_up_and_falls_back_to_spawn_beside_a_thread():
+    """LocalPool(fork=True): the warm-up runs once, here, and the forked workers inherit it (no
+    worker runs it again); with another Python thread alive (a lock it holds would stay held in a
+    fork) the pool spawns, and each spawned worker warms up itself."""
+    import threading
+
+    from tradespace.parallel import LocalPool
+
+    _WARMED.clear()
+    with LocalPool(2, warm=_warm_marker, fork=True) as pool:
+        got = sorted(run_tasks(_warmed_by, range(4), pool=pool))
+    assert pool.start_method == "fork"
+    assert _WARMED == [os.getpid()]  # warmed here, once
+    assert {w for _, w in got} == {(os.getpid(),)}  # the workers see this process's warm-up, not their own
+    _WARMED.clear()
+    stop = threading.Event()
+    side = threading.Thread(target=stop.wait)
+    side.start()
+    try:
+        with LocalPool(2, warm=_warm_marker, fork=True) as pool:
+            got = sorted(run_tasks(_warmed_by, range(4), pool=pool))
+    finally:
+        stop.set()
+        side.join()
+    assert pool.start_method == "spawn" and _WARMED == []
+    assert all(len(w) == 1 and w[0] != os.getpid() for _, w in got)  # each worker warmed itself
+
+
+def _warmed_by(x):
+    return x, tuple(_WARMED)

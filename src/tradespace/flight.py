@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tradespace import roe
+from tradespace import kernels, roe
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 from tradespace.orbits import OrbitalElements, elements_to_rv, rv_to_elements, secular_rates, wrap_to_pi
 from tradespace.shortperiod import from_nonsingular, mean_to_osculating, nonsingular, sense
@@ -94,15 +94,12 @@ def j2_acceleration(r, j2: bool = True) -> np.ndarray:
     return acc
 
 
-def _rhs(n_bodies: int, j2: bool):
-    """d/dt of the stacked state ``(6M,)`` = [r_1, v_1, …, r_M, v_M] (m, m/s): [v_j, a(r_j)]."""
-    def f(_t, y):
-        s = y.reshape(n_bodies, 6)
-        out = np.empty((n_bodies, 6))
-        out[:, :3] = s[:, 3:]
-        out[:, 3:] = j2_acceleration(s[:, :3], j2)
-        return out.ravel()
-    return f
+def _rhs(j2: bool):
+    """d/dt of the stacked state ``(6M,)`` = [r_1, v_1, …, r_M, v_M] (m, m/s): [v_j, a(r_j)], the
+    compiled loop :func:`tradespace.kernels.gravity_rhs` (the same sums as :func:`j2_acceleration`;
+    the numpy form cost 60 % of a trade study's flights in dispatch)."""
+    j2 = bool(j2)
+    return lambda _t, y: kernels.gravity_rhs(kernels.plain(y), j2)
 
 
 def integrate_bodies(r, v, t_end: float, *, j2: bool, rtol: float, atol_pos: float, atol_vel: float,
@@ -119,7 +116,7 @@ def integrate_bodies(r, v, t_end: float, *, j2: bool, rtol: float, atol_pos: flo
     m = r.shape[0]
     y0 = np.concatenate([r, v], axis=1).ravel()
     atol = np.tile(np.r_[np.full(3, atol_pos), np.full(3, atol_vel)], m)
-    return solve_ivp(_rhs(m, j2), (0.0, float(t_end)), y0, method="DOP853", rtol=rtol, atol=atol,
+    return solve_ivp(_rhs(j2), (0.0, float(t_end)), y0, method="DOP853", rtol=rtol, atol=atol,
                      t_eval=t_eval, dense_output=dense_output)
 
 
@@ -461,7 +458,7 @@ def fly_batch(problems: list[Problem], lins: list[LinearDynamics], controls: lis
     drift = np.empty((n_eval, len(k_d), 3))  # RTN positions; rotated per chief (no (n_eval, Σ K_b, 3, 3) copy)
     for c in range(c0):
         mine = np.flatnonzero(chief == c)
-        drift[:, mine] = np.einsum("tij,tmj->tmi", axes[:, c], r[:, c0 + mine] - r[:, c:c + 1])
+        drift[:, mine] = np.matmul(r[:, c0 + mine] - r[:, c:c + 1], axes[:, c].transpose(0, 2, 1))  # 6× einsum's speed
     # ranges along the coasts (a rotation keeps lengths: no frame needed), (coasts, samples, B)
     ranges = np.linalg.norm(np.stack([rr[:, 1:] - rr[:, :1] for rr, _ in coasts]), axis=-1) if coasts \
         else np.zeros((0, SEGMENT_SAMPLES, len(problems)))

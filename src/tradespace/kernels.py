@@ -1,6 +1,8 @@
 """Compiled loops of SCvx*'s hot paths: the exact secular-J2 model's burn, propagation and drift
 positions (:mod:`tradespace.meanj2`), and the chance constraint's values on the dense drift grid
-(:meth:`tradespace.optimize.safety.SafetyModel.values`), one row or one drift epoch at a time.
+(:meth:`tradespace.optimize.safety.SafetyModel.values`), one row or one drift epoch at a time; and
+the right-hand side of the osculating two-body + J2 flight (:mod:`tradespace.flight`), one body at
+a time.
 
 Why: the model's numpy form is a few dozen array operations per call on arrays of 50 rows (the
 burns of a trajectory) or 2·10⁴ elements (46 drifts × 465 epochs). At this project's CPU speed each
@@ -30,7 +32,7 @@ from numba import njit
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 
-__all__ = ["load", "plain", "burn_rows", "propagate", "drift_positions", "chance_values"]
+__all__ = ["load", "plain", "burn_rows", "propagate", "drift_positions", "chance_values", "gravity_rhs"]
 
 _TWO_PI = 2.0 * np.pi
 _QNS, _EROE = 0, 1
@@ -376,6 +378,31 @@ def chance_values(r, B, sigma0, q_pos, inv_r2, q):
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def gravity_rhs(y, j2):
+    """d/dt of M stacked ECI states ``y`` ``(6M,)`` = [r_1, v_1, …, r_M, v_M] (m, m/s): [v_j, a(r_j)],
+    a the point-mass + (if ``j2``) J2 acceleration of :func:`tradespace.flight.j2_acceleration`."""
+    out = np.empty_like(y)
+    k_j2 = 1.5 * J2 * MU_EARTH * R_EARTH * R_EARTH
+    for b in range(y.shape[0] // 6):
+        o = 6 * b
+        x, yy, z = y[o], y[o + 1], y[o + 2]
+        r2 = x * x + yy * yy + z * z
+        rn = np.sqrt(r2)
+        g = -MU_EARTH / (r2 * rn)
+        ax, ay, az = g * x, g * yy, g * z
+        if j2:
+            z2 = z * z / r2
+            k = k_j2 / (r2 * r2 * rn)
+            f = 5.0 * z2 - 1.0
+            ax += k * x * f
+            ay += k * yy * f
+            az += k * z * (5.0 * z2 - 3.0)
+        out[o], out[o + 1], out[o + 2] = y[o + 3], y[o + 4], y[o + 5]
+        out[o + 3], out[o + 4], out[o + 5] = ax, ay, az
+    return out
+
+
 def load() -> None:
     """Every loop here run once on a tiny valid input, with the argument types of the real calls:
     compiled on this machine's first use (≈ 13 s on the 2-core CI machine), loaded from the on-disk
@@ -392,3 +419,4 @@ def load() -> None:
     drift_positions(chief[:1], np.zeros((1, 1)), np.zeros((1, 1, 3)), plain(np.broadcast_to(np.eye(3), (1, 1, 3, 3))),
                     0.01 * one, 0.3 * one, np.sin(0.3) * one, np.cos(0.3) * one, True)
     chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
+    gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)

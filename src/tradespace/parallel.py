@@ -4,7 +4,8 @@ One executor for every batch job (dataset shards, catalog sweeps, evaluations): 
 yields each task's result as it finishes, so callers can write results and update progress bars
 as they arrive. Tasks must be picklable top-level functions whose results carry their own identity
 (completion order is not submission order). Local workers are spawned (no fork of a process that
-holds torch threads) with one BLAS thread each: the matrices are tiny and the parallelism is
+holds torch threads; a :class:`LocalPool` may fork where its caller knows that is safe) with one
+BLAS thread each: the matrices are tiny and the parallelism is
 across tasks. A worker exits by itself when its coordinator dies (killed, even with SIGKILL).
 
 Interruption: the coordinator alone decides. Workers ignore SIGINT (a Ctrl-C reaches the whole
@@ -61,20 +62,35 @@ class LocalPool:
     task (unpickling it imports its module, the one the tasks live in; it may prepare more, such as
     compiled loops).
 
+    ``fork``: start the workers as forks of this process instead (``warm`` then runs once, here,
+    before the fork, and the workers inherit what it prepared: the imports and the loaded compiled
+    loops, ~2 s of each spawned worker's CPU on this machine). For a caller whose process has
+    started no threads of its own that the tasks could need (the tasks must not use torch, whose
+    thread pool does not survive a fork; numpy's BLAS threads do). It falls back to spawning when
+    another Python thread is alive (a lock it holds would stay held in the child);
+    :attr:`start_method` says which was used.
+
     A context manager: on a normal exit it waits for the workers; on an exception (or Ctrl-C) it
     cancels what is pending and ends them, as ``run_tasks`` does for its own pool."""
 
-    def __init__(self, workers: int, warm: Callable[[], object] | None = None):
+    def __init__(self, workers: int, warm: Callable[[], object] | None = None, fork: bool = False):
         if workers < 2:
             raise ParallelError(f"a local pool needs >= 2 workers, got {workers}")
-        self.workers, self.warm = int(workers), warm
+        self.workers, self.warm, self.fork = int(workers), warm, bool(fork)
+        self.start_method = ""  # "fork" or "spawn", once started
         self.executor: cf.ProcessPoolExecutor | None = None
 
     def __enter__(self) -> "LocalPool":
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         _quiet_resource_tracker()
-        self.executor = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                               initializer=_worker_init, initargs=(os.getpid(), self.warm))
+        self.start_method = "fork" if self.fork and threading.active_count() == 1 else "spawn"
+        warm = self.warm
+        if self.start_method == "fork" and warm is not None:
+            warm()  # once, here: the forks inherit it
+            warm = None
+        self.executor = cf.ProcessPoolExecutor(max_workers=self.workers,
+                                               mp_context=multiprocessing.get_context(self.start_method),
+                                               initializer=_worker_init, initargs=(os.getpid(), warm))
         for _ in range(self.workers):  # one submission per worker: each starts (and warms up) now
             self.executor.submit(_nothing)
         return self

@@ -224,9 +224,10 @@ class _Job:
 
 
 def _prepare_worker() -> None:
-    """A study worker's warm-up as it starts (the pool's initializer), while this process runs CVX
-    and ART: unpickling it imports this module, the tasks' own, and it loads the exact model's
-    compiled loops from their cache (compiles them on a machine's first study)."""
+    """What a study's workers need before their first task: the exact model's compiled loops,
+    loaded from their cache (compiled on a machine's first study). The pool is forked, so this runs
+    once, in this process (which needs them too, for c₁), and the workers inherit them with every
+    import (a spawned worker spent ≈ 2 s of CPU on both while this process ran CVX and ART)."""
     kernels.load()
 
 
@@ -266,8 +267,8 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)  # before any worker starts
     n_workers = default_workers() if workers is None else int(workers)
-    # the workers start (and import) while this process runs CVX and ART
-    with LocalPool(n_workers, warm=_prepare_worker) if refine and n_workers > 1 else nullcontext() as pool:
+    # forked before CVX and ART: before this process runs torch or the decoding graph's threads
+    with LocalPool(n_workers, warm=_prepare_worker, fork=True) if refine and n_workers > 1 else nullcontext() as pool:
         return _run(spec, ckpt, refine, model_name, fidelity, osculating, pool, side_tasks, warnings, t_start)
 
 
