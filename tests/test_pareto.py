@@ -121,6 +121,23 @@ def test_refinements_in_worker_processes_equal_the_serial_ones(study):
     assert p.art_scp.cost == pytest.approx(q.art_scp.cost, rel=3e-3)
 
 
+def test_the_report_drawn_on_forked_workers_is_the_one_drawn_here(study, tmp_path):
+    """report.render: each figure drawn in its own forked worker gives the same PNG bytes and the
+    same interactive divs as drawing them in this process, each under its own name."""
+    from tradespace.mission import figures, report
+
+    par, ser = tmp_path / "par", tmp_path / "ser"
+    par.mkdir(), ser.mkdir()
+    figs_p, plots_p = report.render(study, par, workers=2)
+    figs_s, plots_s = report.render(study, ser, workers=1)
+    assert list(figs_p) == list(figs_s) == list(figures.FILES)
+    for name in figures.FILES:
+        assert figs_p[name] == par / figures.FILES[name]
+        assert figs_p[name].read_bytes() == figs_s[name].read_bytes()
+    assert len({figs_p[n].read_bytes() for n in figures.FILES}) == 3  # three different panels
+    assert plots_p == plots_s and 'id="pareto-front"' in plots_p[0] and 'id="trajectories-rt"' in plots_p[1]
+
+
 def test_infeasible_flight_time_is_reported_not_fatal(tmp_path):
     import warnings
 

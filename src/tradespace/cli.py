@@ -298,7 +298,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     ART-SCP and CVX-SCP per flight time; a table, JSON, figures and an HTML report. With no
     arguments: the paper's representative scenario with the shipped elliptic model."""
     from tradespace import plotting
-    from tradespace.mission import figures, pareto, report
+    from tradespace.mission import pareto, report
 
     name, chief, epoch, frame = target_from_args(args)
     rep = pareto.representative()
@@ -317,9 +317,9 @@ def cmd_pareto(args: argparse.Namespace) -> int:
                             force=args.force, fidelity=args.fidelity, osculating=args.osculating,
                             side_tasks=(plotting.import_libraries,))  # imported while the workers refine
         text = report.json_text(result)  # serialized before any file is written: no new figures beside an old report
-        figs = figures.all_figures(result, out)
+        figs, plots = report.render(result, out)
         atomic_write_text(out / "pareto.json", text)
-        html = report.write_html(result, figs, out / "report.html")
+        html = report.write_html(result, figs, out / "report.html", plots)
         exported = _export_cheapest(result, out, args) if args.export else []
     if args.json:
         return print_json(result.to_dict())

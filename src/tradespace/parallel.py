@@ -38,6 +38,12 @@ def default_workers() -> int:
     return os.cpu_count() or 1
 
 
+def fork_safe() -> bool:
+    """Whether this process may be forked: no other Python thread is alive (a lock one holds would
+    stay held in the child). Native threads of numpy's BLAS handle a fork themselves."""
+    return threading.active_count() == 1
+
+
 def _worker_init(parent: int, warm: Callable[[], object] | None = None) -> None:
     """Worker initializer: ignore SIGINT (the coordinator handles it and ends the pool), end this
     worker when its parent dies (a coordinator killed with SIGKILL cannot shut its pool down, and
@@ -83,7 +89,7 @@ class LocalPool:
     def __enter__(self) -> "LocalPool":
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         _quiet_resource_tracker()
-        self.start_method = "fork" if self.fork and threading.active_count() == 1 else "spawn"
+        self.start_method = "fork" if self.fork and fork_safe() else "spawn"
         warm = self.warm
         if self.start_method == "fork" and warm is not None:
             warm()  # once, here: the forks inherit it

@@ -115,9 +115,12 @@ def runtime_violations(result: ParetoResult, path: Path) -> Path:
     return save(fig, path, margins=MARGINS)
 
 
+PANELS = {"trajectories": trajectories, "front": front, "runtime": runtime_violations}
+FILES = {"trajectories": "trajectories_rt.png", "front": "pareto_front.png", "runtime": "runtime_violations.png"}
+
+
 def all_figures(result: ParetoResult, out: Path) -> dict[str, Path]:
-    """The three panels as PNG files in ``out``: {name: path}."""
+    """The three panels as PNG files in ``out``, in this process: {name: path}
+    (:func:`tradespace.mission.report.render` draws them at once with the interactive ones)."""
     out = Path(out)
-    return {"trajectories": trajectories(result, out / "trajectories_rt.png"),
-            "front": front(result, out / "pareto_front.png"),
-            "runtime": runtime_violations(result, out / "runtime_violations.png")}
+    return {name: PANELS[name](result, out / FILES[name]) for name in FILES}

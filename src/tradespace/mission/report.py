@@ -1,5 +1,6 @@
 """Outputs of a trade study: the text table, ``pareto.json`` and one self-contained HTML report
-(figures embedded as base64 PNG, no external files or scripts)."""
+(figures embedded as base64 PNG, no external files or scripts). :func:`render` draws the report's
+figures, the PNG panels and the interactive ones, at once on forked local processes."""
 
 from __future__ import annotations
 
@@ -11,10 +12,15 @@ import numpy as np
 
 from tradespace import __version__
 from tradespace import jsonio
+from tradespace.mission import figures as panels
 from tradespace.mission import interactive
 from tradespace.atomic import atomic_write_text
 from tradespace.mission.pareto import LABELS, METHODS, ParetoResult
 from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M
+from tradespace.parallel import LocalPool, default_workers, fork_safe, run_tasks
+
+# what render draws, the slowest first (measured: 1.7, 0.8, 0.8 and 0.4 s on the 2-core machine)
+_DRAWINGS = ("trajectories", "runtime", "interactive", "front")
 
 
 def _fmt_method(r) -> tuple[str, str, str]:
@@ -100,7 +106,36 @@ def json_text(result: ParetoResult) -> str:
     return jsonio.dumps(result.to_dict()) + "\n"
 
 
-def write_html(result: ParetoResult, figures: dict[str, Path], path: Path) -> Path:
+def _draw(task: tuple[str, ParetoResult, Path]) -> tuple[str, object]:
+    """One of :func:`render`'s drawings: (name, the PNG's path, or for "interactive" the ``<div>``s)."""
+    name, result, out = task
+    if name == "interactive":
+        return name, interactive.pareto_figures(result)
+    return name, panels.PANELS[name](result, out / panels.FILES[name])
+
+
+def render(result: ParetoResult, out: Path, workers: int | None = None) -> tuple[dict[str, Path], list[str]]:
+    """The report's figures: the three PNG panels in ``out`` (:mod:`tradespace.mission.figures`,
+    {name: path}) and the interactive ``<div>``s (:func:`interactive.pareto_figures`). Each is one
+    task on forked local processes (``workers``, default all cores): matplotlib and plotly draw one
+    figure at a time, 3.7 s in a row here. In this process, in order, with one worker or where a
+    fork is not safe (:func:`tradespace.parallel.fork_safe`: a spawned worker's imports would cost
+    more than the drawing)."""
+    out = Path(out)
+    tasks = [(name, result, out) for name in _DRAWINGS]
+    n = min(default_workers() if workers is None else int(workers), len(tasks))
+    if n > 1 and fork_safe():
+        with LocalPool(n, fork=True) as pool:
+            done = dict(run_tasks(_draw, tasks, pool=pool))
+    else:
+        done = dict(map(_draw, tasks))
+    plots = done.pop("interactive")
+    return {name: done[name] for name in panels.FILES}, plots
+
+
+def write_html(result: ParetoResult, figures: dict[str, Path], path: Path, plots: list[str] | None = None) -> Path:
+    """report.html: the inputs, the table, the summary, the interactive figures (``plots``: the
+    ``<div>``s of :func:`render`; drawn here if None) and the PNG ``figures`` embedded."""
     s = result.spec
     header, rows = table(result)
     esc = html.escape
@@ -126,7 +161,7 @@ def write_html(result: ParetoResult, figures: dict[str, Path], path: Path) -> Pa
     dl = "".join(f"<tr><th>{esc(k)}</th><td>{esc(v)}</td></tr>" for k, v in inputs)
     warn = "".join(f'<p class="warn">warning: {esc(w)}</p>' for w in result.warnings)
     notes = "".join(f"<p>{esc(line)}</p>" for line in summary_lines(result))
-    plots = "".join(interactive.pareto_figures(result))
+    plots = "".join(interactive.pareto_figures(result) if plots is None else plots)
     css = """td, th { text-align: right; } table { margin: 1em 0; }
 table.inputs th, table.inputs td { text-align: left; }
 .warn { color: #a00; font-weight: bold; }
