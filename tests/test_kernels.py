@@ -165,3 +165,31 @@ def test_gravity_rhs_is_the_numpy_acceleration(rng, j2):
     assert np.allclose(out[:, 3:], acc, rtol=1e-14, atol=0.0)
     if j2:  # and J2 is in it: the point mass alone differs by ~1e-3 relative
         assert not np.allclose(out[:, 3:], j2_acceleration(r, False), rtol=1e-6, atol=0.0)
+
+
+@pytest.mark.parametrize("scenario, index", [("elliptic", 3), ("leo", 0)])
+def test_safety_drift_maps_are_the_numpy_formulas(scenario, index):
+    """SafetyModel.build's compiled B = Ψ_pos(τ)Φ(τ)/a and Q^pos equal the numpy forms of
+    dynamics.rtn_matrix, dynamics.stm and the process-noise sum to rounding (eROE and qns), and Q^pos
+    is exactly symmetric."""
+    from tradespace.dynamics import rtn_matrix, stm
+    from tradespace.optimize.safety import SafetyModel
+    from tradespace.orbits import propagate_mean
+    from tradespace.roe import qns_to_eroe_matrix
+
+    p = scenarios.sample(scenario, 500, index)
+    lin = p.dynamics()
+    sm = SafetyModel.build(p, lin)
+    chief_k = lin.chief[sm.steps, None]
+    chief_ki = propagate_mean(chief_k, sm.tau[None, :], lin.j2)
+    B = (rtn_matrix(chief_ki, "qns", position_only=True) / float(lin.a)) @ stm(chief_k, sm.tau[None, :], "qns", lin.j2)
+    if lin.kind == "eroe":
+        B = B @ np.linalg.inv(qns_to_eroe_matrix(chief_k))
+    phi_inv = np.linalg.inv(stm(chief_k, sm.tau[None, sm.noise_epochs], lin.kind, lin.j2))
+    mm = np.zeros(B.shape[:2] + (6, 6))
+    mm[:, sm.noise_epochs] = phi_inv @ np.swapaxes(phi_inv, -1, -2)
+    q_pos = B @ (float(p.uncertainty.q_process) * np.cumsum(mm, axis=1)) @ np.swapaxes(B, -1, -2)
+    assert np.abs(sm.B - B).max() <= 1e-12 * np.abs(B).max()
+    assert np.abs(sm.q_pos - q_pos).max() <= 1e-12 * np.abs(q_pos).max()
+    assert np.array_equal(sm.q_pos, np.swapaxes(sm.q_pos, -1, -2))
+    assert sm.noise_epochs.sum() == p.safety.n_s - 1 and np.abs(sm.q_pos[:, ~np.cumsum(sm.noise_epochs).astype(bool)]).max() == 0.0

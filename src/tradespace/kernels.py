@@ -2,7 +2,8 @@
 positions (:mod:`tradespace.meanj2`), and the chance constraint's values on the dense drift grid
 (:meth:`tradespace.optimize.safety.SafetyModel.values`), one row or one drift epoch at a time; and
 the right-hand side of the osculating two-body + J2 flight (:mod:`tradespace.flight`), one body at
-a time.
+a time; and the passive-safety model's dense drift maps (:meth:`tradespace.optimize.safety.SafetyModel.build`),
+one (maneuver, drift epoch) at a time.
 
 Why: the model's numpy form is a few dozen array operations per call on arrays of 50 rows (the
 burns of a trajectory) or 2·10⁴ elements (46 drifts × 465 epochs). At this project's CPU speed each
@@ -32,7 +33,8 @@ from numba import njit
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 
-__all__ = ["load", "plain", "burn_rows", "propagate", "drift_positions", "chance_values", "gravity_rhs"]
+__all__ = ["load", "plain", "burn_rows", "propagate", "drift_positions", "chance_values", "gravity_rhs", "drift_maps",
+           "process_noise"]
 
 _TWO_PI = 2.0 * np.pi
 _QNS, _EROE = 0, 1
@@ -403,6 +405,125 @@ def gravity_rhs(y, j2):
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def drift_maps(chief, tau, j2):
+    """B ``(K, M, 3, 6)`` = Ψ_pos(t_k + τ_i) Φ(t_k + τ_i, t_k) / a of the qns ROE (1/1 per a·ROE m:
+    drifted RTN position per a·ROE): the position rows of :func:`tradespace.dynamics.rtn_matrix` at
+    the chief's mean elements after τ_i s times the J2 STM :func:`tradespace.dynamics.stm` over τ_i,
+    from the chief's mean elements ``chief`` ``(K, 6)`` at the maneuvers and the drift epochs
+    ``tau`` ``(M,)`` s. The same sums as those two (eccentric chief, not the near-circular form)."""
+    K, M = chief.shape[0], tau.shape[0]
+    out = np.empty((K, M, 3, 6))
+    P = np.zeros((3, 6))
+    F = np.zeros((6, 6))
+    for k in range(K):
+        a, e, inc, w, M0 = chief[k, 0], chief[k, 1], chief[k, 2], chief[k, 4], chief[k, 5]
+        _, _, M_dot = _secular(a, e, inc, j2)
+        n = np.sqrt(MU_EARTH / a**3)
+        p = a * (1.0 - e * e)
+        kappa = 0.75 * n * J2 * (R_EARTH / p) ** 2 if j2 else 0.0
+        eta = np.sqrt(1.0 - e * e)
+        Ec, Fc, G = 1.0 + eta, 4.0 + 3.0 * eta, 1.0 / eta**2
+        ci, si = np.cos(inc), np.sin(inc)
+        Pc, Q, S, T = 3.0 * ci**2 - 1.0, 5.0 * ci**2 - 1.0, np.sin(2.0 * inc), si**2
+        exi, eyi = e * np.cos(w), e * np.sin(w)
+        cot = ci / si
+        beta = e / (1.0 + eta)
+        eta2 = eta * eta
+        for m in range(M):
+            t = tau[m]
+            wdt = kappa * Q * t
+            wf = w + wdt
+            cwf, swf = np.cos(wf), np.sin(wf)
+            exf, eyf = e * cwf, e * swf
+            c, s = np.cos(wdt), np.sin(wdt)
+            kt = kappa * t
+            F[0, 0] = 1.0
+            F[1, 0] = -(1.5 * n + 3.5 * kappa * Ec * Pc) * t
+            F[1, 1] = 1.0
+            F[1, 2] = kt * exi * Fc * G * Pc
+            F[1, 3] = kt * eyi * Fc * G * Pc
+            F[1, 4] = -kt * Fc * S
+            F[2, 0] = 3.5 * kt * eyf * Q
+            F[2, 2] = c - 4.0 * kt * exi * eyf * G * Q
+            F[2, 3] = -s - 4.0 * kt * eyi * eyf * G * Q
+            F[2, 4] = 5.0 * kt * eyf * S
+            F[3, 0] = -3.5 * kt * exf * Q
+            F[3, 2] = s + 4.0 * kt * exi * exf * G * Q
+            F[3, 3] = c + 4.0 * kt * eyi * exf * G * Q
+            F[3, 4] = -5.0 * kt * exf * S
+            F[4, 4] = 1.0
+            F[5, 0] = 3.5 * kt * S
+            F[5, 2] = -4.0 * kt * exi * G * S
+            F[5, 3] = -4.0 * kt * eyi * G * S
+            F[5, 4] = 2.0 * kt * T
+            F[5, 5] = 1.0
+            E = _kepler(M0 + M_dot * t, e)
+            f = E + 2.0 * np.arctan2(beta * np.sin(E), 1.0 - beta * np.cos(E))
+            cf, sf = np.cos(f), np.sin(f)
+            kk = 1.0 + e * cf
+            th = wf + f
+            g = -2.0 * cf - e * ((1.0 + eta + eta2) / (1.0 + eta) + cf**2)
+            P[0, 0] = eta2 / kk
+            P[0, 1] = e * sf / eta
+            P[0, 2] = -cf * cwf + sf * swf / eta
+            P[0, 3] = -cf * swf - sf * cwf / eta
+            P[0, 5] = -e * sf * cot / eta
+            P[1, 1] = kk / eta
+            P[1, 2] = (1.0 + 1.0 / kk) * sf * cwf - g * swf / (eta * kk)
+            P[1, 3] = (1.0 + 1.0 / kk) * sf * swf + g * cwf / (eta * kk)
+            P[1, 5] = e * g * cot / (eta * kk)
+            P[2, 4] = eta2 * np.sin(th) / kk
+            P[2, 5] = -eta2 * np.cos(th) / kk
+            for r in range(3):
+                for j in range(6):
+                    acc = 0.0
+                    for q in range(6):
+                        acc += P[r, q] * F[q, j]
+                    out[k, m, r, j] = acc
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def process_noise(B, phi_inv, noise, q):
+    """Q^pos ``(K, M, 3, 3)`` m²: B_{k,i} A_{k,i} B_{k,i}ᵀ with A_{k,i} = q Σ_{j ≤ i, noise} Φ_j⁻¹ Φ_j⁻ᵀ,
+    the process noise q I₆ (m², per a·ROE component) entered at the drift epochs flagged in
+    ``noise`` ``(M,)`` and carried to epoch i; ``phi_inv`` ``(K, J, 6, 6)`` Φ(t_k + τ_j, t_k)⁻¹ at the J
+    flagged epochs in order, ``B`` ``(K, M, 3, 6)``. Exactly symmetric."""
+    K, M = B.shape[0], B.shape[1]
+    out = np.empty((K, M, 3, 3))
+    A = np.zeros((6, 6))
+    BA = np.zeros((3, 6))
+    for k in range(K):
+        A[:, :] = 0.0
+        j = 0
+        for m in range(M):
+            if noise[m]:
+                Pj = phi_inv[k, j]
+                for r in range(6):
+                    for c in range(6):
+                        acc = 0.0
+                        for l in range(6):
+                            acc += Pj[r, l] * Pj[c, l]
+                        A[r, c] += q * acc
+                j += 1
+            Bk = B[k, m]
+            for r in range(3):
+                for c in range(6):
+                    acc = 0.0
+                    for l in range(6):
+                        acc += Bk[r, l] * A[l, c]
+                    BA[r, c] = acc
+            for r in range(3):
+                for c in range(r, 3):
+                    acc = 0.0
+                    for l in range(6):
+                        acc += BA[r, l] * Bk[c, l]
+                    out[k, m, r, c] = acc
+                    out[k, m, c, r] = acc
+    return out
+
+
 def load() -> None:
     """Every loop here run once on a tiny valid input, with the argument types of the real calls:
     compiled on this machine's first use (≈ 13 s on the 2-core CI machine), loaded from the on-disk
@@ -420,3 +541,5 @@ def load() -> None:
                     0.01 * one, 0.3 * one, np.sin(0.3) * one, np.cos(0.3) * one, True)
     chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
+    maps = drift_maps(chief[:1], np.zeros(2), True)
+    process_noise(maps, plain(np.broadcast_to(np.eye(6), (1, 1, 6, 6))), np.array([False, True]), 1e-6)

@@ -272,21 +272,19 @@ class SafetyModel:
 
         chief_k = lin.chief[steps, None]  # fields (K, 1)
         chief_ki = propagate_mean(chief_k, tau[None, :], j2)  # fields (K, M)
-        # B = Ψ_pos(τ) Φ(τ) / a. For eROE, Φ_e = T(τ) Φ_qns T(t_k)⁻¹ and Ψ_e = Ψ_qns T(τ)⁻¹ (T: the
-        # qns → eROE matrix), so the dense T(τ) and its inverse cancel and only T(t_k)⁻¹ is formed.
-        B = (rtn_matrix(chief_ki, "qns", position_only=True) / a) @ stm(chief_k, tau[None, :], "qns", j2)
+        # B = Ψ_pos(τ) Φ(τ) / a (a compiled loop over the K × M epochs: the numpy form of
+        # rtn_matrix and stm on them was most of this build). For eROE, Φ_e = T(τ) Φ_qns T(t_k)⁻¹
+        # and Ψ_e = Ψ_qns T(τ)⁻¹ (T: the qns → eROE matrix), so the dense T(τ) and its inverse
+        # cancel and only T(t_k)⁻¹ is formed.
+        B = kernels.drift_maps(kernels.plain(chief_k.as_array()[:, 0]), kernels.plain(tau), bool(j2))
         if kind == "eroe":
             B = B @ np.linalg.inv(qns_to_eroe_matrix(chief_k))
         # Process noise q I₆ enters at the paper's drift epochs 1..N_s−1 (noise): Q_{k,i} =
         # q Σ_{j ≤ i, noise} Φ(τ_i, τ_j) Φ(τ_i, τ_j)ᵀ with Φ(τ_i, τ_j) = Φ_i Φ_j⁻¹,
-        # i.e. q Φ_i [cumsum_j Φ_j⁻¹ Φ_j⁻ᵀ] Φ_iᵀ (and B_i = Ψ_i Φ_i absorbs the outer Φ_i).
+        # i.e. q Φ_i [Σ_j Φ_j⁻¹ Φ_j⁻ᵀ] Φ_iᵀ (and B_i = Ψ_i Φ_i absorbs the outer Φ_i).
         qp = float(unc.q_process)
         phi_inv = np.linalg.inv(stm(chief_k, tau[None, noise], kind, j2))
-        mm = np.zeros(B.shape[:2] + (6, 6))
-        mm[:, noise] = phi_inv @ np.swapaxes(phi_inv, -1, -2)
-        acc = qp * np.cumsum(mm, axis=1)
-        q_pos = B @ acc @ np.swapaxes(B, -1, -2)
-        q_pos = 0.5 * (q_pos + np.swapaxes(q_pos, -1, -2))
+        q_pos = kernels.process_noise(kernels.plain(B), kernels.plain(phi_inv), kernels.plain(noise, dtype=bool), qp)
 
         radius = np.where(t < sp.t_switch, sp.r_ae, sp.r_koz).astype(float)
         d = unc.delta if delta is None else delta
