@@ -485,11 +485,21 @@ def drift_maps(chief, tau, j2):
 
 
 @njit(cache=True, error_model="numpy")
+def _rowdot(X, r, Y, c):
+    """Σ_l X[r, l] Y[c, l]: entry (r, c) of X Yᵀ."""
+    acc = 0.0
+    for l in range(X.shape[1]):
+        acc += X[r, l] * Y[c, l]
+    return acc
+
+
+@njit(cache=True, error_model="numpy")
 def process_noise(B, phi_inv, noise, q):
     """Q^pos ``(K, M, 3, 3)`` m²: B_{k,i} A_{k,i} B_{k,i}ᵀ with A_{k,i} = q Σ_{j ≤ i, noise} Φ_j⁻¹ Φ_j⁻ᵀ,
     the process noise q I₆ (m², per a·ROE component) entered at the drift epochs flagged in
     ``noise`` ``(M,)`` and carried to epoch i; ``phi_inv`` ``(K, J, 6, 6)`` Φ(t_k + τ_j, t_k)⁻¹ at the J
-    flagged epochs in order, ``B`` ``(K, M, 3, 6)``. Exactly symmetric."""
+    flagged epochs in order, ``B`` ``(K, M, 3, 6)``. Exactly symmetric. (A is symmetric, so every
+    product here is one of rows: B A = B Aᵀ.)"""
     K, M = B.shape[0], B.shape[1]
     out = np.empty((K, M, 3, 3))
     A = np.zeros((6, 6))
@@ -499,28 +509,16 @@ def process_noise(B, phi_inv, noise, q):
         j = 0
         for m in range(M):
             if noise[m]:
-                Pj = phi_inv[k, j]
                 for r in range(6):
                     for c in range(6):
-                        acc = 0.0
-                        for l in range(6):
-                            acc += Pj[r, l] * Pj[c, l]
-                        A[r, c] += q * acc
+                        A[r, c] += q * _rowdot(phi_inv[k, j], r, phi_inv[k, j], c)
                 j += 1
-            Bk = B[k, m]
             for r in range(3):
                 for c in range(6):
-                    acc = 0.0
-                    for l in range(6):
-                        acc += Bk[r, l] * A[l, c]
-                    BA[r, c] = acc
+                    BA[r, c] = _rowdot(B[k, m], r, A, c)
             for r in range(3):
                 for c in range(r, 3):
-                    acc = 0.0
-                    for l in range(6):
-                        acc += BA[r, l] * Bk[c, l]
-                    out[k, m, r, c] = acc
-                    out[k, m, c, r] = acc
+                    out[k, m, r, c] = out[k, m, c, r] = _rowdot(BA, r, B[k, m], c)
     return out
 
 
