@@ -127,6 +127,20 @@ def test_mean_a_is_the_one_orbit_average_of_sgp4(shared):
     assert np.median(np.abs(kozai)) > 1e-4
 
 
+def test_the_checksum_table_counts_digits_and_minus_signs_only():
+    """catalog._checksum (one translated pass over the line) against the rule written out: the
+    digits' values plus 1 per '-', mod 10, of the first 68 columns, whatever else the line holds."""
+    import random
+
+    from tradespace.mission.catalog import _checksum as checksum
+
+    rnd = random.Random(0)
+    chars = "0123456789- .+ABCxyz\u00e9\u4e2d\ufffd"
+    for _ in range(5000):
+        line = "".join(rnd.choice(chars) for _ in range(rnd.randint(0, 75)))
+        assert checksum(line) == int(_checksum(line[:68]))
+
+
 # ----- synthetic files --------------------------------------------------------------------------
 
 def _checksum(body: str) -> str:

@@ -14,6 +14,30 @@ def test_validation_names_the_field():
             OrbitalElements(**{**good, field: bad})
 
 
+def test_one_set_of_plain_numbers_is_the_array_path(rng):
+    """A single element set of Python or numpy scalars (a catalog's case, checked without numpy
+    arrays) gives the same fields, bit for bit, as the same values passed as 0-d arrays, and the
+    same errors (a bool is not taken for a number: it goes the array way, as before)."""
+    for _ in range(200):
+        vals = [7e6 * rng.uniform(0.9, 2.0), rng.uniform(0.0, 0.9), rng.uniform(0.0, np.pi),
+                *(rng.normal() * 10.0 ** rng.integers(-18, 3) for _ in range(3))]
+        plain = OrbitalElements(*(float(v) for v in vals))
+        arrays = OrbitalElements(*(np.array(v) for v in vals))
+        assert plain.as_array().tolist() == arrays.as_array().tolist()
+        assert all(type(getattr(plain, f)) is float for f in ("a", "e", "i", "raan", "argp", "M"))
+    assert OrbitalElements(7e6, 0, 1, -0.0, 2 * np.pi, -1e-300).as_array().tolist() == \
+        OrbitalElements(*np.array([7e6, 0, 1, -0.0, 2 * np.pi, -1e-300])[:, None]).as_array()[0].tolist()
+    good = (7e6, 0.01, 1.0, 0.0, 0.0, 0.0)
+    for k, bad in [(0, -1), (1, 1), (1, True), (2, np.float64(3.2)), (5, float("nan"))]:
+        args = list(good)
+        args[k] = bad
+        with pytest.raises(ValueError) as plain_error:
+            OrbitalElements(*args)
+        with pytest.raises(ValueError) as array_error:
+            OrbitalElements(*(np.array(v) for v in args))
+        assert str(plain_error.value) == str(array_error.value)
+
+
 def test_angles_wrapped_and_arrays_broadcast():
     oe = OrbitalElements(7e6, [0.0, 0.1], 1.0, -0.5, 7.0, 2 * np.pi)
     assert oe.shape == (2,)

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+import math
+
 import numpy as np
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
@@ -111,6 +113,18 @@ class OrbitalElements:
     M: np.ndarray | float
 
     def __post_init__(self) -> None:
+        vals = [getattr(self, n) for n in _FIELDS]
+        if all(isinstance(v, (float, int)) and not isinstance(v, bool) for v in vals):
+            # one element set of plain numbers (a catalog's 24,000): the same checks and wrap
+            # (Python's float % is numpy's mod) without numpy's ~50 µs of array set-up
+            a, e, i, raan, argp, M = (float(v) for v in vals)
+            if all(math.isfinite(v) for v in (a, e, i, raan, argp, M)) and a > 0.0 and 0.0 <= e < 1.0 \
+                    and 0.0 <= i <= math.pi:
+                for name, v in zip(_FIELDS, (a, e, i, raan % TWO_PI, argp % TWO_PI, M % TWO_PI)):
+                    object.__setattr__(self, name, v)
+                return
+            self._validate()
+            return
         try:  # the common case, valid elements, checked with a few whole-array tests
             arr = np.stack(np.broadcast_arrays(*(np.asarray(getattr(self, n), dtype=float) for n in _FIELDS)))
         except (TypeError, ValueError):

@@ -104,7 +104,9 @@ _IMPLIED_EXP = re.compile(r"[+-]?\d{1,5}[+-]\d")  # TLE ' 15609-3' = 0.15609e-3
 _ALPHA5 = re.compile(r"[0-9A-HJ-NP-Z]\d{4}")
 _OMM_START = re.compile(r"<omm\b")
 _OMM_END = re.compile(r"</omm\s*>")
-_DIGITS = tuple((d, str(d)) for d in range(1, 10))
+# checksum values per byte: a digit its value, '-' 1, anything else 0 (a table, so that a line's
+# checksum is one C-level pass: the sum of its translated bytes)
+_CHECKSUM_VALUES = bytes(int(chr(b)) if chr(b).isdigit() and b < 128 else 1 if chr(b) == "-" else 0 for b in range(256))
 _J2000 = datetime(2000, 1, 1)
 _JD_J2000 = 2451544.5
 
@@ -325,8 +327,7 @@ def _check_tle(l1: str, l2: str, n1: int, n2: int) -> None:
 
 def _checksum(line: str) -> int:
     """TLE checksum of a line's first 68 columns: digits plus 1 per '-', mod 10."""
-    body = line[:68]
-    return (sum(d * body.count(c) for d, c in _DIGITS) + body.count("-")) % 10
+    return sum(line[:68].encode("ascii", "replace").translate(_CHECKSUM_VALUES)) % 10
 
 
 def _read_omm_csv(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
