@@ -193,3 +193,26 @@ def test_safety_drift_maps_are_the_numpy_formulas(scenario, index):
     assert np.abs(sm.q_pos - q_pos).max() <= 1e-12 * np.abs(q_pos).max()
     assert np.array_equal(sm.q_pos, np.swapaxes(sm.q_pos, -1, -2))
     assert sm.noise_epochs.sum() == p.safety.n_s - 1 and np.abs(sm.q_pos[:, ~np.cumsum(sm.noise_epochs).astype(bool)]).max() == 0.0
+
+
+@pytest.mark.parametrize("scenario", ["elliptic", "leo"])
+def test_chief_frames_are_the_numpy_maps(scenario):
+    """The exact model's precomputed chief frames (compiled) against the numpy maps they
+    transcribe: secular propagation, Kepler's equation, elements → ECI and the RTN basis, for τ
+    shared by every maneuver and for τ per maneuver."""
+    from tradespace.orbits import propagate_mean
+
+    p = scenarios.sample(scenario, 500, 3)
+    lin = p.dynamics()
+    model = MeanJ2Dynamics(lin)
+    k = np.arange(0, p.n_steps, 7)
+    rng = np.random.default_rng(1)
+    for tau in (np.linspace(0.0, 2.0e4, 11), rng.uniform(0.0, 2.0e4, (len(k), 5))):
+        chief_t = propagate_mean(lin.chief[k][:, None], tau[None, :] if tau.ndim == 1 else tau, lin.j2)
+        E = mean_to_eccentric(chief_t.M, chief_t.e)
+        r, v = elements_to_rv(chief_t)
+        want = (r, roe._rtn_basis(r, v)[0], np.broadcast_to(chief_t.e, E.shape), E, np.sin(E), np.cos(E))
+        got = model.drift_frames(k, tau)
+        assert np.abs(got[0] - want[0]).max() < 1e-7  # m, on 10⁷ m
+        for g, w in zip(got[1:], want[1:]):
+            assert g.shape == w.shape and np.abs(g - w).max() < 1e-13

@@ -103,20 +103,38 @@ def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them()
         list(run_tasks(_pid, range(3), pool=pool))
 
 
-def test_a_forked_pool_inherits_its_warm_up_and_falls_back_to_spawn_beside_a_thread():
-    """LocalPool(fork=True): the warm-up runs once, here, and the forked workers inherit it (no
-    worker runs it again); with another Python thread alive (a lock it holds would stay held in a
-    fork) the pool spawns, and each spawned worker warms up itself."""
+FORK_SCRIPT = """
+import os
+from tradespace.parallel import LocalPool, run_tasks
+
+WARMED = []
+
+def warm():
+    WARMED.append(os.getpid())
+
+def warmed_by(x):
+    return x, tuple(WARMED)
+
+if __name__ == "__main__":
+    with LocalPool(2, warm=warm, fork=True) as pool:
+        got = sorted(run_tasks(warmed_by, range(4), pool=pool))
+    print(pool.start_method, WARMED == [os.getpid()], sorted({w for _, w in got}) == [(os.getpid(),)])
+"""
+
+
+def test_a_forked_pool_inherits_its_warm_up_and_falls_back_to_spawn_beside_a_thread(tmp_path):
+    """LocalPool(fork=True): in a process with no other thread (a fresh one: this test process may
+    hold threads of earlier tests), the warm-up runs once, there, and the forked workers inherit it
+    (no worker runs it again). With another Python thread alive (a lock it holds would stay held in
+    a fork) the pool spawns, and each spawned worker warms up itself."""
     import threading
 
     from tradespace.parallel import LocalPool
 
-    _WARMED.clear()
-    with LocalPool(2, warm=_warm_marker, fork=True) as pool:
-        got = sorted(run_tasks(_warmed_by, range(4), pool=pool))
-    assert pool.start_method == "fork"
-    assert _WARMED == [os.getpid()]  # warmed here, once
-    assert {w for _, w in got} == {(os.getpid(),)}  # the workers see this process's warm-up, not their own
+    script = tmp_path / "fork.py"
+    script.write_text(FORK_SCRIPT)
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.split() == ["fork", "True", "True"], out.stdout + out.stderr
     _WARMED.clear()
     stop = threading.Event()
     side = threading.Thread(target=stop.wait)

@@ -121,21 +121,41 @@ def test_refinements_in_worker_processes_equal_the_serial_ones(study):
     assert p.art_scp.cost == pytest.approx(q.art_scp.cost, rel=3e-3)
 
 
+RENDER_SCRIPT = """
+import pickle, sys
+from pathlib import Path
+from tradespace.mission import figures, report
+from tradespace.parallel import fork_safe
+
+study = pickle.loads(Path(sys.argv[1]).read_bytes())
+par, ser = Path(sys.argv[2]) / "par", Path(sys.argv[2]) / "ser"
+par.mkdir(), ser.mkdir()
+assert fork_safe()  # a fresh process: render forks
+figs_p, plots_p = report.render(study, par, workers=2)
+figs_s, plots_s = report.render(study, ser, workers=1)
+assert list(figs_p) == list(figs_s) == list(figures.FILES)
+for name in figures.FILES:
+    assert figs_p[name] == par / figures.FILES[name]
+    assert figs_p[name].read_bytes() == figs_s[name].read_bytes()
+assert len({figs_p[n].read_bytes() for n in figures.FILES}) == 3  # three different panels
+assert plots_p == plots_s and 'id="pareto-front"' in plots_p[0] and 'id="trajectories-rt"' in plots_p[1]
+print("same")
+"""
+
+
 def test_the_report_drawn_on_forked_workers_is_the_one_drawn_here(study, tmp_path):
     """report.render: each figure drawn in its own forked worker gives the same PNG bytes and the
-    same interactive divs as drawing them in this process, each under its own name."""
-    from tradespace.mission import figures, report
+    same interactive divs as drawing them in one process, each under its own name (in a fresh
+    process, where the fork is safe: this test process may hold threads of earlier tests)."""
+    import pickle
+    import subprocess
+    import sys
 
-    par, ser = tmp_path / "par", tmp_path / "ser"
-    par.mkdir(), ser.mkdir()
-    figs_p, plots_p = report.render(study, par, workers=2)
-    figs_s, plots_s = report.render(study, ser, workers=1)
-    assert list(figs_p) == list(figs_s) == list(figures.FILES)
-    for name in figures.FILES:
-        assert figs_p[name] == par / figures.FILES[name]
-        assert figs_p[name].read_bytes() == figs_s[name].read_bytes()
-    assert len({figs_p[n].read_bytes() for n in figures.FILES}) == 3  # three different panels
-    assert plots_p == plots_s and 'id="pareto-front"' in plots_p[0] and 'id="trajectories-rt"' in plots_p[1]
+    (tmp_path / "study.pkl").write_bytes(pickle.dumps(study))
+    (tmp_path / "render.py").write_text(RENDER_SCRIPT)
+    out = subprocess.run([sys.executable, str(tmp_path / "render.py"), str(tmp_path / "study.pkl"), str(tmp_path)],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "same", out.stdout + out.stderr
 
 
 def test_infeasible_flight_time_is_reported_not_fatal(tmp_path):

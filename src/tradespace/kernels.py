@@ -34,7 +34,7 @@ from numba import njit
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 
 __all__ = ["load", "plain", "burn_rows", "propagate", "drift_positions", "chance_values", "gravity_rhs", "drift_maps",
-           "process_noise"]
+           "process_noise", "chief_frames"]
 
 _TWO_PI = 2.0 * np.pi
 _QNS, _EROE = 0, 1
@@ -95,9 +95,14 @@ def _secular(a, e, i, j2):
 @njit(cache=True, error_model="numpy")
 def _to_rv(oe, r, v):
     """ECI r (m), v (m/s) of elements oe [a, e, i, Ω, ω, M] into r, v (tradespace.orbits.elements_to_rv)."""
+    E = _kepler(oe[5], oe[1])
+    _to_rv_at(oe, np.cos(E), np.sin(E), r, v)
+
+
+@njit(cache=True, error_model="numpy")
+def _to_rv_at(oe, cE, sE, r, v):
+    """:func:`_to_rv` with the eccentric anomaly's cosine and sine given."""
     a, e, i, raan, argp = oe[0], oe[1], oe[2], oe[3], oe[4]
-    E = _kepler(oe[5], e)
-    cE, sE = np.cos(E), np.sin(E)
     eta = np.sqrt(1.0 - e * e)
     cO, sO, cw, sw, ci, si = np.cos(raan), np.sin(raan), np.cos(argp), np.sin(argp), np.cos(i), np.sin(i)
     P0, P1, P2 = cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si
@@ -522,6 +527,39 @@ def process_noise(B, phi_inv, noise, q):
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def chief_frames(chief, tau, j2):
+    """The chief after τ_i s of secular motion from its mean elements ``chief`` ``(K, 6)`` at the
+    maneuvers, at the drift epochs ``tau`` ``(K, M)`` s (:meth:`tradespace.meanj2.MeanJ2Dynamics.drift_frames`):
+    ECI position r ``(K, M, 3)`` m, RTN axes ``(K, M, 3, 3)`` (rows R, T, N, as
+    tradespace.roe._rtn_basis), and e, E, sin E, cos E ``(K, M)`` (its Kepler solution)."""
+    K, M = tau.shape[0], tau.shape[1]
+    r, C = np.empty((K, M, 3)), np.empty((K, M, 3, 3))
+    e_out, E_out, s_out, c_out = np.empty((K, M)), np.empty((K, M)), np.empty((K, M)), np.empty((K, M))
+    oe = np.empty(6)
+    rr, vv = np.empty(3), np.empty(3)
+    for k in range(K):
+        raan_dot, argp_dot, M_dot = _secular(chief[k, 0], chief[k, 1], chief[k, 2], j2)
+        oe[0], oe[1], oe[2] = chief[k, 0], chief[k, 1], chief[k, 2]
+        for m in range(M):
+            t = tau[k, m]
+            oe[3], oe[4], oe[5] = chief[k, 3] + raan_dot * t, chief[k, 4] + argp_dot * t, chief[k, 5] + M_dot * t
+            E = _kepler(oe[5], oe[1])
+            sE, cE = np.sin(E), np.cos(E)
+            _to_rv_at(oe, cE, sE, rr, vv)
+            rn = np.sqrt(rr[0] ** 2 + rr[1] ** 2 + rr[2] ** 2)
+            h0, h1, h2 = rr[1] * vv[2] - rr[2] * vv[1], rr[2] * vv[0] - rr[0] * vv[2], rr[0] * vv[1] - rr[1] * vv[0]
+            hn = np.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+            R0, R1, R2 = rr[0] / rn, rr[1] / rn, rr[2] / rn
+            N0, N1, N2 = h0 / hn, h1 / hn, h2 / hn
+            C[k, m, 0, 0], C[k, m, 0, 1], C[k, m, 0, 2] = R0, R1, R2
+            C[k, m, 1, 0], C[k, m, 1, 1], C[k, m, 1, 2] = N1 * R2 - N2 * R1, N2 * R0 - N0 * R2, N0 * R1 - N1 * R0
+            C[k, m, 2, 0], C[k, m, 2, 1], C[k, m, 2, 2] = N0, N1, N2
+            r[k, m, 0], r[k, m, 1], r[k, m, 2] = rr[0], rr[1], rr[2]
+            e_out[k, m], E_out[k, m], s_out[k, m], c_out[k, m] = oe[1], E, sE, cE
+    return r, C, e_out, E_out, s_out, c_out
+
+
 def load() -> None:
     """Every loop here run once on a tiny valid input, with the argument types of the real calls:
     compiled on this machine's first use (≈ 13 s on the 2-core CI machine), loaded from the on-disk
@@ -540,4 +578,5 @@ def load() -> None:
     chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
     maps = drift_maps(chief[:1], np.zeros(2), True)
+    chief_frames(chief[:1], np.zeros((1, 2)), True)
     process_noise(maps, plain(np.broadcast_to(np.eye(6), (1, 1, 6, 6))), np.array([False, True]), 1e-6)

@@ -50,7 +50,7 @@ import numpy as np
 from tradespace import kernels, roe
 from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
-from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_eccentric, mean_to_true,
+from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_true,
                                propagate_mean)
 from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
 
@@ -352,14 +352,12 @@ class MeanJ2Dynamics:
         """What :meth:`drift_positions` needs of the chief at t_k + τ (epochs k ``(K,)``, τ s ``(M,)``
         or ``(K, M)``), to precompute: its ECI position ``(K, M, 3)`` (m), RTN axes ``(K, M, 3, 3)``,
         and its Kepler solution (e, E, sin E, cos E), each ``(K, M)``, from which the servicer's
-        is started (:func:`tradespace.kernels.drift_positions`)."""
+        is started (:func:`tradespace.kernels.drift_positions`). One compiled loop
+        (:func:`tradespace.kernels.chief_frames`; numpy took 40 ms for a 49 × 465 drift grid)."""
+        k = np.asarray(k)
         tau = np.asarray(tau, dtype=float)
-        chief_t = propagate_mean(self._chief(np.asarray(k))[:, None], tau[None, :] if tau.ndim == 1 else tau,
-                                 self.lin.j2)
-        E = mean_to_eccentric(chief_t.M, chief_t.e)
-        e = kernels.plain(chief_t.e, E.shape)  # an array of its own: not copied again by every drift call
-        r, v = elements_to_rv(chief_t)
-        return r, roe._rtn_basis(r, v)[0], e, E, np.sin(E), np.cos(E)
+        chief = kernels.plain(self._chief(k).as_array(), (len(k), 6))
+        return kernels.chief_frames(chief, kernels.plain(tau, (len(k), tau.shape[-1])), bool(self.lin.j2))
 
     def drift_positions(self, k, x_plus, tau, jacobian: bool = False, frames=None):
         """Exact RTN positions ``(K, M, 3)`` (m) of drifts from post-maneuver states x_plus ``(K, 6)``
