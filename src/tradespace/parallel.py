@@ -20,6 +20,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 from typing import Callable, Iterable, Iterator, TypeVar
@@ -39,9 +40,10 @@ def default_workers() -> int:
 
 
 def fork_safe() -> bool:
-    """Whether this process may be forked: no other Python thread is alive (a lock one holds would
-    stay held in the child). Native threads of numpy's BLAS handle a fork themselves."""
-    return threading.active_count() == 1
+    """Whether this process may be forked: on Linux (macOS's system libraries do not survive a
+    fork, Windows has none) and with no other Python thread alive (a lock one holds would stay
+    held in the child). Native threads of numpy's BLAS handle a fork themselves."""
+    return sys.platform.startswith("linux") and threading.active_count() == 1
 
 
 def _worker_init(parent: int, warm: Callable[[], object] | None = None) -> None:
