@@ -74,8 +74,8 @@ class LocalPool:
     before the fork, and the workers inherit what it prepared: the imports and the loaded compiled
     loops, ~2 s of each spawned worker's CPU on this machine). For a caller whose process has
     started no threads of its own that the tasks could need (the tasks must not use torch, whose
-    thread pool does not survive a fork; numpy's BLAS threads do). It falls back to spawning when
-    another Python thread is alive (a lock it holds would stay held in the child);
+    thread pool does not survive a fork; numpy's BLAS threads do). It falls back to spawning where
+    a fork is not safe (:func:`fork_safe`: not Linux, or another Python thread alive);
     :attr:`start_method` says which was used.
 
     A context manager: on a normal exit it waits for the workers; on an exception (or Ctrl-C) it
