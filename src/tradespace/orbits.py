@@ -11,9 +11,8 @@ approximation every linear relative-motion model makes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-
 import math
+from dataclasses import dataclass, fields
 
 import numpy as np
 

@@ -115,12 +115,7 @@ def runtime_violations(result: ParetoResult, path: Path) -> Path:
     return save(fig, path, margins=MARGINS)
 
 
+# the three panels by name, and their files (tradespace.mission.report.render draws them, with the
+# interactive figures, at once)
 PANELS = {"trajectories": trajectories, "front": front, "runtime": runtime_violations}
 FILES = {"trajectories": "trajectories_rt.png", "front": "pareto_front.png", "runtime": "runtime_violations.png"}
-
-
-def all_figures(result: ParetoResult, out: Path) -> dict[str, Path]:
-    """The three panels as PNG files in ``out``, in this process: {name: path}
-    (:func:`tradespace.mission.report.render` draws them at once with the interactive ones)."""
-    out = Path(out)
-    return {name: PANELS[name](result, out / FILES[name]) for name in FILES}
