@@ -97,7 +97,7 @@ def j2_acceleration(r, j2: bool = True) -> np.ndarray:
 def _rhs(j2: bool):
     """d/dt of the stacked state ``(6M,)`` = [r_1, v_1, …, r_M, v_M] (m, m/s): [v_j, a(r_j)], the
     compiled loop :func:`tradespace.kernels.gravity_rhs` (the same sums as :func:`j2_acceleration`;
-    the numpy form cost 60 % of a trade study's flights in dispatch)."""
+    the numpy form was most of a trade study's flights, in dispatch)."""
     j2 = bool(j2)
     return lambda _t, y: kernels.gravity_rhs(kernels.plain(y), j2)
 

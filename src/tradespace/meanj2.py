@@ -353,7 +353,7 @@ class MeanJ2Dynamics:
         or ``(K, M)``), to precompute: its ECI position ``(K, M, 3)`` (m), RTN axes ``(K, M, 3, 3)``,
         and its Kepler solution (e, E, sin E, cos E), each ``(K, M)``, from which the servicer's
         is started (:func:`tradespace.kernels.drift_positions`). One compiled loop
-        (:func:`tradespace.kernels.chief_frames`; numpy took 40 ms for a 49 × 465 drift grid)."""
+        (:func:`tradespace.kernels.chief_frames`; the numpy form was most of the exact model's set-up)."""
         k = np.asarray(k)
         tau = np.asarray(tau, dtype=float)
         chief = kernels.plain(self._chief(k).as_array(), (len(k), 6))

@@ -19,7 +19,7 @@ from tradespace.mission.pareto import LABELS, METHODS, ParetoResult
 from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M
 from tradespace.parallel import LocalPool, default_workers, fork_safe, run_tasks
 
-# what render draws, the slowest first (measured: 1.7, 0.8, 0.8 and 0.4 s on the 2-core machine)
+# what render draws, the slowest first (the trajectories panel takes about as long as the others together)
 _DRAWINGS = ("trajectories", "runtime", "interactive", "front")
 
 
@@ -118,7 +118,7 @@ def render(result: ParetoResult, out: Path, workers: int | None = None) -> tuple
     """The report's figures: the three PNG panels in ``out`` (:mod:`tradespace.mission.figures`,
     {name: path}) and the interactive ``<div>``s (:func:`interactive.pareto_figures`). Each is one
     task on forked local processes (``workers``, default all cores): matplotlib and plotly draw one
-    figure at a time, 3.7 s in a row here. In this process, in order, with one worker or where a
+    figure at a time, so drawn in a row they took seconds. In this process, in order, with one worker or where a
     fork is not safe (:func:`tradespace.parallel.fork_safe`: a spawned worker's imports would cost
     more than the drawing)."""
     out = Path(out)
