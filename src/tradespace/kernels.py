@@ -11,8 +11,9 @@ operation costs 5–70 µs of dispatch and temporaries, so the exact model cost 
 iteration than the conic solve. Here each row is a straight-line scalar computation compiled by
 numba (``cache=True``: compiled once per machine and library version into ``__pycache__``, or
 numba's user cache directory where that is not writable). Measured on the 2-core machine: the
-first use on a fresh checkout compiles for ≈ 13 s (:func:`load`; once), every later process loads
-the cache in ≈ 0.6 s after numba's own import (≈ 0.6 s). ``error_model="numpy"``: a division by
+first use on a fresh checkout compiles for ≈ 23 s (:func:`load`; once), every later process loads
+the cache in ≈ 0.8 s after numba's own import (≈ 0.6–0.9 s; both measured by timing
+``import tradespace.kernels`` and ``load()`` in a fresh clone, twice). ``error_model="numpy"``: a division by
 zero gives inf/NaN instead of raising (every divisor here is checked or bounded away from zero).
 
 The maths is that of :mod:`tradespace.orbits`, :mod:`tradespace.roe` and
@@ -562,9 +563,9 @@ def chief_frames(chief, tau, j2):
 
 def load() -> None:
     """Every loop here run once on a tiny valid input, with the argument types of the real calls:
-    compiled on this machine's first use (≈ 13 s on the 2-core CI machine), loaded from the on-disk
-    cache afterwards (≈ 0.6 s). A trade study's workers do it while the main process runs CVX and
-    ART, so that neither cost falls on the refinements' critical path."""
+    compiled on this machine's first use (≈ 23 s on the 2-core CI machine), loaded from the on-disk
+    cache afterwards (≈ 0.8 s). A trade study does it once, before it forks its workers, which
+    inherit the loaded loops."""
     chief = np.array([[7.0e6, 0.01, 0.9, 0.1, 0.2, 0.3], [7.0e6, 0.01, 0.9, 0.1, 0.2, 0.31]])
     z6, z66 = np.zeros((2, 6)), np.zeros((2, 6, 6))
     axes = plain(np.broadcast_to(np.eye(3), (2, 3, 3)))
