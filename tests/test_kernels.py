@@ -216,3 +216,56 @@ def test_chief_frames_are_the_numpy_maps(scenario):
         assert np.abs(got[0] - want[0]).max() < 1e-7  # m, on 10⁷ m
         for g, w in zip(got[1:], want[1:]):
             assert g.shape == w.shape and np.abs(g - w).max() < 1e-13
+
+
+def test_impulse_jacobians_are_the_numpy_forward_differences(case):
+    """kernels.impulse_rows: the post-maneuver state and its nine forward differences, each burn of
+    the numpy maps mapped back to a·ROE (the formulation MeanJ2Dynamics.impulse had in numpy)."""
+    p, u = case
+    lin = p.dynamics()
+    model = MeanJ2Dynamics(lin)
+    x = lin.propagate(p.x0, u)
+    k = np.arange(p.n_steps)
+    chief = lin.chief[k]
+
+    def state(xs, us):
+        return model.a * roe.from_elements(chief, OrbitalElements._derived(*_reference_burn(model, k, xs, us).T), p.kind)
+
+    ref = state(x, u)
+    x_plus, oe_plus, d_x, d_u = model.impulse(k, x, u, jacobian=True)
+    _elements_close(oe_plus.as_array(), _reference_burn(model, k, x, u))
+    np.testing.assert_allclose(x_plus, ref, rtol=0, atol=1e-6)  # m
+    for j in range(6):
+        d = np.zeros(6)
+        d[j] = 1.0  # the kernel's step, m
+        np.testing.assert_allclose(d_x[..., j], state(x + d, u) - ref, rtol=0, atol=1e-5)
+    for j in range(3):
+        d = np.zeros(3)
+        d[j] = 1e-3  # m/s
+        np.testing.assert_allclose(d_u[..., j], (state(x, u + d) - ref) / 1e-3, rtol=0, atol=1e-2)
+    assert np.abs(d_u).max() > 100.0  # m per m/s: the test above is not vacuous
+
+
+def test_drift_jacobian_is_the_analytic_chain(case):
+    """kernels.drift_jacobian (central differences) against the chain rule through the three maps:
+    ∂r/∂x⁺ = C ∂r_ECI/∂oe(τ) ∂oe(τ)/∂oe⁺ ∂oe⁺/∂x⁺, with the positions those of drift_positions."""
+    from tradespace.meanj2 import propagation_jacobian, roe_jacobian, rv_jacobian
+    from tradespace.optimize.safety import SafetyModel
+
+    p, u = case
+    lin = p.dynamics()
+    model = SafetyModel.build(p, lin, fidelity="mean-j2")
+    ex = model.exact
+    x = lin.propagate(p.x0, u)
+    xplus = model.post_maneuver(x, u)
+    epochs = np.broadcast_to(np.array([0, 5, 17, model.tau.shape[0] - 1]), (model.n_constrained, 4))
+    kk = np.arange(model.n_constrained)[:, None]
+    frames = tuple(f[kk, epochs] for f in model.exact_frames)
+    tau = model.tau[epochs]
+    pos, J = ex.drift_positions(model.steps, xplus, tau, jacobian=True, frames=frames)
+    np.testing.assert_allclose(pos, ex.drift_positions(model.steps, xplus, tau, frames=frames), rtol=0, atol=1e-6)
+    oe_plus = ex.servicer(model.steps, xplus)
+    d_oe = np.linalg.inv(ex.a * roe_jacobian(lin.chief[model.steps], oe_plus, p.kind))
+    chain = (frames[1] @ rv_jacobian(propagate_mean(oe_plus[:, None], tau, lin.j2))[..., :3, :]
+             @ propagation_jacobian(oe_plus[:, None], tau, lin.j2) @ d_oe[:, None])
+    np.testing.assert_allclose(J, chain, rtol=0, atol=1e-6 * np.abs(chain).max())

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from tradespace import scenarios
+from tradespace.meanj2 import MeanJ2Dynamics
 from tradespace.optimize import Solution, solve_cvx, solve_scp
 from tradespace.optimize.result import control_cost
 from tradespace.optimize.montecarlo import monte_carlo
@@ -62,9 +63,10 @@ def test_any_initial_guess_is_accepted_even_one_that_misses_the_waypoint():
     lin = p.dynamics()
     u = np.zeros((p.n_steps, 3))
     guess = Solution("guess", "given", lin.propagate(p.x0, u), u, 0.0, 0.0)
-    scp = solve_scp(p, initial=guess, lin=lin)
+    scp = solve_scp(p, initial=guess, lin=lin)  # on the exact model (the default fidelity)
     assert scp.converged, scp.status
-    assert np.abs(scp.states[-1] + lin.cim[-1] @ scp.controls[-1] - p.xf).max() < 1e-2
+    arrival = MeanJ2Dynamics(lin).impulse(p.n_steps - 1, scp.states[-1], scp.controls[-1])
+    assert np.abs(arrival - p.xf).max() < 1e-2
     assert scp.violations == 0
 
 
@@ -166,3 +168,35 @@ def test_chance_constraint_holds_when_the_sources_are_sampled():
     # and a CVX trajectory, sampled the same way, is unsafe
     cvx = solve_cvx(p, lin)
     assert monte_carlo_sources(safety, cvx.states, cvx.controls, 500, np.random.default_rng(2)).max_per_epoch > 0.2
+
+
+def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
+    """A long step of the exact model (single shooting) misses the waypoint by its second-order
+    term; the correction with the reference's sensitivity removes most of that miss by moving the
+    controls much less than the step did, and leaves idle epochs nearly idle."""
+    from tradespace.optimize.scp import _Motion, _Subproblem
+
+    p = scenarios.sample("elliptic", seed=1000, index=1)
+    lin = p.dynamics()
+    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
+    motion = _Motion(p, lin, safety.exact)
+    cvx = solve_cvx(p, lin)
+    u_ref = cvx.controls
+    x_ref = motion.propagate(u_ref)
+    sub = _Subproblem(p, motion, safety, np.maximum(np.abs(x_ref).max(axis=0), 1.0), float(np.abs(u_ref).max()), 1.0)
+    sub._exact_zero_rows(x_ref, u_ref)  # the reference's rows and sensitivity
+    # a step that the affine model says keeps the arrival: along the sensitivity's null space
+    S = motion.terminal_sensitivity(x_ref, u_ref)
+    rng = np.random.default_rng(3)
+    step = rng.normal(size=S.shape[1]) * np.repeat(np.linalg.norm(u_ref, axis=1) > 1e-3, 3)
+    step -= np.linalg.pinv(S) @ (S @ step)
+    u = u_ref + 0.3 * np.abs(u_ref).max() * step.reshape(u_ref.shape) / np.abs(step).max()
+    x = motion.propagate(u)
+    miss = np.abs(motion.arrival(x, u) - p.xf).max()
+    x_c, u_c = sub.corrected(x, u)
+    miss_c = np.abs(motion.arrival(x_c, u_c) - p.xf).max()
+    assert miss > 1.0 and miss_c < 0.05 * miss  # m: the second-order miss, mostly removed
+    assert np.abs(u_c - u).max() < 0.1 * np.abs(u - u_ref).max()  # a correction, not another step
+    idle = np.linalg.norm(u_ref, axis=1) <= 1e-3
+    assert idle.any() and np.linalg.norm(u_c - u, axis=1)[idle].max() < 1e-3 * np.linalg.norm(u_ref, axis=1).sum()
+    np.testing.assert_array_equal(x_c, motion.propagate(u_c))  # still single shooting

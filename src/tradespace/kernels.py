@@ -34,7 +34,7 @@ from numba import njit
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 
-__all__ = ["load", "plain", "burn_rows", "propagate", "drift_positions", "chance_values", "gravity_rhs", "drift_maps",
+__all__ = ["load", "plain", "burn_rows", "jacobian_rows", "propagate", "drift_positions", "chance_values", "gravity_rhs", "drift_maps",
            "process_noise", "chief_frames"]
 
 _TWO_PI = 2.0 * np.pi
@@ -284,17 +284,65 @@ def burn_rows(k, x, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes):
 
 
 @njit(cache=True, error_model="numpy")
+def _coast(oe, chief_next, a_ref, kind, dt, j2, out):
+    """The state a·ROE (m) into out of the servicer oe (mean elements, left unchanged) after a
+    secular coast of dt s, about the chief's elements chief_next at the end of it."""
+    dO, dw, dM = _secular(oe[0], oe[1], oe[2], j2)
+    moved = oe.copy()
+    moved[3] += dO * dt
+    moved[4] += dw * dt
+    moved[5] += dM * dt
+    _roe_from_elements(chief_next, moved, kind, out)
+    for m in range(6):
+        out[m] *= a_ref
+
+
+@njit(cache=True, error_model="numpy")
 def _step(j, x, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2, out):
     """f_j(x, u) into out: burn at t_j, secular coast of dt, state about the chief at t_{j+1}."""
     oe = np.empty(6)
     _burn(chief[j], x, u, a_ref, kind, osculating, I, z_c[j], d_c[j], S[j], L[j], axes[j], oe)
-    dO, dw, dM = _secular(oe[0], oe[1], oe[2], j2)
-    oe[3] += dO * dt
-    oe[4] += dw * dt
-    oe[5] += dM * dt
-    _roe_from_elements(chief[j + 1], oe, kind, out)
-    for m in range(6):
-        out[m] *= a_ref
+    _coast(oe, chief[j + 1], a_ref, kind, dt, j2, out)
+
+
+@njit(cache=True, error_model="numpy")
+def jacobian_rows(k, x, u, dx, du, coast, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2):
+    """The impulses at epochs k ``(n,)`` from states x ``(n, 6)`` m with Δv u ``(n, 3)`` m/s and their
+    forward-difference Jacobians (steps dx m, du m/s; the same nine perturbed burns per row serve
+    both sets): mean elements after the burn ``(n, 6)``, x⁺ = a·ROE ``(n, 6)`` m and ∂x⁺/∂(x, u)
+    ``(n, 6, 9)``; with ``coast`` also the steps f_k(x, u) = the state at t_{k+1} ``(n, 6)`` and
+    ∂f/∂(x, u) ``(n, 6, 9)`` (zeros where k is the grid's last epoch or without ``coast``)."""
+    n = k.shape[0]
+    oe_out, x_plus, f = np.empty((n, 6)), np.empty((n, 6)), np.zeros((n, 6))
+    d_plus, d_f = np.empty((n, 6, 9)), np.zeros((n, 6, 9))
+    xp, up, oe, y, z = np.empty(6), np.empty(3), np.empty(6), np.empty(6), np.empty(6)
+    for r in range(n):
+        j = k[r]
+        c = chief[j]
+        _burn(c, x[r], u[r], a_ref, kind, osculating, I, z_c[j], d_c[j], S[j], L[j], axes[j], oe_out[r])
+        _roe_from_elements(c, oe_out[r], kind, y)
+        for m in range(6):
+            x_plus[r, m] = a_ref * y[m]
+        coasts = coast and j + 1 < chief.shape[0]
+        if coasts:
+            _coast(oe_out[r], chief[j + 1], a_ref, kind, dt, j2, f[r])
+        for q in range(9):  # ∂/∂x_0 … ∂/∂x_5, ∂/∂u_0 … ∂/∂u_2
+            xp[:] = x[r]
+            up[:] = u[r]
+            h = dx if q < 6 else du
+            if q < 6:
+                xp[q] += h
+            else:
+                up[q - 6] += h
+            _burn(c, xp, up, a_ref, kind, osculating, I, z_c[j], d_c[j], S[j], L[j], axes[j], oe)
+            _roe_from_elements(c, oe, kind, y)
+            if coasts:
+                _coast(oe, chief[j + 1], a_ref, kind, dt, j2, z)
+            for m in range(6):
+                d_plus[r, m, q] = (a_ref * y[m] - x_plus[r, m]) / h
+                if coasts:
+                    d_f[r, m, q] = (z[m] - f[r, m]) / h
+    return oe_out, x_plus, d_plus, f, d_f
 
 
 @njit(cache=True, error_model="numpy")
@@ -306,6 +354,49 @@ def propagate(x0, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt
     for j in range(n - 1):
         _step(j, X[j], u[j], chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2, X[j + 1])
     return X
+
+
+@njit(cache=True, error_model="numpy")
+def _drift_constants(oe, j2):
+    """What every epoch of one drift shares: the servicer's secular rates (Ω̇, ω̇, Ṁ), b = a·η,
+    cos i, sin i and Kepler's stopping gain."""
+    a, e, i = oe[0], oe[1], oe[2]
+    dO, dw, dMdt = _secular(a, e, i, j2)
+    return dO, dw, dMdt, a * np.sqrt(1.0 - e * e), np.cos(i), np.sin(i), e / (2.0 * (1.0 - e))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _drift_position(oe, const, tau, r_c, C, e_r, E_r, s_r, c_r, k, m):
+    """RTN position (m) of the servicer oe (mean elements taken as osculating; const its
+    :func:`_drift_constants`) at drift epoch (k, m) of the grids of :func:`drift_positions`
+    (indexed here, not sliced: a view per entry costs more than the arithmetic): one entry of it."""
+    a, e = oe[0], oe[1]
+    dO, dw, dMdt, b, ci, si, gain = const
+    t = tau[k, m]
+    M_r = E_r[k, m] - e_r[k, m] * s_r[k, m]
+    dMa = oe[5] + dMdt * t - M_r
+    dMa -= _TWO_PI * np.rint(dMa / _TWO_PI)
+    Mk = M_r + dMa
+    E = E_r[k, m] + (dMa + (e - e_r[k, m]) * s_r[k, m]) / (1.0 - e * c_r[k, m])
+    s, c = np.sin(E), np.cos(E)
+    for _ in range(50):
+        dE = (E - e * s - Mk) / (1.0 - e * c)
+        E -= dE
+        if abs(dE) < 1e-7 and gain * dE * dE < _KEPLER_TOL:
+            half = 0.5 * dE * dE
+            s, c = s * (1.0 - half) - dE * c, c * (1.0 - half) + dE * s
+            break
+        s, c = np.sin(E), np.cos(E)
+    xp, yp = a * (c - e), b * s
+    argp, raan = oe[4] + dw * t, oe[3] + dO * t
+    cw, sw, cO, sO = np.cos(argp), np.sin(argp), np.cos(raan), np.sin(raan)
+    xn, yn = xp * cw - yp * sw, xp * sw + yp * cw
+    d0 = xn * cO - yn * ci * sO - r_c[k, m, 0]
+    d1 = xn * sO + yn * ci * cO - r_c[k, m, 1]
+    d2 = yn * si - r_c[k, m, 2]
+    return (C[k, m, 0, 0] * d0 + C[k, m, 0, 1] * d1 + C[k, m, 0, 2] * d2,
+            C[k, m, 1, 0] * d0 + C[k, m, 1, 1] * d1 + C[k, m, 1, 2] * d2,
+            C[k, m, 2, 0] * d0 + C[k, m, 2, 1] * d1 + C[k, m, 2, 2] * d2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -323,37 +414,44 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
     K, M = tau.shape
     out = np.empty((K, M, 3))
     for k in range(K):
-        a, e, i = oe_plus[k, 0], oe_plus[k, 1], oe_plus[k, 2]
-        dO, dw, dMdt = _secular(a, e, i, j2)
-        b = a * np.sqrt(1.0 - e * e)
-        ci, si = np.cos(i), np.sin(i)
-        gain = e / (2.0 * (1.0 - e))
+        oe = oe_plus[k]
+        const = _drift_constants(oe, j2)
         for m in range(M):
-            t = tau[k, m]
-            M_r = E_r[k, m] - e_r[k, m] * s_r[k, m]
-            dMa = oe_plus[k, 5] + dMdt * t - M_r
-            dMa -= _TWO_PI * np.rint(dMa / _TWO_PI)
-            Mk = M_r + dMa
-            E = E_r[k, m] + (dMa + (e - e_r[k, m]) * s_r[k, m]) / (1.0 - e * c_r[k, m])
-            s, c = np.sin(E), np.cos(E)
-            for _ in range(50):
-                dE = (E - e * s - Mk) / (1.0 - e * c)
-                E -= dE
-                if abs(dE) < 1e-7 and gain * dE * dE < _KEPLER_TOL:
-                    half = 0.5 * dE * dE
-                    s, c = s * (1.0 - half) - dE * c, c * (1.0 - half) + dE * s
-                    break
-                s, c = np.sin(E), np.cos(E)
-            xp, yp = a * (c - e), b * s
-            argp, raan = oe_plus[k, 4] + dw * t, oe_plus[k, 3] + dO * t
-            cw, sw, cO, sO = np.cos(argp), np.sin(argp), np.cos(raan), np.sin(raan)
-            xn, yn = xp * cw - yp * sw, xp * sw + yp * cw
-            d0 = xn * cO - yn * ci * sO - r_c[k, m, 0]
-            d1 = xn * sO + yn * ci * cO - r_c[k, m, 1]
-            d2 = yn * si - r_c[k, m, 2]
-            for q in range(3):
-                out[k, m, q] = C[k, m, q, 0] * d0 + C[k, m, q, 1] * d1 + C[k, m, q, 2] * d2
+            out[k, m, 0], out[k, m, 1], out[k, m, 2] = _drift_position(oe, const, tau, r_c, C, e_r, E_r, s_r, c_r, k, m)
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def drift_jacobian(chief, x_plus, a_ref, kind, tau, r_c, C, e_r, E_r, s_r, c_r, j2, dx):
+    """:func:`drift_positions` from post-maneuver states x_plus ``(K, 6)`` (a·ROE, m, about the chief
+    elements ``(K, 6)`` at the maneuvers) at P epochs each (τ and the chief's frames ``(K, P)``), with
+    ∂r/∂x⁺ ``(K, P, 3, 6)`` by central differences of step dx m (truncation ~(dx/a)², rounding
+    ~1e-9 m / dx: both far below the gradient's use). Returns (positions ``(K, P, 3)`` m, ∂r/∂x⁺)."""
+    K, P = tau.shape
+    pos, jac = np.empty((K, P, 3)), np.empty((K, P, 3, 6))
+    xs, oe = np.empty(6), np.empty(6)
+    for k in range(K):
+        for q in range(13):  # the state itself, then +dx and −dx on each component
+            for m in range(6):
+                xs[m] = x_plus[k, m]
+            j = (q - 1) // 2
+            if q > 0:
+                xs[j] += dx if q % 2 == 1 else -dx
+            for m in range(6):
+                xs[m] /= a_ref
+            _roe_to_elements(chief[k], xs, kind, oe)
+            const = _drift_constants(oe, j2)
+            for p in range(P):
+                r0, r1, r2 = _drift_position(oe, const, tau, r_c, C, e_r, E_r, s_r, c_r, k, p)
+                if q == 0:
+                    pos[k, p, 0], pos[k, p, 1], pos[k, p, 2] = r0, r1, r2
+                elif q % 2 == 1:
+                    jac[k, p, 0, j], jac[k, p, 1, j], jac[k, p, 2, j] = r0, r1, r2
+                else:
+                    jac[k, p, 0, j] = (jac[k, p, 0, j] - r0) / (2.0 * dx)
+                    jac[k, p, 1, j] = (jac[k, p, 1, j] - r1) / (2.0 * dx)
+                    jac[k, p, 2, j] = (jac[k, p, 2, j] - r2) / (2.0 * dx)
+    return pos, jac
 
 
 @njit(cache=True, error_model="numpy")
@@ -572,6 +670,7 @@ def load() -> None:
     ctx = (chief, 7.0e6, _QNS, True, 1.0, z6, z6, z66, z66, axes)
     k, x, u = np.zeros(1, dtype=np.int64), np.zeros((1, 6)), np.zeros((1, 3))
     burn_rows(k, x, u, *ctx)
+    jacobian_rows(k, x, u, 1.0, 1e-3, True, *ctx, 10.0, True)
     propagate(np.zeros(6), np.zeros((2, 3)), *ctx, 10.0, True)
     one = np.ones((1, 1))
     drift_positions(chief[:1], np.zeros((1, 1)), np.zeros((1, 1, 3)), plain(np.broadcast_to(np.eye(3), (1, 1, 3, 3))),

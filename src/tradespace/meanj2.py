@@ -33,11 +33,17 @@ Choices (docs/optimization.md):
 * **Drift positions** are the exact RTN position of the drifted pair (both elements → ECI →
   chief RTN), not Ψ's first-order image.
 
-The coast's and the drift's Jacobians (and the secular impulse's, ``short_period=False``) are
-analytic (chain rule through the three maps): ∂ROE/∂(servicer elements) (:func:`roe_jacobian`),
-∂(r, v)/∂elements (:func:`rv_jacobian`) and the secular propagation I + τ ∂(Ω̇, ω̇, Ṁ)/∂(a, e, i)
-(:func:`propagation_jacobian`). The tests check them against central differences and check that
-as the separation → 0 the secular ones become the STM Φ and ΦΓ of :mod:`tradespace.dynamics`. Units: SI (m, s, rad, m/s); everything is batched over leading axes.
+With the secular impulse (``short_period=False``) the step Jacobians are analytic (chain rule
+through the three maps): ∂ROE/∂(servicer elements) (:func:`roe_jacobian`), ∂(r, v)/∂elements
+(:func:`rv_jacobian`) and the secular propagation I + τ ∂(Ω̇, ω̇, Ṁ)/∂(a, e, i)
+(:func:`propagation_jacobian`); as the separation → 0 they become the STM Φ and ΦΓ of
+:mod:`tradespace.dynamics` (tested). With the short-period impulse (the default) the whole step's
+Jacobians are forward differences, as the impulse's are, ten steps per row in one compiled loop;
+they agree with the analytic coast times the differenced impulse to ≈ 2e-7 relative. The drift's
+∂r/∂x⁺ is central differences in one compiled loop (:func:`tradespace.kernels.drift_jacobian`),
+equal to the analytic chain to ≈ 1e-9 relative (``tests/test_kernels.py``). Why not the chain:
+each of its maps is a dozen numpy operations on small batches, and SCvx* asks for both Jacobians
+at every accepted step (measured: 1.1 → 0.3 ms for the drift's, 1.0 → 0.55 ms for the steps'). Units: SI (m, s, rad, m/s); everything is batched over leading axes.
 """
 
 from __future__ import annotations
@@ -56,8 +62,10 @@ from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms
 
 _DU_MPS = 1e-3  # m/s: forward-difference step of ∂x⁺/∂u (rounding ~1e-6 m, curvature ~0.5 m/(m/s)²: < 1e-6 relative)
 _DX_M = 1.0  # m: forward-difference step of ∂x⁺/∂x (rounding ~1e-6 m, curvature ~1/a: ~1e-6)
+_DRIFT_DX_M = 1.0  # m: central-difference step of the drift's ∂r/∂x⁺ (truncation ~(1 m/a)², rounding ~1e-9)
 
-__all__ = ["rate_jacobian", "propagation_jacobian", "roe_jacobian", "rv_jacobian", "rtn_axes", "MeanJ2Dynamics"]
+__all__ = ["rate_jacobian", "propagation_jacobian", "roe_jacobian", "rv_jacobian", "rtn_axes", "MeanJ2Dynamics",
+           "TrajectoryJacobians"]
 
 
 # ----- Jacobians of the three maps --------------------------------------------------------------
@@ -193,6 +201,20 @@ def rtn_axes(oe: OrbitalElements) -> np.ndarray:
 # ----- the model on a problem's grid -------------------------------------------------------------
 
 @dataclass(frozen=True)
+class TrajectoryJacobians:
+    """One trajectory's impulses and steps with their Jacobians (:meth:`MeanJ2Dynamics.jacobians`):
+    x⁺_k ``(N, 6)`` m, ∂x⁺_k/∂x_k ``(N, 6, 6)``, ∂x⁺_k/∂u_k ``(N, 6, 3)`` (m per m/s), and the steps
+    f_k = x_{k+1} ``(N−1, 6)`` m with A = ∂f_k/∂x_k ``(N−1, 6, 6)`` and B = ∂f_k/∂u_k ``(N−1, 6, 3)``."""
+
+    x_plus: np.ndarray
+    d_plus_dx: np.ndarray
+    d_plus_du: np.ndarray
+    f: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+
+
+@dataclass(frozen=True)
 class MeanJ2Dynamics:
     """The exact secular-J2 model on the grid of ``lin`` (its chief, Δt, ROE kind and J2 flag).
 
@@ -296,20 +318,20 @@ class MeanJ2Dynamics:
     def impulse(self, k, x, u, jacobian: bool = False):
         """Post-maneuver state x⁺ = x_k after the Δv u ``(..., 3)`` at epochs k; with ``jacobian``
         also (servicer elements after the impulse, ∂x⁺/∂x ``(..., 6, 6)``, ∂x⁺/∂u ``(..., 6, 3)``)."""
+        if jacobian and self._osculating:
+            # With the short-period terms' derivatives: forward differences (nine perturbed burns per
+            # row), burns and the maps back to a·ROE in one compiled loop (kernels.jacobian_rows).
+            shape, kf, xf, uf = self._rows(k, x, u)
+            oe_rows, x_plus, d_plus, _, _ = kernels.jacobian_rows(kf, xf, uf, _DX_M, _DU_MPS, False, *self._ctx,
+                                                                  float(self.lin.dt), bool(self.lin.j2))
+            oe_plus = OrbitalElements._derived(*np.moveaxis(oe_rows.reshape(shape + (6,)), -1, 0))
+            d_plus = d_plus.reshape(shape + (6, 9))
+            return x_plus.reshape(shape + (6,)), oe_plus, d_plus[..., :6], d_plus[..., 6:]
         chief = self._chief(k)
         oe_plus = self._burn(k, x, u)
         x_plus = self.state(chief, oe_plus)
         if not jacobian:
             return x_plus
-        if self._osculating:  # with the short-period terms' derivatives: forward differences, one batched call
-            x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
-            lead = (1,) * (np.ndim(x) - 1)
-            xs = x[None] + np.concatenate([np.eye(6) * _DX_M, np.zeros((3, 6))]).reshape((9,) + lead + (6,))
-            us = u[None] + np.concatenate([np.zeros((6, 3)), np.eye(3) * _DU_MPS]).reshape((9,) + lead + (3,))
-            d = self.state(chief, self._burn(k, xs, us)) - x_plus
-            d_plus_dx = np.moveaxis(d[:6] / _DX_M, 0, -1)
-            d_plus_du = np.moveaxis(d[6:] / _DU_MPS, 0, -1)
-            return x_plus, oe_plus, d_plus_dx, d_plus_du
         oe, C = self.servicer(k, x), self._axes[np.asarray(k)]
         T_plus = self.a * roe_jacobian(chief, oe_plus, self.lin.kind)  # ∂x⁺/∂oe⁺
         G_inv = np.linalg.inv(rv_jacobian(oe_plus))  # ∂oe⁺/∂(r, v)
@@ -337,16 +359,40 @@ class MeanJ2Dynamics:
         """Step Jacobians at a reference, all steps at once: A ``(N−1, 6, 6)`` = ∂f_k/∂x_k,
         B ``(N−1, 6, 3)`` = ∂f_k/∂u_k, and f_k(x̄_k, ū_k) ``(N−1, 6)`` (the defect is
         f_k − x̄_{k+1}; zero when the reference is the propagation of its controls)."""
-        k = np.arange(self.lin.n_steps - 1)
-        x_plus, oe_plus, dx, du = self.impulse(k, states[:-1], controls[:-1], jacobian=True)
-        chief_next = self._chief(k + 1)
-        j2, dt = self.lin.j2, self.lin.dt
-        oe_next = propagate_mean(oe_plus, dt, j2)
-        T_next = self.a * roe_jacobian(chief_next, oe_next, self.lin.kind)
-        P = propagation_jacobian(oe_plus, dt, j2)
-        d_oe_plus = np.linalg.inv(self.a * roe_jacobian(self._chief(k), oe_plus, self.lin.kind))
-        M = T_next @ P @ d_oe_plus  # ∂x_{k+1}/∂x⁺_k
-        return M @ dx, M @ du, self.state(chief_next, oe_next)
+        J = self.jacobians(states, controls)
+        return J.A, J.B, J.f
+
+    def jacobians(self, states: np.ndarray, controls: np.ndarray) -> "TrajectoryJacobians":
+        """Every impulse and every step of a trajectory (states ``(N, 6)`` m, controls ``(N, 3)`` m/s)
+        with their Jacobians: what SCvx* linearizes at a reference (the safety gradients' ∂x⁺_k, the
+        dynamics rows' ∂f_k, the terminal ∂x⁺_{N−1}). With short-period impulses all are forward
+        differences of the same nine perturbed burns per epoch, one compiled loop
+        (:func:`tradespace.kernels.jacobian_rows`; module docstring); the secular model's are
+        analytic. The last trajectory's are kept: SCvx* asks for them twice at each reference,
+        from the safety model and from the dynamics rows."""
+        last = self.__dict__.get("_last_jacobians")  # (states, controls, result); a frozen dataclass's memo
+        if last is not None and np.array_equal(last[0], states) and np.array_equal(last[1], controls):
+            return last[2]
+        n = self.lin.n_steps
+        k = np.arange(n)
+        if self._osculating:
+            x, u = kernels.plain(states, (n, 6)), kernels.plain(controls, (n, 3))
+            _, x_plus, d_plus, f, d_f = kernels.jacobian_rows(k, x, u, _DX_M, _DU_MPS, True, *self._ctx,
+                                                              float(self.lin.dt), bool(self.lin.j2))
+            out = TrajectoryJacobians(x_plus, d_plus[..., :6], d_plus[..., 6:], f[:-1], d_f[:-1, :, :6],
+                                      d_f[:-1, :, 6:])
+        else:
+            x_plus, oe_plus, dx, du = self.impulse(k, states, controls, jacobian=True)
+            chief_next = self._chief(k[1:])
+            j2, dt = self.lin.j2, self.lin.dt
+            oe_next = propagate_mean(oe_plus[:-1], dt, j2)
+            T_next = self.a * roe_jacobian(chief_next, oe_next, self.lin.kind)
+            P = propagation_jacobian(oe_plus[:-1], dt, j2)
+            d_oe_plus = np.linalg.inv(self.a * roe_jacobian(self._chief(k[:-1]), oe_plus[:-1], self.lin.kind))
+            M = T_next @ P @ d_oe_plus  # ∂x_{k+1}/∂x⁺_k
+            out = TrajectoryJacobians(x_plus, dx, du, self.state(chief_next, oe_next), M @ dx[:-1], M @ du[:-1])
+        self.__dict__["_last_jacobians"] = (np.array(states, dtype=float), np.array(controls, dtype=float), out)
+        return out
 
     def drift_frames(self, k, tau) -> tuple[np.ndarray, ...]:
         """What :meth:`drift_positions` needs of the chief at t_k + τ (epochs k ``(K,)``, τ s ``(M,)``
@@ -364,18 +410,28 @@ class MeanJ2Dynamics:
         at epochs k ``(K,)`` after τ s (``(M,)`` shared, or ``(K, M)``); with ``jacobian`` also
         ∂r/∂x⁺ ``(K, M, 3, 6)``. ``frames``: :meth:`drift_frames` of the same (k, τ), if precomputed."""
         k = np.asarray(k)
+        grid = self._drift_grid(k, tau, frames)
+        if jacobian:  # central differences in x⁺, one compiled loop (kernels.drift_jacobian)
+            chief = kernels.plain(self._chief(k).as_array(), (len(k), 6))
+            return kernels.drift_jacobian(chief, kernels.plain(x_plus, (len(k), 6)), self.a,
+                                          0 if self.lin.kind == "qns" else 1, *grid, bool(self.lin.j2), _DRIFT_DX_M)
         oe_plus = self.servicer(k, x_plus)
-        j2 = self.lin.j2
+        return kernels.drift_positions(kernels.plain(oe_plus.as_array(), (len(k), 6)), *grid, bool(self.lin.j2))
+
+    def drift_positions_after(self, k, x, u, tau, frames=None) -> np.ndarray:
+        """:meth:`drift_positions` after the impulses u ``(K, 3)`` (m/s) at epochs k ``(K,)`` from
+        states x ``(K, 6)`` (m), started from the burn's mean elements (no round trip through x⁺;
+        equal to it to rounding): what the safety model's values use."""
+        k = np.asarray(k)
+        _, kf, xf, uf = self._rows(k, x, u)
+        oe_plus = kernels.burn_rows(kf, xf, uf, *self._ctx)
+        return kernels.drift_positions(oe_plus, *self._drift_grid(k, tau, frames), bool(self.lin.j2))
+
+    def _drift_grid(self, k, tau, frames) -> tuple[np.ndarray, ...]:
+        """The drift kernels' grid arguments: τ ``(K, M)`` s and the chief's frames at those epochs."""
         tau = np.asarray(tau, dtype=float)
         tau = tau[None, :] if tau.ndim == 1 else tau
         r_c, C, *kepler = self.drift_frames(k, tau) if frames is None else frames
         shape = r_c.shape[:2]
-        pos = kernels.drift_positions(kernels.plain(oe_plus.as_array(), (len(k), 6)),
-                                      *(kernels.plain(v, s) for v, s in ((tau, shape), (r_c, shape + (3,)), (C, shape + (3, 3)),
-                                                                  *((f, shape) for f in kepler))), bool(j2))
-        if not jacobian:
-            return pos
-        oe_t = propagate_mean(oe_plus[:, None], tau, j2)
-        d_oe = np.linalg.inv(self.a * roe_jacobian(self._chief(k), oe_plus, self.lin.kind))  # (K, 6, 6)
-        J = C @ rv_jacobian(oe_t)[..., :3, :] @ propagation_jacobian(oe_plus[:, None], tau, j2) @ d_oe[:, None]
-        return pos, J
+        return tuple(kernels.plain(v, s) for v, s in ((tau, shape), (r_c, shape + (3,)), (C, shape + (3, 3)),
+                                                      *((f, shape) for f in kepler)))

@@ -341,11 +341,11 @@ class SafetyModel:
 
     def positions(self, states, controls) -> np.ndarray:
         """Drifted RTN positions r_{k,i} ``(K, M, 3)``, m, of the drift after every constrained maneuver."""
-        xplus = self.post_maneuver(states, controls)
         if self.exact is None:
-            r = np.einsum("kicj,kj->kic", self.B, xplus)
+            r = np.einsum("kicj,kj->kic", self.B, self.post_maneuver(states, controls))
         else:
-            r = self.exact.drift_positions(self.steps, xplus, self.tau, frames=self.exact_frames)
+            xk, uk = self._check(states, controls)
+            r = self.exact.drift_positions_after(self.steps, xk, uk, self.tau, frames=self.exact_frames)
         return r if self.position_bias is None else r + self.position_bias
 
     def with_bias(self, position_bias: np.ndarray | None) -> "SafetyModel":
@@ -419,7 +419,8 @@ class SafetyModel:
         trajectory moves, and the hard maximum's kinks made SCvx*'s trust region collapse near
         convergence (LEO, seed 1000: of 10 instances where it collapsed, 7 converge with this)."""
         ev = self.evaluate(states, controls) if ev is None else ev
-        top = np.argsort(-ev.h, axis=1)[:, :SMOOTH_EPOCHS]
+        p = min(SMOOTH_EPOCHS, ev.h.shape[1])
+        top = np.argpartition(-ev.h, p - 1, axis=1)[:, :p]  # the p highest, in any order
         w = np.exp((np.take_along_axis(ev.h, top, axis=1) - ev.worst[:, None]) / SMOOTH_TAU)
         w /= w.sum(axis=1, keepdims=True)
         _, gx, gu = self._gradients(states, controls, top)
@@ -453,7 +454,8 @@ class SafetyModel:
         if self.exact is None:
             r = np.einsum("kpcj,kj->kpc", Bk, xk + np.einsum("kij,kj->ki", self.cim, uk))
         else:
-            xplus, _, dplus_dx, dplus_du = self.exact.impulse(self.steps, xk, uk, jacobian=True)
+            J = self.exact.jacobians(states, controls)  # the dynamics rows' at this reference: computed once
+            xplus, dplus_dx, dplus_du = J.x_plus[self.steps], J.d_plus_dx[self.steps], J.d_plus_du[self.steps]
             frames = tuple(f[kk, epochs] for f in self.exact_frames)  # the chief's, at these grid epochs
             r, jp = self.exact.drift_positions(self.steps, xplus, self.tau[epochs], jacobian=True, frames=frames)
         if self.position_bias is not None:

@@ -30,6 +30,17 @@ r changes, so while the shrunk radius still admits the rejected step (the trust 
 active) the next subproblem would return that step again; those iterations are counted without
 being solved (measured on elliptic instances of seed 1000: up to half the iterations with the
 linear model, a few with mean-j2).
+
+The exact model (``mean-j2``) is single shooting: a candidate's states are the exact propagation
+of the subproblem's controls, whose arrival then misses the waypoint by the dynamics' second-order
+term (≈ step²/a: metres to kilometres on a long step of a 300 km approach), and J would judge the
+step by that penalty. So each candidate first gets a second-order correction
+(:meth:`_Subproblem.corrected`, as in trust-region SQP, Nocedal & Wright §18.3): the controls
+moved by the least-weighted δu that cancels the miss to first order with the reference's
+sensitivity ∂x⁺_{N−1}/∂u (kept only if it lowers the miss; ρ still compares with the
+subproblem's predicted L). The LTV model needs none (its arrival is exact). Measured with
+``benchmarks/bench_optimize.py --count 80`` (seed 1000, docs/optimization.md): elliptic median
+iterations 22 → 19 and 77 → 79 of 80 converged; LEO 21 → 20.5 and 70 of 80 either way.
 """
 
 from __future__ import annotations
@@ -49,6 +60,7 @@ from tradespace.scenarios import Problem
 TERMINAL_UNIT = 1.0  # m: unit of the softened terminal residual in the penalty ...
 TERMINAL_SPAN = 100.0  # ... unless the guess misses the waypoint by more than 100 units (see above)
 _SAME_STEP = 1e-3  # a trust radius above the rejected step by this fraction admits the same step
+_CORRECTION_IDLE = 0.02  # of the mean impulse: the weight floor of the exact model's second-order correction
 
 
 @dataclass(frozen=True)
@@ -90,6 +102,17 @@ class _Motion:
             return x[-1] + self.lin.cim[-1] @ u[-1]
         return self.exact.impulse(self.problem.n_steps - 1, x[-1], u[-1])
 
+    def terminal_sensitivity(self, x_ref, u_ref) -> np.ndarray:
+        """∂x⁺_{N−1}/∂u ``(6, 3N)`` of the exact model at a reference (single shooting: every control
+        moves the arrival through the steps after it), from the step Jacobians the dynamics rows use."""
+        J = self.exact.jacobians(x_ref, u_ref)
+        n = self.problem.n_steps
+        T, cols = J.d_plus_dx[-1], [J.d_plus_du[-1]]
+        for k in range(n - 2, -1, -1):
+            cols.append(T @ J.B[k])
+            T = T @ J.A[k]
+        return np.concatenate(cols[::-1], axis=1)
+
     def zero_rows(self, layout: conic.Layout, xi_cols, unit: float, x_ref=None, u_ref=None) -> conic.Block:
         """Dynamics and softened terminal rows: constant for the LTV model; for the exact model the
         affine model about the reference (x̄ the propagation of ū, so it carries no defect there)."""
@@ -97,9 +120,10 @@ class _Motion:
         if self.exact is None:
             return conic.Block.stack([conic.dynamics_block(layout, p.x0, lin.stm, lin.stm @ lin.cim[:-1]),
                                       conic.terminal_block(layout, p.xf, lin.cim[-1], None, xi_cols, scale)])
-        A, Bu, f = self.exact.linearize(x_ref, u_ref)
+        J = self.exact.jacobians(x_ref, u_ref)  # the safety gradients' at this reference: computed once
+        A, Bu, f = J.A, J.B, J.f
         c = f - np.einsum("kij,kj->ki", A, x_ref[:-1]) - np.einsum("kij,kj->ki", Bu, u_ref[:-1])
-        arr, _, jx, ju = self.exact.impulse(p.n_steps - 1, x_ref[-1], u_ref[-1], jacobian=True)
+        arr, jx, ju = J.x_plus[-1], J.d_plus_dx[-1], J.d_plus_du[-1]
         return conic.Block.stack([conic.dynamics_block(layout, p.x0, A, Bu, c),
                                   conic.terminal_block(layout, p.xf - (arr - jx @ x_ref[-1] - ju @ u_ref[-1]), ju, jx,
                                                        xi_cols, scale)])
@@ -119,7 +143,7 @@ class _Subproblem:
         self.s_x, self.s_u, self.terminal_unit = s_x, s_u, terminal_unit
         self.scale = self.layout.scale(s_x, s_u)
         self.zero = motion.zero_rows(self.layout, self.xi_cols, terminal_unit) if motion.exact is None else None
-        self._last_zero = None  # (x̄, ū, rows) of the exact model's last affine rows
+        self._last_zero = None  # (x̄, ū, rows, terminal sensitivity) of the exact model's last affine rows
         self.static_nonneg = conic.Block.stack([
             conic.control_bound_block(self.layout, problem.u_max),
             conic.Block(np.arange(self.K), self.zeta_cols, -np.ones(self.K), np.zeros(self.K)),  # ζ ≥ 0
@@ -172,8 +196,33 @@ class _Subproblem:
         if last is not None and np.array_equal(last[0], x_ref) and np.array_equal(last[1], u_ref):
             return last[2]
         rows = self.motion.zero_rows(self.layout, self.xi_cols, self.terminal_unit, x_ref, u_ref)
-        self._last_zero = (x_ref.copy(), u_ref.copy(), rows)
+        self._last_zero = (x_ref.copy(), u_ref.copy(), rows, self.motion.terminal_sensitivity(x_ref, u_ref))
         return rows
+
+    def corrected(self, x, u):
+        """The exact model's second-order correction of a candidate (x, u) (states ``(N, 6)`` the
+        propagation of controls ``(N, 3)``): the subproblem's affine dynamics put its arrival on
+        the waypoint, the exact dynamics miss it by O(step²). The correction δu of least
+        Σ‖δu_j‖²/w_j, w_j = ‖u_j‖ + 2 % of the mean impulse (idle epochs stay idle), that cancels
+        that miss to first order (with the reference's sensitivity), kept if it lowers the miss.
+        Why: without it a long step is judged by a terminal penalty of its own nonlinearity, and
+        SCvx* shrinks its trust region for it (module docstring). Returns (x, u)."""
+        S = self._last_zero[3]
+        miss = self.motion.arrival(x, u) - self.problem.xf
+        mag = np.linalg.norm(u, axis=1)
+        w = np.repeat(mag + _CORRECTION_IDLE * mag.mean() + 1e-12, 3)
+        try:
+            du = -w * (S.T @ np.linalg.solve((S * w) @ S.T, miss))
+        except np.linalg.LinAlgError:
+            return x, u
+        u_c = u + du.reshape(u.shape)
+        try:
+            x_c = self.motion.propagate(u_c)
+        except ValueError:  # the corrected controls leave the model's domain: keep the candidate as it is
+            return x, u
+        if np.max(np.abs(self.motion.arrival(x_c, u_c) - self.problem.xf)) < np.max(np.abs(miss)):
+            return x_c, u_c
+        return x, u
 
     def step_length(self, x_ref, u_ref, res: conic.ConicSolution) -> float:
         """The subproblem step's scaled ∞-norm max(|x − x̄|/s_x, |u − ū|/s_u): the smallest trust
@@ -271,7 +320,7 @@ def _candidate(motion: _Motion, safety: SafetyModel, sub: _Subproblem, res: coni
     x_new, u_new, _, _ = sub.layout.split(res.z)
     try:
         if motion.exact is not None:
-            x_new = motion.propagate(u_new)
+            x_new, u_new = sub.corrected(motion.propagate(u_new), u_new)
         return x_new, u_new, safety.evaluate(x_new, u_new)
     except ValueError:
         return None
