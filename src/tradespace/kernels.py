@@ -366,27 +366,40 @@ def _drift_constants(oe, j2):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _drift_position(oe, const, tau, r_c, C, e_r, E_r, s_r, c_r, k, m):
-    """RTN position (m) of the servicer oe (mean elements taken as osculating; const its
-    :func:`_drift_constants`) at drift epoch (k, m) of the grids of :func:`drift_positions`
-    (indexed here, not sliced: a view per entry costs more than the arithmetic): one entry of it."""
-    a, e = oe[0], oe[1]
-    dO, dw, dMdt, b, ci, si, gain = const
+def _kepler_start(oe, const, tau, e_r, E_r, s_r, c_r, k, m):
+    """(M, the first-order start for E) of the servicer oe at drift epoch (k, m): from the chief's
+    Kepler solution there, E_r + (ΔM + Δe sin E_r)/(1 − e cos E_r), off by O(ΔE²). The grids are
+    indexed here, not sliced: a view per entry costs more than the arithmetic."""
+    e = oe[1]
     t = tau[k, m]
     M_r = E_r[k, m] - e_r[k, m] * s_r[k, m]
-    dMa = oe[5] + dMdt * t - M_r
+    dMa = oe[5] + const[2] * t - M_r
     dMa -= _TWO_PI * np.rint(dMa / _TWO_PI)
-    Mk = M_r + dMa
-    E = E_r[k, m] + (dMa + (e - e_r[k, m]) * s_r[k, m]) / (1.0 - e * c_r[k, m])
+    return M_r + dMa, E_r[k, m] + (dMa + (e - e_r[k, m]) * s_r[k, m]) / (1.0 - e * c_r[k, m])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _kepler_from(e, gain, Mk, E):
+    """(sin E, cos E) of Kepler's equation M = E − e sin E by Newton's method from E, to rounding
+    (the stopping test of tradespace.orbits.mean_to_eccentric; the last step, < 1e-7 rad, rotates
+    sin E and cos E instead of new trigonometry)."""
     s, c = np.sin(E), np.cos(E)
     for _ in range(50):
         dE = (E - e * s - Mk) / (1.0 - e * c)
         E -= dE
         if abs(dE) < 1e-7 and gain * dE * dE < _KEPLER_TOL:
             half = 0.5 * dE * dE
-            s, c = s * (1.0 - half) - dE * c, c * (1.0 - half) + dE * s
-            break
+            return s * (1.0 - half) - dE * c, c * (1.0 - half) + dE * s
         s, c = np.sin(E), np.cos(E)
+    return s, c
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _position_at(oe, const, t, s, c, r_c, C, k, m):
+    """RTN position (m) of the servicer oe (const: its :func:`_drift_constants`) t s into the drift,
+    at eccentric anomaly (sin E, cos E), relative to the chief at r_c[k, m] with axes C[k, m]."""
+    a, e = oe[0], oe[1]
+    dO, dw, _, b, ci, si, _ = const
     xp, yp = a * (c - e), b * s
     argp, raan = oe[4] + dw * t, oe[3] + dO * t
     cw, sw, cO, sO = np.cos(argp), np.sin(argp), np.cos(raan), np.sin(raan)
@@ -399,6 +412,14 @@ def _drift_position(oe, const, tau, r_c, C, e_r, E_r, s_r, c_r, k, m):
             C[k, m, 2, 0] * d0 + C[k, m, 2, 1] * d1 + C[k, m, 2, 2] * d2)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _drift_position(oe, const, tau, r_c, C, e_r, E_r, s_r, c_r, k, m):
+    """One entry of :func:`drift_positions`, on its own (the Jacobian's few epochs)."""
+    Mk, E = _kepler_start(oe, const, tau, e_r, E_r, s_r, c_r, k, m)
+    s, c = _kepler_from(oe[1], const[6], Mk, E)
+    return _position_at(oe, const, tau[k, m], s, c, r_c, C, k, m)
+
+
 @njit(cache=True, error_model="numpy")
 def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
     """RTN positions ``(K, M, 3)`` (m) of the servicers oe_plus ``(K, 6)`` (mean elements taken as
@@ -406,18 +427,39 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
     axes C ``(K, M, 3, 3)``.
 
     Kepler's equation is started from the chief's solution at the same epoch (e_r, E_r, sin E_r,
-    cos E_r) ``(K, M)``: the first-order start E_r + (ΔM + Δe sin E_r)/(1 − e cos E_r) is off by
-    O(ΔE²), so one Newton step usually reaches rounding, and the last step (< 1e-7 rad) is applied to
-    sin E and cos E as a rotation instead of new trigonometry. (Rotating the start's, ω(τ)'s and
-    Ω(τ)'s sines and cosines from known ones by series instead of calling sin and cos saved 5 % of
-    this loop's time: not kept.)"""
+    cos E_r) ``(K, M)`` (:func:`_kepler_start`), off by O(ΔE²) ≲ 1e-3 rad. Each drift's epochs then
+    take three Newton steps together, branch-free, sin E and cos E rotated by each step (its sine
+    and cosine by series, exact to rounding below 1e-2 rad) instead of new trigonometry: loops the
+    compiler vectorizes, 1.8× faster than one epoch at a time. Newton's error goes ε → ~ε²e/2, so
+    three steps reach rounding from ε < 1e-2; an epoch whose steps were larger, or whose last step
+    fails the stopping test of :func:`_kepler_from`, is solved again by it, from the start."""
     K, M = tau.shape
     out = np.empty((K, M, 3))
+    Mk, E, s, c, big, last = np.empty(M), np.empty(M), np.empty(M), np.empty(M), np.empty(M), np.empty(M)
     for k in range(K):
         oe = oe_plus[k]
         const = _drift_constants(oe, j2)
+        e, gain = oe[1], const[6]
         for m in range(M):
-            out[k, m, 0], out[k, m, 1], out[k, m, 2] = _drift_position(oe, const, tau, r_c, C, e_r, E_r, s_r, c_r, k, m)
+            Mk[m], E[m] = _kepler_start(oe, const, tau, e_r, E_r, s_r, c_r, k, m)
+        for m in range(M):
+            s[m], c[m] = np.sin(E[m]), np.cos(E[m])
+            big[m] = 0.0
+        for _ in range(3):
+            for m in range(M):
+                dE = (E[m] - e * s[m] - Mk[m]) / (1.0 - e * c[m])
+                E[m] -= dE
+                d2 = dE * dE
+                sd = dE * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0))  # sin dE, error < dE⁷/5040
+                cd = 1.0 - 0.5 * d2 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))  # cos dE, error < dE⁸/40320
+                s[m], c[m] = s[m] * cd - c[m] * sd, c[m] * cd + s[m] * sd
+                big[m] = max(big[m], abs(dE))
+                last[m] = dE
+        for m in range(M):
+            if big[m] >= 1e-2 or not (abs(last[m]) < 1e-7 and gain * last[m] * last[m] < _KEPLER_TOL):
+                start_M, start_E = _kepler_start(oe, const, tau, e_r, E_r, s_r, c_r, k, m)
+                s[m], c[m] = _kepler_from(e, gain, start_M, start_E)
+            out[k, m, 0], out[k, m, 1], out[k, m, 2] = _position_at(oe, const, tau[k, m], s[m], c[m], r_c, C, k, m)
     return out
 
 
