@@ -219,7 +219,7 @@ def test_chief_frames_are_the_numpy_maps(scenario):
 
 
 def test_impulse_jacobians_are_the_numpy_forward_differences(case):
-    """kernels.impulse_rows: the post-maneuver state and its nine forward differences, each burn of
+    """kernels.jacobian_rows: the post-maneuver state and its nine forward differences, each burn of
     the numpy maps mapped back to a·ROE (the formulation MeanJ2Dynamics.impulse had in numpy)."""
     p, u = case
     lin = p.dynamics()

@@ -169,3 +169,24 @@ def test_scp_on_the_exact_model_meets_the_waypoint_and_stays_safe(scenario, inde
     x_lin = _oracle(p, lin_sol.controls)
     miss = np.linalg.norm((lin.psi[-1] @ (model.impulse(p.n_steps - 1, x_lin[-1], lin_sol.controls[-1]) - p.xf))[:3])
     assert miss > 10.0
+
+
+def test_trajectory_jacobians_are_the_impulses_and_steps_and_are_kept_for_one_reference(case):
+    """MeanJ2Dynamics.jacobians: its impulse rows are impulse(..., jacobian=True)'s, its steps
+    linearize's; asked again for an equal trajectory it returns what it computed, for another
+    trajectory it computes anew."""
+    p, model, u = case
+    model = MeanJ2Dynamics(model.lin)  # a fresh memo
+    x = model.propagate(p.x0, u)
+    J = model.jacobians(x, u)
+    k = np.arange(p.n_steps)
+    x_plus, _, d_x, d_u = model.impulse(k, x, u, jacobian=True)
+    np.testing.assert_allclose(J.x_plus, x_plus, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(J.d_plus_dx, d_x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(J.d_plus_du, d_u, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(J.f, x[1:], rtol=0, atol=1e-4)  # m: the steps of a propagated reference
+    assert model.jacobians(x.copy(), u.copy()) is J
+    u2 = u.copy()
+    u2[3] += 0.1
+    J2 = model.jacobians(model.propagate(p.x0, u2), u2)
+    assert J2 is not J and np.abs(J2.d_plus_du[3] - J.d_plus_du[3]).max() > 0.0
