@@ -193,7 +193,7 @@ def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
     u = u_ref + 0.3 * np.abs(u_ref).max() * step.reshape(u_ref.shape) / np.abs(step).max()
     x = motion.propagate(u)
     miss = np.abs(motion.arrival(x, u) - p.xf).max()
-    x_c, u_c = sub.corrected(x, u)
+    x_c, u_c = sub.corrected(x, u, np.zeros(6))  # a subproblem that kept no terminal slack
     miss_c = np.abs(motion.arrival(x_c, u_c) - p.xf).max()
     assert miss > 1.0 and miss_c < 0.05 * miss  # m: the second-order miss, mostly removed
     assert np.abs(u_c - u).max() < 0.1 * np.abs(u - u_ref).max()  # a correction, not another step

@@ -36,9 +36,10 @@ of the subproblem's controls, whose arrival then misses the waypoint by the dyna
 term (≈ step²/a: metres to kilometres on a long step of a 300 km approach), and J would judge the
 step by that penalty. So each candidate first gets a second-order correction
 (:meth:`_Subproblem.corrected`, as in trust-region SQP, Nocedal & Wright §18.3): the controls
-moved by the least-weighted δu that cancels the miss to first order with the reference's
-sensitivity ∂x⁺_{N−1}/∂u (kept only if it lowers the miss; ρ still compares with the
-subproblem's predicted L). The LTV model needs none (its arrival is exact). Measured with
+moved by the least-weighted δu that cancels, to first order with the reference's sensitivity
+∂x⁺_{N−1}/∂u, the deviation of the exact arrival from the subproblem's own (the waypoint plus the
+terminal slack it kept); kept only if it lowers that deviation; ρ still compares with the
+subproblem's predicted L. The LTV model needs none (its arrival is exact). Measured with
 ``benchmarks/bench_optimize.py --count 80`` (seed 1000, docs/optimization.md): elliptic median
 iterations 22 → 19 and 77 → 79 of 80 converged; LEO 21 → 20.5 and 70 of 80 either way.
 """
@@ -199,16 +200,18 @@ class _Subproblem:
         self._last_zero = (x_ref.copy(), u_ref.copy(), rows, self.motion.terminal_sensitivity(x_ref, u_ref))
         return rows
 
-    def corrected(self, x, u):
+    def corrected(self, x, u, xi):
         """The exact model's second-order correction of a candidate (x, u) (states ``(N, 6)`` the
-        propagation of controls ``(N, 3)``): the subproblem's affine dynamics put its arrival on
-        the waypoint, the exact dynamics miss it by O(step²). The correction δu of least
-        Σ‖δu_j‖²/w_j, w_j = ‖u_j‖ + 2 % of the mean impulse (idle epochs stay idle), that cancels
-        that miss to first order (with the reference's sensitivity), kept if it lowers the miss.
+        propagation of controls ``(N, 3)``; xi ``(6,)`` the subproblem's terminal slack): on its
+        affine dynamics the subproblem arrives at x_f + unit·ξ, the exact dynamics miss that by
+        O(step²). The correction δu of least Σ‖δu_j‖²/w_j, w_j = ‖u_j‖ + 2 % of the mean impulse
+        (idle epochs stay idle), that cancels this deviation to first order (with the reference's
+        sensitivity), kept if it lowers it; the slack the subproblem chose to keep stays its own.
         Why: without it a long step is judged by a terminal penalty of its own nonlinearity, and
         SCvx* shrinks its trust region for it (module docstring). Returns (x, u)."""
         S = self._last_zero[3]
-        miss = self.motion.arrival(x, u) - self.problem.xf
+        predicted = self.problem.xf + self.terminal_unit * xi  # the subproblem's own arrival (its slack kept)
+        miss = self.motion.arrival(x, u) - predicted
         mag = np.linalg.norm(u, axis=1)
         w = np.repeat(mag + _CORRECTION_IDLE * mag.mean() + 1e-12, 3)
         try:
@@ -220,7 +223,7 @@ class _Subproblem:
             x_c = self.motion.propagate(u_c)
         except ValueError:  # the corrected controls leave the model's domain: keep the candidate as it is
             return x, u
-        if np.max(np.abs(self.motion.arrival(x_c, u_c) - self.problem.xf)) < np.max(np.abs(miss)):
+        if np.max(np.abs(self.motion.arrival(x_c, u_c) - predicted)) < np.max(np.abs(miss)):
             return x_c, u_c
         return x, u
 
@@ -317,10 +320,10 @@ def _guess(problem: Problem, initial: Solution) -> tuple[np.ndarray, np.ndarray]
 def _candidate(motion: _Motion, safety: SafetyModel, sub: _Subproblem, res: conic.ConicSolution):
     """The subproblem's solution as a candidate (x, u, its safety evaluation); the states are the
     exact propagation of its controls for the exact model. None if it leaves the model's domain."""
-    x_new, u_new, _, _ = sub.layout.split(res.z)
+    x_new, u_new, _, extra = sub.layout.split(res.z)
     try:
         if motion.exact is not None:
-            x_new, u_new = sub.corrected(motion.propagate(u_new), u_new)
+            x_new, u_new = sub.corrected(motion.propagate(u_new), u_new, extra[:6])
         return x_new, u_new, safety.evaluate(x_new, u_new)
     except ValueError:
         return None
