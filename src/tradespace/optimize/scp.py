@@ -39,9 +39,9 @@ step by that penalty. So each candidate first gets a second-order correction
 moved by the least-weighted δu that cancels, to first order with the reference's sensitivity
 ∂x⁺_{N−1}/∂u, the deviation of the exact arrival from the subproblem's own (the waypoint plus the
 terminal slack it kept); kept only if it lowers that deviation; ρ still compares with the
-subproblem's predicted L. The LTV model needs none (its arrival is exact). Measured with
-``benchmarks/bench_optimize.py --count 80`` (seed 1000, docs/optimization.md): elliptic median
-iterations 22 → 19 and 77 → 79 of 80 converged; LEO 21 → 20.5 and 70 of 80 either way.
+subproblem's predicted L. The LTV model needs none (its arrival is exact). Measured on 40
+elliptic instances of seed 1000 from CVX (docs/optimization.md): median iterations 22 → 18, the
+same 39 of 40 converged, converged costs equal in the median; on LEO it changes little.
 """
 
 from __future__ import annotations
