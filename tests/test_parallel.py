@@ -105,6 +105,7 @@ def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them()
 
 FORK_SCRIPT = """
 import os
+import signal
 from tradespace.parallel import LocalPool, run_tasks
 
 WARMED = []
@@ -113,19 +114,31 @@ def warm():
     WARMED.append(os.getpid())
 
 def warmed_by(x):
-    return x, tuple(WARMED)
+    return x, tuple(WARMED), signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+
+def on_term(signum, frame):  # the CLI's kind of handler: a fork must not inherit it
+    raise RuntimeError("stopped")
 
 if __name__ == "__main__":
+    signal.signal(signal.SIGTERM, on_term)
     with LocalPool(2, warm=warm, fork=True) as pool:
         got = sorted(run_tasks(warmed_by, range(4), pool=pool))
-    print(pool.start_method, WARMED == [os.getpid()], sorted({w for _, w in got}) == [(os.getpid(),)])
+    print(pool.start_method, WARMED == [os.getpid()], sorted({w for _, w, _ in got}) == [(os.getpid(),)],
+          all(d for _, _, d in got))
+    try:  # an error inside the block ends the workers (SIGTERM): silently
+        with LocalPool(2, warm=warm, fork=True) as pool:
+            list(run_tasks(warmed_by, range(2), pool=pool))
+            raise ValueError("a user's mistake")
+    except ValueError:
+        pass
 """
 
 
 def test_a_forked_pool_inherits_its_warm_up_and_falls_back_to_spawn_beside_a_thread(tmp_path):
     """LocalPool(fork=True): in a process with no other thread (a fresh one: this test process may
     hold threads of earlier tests), the warm-up runs once, there, and the forked workers inherit it
-    (no worker runs it again). With another Python thread alive (a lock it holds would stay held in
+    (no worker runs it again), and takes SIGTERM's default instead of the coordinator's handler,
+    so the workers it ends after an error print nothing. With another Python thread alive (a lock it holds would stay held in
     a fork) the pool spawns, and each spawned worker warms up itself."""
     import threading
 
@@ -134,7 +147,8 @@ def test_a_forked_pool_inherits_its_warm_up_and_falls_back_to_spawn_beside_a_thr
     script = tmp_path / "fork.py"
     script.write_text(FORK_SCRIPT)
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, check=True)
-    assert out.stdout.split() == ["fork", "True", "True"], out.stdout + out.stderr
+    assert out.stdout.split() == ["fork", "True", "True", "True"], out.stdout + out.stderr
+    assert "Traceback" not in out.stderr, out.stderr  # the ended workers print nothing
     _WARMED.clear()
     stop = threading.Event()
     side = threading.Thread(target=stop.wait)

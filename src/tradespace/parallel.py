@@ -47,10 +47,13 @@ def fork_safe() -> bool:
 
 
 def _worker_init(parent: int, warm: Callable[[], object] | None = None) -> None:
-    """Worker initializer: ignore SIGINT (the coordinator handles it and ends the pool), end this
-    worker when its parent dies (a coordinator killed with SIGKILL cannot shut its pool down, and
-    the workers would otherwise wait forever), then run ``warm`` (a :class:`LocalPool`'s)."""
+    """Worker initializer: ignore SIGINT (the coordinator handles it and ends the pool), take
+    SIGTERM's default (a fork inherits the coordinator's handler, which would print a traceback
+    from every worker the pool ends), end this worker when its parent dies (a coordinator killed
+    with SIGKILL cannot shut its pool down, and the workers would otherwise wait forever), then
+    run ``warm`` (a :class:`LocalPool`'s)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
     def watch():
         while os.getppid() == parent:
