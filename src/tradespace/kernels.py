@@ -430,7 +430,7 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
     cos E_r) ``(K, M)`` (:func:`_kepler_start`), off by O(ΔE²) ≲ 1e-3 rad. Each drift's epochs then
     take three Newton steps together, branch-free, sin E and cos E rotated by each step (its sine
     and cosine by series, exact to rounding below 1e-2 rad) instead of new trigonometry: loops the
-    compiler vectorizes, 1.8× faster than one epoch at a time. Newton's error goes ε → ~ε²e/2, so
+    compiler vectorizes, 1.9× faster than one epoch at a time (`benchmarks/bench_exact_model.py`). Newton's error goes ε → ~ε²e/2, so
     three steps reach rounding from ε < 1e-2; an epoch whose steps were larger, or whose last step
     fails the stopping test of :func:`_kepler_from`, is solved again by it, from the start."""
     K, M = tau.shape

@@ -43,7 +43,9 @@ they agree with the analytic coast times the differenced impulse to ≈ 2e-7 rel
 ∂r/∂x⁺ is central differences in one compiled loop (:func:`tradespace.kernels.drift_jacobian`),
 equal to the analytic chain to ≈ 1e-9 relative (``tests/test_kernels.py``). Why not the chain:
 each of its maps is a dozen numpy operations on small batches, and SCvx* asks for both Jacobians
-at every accepted step (measured: 1.1 → 0.3 ms for the drift's, 1.0 → 0.55 ms for the steps'). Units: SI (m, s, rad, m/s); everything is batched over leading axes.
+at every accepted step (`benchmarks/bench_exact_model.py`: the step Jacobians 1.34 → 0.60 ms, the
+smooth maximum's linearization with the drift's 3.1 → 1.55 ms). Units: SI (m, s, rad, m/s);
+everything is batched over leading axes.
 """
 
 from __future__ import annotations
