@@ -71,13 +71,13 @@ def test_biases_are_flown_minus_model_and_the_biased_gradients_match_differences
     epochs = biased.evaluate(sol.states, sol.controls).worst_epoch
     value, _, gu = biased.linearize(sol.states, sol.controls, epochs)
     d = np.random.default_rng(0).normal(size=sol.controls.shape)
-    eps = 1e-4  # m/s
+    eps = 1e-6  # m/s (central: the Gates covariance curves on the scale of σ_m1 = 2 mm/s)
     kk = np.arange(biased.n_constrained)
-    moved = biased.values(sol.states, sol.controls + eps * d)[kk, epochs]
+    up, down = (biased.values(sol.states, sol.controls + s * eps * d)[kk, epochs] for s in (1.0, -1.0))
     predicted = eps * np.einsum("kj,kj->k", gu, d[biased.steps])
-    # the gradient freezes Σ at the reference, the values recompute it (execution error ∝ |u|): a few per cent
-    np.testing.assert_allclose(moved - value, predicted, atol=0.05 * np.abs(predicted).max())
-    assert np.corrcoef(moved - value, predicted)[0, 1] > 0.999
+    # Σ's dependence on u_k is part of the gradient
+    np.testing.assert_allclose(0.5 * (up - down), predicted, atol=1e-4 * np.abs(predicted).max())
+    assert np.all(np.isfinite(value))
     with pytest.raises(ValueError, match="position bias must have shape"):
         safety.with_bias(drift[:, :3])
 

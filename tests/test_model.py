@@ -15,7 +15,7 @@ from tradespace.model.network import ART, ARTConfig  # noqa: E402
 from tradespace.model.rollout import rollout  # noqa: E402
 from tradespace.dynamics import stack  # noqa: E402
 from tradespace.model.tokens import drift_to_end, tokenize, zero_effort_miss  # noqa: E402
-from tradespace.model.train import TRAIN_PRESETS, drift_maps, evaluate, prepare, train  # noqa: E402
+from tradespace.model.train import TRAIN_PRESETS, drift_maps, epoch_order, evaluate, prepare, train  # noqa: E402
 from tradespace.optimize import solve_cvx  # noqa: E402
 
 TINY = ARTConfig(n_layer=2, n_head=2, n_embd=32, dropout=0.0, attn_dropout=0.0, context=50)
@@ -92,6 +92,24 @@ def tiny_model(tiny_data, tmp_path_factory):
     cfg = replace(TRAIN_PRESETS["cpu"], lr=3e-3, batch_size=8, warmup_steps=0, eval_every=50, checkpoint_every=100)
     res = train(tiny_data, out, max_steps=400, progress=False, model_config=TINY, train_config=cfg)
     return out, res
+
+
+def test_an_epoch_leaves_out_a_random_remainder_not_the_longest_horizons():
+    """Whole batches of similar horizons, each sequence at most once per epoch, and over a few
+    epochs every sequence is trained on, the longest included (the remainder was once cut after the
+    sort by horizon, so a small dataset's longest sequences were never seen)."""
+    rng = np.random.default_rng(0)
+    lengths = np.array([30] * 8 + [50] * 4)
+    seen = set()
+    for _ in range(10):
+        order = epoch_order(rng, lengths, 8)
+        assert len(order) == 8 and len(set(order.tolist())) == 8
+        seen |= set(order.tolist())
+    assert seen == set(range(12))
+    big = rng.integers(30, 51, size=5000)
+    order = epoch_order(rng, big, 32).reshape(-1, 32)
+    assert order.shape == (156, 32) and len(np.unique(order)) == 156 * 32
+    assert np.median(np.ptp(big[order], axis=1)) <= 2  # batches of similar horizons (less padding)
 
 
 def test_tiny_dataset_is_overfit(tiny_model, tiny_data):

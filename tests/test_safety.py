@@ -9,7 +9,8 @@ from tradespace import scenarios
 from tradespace.dynamics import rtn_matrix, stm
 from tradespace.optimize.montecarlo import monte_carlo
 from tradespace.optimize.safety import (
-    SafetyModel, execution_covariance, navigation_covariance, navigation_std, risk_quantile,
+    SafetyModel, execution_covariance, execution_quadratic_gradient, navigation_covariance, navigation_std,
+    navigation_variance_rate, risk_quantile,
 )
 from tradespace.optimize import solve_cvx
 from tradespace.orbits import OrbitalElements, propagate_mean
@@ -84,7 +85,6 @@ def test_shapes_and_domains(leo, elliptic):
     value, grad, grad_u = m.linearize(x, u)
     assert value.shape == (K,) and grad.shape == (K, 6) and grad_u.shape == (K, 3)
     np.testing.assert_allclose(value, ev.worst, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(grad_u, np.einsum("kij,ki->kj", m.cim, grad), rtol=1e-10)  # x⁺ = x + Γu
 
     problem_e, lin_e, m_e = elliptic
     Ne = problem_e.n_steps
@@ -159,31 +159,74 @@ def test_equivalent_to_paper_form(leo, elliptic):
                     sig = step @ sig @ step.T + m.q_process * np.eye(6)
 
 
+def _differences(m, x, u, epochs, eps_x=1e-2, eps_u=1e-6):
+    """Central differences of h_{k, epochs_k} with Σ recomputed at every point: ``(K, 6)`` per m and
+    ``(K, 3)`` per m/s (h of step k depends on x_k and u_k only, so one row perturbs every step)."""
+    kk = np.arange(m.n_constrained)
+    out = []
+    for arr, eps, n in ((x, eps_x, 6), (u, eps_u, 3)):
+        d = np.empty((m.n_constrained, n))
+        for j in range(n):
+            hi, lo = arr.copy(), arr.copy()
+            hi[:, j] += eps
+            lo[:, j] -= eps
+            args = ((hi, u), (lo, u)) if arr is x else ((x, hi), (x, lo))
+            d[:, j] = (m.values(*args[0])[kk, epochs] - m.values(*args[1])[kk, epochs]) / (2 * eps)
+        out.append(d)
+    return out
+
+
 def test_gradient_matches_finite_differences(leo, elliptic):
+    """∂h/∂x_k and ∂h/∂u_k at the worst epoch, Σ_{k,0}'s own dependence on the range of x_k and on
+    the burn u_k included (the values recompute Σ; a gradient that froze it was off by 8–15 % at
+    LEO's millimetre-per-second burns, and SCvx*'s trust region collapsed on that error)."""
     for problem, _, m in (leo, elliptic):
         sc = 10.0 if problem.scenario == "elliptic" else 1.0
         x, u = _hand_trajectory(problem.n_steps, sc)
         x = _scaled_to(m, x, u, target=0.05, iters=40)
-        value, grad, _ = m.linearize(x, u)
+        value, grad, grad_u = m.linearize(x, u)
         ev = m.evaluate(x, u)
-        sigma_r = m.position_covariance(m.initial_covariance(x, u))
-        xplus = m.post_maneuver(x, u)
-        kk = np.arange(m.n_constrained)
-        eps = 1e-2  # m
-        fd = np.empty_like(grad)
-        for j in range(6):
-            d = np.zeros(6)
-            d[j] = eps
-            hp = m.surrogate(xplus + d, sigma_r)[kk, ev.worst_epoch]
-            hm = m.surrogate(xplus - d, sigma_r)[kk, ev.worst_epoch]
-            fd[:, j] = (hp - hm) / (2 * eps)
-        rel = np.linalg.norm(fd - grad, axis=1) / np.linalg.norm(grad, axis=1)
-        assert rel.max() <= 1e-6
+        fd_x, fd_u = _differences(m, x, u, ev.worst_epoch)
+        for g, fd in ((grad, fd_x), (grad_u, fd_u)):
+            scale = np.maximum(np.linalg.norm(g, axis=1), 1e-6 * np.linalg.norm(g, axis=1).max())
+            assert np.max(np.linalg.norm(fd - g, axis=1) / scale) <= 1e-5
         np.testing.assert_allclose(value, 0.05, atol=1e-6)
         # explicit epochs reproduce the default
         v2, g2, _ = m.linearize(x, u, epochs=ev.worst_epoch)
         np.testing.assert_array_equal(v2, value)
         np.testing.assert_array_equal(g2, grad)
+    # millimetre burns, where the Gates blend and the range dependence weigh most, on the exact model
+    problem = scenarios.sample("leo", 1000, 27)
+    m = SafetyModel.build(problem, fidelity="mean-j2")
+    x, u = _hand_trajectory(problem.n_steps)
+    u = 0.2 * u
+    ev = m.evaluate(x, u)
+    _, grad, grad_u = m.linearize(x, u)
+    fd_x, fd_u = _differences(m, x, u, ev.worst_epoch, eps_u=1e-7)
+    np.testing.assert_allclose(grad, fd_x, rtol=1e-5, atol=1e-6 * np.abs(fd_x).max())
+    np.testing.assert_allclose(grad_u, fd_u, rtol=1e-4, atol=1e-5 * np.abs(fd_u).max())
+
+
+def test_covariance_sensitivities_match_differences():
+    """The two derivatives the gradient adds for Σ_{k,0}: of Σ_nav's diagonal in the range, and of
+    wᵀ Σ_exe(u) w in the burn, from zero through the blend to large burns."""
+    unc = Uncertainty()
+    rho = np.array([300.0, 1.5e3, 4e3, 9.9e3, 2e4])  # both sides of ρ2 = 1 km and ρ1 = 10 km
+    h = 1e-3
+    fd = (navigation_std(rho + h, unc) ** 2 - navigation_std(rho - h, unc) ** 2) / (2 * h)
+    np.testing.assert_allclose(navigation_variance_rate(rho, unc), fd, rtol=1e-7)
+    rng = np.random.default_rng(5)
+    w = rng.normal(size=(6, 3))
+    u = rng.normal(size=(6, 3)) * np.array([0.0, 1e-4, 2e-3, 1e-2, 0.3, 2.0])[:, None]
+    grad = execution_quadratic_gradient(u, w, unc)
+    fd = np.empty_like(u)
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = 1e-8
+        q = lambda v: np.einsum("na,nab,nb->n", w, execution_covariance(v, unc), w)
+        fd[:, j] = (q(u + e) - q(u - e)) / 2e-8
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+    assert np.all(grad[0] == 0.0)  # at u = 0 the covariance is stationary (isotropic, even in u)
 
 
 def test_gradient_guard_at_zero_spread(leo):

@@ -113,10 +113,10 @@ def test_a_run_continued_on_its_own_problem_stops_within_a_few_iterations_where_
 
 def test_rejections_skipped_without_a_solve_leave_the_iterates_unchanged(monkeypatch):
     """A rejected step the shrunk trust region still admits is not solved again: same iterates,
-    same result as solving every iteration (elliptic seed 1000 #2: 7 of 14 iterations skipped)."""
+    same result as solving every iteration (elliptic seed 1000 #5: 8 of 17 iterations skipped)."""
     from tradespace.optimize import scp as scp_module
 
-    p = scenarios.sample("elliptic", seed=1000, index=2)
+    p = scenarios.sample("elliptic", seed=1000, index=5)
     init = solve_cvx(p)
     lines: list[str] = []
     fast = solve_scp(p, init, fidelity="linear", log=lines.append)
@@ -200,3 +200,16 @@ def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
     idle = np.linalg.norm(u_ref, axis=1) <= 1e-3
     assert idle.any() and np.linalg.norm(u_c - u, axis=1)[idle].max() < 1e-3 * np.linalg.norm(u_ref, axis=1).sum()
     np.testing.assert_array_equal(x_c, motion.propagate(u_c))  # still single shooting
+
+
+def test_millimetre_burns_converge_where_a_frozen_covariance_stalled():
+    """LEO seed 1000 #27: near convergence its burns are 1–2 mm/s, where the Gates covariance
+    changes fastest with the burn. With Σ frozen in the gradient the linearization was 8–15 % off
+    there, steps were rejected down to r_min and the run hit the iteration limit (50) at
+    χ ≈ 1.4e-3; with Σ's sensitivity included it converges on both models."""
+    p = scenarios.sample("leo", seed=1000, index=27)
+    init = solve_cvx(p)
+    runs = {f: solve_scp(p, init, fidelity=f) for f in ("linear", "mean-j2")}
+    for sol in runs.values():
+        assert sol.converged and sol.iterations < 40 and sol.violations == 0
+    assert runs["mean-j2"].cost == pytest.approx(runs["linear"].cost, rel=5e-3)

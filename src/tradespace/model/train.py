@@ -94,14 +94,16 @@ def _tensors(tok: TokenArrays, idx, device) -> dict[str, torch.Tensor]:
 def epoch_order(rng: np.random.Generator, lengths: np.ndarray, batch_size: int) -> np.ndarray:
     """A shuffled epoch in which consecutive batches hold similar horizons (less padding).
 
-    Shuffle; sort each chunk of 64 batches by horizon; cut into batches; shuffle the batches.
+    Shuffle and leave out the remainder of a whole number of batches (a random one); sort each
+    chunk of 64 batches by horizon; cut into batches; shuffle the batches. (The remainder used to be
+    cut after the sort: the longest horizons of the last chunk, so on a dataset of fewer than 64
+    batches the same longest sequences were never trained on.)
     """
-    perm = rng.permutation(len(lengths))
+    n_full = len(lengths) // batch_size
+    perm = rng.permutation(len(lengths))[: n_full * batch_size]
     chunk = 64 * batch_size
     parts = [p[np.argsort(lengths[p], kind="stable")] for p in np.split(perm, range(chunk, len(perm), chunk))]
-    flat = np.concatenate(parts)
-    n_full = len(flat) // batch_size
-    batches = flat[: n_full * batch_size].reshape(n_full, batch_size)
+    batches = np.concatenate(parts).reshape(n_full, batch_size)
     return batches[rng.permutation(n_full)].ravel()
 
 

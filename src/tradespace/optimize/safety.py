@@ -99,6 +99,44 @@ def navigation_std(rho, unc) -> np.ndarray:
     return rho[..., None] * (w * s1 + (1.0 - w) * s2)
 
 
+def navigation_variance_rate(rho, unc) -> np.ndarray:
+    """d(ρ s(ρ))²/dρ per component, m, shape ``(..., 6)``: the derivative of Σ_nav's diagonal
+    (:func:`navigation_std`; one-sided where s(ρ) has a kink, at ρ1 and ρ2: the outer segment's)."""
+    rho = np.asarray(rho, dtype=float)
+    s1, s2 = np.asarray(unc.s1, dtype=float), np.asarray(unc.s2, dtype=float)
+    span = unc.rho1 - unc.rho2
+    t = (rho - unc.rho2) / span
+    w = np.clip(t, 0.0, 1.0)[..., None]
+    dw = ((t > 0.0) & (t < 1.0)).astype(float)[..., None] / span
+    s = w * s1 + (1.0 - w) * s2
+    sd = rho[..., None] * s
+    return 2.0 * sd * (s + rho[..., None] * dw * (s1 - s2))
+
+
+def execution_quadratic_gradient(u, w, unc) -> np.ndarray:
+    """∂(wᵀ Σ_exe(u) w)/∂u, (m/s) per unit w², shape ``(..., 3)``: how the Gates covariance
+    (:func:`execution_covariance`, its blend included) seen along a fixed direction w ``(..., 3)``
+    changes with the burn u ``(..., 3)`` m/s."""
+    u, w = np.asarray(u, dtype=float), np.asarray(w, dtype=float)
+    s = np.sum(u * u, axis=-1)[..., None]
+    c = np.sum(u * w, axis=-1)[..., None]
+    W = np.sum(w * w, axis=-1)[..., None]
+    e2 = max(unc.sigma_m1, _U_EPS) ** 2
+    a_m = unc.sigma_m1**2 + unc.sigma_m2**2 * s
+    b_p = unc.sigma_p1**2 + unc.sigma_p2**2 * s
+    da, db = 2.0 * unc.sigma_m2**2 * u, 2.0 * unc.sigma_p2**2 * u
+    blend = s / (s + e2)
+    dblend = 2.0 * e2 * u / (s + e2) ** 2
+    s_safe = np.maximum(s, _U_EPS**2)
+    proj = c * c / s_safe  # (û·w)²
+    dproj = 2.0 * c * w / s_safe - np.where(s > _U_EPS**2, 2.0 * c * c * u / s_safe**2, 0.0)
+    aligned = b_p * W + (a_m - b_p) * proj
+    daligned = W * db + (da - db) * proj + (a_m - b_p) * dproj
+    iso = (a_m + 2.0 * b_p) * W / 3.0
+    diso = (da + 2.0 * db) * W / 3.0
+    return dblend * (aligned - iso) + blend * daligned + (1.0 - blend) * diso
+
+
 def navigation_covariance(rho, unc) -> np.ndarray:
     """Σ_nav = diag((ρ s(ρ))²), m², shape ``(..., 6, 6)``; ``rho`` in m, shape ``(...)``."""
     sd = navigation_std(rho, unc)
@@ -434,7 +472,7 @@ class SafetyModel:
         :meth:`evaluate`'s ``worst_epoch``).
 
         Returns value ``(K,)`` = h_{k,i*} (dimensionless), grad_x ``(K, 6)`` (per m) = ∂h/∂x_k and
-        grad_u ``(K, 3)`` (per m/s) = ∂h/∂u_k with Σ frozen at this reference:
+        grad_u ``(K, 3)`` (per m/s) = ∂h/∂u_k, Σ's own dependence on x_k and u_k included:
         ∂h/∂r = −2 P r + 2 q P Σ_r P r / sqrt(rᵀPΣ_rPr) (the second term dropped where the square
         root is 0), chained through r = B (x_k + Γ_k u_k) (linear) or the exact impulse and drift.
         """
@@ -469,4 +507,16 @@ class SafetyModel:
             ju = jx @ self.cim[:, None]
         else:
             jx, ju = jp @ dplus_dx[:, None], jp @ dplus_du[:, None]
-        return h, np.einsum("kpcj,kpc->kpj", jx, dr), np.einsum("kpcj,kpc->kpj", ju, dr)
+        gx, gu = np.einsum("kpcj,kpc->kpj", jx, dr), np.einsum("kpcj,kpc->kpj", ju, dr)
+        # Σ_{k,0}'s own dependence on the trajectory: ∂h/∂Σ₀ = q/(r_k⁴ std) v vᵀ with v = Bᵀr, through
+        # the range of x_k (navigation) and the burn u_k (Gates execution error).
+        v = np.einsum("kpcj,kpc->kpj", Bk, r)  # (K, P, 6)
+        half = 0.5 * coef  # q / (r_k⁴ std), (K, P)
+        pos = np.einsum("kij,kj->ki", self.psi_pos, xk)
+        rng = np.linalg.norm(pos, axis=-1)  # (K,)
+        drho_dx = np.einsum("kij,ki->kj", self.psi_pos, pos) / np.maximum(rng, 1e-300)[:, None]  # (K, 6)
+        nav = np.einsum("kpi,ki->kp", v * v, navigation_variance_rate(rng, self.uncertainty))
+        gx = gx + (half * nav)[..., None] * drho_dx[:, None]
+        w = np.einsum("kia,kpi->kpa", self.cim, v)  # Γᵀv, (K, P, 3)
+        gu = gu + half[..., None] * execution_quadratic_gradient(uk[:, None], w, self.uncertainty)
+        return h, gx, gu
