@@ -235,6 +235,10 @@ def test_impulse_jacobians_are_the_numpy_forward_differences(case):
     x_plus, oe_plus, d_x, d_u = model.impulse(k, x, u, jacobian=True)
     _elements_close(oe_plus.as_array(), _reference_burn(model, k, x, u))
     np.testing.assert_allclose(x_plus, ref, rtol=0, atol=1e-6)  # m
+    # without the Jacobians, kernels.burn_rows' x⁺: the same state, also for one row alone
+    np.testing.assert_allclose(model.impulse(k, x, u), ref, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(model.impulse(k[-1], x[-1], u[-1]), ref[-1], rtol=0, atol=1e-6)
+    assert model.impulse(k[-1], x[-1], u[-1]).shape == (6,)
     for j in range(6):
         d = np.zeros(6)
         d[j] = 1.0  # the kernel's step, m

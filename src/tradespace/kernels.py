@@ -226,7 +226,7 @@ def _roe_from_elements(c, d, kind, x):
 @njit(cache=True, error_model="numpy")
 def _burn(c, x, u, a_ref, kind, osculating, I, z_c, d_c, S, L, C, out):
     """The servicer's mean elements after the Δv u (chief RTN, m/s) from state x (a·ROE, m) into out
-    (tradespace.meanj2.MeanJ2Dynamics._burn_rows, one row; z_c, d_c, S, L, C at this epoch)."""
+    (tradespace.meanj2.MeanJ2Dynamics._burn, one row; z_c, d_c, S, L, C at this epoch)."""
     xs = np.empty(6)
     for j in range(6):
         xs[j] = x[j] / a_ref
@@ -274,13 +274,17 @@ def _burn(c, x, u, a_ref, kind, osculating, I, z_c, d_c, S, L, C, out):
 
 @njit(cache=True, error_model="numpy")
 def burn_rows(k, x, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes):
-    """Mean elements ``(n, 6)`` after the Δv u ``(n, 3)`` at epochs k ``(n,)`` from states x ``(n, 6)``."""
+    """The servicer's mean elements ``(n, 6)`` after the Δv u ``(n, 3)`` at epochs k ``(n,)`` from
+    states x ``(n, 6)``, and its state about the chief at that epoch, x⁺ = a·ROE ``(n, 6)`` m."""
     n = k.shape[0]
-    out = np.empty((n, 6))
+    out, x_plus, y = np.empty((n, 6)), np.empty((n, 6)), np.empty(6)
     for r in range(n):
         j = k[r]
         _burn(chief[j], x[r], u[r], a_ref, kind, osculating, I, z_c[j], d_c[j], S[j], L[j], axes[j], out[r])
-    return out
+        _roe_from_elements(chief[j], out[r], kind, y)
+        for m in range(6):
+            x_plus[r, m] = a_ref * y[m]
+    return out, x_plus
 
 
 @njit(cache=True, error_model="numpy")

@@ -314,7 +314,7 @@ class MeanJ2Dynamics:
         broadcast alike): one compiled loop over the rows (:func:`tradespace.kernels.burn_rows`, the
         maps of the module docstring). ValueError if a row leaves the model's domain (e ∉ [0, 1))."""
         shape, kf, xf, uf = self._rows(k, x, u)
-        plus = kernels.burn_rows(kf, xf, uf, *self._ctx).reshape(shape + (6,))
+        plus = kernels.burn_rows(kf, xf, uf, *self._ctx)[0].reshape(shape + (6,))
         return OrbitalElements._derived(*np.moveaxis(plus, -1, 0))
 
     def impulse(self, k, x, u, jacobian: bool = False):
@@ -329,11 +329,12 @@ class MeanJ2Dynamics:
             oe_plus = OrbitalElements._derived(*np.moveaxis(oe_rows.reshape(shape + (6,)), -1, 0))
             d_plus = d_plus.reshape(shape + (6, 9))
             return x_plus.reshape(shape + (6,)), oe_plus, d_plus[..., :6], d_plus[..., 6:]
+        if not jacobian:  # the burn and the map back to a·ROE in one compiled loop
+            shape, kf, xf, uf = self._rows(k, x, u)
+            return kernels.burn_rows(kf, xf, uf, *self._ctx)[1].reshape(shape + (6,))
         chief = self._chief(k)
         oe_plus = self._burn(k, x, u)
         x_plus = self.state(chief, oe_plus)
-        if not jacobian:
-            return x_plus
         oe, C = self.servicer(k, x), self._axes[np.asarray(k)]
         T_plus = self.a * roe_jacobian(chief, oe_plus, self.lin.kind)  # ∂x⁺/∂oe⁺
         G_inv = np.linalg.inv(rv_jacobian(oe_plus))  # ∂oe⁺/∂(r, v)
@@ -426,7 +427,7 @@ class MeanJ2Dynamics:
         equal to it to rounding): what the safety model's values use."""
         k = np.asarray(k)
         _, kf, xf, uf = self._rows(k, x, u)
-        oe_plus = kernels.burn_rows(kf, xf, uf, *self._ctx)
+        oe_plus = kernels.burn_rows(kf, xf, uf, *self._ctx)[0]
         return kernels.drift_positions(oe_plus, *self._drift_grid(k, tau, frames), bool(self.lin.j2))
 
     def _drift_grid(self, k, tau, frames) -> tuple[np.ndarray, ...]:
