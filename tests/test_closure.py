@@ -59,6 +59,35 @@ def test_a_re_solve_continues_the_refinement_and_reaches_what_starting_over_reac
     assert fly(p, lin, continued.controls, safety, start).check(p, safety).terminal_miss_m < 1.0
 
 
+def test_a_continued_re_solve_that_fails_is_started_over(refined, monkeypatch):
+    """Where continuing from the refinement's state does not converge (a trust radius shrunk to
+    1e-4 with a large weight stalled Clarabel on elliptic #94 of seed 1000), the round's re-solve
+    starts SCvx* over: a converged result, both runs' time counted."""
+    from dataclasses import replace
+
+    from tradespace.optimize import closure
+
+    p, lin, safety, sol = refined
+    start = osculating_start(p.chief, p.x0, p.kind, p.j2)
+    drift, arrival = biases(p, lin, safety, sol, fly(p, lin, sol.controls, safety, start))
+    job = (replace(p, xf=p.xf - arrival), lin, safety.with_bias(drift), sol)
+    calls = []
+
+    def stalls_when_continued(*args, resume=None, **kw):
+        calls.append(resume)
+        out = solve_scp(*args, resume=resume, **kw)
+        if resume is not None:
+            out.status, out.converged = "solver_failure", False
+        return out
+
+    monkeypatch.setattr(closure, "solve_scp", stalls_when_continued)
+    got = closure.resolve_one(job)
+    assert [c is None for c in calls] == [False, True]  # continued first, then started over
+    assert got.converged and got.status == "converged"
+    over = solve_scp(job[0], initial=sol, lin=lin, safety=job[2])
+    assert got.cost == pytest.approx(over.cost, rel=1e-12) and got.runtime_s > over.runtime_s * 0.5
+
+
 def test_biases_are_flown_minus_model_and_the_biased_gradients_match_differences(refined):
     p, lin, safety, sol = refined
     path = fly(p, lin, sol.controls, safety)

@@ -104,9 +104,21 @@ def resolve_one(job: tuple[Problem, LinearDynamics, SafetyModel, Solution]) -> S
     metres, so SCvx* started over (w = 10, r = 0.5) would spend 16–29 iterations walking back;
     continued it takes 3–7 (the representative study's six CVX-SCP refinements, each re-solved on
     its own flight's biases: 0.18–0.44 s against 0.68–1.63 s, flown terminal miss ≤ 0.01 m against
-    ≤ 0.21 m, the same Δv within 0.007 m/s; docs/mission.md)."""
+    ≤ 0.21 m, the same Δv within 0.007 m/s; docs/mission.md).
+
+    Where the continued run does not converge, SCvx* is started over on the same problem (the
+    paper's w and r) and the two runtimes add up. The state where a run stopped can be a poor
+    start for the biased problem: a trust radius shrunk to 1e-4 with a weight of 1e3, where the
+    biases move the optimum by tens of metres. Clarabel then stalled on the first subproblem
+    ("insufficient progress") on elliptic scenario 94 of seed 1000, and its flown drift entered
+    the keep-out zone by 33 m; started over, it converges in 19 iterations."""
     target, lin, biased, sol = job
-    return solve_scp(target, initial=sol, lin=lin, safety=biased, resume=sol.scvx_state)
+    out = solve_scp(target, initial=sol, lin=lin, safety=biased, resume=sol.scvx_state)
+    if out.converged or sol.scvx_state is None:
+        return out
+    again = solve_scp(target, initial=sol, lin=lin, safety=biased)
+    again.runtime_s += out.runtime_s
+    return again
 
 
 def _resolve_here(jobs) -> list[Solution]:
