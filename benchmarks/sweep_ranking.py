@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import spearmanr
 
+from tradespace.errors import TradespaceError
 from tradespace.mission import pareto
 from tradespace.mission.catalog import filter_entries, read_catalog
 from tradespace.mission.sweep import SweepSpec, sweep, write_csv
@@ -88,9 +89,13 @@ def main() -> None:
     ap.add_argument("--model", default=str(SHIPPED), help="elliptic checkpoint (default: the shipped one)")
     ap.add_argument("--out", default="sweep-ranking")
     args = ap.parse_args()
-
-    ckpt = checkpoint.load(args.model)
-    entries = sample(args.catalog, ckpt, args.targets, args.seed, args.e_min)
+    if args.targets < 3:
+        ap.error("--targets: need at least 3 (a rank correlation)")
+    try:
+        ckpt = checkpoint.load(args.model)
+        entries = sample(args.catalog, ckpt, args.targets, args.seed, args.e_min)
+    except TradespaceError as exc:  # a missing or corrupt catalog or checkpoint: one line, no traceback
+        ap.exit(2, f"sweep_ranking.py: error: {exc}\n")
     rep = pareto.representative()
     spec = SweepSpec(rep.x0, rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count, refine=True)
     result = sweep(entries, spec, args.model, workers=args.workers)
