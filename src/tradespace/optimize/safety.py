@@ -94,23 +94,26 @@ def navigation_std(rho, unc) -> np.ndarray:
     s = s1 for ρ ≥ ρ1, s2 for ρ ≤ ρ2, linear in between (the paper's table).
     """
     rho = np.asarray(rho, dtype=float)
+    return rho[..., None] * _navigation_scale(rho, unc)[0]
+
+
+def _navigation_scale(rho: np.ndarray, unc) -> tuple[np.ndarray, np.ndarray]:
+    """s(ρ) ``(..., 6)`` (the paper's interpolation between s2 near and s1 far) and ds/dρ per m
+    (zero outside ρ2 < ρ < ρ1: one-sided at the kinks, the outer segment's)."""
     s1, s2 = np.asarray(unc.s1, dtype=float), np.asarray(unc.s2, dtype=float)
-    w = np.clip((rho - unc.rho2) / (unc.rho1 - unc.rho2), 0.0, 1.0)[..., None]
-    return rho[..., None] * (w * s1 + (1.0 - w) * s2)
+    span = unc.rho1 - unc.rho2
+    t = (rho - unc.rho2) / span
+    w = np.clip(t, 0.0, 1.0)[..., None]
+    dw = ((t > 0.0) & (t < 1.0)).astype(float)[..., None] / span
+    return w * s1 + (1.0 - w) * s2, dw * (s1 - s2)
 
 
 def navigation_variance_rate(rho, unc) -> np.ndarray:
     """d(ρ s(ρ))²/dρ per component, m, shape ``(..., 6)``: the derivative of Σ_nav's diagonal
     (:func:`navigation_std`; one-sided where s(ρ) has a kink, at ρ1 and ρ2: the outer segment's)."""
     rho = np.asarray(rho, dtype=float)
-    s1, s2 = np.asarray(unc.s1, dtype=float), np.asarray(unc.s2, dtype=float)
-    span = unc.rho1 - unc.rho2
-    t = (rho - unc.rho2) / span
-    w = np.clip(t, 0.0, 1.0)[..., None]
-    dw = ((t > 0.0) & (t < 1.0)).astype(float)[..., None] / span
-    s = w * s1 + (1.0 - w) * s2
-    sd = rho[..., None] * s
-    return 2.0 * sd * (s + rho[..., None] * dw * (s1 - s2))
+    scale, d_scale = _navigation_scale(rho, unc)
+    return 2.0 * rho[..., None] * scale * (scale + rho[..., None] * d_scale)
 
 
 def execution_quadratic_gradient(u, w, unc) -> np.ndarray:
@@ -400,9 +403,13 @@ class SafetyModel:
         the pre-maneuver state x_k.
         """
         xk, uk = self._check(states, controls)
-        rho = np.linalg.norm(np.einsum("kij,kj->ki", self.psi_pos, xk), axis=-1)
+        rho = np.linalg.norm(self._position(xk), axis=-1)
         exe = execution_covariance(uk, self.uncertainty)
         return navigation_covariance(rho, self.uncertainty) + self.cim @ exe @ np.swapaxes(self.cim, -1, -2)
+
+    def _position(self, xk) -> np.ndarray:
+        """The pre-maneuver RTN positions Ψ_pos x_k ``(K, 3)`` m whose norm is the navigation range."""
+        return np.einsum("kij,kj->ki", self.psi_pos, xk)
 
     def position_covariance(self, sigma0) -> np.ndarray:
         """Σ_r = B Σ_{k,0} Bᵀ + Q^pos, m², shape ``(K, N_s, 3, 3)``; ``sigma0`` ``(K, 6, 6)`` m²."""
@@ -512,7 +519,7 @@ class SafetyModel:
         # the range of x_k (navigation) and the burn u_k (Gates execution error).
         v = np.einsum("kpcj,kpc->kpj", Bk, r)  # (K, P, 6)
         half = 0.5 * coef  # q / (r_k⁴ std), (K, P)
-        pos = np.einsum("kij,kj->ki", self.psi_pos, xk)
+        pos = self._position(xk)
         rng = np.linalg.norm(pos, axis=-1)  # (K,)
         drho_dx = np.einsum("kij,ki->kj", self.psi_pos, pos) / np.maximum(rng, 1e-300)[:, None]  # (K, 6)
         nav = np.einsum("kpi,ki->kp", v * v, navigation_variance_rate(rng, self.uncertainty))
