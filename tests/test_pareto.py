@@ -54,6 +54,18 @@ def test_trained_range_issues_name_the_bound():
         pareto.check(far, ckpt)
 
 
+def test_a_start_state_the_linear_models_cannot_represent_is_warned():
+    """The paper's start is a small offset from its e = 0.195 target (no warning); on a near-circular
+    target the same a·eROE need the servicer's mean anomaly radians away, and the study says so."""
+    spec = pareto.representative()
+    ckpt = load(shipped("elliptic"))
+    assert pareto.start_issue(spec.chief, spec.x0) is None and pareto.check(spec, ckpt) == []
+    chief = spec.chief.__class__(9500e3, 0.002, spec.chief.i, spec.chief.raan, spec.chief.argp, spec.chief.M)
+    near = pareto.TradeSpec(chief, spec.x0, spec.xf_rtn, spec.tof_min_s, spec.tof_max_s, 2)
+    issues = pareto.check(near, ckpt)
+    assert len(issues) == 1 and "mean anomaly" in issues[0] and "unreliable" in issues[0]
+
+
 @pytest.fixture(scope="module")
 def study():
     spec = pareto.representative(count=3)

@@ -93,3 +93,18 @@ def test_linear_change_of_variables_is_nonsingular_and_consistent():
     deputy = roe.to_elements(chief, dq, "qns")
     de = roe.from_elements(chief, deputy, "eroe")
     np.testing.assert_allclose(de, roe.qns_to_eroe_matrix(chief) @ dq, atol=1e-10)
+
+
+@pytest.mark.parametrize("e", [1e-3, 0.05, 0.2])
+def test_eroe_mean_anomaly_offset_is_the_inverse_s(e):
+    """The ΔM the start-state check reads is the one the exact inverse puts on the deputy, and it
+    grows as 1/e for a fixed a·δe (the reason near-circular targets are flagged)."""
+    chief = _chief(e, 0.9)
+    x = np.array([-15.1, -300.0, 53.1, -19.6, 3.05, -0.18]) * 1e3 / chief.a  # the paper's start, a·eROE km
+    dM = roe.eroe_mean_anomaly_offset(chief, x)
+    deputy = roe.to_elements(chief, x, "eroe")
+    np.testing.assert_allclose(wrap_to_pi(deputy.M - chief.M), wrap_to_pi(dM), atol=1e-12)
+    np.testing.assert_allclose(dM * e / np.sqrt(1 - e**2), roe.eroe_mean_anomaly_offset(_chief(0.5, 0.9), x)
+                               * 0.5 / np.sqrt(1 - 0.25), rtol=1e-12)
+    with pytest.raises(ValueError, match="circular"):
+        roe.eroe_mean_anomaly_offset(_chief(0.0, 0.9), x)

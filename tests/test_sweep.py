@@ -115,6 +115,21 @@ def test_cli_sweep_missing_catalog(tmp_path, capsys):
     assert "none.txt" in capsys.readouterr().err
 
 
+def test_cli_sweep_flags_targets_the_start_state_does_not_fit(small_catalog, tmp_path, capsys):
+    """A near-circular target among eccentric ones: the sweep runs, warns with the count and the
+    eccentricities, and sweep.csv carries every target's mean-anomaly offset."""
+    near = THREE_LE.replace("1843365", "0021070")  # Vanguard 1 at e = 0.002107 (the same checksum digit)
+    path = tmp_path / "near.3le"
+    path.write_text(near)
+    out = tmp_path / "nc"
+    assert main(["sweep", "--catalog", str(path), "--count", "1", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: 1 of 4 targets (e 0.00211 .. 0.00211)" in err and "start_dM_rad" in err
+    rows = {int(r["norad_id"]): r for r in csv.DictReader((out / "sweep.csv").open())}
+    assert abs(float(rows[5]["start_dM_rad"])) > 1.0
+    assert all(abs(float(rows[k]["start_dM_rad"])) < 0.1 for k in (11, 12, 16))
+
+
 @pytest.mark.skipif(not CATALOG.exists(), reason="shared catalog not present")
 def test_sweep_on_the_shared_catalog(tmp_path, capsys):
     out = tmp_path / "shared"

@@ -386,7 +386,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                        f"e in {e_range[0]:g}..{e_range[1]:g}" + (f", name {args.name!r}" if args.name else ""))
     x0, xf_rtn = boundary_from_args(args, entries[0].elements, pareto.representative().x0)
     spec = SweepSpec(x0, xf_rtn, *flight_times(args), args.count, refine=args.refine, fidelity=args.fidelity)
-    warn(check(spec, ckpt, a_range, e_range, entries[0], args.force))
+    warn(check(spec, ckpt, a_range, e_range, entries, args.force))
     malformed = [e for e in catalog.errors if e.kind == "malformed"]
     for err in malformed[:5]:
         print(f"tradespace: skipped {args.catalog}:{err.line}: {err.reason}", file=sys.stderr)

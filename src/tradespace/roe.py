@@ -113,12 +113,26 @@ def to_elements(chief: OrbitalElements, x, kind: Kind = "qns") -> OrbitalElement
         i_d = i + x5 / eta**2
         dO = x6 / (eta**2 * si)
         de = np.cos(w) * x3 + np.sin(w) * x4
-        dM = eta * (np.sin(w) * x3 - np.cos(w) * x4) / e
+        dM = eroe_mean_anomaly_offset(chief, x)
         dw = (x2 - dM / eta) / eta**2 - dO * np.cos(i)
         e_d = e + de
         w_d = w + dw
         M_d = M + dM
     return OrbitalElements(a_d, e_d, i_d, O + dO, w_d, M_d)
+
+
+def eroe_mean_anomaly_offset(chief: OrbitalElements, x) -> np.ndarray:
+    """The deputy's mean-anomaly offset M_d − M (rad, ``(...)``) that the eROE x ``(..., 6)`` imply.
+
+    The eROE carry ΔM only through (e/η)·ΔM in δe, so on a near-circular chief a modest a·δe
+    needs ΔM of radians (a·δe = 53 km at a = 9,500 km and e = 0.001: ΔM ≈ 5.6 rad), far beyond the
+    first-order reach of the linear models and of the training data (ΔM = −0.03 rad). Not wrapped:
+    its size is the point. Same formula as :func:`to_elements`; InputError for e = 0."""
+    x = np.asarray(x, dtype=float)
+    e, w = np.asarray(chief.e, dtype=float), np.asarray(chief.argp, dtype=float)
+    if np.any(e <= 0.0):
+        raise InputError("eROE inverse is singular for a circular chief (e = 0); use kind='qns'")
+    return np.sqrt(1.0 - e**2) * (np.sin(w) * x[..., 2] - np.cos(w) * x[..., 3]) / e
 
 
 # ----- exact maps to and from the RTN relative state ------------------------------------------

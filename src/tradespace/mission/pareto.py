@@ -29,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-from tradespace import kernels, scenarios
+from tradespace import kernels, roe, scenarios
 from tradespace.dynamics import LinearDynamics, discretize
 from tradespace.errors import InputError
 from tradespace.flight import NonlinearCheck, osculating_start
@@ -114,14 +114,39 @@ def representative(count: int = scenarios.REPRESENTATIVE.count) -> TradeSpec:
                      name="representative (paper)")
 
 
+# The largest servicer mean-anomaly offset ΔM (rad) a start state may imply before the study warns
+# that its numbers are unreliable (:func:`tradespace.roe.eroe_mean_anomaly_offset`). The training
+# data all have ΔM = −0.03 rad; the eROE are first order in ΔM. A choice, from a catalog sweep
+# with the paper's start state (docs/model.md): ART and CVX ranked 80 targets with e > 0.05 at
+# Spearman 0.98–0.99 against the refined ranking, but 80 targets with e > 0.001 at 0.34–0.40,
+# where the linear and the exact model disagreed by factors. For that start the median |ΔM| is
+# 0.08 rad at 0.05 < e < 0.1, 0.28 rad at 0.01–0.03 and 0.8–1.8 rad below e = 0.01.
+MAX_MEAN_ANOMALY_OFFSET_RAD = 0.1
+
+
+def start_issue(chief: OrbitalElements, x0: np.ndarray) -> str | None:
+    """Why the start state x0 (a·eROE, m) is not a small offset from ``chief`` for the linear models,
+    or None: it implies a servicer mean anomaly more than ``MAX_MEAN_ANOMALY_OFFSET_RAD`` from the
+    target's (near-circular targets: the eROE's e·ΔM terms)."""
+    dM = float(roe.eroe_mean_anomaly_offset(chief, np.asarray(x0, dtype=float) / float(chief.a)))
+    if abs(dM) <= MAX_MEAN_ANOMALY_OFFSET_RAD:
+        return None
+    return (f"the start state puts the servicer's mean anomaly {dM:+.2f} rad from the target's (e = "
+            f"{float(chief.e):.4g}; trained: -0.03 rad, reliable to about ±{MAX_MEAN_ANOMALY_OFFSET_RAD:g}): "
+            f"the linear models are first order in it, so the Δv are unreliable")
+
+
 def check(spec: TradeSpec, ckpt, force: bool = False) -> list[str]:
     """Validate a study against the model before any work: InputError if a flight time is not a
     valid horizon or exceeds the model's context, or (unless ``force``) leaves the trained range;
-    returns the trained-range issues as warnings (empty if inside)."""
+    returns the trained-range issues and a start state the linear models cannot represent
+    (:func:`start_issue`) as warnings (empty if neither)."""
     longest = max(p.n_steps for p in spec.problems())
     ckpt.config.check_horizon(longest, spec.dt, what="the longest flight time")
-    return ckpt.trained_range.admit(spec.chief.a / 1e3, float(spec.chief.e),
-                                    (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force)
+    found = ckpt.trained_range.admit(spec.chief.a / 1e3, float(spec.chief.e),
+                                     (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force)
+    issue = start_issue(spec.chief, spec.x0)
+    return found + ([issue] if issue else [])
 
 
 def method_dict(r: MethodResult | None, trajectory: bool = True, flown: NonlinearCheck | None = None,

@@ -25,9 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
+from tradespace import roe
 from tradespace.atomic import atomic_write, atomic_write_text
 from tradespace.mission.catalog import CatalogEntry
-from tradespace.mission.pareto import TradeSpec
+from tradespace.mission.pareto import MAX_MEAN_ANOMALY_OFFSET_RAD, TradeSpec
 from tradespace.optimize.result import MethodResult
 
 CHUNK_TARGETS = 25  # targets per task: a rollout batch of 25 × count trajectories
@@ -59,13 +60,30 @@ class SweepSpec:
 
 
 def check(spec: SweepSpec, ckpt, a_range_km: tuple[float, float], e_range: tuple[float, float],
-          entry: CatalogEntry, force: bool = False) -> list[str]:
+          entries: list[CatalogEntry], force: bool = False) -> list[str]:
     """Validate a sweep before any work, as :func:`tradespace.mission.pareto.check` does a study
-    (``entry``: the first target, whose horizons every target shares); the trained-range test
-    covers the a and e filters and the flight times. Returns the warnings (issues under ``force``)."""
-    trade = spec.trade(entry)
+    (the first target's horizons are every target's); the trained-range test covers the a and e
+    filters and the flight times. Returns the warnings (issues under ``force``, and how many
+    targets the start state does not fit: :func:`start_offsets`)."""
+    trade = spec.trade(entries[0])
     ckpt.config.check_horizon(max(p.n_steps for p in trade.problems()), trade.dt, what="the longest flight time")
-    return ckpt.trained_range.admit(a_range_km, e_range, (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force)
+    found = ckpt.trained_range.admit(a_range_km, e_range, (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force)
+    dM = np.abs(start_offsets(spec, entries))
+    bad = dM > MAX_MEAN_ANOMALY_OFFSET_RAD
+    if bad.any():
+        e = np.array([float(t.elements.e) for t in entries])[bad]
+        found.append(f"{int(bad.sum())} of {len(entries)} targets (e {e.min():.3g} .. {e.max():.3g}) need the servicer's "
+                     f"mean anomaly more than {MAX_MEAN_ANOMALY_OFFSET_RAD:g} rad from the target's for this start "
+                     f"state (up to {dM.max():.2f} rad; trained: 0.03): the linear models are first order in it, so "
+                     f"their Δv are unreliable (column start_dM_rad in sweep.csv; --e-range or --initial-roe avoid it)")
+    return found
+
+
+def start_offsets(spec: SweepSpec, entries: list[CatalogEntry]) -> np.ndarray:
+    """Per target ``(T,)``: the servicer's mean-anomaly offset (rad) that the start state implies
+    (:func:`tradespace.roe.eroe_mean_anomaly_offset`; large on near-circular targets)."""
+    return np.array([float(roe.eroe_mean_anomaly_offset(t.elements, spec.x0 / float(t.elements.a)))
+                     if float(t.elements.e) > 0.0 else np.inf for t in entries])  # e = 0: no eROE at all
 
 
 @dataclass
@@ -92,6 +110,7 @@ class TargetResult:
     points: list[SweepPoint] = field(default_factory=list)
     refined: bool = False
     status: str = "ok"
+    start_dM_rad: float = float("nan")  # the servicer's mean-anomaly offset the start state implies (start_offsets)
 
     @property
     def tof_h(self) -> list[float]:
@@ -142,7 +161,7 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
     for entry in task.entries:
         oe = entry.elements
         res = TargetResult(entry.norad_id, entry.name, float(oe.a) / 1e3, float(oe.e), float(np.degrees(oe.i)),
-                           refined=task.spec.refine)
+                           refined=task.spec.refine, start_dM_rad=float(start_offsets(task.spec, [entry])[0]))
         results.append(res)
         try:
             mine = task.spec.trade(entry).problems()
@@ -203,12 +222,14 @@ def sweep(entries: list[CatalogEntry], spec: SweepSpec, model_dir: str, workers:
 
 def write_csv(result: SweepResult, path: Path) -> Path:
     """One row per target, ranked: best Δv, its flight time and what it is (``best_dv_source``:
-    "art-scp", the converged refinement, or "art", the rollout), then Δv and c₁ at each flight time."""
+    "art-scp", the converged refinement, or "art", the rollout), the status, the start state's
+    servicer mean-anomaly offset (``start_dM_rad``: beyond ±0.1 rad the numbers are unreliable,
+    :func:`check`), then Δv and c₁ at each flight time."""
     n_tof = max((len(t.tof_h) for t in result.targets), default=0)
     tofs = next((t.tof_h for t in result.targets if len(t.tof_h) == n_tof), [])
     refined = result.spec.refine
     header = ["rank", "norad_id", "name", "a_km", "e", "i_deg", "best_dv_mps", "best_tof_h", "best_dv_source",
-              "status"]
+              "status", "start_dM_rad"]
     for tof in tofs:
         header += [f"art_dv_{tof:.2f}h", f"art_c1_{tof:.2f}h", f"cvx_dv_{tof:.2f}h"]
         if refined:
@@ -220,7 +241,7 @@ def write_csv(result: SweepResult, path: Path) -> Path:
     for rank, t in enumerate(result.targets, 1):
         dv, tof = t.best()
         row = [rank, t.norad_id, t.name, f"{t.a_km:.3f}", f"{t.e:.6f}", f"{t.i_deg:.4f}", fmt(dv), fmt(tof),
-               t.best_source if np.isfinite(dv) else "", t.status]
+               t.best_source if np.isfinite(dv) else "", t.status, fmt(t.start_dM_rad)]
         for p in t.points:
             row += [fmt(np.nan if p.art is None else p.art.cost), "" if p.art is None else p.art.c1,
                     fmt(np.nan if p.cvx is None else p.cvx.cost)]
