@@ -207,3 +207,33 @@ def test_cli_info_json_and_errors(clean):
                                                             "--out", "/tmp/x"]):
         r = subprocess.run([sys.executable, "-m", "tradespace.cli", *args], capture_output=True, text=True)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_mean_j2_labels_are_safe_on_the_dense_exact_check_and_never_mixed(clean, tmp_path):
+    """Labels solved on mean-j2 are the exact propagation of their controls and have c₁ = 0 on the
+    dense mean-j2 check refinement uses (a linear label need not be); a dataset of one fidelity
+    refuses to be extended with the other, and an old manifest (no field) reads as linear."""
+    from tradespace.optimize.safety import SafetyModel
+    from tradespace.scenarios import Problem
+
+    out = tmp_path / "mj2"
+    dataset.generate(out=out, workers=1, fidelity="mean-j2", **{**ARGS, "count": 2})
+    assert dataset.info(out)["fidelity"] == "mean-j2" and dataset.info(clean)["fidelity"] == "linear"
+    scp = load(out, "scp")
+    assert len(scp) >= 1
+    for j in range(len(scp)):
+        p = Problem.from_json(scp.problem[j])
+        n = scp.n_steps[j]
+        model = SafetyModel.build(p, p.dynamics(), fidelity="mean-j2")
+        np.testing.assert_allclose(model.exact.propagate(p.x0, scp.controls[j, :n]), scp.states[j, :n], atol=1e-6)
+        assert model.evaluate(scp.states[j, :n], scp.controls[j, :n]).c1 == 0
+    with pytest.raises(DatasetError, match="fidelity"):
+        dataset.generate(out=out, workers=1, **{**ARGS, "count": 2})
+    manifest = read_manifest(clean)
+    assert "fidelity" in manifest
+    del manifest["fidelity"]
+    from tradespace.dataset.store import manifest_fidelity
+
+    assert manifest_fidelity(manifest) == "linear"
+    with pytest.raises(DatasetError, match="unknown fidelity"):
+        dataset.generate(out=tmp_path / "x", workers=1, fidelity="exact", **ARGS)

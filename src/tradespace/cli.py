@@ -197,7 +197,8 @@ def cmd_dataset_generate(args: argparse.Namespace) -> int:
     from tradespace import dataset
 
     report = dataset.generate(args.scenario, args.count, args.out, seed=args.seed, workers=args.workers,
-                              scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.quiet)
+                              scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.quiet,
+                              fidelity=args.fidelity)
     for note in report.notes:
         print(f"note: {note}", file=sys.stderr)
     failed = ", ".join(f"{k}: {v}" for k, v in sorted(report.failed.items())) or "none"
@@ -214,6 +215,7 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
     if args.json:
         return print_json(summary)
     print(f"{summary['directory']}: scenario {summary['scenario']}, seed {summary['seed']}, "
+          f"labels solved on {summary['fidelity']}, "
           f"{summary['instances']} instances kept of {summary['attempted']} attempted "
           f"({summary['requested']} requested, {summary['shards']} shards)")
     print(f"  not kept by status: {summary['failed'] or 'none'}")
@@ -540,6 +542,10 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster instead")
     g.add_argument("--shard-size", type=positive(int, "--shard-size"), default=100,
                    help="instances per shard file (default 100)")
+    g.add_argument("--fidelity", choices=["linear", "mean-j2"], default="linear",
+                   help="the model the SCvx* labels are solved on: linear, the paper's LTV model with safety at its "
+                        "30 drift samples (default; the shipped models' data), or mean-j2, the exact secular-J2 "
+                        "model with safety on the dense drift epochs, as refinement uses")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=cmd_dataset_generate,
                    resume_hint="finished shards are saved in {out}; rerun the same command to resume")

@@ -1,5 +1,13 @@
 """Dataset generation: CVX + CVX-initialized SCvx* per sampled instance, sharded, parallel, resumable.
 
+The SCvx* labels are solved on one of two models (``fidelity``, recorded in the manifest; a
+dataset never mixes them): ``linear``, the paper's LTV model with passive safety checked at the
+N_s = 30 drift samples (what the shipped models were trained on), or ``mean-j2``, the model
+refinement uses everywhere else: exact secular-J2 motion, safety on the dense drift epochs
+(``DRIFT_OVERSAMPLE``). Why both: a ``linear`` label violates the dense mean-j2 check at a
+median of several maneuvers, so a model trained on it cannot learn what refinement calls safe
+(docs/datasets.md measures it).
+
 Work is split into shards of consecutive instance indices. A worker solves one shard and returns
 its data; only the coordinating process writes files (atomically, then the manifest), so a killed
 run leaves finished shards and an accurate manifest, and rerunning the same command solves exactly
@@ -29,6 +37,7 @@ from tradespace.dataset.store import (
     MethodRecord,
     ShardData,
     check_shard,
+    manifest_fidelity,
     read_manifest,
     shard_name,
     write_manifest,
@@ -36,6 +45,8 @@ from tradespace.dataset.store import (
 )
 
 DEFAULT_SHARD_SIZE = 100
+FIDELITIES = ("linear", "mean-j2")
+DEFAULT_FIDELITY = "linear"  # the paper's; the shipped models' data
 
 
 @dataclass(frozen=True)
@@ -45,6 +56,7 @@ class ShardSpec:
     shard_id: int
     start: int
     stop: int
+    fidelity: str = DEFAULT_FIDELITY
 
 
 def _method_record(sol, violated: np.ndarray) -> MethodRecord:
@@ -53,14 +65,19 @@ def _method_record(sol, violated: np.ndarray) -> MethodRecord:
                         converged=bool(sol.converged), status=str(sol.status), runtime_s=float(sol.runtime_s))
 
 
-def solve_instance(scenario: str, seed: int, index: int) -> tuple[InstanceRecord | None, str]:
-    """Solve instance ``index``: (record, "converged") if SCP converged, else (None, why not)."""
+def solve_instance(scenario: str, seed: int, index: int,
+                   fidelity: str = DEFAULT_FIDELITY) -> tuple[InstanceRecord | None, str]:
+    """Solve instance ``index``: (record, "converged") if SCP converged, else (None, why not).
+    The violated flags of both records (the CTG labels) are counted on the same safety model."""
     from tradespace.optimize import solve_cvx, solve_scp
     from tradespace.optimize.safety import SafetyModel
 
     p = scenarios.sample(scenario, seed=seed, index=index)
     lin = p.dynamics()
-    safety = SafetyModel.build(p, lin, fidelity="linear", oversample=1)  # the paper's model: what the shipped ART saw
+    if fidelity == "linear":  # the paper's model, its 30 drift samples: what the shipped ART saw
+        safety = SafetyModel.build(p, lin, fidelity="linear", oversample=1)
+    else:  # refinement's: exact secular J2, dense drift epochs; the label's states are its exact propagation
+        safety = SafetyModel.build(p, lin, fidelity=fidelity)
     cvx = solve_cvx(p, lin)
     if not cvx.ok:
         return None, f"cvx_{cvx.status}"
@@ -81,7 +98,7 @@ def solve_shard(spec: ShardSpec) -> ShardData:
     t0 = time.perf_counter()
     data = ShardData(spec.scenario, spec.seed, spec.shard_id, spec.start, spec.stop)
     for index in range(spec.start, spec.stop):
-        rec, status = solve_instance(spec.scenario, spec.seed, index)
+        rec, status = solve_instance(spec.scenario, spec.seed, index, spec.fidelity)
         if rec is None:
             data.failed.append((index, status))
         else:
@@ -92,7 +109,8 @@ def solve_shard(spec: ShardSpec) -> ShardData:
 
 # ----- planning and resuming -------------------------------------------------------------------
 
-def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int) -> tuple[dict, list[ShardSpec], list[str]]:
+def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int,
+         fidelity: str = DEFAULT_FIDELITY) -> tuple[dict, list[ShardSpec], list[str]]:
     """Load or create the manifest; return it, the shards still to do, and messages about repairs.
 
     A shard file not in the manifest (the run was killed between writing it and recording it) is
@@ -107,13 +125,13 @@ def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int) -> tu
         if any(out.glob("shard-*.h5")):
             raise DatasetError(f"{out}: has shard files but no manifest.json; refusing to mix datasets")
         manifest = {"format": MANIFEST_FORMAT, "version": VERSION, "scenario": scenario, "seed": seed,
-                    "count": count, "shard_size": shard_size, "shards": {}}
+                    "count": count, "shard_size": shard_size, "fidelity": fidelity, "shards": {}}
     else:
-        want = (scenario, seed, shard_size)
-        have = (manifest["scenario"], manifest["seed"], manifest["shard_size"])
+        want = (scenario, seed, shard_size, fidelity)
+        have = (manifest["scenario"], manifest["seed"], manifest["shard_size"], manifest_fidelity(manifest))
         if want != have:
-            raise DatasetError(f"{out}: holds a dataset with (scenario, seed, shard size) = {have}, not {want}; "
-                               "use another --out")
+            raise DatasetError(f"{out}: holds a dataset with (scenario, seed, shard size, fidelity) = {have}, not "
+                               f"{want}; use another --out")
         manifest["count"] = max(int(manifest["count"]), count)
     specs = []
     for shard_id, start in enumerate(range(0, count, shard_size)):
@@ -141,7 +159,7 @@ def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int) -> tu
             notes.append(f"{name}: found complete but unrecorded (previous run stopped); adopted")
             manifest["shards"][name] = _entry_from_file(path, start, stop)
             continue
-        specs.append(ShardSpec(scenario, seed, shard_id, start, stop))
+        specs.append(ShardSpec(scenario, seed, shard_id, start, stop, fidelity))
     write_manifest(out, manifest)
     return manifest, specs, notes
 
@@ -171,8 +189,9 @@ class GenerateReport:
 
 def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers: int | None = None,
              scheduler: str | None = None, shard_size: int = DEFAULT_SHARD_SIZE, progress: bool = True,
-             on_shard: Callable[[dict], None] | None = None) -> GenerateReport:
-    """Generate (or resume) ``count`` instances of ``scenario`` into ``out``.
+             on_shard: Callable[[dict], None] | None = None, fidelity: str = DEFAULT_FIDELITY) -> GenerateReport:
+    """Generate (or resume) ``count`` instances of ``scenario`` into ``out``, labels solved on
+    ``fidelity`` (module docstring).
 
     ``workers``: local processes (default: all cores); ``scheduler``: a Dask scheduler address
     instead. Returns a report; raises DatasetError for an unusable directory, OutputError for one
@@ -183,14 +202,17 @@ def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers:
         raise DatasetError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
     if count < 1 or shard_size < 1:
         raise DatasetError("count and shard size must be >= 1")
+    if fidelity not in FIDELITIES:
+        raise DatasetError(f"unknown fidelity {fidelity!r}; expected one of {', '.join(FIDELITIES)}")
     with output_directory(out) as out:
-        return _generate(scenario, count, out, seed, workers, scheduler, shard_size, progress, on_shard)
+        return _generate(scenario, count, out, seed, workers, scheduler, shard_size, progress, on_shard, fidelity)
 
 
 def _generate(scenario: str, count: int, out: Path, seed: int, workers: int | None, scheduler: str | None,
-              shard_size: int, progress: bool, on_shard: Callable[[dict], None] | None) -> GenerateReport:
+              shard_size: int, progress: bool, on_shard: Callable[[dict], None] | None,
+              fidelity: str) -> GenerateReport:
     t0 = time.perf_counter()
-    manifest, specs, notes = plan(out, scenario, count, seed, shard_size)
+    manifest, specs, notes = plan(out, scenario, count, seed, shard_size, fidelity)
     total = -(-count // shard_size)
     done_instances = sum(e["stop"] - e["start"] for e in manifest["shards"].values() if e["stop"] <= count)
     bar = None

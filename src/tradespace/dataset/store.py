@@ -180,6 +180,11 @@ def check_shard(path: Path, scenario: str, seed: int, start: int, stop: int) -> 
 
 # ----- manifest ----------------------------------------------------------------------------------
 
+def manifest_fidelity(manifest: dict) -> str:
+    """The model a dataset's labels were solved on (manifests from before the field: linear)."""
+    return str(manifest.get("fidelity", "linear"))
+
+
 def read_manifest(directory: Path) -> dict[str, Any] | None:
     path = Path(directory) / "manifest.json"
     if not path.exists():
