@@ -65,6 +65,18 @@ def _method_record(sol, violated: np.ndarray) -> MethodRecord:
                         converged=bool(sol.converged), status=str(sol.status), runtime_s=float(sol.runtime_s))
 
 
+def _violated(safety, sol) -> np.ndarray:
+    """Per step ``(N,)``: whether ``sol``'s chance constraint is violated on ``safety``. A trajectory
+    that leaves the exact model's domain (servicer e < 0 or ≥ 1: a CVX solution on a mean-j2
+    dataset can) has no defined drift there, so every constrained step counts as violated."""
+    try:
+        return safety.evaluate(sol.states, sol.controls).violated
+    except ValueError:
+        violated = np.zeros(len(sol.controls), dtype=bool)
+        violated[safety.steps] = True
+        return violated
+
+
 def solve_instance(scenario: str, seed: int, index: int,
                    fidelity: str = DEFAULT_FIDELITY) -> tuple[InstanceRecord | None, str]:
     """Solve instance ``index``: (record, "converged") if SCP converged, else (None, why not).
@@ -87,7 +99,7 @@ def solve_instance(scenario: str, seed: int, index: int,
     cvx.converged = True
     rec = InstanceRecord(
         index=index, problem_json=p.to_json(), chief=p.chief.as_array(), dt=p.dt, x0=p.x0, xf=p.xf,
-        cvx=_method_record(cvx, safety.evaluate(cvx.states, cvx.controls).violated),
+        cvx=_method_record(cvx, _violated(safety, cvx)),
         scp=_method_record(scp, safety.evaluate(scp.states, scp.controls).violated),
     )
     return rec, "converged"
