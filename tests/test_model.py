@@ -499,3 +499,27 @@ def test_learning_rate_schedule_warms_up_holds_and_decays():
     assert np.all(lr[10:61] == pytest.approx(1e-3))
     assert np.all(np.diff(lr[60:]) < 0) and learning_rate(cfg, 100) == pytest.approx(1e-4)
     assert learning_rate(replace(cfg, decay_from=None), 99) == pytest.approx(1e-3)
+
+
+def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalization(tiny_model, tiny_data, tmp_path):
+    """--init: step 0 of the fine-tuned run is the checkpoint's network (its validation loss, not a
+    random one's), the normalization is the checkpoint's, the config records where it came from,
+    and a mismatched request is refused in one line."""
+    src, _ = tiny_model
+    start = checkpoint.load(src)
+    cfg = replace(TRAIN_PRESETS["cpu"], batch_size=8, warmup_steps=0, eval_every=1, checkpoint_every=5)
+    out = tmp_path / "ft"
+    res = train(tiny_data, out, max_steps=5, progress=False, train_config=cfg, init=src, lr=1e-4)
+    tuned = checkpoint.load(out)
+    assert tuned.norm.to_dict() == start.norm.to_dict() and tuned.config == start.config
+    assert tuned.meta["init"]["weights_sha256"] == start.weights_sha256
+    assert tuned.meta["train"]["lr"] == 1e-4
+    fresh = train(tiny_data, tmp_path / "fresh", max_steps=1, progress=False, model_config=TINY,
+                  train_config=replace(cfg, lr=1e-12))
+    first = json.loads((out / "history.json").read_text())[0]["val"]
+    assert first < 0.5 * fresh.val_loss  # one tiny step from the trained weights, not from random ones
+    assert res.steps == 5
+    with pytest.raises(ValueError, match="do not give another model"):
+        train(tiny_data, tmp_path / "x", max_steps=2, progress=False, train_config=cfg, init=src, zem=True)
+    with pytest.raises(ValueError, match="learning rate"):
+        train(tiny_data, tmp_path / "y", max_steps=2, progress=False, train_config=cfg, init=src, lr=-1.0)

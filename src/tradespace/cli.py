@@ -242,7 +242,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         selector = Selector(args.select_count, args.fidelity, log=lambda line: print(line, file=sys.stderr))
     res = train(args.data, args.out, preset_name=args.preset, device=args.device, max_steps=args.max_steps,
                 resume=args.resume, seed=args.seed, progress=not args.quiet, decay_from=args.lr_decay_from,
-                select_every=args.select_every, selector=selector, zem=args.zem)
+                select_every=args.select_every, selector=selector, zem=args.zem, init=args.init, lr=args.lr)
     print(f"{res.out}: {res.steps} steps, train loss {res.train_loss:.4f}, validation loss {res.val_loss:.4f}, "
           f"{res.n_params / 1e6:.2f} M parameters, {res.wall_s / 60:.1f} min; loss curves in {res.out / 'loss.png'}")
     if res.selection is not None:
@@ -566,6 +566,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="decay the learning rate linearly from STEP to a tenth of it at --max-steps "
                         "(default: constant after warm-up)")
     p.add_argument("--seed", type=non_negative_int("--seed"), default=0)
+    p.add_argument("--init", metavar="DIR", default=None,
+                   help="fine-tune this checkpoint (its network, weights and normalization) instead of starting "
+                        "from random weights; give it again with --resume")
+    p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: the preset's)")
     p.add_argument("--select-every", type=positive(int, "--select-every"), default=None, metavar="STEPS",
                    help="closed-loop model selection: every STEPS steps score the network on fixed validation "
                         "problems (ART-SCP failures + ART's Δv error against the refined cost) and keep the best "

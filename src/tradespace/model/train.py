@@ -140,9 +140,10 @@ def drift_maps(t: Trajectories) -> np.ndarray:
     return out
 
 
-def prepare(data_dir: Path | str, cfg: ARTConfig) -> Prepared:
+def prepare(data_dir: Path | str, cfg: ARTConfig, norm: Normalization | None = None) -> Prepared:
     """Token arrays for the training and validation splits (CVX and SCP copies of each instance);
-    ``cfg.zem`` adds the zero-effort miss to the observation."""
+    ``cfg.zem`` adds the zero-effort miss to the observation. ``norm``: a given normalization (a
+    fine-tuned checkpoint's own) instead of the one fitted on the training split."""
     data_dir = Path(data_dir)
     tr = {m: load_split(data_dir, m, split="train") for m in ("cvx", "scp")}
     va = {m: load_split(data_dir, m, split="val") for m in ("cvx", "scp")}
@@ -153,7 +154,7 @@ def prepare(data_dir: Path | str, cfg: ARTConfig) -> Prepared:
     rows_x = np.concatenate([t.states[t.mask] for t in tr.values()])
     rows_u = np.concatenate([t.controls[t.mask] for t in tr.values()])
     costs = np.concatenate([t.cost for t in tr.values()])
-    norm = Normalization.fit(rows_x, rows_u, costs, cfg.context)
+    norm = Normalization.fit(rows_x, rows_u, costs, cfg.context) if norm is None else norm
     elliptic = scenario == "elliptic"
 
     def tok(t, drift):
@@ -355,35 +356,52 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
           max_steps: int | None = None, resume: bool = False, seed: int = 0, progress: bool = True,
           decay_from: int | None = None,
           model_config: ARTConfig | None = None, train_config: TrainConfig | None = None,
-          select_every: int | None = None, selector: Callable | None = None, zem: bool = False) -> TrainResult:
+          select_every: int | None = None, selector: Callable | None = None, zem: bool = False,
+          init: Path | str | None = None, lr: float | None = None) -> TrainResult:
     """Train (or resume) an ART model on ``data_dir`` into ``out``; see the module docstring. ``out``
     is created, checked writable and locked for the run (:func:`tradespace.atomic.output_directory`).
     ``selector``: a function Checkpoint → {"score": lower is better, ...} for closed-loop selection
     every ``select_every`` steps. ``zem``: observe the zero-effort miss (a preset's model; a given
-    ``model_config`` says it itself)."""
+    ``model_config`` says it itself). ``init``: fine-tune the checkpoint in that directory (its
+    network, weights and normalization; a fresh optimizer and step count; the same ``init`` again
+    to resume). ``lr``: the peak learning rate instead of the preset's."""
     if (select_every is None) != (selector is None):
         raise InputError("closed-loop selection needs both a selection interval and a selector")
+    if lr is not None and not (np.isfinite(lr) and lr > 0):
+        raise InputError(f"the learning rate must be finite and > 0, got {lr}")
     with output_directory(out) as out:
         return _train(data_dir, out, preset_name, device, max_steps, resume, seed, progress, decay_from,
-                      model_config, train_config, select_every, selector, zem)
+                      model_config, train_config, select_every, selector, zem, init, lr)
 
 
 def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_steps: int | None, resume: bool,
            seed: int, progress: bool, decay_from: int | None, model_config: ARTConfig | None,
            train_config: TrainConfig | None, select_every: int | None, selector: Callable | None,
-           zem: bool) -> TrainResult:
+           zem: bool, init: Path | str | None, lr: float | None) -> TrainResult:
     tcfg = train_config or TRAIN_PRESETS[preset_name]
     tcfg = replace(tcfg, seed=seed, max_steps=max_steps if max_steps is not None else tcfg.max_steps,
                    decay_from=decay_from if decay_from is not None else tcfg.decay_from,
-                   select_every=select_every if select_every is not None else tcfg.select_every)
+                   select_every=select_every if select_every is not None else tcfg.select_every,
+                   lr=lr if lr is not None else tcfg.lr)
     if tcfg.select_every is not None and selector is None:
         raise InputError("the training config asks for closed-loop selection but no selector was given")
-    cfg = model_config or preset(preset_name, zem=zem)
+    start = None if init is None else checkpoint.load(init)
+    if start is not None:
+        if model_config is not None or zem != start.config.zem:
+            raise InputError(f"--init {init}: the network is the checkpoint's (zem = {start.config.zem}); "
+                             "do not give another model")
+        cfg = start.config
+    else:
+        cfg = model_config or preset(preset_name, zem=zem)
     _check_request(out, resume, tcfg, device, cfg)
-    data = prepare(data_dir, cfg)
+    data = prepare(data_dir, cfg, None if start is None else start.norm)
+    if start is not None and start.scenario != data.scenario:
+        raise InputError(f"--init {init}: a {start.scenario} model cannot be fine-tuned on {data.scenario} data")
     cfg = replace(cfg, obs_dim=observation_width(data.scenario, cfg.zem))
     torch.manual_seed(tcfg.seed)
     net = ART(cfg).to(device)
+    if start is not None:
+        net.load_state_dict(start.net.state_dict())
     opt = torch.optim.AdamW(net.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
     rng = np.random.default_rng(tcfg.seed)
     lengths = data.train.mask.sum(1)
@@ -394,6 +412,9 @@ def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_s
         "dir": str(data_dir), "seed": int(read_manifest(Path(data_dir))["seed"]), "manifest_hash": data.data_hash,
         "train_instances": data.n_train_instances,
         "val_instances": data.n_val_instances, "train_sequences": len(data.train)}, "tradespace_version": __version__}
+    if start is not None:  # what it was fine-tuned from
+        meta["init"] = {"dir": str(init), "weights_sha256": start.weights_sha256, "steps": start.meta.get("steps"),
+                        "data": start.meta.get("data")}
     title = f"{data.scenario}: ART {preset_name} preset, {net.n_params() / 1e6:.2f} M parameters"
     wall_before, val_loss = prog.wall_s, float("nan")
     bar = None
