@@ -237,3 +237,20 @@ def test_mean_j2_labels_are_safe_on_the_dense_exact_check_and_never_mixed(clean,
     assert manifest_fidelity(manifest) == "linear"
     with pytest.raises(DatasetError, match="unknown fidelity"):
         dataset.generate(out=tmp_path / "x", workers=1, fidelity="exact", **ARGS)
+
+
+def test_a_trajectory_outside_the_exact_model_counts_every_constrained_step_violated():
+    """A CVX solution on a mean-j2 dataset can put the servicer at e < 0, where the exact drift is
+    undefined: its label must say unsafe at every constrained step (not crash the generation)."""
+    from types import SimpleNamespace
+
+    from tradespace.dataset.generate import _violated
+
+    class Outside:
+        steps = np.array([0, 1, 3])
+
+        def evaluate(self, states, controls):
+            raise ValueError("servicer elements outside 0 <= e < 1")
+
+    flags = _violated(Outside(), SimpleNamespace(states=np.zeros((5, 6)), controls=np.zeros((5, 3))))
+    assert flags.tolist() == [True, True, False, True, False]
