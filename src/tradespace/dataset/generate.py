@@ -45,7 +45,6 @@ from tradespace.dataset.store import (
 )
 
 DEFAULT_SHARD_SIZE = 100
-FIDELITIES = ("linear", "mean-j2")
 DEFAULT_FIDELITY = "linear"  # the paper's; the shipped models' data
 
 
@@ -214,6 +213,8 @@ def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers:
         raise DatasetError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
     if count < 1 or shard_size < 1:
         raise DatasetError("count and shard size must be >= 1")
+    from tradespace.optimize.safety import FIDELITIES  # the one list of models (import deferred, as the solvers')
+
     if fidelity not in FIDELITIES:
         raise DatasetError(f"unknown fidelity {fidelity!r}; expected one of {', '.join(FIDELITIES)}")
     with output_directory(out) as out:

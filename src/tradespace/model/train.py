@@ -369,15 +369,16 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
         raise InputError("closed-loop selection needs both a selection interval and a selector")
     if lr is not None and not (np.isfinite(lr) and lr > 0):
         raise InputError(f"the learning rate must be finite and > 0, got {lr}")
+    start = None if init is None else checkpoint.load(init)  # before ``out`` is created: a bad one leaves nothing
     with output_directory(out) as out:
         return _train(data_dir, out, preset_name, device, max_steps, resume, seed, progress, decay_from,
-                      model_config, train_config, select_every, selector, zem, init, lr)
+                      model_config, train_config, select_every, selector, zem, start, lr)
 
 
 def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_steps: int | None, resume: bool,
            seed: int, progress: bool, decay_from: int | None, model_config: ARTConfig | None,
            train_config: TrainConfig | None, select_every: int | None, selector: Callable | None,
-           zem: bool, init: Path | str | None, lr: float | None) -> TrainResult:
+           zem: bool, start: checkpoint.Checkpoint | None, lr: float | None) -> TrainResult:
     tcfg = train_config or TRAIN_PRESETS[preset_name]
     tcfg = replace(tcfg, seed=seed, max_steps=max_steps if max_steps is not None else tcfg.max_steps,
                    decay_from=decay_from if decay_from is not None else tcfg.decay_from,
@@ -385,7 +386,7 @@ def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_s
                    lr=lr if lr is not None else tcfg.lr)
     if tcfg.select_every is not None and selector is None:
         raise InputError("the training config asks for closed-loop selection but no selector was given")
-    start = None if init is None else checkpoint.load(init)
+    init = None if start is None else start.directory
     if start is not None:
         if model_config is not None or zem != start.config.zem:
             raise InputError(f"--init {init}: the network is the checkpoint's (zem = {start.config.zem}); "
