@@ -74,7 +74,8 @@ def _assert_one_line_stop(err: str, word: str) -> None:
     assert "Traceback" not in err and "Fatal Python error" not in err, err
     lines = [line for line in err.strip().splitlines() if line.strip()]
     assert lines[-1].startswith(f"tradespace: {word}"), err
-    assert all(line.startswith("tradespace: skipped") for line in lines[:-1]), err  # only the catalog's notes
+    notes = ("tradespace: skipped", "tradespace: warning")  # the catalog's notes and the sweep's warnings
+    assert all(line.startswith(notes) for line in lines[:-1]), err
 
 
 def test_two_ctrl_c_end_a_dataset_run_at_once_with_no_orphans(tmp_path):
