@@ -395,6 +395,44 @@ def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_mo
         rollout(ckpt, problems, rtg0, closing="magic")
 
 
+def test_a_batch_in_any_order_of_horizons_gives_each_trajectory_its_own_rollout(tiny_model):
+    """The rollout sorts its batch by horizon and drops finished rows (and their cache) as it goes:
+    the result must still come back in the caller's order, each row as if rolled out alone."""
+    out, _ = tiny_model
+    ckpt = checkpoint.load(out)
+    problems = [scenarios.sample("leo", 5, 3, n_steps=n) for n in (12, 30, 20)] + [scenarios.sample("leo", 21, 0)]
+    rtg0 = np.array([solve_cvx(p).cost for p in problems])
+    for backend in ("eager", "onnx"):
+        res = rollout(ckpt, problems, rtg0, backend=backend)
+        np.testing.assert_array_equal(res.n_steps, [p.n_steps for p in problems])
+        swapped = rollout(ckpt, problems[::-1], rtg0[::-1], backend=backend)
+        for b, p in enumerate(problems):
+            n = p.n_steps
+            alone = rollout(ckpt, [p], rtg0[b: b + 1], backend=backend)
+            np.testing.assert_allclose(res.controls[b, :n], alone.controls[0, :n], rtol=1e-3, atol=1e-4)
+            np.testing.assert_allclose(swapped.controls[len(problems) - 1 - b], res.controls[b], rtol=1e-3, atol=1e-4)
+            np.testing.assert_allclose(res.states[b, n - 1] + p.dynamics().cim[-1] @ res.controls[b, n - 1], p.xf,
+                                       atol=1e-6)
+            assert np.all(res.controls[b, n:] == 0) and np.all(res.states[b, n:] == 0)
+
+
+def test_the_cache_keeps_its_first_rows_without_copying():
+    from tradespace.model.cache import KVCache
+
+    cfg = ARTConfig(n_layer=2, n_head=2, n_embd=8)
+    cache = KVCache(cfg, 3, 12, initial=6)
+    keys = [np.arange(3 * 2 * 4 * 6, dtype=np.float32).reshape(3, 2, 4, 6) for _ in range(2)]
+    values = [np.ones((3, 2, 6, 4), np.float32) for _ in range(2)]
+    cache.append(keys, values)
+    before = cache.kT[0]
+    cache.keep(2)
+    assert cache.batch == 2 and np.shares_memory(cache.kT[0], before)
+    np.testing.assert_array_equal(cache.kT[1][..., :6], keys[1][:2])
+    cache.append([k[:2] for k in keys], [v[:2] for v in values])  # grows past its first block
+    assert cache.length == 12 and cache.kT[0].shape == (2, 2, 4, 12)
+    np.testing.assert_array_equal(cache.kT[0][..., 6:], keys[0][:2])
+
+
 def test_the_least_dv_closing_keeps_the_burn_pattern_and_adds_less_than_least_norm():
     """Both closings reach the waypoint exactly; least-dv re-balances ART's burns (idle epochs stay
     nearly idle) and delivers less Δv than the least-norm correction, which fires at every epoch."""

@@ -67,6 +67,14 @@ class KVCache:
         t = torch.from_numpy if self._cpu else (lambda a: a)
         return [t(k[..., :n]) for k in self.kT], [t(v[:, :, :n]) for v in self.v], t(self.bias[:n])
 
+    def keep(self, count: int) -> None:
+        """Keep only the first ``count`` sequences (views of the buffers, no copy): the rollout
+        orders its batch by horizon, so the trajectories whose horizon has ended are the last rows,
+        and later steps no longer decode (nor attend over the caches of) finished ones."""
+        self.kT = [k[:count] for k in self.kT]
+        self.v = [v[:count] for v in self.v]
+        self.batch = int(count)
+
     def append(self, kT_new, v_new) -> None:
         """Store T new tokens per layer: ``kT_new[l]`` (B, heads, head_dim, T), ``v_new[l]`` (B,
         heads, T, head_dim), arrays or tensors."""
@@ -78,8 +86,12 @@ class KVCache:
             self._alloc(min(self.limit, self.capacity + self.block * -(-(end - self.capacity) // self.block)))
         for layer in range(self.cfg.n_layer):
             k, v = kT_new[layer], v_new[layer]
-            if self._cpu and not isinstance(k, np.ndarray):  # a torch tensor from the eager step
-                k, v = k.detach().cpu().numpy(), v.detach().cpu().numpy()
+            if self._cpu and not isinstance(k, np.ndarray):  # a torch tensor from the eager step: torch's
+                import torch  # strided copy into the numpy buffer is ~2.5x numpy's at B = 256
+
+                torch.from_numpy(self.kT[layer])[..., self.length:end].copy_(k)
+                torch.from_numpy(self.v[layer])[:, :, self.length:end].copy_(v)
+                continue
             self.kT[layer][..., self.length:end] = k
             self.v[layer][:, :, self.length:end] = v
         self.bias[self.length:end] = 0.0

@@ -37,7 +37,7 @@ class CausalSelfAttention(nn.Module):
     def __init__(self, cfg: ARTConfig):
         super().__init__()
         assert cfg.n_embd % cfg.n_head == 0
-        self.n_head = cfg.n_head
+        self.n_head, self.n_embd = cfg.n_head, cfg.n_embd
         self.qkv = nn.Linear(cfg.n_embd, 3 * cfg.n_embd)
         self.proj = nn.Linear(cfg.n_embd, cfg.n_embd)
         self.dropout = cfg.attn_dropout
@@ -62,10 +62,9 @@ class CausalSelfAttention(nn.Module):
         Scores against the past and against the new tokens are computed apart and share one
         softmax: the same numbers as attention over the concatenation, without copying the cache.
         Tokens travel as 2-D rows (the linear layers are then single GEMMs with their bias) and
-        shapes are written with constants (T, heads, d) and −1 for the batch, so that an exported
-        graph has no shape arithmetic."""
-        T, H = n_tokens, self.n_head
-        C = x.shape[-1]
+        shapes and slices are written with constants (T, C, heads, d) and −1 for the batch, so that
+        an exported graph has no shape arithmetic (each such node costs ONNX Runtime µs per call)."""
+        T, H, C = n_tokens, self.n_head, self.n_embd
         D = C // H
         q, k, v = self.qkv(x).split(C, dim=1)
         q = q.reshape(-1, T, H, D).transpose(1, 2)
@@ -82,7 +81,7 @@ class CausalSelfAttention(nn.Module):
             past_kT, past_v, bias = past
             s_past = q @ past_kT + bias
             p = torch.softmax(torch.cat([s_past, s_new], dim=-1), dim=-1)
-            y = p[..., : s_past.shape[-1]] @ past_v + p[..., s_past.shape[-1]:] @ v
+            y = p[..., :-T] @ past_v + p[..., -T:] @ v
         y = y.transpose(1, 2).reshape(-1, C)
         return self.proj(y), kT, v
 
@@ -104,7 +103,7 @@ class Block(nn.Module):
         """:meth:`CausalSelfAttention.step` through the block, on rows x (B·T, C): (output rows, new
         kT, new v); with ``last_only`` the output is the last token's of each sequence, (B, C)."""
         a, kT, v = self.attn.step(self.ln1(x), past, n_tokens, last_only)
-        x = (x.reshape(-1, n_tokens, x.shape[-1])[:, -1] if last_only else x) + a
+        x = (x.reshape(-1, n_tokens, self.attn.n_embd)[:, -1] if last_only else x) + a
         return x + self.mlp(self.ln2(x)), kT, v
 
 
@@ -184,7 +183,7 @@ class ART(nn.Module):
             u_tok = self.embed_control(prev_control) + self.embed_time(t - 1)
             tokens = torch.cat([u_tok[:, None], tokens], dim=1)
         n_tokens = self.cfg.tokens_per_step - (prev_control is None)  # a constant: no shape arithmetic in a graph
-        h = self.ln_in(tokens).reshape(-1, tokens.shape[-1])  # rows (B·T, H)
+        h = self.ln_in(tokens).reshape(-1, self.cfg.n_embd)  # rows (B·T, H)
         keys, values = [], []
         for layer, block in enumerate(self.blocks):
             mine = None if past is None else (past[0][layer], past[1][layer], past[2])

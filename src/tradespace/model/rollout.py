@@ -51,6 +51,13 @@ class RolloutResult:
     backend: str = "eager"  # how the network's step ran: "onnx" or "eager"
     timing: dict[str, float] | None = None  # s: setup, network, loop (dynamics, RTG, clipping), closing, c1
 
+    def reordered(self, rows: np.ndarray) -> "RolloutResult":
+        """The same batch with its trajectories in the order ``rows`` (indices into this one)."""
+        pick = lambda a: None if a is None else a[rows]  # noqa: E731
+        return RolloutResult(self.states[rows], self.controls[rows], self.n_steps[rows], self.dv[rows],
+                             self.terminal_error[rows], self.runtime_s, self.dv_raw[rows], pick(self.violations),
+                             self.backend, self.timing)
+
     def tensor(self) -> np.ndarray:
         """The batch as one (B, N_max, 9) array: [x (a·ROE, m), u (RTN Δv, m/s)] per step, zero-padded."""
         return np.concatenate([self.states, self.controls], axis=-1)
@@ -132,10 +139,20 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     if closing not in CLOSINGS:
         raise InputError(f"closing must be one of {', '.join(CLOSINGS)}, got {closing!r}")
     t0 = time.perf_counter()
+    lins = [p.dynamics() for p in problems] if lins is None else lins
+    order = np.argsort([-p.n_steps for p in problems], kind="stable")  # longest horizon first (see below)
+    sort = lambda items: [items[i] for i in order]  # noqa: E731
+    dec = decoder(ckpt, len(problems), backend, device, precision)
+    r = _rollout_sorted(ckpt, dec, sort(problems), np.asarray(rtg0, dtype=float)[order], sort(lins), close_terminal,
+                        violations, closing, t0)
+    return r.reordered(np.argsort(order))
+
+
+def _rollout_sorted(ckpt: Checkpoint, dec, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics],
+                    close_terminal: int | None, violations: bool, closing: str, t0: float) -> RolloutResult:
+    """:func:`rollout` on problems ordered by horizon, longest first; ``dec`` the network's step."""
     norm, cfg = ckpt.norm, ckpt.config
     B = len(problems)
-    dec = decoder(ckpt, B, backend, device, precision)
-    lins = [p.dynamics() for p in problems] if lins is None else lins
     n = np.array([p.n_steps for p in problems])
     N = int(n.max())
     cfg.check_horizon(N)
@@ -154,28 +171,39 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     x = x0.copy()
     states = np.zeros((B, N, 6))
     controls = np.zeros((B, N, 3))
-    rtg = np.asarray(rtg0, dtype=float).copy()
+    rtg = rtg0.copy()
     cache = dec.new_cache(B, N * cfg.tokens_per_step)
+    # The rows are sorted by horizon, longest first, so the rows still flying are always the first
+    # ``live``: a trajectory whose horizon has ended leaves the batch and its cache (a prefix view,
+    # no copy), and mixed horizons cost what each horizon does. Each row's controls depend on its
+    # batch mates only through float32 rounding (see the docstring).
+    live = B
     u_prev = None
     t_net = 0.0
     t_loop0 = time.perf_counter()
     for k in range(N):
         states[:, k] = x
-        r = f32(norm.rtg(rtg, np.maximum(n - k, 0)))
+        if n[live - 1] <= k:
+            live = int(np.count_nonzero(n > k))
+            cache.keep(live)
+            u_prev = u_prev[:live]
+        xs = x[:live]
+        r = f32(norm.rtg(rtg[:live], n[:live] - k))
         t1 = time.perf_counter()
-        o = None if obs is None else obs[:, k]
+        o = None if obs is None else obs[:live, k]
         if drift is not None:  # the zero-effort miss of this step's state
-            o = np.concatenate([o, f32(norm.zem(zero_effort_miss(drift[:, k: k + 1], x[:, None], xf)[:, 0]))], axis=1)
-        u_n = dec.step(cache, k, goal, f32(norm.state(x)), r, ctg, o, u_prev)
+            o = np.concatenate([o, f32(norm.zem(zero_effort_miss(drift[:live, k: k + 1], xs[:, None], xf[:live])[:, 0]))],
+                               axis=1)
+        u_n = dec.step(cache, k, goal[:live], f32(norm.state(xs)), r, ctg[:live], o, u_prev)
         t_net += time.perf_counter() - t1
         u = norm.control_inverse(u_n.astype(float))
         mag = np.linalg.norm(u, axis=1)
-        scale = np.minimum(1.0, u_max / np.maximum(mag, 1e-12)) * (k < n)  # finished rows: no impulse
+        scale = np.minimum(1.0, u_max[:live] / np.maximum(mag, 1e-12))
         u *= scale[:, None]
-        controls[:, k] = u
+        controls[:live, k] = u
         u_prev = f32(norm.control(u))
-        rtg = np.maximum(rtg - mag * scale, 0.0)
-        x = step(stm[:, k], cim[:, k], x, u)
+        rtg[:live] = np.maximum(rtg[:live] - mag * scale, 0.0)
+        x = step(stm[:, k], cim[:, k], x, controls[:, k])
     t_loop = time.perf_counter() - t_loop0 - t_net
     t2 = time.perf_counter()
     last = n - 1
