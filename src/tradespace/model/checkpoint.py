@@ -227,9 +227,10 @@ def _build(weights: dict, cfg: ARTConfig, device: str, directory: Path | None) -
 
     from tradespace.model.network import ART
 
-    net = ART(cfg)
+    with torch.device("meta"):  # no storage and no random initialization: the weights replace it
+        net = ART(cfg)
     try:
-        net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in weights.items()}, strict=True)
+        net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in weights.items()}, strict=True, assign=True)
     except RuntimeError as exc:
         first = str(exc).strip().splitlines()
         raise CheckpointError(f"{directory / WEIGHTS}: weights do not match config.json "
