@@ -395,15 +395,23 @@ def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_mo
         rollout(ckpt, problems, rtg0, closing="magic")
 
 
-def test_a_batch_in_any_order_of_horizons_gives_each_trajectory_its_own_rollout(tiny_model):
+def test_a_batch_in_any_order_of_horizons_gives_each_trajectory_its_own_rollout(tiny_model, monkeypatch):
     """The rollout sorts its batch by horizon and drops finished rows (and their cache) as it goes:
     the result must still come back in the caller's order, each row as if rolled out alone."""
+    from tradespace.model import compiled
+
     out, _ = tiny_model
     ckpt = checkpoint.load(out)
     problems = [scenarios.sample("leo", 5, 3, n_steps=n) for n in (12, 30, 20)] + [scenarios.sample("leo", 21, 0)]
     rtg0 = np.array([solve_cvx(p).cost for p in problems])
     for backend in ("eager", "onnx"):
+        cls = compiled.EagerDecoder if backend == "eager" else compiled.OnnxDecoder
+        decoded, step = [], cls.step
+        monkeypatch.setattr(cls, "step", lambda self, cache, k, goal, *rest, _s=step: (
+            decoded.append(len(goal)), _s(self, cache, k, goal, *rest))[1])
         res = rollout(ckpt, problems, rtg0, backend=backend)
+        n_all = np.array([p.n_steps for p in problems])  # only the rows still flying are decoded
+        assert decoded == [int(np.sum(n_all > k)) for k in range(n_all.max())]
         np.testing.assert_array_equal(res.n_steps, [p.n_steps for p in problems])
         swapped = rollout(ckpt, problems[::-1], rtg0[::-1], backend=backend)
         for b, p in enumerate(problems):
