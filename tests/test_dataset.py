@@ -239,6 +239,34 @@ def test_mean_j2_labels_are_safe_on_the_dense_exact_check_and_never_mixed(clean,
         dataset.generate(out=tmp_path / "x", workers=1, fidelity="exact", **ARGS)
 
 
+def test_continuous_chief_datasets_store_their_draw_and_are_never_mixed(clean, tmp_path):
+    """A dataset of continuous elliptic chiefs holds exactly continuous_chief(seed, index) for each
+    instance, says so in its manifest and info, and refuses to be extended as a grid dataset; an old
+    manifest (no field) reads as the grid; LEO, with its one chief, refuses the option."""
+    from tradespace import scenarios
+    from tradespace.dataset.store import manifest_chiefs
+    from tradespace.scenarios import Problem
+
+    out = tmp_path / "cont"
+    args = {**ARGS, "scenario": "elliptic", "count": 2, "shard_size": 2}
+    dataset.generate(out=out, workers=1, chiefs="continuous", **args)
+    assert dataset.info(out)["chiefs"] == "continuous" and dataset.info(clean)["chiefs"] == "grid"
+    scp = load(out, "scp")
+    assert len(scp) >= 1
+    for j in range(len(scp)):
+        p = Problem.from_json(scp.problem[j])
+        want = scenarios.continuous_chief(ARGS["seed"], int(scp.index[j])).as_array()
+        np.testing.assert_array_equal(p.chief.as_array(), want)
+        assert p.chief.e not in scenarios.ELLIPTIC_CHIEF_GRID.e
+    with pytest.raises(DatasetError, match="chiefs"):
+        dataset.generate(out=out, workers=1, **args)
+    manifest = read_manifest(clean)
+    del manifest["chiefs"]
+    assert manifest_chiefs(manifest) == "grid"
+    with pytest.raises(DatasetError, match="fixed chief"):
+        dataset.generate(out=tmp_path / "x", workers=1, chiefs="continuous", **ARGS)
+
+
 def test_a_trajectory_outside_the_exact_model_counts_every_constrained_step_violated():
     """A CVX solution on a mean-j2 dataset can put the servicer at e < 0, where the exact drift is
     undefined: its label must say unsafe at every constrained step (not crash the generation)."""

@@ -92,3 +92,26 @@ def test_bad_arguments(kw):
     args = dict(scenario="leo", seed=0, index=0)
     with pytest.raises(ValueError):
         scenarios.sample(**{**args, **kw})
+
+
+def test_continuous_chiefs_cover_the_ranges_between_the_grid_and_keep_the_boundary_draws():
+    """A continuous chief lies in the table's ranges but off its grid, puts a real share of chiefs
+    at the near-circular e the grid skips (0.001 < e < 0.04, most catalog objects), and leaves the
+    instance's other draws (horizon, element offsets, waypoint) as the grid instance has them."""
+    draws = [scenarios.sample("elliptic", seed=3, index=i, chiefs="continuous") for i in range(400)]
+    g = scenarios.ELLIPTIC_CHIEF_GRID
+    el = np.array([p.chief.as_array() for p in draws])
+    assert np.all((el[:, 0] >= g.a[0]) & (el[:, 0] <= g.a[-1]) & (el[:, 1] >= g.e[0]) & (el[:, 1] <= g.e[-1]))
+    assert np.all((el[:, 2] >= g.i[0]) & (el[:, 2] <= g.i[-1])) and np.all((el[:, 3:] >= 0) & (el[:, 3:] < 2 * np.pi))
+    assert not np.isin(el[:, 1], g.e).any() and not np.isin(el[:, 0], g.a).any()
+    near_circular = np.mean((el[:, 1] > g.e[0]) & (el[:, 1] < g.e[1]))
+    assert 0.25 < near_circular < 0.5 and np.mean(el[:, 1] > 0.2) > 0.15
+    for i in (0, 7, 123):
+        p = scenarios.sample("elliptic", seed=3, index=i, chiefs="continuous")
+        assert p.to_json() == scenarios.elliptic_problem(3, i, chief=scenarios.continuous_chief(3, i)).to_json()
+        assert p.n_steps == scenarios.sample("elliptic", seed=3, index=i).n_steps
+        assert p.to_json() == scenarios.sample("elliptic", seed=3, index=i, chiefs="continuous").to_json()
+    with pytest.raises(ValueError, match="fixed chief"):
+        scenarios.sample("leo", 0, 0, chiefs="continuous")
+    with pytest.raises(ValueError, match="unknown chief draw"):
+        scenarios.sample("elliptic", 0, 0, chiefs="catalog")

@@ -198,7 +198,7 @@ def cmd_dataset_generate(args: argparse.Namespace) -> int:
 
     report = dataset.generate(args.scenario, args.count, args.out, seed=args.seed, workers=args.workers,
                               scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.quiet,
-                              fidelity=args.fidelity)
+                              fidelity=args.fidelity, chiefs=args.chiefs)
     for note in report.notes:
         print(f"note: {note}", file=sys.stderr)
     failed = ", ".join(f"{k}: {v}" for k, v in sorted(report.failed.items())) or "none"
@@ -546,6 +546,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the model the SCvx* labels are solved on: linear, the paper's LTV model with safety at its "
                         "30 drift samples (default; the shipped models' data), or mean-j2, the exact secular-J2 "
                         "model with safety on the dense drift epochs, as refinement uses")
+    g.add_argument("--chiefs", choices=["grid", "continuous"], default="grid",
+                   help="elliptic chiefs: grid, the paper's table (default), or continuous, drawn over the same "
+                        "ranges without the grid (e half log-uniform: the near-circular orbits of catalogs)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=cmd_dataset_generate,
                    resume_hint="finished shards are saved in {out}; rerun the same command to resume")

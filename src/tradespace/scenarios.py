@@ -21,6 +21,12 @@ Choices where the paper is open (each documented in docs/optimization.md):
   being the post-maneuver state itself.
 * LEO checks passive safety after every maneuver k = 1..N; the elliptic scenario relaxes the last
   one (k = N), whose post-maneuver state is the fixed terminal waypoint, as the paper does.
+
+Chief draws (``chiefs``, elliptic only): ``"grid"`` is the paper's table, each element one of 10
+values; ``"continuous"`` (a training-data option, not the paper's) draws the chief over the same
+ranges without the grid, with e half uniform and half log-uniform, so that the near-circular orbits
+between the grid's e = 0.001 and 0.04 (where most catalog objects lie) are represented
+(:func:`continuous_chief`). The boundary conditions are the same draws in both.
 """
 
 from __future__ import annotations
@@ -37,7 +43,9 @@ from tradespace.errors import InputError
 from tradespace.orbits import OrbitalElements
 
 SCENARIOS: tuple[str, ...] = ("leo", "elliptic")
+CHIEF_DRAWS: tuple[str, ...] = ("grid", "continuous")
 _SALT = {"leo": 1, "elliptic": 2}
+_CONTINUOUS_CHIEF_STREAM = 1  # appended to the instance's seed sequence: the chief's own stream
 
 
 @dataclass(frozen=True)
@@ -277,14 +285,40 @@ def _draw_start(scenario: str, seed: int, index: int, n_steps: int | None) -> tu
     return rng, n
 
 
-def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = None) -> Problem:
+def continuous_chief(seed: int, index: int) -> OrbitalElements:
+    """A chief drawn over the elliptic table's ranges, not its grid (mean elements, SI): a uniform
+    in [6500, 11000] km; e with probability ½ uniform, else log-uniform, in [0.001, 0.35]; i
+    uniform in [0.001, π − 0.001] rad; Ω, ω, M uniform in [0, 2π). Its own random stream of
+    (seed, index), so instance (seed, index) keeps the grid draw's horizon and boundary conditions.
+    """
+    _draw_start("elliptic", seed, index, None)  # validates (seed, index)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(index), _SALT["elliptic"],
+                                                        _CONTINUOUS_CHIEF_STREAM]))
+    g = ELLIPTIC_CHIEF_GRID
+    a = rng.uniform(g.a[0], g.a[-1])
+    e_lo, e_hi = g.e[0], g.e[-1]
+    e_uniform, e_log = rng.uniform(e_lo, e_hi), np.exp(rng.uniform(np.log(e_lo), np.log(e_hi)))
+    e = e_uniform if rng.random() < 0.5 else e_log
+    i = rng.uniform(g.i[0], g.i[-1])
+    raan, argp, mean_anomaly = rng.uniform(0.0, 2 * np.pi, 3)
+    return OrbitalElements(float(a), float(e), float(i), float(raan), float(argp), float(mean_anomaly))
+
+
+def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = None,
+           chiefs: str = "grid") -> Problem:
     """Instance ``index`` of ``scenario`` ("leo" or "elliptic"), a function of (seed, index) only.
 
     ``n_steps`` overrides the randomized horizon (it must be one of the scenario's choices or any
-    N ≥ 2 the user wants; the rest of the draw is unchanged).
+    N ≥ 2 the user wants; the rest of the draw is unchanged). ``chiefs`` (elliptic only): "grid",
+    the paper's table, or "continuous", :func:`continuous_chief` (the module docstring).
     """
+    if chiefs not in CHIEF_DRAWS:
+        raise InputError(f"unknown chief draw {chiefs!r}; expected one of {', '.join(CHIEF_DRAWS)}")
+    if chiefs != "grid" and scenario != "elliptic":
+        raise InputError(f"the {scenario!r} scenario has one fixed chief; chiefs={chiefs!r} is for elliptic")
     if scenario == "elliptic":
-        return elliptic_problem(seed, index, n_steps=n_steps)
+        chief = continuous_chief(seed, index) if chiefs == "continuous" else None
+        return elliptic_problem(seed, index, chief=chief, n_steps=n_steps)
     rng, n = _draw_start(scenario, seed, index, n_steps)
     chief = LEO_CHIEF
     lin = discretize(chief, LEO.dt, n, LEO.kind)

@@ -8,12 +8,17 @@ refinement uses everywhere else: exact secular-J2 motion, safety on the dense dr
 median of several maneuvers, so a model trained on it cannot learn what refinement calls safe
 (docs/datasets.md measures it).
 
+Elliptic chiefs are drawn from the paper's grid (``chiefs="grid"``, default) or over its ranges
+without the grid (``"continuous"``, :func:`tradespace.scenarios.continuous_chief`); recorded in
+the manifest like the fidelity, and never mixed in one dataset.
+
 Work is split into shards of consecutive instance indices. A worker solves one shard and returns
 its data; only the coordinating process writes files (atomically, then the manifest), so a killed
 run leaves finished shards and an accurate manifest, and rerunning the same command solves exactly
 the missing shards: no instance is lost or duplicated. Workers are local processes by default
 (all cores) or the workers of a Dask distributed cluster (``scheduler="tcp://HOST:PORT"``); both
-run the same :func:`solve_shard`, and the result depends only on (scenario, seed, index).
+run the same :func:`solve_shard`, and the result depends only on (scenario, seed, index) and the
+manifest's fidelity and chief draw.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import numpy as np
 
 from tradespace import scenarios
 from tradespace.atomic import file_sha256, output_directory
+from tradespace.errors import InputError
 from tradespace.parallel import ParallelError, run_tasks
 from tradespace.dataset.store import (
     MANIFEST_FORMAT,
@@ -37,6 +43,7 @@ from tradespace.dataset.store import (
     MethodRecord,
     ShardData,
     check_shard,
+    manifest_chiefs,
     manifest_fidelity,
     read_manifest,
     shard_name,
@@ -56,6 +63,7 @@ class ShardSpec:
     start: int
     stop: int
     fidelity: str = DEFAULT_FIDELITY
+    chiefs: str = "grid"
 
 
 def _method_record(sol, violated: np.ndarray) -> MethodRecord:
@@ -76,14 +84,14 @@ def _violated(safety, sol) -> np.ndarray:
         return violated
 
 
-def solve_instance(scenario: str, seed: int, index: int,
-                   fidelity: str = DEFAULT_FIDELITY) -> tuple[InstanceRecord | None, str]:
+def solve_instance(scenario: str, seed: int, index: int, fidelity: str = DEFAULT_FIDELITY,
+                   chiefs: str = "grid") -> tuple[InstanceRecord | None, str]:
     """Solve instance ``index``: (record, "converged") if SCP converged, else (None, why not).
     The violated flags of both records (the CTG labels) are counted on the same safety model."""
     from tradespace.optimize import solve_cvx, solve_scp
     from tradespace.optimize.safety import SafetyModel
 
-    p = scenarios.sample(scenario, seed=seed, index=index)
+    p = scenarios.sample(scenario, seed=seed, index=index, chiefs=chiefs)
     lin = p.dynamics()
     if fidelity == "linear":  # the paper's model, its 30 drift samples: what the shipped ART saw
         safety = SafetyModel.build(p, lin, fidelity="linear", oversample=1)
@@ -109,7 +117,7 @@ def solve_shard(spec: ShardSpec) -> ShardData:
     t0 = time.perf_counter()
     data = ShardData(spec.scenario, spec.seed, spec.shard_id, spec.start, spec.stop)
     for index in range(spec.start, spec.stop):
-        rec, status = solve_instance(spec.scenario, spec.seed, index, spec.fidelity)
+        rec, status = solve_instance(spec.scenario, spec.seed, index, spec.fidelity, spec.chiefs)
         if rec is None:
             data.failed.append((index, status))
         else:
@@ -121,7 +129,7 @@ def solve_shard(spec: ShardSpec) -> ShardData:
 # ----- planning and resuming -------------------------------------------------------------------
 
 def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int,
-         fidelity: str = DEFAULT_FIDELITY) -> tuple[dict, list[ShardSpec], list[str]]:
+         fidelity: str = DEFAULT_FIDELITY, chiefs: str = "grid") -> tuple[dict, list[ShardSpec], list[str]]:
     """Load or create the manifest; return it, the shards still to do, and messages about repairs.
 
     A shard file not in the manifest (the run was killed between writing it and recording it) is
@@ -136,13 +144,14 @@ def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int,
         if any(out.glob("shard-*.h5")):
             raise DatasetError(f"{out}: has shard files but no manifest.json; refusing to mix datasets")
         manifest = {"format": MANIFEST_FORMAT, "version": VERSION, "scenario": scenario, "seed": seed,
-                    "count": count, "shard_size": shard_size, "fidelity": fidelity, "shards": {}}
+                    "count": count, "shard_size": shard_size, "fidelity": fidelity, "chiefs": chiefs, "shards": {}}
     else:
-        want = (scenario, seed, shard_size, fidelity)
-        have = (manifest["scenario"], manifest["seed"], manifest["shard_size"], manifest_fidelity(manifest))
+        want = (scenario, seed, shard_size, fidelity, chiefs)
+        have = (manifest["scenario"], manifest["seed"], manifest["shard_size"], manifest_fidelity(manifest),
+                manifest_chiefs(manifest))
         if want != have:
-            raise DatasetError(f"{out}: holds a dataset with (scenario, seed, shard size, fidelity) = {have}, not "
-                               f"{want}; use another --out")
+            raise DatasetError(f"{out}: holds a dataset with (scenario, seed, shard size, fidelity, chiefs) = {have}, "
+                               f"not {want}; use another --out")
         manifest["count"] = max(int(manifest["count"]), count)
     specs = []
     for shard_id, start in enumerate(range(0, count, shard_size)):
@@ -170,7 +179,7 @@ def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int,
             notes.append(f"{name}: found complete but unrecorded (previous run stopped); adopted")
             manifest["shards"][name] = _entry_from_file(path, start, stop)
             continue
-        specs.append(ShardSpec(scenario, seed, shard_id, start, stop, fidelity))
+        specs.append(ShardSpec(scenario, seed, shard_id, start, stop, fidelity, chiefs))
     write_manifest(out, manifest)
     return manifest, specs, notes
 
@@ -200,9 +209,10 @@ class GenerateReport:
 
 def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers: int | None = None,
              scheduler: str | None = None, shard_size: int = DEFAULT_SHARD_SIZE, progress: bool = True,
-             on_shard: Callable[[dict], None] | None = None, fidelity: str = DEFAULT_FIDELITY) -> GenerateReport:
+             on_shard: Callable[[dict], None] | None = None, fidelity: str = DEFAULT_FIDELITY,
+             chiefs: str = "grid") -> GenerateReport:
     """Generate (or resume) ``count`` instances of ``scenario`` into ``out``, labels solved on
-    ``fidelity`` (module docstring).
+    ``fidelity``, elliptic chiefs drawn by ``chiefs`` (module docstring).
 
     ``workers``: local processes (default: all cores); ``scheduler``: a Dask scheduler address
     instead. Returns a report; raises DatasetError for an unusable directory, OutputError for one
@@ -217,15 +227,20 @@ def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers:
 
     if fidelity not in FIDELITIES:
         raise DatasetError(f"unknown fidelity {fidelity!r}; expected one of {', '.join(FIDELITIES)}")
+    try:
+        scenarios.sample(scenario, seed, 0, chiefs=chiefs)  # an unknown draw, or one the scenario has not
+    except InputError as exc:
+        raise DatasetError(str(exc)) from None
     with output_directory(out) as out:
-        return _generate(scenario, count, out, seed, workers, scheduler, shard_size, progress, on_shard, fidelity)
+        return _generate(scenario, count, out, seed, workers, scheduler, shard_size, progress, on_shard, fidelity,
+                         chiefs)
 
 
 def _generate(scenario: str, count: int, out: Path, seed: int, workers: int | None, scheduler: str | None,
               shard_size: int, progress: bool, on_shard: Callable[[dict], None] | None,
-              fidelity: str) -> GenerateReport:
+              fidelity: str, chiefs: str) -> GenerateReport:
     t0 = time.perf_counter()
-    manifest, specs, notes = plan(out, scenario, count, seed, shard_size, fidelity)
+    manifest, specs, notes = plan(out, scenario, count, seed, shard_size, fidelity, chiefs)
     total = -(-count // shard_size)
     done_instances = sum(e["stop"] - e["start"] for e in manifest["shards"].values() if e["stop"] <= count)
     bar = None

@@ -16,7 +16,8 @@ import h5py
 import numpy as np
 
 from tradespace.atomic import file_sha256
-from tradespace.dataset.store import METHODS, DatasetError, check_shard, manifest_fidelity, read_manifest
+from tradespace.dataset.store import (METHODS, DatasetError, check_shard, manifest_chiefs, manifest_fidelity,
+                                      read_manifest)
 
 SPLITS = ("train", "val", "test")
 SPLIT_FRACTIONS = (0.90, 0.05, 0.05)
@@ -171,6 +172,7 @@ def info(directory: Path | str) -> dict:
     return {
         "directory": str(directory), "scenario": manifest["scenario"], "seed": manifest["seed"],
         "fidelity": manifest_fidelity(manifest),
+        "chiefs": manifest_chiefs(manifest),
         "requested": manifest["count"], "attempted": attempted, "instances": len(scp),
         "instance_ids": scp.index.tolist(), "failed": failed,
         "shards": len(manifest["shards"]),

@@ -185,6 +185,11 @@ def manifest_fidelity(manifest: dict) -> str:
     return str(manifest.get("fidelity", "linear"))
 
 
+def manifest_chiefs(manifest: dict) -> str:
+    """How a dataset's elliptic chiefs were drawn (manifests from before the field: the grid)."""
+    return str(manifest.get("chiefs", "grid"))
+
+
 def read_manifest(directory: Path) -> dict[str, Any] | None:
     path = Path(directory) / "manifest.json"
     if not path.exists():
