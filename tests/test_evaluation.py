@@ -82,6 +82,22 @@ def test_training_seed_and_missing_catalog_are_refused(tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
+def test_the_seeds_of_a_fine_tunes_start_are_training_seeds_too(tmp_path, capsys):
+    """The shipped elliptic model is a fine-tune on seed 1 of a model trained on seed 0: test
+    scenarios of either seed overlap its training data and are refused; a recorded
+    ``training_seeds`` list (what train writes) is honoured as well."""
+    from tradespace.model.checkpoint import load, shipped
+
+    ckpt = load(shipped("elliptic"))
+    assert ckpt.meta["data"]["seed"] == 1 and set(ckpt.training_seeds) == {0, 1}
+    for seed in ("0", "1"):
+        rc = main(["evaluate", "--experiment", "elliptic", "--seed", seed, "--out", str(tmp_path / "x"), "--quiet"])
+        err = capsys.readouterr().err
+        assert rc == 2 and "training seed" in err and "0, 1" in err and len(err.strip().splitlines()) == 1
+    ckpt.meta["training_seeds"] = [7]
+    assert ckpt.training_seeds == (0, 1, 7)
+
+
 def _rec(c1, art, cvx, cvx_cost=1.0):
     """A hand-made record: (converged, cost, iterations) per SCP method."""
     m = lambda c: {"converged": c[0], "cost": c[1], "iterations": c[2], "runtime_s": 0.1, "c1": 0,  # noqa: E731

@@ -1,6 +1,7 @@
 """ART: padding, causality, KV cache, overfitting a tiny dataset, checkpoints, resume, rollout."""
 
 import json
+import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -562,6 +563,14 @@ def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalization(tiny
     assert tuned.norm.to_dict() == start.norm.to_dict() and tuned.config == start.config
     assert tuned.meta["init"]["weights_sha256"] == start.weights_sha256
     assert tuned.meta["train"]["lr"] == 1e-4
+    # the seeds of every dataset behind the weights travel with each fine-tune (evaluation refuses them)
+    assert tuned.training_seeds == tuple(sorted({*start.training_seeds, tuned.meta["data"]["seed"]}))
+    older = tmp_path / "older"
+    shutil.copytree(src, older)
+    meta = json.loads((older / "config.json").read_text())
+    (older / "config.json").write_text(json.dumps({**meta, "training_seeds": [99]}))
+    train(tiny_data, tmp_path / "ft2", max_steps=1, progress=False, train_config=cfg, init=older)
+    assert 99 in checkpoint.load(tmp_path / "ft2").training_seeds
     fresh = train(tiny_data, tmp_path / "fresh", max_steps=1, progress=False, model_config=TINY,
                   train_config=replace(cfg, lr=1e-12))
     first = json.loads((out / "history.json").read_text())[0]["val"]

@@ -214,8 +214,9 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
     summary = dataset.info(args.dir)
     if args.json:
         return print_json(summary)
+    chiefs = f"{summary['chiefs']} chiefs, " if summary["scenario"] == "elliptic" else ""  # LEO has one chief
     print(f"{summary['directory']}: scenario {summary['scenario']}, seed {summary['seed']}, "
-          f"labels solved on {summary['fidelity']}, "
+          f"labels solved on {summary['fidelity']}, {chiefs}"
           f"{summary['instances']} instances kept of {summary['attempted']} attempted "
           f"({summary['requested']} requested, {summary['shards']} shards)")
     print(f"  not kept by status: {summary['failed'] or 'none'}")

@@ -116,8 +116,8 @@ def _progress(total: int, desc: str, enabled: bool):
 
 def check(cfg: EvaluationConfig) -> list[str]:
     """Validate a run against its model before any work: EvaluationError for an unknown experiment
-    or test scenarios drawn with the model's own training seed (they must be disjoint from
-    training), CheckpointError for an unusable model or one of another scenario, InputError if
+    or test scenarios drawn with the seed of any dataset behind the model (its own, or that of a
+    checkpoint it was fine-tuned from: they must be disjoint from training), CheckpointError for an unusable model or one of another scenario, InputError if
     the scenario's horizons exceed the model's context. Returns warnings (a model that does not
     record its training seed: disjointness unchecked)."""
     from tradespace.model.checkpoint import load
@@ -127,11 +127,12 @@ def check(cfg: EvaluationConfig) -> list[str]:
     ckpt = load(cfg.model_dir, scenario=SCENARIO_OF[cfg.experiment])
     table = scenarios.spec(SCENARIO_OF[cfg.experiment])
     ckpt.config.check_horizon(max(table.horizons), table.dt, what=f"{cfg.model_dir}: the scenario's longest horizon")
-    if ckpt.training_seed is None:
+    if not ckpt.training_seeds:
         return [f"{cfg.model_dir} does not record its training seed; disjointness unchecked"]
-    if cfg.seed == ckpt.training_seed:
-        raise EvaluationError(f"--seed {cfg.seed} is the training seed of {cfg.model_dir}; test scenarios must be "
-                              f"disjoint from training: pick another seed (default {DEFAULT_SEED})")
+    if cfg.seed in ckpt.training_seeds:
+        raise EvaluationError(f"--seed {cfg.seed} is a training seed of {cfg.model_dir} (its data or that of a "
+                              f"checkpoint it was fine-tuned from: {', '.join(map(str, ckpt.training_seeds))}); test "
+                              f"scenarios must be disjoint from training: pick another seed (default {DEFAULT_SEED})")
     return []
 
 

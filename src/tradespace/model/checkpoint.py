@@ -124,10 +124,15 @@ class Checkpoint:
         return TrainedRange.of(self.scenario)
 
     @property
-    def training_seed(self) -> int | None:
-        """The seed of the dataset it was trained on (None for checkpoints that do not record it)."""
-        seed = self.meta.get("data", {}).get("seed")
-        return None if seed is None else int(seed)
+    def training_seeds(self) -> tuple[int, ...]:
+        """The seeds of every dataset behind the weights, sorted: its own and, for a fine-tune, those
+        of the checkpoints it started from (``training_seeds`` in config.json; a checkpoint written
+        before that field: its data's and its ``init``'s data's). Empty if none is recorded."""
+        seeds = {int(v) for v in self.meta.get("training_seeds", ())}
+        for data in (self.meta.get("data"), (self.meta.get("init") or {}).get("data")):
+            if isinstance(data, dict) and data.get("seed") is not None:
+                seeds.add(int(data["seed"]))
+        return tuple(sorted(seeds))
 
 
 def shipped(scenario: str) -> Path:

@@ -416,6 +416,8 @@ def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_s
     if start is not None:  # what it was fine-tuned from
         meta["init"] = {"dir": str(init), "weights_sha256": start.weights_sha256, "steps": start.meta.get("steps"),
                         "data": start.meta.get("data")}
+    # every dataset behind the weights, so that an evaluation can refuse test scenarios of any of them
+    meta["training_seeds"] = sorted({meta["data"]["seed"], *(start.training_seeds if start is not None else ())})
     title = f"{data.scenario}: ART {preset_name} preset, {net.n_params() / 1e6:.2f} M parameters"
     wall_before, val_loss = prog.wall_s, float("nan")
     bar = None
