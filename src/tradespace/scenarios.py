@@ -304,6 +304,14 @@ def continuous_chief(seed: int, index: int) -> OrbitalElements:
     return OrbitalElements(float(a), float(e), float(i), float(raan), float(argp), float(mean_anomaly))
 
 
+def check_chiefs(scenario: str, chiefs: str) -> None:
+    """InputError unless ``chiefs`` is a known chief draw that ``scenario`` has (LEO: "grid" only)."""
+    if chiefs not in CHIEF_DRAWS:
+        raise InputError(f"unknown chief draw {chiefs!r}; expected one of {', '.join(CHIEF_DRAWS)}")
+    if chiefs != "grid" and scenario != "elliptic":
+        raise InputError(f"the {scenario!r} scenario has one fixed chief; chiefs={chiefs!r} is for elliptic")
+
+
 def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = None,
            chiefs: str = "grid") -> Problem:
     """Instance ``index`` of ``scenario`` ("leo" or "elliptic"), a function of (seed, index) only.
@@ -312,10 +320,7 @@ def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = N
     N ≥ 2 the user wants; the rest of the draw is unchanged). ``chiefs`` (elliptic only): "grid",
     the paper's table, or "continuous", :func:`continuous_chief` (the module docstring).
     """
-    if chiefs not in CHIEF_DRAWS:
-        raise InputError(f"unknown chief draw {chiefs!r}; expected one of {', '.join(CHIEF_DRAWS)}")
-    if chiefs != "grid" and scenario != "elliptic":
-        raise InputError(f"the {scenario!r} scenario has one fixed chief; chiefs={chiefs!r} is for elliptic")
+    check_chiefs(scenario, chiefs)
     if scenario == "elliptic":
         chief = continuous_chief(seed, index) if chiefs == "continuous" else None
         return elliptic_problem(seed, index, chief=chief, n_steps=n_steps)

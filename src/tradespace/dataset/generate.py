@@ -228,7 +228,7 @@ def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers:
     if fidelity not in FIDELITIES:
         raise DatasetError(f"unknown fidelity {fidelity!r}; expected one of {', '.join(FIDELITIES)}")
     try:
-        scenarios.sample(scenario, seed, 0, chiefs=chiefs)  # an unknown draw, or one the scenario has not
+        scenarios.check_chiefs(scenario, chiefs)
     except InputError as exc:
         raise DatasetError(str(exc)) from None
     with output_directory(out) as out:

@@ -117,8 +117,9 @@ def _progress(total: int, desc: str, enabled: bool):
 def check(cfg: EvaluationConfig) -> list[str]:
     """Validate a run against its model before any work: EvaluationError for an unknown experiment
     or test scenarios drawn with the seed of any dataset behind the model (its own, or that of a
-    checkpoint it was fine-tuned from: they must be disjoint from training), CheckpointError for an unusable model or one of another scenario, InputError if
-    the scenario's horizons exceed the model's context. Returns warnings (a model that does not
+    checkpoint it was fine-tuned from: they must be disjoint from training), CheckpointError for
+    an unusable model or one of another scenario, InputError if the scenario's horizons exceed the
+    model's context. Returns warnings (a model that does not
     record its training seed: disjointness unchecked)."""
     from tradespace.model.checkpoint import load
 
