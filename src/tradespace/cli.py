@@ -207,6 +207,22 @@ def cmd_dataset_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_dataset_aggregate(args: argparse.Namespace) -> int:
+    """Relabel a dataset with a model's own refinements (data aggregation): each instance's SCP label
+    becomes the cheaper converged of the stored CVX-SCP one and SCvx* from the model's rollout."""
+    from tradespace import dataset
+
+    report = dataset.aggregate(args.data, args.model, args.out, workers=args.workers, scheduler=args.scheduler,
+                               progress=not args.quiet)
+    for note in report.notes:
+        print(f"note: {note}", file=sys.stderr)
+    labels = dataset.info(report.out)["label_from"]
+    print(f"{report.out}: {report.done_shards}/{report.total_shards} shards of {args.data} relabelled with "
+          f"{args.model}; labels refined from CVX {labels.get('cvx', 0)}, from ART {labels.get('art', 0)}; "
+          f"{report.elapsed_s:.1f} s")
+    return 0
+
+
 def cmd_dataset_info(args: argparse.Namespace) -> int:
     """Summarize a dataset: counts, failures by status, horizons, c_1 histogram, costs."""
     from tradespace import dataset
@@ -219,6 +235,10 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
           f"labels solved on {summary['fidelity']}, {chiefs}"
           f"{summary['instances']} instances kept of {summary['attempted']} attempted "
           f"({summary['requested']} requested, {summary['shards']} shards)")
+    if summary["aggregated"]:
+        agg = summary["aggregated"]
+        print(f"  aggregated: {agg['data']} relabelled with {agg['model']} (weights {agg['weights_sha256'][:12]}…); "
+              f"SCP labels refined from {summary['label_from']}")
     print(f"  not kept by status: {summary['failed'] or 'none'}")
     print(f"  splits: {summary['splits']}")
     print(f"  horizon N: {summary['n_steps']}")
@@ -552,6 +572,18 @@ def build_parser() -> argparse.ArgumentParser:
                         "ranges without the grid (e half log-uniform: the near-circular orbits of catalogs)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=cmd_dataset_generate,
+                   resume_hint="finished shards are saved in {out}; rerun the same command to resume")
+    a = dsub.add_parser("aggregate", help="relabel a dataset with a model's ART-SCP (data aggregation)",
+                        description=cmd_dataset_aggregate.__doc__)
+    a.add_argument("--data", required=True, help="source dataset directory (tradespace dataset generate)")
+    a.add_argument("--model", required=True, help="checkpoint directory whose rollouts warm-start the refinements")
+    a.add_argument("--out", required=True, help="new dataset directory (created; rerun to resume)")
+    ex = a.add_mutually_exclusive_group()
+    ex.add_argument("--workers", type=positive(int, "--workers"), default=None,
+                    help="local worker processes (default: all cores)")
+    ex.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster instead")
+    a.add_argument("--quiet", action="store_true", help="no progress bar")
+    a.set_defaults(func=cmd_dataset_aggregate,
                    resume_hint="finished shards are saved in {out}; rerun the same command to resume")
     i = dsub.add_parser("info", help="summary of a dataset", description=cmd_dataset_info.__doc__)
     i.add_argument("dir", help="dataset directory")

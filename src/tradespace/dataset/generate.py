@@ -66,7 +66,7 @@ class ShardSpec:
     chiefs: str = "grid"
 
 
-def _method_record(sol, violated: np.ndarray) -> MethodRecord:
+def method_record(sol, violated: np.ndarray) -> MethodRecord:
     return MethodRecord(states=np.asarray(sol.states), controls=np.asarray(sol.controls), violated=violated,
                         cost=float(sol.cost), c1=int(violated.sum()), iterations=int(sol.iterations),
                         converged=bool(sol.converged), status=str(sol.status), runtime_s=float(sol.runtime_s))
@@ -84,19 +84,26 @@ def _violated(safety, sol) -> np.ndarray:
         return violated
 
 
+def label_safety(p, lin, fidelity: str):
+    """The safety model a dataset's labels are solved and counted on: ``linear``, the paper's model
+    at its 30 drift samples (what the shipped ART saw), or ``mean-j2``, refinement's (exact secular
+    J2, dense drift epochs; a label's states are then its exact propagation)."""
+    from tradespace.optimize.safety import SafetyModel
+
+    if fidelity == "linear":
+        return SafetyModel.build(p, lin, fidelity="linear", oversample=1)
+    return SafetyModel.build(p, lin, fidelity=fidelity)
+
+
 def solve_instance(scenario: str, seed: int, index: int, fidelity: str = DEFAULT_FIDELITY,
                    chiefs: str = "grid") -> tuple[InstanceRecord | None, str]:
     """Solve instance ``index``: (record, "converged") if SCP converged, else (None, why not).
     The violated flags of both records (the CTG labels) are counted on the same safety model."""
     from tradespace.optimize import solve_cvx, solve_scp
-    from tradespace.optimize.safety import SafetyModel
 
     p = scenarios.sample(scenario, seed=seed, index=index, chiefs=chiefs)
     lin = p.dynamics()
-    if fidelity == "linear":  # the paper's model, its 30 drift samples: what the shipped ART saw
-        safety = SafetyModel.build(p, lin, fidelity="linear", oversample=1)
-    else:  # refinement's: exact secular J2, dense drift epochs; the label's states are its exact propagation
-        safety = SafetyModel.build(p, lin, fidelity=fidelity)
+    safety = label_safety(p, lin, fidelity)
     cvx = solve_cvx(p, lin)
     if not cvx.ok:
         return None, f"cvx_{cvx.status}"
@@ -106,8 +113,8 @@ def solve_instance(scenario: str, seed: int, index: int, fidelity: str = DEFAULT
     cvx.converged = True
     rec = InstanceRecord(
         index=index, problem_json=p.to_json(), chief=p.chief.as_array(), dt=p.dt, x0=p.x0, xf=p.xf,
-        cvx=_method_record(cvx, _violated(safety, cvx)),
-        scp=_method_record(scp, safety.evaluate(scp.states, scp.controls).violated),
+        cvx=method_record(cvx, _violated(safety, cvx)),
+        scp=method_record(scp, safety.evaluate(scp.states, scp.controls).violated),
     )
     return rec, "converged"
 
@@ -242,15 +249,30 @@ def _generate(scenario: str, count: int, out: Path, seed: int, workers: int | No
     t0 = time.perf_counter()
     manifest, specs, notes = plan(out, scenario, count, seed, shard_size, fidelity, chiefs)
     total = -(-count // shard_size)
+    solve_into(out, manifest, solve_shard, specs, count, workers, scheduler, f"{scenario} dataset", progress,
+               on_shard)
+    return report(out, manifest, total, notes, t0)
+
+
+def solve_into(out: Path, manifest: dict, fn: Callable, tasks: list, count: int, workers: int | None,
+               scheduler: str | None, desc: str, progress: bool,
+               on_shard: Callable[[dict], None] | None = None,
+               annotate: Callable[[dict], None] | None = None) -> None:
+    """Run ``fn`` (task → :class:`ShardData`) on ``tasks`` in parallel; write each shard as it comes
+    back, then record it in the manifest (so a kill loses at most the shards in flight).
+    ``count``: the instances the finished dataset covers (for the progress bar); ``annotate`` adds
+    to a shard's manifest entry before it is recorded, ``on_shard`` sees it after."""
     done_instances = sum(e["stop"] - e["start"] for e in manifest["shards"].values() if e["stop"] <= count)
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=count, initial=done_instances, unit="inst", desc=f"{scenario} dataset", smoothing=0.05)
+        bar = tqdm(total=count, initial=done_instances, unit="inst", desc=desc, smoothing=0.05)
     try:
-        for data in run_tasks(solve_shard, specs, workers=workers, scheduler=scheduler):
+        for data in run_tasks(fn, tasks, workers=workers, scheduler=scheduler):
             entry = write_shard(out, data)
+            if annotate is not None:
+                annotate(entry)
             manifest["shards"][entry["file"]] = entry
             write_manifest(out, manifest)
             if bar is not None:
@@ -262,9 +284,13 @@ def _generate(scenario: str, count: int, out: Path, seed: int, workers: int | No
     finally:
         if bar is not None:
             bar.close()
+
+
+def report(out: Path, manifest: dict, total_shards: int, notes: list[str], t0: float) -> GenerateReport:
+    """What a directory holds now, as a :class:`GenerateReport` (``t0``: the run's start, perf_counter)."""
     kept = sum(e["kept"] for e in manifest["shards"].values())
     failed: dict[str, int] = {}
     for e in manifest["shards"].values():
         for k, v in e["failed"].items():
             failed[k] = failed.get(k, 0) + v
-    return GenerateReport(out, len(manifest["shards"]), total, kept, failed, notes, time.perf_counter() - t0)
+    return GenerateReport(out, len(manifest["shards"]), total_shards, kept, failed, notes, time.perf_counter() - t0)

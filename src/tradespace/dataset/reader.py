@@ -38,7 +38,8 @@ class Trajectories:
 
     index (M,) instance ids; n_steps (M,); states (M, N_max, 6) a·ROE m; controls (M, N_max, 3) m/s;
     violated (M, N_max) bool; mask (M, N_max) True on real steps; chief (M, 6); dt (M,); x0, xf (M, 6);
-    cost (M,) m/s; c1 (M,); iterations (M,); problem (M,) JSON strings. Padding is zero.
+    cost (M,) m/s; c1 (M,); iterations (M,); problem (M,) JSON strings; label_from (M,) what the SCP
+    label was refined from ("cvx", or "art" in an aggregated dataset). Padding is zero.
     """
 
     scenario: str
@@ -58,12 +59,13 @@ class Trajectories:
     c1: np.ndarray
     iterations: np.ndarray
     problem: np.ndarray
+    label_from: np.ndarray  # (M,) str: the SCP label's warm start, "cvx" or "art" (aggregated data)
 
     def __len__(self) -> int:
         return int(self.index.shape[0])
 
 
-def _verified_shards(directory: Path) -> tuple[dict, list[Path]]:
+def verified_shards(directory: Path) -> tuple[dict, list[Path]]:
     directory = Path(directory)
     manifest = read_manifest(directory)
     if manifest is None:
@@ -89,9 +91,10 @@ def load(directory: Path | str, method: str = "scp", split: str | None = None) -
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if split is not None and split not in SPLITS:
         raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
-    manifest, paths = _verified_shards(Path(directory))
+    manifest, paths = verified_shards(Path(directory))
     parts: dict[str, list] = {k: [] for k in ("index", "n_steps", "chief", "dt", "x0", "xf", "cost", "c1",
-                                               "iterations", "problem", "states", "controls", "violated")}
+                                               "iterations", "problem", "label_from", "states", "controls",
+                                               "violated")}
     for path in paths:
         with h5py.File(path, "r") as f:
             off = f["offset"][:]
@@ -100,6 +103,8 @@ def load(directory: Path | str, method: str = "scp", split: str | None = None) -
             for key in ("index", "n_steps", "chief", "dt", "x0", "xf"):
                 parts[key].append(f[key][:])
             parts["problem"].append(f["problem"].asstr()[:])
+            parts["label_from"].append(f["label_from"].asstr()[:] if "label_from" in f
+                                       else np.full(len(off) - 1, "cvx", dtype=object))
             for key in ("cost", "c1", "iterations"):
                 parts[key].append(g[key][:])
             parts["states"] += [st[a:b] for a, b in zip(off[:-1], off[1:])]
@@ -127,6 +132,7 @@ def load(directory: Path | str, method: str = "scp", split: str | None = None) -
         chief=cat["chief"].reshape(-1, 6)[sel], dt=cat["dt"][sel], x0=cat["x0"].reshape(-1, 6)[sel],
         xf=cat["xf"].reshape(-1, 6)[sel], cost=cat["cost"][sel], c1=cat["c1"].astype(int)[sel],
         iterations=cat["iterations"].astype(int)[sel], problem=cat["problem"][sel],
+        label_from=cat["label_from"][sel],
     )
 
 
@@ -149,7 +155,7 @@ def statistics(directory: Path | str) -> dict[str, list[float]]:
 
 def info(directory: Path | str) -> dict:
     """Counts, failures by status, horizon distribution, c_1 histogram (CVX), cost statistics."""
-    manifest, _ = _verified_shards(Path(directory))
+    manifest, _ = verified_shards(Path(directory))
     scp = load(directory, "scp")
     cvx = load(directory, "cvx")
     failed: dict[str, int] = {}
@@ -173,6 +179,8 @@ def info(directory: Path | str) -> dict:
         "directory": str(directory), "scenario": manifest["scenario"], "seed": manifest["seed"],
         "fidelity": manifest_fidelity(manifest),
         "chiefs": manifest_chiefs(manifest),
+        "aggregated": manifest.get("aggregated"),
+        "label_from": {str(k): int(v) for k, v in zip(*np.unique(scp.label_from.astype(str), return_counts=True))},
         "requested": manifest["count"], "attempted": attempted, "instances": len(scp),
         "instance_ids": scp.index.tolist(), "failed": failed,
         "shards": len(manifest["shards"]),

@@ -21,6 +21,9 @@ Schema of one shard (M kept instances, S = Σ N over them, F failed instances)::
     chief      (M,6)  float64  mean chief elements [a m, e, i rad, Ω rad, ω rad, M rad] at t_1
     dt         (M,)   float64  s
     x0, xf     (M,6)  float64  a·ROE, m
+    label_from (M,)   str      what the SCP label was refined from: "cvx" (generated), or "art" where
+                               data aggregation found a cheaper refinement from a model's rollout
+                               (:mod:`tradespace.dataset.aggregate`); absent in older shards: "cvx"
     cvx/ and scp/ (one group per method):
         states    (S,6) float64  a·ROE, m          controls (S,3) float64  RTN Δv, m/s
         violated  (S,)  bool     per-step chance-constraint violation (the CTG is its reverse cumsum)
@@ -89,6 +92,7 @@ class InstanceRecord:
     xf: np.ndarray
     cvx: MethodRecord
     scp: MethodRecord
+    label_from: str = "cvx"  # the warm start the SCP label was refined from: "cvx" or "art"
 
     @property
     def n_steps(self) -> int:
@@ -128,6 +132,7 @@ def _shard_bytes(data: ShardData) -> bytes:
         f["dt"] = np.array([r.dt for r in recs], dtype=float)
         f["x0"] = np.array([r.x0 for r in recs], dtype=float).reshape(-1, 6)
         f["xf"] = np.array([r.xf for r in recs], dtype=float).reshape(-1, 6)
+        f.create_dataset("label_from", data=[r.label_from for r in recs], dtype=h5py.string_dtype())
         for m in METHODS:
             g = f.create_group(m)
             mr = [getattr(r, m) for r in recs]
@@ -156,6 +161,35 @@ def write_shard(directory: Path, data: ShardData) -> dict[str, Any]:
         failed[status] = failed.get(status, 0) + 1
     return {"file": path.name, "start": data.start, "stop": data.stop, "kept": len(data.kept),
             "failed": failed, "sha256": file_sha256(path), "runtime_s": data.runtime_s}
+
+
+def read_shard(path: Path) -> ShardData:
+    """A shard file back as the :class:`ShardData` a worker produced (the inverse of
+    :func:`write_shard`; the caller checks the file first, :func:`check_shard`)."""
+    with h5py.File(path, "r") as f:
+        a = dict(f.attrs)
+        shard_id = int(Path(path).stem.rsplit("-", 1)[1])  # shard-NNNNNN.h5
+        data = ShardData(str(a["scenario"]), int(a["seed"]), shard_id, int(a["start"]), int(a["stop"]))
+        off = f["offset"][:]
+        n = len(f["index"])
+        label_from = f["label_from"].asstr()[:] if "label_from" in f else ["cvx"] * n
+        groups = {m: {k: (f[m][k].asstr()[:] if k == "status" else f[m][k][:]) for k in f[m]} for m in METHODS}
+        problems = f["problem"].asstr()[:]
+
+        def method(m: str, j: int) -> MethodRecord:
+            g, rows = groups[m], slice(off[j], off[j + 1])
+            return MethodRecord(states=g["states"][rows], controls=g["controls"][rows], violated=g["violated"][rows],
+                                cost=float(g["cost"][j]), c1=int(g["c1"][j]), iterations=int(g["iterations"][j]),
+                                converged=bool(g["converged"][j]), status=str(g["status"][j]),
+                                runtime_s=float(g["runtime_s"][j]))
+
+        for j in range(n):
+            data.kept.append(InstanceRecord(
+                index=int(f["index"][j]), problem_json=str(problems[j]), chief=f["chief"][j], dt=float(f["dt"][j]),
+                x0=f["x0"][j], xf=f["xf"][j], cvx=method("cvx", j), scp=method("scp", j),
+                label_from=str(label_from[j])))
+        data.failed = [(int(i), str(s)) for i, s in zip(f["failed/index"][:], f["failed/status"].asstr()[:])]
+    return data
 
 
 def check_shard(path: Path, scenario: str, seed: int, start: int, stop: int) -> None:
