@@ -211,8 +211,9 @@ def cmd_dataset_aggregate(args: argparse.Namespace) -> int:
     """Relabel a dataset with a model's own refinements (data aggregation): each instance's SCP label
     becomes the cheaper converged of the stored CVX-SCP one and SCvx* from the model's rollout."""
     from tradespace import dataset
+    from tradespace.model.aggregate import aggregate
 
-    report = dataset.aggregate(args.data, args.model, args.out, workers=args.workers, scheduler=args.scheduler,
+    report = aggregate(args.data, args.model, args.out, workers=args.workers, scheduler=args.scheduler,
                                progress=not args.quiet)
     for note in report.notes:
         print(f"note: {note}", file=sys.stderr)

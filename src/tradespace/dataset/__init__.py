@@ -1,10 +1,9 @@
-"""Datasets of solved instances: generation and aggregation (parallel, resumable), HDF5 storage, splits,
+"""Datasets of solved instances: generation (parallel, resumable), HDF5 storage, splits,
 statistics."""
 
-from tradespace.dataset.aggregate import aggregate
 from tradespace.dataset.generate import DEFAULT_SHARD_SIZE, GenerateReport, generate, solve_instance
 from tradespace.dataset.reader import SPLITS, Trajectories, info, load, split_of, statistics
 from tradespace.dataset.store import DatasetError, manifest_hash
 
-__all__ = ["generate", "aggregate", "solve_instance", "GenerateReport", "DEFAULT_SHARD_SIZE", "load", "info",
+__all__ = ["generate", "solve_instance", "GenerateReport", "DEFAULT_SHARD_SIZE", "load", "info",
            "split_of", "statistics", "Trajectories", "SPLITS", "DatasetError", "manifest_hash"]

@@ -23,7 +23,7 @@ Schema of one shard (M kept instances, S = Σ N over them, F failed instances)::
     x0, xf     (M,6)  float64  a·ROE, m
     label_from (M,)   str      what the SCP label was refined from: "cvx" (generated), or "art" where
                                data aggregation found a cheaper refinement from a model's rollout
-                               (:mod:`tradespace.dataset.aggregate`); absent in older shards: "cvx"
+                               (:mod:`tradespace.model.aggregate`); absent in older shards: "cvx"
     cvx/ and scp/ (one group per method):
         states    (S,6) float64  a·ROE, m          controls (S,3) float64  RTN Δv, m/s
         violated  (S,)  bool     per-step chance-constraint violation (the CTG is its reverse cumsum)

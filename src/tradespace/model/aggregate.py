@@ -1,5 +1,8 @@
 """Data aggregation: a dataset relabelled with refinements reached from a model's own rollouts.
 
+It sits in the model layer (it rolls a checkpoint out) and writes an ordinary dataset through the
+dataset layer's own shard loop and format.
+
 Issue 13's lever "training on SCP solutions reached from ART warm starts as well": for every kept
 instance of a dataset, roll the model out (RTG₀ = the stored CVX cost, as everywhere), refine the
 rollout with SCvx* on the dataset's own label model (:func:`tradespace.dataset.generate.label_safety`),
@@ -28,11 +31,12 @@ from typing import Callable
 
 import numpy as np
 
-from tradespace.atomic import file_sha256, output_directory
+from tradespace.atomic import output_directory
 from tradespace.dataset.generate import GenerateReport, method_record, label_safety, plan, report, solve_into
 from tradespace.dataset.reader import verified_shards
 from tradespace.dataset.store import (DatasetError, ShardData, manifest_chiefs, manifest_fidelity, read_manifest,
                                       read_shard, shard_name, write_manifest)
+from tradespace.model.checkpoint import load
 
 
 @dataclass(frozen=True)
@@ -48,7 +52,6 @@ def aggregate_shard(task: AggregateTask) -> ShardData:
     """A worker's task: one ART rollout batch for the shard's instances, then ART-SCP on each."""
     import torch
 
-    from tradespace.model.checkpoint import load
     from tradespace.model.rollout import rollout
     from tradespace.optimize import solve_scp
     from tradespace.scenarios import Problem
@@ -77,8 +80,6 @@ def aggregate(data: Path | str, model: Path | str, out: Path | str, workers: int
     """Relabel (or resume relabelling) dataset ``data`` with checkpoint ``model``'s ART-SCP into
     ``out`` (module docstring). Raises DatasetError for an unusable source or output directory,
     CheckpointError for an unusable model or one trained for another scenario."""
-    from tradespace.model.checkpoint import load
-
     data, t0 = Path(data), time.perf_counter()
     source, _ = verified_shards(data)
     scenario = source["scenario"]

@@ -11,6 +11,7 @@ import pytest
 from tradespace import dataset
 from tradespace.dataset.reader import load
 from tradespace.dataset.store import DatasetError, read_manifest, read_shard, write_manifest, write_shard
+from tradespace.model.aggregate import aggregate
 from tradespace.model.checkpoint import load as load_checkpoint
 from tradespace.model.checkpoint import shipped
 from tradespace.optimize.safety import SafetyModel
@@ -30,7 +31,7 @@ def source(tmp_path_factory):
 @pytest.fixture(scope="module")
 def relabelled(source, tmp_path_factory):
     out = tmp_path_factory.mktemp("relabelled") / "agg"
-    dataset.aggregate(source, MODEL, out, workers=1, progress=False)
+    aggregate(source, MODEL, out, workers=1, progress=False)
     return out
 
 
@@ -76,25 +77,25 @@ def test_a_killed_aggregation_resumes_to_the_same_data(source, relabelled, tmp_p
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        dataset.aggregate(source, MODEL, out, workers=1, progress=False, on_shard=stop)
+        aggregate(source, MODEL, out, workers=1, progress=False, on_shard=stop)
     assert len(read_manifest(out)["shards"]) == 1
-    report = dataset.aggregate(source, MODEL, out, workers=1, progress=False)
+    report = aggregate(source, MODEL, out, workers=1, progress=False)
     assert report.done_shards == report.total_shards == 2
     _same(out, relabelled)
 
 
 def test_refuses_the_source_a_generated_dataset_and_a_changed_source(source, relabelled, tmp_path):
     with pytest.raises(DatasetError, match="new directory"):
-        dataset.aggregate(source, MODEL, source, workers=1, progress=False)
+        aggregate(source, MODEL, source, workers=1, progress=False)
     other = tmp_path / "generated"
     shutil.copytree(source, other)
     with pytest.raises(DatasetError, match="generated dataset"):
-        dataset.aggregate(source, MODEL, other, workers=1, progress=False)
+        aggregate(source, MODEL, other, workers=1, progress=False)
     # the source of a half-done aggregation is regenerated with different data: never mixed
     changed, out = tmp_path / "changed", tmp_path / "agg"
     shutil.copytree(source, changed)
     with pytest.raises(KeyboardInterrupt):
-        dataset.aggregate(changed, MODEL, out, workers=1, progress=False,
+        aggregate(changed, MODEL, out, workers=1, progress=False,
                           on_shard=lambda e: (_ for _ in ()).throw(KeyboardInterrupt()))
     (done,) = read_manifest(out)["shards"]
     data = read_shard(changed / done)
@@ -103,7 +104,7 @@ def test_refuses_the_source_a_generated_dataset_and_a_changed_source(source, rel
     manifest["shards"][done] = write_shard(changed, data)
     write_manifest(changed, manifest)
     with pytest.raises(DatasetError, match=f"{done}.*changed"):
-        dataset.aggregate(changed, MODEL, out, workers=1, progress=False)
+        aggregate(changed, MODEL, out, workers=1, progress=False)
 
 
 def test_cli_names_a_bad_model_or_source_in_one_line(source, tmp_path, capsys):
