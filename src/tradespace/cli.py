@@ -214,7 +214,7 @@ def cmd_dataset_aggregate(args: argparse.Namespace) -> int:
     from tradespace.model.aggregate import aggregate
 
     report = aggregate(args.data, args.model, args.out, workers=args.workers, scheduler=args.scheduler,
-                               progress=not args.quiet)
+                       progress=not args.quiet)
     for note in report.notes:
         print(f"note: {note}", file=sys.stderr)
     labels = dataset.info(report.out)["label_from"]

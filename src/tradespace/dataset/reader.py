@@ -16,8 +16,8 @@ import h5py
 import numpy as np
 
 from tradespace.atomic import file_sha256
-from tradespace.dataset.store import (METHODS, DatasetError, check_shard, manifest_chiefs, manifest_fidelity,
-                                      read_manifest)
+from tradespace.dataset.store import (METHODS, DatasetError, check_shard, label_from, manifest_chiefs,
+                                      manifest_fidelity, read_manifest)
 
 SPLITS = ("train", "val", "test")
 SPLIT_FRACTIONS = (0.90, 0.05, 0.05)
@@ -103,8 +103,7 @@ def load(directory: Path | str, method: str = "scp", split: str | None = None) -
             for key in ("index", "n_steps", "chief", "dt", "x0", "xf"):
                 parts[key].append(f[key][:])
             parts["problem"].append(f["problem"].asstr()[:])
-            parts["label_from"].append(f["label_from"].asstr()[:] if "label_from" in f
-                                       else np.full(len(off) - 1, "cvx", dtype=object))
+            parts["label_from"].append(label_from(f))
             for key in ("cost", "c1", "iterations"):
                 parts[key].append(g[key][:])
             parts["states"] += [st[a:b] for a, b in zip(off[:-1], off[1:])]

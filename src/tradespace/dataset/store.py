@@ -163,6 +163,13 @@ def write_shard(directory: Path, data: ShardData) -> dict[str, Any]:
             "failed": failed, "sha256": file_sha256(path), "runtime_s": data.runtime_s}
 
 
+def label_from(f: h5py.File) -> np.ndarray:
+    """A shard's ``label_from`` column ``(M,)`` str; shards written before it existed: all "cvx"."""
+    if "label_from" in f:
+        return f["label_from"].asstr()[:]
+    return np.full(len(f["index"]), "cvx", dtype=object)
+
+
 def read_shard(path: Path) -> ShardData:
     """A shard file back as the :class:`ShardData` a worker produced (the inverse of
     :func:`write_shard`; the caller checks the file first, :func:`check_shard`)."""
@@ -171,10 +178,9 @@ def read_shard(path: Path) -> ShardData:
         shard_id = int(Path(path).stem.rsplit("-", 1)[1])  # shard-NNNNNN.h5
         data = ShardData(str(a["scenario"]), int(a["seed"]), shard_id, int(a["start"]), int(a["stop"]))
         off = f["offset"][:]
-        n = len(f["index"])
-        label_from = f["label_from"].asstr()[:] if "label_from" in f else ["cvx"] * n
+        top = {k: f[k][:] for k in ("index", "chief", "dt", "x0", "xf")}  # whole columns: one read each
+        top["problem"], top["label_from"] = f["problem"].asstr()[:], label_from(f)
         groups = {m: {k: (f[m][k].asstr()[:] if k == "status" else f[m][k][:]) for k in f[m]} for m in METHODS}
-        problems = f["problem"].asstr()[:]
 
         def method(m: str, j: int) -> MethodRecord:
             g, rows = groups[m], slice(off[j], off[j + 1])
@@ -183,11 +189,11 @@ def read_shard(path: Path) -> ShardData:
                                 converged=bool(g["converged"][j]), status=str(g["status"][j]),
                                 runtime_s=float(g["runtime_s"][j]))
 
-        for j in range(n):
+        for j in range(len(top["index"])):
             data.kept.append(InstanceRecord(
-                index=int(f["index"][j]), problem_json=str(problems[j]), chief=f["chief"][j], dt=float(f["dt"][j]),
-                x0=f["x0"][j], xf=f["xf"][j], cvx=method("cvx", j), scp=method("scp", j),
-                label_from=str(label_from[j])))
+                index=int(top["index"][j]), problem_json=str(top["problem"][j]), chief=top["chief"][j],
+                dt=float(top["dt"][j]), x0=top["x0"][j], xf=top["xf"][j], cvx=method("cvx", j), scp=method("scp", j),
+                label_from=str(top["label_from"][j])))
         data.failed = [(int(i), str(s)) for i, s in zip(f["failed/index"][:], f["failed/status"].asstr()[:])]
     return data
 
