@@ -107,8 +107,19 @@ def epoch_order(rng: np.random.Generator, lengths: np.ndarray, batch_size: int) 
     return batches[rng.permutation(n_full)].ravel()
 
 
+def mixed_precision(device: str):
+    """The context the network runs its training and validation passes in: bf16 autocast on CUDA
+    (weights, optimizer and the loss stay fp32; about twice fp32's throughput on a recent GPU), plain
+    fp32 on the CPU, where bf16 is slower and every shipped model was trained."""
+    return torch.autocast(device_type="cuda", dtype=torch.bfloat16, enabled=str(device).startswith("cuda"))
+
+
 def loss_fn(net: ART, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
-    u_hat, x_hat = net(b["goal"], b["state"], b["rtg"], b["ctg"], b["obs"], b["control"])
+    """The paper's loss on a batch from :func:`_tensors` (normalized units): the control error plus
+    the next-state error, squared, summed over components and averaged over real steps."""
+    with mixed_precision(b["state"].device.type):
+        u_hat, x_hat = net(b["goal"], b["state"], b["rtg"], b["ctg"], b["obs"], b["control"])
+    u_hat, x_hat = u_hat.float(), x_hat.float()
     m, nm = b["mask"], b["next_mask"]
     lu = ((u_hat - b["control"]) ** 2).sum(-1)[m].mean()
     lx = ((x_hat - b["next_state"]) ** 2).sum(-1)[nm].mean()
