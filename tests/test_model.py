@@ -17,6 +17,7 @@ from tradespace.model.rollout import rollout  # noqa: E402
 from tradespace.dynamics import stack  # noqa: E402
 from tradespace.model.tokens import drift_to_end, tokenize, zero_effort_miss  # noqa: E402
 from tradespace.model.train import TRAIN_PRESETS, drift_maps, epoch_order, evaluate, prepare, train  # noqa: E402
+from tradespace.errors import InputError  # noqa: E402
 from tradespace.optimize import solve_cvx  # noqa: E402
 
 TINY = ARTConfig(n_layer=2, n_head=2, n_embd=32, dropout=0.0, attn_dropout=0.0, context=50)
@@ -444,7 +445,8 @@ def test_the_cache_keeps_its_first_rows_without_copying():
 
 def test_the_least_dv_closing_keeps_the_burn_pattern_and_adds_less_than_least_norm():
     """Both closings reach the waypoint exactly; least-dv re-balances ART's burns (idle epochs stay
-    nearly idle) and delivers less Δv than the least-norm correction, which fires at every epoch."""
+    nearly idle) and delivers less Δv than the least-norm correction, which fires at every epoch,
+    and its reweighted steps deliver less than one step."""
     ckpt = checkpoint.load(checkpoint.shipped("elliptic"))
     problems = [scenarios.sample("elliptic", 4242, i) for i in range(8)]
     lins = [p.dynamics() for p in problems]
@@ -459,9 +461,15 @@ def test_the_least_dv_closing_keeps_the_burn_pattern_and_adds_less_than_least_no
     assert np.mean(closed["least-dv"].dv) < np.mean(closed["least-norm"].dv)
     idle = np.linalg.norm(raw.controls, axis=2) < 1e-3 * raw.controls.max()  # epochs ART leaves idle
     added = {c: np.linalg.norm(r.controls, axis=2)[idle].sum() for c, r in closed.items()}
-    # measured: 0.095 (the elliptic model shipped until the eighth session), 0.101 (its mean-j2
-    # fine-tune); a closing that fires at every epoch, as least-norm does, gives 1
-    assert added["least-dv"] < 0.2 * added["least-norm"]
+    # measured, one step: 0.095 (the elliptic model shipped until the eighth session), 0.101 (its
+    # mean-j2 fine-tune); four steps: 0.31 (the tenth session's model); a closing that fires at
+    # every epoch, as least-norm does, gives 1
+    assert added["least-dv"] < 0.5 * added["least-norm"]
+    one_step = rollout(ckpt, problems, rtg0, lins, closing="least-dv", closing_steps=1)
+    assert np.mean(closed["least-dv"].dv) < np.mean(one_step.dv)  # the elliptic model's default: 4 steps
+    for bad in (0, 2.5, True):
+        with pytest.raises(InputError, match="closing_steps"):
+            rollout(ckpt, problems[:1], rtg0[:1], lins[:1], closing_steps=bad)
 
 
 def test_train_command_from_the_cli(tiny_data, tmp_path):

@@ -76,10 +76,25 @@ def _arrival(x_last: np.ndarray, cim_last: np.ndarray, u_last: np.ndarray) -> np
 
 CLOSINGS = ("least-dv", "least-norm")
 _IDLE_WEIGHT = 0.02  # least-dv: weight of an idle epoch, as a fraction of the trajectory's mean impulse
+# least-dv: reweighted steps per model scenario, each chosen by the closed-loop score on 300
+# validation scenarios of seed 4242 (docs/model.md, "The least-dv closing, iterated"): 4 for the
+# elliptic model (the score fell on elliptic and debris), 1 for LEO (ART's Δv got closer, but
+# ART-SCP converged 4 times fewer and the score rose). 1 for both until the twelfth session.
+LEAST_DV_STEPS: dict[str, int] = {"leo": 1, "elliptic": 4}
+
+
+def _least_norm(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The least-norm solutions x of A x = b, A ``(G, 6, k)`` of full row rank, b ``(G, 6)``: Aᵀ(AAᵀ)⁻¹b
+    through the 6 × 6 normal matrices (a tenth of the time of the pseudo-inverse's SVD of A), with
+    the pseudo-inverse for a batch where one of them is singular."""
+    try:
+        return np.einsum("gji,gj->gi", A, np.linalg.solve(A @ A.transpose(0, 2, 1), b[..., None])[..., 0])
+    except np.linalg.LinAlgError:
+        return np.einsum("gij,gj->gi", np.linalg.pinv(A), b)
 
 
 def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndarray, xf: np.ndarray,
-                    m: int, closing: str = "least-dv") -> np.ndarray:
+                    m: int, closing: str = "least-dv", steps: int = 1) -> np.ndarray:
     """The last m impulses of G same-horizon trajectories corrected so that x_N + Γ_N u_N = x_f
     holds exactly. stm (G, N−1, 6, 6), cim (G, N, 6, 3), x0/xf (G, 6), u (G, N, 3) m/s.
 
@@ -88,14 +103,19 @@ def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndar
     * "least-norm": the correction δ of least Σ‖δ_j‖². It spreads over every epoch, and each idle
       epoch then gets a new small burn: on 40 elliptic validation problems (seed 4242,
       benchmarks/art_levers.py) it added 0.35–0.7 m/s to the rollout's Δv.
-    * "least-dv" (default): the controls u′ of least Σ‖u′_j‖²/w_j that reach the waypoint, with
-      w_j = ‖u_j‖ + 2 % of the mean impulse. This is one step of iteratively reweighted least
-      squares for the minimum-fuel problem, started from ART's own burns. Equivalently, it is the
-      minimizer of the second-order expansion of the delivered Δv, Σ‖u_j + δ_j‖ ≈ Σ ‖u_j‖ + û_j·δ_j
-      + ‖δ_j‖²/2w_j, under the terminal equality: ART's burn pattern is kept (idle epochs stay
-      nearly idle), and its magnitudes are re-balanced. On the same problems the delivered Δv came
-      within 0.368 m/s (mean absolute) of the best refined cost, against 1.11 for least-norm and
-      0.363 for the relaxation (`benchmarks/art_levers.py --count 40 --seed 4242 --refine`).
+    * "least-dv" (default): iteratively reweighted least squares for the minimum-fuel controls
+      that reach the waypoint, started from ART's own burns. Each step takes the controls u′ of
+      least Σ‖u′_j‖²/w_j that reach it, with w_j = ‖u_j‖ + 2 % of the mean impulse of the previous
+      step's controls u (ART's at the first); the first step is the minimizer of the second-order
+      expansion of the delivered Δv, Σ‖u_j + δ_j‖ ≈ Σ ‖u_j‖ + û_j·δ_j + ‖δ_j‖²/2w_j, under the
+      terminal equality. ART's burn pattern is kept (idle epochs stay nearly idle: their weight
+      is small at every step), and its magnitudes are re-balanced. ``steps`` of them
+      (``LEAST_DV_STEPS`` per model scenario): more
+      steps lower the delivered Δv towards the least-fuel plan on ART's burn epochs, which is
+      below the refined (safe) cost where ART's burns are unsafe. On 300 validation scenarios
+      (seed 4242) the mean absolute distance of the delivered Δv from the best refined cost was,
+      for 1 / 2 / 4 / 8 steps, 0.300 / 0.269 / 0.262 / 0.278 m/s on elliptic (CVX 0.375) and
+      0.236 / 0.182 / 0.153 / 0.141 on debris (CVX 0.121); least-norm was 3× worse than one step.
     """
     G, n = u.shape[:2]
     m = min(m, n)
@@ -112,23 +132,28 @@ def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndar
     if closing == "least-norm":
         out[:, n - m:] += -np.einsum("gij,gj->gi", np.linalg.pinv(A), miss).reshape(G, m, 3)
         return out
-    mag = np.linalg.norm(u[:, n - m:], axis=2)  # (G, m)
-    root = np.repeat(np.sqrt(mag + _IDLE_WEIGHT * mag.mean(axis=1, keepdims=True) + 1e-12), 3, axis=1)  # W^(1/2)
     target = np.einsum("gij,gj->gi", A, u[:, n - m:].reshape(G, 3 * m)) - miss  # what the m impulses must do
-    out[:, n - m:] = (root * np.einsum("gij,gj->gi", np.linalg.pinv(A * root[:, None, :]), target)).reshape(G, m, 3)
+    v = u[:, n - m:]
+    for _ in range(steps):  # each step reweighted by the last one's burns
+        mag = np.linalg.norm(v, axis=2)  # (G, m)
+        root = np.repeat(np.sqrt(mag + _IDLE_WEIGHT * mag.mean(axis=1, keepdims=True) + 1e-12), 3, axis=1)  # W^(1/2)
+        v = (root * _least_norm(A * root[:, None, :], target)).reshape(G, m, 3)
+    out[:, n - m:] = v
     return out
 
 
 def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics] | None = None,
             close_terminal: int | None = None, device: str = "cpu", precision: str = "fp32",
-            violations: bool = False, backend: str = "auto", closing: str = "least-dv") -> RolloutResult:
+            violations: bool = False, backend: str = "auto", closing: str = "least-dv",
+            closing_steps: int | None = None) -> RolloutResult:
     """Roll out ART on ``problems``; ``rtg0`` (B,) m/s initial reward-to-go (the CVX optima).
 
     ``backend``: how the network's step runs (:func:`tradespace.model.compiled.decoder`): "auto"
     (ONNX Runtime for small CPU fp32 batches, where it is the faster, else eager torch), "onnx" or "eager". ``precision``: "fp32"
     (default: a trajectory's result depends on its batch mates only through float32 rounding in the
     kernels, ~1e-6 relative), or "bf16" (eager torch under autocast; faster only on CPUs with AMX,
-    controls change by ~1e-3 relative). ``violations``: also evaluate c₁ of every (closed)
+    controls change by ~1e-3 relative). ``closing_steps``: the reweighted steps of the "least-dv"
+    closing (:func:`_close_terminal`; default: the model scenario's ``LEAST_DV_STEPS``). ``violations``: also evaluate c₁ of every (closed)
     trajectory with its passive-safety model (about 10 ms per trajectory). ``RolloutResult.timing``
     splits the wall time into the network, the loop around it, the terminal closing and c₁.
     """
@@ -138,18 +163,22 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
         raise InputError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
     if closing not in CLOSINGS:
         raise InputError(f"closing must be one of {', '.join(CLOSINGS)}, got {closing!r}")
+    closing_steps = LEAST_DV_STEPS.get(ckpt.scenario, 1) if closing_steps is None else closing_steps
+    if isinstance(closing_steps, bool) or not isinstance(closing_steps, int) or closing_steps < 1:
+        raise InputError(f"closing_steps must be an integer >= 1, got {closing_steps!r}")
     t0 = time.perf_counter()
     lins = [p.dynamics() for p in problems] if lins is None else lins
     order = np.argsort([-p.n_steps for p in problems], kind="stable")  # longest horizon first (see below)
     sort = lambda items: [items[i] for i in order]  # noqa: E731
     dec = decoder(ckpt, len(problems), backend, device, precision)
     r = _rollout_sorted(ckpt, dec, sort(problems), np.asarray(rtg0, dtype=float)[order], sort(lins), close_terminal,
-                        violations, closing, t0)
+                        violations, closing, closing_steps, t0)
     return r.reordered(np.argsort(order))
 
 
 def _rollout_sorted(ckpt: Checkpoint, dec, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics],
-                    close_terminal: int | None, violations: bool, closing: str, t0: float) -> RolloutResult:
+                    close_terminal: int | None, violations: bool, closing: str, closing_steps: int,
+                    t0: float) -> RolloutResult:
     """:func:`rollout` on problems ordered by horizon, longest first; ``dec`` the network's step."""
     norm, cfg = ckpt.norm, ckpt.config
     B = len(problems)
@@ -215,7 +244,7 @@ def _rollout_sorted(ckpt: Checkpoint, dec, problems: list[Problem], rtg0: np.nda
             g = np.flatnonzero(n == horizon)
             m = int(horizon) if close_terminal is None else close_terminal
             controls[g, :horizon] = _close_terminal(stm[g, : horizon - 1], cim[g, :horizon], x0[g],
-                                                    controls[g, :horizon], xf[g], m, closing)
+                                                    controls[g, :horizon], xf[g], m, closing, closing_steps)
     states = propagate(stm, cim, x0, controls)
     states[np.arange(N)[None, :] >= n[:, None]] = 0.0
     dv = np.linalg.norm(controls, axis=2).sum(1)
