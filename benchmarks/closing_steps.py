@@ -1,6 +1,6 @@
 """The least-dv terminal closing's number of reweighted steps, measured on an evaluation run's own
-scenarios: ART's delivered Δv against that run's J* (the cheaper converged refinement, held fixed)
-and the closed rollout's c₁ (linear safety model), for each step count. How
+scenarios: ART's delivered Δv against that run's J* (the cheaper converged refinement, held fixed),
+the closed rollout's c₁ (linear safety model) and the closing's time, for each step count. How
 ``rollout.LEAST_DV_STEPS`` was chosen (docs/model.md, "The least-dv closing, iterated").
 
 J* stays the run's, so the refinements are not redone: this isolates what the closing does to the
@@ -53,13 +53,15 @@ def main() -> None:
     lins = [p.dynamics() for p in problems]
     ok = np.isfinite(jstar)
     print(f"{args.run}: {ok.sum()} scenarios with J*; CVX's mean abs offset {np.mean(np.abs(cvx - jstar)[ok]):.3f} m/s")
-    print("| least-dv steps | ART's mean abs offset from J*, m/s | median relative | p90 abs, m/s | mean Δv, m/s | mean c₁ |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| least-dv steps | ART's mean abs offset from J*, m/s | median relative | p90 abs, m/s | mean Δv, m/s | mean c₁ "
+          "| closing, ms per trajectory |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for steps in map(int, args.steps.split(",")):
         r = rollout(ck, problems, cvx, lins, violations=True, closing_steps=steps)
         off = (r.dv - jstar)[ok]
         print(f"| {steps} | {np.mean(np.abs(off)):.3f} | {np.median(off / jstar[ok]):+.2%} | "
-              f"{np.quantile(np.abs(off), 0.9):.3f} | {np.mean(r.dv):.3f} | {np.mean(r.violations):.2f} |")
+              f"{np.quantile(np.abs(off), 0.9):.3f} | {np.mean(r.dv):.3f} | {np.mean(r.violations):.2f} | "
+              f"{1e3 * r.timing['closing'] / len(problems):.3f} |")
 
 
 if __name__ == "__main__":

@@ -51,10 +51,14 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+from tradespace.cli import non_negative_int, positive
+from tradespace.errors import TradespaceError
+
 CARRY_LIMIT = 64 * 2**20  # bytes: what travels to the GPU machine, the repo's tree included
 MARGIN = 2 * 2**20  # bytes left free under the limit
 PART_BYTES = 15 * 2**20  # returned files are at most 16 MiB each
 PACK_ROOT = "pack"  # the folder inside the archive: a dataset directory once extracted
+BATCH = 128  # sequences per optimizer step of the GPU run
 
 
 def gpu_train_config(max_steps: int, seed: int, keep_best_val: bool = True):
@@ -62,7 +66,7 @@ def gpu_train_config(max_steps: int, seed: int, keep_best_val: bool = True):
     ``keep_best_val``: score the validation loss every 250 steps and keep the best weights."""
     from tradespace.model.train import TrainConfig
 
-    return TrainConfig(lr=3e-4, batch_size=128, grad_accum=1, warmup_steps=min(300, max(1, max_steps // 10)),
+    return TrainConfig(lr=3e-4, batch_size=BATCH, grad_accum=1, warmup_steps=min(300, max(1, max_steps // 10)),
                        max_steps=max_steps, eval_every=250, eval_sequences=1024, checkpoint_every=10**9,
                        seed=seed, decay_from=0, final_lr_fraction=0.1,
                        select_every=250 if keep_best_val else None)
@@ -155,8 +159,13 @@ def cmd_train(args) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         t0 = time.perf_counter()
-        with tarfile.open(args.pack, "r:xz") as tar:
-            tar.extractall(tmp, filter="data")
+        try:
+            with tarfile.open(args.pack, "r:xz") as tar:
+                if f"{PACK_ROOT}/manifest.json" not in tar.getnames():
+                    raise tarfile.TarError(f"no {PACK_ROOT}/manifest.json in it")
+                tar.extractall(tmp, filter="data")
+        except (OSError, tarfile.TarError) as exc:
+            raise SystemExit(f"{args.pack}: not a pack written by the pack step ({exc})") from None
         data = tmp / PACK_ROOT
         print(f"extracted {args.pack} in {time.perf_counter() - t0:.1f} s")
         t0 = time.perf_counter()
@@ -164,7 +173,7 @@ def cmd_train(args) -> int:
         n_seq = len(prep.train)
         print(f"{prep.n_train_instances} training instances ({n_seq} sequences), {prep.n_val_instances} "
               f"validation; tokenized in {time.perf_counter() - t0:.1f} s")
-        epoch_steps = n_seq / min(gpu_train_config(1, args.seed).batch_size, n_seq)  # train() caps the batch too
+        epoch_steps = n_seq / min(BATCH, n_seq)  # train() caps the batch too
         steps = args.steps
         if steps is None:
             cal = tmp / "calibration"
@@ -223,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("pack", help="here: the dataset as a tarball that fits the carry limit")
     p.add_argument("--data", required=True)
     p.add_argument("--out", required=True, help="the tarball (under data/: git-ignored, so carry can name it)")
-    p.add_argument("--max-mib", type=float, default=None, help="size limit (default: what the repo leaves free)")
+    p.add_argument("--max-mib", type=positive(float, "--max-mib"), default=None, help="size limit (default: what the repo leaves free)")
     p.set_defaults(func=cmd_pack)
     t = sub.add_parser("train", help="on the GPU machine: calibrate and train")
     t.add_argument("--pack", required=True)
@@ -231,11 +240,11 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--device", choices=["cuda", "cpu"], default="cuda")
     t.add_argument("--preset", choices=["paper", "cpu"], default="paper",
                    help="the network (cpu: the small one, for a quick check of the whole path on a CPU)")
-    t.add_argument("--budget-s", type=float, default=420.0, help="training time, s (default 420)")
-    t.add_argument("--max-epochs", type=float, default=40.0, help="cap on passes over the training sequences")
-    t.add_argument("--steps", type=int, default=None, help="train exactly this many steps (no calibration)")
-    t.add_argument("--calibration-steps", type=int, default=150)
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--budget-s", type=positive(float, "--budget-s"), default=420.0, help="training time, s (default 420)")
+    t.add_argument("--max-epochs", type=positive(float, "--max-epochs"), default=40.0, help="cap on passes over the training sequences")
+    t.add_argument("--steps", type=positive(int, "--steps"), default=None, help="train exactly this many steps (no calibration)")
+    t.add_argument("--calibration-steps", type=positive(int, "--calibration-steps"), default=150)
+    t.add_argument("--seed", type=non_negative_int("--seed"), default=0)
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
     u = sub.add_parser("unpack", help="here: join the returned parts into a checkpoint directory")
@@ -243,7 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     u.add_argument("--out", required=True)
     u.set_defaults(func=cmd_unpack)
     args = ap.parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except TradespaceError as exc:  # a bad dataset or checkpoint: one line, as the CLI says it
+        raise SystemExit(f"error: {exc}") from None
 
 
 if __name__ == "__main__":

@@ -110,9 +110,9 @@ def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndar
       expansion of the delivered Δv, Σ‖u_j + δ_j‖ ≈ Σ ‖u_j‖ + û_j·δ_j + ‖δ_j‖²/2w_j, under the
       terminal equality. ART's burn pattern is kept (idle epochs stay nearly idle: their weight
       is small at every step), and its magnitudes are re-balanced. ``steps`` of them
-      (``LEAST_DV_STEPS`` per model scenario): more
-      steps lower the delivered Δv towards the least-fuel plan on ART's burn epochs, which is
-      below the refined (safe) cost where ART's burns are unsafe. On 300 validation scenarios
+      (``LEAST_DV_STEPS`` per model scenario): more steps lower the delivered Δv towards the
+      least-fuel plan on ART's burn epochs, which is below the refined (safe) cost where ART's
+      burns are unsafe. On 300 validation scenarios
       (seed 4242) the mean absolute distance of the delivered Δv from the best refined cost was,
       for 1 / 2 / 4 / 8 steps, 0.300 / 0.269 / 0.262 / 0.278 m/s on elliptic (CVX 0.375) and
       0.236 / 0.182 / 0.153 / 0.141 on debris (CVX 0.121); least-norm was 3× worse than one step.
@@ -130,7 +130,7 @@ def _close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndar
     miss = _arrival(propagate(stm, cim, x0, u)[:, -1], cim[:, n - 1], u[:, n - 1]) - xf
     out = u.copy()
     if closing == "least-norm":
-        out[:, n - m:] += -np.einsum("gij,gj->gi", np.linalg.pinv(A), miss).reshape(G, m, 3)
+        out[:, n - m:] -= _least_norm(A, miss).reshape(G, m, 3)
         return out
     target = np.einsum("gij,gj->gi", A, u[:, n - m:].reshape(G, 3 * m)) - miss  # what the m impulses must do
     v = u[:, n - m:]
@@ -153,8 +153,9 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
     (default: a trajectory's result depends on its batch mates only through float32 rounding in the
     kernels, ~1e-6 relative), or "bf16" (eager torch under autocast; faster only on CPUs with AMX,
     controls change by ~1e-3 relative). ``closing_steps``: the reweighted steps of the "least-dv"
-    closing (:func:`_close_terminal`; default: the model scenario's ``LEAST_DV_STEPS``). ``violations``: also evaluate c₁ of every (closed)
-    trajectory with its passive-safety model (about 10 ms per trajectory). ``RolloutResult.timing``
+    closing (:func:`_close_terminal`; default: the model scenario's ``LEAST_DV_STEPS``).
+    ``violations``: also evaluate c₁ of every (closed) trajectory with its passive-safety model
+    (about 10 ms per trajectory). ``RolloutResult.timing``
     splits the wall time into the network, the loop around it, the terminal closing and c₁.
     """
     from tradespace.model.compiled import decoder
