@@ -74,7 +74,7 @@ def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt,
             rec["status"] = "cvx_failed"
             continue
         rec["art"] = {**o.result("art").to_dict(), "terminal_error_m": o.art_terminal_error,
-                      "raw_cost": o.art_raw_dv}
+                      "raw_cost": o.art_raw_dv, "closed_cost": o.art_closed_dv}
         rec["cvx_scp"] = o.result("cvx_scp").to_dict()
         rec["art_scp"] = o.result("art_scp").to_dict()
         if o.art_scp.converged:  # the checks fly exactly this trajectory (a re-solve may not reproduce it)

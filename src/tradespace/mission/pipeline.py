@@ -2,7 +2,7 @@
 
 For every problem: its dynamics and passive-safety model, the convex relaxation (CVX), and, where
 CVX solved and a checkpoint is given, the ART rollout (all such problems in ONE batched rollout,
-RTG₀ = the CVX optimum) and optionally SCvx* from the rollout (ART-SCP) and from the relaxation
+RTG₀ = the CVX optimum; each closed trajectory then safety-repaired) and optionally SCvx* from the rollout (ART-SCP) and from the relaxation
 (CVX-SCP). Every solution that ran also comes as a :class:`MethodResult` record (c₁ filled in)
 in ``Outcome.results``: the form every report is built from. A problem whose dynamics cannot be
 built (or are not finite: singular elements) gets an ``error`` and nothing else; it never stops
@@ -11,13 +11,15 @@ the others.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from tradespace.dynamics import LinearDynamics
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.result import MethodResult, Solution
+from tradespace.optimize.repair import repair
+from tradespace.optimize.result import MethodResult, Solution, control_cost
 from tradespace.optimize.safety import SafetyModel
 from tradespace.scenarios import Problem
 
@@ -31,7 +33,7 @@ class Outcome:
 
     results: the record of each method that ran, keyed by name (``METHODS``); art_raw_dv: the
     rollout's own Σ‖Δv‖ before its terminal closing, m/s; art_terminal_error: its terminal miss
-    before closing, m.
+    before closing, m; art_closed_dv: its Σ‖Δv‖ after the closing and before the safety repair, m/s.
     """
 
     problem: Problem
@@ -40,6 +42,7 @@ class Outcome:
     cvx: Solution | None = None
     art: Solution | None = None
     art_raw_dv: float | None = None
+    art_closed_dv: float | None = None
     art_terminal_error: float | None = None
     art_scp: Solution | None = None
     cvx_scp: Solution | None = None
@@ -61,8 +64,9 @@ class Outcome:
 
 def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool = False,
         precision: str = "fp32", trajectories: bool = True,
-        fidelity: str = DEFAULT_FIDELITY, cvx_c1: bool = True) -> tuple[list[Outcome], float]:
-    """The pipeline on ``problems``; returns (outcomes in order, the batched rollout's wall time in s).
+        fidelity: str = DEFAULT_FIDELITY, cvx_c1: bool = True, repair_art: bool = True) -> tuple[list[Outcome], float]:
+    """The pipeline on ``problems``; returns (outcomes in order, the wall time of ART in s: the batched
+    rollout and its safety repairs).
 
     ``ckpt``: a loaded :class:`tradespace.model.checkpoint.Checkpoint`, or None for no ART (then
     ``art_scp`` has nothing to refine). ``trajectories``: keep states and controls in the records
@@ -71,7 +75,10 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
     paper's LTV model); CVX and the ART rollout always use the LTV model they were built on.
     ``cvx_c1``: count the relaxation's c₁ too (a catalog sweep reports ART's only). Problems that
     share a chief (the flight times of one target) share one discretization and one safety model,
-    cut to each horizon.
+    cut to each horizon. ``repair_art``: ART's answer is its closed rollout after the safety repair
+    (:mod:`tradespace.optimize.repair`, on the same safety model: the rollout's terminal closing
+    breaks most of its passive safety, the repair restores it at the waypoint); ART-SCP starts
+    from that. False: the closed rollout as it is (ablations).
     """
     outcomes = [Outcome(p) for p in problems]
     dynamics, models = _per_chief(problems, fidelity)
@@ -94,8 +101,17 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
                        precision=precision)
         batch_s = roll.runtime_s
         for b, o in enumerate(ok):
-            o.record("art", roll.solution(b), trajectories)
+            sol = roll.solution(b)
             o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
+            o.art_closed_dv = sol.cost
+            if repair_art:  # ART's answer is the repaired trajectory; its time includes the repair
+                t0 = time.perf_counter()
+                fixed = repair(o.problem, o.lin, o.safety, sol.controls)
+                sol.states, sol.controls, sol.cost = fixed.states, fixed.controls, control_cost(fixed.controls)
+                spent = time.perf_counter() - t0
+                sol.runtime_s += spent
+                batch_s += spent
+            o.record("art", sol, trajectories)
     for o in ok:
         if cvx_scp:
             o.record("cvx_scp", refine(o.problem, o.lin, o.safety, o.cvx, "cvx_scp"), trajectories)

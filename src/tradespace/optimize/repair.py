@@ -1,0 +1,153 @@
+"""Safety repair: the smallest re-balancing of a trajectory's burns that keeps its arrival at the
+waypoint and moves its violated passive-safety steps to the safe side.
+
+Why: the ART rollout reaches the waypoint only after its terminal closing, and the closing is
+what breaks most of its passive safety. On 60 elliptic validation problems (seed 4242) the raw
+rollout violated 3.4 maneuvers' chance constraints on average, the closed one 6.1: re-balancing
+every burn to cancel a kilometres-long miss moves every drift. A trajectory is passively safe or
+it is not, and the product's fast answer should be one (docs/model.md, "The safety repair").
+
+The repair works on the LTV model the rollout flew (states x = x_free + X u, exact for it) and
+the given safety model's h (the pipeline's: linear or mean-j2 drift). Each round takes the
+controls u′ of least Σ‖u′_j‖²/w_j, w_j = ‖u_j‖ + 2 % of the mean impulse (the least-dv closing's
+reweighting: idle epochs stay nearly idle), subject to
+
+* the terminal equality, exactly (the arrival stays at the waypoint), and
+* h_k linearized about the current trajectory equal to −``margin`` at every step that has been
+  within ``margin`` of violation in any round so far (an active set that only grows, so a
+  step once repaired is held there),
+
+a dense (6 + K_active) × 3N equality-constrained least-squares solve. The linearization of h is
+poor over long steps (the 3σ term moves with the burns), so a round is taken only if it lowers
+the total violation Σ_k max(h_k, 0) and keeps the Δv within ``dv_cap`` of the repair's start,
+trying the full step, then a half and a quarter of it; a round that none of those passes ends the
+repair. Every candidate is a blend of two controls that both reach the waypoint, so each does.
+The repair never returns a trajectory with more violation than it was given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tradespace.dynamics import LinearDynamics
+from tradespace.optimize.safety import SafetyModel
+from tradespace.scenarios import Problem
+
+MARGIN = 0.01  # h target of a repaired step (dimensionless: ≈ 0.5 % of the sphere's radius in clearance)
+ROUNDS = 8  # rounds at most
+DV_CAP = 1.15  # a round may not take the Δv above this multiple of the repair's starting Δv
+STEP_FRACTIONS = (1.0, 0.5, 0.25)  # the line search over each round's step
+POLISH = 6  # rounds at most that lower the Δv of a repaired (violation-free) trajectory, the repaired steps held
+POLISH_GAIN = 1e-4  # ... each by at least this fraction of the Δv, else the polish stops
+IDLE_WEIGHT = 0.02  # of the mean impulse: an idle epoch's weight (the least-dv closing's)
+
+
+@dataclass
+class Repaired:
+    """A repaired trajectory: states ``(N, 6)`` a·ROE m (LTV), controls ``(N, 3)`` RTN m/s, c₁
+    before and after (on the safety model given), the rounds taken."""
+
+    states: np.ndarray
+    controls: np.ndarray
+    c1_before: int | None  # None: the safety model could not evaluate the trajectory (returned as given)
+    c1_after: int | None
+    rounds: int
+
+
+def sensitivities(lin: LinearDynamics, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(X ``(n, 6, 3n)``: ∂x_k/∂u, the pre-maneuver states' dependence on the stacked controls;
+    A ``(6, 3n)``: ∂(x_{n−1} + Γ_{n−1} u_{n−1})/∂u, the arrival's), on the LTV model."""
+    X = np.zeros((n, 6, 3 * n))
+    for k in range(n - 1):
+        X[k + 1] = lin.stm[k] @ X[k]
+        X[k + 1][:, 3 * k: 3 * k + 3] += lin.stm[k] @ lin.cim[k]
+    A = X[n - 1].copy()
+    A[:, 3 * (n - 1):] += lin.cim[n - 1]
+    return X, A
+
+
+def _weighted_least_norm(M: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """argmin Σ v_i²/w_i subject to M v = b (M ``(r, c)``, w ``(c,)`` > 0); least squares where
+    the rows are dependent (a repaired step whose row repeats another)."""
+    Mw = M * w[None, :]
+    G = Mw @ M.T
+    try:
+        lam = np.linalg.solve(G, b)
+    except np.linalg.LinAlgError:
+        lam = np.linalg.lstsq(G, b, rcond=None)[0]
+    return w * (M.T @ lam)
+
+
+def _excess(ev) -> float:
+    """Σ_k max(h_k, 0) over the worst epochs: the total violation a round must lower."""
+    return float(np.maximum(ev.worst, 0.0).sum())
+
+
+def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls: np.ndarray,
+           margin: float = MARGIN, rounds: int = ROUNDS, dv_cap: float = DV_CAP,
+           polish: int = POLISH) -> Repaired:
+    """Repair ``controls`` ``(N, 3)`` m/s (a trajectory of ``problem`` that reaches its waypoint on
+    ``lin``) against ``safety`` (module docstring). Controls that violate nothing come back as
+    they are."""
+    n = problem.n_steps
+    u = np.asarray(controls, dtype=float)
+    X, A = sensitivities(lin, n)
+    free = lin.propagate(problem.x0, np.zeros((n, 3)))
+    v = u.reshape(-1).copy()
+
+    def at(v):
+        uu = v.reshape(n, 3)
+        x = free + X @ v
+        return x, uu, safety.evaluate(x, uu)
+
+    try:
+        x, uu, ev = at(v)
+    except ValueError:  # the exact model cannot evaluate the trajectory (it leaves its domain): nothing to repair with
+        return Repaired(free + X @ v, u.copy(), None, None, 0)
+    c1_before, taken = ev.c1, 0
+    if _excess(ev) > 0.0:
+        b_term = A @ v  # the arrival the controls reach (the waypoint), held
+        dv0 = float(np.linalg.norm(uu, axis=1).sum())
+        active = np.zeros(safety.n_constrained, dtype=bool)
+
+        def round_step(v, x, uu, ev):
+            """The full step of one round: least Σ‖u′‖²/w at the waypoint with the active rows at −margin."""
+            active[:] |= ev.worst > -margin
+            val, gx, gu = safety.linearize_smooth(x, uu, ev)
+            ks = safety.steps[active]
+            C = np.einsum("kj,kjc->kc", gx[active], X[ks])
+            C[np.arange(len(ks))[:, None], 3 * ks[:, None] + np.arange(3)] += gu[active]
+            mag = np.linalg.norm(uu, axis=1)
+            w = np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
+            return _weighted_least_norm(np.concatenate([A, C]), np.concatenate([b_term, C @ v - (val[active] + margin)]), w)
+
+        def search(v, full, accept):
+            for frac in STEP_FRACTIONS:
+                cand = v + frac * (full - v)
+                try:
+                    xc, uc, evc = at(cand)
+                except ValueError:  # the candidate leaves the exact model's domain (servicer e < 0 or ≥ 1)
+                    continue
+                if accept(xc, uc, evc):
+                    return cand, xc, uc, evc
+            return None
+
+        for _ in range(rounds):
+            found = search(v, round_step(v, x, uu, ev), lambda xc, uc, evc: _excess(evc) < _excess(ev)
+                           and np.linalg.norm(uc, axis=1).sum() <= dv_cap * dv0)
+            if found is None:
+                break
+            (v, x, uu, ev), taken = found, taken + 1
+            if _excess(ev) == 0.0:
+                break
+        if _excess(ev) == 0.0:
+            for _ in range(polish):
+                dv_now = float(np.linalg.norm(uu, axis=1).sum())
+                found = search(v, round_step(v, x, uu, ev), lambda xc, uc, evc: _excess(evc) == 0.0
+                               and np.linalg.norm(uc, axis=1).sum() < (1.0 - POLISH_GAIN) * dv_now)
+                if found is None:
+                    break
+                (v, x, uu, ev), taken = found, taken + 1
+    return Repaired(x, uu.copy(), c1_before, ev.c1, taken)

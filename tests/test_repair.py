@@ -1,0 +1,66 @@
+"""The safety repair: it keeps the arrival at the waypoint, never adds violation, and makes the
+relaxation's (unsafe) trajectories passively safe for a few per cent of Δv."""
+
+import numpy as np
+import pytest
+
+from tradespace import scenarios
+from tradespace.optimize import solve_cvx
+from tradespace.optimize.repair import DV_CAP, repair, sensitivities
+from tradespace.optimize.result import control_cost
+from tradespace.optimize.safety import SafetyModel
+
+
+def _case(kind: str, index: int, fidelity: str = "linear"):
+    p = scenarios.sample(kind, seed=77, index=index)
+    lin = p.dynamics()
+    return p, lin, SafetyModel.build(p, lin, fidelity=fidelity), solve_cvx(p, lin)
+
+
+def test_sensitivities_are_the_ltv_propagation():
+    """x = x_free + X u and the arrival A u + free arrival: the linear maps the repair moves
+    controls with are the dynamics' own (a wrong index would repair another trajectory)."""
+    p, lin, _, _ = _case("elliptic", 0)
+    n = p.n_steps
+    X, A = sensitivities(lin, n)
+    u = np.random.default_rng(0).normal(scale=0.05, size=(n, 3))
+    free = lin.propagate(p.x0, np.zeros((n, 3)))
+    assert np.allclose(free + X @ u.ravel(), lin.propagate(p.x0, u), rtol=0, atol=1e-6)
+    arrival = lambda c: lin.propagate(p.x0, c)[-1] + lin.cim[-1] @ c[-1]  # noqa: E731
+    assert np.allclose(A @ u.ravel() + arrival(np.zeros((n, 3))), arrival(u), rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("kind,fidelity", [("elliptic", "linear"), ("elliptic", "mean-j2"), ("leo", "linear")])
+def test_repair_makes_relaxations_safe_at_the_waypoint(kind, fidelity):
+    """CVX's trajectories ignore the keep-out spheres (c₁ > 0 on most): repaired, they still
+    arrive exactly, never violate more, most violate nothing, and cost at most DV_CAP times as
+    much. (Seed 77, six instances: c₁ 52 → 26 elliptic, 51 → 35 on mean-j2, 67 → 7 LEO; a CVX
+    trajectory with 24 violated steps is beyond the repair's linearization and comes back as is.)"""
+    before, after = [], []
+    for index in range(6):
+        p, lin, safety, cvx = _case(kind, index, fidelity)
+        fixed = repair(p, lin, safety, cvx.controls)
+        assert np.allclose(fixed.states, lin.propagate(p.x0, fixed.controls), rtol=0, atol=1e-6)
+        arrival = fixed.states[-1] + lin.cim[-1] @ fixed.controls[-1]
+        assert np.max(np.abs(arrival - p.xf)) < 1e-3  # m: the waypoint is held
+        assert fixed.c1_before == safety.evaluate(cvx.states, cvx.controls).c1
+        assert fixed.c1_after == safety.evaluate(fixed.states, fixed.controls).c1
+        ev0, ev1 = (safety.evaluate(s, c) for s, c in ((cvx.states, cvx.controls), (fixed.states, fixed.controls)))
+        assert np.maximum(ev1.worst, 0).sum() <= np.maximum(ev0.worst, 0).sum() * (1 + 1e-9) + 1e-12
+        assert control_cost(fixed.controls) <= DV_CAP * cvx.cost * (1 + 1e-9)
+        before.append(fixed.c1_before)
+        after.append(fixed.c1_after)
+    assert sum(b > 0 for b in before) >= 5  # the case has something to repair (else this tests nothing)
+    assert sum(after) < sum(before) and sum(a == 0 for a, b in zip(after, before) if b > 0) >= 3
+
+
+def test_a_safe_trajectory_comes_back_unchanged():
+    """Nothing violated: the same controls, no round taken (a repair never re-plans a safe trajectory)."""
+    for index in range(20):
+        p, lin, safety, cvx = _case("elliptic", index)
+        fixed = repair(p, lin, safety, cvx.controls)
+        if fixed.c1_after == 0 and fixed.rounds > 0:
+            again = repair(p, lin, safety, fixed.controls)
+            assert again.rounds == 0 and np.array_equal(again.controls, fixed.controls)
+            return
+    pytest.fail("no instance was repaired to c1 = 0 (the case tests nothing)")
