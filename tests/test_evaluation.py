@@ -128,6 +128,13 @@ def test_bins_on_hand_made_records():
     cp = s["cost_prediction"]  # J* = 1.0, 1.5, 1.3, 2.0, 3.0; J_CVX = 1, 1, 1, 1, 2; J_ART = 1.2
     assert cp["n"] == 5 and cp["fraction_art_closer"] == pytest.approx(0.6)  # |ΔART| < |ΔCVX| in records 1, 2, 3
     assert cp["cvx_relative_offset"]["median"] == pytest.approx(-1 / 3)
+    assert cp["n_closed"] == 0 and cp["art_closed_abs_offset_mps"]["mean"] is None  # records without it
+    for r in recs:
+        r["art"]["closed_cost"] = 1.1  # the closed rollout's Δv before the repair (J_ART = 1.2 after)
+    closed = summary.summarize(recs, "elliptic")["cost_prediction"]
+    assert closed["n_closed"] == 5
+    assert closed["art_closed_abs_offset_mps"]["mean"] == pytest.approx(np.mean(np.abs(1.1 - np.array([1.0, 1.5, 1.3, 2.0, 3.0]))))
+    assert closed["art_abs_offset_mps"] == cp["art_abs_offset_mps"]  # the delivered one is still the repaired
     gain = next(t for t in s["targets"] if "+ 5 points" in t["name"])
     assert gain["measured"] == pytest.approx(0.0) and gain["met"] is False
 

@@ -64,6 +64,9 @@ def _cost_lines(cp: dict[str, Any]) -> list[str]:
             "| predictor | median (J − J*)/J* | mean (J − J*)/J* | mean abs offset [m/s] |", "|---|---:|---:|---:|",
             f"| ART | {_fmt(cp['art_relative_offset']['median'], '.4f')} | {_fmt(cp['art_relative_offset']['mean'], '.4f')}"
             f" | {_fmt(cp['art_abs_offset_mps']['mean'])} |",
+            *([f"| ART closed rollout (before its safety repair) | {_fmt(cp['art_closed_relative_offset']['median'], '.4f')} | "
+               f"{_fmt(cp['art_closed_relative_offset']['mean'], '.4f')} | {_fmt(cp['art_closed_abs_offset_mps']['mean'])} |"]
+              if cp.get("n_closed") else []),
             f"| ART raw rollout (before closing) | {_fmt(cp['art_raw_relative_offset']['median'], '.4f')} | "
             f"{_fmt(cp['art_raw_relative_offset']['mean'], '.4f')} | {_fmt(cp['art_raw_abs_offset_mps']['mean'])} |",
             f"| CVX | {_fmt(cp['cvx_relative_offset']['median'], '.4f')} | {_fmt(cp['cvx_relative_offset']['mean'], '.4f')}"

@@ -84,12 +84,15 @@ def cost_prediction(records: list[dict]) -> dict[str, Any]:
     """ART and CVX as predictors of J* (lowest converged SCP cost): relative offsets (J − J*)/J*,
     absolute offsets (m/s) and the fraction of scenarios where ART is strictly closer to J*.
 
-    Two ART costs: ``art`` is the delivered trajectory's (after the rollout's terminal closing);
-    ``art_raw`` the raw rollout's own Δv, before closing (the paper's "ART-inferred control cost";
-    NaN for records written before it was recorded).
+    Three ART costs: ``art`` is the delivered trajectory's (after the rollout's terminal closing
+    and its safety repair, :mod:`tradespace.optimize.repair`); ``art_closed`` the closed
+    rollout's, before the repair; ``art_raw`` the raw rollout's own Δv, before closing (the
+    paper's "ART-inferred control cost"). The last two are left out of records written before
+    they were recorded.
     """
     j_art, j_cvx = _values(records, "art", "cost"), _values(records, "cvx", "cost")
-    j_raw = np.array([np.nan if r["art"].get("raw_cost") is None else float(r["art"]["raw_cost"]) for r in records])
+    j_raw, j_closed = (np.array([np.nan if r["art"].get(key) is None else float(r["art"][key]) for r in records])
+                       for key in ("raw_cost", "closed_cost"))
     scp = np.stack([np.where([r[m]["converged"] for r in records], _values(records, m, "cost"), np.nan)
                     for m in ("art_scp", "cvx_scp")]) if records else np.zeros((2, 0))
     has = np.any(np.isfinite(scp), axis=0)
@@ -107,6 +110,10 @@ def cost_prediction(records: list[dict]) -> dict[str, Any]:
                 "art_raw_abs_offset_mps": _stats(np.abs(d_raw)),
                 "fraction_art_raw_closer": float(np.mean(np.abs(d_raw) < np.abs(d_cvx_r))) if raw.any() else None,
                 "mean_improvement_raw_mps": float(np.mean(np.abs(d_cvx_r) - np.abs(d_raw))) if raw.any() else None})
+    closed = ok & np.isfinite(j_closed)
+    d_closed = (j_closed - j_star)[closed]
+    out.update({"n_closed": int(closed.sum()), "art_closed_relative_offset": _stats(d_closed / j_star[closed]),
+                "art_closed_abs_offset_mps": _stats(np.abs(d_closed))})
     return out
 
 
@@ -178,7 +185,7 @@ def targets(summary: dict[str, Any]) -> list[dict[str, Any]]:
                        a_i is not None and c_i is not None and a_i <= c_i))
     note = "" if SCENARIO_OF[summary["experiment"]] == "elliptic" else " (stated for the elliptic scenarios)"
     for key, what in (("fraction_art_raw_closer", "raw rollout Δv (the paper's ART cost)"),
-                      ("fraction_art_closer", "delivered trajectory's Δv (after closing)")):
+                      ("fraction_art_closer", "delivered trajectory's Δv (closed and repaired)")):
         frac = summary["cost_prediction"].get(key)
         out.append(_target(f"ART closer to J* than CVX, {what}{note}", ">= 0.70", frac,
                            frac is not None and frac >= 0.70))

@@ -128,7 +128,7 @@ class TargetResult:
     @property
     def best_source(self) -> str:
         """What :meth:`best` is: "art-scp" (the converged refinement) with refinement, else "art"
-        (the rollout's delivered Δv, after its least-dv closing)."""
+        (the rollout's delivered Δv, after its terminal closing and safety repair)."""
         return "art-scp" if self.refined else "art"
 
     def best(self) -> tuple[float, float]:
@@ -304,7 +304,7 @@ def write_html(result: SweepResult, png: Path, path: Path, top: int = 20) -> Pat
 <h2>Ranking (first {min(top, len(result.targets))}; all in sweep.csv)</h2>
 <table><thead><tr><th>rank</th><th>NORAD</th><th>name</th><th>a [km]</th><th>e</th><th>best Δv [m/s]</th>
 <th>at t_f [h]</th><th>status</th></tr></thead><tbody>{"".join(rows)}</tbody></table>
-<p>Best Δv: {"the converged ART-SCP refinement" if result.spec.refine else "ART's delivered rollout (after its least-dv terminal closing), not refined"}.</p>
+<p>Best Δv: {"the converged ART-SCP refinement" if result.spec.refine else "ART's delivered rollout (after its terminal closing and safety repair), not refined"}.</p>
 <h2>Figure</h2>
 <img alt="sweep" src="data:image/png;base64,{base64.b64encode(Path(png).read_bytes()).decode()}"/>"""
     doc = interactive.page(f"tradespace sweep: {len(result.targets)} targets", body)

@@ -4,8 +4,9 @@ It sits in the model layer (it rolls a checkpoint out) and writes an ordinary da
 dataset layer's own shard loop and format.
 
 Issue 13's lever "training on SCP solutions reached from ART warm starts as well": for every kept
-instance of a dataset, roll the model out (RTG₀ = the stored CVX cost, as everywhere), refine the
-rollout with SCvx* on the dataset's own label model (:func:`tradespace.dataset.generate.label_safety`),
+instance of a dataset, roll the model out (RTG₀ = the stored CVX cost, as everywhere), repair the
+closed rollout's passive safety as the product does (:mod:`tradespace.optimize.repair`; since the
+thirteenth session, after the measurements in docs/model.md), refine it with SCvx* on the dataset's own label model (:func:`tradespace.dataset.generate.label_safety`),
 and keep as the instance's SCP label the cheaper converged of the stored CVX-SCP label and this
 ART-SCP solution. Everything else (the CVX copy, the split, the failures) is the source's.
 
@@ -54,6 +55,8 @@ def aggregate_shard(task: AggregateTask) -> ShardData:
 
     from tradespace.model.rollout import rollout
     from tradespace.optimize import solve_scp
+    from tradespace.optimize.repair import repair
+    from tradespace.optimize.result import control_cost
     from tradespace.scenarios import Problem
 
     torch.set_num_threads(1)
@@ -66,7 +69,10 @@ def aggregate_shard(task: AggregateTask) -> ShardData:
         roll = rollout(ckpt, problems, np.array([r.cvx.cost for r in data.kept]), lins)
         for b, (rec, p, lin) in enumerate(zip(data.kept, problems, lins)):
             safety = label_safety(p, lin, task.fidelity)
-            sol = solve_scp(p, initial=roll.solution(b), lin=lin, safety=safety)
+            start = roll.solution(b)  # the product's warm start: the closed rollout, safety-repaired
+            fixed = repair(p, lin, safety, start.controls)
+            start.states, start.controls, start.cost = fixed.states, fixed.controls, control_cost(fixed.controls)
+            sol = solve_scp(p, initial=start, lin=lin, safety=safety)
             if sol.converged and sol.cost < rec.scp.cost:
                 rec.scp = method_record(sol, safety.evaluate(sol.states, sol.controls).violated)
                 rec.label_from = "art"

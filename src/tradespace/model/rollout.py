@@ -17,7 +17,10 @@ the waypoint. Default m = the whole horizon. Measured on 20 LEO instances with a
 85 % of cases; m = 10 gave 1.65× and 95 %; m = N gave 1.22× (raw rollout: 1.14×) and 95 % in fewer
 iterations. How the correction is chosen (``closing``, default "least-dv": ART's burns re-balanced,
 idle epochs kept idle, rather than the least-norm δu) is in :func:`_close_terminal`.
-``close_terminal = 0`` returns the raw rollout.
+``close_terminal = 0`` returns the raw rollout. The closing breaks much of the rollout's passive
+safety; the product's pipeline (:mod:`tradespace.mission.pipeline`) then repairs each closed
+trajectory against its safety model (:mod:`tradespace.optimize.repair`): this module knows only
+the dynamics.
 """
 
 from __future__ import annotations
