@@ -25,6 +25,8 @@ from tradespace.model.rollout import rollout
 
 def load(run: Path, catalog: Path | None):
     """(problems, CVX costs (n,), J* (n,) m/s, NaN where nothing converged) of a run's ok scenarios."""
+    if not (run / "manifest.json").is_file():
+        raise SystemExit(f"{run}: not a `tradespace evaluate` output directory (no manifest.json)")
     manifest = json.loads((run / "manifest.json").read_text())
     if manifest["experiment"] == "debris":
         if catalog is None:
