@@ -3,9 +3,10 @@ waypoint and moves its violated passive-safety steps to the safe side.
 
 Why: the ART rollout reaches the waypoint only after its terminal closing, and the closing is
 what breaks most of its passive safety. On 60 elliptic validation problems (seed 4242) the raw
-rollout violated 3.4 maneuvers' chance constraints on average, the closed one 6.1: re-balancing
-every burn to cancel a kilometres-long miss moves every drift. A trajectory is passively safe or
-it is not, and the product's fast answer should be one (docs/model.md, "The safety repair").
+rollout violated 3.4 maneuvers' chance constraints on average (LTV safety model), the closed one
+6.1: re-balancing every burn to cancel a kilometres-long miss moves every drift. A trajectory is
+passively safe or it is not, and the product's fast answer should be one (docs/model.md, "The
+safety repair").
 
 The repair works on the LTV model the rollout flew (states x = x_free + X u, exact for it) and
 the given safety model's h (the pipeline's: linear or mean-j2 drift). Each round takes the
@@ -23,6 +24,13 @@ the total violation Σ_k max(h_k, 0) and keeps the Δv within ``dv_cap`` of the 
 trying the full step, then a half and a quarter of it; a round that none of those passes ends the
 repair. Every candidate is a blend of two controls that both reach the waypoint, so each does.
 The repair never returns a trajectory with more violation than it was given.
+
+Once nothing is violated, up to ``POLISH`` more rounds of the same solve (the repaired steps'
+rows held) re-balance the burns towards less fuel, each taken only if nothing becomes violated and
+the Δv falls by at least ``POLISH_GAIN``: the repair alone added 0.06–0.08 m/s of mean offset from
+the refined cost on the validation scenarios, the polish took most of it back (docs/model.md).
+Measured there (300 validation scenarios each, mean-j2): ART's own trajectory passively safe in
+83 % of elliptic, 94 % of debris and 54 % of LEO scenarios, against 16 %, 27 % and 3 % closed.
 """
 
 from __future__ import annotations
