@@ -1,7 +1,8 @@
 """The safety repair of ART's closed rollouts (``tradespace.optimize.repair``), measured on an
 evaluation run's own scenarios: ART's delivered Δv against that run's J* (the cheaper converged
 refinement, held fixed), c₁ on the run's safety model (its fidelity) and the repair's time per
-trajectory, for the closed rollout as it is and for the repair with several polish counts.
+trajectory, for the raw rollout (before its terminal closing: c₁ only, it misses the waypoint),
+the closed rollout as it is and the repair with several polish counts.
 How ``repair.POLISH`` was chosen (docs/model.md, "The safety repair").
 
 J* stays the run's, so nothing is refined again: this isolates what the repair does to the fast
@@ -20,17 +21,24 @@ from pathlib import Path
 import numpy as np
 from closing_steps import load
 
+from tradespace.cli import non_negative_int, positive
 from tradespace.model import checkpoint
 from tradespace.model.rollout import rollout
 from tradespace.optimize.repair import repair
 from tradespace.optimize.safety import SafetyModel
 
 
+def polish_counts(text: str) -> list[int]:
+    """--polish: comma-separated integers ≥ 0 (each checked as the CLI checks one)."""
+    one = non_negative_int("--polish")
+    return [one(k) for k in text.split(",")]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", type=Path)
-    ap.add_argument("--count", type=int, default=100, help="the run's first COUNT scenarios")
-    ap.add_argument("--polish", default="0,6,12", help="polish rounds to compare (comma-separated)")
+    ap.add_argument("--count", type=positive(int, "--count"), default=100, help="the run's first COUNT scenarios")
+    ap.add_argument("--polish", type=polish_counts, default="0,6,12", help="polish rounds to compare (comma-separated)")
     ap.add_argument("--catalog", type=Path, default=None)
     args = ap.parse_args()
     problems, cvx, jstar, manifest = load(args.run, args.catalog)
@@ -39,6 +47,7 @@ def main() -> None:
     lins = [p.dynamics() for p in problems]
     models = [SafetyModel.build(p, lin, fidelity=manifest["fidelity"]) for p, lin in zip(problems, lins)]
     r = rollout(ck, problems, cvx, lins)
+    raw = rollout(ck, problems, cvx, lins, close_terminal=0)
     ok = np.isfinite(jstar)
     print(f"{args.run}: {len(problems)} scenarios, {ok.sum()} with J*; c₁ on {manifest['fidelity']}; "
           f"CVX's mean abs offset {np.mean(np.abs(cvx - jstar)[ok]):.3f} m/s")
@@ -51,16 +60,19 @@ def main() -> None:
         except ValueError:  # outside the exact model's domain: counted as not evaluable
             return np.nan
 
-    rows = [("closed rollout (no repair)", None)] + [(f"repaired, polish {k}", int(k)) for k in args.polish.split(",")]
+    n = [p.n_steps for p in problems]
+    c1_raw = np.array([c1_of(m, raw.states[b, :n[b]], raw.controls[b, :n[b]]) for b, m in enumerate(models)])
+    print(f"| raw rollout (before the closing; misses the waypoint by {np.median(raw.terminal_error) / 1e3:.1f} km "
+          f"in the median) | | | {np.nanmean(c1_raw):.2f} | {np.mean(c1_raw == 0):.0%} | |")
+    rows = [("closed rollout (no repair)", None)] + [(f"repaired, polish {k}", k) for k in args.polish]
     for name, polish in rows:
         dv, c1, t0 = [], [], time.perf_counter()
         for b, (p, lin, model) in enumerate(zip(problems, lins, models)):
-            n = p.n_steps
             if polish is None:
                 dv.append(r.dv[b])
-                c1.append(c1_of(model, r.states[b, :n], r.controls[b, :n]))
+                c1.append(c1_of(model, r.states[b, :n[b]], r.controls[b, :n[b]]))
                 continue
-            fixed = repair(p, lin, model, r.controls[b, :n], polish=polish)
+            fixed = repair(p, lin, model, r.controls[b, :n[b]], polish=polish)
             dv.append(np.linalg.norm(fixed.controls, axis=1).sum())
             c1.append(np.nan if fixed.c1_after is None else fixed.c1_after)
         ms = 1e3 * (time.perf_counter() - t0) / len(problems)

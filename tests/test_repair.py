@@ -64,3 +64,26 @@ def test_a_safe_trajectory_comes_back_unchanged():
             assert again.rounds == 0 and np.array_equal(again.controls, fixed.controls)
             return
     pytest.fail("no instance was repaired to c1 = 0 (the case tests nothing)")
+
+
+def test_the_pipeline_delivers_the_repaired_rollout():
+    """pipeline.run's ART is the closed rollout after the repair (on the pipeline's safety model),
+    never more violated, at the waypoint; with ``repair_art=False`` it is the closed rollout
+    itself. The closed rollout's Δv is recorded either way; the repair's time is added to ART's."""
+    from tradespace.optimize.repair import repaired_solution
+    from tradespace.mission import pipeline
+    from tradespace.model.checkpoint import load
+
+    problems = [scenarios.sample("elliptic", seed=77, index=i) for i in range(4)]
+    ckpt = load("models/elliptic")
+    plain, _ = pipeline.run(problems, ckpt, fidelity="linear", repair_art=False)
+    fixed, _ = pipeline.run(problems, ckpt, fidelity="linear")
+    for a, b in zip(plain, fixed):
+        assert a.art.cost == a.art_closed_dv == b.art_closed_dv  # the same closed rollout under both
+        assert b.art.cost == pytest.approx(control_cost(b.art.controls), rel=1e-12)
+        assert b.result("art").c1 <= a.result("art").c1
+        again = repaired_solution(a.problem, a.lin, a.safety, a.art)
+        assert np.array_equal(again.controls, b.art.controls) and again.runtime_s > a.art.runtime_s
+        arrival = b.art.states[-1] + b.lin.cim[-1] @ b.art.controls[-1]
+        assert np.max(np.abs(arrival - b.problem.xf)) < 1e-3
+    assert sum(b.result("art").c1 for b in fixed) < sum(a.result("art").c1 for a in plain)

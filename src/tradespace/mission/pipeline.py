@@ -11,15 +11,14 @@ the others.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from tradespace.dynamics import LinearDynamics
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.repair import repair
-from tradespace.optimize.result import MethodResult, Solution, control_cost
+from tradespace.optimize.repair import repaired_solution
+from tradespace.optimize.result import MethodResult, Solution
 from tradespace.optimize.safety import SafetyModel
 from tradespace.scenarios import Problem
 
@@ -105,12 +104,8 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
             o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
             o.art_closed_dv = sol.cost
             if repair_art:  # ART's answer is the repaired trajectory; its time includes the repair
-                t0 = time.perf_counter()
-                fixed = repair(o.problem, o.lin, o.safety, sol.controls)
-                sol.states, sol.controls, sol.cost = fixed.states, fixed.controls, control_cost(fixed.controls)
-                spent = time.perf_counter() - t0
-                sol.runtime_s += spent
-                batch_s += spent
+                closed, sol = sol, repaired_solution(o.problem, o.lin, o.safety, sol)
+                batch_s += sol.runtime_s - closed.runtime_s
             o.record("art", sol, trajectories)
     for o in ok:
         if cvx_scp:

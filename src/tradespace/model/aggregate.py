@@ -55,8 +55,7 @@ def aggregate_shard(task: AggregateTask) -> ShardData:
 
     from tradespace.model.rollout import rollout
     from tradespace.optimize import solve_scp
-    from tradespace.optimize.repair import repair
-    from tradespace.optimize.result import control_cost
+    from tradespace.optimize.repair import repaired_solution
     from tradespace.scenarios import Problem
 
     torch.set_num_threads(1)
@@ -69,9 +68,7 @@ def aggregate_shard(task: AggregateTask) -> ShardData:
         roll = rollout(ckpt, problems, np.array([r.cvx.cost for r in data.kept]), lins)
         for b, (rec, p, lin) in enumerate(zip(data.kept, problems, lins)):
             safety = label_safety(p, lin, task.fidelity)
-            start = roll.solution(b)  # the product's warm start: the closed rollout, safety-repaired
-            fixed = repair(p, lin, safety, start.controls)
-            start.states, start.controls, start.cost = fixed.states, fixed.controls, control_cost(fixed.controls)
+            start = repaired_solution(p, lin, safety, roll.solution(b))  # the product's warm start
             sol = solve_scp(p, initial=start, lin=lin, safety=safety)
             if sol.converged and sol.cost < rec.scp.cost:
                 rec.scp = method_record(sol, safety.evaluate(sol.states, sol.controls).violated)

@@ -2,9 +2,10 @@
 waypoint and moves its violated passive-safety steps to the safe side.
 
 Why: the ART rollout reaches the waypoint only after its terminal closing, and the closing is
-what breaks most of its passive safety. On 60 elliptic validation problems (seed 4242) the raw
-rollout violated 3.4 maneuvers' chance constraints on average (LTV safety model), the closed one
-6.1: re-balancing every burn to cancel a kilometres-long miss moves every drift. A trajectory is
+what breaks most of its passive safety. On the first 100 elliptic validation scenarios (seed
+4242, mean-j2 safety model; ``benchmarks/safety_repair.py``) the raw rollout violated the chance
+constraints at 3.2 maneuvers on average and none at all in 62 % of them; the closed one at 6.1,
+and none in 16 %: re-balancing every burn to cancel a kilometres-long miss moves every drift. A trajectory is
 passively safe or it is not, and the product's fast answer should be one (docs/model.md, "The
 safety repair").
 
@@ -35,11 +36,13 @@ Measured there (300 validation scenarios each, mean-j2): ART's own trajectory pa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from tradespace.dynamics import LinearDynamics
+from tradespace.optimize.result import Solution, control_cost
 from tradespace.optimize.safety import SafetyModel
 from tradespace.scenarios import Problem
 
@@ -159,3 +162,12 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
                     break
                 (v, x, uu, ev), taken = found, taken + 1
     return Repaired(x, uu.copy(), c1_before, ev.c1, taken)
+
+
+def repaired_solution(problem: Problem, lin: LinearDynamics, safety: SafetyModel, sol: Solution) -> Solution:
+    """``sol`` (a closed rollout) with its states, controls and cost replaced by :func:`repair`'s,
+    and the repair's wall time added to its runtime: what ART delivers and ART-SCP starts from."""
+    t0 = time.perf_counter()
+    fixed = repair(problem, lin, safety, sol.controls)
+    return replace(sol, states=fixed.states, controls=fixed.controls, cost=control_cost(fixed.controls),
+                   runtime_s=sol.runtime_s + time.perf_counter() - t0)
