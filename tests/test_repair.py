@@ -34,8 +34,9 @@ def test_sensitivities_are_the_ltv_propagation():
 def test_repair_makes_relaxations_safe_at_the_waypoint(kind, fidelity):
     """CVX's trajectories ignore the keep-out spheres (c₁ > 0 on most): repaired, they still
     arrive exactly, never violate more, most violate nothing, and cost at most DV_CAP times as
-    much. (Seed 77, six instances: c₁ 52 → 26 elliptic, 51 → 35 on mean-j2, 67 → 7 LEO; a CVX
-    trajectory with 24 violated steps is beyond the repair's linearization and comes back as is.)"""
+    much. (Seed 77, six instances: c₁ 52 → 1 elliptic, 51 → 8 on mean-j2, 67 → 5 LEO, 4 or 5 of
+    the 5 that violate made safe; with h's linearization instead of the clearance φ's, 52 → 26,
+    51 → 35 and 67 → 7.)"""
     before, after = [], []
     for index in range(6):
         p, lin, safety, cvx = _case(kind, index, fidelity)
@@ -51,7 +52,7 @@ def test_repair_makes_relaxations_safe_at_the_waypoint(kind, fidelity):
         before.append(fixed.c1_before)
         after.append(fixed.c1_after)
     assert sum(b > 0 for b in before) >= 5  # the case has something to repair (else this tests nothing)
-    assert sum(after) < sum(before) and sum(a == 0 for a, b in zip(after, before) if b > 0) >= 3
+    assert sum(after) < 0.2 * sum(before) and sum(a == 0 for a, b in zip(after, before) if b > 0) >= 4
 
 
 def test_a_safe_trajectory_comes_back_unchanged():

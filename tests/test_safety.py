@@ -117,6 +117,47 @@ def test_smooth_maximum_bounds_the_worst_epoch_and_its_gradient_is_its_derivativ
     np.testing.assert_allclose(gx[clear], hard_gx[clear], rtol=1e-6, atol=1e-12)
 
 
+def _clearance(m, x, u, epochs):
+    """φ = sqrt(r_k² h + |r|²) − |r| (m) at one epoch per constrained step, from the values and positions."""
+    kk = np.arange(m.n_constrained)
+    h, r = m.values(x, u)[kk, epochs], m.positions(x, u)[kk, epochs]
+    dist = np.linalg.norm(r, axis=-1)
+    return np.sqrt(m.radius**2 * h + dist**2) - dist
+
+
+def test_clearance_is_the_constraint_in_metres_and_its_gradient_is_its_derivative(leo):
+    """linearize_clearance: φ = r_k·sqrt(1 + 2q std) − |r| has h's sign at every epoch and ≈ h·r_k/2
+    near the boundary; where one epoch dominates, value and gradients are that epoch's φ and its
+    central differences (on the exact model too: the repair moves controls along these rows)."""
+    from tradespace.optimize.safety import SMOOTH_TAU
+
+    problem, _, m = leo
+    exact = SafetyModel.build(problem, fidelity="mean-j2", oversample=1)
+    base, u = _hand_trajectory(problem.n_steps)
+    for model in (m, exact):
+        for target in (-0.02, 0.02):
+            x = _scaled_to(model, base, u, target=target, iters=40)
+            ev = model.evaluate(x, u)
+            phi = _clearance(model, x, u, ev.worst_epoch)
+            assert np.all(np.sign(phi) == np.sign(ev.worst))
+            np.testing.assert_allclose(phi, target * model.radius / 2, rtol=0.05)
+            value, gx, gu = model.linearize_clearance(x, u, ev)
+            top2 = np.sort(ev.h, axis=1)[:, -2:]
+            clear = (top2[:, 1] - top2[:, 0]) > 20 * SMOOTH_TAU
+            assert clear.sum() >= 3
+            np.testing.assert_allclose(value[clear], phi[clear], rtol=1e-6)
+            for grad, arr, eps, n in ((gx, "x", 1e-2, 6), (gu, "u", 1e-6, 3)):
+                fd = np.empty((model.n_constrained, n))
+                for j in range(n):
+                    hi, lo = (x.copy(), x.copy()) if arr == "x" else (u.copy(), u.copy())
+                    hi[:, j] += eps
+                    lo[:, j] -= eps
+                    pair = ((hi, u), (lo, u)) if arr == "x" else ((x, hi), (x, lo))
+                    fd[:, j] = (_clearance(model, *pair[0], ev.worst_epoch) - _clearance(model, *pair[1], ev.worst_epoch)) / (2 * eps)
+                scale = np.linalg.norm(fd[clear], axis=1)
+                assert np.max(np.linalg.norm(fd[clear] - grad[clear], axis=1) / scale) <= 1e-4
+
+
 def test_process_noise_matches_recursion(leo):
     """Precomputed Q^pos equals the explicit recursion Σ_{i+1} = Φ_step Σ_i Φ_stepᵀ + q I with Σ_0 = 0."""
     _, _, m = leo

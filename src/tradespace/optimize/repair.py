@@ -15,12 +15,16 @@ controls u′ of least Σ‖u′_j‖²/w_j, w_j = ‖u_j‖ + 2 % of the mean i
 reweighting: idle epochs stay nearly idle), subject to
 
 * the terminal equality, exactly (the arrival stays at the waypoint), and
-* h_k linearized about the current trajectory equal to −``margin`` at every step that has been
-  within ``margin`` of violation in any round so far (an active set that only grows, so a
-  step once repaired is held there),
+* the step's clearance deficit φ_k (m; :meth:`SafetyModel.linearize_clearance`: the same
+  constraint as h_k ≤ 0, written as the 3σ-inflated sphere's radius minus the drift's distance)
+  linearized about the current trajectory equal to −``margin``·r_k/2 (h ≈ −``margin``) at every
+  step that has been within ``margin`` of violation in any round so far (an active set that only
+  grows, so a step once repaired is held there),
 
-a dense (6 + K_active) × 3N equality-constrained least-squares solve. The linearization of h is
-poor over long steps (the 3σ term moves with the burns), so a round is taken only if it lowers
+a dense (6 + K_active) × 3N equality-constrained least-squares solve. Why φ and not h: where a
+drift passes near the target's centre (half of the LEO rollouts that stayed unsafe), h's gradient
+vanishes or points inward, and no round was accepted (fourteenth session, docs/model.md). The
+linearization is still poor over long steps (the 3σ term moves with the burns), so a round is taken only if it lowers
 the total violation Σ_k max(h_k, 0) and keeps the Δv within ``dv_cap`` of the repair's start,
 trying the full step, then a half and a quarter of it; a round that none of those passes ends the
 repair. Every candidate is a blend of two controls that both reach the waypoint, so each does.
@@ -48,7 +52,7 @@ from tradespace.scenarios import Problem
 
 MARGIN = 0.01  # h target of a repaired step (dimensionless: ≈ 0.5 % of the sphere's radius in clearance)
 ROUNDS = 8  # rounds at most
-DV_CAP = 1.15  # a round may not take the Δv above this multiple of the repair's starting Δv
+DV_CAP = 1.3  # a round may not take the Δv above this multiple of the repair's starting Δv (1.15 before φ; docs/model.md)
 STEP_FRACTIONS = (1.0, 0.5, 0.25)  # the line search over each round's step
 POLISH = 6  # rounds at most that lower the Δv of a repaired (violation-free) trajectory, the repaired steps held
 POLISH_GAIN = 1e-4  # ... each by at least this fraction of the Δv, else the polish stops
@@ -126,13 +130,14 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
         def round_step(v, x, uu, ev):
             """The full step of one round: least Σ‖u′‖²/w at the waypoint with the active rows at −margin."""
             active[:] |= ev.worst > -margin
-            val, gx, gu = safety.linearize_smooth(x, uu, ev)
+            val, gx, gu = safety.linearize_clearance(x, uu, ev)  # φ in m: h's gradient fails near the centre
             ks = safety.steps[active]
             C = np.einsum("kj,kjc->kc", gx[active], X[ks])
             C[np.arange(len(ks))[:, None], 3 * ks[:, None] + np.arange(3)] += gu[active]
             mag = np.linalg.norm(uu, axis=1)
             w = np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
-            return _weighted_least_norm(np.concatenate([A, C]), np.concatenate([b_term, C @ v - (val[active] + margin)]), w)
+            target = val[active] + 0.5 * margin * safety.radius[active]  # φ = −margin·r_k/2 ≈ h = −margin
+            return _weighted_least_norm(np.concatenate([A, C]), np.concatenate([b_term, C @ v - target]), w)
 
         def search(v, full, accept):
             for frac in STEP_FRACTIONS:

@@ -464,12 +464,43 @@ class SafetyModel:
         trajectory moves, and the hard maximum's kinks made SCvx*'s trust region collapse near
         convergence (LEO, seed 1000: of 10 instances where it collapsed, 7 converge with this)."""
         ev = self.evaluate(states, controls) if ev is None else ev
-        p = min(SMOOTH_EPOCHS, ev.h.shape[1])
-        top = np.argpartition(-ev.h, p - 1, axis=1)[:, :p]  # the p highest, in any order
-        w = np.exp((np.take_along_axis(ev.h, top, axis=1) - ev.worst[:, None]) / SMOOTH_TAU)
-        w /= w.sum(axis=1, keepdims=True)
-        _, gx, gu = self._gradients(states, controls, top)
+        top, w = self._smooth_epochs(ev)
+        _, gx, gu, _ = self._gradients(states, controls, top)
         return ev.smooth, np.einsum("kp,kpj->kj", w, gx), np.einsum("kp,kpj->kj", w, gu)
+
+    def _smooth_epochs(self, ev: SafetyEvaluation) -> tuple[np.ndarray, np.ndarray]:
+        """The ``SMOOTH_EPOCHS`` highest epochs per step ``(K, P)`` (in any order) and their
+        softmax weights ``(K, P)``: where the smooth maximum's gradient comes from."""
+        p = min(SMOOTH_EPOCHS, ev.h.shape[1])
+        top = np.argpartition(-ev.h, p - 1, axis=1)[:, :p]
+        w = np.exp((np.take_along_axis(ev.h, top, axis=1) - ev.worst[:, None]) / SMOOTH_TAU)
+        return top, w / w.sum(axis=1, keepdims=True)
+
+    def linearize_clearance(self, states, controls, ev: SafetyEvaluation | None = None
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The same constraint in metres, linearized: φ = r_k·sqrt(1 + 2q·std) − |r| (the 3σ-inflated
+        sphere's radius minus the drift's distance; φ ≤ 0 exactly where h ≤ 0, and φ ≈ h·r_k/2 near
+        the boundary), softmax-weighted over the epochs of :meth:`linearize_smooth`: value ``(K,)`` m,
+        gradients ``(K, 6)`` (m per m), ``(K, 3)`` (m per m/s).
+
+        Why: where a drift passes close to the target's centre, h's gradient is useless. Its
+        −|r|²/r_k² part vanishes at r = 0, and its 3σ part (a cone in r) points outward, so −∇h
+        points the drift INTO the centre. φ's −|r| part has a unit gradient, so it points outward.
+        Measured on 100 LEO validation scenarios (seed 4242, mean-j2; docs/model.md): the safety
+        repair made 75 % of ART's trajectories passively safe with φ, against 57 % with h.
+        Written with s = |r|²: φ = sqrt(r_k² h + s) − sqrt(s), so
+        ∇φ = r_k²/(2S)·∇h + (1/(2S) − 1/(2|r|))·∇s, where S = sqrt(r_k² h + s) and ∇s = 2 Jᵀ r."""
+        ev = self.evaluate(states, controls) if ev is None else ev
+        top, w = self._smooth_epochs(ev)
+        h, gx, gu, (r, jx, ju) = self._gradients(states, controls, top)
+        r2 = (self.radius**2)[:, None]
+        s = np.sum(r * r, axis=-1)
+        dist = np.sqrt(np.maximum(s, 1e-12))  # m; the guard only where the drift hits the centre exactly
+        big = np.sqrt(np.maximum(r2 * h + s, 1e-12))  # r_k·sqrt(1 + 2q std) > 0, m
+        a, b = r2 / (2.0 * big), 1.0 / (2.0 * big) - 1.0 / (2.0 * dist)
+        px = a[..., None] * gx + (2.0 * b)[..., None] * np.einsum("kpcj,kpc->kpj", jx, r)
+        pu = a[..., None] * gu + (2.0 * b)[..., None] * np.einsum("kpcj,kpc->kpj", ju, r)
+        return (np.einsum("kp,kp->k", w, big - dist), np.einsum("kp,kpj->kj", w, px), np.einsum("kp,kpj->kj", w, pu))
 
     def linearize(self, states, controls, epochs=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Value and gradients of h at one epoch per constrained step, for the SCP subproblem.
@@ -485,12 +516,14 @@ class SafetyModel:
         """
         if epochs is None:
             epochs = self.evaluate(states, controls).worst_epoch
-        value, gx, gu = self._gradients(states, controls, np.asarray(epochs, dtype=int)[:, None])
+        value, gx, gu, _ = self._gradients(states, controls, np.asarray(epochs, dtype=int)[:, None])
         return value[:, 0], gx[:, 0], gu[:, 0]
 
-    def _gradients(self, states, controls, epochs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _gradients(self, states, controls, epochs) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
         """:meth:`linearize` at P epochs per constrained step, ``epochs`` ``(K, P)``: values ``(K, P)``,
-        grad_x ``(K, P, 6)``, grad_u ``(K, P, 3)`` (one impulse Jacobian and one drift call for all P)."""
+        grad_x ``(K, P, 6)``, grad_u ``(K, P, 3)`` (one impulse Jacobian and one drift call for all P),
+        and the drifted positions with their Jacobians (r ``(K, P, 3)`` m, ∂r/∂x_k ``(K, P, 3, 6)``,
+        ∂r/∂u_k ``(K, P, 3, 3)``) for :meth:`linearize_clearance`."""
         sigma0 = self.initial_covariance(states, controls)
         kk = np.arange(self.n_constrained)[:, None]
         Bk = self.B[kk, epochs]  # (K, P, 3, 6)
@@ -526,4 +559,4 @@ class SafetyModel:
         gx = gx + (half * nav)[..., None] * drho_dx[:, None]
         w = np.einsum("kia,kpi->kpa", self.cim, v)  # Γᵀv, (K, P, 3)
         gu = gu + half[..., None] * execution_quadratic_gradient(uk[:, None], w, self.uncertainty)
-        return h, gx, gu
+        return h, gx, gu, (r, jx, ju)
