@@ -6,7 +6,7 @@ import pytest
 
 from tradespace import scenarios
 from tradespace.optimize import solve_cvx
-from tradespace.optimize.repair import DV_CAP, repair, sensitivities
+from tradespace.optimize.repair import DV_CAP, _least_fuel_step, repair, sensitivities
 from tradespace.optimize.result import control_cost
 from tradespace.optimize.safety import SafetyModel
 
@@ -88,3 +88,44 @@ def test_the_pipeline_delivers_the_repaired_rollout():
         arrival = b.art.states[-1] + b.lin.cim[-1] @ b.art.controls[-1]
         assert np.max(np.abs(arrival - b.problem.xf)) < 1e-3
     assert sum(b.result("art").c1 for b in fixed) < sum(a.result("art").c1 for a in plain)
+
+
+def test_the_polish_step_is_the_least_fuel_socp():
+    """The polish's SOCP (built as arrays for Clarabel) against the same problem stated in CVXPY:
+    min Σ‖u_j‖ at the waypoint, linear rows held, inside the box trust region."""
+    cp = pytest.importorskip("cvxpy")
+    p, lin, _, cvx = _case("elliptic", 1)
+    n = p.n_steps
+    _, A = sensitivities(lin, n)
+    v = cvx.controls.ravel() + np.random.default_rng(2).normal(scale=0.02, size=3 * n)  # burns at every epoch: not least fuel
+    b = A @ v
+    C = np.random.default_rng(3).normal(size=(5, 3 * n))
+    d = C @ v + 0.01
+    radius = 0.3 * np.abs(v).max()
+    got = _least_fuel_step(A, b, C, d, v, radius)
+    u = cp.Variable(3 * n)
+    prob = cp.Problem(cp.Minimize(cp.sum(cp.norm(cp.reshape(u, (n, 3), order="C"), axis=1))),
+                      [A @ u == b, C @ u <= d, cp.abs(u - v) <= radius])
+    prob.solve(solver=cp.CLARABEL)
+    assert got is not None
+    fuel = lambda w: np.linalg.norm(w.reshape(n, 3), axis=1).sum()  # noqa: E731
+    assert fuel(got) == pytest.approx(prob.value, rel=1e-6)
+    assert fuel(got) < fuel(v)
+    assert np.max(np.abs(A @ got - b)) < 1e-6 and np.all(C @ got <= d + 1e-7) and np.all(np.abs(got - v) <= radius + 1e-7)
+
+
+def test_the_polish_lowers_the_fuel_and_keeps_the_trajectory_safe():
+    """With the least-fuel polish, each repaired trajectory that reached c₁ = 0 costs no more
+    than without it, is still violation-free at the waypoint, and together they cost less."""
+    saved = 0.0
+    for index in range(6):
+        p, lin, safety, cvx = _case("leo", index)
+        plain, polished = (repair(p, lin, safety, cvx.controls, polish=k) for k in (0, 4))
+        if plain.c1_after != 0:
+            continue
+        assert polished.c1_after == 0
+        arrival = polished.states[-1] + lin.cim[-1] @ polished.controls[-1]
+        assert np.max(np.abs(arrival - p.xf)) < 1e-3
+        assert control_cost(polished.controls) <= control_cost(plain.controls) * (1 + 1e-12)
+        saved += control_cost(plain.controls) - control_cost(polished.controls)
+    assert saved > 0.0

@@ -30,12 +30,18 @@ trying the full step, then a half and a quarter of it; a round that none of thos
 repair. Every candidate is a blend of two controls that both reach the waypoint, so each does.
 The repair never returns a trajectory with more violation than it was given.
 
-Once nothing is violated, up to ``POLISH`` more rounds of the same solve (the repaired steps'
-rows held) re-balance the burns towards less fuel, each taken only if nothing becomes violated and
-the Δv falls by at least ``POLISH_GAIN``: the repair alone added 0.06–0.08 m/s of mean offset from
-the refined cost on the validation scenarios, the polish took most of it back (docs/model.md).
-Measured there (300 validation scenarios each, mean-j2): ART's own trajectory passively safe in
-83 % of elliptic, 94 % of debris and 54 % of LEO scenarios, against 16 %, 27 % and 3 % closed.
+Once nothing is violated, up to ``POLISH`` least-fuel rounds lower the Δv (a sequential convex
+step, safeguarded): each solves min Σ_j ‖u′_j‖ at the waypoint, with the linearized φ_k at most
+−margin·r_k/2 at every step whose h is above −``POLISH_BAND`` and ‖u′ − u‖_∞ within a trust
+radius (one SOCP, Clarabel), and is line-searched as above; it is taken only if nothing becomes
+violated and the Δv falls by at least ``POLISH_GAIN``, else the radius shrinks. The repair alone
+adds Δv (the burns it moves are not re-optimized), and the thirteenth session's polish (more
+rounds of the least-norm solve) took back about half of it; the least-fuel polish takes it all:
+on 100 validation scenarios each (seed 4242, mean-j2) ART's mean offset from the refined cost
+fell from 0.19 to 0.09 m/s on debris (the relaxation's: 0.12) and from 0.19 to 0.11 on LEO
+(docs/model.md, "The clearance and the least-fuel polish"). After the repair, ART's own
+trajectory was passively safe in 86 % of elliptic, 97 % of debris and 81 % of LEO validation
+scenarios, against 16 %, 17 % and 3 % closed.
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tradespace.dynamics import LinearDynamics
+from tradespace.optimize.conic import Block, solve
 from tradespace.optimize.result import Solution, control_cost
 from tradespace.optimize.safety import SafetyModel
 from tradespace.scenarios import Problem
@@ -54,8 +61,11 @@ MARGIN = 0.01  # h target of a repaired step (dimensionless: ≈ 0.5 % of the sp
 ROUNDS = 8  # rounds at most
 DV_CAP = 1.3  # a round may not take the Δv above this multiple of the repair's starting Δv (1.15 before φ; docs/model.md)
 STEP_FRACTIONS = (1.0, 0.5, 0.25)  # the line search over each round's step
-POLISH = 6  # rounds at most that lower the Δv of a repaired (violation-free) trajectory, the repaired steps held
-POLISH_GAIN = 1e-4  # ... each by at least this fraction of the Δv, else the polish stops
+POLISH = 4  # least-fuel rounds at most (accepted or not) that lower the Δv of a repaired (violation-free) trajectory
+POLISH_GAIN = 1e-4  # ... each accepted only if it lowers the Δv by at least this fraction
+POLISH_BAND = 0.3  # the polish holds every step with h above −this (dimensionless) at its linearized margin
+POLISH_RADIUS = 0.3  # the polish's first trust radius, of the largest control component ...
+POLISH_SHRINK = 0.3  # ... multiplied by this after a round that no step fraction passes
 IDLE_WEIGHT = 0.02  # of the mean impulse: an idle epoch's weight (the least-dv closing's)
 
 
@@ -95,6 +105,29 @@ def _weighted_least_norm(M: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndar
     return w * (M.T @ lam)
 
 
+def _least_fuel_step(A: np.ndarray, b: np.ndarray, C: np.ndarray, d: np.ndarray, v: np.ndarray,
+                     radius: float) -> np.ndarray | None:
+    """argmin Σ_j ‖u′_j‖ subject to A u′ = b, C u′ ≤ d and ‖u′ − v‖_∞ ≤ radius (u′, v ``(3N,)`` m/s;
+    A ``(6, 3N)``, C ``(r, 3N)``): the polish's step, one SOCP over z = [u′ | t (N)] solved by
+    Clarabel; None where the solver does not reach an optimum."""
+    m = v.shape[0]
+    n = m // 3
+
+    def dense(M: np.ndarray, rhs: np.ndarray) -> Block:
+        rows, cols = np.indices(M.shape)
+        return Block(rows.ravel(), cols.ravel(), M.ravel(), rhs)
+
+    eye = np.arange(m)
+    box = Block(np.concatenate([eye, m + eye]), np.concatenate([eye, eye]), np.r_[np.ones(m), -np.ones(m)],
+                np.r_[v + radius, radius - v])
+    soc_cols = np.concatenate([m + np.arange(n)[:, None], np.arange(m).reshape(n, 3)], axis=1).ravel()
+    soc = Block(np.arange(4 * n), soc_cols, -np.ones(4 * n), np.zeros(4 * n))  # (t_j, u′_j) ∈ SOC(4)
+    scale = np.full(4 * n, max(float(np.abs(v).max()), radius, 1e-9))
+    res = solve(4 * n, np.r_[np.zeros(m), np.ones(n)], dense(A, b), Block.stack([dense(C, d), box]), soc, n,
+                scale=scale)
+    return res.z[:m] if res.status.startswith("optimal") else None
+
+
 def _excess(ev) -> float:
     """Σ_k max(h_k, 0) over the worst epochs: the total violation a round must lower."""
     return float(np.maximum(ev.worst, 0.0).sum())
@@ -127,17 +160,22 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
         dv0 = float(np.linalg.norm(uu, axis=1).sum())
         active = np.zeros(safety.n_constrained, dtype=bool)
 
+        def rows(x, uu, ev, held):
+            """The held steps' clearance rows: C ``(r, 3N)`` (∂φ_k/∂u, m per m/s) and C v − φ_k −
+            margin·r_k/2, the right-hand side that puts φ_k at −margin·r_k/2 (≈ h = −margin)."""
+            val, gx, gu = safety.linearize_clearance(x, uu, ev)  # φ in m: h's gradient fails near the centre
+            ks = safety.steps[held]
+            C = np.einsum("kj,kjc->kc", gx[held], X[ks])
+            C[np.arange(len(ks))[:, None], 3 * ks[:, None] + np.arange(3)] += gu[held]
+            return C, C @ v - val[held] - 0.5 * margin * safety.radius[held]
+
         def round_step(v, x, uu, ev):
             """The full step of one round: least Σ‖u′‖²/w at the waypoint with the active rows at −margin."""
             active[:] |= ev.worst > -margin
-            val, gx, gu = safety.linearize_clearance(x, uu, ev)  # φ in m: h's gradient fails near the centre
-            ks = safety.steps[active]
-            C = np.einsum("kj,kjc->kc", gx[active], X[ks])
-            C[np.arange(len(ks))[:, None], 3 * ks[:, None] + np.arange(3)] += gu[active]
+            C, d = rows(x, uu, ev, active)
             mag = np.linalg.norm(uu, axis=1)
             w = np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
-            target = val[active] + 0.5 * margin * safety.radius[active]  # φ = −margin·r_k/2 ≈ h = −margin
-            return _weighted_least_norm(np.concatenate([A, C]), np.concatenate([b_term, C @ v - target]), w)
+            return _weighted_least_norm(np.concatenate([A, C]), np.concatenate([b_term, d]), w)
 
         def search(v, full, accept):
             for frac in STEP_FRACTIONS:
@@ -159,12 +197,17 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
             if _excess(ev) == 0.0:
                 break
         if _excess(ev) == 0.0:
+            radius = POLISH_RADIUS * float(np.abs(v).max())
             for _ in range(polish):
+                C, d = rows(x, uu, ev, ev.worst > -POLISH_BAND)
+                full = _least_fuel_step(A, b_term, C, d, v, radius)
                 dv_now = float(np.linalg.norm(uu, axis=1).sum())
-                found = search(v, round_step(v, x, uu, ev), lambda xc, uc, evc: _excess(evc) == 0.0
-                               and np.linalg.norm(uc, axis=1).sum() < (1.0 - POLISH_GAIN) * dv_now)
+                found = None if full is None else search(
+                    v, full, lambda xc, uc, evc: _excess(evc) == 0.0
+                    and np.linalg.norm(uc, axis=1).sum() < (1.0 - POLISH_GAIN) * dv_now)
                 if found is None:
-                    break
+                    radius *= POLISH_SHRINK
+                    continue
                 (v, x, uu, ev), taken = found, taken + 1
     return Repaired(x, uu.copy(), c1_before, ev.c1, taken)
 
