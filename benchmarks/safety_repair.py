@@ -9,7 +9,7 @@ J* stays the run's, so nothing is refined again: this isolates what the repair d
 answer. Whether ART-SCP converges as often from repaired warm starts is a separate check: rerun
 ``tradespace evaluate`` and compare with ``benchmarks/paired_evaluations.py``.
 
-Run:  python benchmarks/safety_repair.py RUN_DIR [--count 100] [--polish 0,6,12] [--dv-cap 1.3] [--catalog FILE (debris runs)]
+Run:  python benchmarks/safety_repair.py RUN_DIR [--count 100] [--polish 0,4,8] [--dv-cap 1.3] [--catalog FILE (debris runs)]
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", type=Path)
     ap.add_argument("--count", type=positive(int, "--count"), default=100, help="the run's first COUNT scenarios")
-    ap.add_argument("--polish", type=polish_counts, default="0,6,12", help="polish rounds to compare (comma-separated)")
+    ap.add_argument("--polish", type=polish_counts, default="0,4,8", help="polish rounds to compare (comma-separated)")
     ap.add_argument("--dv-cap", type=caps, default=str(DV_CAP),
                     help="the repair's Δv caps to compare, multiples of its starting Δv (comma-separated)")
     ap.add_argument("--catalog", type=Path, default=None)
