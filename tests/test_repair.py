@@ -129,3 +129,29 @@ def test_the_polish_lowers_the_fuel_and_keeps_the_trajectory_safe():
         assert control_cost(polished.controls) <= control_cost(plain.controls) * (1 + 1e-12)
         saved += control_cost(plain.controls) - control_cost(polished.controls)
     assert saved > 0.0
+
+
+def test_a_linearization_outside_the_exact_model_ends_the_repair_instead_of_raising():
+    """Elliptic test scenario 862 (seed 1000, a near-circular chief, e = 0.001): the repaired
+    trajectory's mean-j2 Jacobian, by central differences, crosses the servicer's e = 0 and raised
+    out of the whole evaluation. The repair now stops there (c₁ 2 left), and ART-SCP converges from it."""
+    from tradespace.evaluation.sources import ScenarioSource
+    from tradespace.mission import pipeline
+    from tradespace.model.checkpoint import load
+
+    problem = ScenarioSource("elliptic", 1000).problem(862)
+    (out,), _ = pipeline.run([problem], load("models/elliptic"), art_scp=True)
+    assert out.error is None and out.art is not None and out.art_scp is not None
+    arrival = out.art.states[-1] + out.lin.cim[-1] @ out.art.controls[-1]
+    assert np.max(np.abs(arrival - problem.xf)) < 1e-3
+    assert out.result("art").c1 <= safety_c1_closed(out)
+
+
+def safety_c1_closed(out) -> int:
+    """c₁ of the closed rollout the repair started from (the repair never adds violation)."""
+    from tradespace.model.checkpoint import load
+    from tradespace.model.rollout import rollout
+
+    roll = rollout(load("models/elliptic"), [out.problem], np.array([out.cvx.cost]), [out.lin])
+    sol = roll.solution(0)
+    return out.safety.evaluate(sol.states, sol.controls).c1

@@ -189,7 +189,11 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
             return None
 
         for _ in range(rounds):
-            found = search(v, round_step(v, x, uu, ev), lambda xc, uc, evc: _excess(evc) < _excess(ev)
+            try:
+                full = round_step(v, x, uu, ev)
+            except ValueError:  # the exact model's Jacobian leaves its domain here (its differences cross e = 0)
+                break
+            found = search(v, full, lambda xc, uc, evc: _excess(evc) < _excess(ev)
                            and np.linalg.norm(uc, axis=1).sum() <= dv_cap * dv0)
             if found is None:
                 break
@@ -199,7 +203,10 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
         if _excess(ev) == 0.0:
             radius = POLISH_RADIUS * float(np.abs(v).max())
             for _ in range(polish):
-                C, d = rows(x, uu, ev, ev.worst > -POLISH_BAND)
+                try:
+                    C, d = rows(x, uu, ev, ev.worst > -POLISH_BAND)
+                except ValueError:  # as above
+                    break
                 full = _least_fuel_step(A, b_term, C, d, v, radius)
                 dv_now = float(np.linalg.norm(uu, axis=1).sum())
                 found = None if full is None else search(

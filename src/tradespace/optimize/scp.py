@@ -383,8 +383,12 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         r = float(np.clip(resume.r, params.r_min, params.r_max))
     sub = _Subproblem(problem, motion, safety, s_x, s_u, unit)
     clock = {"setup": time.perf_counter() - t_start, "solver": 0.0, "model": 0.0}
-    ev = _timed(clock, safety.evaluate, x_ref, u_ref)
-    lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
+    try:
+        ev = _timed(clock, safety.evaluate, x_ref, u_ref)
+        lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
+    except ValueError:  # the guess's drifts, or the differences of its Jacobian, leave the exact model's domain
+        return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
+                        runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
     g_ref = sub.terminal_residual(x_ref, u_ref)
     J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
     cost_history, chi_history = [control_cost(u_ref)], [_violation(g_ref, ev.smooth)]
@@ -428,7 +432,11 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         if rho >= params.rho0:
             x_ref, u_ref, ev, g_ref = x_new, u_new, ev_new, g_new
             pen.update(g_new, ev_new.smooth, dJ, params)
-            lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
+            try:
+                lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
+            except ValueError:  # the Jacobian's differences leave the exact model's domain at the new reference
+                status = "numerical"
+                break
             J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
         else:
             # Rejected: the reference and the penalty stay, so while the shrunk radius still admits
