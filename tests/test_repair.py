@@ -144,10 +144,10 @@ def test_a_linearization_outside_the_exact_model_ends_the_repair_instead_of_rais
     assert out.error is None and out.art is not None and out.art_scp is not None
     arrival = out.art.states[-1] + out.lin.cim[-1] @ out.art.controls[-1]
     assert np.max(np.abs(arrival - problem.xf)) < 1e-3
-    assert out.result("art").c1 <= safety_c1_closed(out)
+    assert out.result("art").c1 <= _closed_c1(out)
 
 
-def safety_c1_closed(out) -> int:
+def _closed_c1(out) -> int:
     """c₁ of the closed rollout the repair started from (the repair never adds violation)."""
     from tradespace.model.checkpoint import load
     from tradespace.model.rollout import rollout

@@ -146,14 +146,9 @@ def test_clearance_is_the_constraint_in_metres_and_its_gradient_is_its_derivativ
             clear = (top2[:, 1] - top2[:, 0]) > 20 * SMOOTH_TAU
             assert clear.sum() >= 3
             np.testing.assert_allclose(value[clear], phi[clear], rtol=1e-6)
-            for grad, arr, eps, n in ((gx, "x", 1e-2, 6), (gu, "u", 1e-6, 3)):
-                fd = np.empty((model.n_constrained, n))
-                for j in range(n):
-                    hi, lo = (x.copy(), x.copy()) if arr == "x" else (u.copy(), u.copy())
-                    hi[:, j] += eps
-                    lo[:, j] -= eps
-                    pair = ((hi, u), (lo, u)) if arr == "x" else ((x, hi), (x, lo))
-                    fd[:, j] = (_clearance(model, *pair[0], ev.worst_epoch) - _clearance(model, *pair[1], ev.worst_epoch)) / (2 * eps)
+            fds = _differences(model, x, u, ev.worst_epoch,
+                               value=lambda xx, uu, mm=model, ep=ev.worst_epoch: _clearance(mm, xx, uu, ep))
+            for grad, fd in zip((gx, gu), fds):
                 scale = np.linalg.norm(fd[clear], axis=1)
                 assert np.max(np.linalg.norm(fd[clear] - grad[clear], axis=1) / scale) <= 1e-4
 
@@ -200,10 +195,12 @@ def test_equivalent_to_paper_form(leo, elliptic):
                     sig = step @ sig @ step.T + m.q_process * np.eye(6)
 
 
-def _differences(m, x, u, epochs, eps_x=1e-2, eps_u=1e-6):
-    """Central differences of h_{k, epochs_k} with Σ recomputed at every point: ``(K, 6)`` per m and
-    ``(K, 3)`` per m/s (h of step k depends on x_k and u_k only, so one row perturbs every step)."""
+def _differences(m, x, u, epochs, eps_x=1e-2, eps_u=1e-6, value=None):
+    """Central differences of h_{k, epochs_k} (or of ``value(x, u)`` ``(K,)``) with Σ recomputed at
+    every point: ``(K, 6)`` per m and ``(K, 3)`` per m/s (step k's value depends on x_k and u_k
+    only, so one row perturbs every step)."""
     kk = np.arange(m.n_constrained)
+    value = (lambda xx, uu: m.values(xx, uu)[kk, epochs]) if value is None else value
     out = []
     for arr, eps, n in ((x, eps_x, 6), (u, eps_u, 3)):
         d = np.empty((m.n_constrained, n))
@@ -212,7 +209,7 @@ def _differences(m, x, u, epochs, eps_x=1e-2, eps_u=1e-6):
             hi[:, j] += eps
             lo[:, j] -= eps
             args = ((hi, u), (lo, u)) if arr is x else ((x, hi), (x, lo))
-            d[:, j] = (m.values(*args[0])[kk, epochs] - m.values(*args[1])[kk, epochs]) / (2 * eps)
+            d[:, j] = (value(*args[0]) - value(*args[1])) / (2 * eps)
         out.append(d)
     return out
 

@@ -157,10 +157,10 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
     c1_before, taken = ev.c1, 0
     if _excess(ev) > 0.0:
         b_term = A @ v  # the arrival the controls reach (the waypoint), held
-        dv0 = float(np.linalg.norm(uu, axis=1).sum())
+        dv0 = control_cost(uu)
         active = np.zeros(safety.n_constrained, dtype=bool)
 
-        def rows(x, uu, ev, held):
+        def rows(v, x, uu, ev, held):
             """The held steps' clearance rows: C ``(r, 3N)`` (∂φ_k/∂u, m per m/s) and C v − φ_k −
             margin·r_k/2, the right-hand side that puts φ_k at −margin·r_k/2 (≈ h = −margin)."""
             val, gx, gu = safety.linearize_clearance(x, uu, ev)  # φ in m: h's gradient fails near the centre
@@ -172,7 +172,7 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
         def round_step(v, x, uu, ev):
             """The full step of one round: least Σ‖u′‖²/w at the waypoint with the active rows at −margin."""
             active[:] |= ev.worst > -margin
-            C, d = rows(x, uu, ev, active)
+            C, d = rows(v, x, uu, ev, active)
             mag = np.linalg.norm(uu, axis=1)
             w = np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
             return _weighted_least_norm(np.concatenate([A, C]), np.concatenate([b_term, d]), w)
@@ -194,7 +194,7 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
             except ValueError:  # the exact model's Jacobian leaves its domain here (its differences cross e = 0)
                 break
             found = search(v, full, lambda xc, uc, evc: _excess(evc) < _excess(ev)
-                           and np.linalg.norm(uc, axis=1).sum() <= dv_cap * dv0)
+                           and control_cost(uc) <= dv_cap * dv0)
             if found is None:
                 break
             (v, x, uu, ev), taken = found, taken + 1
@@ -204,14 +204,13 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
             radius = POLISH_RADIUS * float(np.abs(v).max())
             for _ in range(polish):
                 try:
-                    C, d = rows(x, uu, ev, ev.worst > -POLISH_BAND)
+                    C, d = rows(v, x, uu, ev, ev.worst > -POLISH_BAND)
                 except ValueError:  # as above
                     break
                 full = _least_fuel_step(A, b_term, C, d, v, radius)
-                dv_now = float(np.linalg.norm(uu, axis=1).sum())
+                dv_now = control_cost(uu)
                 found = None if full is None else search(
-                    v, full, lambda xc, uc, evc: _excess(evc) == 0.0
-                    and np.linalg.norm(uc, axis=1).sum() < (1.0 - POLISH_GAIN) * dv_now)
+                    v, full, lambda xc, uc, evc: _excess(evc) == 0.0 and control_cost(uc) < (1.0 - POLISH_GAIN) * dv_now)
                 if found is None:
                     radius *= POLISH_SHRINK
                     continue
