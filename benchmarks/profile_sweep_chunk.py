@@ -33,7 +33,9 @@ def main() -> None:
     entries = filter_entries(read_catalog(args.catalog).entries, a_range_m=(a[0] * 1e3, a[1] * 1e3), e_range=e)
     rep = pareto.representative()
     spec = SweepSpec(rep.x0, rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count)
-    run_chunk(SweepTask(entries[:3], spec, model))  # warm-up: imports, compiled loops
+    # warm-up: imports, compiled loops, and torch's network (built on first use in a process, ≈ 4 s;
+    # a batch of 36 ≥ ONNX_MAX_BATCH takes the eager network, as the profiled chunk does)
+    run_chunk(SweepTask(entries[:6], spec, model))
     chunk = entries[100:100 + args.targets]
     prof = cProfile.Profile()
     t0 = time.perf_counter()

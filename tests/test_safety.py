@@ -195,6 +195,19 @@ def test_equivalent_to_paper_form(leo, elliptic):
                     sig = step @ sig @ step.T + m.q_process * np.eye(6)
 
 
+def test_fused_ltv_values_equal_the_positions_path(leo, elliptic):
+    """The LTV values' fused loop (r = B x⁺ formed per epoch, kernels.ltv_chance_values) gives the
+    positions-then-values path's h (taken here through a zero position bias) to rounding."""
+    rng = np.random.default_rng(11)
+    for problem, _, m in (leo, elliptic):
+        x = rng.normal(scale=2.0 * m.radius.max(), size=(problem.n_steps, 6))
+        u = rng.normal(scale=0.2, size=(problem.n_steps, 3))
+        zero = m.with_bias(np.zeros((m.n_constrained, m.tau.shape[0], 3)))
+        np.testing.assert_allclose(m.values(x, u), zero.values(x, u), rtol=1e-12, atol=1e-12)
+        shifted = m.with_bias(np.full((m.n_constrained, m.tau.shape[0], 3), 50.0))
+        assert not np.allclose(m.values(x, u), shifted.values(x, u))  # the bias path is really another path
+
+
 def _differences(m, x, u, epochs, eps_x=1e-2, eps_u=1e-6, value=None):
     """Central differences of h_{k, epochs_k} (or of ``value(x, u)`` ``(K,)``) with Σ recomputed at
     every point: ``(K, 6)`` per m and ``(K, 3)`` per m/s (step k's value depends on x_k and u_k

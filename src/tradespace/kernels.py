@@ -34,7 +34,7 @@ from numba import njit
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 
-__all__ = ["load", "plain", "burn_rows", "jacobian_rows", "propagate", "drift_positions", "chance_values", "gravity_rhs", "drift_maps",
+__all__ = ["load", "plain", "burn_rows", "jacobian_rows", "propagate", "drift_positions", "chance_values", "ltv_chance_values", "gravity_rhs", "drift_maps",
            "process_noise", "chief_frames"]
 
 _TWO_PI = 2.0 * np.pi
@@ -500,6 +500,24 @@ def drift_jacobian(chief, x_plus, a_ref, kind, tau, r_c, C, e_r, E_r, s_r, c_r, 
     return pos, jac
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _chance_at(r0, r1, r2, Bk, S, Q, inv_r2, q, w):
+    """h of one drift epoch from its position (r0, r1, r2) m, B ``(3, 6)``, Σ₀ ``(6, 6)``, Q^pos
+    ``(3, 3)`` and 1/r_k² (``w``: a scratch ``(6,)``)."""
+    for j in range(6):
+        w[j] = Bk[0, j] * r0 + Bk[1, j] * r1 + Bk[2, j] * r2
+    var = 0.0
+    for j in range(6):
+        acc = 0.0
+        for l in range(6):
+            acc += S[j, l] * w[l]
+        var += w[j] * acc
+    var += (r0 * (Q[0, 0] * r0 + Q[0, 1] * r1 + Q[0, 2] * r2) + r1 * (Q[1, 0] * r0 + Q[1, 1] * r1 + Q[1, 2] * r2)
+            + r2 * (Q[2, 0] * r0 + Q[2, 1] * r1 + Q[2, 2] * r2))
+    var *= inv_r2 * inv_r2
+    return 1.0 - inv_r2 * (r0 * r0 + r1 * r1 + r2 * r2) + 2.0 * q * np.sqrt(max(var, 0.0))
+
+
 @njit(cache=True, error_model="numpy")
 def chance_values(r, B, sigma0, q_pos, inv_r2, q):
     """h_{k,i} ``(K, M)`` of the chance-constrained keep-out surrogate (dimensionless) from drifted
@@ -510,23 +528,30 @@ def chance_values(r, B, sigma0, q_pos, inv_r2, q):
     out = np.empty((K, M))
     w = np.empty(6)
     for k in range(K):
-        S = sigma0[k]
         for m in range(M):
-            r0, r1, r2 = r[k, m, 0], r[k, m, 1], r[k, m, 2]
+            out[k, m] = _chance_at(r[k, m, 0], r[k, m, 1], r[k, m, 2], B[k, m], sigma0[k], q_pos[k, m], inv_r2[k], q, w)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def ltv_chance_values(x_plus, B, sigma0, q_pos, inv_r2, q):
+    """:func:`chance_values` of the LTV drift, r = B x⁺ formed epoch by epoch from the post-maneuver
+    states x_plus ``(K, 6)`` (a·ROE, m): B is read once instead of twice (once for the positions,
+    once for Bᵀr), and no ``(K, M, 3)`` positions are stored. 2.6× faster than the positions'
+    einsum and :func:`chance_values` together (49 steps × 465 epochs, docs/mission.md)."""
+    K, M = B.shape[0], B.shape[1]
+    out = np.empty((K, M))
+    w = np.empty(6)
+    for k in range(K):
+        x = x_plus[k]
+        for m in range(M):
             Bk = B[k, m]
+            r0, r1, r2 = 0.0, 0.0, 0.0
             for j in range(6):
-                w[j] = Bk[0, j] * r0 + Bk[1, j] * r1 + Bk[2, j] * r2
-            var = 0.0
-            for j in range(6):
-                acc = 0.0
-                for l in range(6):
-                    acc += S[j, l] * w[l]
-                var += w[j] * acc
-            Q = q_pos[k, m]
-            var += (r0 * (Q[0, 0] * r0 + Q[0, 1] * r1 + Q[0, 2] * r2) + r1 * (Q[1, 0] * r0 + Q[1, 1] * r1 + Q[1, 2] * r2)
-                    + r2 * (Q[2, 0] * r0 + Q[2, 1] * r1 + Q[2, 2] * r2))
-            var *= inv_r2[k] * inv_r2[k]
-            out[k, m] = 1.0 - inv_r2[k] * (r0 * r0 + r1 * r1 + r2 * r2) + 2.0 * q * np.sqrt(max(var, 0.0))
+                r0 += Bk[0, j] * x[j]
+                r1 += Bk[1, j] * x[j]
+                r2 += Bk[2, j] * x[j]
+            out[k, m] = _chance_at(r0, r1, r2, Bk, sigma0[k], q_pos[k, m], inv_r2[k], q, w)
     return out
 
 
@@ -722,6 +747,7 @@ def load() -> None:
     drift_positions(chief[:1], np.zeros((1, 1)), np.zeros((1, 1, 3)), plain(np.broadcast_to(np.eye(3), (1, 1, 3, 3))),
                     0.01 * one, 0.3 * one, np.sin(0.3) * one, np.cos(0.3) * one, True)
     chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
+    ltv_chance_values(np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
     maps = drift_maps(chief[:1], np.zeros(2), True)
     chief_frames(chief[:1], np.zeros((1, 2)), True)

@@ -183,6 +183,8 @@ class SafetyEvaluation:
     worst_epoch: ``(K,)`` int, argmax_i h_{k,i} (index into the drift epochs).
     smooth:      ``(K,)`` the smooth maximum τ log Σ_i exp(h_{k,i}/τ), τ = SMOOTH_TAU: ≥ worst and
                  within τ·ln N_s of it; what SCvx* penalizes and linearizes (:meth:`SafetyModel.linearize_smooth`).
+                 Computed on first use (a fifth of an LTV evaluation's time, which the safety repair's
+                 line searches do not need).
     violated:    ``(N,)`` bool per maneuver step, worst > tol; False at unconstrained steps.
     c1:          number of violated steps.
     ctg:         ``(N,)`` int, constraint-violation-to-go c_k = #{violated j ≥ k}.
@@ -192,11 +194,14 @@ class SafetyEvaluation:
     h: np.ndarray
     worst: np.ndarray
     worst_epoch: np.ndarray
-    smooth: np.ndarray
     violated: np.ndarray
     c1: int
     ctg: np.ndarray
     steps: np.ndarray
+
+    @cached_property
+    def smooth(self) -> np.ndarray:
+        return self.worst + SMOOTH_TAU * np.log(np.exp((self.h - self.worst[:, None]) / SMOOTH_TAU).sum(axis=1))
 
 
 # ----- the model -------------------------------------------------------------------------------
@@ -419,10 +424,15 @@ class SafetyModel:
     def values(self, states, controls) -> np.ndarray:
         """h_{k,i} ``(K, N_s)`` at a trajectory (Σ recomputed at it), without forming Σ_r:
         rᵀPΣ_rPr = (Bᵀr)ᵀ Σ_{k,0} (Bᵀr)/r_k⁴ + rᵀ Q^pos r/r_k⁴ (one compiled loop over the epochs,
-        :func:`tradespace.kernels.chance_values`)."""
-        r, sigma0, B, q_pos = (kernels.plain(v) for v in (self.positions(states, controls),
-                                                          self.initial_covariance(states, controls), self.B, self.q_pos))
-        return kernels.chance_values(r, B, sigma0, q_pos, kernels.plain(1.0 / self.radius**2), float(self.q))
+        :func:`tradespace.kernels.chance_values`; on the LTV drift without a position bias
+        :func:`tradespace.kernels.ltv_chance_values`, which forms r = B x⁺ in the same loop)."""
+        sigma0, B, q_pos = (kernels.plain(v) for v in (self.initial_covariance(states, controls), self.B, self.q_pos))
+        inv_r2 = kernels.plain(1.0 / self.radius**2)
+        if self.exact is None and self.position_bias is None:
+            xplus = kernels.plain(self.post_maneuver(states, controls))
+            return kernels.ltv_chance_values(xplus, B, sigma0, q_pos, inv_r2, float(self.q))
+        r = kernels.plain(self.positions(states, controls))
+        return kernels.chance_values(r, B, sigma0, q_pos, inv_r2, float(self.q))
 
     def surrogate(self, xplus, sigma_r) -> np.ndarray:
         """h_{k,i} ``(K, N_s)`` of the LTV drift from post-maneuver states ``xplus`` ``(K, 6)`` (m)
@@ -448,11 +458,10 @@ class SafetyModel:
         h = self.values(states, controls)
         worst_epoch = np.argmax(h, axis=1)
         worst = np.take_along_axis(h, worst_epoch[:, None], axis=1)[:, 0]
-        smooth = worst + SMOOTH_TAU * np.log(np.exp((h - worst[:, None]) / SMOOTH_TAU).sum(axis=1))
         violated = np.zeros(self.n_steps, dtype=bool)
         violated[self.steps] = worst > tol
         ctg = np.cumsum(violated[::-1])[::-1].astype(int)
-        return SafetyEvaluation(h=h, worst=worst, worst_epoch=worst_epoch, smooth=smooth, violated=violated,
+        return SafetyEvaluation(h=h, worst=worst, worst_epoch=worst_epoch, violated=violated,
                                 c1=int(violated.sum()), ctg=ctg, steps=self.steps)
 
     def linearize_smooth(self, states, controls, ev: SafetyEvaluation | None = None
