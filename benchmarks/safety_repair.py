@@ -1,7 +1,8 @@
 """The safety repair of ART's closed rollouts (``tradespace.optimize.repair``), measured on an
 evaluation run's own scenarios: ART's delivered Δv against that run's J* (the cheaper converged
-refinement, held fixed), c₁ on the run's safety model (its fidelity) and the repair's time per
-trajectory, for the raw rollout (before its terminal closing: c₁ only, it misses the waypoint),
+refinement, held fixed), c₁ and the arrival's miss of the controls flown on the run's safety
+model (its fidelity: on mean-j2 the exact secular-J2 propagation, what the refinement and a user
+fly) and the repair's time per trajectory, for the raw rollout (before its terminal closing: c₁ only, it misses the waypoint),
 the closed rollout as it is and the repair with several polish counts and Δv caps.
 How ``repair.POLISH`` and ``repair.DV_CAP`` were chosen (docs/model.md, "The safety repair").
 
@@ -62,36 +63,46 @@ def main() -> None:
     ok = np.isfinite(jstar)
     print(f"{args.run}: {len(problems)} scenarios, {ok.sum()} with J*; c₁ on {manifest['fidelity']}; "
           f"CVX's mean abs offset {np.mean(np.abs(cvx - jstar)[ok]):.3f} m/s")
-    print("| ART's answer | mean abs offset from J*, m/s | median relative | mean c₁ | c₁ = 0 | repair, ms per trajectory |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| ART's answer | mean abs offset from J*, m/s | median relative | mean c₁ | c₁ = 0 | arrival miss flown, m: median / p90 | repair, ms per trajectory |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
 
-    def c1_of(model, x, u) -> float:
+    def flown(p, lin, model, u) -> tuple[float, float]:
+        """(c₁, arrival miss m) of controls ``u`` flown on the safety model's own model (the LTV
+        propagation, or the exact secular-J2 one: what the refinement and a user fly)."""
         try:
-            return model.evaluate(x, u).c1
+            if model.exact is None:
+                x = lin.propagate(p.x0, u)
+                arrival = x[-1] + lin.cim[-1] @ u[-1]
+            else:
+                x = model.exact.propagate(p.x0, u)
+                arrival = model.exact.impulse(p.n_steps - 1, x[-1], u[-1])
+            return model.evaluate(x, u).c1, float(np.max(np.abs(arrival - p.xf)))
         except ValueError:  # outside the exact model's domain: counted as not evaluable
-            return np.nan
+            return np.nan, np.nan
 
     n = [p.n_steps for p in problems]
-    c1_raw = np.array([c1_of(m, raw.states[b, :n[b]], raw.controls[b, :n[b]]) for b, m in enumerate(models)])
-    print(f"| raw rollout (before the closing; misses the waypoint by {np.median(raw.terminal_error) / 1e3:.1f} km "
-          f"in the median) | | | {np.nanmean(c1_raw):.2f} | {np.mean(c1_raw == 0):.0%} | |")
+    c1_raw, miss_raw = np.array([flown(p, lin, m, raw.controls[b, :n[b]])
+                                 for b, (p, lin, m) in enumerate(zip(problems, lins, models))]).T
+    print(f"| raw rollout (before the closing) | | | {np.nanmean(c1_raw):.2f} | {np.mean(c1_raw == 0):.0%} | "
+          f"{np.nanmedian(miss_raw):.0f} / {np.nanpercentile(miss_raw, 90):.0f} | |")
     rows = [("closed rollout (no repair)", None, None)] + [(f"repaired, polish {k}, cap {c:g}", k, c)
                                                           for c in args.dv_cap for k in args.polish]
     for name, polish, cap in rows:
-        dv, c1, t0 = [], [], time.perf_counter()
+        controls, seconds = [], 0.0
         for b, (p, lin, model) in enumerate(zip(problems, lins, models)):
             if polish is None:
-                dv.append(r.dv[b])
-                c1.append(c1_of(model, r.states[b, :n[b]], r.controls[b, :n[b]]))
+                controls.append(r.controls[b, :n[b]])
                 continue
-            fixed = repair(p, lin, model, r.controls[b, :n[b]], polish=polish, dv_cap=cap)
-            dv.append(np.linalg.norm(fixed.controls, axis=1).sum())
-            c1.append(np.nan if fixed.c1_after is None else fixed.c1_after)
-        ms = 1e3 * (time.perf_counter() - t0) / len(problems)
-        dv, c1 = np.array(dv), np.array(c1)
+            t0 = time.perf_counter()
+            controls.append(repair(p, lin, model, r.controls[b, :n[b]], polish=polish, dv_cap=cap).controls)
+            seconds += time.perf_counter() - t0
+        ms = 1e3 * seconds / len(problems)
+        dv = np.array([np.linalg.norm(u, axis=1).sum() for u in controls])
+        c1, miss = np.array([flown(p, lin, m, u) for p, lin, m, u in zip(problems, lins, models, controls)]).T
         off = (dv - jstar)[ok]
         print(f"| {name} | {np.mean(np.abs(off)):.3f} | {np.median(off / jstar[ok]):+.2%} | {np.nanmean(c1):.2f} | "
-              f"{np.mean(c1 == 0):.0%} | {'' if polish is None else f'{ms:.0f}'} |")
+              f"{np.mean(c1 == 0):.0%} | {np.nanmedian(miss):.1f} / {np.nanpercentile(miss, 90):.1f} | "
+              f"{'' if polish is None else f'{ms:.0f}'} |")
 
 
 if __name__ == "__main__":

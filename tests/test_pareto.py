@@ -16,6 +16,7 @@ from tradespace.errors import InputError  # noqa: E402
 from tradespace.meanj2 import MeanJ2Dynamics  # noqa: E402
 from tradespace.cli import main  # noqa: E402
 from tradespace.mission import pareto  # noqa: E402
+from tradespace.optimize.repair import MISS_TOL  # noqa: E402
 from tradespace.model.checkpoint import load, shipped  # noqa: E402
 
 CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
@@ -80,9 +81,12 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
         exact = MeanJ2Dynamics(lin)
         for m in (p.art, p.art_scp, p.cvx_scp):
             assert m.cost >= p.cvx.cost * (1 - 1e-6)
-        # every returned trajectory obeys its model and reaches the waypoint: the rollout the LTV
-        # model it ran on, the refinements (fidelity mean-j2) the exact secular-J2 dynamics
-        np.testing.assert_allclose(p.art.states[-1] + lin.cim[-1] @ p.art.controls[-1], prob.xf, atol=1e-2)
+        # every returned trajectory obeys the exact secular-J2 dynamics (fidelity mean-j2) and reaches
+        # the waypoint: the refinements to 1 cm, ART's repaired rollout within the repair's MISS_TOL
+        # (its LTV closing, flown there, missed by hundreds of metres)
+        np.testing.assert_allclose(p.art.states, exact.propagate(prob.x0, p.art.controls), atol=1e-3)
+        np.testing.assert_allclose(exact.impulse(prob.n_steps - 1, p.art.states[-1], p.art.controls[-1]), prob.xf,
+                                   atol=MISS_TOL)
         for m in (p.art_scp, p.cvx_scp):
             np.testing.assert_allclose(m.states, exact.propagate(prob.x0, m.controls), atol=1e-3)
             np.testing.assert_allclose(exact.impulse(prob.n_steps - 1, m.states[-1], m.controls[-1]), prob.xf, atol=1e-2)

@@ -9,12 +9,17 @@ and none in 16 %: re-balancing every burn to cancel a kilometres-long miss moves
 passively safe or it is not, and the product's fast answer should be one (docs/model.md, "The
 safety repair").
 
-The repair works on the LTV model the rollout flew (states x = x_free + X u, exact for it) and
-the given safety model's h (the pipeline's: linear or mean-j2 drift). Each round takes the
-controls u′ of least Σ‖u′_j‖²/w_j, w_j = ‖u_j‖ + 2 % of the mean impulse (the least-dv closing's
+The repair flies the controls on the safety model's own model (:class:`_Flight`): the LTV model
+the rollout flew (linear: states x = x_free + X u, exact for it), or the exact secular-J2 model
+(mean-j2, what the pipeline refines on and a user flies: the states are the exact propagation of
+the controls, and X and the arrival's sensitivity are re-linearized at every round). There the
+rollout's LTV closing misses the waypoint by 0.2–2 km (elliptic validation scenarios), so the
+repair first puts the arrival back on it (Newton steps of least weighted Δv, ``CLOSE_STEPS``), and
+a candidate whose arrival the model's curvature moved more than ``MISS_TOL`` is closed again
+before it is evaluated. Each round takes the controls u′ of least Σ‖u′_j‖²/w_j, w_j = ‖u_j‖ + 2 % of the mean impulse (the least-dv closing's
 reweighting: idle epochs stay nearly idle), subject to
 
-* the terminal equality, exactly (the arrival stays at the waypoint), and
+* the terminal equality, linearized (exact on the LTV model: the arrival stays at the waypoint), and
 * the step's clearance deficit φ_k (m; :meth:`SafetyModel.linearize_clearance`: the same
   constraint as h_k ≤ 0, written as the 3σ-inflated sphere's radius minus the drift's distance)
   linearized about the current trajectory equal to −``margin``·r_k/2 (h ≈ −``margin``) at every
@@ -27,8 +32,10 @@ vanishes or points inward, and no round was accepted (fourteenth session, docs/m
 linearization is still poor over long steps (the 3σ term moves with the burns), so a round is taken only if it lowers
 the total violation Σ_k max(h_k, 0) and keeps the Δv within ``dv_cap`` of the repair's start,
 trying the full step, then a half and a quarter of it; a round that none of those passes ends the
-repair. Every candidate is a blend of two controls that both reach the waypoint, so each does.
-The repair never returns a trajectory with more violation than it was given.
+repair. On the LTV model every candidate is a blend of two controls that both reach the
+waypoint, so each does; on the exact model a candidate may leave it by at most ``MISS_TOL`` (or
+the current miss). The repair never returns a trajectory with more violation than the one it
+started from (on the exact model: the given controls put on the waypoint).
 
 Once nothing is violated, up to ``POLISH`` least-fuel rounds lower the Δv (a sequential convex
 step, safeguarded): each solves min Σ_j ‖u′_j‖ at the waypoint, with the linearized φ_k at most
@@ -67,12 +74,15 @@ POLISH_BAND = 0.3  # the polish holds every step with h above −this (dimension
 POLISH_RADIUS = 0.3  # the polish's first trust radius, of the largest control component ...
 POLISH_SHRINK = 0.3  # ... multiplied by this after a round that no step fraction passes
 IDLE_WEIGHT = 0.02  # of the mean impulse: an idle epoch's weight (the least-dv closing's)
+MISS_TOL = 1.0  # m: on the exact model, a round may leave the arrival this far from the waypoint (or as far as it was)
+CLOSE_STEPS = 3  # Newton steps on the exact model's arrival before the repair (the LTV closing's miss flown there)
 
 
 @dataclass
 class Repaired:
-    """A repaired trajectory: states ``(N, 6)`` a·ROE m (LTV), controls ``(N, 3)`` RTN m/s, c₁
-    before and after (on the safety model given), the rounds taken."""
+    """A repaired trajectory: states ``(N, 6)`` a·ROE m (the safety model's flight of the controls:
+    LTV or exact secular-J2), controls ``(N, 3)`` RTN m/s, c₁ before (on the exact model: after the
+    closing) and after, on the safety model given, and the rounds taken."""
 
     states: np.ndarray
     controls: np.ndarray
@@ -81,16 +91,80 @@ class Repaired:
     rounds: int
 
 
-def sensitivities(lin: LinearDynamics, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(X ``(n, 6, 3n)``: ∂x_k/∂u, the pre-maneuver states' dependence on the stacked controls;
-    A ``(6, 3n)``: ∂(x_{n−1} + Γ_{n−1} u_{n−1})/∂u, the arrival's), on the LTV model."""
+def chained(A: np.ndarray, Bu: np.ndarray, Tx: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The step maps x_{k+1} = A_k x_k + Bu_k u_k + c_k (A ``(n−1, 6, 6)``, Bu ``(n−1, 6, 3)``) and
+    the arrival x⁺ = Tx x_{n−1} + Tu u_{n−1} (``(6, 6)``, ``(6, 3)``) chained into X ``(n, 6, 3n)``
+    (∂x_k/∂u, the pre-maneuver states' dependence on the stacked controls) and T ``(6, 3n)`` (the
+    arrival's)."""
+    n = A.shape[0] + 1
     X = np.zeros((n, 6, 3 * n))
     for k in range(n - 1):
-        X[k + 1] = lin.stm[k] @ X[k]
-        X[k + 1][:, 3 * k: 3 * k + 3] += lin.stm[k] @ lin.cim[k]
-    A = X[n - 1].copy()
-    A[:, 3 * (n - 1):] += lin.cim[n - 1]
-    return X, A
+        X[k + 1] = A[k] @ X[k]
+        X[k + 1][:, 3 * k: 3 * k + 3] += Bu[k]
+    T = Tx @ X[n - 1]
+    T[:, 3 * (n - 1):] += Tu
+    return X, T
+
+
+def sensitivities(lin: LinearDynamics, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`chained` on the LTV model (exact for it: x = x_free + X u, arrival x_free⁺ + T u)."""
+    return chained(lin.stm[: n - 1], lin.stm[: n - 1] @ lin.cim[: n - 1], np.eye(6), lin.cim[n - 1])
+
+
+class _Flight:
+    """The model the repair flies controls on: the safety model's. On the LTV model (a linear
+    safety model) the states are affine in the controls (X and T constant) and the arrival the
+    given controls reach is held. On the exact secular-J2 model (mean-j2: the model SCvx* refines
+    on and the user flies) the states are the exact propagation of the controls (single shooting,
+    as SCvx*'s) and each round is linearized about the current controls, its terminal rows putting
+    the arrival on the waypoint. Why the exact model: flown on it, the LTV-closed rollout missed
+    the waypoint by 0.2–2 km on elliptic validation scenarios and was not safe where the LTV states
+    said so, so the refinement started far from the trajectory the repair had made safe (module
+    docstring, docs/model.md)."""
+
+    def __init__(self, problem: Problem, lin: LinearDynamics, safety: SafetyModel, v0: np.ndarray):
+        self.problem, self.lin, self.exact, n = problem, lin, safety.exact, problem.n_steps
+        if self.exact is None:
+            self.X, self.T = sensitivities(lin, n)
+            self.free = lin.propagate(problem.x0, np.zeros((n, 3)))
+            self.hold = self.T @ v0  # the arrival the given controls reach (the waypoint), held
+
+    def states(self, v: np.ndarray) -> np.ndarray:
+        """States ``(N, 6)`` a·ROE m of the stacked controls ``v`` ``(3N,)`` m/s (ValueError where
+        the exact model cannot propagate them)."""
+        if self.exact is None:
+            return self.free + self.X @ v
+        return self.exact.propagate(self.problem.x0, v.reshape(-1, 3))
+
+    def miss(self, x: np.ndarray, u: np.ndarray) -> float:
+        """How far the arrival x⁺_{N−1} is from the waypoint, m (∞-norm of a·ROE)."""
+        n = self.problem.n_steps
+        arr = x[-1] + self.lin.cim[-1] @ u[-1] if self.exact is None else self.exact.impulse(n - 1, x[-1], u[-1])
+        return float(np.max(np.abs(arr - self.problem.xf)))
+
+    def close(self, v: np.ndarray, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(v, x) with the arrival put on the waypoint by up to ``CLOSE_STEPS`` Newton steps of
+        least Σ Δv_i²/w_i (the exact model; each taken only if it lowers the miss)."""
+        for _ in range(CLOSE_STEPS):
+            miss = self.miss(x, v.reshape(-1, 3))
+            if miss <= MISS_TOL / 10:
+                break
+            _, T, b = self.linearize(v, x, v.reshape(-1, 3))
+            cand = _weighted_least_norm(T, b, w)
+            xc = self.states(cand)
+            if self.miss(xc, cand.reshape(-1, 3)) >= miss:
+                break
+            v, x = cand, xc
+        return v, x
+
+    def linearize(self, v, x, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(X ``(N, 6, 3N)``, T ``(6, 3N)``, b ``(6,)``): the states' and the arrival's sensitivities
+        at ``v``, and the right-hand side of the terminal rows T u′ = b."""
+        if self.exact is None:
+            return self.X, self.T, self.hold
+        J = self.exact.jacobians(x, u)
+        X, T = chained(J.A, J.B, J.d_plus_dx[-1], J.d_plus_du[-1])
+        return X, T, T @ v + (self.problem.xf - J.x_plus[-1])
 
 
 def _weighted_least_norm(M: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -138,59 +212,61 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
            polish: int = POLISH) -> Repaired:
     """Repair ``controls`` ``(N, 3)`` m/s (a trajectory of ``problem`` that reaches its waypoint on
     ``lin``) against ``safety`` (module docstring). Controls that violate nothing come back as
-    they are."""
+    they are (on the exact model: put on the waypoint)."""
     n = problem.n_steps
     u = np.asarray(controls, dtype=float)
-    X, A = sensitivities(lin, n)
-    free = lin.propagate(problem.x0, np.zeros((n, 3)))
     v = u.reshape(-1).copy()
+    flight = _Flight(problem, lin, safety, v)
+
+    def weights(uu):
+        mag = np.linalg.norm(uu, axis=1)
+        return np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
 
     def at(v):
+        """(v, x, u, ev) of controls ``v``: on the exact model first put back on the waypoint
+        (:meth:`_Flight.close`, a round's step moves the arrival by the model's curvature)."""
         uu = v.reshape(n, 3)
-        x = free + X @ v
-        return x, uu, safety.evaluate(x, uu)
+        x = flight.states(v)
+        if flight.exact is not None and flight.miss(x, uu) > MISS_TOL:
+            v, x = flight.close(v, x, weights(uu))
+            uu = v.reshape(n, 3)
+        return v, x, uu, safety.evaluate(x, uu)
 
     try:
-        x, uu, ev = at(v)
-    except ValueError:  # the exact model cannot evaluate the trajectory (it leaves its domain): nothing to repair with
-        return Repaired(free + X @ v, u.copy(), None, None, 0)
+        v, x, uu, ev = at(v)
+    except ValueError:  # the model cannot fly or evaluate the trajectory (it leaves the exact model's domain)
+        return Repaired(lin.propagate(problem.x0, u), u.copy(), None, None, 0)
     c1_before, taken = ev.c1, 0
+
+    def rows(v, x, uu, ev, held, X):
+        """The held steps' clearance rows: C ``(r, 3N)`` (∂φ_k/∂u, m per m/s) and C v − φ_k −
+        margin·r_k/2, the right-hand side that puts φ_k at −margin·r_k/2 (≈ h = −margin)."""
+        val, gx, gu = safety.linearize_clearance(x, uu, ev)  # φ in m: h's gradient fails near the centre
+        ks = safety.steps[held]
+        C = np.einsum("kj,kjc->kc", gx[held], X[ks])
+        C[np.arange(len(ks))[:, None], 3 * ks[:, None] + np.arange(3)] += gu[held]
+        return C, C @ v - val[held] - 0.5 * margin * safety.radius[held]
+
+    def search(v, full, accept):
+        miss_cap = max(MISS_TOL, flight.miss(x, uu))  # the exact model's arrival may not drift off
+        for frac in STEP_FRACTIONS:
+            try:
+                cand, xc, uc, evc = at(v + frac * (full - v))
+            except ValueError:  # the candidate leaves the exact model's domain (servicer e < 0 or ≥ 1)
+                continue
+            if accept(xc, uc, evc) and flight.miss(xc, uc) <= miss_cap:
+                return cand, xc, uc, evc
+        return None
+
     if _excess(ev) > 0.0:
-        b_term = A @ v  # the arrival the controls reach (the waypoint), held
         dv0 = control_cost(uu)
         active = np.zeros(safety.n_constrained, dtype=bool)
-
-        def rows(v, x, uu, ev, held):
-            """The held steps' clearance rows: C ``(r, 3N)`` (∂φ_k/∂u, m per m/s) and C v − φ_k −
-            margin·r_k/2, the right-hand side that puts φ_k at −margin·r_k/2 (≈ h = −margin)."""
-            val, gx, gu = safety.linearize_clearance(x, uu, ev)  # φ in m: h's gradient fails near the centre
-            ks = safety.steps[held]
-            C = np.einsum("kj,kjc->kc", gx[held], X[ks])
-            C[np.arange(len(ks))[:, None], 3 * ks[:, None] + np.arange(3)] += gu[held]
-            return C, C @ v - val[held] - 0.5 * margin * safety.radius[held]
-
-        def round_step(v, x, uu, ev):
-            """The full step of one round: least Σ‖u′‖²/w at the waypoint with the active rows at −margin."""
-            active[:] |= ev.worst > -margin
-            C, d = rows(v, x, uu, ev, active)
-            mag = np.linalg.norm(uu, axis=1)
-            w = np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
-            return _weighted_least_norm(np.concatenate([A, C]), np.concatenate([b_term, d]), w)
-
-        def search(v, full, accept):
-            for frac in STEP_FRACTIONS:
-                cand = v + frac * (full - v)
-                try:
-                    xc, uc, evc = at(cand)
-                except ValueError:  # the candidate leaves the exact model's domain (servicer e < 0 or ≥ 1)
-                    continue
-                if accept(xc, uc, evc):
-                    return cand, xc, uc, evc
-            return None
-
         for _ in range(rounds):
-            try:
-                full = round_step(v, x, uu, ev)
+            try:  # the full step: least Σ‖u′‖²/w at the waypoint with the active rows at −margin
+                active[:] |= ev.worst > -margin
+                X, T, b = flight.linearize(v, x, uu)
+                C, d = rows(v, x, uu, ev, active, X)
+                full = _weighted_least_norm(np.concatenate([T, C]), np.concatenate([b, d]), weights(uu))
             except ValueError:  # the exact model's Jacobian leaves its domain here (its differences cross e = 0)
                 break
             found = search(v, full, lambda xc, uc, evc: _excess(evc) < _excess(ev)
@@ -204,10 +280,11 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
             radius = POLISH_RADIUS * float(np.abs(v).max())
             for _ in range(polish):
                 try:
-                    C, d = rows(v, x, uu, ev, ev.worst > -POLISH_BAND)
+                    X, T, b = flight.linearize(v, x, uu)
+                    C, d = rows(v, x, uu, ev, ev.worst > -POLISH_BAND, X)
                 except ValueError:  # as above
                     break
-                full = _least_fuel_step(A, b_term, C, d, v, radius)
+                full = _least_fuel_step(T, b, C, d, v, radius)
                 dv_now = control_cost(uu)
                 found = None if full is None else search(
                     v, full, lambda xc, uc, evc: _excess(evc) == 0.0 and control_cost(uc) < (1.0 - POLISH_GAIN) * dv_now)
