@@ -46,13 +46,14 @@ def _overall_table(s: dict[str, Any]) -> list[str]:
     """The overall ART-SCP / CVX-SCP table (success, costs, ΔJ, iterations, median runtime)."""
     lines = ["", "| overall | ART-SCP | CVX-SCP |", "|---|---:|---:|"]
     rows = [("success rate", "success_rate", _pct), ("converged", "n_converged", lambda x: str(x)),
+            ("converged from the second start", "n_restarted", lambda x: "–" if x is None else str(x)),
             ("median cost, both converged [m/s]", "median_cost_both", _fmt),
             ("median cost, own converged [m/s]", "median_cost", _fmt),
             ("median ΔJ, both converged [m/s]", "median_delta_j_both", _fmt),
             ("median iterations, both converged", "median_iterations_both", lambda x: _fmt(x, ".1f")),
             ("median iterations, own converged", "median_iterations", lambda x: _fmt(x, ".1f"))]
     for label, key, f in rows:
-        lines.append(f"| {label} | {f(s['art_scp'][key])} | {f(s['cvx_scp'][key])} |")
+        lines.append(f"| {label} | {f(s['art_scp'].get(key))} | {f(s['cvx_scp'].get(key))} |")
     lines.append(f"| median runtime [s] | {_fmt(s['runtime']['art_scp']['median'], '.3f')} | "
                  f"{_fmt(s['runtime']['cvx_scp']['median'], '.3f')} |")
     return lines

@@ -58,11 +58,14 @@ def _stats(x: np.ndarray) -> dict[str, float | None]:
 
 
 def _method_stats(records: list[dict], method: str) -> dict[str, Any]:
-    """Success rate, ΔJ and iterations of one SCP method over ``records`` (all with CVX solved)."""
+    """Success rate, ΔJ and iterations of one SCP method over ``records`` (all with CVX solved);
+    ``n_restarted``: how many converged from their second start (pipeline.refine; a record written
+    before the restart existed has none)."""
     conv = np.array([r[method]["converged"] for r in records], dtype=bool)
     dj = _values(records, method, "cost") - _values(records, "cvx", "cost")
     it = _values(records, method, "iterations")
     return {"n": len(records), "n_converged": int(conv.sum()),
+            "n_restarted": sum(bool(r[method].get("restarted")) for r in records),
             "success_rate": float(conv.mean()) if records else None,
             "median_delta_j": _median(dj[conv]), "median_iterations": _median(it[conv])}
 

@@ -246,6 +246,7 @@ class _Job:
     lin: LinearDynamics
     safety: object
     initial: object
+    second: object = None  # a second start where the first does not converge (pipeline.refine)
 
 
 def _prepare_worker() -> None:
@@ -258,7 +259,8 @@ def _prepare_worker() -> None:
 
 def _refine(job: _Job) -> tuple[int, str, object]:
     """SCvx* from the job's initial solution: (index, method, the refinement)."""
-    return job.index, job.method, pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method)
+    return job.index, job.method, pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method,
+                                                  job.second)
 
 
 def _resolve(task: tuple[int, tuple]) -> tuple[int, object]:
@@ -308,9 +310,9 @@ def _run(spec: TradeSpec, ckpt, refine: bool, model_name: str, fidelity: str, os
     failed = next((o.error for o in outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
-    jobs = [_Job(b, m, o.problem, o.lin, o.safety, initial)
+    jobs = [_Job(b, m, o.problem, o.lin, o.safety, initial, second)
             for b, o in enumerate(outcomes) if refine and o.cvx is not None and o.cvx.ok
-            for m, initial in (("art_scp", o.art), ("cvx_scp", o.cvx)) if initial is not None]
+            for m, initial, second in (("art_scp", o.art, o.art_closed), ("cvx_scp", o.cvx, None)) if initial is not None]
     jobs.sort(key=lambda j: -j.problem.n_steps)  # the longest first: the pool's last task is a short one
     p0 = problems[0]  # every flight time starts from the same chief and x0: one osculating start,
     with ThreadPoolExecutor(1) as side:  # computed here while the workers refine (this process only waits)

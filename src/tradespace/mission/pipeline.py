@@ -11,7 +11,7 @@ the others.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -43,6 +43,7 @@ class Outcome:
     art_raw_dv: float | None = None
     art_closed_dv: float | None = None
     art_terminal_error: float | None = None
+    art_closed: Solution | None = None  # the closed rollout before its safety repair: ART-SCP's second start
     art_scp: Solution | None = None
     cvx_scp: Solution | None = None
     error: str | None = None
@@ -77,7 +78,8 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
     cut to each horizon. ``repair_art``: ART's answer is its closed rollout after the safety repair
     (:mod:`tradespace.optimize.repair`, on the same safety model: the rollout's terminal closing
     breaks most of its passive safety, the repair restores it at the waypoint); ART-SCP starts
-    from that. False: the closed rollout as it is (ablations).
+    from that, and once more from the closed rollout where that does not converge (:func:`refine`).
+    False: the closed rollout as it is (ablations), ART-SCP from it alone.
     """
     outcomes = [Outcome(p) for p in problems]
     dynamics, models = _per_chief(problems, fidelity)
@@ -104,14 +106,14 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
             o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
             o.art_closed_dv = sol.cost
             if repair_art:  # ART's answer is the repaired trajectory; its time includes the repair
-                closed, sol = sol, repaired_solution(o.problem, o.lin, o.safety, sol)
-                batch_s += sol.runtime_s - closed.runtime_s
+                o.art_closed, sol = sol, repaired_solution(o.problem, o.lin, o.safety, sol)
+                batch_s += sol.runtime_s - o.art_closed.runtime_s
             o.record("art", sol, trajectories)
     for o in ok:
         if cvx_scp:
             o.record("cvx_scp", refine(o.problem, o.lin, o.safety, o.cvx, "cvx_scp"), trajectories)
         if art_scp and o.art is not None:
-            o.record("art_scp", refine(o.problem, o.lin, o.safety, o.art, "art_scp"), trajectories)
+            o.record("art_scp", refine(o.problem, o.lin, o.safety, o.art, "art_scp", o.art_closed), trajectories)
     return outcomes, batch_s
 
 
@@ -146,8 +148,22 @@ def _chief_key(p: Problem) -> tuple:
     return (tuple(p.chief.as_array().round(12)), p.dt, p.kind, p.j2, p.safety, p.uncertainty)
 
 
-def refine(problem: Problem, lin: LinearDynamics, safety: SafetyModel, initial: Solution, method: str) -> Solution:
-    """SCvx* from ``initial`` on ``safety``'s model, the solution named ``method`` ("art_scp", "cvx_scp")."""
+def refine(problem: Problem, lin: LinearDynamics, safety: SafetyModel, initial: Solution, method: str,
+           second: Solution | None = None) -> Solution:
+    """SCvx* from ``initial`` on ``safety``'s model, the solution named ``method`` ("art_scp", "cvx_scp");
+    where it does not converge and a ``second`` start is given, SCvx* once more from that one. The
+    second run's solution is returned if it converged (``restarted`` set), else the first's; either
+    way with the iterations and the wall time of both runs, so a restart costs what it costs.
+
+    Why ART-SCP restarts from the closed rollout (before its safety repair): SCvx* stops where its
+    linearization cannot make progress, and which starts that happens from is close to chance. On
+    the validation scenarios (seed 4242, 300 each, docs/model.md) no scenario where ART-SCP failed
+    from the repaired rollout failed from the closed rollout too in elliptic and debris (9 and 1
+    failures), and 2 of 4 in LEO. The relaxation has one solution, so CVX-SCP has no second start."""
     sol = solve_scp(problem, initial=initial, lin=lin, safety=safety)
+    if not sol.converged and second is not None:
+        again = solve_scp(problem, initial=second, lin=lin, safety=safety)
+        total = {"iterations": sol.iterations + again.iterations, "runtime_s": sol.runtime_s + again.runtime_s}
+        sol = replace(again, restarted=True, **total) if again.converged else replace(sol, **total)
     sol.method = method
     return sol

@@ -46,9 +46,12 @@ adds Δv (the burns it moves are not re-optimized), and the thirteenth session's
 rounds of the least-norm solve) took back about half of it; the least-fuel polish takes it all:
 on 100 validation scenarios each (seed 4242, mean-j2) ART's mean offset from the refined cost
 fell from 0.19 to 0.09 m/s on debris (the relaxation's: 0.12) and from 0.19 to 0.11 on LEO
-(docs/model.md, "The clearance and the least-fuel polish"). After the repair, ART's own
-trajectory was passively safe in 86 % of elliptic, 97 % of debris and 81 % of LEO validation
-scenarios, against 16 %, 17 % and 3 % closed.
+(docs/model.md, "The clearance and the least-fuel polish"). Flown on the exact model, the
+closed rollout of the first 100 validation scenarios (seed 4242) was passively safe in 38 % of
+elliptic, 36 % of debris and 3 % of LEO ones; repaired on the LTV model in 71, 72 and 50 % (it
+had counted 86, 97 and 81 % on its LTV states), repaired on the exact model in 85, 97 and 83 %,
+arriving within 0.7 m of the waypoint at the 90th percentile (``benchmarks/safety_repair.py``;
+docs/model.md, "The repair on the exact model").
 """
 
 from __future__ import annotations

@@ -37,6 +37,7 @@ class Solution:
     violation_history: list[float] = field(default_factory=list)
     runtime_split: dict[str, float] = field(default_factory=dict)
     scvx_state: Any = field(default=None, repr=False)  # SCvx*: where it stopped (tradespace.optimize.scp.SCvxState), to continue from
+    restarted: bool = False  # a refinement that converged from its second start (tradespace.mission.pipeline.refine)
 
     @property
     def ok(self) -> bool:
@@ -46,6 +47,7 @@ class Solution:
     def to_dict(self, trajectory: bool = True) -> dict:
         d = {"method": self.method, "status": self.status, "converged": self.converged, "cost": self.cost,
              "iterations": self.iterations, "runtime_s": self.runtime_s, "violations": self.violations,
+             "restarted": self.restarted,
              "cost_history": self.cost_history, "violation_history": self.violation_history,
              "runtime_split": self.runtime_split}
         if trajectory:
@@ -81,6 +83,7 @@ class MethodResult:
     runtime_s: float
     states: np.ndarray | None = None
     controls: np.ndarray | None = None
+    restarted: bool = False
 
     @classmethod
     def of(cls, sol: Solution, safety: "SafetyModel", trajectory: bool = True, count: bool = True) -> "MethodResult":
@@ -96,11 +99,12 @@ class MethodResult:
         cost = float(sol.cost)
         return cls(sol.method, sol.status, sol.ok, cost if np.isfinite(cost) else float("nan"), c1,
                    bool(sol.converged), int(sol.iterations), float(sol.runtime_s),
-                   np.asarray(sol.states) if trajectory else None, np.asarray(sol.controls) if trajectory else None)
+                   np.asarray(sol.states) if trajectory else None, np.asarray(sol.controls) if trajectory else None,
+                   bool(sol.restarted))
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON record (no trajectory): status, converged, cost (m/s, null if not finite),
-        iterations, runtime_s, c1. The evaluation's chunk records store exactly this."""
+        iterations, runtime_s, c1, restarted. The evaluation's chunk records store exactly this."""
         return {"status": self.status, "converged": self.converged,
                 "cost": self.cost if np.isfinite(self.cost) else None, "iterations": self.iterations,
-                "runtime_s": self.runtime_s, "c1": self.c1}
+                "runtime_s": self.runtime_s, "c1": self.c1, "restarted": self.restarted}
