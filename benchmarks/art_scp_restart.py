@@ -2,7 +2,8 @@
 made before it existed: every scenario where that run's ART-SCP did not converge goes through the
 pipeline again (the same model and fidelity; its first start repeats the run's failure, SCvx*
 being deterministic, then SCvx* runs from the closed rollout), and the run's ART-SCP / CVX-SCP
-failures and median iterations are restated with those records in place. What the restart buys,
+failures, median iterations and the c₁ bins where ART-SCP converges less often are restated
+with those records in place. What the restart buys,
 without rerunning the thousands of scenarios it does not touch.
 
 Run:  python benchmarks/art_scp_restart.py RUN_DIR [--catalog FILE (debris runs)]
@@ -17,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from closing_steps import load
 
+from tradespace.evaluation.summary import bin_records
 from tradespace.mission import pipeline
 from tradespace.model import checkpoint
 
@@ -47,6 +49,11 @@ def main() -> None:
           f"({len(failed) - fails_after} converged from the closed rollout); CVX-SCP failures {cvx_fails}")
     print(f"  failure ratio ART-SCP / CVX-SCP: {len(failed) / max(cvx_fails, 1):.2f} -> {fails_after / max(cvx_fails, 1):.2f}")
     print(f"  ART-SCP median iterations (converged): {before_it:g} -> {it(art):g}; CVX-SCP {it(cvx):g}")
+    restated = [{**r, "art_scp": a} for r, a in zip(recs, art) if a is not None and r.get("cvx_scp")]
+    worse = [f"{b['label']} ({b['art_scp']['success_rate']:.1%} / {b['cvx_scp']['success_rate']:.1%} of {b['n']})"
+             for b in bin_records(restated) if b["n"] >= 30 and b["art_scp"]["success_rate"] < b["cvx_scp"]["success_rate"]]
+    print(f"  CVX-c₁ bins (≥ 30 scenarios) where ART-SCP converges less often than CVX-SCP, with the second start: "
+          f"{', '.join(worse) or 'none'}")
 
 
 if __name__ == "__main__":
