@@ -27,6 +27,7 @@ from tradespace.model import checkpoint
 from tradespace.model.rollout import rollout
 from tradespace.optimize.repair import DV_CAP, repair
 from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.scp import Motion
 
 
 def polish_counts(text: str) -> list[int]:
@@ -69,14 +70,10 @@ def main() -> None:
     def flown(p, lin, model, u) -> tuple[float, float]:
         """(c₁, arrival miss m) of controls ``u`` flown on the safety model's own model (the LTV
         propagation, or the exact secular-J2 one: what the refinement and a user fly)."""
+        motion = Motion(p, lin, model.exact)
         try:
-            if model.exact is None:
-                x = lin.propagate(p.x0, u)
-                arrival = x[-1] + lin.cim[-1] @ u[-1]
-            else:
-                x = model.exact.propagate(p.x0, u)
-                arrival = model.exact.impulse(p.n_steps - 1, x[-1], u[-1])
-            return model.evaluate(x, u).c1, float(np.max(np.abs(arrival - p.xf)))
+            x = motion.propagate(u)
+            return model.evaluate(x, u).c1, float(np.max(np.abs(motion.arrival(x, u) - p.xf)))
         except ValueError:  # outside the exact model's domain: counted as not evaluable
             return np.nan, np.nan
 

@@ -174,12 +174,12 @@ def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
     """A long step of the exact model (single shooting) misses the waypoint by its second-order
     term; the correction with the reference's sensitivity removes most of that miss by moving the
     controls much less than the step did, and leaves idle epochs nearly idle."""
-    from tradespace.optimize.scp import _Motion, _Subproblem
+    from tradespace.optimize.scp import Motion, _Subproblem
 
     p = scenarios.sample("elliptic", seed=1000, index=1)
     lin = p.dynamics()
     safety = SafetyModel.build(p, lin, fidelity="mean-j2")
-    motion = _Motion(p, lin, safety.exact)
+    motion = Motion(p, lin, safety.exact)
     cvx = solve_cvx(p, lin)
     u_ref = cvx.controls
     x_ref = motion.propagate(u_ref)

@@ -65,6 +65,7 @@ from tradespace.dynamics import LinearDynamics
 from tradespace.optimize.conic import Block, solve
 from tradespace.optimize.result import Solution, control_cost
 from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.scp import Motion
 from tradespace.scenarios import Problem
 
 MARGIN = 0.01  # h target of a repaired step (dimensionless: ≈ 0.5 % of the sphere's radius in clearance)
@@ -126,7 +127,8 @@ class _Flight:
     docstring, docs/model.md)."""
 
     def __init__(self, problem: Problem, lin: LinearDynamics, safety: SafetyModel, v0: np.ndarray):
-        self.problem, self.lin, self.exact, n = problem, lin, safety.exact, problem.n_steps
+        self.problem, self.exact, n = problem, safety.exact, problem.n_steps
+        self.motion = Motion(problem, lin, safety.exact)  # SCvx*'s: the same propagation and arrival
         if self.exact is None:
             self.X, self.T = sensitivities(lin, n)
             self.free = lin.propagate(problem.x0, np.zeros((n, 3)))
@@ -137,13 +139,11 @@ class _Flight:
         the exact model cannot propagate them)."""
         if self.exact is None:
             return self.free + self.X @ v
-        return self.exact.propagate(self.problem.x0, v.reshape(-1, 3))
+        return self.motion.propagate(v.reshape(-1, 3))
 
     def miss(self, x: np.ndarray, u: np.ndarray) -> float:
         """How far the arrival x⁺_{N−1} is from the waypoint, m (∞-norm of a·ROE)."""
-        n = self.problem.n_steps
-        arr = x[-1] + self.lin.cim[-1] @ u[-1] if self.exact is None else self.exact.impulse(n - 1, x[-1], u[-1])
-        return float(np.max(np.abs(arr - self.problem.xf)))
+        return float(np.max(np.abs(self.motion.arrival(x, u) - self.problem.xf)))
 
     def close(self, v: np.ndarray, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(v, x) with the arrival put on the waypoint by up to ``CLOSE_STEPS`` Newton steps of

@@ -84,9 +84,10 @@ class SCvxParams:
     max_iter: int = 50
 
 
-class _Motion:
-    """The trajectory model SCvx* works on: the LTV model, or the exact secular-J2 one (single
-    shooting: the states are always the propagation of the controls)."""
+class Motion:
+    """The trajectory model SCvx* (and the safety repair, :mod:`tradespace.optimize.repair`) flies
+    controls on: the LTV model, or the exact secular-J2 one (single shooting: the states are always
+    the propagation of the controls)."""
 
     def __init__(self, problem: Problem, lin: LinearDynamics, exact):
         self.problem, self.lin, self.exact = problem, lin, exact
@@ -133,7 +134,7 @@ class _Motion:
 class _Subproblem:
     """Static conic blocks of one problem plus the per-iteration rows of SCvx*."""
 
-    def __init__(self, problem: Problem, motion: _Motion, safety: SafetyModel, s_x: np.ndarray, s_u: float,
+    def __init__(self, problem: Problem, motion: Motion, safety: SafetyModel, s_x: np.ndarray, s_u: float,
                  terminal_unit: float):
         self.problem, self.motion, self.safety = problem, motion, safety
         self.n = problem.n_steps
@@ -317,7 +318,14 @@ def _guess(problem: Problem, initial: Solution) -> tuple[np.ndarray, np.ndarray]
     return x, u
 
 
-def _candidate(motion: _Motion, safety: SafetyModel, sub: _Subproblem, res: conic.ConicSolution):
+def _unusable(x: np.ndarray, u: np.ndarray, t_start: float) -> Solution:
+    """The result for a guess SCvx* cannot start from (non-finite, or outside the exact model's
+    domain): "numerical", no iteration, the guess itself."""
+    return Solution(method="scp", status="numerical", states=x, controls=u, cost=float("nan"),
+                    runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
+
+
+def _candidate(motion: Motion, safety: SafetyModel, sub: _Subproblem, res: conic.ConicSolution):
     """The subproblem's solution as a candidate (x, u, its safety evaluation); the states are the
     exact propagation of its controls for the exact model. None if it leaves the model's domain."""
     x_new, u_new, _, extra = sub.layout.split(res.z)
@@ -361,7 +369,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
     if resume is not None and len(resume.mu) != len(safety.steps):
         raise ValueError(f"resume: the state has {len(resume.mu)} safety multipliers, the problem "
                          f"{len(safety.steps)} constrained maneuvers")
-    motion = _Motion(problem, lin, safety.exact)
+    motion = Motion(problem, lin, safety.exact)
     x_ref, u_ref = _guess(problem, initial)
     try:
         if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
@@ -369,8 +377,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         if motion.exact is not None:  # single shooting: the guess's states are those of its controls
             x_ref = motion.propagate(u_ref)
     except ValueError:  # ... or it leaves the exact model's domain (servicer e < 0 or ≥ 1)
-        return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
-                        runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
+        return _unusable(x_ref, u_ref, t_start)
     if resume is None:
         s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
         s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
@@ -387,8 +394,7 @@ def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxPara
         ev = _timed(clock, safety.evaluate, x_ref, u_ref)
         lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
     except ValueError:  # the guess's drifts, or the differences of its Jacobian, leave the exact model's domain
-        return Solution(method="scp", status="numerical", states=x_ref, controls=u_ref, cost=float("nan"),
-                        runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
+        return _unusable(x_ref, u_ref, t_start)
     g_ref = sub.terminal_residual(x_ref, u_ref)
     J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
     cost_history, chi_history = [control_cost(u_ref)], [_violation(g_ref, ev.smooth)]
