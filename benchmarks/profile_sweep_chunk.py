@@ -1,5 +1,5 @@
 """Where one catalog-sweep chunk spends its time: `cProfile` of `sweep.run_chunk` on one chunk of
-targets (the default spec: the paper's start state and six flight times, no refinement), one torch
+targets (the default spec: the paper's start state as element offsets and six flight times, no refinement), one torch
 thread, as a sweep worker runs it. The source of the whole-catalog budget in docs/mission.md.
 
 Run:  python benchmarks/profile_sweep_chunk.py --catalog ../shared/data/catalog/odap_3le_2022.txt [--targets 25]
@@ -14,6 +14,7 @@ import time
 
 import torch
 
+from tradespace import scenarios
 from tradespace.mission import pareto
 from tradespace.mission.catalog import filter_entries, read_catalog
 from tradespace.mission.sweep import CHUNK_TARGETS, SweepSpec, SweepTask, run_chunk
@@ -32,7 +33,7 @@ def main() -> None:
     a, e = ckpt.trained_range.a_km, ckpt.trained_range.e
     entries = filter_entries(read_catalog(args.catalog).entries, a_range_m=(a[0] * 1e3, a[1] * 1e3), e_range=e)
     rep = pareto.representative()
-    spec = SweepSpec(rep.x0, rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count)
+    spec = SweepSpec(scenarios.REPRESENTATIVE.start(), rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count)
     # warm-up: imports, compiled loops, and torch's network (built on first use in a process, ≈ 4 s;
     # a batch of 36 ≥ ONNX_MAX_BATCH takes the eager network, as the profiled chunk does)
     run_chunk(SweepTask(entries[:6], spec, model))

@@ -1,12 +1,13 @@
 """How well ART's and the relaxation's Δv predict the refined Δv in a catalog sweep (issue 13).
 
 Run:  python benchmarks/sweep_ranking.py --catalog FILE [--targets 80] [--seed 0] [--e-min E]
-                                         [--workers 2] [--model DIR] [--out DIR]
+                                         [--start elements|eroe] [--workers 2] [--model DIR] [--out DIR]
 
 It draws ``targets`` objects of the catalog in the model's trained range (a seeded sample spread
 over the whole catalog, not its first entries), runs the product's own ``sweep --refine`` on them
-with the default boundary conditions (the paper's representative relative states, six flight times
-from 4.16 to 6 h; every rollout refined by ART-SCP on mean-j2), and reports:
+with the default boundary conditions (the paper's representative start as mean element offsets from
+each target, ``--start eroe``: as its a·eROE numbers; the 1.5 km waypoint; six flight times from
+4.16 to 6 h; every rollout refined by ART-SCP on mean-j2), and reports:
 
 - per trajectory (a target at one flight time whose refinement converged): the relative error of
   ART's delivered Δv (after its terminal closing: what an unrefined sweep ranks by) and of CVX's
@@ -28,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import spearmanr
 
+from tradespace import scenarios
 from tradespace.errors import TradespaceError
 from tradespace.mission import pareto
 from tradespace.mission.catalog import filter_entries, read_catalog
@@ -83,8 +85,11 @@ def main() -> None:
     ap.add_argument("--targets", type=int, default=80)
     ap.add_argument("--seed", type=int, default=0, help="the sample of targets")
     ap.add_argument("--e-min", type=float, default=None,
-                    help="only targets with e above this (the default relative states are the paper's "
-                         "eROE for e = 0.195: on a near-circular target their δe is a large change of ω)")
+                    help="only targets with e above this (with --start eroe, the paper's a·eROE numbers chosen for "
+                         "e = 0.195: on a near-circular target their δe is a large change of ω)")
+    ap.add_argument("--start", choices=["elements", "eroe"], default="elements",
+                    help="the start every target gets: the representative scenario's element offsets (the "
+                         "product's default), or its a·eROE numbers (the default before the sixteenth session)")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--model", default=str(SHIPPED), help="elliptic checkpoint (default: the shipped one)")
     ap.add_argument("--out", default="sweep-ranking")
@@ -97,12 +102,13 @@ def main() -> None:
     except TradespaceError as exc:  # a missing or corrupt catalog or checkpoint: one line, no traceback
         ap.exit(2, f"sweep_ranking.py: error: {exc}\n")
     rep = pareto.representative()
-    spec = SweepSpec(rep.x0, rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count, refine=True)
+    start = scenarios.REPRESENTATIVE.start() if args.start == "elements" else scenarios.Start("eroe", tuple(rep.x0))
+    spec = SweepSpec(start, rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count, refine=True)
     result = sweep(entries, spec, args.model, workers=args.workers)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(result, out / "sweep.csv")
-    summary = {"catalog": args.catalog, "seed": args.seed, "e_min": args.e_min, "model": args.model, "elapsed_s": result.elapsed_s,
+    summary = {"catalog": args.catalog, "seed": args.seed, "e_min": args.e_min, "start": args.start, "model": args.model, "elapsed_s": result.elapsed_s,
                **summarize(result.targets)}
     (out / "ranking.json").write_text(json.dumps(summary, indent=1))
     print(f"{summary['targets']} targets × {rep.count} flight times, {summary['trajectories']} converged "

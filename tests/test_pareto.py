@@ -18,6 +18,7 @@ from tradespace.cli import main  # noqa: E402
 from tradespace.mission import pareto  # noqa: E402
 from tradespace.optimize.repair import MISS_TOL  # noqa: E402
 from tradespace.model.checkpoint import load, shipped  # noqa: E402
+from tradespace.orbits import OrbitalElements  # noqa: E402
 
 CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
 
@@ -231,6 +232,8 @@ def _cli(*args):
     (["--tof-min", "5", "--tof-max", "4.5"], "shorter"),
     (["--tof-min", "nan"], "--tof-min must be"),
     (["--initial-roe", "1,2,3"], "expected 6"),
+    (["--initial-elements", "-15000,2e-4,nan,0,0,-1.7"], "--initial-elements"),
+    (["--target", "9500,0.1,179.985,0,0,0"], "invalid elements"),  # the default start's δi > 0 leaves [0°, 180°]
     (["--object", "VANGUARD 1"], "--catalog"),
     (["--model", "/nonexistent/model"], "no such checkpoint"),
 ])
@@ -254,6 +257,10 @@ def test_cli_target_from_a_catalog(tmp_path):
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert "VANGUARD 1" in doc["target"]["name"] and doc["target"]["e"] == pytest.approx(0.1843365)
+    # no start given: the representative scenario's element offsets about this target
+    t = doc["target"]
+    chief = OrbitalElements(t["a_km"] * 1e3, t["e"], *np.radians([t["i_deg"], t["raan_deg"], t["argp_deg"], t["M_deg"]]))
+    np.testing.assert_allclose(doc["initial_roe_m"], scenarios.REPRESENTATIVE.start().x0(chief), atol=1e-6)
     assert set(doc["timing_s"]) == {"cvx_and_art"}  # no refinement, no flights: only the phase that ran
 
 

@@ -115,3 +115,39 @@ def test_continuous_chiefs_cover_the_ranges_between_the_grid_and_keep_the_bounda
         scenarios.sample("leo", 0, 0, chiefs="continuous")
     with pytest.raises(ValueError, match="unknown chief draw"):
         scenarios.sample("elliptic", 0, 0, chiefs="catalog")
+
+
+def test_the_representative_start_as_element_offsets_is_the_same_approach_about_any_target():
+    """The default start of a study about another target: the representative scenario's mean
+    element offsets. About its own chief it is the paper's a·eROE (exactly, and also when derived
+    from the offsets, to 1e-6 m); about others its offsets come back from the eROE it resolves to,
+    inside the trained grid, with the trained δM — where the paper's fixed a·eROE numbers about a
+    near-circular target imply a mean-anomaly offset of radians."""
+    rep = scenarios.REPRESENTATIVE
+    off = rep.element_offsets()
+    g = scenarios.ELLIPTIC_INITIAL_GRID
+    for v, grid in zip(off, (g.da, g.de, g.di, g.draan, g.dargp)):
+        assert grid.min() <= v <= grid.max()
+    assert off[5] == pytest.approx(g.dM, abs=1e-3)
+    np.testing.assert_array_equal(rep.start(rep.chief).x0(rep.chief), rep.x0)
+    np.testing.assert_allclose(rep.start().x0(rep.chief), rep.x0, atol=1e-6)
+    for chief in (scenarios.OrbitalElements(7000e3, 0.002, 1.2, 0.4, 5.0, 3.0),
+                  scenarios.OrbitalElements(10500e3, 0.3, 2.0, 6.0, 0.1, 0.5)):
+        x0 = rep.start(chief).x0(chief)
+        d = roe.to_elements(chief, x0 / chief.a, "eroe")
+        back = [d.a - chief.a, d.e - chief.e, d.i - chief.i, d.raan - chief.raan, d.argp - chief.argp, d.M - chief.M]
+        back[3:] = [(v + np.pi) % (2 * np.pi) - np.pi for v in back[3:]]
+        np.testing.assert_allclose(back, off, rtol=1e-6, atol=1e-9)
+        assert abs(float(roe.eroe_mean_anomaly_offset(chief, x0 / chief.a)) - g.dM) < 1e-3
+    near = scenarios.OrbitalElements(7000e3, 0.002, 1.2, 0.4, 5.0, 3.0)
+    assert abs(float(roe.eroe_mean_anomaly_offset(near, rep.x0 / near.a))) > 0.5
+
+
+def test_start_rejects_bad_values():
+    with pytest.raises(scenarios.InputError, match="6 finite"):
+        scenarios.Start("elements", (0, 0, 0, float("nan"), 0, 0))
+    with pytest.raises(scenarios.InputError, match="form"):
+        scenarios.Start("rtn", (0,) * 6)
+    polar = scenarios.OrbitalElements(7000e3, 0.01, np.pi, 0, 0, 0)  # δi > 0 would leave [0, π]
+    with pytest.raises(scenarios.InputError, match="invalid elements"):
+        scenarios.Start("elements", (0, 0, 1e-3, 0, 0, 0)).x0(polar)

@@ -8,6 +8,7 @@ import pytest
 
 pytest.importorskip("torch")
 
+from tradespace import scenarios  # noqa: E402
 from tradespace.cli import main  # noqa: E402
 from tradespace.model.checkpoint import shipped  # noqa: E402
 from tradespace.mission import pareto  # noqa: E402
@@ -44,7 +45,7 @@ def small_catalog(tmp_path):
 
 def _spec(refine=False):
     rep = pareto.representative()
-    return SweepSpec(rep.x0, rep.xf_rtn, 4.2 * 3600, 6.0 * 3600, 2, refine=refine)
+    return SweepSpec(scenarios.REPRESENTATIVE.start(), rep.xf_rtn, 4.2 * 3600, 6.0 * 3600, 2, refine=refine)
 
 
 def test_sweep_ranks_targets_and_parallel_equals_serial(small_catalog):
@@ -116,18 +117,28 @@ def test_cli_sweep_missing_catalog(tmp_path, capsys):
 
 
 def test_cli_sweep_flags_targets_the_start_state_does_not_fit(small_catalog, tmp_path, capsys):
-    """A near-circular target among eccentric ones: the sweep runs, warns with the count and the
-    eccentricities, and sweep.csv carries every target's mean-anomaly offset."""
+    """A near-circular target among eccentric ones. Given as the paper's a·eROE numbers the start
+    is a mean-anomaly offset of radians there: the sweep runs, warns with the count and the
+    eccentricities, and sweep.csv carries every target's offset. The default start (the same
+    scenario's element offsets) is the trained δM = −0.03 rad about every target: no warning."""
     near = THREE_LE.replace("1843365", "0021070")  # Vanguard 1 at e = 0.002107 (the same checksum digit)
     path = tmp_path / "near.3le"
     path.write_text(near)
+    paper = ",".join(f"{v:.6g}" for v in scenarios.REPRESENTATIVE.x0)
     out = tmp_path / "nc"
-    assert main(["sweep", "--catalog", str(path), "--count", "1", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    assert main(["sweep", "--catalog", str(path), "--count", "1", "--workers", "1", "--quiet", "--out", str(out),
+                 f"--initial-roe={paper}"]) == 0
     err = capsys.readouterr().err
     assert "warning: 1 of 4 targets (e 0.00211 .. 0.00211)" in err and "start_dM_rad" in err
     rows = {int(r["norad_id"]): r for r in csv.DictReader((out / "sweep.csv").open())}
     assert abs(float(rows[5]["start_dM_rad"])) > 1.0
     assert all(abs(float(rows[k]["start_dM_rad"])) < 0.1 for k in (11, 12, 16))
+
+    out = tmp_path / "default"
+    assert main(["sweep", "--catalog", str(path), "--count", "1", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    assert "warning" not in capsys.readouterr().err
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert len(rows) == 4 and all(abs(float(r["start_dM_rad"]) + 0.0299) < 1e-3 for r in rows)
 
 
 @pytest.mark.skipif(not CATALOG.exists(), reason="shared catalog not present")

@@ -292,21 +292,28 @@ def target_from_args(args: argparse.Namespace):
     return f"target {args.target}", parse_elements(args.target, "--target"), None, "GCRF"
 
 
-def boundary_from_args(args: argparse.Namespace, chief, default_x0):
-    """Initial a·eROE (m) and terminal RTN waypoint from --initial-roe/--initial-rtn/--final-rtn."""
+def start_from_args(args: argparse.Namespace, chief):
+    """The servicer's :class:`tradespace.scenarios.Start` from --initial-elements/--initial-roe/
+    --initial-rtn (about ``chief``; None: a sweep's many targets); none given: the representative
+    scenario's (:meth:`tradespace.scenarios.TradeScenario.start`)."""
     from tradespace import scenarios
     from tradespace.dynamics import discretize
 
-    xf_rtn = parse_floats(args.final_rtn, 6, "--final-rtn (R,T,N m; vR,vT,vN m/s)")
+    if args.initial_elements is not None:
+        v = parse_floats(args.initial_elements, 6, "--initial-elements (δa m; δe; δi, δΩ, δω, δM deg)")
+        return scenarios.Start("elements", (v[0], v[1], *np.radians(v[2:])))
     if args.initial_roe is not None:
-        x0 = parse_floats(args.initial_roe, 6, "--initial-roe (a·eROE, m)")
-    elif args.initial_rtn is not None:
+        return scenarios.Start("eroe", tuple(parse_floats(args.initial_roe, 6, "--initial-roe (a·eROE, m)")))
+    if getattr(args, "initial_rtn", None) is not None:
         rtn = parse_floats(args.initial_rtn, 6, "--initial-rtn (R,T,N m; vR,vT,vN m/s)")
         psi0 = discretize(chief, scenarios.ELLIPTIC.dt, 2, scenarios.ELLIPTIC.kind).psi[0]
-        x0 = np.linalg.solve(psi0, rtn)
-    else:
-        x0 = default_x0
-    return x0, xf_rtn
+        return scenarios.Start("eroe", tuple(np.linalg.solve(psi0, rtn)))
+    return scenarios.REPRESENTATIVE.start(chief)
+
+
+def final_from_args(args: argparse.Namespace) -> np.ndarray:
+    """The terminal waypoint (RTN, m and m/s) from --final-rtn."""
+    return parse_floats(args.final_rtn, 6, "--final-rtn (R,T,N m; vR,vT,vN m/s)")
 
 
 def flight_times(args: argparse.Namespace) -> tuple[float, float]:
@@ -327,7 +334,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     name, chief, epoch, frame = target_from_args(args)
     rep = pareto.representative()
     chief = rep.chief if chief is None else chief
-    x0, xf_rtn = boundary_from_args(args, chief, rep.x0)
+    x0, xf_rtn = start_from_args(args, chief).x0(chief), final_from_args(args)
     if args.epoch is not None:
         from tradespace.mission.export import parse_epoch
 
@@ -389,12 +396,11 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Rank the targets of a catalog by the Δv ART predicts over a range of flight times (same
     relative boundary conditions for every target); parallel over targets; CSV and a plot."""
-    from tradespace.mission import pareto
     from tradespace.mission.catalog import filter_entries, read_catalog
     from tradespace.mission.sweep import SweepSpec, check, plot, sweep, write_csv, write_html
 
     if args.initial_rtn is not None:
-        raise CliError("--initial-rtn depends on the target's orbit; a sweep takes --initial-roe (a·eROE, m)")
+        raise CliError("--initial-rtn depends on the target's orbit; a sweep takes --initial-elements or --initial-roe")
     model_dir = Path(args.model) if args.model else _shipped("elliptic")
     ckpt = load_model(model_dir, "elliptic")
     a_range = tuple(args.a_range) if args.a_range else ckpt.trained_range.a_km
@@ -408,8 +414,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if not entries:
         raise CliError(f"no target in {args.catalog} matches a in {a_range[0]:g}..{a_range[1]:g} km, "
                        f"e in {e_range[0]:g}..{e_range[1]:g}" + (f", name {args.name!r}" if args.name else ""))
-    x0, xf_rtn = boundary_from_args(args, entries[0].elements, pareto.representative().x0)
-    spec = SweepSpec(x0, xf_rtn, *flight_times(args), args.count, refine=args.refine, fidelity=args.fidelity)
+    spec = SweepSpec(start_from_args(args, None), final_from_args(args), *flight_times(args), args.count, refine=args.refine,
+                     fidelity=args.fidelity)
     warn(check(spec, ckpt, a_range, e_range, entries, args.force))
     malformed = [e for e in catalog.errors if e.kind == "malformed"]
     for err in malformed[:5]:
@@ -497,9 +503,14 @@ def cmd_verify(args: argparse.Namespace) -> int:
 def add_boundary_options(p: argparse.ArgumentParser) -> None:
     """--initial-roe | --initial-rtn and --final-rtn (pareto and sweep)."""
     g = p.add_mutually_exclusive_group()
+    g.add_argument("--initial-elements", metavar="DA,DE,DI,DRAAN,DARGP,DM",
+                   help="servicer's initial mean elements minus the target's: δa in m, δe, then δi, δΩ, δω, δM in "
+                        "degrees (default: the paper's representative start, whose offsets are δa −15697 m, δe "
+                        "2.455e-4, δi 0.0191°, δΩ −0.0019°, δω −0.0610°, δM −1.716°: on its own target exactly "
+                        "the a·eROE below, on any other target the same kind of approach)")
     g.add_argument("--initial-roe", metavar="X1,...,X6",
-                   help="servicer's initial a·eROE, m: a·(δa, δλ, δex, δey, δix, δiy) "
-                        "(default: the paper's representative −15.1, −300, 53.1, −19.6, 3.05, −0.18 km)")
+                   help="servicer's initial a·eROE, m: a·(δa, δλ, δex, δey, δix, δiy), the same numbers about any "
+                        "target (the paper's representative: −15.1, −300, 53.1, −19.6, 3.05, −0.18 km)")
     g.add_argument("--initial-rtn", metavar="R,T,N,VR,VT,VN",
                    help="servicer's initial state in the target's RTN frame: m and m/s (instead of --initial-roe)")
     p.add_argument("--final-rtn", default="0,1500,0,0,0,0", metavar="R,T,N,VR,VT,VN",

@@ -243,6 +243,53 @@ LEO_TERMINAL_RTN = np.array([[750.0, 0, 0, 0, 0, 0], [-750.0, 0, 0, 0, 0, 0],
 ELLIPTIC_TERMINAL_RTN = np.array([0, 1.5e3, 0, 0, 0, 0])
 
 
+START_FORMS = ("elements", "eroe")
+
+
+@dataclass(frozen=True)
+class Start:
+    """The servicer's initial state relative to a target, in the form it was given, resolved per
+    target by :meth:`x0`.
+
+    ``"elements"``: mean element differences, servicer minus target: (δa m, δe, δi, δΩ, δω, δM
+    rad). The form the elliptic randomization draws (``ELLIPTIC_INITIAL_GRID``), so the same
+    offsets are the same kind of approach about every target: a catalog study's default.
+    ``"eroe"``: a·eROE, m, fixed numbers in the eROE coordinates of whichever target. About
+    another target than the one they were chosen for they are another geometry: the paper's
+    representative a·eROE on a near-circular target is a relative eccentricity of 5·10⁻³ and a
+    mean-anomaly offset of up to radians, far outside the trained range (docs/mission.md).
+    """
+
+    form: str
+    values: tuple[float, ...]
+
+    def __post_init__(self):
+        if self.form not in START_FORMS:
+            raise InputError(f"start form must be one of {START_FORMS}, got {self.form!r}")
+        v = np.asarray(self.values, dtype=float)
+        if v.shape != (6,) or not np.all(np.isfinite(v)):
+            raise InputError(f"a start state is 6 finite numbers, got {list(self.values)}")
+        object.__setattr__(self, "values", tuple(float(x) for x in v))
+
+    def x0(self, chief: OrbitalElements) -> np.ndarray:
+        """The servicer's a·eROE (m) at t0 about ``chief`` (mean elements, SI), shape (6,)."""
+        if self.form == "eroe":
+            return np.array(self.values)
+        return offset_start(chief, np.array(self.values))
+
+
+def offset_start(chief: OrbitalElements, offsets: np.ndarray) -> np.ndarray:
+    """a·eROE (m), shape (6,), of a servicer whose mean elements are ``chief``'s plus ``offsets``
+    (δa m, δe, δi, δΩ, δω, δM rad), with the exact eROE definition (as the elliptic draws)."""
+    da, de, di, draan, dargp, dM = offsets
+    try:
+        deputy = OrbitalElements(chief.a + da, chief.e + de, chief.i + di, chief.raan + draan,
+                                 chief.argp + dargp, chief.M + dM)
+    except ValueError as exc:
+        raise InputError(f"the start's element offsets give the servicer invalid elements: {exc}") from None
+    return chief.a * roe.from_elements(chief, deputy, "eroe")
+
+
 @dataclass(frozen=True)
 class TradeScenario:
     """A trade study's defaults: chief mean elements (SI), the servicer's a·eROE at t0 (m), the
@@ -252,6 +299,23 @@ class TradeScenario:
     x0: np.ndarray
     tof_h: tuple[float, float]
     count: int
+
+    def element_offsets(self) -> np.ndarray:
+        """x0 as mean element differences from ``chief`` (δa m, δe, δi, δΩ, δω, δM rad; angles
+        wrapped to (−π, π]), shape (6,): the start a catalog study applies to every target."""
+        c = self.chief
+        d = roe.to_elements(c, self.x0 / c.a, "eroe")
+        off = np.array([d.a - c.a, d.e - c.e, d.i - c.i, d.raan - c.raan, d.argp - c.argp, d.M - c.M], dtype=float)
+        off[3:] = np.pi - (np.pi - off[3:]) % (2 * np.pi)
+        return off
+
+    def start(self, chief: OrbitalElements | None = None) -> Start:
+        """The default start about ``chief``: this scenario's own a·eROE about its own chief (the
+        paper's numbers, exactly), else (another target, or None: many) its element offsets
+        (:meth:`element_offsets`)."""
+        if chief is not None and np.array_equal(chief.as_array(), self.chief.as_array()):
+            return Start("eroe", tuple(self.x0))
+        return Start("elements", tuple(self.element_offsets()))
 
 
 REPRESENTATIVE = TradeScenario(  # the paper's representative scenario (its Eq. "rep_scenario"), a·x_e(t0) in km
@@ -353,10 +417,9 @@ def elliptic_problem(seed: int, index: int, chief: OrbitalElements | None = None
     chief = grid_chief if chief is None else chief
     lin = discretize(chief, ELLIPTIC.dt, n, ELLIPTIC.kind)
     ig = ELLIPTIC_INITIAL_GRID
-    deputy = OrbitalElements(chief.a + rng.choice(ig.da), chief.e + rng.choice(ig.de),
-                             chief.i + rng.choice(ig.di), chief.raan + rng.choice(ig.draan),
-                             chief.argp + rng.choice(ig.dargp), chief.M + ig.dM)
-    x0 = chief.a * roe.from_elements(chief, deputy, "eroe")
+    offsets = np.array([rng.choice(ig.da), rng.choice(ig.de), rng.choice(ig.di), rng.choice(ig.draan),
+                        rng.choice(ig.dargp), ig.dM])
+    x0 = offset_start(chief, offsets)
     xf = _rtn_to_state(lin, n - 1, ELLIPTIC_TERMINAL_RTN)
     return Problem(scenario="elliptic", seed=int(seed), index=int(index), chief=chief, kind=ELLIPTIC.kind,
                    dt=ELLIPTIC.dt, n_steps=n, x0=x0, xf=xf, u_max=ELLIPTIC.u_max, safety=ELLIPTIC.safety)

@@ -1,7 +1,8 @@
 """Catalog sweep: rank candidate targets by the Δv ART predicts over a range of flight times.
 
-Every target gets the same relative boundary conditions (the servicer's initial a·eROE and the
-terminal RTN waypoint) and the same flight times; for each (target, flight time) the pipeline is
+Every target gets the same relative boundary conditions (the servicer's start, by default the
+representative scenario's mean element offsets, which are the same kind of approach about every
+target: :class:`tradespace.scenarios.Start`; and the terminal RTN waypoint) and the same flight times; for each (target, flight time) the pipeline is
 the one of :mod:`tradespace.mission.pareto`: CVX (the RTG's initial value), the ART rollout, the
 passive-safety check c₁ of the rollout and, with ``refine``, SCvx* from the rollout.
 
@@ -30,15 +31,17 @@ from tradespace.atomic import atomic_write, atomic_write_text
 from tradespace.mission.catalog import CatalogEntry
 from tradespace.mission.pareto import MAX_MEAN_ANOMALY_OFFSET_RAD, TradeSpec
 from tradespace.optimize.result import MethodResult
+from tradespace.scenarios import Start
 
 CHUNK_TARGETS = 25  # targets per task: a rollout batch of 25 × count trajectories
 
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """The study applied to every target: x0 a·eROE m, xf_rtn m and m/s, flight times s."""
+    """The study applied to every target: the servicer's start (element offsets or a·eROE, m,
+    resolved per target: :class:`tradespace.scenarios.Start`), xf_rtn m and m/s, flight times s."""
 
-    x0: np.ndarray
+    start: Start
     xf_rtn: np.ndarray
     tof_min_s: float
     tof_max_s: float
@@ -55,7 +58,7 @@ class SweepSpec:
             object.__setattr__(self, "fidelity", "mean-j2" if self.refine else "linear")
 
     def trade(self, entry: CatalogEntry) -> TradeSpec:
-        return TradeSpec(entry.elements, self.x0, self.xf_rtn, self.tof_min_s, self.tof_max_s, self.count,
+        return TradeSpec(entry.elements, self.start.x0(entry.elements), self.xf_rtn, self.tof_min_s, self.tof_max_s, self.count,
                          name=entry.name)
 
 
@@ -75,14 +78,16 @@ def check(spec: SweepSpec, ckpt, a_range_km: tuple[float, float], e_range: tuple
         found.append(f"{int(bad.sum())} of {len(entries)} targets (e {e.min():.3g} .. {e.max():.3g}) need the servicer's "
                      f"mean anomaly more than {MAX_MEAN_ANOMALY_OFFSET_RAD:g} rad from the target's for this start "
                      f"state (up to {dM.max():.2f} rad; trained: 0.03): the linear models are first order in it, so "
-                     f"their Δv are unreliable (column start_dM_rad in sweep.csv; --e-range or --initial-roe avoid it)")
+                     f"their Δv are unreliable (column start_dM_rad in sweep.csv; --e-range or --initial-elements avoid it)")
     return found
 
 
 def start_offsets(spec: SweepSpec, entries: list[CatalogEntry]) -> np.ndarray:
     """Per target ``(T,)``: the servicer's mean-anomaly offset (rad) that the start state implies
     (:func:`tradespace.roe.eroe_mean_anomaly_offset`; large on near-circular targets)."""
-    return np.array([float(roe.eroe_mean_anomaly_offset(t.elements, spec.x0 / float(t.elements.a)))
+    if spec.start.form == "elements":  # the offsets' own δM, whatever the target
+        return np.full(len(entries), spec.start.values[5])
+    return np.array([float(roe.eroe_mean_anomaly_offset(t.elements, spec.start.x0(t.elements) / float(t.elements.a)))
                      if float(t.elements.e) > 0.0 else np.inf for t in entries])  # e = 0: no eROE at all
 
 
