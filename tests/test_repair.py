@@ -83,16 +83,50 @@ def test_on_the_exact_model_the_repair_starts_on_the_waypoint():
         assert control_cost(fixed.controls) == pytest.approx(cvx.cost, rel=0.05)  # a correction, not a new plan
 
 
-def test_a_safe_trajectory_comes_back_unchanged():
-    """Nothing violated: the same controls, no round taken (a repair never re-plans a safe trajectory)."""
+def test_a_safe_trajectory_is_only_made_cheaper():
+    """Nothing violated: the polish may lower the Δv, never adds a violation or leaves the
+    waypoint; without the polish the same controls come back, no round taken (a repair never
+    re-plans a safe trajectory)."""
     for index in range(20):
         p, lin, safety, cvx = _case("elliptic", index)
         fixed = repair(p, lin, safety, cvx.controls)
         if fixed.c1_after == 0 and fixed.rounds > 0:
             again = repair(p, lin, safety, fixed.controls)
-            assert again.rounds == 0 and np.array_equal(again.controls, fixed.controls)
+            assert again.c1_before == 0 and again.c1_after == 0
+            assert control_cost(again.controls) <= control_cost(fixed.controls)
+            assert np.max(np.abs(_flown(p, lin, safety, again.controls)[1] - p.xf)) < 1e-3
+            kept = repair(p, lin, safety, fixed.controls, polish=0)
+            assert kept.rounds == 0 and np.array_equal(kept.controls, fixed.controls)
             return
     pytest.fail("no instance was repaired to c1 = 0 (the case tests nothing)")
+
+
+def test_the_polish_lowers_the_dv_of_a_trajectory_that_was_safe_from_the_start():
+    """A trajectory with no violation gets the least-fuel polish too (until the sixteenth session
+    it came back as it was): a repaired safe trajectory padded with wasted Δv (a perturbation in
+    the null space of the arrival map, so still on the waypoint) and still safe is made cheaper,
+    stays safe and stays on the waypoint."""
+    rng = np.random.default_rng(5)
+    for index in range(20):
+        p, lin, safety, cvx = _case("elliptic", index)
+        fixed = repair(p, lin, safety, cvx.controls)
+        if fixed.c1_after != 0:
+            continue
+        _, A = sensitivities(lin, p.n_steps)
+        w = rng.normal(scale=0.005, size=A.shape[1])
+        w -= np.linalg.pinv(A) @ (A @ w)  # no change of the arrival
+        padded = fixed.controls + w.reshape(-1, 3)
+        start = repair(p, lin, safety, padded, polish=0)
+        if start.c1_before != 0 or control_cost(padded) < control_cost(fixed.controls) + 0.1:
+            continue
+        polished = repair(p, lin, safety, padded)
+        assert polished.c1_before == 0 and polished.c1_after == 0 and polished.rounds > 0
+        added = control_cost(padded) - control_cost(fixed.controls)
+        assert control_cost(polished.controls) < control_cost(padded) - 0.5 * added
+        states, arrival = _flown(p, lin, safety, polished.controls)
+        assert np.max(np.abs(arrival - p.xf)) < 1e-3
+        return
+    pytest.fail("no padded safe instance (the case tests nothing)")
 
 
 def test_the_pipeline_delivers_the_repaired_rollout():

@@ -37,7 +37,8 @@ waypoint, so each does; on the exact model a candidate may leave it by at most `
 the current miss). The repair never returns a trajectory with more violation than the one it
 started from (on the exact model: the given controls put on the waypoint).
 
-Once nothing is violated, up to ``POLISH`` least-fuel rounds lower the Δv (a sequential convex
+Once nothing is violated (after the repair, or from the start), up to ``POLISH`` least-fuel
+rounds lower the Δv (a sequential convex
 step, safeguarded): each solves min Σ_j ‖u′_j‖ at the waypoint, with the linearized φ_k at most
 −margin·r_k/2 at every step whose h is above −``POLISH_BAND`` and ‖u′ − u‖_∞ within a trust
 radius (one SOCP, Clarabel), and is line-searched as above; it is taken only if nothing becomes
@@ -52,6 +53,14 @@ elliptic, 36 % of debris and 3 % of LEO ones; repaired on the LTV model in 71, 7
 had counted 86, 97 and 81 % on its LTV states), repaired on the exact model in 85, 97 and 83 %,
 arriving within 0.7 m of the waypoint at the 90th percentile (``benchmarks/safety_repair.py``;
 docs/model.md, "The repair on the exact model").
+
+The polish also runs on trajectories that were passively safe before any repair (until the
+sixteenth session those came back as they were, with all of the rollout's and the closing's
+excess Δv). On the 300 validation scenarios of each experiment (seed 4242, mean-j2) ART's mean
+offset from J* went 0.131 → 0.111 m/s (elliptic), 0.067 → 0.036 (debris) and 0.118 → 0.126
+(LEO, where J* itself fell: CVX's offset rose as much); on 20 catalog targets × 6 flight times
+its median offset from the refined cost fell from 0.40 to 0.06 % (docs/model.md, "The polish on
+every safe trajectory").
 """
 
 from __future__ import annotations
@@ -214,8 +223,9 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
            margin: float = MARGIN, rounds: int = ROUNDS, dv_cap: float = DV_CAP,
            polish: int = POLISH) -> Repaired:
     """Repair ``controls`` ``(N, 3)`` m/s (a trajectory of ``problem`` that reaches its waypoint on
-    ``lin``) against ``safety`` (module docstring). Controls that violate nothing come back as
-    they are (on the exact model: put on the waypoint)."""
+    ``lin``) against ``safety``, then polish it if nothing is left violated (module docstring).
+    ``polish`` = 0: controls that violate nothing come back as they are (on the exact model: put
+    on the waypoint)."""
     n = problem.n_steps
     u = np.asarray(controls, dtype=float)
     v = u.reshape(-1).copy()
@@ -279,22 +289,22 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
             (v, x, uu, ev), taken = found, taken + 1
             if _excess(ev) == 0.0:
                 break
-        if _excess(ev) == 0.0:
-            radius = POLISH_RADIUS * float(np.abs(v).max())
-            for _ in range(polish):
-                try:
-                    X, T, b = flight.linearize(v, x, uu)
-                    C, d = rows(v, x, uu, ev, ev.worst > -POLISH_BAND, X)
-                except ValueError:  # as above
-                    break
-                full = _least_fuel_step(T, b, C, d, v, radius)
-                dv_now = control_cost(uu)
-                found = None if full is None else search(
-                    v, full, lambda xc, uc, evc: _excess(evc) == 0.0 and control_cost(uc) < (1.0 - POLISH_GAIN) * dv_now)
-                if found is None:
-                    radius *= POLISH_SHRINK
-                    continue
-                (v, x, uu, ev), taken = found, taken + 1
+    if _excess(ev) == 0.0:
+        radius = POLISH_RADIUS * float(np.abs(v).max())
+        for _ in range(polish):
+            try:
+                X, T, b = flight.linearize(v, x, uu)
+                C, d = rows(v, x, uu, ev, ev.worst > -POLISH_BAND, X)
+            except ValueError:  # as above
+                break
+            full = _least_fuel_step(T, b, C, d, v, radius)
+            dv_now = control_cost(uu)
+            found = None if full is None else search(
+                v, full, lambda xc, uc, evc: _excess(evc) == 0.0 and control_cost(uc) < (1.0 - POLISH_GAIN) * dv_now)
+            if found is None:
+                radius *= POLISH_SHRINK
+                continue
+            (v, x, uu, ev), taken = found, taken + 1
     return Repaired(x, uu.copy(), c1_before, ev.c1, taken)
 
 
