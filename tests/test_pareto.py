@@ -218,6 +218,8 @@ def test_cli_writes_table_json_figures_and_self_contained_report(saved_study):
         assert (out / name).stat().st_size > 10_000
     html = (out / "report.html").read_text()
     assert html.count('<img alt="') == 3 and 'src="http' not in html and "<link " not in html
+    # the start as element differences too: the paper's a·eROE are δa = −15697 m, δM = −1.7156° about its target
+    assert "servicer − target" in html and "δa = -15696.9 m" in html and "δM = -1.7156°" in html
 
 
 def _cli(*args):

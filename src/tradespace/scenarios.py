@@ -290,6 +290,16 @@ def offset_start(chief: OrbitalElements, offsets: np.ndarray) -> np.ndarray:
     return chief.a * roe.from_elements(chief, deputy, "eroe")
 
 
+def element_offsets(chief: OrbitalElements, x0: np.ndarray) -> np.ndarray:
+    """The servicer's mean elements minus ``chief``'s for a·eROE ``x0`` (m): (δa m, δe, δi, δΩ,
+    δω, δM rad; angles wrapped to (−π, π]), shape (6,); the inverse of :func:`offset_start`."""
+    c = chief
+    d = roe.to_elements(c, np.asarray(x0, dtype=float) / c.a, "eroe")
+    off = np.array([d.a - c.a, d.e - c.e, d.i - c.i, d.raan - c.raan, d.argp - c.argp, d.M - c.M], dtype=float)
+    off[3:] = np.pi - (np.pi - off[3:]) % (2 * np.pi)
+    return off
+
+
 @dataclass(frozen=True)
 class TradeScenario:
     """A trade study's defaults: chief mean elements (SI), the servicer's a·eROE at t0 (m), the
@@ -301,13 +311,9 @@ class TradeScenario:
     count: int
 
     def element_offsets(self) -> np.ndarray:
-        """x0 as mean element differences from ``chief`` (δa m, δe, δi, δΩ, δω, δM rad; angles
-        wrapped to (−π, π]), shape (6,): the start a catalog study applies to every target."""
-        c = self.chief
-        d = roe.to_elements(c, self.x0 / c.a, "eroe")
-        off = np.array([d.a - c.a, d.e - c.e, d.i - c.i, d.raan - c.raan, d.argp - c.argp, d.M - c.M], dtype=float)
-        off[3:] = np.pi - (np.pi - off[3:]) % (2 * np.pi)
-        return off
+        """x0 as mean element differences from ``chief`` (:func:`element_offsets`), shape (6,):
+        the start a catalog study applies to every target."""
+        return element_offsets(self.chief, self.x0)
 
     def start(self, chief: OrbitalElements | None = None) -> Start:
         """The default start about ``chief``: this scenario's own a·eROE about its own chief (the

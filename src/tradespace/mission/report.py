@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from tradespace import __version__
-from tradespace import jsonio
+from tradespace import jsonio, scenarios
 from tradespace.mission import figures as panels
 from tradespace.mission import interactive
 from tradespace.atomic import atomic_write_text
@@ -133,6 +133,16 @@ def render(result: ParetoResult, out: Path, workers: int | None = None) -> tuple
     return {name: done[name] for name in panels.FILES}, plots
 
 
+def _offsets_text(chief, x0) -> str:
+    """x0 as element differences (δa m, δe, angles in degrees), or why not (the eROE map fails)."""
+    try:
+        d = scenarios.element_offsets(chief, x0)
+    except ValueError as exc:
+        return f"not representable as elements ({exc})"
+    return (f"δa = {d[0]:.1f} m, δe = {d[1]:.4g}, " +
+            ", ".join(f"{n} = {np.degrees(v):.4f}°" for n, v in zip(("δi", "δΩ", "δω", "δM"), d[2:])))
+
+
 def write_html(result: ParetoResult, figures: dict[str, Path], path: Path, plots: list[str] | None = None) -> Path:
     """report.html: the inputs, the table, the summary, the interactive figures (``plots``: the
     ``<div>``s of :func:`render`; drawn here if None) and the PNG ``figures`` embedded."""
@@ -151,6 +161,7 @@ def write_html(result: ParetoResult, figures: dict[str, Path], path: Path, plots
         ("mean elements", f"a = {c.a / 1e3:.1f} km, e = {float(c.e):.4f}, i = {np.degrees(c.i):.3f}°, "
                           f"Ω = {np.degrees(c.raan):.3f}°, ω = {np.degrees(c.argp):.3f}°, M = {np.degrees(c.M):.3f}°"),
         ("initial a·eROE [km]", ", ".join(f"{v / 1e3:.3f}" for v in s.x0)),
+        ("initial mean elements, servicer − target", _offsets_text(c, s.x0)),
         ("terminal waypoint RTN [km, m/s]", ", ".join(f"{v / 1e3:.3f}" for v in s.xf_rtn[:3]) + "; "
          + ", ".join(f"{v:.3f}" for v in s.xf_rtn[3:])),
         ("flight times", f"{s.tof_min_s / 3600:.2f} .. {s.tof_max_s / 3600:.2f} h, {s.count} requested, "
