@@ -89,6 +89,7 @@ def test_cli_sweep_writes_ranking_plot_and_skipped_records(small_catalog, tmp_pa
     assert dv == sorted(dv)
     assert {r["best_dv_source"] for r in rows} == {"art"}  # not refined: the rollout's Δv, and it says so
     assert (out / "sweep.png").stat().st_size > 10_000
+    assert "δM = -1.7156°" in (out / "sweep.html").read_text()  # the start every target got, stated
     assert ":7:" in (out / "skipped.txt").read_text()
     # a second sweep of a clean catalog into the same --out must not leave the first one's list behind
     clean = tmp_path / "clean.3le"
@@ -105,6 +106,8 @@ def test_cli_sweep_writes_ranking_plot_and_skipped_records(small_catalog, tmp_pa
     (["--tof-min", "3"], "trained range 4.16 .. 6.00"),
     (["--tof-max", "9"], "context"),  # a hard limit: --force cannot lift it
     (["--tof-max", "9", "--force"], "context"),
+    (["--initial-elements", "1,2,3"], "expected 6"),
+    (["--initial-rtn", "0,0,0,0,0,0"], "--initial-elements or --initial-roe"),
 ])
 def test_cli_sweep_refusals(small_catalog, tmp_path, capsys, args, match):
     assert main(["sweep", "--catalog", str(small_catalog), "--quiet", "--out", str(tmp_path / "r"), *args]) == 2

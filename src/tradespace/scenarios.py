@@ -271,6 +271,14 @@ class Start:
             raise InputError(f"a start state is 6 finite numbers, got {list(self.values)}")
         object.__setattr__(self, "values", tuple(float(x) for x in v))
 
+    def describe(self) -> str:
+        """One line for a report: the values with their units."""
+        if self.form == "eroe":
+            return "a·eROE " + ", ".join(f"{v / 1e3:.3f}" for v in self.values) + " km"
+        v = self.values
+        return (f"mean elements servicer − target: δa = {v[0]:.1f} m, δe = {v[1]:.4g}, " +
+                ", ".join(f"{n} = {np.degrees(x):.4f}°" for n, x in zip(("δi", "δΩ", "δω", "δM"), v[2:])))
+
     def x0(self, chief: OrbitalElements) -> np.ndarray:
         """The servicer's a·eROE (m) at t0 about ``chief`` (mean elements, SI), shape (6,)."""
         if self.form == "eroe":

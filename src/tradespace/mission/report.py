@@ -139,8 +139,7 @@ def _offsets_text(chief, x0) -> str:
         d = scenarios.element_offsets(chief, x0)
     except ValueError as exc:
         return f"not representable as elements ({exc})"
-    return (f"δa = {d[0]:.1f} m, δe = {d[1]:.4g}, " +
-            ", ".join(f"{n} = {np.degrees(v):.4f}°" for n, v in zip(("δi", "δΩ", "δω", "δM"), d[2:])))
+    return scenarios.Start("elements", tuple(d)).describe().split(": ", 1)[1]
 
 
 def write_html(result: ParetoResult, figures: dict[str, Path], path: Path, plots: list[str] | None = None) -> Path:

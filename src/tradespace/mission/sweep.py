@@ -310,6 +310,7 @@ def write_html(result: SweepResult, png: Path, path: Path, top: int = 20) -> Pat
 <table><thead><tr><th>rank</th><th>NORAD</th><th>name</th><th>a [km]</th><th>e</th><th>best Δv [m/s]</th>
 <th>at t_f [h]</th><th>status</th></tr></thead><tbody>{"".join(rows)}</tbody></table>
 <p>Best Δv: {"the converged ART-SCP refinement" if result.spec.refine else "ART's delivered rollout (after its terminal closing and safety repair), not refined"}.</p>
+<p>Every target's start: {esc(result.spec.start.describe())}; terminal waypoint RTN {esc(", ".join(f"{v:g}" for v in result.spec.xf_rtn))} (m, m/s).</p>
 <h2>Figure</h2>
 <img alt="sweep" src="data:image/png;base64,{base64.b64encode(Path(png).read_bytes()).decode()}"/>"""
     doc = interactive.page(f"tradespace sweep: {len(result.targets)} targets", body)
