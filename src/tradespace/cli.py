@@ -304,7 +304,7 @@ def start_from_args(args: argparse.Namespace, chief):
         return scenarios.Start("elements", (v[0], v[1], *np.radians(v[2:])))
     if args.initial_roe is not None:
         return scenarios.Start("eroe", tuple(parse_floats(args.initial_roe, 6, "--initial-roe (a·eROE, m)")))
-    if getattr(args, "initial_rtn", None) is not None:
+    if args.initial_rtn is not None:
         rtn = parse_floats(args.initial_rtn, 6, "--initial-rtn (R,T,N m; vR,vT,vN m/s)")
         psi0 = discretize(chief, scenarios.ELLIPTIC.dt, 2, scenarios.ELLIPTIC.kind).psi[0]
         return scenarios.Start("eroe", tuple(np.linalg.solve(psi0, rtn)))

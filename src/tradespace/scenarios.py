@@ -275,15 +275,20 @@ class Start:
         """One line for a report: the values with their units."""
         if self.form == "eroe":
             return "a·eROE " + ", ".join(f"{v / 1e3:.3f}" for v in self.values) + " km"
-        v = self.values
-        return (f"mean elements servicer − target: δa = {v[0]:.1f} m, δe = {v[1]:.4g}, " +
-                ", ".join(f"{n} = {np.degrees(x):.4f}°" for n, x in zip(("δi", "δΩ", "δω", "δM"), v[2:])))
+        return "mean elements servicer − target: " + describe_offsets(np.array(self.values))
 
     def x0(self, chief: OrbitalElements) -> np.ndarray:
         """The servicer's a·eROE (m) at t0 about ``chief`` (mean elements, SI), shape (6,)."""
         if self.form == "eroe":
             return np.array(self.values)
         return offset_start(chief, np.array(self.values))
+
+
+def describe_offsets(offsets: np.ndarray) -> str:
+    """Element offsets (δa m, δe, δi, δΩ, δω, δM rad) as one line, angles in degrees."""
+    v = offsets
+    return (f"δa = {v[0]:.1f} m, δe = {v[1]:.4g}, " +
+            ", ".join(f"{n} = {np.degrees(x):.4f}°" for n, x in zip(("δi", "δΩ", "δω", "δM"), v[2:])))
 
 
 def offset_start(chief: OrbitalElements, offsets: np.ndarray) -> np.ndarray:

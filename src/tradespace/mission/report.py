@@ -139,7 +139,7 @@ def _offsets_text(chief, x0) -> str:
         d = scenarios.element_offsets(chief, x0)
     except ValueError as exc:
         return f"not representable as elements ({exc})"
-    return scenarios.Start("elements", tuple(d)).describe().split(": ", 1)[1]
+    return scenarios.describe_offsets(d)
 
 
 def write_html(result: ParetoResult, figures: dict[str, Path], path: Path, plots: list[str] | None = None) -> Path:
