@@ -84,14 +84,18 @@ def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them()
     nor after an error inside it."""
     import pytest
 
-    from tradespace.parallel import LocalPool, ParallelError
+    from tradespace.parallel import LocalPool, ParallelError, completed
 
     with LocalPool(2, warm=_warm_marker) as pool:
         first = sorted(run_tasks(_pid_after_warm, range(6), pool=pool))
         second = sorted(run_tasks(_pid_after_warm, range(4), pool=pool))
         procs = list(pool.executor._processes.values())
+        early = [pool.submit(_pid_after_warm, x) for x in range(3)]  # handed out before the rest exist
+        later = [pool.submit(_pid_after_warm, x) for x in range(3, 5)]
+        third = sorted(completed(early + later))
     assert [x for x, _ in first] == list(range(6)) and [x for x, _ in second] == list(range(4))
-    pids = {pid for _, pid in first + second}
+    assert [x for x, _ in third] == list(range(5))
+    pids = {pid for _, pid in first + second + third}
     assert pids <= {p.pid for p in procs} and os.getpid() not in pids
     assert _all_ended(procs)
     with pytest.raises(RuntimeError, match="stop"):
@@ -101,6 +105,8 @@ def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them()
     assert _all_ended(procs)
     with pytest.raises(ParallelError, match="not open"):
         list(run_tasks(_pid, range(3), pool=pool))
+    with pytest.raises(ParallelError, match="not open"):
+        pool.submit(_pid, 1)
 
 
 FORK_SCRIPT = """

@@ -844,5 +844,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 signal.signal(sig, handler)
 
 
+def entry() -> "NoReturn":
+    """The ``tradespace`` command: :func:`main`, then leave at once (:func:`_end`). By the time main
+    returns every file is written and closed and every pool ended; the interpreter's own shutdown
+    would then spend ≈ 0.5 s here tearing down torch, numba and matplotlib, for nothing the user sees."""
+    _end(main())
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -116,6 +116,14 @@ class LocalPool:
             end_processes(processes)
 
 
+    def submit(self, fn: Callable[[T], R], item: T) -> cf.Future:
+        """Start ``fn(item)`` on a worker now, while the caller goes on (collect it with
+        :func:`completed`): a study hands out its first refinements before its last are known."""
+        if self.executor is None:
+            raise ParallelError("the local pool is not open (use it inside its with-block)")
+        return self.executor.submit(fn, item)
+
+
 def _nothing() -> None:
     """A task that makes the executor start a worker (it starts them on demand)."""
 
@@ -142,18 +150,15 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = No
             yield fn(item)
         return
     if pool is not None:
-        if pool.executor is None:
-            raise ParallelError("the local pool is not open (use it inside its with-block)")
-        yield from _completed(pool.executor, fn, items)
+        yield from completed([pool.submit(fn, item) for item in items])
         return
     with LocalPool(min(workers, len(items))) as own:
-        yield from _completed(own.executor, fn, items)
+        yield from completed([own.submit(fn, item) for item in items])
 
 
-def _completed(executor: cf.ProcessPoolExecutor, fn, items) -> Iterator:
-    """Submit ``fn(item)`` for every item to ``executor``; yield the results as they finish, and
-    cancel what is still pending if the caller stops early (or a worker dies)."""
-    futures = [executor.submit(fn, item) for item in items]
+def completed(futures: list[cf.Future]) -> Iterator:
+    """The results of a :class:`LocalPool`'s submitted ``futures`` as they finish; what is still
+    pending is cancelled if the caller stops early (or a worker dies)."""
     try:
         for fut in cf.as_completed(futures):
             try:

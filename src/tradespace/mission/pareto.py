@@ -37,7 +37,7 @@ from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS
 from tradespace.optimize.closure import Closed, close_batch, resolve_one
 from tradespace.optimize.result import MethodResult
-from tradespace.parallel import LocalPool, default_workers, run_tasks
+from tradespace.parallel import LocalPool, completed, default_workers
 from tradespace.orbits import OrbitalElements
 from tradespace.scenarios import Problem
 
@@ -209,7 +209,8 @@ class ParetoResult:
     warnings: list[str] = field(default_factory=list)
     total_runtime_s: float = 0.0
     # wall seconds of the study's phases: "cvx_and_art" (the relaxations, safety models, one ART
-    # batch), "refinements" (SCvx* on the workers), "closure" (the osculating flights and re-solves)
+    # batch), "refinements" (SCvx* on the workers, until the last one ends; CVX-SCP starts during
+    # the ART batch), "closure" (the osculating flights and re-solves)
     timing_s: dict[str, float] = field(default_factory=dict)
     fidelity: str = pipeline.DEFAULT_FIDELITY  # the model SCvx* refined on and c₁ counts on
 
@@ -257,6 +258,26 @@ def _prepare_worker() -> None:
     kernels.load()
 
 
+class _Work:
+    """Tasks handed to the pool's workers as soon as they exist (a study's later tasks depend on
+    its earlier results); without a pool they run here, in order, when their results are asked for."""
+
+    def __init__(self, pool: LocalPool | None):
+        self.pool = pool
+
+    def start(self, fn: Callable, items: list) -> list:
+        """``fn(item)`` for every item: futures on the pool, or the deferred calls."""
+        if self.pool is None:
+            return [(fn, item) for item in items]
+        return [self.pool.submit(fn, item) for item in items]
+
+    def results(self, started: list):
+        """The results of :meth:`start`'s ``started``, in completion order."""
+        if self.pool is None:
+            return (fn(item) for fn, item in started)
+        return completed(started)
+
+
 def _refine(job: _Job) -> tuple[int, str, object]:
     """SCvx* from the job's initial solution: (index, method, the refinement)."""
     return job.index, job.method, pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method,
@@ -284,10 +305,10 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     and close it on that flight (:func:`tradespace.optimize.closure.close`: re-solved once on the
     flown offsets where the flight shows the model's error), keeping the final flight in
     ``ParetoPoint.flown`` and the rounds in ``ParetoPoint.closure_rounds``.
-    ``workers``: local processes for the refinements and the closure's re-solves
-    (:func:`tradespace.parallel.run_tasks`; default all cores, 1 in this process); the flights run
-    here, all of a round in one batch (:func:`tradespace.flight.fly_batch`). The results do not
-    depend on it. ``side_tasks``: callables run on a side thread of this process while the workers
+    ``workers``: local processes (default all cores, 1: everything in this process) for the
+    refinements, each handed out as soon as its start exists (CVX-SCP while this process runs ART),
+    and for the closure's re-solves; the flights run here, all of a round in one batch
+    (:func:`tradespace.flight.fly_batch`). The results do not depend on it. ``side_tasks``: callables run on a side thread of this process while the workers
     refine, after the osculating start (a caller's imports for its report, say); their results are
     dropped and their exceptions raised.
     """
@@ -303,23 +324,27 @@ def _run(spec: TradeSpec, ckpt, refine: bool, model_name: str, fidelity: str, os
          pool: LocalPool | None, side_tasks: tuple[Callable[[], object], ...], warnings: list[str],
          t_start: float) -> ParetoResult:
     """:func:`run` after its check, on an open pool (None: everything in this process)."""
-    workers = 1 if pool is None else pool.workers
     problems = spec.problems()
-    outcomes, batch_s = pipeline.run(problems, ckpt, fidelity=fidelity)  # CVX and the batched ART
-    timing = {"cvx_and_art": time.perf_counter() - t_start}
+    outcomes = pipeline.relax(problems, fidelity=fidelity)
     failed = next((o.error for o in outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
-    jobs = [_Job(b, m, o.problem, o.lin, o.safety, initial, second)
-            for b, o in enumerate(outcomes) if refine and o.cvx is not None and o.cvx.ok
-            for m, initial, second in (("art_scp", o.art, o.art_closed), ("cvx_scp", o.cvx, None)) if initial is not None]
-    jobs.sort(key=lambda j: -j.problem.n_steps)  # the longest first: the pool's last task is a short one
+    solved = [(b, o) for b, o in enumerate(outcomes) if refine and o.cvx is not None and o.cvx.ok]
+    work = _Work(pool)  # CVX-SCP goes to the workers now, while this process runs ART; ART-SCP follows it
+    longest_first = lambda jobs: sorted(jobs, key=lambda j: -j.problem.n_steps)  # noqa: E731 - the last task is short
+    jobs = {"cvx_scp": longest_first([_Job(b, "cvx_scp", o.problem, o.lin, o.safety, o.cvx) for b, o in solved])}
+    refining = work.start(_refine, jobs["cvx_scp"])
+    batch_s = pipeline.add_art(outcomes, ckpt)
+    timing = {"cvx_and_art": time.perf_counter() - t_start}
+    jobs["art_scp"] = longest_first([_Job(b, "art_scp", o.problem, o.lin, o.safety, o.art, o.art_closed)
+                                     for b, o in solved if o.art is not None])
+    refining += work.start(_refine, jobs["art_scp"])
     p0 = problems[0]  # every flight time starts from the same chief and x0: one osculating start,
     with ThreadPoolExecutor(1) as side:  # computed here while the workers refine (this process only waits)
         starting = side.submit(osculating_start, p0.chief, p0.x0, p0.kind, p0.j2) if refine and osculating else None
         extra = [side.submit(task) for task in side_tasks]
-        done = sorted(run_tasks(_refine, jobs, workers, pool=pool), key=lambda r: (r[0], r[1]))
-        if jobs:
+        done = sorted(work.results(refining), key=lambda r: (r[0], r[1]))
+        if done:
             timing["refinements"] = time.perf_counter() - t_start - timing["cvx_and_art"]
         start = None if starting is None else starting.result()
         for task in extra:
@@ -329,7 +354,7 @@ def _run(spec: TradeSpec, ckpt, refine: bool, model_name: str, fidelity: str, os
         conv = [(b, m, sol) for b, m, sol in done if sol.converged]
 
         def resolve(batch):
-            got = dict(run_tasks(_resolve, list(enumerate(batch)), workers, pool=pool))
+            got = dict(work.results(work.start(_resolve, list(enumerate(batch)))))
             return [got[i] for i in range(len(batch))]
 
         items = [(outcomes[b].problem, outcomes[b].lin, outcomes[b].safety, sol) for b, _, sol in conv]

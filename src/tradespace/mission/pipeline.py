@@ -81,6 +81,22 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
     from that, and once more from the closed rollout where that does not converge (:func:`refine`).
     False: the closed rollout as it is (ablations), ART-SCP from it alone.
     """
+    outcomes = relax(problems, trajectories, fidelity, cvx_c1)
+    batch_s = 0.0 if ckpt is None else add_art(outcomes, ckpt, precision, trajectories, repair_art)
+    ok = [o for o in outcomes if o.cvx is not None and o.cvx.ok]
+    for o in ok:
+        if cvx_scp:
+            o.record("cvx_scp", refine(o.problem, o.lin, o.safety, o.cvx, "cvx_scp"), trajectories)
+        if art_scp and o.art is not None:
+            o.record("art_scp", refine(o.problem, o.lin, o.safety, o.art, "art_scp", o.art_closed), trajectories)
+    return outcomes, batch_s
+
+
+def relax(problems: list[Problem], trajectories: bool = True, fidelity: str = DEFAULT_FIDELITY,
+          cvx_c1: bool = True) -> list[Outcome]:
+    """:func:`run`'s first stage: each problem's dynamics, safety model and convex relaxation (the
+    outcomes in order; a problem whose dynamics cannot be built gets its ``error``). A caller may
+    start CVX-SCP from here while :func:`add_art` runs (`pareto` does, on its workers)."""
     outcomes = [Outcome(p) for p in problems]
     dynamics, models = _per_chief(problems, fidelity)
     for o in outcomes:
@@ -93,28 +109,31 @@ def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool
             o.error, o.lin, o.safety = str(exc), None, None
             continue
         o.record("cvx", solve_cvx(o.problem, o.lin), trajectories, count=cvx_c1)
-    ok = [o for o in outcomes if o.cvx is not None and o.cvx.ok]
-    batch_s = 0.0
-    if ok and ckpt is not None:
-        from tradespace.model.rollout import rollout
+    return outcomes
 
-        roll = rollout(ckpt, [o.problem for o in ok], np.array([o.cvx.cost for o in ok]), [o.lin for o in ok],
-                       precision=precision)
-        batch_s = roll.runtime_s
-        for b, o in enumerate(ok):
-            sol = roll.solution(b)
-            o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
-            o.art_closed_dv = sol.cost
-            if repair_art:  # ART's answer is the repaired trajectory; its time includes the repair
-                o.art_closed, sol = sol, repaired_solution(o.problem, o.lin, o.safety, sol)
-                batch_s += sol.runtime_s - o.art_closed.runtime_s
-            o.record("art", sol, trajectories)
-    for o in ok:
-        if cvx_scp:
-            o.record("cvx_scp", refine(o.problem, o.lin, o.safety, o.cvx, "cvx_scp"), trajectories)
-        if art_scp and o.art is not None:
-            o.record("art_scp", refine(o.problem, o.lin, o.safety, o.art, "art_scp", o.art_closed), trajectories)
-    return outcomes, batch_s
+
+def add_art(outcomes: list[Outcome], ckpt, precision: str = "fp32", trajectories: bool = True,
+            repair_art: bool = True) -> float:
+    """:func:`run`'s second stage, on :func:`relax`'s outcomes: one batched ART rollout over every
+    outcome whose CVX solved (RTG₀ = its optimum), each closed rollout safety-repaired (``repair_art``)
+    and recorded as "art". Returns the wall time of ART in s: the rollout and its repairs."""
+    ok = [o for o in outcomes if o.cvx is not None and o.cvx.ok]
+    if not ok:
+        return 0.0
+    from tradespace.model.rollout import rollout
+
+    roll = rollout(ckpt, [o.problem for o in ok], np.array([o.cvx.cost for o in ok]), [o.lin for o in ok],
+                   precision=precision)
+    batch_s = roll.runtime_s
+    for b, o in enumerate(ok):
+        sol = roll.solution(b)
+        o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
+        o.art_closed_dv = sol.cost
+        if repair_art:  # ART's answer is the repaired trajectory; its time includes the repair
+            o.art_closed, sol = sol, repaired_solution(o.problem, o.lin, o.safety, sol)
+            batch_s += sol.runtime_s - o.art_closed.runtime_s
+        o.record("art", sol, trajectories)
+    return batch_s
 
 
 def _per_chief(problems: list[Problem], fidelity: str):
