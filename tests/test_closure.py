@@ -122,7 +122,8 @@ def test_a_flight_that_shows_no_model_error_costs_no_round():
 
 def test_flights_and_closures_batched_are_each_ones_own(refined):
     """A trade study's flights fly together (one start, mixed horizons): each path is the one its
-    sequence flies alone, to the integrator's tolerance, and each closure ends where its own does."""
+    sequence flies alone, bit for bit (every body takes its own steps), and each closure ends where
+    its own does."""
     p, lin, safety, sol = refined
     short = p.with_steps(p.n_steps - 3)
     lin_s = short.dynamics()
@@ -135,15 +136,14 @@ def test_flights_and_closures_batched_are_each_ones_own(refined):
     paths = fly_batch(*[list(f) for f in zip(*flights)], start)
     for (q, lq, u, sq), batched in zip(flights, paths):
         alone = fly(q, lq, u, sq, start)
-        np.testing.assert_allclose(batched.final_rtn[:3], alone.final_rtn[:3], atol=1e-3)  # m
-        np.testing.assert_allclose(batched.drift_rtn, alone.drift_rtn, atol=1e-2)  # m, over the whole drift
-        np.testing.assert_allclose(batched.controlled_ranges, alone.controlled_ranges, atol=1e-3)
+        np.testing.assert_array_equal(batched.final_rtn, alone.final_rtn)
+        np.testing.assert_array_equal(batched.drift_rtn, alone.drift_rtn)  # over the whole drift
+        np.testing.assert_array_equal(batched.controlled_ranges, alone.controlled_ranges)
         assert batched.controlled_ranges.shape == ((q.n_steps - 1) * 9,)
     items = [(p, lin, safety, sol), (short, lin_s, safety_s, sol_s)]
     both = close_batch(items, start)
     for (q, lq, sq, s), c in zip(items, both):
         own = close(q, lq, sq, s, start)
         assert c.rounds == own.rounds
-        assert abs(c.open_flown.terminal_miss_m - own.open_flown.terminal_miss_m) < 1e-3
-        assert abs(c.flown.terminal_miss_m - own.flown.terminal_miss_m) < 0.05
-        assert abs(c.solution.cost - own.solution.cost) < 1e-3  # m/s
+        assert c.open_flown == own.open_flown and c.flown == own.flown
+        assert c.solution.cost == own.solution.cost  # m/s

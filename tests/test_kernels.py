@@ -273,3 +273,48 @@ def test_drift_jacobian_is_the_analytic_chain(case):
     chain = (frames[1] @ rv_jacobian(propagate_mean(oe_plus[:, None], tau, lin.j2))[..., :3, :]
              @ propagation_jacobian(oe_plus[:, None], tau, lin.j2) @ d_oe[:, None])
     np.testing.assert_allclose(J, chain, rtol=0, atol=1e-6 * np.abs(chain).max())
+
+
+def _orbits(rng, m):
+    """``m`` ECI states ``(m, 6)`` on random orbits (a 7000–10000 km, e < 0.3)."""
+    ys = []
+    for _ in range(m):
+        oe = OrbitalElements(a=7.0e6 + 3.0e6 * rng.random(), e=0.3 * rng.random(), i=3.0 * rng.random(),
+                             raan=6.0 * rng.random(), argp=6.0 * rng.random(), M=6.0 * rng.random())
+        ys.append(np.concatenate(elements_to_rv(oe)))
+    return np.array(ys)
+
+
+@pytest.mark.parametrize("t_end", [21600.0, -5000.0])
+def test_compiled_flight_is_scipys_dop853_of_each_body_alone(rng, t_end):
+    """fly_bodies is solve_ivp's DOP853 (same tableau, step control and dense output) run on each
+    body alone: the same samples to 1e-4 m over 6 h (measured 1.2e-5 m: the sums' order differs),
+    either direction; a body's samples do not depend on the others in the batch, bit for bit."""
+    from scipy.integrate import solve_ivp
+
+    from tradespace.flight import _ATOL_6, _DOP853, _RTOL
+
+    y0 = _orbits(rng, 4)
+    t = np.linspace(0.0, t_end, 301)
+    out, ok = kernels.fly_bodies(y0, t, True, _RTOL, _ATOL_6, *_DOP853)
+    assert ok.all() and out.shape == (301, 4, 6)
+    for b in range(4):
+        ref = solve_ivp(lambda _t, y: kernels.gravity_rhs(y, True), (0.0, t_end), y0[b], method="DOP853", rtol=_RTOL,
+                        atol=_ATOL_6, t_eval=t)
+        np.testing.assert_allclose(out[:, b, :3], ref.y.T[:, :3], rtol=0, atol=1e-4)  # m
+        np.testing.assert_allclose(out[:, b, 3:], ref.y.T[:, 3:], rtol=0, atol=1e-7)  # m/s
+        alone, _ = kernels.fly_bodies(y0[b:b + 1], t, True, _RTOL, _ATOL_6, *_DOP853)
+        np.testing.assert_array_equal(alone[:, 0], out[:, b])
+    np.testing.assert_array_equal(out[0], y0)
+
+
+def test_rtn_offsets_are_the_numpy_rtn_positions(rng):
+    """Each deputy in its own chief's RTN frame, as roe.eci_to_rtn gives it."""
+    chiefs, deputies = _orbits(rng, 2), _orbits(rng, 3)
+    y = np.stack([np.concatenate([chiefs, deputies]), np.concatenate([chiefs, deputies]) * 1.001])  # (T=2, 5, 6)
+    chief_of = np.array([1, 0, 1])
+    got = kernels.rtn_offsets(y, chief_of, 2)
+    for t in range(2):
+        for d, c in enumerate(chief_of):
+            want = roe.eci_to_rtn(y[t, c, :3], y[t, c, 3:], y[t, 2 + d, :3], y[t, 2 + d, 3:])[:3]
+            np.testing.assert_allclose(got[t, d], want, rtol=1e-12, atol=1e-6)

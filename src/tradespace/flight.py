@@ -5,12 +5,12 @@ against). Units are SI throughout: m, s, rad, m/s; ECI states r (m), v (m/s); a�
 themselves are dimensionless).
 
 * :func:`j2_acceleration`: point mass + J2 acceleration in ECI (vectorized over ``(..., 3)``).
-* :func:`integrate_bodies`: the one integrator: M independent bodies as one 6M-state system
-  (``solve_ivp``, DOP853), so all take the same steps and the integration error of a relative
-  state stays far below that of either absolute state. Its two users keep their own tolerances:
+* :func:`integrate_bodies`: M independent bodies as one 6M-state system (``solve_ivp``, DOP853),
+  so all take the same steps; with dense output for
 * :func:`integrate_pair`: chief and deputy, backwards and forwards from t = 0, with dense output
   (:class:`PairTrajectory`); used by mean extraction and ``tradespace.verification``.
-* :func:`propagate_bodies`: M bodies sampled on a uniform grid; used by :func:`fly_impulses`.
+* :func:`propagate_bodies`: M bodies sampled on a uniform grid, each flown alone by the same
+  method compiled (:func:`tradespace.kernels.fly_bodies`); every flight below flies it.
 * :func:`one_orbit_means`: centred one-period moving averages of the osculating chief elements
   and of the osculating ROE at any epochs. This is a cheap substitute for an analytic
   osculating→mean map: the J2 short-period terms are periodic in the mean anomaly and average out
@@ -26,8 +26,7 @@ themselves are dimensionless).
 * :func:`fly_batch` / :func:`fly`: impulse sequences flown from that start, with the free drift
   after every constrained maneuver, all drifts of a batch in one integration (:class:`FlownPath`);
   :func:`fly_impulses` summarizes one (:class:`NonlinearCheck`), the evaluation's nonlinear check.
-  A batch's flights equal the ones flown alone to the integrator's tolerance (≈ 1e-4 m: the
-  adaptive step is chosen over the whole system), not bit for bit.
+  A batch's flights equal the ones flown alone, bit for bit (every body takes its own steps).
 """
 
 from __future__ import annotations
@@ -36,6 +35,7 @@ from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.integrate._ivp import dop853_coefficients as _dop853  # the method's published coefficients
 
 from tradespace import kernels, roe
 from tradespace.constants import J2, MU_EARTH, R_EARTH
@@ -71,6 +71,9 @@ __all__ = [
 
 _RTOL = 1e-11  # propagate_bodies' tolerances (the evaluation's flights)
 _ATOL = (1e-5, 1e-8)  # m, m/s
+_ATOL_6 = np.r_[np.full(3, _ATOL[0]), np.full(3, _ATOL[1])]
+# Hairer's DOP853 tableau and dense-output coefficients, as scipy's solve_ivp uses them (A, B, C, E3, E5, D)
+_DOP853 = tuple(np.ascontiguousarray(getattr(_dop853, k), dtype=float) for k in ("A", "B", "C", "E3", "E5", "D"))
 SEGMENT_SAMPLES = 9  # range samples per coast arc, ends included
 FLIGHT_SAMPLES = 4  # flown drift range samples per interval of the SafetyModel's (dense) drift epochs
 
@@ -163,15 +166,29 @@ def integrate_pair(r_c, v_c, r_d, v_d, t_min: float, t_max: float, j2: bool = Tr
 def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
                      j2: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Two-body (+ J2 unless ``j2`` is False) flight of M independent bodies (ECI r m, v m/s, each
-    ``(M, 3)``) over ``duration`` s (:func:`integrate_bodies`, rtol 1e-11, atol 1e-5 m and
-    1e-8 m/s); returns r, v ``(n_eval, M, 3)`` at ``linspace(0, duration, n_eval)``."""
-    m = r.shape[0]
-    sol = integrate_bodies(r, v, duration, j2=j2, rtol=_RTOL, atol_pos=_ATOL[0], atol_vel=_ATOL[1],
-                           t_eval=np.linspace(0.0, float(duration), n_eval))
-    if not sol.success:
-        raise RuntimeError(f"integration failed: {sol.message}")
-    y = sol.y.T.reshape(n_eval, m, 6)
+    ``(M, 3)``) over ``duration`` s (either sign); returns r, v ``(n_eval, M, 3)`` at
+    ``linspace(0, duration, n_eval)``.
+
+    Each body is flown alone: :func:`tradespace.kernels.fly_bodies`, the compiled DOP853 with
+    ``solve_ivp``'s step control (rtol 1e-11, atol 1e-5 m and 1e-8 m/s), so a body's samples do not
+    depend on what else is in the batch. Why not :func:`integrate_bodies`: stepping one 6M-state
+    system through scipy cost a trade study's flights ≈ 1 s in dispatch (49 coasts of 13 bodies, and
+    547 drifting bodies over 6 h at 1857 samples); compiled, ≈ 0.1 s. Accuracy, measured against the
+    same integrator at rtol 1e-14 over 6 h (e 0.001–0.3, deputies 0.1–20 km away): absolute ≤ 2 mm,
+    relative to the chief ≤ 0.7 mm, as the shared-step system's (≤ 3 mm and ≤ 1.3 mm);
+    ``tests/test_dynamics_nonlinear.py`` holds it to ``solve_ivp`` flown alone."""
+    y = _fly_samples(np.concatenate([np.asarray(r, dtype=float), np.asarray(v, dtype=float)], axis=1), duration,
+                     n_eval, j2)
     return y[..., :3], y[..., 3:]
+
+
+def _fly_samples(y0: np.ndarray, duration: float, n_eval: int, j2: bool) -> np.ndarray:
+    """:func:`propagate_bodies` on stacked states ``y0`` ``(M, 6)``: ``(n_eval, M, 6)``."""
+    y, ok = kernels.fly_bodies(kernels.plain(y0), np.linspace(0.0, float(duration), int(n_eval)), bool(j2), _RTOL,
+                               _ATOL_6, *_DOP853)
+    if not ok.all():
+        raise RuntimeError(f"integration failed: the step size collapsed for {int((~ok).sum())} of {len(ok)} bodies")
+    return y
 
 
 # ----- one-orbit mean extraction --------------------------------------------------------------
@@ -433,10 +450,11 @@ def fly(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: Saf
 def fly_batch(problems: list[Problem], lins: list[LinearDynamics], controls: list[np.ndarray],
               safeties: list[SafetyModel], start: tuple[OrbitalElements, np.ndarray]) -> list[FlownPath]:
     """:func:`fly` for B impulse sequences from one osculating ``start`` (a trade study's flight
-    times and methods: one chief, x0 and Δt), flown together: the controlled paths as one system
-    (:func:`fly_controlled_batch`), and every drift of every sequence as another, with the chief
-    once per maneuver epoch. One integration instead of B: each costs about what one sequence's
-    did (measured on the representative study's 12 refinements: docs/mission.md)."""
+    times and methods: one chief, x0 and Δt), flown together: the controlled paths coast by coast
+    (:func:`fly_controlled_batch`), then every drift of every sequence in one compiled call
+    (:func:`propagate_bodies`), with the chief once per maneuver epoch. Every body is flown alone,
+    so each sequence's flight is the one :func:`fly` gives it, bit for bit; together, the
+    representative study's 12 refinements fly in ≈ 0.4 s (docs/mission.md)."""
     post, coasts = fly_controlled_batch(problems, controls, start, SEGMENT_SAMPLES)
     sep0 = float(np.linalg.norm(roe.eci_to_rtn(*start_states(problems[0], start))[:3]))
     taus = {(float(s.tau[-1]), len(s.tau)) for s in safeties}
@@ -449,16 +467,9 @@ def fly_batch(problems: list[Problem], lins: list[LinearDynamics], controls: lis
     owner = np.concatenate([np.full(len(ks), b) for b, ks in enumerate(steps)])
     k_d = np.concatenate(steps)
     longest = int(np.argmax([p.n_steps for p in problems]))  # the chief's states at every maneuver epoch
-    r, v = propagate_bodies(np.concatenate([post[longest, k_all, 0], post[owner, k_d, 2]]),
-                            np.concatenate([post[longest, k_all, 1], post[owner, k_d, 3]]), tau_s, n_eval,
-                            problems[0].j2)
-    chief = np.searchsorted(k_all, k_d)  # each drift's chief column
-    c0 = len(k_all)
-    axes = roe._rtn_basis(r[:, :c0], v[:, :c0])[0]  # the chiefs' RTN axes, (n_eval, chiefs, 3, 3)
-    drift = np.empty((n_eval, len(k_d), 3))  # RTN positions; rotated per chief (no (n_eval, Σ K_b, 3, 3) copy)
-    for c in range(c0):
-        mine = np.flatnonzero(chief == c)
-        drift[:, mine] = np.matmul(r[:, c0 + mine] - r[:, c:c + 1], axes[:, c].transpose(0, 2, 1))  # 6× einsum's speed
+    y = _fly_samples(np.concatenate([post[longest, k_all, :2].reshape(-1, 6), post[owner, k_d, 2:].reshape(-1, 6)]),
+                     tau_s, n_eval, problems[0].j2)
+    drift = kernels.rtn_offsets(y, np.searchsorted(k_all, k_d), len(k_all))  # each drift in its chief's RTN frame
     # ranges along the coasts (a rotation keeps lengths: no frame needed), (coasts, samples, B)
     ranges = np.linalg.norm(np.stack([rr[:, 1:] - rr[:, :1] for rr, _ in coasts]), axis=-1) if coasts \
         else np.zeros((0, SEGMENT_SAMPLES, len(problems)))

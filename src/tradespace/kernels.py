@@ -34,7 +34,7 @@ from numba import njit
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 
-__all__ = ["load", "plain", "burn_rows", "jacobian_rows", "propagate", "drift_positions", "chance_values", "ltv_chance_values", "gravity_rhs", "drift_maps",
+__all__ = ["load", "plain", "burn_rows", "jacobian_rows", "propagate", "drift_positions", "chance_values", "ltv_chance_values", "gravity_rhs", "fly_bodies", "rtn_offsets", "drift_maps",
            "process_noise", "chief_frames"]
 
 _TWO_PI = 2.0 * np.pi
@@ -580,6 +580,195 @@ def gravity_rhs(y, j2):
     return out
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _accel(y, j2, out):
+    """out = [v, a(r)] of one ECI state ``y`` ``(6,)``: :func:`gravity_rhs` for one body."""
+    x, yy, z = y[0], y[1], y[2]
+    r2 = x * x + yy * yy + z * z
+    rn = np.sqrt(r2)
+    g = -MU_EARTH / (r2 * rn)
+    ax, ay, az = g * x, g * yy, g * z
+    if j2:
+        z2 = z * z / r2
+        k = 1.5 * J2 * MU_EARTH * R_EARTH * R_EARTH / (r2 * r2 * rn)
+        f = 5.0 * z2 - 1.0
+        ax += k * x * f
+        ay += k * yy * f
+        az += k * z * (5.0 * z2 - 3.0)
+    out[0], out[1], out[2], out[3], out[4], out[5] = y[3], y[4], y[5], ax, ay, az
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rms(v, scale):
+    acc = 0.0
+    for c in range(6):
+        acc += (v[c] / scale[c]) ** 2
+    return np.sqrt(acc / 6.0)
+
+
+@njit(cache=True, error_model="numpy")
+def fly_bodies(y0, t_out, j2, rtol, atol, A, B, C, E3, E5, D):
+    """Two-body (+ J2) flight of M independent bodies from their ECI states ``y0`` ``(M, 6)``
+    [r m, v m/s] at t = 0, sampled at ``t_out`` ``(T,)`` s (monotone from 0, either sign):
+    returns ``(T, M, 6)`` and, per body, whether it reached the end (False: the step size
+    collapsed; its samples past that point are NaN).
+
+    Each body is its own DOP853 problem (Hairer's 8(5,3) pair with its 7th-order dense output,
+    the coefficients ``A`` … ``D`` of scipy's ``dop853_coefficients``), with scipy's ``solve_ivp``
+    step control: the initial step of ``select_initial_step``, the error norm of the 5th- and
+    3rd-order estimates (RMS over the body's 6 components, scale ``atol + rtol·max(|y|, |y_new|)``,
+    ``atol`` ``(6,)``), safety 0.9, step factors 0.2 … 10, exponent −1/8. So a body's flight is
+    the one ``solve_ivp(method="DOP853")`` gives it flown alone, whatever else is in the batch."""
+    M, T = y0.shape[0], t_out.shape[0]
+    out = np.full((T, M, 6), np.nan)
+    ok = np.zeros(M, dtype=np.bool_)
+    t_end = t_out[T - 1]
+    direction = 1.0 if t_end >= 0.0 else -1.0
+    K = np.empty((16, 6))
+    y, y_new, yy, f1, scale = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    err5, err3, F = np.empty(6), np.empty(6), np.empty((7, 6))
+    for b in range(M):
+        for c in range(6):
+            y[c] = y0[b, c]
+            out[0, b, c] = y[c]
+        nxt = 1
+        t = 0.0
+        _accel(y, j2, K[0])
+        span = abs(t_end)
+        if span == 0.0:
+            for i in range(1, T):
+                out[i, b] = y
+            ok[b] = True
+            continue
+        # initial step (select_initial_step, order 7)
+        for c in range(6):
+            scale[c] = atol[c] + abs(y[c]) * rtol
+        d0, d1 = _rms(y, scale), _rms(K[0], scale)
+        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+        h0 = min(h0, span)
+        for c in range(6):
+            yy[c] = y[c] + h0 * direction * K[0, c]
+        _accel(yy, j2, f1)
+        for c in range(6):
+            err5[c] = f1[c] - K[0, c]
+        d2 = _rms(err5, scale) / h0
+        h1 = max(1e-6, h0 * 1e-3) if (d1 <= 1e-15 and d2 <= 1e-15) else (0.01 / max(d1, d2)) ** 0.125
+        h_abs = min(100.0 * h0, h1, span)
+        failed = False
+        while nxt < T:
+            min_step = 10.0 * abs(np.nextafter(t, direction * np.inf) - t)
+            if h_abs < min_step:
+                h_abs = min_step
+            rejected = False
+            while True:
+                if h_abs < min_step:
+                    failed = True
+                    break
+                t_new = t + h_abs * direction
+                if direction * (t_new - t_end) > 0.0:
+                    t_new = t_end
+                h = t_new - t
+                h_abs = abs(h)
+                for s in range(1, 12):
+                    for c in range(6):
+                        acc = 0.0
+                        for j in range(s):
+                            acc += A[s, j] * K[j, c]
+                        yy[c] = y[c] + h * acc
+                    _accel(yy, j2, K[s])
+                for c in range(6):
+                    acc = 0.0
+                    for j in range(12):
+                        acc += B[j] * K[j, c]
+                    y_new[c] = y[c] + h * acc
+                _accel(y_new, j2, K[12])
+                for c in range(6):
+                    scale[c] = atol[c] + max(abs(y[c]), abs(y_new[c])) * rtol
+                    a5, a3 = 0.0, 0.0
+                    for j in range(13):
+                        a5 += E5[j] * K[j, c]
+                        a3 += E3[j] * K[j, c]
+                    err5[c], err3[c] = a5 / scale[c], a3 / scale[c]
+                n5, n3 = 0.0, 0.0
+                for c in range(6):
+                    n5 += err5[c] * err5[c]
+                    n3 += err3[c] * err3[c]
+                err = 0.0 if (n5 == 0.0 and n3 == 0.0) else h_abs * n5 / np.sqrt((n5 + 0.01 * n3) * 6.0)
+                if err < 1.0:
+                    factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.125)
+                    if rejected:
+                        factor = min(1.0, factor)
+                    h_abs *= factor
+                    break
+                h_abs *= max(0.2, 0.9 * err ** -0.125)
+                rejected = True
+            if failed:
+                break
+            if direction * (t_out[nxt] - t_new) <= 0.0:  # samples in (t, t_new]: the dense output
+                for s in range(13, 16):
+                    for c in range(6):
+                        acc = 0.0
+                        for j in range(s):
+                            acc += A[s, j] * K[j, c]
+                        yy[c] = y[c] + h * acc
+                    _accel(yy, j2, K[s])
+                for c in range(6):
+                    dy = y_new[c] - y[c]
+                    F[0, c] = dy
+                    F[1, c] = h * K[0, c] - dy
+                    F[2, c] = 2.0 * dy - h * (K[12, c] + K[0, c])
+                    for i in range(4):
+                        acc = 0.0
+                        for j in range(16):
+                            acc += D[i, j] * K[j, c]
+                        F[3 + i, c] = h * acc
+                while nxt < T and direction * (t_out[nxt] - t_new) <= 0.0:
+                    if t_out[nxt] == t_new:
+                        for c in range(6):
+                            out[nxt, b, c] = y_new[c]
+                    else:
+                        x = (t_out[nxt] - t) / h
+                        for c in range(6):
+                            acc = 0.0
+                            for i in range(6, -1, -1):
+                                acc += F[i, c]
+                                acc *= x if (6 - i) % 2 == 0 else 1.0 - x
+                            out[nxt, b, c] = y[c] + acc
+                    nxt += 1
+            t = t_new
+            for c in range(6):
+                y[c] = y_new[c]
+                K[0, c] = K[12, c]
+        ok[b] = not failed
+    return out, ok
+
+
+@njit(cache=True, error_model="numpy")
+def rtn_offsets(y, chief_of, n_chiefs):
+    """Positions of deputies in their chiefs' RTN frames (rows R, T, N as tradespace.roe._rtn_basis),
+    ``(T, K, 3)`` m, from flown ECI states ``y`` ``(T, n_chiefs + K, 6)`` (:func:`fly_bodies`'
+    samples: the chiefs first, then the deputies); ``chief_of`` ``(K,)``: each deputy's chief."""
+    T, K = y.shape[0], chief_of.shape[0]
+    out = np.empty((T, K, 3))
+    C = np.empty((n_chiefs, 3, 3))
+    for t in range(T):
+        for c in range(n_chiefs):
+            rx, ry, rz, vx, vy, vz = y[t, c, 0], y[t, c, 1], y[t, c, 2], y[t, c, 3], y[t, c, 4], y[t, c, 5]
+            rn = np.sqrt(rx * rx + ry * ry + rz * rz)
+            hx, hy, hz = ry * vz - rz * vy, rz * vx - rx * vz, rx * vy - ry * vx
+            hn = np.sqrt(hx * hx + hy * hy + hz * hz)
+            R0, R1, R2, N0, N1, N2 = rx / rn, ry / rn, rz / rn, hx / hn, hy / hn, hz / hn
+            C[c, 0, 0], C[c, 0, 1], C[c, 0, 2] = R0, R1, R2
+            C[c, 1, 0], C[c, 1, 1], C[c, 1, 2] = N1 * R2 - N2 * R1, N2 * R0 - N0 * R2, N0 * R1 - N1 * R0
+            C[c, 2, 0], C[c, 2, 1], C[c, 2, 2] = N0, N1, N2
+        for d in range(K):
+            c = chief_of[d]
+            dx, dy, dz = y[t, n_chiefs + d, 0] - y[t, c, 0], y[t, n_chiefs + d, 1] - y[t, c, 1], y[t, n_chiefs + d, 2] - y[t, c, 2]
+            for i in range(3):
+                out[t, d, i] = C[c, i, 0] * dx + C[c, i, 1] * dy + C[c, i, 2] * dz
+    return out
+
+
 @njit(cache=True, error_model="numpy")
 def drift_maps(chief, tau, j2):
     """B ``(K, M, 3, 6)`` = Ψ_pos(t_k + τ_i) Φ(t_k + τ_i, t_k) / a of the qns ROE (1/1 per a·ROE m:
@@ -749,6 +938,11 @@ def load() -> None:
     chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     ltv_chance_values(np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
+    from scipy.integrate._ivp import dop853_coefficients as dop  # the flights' tableau (tradespace.flight)
+
+    fly_bodies(np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]), np.array([0.0, 10.0]), True, 1e-11, np.ones(6),
+               *(np.ascontiguousarray(getattr(dop, k), dtype=float) for k in ("A", "B", "C", "E3", "E5", "D")))
+    rtn_offsets(np.ones((1, 2, 6)), np.zeros(1, dtype=np.int64), 1)
     maps = drift_maps(chief[:1], np.zeros(2), True)
     chief_frames(chief[:1], np.zeros((1, 2)), True)
     process_noise(maps, plain(np.broadcast_to(np.eye(6), (1, 1, 6, 6))), np.array([False, True]), 1e-6)

@@ -36,6 +36,7 @@ from tradespace.flight import NonlinearCheck, osculating_start
 from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS
 from tradespace.optimize.closure import Closed, close_batch, resolve_one
+from tradespace.optimize.repair import repaired_solution
 from tradespace.optimize.result import MethodResult
 from tradespace.parallel import LocalPool, completed, default_workers
 from tradespace.orbits import OrbitalElements
@@ -239,7 +240,10 @@ class ParetoResult:
 
 @dataclass(frozen=True)
 class _Job:
-    """One refinement of a study (picklable: it runs in a worker process)."""
+    """One task of a study on a worker (picklable). ``method`` "cvx_scp": SCvx* from ``initial``,
+    the relaxation. "art": the safety repair of ``initial``, ART's closed rollout (the repaired
+    trajectory is ART's answer), then with ``refine`` ART-SCP from it, and once more from the
+    closed rollout where that does not converge (:func:`tradespace.mission.pipeline.refine`)."""
 
     index: int
     method: str
@@ -247,7 +251,7 @@ class _Job:
     lin: LinearDynamics
     safety: object
     initial: object
-    second: object = None  # a second start where the first does not converge (pipeline.refine)
+    refine: bool = True
 
 
 def _prepare_worker() -> None:
@@ -278,10 +282,13 @@ class _Work:
         return completed(started)
 
 
-def _refine(job: _Job) -> tuple[int, str, object]:
-    """SCvx* from the job's initial solution: (index, method, the refinement)."""
-    return job.index, job.method, pipeline.refine(job.problem, job.lin, job.safety, job.initial, job.method,
-                                                  job.second)
+def _run_job(job: _Job) -> tuple[int, str, object, object]:
+    """(index, "cvx_scp" or "art_scp", the refinement or None, ART's repaired rollout or None)."""
+    if job.method == "cvx_scp":
+        return job.index, "cvx_scp", pipeline.refine(job.problem, job.lin, job.safety, job.initial, "cvx_scp"), None
+    art = repaired_solution(job.problem, job.lin, job.safety, job.initial)
+    sol = pipeline.refine(job.problem, job.lin, job.safety, art, "art_scp", job.initial) if job.refine else None
+    return job.index, "art_scp", sol, art
 
 
 def _resolve(task: tuple[int, tuple]) -> tuple[int, object]:
@@ -329,26 +336,32 @@ def _run(spec: TradeSpec, ckpt, refine: bool, model_name: str, fidelity: str, os
     failed = next((o.error for o in outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
-    solved = [(b, o) for b, o in enumerate(outcomes) if refine and o.cvx is not None and o.cvx.ok]
-    work = _Work(pool)  # CVX-SCP goes to the workers now, while this process runs ART; ART-SCP follows it
+    solved = [(b, o) for b, o in enumerate(outcomes) if o.cvx is not None and o.cvx.ok]
     longest_first = lambda jobs: sorted(jobs, key=lambda j: -j.problem.n_steps)  # noqa: E731 - the last task is short
-    jobs = {"cvx_scp": longest_first([_Job(b, "cvx_scp", o.problem, o.lin, o.safety, o.cvx) for b, o in solved])}
-    refining = work.start(_refine, jobs["cvx_scp"])
-    batch_s = pipeline.add_art(outcomes, ckpt)
+    work = _Work(pool)  # CVX-SCP goes to the workers now, while this process runs the ART batch
+    tasks = work.start(_run_job, longest_first([_Job(b, "cvx_scp", o.problem, o.lin, o.safety, o.cvx)
+                                                for b, o in solved if refine]))
+    rolled, batch_s = pipeline.roll_out([o for _, o in solved], ckpt)
     timing = {"cvx_and_art": time.perf_counter() - t_start}
-    jobs["art_scp"] = longest_first([_Job(b, "art_scp", o.problem, o.lin, o.safety, o.art, o.art_closed)
-                                     for b, o in solved if o.art is not None])
-    refining += work.start(_refine, jobs["art_scp"])
+    # then each rollout's safety repair and ART-SCP from it, one task per flight time
+    tasks += work.start(_run_job, longest_first([_Job(b, "art", o.problem, o.lin, o.safety, closed, refine)
+                                                 for (b, o), closed in zip(solved, rolled)]))
     p0 = problems[0]  # every flight time starts from the same chief and x0: one osculating start,
     with ThreadPoolExecutor(1) as side:  # computed here while the workers refine (this process only waits)
         starting = side.submit(osculating_start, p0.chief, p0.x0, p0.kind, p0.j2) if refine and osculating else None
         extra = [side.submit(task) for task in side_tasks]
-        done = sorted(work.results(refining), key=lambda r: (r[0], r[1]))
-        if done:
+        finished = sorted(work.results(tasks), key=lambda r: (r[0], r[1]))
+        if refine and finished:
             timing["refinements"] = time.perf_counter() - t_start - timing["cvx_and_art"]
         start = None if starting is None else starting.result()
         for task in extra:
             task.result()
+    for (b, o), closed in zip(solved, rolled):  # ART's answer: the repaired rollout (its time includes the repair)
+        art = next(a for i, _, _, a in finished if i == b and a is not None)
+        o.art_closed = closed
+        o.record("art", art, True)
+        batch_s += art.runtime_s - closed.runtime_s
+    done = [(b, m, sol) for b, m, sol, _ in finished if sol is not None]
     closed: dict[tuple[int, str], Closed] = {}
     if start is not None:  # every converged refinement flown (one batch per round) and closed on its flight
         conv = [(b, m, sol) for b, m, sol in done if sol.converged]

@@ -114,26 +114,37 @@ def relax(problems: list[Problem], trajectories: bool = True, fidelity: str = DE
 
 def add_art(outcomes: list[Outcome], ckpt, precision: str = "fp32", trajectories: bool = True,
             repair_art: bool = True) -> float:
-    """:func:`run`'s second stage, on :func:`relax`'s outcomes: one batched ART rollout over every
-    outcome whose CVX solved (RTG₀ = its optimum), each closed rollout safety-repaired (``repair_art``)
-    and recorded as "art". Returns the wall time of ART in s: the rollout and its repairs."""
+    """:func:`run`'s second stage, on :func:`relax`'s outcomes: :func:`roll_out`, then each closed
+    rollout safety-repaired (``repair_art``) and recorded as "art". Returns the wall time of ART in
+    s: the rollout and its repairs."""
     ok = [o for o in outcomes if o.cvx is not None and o.cvx.ok]
-    if not ok:
-        return 0.0
-    from tradespace.model.rollout import rollout
-
-    roll = rollout(ckpt, [o.problem for o in ok], np.array([o.cvx.cost for o in ok]), [o.lin for o in ok],
-                   precision=precision)
-    batch_s = roll.runtime_s
-    for b, o in enumerate(ok):
-        sol = roll.solution(b)
-        o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
-        o.art_closed_dv = sol.cost
+    closed, batch_s = roll_out(ok, ckpt, precision)
+    for o, sol in zip(ok, closed):
         if repair_art:  # ART's answer is the repaired trajectory; its time includes the repair
             o.art_closed, sol = sol, repaired_solution(o.problem, o.lin, o.safety, sol)
             batch_s += sol.runtime_s - o.art_closed.runtime_s
         o.record("art", sol, trajectories)
     return batch_s
+
+
+def roll_out(outcomes: list[Outcome], ckpt, precision: str = "fp32") -> tuple[list[Solution], float]:
+    """One batched ART rollout over ``outcomes`` (each with a solved CVX: RTG₀ = its optimum):
+    their closed rollouts, in order, and the rollout's wall time in s. Fills each outcome's
+    ``art_raw_dv``, ``art_terminal_error`` and ``art_closed_dv``; the caller repairs and records
+    (:func:`add_art` here; `pareto` repairs on its workers)."""
+    if not outcomes:
+        return [], 0.0
+    from tradespace.model.rollout import rollout
+
+    roll = rollout(ckpt, [o.problem for o in outcomes], np.array([o.cvx.cost for o in outcomes]),
+                   [o.lin for o in outcomes], precision=precision)
+    closed = []
+    for b, o in enumerate(outcomes):
+        sol = roll.solution(b)
+        o.art_raw_dv, o.art_terminal_error = float(roll.dv_raw[b]), float(roll.terminal_error[b])
+        o.art_closed_dv = sol.cost
+        closed.append(sol)
+    return closed, roll.runtime_s
 
 
 def _per_chief(problems: list[Problem], fidelity: str):
