@@ -1,8 +1,9 @@
 """Compiled loops of SCvx*'s hot paths: the exact secular-J2 model's burn, propagation and drift
 positions (:mod:`tradespace.meanj2`), and the chance constraint's values on the dense drift grid
 (:meth:`tradespace.optimize.safety.SafetyModel.values`), one row or one drift epoch at a time; and
-the right-hand side of the osculating two-body + J2 flight (:mod:`tradespace.flight`), one body at
-a time; and the passive-safety model's dense drift maps (:meth:`tradespace.optimize.safety.SafetyModel.build`),
+the osculating two-body + J2 flight (:mod:`tradespace.flight`): its right-hand side, the DOP853
+integration of each body alone (``fly_bodies``: scipy's stepping of 6M-state systems was most of a
+trade study's closure, in dispatch) and the drifts' RTN positions; and the passive-safety model's dense drift maps (:meth:`tradespace.optimize.safety.SafetyModel.build`),
 one (maneuver, drift epoch) at a time.
 
 Why: the model's numpy form is a few dozen array operations per call on arrays of 50 rows (the
@@ -606,6 +607,18 @@ def _rms(v, scale):
     return np.sqrt(acc / 6.0)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _stages(y, h, A, K, first, stop, j2, yy):
+    """The Runge–Kutta stages K[first:stop] of a step h from y (K[s] = f(y + h Σ_j<s A[s, j] K[j]))."""
+    for s in range(first, stop):
+        for c in range(6):
+            acc = 0.0
+            for j in range(s):
+                acc += A[s, j] * K[j, c]
+            yy[c] = y[c] + h * acc
+        _accel(yy, j2, K[s])
+
+
 @njit(cache=True, error_model="numpy")
 def fly_bodies(y0, t_out, j2, rtol, atol, A, B, C, E3, E5, D):
     """Two-body (+ J2) flight of M independent bodies from their ECI states ``y0`` ``(M, 6)``
@@ -669,13 +682,7 @@ def fly_bodies(y0, t_out, j2, rtol, atol, A, B, C, E3, E5, D):
                     t_new = t_end
                 h = t_new - t
                 h_abs = abs(h)
-                for s in range(1, 12):
-                    for c in range(6):
-                        acc = 0.0
-                        for j in range(s):
-                            acc += A[s, j] * K[j, c]
-                        yy[c] = y[c] + h * acc
-                    _accel(yy, j2, K[s])
+                _stages(y, h, A, K, 1, 12, j2, yy)
                 for c in range(6):
                     acc = 0.0
                     for j in range(12):
@@ -705,13 +712,7 @@ def fly_bodies(y0, t_out, j2, rtol, atol, A, B, C, E3, E5, D):
             if failed:
                 break
             if direction * (t_out[nxt] - t_new) <= 0.0:  # samples in (t, t_new]: the dense output
-                for s in range(13, 16):
-                    for c in range(6):
-                        acc = 0.0
-                        for j in range(s):
-                            acc += A[s, j] * K[j, c]
-                        yy[c] = y[c] + h * acc
-                    _accel(yy, j2, K[s])
+                _stages(y, h, A, K, 13, 16, j2, yy)
                 for c in range(6):
                     dy = y_new[c] - y[c]
                     F[0, c] = dy
