@@ -292,18 +292,18 @@ def test_compiled_flight_is_scipys_dop853_of_each_body_alone(rng, t_end):
     either direction; a body's samples do not depend on the others in the batch, bit for bit."""
     from scipy.integrate import solve_ivp
 
-    from tradespace.flight import _ATOL_6, _DOP853, _RTOL
+    from tradespace.flight import _ATOL_6, _RTOL, _dop853
 
     y0 = _orbits(rng, 4)
     t = np.linspace(0.0, t_end, 301)
-    out, ok = kernels.fly_bodies(y0, t, True, _RTOL, _ATOL_6, *_DOP853)
+    out, ok = kernels.fly_bodies(y0, t, True, _RTOL, _ATOL_6, *_dop853())
     assert ok.all() and out.shape == (301, 4, 6)
     for b in range(4):
         ref = solve_ivp(lambda _t, y: kernels.gravity_rhs(y, True), (0.0, t_end), y0[b], method="DOP853", rtol=_RTOL,
                         atol=_ATOL_6, t_eval=t)
         np.testing.assert_allclose(out[:, b, :3], ref.y.T[:, :3], rtol=0, atol=1e-4)  # m
         np.testing.assert_allclose(out[:, b, 3:], ref.y.T[:, 3:], rtol=0, atol=1e-7)  # m/s
-        alone, _ = kernels.fly_bodies(y0[b:b + 1], t, True, _RTOL, _ATOL_6, *_DOP853)
+        alone, _ = kernels.fly_bodies(y0[b:b + 1], t, True, _RTOL, _ATOL_6, *_dop853())
         np.testing.assert_array_equal(alone[:, 0], out[:, b])
     np.testing.assert_array_equal(out[0], y0)
 

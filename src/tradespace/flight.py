@@ -32,10 +32,10 @@ themselves are dimensionless).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as _dop853  # the method's published coefficients
 
 from tradespace import kernels, roe
 from tradespace.constants import J2, MU_EARTH, R_EARTH
@@ -72,8 +72,6 @@ __all__ = [
 _RTOL = 1e-11  # propagate_bodies' tolerances (the evaluation's flights)
 _ATOL = (1e-5, 1e-8)  # m, m/s
 _ATOL_6 = np.r_[np.full(3, _ATOL[0]), np.full(3, _ATOL[1])]
-# Hairer's DOP853 tableau and dense-output coefficients, as scipy's solve_ivp uses them (A, B, C, E3, E5, D)
-_DOP853 = tuple(np.ascontiguousarray(getattr(_dop853, k), dtype=float) for k in ("A", "B", "C", "E3", "E5", "D"))
 SEGMENT_SAMPLES = 9  # range samples per coast arc, ends included
 FLIGHT_SAMPLES = 4  # flown drift range samples per interval of the SafetyModel's (dense) drift epochs
 
@@ -182,10 +180,20 @@ def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
     return y[..., :3], y[..., 3:]
 
 
+@cache
+def _dop853() -> tuple[np.ndarray, ...]:
+    """Hairer's DOP853 tableau and dense-output coefficients as scipy's ``solve_ivp`` uses them
+    (A, B, C, E3, E5, D), read on first use: importing ``scipy.integrate`` costs 0.6–1.2 s, which a
+    trade study's start should not wait for (its osculating start imports it on a side thread)."""
+    from scipy.integrate._ivp import dop853_coefficients as c
+
+    return tuple(np.ascontiguousarray(getattr(c, k), dtype=float) for k in ("A", "B", "C", "E3", "E5", "D"))
+
+
 def _fly_samples(y0: np.ndarray, duration: float, n_eval: int, j2: bool) -> np.ndarray:
     """:func:`propagate_bodies` on stacked states ``y0`` ``(M, 6)``: ``(n_eval, M, 6)``."""
     y, ok = kernels.fly_bodies(kernels.plain(y0), np.linspace(0.0, float(duration), int(n_eval)), bool(j2), _RTOL,
-                               _ATOL_6, *_DOP853)
+                               _ATOL_6, *_dop853())
     if not ok.all():
         raise RuntimeError(f"integration failed: the step size collapsed for {int((~ok).sum())} of {len(ok)} bodies")
     return y

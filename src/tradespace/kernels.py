@@ -939,10 +939,9 @@ def load() -> None:
     chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     ltv_chance_values(np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
-    from scipy.integrate._ivp import dop853_coefficients as dop  # the flights' tableau (tradespace.flight)
-
+    tableau = (np.zeros((16, 16)), np.zeros(12), np.zeros(16), np.zeros(13), np.zeros(13), np.zeros((4, 16)))
     fly_bodies(np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]), np.array([0.0, 10.0]), True, 1e-11, np.ones(6),
-               *(np.ascontiguousarray(getattr(dop, k), dtype=float) for k in ("A", "B", "C", "E3", "E5", "D")))
+               *tableau)  # the shapes of DOP853's (tradespace.flight): values do not matter to load the loop
     rtn_offsets(np.ones((1, 2, 6)), np.zeros(1, dtype=np.int64), 1)
     maps = drift_maps(chief[:1], np.zeros(2), True)
     chief_frames(chief[:1], np.zeros((1, 2)), True)
