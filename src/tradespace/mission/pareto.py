@@ -315,9 +315,10 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     ``workers``: local processes (default all cores, 1: everything in this process) for the
     refinements, each handed out as soon as its start exists (CVX-SCP while this process runs ART),
     and for the closure's re-solves; the flights run here, all of a round in one batch
-    (:func:`tradespace.flight.fly_batch`). The results do not depend on it. ``side_tasks``: callables run on a side thread of this process while the workers
-    refine, after the osculating start (a caller's imports for its report, say); their results are
-    dropped and their exceptions raised.
+    (:func:`tradespace.flight.fly_batch`). The results do not depend on it. ``side_tasks``:
+    callables run on a side thread of this process while the workers refine, after the osculating
+    start (a caller's imports for its report, say); their results are dropped and their exceptions
+    raised.
     """
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)  # before any worker starts
@@ -356,11 +357,9 @@ def _run(spec: TradeSpec, ckpt, refine: bool, model_name: str, fidelity: str, os
         start = None if starting is None else starting.result()
         for task in extra:
             task.result()
+    repaired = {i: a for i, _, _, a in finished if a is not None}
     for (b, o), closed in zip(solved, rolled):  # ART's answer: the repaired rollout (its time includes the repair)
-        art = next(a for i, _, _, a in finished if i == b and a is not None)
-        o.art_closed = closed
-        o.record("art", art, True)
-        batch_s += art.runtime_s - closed.runtime_s
+        batch_s += o.adopt_art(closed, repaired[b], True)
     done = [(b, m, sol) for b, m, sol, _ in finished if sol is not None]
     closed: dict[tuple[int, str], Closed] = {}
     if start is not None:  # every converged refinement flown (one batch per round) and closed on its flight

@@ -61,6 +61,13 @@ class Outcome:
         setattr(self, method, sol)
         self.results[method] = MethodResult.of(sol, self.safety if safety is None else safety, trajectory, count)
 
+    def adopt_art(self, closed: Solution, repaired: Solution, trajectory: bool) -> float:
+        """Keep ``repaired`` (the safety repair of the closed rollout ``closed``) as ART's answer and
+        ``closed`` as ART-SCP's second start; returns the repair's wall time in s (part of ART's)."""
+        self.art_closed = closed
+        self.record("art", repaired, trajectory)
+        return repaired.runtime_s - closed.runtime_s
+
 
 def run(problems: list[Problem], ckpt=None, art_scp: bool = False, cvx_scp: bool = False,
         precision: str = "fp32", trajectories: bool = True,
@@ -121,9 +128,9 @@ def add_art(outcomes: list[Outcome], ckpt, precision: str = "fp32", trajectories
     closed, batch_s = roll_out(ok, ckpt, precision)
     for o, sol in zip(ok, closed):
         if repair_art:  # ART's answer is the repaired trajectory; its time includes the repair
-            o.art_closed, sol = sol, repaired_solution(o.problem, o.lin, o.safety, sol)
-            batch_s += sol.runtime_s - o.art_closed.runtime_s
-        o.record("art", sol, trajectories)
+            batch_s += o.adopt_art(sol, repaired_solution(o.problem, o.lin, o.safety, sol), trajectories)
+        else:
+            o.record("art", sol, trajectories)
     return batch_s
 
 
