@@ -174,7 +174,7 @@ def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
     547 drifting bodies over 6 h at 1857 samples); compiled, ≈ 0.1 s. Accuracy, measured against the
     same integrator at rtol 1e-14 over 6 h (e 0.001–0.3, deputies 0.1–20 km away): absolute ≤ 2 mm,
     relative to the chief ≤ 0.7 mm, as the shared-step system's (≤ 3 mm and ≤ 1.3 mm);
-    ``tests/test_dynamics_nonlinear.py`` holds it to ``solve_ivp`` flown alone."""
+    ``tests/test_kernels.py`` holds it to ``solve_ivp`` flown alone."""
     y = _fly_samples(np.concatenate([np.asarray(r, dtype=float), np.asarray(v, dtype=float)], axis=1), duration,
                      n_eval, j2)
     return y[..., :3], y[..., 3:]
