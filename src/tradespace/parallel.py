@@ -115,7 +115,6 @@ class LocalPool:
             pool.shutdown(wait=False, cancel_futures=True)
             end_processes(processes)
 
-
     def submit(self, fn: Callable[[T], R], item: T) -> cf.Future:
         """Start ``fn(item)`` on a worker now, while the caller goes on (collect it with
         :func:`completed`): a study hands out its first refinements before its last are known."""
