@@ -183,11 +183,12 @@ def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
 @cache
 def _dop853() -> tuple[np.ndarray, ...]:
     """Hairer's DOP853 tableau and dense-output coefficients as scipy's ``solve_ivp`` uses them
-    (A, B, C, E3, E5, D), read on first use: importing ``scipy.integrate`` costs 0.6–1.2 s, which a
-    trade study's start should not wait for (its osculating start imports it on a side thread)."""
+    (A, B, E3, E5, D: what :func:`tradespace.kernels.fly_bodies` takes), read on first use:
+    importing ``scipy.integrate`` costs 0.6–1.2 s, which a trade study's start should not wait for
+    (its osculating start imports it on a side thread)."""
     from scipy.integrate._ivp import dop853_coefficients as c
 
-    return tuple(np.ascontiguousarray(getattr(c, k), dtype=float) for k in ("A", "B", "C", "E3", "E5", "D"))
+    return tuple(np.ascontiguousarray(getattr(c, k), dtype=float) for k in ("A", "B", "E3", "E5", "D"))
 
 
 def _fly_samples(y0: np.ndarray, duration: float, n_eval: int, j2: bool) -> np.ndarray:

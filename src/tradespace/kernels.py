@@ -556,34 +556,9 @@ def ltv_chance_values(x_plus, B, sigma0, q_pos, inv_r2, q):
     return out
 
 
-@njit(cache=True, error_model="numpy")
-def gravity_rhs(y, j2):
-    """d/dt of M stacked ECI states ``y`` ``(6M,)`` = [r_1, v_1, …, r_M, v_M] (m, m/s): [v_j, a(r_j)],
-    a the point-mass + (if ``j2``) J2 acceleration of :func:`tradespace.flight.j2_acceleration`."""
-    out = np.empty_like(y)
-    k_j2 = 1.5 * J2 * MU_EARTH * R_EARTH * R_EARTH
-    for b in range(y.shape[0] // 6):
-        o = 6 * b
-        x, yy, z = y[o], y[o + 1], y[o + 2]
-        r2 = x * x + yy * yy + z * z
-        rn = np.sqrt(r2)
-        g = -MU_EARTH / (r2 * rn)
-        ax, ay, az = g * x, g * yy, g * z
-        if j2:
-            z2 = z * z / r2
-            k = k_j2 / (r2 * r2 * rn)
-            f = 5.0 * z2 - 1.0
-            ax += k * x * f
-            ay += k * yy * f
-            az += k * z * (5.0 * z2 - 3.0)
-        out[o], out[o + 1], out[o + 2] = y[o + 3], y[o + 4], y[o + 5]
-        out[o + 3], out[o + 4], out[o + 5] = ax, ay, az
-    return out
-
-
 @njit(cache=True, error_model="numpy", inline="always")
 def _accel(y, j2, out):
-    """out = [v, a(r)] of one ECI state ``y`` ``(6,)``: :func:`gravity_rhs` for one body."""
+    """out = [v, a(r)] of one ECI state ``y`` ``(6,)``: the one body of :func:`gravity_rhs` and :func:`fly_bodies`."""
     x, yy, z = y[0], y[1], y[2]
     r2 = x * x + yy * yy + z * z
     rn = np.sqrt(r2)
@@ -597,6 +572,16 @@ def _accel(y, j2, out):
         ay += k * yy * f
         az += k * z * (5.0 * z2 - 3.0)
     out[0], out[1], out[2], out[3], out[4], out[5] = y[3], y[4], y[5], ax, ay, az
+
+
+@njit(cache=True, error_model="numpy")
+def gravity_rhs(y, j2):
+    """d/dt of M stacked ECI states ``y`` ``(6M,)`` = [r_1, v_1, …, r_M, v_M] (m, m/s): [v_j, a(r_j)],
+    a the point-mass + (if ``j2``) J2 acceleration of :func:`tradespace.flight.j2_acceleration`."""
+    out = np.empty_like(y)
+    for o in range(0, y.shape[0] - 5, 6):
+        _accel(y[o:o + 6], j2, out[o:o + 6])
+    return out
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -620,14 +605,15 @@ def _stages(y, h, A, K, first, stop, j2, yy):
 
 
 @njit(cache=True, error_model="numpy")
-def fly_bodies(y0, t_out, j2, rtol, atol, A, B, C, E3, E5, D):
+def fly_bodies(y0, t_out, j2, rtol, atol, A, B, E3, E5, D):
     """Two-body (+ J2) flight of M independent bodies from their ECI states ``y0`` ``(M, 6)``
     [r m, v m/s] at t = 0, sampled at ``t_out`` ``(T,)`` s (monotone from 0, either sign):
     returns ``(T, M, 6)`` and, per body, whether it reached the end (False: the step size
     collapsed; its samples past that point are NaN).
 
     Each body is its own DOP853 problem (Hairer's 8(5,3) pair with its 7th-order dense output,
-    the coefficients ``A`` … ``D`` of scipy's ``dop853_coefficients``), with scipy's ``solve_ivp``
+    the coefficients ``A``, ``B``, ``E3``, ``E5``, ``D`` of scipy's ``dop853_coefficients``; the
+    nodes C are not needed, the right-hand side does not depend on time), with ``solve_ivp``'s
     step control: the initial step of ``select_initial_step``, the error norm of the 5th- and
     3rd-order estimates (RMS over the body's 6 components, scale ``atol + rtol·max(|y|, |y_new|)``,
     ``atol`` ``(6,)``), safety 0.9, step factors 0.2 … 10, exponent −1/8. So a body's flight is
@@ -939,7 +925,7 @@ def load() -> None:
     chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     ltv_chance_values(np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
-    tableau = (np.zeros((16, 16)), np.zeros(12), np.zeros(16), np.zeros(13), np.zeros(13), np.zeros((4, 16)))
+    tableau = (np.zeros((16, 16)), np.zeros(12), np.zeros(13), np.zeros(13), np.zeros((4, 16)))
     fly_bodies(np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]), np.array([0.0, 10.0]), True, 1e-11, np.ones(6),
                *tableau)  # the shapes of DOP853's (tradespace.flight): values do not matter to load the loop
     rtn_offsets(np.ones((1, 2, 6)), np.zeros(1, dtype=np.int64), 1)
