@@ -170,10 +170,11 @@ def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
     Each body is flown alone: :func:`tradespace.kernels.fly_bodies`, the compiled DOP853 with
     ``solve_ivp``'s step control (rtol 1e-11, atol 1e-5 m and 1e-8 m/s), so a body's samples do not
     depend on what else is in the batch. Why not :func:`integrate_bodies`: stepping one 6M-state
-    system through scipy cost a trade study's flights ≈ 1 s in dispatch (49 coasts of 13 bodies, and
-    547 drifting bodies over 6 h at 1857 samples); compiled, ≈ 0.1 s. Accuracy, measured against the
-    same integrator at rtol 1e-14 over 6 h (e 0.001–0.3, deputies 0.1–20 km away): absolute ≤ 2 mm,
-    relative to the chief ≤ 0.7 mm, as the shared-step system's (≤ 3 mm and ≤ 1.3 mm);
+    system through scipy was most of a trade study's closure, in dispatch. Measured by
+    ``python benchmarks/bench_flights.py``: a study's drift flight (547 bodies over 6 h at 1857
+    samples) 0.32 → 0.15 s; against ``solve_ivp`` flown alone, ≤ 1e-6 m; against the same method at
+    rtol 1e-14 over 6 h (e 0.001–0.3, deputies 0.1–20 km away), absolute ≤ 2.0 mm and relative to
+    the chief ≤ 0.5 mm, as the shared-step system's (≤ 2.5 mm and ≤ 0.6 mm);
     ``tests/test_kernels.py`` holds it to ``solve_ivp`` flown alone."""
     y = _fly_samples(np.concatenate([np.asarray(r, dtype=float), np.asarray(v, dtype=float)], axis=1), duration,
                      n_eval, j2)
@@ -462,8 +463,8 @@ def fly_batch(problems: list[Problem], lins: list[LinearDynamics], controls: lis
     times and methods: one chief, x0 and Δt), flown together: the controlled paths coast by coast
     (:func:`fly_controlled_batch`), then every drift of every sequence in one compiled call
     (:func:`propagate_bodies`), with the chief once per maneuver epoch. Every body is flown alone,
-    so each sequence's flight is the one :func:`fly` gives it, bit for bit; together, the
-    representative study's 12 refinements fly in ≈ 0.4 s (docs/mission.md)."""
+    so each sequence's flight is the one :func:`fly` gives it, bit for bit (docs/mission.md for
+    the study's closure time)."""
     post, coasts = fly_controlled_batch(problems, controls, start, SEGMENT_SAMPLES)
     sep0 = float(np.linalg.norm(roe.eci_to_rtn(*start_states(problems[0], start))[:3]))
     taus = {(float(s.tau[-1]), len(s.tau)) for s in safeties}
