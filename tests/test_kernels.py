@@ -318,3 +318,16 @@ def test_rtn_offsets_are_the_numpy_rtn_positions(rng):
         for d, c in enumerate(chief_of):
             want = roe.eci_to_rtn(y[t, c, :3], y[t, c, 3:], y[t, 2 + d, :3], y[t, 2 + d, 3:])[:3]
             np.testing.assert_allclose(got[t, d], want, rtol=1e-12, atol=1e-6)
+
+
+def test_a_flight_from_a_non_finite_state_fails_at_once():
+    """A NaN start (or one inside the Earth, whose acceleration blows up) ends as a failed body and
+    propagate_bodies' RuntimeError, not an endless loop of ever smaller steps; the other bodies fly."""
+    from tradespace.flight import _ATOL_6, _RTOL, _dop853, propagate_bodies
+
+    good = np.array([7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0])
+    y0 = np.array([good, [np.nan, 0.0, 0.0, 0.0, 7.5e3, 0.0], [0.0, 0.0, 0.0, 0.0, 7.5e3, 0.0]])
+    out, ok = kernels.fly_bodies(y0, np.linspace(0.0, 600.0, 5), True, _RTOL, _ATOL_6, *_dop853())
+    assert ok.tolist() == [True, False, False] and np.isfinite(out[:, 0]).all()
+    with pytest.raises(RuntimeError, match="2 of 3 bodies"):
+        propagate_bodies(y0[:, :3], y0[:, 3:], 600.0, 5)

@@ -197,7 +197,8 @@ def _fly_samples(y0: np.ndarray, duration: float, n_eval: int, j2: bool) -> np.n
     y, ok = kernels.fly_bodies(kernels.plain(y0), np.linspace(0.0, float(duration), int(n_eval)), bool(j2), _RTOL,
                                _ATOL_6, *_dop853())
     if not ok.all():
-        raise RuntimeError(f"integration failed: the step size collapsed for {int((~ok).sum())} of {len(ok)} bodies")
+        raise RuntimeError(f"integration failed for {int((~ok).sum())} of {len(ok)} bodies "
+                           "(the step size collapsed, or a state is not finite)")
     return y
 
 

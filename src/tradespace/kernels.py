@@ -609,7 +609,7 @@ def fly_bodies(y0, t_out, j2, rtol, atol, A, B, E3, E5, D):
     """Two-body (+ J2) flight of M independent bodies from their ECI states ``y0`` ``(M, 6)``
     [r m, v m/s] at t = 0, sampled at ``t_out`` ``(T,)`` s (monotone from 0, either sign):
     returns ``(T, M, 6)`` and, per body, whether it reached the end (False: the step size
-    collapsed; its samples past that point are NaN).
+    collapsed, or the state is not finite; its samples past that point are NaN).
 
     Each body is its own DOP853 problem (Hairer's 8(5,3) pair with its 7th-order dense output,
     the coefficients ``A``, ``B``, ``E3``, ``E5``, ``D`` of scipy's ``dop853_coefficients``; the
@@ -660,7 +660,7 @@ def fly_bodies(y0, t_out, j2, rtol, atol, A, B, E3, E5, D):
                 h_abs = min_step
             rejected = False
             while True:
-                if h_abs < min_step:
+                if not h_abs >= min_step:  # also NaN: a non-finite state never takes a step
                     failed = True
                     break
                 t_new = t + h_abs * direction
@@ -693,7 +693,7 @@ def fly_bodies(y0, t_out, j2, rtol, atol, A, B, E3, E5, D):
                         factor = min(1.0, factor)
                     h_abs *= factor
                     break
-                h_abs *= max(0.2, 0.9 * err ** -0.125)
+                h_abs *= max(0.2, 0.9 * err ** -0.125) if np.isfinite(err) else 0.2
                 rejected = True
             if failed:
                 break
