@@ -353,6 +353,26 @@ def test_navigation_uses_pre_maneuver_range(leo):
     np.testing.assert_allclose(cov, expect, rtol=1e-12)
 
 
+@pytest.mark.parametrize("scenario", ["leo", "elliptic"])
+def test_compiled_initial_covariance_is_the_numpy_composition(scenario, request):
+    """kernels.initial_covariance = Σ_nav(ρ) + Γ Σ_exe(u) Γᵀ of the numpy forms, over ranges on both
+    sides of ρ2 and ρ1 and burns from zero through the blend (≪ σ_m1) to 1 m/s."""
+    problem, lin, m = request.getfixturevalue(scenario)
+    rng = np.random.default_rng(7)
+    N = problem.n_steps
+    x = rng.normal(size=(N, 6)) * np.geomspace(200.0, 5e4, N)[:, None]
+    u = rng.normal(size=(N, 3)) * np.geomspace(1e-7, 1.0, N)[:, None]
+    u[::7] = 0.0
+    xk, uk = x[m.steps], u[m.steps]
+    rho = np.linalg.norm(np.einsum("kij,kj->ki", m.psi_pos, xk), axis=1)
+    assert rho.min() < problem.uncertainty.rho2 and rho.max() > problem.uncertainty.rho1
+    exe = execution_covariance(uk, problem.uncertainty)
+    expect = navigation_covariance(rho, problem.uncertainty) + m.cim @ exe @ np.swapaxes(m.cim, -1, -2)
+    got = m.initial_covariance(x, u)
+    np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-12 * np.abs(expect).max())
+    assert np.array_equal(got, np.swapaxes(got, -1, -2))  # symmetric to the bit
+
+
 def test_gates_covariance():
     unc = Uncertainty()
     u = np.array([0.3, -0.4, 1.2])  # |u| = 1.3 m/s

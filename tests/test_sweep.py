@@ -13,7 +13,7 @@ from tradespace.cli import main  # noqa: E402
 from tradespace.model.checkpoint import shipped  # noqa: E402
 from tradespace.mission import pareto  # noqa: E402
 from tradespace.mission.catalog import read_catalog  # noqa: E402
-from tradespace.mission.sweep import SweepSpec, sweep  # noqa: E402
+from tradespace.mission.sweep import SweepSpec, sweep, write_csv  # noqa: E402
 
 CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
 
@@ -64,6 +64,20 @@ def test_sweep_ranks_targets_and_parallel_equals_serial(small_catalog):
         assert np.all(t.costs("art") >= t.costs("cvx") * (1 - 1e-6))  # CVX is the lower bound
         assert all(p.art.c1 is not None and p.art.states is None for p in t.points)  # costs only, no trajectories
         assert t.best()[0] == min(t.costs("art"))
+
+
+def test_sweep_on_a_dask_local_cluster_writes_the_local_csv(small_catalog, tmp_path):
+    """The same sweep on a Dask LocalCluster and on local processes (same chunks): the same CSV,
+    byte for byte (each chunk is one rollout batch, so the chunking, not the scheduler, sets it)."""
+    distributed = pytest.importorskip("distributed")
+    entries = read_catalog(small_catalog).entries
+    model = str(shipped("elliptic"))
+    local = sweep(entries, _spec(), model, workers=2, progress=False, chunk_targets=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        dask = sweep(entries, _spec(), model, scheduler=cl.scheduler_address, progress=False, chunk_targets=2)
+    assert dask.workers.startswith("Dask tcp://")
+    texts = [write_csv(r, tmp_path / f"{name}.csv").read_text() for name, r in (("local", local), ("dask", dask))]
+    assert texts[0] == texts[1] and len(texts[0].splitlines()) == 5
 
 
 def test_refined_sweep_ranks_by_converged_scp(small_catalog):

@@ -35,7 +35,7 @@ from numba import njit
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 
-__all__ = ["load", "plain", "burn_rows", "jacobian_rows", "propagate", "drift_positions", "chance_values", "ltv_chance_values", "gravity_rhs", "fly_bodies", "rtn_offsets", "drift_maps",
+__all__ = ["load", "plain", "burn_rows", "jacobian_rows", "propagate", "drift_positions", "chance_values", "ltv_chance_values", "initial_covariance", "gravity_rhs", "fly_bodies", "rtn_offsets", "drift_maps",
            "process_noise", "chief_frames"]
 
 _TWO_PI = 2.0 * np.pi
@@ -556,6 +556,60 @@ def ltv_chance_values(x_plus, B, sigma0, q_pos, inv_r2, q):
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def initial_covariance(psi_pos, cim, xk, uk, s1, s2, rho1, rho2, sigma_m1, sigma_m2, sigma_p1, sigma_p2, u_eps):
+    """Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ ``(K, 6, 6)`` m² (a·ROE) of
+    :meth:`tradespace.optimize.safety.SafetyModel.initial_covariance`, one step at a time: the
+    navigation diag((ρ s(ρ))²) at the pre-maneuver range ρ = |Ψ_pos x_k| (m) and Gates's execution
+    covariance of the burn u_k (m/s), blended toward its isotropic part below σ_m1
+    (:func:`tradespace.optimize.safety.execution_covariance`). psi_pos ``(K, 3, 6)``, cim ``(K, 6, 3)``
+    m per m/s, xk ``(K, 6)`` m, uk ``(K, 3)`` m/s, s1, s2 ``(6,)``; the rest the
+    :class:`tradespace.scenarios.Uncertainty`'s scalars. Why compiled: the numpy form is ~30 array
+    operations on (K, 3, 3) arrays, 0.6 ms per call, a tenth of the safety repair's time."""
+    K = xk.shape[0]
+    out = np.zeros((K, 6, 6))
+    span = rho1 - rho2
+    e2 = max(sigma_m1, u_eps) ** 2
+    exe = np.empty((3, 3))
+    for k in range(K):
+        rho2_sum = 0.0
+        for i in range(3):
+            acc = 0.0
+            for j in range(6):
+                acc += psi_pos[k, i, j] * xk[k, j]
+            rho2_sum += acc * acc
+        rho = np.sqrt(rho2_sum)
+        w = min(max((rho - rho2) / span, 0.0), 1.0)
+        for j in range(6):
+            sd = rho * (w * s1[j] + (1.0 - w) * s2[j])
+            out[k, j, j] = sd * sd
+        u0, u1, u2 = uk[k, 0], uk[k, 1], uk[k, 2]
+        un2 = u0 * u0 + u1 * u1 + u2 * u2
+        a_m = sigma_m1 * sigma_m1 + sigma_m2 * sigma_m2 * un2
+        b_p = sigma_p1 * sigma_p1 + sigma_p2 * sigma_p2 * un2
+        blend = un2 / (un2 + e2)
+        inv = 1.0 / np.sqrt(max(un2, u_eps * u_eps))
+        h0, h1, h2 = u0 * inv, u1 * inv, u2 * inv
+        iso = (1.0 - blend) * ((a_m + 2.0 * b_p) / 3.0)
+        ab = blend * (a_m - b_p)
+        exe[0, 0], exe[0, 1], exe[0, 2] = ab * h0 * h0, ab * h0 * h1, ab * h0 * h2
+        exe[1, 0], exe[1, 1], exe[1, 2] = exe[0, 1], ab * h1 * h1, ab * h1 * h2
+        exe[2, 0], exe[2, 1], exe[2, 2] = exe[0, 2], exe[1, 2], ab * h2 * h2
+        diag = blend * b_p + iso
+        for i in range(3):
+            exe[i, i] += diag
+        G = cim[k]
+        for i in range(6):
+            g0 = G[i, 0] * exe[0, 0] + G[i, 1] * exe[1, 0] + G[i, 2] * exe[2, 0]
+            g1 = G[i, 0] * exe[0, 1] + G[i, 1] * exe[1, 1] + G[i, 2] * exe[2, 1]
+            g2 = G[i, 0] * exe[0, 2] + G[i, 1] * exe[1, 2] + G[i, 2] * exe[2, 2]
+            for j in range(i, 6):  # the upper triangle, mirrored: Σ₀ symmetric to the bit
+                out[k, i, j] += g0 * G[j, 0] + g1 * G[j, 1] + g2 * G[j, 2]
+                if j > i:
+                    out[k, j, i] = out[k, i, j]
+    return out
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _accel(y, j2, out):
     """out = [v, a(r)] of one ECI state ``y`` ``(6,)``: the one body of :func:`gravity_rhs` and :func:`fly_bodies`."""
@@ -924,6 +978,8 @@ def load() -> None:
                     0.01 * one, 0.3 * one, np.sin(0.3) * one, np.cos(0.3) * one, True)
     chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     ltv_chance_values(np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
+    initial_covariance(np.zeros((1, 3, 6)), np.zeros((1, 6, 3)), z6[:1], x[:, :3], z6[0], z6[0], 1e4, 1e3, 2e-3, 3e-4,
+                       3e-4, 3e-4, 1e-9)
     gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
     tableau = (np.zeros((16, 16)), np.zeros(12), np.zeros(13), np.zeros(13), np.zeros((4, 16)))
     fly_bodies(np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]), np.array([0.0, 10.0]), True, 1e-11, np.ones(6),

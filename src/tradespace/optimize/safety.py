@@ -189,6 +189,8 @@ class SafetyEvaluation:
     c1:          number of violated steps.
     ctg:         ``(N,)`` int, constraint-violation-to-go c_k = #{violated j ≥ k}.
     steps:       ``(K,)`` int, the constrained maneuver indices the rows of h refer to.
+    sigma0:      ``(K, 6, 6)`` Σ_{k,0} at this trajectory, m² (:meth:`SafetyModel.initial_covariance`):
+                 the linearizations at the same trajectory reuse it.
     """
 
     h: np.ndarray
@@ -198,6 +200,7 @@ class SafetyEvaluation:
     c1: int
     ctg: np.ndarray
     steps: np.ndarray
+    sigma0: np.ndarray
 
     @cached_property
     def smooth(self) -> np.ndarray:
@@ -405,12 +408,16 @@ class SafetyModel:
         """Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ, m² (a·ROE), shape ``(K, 6, 6)``.
 
         ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s. The range is that of
-        the pre-maneuver state x_k.
+        the pre-maneuver state x_k. :func:`navigation_covariance` and :func:`execution_covariance`
+        composed, in one compiled loop (:func:`tradespace.kernels.initial_covariance`, held to them
+        by tests/test_safety.py).
         """
         xk, uk = self._check(states, controls)
-        rho = np.linalg.norm(self._position(xk), axis=-1)
-        exe = execution_covariance(uk, self.uncertainty)
-        return navigation_covariance(rho, self.uncertainty) + self.cim @ exe @ np.swapaxes(self.cim, -1, -2)
+        unc = self.uncertainty
+        return kernels.initial_covariance(
+            kernels.plain(self.psi_pos), kernels.plain(self.cim), kernels.plain(xk), kernels.plain(uk),
+            kernels.plain(unc.s1), kernels.plain(unc.s2), float(unc.rho1), float(unc.rho2), float(unc.sigma_m1),
+            float(unc.sigma_m2), float(unc.sigma_p1), float(unc.sigma_p2), _U_EPS)
 
     def _position(self, xk) -> np.ndarray:
         """The pre-maneuver RTN positions Ψ_pos x_k ``(K, 3)`` m whose norm is the navigation range."""
@@ -421,12 +428,15 @@ class SafetyModel:
         sigma0 = np.asarray(sigma0, dtype=float)
         return self.B @ sigma0[:, None] @ np.swapaxes(self.B, -1, -2) + self.q_pos
 
-    def values(self, states, controls) -> np.ndarray:
-        """h_{k,i} ``(K, N_s)`` at a trajectory (Σ recomputed at it), without forming Σ_r:
+    def values(self, states, controls, sigma0: np.ndarray | None = None) -> np.ndarray:
+        """h_{k,i} ``(K, N_s)`` at a trajectory (Σ recomputed at it, or ``sigma0`` ``(K, 6, 6)`` m² given:
+        :meth:`initial_covariance` at the same trajectory), without forming Σ_r:
         rᵀPΣ_rPr = (Bᵀr)ᵀ Σ_{k,0} (Bᵀr)/r_k⁴ + rᵀ Q^pos r/r_k⁴ (one compiled loop over the epochs,
         :func:`tradespace.kernels.chance_values`; on the LTV drift without a position bias
         :func:`tradespace.kernels.ltv_chance_values`, which forms r = B x⁺ in the same loop)."""
-        sigma0, B, q_pos = (kernels.plain(v) for v in (self.initial_covariance(states, controls), self.B, self.q_pos))
+        if sigma0 is None:
+            sigma0 = self.initial_covariance(states, controls)
+        sigma0, B, q_pos = (kernels.plain(v) for v in (sigma0, self.B, self.q_pos))
         inv_r2 = kernels.plain(1.0 / self.radius**2)
         if self.exact is None and self.position_bias is None:
             xplus = kernels.plain(self.post_maneuver(states, controls))
@@ -455,14 +465,15 @@ class SafetyModel:
         ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s. A step is violated
         where max_i h_{k,i} > ``tol`` (default VIOLATION_TOL, the SCvx* feasibility tolerance).
         """
-        h = self.values(states, controls)
+        sigma0 = self.initial_covariance(states, controls)
+        h = self.values(states, controls, sigma0)
         worst_epoch = np.argmax(h, axis=1)
         worst = np.take_along_axis(h, worst_epoch[:, None], axis=1)[:, 0]
         violated = np.zeros(self.n_steps, dtype=bool)
         violated[self.steps] = worst > tol
         ctg = np.cumsum(violated[::-1])[::-1].astype(int)
         return SafetyEvaluation(h=h, worst=worst, worst_epoch=worst_epoch, violated=violated,
-                                c1=int(violated.sum()), ctg=ctg, steps=self.steps)
+                                c1=int(violated.sum()), ctg=ctg, steps=self.steps, sigma0=sigma0)
 
     def linearize_smooth(self, states, controls, ev: SafetyEvaluation | None = None
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -474,7 +485,7 @@ class SafetyModel:
         convergence (LEO, seed 1000: of 10 instances where it collapsed, 7 converge with this)."""
         ev = self.evaluate(states, controls) if ev is None else ev
         top, w = self._smooth_epochs(ev)
-        _, gx, gu, _ = self._gradients(states, controls, top)
+        _, gx, gu, _ = self._gradients(states, controls, top, ev.sigma0)
         return ev.smooth, np.einsum("kp,kpj->kj", w, gx), np.einsum("kp,kpj->kj", w, gu)
 
     def _smooth_epochs(self, ev: SafetyEvaluation) -> tuple[np.ndarray, np.ndarray]:
@@ -501,7 +512,7 @@ class SafetyModel:
         ∇φ = r_k²/(2S)·∇h + (1/(2S) − 1/(2|r|))·∇s, where S = sqrt(r_k² h + s) and ∇s = 2 Jᵀ r."""
         ev = self.evaluate(states, controls) if ev is None else ev
         top, w = self._smooth_epochs(ev)
-        h, gx, gu, (r, jx, ju) = self._gradients(states, controls, top)
+        h, gx, gu, (r, jx, ju) = self._gradients(states, controls, top, ev.sigma0)
         r2 = (self.radius**2)[:, None]
         s = np.sum(r * r, axis=-1)
         dist = np.sqrt(np.maximum(s, 1e-12))  # m; the guard only where the drift hits the centre exactly
@@ -528,12 +539,13 @@ class SafetyModel:
         value, gx, gu, _ = self._gradients(states, controls, np.asarray(epochs, dtype=int)[:, None])
         return value[:, 0], gx[:, 0], gu[:, 0]
 
-    def _gradients(self, states, controls, epochs) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+    def _gradients(self, states, controls, epochs, sigma0: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
         """:meth:`linearize` at P epochs per constrained step, ``epochs`` ``(K, P)``: values ``(K, P)``,
         grad_x ``(K, P, 6)``, grad_u ``(K, P, 3)`` (one impulse Jacobian and one drift call for all P),
         and the drifted positions with their Jacobians (r ``(K, P, 3)`` m, ∂r/∂x_k ``(K, P, 3, 6)``,
         ∂r/∂u_k ``(K, P, 3, 3)``) for :meth:`linearize_clearance`."""
-        sigma0 = self.initial_covariance(states, controls)
+        sigma0 = self.initial_covariance(states, controls) if sigma0 is None else sigma0
         kk = np.arange(self.n_constrained)[:, None]
         Bk = self.B[kk, epochs]  # (K, P, 3, 6)
         sigma_r = Bk @ sigma0[:, None] @ np.swapaxes(Bk, -1, -2) + self.q_pos[kk, epochs]
