@@ -331,3 +331,34 @@ def test_a_flight_from_a_non_finite_state_fails_at_once():
     assert ok.tolist() == [True, False, False] and np.isfinite(out[:, 0]).all()
     with pytest.raises(RuntimeError, match="2 of 3 bodies"):
         propagate_bodies(y0[:, :3], y0[:, 3:], 600.0, 5)
+
+
+def test_top_epochs_are_argmax_then_the_next_highest(rng):
+    """kernels.top_epochs: column 0 is np.argmax (ties to the earlier epoch, NaN first), then the
+    next highest values in order, as a full sort would give them."""
+    h = rng.normal(size=(40, 465))
+    h[3, [10, 20, 30]] = 5.0  # a tie at the top: the earlier epochs first
+    h[4, 7], h[4, 9] = np.nan, np.nan
+    h[5, :] = 1.0
+    idx, val = kernels.top_epochs(h, 3)
+    assert np.array_equal(idx[:, 0], np.argmax(h, axis=1))
+    order = np.argsort(-np.nan_to_num(h, nan=np.inf), axis=1, kind="stable")[:, :3]
+    assert np.array_equal(idx, order)
+    assert np.array_equal(np.take_along_axis(h, idx, axis=1), val, equal_nan=True)
+    assert list(idx[3]) == [10, 20, 30] and list(idx[5]) == [0, 1, 2]
+
+
+def test_csc_from_coo_is_scipys_canonical_csc(rng):
+    """kernels.csc_from_coo = scipy's COO → CSC (sorted rows, duplicates summed), empty columns and
+    repeated entries included."""
+    import scipy.sparse as sp
+
+    for trial in range(50):
+        m, n = rng.integers(1, 40, size=2)
+        k = int(rng.integers(0, 200))
+        r, c, v = rng.integers(0, m, k), rng.integers(0, n, k), rng.normal(size=k)
+        indptr, indices, data = kernels.csc_from_coo(r, c, v, n)
+        ref = sp.csc_matrix((v, (r, c)), shape=(m, n))
+        ref.sum_duplicates()
+        assert np.array_equal(indptr, ref.indptr) and np.array_equal(indices, ref.indices), trial
+        np.testing.assert_allclose(data, ref.data, rtol=1e-15, atol=1e-15)

@@ -258,6 +258,47 @@ def test_gradient_matches_finite_differences(leo, elliptic):
     np.testing.assert_allclose(grad_u, fd_u, rtol=1e-4, atol=1e-5 * np.abs(fd_u).max())
 
 
+def _numpy_gradients(m, x, u, epochs):
+    """SafetyModel._gradients's h, ∂h/∂x_k, ∂h/∂u_k at ``epochs`` ``(K, P)`` in plain numpy, from the
+    module's own pieces (_terms, navigation_variance_rate, execution_quadratic_gradient): the
+    reference of the compiled loop (kernels.chance_gradients)."""
+    sigma0 = m.initial_covariance(x, u)
+    kk = np.arange(m.n_constrained)[:, None]
+    Bk = m.B[kk, epochs]
+    sigma_r = Bk @ sigma0[:, None] @ np.swapaxes(Bk, -1, -2) + m.q_pos[kk, epochs]
+    _, _, _, (r, jx, ju) = m._gradients(x, u, epochs)  # the positions and their Jacobians (not compiled)
+    xk, uk = x[m.steps], u[m.steps]
+    h, r, sr, std, inv_r2 = m._terms(r, sigma_r)
+    coef = np.where(std > 1e-300, 2.0 * m.q * inv_r2[:, None] ** 2 / np.where(std > 1e-300, std, 1.0), 0.0)
+    dr = -2.0 * inv_r2[:, None, None] * r + coef[..., None] * sr
+    gx, gu = np.einsum("kpcj,kpc->kpj", jx, dr), np.einsum("kpcj,kpc->kpj", ju, dr)
+    v = np.einsum("kpcj,kpc->kpj", Bk, r)
+    pos = np.einsum("kij,kj->ki", m.psi_pos, xk)
+    rng = np.linalg.norm(pos, axis=-1)
+    drho = np.einsum("kij,ki->kj", m.psi_pos, pos) / rng[:, None]
+    nav = np.einsum("kpi,ki->kp", v * v, navigation_variance_rate(rng, m.uncertainty))
+    gx = gx + (0.5 * coef * nav)[..., None] * drho[:, None]
+    w = np.einsum("kia,kpi->kpa", m.cim, v)
+    gu = gu + (0.5 * coef)[..., None] * execution_quadratic_gradient(uk[:, None], w, m.uncertainty)
+    return h, gx, gu
+
+
+@pytest.mark.parametrize("fidelity", ["linear", "mean-j2"])
+def test_compiled_gradients_are_the_numpy_composition(fidelity):
+    """kernels.chance_gradients (h and its gradients at three epochs per step, Σ₀'s dependence on
+    the range and the burn included) against the same formulas in numpy, on LEO millimetre burns
+    (the Gates blend) and elliptic metre-per-second ones (ranges on both sides of ρ1 and ρ2)."""
+    rng = np.random.default_rng(3)
+    for problem in (scenarios.sample("leo", 1000, 27), scenarios.sample("elliptic", 1000, 3)):
+        m = SafetyModel.build(problem, fidelity=fidelity)
+        x, u = _hand_trajectory(problem.n_steps, 10.0 if problem.scenario == "elliptic" else 1.0)
+        u = u * rng.uniform(0.01, 2.0, size=(problem.n_steps, 1))
+        epochs = rng.integers(0, m.tau.shape[0], size=(m.n_constrained, 3))
+        got = m._gradients(x, u, epochs)[:3]
+        for g, e in zip(got, _numpy_gradients(m, x, u, epochs)):
+            np.testing.assert_allclose(g, e, rtol=1e-10, atol=1e-12 * np.abs(e).max())
+
+
 def test_covariance_sensitivities_match_differences():
     """The two derivatives the gradient adds for Σ_{k,0}: of Σ_nav's diagonal in the range, and of
     wᵀ Σ_exe(u) w in the burn, from zero through the blend to large burns."""

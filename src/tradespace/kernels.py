@@ -35,7 +35,7 @@ from numba import njit
 
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 
-__all__ = ["load", "plain", "burn_rows", "jacobian_rows", "propagate", "drift_positions", "chance_values", "ltv_chance_values", "initial_covariance", "gravity_rhs", "fly_bodies", "rtn_offsets", "drift_maps",
+__all__ = ["load", "plain", "burn_rows", "jacobian_rows", "propagate", "drift_positions", "chance_values", "ltv_chance_values", "initial_covariance", "top_epochs", "chance_gradients", "csc_from_coo", "gravity_rhs", "fly_bodies", "rtn_offsets", "drift_maps",
            "process_noise", "chief_frames"]
 
 _TWO_PI = 2.0 * np.pi
@@ -611,6 +611,176 @@ def initial_covariance(psi_pos, cim, xk, uk, s1, s2, rho1, rho2, sigma_m1, sigma
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _above(a, b):
+    """a ranks above b in np.argmax's order: NaN above every number, then the larger."""
+    if np.isnan(b):
+        return False
+    return np.isnan(a) or a > b
+
+
+@njit(cache=True, error_model="numpy")
+def top_epochs(h, p):
+    """The ``p`` ≤ M highest drift epochs of every row of h ``(K, M)``, highest first (ties: the earlier
+    epoch first; NaN above every number, as ``np.argmax``), one pass: indices ``(K, p)`` and their
+    values ``(K, p)``. Column 0 is ``np.argmax(h, axis=1)``. Why: the smooth maximum's gradient needs
+    the top three epochs; ``np.argpartition`` took 0.6 ms per call on the 2-core machine."""
+    K, M = h.shape
+    idx = np.empty((K, p), dtype=np.int64)
+    val = np.empty((K, p))
+    for k in range(K):
+        n = 0
+        for m in range(M):
+            v = h[k, m]
+            if n == p and not _above(v, val[k, p - 1]):
+                continue
+            j = n if n < p else p - 1  # the slot v takes, then bubbled up past the lower ones
+            while j > 0 and _above(v, val[k, j - 1]):
+                if j < p:
+                    idx[k, j], val[k, j] = idx[k, j - 1], val[k, j - 1]
+                j -= 1
+            idx[k, j], val[k, j] = m, v
+            if n < p:
+                n += 1
+    return idx, val
+
+
+@njit(cache=True, error_model="numpy")
+def chance_gradients(r, jx, ju, Bk, sigma0, q_k, inv_r2, q, xk, uk, psi_pos, cim, s1, s2, rho1, rho2,
+                     sigma_m1, sigma_m2, sigma_p1, sigma_p2, u_eps, sqrt_eps):
+    """h and its gradients at P drift epochs per constrained step, Σ₀'s own dependence on the
+    trajectory included (:meth:`tradespace.optimize.safety.SafetyModel._gradients`, whose numpy
+    form this is, term by term): values ``(K, P)``, ∂h/∂x_k ``(K, P, 6)`` per m, ∂h/∂u_k ``(K, P, 3)``
+    per m/s. r ``(K, P, 3)`` m the drifted positions, jx ``(K, P, 3, 6)`` and ju ``(K, P, 3, 3)`` their
+    Jacobians in x_k and u_k (linear: B and BΓ; mean-j2: the exact drift's), Bk ``(K, P, 3, 6)`` and
+    q_k ``(K, P, 3, 3)`` m² the LTV maps and process noise of the covariance at those epochs, Σ₀
+    ``(K, 6, 6)`` m², inv_r2 ``(K,)`` 1/m², xk ``(K, 6)`` m, uk ``(K, 3)`` m/s, psi_pos ``(K, 3, 6)``,
+    cim ``(K, 6, 3)``; s1 … sigma_p2 the :class:`tradespace.scenarios.Uncertainty`'s. Why compiled:
+    ~60 numpy operations on (K, 3, 3)-sized arrays, 1.9 ms per call, a fifth of the safety repair."""
+    K, P = r.shape[0], r.shape[1]
+    h = np.empty((K, P))
+    gx = np.zeros((K, P, 6))
+    gu = np.zeros((K, P, 3))
+    span = rho1 - rho2
+    e2 = max(sigma_m1, u_eps) ** 2
+    sr, dr, v, S3, rate, drho, wv = np.empty(3), np.empty(3), np.empty(6), np.empty((3, 3)), np.empty(6), np.empty(6), np.empty(3)
+    for k in range(K):
+        # the navigation range and its rate (tradespace.optimize.safety.navigation_variance_rate)
+        p0 = p1 = p2 = 0.0
+        for j in range(6):
+            p0 += psi_pos[k, 0, j] * xk[k, j]
+            p1 += psi_pos[k, 1, j] * xk[k, j]
+            p2 += psi_pos[k, 2, j] * xk[k, j]
+        rng = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+        inv_rng = 1.0 / max(rng, 1e-300)
+        for j in range(6):
+            drho[j] = (psi_pos[k, 0, j] * p0 + psi_pos[k, 1, j] * p1 + psi_pos[k, 2, j] * p2) * inv_rng
+        t = (rng - rho2) / span
+        w = min(max(t, 0.0), 1.0)
+        dw = 1.0 / span if 0.0 < t < 1.0 else 0.0
+        for j in range(6):
+            scale = w * s1[j] + (1.0 - w) * s2[j]
+            rate[j] = 2.0 * rng * scale * (scale + rng * (dw * (s1[j] - s2[j])))
+        # the burn's execution-covariance terms (tradespace.optimize.safety.execution_quadratic_gradient)
+        u0, u1, u2 = uk[k, 0], uk[k, 1], uk[k, 2]
+        su = u0 * u0 + u1 * u1 + u2 * u2
+        a_m = sigma_m1 * sigma_m1 + sigma_m2 * sigma_m2 * su
+        b_p = sigma_p1 * sigma_p1 + sigma_p2 * sigma_p2 * su
+        blend = su / (su + e2)
+        s_safe = max(su, u_eps * u_eps)
+        ir2 = inv_r2[k]
+        for pp in range(P):
+            B = Bk[k, pp]
+            # Σ_r = B Σ₀ Bᵀ + Q, then h (SafetyModel._terms)
+            for a in range(3):
+                for b in range(3):
+                    acc = 0.0
+                    for i in range(6):
+                        row = 0.0
+                        for j in range(6):
+                            row += sigma0[k, i, j] * B[b, j]
+                        acc += B[a, i] * row
+                    S3[a, b] = acc + q_k[k, pp, a, b]
+            x0, x1, x2 = r[k, pp, 0], r[k, pp, 1], r[k, pp, 2]
+            for a in range(3):
+                sr[a] = S3[a, 0] * x0 + S3[a, 1] * x1 + S3[a, 2] * x2
+            quad = ir2 * (x0 * x0 + x1 * x1 + x2 * x2)
+            var = ir2 * ir2 * (x0 * sr[0] + x1 * sr[1] + x2 * sr[2])
+            std = np.sqrt(max(var, 0.0))
+            h[k, pp] = 1.0 - quad + 2.0 * q * std
+            coef = 2.0 * q * ir2 * ir2 / std if std > sqrt_eps else 0.0
+            dr[0] = -2.0 * ir2 * x0 + coef * sr[0]
+            dr[1] = -2.0 * ir2 * x1 + coef * sr[1]
+            dr[2] = -2.0 * ir2 * x2 + coef * sr[2]
+            for j in range(6):
+                gx[k, pp, j] = jx[k, pp, 0, j] * dr[0] + jx[k, pp, 1, j] * dr[1] + jx[k, pp, 2, j] * dr[2]
+                v[j] = B[0, j] * x0 + B[1, j] * x1 + B[2, j] * x2
+            for j in range(3):
+                gu[k, pp, j] = ju[k, pp, 0, j] * dr[0] + ju[k, pp, 1, j] * dr[1] + ju[k, pp, 2, j] * dr[2]
+            half = 0.5 * coef
+            nav = 0.0
+            for j in range(6):
+                nav += v[j] * v[j] * rate[j]
+            for j in range(6):
+                gx[k, pp, j] += half * nav * drho[j]
+            for a in range(3):
+                acc = 0.0
+                for i in range(6):
+                    acc += cim[k, i, a] * v[i]
+                wv[a] = acc
+            c = u0 * wv[0] + u1 * wv[1] + u2 * wv[2]
+            W = wv[0] * wv[0] + wv[1] * wv[1] + wv[2] * wv[2]
+            proj = c * c / s_safe
+            aligned = b_p * W + (a_m - b_p) * proj
+            iso = (a_m + 2.0 * b_p) * W / 3.0
+            for a in range(3):
+                ua = uk[k, a]
+                da, db = 2.0 * sigma_m2 * sigma_m2 * ua, 2.0 * sigma_p2 * sigma_p2 * ua
+                dblend = 2.0 * e2 * ua / (su + e2) ** 2
+                dproj = 2.0 * c * wv[a] / s_safe - (2.0 * c * c * ua / s_safe**2 if su > u_eps * u_eps else 0.0)
+                daligned = W * db + (da - db) * proj + (a_m - b_p) * dproj
+                diso = (da + 2.0 * db) * W / 3.0
+                gu[k, pp, a] += half * (dblend * (aligned - iso) + blend * daligned + (1.0 - blend) * diso)
+    return h, gx, gu
+
+
+@njit(cache=True, error_model="numpy")
+def csc_from_coo(rows, cols, vals, n_cols):
+    """The compressed-sparse-column parts (indptr ``(n_cols + 1,)``, indices, data) of the COO
+    entries ``rows``, ``cols``, ``vals`` (int64, int64, float): row indices sorted within each
+    column, duplicates summed in input order (what ``scipy.sparse.csc_matrix((vals, (rows, cols)))``
+    holds). Why: scipy's COO route cost 0.6 ms per matrix on the 2-core machine, about a tenth of
+    each of the safety repair's small conic solves (:func:`tradespace.optimize.conic.solve`)."""
+    n = rows.shape[0]
+    start = np.zeros(n_cols + 1, dtype=np.int64)
+    for e in range(n):
+        start[cols[e] + 1] += 1
+    for c in range(n_cols):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    r_out = np.empty(n, dtype=np.int64)
+    v_out = np.empty(n)
+    for e in range(n):  # scatter in input order, then an insertion sort per column (stable)
+        c = cols[e]
+        j = fill[c]
+        fill[c] += 1
+        while j > start[c] and r_out[j - 1] > rows[e]:
+            r_out[j], v_out[j] = r_out[j - 1], v_out[j - 1]
+            j -= 1
+        r_out[j], v_out[j] = rows[e], vals[e]
+    indptr = np.zeros(n_cols + 1, dtype=np.int64)
+    m = 0
+    for c in range(n_cols):  # merge repeated rows of a column
+        for j in range(start[c], start[c + 1]):
+            if m > indptr[c] and r_out[m - 1] == r_out[j]:
+                v_out[m - 1] += v_out[j]
+            else:
+                r_out[m], v_out[m] = r_out[j], v_out[j]
+                m += 1
+        indptr[c + 1] = m
+    return indptr, r_out[:m].copy(), v_out[:m].copy()
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _accel(y, j2, out):
     """out = [v, a(r)] of one ECI state ``y`` ``(6,)``: the one body of :func:`gravity_rhs` and :func:`fly_bodies`."""
     x, yy, z = y[0], y[1], y[2]
@@ -980,6 +1150,11 @@ def load() -> None:
     ltv_chance_values(np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
     initial_covariance(np.zeros((1, 3, 6)), np.zeros((1, 6, 3)), z6[:1], x[:, :3], z6[0], z6[0], 1e4, 1e3, 2e-3, 3e-4,
                        3e-4, 3e-4, 1e-9)
+    top_epochs(np.zeros((1, 4)), 3)
+    csc_from_coo(np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1), 1)
+    r3, j6, j3 = np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 1, 3, 3))
+    chance_gradients(r3, j6, j3, j6, np.zeros((1, 6, 6)), j3, np.ones(1), 3.0, z6[:1], x[:, :3], np.zeros((1, 3, 6)),
+                     np.zeros((1, 6, 3)), z6[0], z6[0], 1e4, 1e3, 2e-3, 3e-4, 3e-4, 3e-4, 1e-9, 1e-300)
     gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
     tableau = (np.zeros((16, 16)), np.zeros(12), np.zeros(13), np.zeros(13), np.zeros((4, 16)))
     fly_bodies(np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]), np.array([0.0, 10.0]), True, 1e-11, np.ones(6),

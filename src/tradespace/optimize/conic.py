@@ -18,6 +18,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
+from tradespace import kernels
 from tradespace.dynamics import LinearDynamics
 
 
@@ -198,11 +199,12 @@ def solve(n_vars: int, q: np.ndarray, zero: Block, nonneg: Block, soc: Block, n_
     row_norm[:n_lin] = np.where(row_max[:n_lin] > 0, row_max[:n_lin], 1.0)
     vals = vals / row_norm[blk.rows]
     b = blk.b / row_norm
-    A = sp.csc_matrix((vals, (blk.rows, blk.cols)), shape=(blk.n_rows, n_vars))
+    A = sp.csc_matrix(kernels.csc_from_coo(blk.rows.astype(np.int64), blk.cols.astype(np.int64), vals, n_vars)[::-1],
+                      shape=(blk.n_rows, n_vars))
     q = np.asarray(q, dtype=float) * scale
     idx = np.arange(n_vars)
     P_scaled = np.zeros(n_vars) if P_diag is None else np.asarray(P_diag, dtype=float) * scale**2
-    P = sp.csc_matrix((P_scaled, (idx, idx)), shape=(n_vars, n_vars))
+    P = sp.csc_matrix((P_scaled, idx, np.arange(n_vars + 1)), shape=(n_vars, n_vars))  # diagonal, zeros kept
     cones = [clarabel.ZeroConeT(zero.n_rows), clarabel.NonnegativeConeT(nonneg.n_rows)]
     cones += [clarabel.SecondOrderConeT(4)] * n_soc
     t0 = time.perf_counter()

@@ -489,11 +489,11 @@ class SafetyModel:
         return ev.smooth, np.einsum("kp,kpj->kj", w, gx), np.einsum("kp,kpj->kj", w, gu)
 
     def _smooth_epochs(self, ev: SafetyEvaluation) -> tuple[np.ndarray, np.ndarray]:
-        """The ``SMOOTH_EPOCHS`` highest epochs per step ``(K, P)`` (in any order) and their
+        """The ``SMOOTH_EPOCHS`` highest epochs per step ``(K, P)`` (highest first) and their
         softmax weights ``(K, P)``: where the smooth maximum's gradient comes from."""
         p = min(SMOOTH_EPOCHS, ev.h.shape[1])
-        top = np.argpartition(-ev.h, p - 1, axis=1)[:, :p]
-        w = np.exp((np.take_along_axis(ev.h, top, axis=1) - ev.worst[:, None]) / SMOOTH_TAU)
+        top, val = kernels.top_epochs(kernels.plain(ev.h), p)
+        w = np.exp((val - ev.worst[:, None]) / SMOOTH_TAU)
         return top, w / w.sum(axis=1, keepdims=True)
 
     def linearize_clearance(self, states, controls, ev: SafetyEvaluation | None = None
@@ -548,36 +548,26 @@ class SafetyModel:
         sigma0 = self.initial_covariance(states, controls) if sigma0 is None else sigma0
         kk = np.arange(self.n_constrained)[:, None]
         Bk = self.B[kk, epochs]  # (K, P, 3, 6)
-        sigma_r = Bk @ sigma0[:, None] @ np.swapaxes(Bk, -1, -2) + self.q_pos[kk, epochs]
         xk, uk = self._check(states, controls)
         if self.exact is None:
             r = np.einsum("kpcj,kj->kpc", Bk, xk + np.einsum("kij,kj->ki", self.cim, uk))
+            jx, ju = Bk, Bk @ self.cim[:, None]  # (K, P, 3, 6), (K, P, 3, 3)
         else:
             J = self.exact.jacobians(states, controls)  # the dynamics rows' at this reference: computed once
             xplus, dplus_dx, dplus_du = J.x_plus[self.steps], J.d_plus_dx[self.steps], J.d_plus_du[self.steps]
             frames = tuple(f[kk, epochs] for f in self.exact_frames)  # the chief's, at these grid epochs
             r, jp = self.exact.drift_positions(self.steps, xplus, self.tau[epochs], jacobian=True, frames=frames)
+            jx, ju = jp @ dplus_dx[:, None], jp @ dplus_du[:, None]
         if self.position_bias is not None:
             r = r + self.position_bias[kk, epochs]
-        h, r, sr, std, inv_r2 = self._terms(r, sigma_r)
-        safe = std > _SQRT_EPS
-        coef = np.where(safe, 2.0 * self.q * inv_r2[:, None] ** 2 / np.where(safe, std, 1.0), 0.0)
-        dr = -2.0 * inv_r2[:, None, None] * r + coef[..., None] * sr  # ∂h/∂r, (K, P, 3)
-        if self.exact is None:
-            jx = Bk  # (K, P, 3, 6)
-            ju = jx @ self.cim[:, None]
-        else:
-            jx, ju = jp @ dplus_dx[:, None], jp @ dplus_du[:, None]
-        gx, gu = np.einsum("kpcj,kpc->kpj", jx, dr), np.einsum("kpcj,kpc->kpj", ju, dr)
-        # Σ_{k,0}'s own dependence on the trajectory: ∂h/∂Σ₀ = q/(r_k⁴ std) v vᵀ with v = Bᵀr, through
-        # the range of x_k (navigation) and the burn u_k (Gates execution error).
-        v = np.einsum("kpcj,kpc->kpj", Bk, r)  # (K, P, 6)
-        half = 0.5 * coef  # q / (r_k⁴ std), (K, P)
-        pos = self._position(xk)
-        rng = np.linalg.norm(pos, axis=-1)  # (K,)
-        drho_dx = np.einsum("kij,ki->kj", self.psi_pos, pos) / np.maximum(rng, 1e-300)[:, None]  # (K, 6)
-        nav = np.einsum("kpi,ki->kp", v * v, navigation_variance_rate(rng, self.uncertainty))
-        gx = gx + (half * nav)[..., None] * drho_dx[:, None]
-        w = np.einsum("kia,kpi->kpa", self.cim, v)  # Γᵀv, (K, P, 3)
-        gu = gu + half[..., None] * execution_quadratic_gradient(uk[:, None], w, self.uncertainty)
+        # ∂h/∂r = −2Pr + 2qPΣ_rPr/std chained through r's Jacobians, plus Σ_{k,0}'s own dependence on
+        # the trajectory: ∂h/∂Σ₀ = q/(r_k⁴ std) v vᵀ with v = Bᵀr, through the range of x_k
+        # (navigation_variance_rate) and the burn u_k (execution_quadratic_gradient): one compiled
+        # loop (tests/test_safety.py holds it to those numpy forms).
+        unc = self.uncertainty
+        h, gx, gu = kernels.chance_gradients(
+            *(kernels.plain(a) for a in (r, jx, ju, Bk, sigma0, self.q_pos[kk, epochs], 1.0 / self.radius**2)),
+            float(self.q), *(kernels.plain(a) for a in (xk, uk, self.psi_pos, self.cim, unc.s1, unc.s2)),
+            float(unc.rho1), float(unc.rho2), float(unc.sigma_m1), float(unc.sigma_m2), float(unc.sigma_p1),
+            float(unc.sigma_p2), _U_EPS, _SQRT_EPS)
         return h, gx, gu, (r, jx, ju)
