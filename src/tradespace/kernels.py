@@ -4,7 +4,9 @@ positions (:mod:`tradespace.meanj2`), and the chance constraint's values on the 
 the osculating two-body + J2 flight (:mod:`tradespace.flight`): its right-hand side, the DOP853
 integration of each body alone (``fly_bodies``: scipy's stepping of 6M-state systems was most of a
 trade study's closure, in dispatch) and the drifts' RTN positions; and the passive-safety model's dense drift maps (:meth:`tradespace.optimize.safety.SafetyModel.build`),
-one (maneuver, drift epoch) at a time.
+one (maneuver, drift epoch) at a time; and the pieces of the safety repair's inner loop: the
+initial covariance Σ₀, the chance constraint's gradients at a few epochs, the highest epochs, and
+the conic problems' COO → CSC assembly.
 
 Why: the model's numpy form is a few dozen array operations per call on arrays of 50 rows (the
 burns of a trajectory) or 2·10⁴ elements (46 drifts × 465 epochs). At this project's CPU speed each
