@@ -3,6 +3,7 @@
 rounding, on both ROE kinds, with and without the short-period burn, across the 0/2π seams, and
 with the same ValueError where a burn leaves the model's domain."""
 
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -362,3 +363,65 @@ def test_csc_from_coo_is_scipys_canonical_csc(rng):
         ref.sum_duplicates()
         assert np.array_equal(indptr, ref.indptr) and np.array_equal(indices, ref.indices), trial
         np.testing.assert_allclose(data, ref.data, rtol=1e-15, atol=1e-15)
+
+
+_LOAD_AND_STUDY = """
+import json, sys
+import sys
+from dataclasses import replace
+from numba.core.registry import CPUDispatcher
+from tradespace import kernels
+
+def loops():
+    return {n: f for n, f in vars(kernels).items() if isinstance(f, CPUDispatcher) and not n.startswith("_")}
+
+kernels.load()
+after_load = {n: (len(f.signatures), sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()))
+              for n, f in loops().items()}
+if sys.argv[1] == "study":
+    from tradespace.mission import pareto
+    from tradespace.model.checkpoint import load, shipped
+    spec = pareto.representative(count=3)
+    pareto.run(replace(spec, tof_min_s=spec.tof_max_s, count=1), load(shipped("elliptic")), refine=True, workers=1)
+print(json.dumps({"load": after_load, "final": {n: len(f.signatures) for n, f in loops().items()}}))
+"""
+
+
+def _load_in_a_fresh_process(cache_dir, what: str) -> dict:
+    import json
+    import os
+    import subprocess
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+    out = subprocess.run([sys.executable, "-c", _LOAD_AND_STUDY, what], env=env, capture_output=True, text=True,
+                         timeout=900)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_cold_load_splits_the_compile_and_covers_a_study(tmp_path):
+    """On an empty cache kernels.load() compiles one group of loops here while its helper process
+    compiles the other into the cache, which this process then reads: every public loop has one
+    signature afterwards, each either compiled here (a miss) or read from the cache (a hit), both
+    groups non-empty. A one-flight-time study afterwards compiles no new signature: load() warms
+    the argument types the pipeline really passes (else each forked worker compiles its own).
+    A second process finds everything in the cache and compiles nothing."""
+    cold = _load_in_a_fresh_process(tmp_path, "study")
+    assert all(sigs == 1 for sigs, _, _ in cold["load"].values()), cold["load"]
+    compiled = {n for n, (_, hits, misses) in cold["load"].items() if misses and not hits}
+    read = {n for n, (_, hits, misses) in cold["load"].items() if hits and not misses}
+    assert compiled | read == set(cold["load"]) and compiled and read, cold["load"]
+    assert "top_epochs" in compiled and "fly_bodies" in read  # the cold-cache probe, and the helper's group
+    grown = {n: s for n, s in cold["final"].items() if s != cold["load"][n][0]}
+    assert not grown, f"compiled after load(), by the study: {grown}"
+    warm = _load_in_a_fresh_process(tmp_path, "load")
+    assert all(misses == 0 and hits == 1 for _, hits, misses in warm["load"].values()), warm["load"]
+
+
+def test_a_helper_that_cannot_start_leaves_the_load_to_this_process(monkeypatch):
+    """kernels._start_helper gives None (no exception) where the interpreter cannot be started, and
+    load() then compiles or reads every loop itself."""
+    monkeypatch.setattr(sys, "executable", "/nonexistent/python")
+    assert kernels._start_helper() is None
+    kernels.load()
+    assert kernels.fly_bodies.signatures and kernels.burn_rows.signatures

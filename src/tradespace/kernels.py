@@ -14,8 +14,8 @@ operation costs 5–70 µs of dispatch and temporaries, so the exact model cost 
 iteration than the conic solve. Here each row is a straight-line scalar computation compiled by
 numba (``cache=True``: compiled once per machine and library version into ``__pycache__``, or
 numba's user cache directory where that is not writable). Measured on the 2-core machine: the
-first use on a fresh checkout compiles for ≈ 23 s (:func:`load`; once), every later process loads
-the cache in ≈ 0.8 s after numba's own import (≈ 0.6–0.9 s; both measured by timing
+first use on a fresh checkout compiles for ≈ 29 s of one core (:func:`load` splits it over two
+processes; once), every later process loads the cache in ≈ 0.8 s after numba's own import (≈ 0.6–0.9 s; both measured by timing
 ``import tradespace.kernels`` and ``load()`` in a fresh clone, twice). ``error_model="numpy"``: a division by
 zero gives inf/NaN instead of raising (every divisor here is checked or bounded away from zero).
 
@@ -31,6 +31,11 @@ Layout of the per-epoch chief data (``ctx``, built by :meth:`tradespace.meanj2.M
 """
 
 from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -1132,36 +1137,81 @@ def chief_frames(chief, tau, j2):
     return r, C, e_out, E_out, s_out, c_out
 
 
-def load() -> None:
-    """Every loop here run once on a tiny valid input, with the argument types of the real calls:
-    compiled on this machine's first use (≈ 23 s on the 2-core CI machine), loaded from the on-disk
-    cache afterwards (≈ 0.8 s). A trade study does it once, before it forks its workers, which
-    inherit the loaded loops."""
+def _warm_up(group: int) -> None:
+    """Every loop of ``group`` (0 or 1) run once on a tiny valid input, with the argument types of
+    the real calls (the values do not matter). The two groups take about the same time to compile
+    (14.5 and 15.0 s on one core of the 2-core machine, each measured alone on an empty cache), so that :func:`load`
+    can compile them at once in two processes."""
     chief = np.array([[7.0e6, 0.01, 0.9, 0.1, 0.2, 0.3], [7.0e6, 0.01, 0.9, 0.1, 0.2, 0.31]])
     z6, z66 = np.zeros((2, 6)), np.zeros((2, 6, 6))
     axes = plain(np.broadcast_to(np.eye(3), (2, 3, 3)))
     ctx = (chief, 7.0e6, _QNS, True, 1.0, z6, z6, z66, z66, axes)
     k, x, u = np.zeros(1, dtype=np.int64), np.zeros((1, 6)), np.zeros((1, 3))
-    burn_rows(k, x, u, *ctx)
-    jacobian_rows(k, x, u, 1.0, 1e-3, True, *ctx, 10.0, True)
-    propagate(np.zeros(6), np.zeros((2, 3)), *ctx, 10.0, True)
     one = np.ones((1, 1))
-    drift_positions(chief[:1], np.zeros((1, 1)), np.zeros((1, 1, 3)), plain(np.broadcast_to(np.eye(3), (1, 1, 3, 3))),
-                    0.01 * one, 0.3 * one, np.sin(0.3) * one, np.cos(0.3) * one, True)
-    chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
-    ltv_chance_values(np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), np.zeros((1, 1, 3, 3)), np.ones(1), 3.0)
-    initial_covariance(np.zeros((1, 3, 6)), np.zeros((1, 6, 3)), z6[:1], x[:, :3], z6[0], z6[0], 1e4, 1e3, 2e-3, 3e-4,
-                       3e-4, 3e-4, 1e-9)
-    top_epochs(np.zeros((1, 4)), 3)
-    csc_from_coo(np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1), 1)
     r3, j6, j3 = np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 1, 3, 3))
-    chance_gradients(r3, j6, j3, j6, np.zeros((1, 6, 6)), j3, np.ones(1), 3.0, z6[:1], x[:, :3], np.zeros((1, 3, 6)),
-                     np.zeros((1, 6, 3)), z6[0], z6[0], 1e4, 1e3, 2e-3, 3e-4, 3e-4, 3e-4, 1e-9, 1e-300)
-    gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
-    tableau = (np.zeros((16, 16)), np.zeros(12), np.zeros(13), np.zeros(13), np.zeros((4, 16)))
-    fly_bodies(np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]), np.array([0.0, 10.0]), True, 1e-11, np.ones(6),
-               *tableau)  # the shapes of DOP853's (tradespace.flight): values do not matter to load the loop
-    rtn_offsets(np.ones((1, 2, 6)), np.zeros(1, dtype=np.int64), 1)
-    maps = drift_maps(chief[:1], np.zeros(2), True)
-    chief_frames(chief[:1], np.zeros((1, 2)), True)
-    process_noise(maps, plain(np.broadcast_to(np.eye(6), (1, 1, 6, 6))), np.array([False, True]), 1e-6)
+    if group == 0:  # the exact model's loops share their inlined helpers: one group, compiled once
+        burn_rows(k, x, u, *ctx)
+        propagate(np.zeros(6), np.zeros((2, 3)), *ctx, 10.0, True)
+        jacobian_rows(k, x, u, 1.0, 1e-3, True, *ctx, 10.0, True)
+        chance_gradients(r3, j6, j3, j6, np.zeros((1, 6, 6)), j3, np.ones(1), 3.0, z6[:1], x[:, :3],
+                         np.zeros((1, 3, 6)), np.zeros((1, 6, 3)), z6[0], z6[0], 1e4, 1e3, 2e-3, 3e-4, 3e-4, 3e-4,
+                         1e-9, 1e-300)
+        maps = drift_maps(chief[:1], np.zeros(2), True)
+        process_noise(maps, plain(np.broadcast_to(np.eye(6), (1, 1, 6, 6))), np.array([False, True]), 1e-6)
+    else:
+        tableau = (np.zeros((16, 16)), np.zeros(12), np.zeros(13), np.zeros(13), np.zeros((4, 16)))
+        fly_bodies(np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]), np.array([0.0, 10.0]), True, 1e-11, np.ones(6),
+                   *tableau)  # the shapes of DOP853's (tradespace.flight)
+        gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
+        rtn_offsets(np.ones((1, 2, 6)), np.zeros(1, dtype=np.int64), 1)
+        drift_positions(chief[:1], np.zeros((1, 1)), np.zeros((1, 1, 3)),
+                        plain(np.broadcast_to(np.eye(3), (1, 1, 3, 3))), 0.01 * one, 0.3 * one, np.sin(0.3) * one,
+                        np.cos(0.3) * one, True)
+        drift_jacobian(chief[:1], x, 7.0e6, 0, np.zeros((1, 1)), np.zeros((1, 1, 3)),
+                       plain(np.broadcast_to(np.eye(3), (1, 1, 3, 3))), 0.01 * one, 0.3 * one, np.sin(0.3) * one,
+                       np.cos(0.3) * one, True, 1.0)
+        chief_frames(chief[:1], np.zeros((1, 2)), True)
+        csc_from_coo(np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1), 1)
+        initial_covariance(np.zeros((1, 3, 6)), np.zeros((1, 6, 3)), z6[:1], x[:, :3], z6[0], z6[0], 1e4, 1e3, 2e-3,
+                           3e-4, 3e-4, 3e-4, 1e-9)
+        chance_values(r3, np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), j3, np.ones(1), 3.0)
+        ltv_chance_values(np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), j3, np.ones(1), 3.0)
+
+def load(helper: bool = True) -> None:
+    """Every loop here compiled or loaded, so that a trade study's workers (forked after this)
+    inherit them. On a machine's first use the loops are compiled (≈ 29 s of one core on the 2-core
+    machine) and written to numba's on-disk cache; every later process loads them (≈ 0.8 s).
+
+    Choice: where the cache is cold (a miss on the cheapest loop: numba keys every loop's entry by
+    this file's timestamp and size, so they go stale together) and ``helper`` is true on a machine
+    with more than one core, a helper process compiles the second group of loops into the cache
+    while this one compiles the first, then this one reads the second from the cache. The groups
+    are balanced by measured compile time, the exact model's burn, propagation and Jacobians
+    together because they share their inlined helpers. Measured, empty cache, paired with the
+    one-process load (`NUMBA_CACHE_DIR` emptied, 2-core machine): 15.6–18.0 s against 25.1 s; a
+    warm load is unchanged (≈ 1 s both). The helper runs this module from the same source
+    directory (so that it writes the entries this process reads); if it fails or cannot start, this
+    process compiles the rest itself. Where the cache is warm no process is started."""
+    top_epochs(np.zeros((1, 4)), 3)
+    cold = bool(top_epochs.stats.cache_misses)
+    child = _start_helper() if cold and helper and (os.cpu_count() or 1) > 1 else None
+    _warm_up(0)
+    if child is not None:
+        try:
+            child.wait(timeout=600)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+    _warm_up(1)
+
+
+def _start_helper() -> subprocess.Popen | None:
+    """A process that runs ``_warm_up(1)`` from this file's package (None where it cannot start)."""
+    env = dict(os.environ)
+    src = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    try:
+        return subprocess.Popen([sys.executable, "-c", "from tradespace import kernels; kernels._warm_up(1)"], env=env,
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:
+        return None
