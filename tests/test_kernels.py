@@ -3,6 +3,9 @@
 rounding, on both ROE kinds, with and without the short-period burn, across the 0/2π seams, and
 with the same ValueError where a burn leaves the model's domain."""
 
+import json
+import os
+import subprocess
 import sys
 from dataclasses import replace
 
@@ -388,10 +391,6 @@ print(json.dumps({"load": after_load, "final": {n: len(f.signatures) for n, f in
 
 
 def _load_in_a_fresh_process(cache_dir, what: str) -> dict:
-    import json
-    import os
-    import subprocess
-
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
     out = subprocess.run([sys.executable, "-c", _LOAD_AND_STUDY, what], env=env, capture_output=True, text=True,
                          timeout=900)

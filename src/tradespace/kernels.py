@@ -15,9 +15,10 @@ iteration than the conic solve. Here each row is a straight-line scalar computat
 numba (``cache=True``: compiled once per machine and library version into ``__pycache__``, or
 numba's user cache directory where that is not writable). Measured on the 2-core machine: the
 first use on a fresh checkout compiles for ≈ 29 s of one core (:func:`load` splits it over two
-processes; once), every later process loads the cache in ≈ 0.8 s after numba's own import (≈ 0.6–0.9 s; both measured by timing
-``import tradespace.kernels`` and ``load()`` in a fresh clone, twice). ``error_model="numpy"``: a division by
-zero gives inf/NaN instead of raising (every divisor here is checked or bounded away from zero).
+processes; once), every later process loads the cache in ≈ 0.8 s after numba's own import
+(≈ 0.6–0.9 s; both measured by timing ``import tradespace.kernels`` and ``load()`` in a fresh
+clone, twice). ``error_model="numpy"``: a division by zero gives inf/NaN instead of raising
+(every divisor here is checked or bounded away from zero).
 
 The maths is that of :mod:`tradespace.orbits`, :mod:`tradespace.roe` and
 :mod:`tradespace.shortperiod`, written for one element set: Kepler's equation by Newton's method to
@@ -1140,8 +1141,8 @@ def chief_frames(chief, tau, j2):
 def _warm_up(group: int) -> None:
     """Every loop of ``group`` (0 or 1) run once on a tiny valid input, with the argument types of
     the real calls (the values do not matter). The two groups take about the same time to compile
-    (14.5 and 15.0 s on one core of the 2-core machine, each measured alone on an empty cache), so that :func:`load`
-    can compile them at once in two processes."""
+    (14.5 and 15.0 s on one core of the 2-core machine, each measured alone on an empty cache), so
+    that :func:`load` can compile them at once in two processes."""
     chief = np.array([[7.0e6, 0.01, 0.9, 0.1, 0.2, 0.3], [7.0e6, 0.01, 0.9, 0.1, 0.2, 0.31]])
     z6, z66 = np.zeros((2, 6)), np.zeros((2, 6, 6))
     axes = plain(np.broadcast_to(np.eye(3), (2, 3, 3)))
