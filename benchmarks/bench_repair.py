@@ -90,7 +90,7 @@ def main() -> None:
         return
     other = Path(args.against).resolve()
     if not (other / "tradespace" / "__init__.py").is_file():
-        sys.exit(f"--against: {other} holds no tradespace package (give a checkout's src directory)")
+        ap.error(f"--against: {other} holds no tradespace package (give a checkout's src directory)")
     env = dict(os.environ)
     sides = {"this": env, "other": {**env, "PYTHONPATH": os.pathsep.join(filter(None, [str(other), env.get("PYTHONPATH")]))}}
     cmd = [sys.executable, __file__, "--catalog", args.catalog, "--targets", str(args.targets), "--rounds", str(args.rounds)]

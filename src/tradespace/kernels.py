@@ -1188,9 +1188,10 @@ def load(helper: bool = True) -> None:
     with more than one core, a helper process compiles the second group of loops into the cache
     while this one compiles the first, then this one reads the second from the cache. The groups
     are balanced by measured compile time, the exact model's burn, propagation and Jacobians
-    together because they share their inlined helpers. Measured, empty cache, paired with the
-    one-process load (`NUMBA_CACHE_DIR` emptied, 2-core machine): 15.6–18.0 s against 25.1 s; a
-    warm load is unchanged (≈ 1 s both). The helper runs this module from the same source
+    together because they share their inlined helpers. Measured by ``python
+    benchmarks/bench_load.py --against`` the one-process load (2-core machine): empty cache
+    15.0–18.6 s against 20.5–26.5 s (per round 0.70–0.73); warm ≈ 0.1 s more (1.47–1.50 against
+    1.32–1.44 s), for :func:`drift_jacobian`, which the workers used to load each on its own. The helper runs this module from the same source
     directory (so that it writes the entries this process reads); if it fails or cannot start, this
     process compiles the rest itself. Where the cache is warm no process is started."""
     top_epochs(np.zeros((1, 4)), 3)
