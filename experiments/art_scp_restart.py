@@ -6,7 +6,7 @@ failures, median iterations and the c₁ bins where ART-SCP converges less often
 with those records in place. What the restart buys,
 without rerunning the thousands of scenarios it does not touch.
 
-Run:  python benchmarks/art_scp_restart.py RUN_DIR [--catalog FILE (debris runs)]
+Run:  python experiments/art_scp_restart.py RUN_DIR [--catalog FILE (debris runs)]
 """
 
 from __future__ import annotations

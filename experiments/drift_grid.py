@@ -1,6 +1,6 @@
 """How dense must the drift grid be? SCvx* (mean-j2) on grid m, judged on finer grids.
 
-Run:  python benchmarks/drift_grid.py [--scenario elliptic] [--count 8] [--seed 20261215] [--grid 16]
+Run:  python experiments/drift_grid.py [--scenario elliptic] [--count 8] [--seed 20261215] [--grid 16]
 
 For each instance: SCvx* converges with the passive-safety constraints on ``--grid`` dense epochs
 per interval of the paper's 30; the solution is then evaluated with 1, 8, 30 and 120 epochs per

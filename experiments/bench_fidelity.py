@@ -1,6 +1,6 @@
 """SCvx* on the LTV model against SCvx* on the exact secular-J2 model, side by side.
 
-Run:  python benchmarks/bench_fidelity.py [--scenario leo elliptic] [--count 20] [--seed 20261215]
+Run:  python experiments/bench_fidelity.py [--scenario leo elliptic] [--count 20] [--seed 20261215]
                                           [--osculating K] [--json FILE]
 
 For ``count`` sampled instances per scenario, both fidelities refine the same CVX solution. Each

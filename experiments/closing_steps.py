@@ -7,7 +7,7 @@ J* stays the run's, so the refinements are not redone: this isolates what the cl
 fast answer. Whether ART-SCP converges as often from the new closing is a separate check: rerun
 ``tradespace evaluate`` and compare with ``benchmarks/paired_evaluations.py``.
 
-Run:  python benchmarks/closing_steps.py RUN_DIR [--steps 1,2,4,8] [--catalog FILE (debris runs)]
+Run:  python experiments/closing_steps.py RUN_DIR [--steps 1,2,4,8] [--catalog FILE (debris runs)]
 """
 
 from __future__ import annotations

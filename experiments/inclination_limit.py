@@ -1,6 +1,6 @@
 """How close to equatorial a target may be: the measurement behind orbits.MIN_SIN_INCLINATION.
 
-Run:  python benchmarks/inclination_limit.py [--inclinations 30 0.0573 0.047 0.01 0.002] [--steps 40]
+Run:  python experiments/inclination_limit.py [--inclinations 30 0.0573 0.047 0.01 0.002] [--steps 40]
 
 The paper's representative study (a = 9500 km, e = 0.195, its x0 and waypoint) with the chief's
 inclination replaced: CVX, then mean-j2 SCvx* from it, flown through two-body + J2 from osculating

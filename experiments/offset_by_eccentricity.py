@@ -2,7 +2,7 @@
 eccentricity, from a `tradespace evaluate` run's chunk records: where the prediction error lies
 (docs/model.md, "More data, and chiefs between the grid's values").
 
-Run:  python benchmarks/offset_by_eccentricity.py RUN_DIR [RUN_DIR ...]
+Run:  python experiments/offset_by_eccentricity.py RUN_DIR [RUN_DIR ...]
 """
 
 from __future__ import annotations

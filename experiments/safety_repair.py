@@ -10,7 +10,7 @@ J* stays the run's, so nothing is refined again: this isolates what the repair d
 answer. Whether ART-SCP converges as often from repaired warm starts is a separate check: rerun
 ``tradespace evaluate`` and compare with ``benchmarks/paired_evaluations.py``.
 
-Run:  python benchmarks/safety_repair.py RUN_DIR [--count 100] [--polish 0,4,8] [--dv-cap 1.3] [--catalog FILE (debris runs)]
+Run:  python experiments/safety_repair.py RUN_DIR [--count 100] [--polish 0,4,8] [--dv-cap 1.3] [--catalog FILE (debris runs)]
 """
 
 from __future__ import annotations

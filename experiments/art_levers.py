@@ -1,6 +1,6 @@
 """Inference-time levers on ART's delivered Δv: the terminal closing and best-of-K RTG₀ in one batch.
 
-Run:  python benchmarks/art_levers.py [--scenario elliptic] [--count 40] [--seed 4242] [--fidelity mean-j2]
+Run:  python experiments/art_levers.py [--scenario elliptic] [--count 40] [--seed 4242] [--fidelity mean-j2]
 
 For ``--count`` problems of ``--seed`` (default: the closed-loop selection seed, a validation seed;
 report on the test seed 1000 once a lever is chosen), the reference is the paper's SCP-min: the

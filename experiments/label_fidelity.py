@@ -5,7 +5,7 @@ linear check, and on the dense mean-j2 check with the label's controls flown on 
 then SCvx* on mean-j2 continued from ``--refine`` of them: how far the label's cost is from the
 refined one.
 
-Run:  python benchmarks/label_fidelity.py --data data/elliptic-seed0 [--count 60] [--refine 30] [--seed 0]
+Run:  python experiments/label_fidelity.py --data data/elliptic-seed0 [--count 60] [--refine 30] [--seed 0]
 """
 
 from __future__ import annotations
