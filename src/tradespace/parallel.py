@@ -171,6 +171,40 @@ def completed(futures: list[cf.Future]) -> Iterator:
             fut.cancel()
 
 
+class Work:
+    """Tasks handed out as soon as they exist: on a :class:`LocalPool`'s workers (``pool``), or,
+    without one, run here, in order, when their results are asked for. The pipeline's one way of
+    running its per-trajectory stages (:func:`tradespace.mission.pipeline.run`)."""
+
+    def __init__(self, pool: LocalPool | None = None):
+        self.pool = pool
+
+    def start(self, fn: Callable[[T], R], items: list[T]) -> list:
+        """``fn(item)`` for every item: futures on the pool, or the deferred calls."""
+        if self.pool is None:
+            return [(fn, item) for item in items]
+        return [self.pool.submit(fn, item) for item in items]
+
+    def results(self, started: list) -> Iterator:
+        """The results of :meth:`start`'s ``started``: in completion order on a pool, else in order."""
+        if self.pool is None:
+            return (fn(item) for fn, item in started)
+        return completed(started)
+
+    def map(self, fn: Callable[[T], R], items: list[T]) -> list[R]:
+        """``[fn(item) for item in items]``, in order, on the pool where there is one."""
+        if self.pool is None:
+            return [fn(item) for item in items]
+        done = dict(self.results(self.start(_indexed, [(i, fn, item) for i, item in enumerate(items)])))
+        return [done[i] for i in range(len(items))]
+
+
+def _indexed(task: tuple) -> tuple:
+    """(i, fn, item) → (i, fn(item)): :meth:`Work.map` on a pool, whose results come unordered."""
+    i, fn, item = task
+    return i, fn(item)
+
+
 _TRACKER_FILTER = "ignore::UserWarning:multiprocessing.resource_tracker"
 
 

@@ -32,6 +32,7 @@ from typing import Callable
 import numpy as np
 
 from tradespace import scenarios
+from tradespace.fidelity import FIDELITIES, PAPER_FIDELITY
 from tradespace.atomic import file_sha256, output_directory
 from tradespace.errors import InputError
 from tradespace.parallel import ParallelError, run_tasks
@@ -52,7 +53,6 @@ from tradespace.dataset.store import (
 )
 
 DEFAULT_SHARD_SIZE = 100
-DEFAULT_FIDELITY = "linear"  # the paper's; the shipped models' data
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ class ShardSpec:
     shard_id: int
     start: int
     stop: int
-    fidelity: str = DEFAULT_FIDELITY
+    fidelity: str = PAPER_FIDELITY
     chiefs: str = "grid"
 
 
@@ -84,30 +84,29 @@ def _violated(safety, sol) -> np.ndarray:
         return violated
 
 
-def label_safety(p, lin, fidelity: str):
-    """The safety model a dataset's labels are solved and counted on: ``linear``, the paper's model
-    at its 30 drift samples (what the shipped ART saw), or ``mean-j2``, refinement's (exact secular
-    J2, dense drift epochs; a label's states are then its exact propagation)."""
-    from tradespace.optimize.safety import SafetyModel
+def label_model(p, fidelity: str, lin=None):
+    """The :class:`tradespace.optimize.model.Model` a dataset's labels are solved and counted on:
+    ``linear``, the paper's model at its N_s drift samples (what the shipped ART saw), or
+    ``mean-j2``, refinement's (exact secular J2, dense drift epochs; a label's states are then its
+    exact propagation). ``lin``: the problem's dynamics if already discretized."""
+    from tradespace.optimize.model import Model
 
-    if fidelity == "linear":
-        return SafetyModel.build(p, lin, fidelity="linear", oversample=1)
-    return SafetyModel.build(p, lin, fidelity=fidelity)
+    return Model.build(p, fidelity, lin, oversample=1) if fidelity == "linear" else Model.build(p, fidelity, lin)
 
 
-def solve_instance(scenario: str, seed: int, index: int, fidelity: str = DEFAULT_FIDELITY,
+def solve_instance(scenario: str, seed: int, index: int, fidelity: str = PAPER_FIDELITY,
                    chiefs: str = "grid") -> tuple[InstanceRecord | None, str]:
     """Solve instance ``index``: (record, "converged") if SCP converged, else (None, why not).
     The violated flags of both records (the CTG labels) are counted on the same safety model."""
     from tradespace.optimize import solve_cvx, solve_scp
 
     p = scenarios.sample(scenario, seed=seed, index=index, chiefs=chiefs)
-    lin = p.dynamics()
-    safety = label_safety(p, lin, fidelity)
+    model = label_model(p, fidelity)
+    lin, safety = model.lin, model.safety
     cvx = solve_cvx(p, lin)
     if not cvx.ok:
         return None, f"cvx_{cvx.status}"
-    scp = solve_scp(p, initial=cvx, lin=lin, safety=safety)
+    scp = solve_scp(model, initial=cvx)
     if not scp.converged:
         return None, scp.status
     cvx.converged = True
@@ -136,7 +135,7 @@ def solve_shard(spec: ShardSpec) -> ShardData:
 # ----- planning and resuming -------------------------------------------------------------------
 
 def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int,
-         fidelity: str = DEFAULT_FIDELITY, chiefs: str = "grid") -> tuple[dict, list[ShardSpec], list[str]]:
+         fidelity: str = PAPER_FIDELITY, chiefs: str = "grid") -> tuple[dict, list[ShardSpec], list[str]]:
     """Load or create the manifest; return it, the shards still to do, and messages about repairs.
 
     A shard file not in the manifest (the run was killed between writing it and recording it) is
@@ -216,7 +215,7 @@ class GenerateReport:
 
 def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers: int | None = None,
              scheduler: str | None = None, shard_size: int = DEFAULT_SHARD_SIZE, progress: bool = True,
-             on_shard: Callable[[dict], None] | None = None, fidelity: str = DEFAULT_FIDELITY,
+             on_shard: Callable[[dict], None] | None = None, fidelity: str = PAPER_FIDELITY,
              chiefs: str = "grid") -> GenerateReport:
     """Generate (or resume) ``count`` instances of ``scenario`` into ``out``, labels solved on
     ``fidelity``, elliptic chiefs drawn by ``chiefs`` (module docstring).
@@ -230,8 +229,6 @@ def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers:
         raise DatasetError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
     if count < 1 or shard_size < 1:
         raise DatasetError("count and shard size must be >= 1")
-    from tradespace.optimize.safety import FIDELITIES  # the one list of models (import deferred, as the solvers')
-
     if fidelity not in FIDELITIES:
         raise DatasetError(f"unknown fidelity {fidelity!r}; expected one of {', '.join(FIDELITIES)}")
     try:

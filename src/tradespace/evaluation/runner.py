@@ -27,7 +27,7 @@ from tradespace.evaluation.sources import DEFAULT_SEED, EXPERIMENTS, SCENARIO_OF
 from tradespace.evaluation.markdown import results_markdown
 from tradespace.evaluation.summary import C1_BINS, summarize
 from tradespace.evaluation.tasks import CheckTask, ChunkTask, run_check, run_chunk
-from tradespace.mission.pipeline import DEFAULT_FIDELITY
+from tradespace.fidelity import DEFAULT_FIDELITY
 
 CHUNK_SIZE = 20  # scenarios per task and per chunk file
 _BEFORE_PINNED = {"fidelity": "linear"}  # what a manifest written before an entry was pinned meant by it

@@ -29,6 +29,7 @@ import numpy as np
 
 from tradespace import scenarios
 from tradespace.mission import pipeline
+from tradespace.fidelity import DEFAULT_FIDELITY
 from tradespace.scenarios import Problem
 
 SELECTION_SEED = 4242  # validation problems for selection: not a dataset seed, not the test seed 1000
@@ -44,10 +45,11 @@ class SelectionSet:
 
     @classmethod
     def build(cls, scenario: str, count: int, seed: int = SELECTION_SEED,
-              fidelity: str = pipeline.DEFAULT_FIDELITY) -> "SelectionSet":
+              fidelity: str = DEFAULT_FIDELITY) -> "SelectionSet":
         """``count`` problems of ``scenario`` drawn with ``seed``, CVX-SCP solved on ``fidelity``."""
         problems = [scenarios.sample(scenario, seed, i) for i in range(int(count))]
-        outcomes, _ = pipeline.run(problems, None, cvx_scp=True, trajectories=False, fidelity=fidelity)
+        outcomes = pipeline.run(problems, None, pipeline.Stages(cvx_scp=True, trajectories=False,
+                                                                 fidelity=fidelity)).outcomes
         dv = np.array([o.cvx_scp.cost if o.cvx_scp is not None and o.cvx_scp.converged else np.nan
                        for o in outcomes])
         return cls(problems, dv, fidelity)
@@ -61,7 +63,8 @@ def score(ckpt, sset: SelectionSet) -> dict[str, float]:
     was_training = net.training
     net.eval()
     try:
-        outcomes, _ = pipeline.run(sset.problems, ckpt, art_scp=True, trajectories=False, fidelity=sset.fidelity)
+        outcomes = pipeline.run(sset.problems, ckpt, pipeline.Stages(art_scp=True, trajectories=False,
+                                                                     fidelity=sset.fidelity)).outcomes
     finally:
         net.train(was_training)
     ok, err, err_cvx, c1 = [], [], [], []
@@ -92,7 +95,7 @@ class Selector:
     the set is being built (it solves CVX-SCP on every problem)."""
 
     count: int
-    fidelity: str = pipeline.DEFAULT_FIDELITY
+    fidelity: str = DEFAULT_FIDELITY
     seed: int = SELECTION_SEED
     log: Callable[[str], None] | None = None
     _set: SelectionSet | None = field(default=None, init=False, repr=False)

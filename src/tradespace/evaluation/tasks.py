@@ -21,9 +21,9 @@ from typing import Any, Iterable
 import numpy as np
 
 from tradespace.evaluation.sources import ScenarioSource
-from tradespace.mission.pipeline import DEFAULT_FIDELITY
+from tradespace.fidelity import DEFAULT_FIDELITY
 from tradespace.optimize.result import MethodResult
-from tradespace.optimize.closure import close
+from tradespace.optimize.closure import osculating_closure
 from tradespace.optimize.scp import SCvxState
 
 MC_SAMPLES = 20_000  # Monte Carlo samples per constrained maneuver (binomial s.e. at Δ = 0.003: 3.9e-4)
@@ -64,8 +64,8 @@ def evaluate_scenarios(source: ScenarioSource, indices: Iterable[int], ckpt,
             rec["norad_id"] = source.targets[t].norad_id
         records.append(rec)
         problems.append(p)
-    outcomes, _ = pipeline.run(problems, ckpt, art_scp=True, cvx_scp=True, fidelity=fidelity)
-    for rec, o in zip(records, outcomes):
+    stages = pipeline.Stages(art_scp=True, cvx_scp=True, fidelity=fidelity)
+    for rec, o in zip(records, pipeline.run(problems, ckpt, stages).outcomes):
         if o.error:
             rec["status"] = f"failed: {o.error}"
             continue
@@ -132,17 +132,15 @@ class CheckTask:
 
 
 def _recorded(p, controls: np.ndarray, fidelity: str):
-    """The recorded converged ART-SCP trajectory of ``p`` (states propagated from its controls with
-    the fidelity's model), its dynamics and its safety model."""
+    """The recorded converged ART-SCP trajectory of ``p`` (states propagated from its controls on
+    the fidelity's trajectory model) and its :class:`tradespace.optimize.model.Model`."""
+    from tradespace.optimize.model import Model
     from tradespace.optimize.result import Solution, control_cost
-    from tradespace.optimize.safety import SafetyModel
 
-    lin = p.dynamics()
-    safety = SafetyModel.build(p, lin, fidelity=fidelity)
-    states = (lin.propagate(p.x0, controls) if safety.exact is None
-              else safety.exact.propagate(p.x0, controls))
+    model = Model.build(p, fidelity)
+    states = model.motion.propagate(controls)
     sol = Solution("art_scp", "converged", states, controls, control_cost(controls), 0.0, converged=True)
-    return sol, lin, safety
+    return sol, model
 
 
 def run_check(task: CheckTask) -> dict[str, Any]:
@@ -156,14 +154,15 @@ def run_check(task: CheckTask) -> dict[str, Any]:
     torch.set_num_threads(1)
     p = task.source.problem(task.index)
     if task.controls is not None:
-        sol, lin, safety = _recorded(p, np.asarray(task.controls, dtype=float), task.fidelity)
+        sol, model = _recorded(p, np.asarray(task.controls, dtype=float), task.fidelity)
         if task.scvx_state is not None:
             sol.scvx_state = SCvxState.from_dict(task.scvx_state)
     else:  # a record written before the controls were kept: re-solve (CVX → ART → ART-SCP)
-        (o,), _ = pipeline.run([p], load(task.model_dir), art_scp=True, fidelity=task.fidelity)
+        (o,) = pipeline.run([p], load(task.model_dir), pipeline.Stages(art_scp=True, fidelity=task.fidelity)).outcomes
         if o.art_scp is None:
             return {"index": task.index, "art_scp_cost": None, "converged": False}
-        sol, lin, safety = o.art_scp, o.lin, o.safety
+        sol, model = o.art_scp, o.model
+    safety = model.safety
     out: dict[str, Any] = {"index": task.index, "art_scp_cost": MethodResult.of(sol, safety).to_dict()["cost"],
                            "converged": bool(sol.converged)}
     if not sol.converged:
@@ -175,7 +174,7 @@ def run_check(task: CheckTask) -> dict[str, Any]:
             out[key] = _mc_record(sampler(safety, sol.states, sol.controls, MC_SAMPLES, rng=rng))
     if task.nonlinear:  # flown, and closed on the flight where it shows the model's error
         try:
-            closed = close(p, lin, safety, sol)
+            closed = osculating_closure(model, sol)
             out["nonlinear"], out["nonlinear_open"] = closed.flown.to_dict(), closed.open_flown.to_dict()
             out["closure_rounds"] = closed.rounds
         except (ValueError, RuntimeError) as exc:  # a check that cannot run must not end the evaluation

@@ -22,29 +22,26 @@ unless ``force`` is given, and then returns the issues as warnings for the repor
 from __future__ import annotations
 
 import time
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
-from tradespace import kernels, roe, scenarios
+from tradespace import jit, roe, scenarios
 from tradespace.dynamics import LinearDynamics, discretize
 from tradespace.errors import InputError
-from tradespace.flight import NonlinearCheck, osculating_start
+from tradespace.flight import NonlinearCheck
 from tradespace.mission import pipeline
-from tradespace.mission.pipeline import METHODS
-from tradespace.optimize.closure import Closed, close_batch, resolve_one
-from tradespace.optimize.repair import repaired_solution
+from tradespace.mission.pipeline import METHODS, REFINED, Outcome
+from tradespace.fidelity import DEFAULT_FIDELITY
 from tradespace.optimize.result import MethodResult
-from tradespace.parallel import LocalPool, completed, default_workers
+from tradespace.parallel import LocalPool, Work, default_workers
 from tradespace.orbits import OrbitalElements
 from tradespace.scenarios import Problem
 
 SCENARIO = "elliptic"  # the template: Δt, control bound, safety, uncertainty
 LABELS = {"cvx": "CVX", "art": "ART", "art_scp": "ART-SCP", "cvx_scp": "CVX-SCP"}
-REFINED = ("art_scp", "cvx_scp")
 FORMAT, VERSION = "tradespace-pareto", 2  # pareto.json; version 2 added the target's epoch and frame
 
 
@@ -181,6 +178,12 @@ class ParetoPoint:
     flown: dict[str, NonlinearCheck] = field(default_factory=dict)  # refined methods through two-body + J2
     closure_rounds: dict[str, int] = field(default_factory=dict)  # osculating-closure rounds per refined method
 
+    @classmethod
+    def of(cls, o: Outcome) -> "ParetoPoint":
+        """The point of one flight time's pipeline outcome."""
+        return cls(o.problem.tof / 3600, o.problem.n_steps, **o.results, flown=dict(o.flown),
+                   closure_rounds=dict(o.closure_rounds))
+
     def method(self, name: str) -> MethodResult | None:
         return getattr(self, name)
 
@@ -213,7 +216,7 @@ class ParetoResult:
     # batch), "refinements" (SCvx* on the workers, until the last one ends; CVX-SCP starts during
     # the ART batch), "closure" (the osculating flights and re-solves)
     timing_s: dict[str, float] = field(default_factory=dict)
-    fidelity: str = pipeline.DEFAULT_FIDELITY  # the model SCvx* refined on and c₁ counts on
+    fidelity: str = DEFAULT_FIDELITY  # the model SCvx* refined on and c₁ counts on
 
     def cheapest(self) -> tuple["ParetoPoint", str] | None:
         """(flight time, method) of the study's cheapest passively safe refined trajectory: the
@@ -238,150 +241,42 @@ class ParetoResult:
         }
 
 
-@dataclass(frozen=True)
-class _Job:
-    """One task of a study on a worker (picklable). ``method`` "cvx_scp": SCvx* from ``initial``,
-    the relaxation. "art": the safety repair of ``initial``, ART's closed rollout (the repaired
-    trajectory is ART's answer), then with ``refine`` ART-SCP from it, and once more from the
-    closed rollout where that does not converge (:func:`tradespace.mission.pipeline.refine`)."""
-
-    index: int
-    method: str
-    problem: Problem
-    lin: LinearDynamics
-    safety: object
-    initial: object
-    refine: bool = True
-
-
 def _prepare_worker() -> None:
     """What a study's workers need before their first task: the exact model's compiled loops,
     loaded from their cache (compiled on a machine's first study). The pool is forked, so this runs
     once, in this process (which needs them too, for c₁), and the workers inherit them with every
     import (a spawned worker spent ≈ 2 s of CPU on both while this process ran CVX and ART)."""
-    kernels.load()
-
-
-class _Work:
-    """Tasks handed to the pool's workers as soon as they exist (a study's later tasks depend on
-    its earlier results); without a pool they run here, in order, when their results are asked for."""
-
-    def __init__(self, pool: LocalPool | None):
-        self.pool = pool
-
-    def start(self, fn: Callable, items: list) -> list:
-        """``fn(item)`` for every item: futures on the pool, or the deferred calls."""
-        if self.pool is None:
-            return [(fn, item) for item in items]
-        return [self.pool.submit(fn, item) for item in items]
-
-    def results(self, started: list):
-        """The results of :meth:`start`'s ``started``, in completion order."""
-        if self.pool is None:
-            return (fn(item) for fn, item in started)
-        return completed(started)
-
-
-def _run_job(job: _Job) -> tuple[int, str, object, object]:
-    """(index, "cvx_scp" or "art_scp", the refinement or None, ART's repaired rollout or None)."""
-    if job.method == "cvx_scp":
-        return job.index, "cvx_scp", pipeline.refine(job.problem, job.lin, job.safety, job.initial, "cvx_scp"), None
-    art = repaired_solution(job.problem, job.lin, job.safety, job.initial)
-    sol = pipeline.refine(job.problem, job.lin, job.safety, art, "art_scp", job.initial) if job.refine else None
-    return job.index, "art_scp", sol, art
-
-
-def _resolve(task: tuple[int, tuple]) -> tuple[int, object]:
-    """(position, re-solve job) → (position, :func:`tradespace.optimize.closure.resolve_one` of it):
-    the closure's re-solves on the pool."""
-    i, job = task
-    return i, resolve_one(job)
+    jit.load()
 
 
 def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,
-        fidelity: str = pipeline.DEFAULT_FIDELITY, osculating: bool = True, workers: int | None = None,
+        fidelity: str = DEFAULT_FIDELITY, osculating: bool = True, workers: int | None = None,
         side_tasks: tuple[Callable[[], object], ...] = ()) -> ParetoResult:
-    """CVX and ART for every flight time (ART in one batch); with ``refine`` also ART-SCP and CVX-SCP.
+    """The trade study: its problems through :func:`tradespace.mission.pipeline.run` (CVX and ART
+    for every flight time, ART in one batch; with ``refine`` also ART-SCP and CVX-SCP, and with
+    ``osculating`` their osculating closure: each flown through two-body + J2 and corrected on its
+    flight, the final flight in ``ParetoPoint.flown``).
 
     ``ckpt``: a loaded elliptic :class:`tradespace.model.checkpoint.Checkpoint`. A flight time whose
-    relaxation is infeasible (too short for the control bound) keeps its CVX status and no other
-    method. Raises InputError when the request fails :func:`check` or the target's relative
-    dynamics cannot be built. ``force`` (default: a library call runs what it is asked) runs outside
-    the trained range with the issues in ``warnings``; the CLI passes its ``--force``.
-    ``osculating``: fly every converged refinement through two-body + J2 from osculating states
-    and close it on that flight (:func:`tradespace.optimize.closure.close`: re-solved once on the
-    flown offsets where the flight shows the model's error), keeping the final flight in
-    ``ParetoPoint.flown`` and the rounds in ``ParetoPoint.closure_rounds``.
-    ``workers``: local processes (default all cores, 1: everything in this process) for the
-    refinements, each handed out as soon as its start exists (CVX-SCP while this process runs ART),
-    and for the closure's re-solves; the flights run here, all of a round in one batch
-    (:func:`tradespace.flight.fly_batch`). The results do not depend on it. ``side_tasks``:
-    callables run on a side thread of this process while the workers refine, after the osculating
-    start (a caller's imports for its report, say); their results are dropped and their exceptions
-    raised.
+    relaxation is infeasible keeps its CVX status and no other method. Raises InputError when the
+    request fails :func:`check` or the target's relative dynamics cannot be built. ``force``
+    (default: a library call runs what it is asked) runs outside the trained range with the issues
+    in ``warnings``. ``workers``: local processes for the per-trajectory stages (default all cores;
+    1: everything in this process); the results do not depend on it. ``side_tasks``: callables run
+    on a side thread while the workers refine (the report's imports).
     """
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)  # before any worker starts
     n_workers = default_workers() if workers is None else int(workers)
+    stages = pipeline.Stages(art_scp=refine, cvx_scp=refine, closure=refine and osculating, fidelity=fidelity)
+    problems = spec.problems()
     # forked before CVX and ART: before this process runs torch or the decoding graph's threads
     with LocalPool(n_workers, warm=_prepare_worker, fork=True) if refine and n_workers > 1 else nullcontext() as pool:
-        return _run(spec, ckpt, refine, model_name, fidelity, osculating, pool, side_tasks, warnings, t_start)
-
-
-def _run(spec: TradeSpec, ckpt, refine: bool, model_name: str, fidelity: str, osculating: bool,
-         pool: LocalPool | None, side_tasks: tuple[Callable[[], object], ...], warnings: list[str],
-         t_start: float) -> ParetoResult:
-    """:func:`run` after its check, on an open pool (None: everything in this process)."""
-    problems = spec.problems()
-    outcomes = pipeline.relax(problems, fidelity=fidelity)
-    failed = next((o.error for o in outcomes if o.error), None)
+        done = pipeline.run(problems, ckpt, stages, Work(pool), while_waiting=side_tasks)
+    failed = next((o.error for o in done.outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
-    solved = [(b, o) for b, o in enumerate(outcomes) if o.cvx is not None and o.cvx.ok]
-    longest_first = lambda jobs: sorted(jobs, key=lambda j: -j.problem.n_steps)  # noqa: E731 - the last task is short
-    work = _Work(pool)  # CVX-SCP goes to the workers now, while this process runs the ART batch
-    tasks = work.start(_run_job, longest_first([_Job(b, "cvx_scp", o.problem, o.lin, o.safety, o.cvx)
-                                                for b, o in solved if refine]))
-    rolled, batch_s = pipeline.roll_out([o for _, o in solved], ckpt)
-    timing = {"cvx_and_art": time.perf_counter() - t_start}
-    # then each rollout's safety repair and ART-SCP from it, one task per flight time
-    tasks += work.start(_run_job, longest_first([_Job(b, "art", o.problem, o.lin, o.safety, closed, refine)
-                                                 for (b, o), closed in zip(solved, rolled)]))
-    p0 = problems[0]  # every flight time starts from the same chief and x0: one osculating start,
-    with ThreadPoolExecutor(1) as side:  # computed here while the workers refine (this process only waits)
-        starting = side.submit(osculating_start, p0.chief, p0.x0, p0.kind, p0.j2) if refine and osculating else None
-        extra = [side.submit(task) for task in side_tasks]
-        finished = sorted(work.results(tasks), key=lambda r: (r[0], r[1]))
-        if refine and finished:
-            timing["refinements"] = time.perf_counter() - t_start - timing["cvx_and_art"]
-        start = None if starting is None else starting.result()
-        for task in extra:
-            task.result()
-    repaired = {i: a for i, _, _, a in finished if a is not None}
-    for (b, o), closed in zip(solved, rolled):  # ART's answer: the repaired rollout (its time includes the repair)
-        batch_s += o.adopt_art(closed, repaired[b], True)
-    done = [(b, m, sol) for b, m, sol, _ in finished if sol is not None]
-    closed: dict[tuple[int, str], Closed] = {}
-    if start is not None:  # every converged refinement flown (one batch per round) and closed on its flight
-        conv = [(b, m, sol) for b, m, sol in done if sol.converged]
-
-        def resolve(batch):
-            got = dict(work.results(work.start(_resolve, list(enumerate(batch)))))
-            return [got[i] for i in range(len(batch))]
-
-        items = [(outcomes[b].problem, outcomes[b].lin, outcomes[b].safety, sol) for b, _, sol in conv]
-        t_close = time.perf_counter()
-        closed = {(b, m): c for (b, m, _), c in zip(conv, close_batch(items, start, resolve=resolve))}
-        timing["closure"] = time.perf_counter() - t_close
-    for b, m, sol in done:
-        if (b, m) in closed:  # c₁ on the biased model the closure refined on
-            outcomes[b].record(m, closed[b, m].solution, True, closed[b, m].safety)
-        else:
-            outcomes[b].record(m, sol, True)
-    points = [ParetoPoint(o.problem.tof / 3600, o.problem.n_steps, **o.results) for o in outcomes]
-    for b, pt in enumerate(points):
-        for m in ("art_scp", "cvx_scp"):
-            if (b, m) in closed:
-                pt.flown[m], pt.closure_rounds[m] = closed[b, m].flown, closed[b, m].rounds
-    return ParetoResult(spec, problems, [o.lin for o in outcomes], points, batch_s, model_name, warnings,
-                        total_runtime_s=time.perf_counter() - t_start, fidelity=fidelity, timing_s=timing)
+    points = [ParetoPoint.of(o) for o in done.outcomes]
+    return ParetoResult(spec, problems, [o.model.lin for o in done.outcomes], points, done.art_s, model_name,
+                        warnings, total_runtime_s=time.perf_counter() - t_start, fidelity=fidelity,
+                        timing_s=done.timing_s)

@@ -175,9 +175,9 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
             continue
         problems += mine
         owner += [res] * len(mine)
-    outcomes, _ = pipeline.run(problems, ckpt, art_scp=task.spec.refine, precision=task.precision,
-                               trajectories=False, fidelity=task.spec.fidelity, cvx_c1=False)
-    for res, o in zip(owner, outcomes):
+    stages = pipeline.Stages(art_scp=task.spec.refine, precision=task.precision, trajectories=False,
+                             fidelity=task.spec.fidelity, cvx_c1=False)
+    for res, o in zip(owner, pipeline.run(problems, ckpt, stages).outcomes):
         res.points.append(SweepPoint(o.problem.tof / 3600, o.problem.n_steps, o.result("cvx"), o.result("art"),
                                      o.result("art_scp")))
         if o.error and res.status == "ok":

@@ -6,7 +6,7 @@ dataset layer's own shard loop and format.
 Issue 13's lever "training on SCP solutions reached from ART warm starts as well": for every kept
 instance of a dataset, roll the model out (RTG₀ = the stored CVX cost, as everywhere), repair the
 closed rollout's passive safety as the product does (:mod:`tradespace.optimize.repair`; since the
-thirteenth session, after the measurements in docs/model.md), refine it with SCvx* on the dataset's own label model (:func:`tradespace.dataset.generate.label_safety`),
+thirteenth session, after the measurements in docs/model.md), refine it with SCvx* on the dataset's own label model (:func:`tradespace.dataset.generate.label_model`),
 and keep as the instance's SCP label the cheaper converged of the stored CVX-SCP label and this
 ART-SCP solution. Everything else (the CVX copy, the split, the failures) is the source's.
 
@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 
 from tradespace.atomic import output_directory
-from tradespace.dataset.generate import GenerateReport, method_record, label_safety, plan, report, solve_into
+from tradespace.dataset.generate import GenerateReport, label_model, method_record, plan, report, solve_into
 from tradespace.dataset.reader import verified_shards
 from tradespace.dataset.store import (DatasetError, ShardData, manifest_chiefs, manifest_fidelity, read_manifest,
                                       read_shard, shard_name, write_manifest)
@@ -67,11 +67,11 @@ def aggregate_shard(task: AggregateTask) -> ShardData:
         lins = [p.dynamics() for p in problems]
         roll = rollout(ckpt, problems, np.array([r.cvx.cost for r in data.kept]), lins)
         for b, (rec, p, lin) in enumerate(zip(data.kept, problems, lins)):
-            safety = label_safety(p, lin, task.fidelity)
-            start = repaired_solution(p, lin, safety, roll.solution(b))  # the product's warm start
-            sol = solve_scp(p, initial=start, lin=lin, safety=safety)
+            model = label_model(p, task.fidelity, lin)
+            start = repaired_solution(model, roll.solution(b))  # the product's warm start
+            sol = solve_scp(model, initial=start)
             if sol.converged and sol.cost < rec.scp.cost:
-                rec.scp = method_record(sol, safety.evaluate(sol.states, sol.controls).violated)
+                rec.scp = method_record(sol, model.safety.evaluate(sol.states, sol.controls).violated)
                 rec.label_from = "art"
     data.runtime_s = time.perf_counter() - t0
     return data

@@ -1,66 +1,31 @@
 """Safety repair: the smallest re-balancing of a trajectory's burns that keeps its arrival at the
-waypoint and moves its violated passive-safety steps to the safe side.
+waypoint and moves its violated passive-safety steps to the safe side, then a least-fuel polish.
 
-Why: the ART rollout reaches the waypoint only after its terminal closing, and the closing is
-what breaks most of its passive safety. On the first 100 elliptic validation scenarios (seed
-4242, mean-j2 safety model; ``benchmarks/safety_repair.py``) the raw rollout violated the chance
-constraints at 3.2 maneuvers on average and none at all in 62 % of them; the closed one at 6.1,
-and none in 16 %: re-balancing every burn to cancel a kilometres-long miss moves every drift. A trajectory is
-passively safe or it is not, and the product's fast answer should be one (docs/model.md, "The
-safety repair").
+Why: ART's terminal closing puts the rollout on the waypoint but breaks most of its passive
+safety, and the fast answer must be passively safe (docs/decisions/0005-safety-repair-of-art.md).
 
-The repair flies the controls on the safety model's own model (:class:`_Flight`): the LTV model
-the rollout flew (linear: states x = x_free + X u, exact for it), or the exact secular-J2 model
-(mean-j2, what the pipeline refines on and a user flies: the states are the exact propagation of
-the controls, and X and the arrival's sensitivity are re-linearized at every round). There the
-rollout's LTV closing misses the waypoint by 0.2–2 km (elliptic validation scenarios), so the
-repair first puts the arrival back on it (Newton steps of least weighted Δv, ``CLOSE_STEPS``), and
-a candidate whose arrival the model's curvature moved more than ``MISS_TOL`` is closed again
-before it is evaluated. Each round takes the controls u′ of least Σ‖u′_j‖²/w_j, w_j = ‖u_j‖ + 2 % of the mean impulse (the least-dv closing's
-reweighting: idle epochs stay nearly idle), subject to
+The controls are flown on the model's trajectory model (:class:`_Flight`): on the LTV model the
+states are affine in the controls (x = x_free + X u) and the arrival is held; on the exact
+secular-J2 model (single shooting, as SCvx*'s) each round is linearized about the current
+controls, and the arrival is first put back on the waypoint (Newton steps of least weighted Δv,
+``CLOSE_STEPS``). Each round takes the controls u′ of least Σ‖u′_j‖²/w_j, w_j = ‖u_j‖ +
+``IDLE_WEIGHT`` × the mean impulse (idle epochs stay idle), subject to
 
-* the terminal equality, linearized (exact on the LTV model: the arrival stays at the waypoint), and
-* the step's clearance deficit φ_k (m; :meth:`SafetyModel.linearize_clearance`: the same
-  constraint as h_k ≤ 0, written as the 3σ-inflated sphere's radius minus the drift's distance)
-  linearized about the current trajectory equal to −``margin``·r_k/2 (h ≈ −``margin``) at every
-  step that has been within ``margin`` of violation in any round so far (an active set that only
-  grows, so a step once repaired is held there),
+* the terminal equality, linearized, and
+* the clearance deficit φ_k (m; :meth:`SafetyModel.linearize_clearance`, the 3σ-inflated sphere's
+  radius minus the drift's distance: h's gradient vanishes near the target's centre, φ's does not)
+  at −``margin``·r_k/2 at every step that has come within ``margin`` of violation (an active set
+  that only grows),
 
-a dense (6 + K_active) × 3N equality-constrained least-squares solve. Why φ and not h: where a
-drift passes near the target's centre (half of the LEO rollouts that stayed unsafe), h's gradient
-vanishes or points inward, and no round was accepted (fourteenth session, docs/model.md). The
-linearization is still poor over long steps (the 3σ term moves with the burns), so a round is taken only if it lowers
-the total violation Σ_k max(h_k, 0) and keeps the Δv within ``dv_cap`` of the repair's start,
-trying the full step, then a half and a quarter of it; a round that none of those passes ends the
-repair. On the LTV model every candidate is a blend of two controls that both reach the
-waypoint, so each does; on the exact model a candidate may leave it by at most ``MISS_TOL`` (or
-the current miss). The repair never returns a trajectory with more violation than the one it
-started from (on the exact model: the given controls put on the waypoint).
+one dense (6 + K_active) × 3N equality-constrained least-squares solve. A round is taken only if
+it lowers Σ_k max(h_k, 0) and keeps the Δv within ``dv_cap`` of the start (full step, half,
+quarter); on the exact model a candidate may leave the waypoint by at most ``MISS_TOL``. The
+repair never returns more violation than it started from.
 
-Once nothing is violated (after the repair, or from the start), up to ``POLISH`` least-fuel
-rounds lower the Δv (a sequential convex
-step, safeguarded): each solves min Σ_j ‖u′_j‖ at the waypoint, with the linearized φ_k at most
-−margin·r_k/2 at every step whose h is above −``POLISH_BAND`` and ‖u′ − u‖_∞ within a trust
-radius (one SOCP, Clarabel), and is line-searched as above; it is taken only if nothing becomes
-violated and the Δv falls by at least ``POLISH_GAIN``, else the radius shrinks. The repair alone
-adds Δv (the burns it moves are not re-optimized), and the thirteenth session's polish (more
-rounds of the least-norm solve) took back about half of it; the least-fuel polish takes it all:
-on 100 validation scenarios each (seed 4242, mean-j2) ART's mean offset from the refined cost
-fell from 0.19 to 0.09 m/s on debris (the relaxation's: 0.12) and from 0.19 to 0.11 on LEO
-(docs/model.md, "The clearance and the least-fuel polish"). Flown on the exact model, the
-closed rollout of the first 100 validation scenarios (seed 4242) was passively safe in 38 % of
-elliptic, 36 % of debris and 3 % of LEO ones; repaired on the LTV model in 71, 72 and 50 % (it
-had counted 86, 97 and 81 % on its LTV states), repaired on the exact model in 85, 97 and 83 %,
-arriving within 0.7 m of the waypoint at the 90th percentile (``benchmarks/safety_repair.py``;
-docs/model.md, "The repair on the exact model").
-
-The polish also runs on trajectories that were passively safe before any repair (until the
-sixteenth session those came back as they were, with all of the rollout's and the closing's
-excess Δv). On the 300 validation scenarios of each experiment (seed 4242, mean-j2) ART's mean
-offset from J* went 0.131 → 0.111 m/s (elliptic), 0.067 → 0.036 (debris) and 0.118 → 0.126
-(LEO, where J* itself fell: CVX's offset rose as much); on 20 catalog targets × 6 flight times
-its median offset from the refined cost fell from 0.40 to 0.06 % (docs/model.md, "The polish on
-every safe trajectory").
+Once nothing is violated, up to ``POLISH`` least-fuel rounds (one SOCP each: min Σ_j ‖u′_j‖ at the
+waypoint, the linearized φ_k held at every step with h above −``POLISH_BAND``, an ∞-norm trust
+radius) lower the Δv, each kept only if nothing becomes violated and the Δv falls by at least
+``POLISH_GAIN``. Units: states a·ROE m, controls RTN m/s. Evidence: ``experiments/safety_repair.py``.
 """
 
 from __future__ import annotations
@@ -71,22 +36,20 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tradespace.dynamics import LinearDynamics
+from tradespace.optimize.closing import IDLE_WEIGHT
 from tradespace.optimize.conic import Block, solve
+from tradespace.optimize.model import Model
 from tradespace.optimize.result import Solution, control_cost
-from tradespace.optimize.safety import SafetyModel
-from tradespace.optimize.scp import Motion
-from tradespace.scenarios import Problem
 
 MARGIN = 0.01  # h target of a repaired step (dimensionless: ≈ 0.5 % of the sphere's radius in clearance)
 ROUNDS = 8  # rounds at most
-DV_CAP = 1.3  # a round may not take the Δv above this multiple of the repair's starting Δv (1.15 before φ; docs/model.md)
+DV_CAP = 1.3  # a round may not take the Δv above this multiple of the repair's starting Δv
 STEP_FRACTIONS = (1.0, 0.5, 0.25)  # the line search over each round's step
 POLISH = 4  # least-fuel rounds at most (accepted or not) that lower the Δv of a repaired (violation-free) trajectory
 POLISH_GAIN = 1e-4  # ... each accepted only if it lowers the Δv by at least this fraction
 POLISH_BAND = 0.3  # the polish holds every step with h above −this (dimensionless) at its linearized margin
 POLISH_RADIUS = 0.3  # the polish's first trust radius, of the largest control component ...
 POLISH_SHRINK = 0.3  # ... multiplied by this after a round that no step fraction passes
-IDLE_WEIGHT = 0.02  # of the mean impulse: an idle epoch's weight (the least-dv closing's)
 MISS_TOL = 1.0  # m: on the exact model, a round may leave the arrival this far from the waypoint (or as far as it was)
 CLOSE_STEPS = 3  # Newton steps on the exact model's arrival before the repair (the LTV closing's miss flown there)
 
@@ -125,19 +88,16 @@ def sensitivities(lin: LinearDynamics, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _Flight:
-    """The model the repair flies controls on: the safety model's. On the LTV model (a linear
-    safety model) the states are affine in the controls (X and T constant) and the arrival the
-    given controls reach is held. On the exact secular-J2 model (mean-j2: the model SCvx* refines
-    on and the user flies) the states are the exact propagation of the controls (single shooting,
-    as SCvx*'s) and each round is linearized about the current controls, its terminal rows putting
-    the arrival on the waypoint. Why the exact model: flown on it, the LTV-closed rollout missed
-    the waypoint by 0.2–2 km on elliptic validation scenarios and was not safe where the LTV states
-    said so, so the refinement started far from the trajectory the repair had made safe (module
-    docstring, docs/model.md)."""
+    """The model's trajectory model, as the repair flies it: on the LTV model the states are
+    affine in the controls (X and T constant) and the arrival the given controls reach is held;
+    on the exact secular-J2 model the states are the exact propagation of the controls and each
+    round is linearized about the current controls, its terminal rows putting the arrival on the
+    waypoint (the LTV-closed rollout misses it there by 0.2–2 km)."""
 
-    def __init__(self, problem: Problem, lin: LinearDynamics, safety: SafetyModel, v0: np.ndarray):
-        self.problem, self.exact, n = problem, safety.exact, problem.n_steps
-        self.motion = Motion(problem, lin, safety.exact)  # SCvx*'s: the same propagation and arrival
+    def __init__(self, model: Model, v0: np.ndarray):
+        problem, lin = model.problem, model.lin
+        self.problem, self.exact, n = problem, model.exact, problem.n_steps
+        self.motion = model.motion  # SCvx*'s: the same propagation and arrival
         if self.exact is None:
             self.X, self.T = sensitivities(lin, n)
             self.free = lin.propagate(problem.x0, np.zeros((n, 3)))
@@ -154,7 +114,7 @@ class _Flight:
         """How far the arrival x⁺_{N−1} is from the waypoint, m (∞-norm of a·ROE)."""
         return float(np.max(np.abs(self.motion.arrival(x, u) - self.problem.xf)))
 
-    def close(self, v: np.ndarray, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def retarget(self, v: np.ndarray, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(v, x) with the arrival put on the waypoint by up to ``CLOSE_STEPS`` Newton steps of
         least Σ Δv_i²/w_i (the exact model; each taken only if it lowers the miss)."""
         for _ in range(CLOSE_STEPS):
@@ -219,17 +179,18 @@ def _excess(ev) -> float:
     return float(np.maximum(ev.worst, 0.0).sum())
 
 
-def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls: np.ndarray,
-           margin: float = MARGIN, rounds: int = ROUNDS, dv_cap: float = DV_CAP,
-           polish: int = POLISH) -> Repaired:
-    """Repair ``controls`` ``(N, 3)`` m/s (a trajectory of ``problem`` that reaches its waypoint on
-    ``lin``) against ``safety``, then polish it if nothing is left violated (module docstring).
+def repair(model: Model, controls: np.ndarray, margin: float = MARGIN, rounds: int = ROUNDS,
+           dv_cap: float = DV_CAP, polish: int = POLISH) -> Repaired:
+    """Repair ``controls`` ``(N, 3)`` m/s (a trajectory of ``model.problem`` that reaches its
+    waypoint on ``model.lin``) against ``model.safety``, then polish it if nothing is left violated
+    (module docstring).
     ``polish`` = 0: controls that violate nothing come back as they are (on the exact model: put
     on the waypoint)."""
+    problem, lin, safety = model.problem, model.lin, model.safety
     n = problem.n_steps
     u = np.asarray(controls, dtype=float)
     v = u.reshape(-1).copy()
-    flight = _Flight(problem, lin, safety, v)
+    flight = _Flight(model, v)
 
     def weights(uu):
         mag = np.linalg.norm(uu, axis=1)
@@ -237,11 +198,11 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
 
     def at(v):
         """(v, x, u, ev) of controls ``v``: on the exact model first put back on the waypoint
-        (:meth:`_Flight.close`, a round's step moves the arrival by the model's curvature)."""
+        (:meth:`_Flight.retarget`, a round's step moves the arrival by the model's curvature)."""
         uu = v.reshape(n, 3)
         x = flight.states(v)
         if flight.exact is not None and flight.miss(x, uu) > MISS_TOL:
-            v, x = flight.close(v, x, weights(uu))
+            v, x = flight.retarget(v, x, weights(uu))
             uu = v.reshape(n, 3)
         return v, x, uu, safety.evaluate(x, uu)
 
@@ -308,10 +269,10 @@ def repair(problem: Problem, lin: LinearDynamics, safety: SafetyModel, controls:
     return Repaired(x, uu.copy(), c1_before, ev.c1, taken)
 
 
-def repaired_solution(problem: Problem, lin: LinearDynamics, safety: SafetyModel, sol: Solution) -> Solution:
+def repaired_solution(model: Model, sol: Solution) -> Solution:
     """``sol`` (a closed rollout) with its states, controls and cost replaced by :func:`repair`'s,
     and the repair's wall time added to its runtime: what ART delivers and ART-SCP starts from."""
     t0 = time.perf_counter()
-    fixed = repair(problem, lin, safety, sol.controls)
+    fixed = repair(model, sol.controls)
     return replace(sol, states=fixed.states, controls=fixed.controls, cost=control_cost(fixed.controls),
                    runtime_s=sol.runtime_s + time.perf_counter() - t0)

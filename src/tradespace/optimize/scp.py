@@ -52,8 +52,9 @@ from typing import Callable
 
 import numpy as np
 
-from tradespace.dynamics import LinearDynamics
 from tradespace.optimize import conic
+from tradespace.optimize.closing import IDLE_WEIGHT
+from tradespace.optimize.model import Model, Motion
 from tradespace.optimize.result import Solution, control_cost
 from tradespace.optimize.safety import SafetyModel
 from tradespace.scenarios import Problem
@@ -61,7 +62,6 @@ from tradespace.scenarios import Problem
 TERMINAL_UNIT = 1.0  # m: unit of the softened terminal residual in the penalty ...
 TERMINAL_SPAN = 100.0  # ... unless the guess misses the waypoint by more than 100 units (see above)
 _SAME_STEP = 1e-3  # a trust radius above the rejected step by this fraction admits the same step
-_CORRECTION_IDLE = 0.02  # of the mean impulse: the weight floor of the exact model's second-order correction
 
 
 @dataclass(frozen=True)
@@ -84,53 +84,6 @@ class SCvxParams:
     max_iter: int = 50
 
 
-class Motion:
-    """The trajectory model SCvx* (and the safety repair, :mod:`tradespace.optimize.repair`) flies
-    controls on: the LTV model, or the exact secular-J2 one (single shooting: the states are always
-    the propagation of the controls)."""
-
-    def __init__(self, problem: Problem, lin: LinearDynamics, exact):
-        self.problem, self.lin, self.exact = problem, lin, exact
-
-    def propagate(self, controls: np.ndarray) -> np.ndarray:
-        """States (N, 6) of ``controls`` (N, 3) from the problem's x0."""
-        if self.exact is None:
-            return self.lin.propagate(self.problem.x0, controls)
-        return self.exact.propagate(self.problem.x0, controls)
-
-    def arrival(self, x, u) -> np.ndarray:
-        """The post-maneuver state at the last epoch (6,): what must equal x_f."""
-        if self.exact is None:
-            return x[-1] + self.lin.cim[-1] @ u[-1]
-        return self.exact.impulse(self.problem.n_steps - 1, x[-1], u[-1])
-
-    def terminal_sensitivity(self, x_ref, u_ref) -> np.ndarray:
-        """∂x⁺_{N−1}/∂u ``(6, 3N)`` of the exact model at a reference (single shooting: every control
-        moves the arrival through the steps after it), from the step Jacobians the dynamics rows use."""
-        J = self.exact.jacobians(x_ref, u_ref)
-        n = self.problem.n_steps
-        T, cols = J.d_plus_dx[-1], [J.d_plus_du[-1]]
-        for k in range(n - 2, -1, -1):
-            cols.append(T @ J.B[k])
-            T = T @ J.A[k]
-        return np.concatenate(cols[::-1], axis=1)
-
-    def zero_rows(self, layout: conic.Layout, xi_cols, unit: float, x_ref=None, u_ref=None) -> conic.Block:
-        """Dynamics and softened terminal rows: constant for the LTV model; for the exact model the
-        affine model about the reference (x̄ the propagation of ū, so it carries no defect there)."""
-        lin, p, scale = self.lin, self.problem, np.full(6, unit)
-        if self.exact is None:
-            return conic.Block.stack([conic.dynamics_block(layout, p.x0, lin.stm, lin.stm @ lin.cim[:-1]),
-                                      conic.terminal_block(layout, p.xf, lin.cim[-1], None, xi_cols, scale)])
-        J = self.exact.jacobians(x_ref, u_ref)  # the safety gradients' at this reference: computed once
-        A, Bu, f = J.A, J.B, J.f
-        c = f - np.einsum("kij,kj->ki", A, x_ref[:-1]) - np.einsum("kij,kj->ki", Bu, u_ref[:-1])
-        arr, jx, ju = J.x_plus[-1], J.d_plus_dx[-1], J.d_plus_du[-1]
-        return conic.Block.stack([conic.dynamics_block(layout, p.x0, A, Bu, c),
-                                  conic.terminal_block(layout, p.xf - (arr - jx @ x_ref[-1] - ju @ u_ref[-1]), ju, jx,
-                                                       xi_cols, scale)])
-
-
 class _Subproblem:
     """Static conic blocks of one problem plus the per-iteration rows of SCvx*."""
 
@@ -144,7 +97,7 @@ class _Subproblem:
         self.zeta_cols = self.layout.extra0 + 6 + np.arange(self.K)
         self.s_x, self.s_u, self.terminal_unit = s_x, s_u, terminal_unit
         self.scale = self.layout.scale(s_x, s_u)
-        self.zero = motion.zero_rows(self.layout, self.xi_cols, terminal_unit) if motion.exact is None else None
+        self.zero = self._zero_rows() if motion.exact is None else None
         self._last_zero = None  # (x̄, ū, rows, terminal sensitivity) of the exact model's last affine rows
         self.static_nonneg = conic.Block.stack([
             conic.control_bound_block(self.layout, problem.u_max),
@@ -191,13 +144,29 @@ class _Subproblem:
         scale[self.xi_cols] = max(1.0, float(np.max(np.abs(g_ref))))
         return conic.solve(self.layout.size, q, zero, nonneg, self.soc, self.n, P_diag=P, scale=scale)
 
+    def _zero_rows(self, x_ref=None, u_ref=None) -> conic.Block:
+        """Dynamics and softened terminal rows: constant for the LTV model; for the exact model the
+        affine model about the reference (x̄ the propagation of ū, so it carries no defect there)."""
+        motion, layout, xi_cols = self.motion, self.layout, self.xi_cols
+        lin, p, scale = motion.lin, self.problem, np.full(6, self.terminal_unit)
+        if motion.exact is None:
+            return conic.Block.stack([conic.dynamics_block(layout, p.x0, lin.stm, lin.stm @ lin.cim[:-1]),
+                                      conic.terminal_block(layout, p.xf, lin.cim[-1], None, xi_cols, scale)])
+        J = motion.exact.jacobians(x_ref, u_ref)  # the safety gradients' at this reference: computed once
+        A, Bu, f = J.A, J.B, J.f
+        c = f - np.einsum("kij,kj->ki", A, x_ref[:-1]) - np.einsum("kij,kj->ki", Bu, u_ref[:-1])
+        arr, jx, ju = J.x_plus[-1], J.d_plus_dx[-1], J.d_plus_du[-1]
+        return conic.Block.stack([conic.dynamics_block(layout, p.x0, A, Bu, c),
+                                  conic.terminal_block(layout, p.xf - (arr - jx @ x_ref[-1] - ju @ u_ref[-1]), ju, jx,
+                                                       xi_cols, scale)])
+
     def _exact_zero_rows(self, x_ref, u_ref) -> conic.Block:
         """The exact model's affine rows about (x̄, ū), kept for the next solve: after a rejected
         step the reference is the same (about half the solves near convergence), and so are they."""
         last = self._last_zero
         if last is not None and np.array_equal(last[0], x_ref) and np.array_equal(last[1], u_ref):
             return last[2]
-        rows = self.motion.zero_rows(self.layout, self.xi_cols, self.terminal_unit, x_ref, u_ref)
+        rows = self._zero_rows(x_ref, u_ref)
         self._last_zero = (x_ref.copy(), u_ref.copy(), rows, self.motion.terminal_sensitivity(x_ref, u_ref))
         return rows
 
@@ -205,7 +174,7 @@ class _Subproblem:
         """The exact model's second-order correction of a candidate (x, u) (states ``(N, 6)`` the
         propagation of controls ``(N, 3)``; xi ``(6,)`` the subproblem's terminal slack): on its
         affine dynamics the subproblem arrives at x_f + unit·ξ, the exact dynamics miss that by
-        O(step²). The correction δu of least Σ‖δu_j‖²/w_j, w_j = ‖u_j‖ + 2 % of the mean impulse
+        O(step²). The correction δu of least Σ‖δu_j‖²/w_j, w_j = ‖u_j‖ + IDLE_WEIGHT × the mean impulse
         (idle epochs stay idle), that cancels this deviation to first order (with the reference's
         sensitivity), kept if it lowers it; the slack the subproblem chose to keep stays its own.
         Why: without it a long step is judged by a terminal penalty of its own nonlinearity, and
@@ -214,7 +183,7 @@ class _Subproblem:
         predicted = self.problem.xf + self.terminal_unit * xi  # the subproblem's own arrival (its slack kept)
         miss = self.motion.arrival(x, u) - predicted
         mag = np.linalg.norm(u, axis=1)
-        w = np.repeat(mag + _CORRECTION_IDLE * mag.mean() + 1e-12, 3)
+        w = np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
         try:
             du = -w * (S.T @ np.linalg.solve((S * w) @ S.T, miss))
         except np.linalg.LinAlgError:
@@ -346,30 +315,25 @@ def _trust_radius(r: float, rho: float, params: SCvxParams) -> float:
     return r
 
 
-def solve_scp(problem: Problem, initial: Solution, params: SCvxParams = SCvxParams(),
-              lin: LinearDynamics | None = None, safety: SafetyModel | None = None,
-              log: Callable[[str], None] | None = None, fidelity: str = "mean-j2",
-              resume: SCvxState | None = None) -> Solution:
-    """Refine ``initial`` (any trajectory: a CVX solution, an ART rollout) into a passively safe one.
+def solve_scp(model: Model, initial: Solution, params: SCvxParams = SCvxParams(),
+              log: Callable[[str], None] | None = None, resume: SCvxState | None = None) -> Solution:
+    """Refine ``initial`` (any trajectory: a CVX solution, an ART rollout) into a passively safe one
+    on ``model`` (:class:`tradespace.optimize.model.Model`: its trajectory model and safety model).
 
-    The trajectory model is the safety model's (``safety.fidelity``; built with ``fidelity`` when
-    ``safety`` is None): ``linear``, the LTV model, or ``mean-j2``, the exact secular-J2 model in
-    single shooting (the states are always the exact propagation of the controls; the subproblem
-    uses the step Jacobians at the reference). Never raises for a numerical or solver failure;
-    the result's status says why it stopped:
-    "converged", "iteration_limit", "solver_failure" or "numerical". ``log`` receives one line
-    per iteration (J, L, ΔJ, ΔL, ρ, r, χ, w) when given. ``resume``: continue from where an
+    On the exact secular-J2 model (fidelity ``mean-j2``) this is single shooting: the states are
+    always the exact propagation of the controls, and the subproblem uses the step Jacobians at the
+    reference. Never raises for a numerical or solver failure; the result's status says why it
+    stopped: "converged", "iteration_limit", "solver_failure" or "numerical". ``log`` receives one
+    line per iteration (J, L, ΔJ, ΔL, ρ, r, χ, w) when given. ``resume``: continue from where an
     earlier run stopped (its ``Solution.scvx_state``: multipliers, weight, trust radius and scaling)
     instead of the paper's initial w and r, for a problem close to that run's (ValueError if its
     number of constrained maneuvers differs); the result's ``scvx_state`` is where this run stopped.
     """
     t_start = time.perf_counter()
-    lin = problem.dynamics() if lin is None else lin
-    safety = SafetyModel.build(problem, lin, fidelity=fidelity) if safety is None else safety
+    problem, safety, motion = model.problem, model.safety, model.motion
     if resume is not None and len(resume.mu) != len(safety.steps):
         raise ValueError(f"resume: the state has {len(resume.mu)} safety multipliers, the problem "
                          f"{len(safety.steps)} constrained maneuvers")
-    motion = Motion(problem, lin, safety.exact)
     x_ref, u_ref = _guess(problem, initial)
     try:
         if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
