@@ -4,7 +4,7 @@ Run:  python benchmarks/bench_exact_model.py [--scenario elliptic] [--count 4] [
 
 On ``count`` instances (each at its CVX solution, 46–49 constrained maneuvers × 465 dense drift
 epochs) it times, as the median over ``repeat`` calls after one untimed call (so a first-use
-compilation of :mod:`tradespace.kernels` is not counted; every call at controls of its own, so no
+compilation of the loops (:mod:`tradespace.jit`) is not counted; every call at controls of its own, so no
 cache of earlier calls is timed), then the median over instances:
 the safety model's set-up, a safety evaluation (c₁ and the smooth maximum), the drift positions
 alone, the smooth maximum's linearization, and for ``mean-j2`` the exact propagation of 50 steps, a

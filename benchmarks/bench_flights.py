@@ -1,4 +1,4 @@
-"""The compiled flights (`kernels.fly_bodies`, each body alone) against scipy's DOP853: accuracy and speed.
+"""The compiled flights (`flight_loops.fly_bodies`, each body alone) against scipy's DOP853: accuracy and speed.
 
 Run:  python benchmarks/bench_flights.py [--bodies 547] [--samples 1857] [--seed 0]
 
@@ -22,7 +22,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from tradespace import kernels
+from tradespace import flight_loops, jit
 from tradespace.flight import _ATOL, _ATOL_6, _RTOL, _dop853, integrate_bodies
 from tradespace.orbits import OrbitalElements, elements_to_rv
 
@@ -40,7 +40,7 @@ def random_states(rng: np.random.Generator, m: int) -> np.ndarray:
 
 
 def compiled(y0: np.ndarray, t: np.ndarray, rtol: float = _RTOL, atol: np.ndarray = _ATOL_6) -> np.ndarray:
-    y, ok = kernels.fly_bodies(kernels.plain(y0), t, True, rtol, atol, *_dop853())
+    y, ok = flight_loops.fly_bodies(jit.contiguous(y0), t, True, rtol, atol, *_dop853())
     assert ok.all()
     return y
 
@@ -59,14 +59,14 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
-    kernels.load()
+    jit.load()
 
     y0 = random_states(rng, 8)
     t = np.linspace(0.0, HOURS_6, 301)
     got = compiled(y0, t)
     worst = 0.0
     for b in range(len(y0)):
-        ref = solve_ivp(lambda _t, y: kernels.gravity_rhs(y, True), (0.0, HOURS_6), y0[b], method="DOP853",
+        ref = solve_ivp(lambda _t, y: flight_loops.gravity_rhs(y, True), (0.0, HOURS_6), y0[b], method="DOP853",
                         rtol=_RTOL, atol=_ATOL_6, t_eval=t)
         worst = max(worst, float(np.abs(ref.y.T[:, :3] - got[:, b, :3]).max()))
     print(f"1. against solve_ivp flown alone, {len(y0)} random orbits over 6 h: max |Δr| {worst:.1e} m")

@@ -1,12 +1,12 @@
-"""A machine's first `kernels.load()` (the compiled loops built on an empty cache) and a later one.
+"""A machine's first `jit.load()` (the compiled loops built on an empty cache) and a later one.
 
 Run:  python benchmarks/bench_load.py [--rounds 2] [--against OTHER/src]
 
-Each measurement is a fresh process timing ``from tradespace import kernels; kernels.load()``:
+Each measurement is a fresh process timing ``from tradespace import jit; jit.load()``:
 "cold" with ``NUMBA_CACHE_DIR`` set to a new empty directory, then "warm" on the same directory.
 With ``--against DIR`` (another checkout's ``src``, put first on PYTHONPATH) the two versions run in
 turn each round, so their times pair up (this machine's speed drifts by up to 1.5× within minutes).
-The source of the cold/warm figures in `tradespace.kernels.load` and docs/mission.md.
+The source of the cold/warm figures in `tradespace.jit.load` and docs/mission.md.
 """
 
 from __future__ import annotations
@@ -19,11 +19,12 @@ import tempfile
 import time
 from pathlib import Path
 
-_LOAD = "from tradespace import kernels; kernels.load(); print(kernels.__file__)"
+_LOAD = ("try:\n from tradespace import jit as loader\nexcept ImportError:\n"  # older checkouts: tradespace.kernels
+         " from tradespace import kernels as loader\nloader.load(); print(loader.__file__)")
 
 
 def timed_load(env: dict[str, str]) -> tuple[float, str]:
-    """Wall time (s) of one fresh process's import and load, and the kernels module it loaded."""
+    """Wall time (s) of one fresh process's import and load, and the loader module it loaded."""
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", _LOAD], env=env, check=True, capture_output=True, text=True)
     return time.perf_counter() - t0, out.stdout.strip()
@@ -37,8 +38,8 @@ def main() -> None:
     sides = {"this": dict(os.environ)}
     if args.against:
         other = Path(args.against).resolve()
-        if not (other / "tradespace" / "kernels.py").is_file():
-            ap.error(f"--against: {other} holds no tradespace/kernels.py (give a checkout's src directory)")
+        if not any((other / "tradespace" / name).is_file() for name in ("jit.py", "kernels.py")):
+            ap.error(f"--against: {other} holds no tradespace/jit.py (give a checkout's src directory)")
         path = os.pathsep.join(filter(None, [str(other), os.environ.get("PYTHONPATH")]))
         sides["other"] = {**os.environ, "PYTHONPATH": path}
     for r in range(args.rounds):

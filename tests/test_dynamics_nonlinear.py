@@ -50,11 +50,12 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
+from reference.flight import j2_acceleration
 
 from tradespace import roe
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean
-from tradespace.flight import integrate_pair, j2_acceleration, one_orbit_means
+from tradespace.flight import integrate_pair, one_orbit_means
 from tradespace.verification import CASES, kepler_second_order_dlambda, run_case
 
 

@@ -5,6 +5,8 @@ and SCvx* on it (fidelity "mean-j2") re-propagated exactly."""
 import numpy as np
 import pytest
 
+from reference.meanj2 import step
+
 from tradespace import roe, scenarios
 from tradespace.meanj2 import MeanJ2Dynamics, rv_jacobian
 from tradespace.optimize import solve_cvx, solve_scp
@@ -77,12 +79,12 @@ def test_step_jacobians_match_central_differences(case, short_period):
         for j in range(6):
             d = np.zeros(6)
             d[j] = 1e-2  # m
-            fd_a[:, j] = (model.step(k, x[k] + d, u[k]) - model.step(k, x[k] - d, u[k])) / 2e-2
+            fd_a[:, j] = (step(model, k, x[k] + d, u[k]) - step(model, k, x[k] - d, u[k])) / 2e-2
         fd_b = np.empty((6, 3))
         for j in range(3):
             d = np.zeros(3)
             d[j] = 1e-4  # m/s
-            fd_b[:, j] = (model.step(k, x[k], u[k] + d) - model.step(k, x[k], u[k] - d)) / 2e-4
+            fd_b[:, j] = (step(model, k, x[k], u[k] + d) - step(model, k, x[k], u[k] - d)) / 2e-4
         np.testing.assert_allclose(A[k], fd_a, atol=2e-5 if short_period else 1e-5)
         np.testing.assert_allclose(B[k], fd_b, rtol=1e-6, atol=3e-3 if short_period else 1e-3)
 
@@ -154,7 +156,7 @@ def test_scp_on_the_exact_model_meets_the_waypoint_and_stays_safe(scenario, inde
     model = MeanJ2Dynamics(lin)
     x = [p.x0]
     for k in range(p.n_steps - 1):
-        x.append(model.step(k, x[-1], sol.controls[k]))
+        x.append(step(model, k, x[-1], sol.controls[k]))
     x = np.array(x)
     arrival = model.impulse(p.n_steps - 1, x[-1], sol.controls[-1])
     assert np.linalg.norm((lin.psi[-1] @ (arrival - p.xf))[:3]) < 1.0  # m

@@ -8,10 +8,10 @@ import pytest
 from tradespace import scenarios
 from tradespace.dynamics import rtn_matrix, stm
 from tradespace.optimize.montecarlo import monte_carlo
-from tradespace.optimize.safety import (
-    SafetyModel, execution_covariance, execution_quadratic_gradient, navigation_covariance, navigation_std,
-    navigation_variance_rate, risk_quantile,
+from reference.safety import (
+    execution_quadratic_gradient, navigation_covariance, navigation_variance_rate, surrogate, terms,
 )
+from tradespace.optimize.safety import SafetyModel, execution_covariance, navigation_std, risk_quantile
 from tradespace.optimize import solve_cvx
 from tradespace.orbits import OrbitalElements, propagate_mean
 from tradespace.scenarios import Uncertainty
@@ -196,7 +196,7 @@ def test_equivalent_to_paper_form(leo, elliptic):
 
 
 def test_fused_ltv_values_equal_the_positions_path(leo, elliptic):
-    """The LTV values' fused loop (r = B x⁺ formed per epoch, kernels.ltv_chance_values) gives the
+    """The LTV values' fused loop (r = B x⁺ formed per epoch, safety_loops.ltv_chance_values) gives the
     positions-then-values path's h (taken here through a zero position bias) to rounding."""
     rng = np.random.default_rng(11)
     for problem, _, m in (leo, elliptic):
@@ -260,15 +260,15 @@ def test_gradient_matches_finite_differences(leo, elliptic):
 
 def _numpy_gradients(m, x, u, epochs):
     """SafetyModel._gradients's h, ∂h/∂x_k, ∂h/∂u_k at ``epochs`` ``(K, P)`` in plain numpy, from the
-    module's own pieces (_terms, navigation_variance_rate, execution_quadratic_gradient): the
-    reference of the compiled loop (kernels.chance_gradients)."""
+    numpy pieces (tests/reference/safety.py: terms, navigation_variance_rate,
+    execution_quadratic_gradient): the reference of the compiled loop (safety_loops.chance_gradients)."""
     sigma0 = m.initial_covariance(x, u)
     kk = np.arange(m.n_constrained)[:, None]
     Bk = m.B[kk, epochs]
     sigma_r = Bk @ sigma0[:, None] @ np.swapaxes(Bk, -1, -2) + m.q_pos[kk, epochs]
     _, _, _, (r, jx, ju) = m._gradients(x, u, epochs)  # the positions and their Jacobians (not compiled)
     xk, uk = x[m.steps], u[m.steps]
-    h, r, sr, std, inv_r2 = m._terms(r, sigma_r)
+    h, r, sr, std, inv_r2 = terms(m, r, sigma_r)
     coef = np.where(std > 1e-300, 2.0 * m.q * inv_r2[:, None] ** 2 / np.where(std > 1e-300, std, 1.0), 0.0)
     dr = -2.0 * inv_r2[:, None, None] * r + coef[..., None] * sr
     gx, gu = np.einsum("kpcj,kpc->kpj", jx, dr), np.einsum("kpcj,kpc->kpj", ju, dr)
@@ -285,7 +285,7 @@ def _numpy_gradients(m, x, u, epochs):
 
 @pytest.mark.parametrize("fidelity", ["linear", "mean-j2"])
 def test_compiled_gradients_are_the_numpy_composition(fidelity):
-    """kernels.chance_gradients (h and its gradients at three epochs per step, Σ₀'s dependence on
+    """safety_loops.chance_gradients (h and its gradients at three epochs per step, Σ₀'s dependence on
     the range and the burn included) against the same formulas in numpy, on LEO millimetre burns
     (the Gates blend) and elliptic metre-per-second ones (ranges on both sides of ρ1 and ρ2)."""
     rng = np.random.default_rng(3)
@@ -326,7 +326,7 @@ def test_gradient_guard_at_zero_spread(leo):
     _, _, m = leo
     xplus = np.tile([0.0, 800.0, 0, 0, 0, 0], (m.n_constrained, 1))
     zero = np.zeros((m.n_constrained, m.tau.shape[0], 3, 3))
-    h = m.surrogate(xplus, zero)
+    h = surrogate(m, xplus, zero)
     r = np.einsum("kicj,kj->kic", m.B, xplus)
     np.testing.assert_allclose(h, 1.0 - np.sum(r * r, -1) / m.radius[:, None] ** 2)
     origin = np.zeros((m.n_steps, 6))
@@ -396,7 +396,7 @@ def test_navigation_uses_pre_maneuver_range(leo):
 
 @pytest.mark.parametrize("scenario", ["leo", "elliptic"])
 def test_compiled_initial_covariance_is_the_numpy_composition(scenario, request):
-    """kernels.initial_covariance = Σ_nav(ρ) + Γ Σ_exe(u) Γᵀ of the numpy forms, over ranges on both
+    """safety_loops.initial_covariance = Σ_nav(ρ) + Γ Σ_exe(u) Γᵀ of the numpy forms, over ranges on both
     sides of ρ2 and ρ1 and burns from zero through the blend (≪ σ_m1) to 1 m/s."""
     problem, lin, m = request.getfixturevalue(scenario)
     rng = np.random.default_rng(7)

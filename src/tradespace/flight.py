@@ -4,13 +4,12 @@ The package's one home for full nonlinear propagation (the truth the linear ROE 
 against). Units are SI throughout: m, s, rad, m/s; ECI states r (m), v (m/s); a·ROE in m (ROE
 themselves are dimensionless).
 
-* :func:`j2_acceleration`: point mass + J2 acceleration in ECI (vectorized over ``(..., 3)``).
 * :func:`integrate_bodies`: M independent bodies as one 6M-state system (``solve_ivp``, DOP853),
   so all take the same steps; with dense output for
 * :func:`integrate_pair`: chief and deputy, backwards and forwards from t = 0, with dense output
   (:class:`PairTrajectory`); used by mean extraction and ``tradespace.verification``.
 * :func:`propagate_bodies`: M bodies sampled on a uniform grid, each flown alone by the same
-  method compiled (:func:`tradespace.kernels.fly_bodies`); every flight below flies it.
+  method compiled (:func:`tradespace.flight_loops.fly_bodies`); every flight below flies it.
 * :func:`one_orbit_means`: centred one-period moving averages of the osculating chief elements
   and of the osculating ROE at any epochs. This is a cheap substitute for an analytic
   osculating→mean map: the J2 short-period terms are periodic in the mean anomaly and average out
@@ -37,8 +36,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tradespace import kernels, roe
-from tradespace.constants import J2, MU_EARTH, R_EARTH
+from tradespace import flight_loops, roe
+from tradespace.jit import contiguous
 from tradespace.orbits import OrbitalElements, elements_to_rv, rv_to_elements, secular_rates, wrap_to_pi
 from tradespace.shortperiod import from_nonsingular, mean_to_osculating, nonsingular, sense
 
@@ -48,7 +47,6 @@ if TYPE_CHECKING:
     from tradespace.scenarios import Problem
 
 __all__ = [
-    "j2_acceleration",
     "integrate_bodies",
     "PairTrajectory",
     "integrate_pair",
@@ -78,29 +76,12 @@ FLIGHT_SAMPLES = 4  # flown drift range samples per interval of the SafetyModel'
 
 # ----- dynamics -------------------------------------------------------------------------------
 
-def j2_acceleration(r, j2: bool = True) -> np.ndarray:
-    """ECI acceleration (m/s²), ``(..., 3)``, of point-mass gravity plus (optionally) J2 at r (m).
-
-    a = −μ r/|r|³ + (3/2) J2 μ R_E²/|r|⁵ · [x(5z²/r² − 1), y(5z²/r² − 1), z(5z²/r² − 3)].
-    """
-    r = np.asarray(r, dtype=float)
-    r2 = np.sum(r * r, axis=-1, keepdims=True)
-    rn = np.sqrt(r2)
-    acc = -MU_EARTH * r / (r2 * rn)
-    if j2:
-        z2 = r[..., 2:3] ** 2 / r2
-        k = 1.5 * J2 * MU_EARTH * R_EARTH**2 / (r2 * r2 * rn)
-        fac = np.concatenate([5.0 * z2 - 1.0, 5.0 * z2 - 1.0, 5.0 * z2 - 3.0], axis=-1)
-        acc = acc + k * r * fac
-    return acc
-
-
 def _rhs(j2: bool):
     """d/dt of the stacked state ``(6M,)`` = [r_1, v_1, …, r_M, v_M] (m, m/s): [v_j, a(r_j)], the
-    compiled loop :func:`tradespace.kernels.gravity_rhs` (the same sums as :func:`j2_acceleration`;
-    the numpy form was most of a trade study's flights, in dispatch)."""
+    compiled loop :func:`tradespace.flight_loops.gravity_rhs` (point mass + J2: a numpy right-hand
+    side was most of a trade study's flights, in dispatch)."""
     j2 = bool(j2)
-    return lambda _t, y: kernels.gravity_rhs(kernels.plain(y), j2)
+    return lambda _t, y: flight_loops.gravity_rhs(contiguous(y), j2)
 
 
 def integrate_bodies(r, v, t_end: float, *, j2: bool, rtol: float, atol_pos: float, atol_vel: float,
@@ -167,7 +148,7 @@ def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
     ``(M, 3)``) over ``duration`` s (either sign); returns r, v ``(n_eval, M, 3)`` at
     ``linspace(0, duration, n_eval)``.
 
-    Each body is flown alone: :func:`tradespace.kernels.fly_bodies`, the compiled DOP853 with
+    Each body is flown alone: :func:`tradespace.flight_loops.fly_bodies`, the compiled DOP853 with
     ``solve_ivp``'s step control (rtol 1e-11, atol 1e-5 m and 1e-8 m/s), so a body's samples do not
     depend on what else is in the batch. Why not :func:`integrate_bodies`: stepping one 6M-state
     system through scipy was most of a trade study's closure, in dispatch. Measured by
@@ -175,7 +156,7 @@ def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
     samples) 0.32 → 0.15 s; against ``solve_ivp`` flown alone, ≤ 1e-6 m; against the same method at
     rtol 1e-14 over 6 h (e 0.001–0.3, deputies 0.1–20 km away), absolute ≤ 2.0 mm and relative to
     the chief ≤ 0.5 mm, as the shared-step system's (≤ 2.5 mm and ≤ 0.6 mm);
-    ``tests/test_kernels.py`` holds it to ``solve_ivp`` flown alone."""
+    ``tests/test_flight_loops.py`` holds it to ``solve_ivp`` flown alone."""
     y = _fly_samples(np.concatenate([np.asarray(r, dtype=float), np.asarray(v, dtype=float)], axis=1), duration,
                      n_eval, j2)
     return y[..., :3], y[..., 3:]
@@ -184,7 +165,7 @@ def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
 @cache
 def _dop853() -> tuple[np.ndarray, ...]:
     """Hairer's DOP853 tableau and dense-output coefficients as scipy's ``solve_ivp`` uses them
-    (A, B, E3, E5, D: what :func:`tradespace.kernels.fly_bodies` takes), read on first use:
+    (A, B, E3, E5, D: what :func:`tradespace.flight_loops.fly_bodies` takes), read on first use:
     importing ``scipy.integrate`` costs 0.6–1.2 s, which a trade study's start should not wait for
     (its osculating start imports it on a side thread)."""
     from scipy.integrate._ivp import dop853_coefficients as c
@@ -194,8 +175,8 @@ def _dop853() -> tuple[np.ndarray, ...]:
 
 def _fly_samples(y0: np.ndarray, duration: float, n_eval: int, j2: bool) -> np.ndarray:
     """:func:`propagate_bodies` on stacked states ``y0`` ``(M, 6)``: ``(n_eval, M, 6)``."""
-    y, ok = kernels.fly_bodies(kernels.plain(y0), np.linspace(0.0, float(duration), int(n_eval)), bool(j2), _RTOL,
-                               _ATOL_6, *_dop853())
+    y, ok = flight_loops.fly_bodies(contiguous(y0), np.linspace(0.0, float(duration), int(n_eval)), bool(j2), _RTOL,
+                                    _ATOL_6, *_dop853())
     if not ok.all():
         raise RuntimeError(f"integration failed for {int((~ok).sum())} of {len(ok)} bodies "
                            "(the step size collapsed, or a state is not finite)")
@@ -480,7 +461,7 @@ def fly_batch(problems: list[Problem], lins: list[LinearDynamics], controls: lis
     longest = int(np.argmax([p.n_steps for p in problems]))  # the chief's states at every maneuver epoch
     y = _fly_samples(np.concatenate([post[longest, k_all, :2].reshape(-1, 6), post[owner, k_d, 2:].reshape(-1, 6)]),
                      tau_s, n_eval, problems[0].j2)
-    drift = kernels.rtn_offsets(y, np.searchsorted(k_all, k_d), len(k_all))  # each drift in its chief's RTN frame
+    drift = flight_loops.rtn_offsets(y, np.searchsorted(k_all, k_d), len(k_all))  # each drift in its chief's RTN frame
     # ranges along the coasts (a rotation keeps lengths: no frame needed), (coasts, samples, B)
     ranges = np.linalg.norm(np.stack([rr[:, 1:] - rr[:, :1] for rr, _ in coasts]), axis=-1) if coasts \
         else np.zeros((0, SEGMENT_SAMPLES, len(problems)))

@@ -40,8 +40,8 @@ through the three maps): ∂ROE/∂(servicer elements) (:func:`roe_jacobian`), �
 :mod:`tradespace.dynamics` (tested). With the short-period impulse (the default) the whole step's
 Jacobians are forward differences, as the impulse's are, ten steps per row in one compiled loop;
 they agree with the analytic coast times the differenced impulse to ≈ 2e-7 relative. The drift's
-∂r/∂x⁺ is central differences in one compiled loop (:func:`tradespace.kernels.drift_jacobian`),
-equal to the analytic chain to ≈ 1e-9 relative (``tests/test_kernels.py``). Why not the chain:
+∂r/∂x⁺ is central differences in one compiled loop (:func:`tradespace.meanj2_loops.drift_jacobian`),
+equal to the analytic chain to ≈ 1e-9 relative (``tests/test_meanj2_loops.py``). Why not the chain:
 each of its maps is a dozen numpy operations on small batches, and SCvx* asks for both Jacobians
 at every accepted step (`benchmarks/bench_exact_model.py`: the step Jacobians 1.34 → 0.60 ms, the
 smooth maximum's linearization with the drift's 3.1 → 1.55 ms). Units: SI (m, s, rad, m/s);
@@ -55,9 +55,10 @@ from functools import cached_property
 
 import numpy as np
 
-from tradespace import kernels, roe
+from tradespace import meanj2_loops, roe
 from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
+from tradespace.jit import contiguous
 from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_true,
                                propagate_mean)
 from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
@@ -287,34 +288,34 @@ class MeanJ2Dynamics:
 
     @cached_property
     def _ctx(self) -> tuple:
-        """The per-epoch chief data the compiled loops read (:mod:`tradespace.kernels`): chief mean
+        """The per-epoch chief data the compiled loops read (:mod:`tradespace.meanj2_loops`): chief mean
         elements ``(N, 6)``, a (m), the ROE kind (0 qns, 1 eROE), whether burns act on osculating
         states, the orientation ±1, z_c, d_c ``(N, 6)``, S, L ``(N, 6, 6)`` (zeros when not
         osculating) and the RTN axes ``(N, 3, 3)``."""
-        chief = kernels.plain(self.lin.chief.as_array())
+        chief = contiguous(self.lin.chief.as_array())
         n = chief.shape[0]
         if self._osculating:
-            z_c, d_c, S, L = (kernels.plain(v) for v in self._about_chief)
+            z_c, d_c, S, L = (contiguous(v) for v in self._about_chief)
         else:
             z_c, d_c, S, L = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6, 6)), np.zeros((n, 6, 6))
         return (chief, self.a, 0 if self.lin.kind == "qns" else 1, self._osculating, self._orientation,
-                z_c, d_c, S, L, kernels.plain(self._axes))
+                z_c, d_c, S, L, contiguous(self._axes))
 
     def _rows(self, k, x, u) -> tuple[tuple, np.ndarray, np.ndarray, np.ndarray]:
         """k, x, u broadcast together and flattened to rows ``(n,)``, ``(n, 6)``, ``(n, 3)``, with their shape."""
         k, x, u = np.asarray(k), np.asarray(x, dtype=float), np.asarray(u, dtype=float)
         shape = np.broadcast_shapes(k.shape, x.shape[:-1], u.shape[:-1])
-        kf = kernels.plain(np.broadcast_to(k, shape).ravel(), dtype=np.int64)
-        xf = kernels.plain(np.broadcast_to(x, shape + (6,)).reshape(-1, 6))
-        uf = kernels.plain(np.broadcast_to(u, shape + (3,)).reshape(-1, 3))
+        kf = contiguous(np.broadcast_to(k, shape).ravel(), dtype=np.int64)
+        xf = contiguous(np.broadcast_to(x, shape + (6,)).reshape(-1, 6))
+        uf = contiguous(np.broadcast_to(u, shape + (3,)).reshape(-1, 3))
         return shape, kf, xf, uf
 
     def _burn(self, k, x, u) -> OrbitalElements:
         """The servicer's mean elements after the Δv u at epochs k (k, x ``(..., 6)``, u ``(..., 3)``
-        broadcast alike): one compiled loop over the rows (:func:`tradespace.kernels.burn_rows`, the
+        broadcast alike): one compiled loop over the rows (:func:`tradespace.meanj2_loops.burn_rows`, the
         maps of the module docstring). ValueError if a row leaves the model's domain (e ∉ [0, 1))."""
         shape, kf, xf, uf = self._rows(k, x, u)
-        plus = kernels.burn_rows(kf, xf, uf, *self._ctx)[0].reshape(shape + (6,))
+        plus = meanj2_loops.burn_rows(kf, xf, uf, *self._ctx)[0].reshape(shape + (6,))
         return OrbitalElements._derived(*np.moveaxis(plus, -1, 0))
 
     def impulse(self, k, x, u, jacobian: bool = False):
@@ -322,16 +323,16 @@ class MeanJ2Dynamics:
         also (servicer elements after the impulse, ∂x⁺/∂x ``(..., 6, 6)``, ∂x⁺/∂u ``(..., 6, 3)``)."""
         if jacobian and self._osculating:
             # With the short-period terms' derivatives: forward differences (nine perturbed burns per
-            # row), burns and the maps back to a·ROE in one compiled loop (kernels.jacobian_rows).
+            # row), burns and the maps back to a·ROE in one compiled loop (meanj2_loops.jacobian_rows).
             shape, kf, xf, uf = self._rows(k, x, u)
-            oe_rows, x_plus, d_plus, _, _ = kernels.jacobian_rows(kf, xf, uf, _DX_M, _DU_MPS, False, *self._ctx,
-                                                                  float(self.lin.dt), bool(self.lin.j2))
+            oe_rows, x_plus, d_plus, _, _ = meanj2_loops.jacobian_rows(kf, xf, uf, _DX_M, _DU_MPS, False, *self._ctx,
+                                                                       float(self.lin.dt), bool(self.lin.j2))
             oe_plus = OrbitalElements._derived(*np.moveaxis(oe_rows.reshape(shape + (6,)), -1, 0))
             d_plus = d_plus.reshape(shape + (6, 9))
             return x_plus.reshape(shape + (6,)), oe_plus, d_plus[..., :6], d_plus[..., 6:]
         if not jacobian:  # the burn and the map back to a·ROE in one compiled loop
             shape, kf, xf, uf = self._rows(k, x, u)
-            return kernels.burn_rows(kf, xf, uf, *self._ctx)[1].reshape(shape + (6,))
+            return meanj2_loops.burn_rows(kf, xf, uf, *self._ctx)[1].reshape(shape + (6,))
         chief = self._chief(k)
         oe_plus = self._burn(k, x, u)
         x_plus = self.state(chief, oe_plus)
@@ -343,20 +344,14 @@ class MeanJ2Dynamics:
         d_plus_du = T_plus @ G_inv[..., :, 3:] @ np.swapaxes(C, -1, -2)
         return x_plus, oe_plus, d_plus_dx, d_plus_du
 
-    def step(self, k, x, u) -> np.ndarray:
-        """f_k(x_k, u_k) ``(..., 6)``: the state at t_{k+1} after the impulse at t_k and the coast of Δt
-        (k, x, u batched alike: all steps of a trajectory in one call)."""
-        k = np.asarray(k)
-        return self.state(self._chief(k + 1), propagate_mean(self._burn(k, x, u), self.lin.dt, self.lin.j2))
-
     def propagate(self, x0: np.ndarray, controls: np.ndarray) -> np.ndarray:
         """States ``(N, 6)`` from x0 ``(6,)`` under controls ``(N, 3)``: the recursion x[k+1] = f_k(x[k], u[k]),
-        one compiled loop (:func:`tradespace.kernels.propagate`)."""
-        u = kernels.plain(controls)
+        one compiled loop (:func:`tradespace.meanj2_loops.propagate`)."""
+        u = contiguous(controls)
         if u.shape != (self.lin.n_steps, 3):
             raise ValueError(f"expected controls ({self.lin.n_steps}, 3), got {u.shape}")
-        x0 = kernels.plain(x0, (6,))
-        return kernels.propagate(x0, u, *self._ctx, float(self.lin.dt), bool(self.lin.j2))
+        x0 = contiguous(x0, (6,))
+        return meanj2_loops.propagate(x0, u, *self._ctx, float(self.lin.dt), bool(self.lin.j2))
 
     def linearize(self, states: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Step Jacobians at a reference, all steps at once: A ``(N−1, 6, 6)`` = ∂f_k/∂x_k,
@@ -370,7 +365,7 @@ class MeanJ2Dynamics:
         with their Jacobians: what SCvx* linearizes at a reference (the safety gradients' ∂x⁺_k, the
         dynamics rows' ∂f_k, the terminal ∂x⁺_{N−1}). With short-period impulses all are forward
         differences of the same nine perturbed burns per epoch, one compiled loop
-        (:func:`tradespace.kernels.jacobian_rows`; module docstring); the secular model's are
+        (:func:`tradespace.meanj2_loops.jacobian_rows`; module docstring); the secular model's are
         analytic. The last trajectory's are kept: SCvx* asks for them twice at each reference,
         from the safety model and from the dynamics rows."""
         last = self.__dict__.get("_last_jacobians")  # (states, controls, result); a frozen dataclass's memo
@@ -379,9 +374,9 @@ class MeanJ2Dynamics:
         n = self.lin.n_steps
         k = np.arange(n)
         if self._osculating:
-            x, u = kernels.plain(states, (n, 6)), kernels.plain(controls, (n, 3))
-            _, x_plus, d_plus, f, d_f = kernels.jacobian_rows(k, x, u, _DX_M, _DU_MPS, True, *self._ctx,
-                                                              float(self.lin.dt), bool(self.lin.j2))
+            x, u = contiguous(states, (n, 6)), contiguous(controls, (n, 3))
+            _, x_plus, d_plus, f, d_f = meanj2_loops.jacobian_rows(k, x, u, _DX_M, _DU_MPS, True, *self._ctx,
+                                                                   float(self.lin.dt), bool(self.lin.j2))
             out = TrajectoryJacobians(x_plus, d_plus[..., :6], d_plus[..., 6:], f[:-1], d_f[:-1, :, :6],
                                       d_f[:-1, :, 6:])
         else:
@@ -401,12 +396,12 @@ class MeanJ2Dynamics:
         """What :meth:`drift_positions` needs of the chief at t_k + τ (epochs k ``(K,)``, τ s ``(M,)``
         or ``(K, M)``), to precompute: its ECI position ``(K, M, 3)`` (m), RTN axes ``(K, M, 3, 3)``,
         and its Kepler solution (e, E, sin E, cos E), each ``(K, M)``, from which the servicer's
-        is started (:func:`tradespace.kernels.drift_positions`). One compiled loop
-        (:func:`tradespace.kernels.chief_frames`; the numpy form was most of the exact model's set-up)."""
+        is started (:func:`tradespace.meanj2_loops.drift_positions`). One compiled loop
+        (:func:`tradespace.meanj2_loops.chief_frames`; the numpy form was most of the exact model's set-up)."""
         k = np.asarray(k)
         tau = np.asarray(tau, dtype=float)
-        chief = kernels.plain(self._chief(k).as_array(), (len(k), 6))
-        return kernels.chief_frames(chief, kernels.plain(tau, (len(k), tau.shape[-1])), bool(self.lin.j2))
+        chief = contiguous(self._chief(k).as_array(), (len(k), 6))
+        return meanj2_loops.chief_frames(chief, contiguous(tau, (len(k), tau.shape[-1])), bool(self.lin.j2))
 
     def drift_positions(self, k, x_plus, tau, jacobian: bool = False, frames=None):
         """Exact RTN positions ``(K, M, 3)`` (m) of drifts from post-maneuver states x_plus ``(K, 6)``
@@ -414,12 +409,13 @@ class MeanJ2Dynamics:
         ∂r/∂x⁺ ``(K, M, 3, 6)``. ``frames``: :meth:`drift_frames` of the same (k, τ), if precomputed."""
         k = np.asarray(k)
         grid = self._drift_grid(k, tau, frames)
-        if jacobian:  # central differences in x⁺, one compiled loop (kernels.drift_jacobian)
-            chief = kernels.plain(self._chief(k).as_array(), (len(k), 6))
-            return kernels.drift_jacobian(chief, kernels.plain(x_plus, (len(k), 6)), self.a,
-                                          0 if self.lin.kind == "qns" else 1, *grid, bool(self.lin.j2), _DRIFT_DX_M)
+        if jacobian:  # central differences in x⁺, one compiled loop (meanj2_loops.drift_jacobian)
+            chief = contiguous(self._chief(k).as_array(), (len(k), 6))
+            return meanj2_loops.drift_jacobian(chief, contiguous(x_plus, (len(k), 6)), self.a,
+                                               0 if self.lin.kind == "qns" else 1, *grid, bool(self.lin.j2),
+                                               _DRIFT_DX_M)
         oe_plus = self.servicer(k, x_plus)
-        return kernels.drift_positions(kernels.plain(oe_plus.as_array(), (len(k), 6)), *grid, bool(self.lin.j2))
+        return meanj2_loops.drift_positions(contiguous(oe_plus.as_array(), (len(k), 6)), *grid, bool(self.lin.j2))
 
     def drift_positions_after(self, k, x, u, tau, frames=None) -> np.ndarray:
         """:meth:`drift_positions` after the impulses u ``(K, 3)`` (m/s) at epochs k ``(K,)`` from
@@ -427,14 +423,14 @@ class MeanJ2Dynamics:
         equal to it to rounding): what the safety model's values use."""
         k = np.asarray(k)
         _, kf, xf, uf = self._rows(k, x, u)
-        oe_plus = kernels.burn_rows(kf, xf, uf, *self._ctx)[0]
-        return kernels.drift_positions(oe_plus, *self._drift_grid(k, tau, frames), bool(self.lin.j2))
+        oe_plus = meanj2_loops.burn_rows(kf, xf, uf, *self._ctx)[0]
+        return meanj2_loops.drift_positions(oe_plus, *self._drift_grid(k, tau, frames), bool(self.lin.j2))
 
     def _drift_grid(self, k, tau, frames) -> tuple[np.ndarray, ...]:
-        """The drift kernels' grid arguments: τ ``(K, M)`` s and the chief's frames at those epochs."""
+        """The drift loops' grid arguments: τ ``(K, M)`` s and the chief's frames at those epochs."""
         tau = np.asarray(tau, dtype=float)
         tau = tau[None, :] if tau.ndim == 1 else tau
         r_c, C, *kepler = self.drift_frames(k, tau) if frames is None else frames
         shape = r_c.shape[:2]
-        return tuple(kernels.plain(v, s) for v, s in ((tau, shape), (r_c, shape + (3,)), (C, shape + (3, 3)),
-                                                      *((f, shape) for f in kepler)))
+        return tuple(contiguous(v, s) for v, s in ((tau, shape), (r_c, shape + (3,)), (C, shape + (3, 3)),
+                                                   *((f, shape) for f in kepler)))

@@ -328,6 +328,10 @@ def rv_to_elements(r, v) -> OrbitalElements:
     Singular cases follow the usual conventions: an equatorial orbit has Ω = 0 and a circular
     orbit has ω = 0 (the angle then sits in M). Hyperbolic or degenerate states raise ValueError.
     (Vector algebra by components: np.cross on small batches costs more than the arithmetic.)
+
+    One formula, two forms: this one for arrays, and its per-row compiled transcription
+    :func:`tradespace.orbit_loops.from_rv` inside the exact model's burns. Neither calls the other,
+    so that each keeps its outputs to the bit; ``tests/test_orbit_loops.py`` holds them equal.
     """
     r = np.asarray(r, dtype=float)
     v = np.asarray(v, dtype=float)

@@ -18,8 +18,8 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from tradespace import kernels
 from tradespace.dynamics import LinearDynamics
+from tradespace.optimize.conic_loops import csc_from_coo
 
 
 @dataclass(frozen=True)
@@ -199,7 +199,7 @@ def solve(n_vars: int, q: np.ndarray, zero: Block, nonneg: Block, soc: Block, n_
     row_norm[:n_lin] = np.where(row_max[:n_lin] > 0, row_max[:n_lin], 1.0)
     vals = vals / row_norm[blk.rows]
     b = blk.b / row_norm
-    A = sp.csc_matrix(kernels.csc_from_coo(blk.rows.astype(np.int64), blk.cols.astype(np.int64), vals, n_vars)[::-1],
+    A = sp.csc_matrix(csc_from_coo(blk.rows.astype(np.int64), blk.cols.astype(np.int64), vals, n_vars)[::-1],
                       shape=(blk.n_rows, n_vars))
     q = np.asarray(q, dtype=float) * scale
     idx = np.arange(n_vars)

@@ -47,15 +47,16 @@ from functools import cached_property
 import numpy as np
 from scipy.special import ndtri  # the standard normal quantile (scipy.stats costs 1 s of import)
 
-from tradespace import kernels
+from tradespace.jit import contiguous
 from tradespace.dynamics import LinearDynamics, rtn_matrix, stm
 from tradespace.roe import qns_to_eroe_matrix
 from tradespace.errors import InputError
+from tradespace.optimize import safety_loops
 from tradespace.orbits import propagate_mean
 
 __all__ = [
     "SafetyModel", "SafetyEvaluation",
-    "navigation_std", "navigation_covariance", "execution_covariance", "risk_quantile",
+    "navigation_std", "execution_covariance", "risk_quantile",
 ]
 
 _U_EPS = 1e-9  # m/s: guard of û = u/‖u‖ in the Gates covariance
@@ -106,44 +107,6 @@ def _navigation_scale(rho: np.ndarray, unc) -> tuple[np.ndarray, np.ndarray]:
     w = np.clip(t, 0.0, 1.0)[..., None]
     dw = ((t > 0.0) & (t < 1.0)).astype(float)[..., None] / span
     return w * s1 + (1.0 - w) * s2, dw * (s1 - s2)
-
-
-def navigation_variance_rate(rho, unc) -> np.ndarray:
-    """d(ρ s(ρ))²/dρ per component, m, shape ``(..., 6)``: the derivative of Σ_nav's diagonal
-    (:func:`navigation_std`; one-sided where s(ρ) has a kink, at ρ1 and ρ2: the outer segment's)."""
-    rho = np.asarray(rho, dtype=float)
-    scale, d_scale = _navigation_scale(rho, unc)
-    return 2.0 * rho[..., None] * scale * (scale + rho[..., None] * d_scale)
-
-
-def execution_quadratic_gradient(u, w, unc) -> np.ndarray:
-    """∂(wᵀ Σ_exe(u) w)/∂u, (m/s) per unit w², shape ``(..., 3)``: how the Gates covariance
-    (:func:`execution_covariance`, its blend included) seen along a fixed direction w ``(..., 3)``
-    changes with the burn u ``(..., 3)`` m/s."""
-    u, w = np.asarray(u, dtype=float), np.asarray(w, dtype=float)
-    s = np.sum(u * u, axis=-1)[..., None]
-    c = np.sum(u * w, axis=-1)[..., None]
-    W = np.sum(w * w, axis=-1)[..., None]
-    e2 = max(unc.sigma_m1, _U_EPS) ** 2
-    a_m = unc.sigma_m1**2 + unc.sigma_m2**2 * s
-    b_p = unc.sigma_p1**2 + unc.sigma_p2**2 * s
-    da, db = 2.0 * unc.sigma_m2**2 * u, 2.0 * unc.sigma_p2**2 * u
-    blend = s / (s + e2)
-    dblend = 2.0 * e2 * u / (s + e2) ** 2
-    s_safe = np.maximum(s, _U_EPS**2)
-    proj = c * c / s_safe  # (û·w)²
-    dproj = 2.0 * c * w / s_safe - np.where(s > _U_EPS**2, 2.0 * c * c * u / s_safe**2, 0.0)
-    aligned = b_p * W + (a_m - b_p) * proj
-    daligned = W * db + (da - db) * proj + (a_m - b_p) * dproj
-    iso = (a_m + 2.0 * b_p) * W / 3.0
-    diso = (da + 2.0 * db) * W / 3.0
-    return dblend * (aligned - iso) + blend * daligned + (1.0 - blend) * diso
-
-
-def navigation_covariance(rho, unc) -> np.ndarray:
-    """Σ_nav = diag((ρ s(ρ))²), m², shape ``(..., 6, 6)``; ``rho`` in m, shape ``(...)``."""
-    sd = navigation_std(rho, unc)
-    return sd[..., :, None] ** 2 * np.eye(6)
 
 
 def execution_covariance(u, unc) -> np.ndarray:
@@ -325,7 +288,7 @@ class SafetyModel:
         # rtn_matrix and stm on them was most of this build). For eROE, Φ_e = T(τ) Φ_qns T(t_k)⁻¹
         # and Ψ_e = Ψ_qns T(τ)⁻¹ (T: the qns → eROE matrix), so the dense T(τ) and its inverse
         # cancel and only T(t_k)⁻¹ is formed.
-        B = kernels.drift_maps(kernels.plain(chief_k.as_array()[:, 0]), kernels.plain(tau), bool(j2))
+        B = safety_loops.drift_maps(contiguous(chief_k.as_array()[:, 0]), contiguous(tau), bool(j2))
         if kind == "eroe":
             B = B @ np.linalg.inv(qns_to_eroe_matrix(chief_k))
         # Process noise q I₆ enters at the paper's drift epochs 1..N_s−1 (noise): Q_{k,i} =
@@ -333,7 +296,7 @@ class SafetyModel:
         # i.e. q Φ_i [Σ_j Φ_j⁻¹ Φ_j⁻ᵀ] Φ_iᵀ (and B_i = Ψ_i Φ_i absorbs the outer Φ_i).
         qp = float(unc.q_process)
         phi_inv = np.linalg.inv(stm(chief_k, tau[None, noise], kind, j2))
-        q_pos = kernels.process_noise(kernels.plain(B), kernels.plain(phi_inv), kernels.plain(noise, dtype=bool), qp)
+        q_pos = safety_loops.process_noise(contiguous(B), contiguous(phi_inv), contiguous(noise, dtype=bool), qp)
 
         radius = np.where(t < sp.t_switch, sp.r_ae, sp.r_koz).astype(float)
         d = unc.delta if delta is None else delta
@@ -408,15 +371,15 @@ class SafetyModel:
         """Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ, m² (a·ROE), shape ``(K, 6, 6)``.
 
         ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s. The range is that of
-        the pre-maneuver state x_k. :func:`navigation_covariance` and :func:`execution_covariance`
-        composed, in one compiled loop (:func:`tradespace.kernels.initial_covariance`, held to them
-        by tests/test_safety.py).
+        the pre-maneuver state x_k. Σ_nav = diag(:func:`navigation_std`²) and :func:`execution_covariance`
+        composed, in one compiled loop (:func:`tradespace.optimize.safety_loops.initial_covariance`,
+        held to their numpy forms by tests/test_safety.py).
         """
         xk, uk = self._check(states, controls)
         unc = self.uncertainty
-        return kernels.initial_covariance(
-            kernels.plain(self.psi_pos), kernels.plain(self.cim), kernels.plain(xk), kernels.plain(uk),
-            kernels.plain(unc.s1), kernels.plain(unc.s2), float(unc.rho1), float(unc.rho2), float(unc.sigma_m1),
+        return safety_loops.initial_covariance(
+            contiguous(self.psi_pos), contiguous(self.cim), contiguous(xk), contiguous(uk),
+            contiguous(unc.s1), contiguous(unc.s2), float(unc.rho1), float(unc.rho2), float(unc.sigma_m1),
             float(unc.sigma_m2), float(unc.sigma_p1), float(unc.sigma_p2), _U_EPS)
 
     def _position(self, xk) -> np.ndarray:
@@ -432,32 +395,17 @@ class SafetyModel:
         """h_{k,i} ``(K, N_s)`` at a trajectory (Σ recomputed at it, or ``sigma0`` ``(K, 6, 6)`` m² given:
         :meth:`initial_covariance` at the same trajectory), without forming Σ_r:
         rᵀPΣ_rPr = (Bᵀr)ᵀ Σ_{k,0} (Bᵀr)/r_k⁴ + rᵀ Q^pos r/r_k⁴ (one compiled loop over the epochs,
-        :func:`tradespace.kernels.chance_values`; on the LTV drift without a position bias
-        :func:`tradespace.kernels.ltv_chance_values`, which forms r = B x⁺ in the same loop)."""
+        :func:`tradespace.optimize.safety_loops.chance_values`; on the LTV drift without a position bias
+        :func:`tradespace.optimize.safety_loops.ltv_chance_values`, which forms r = B x⁺ in the same loop)."""
         if sigma0 is None:
             sigma0 = self.initial_covariance(states, controls)
-        sigma0, B, q_pos = (kernels.plain(v) for v in (sigma0, self.B, self.q_pos))
-        inv_r2 = kernels.plain(1.0 / self.radius**2)
+        sigma0, B, q_pos = (contiguous(v) for v in (sigma0, self.B, self.q_pos))
+        inv_r2 = contiguous(1.0 / self.radius**2)
         if self.exact is None and self.position_bias is None:
-            xplus = kernels.plain(self.post_maneuver(states, controls))
-            return kernels.ltv_chance_values(xplus, B, sigma0, q_pos, inv_r2, float(self.q))
-        r = kernels.plain(self.positions(states, controls))
-        return kernels.chance_values(r, B, sigma0, q_pos, inv_r2, float(self.q))
-
-    def surrogate(self, xplus, sigma_r) -> np.ndarray:
-        """h_{k,i} ``(K, N_s)`` of the LTV drift from post-maneuver states ``xplus`` ``(K, 6)`` (m)
-        with the drifted position covariance ``sigma_r`` ``(K, N_s, 3, 3)`` (m²) held as given."""
-        return self._terms(np.einsum("kicj,kj->kic", self.B, np.asarray(xplus, dtype=float)), sigma_r)[0]
-
-    def _terms(self, r, sigma_r):
-        """h and its pieces from drifted positions r ``(K, N_s, 3)`` (m) and their covariance."""
-        inv_r2 = 1.0 / self.radius**2  # P = inv_r2 I
-        quad = inv_r2[:, None] * np.sum(r * r, axis=-1)
-        sr = np.einsum("kicd,kid->kic", sigma_r, r)  # Σ_r r
-        var = inv_r2[:, None] ** 2 * np.sum(r * sr, axis=-1)  # rᵀPΣ_rPr ≥ 0
-        std = np.sqrt(np.maximum(var, 0.0))
-        h = 1.0 - quad + 2.0 * self.q * std
-        return h, r, sr, std, inv_r2
+            xplus = contiguous(self.post_maneuver(states, controls))
+            return safety_loops.ltv_chance_values(xplus, B, sigma0, q_pos, inv_r2, float(self.q))
+        r = contiguous(self.positions(states, controls))
+        return safety_loops.chance_values(r, B, sigma0, q_pos, inv_r2, float(self.q))
 
     def evaluate(self, states, controls, tol: float = VIOLATION_TOL) -> SafetyEvaluation:
         """The surrogate at a trajectory, with Σ recomputed at it.
@@ -492,7 +440,7 @@ class SafetyModel:
         """The ``SMOOTH_EPOCHS`` highest epochs per step ``(K, P)`` (highest first) and their
         softmax weights ``(K, P)``: where the smooth maximum's gradient comes from."""
         p = min(SMOOTH_EPOCHS, ev.h.shape[1])
-        top, val = kernels.top_epochs(kernels.plain(ev.h), p)
+        top, val = safety_loops.top_epochs(contiguous(ev.h), p)
         w = np.exp((val - ev.worst[:, None]) / SMOOTH_TAU)
         return top, w / w.sum(axis=1, keepdims=True)
 
@@ -563,11 +511,11 @@ class SafetyModel:
         # ∂h/∂r = −2Pr + 2qPΣ_rPr/std chained through r's Jacobians, plus Σ_{k,0}'s own dependence on
         # the trajectory: ∂h/∂Σ₀ = q/(r_k⁴ std) v vᵀ with v = Bᵀr, through the range of x_k
         # (navigation_variance_rate) and the burn u_k (execution_quadratic_gradient): one compiled
-        # loop (tests/test_safety.py holds it to those numpy forms).
+        # loop (tests/test_safety.py holds it to those numpy forms, tests/reference/safety.py).
         unc = self.uncertainty
-        h, gx, gu = kernels.chance_gradients(
-            *(kernels.plain(a) for a in (r, jx, ju, Bk, sigma0, self.q_pos[kk, epochs], 1.0 / self.radius**2)),
-            float(self.q), *(kernels.plain(a) for a in (xk, uk, self.psi_pos, self.cim, unc.s1, unc.s2)),
+        h, gx, gu = safety_loops.chance_gradients(
+            *(contiguous(a) for a in (r, jx, ju, Bk, sigma0, self.q_pos[kk, epochs], 1.0 / self.radius**2)),
+            float(self.q), *(contiguous(a) for a in (xk, uk, self.psi_pos, self.cim, unc.s1, unc.s2)),
             float(unc.rho1), float(unc.rho2), float(unc.sigma_m1), float(unc.sigma_m2), float(unc.sigma_p1),
             float(unc.sigma_p2), _U_EPS, _SQRT_EPS)
         return h, gx, gu, (r, jx, ju)
