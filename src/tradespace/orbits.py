@@ -59,7 +59,7 @@ MIN_SIN_INCLINATION = np.sin(np.radians(0.01))
 the map between them and the servicer's elements singular at an equatorial orbit. Measured on the
 representative study (N = 40, mean-j2 SCvx*, flown through two-body + J2): i = 30°, 0.057° (the
 elliptic grid's bound), 0.047° and 0.01° all converge with a flown miss of 1-2.3 m; at 0.002° SCvx*
-no longer converges (``python benchmarks/inclination_limit.py``). Below the grid's 0.057° the model
+no longer converges (``python experiments/inclination_limit.py``). Below the grid's 0.057° the model
 is extrapolating (it saw no such chief)."""
 
 

@@ -10,6 +10,7 @@ from typing import Callable
 import numpy as np
 
 from tradespace.errors import TradespaceError
+from tradespace.fidelity import DEFAULT_FIDELITY, PAPER_FIDELITY
 
 EXIT_USAGE = 2
 
@@ -88,9 +89,10 @@ def hours(what: str) -> Callable[[str], float]:
 
 # ----- option groups of several commands ---------------------------------------------------------
 
-def add_fidelity_option(p: argparse.ArgumentParser, default: str | None = "mean-j2", note: str = "default") -> None:
+def add_fidelity_option(p: argparse.ArgumentParser, default: str | None = DEFAULT_FIDELITY,
+                        note: str = "default") -> None:
     """--fidelity linear|mean-j2 (solve, train, pareto, sweep, evaluate)."""
-    p.add_argument("--fidelity", choices=["mean-j2", "linear"], default=default,
+    p.add_argument("--fidelity", choices=[DEFAULT_FIDELITY, PAPER_FIDELITY], default=default,
                    help="the model SCvx* refines on and c₁ is counted on: mean-j2, the exact secular-J2 relative "
                         f"motion ({note}), or linear, the paper's LTV model (datasets, ablations)")
 

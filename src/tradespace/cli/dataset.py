@@ -7,6 +7,7 @@ import sys
 
 from tradespace.cli.args import Parser, add_workers_options, non_negative_int, positive
 from tradespace.cli.common import print_json
+from tradespace.fidelity import DEFAULT_FIDELITY, PAPER_FIDELITY
 
 RESUME_HINT = "finished shards are saved in {out}; rerun the same command to resume"
 
@@ -23,7 +24,7 @@ def add_parser(sub) -> None:
     add_workers_options(g)
     g.add_argument("--shard-size", type=positive(int, "--shard-size"), default=100,
                    help="instances per shard file (default 100)")
-    g.add_argument("--fidelity", choices=["linear", "mean-j2"], default="linear",
+    g.add_argument("--fidelity", choices=[PAPER_FIDELITY, DEFAULT_FIDELITY], default=PAPER_FIDELITY,
                    help="the model the SCvx* labels are solved on: linear, the paper's LTV model with safety at its "
                         "30 drift samples (default; the shipped models' data), or mean-j2, the exact secular-J2 "
                         "model with safety on the dense drift epochs, as refinement uses")

@@ -37,8 +37,8 @@ def run(args: argparse.Namespace) -> int:
     problem = scenarios.sample(args.scenario, seed=args.seed, index=args.index, n_steps=args.steps)
     if ckpt is not None:
         ckpt.config.check_horizon(problem.n_steps, problem.dt, what="--steps")
-    (o,), _ = pipeline.run([problem], ckpt, art_scp=args.method == "art-scp", cvx_scp=args.method == "scp",
-                           fidelity=args.fidelity)
+    stages = pipeline.Stages(art_scp=args.method == "art-scp", cvx_scp=args.method == "scp", fidelity=args.fidelity)
+    (o,) = pipeline.run([problem], ckpt, stages).outcomes
     if o.error:
         raise CliError(f"scenario {args.scenario} index {args.index}: {o.error}")
     name = SOLVE_METHODS[args.method]
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"status    {sol.status}" + (f"  (converged after {sol.iterations} iterations)" if sol.converged else
                                        f"  ({sol.iterations} iterations)" if args.method == "scp" else ""))
     print(f"cost      {sol.cost:.4f} m/s  (Σ‖Δv‖)")
-    print(f"violations c1 = {'n/a (no trajectory)' if c1 is None else c1} of {len(o.safety.steps)} "
+    print(f"violations c1 = {'n/a (no trajectory)' if c1 is None else c1} of {len(o.model.safety.steps)} "
           "constrained maneuvers")
     print(f"runtime   {sol.runtime_s * 1e3:.1f} ms")
     return 0

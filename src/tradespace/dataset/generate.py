@@ -91,7 +91,7 @@ def label_model(p, fidelity: str, lin=None):
     exact propagation). ``lin``: the problem's dynamics if already discretized."""
     from tradespace.optimize.model import Model
 
-    return Model.build(p, fidelity, lin, oversample=1) if fidelity == "linear" else Model.build(p, fidelity, lin)
+    return Model.build(p, fidelity, lin, oversample=1) if fidelity == PAPER_FIDELITY else Model.build(p, fidelity, lin)
 
 
 def solve_instance(scenario: str, seed: int, index: int, fidelity: str = PAPER_FIDELITY,

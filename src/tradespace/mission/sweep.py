@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tradespace.fidelity import DEFAULT_FIDELITY, PAPER_FIDELITY
 from tradespace import roe
 from tradespace.atomic import atomic_write, atomic_write_text
 from tradespace.mission.catalog import CatalogEntry
@@ -55,7 +56,7 @@ class SweepSpec:
 
     def __post_init__(self):
         if self.fidelity is None:
-            object.__setattr__(self, "fidelity", "mean-j2" if self.refine else "linear")
+            object.__setattr__(self, "fidelity", DEFAULT_FIDELITY if self.refine else PAPER_FIDELITY)
 
     def trade(self, entry: CatalogEntry) -> TradeSpec:
         return TradeSpec(entry.elements, self.start.x0(entry.elements), self.xf_rtn, self.tof_min_s, self.tof_max_s, self.count,

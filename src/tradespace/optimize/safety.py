@@ -62,10 +62,6 @@ __all__ = [
 _U_EPS = 1e-9  # m/s: guard of û = u/‖u‖ in the Gates covariance
 SMOOTH_TAU = 3e-4  # temperature of the smooth maximum over drift epochs (h is dimensionless: 1 − |r|²/r_k² + ...)
 SMOOTH_EPOCHS = 3  # highest epochs whose weighted gradients make the smooth maximum's gradient
-FIDELITIES = ("linear", "mean-j2")
-"""How the drift (and, in SCvx*, the trajectory) is computed: ``linear``, the paper's LTV model
-(Φ, Γ, Ψ), kept for datasets and ablations; ``mean-j2``, the exact secular-J2 model of
-:mod:`tradespace.meanj2`, the default for everything a user sees."""
 DRIFT_OVERSAMPLE = 16
 """Dense drift epochs per interval of the paper's N_s grid: passive safety is checked on
 (N_s − 1)·16 + 1 = 465 epochs (46 s apart on the elliptic 6 h drift, 12 s in LEO), and the worst
@@ -253,17 +249,15 @@ class SafetyModel:
     # ----- construction ------------------------------------------------------------------------
     @classmethod
     def build(cls, problem, lin: LinearDynamics | None = None, delta: float | None = None,
-              fidelity: str = "linear", oversample: int = DRIFT_OVERSAMPLE) -> "SafetyModel":
-        """Precompute the model for ``problem`` (a :class:`tradespace.scenarios.Problem`).
+              exact=None, oversample: int = DRIFT_OVERSAMPLE) -> "SafetyModel":
+        """Precompute the model for ``problem`` (a :class:`tradespace.scenarios.Problem`); a caller
+        normally gets it as :attr:`tradespace.optimize.model.Model.safety`, which picks ``exact``.
 
         ``lin`` defaults to ``problem.dynamics()`` (one chief, no batch axis). ``delta`` overrides
-        the problem's risk level Δ. ``fidelity``: one of ``FIDELITIES``. ``oversample``: dense drift
-        epochs per interval of the paper's grid (1: the paper's N_s epochs only).
+        the problem's risk level Δ. ``exact``: the drift positions' model, a
+        :class:`tradespace.meanj2.MeanJ2Dynamics` of ``lin`` (None: the LTV model's B x⁺).
+        ``oversample``: dense drift epochs per interval of the paper's grid (1: the paper's N_s only).
         """
-        from tradespace.meanj2 import MeanJ2Dynamics
-
-        if fidelity not in FIDELITIES:
-            raise InputError(f"fidelity must be one of {', '.join(FIDELITIES)}, got {fidelity!r}")
         if int(oversample) != oversample or oversample < 1:
             raise InputError(f"oversample must be an integer >= 1, got {oversample!r}")
         lin = problem.dynamics() if lin is None else lin
@@ -300,7 +294,6 @@ class SafetyModel:
 
         radius = np.where(t < sp.t_switch, sp.r_ae, sp.r_koz).astype(float)
         d = unc.delta if delta is None else delta
-        exact = MeanJ2Dynamics(lin) if fidelity == "mean-j2" else None
         return cls(steps=steps, n_steps=n, t=t, tau=tau, radius=radius, q=risk_quantile(d), delta=float(d),
                    cim=lin.cim[steps], psi_pos=lin.psi[steps, :3, :], chief_drift=chief_ki,
                    B=B, q_pos=q_pos, q_process=qp, uncertainty=unc, noise_epochs=noise,
@@ -311,10 +304,11 @@ class SafetyModel:
         """The same model at another risk level Δ."""
         return replace(self, delta=float(delta), q=risk_quantile(delta))
 
-    def prefix(self, problem, lin: LinearDynamics) -> "SafetyModel":
+    def prefix(self, problem, lin: LinearDynamics, exact=None) -> "SafetyModel":
         """The model of ``problem``, a shorter horizon of this one's (same chief, Δt, ROE set, safety
         and uncertainty: every flight time of a trade study), by slicing instead of rebuilding: the
-        drift after maneuver k depends only on t_k. ``lin``: the problem's own dynamics."""
+        drift after maneuver k depends only on t_k. ``lin``: the problem's own dynamics; ``exact``:
+        its exact dynamics (the prefix of this model's; None on the LTV model)."""
         n = lin.n_steps
         K = n - 1 if problem.safety.relax_final else n
         if n > self.n_steps or K > self.n_constrained:
@@ -324,7 +318,7 @@ class SafetyModel:
         return replace(self, steps=self.steps[cut], n_steps=n, t=self.t[cut], radius=self.radius[cut],
                        cim=lin.cim[self.steps[cut]], psi_pos=lin.psi[self.steps[cut], :3, :],
                        chief_drift=self.chief_drift[cut], B=self.B[cut], q_pos=self.q_pos[cut],
-                       exact=None if self.exact is None else self.exact.prefix(lin), exact_frames=frames,
+                       exact=exact, exact_frames=frames,
                        position_bias=None if self.position_bias is None else self.position_bias[cut])
 
     @property

@@ -28,8 +28,7 @@ Iteration (the authors' reference order): solve; J(z*) and L; ΔJ = J(z̄) − J
 |ΔJ| < δ, update λ, μ, w, δ. One shortcut with the same iterates: after a rejection nothing but
 r changes, so while the shrunk radius still admits the rejected step (the trust region was not
 active) the next subproblem would return that step again; those iterations are counted without
-being solved (measured on elliptic instances of seed 1000: up to half the iterations with the
-linear model, a few with mean-j2).
+being solved.
 
 The exact model (``mean-j2``) is single shooting: a candidate's states are the exact propagation
 of the subproblem's controls, whose arrival then misses the waypoint by the dynamics' second-order
@@ -39,9 +38,7 @@ step by that penalty. So each candidate first gets a second-order correction
 moved by the least-weighted δu that cancels, to first order with the reference's sensitivity
 ∂x⁺_{N−1}/∂u, the deviation of the exact arrival from the subproblem's own (the waypoint plus the
 terminal slack it kept); kept only if it lowers that deviation; ρ still compares with the
-subproblem's predicted L. The LTV model needs none (its arrival is exact). Measured on 40
-elliptic instances of seed 1000 from CVX (docs/optimization.md): median iterations 22 → 18, the
-same 39 of 40 converged, converged costs equal in the median; on LEO it changes little.
+subproblem's predicted L. The LTV model needs none (its arrival is exact).
 """
 
 from __future__ import annotations
