@@ -21,22 +21,22 @@ import numpy as np
 
 from tradespace import scenarios
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.closure import close, model_margin
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.closure import model_margin, osculating_closure
+from tradespace.optimize.model import Model
 
 
 def run(scenario: str, count: int, seed: int) -> dict:
     rows = []
     for index in range(count):
         p = scenarios.sample(scenario, seed=seed, index=index)
-        lin = p.dynamics()
-        safety = SafetyModel.build(p, lin, fidelity="mean-j2")
-        sol = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, safety=safety)
+        model = Model.build(p, "mean-j2")
+        safety = model.safety
+        sol = solve_scp(model, initial=solve_cvx(p, model.lin))
         print(f"\r{scenario}: {index + 1}/{count}", end="", file=sys.stderr, flush=True)
         if not sol.converged:
             continue
         t0 = time.perf_counter()
-        c = close(p, lin, safety, sol)
+        c = osculating_closure(model, sol)
         rows.append(dict(index=index, rounds=c.rounds, refine_iterations=sol.iterations, seconds=time.perf_counter() - t0,
                          miss_before=c.open_flown.terminal_miss_m, miss_after=c.flown.terminal_miss_m,
                          margin_before=c.open_flown.min_drift_margin_m, margin_after=c.flown.min_drift_margin_m,

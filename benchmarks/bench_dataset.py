@@ -21,7 +21,7 @@ import numpy as np
 
 from tradespace import dataset, scenarios
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.model import Model
 
 
 def profile(scenario: str, count: int, seed: int) -> dict[str, float]:
@@ -33,11 +33,12 @@ def profile(scenario: str, count: int, seed: int) -> dict[str, float]:
         p = scenarios.sample(scenario, seed=seed, index=index)
         lin = p.dynamics()
         t1 = time.perf_counter()
-        safety = SafetyModel.build(p, lin)
+        model = Model.build(p, "linear", lin)
+        safety = model.safety
         t2 = time.perf_counter()
         cvx = solve_cvx(p, lin)
         t3 = time.perf_counter()
-        scp = solve_scp(p, initial=cvx, lin=lin, safety=safety)
+        scp = solve_scp(model, initial=cvx)
         t4 = time.perf_counter()
         safety.evaluate(cvx.states, cvx.controls)
         safety.evaluate(scp.states, scp.controls)

@@ -23,7 +23,7 @@ import numpy as np
 
 from tradespace import scenarios
 from tradespace.optimize import solve_cvx
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.model import Model
 
 
 def per_call_ms(fn, controls: np.ndarray, repeat: int) -> float:
@@ -48,9 +48,9 @@ def one_instance(p, repeat: int) -> dict[str, float]:
     x, u0 = c.states, c.controls
     row = {}
     for fid in ("linear", "mean-j2"):
-        row[f"{fid}: safety build"] = per_call_ms(lambda u: SafetyModel.build(p, lin, fidelity=fid), u0,
+        row[f"{fid}: safety build"] = per_call_ms(lambda u: Model.build(p, fid, lin).safety, u0,
                                                   max(3, repeat // 4))
-        m = SafetyModel.build(p, lin, fidelity=fid)
+        m = Model.build(p, fid, lin).safety
         ev = m.evaluate(x, u0)
         row[f"{fid}: safety evaluation"] = per_call_ms(lambda u: m.evaluate(x, u), u0, repeat)
         row[f"{fid}: drift positions"] = per_call_ms(lambda u: m.positions(x, u), u0, repeat)

@@ -37,6 +37,7 @@ from tradespace.model.checkpoint import load, shipped
 from tradespace.model.network import ARTConfig
 from tradespace.model.rollout import rollout
 from tradespace.optimize import solve_cvx, solve_scp
+from tradespace.optimize.model import Model
 
 
 def rollout_flops(cfg: ARTConfig, n_steps: int) -> float:
@@ -112,7 +113,7 @@ def main() -> None:
             rows[backend].append(t)
         for fidelity in ("mean-j2", "linear"):
             t0 = time.perf_counter()
-            solve_scp(p, initial=cvx[j], lin=lin, fidelity=fidelity)
+            solve_scp(Model.build(p, fidelity, lin), initial=cvx[j])
             rows[f"scp {fidelity}"].append(time.perf_counter() - t0)
     art = {k: np.array(v) for k, v in rows.items()}
     for backend in ("eager", "auto"):

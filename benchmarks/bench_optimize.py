@@ -26,7 +26,8 @@ import numpy as np
 from tradespace import scenarios
 from tradespace.optimize import solve_cvx, solve_scp
 from tradespace.optimize.reference import solve_cvx_cvxpy
-from tradespace.optimize.safety import FIDELITIES, SafetyModel
+from tradespace.fidelity import FIDELITIES
+from tradespace.optimize.model import Model
 
 
 def cvxpy_time(problem) -> float:
@@ -61,12 +62,11 @@ def run(scenario: str, count: int, seed: int, cvxpy_count: int, fidelities: list
         cvx = solve_cvx(p)
         t_cvx = time.perf_counter() - t0
         lin = p.dynamics()
-        model = SafetyModel.build(p, lin)
-        c1 = int(model.evaluate(cvx.states, cvx.controls).c1)
+        c1 = int(Model.build(p, "linear", lin).safety.evaluate(cvx.states, cvx.controls).c1)
         row = dict(n=p.n_steps, t_cvx=t_cvx, c1=c1, scp={})
         for fid in fidelities:
             t0 = time.perf_counter()
-            scp = solve_scp(p, initial=cvx, lin=lin, fidelity=fid)
+            scp = solve_scp(Model.build(p, fid, lin), initial=cvx)
             row["scp"][fid] = dict(t_scp=time.perf_counter() - t0, cvx_cost=cvx.cost, scp_cost=scp.cost,
                                    status=scp.status, it=scp.iterations, split=scp.runtime_split,
                                    scp_c1=scp.violations)

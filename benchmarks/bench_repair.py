@@ -46,10 +46,10 @@ def measure(catalog: str, targets: int, rounds: int) -> None:
     rep = pareto.representative()
     spec = SweepSpec(scenarios.REPRESENTATIVE.start(), rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count)
     problems = [p for entry in entries[100:100 + targets] for p in spec.trade(entry).problems()]
-    outcomes = [o for o in pipeline.relax(problems, trajectories=True, fidelity=spec.fidelity, cvx_c1=False)
-                if o.cvx is not None and o.cvx.ok]
+    stages = pipeline.Stages(fidelity=spec.fidelity, trajectories=True, cvx_c1=False)
+    outcomes = [o for o in pipeline.relax(problems, stages) if o.cvx is not None and o.cvx.ok]
     closed, _ = pipeline.roll_out(outcomes, ckpt)
-    cases = [(o.problem, o.lin, o.safety, s.controls) for o, s in zip(outcomes, closed)]
+    cases = [(o.model, s.controls) for o, s in zip(outcomes, closed)]
     counts = {"evaluations": 0, "linearizations": 0, "conic solves": 0}
 
     def counted(fn, key):

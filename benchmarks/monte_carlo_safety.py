@@ -27,7 +27,7 @@ import numpy as np
 
 from tradespace import scenarios
 from tradespace.optimize.montecarlo import monte_carlo, monte_carlo_sources
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.model import Model
 
 
 def main() -> int:
@@ -58,11 +58,12 @@ def main() -> int:
     while len(worst_scp) < args.count and index < args.start + 10 * args.count:
         index += 1
         problem = scenarios.sample(args.scenario, args.seed, index)
-        model = SafetyModel.build(problem, fidelity=args.fidelity)
+        built = Model.build(problem, args.fidelity)
+        model = built.safety
         delta = model.delta
         try:
             cvx = solve_cvx(problem)
-            scp = solve_scp(problem, initial=cvx, safety=model)
+            scp = solve_scp(built, initial=cvx)
         except Exception as exc:  # report and go on: one failing instance should not end the study
             print(f"{index:4d} {problem.n_steps:3d}  solver error: {type(exc).__name__}: {exc}")
             continue

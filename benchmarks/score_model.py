@@ -22,7 +22,7 @@ from tradespace import scenarios
 from tradespace.model import checkpoint
 from tradespace.model.rollout import rollout
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.model import Model
 
 
 def main() -> None:
@@ -35,16 +35,17 @@ def main() -> None:
     ckpt = checkpoint.load(args.model)
     problems = [scenarios.sample(ckpt.scenario, seed=args.seed, index=i) for i in range(args.count)]
     lins = [p.dynamics() for p in problems]
-    models = [SafetyModel.build(p, lin) for p, lin in zip(problems, lins)]
+    models = [Model.build(p, "linear", lin) for p, lin in zip(problems, lins)]
     cvx = [solve_cvx(p, lin) for p, lin in zip(problems, lins)]
     t0 = time.perf_counter()
     roll = rollout(ckpt, problems, np.array([c.cost for c in cvx]), lins)
     t_art = time.perf_counter() - t0
     rows = []
-    for b, (p, lin, m, c) in enumerate(zip(problems, lins, models, cvx)):
+    for b, (model, c) in enumerate(zip(models, cvx)):
         art = roll.solution(b)
-        cs = solve_scp(p, initial=c, lin=lin, safety=m)
-        as_ = solve_scp(p, initial=art, lin=lin, safety=m)
+        m = model.safety
+        cs = solve_scp(model, initial=c)
+        as_ = solve_scp(model, initial=art)
         rows.append(dict(cvx=c.cost, art=art.cost, cvx_c1=m.evaluate(c.states, c.controls).c1,
                          art_c1=m.evaluate(art.states, art.controls).c1, miss=float(roll.terminal_error[b]),
                          cs_conv=cs.converged, cs_cost=cs.cost, cs_it=cs.iterations,

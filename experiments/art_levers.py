@@ -10,7 +10,7 @@ is a rollout of the shipped model, and the table gives its delivered Δv against
 relaxation's offset for comparison (the target of issue 13: ART's mean absolute offset below CVX's).
 
 Variants: the closing ("least-norm", or "least-dv": ART's burns re-balanced, idle epochs kept idle,
-see ``rollout._close_terminal``) and best-of-K: K initial RTGs per problem
+see ``tradespace.optimize.closing.close_terminal``) and best-of-K: K initial RTGs per problem
 (RTG₀ = s·CVX for the listed scalings s) rolled out in the same batch, keeping per problem the
 rollout of lowest c₁, then lowest Δv. With ``--refine`` each variant's chosen rollouts are also
 refined (ART-SCP on ``--fidelity``): success rate and median iterations.
@@ -44,7 +44,8 @@ def main() -> None:
     ckpt = load(shipped(args.scenario))
     problems = [scenarios.sample(args.scenario, args.seed, i) for i in range(args.count)]
     t0 = time.perf_counter()
-    outcomes, _ = pipeline.run(problems, ckpt, art_scp=True, cvx_scp=True, trajectories=False, fidelity=args.fidelity)
+    stages = pipeline.Stages(art_scp=True, cvx_scp=True, trajectories=False, fidelity=args.fidelity)
+    outcomes = pipeline.run(problems, ckpt, stages).outcomes
     ok = [o for o in outcomes if o.cvx is not None and o.cvx.ok and o.art is not None]
     ref = np.array([min([s.cost for s in (o.art_scp, o.cvx_scp) if s is not None and s.converged], default=np.nan)
                     for o in ok])
@@ -57,7 +58,7 @@ def main() -> None:
           f"{'mean c₁':>7}" + ("  ART-SCP success, median iterations" if args.refine else ""))
     print(f"{'CVX':>14} {'':>22} {np.mean(np.abs(cvx - ref)[keep]):14.3f} "
           f"{np.median((np.abs(cvx - ref) / ref)[keep]):10.1%} {np.mean((np.abs(cvx - ref) / ref)[keep]):9.1%}")
-    probs, lins, safeties = [o.problem for o in ok], [o.lin for o in ok], [o.safety for o in ok]
+    probs, lins, safeties = [o.problem for o in ok], [o.model.lin for o in ok], [o.model.safety for o in ok]
     for closing, scales in VARIANTS:
         K = len(scales)
         roll = rollout(ckpt, probs * K, np.concatenate([cvx * s for s in scales]), lins * K, closing=closing)
@@ -70,7 +71,7 @@ def main() -> None:
         line = (f"{closing:>14} {','.join(f'{s:g}' for s in scales):>22} {np.mean(off[keep]):14.3f} "
                 f"{np.median((off / ref)[keep]):10.1%} {np.mean((off / ref)[keep]):9.1%} {np.mean(c1_b):7.2f}")
         if args.refine:
-            sols = [pipeline.refine(o.problem, o.lin, o.safety, roll.solution(k * len(ok) + b), "art_scp")
+            sols = [pipeline.refine(o.model, roll.solution(k * len(ok) + b), "art_scp")
                     for b, (o, k) in enumerate(zip(ok, pick))]
             line += (f"  {np.mean([s.converged for s in sols]):.1%}, "
                      f"{np.median([s.iterations for s in sols]):.0f}")

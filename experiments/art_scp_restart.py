@@ -33,8 +33,8 @@ def main() -> None:
             if r.get("status") == "ok" and r.get("cvx")]
     failed = [j for j, r in enumerate(recs) if r.get("art_scp") and not r["art_scp"]["converged"]]
     ck = checkpoint.load(manifest["model_path"])
-    outcomes, _ = pipeline.run([problems[j] for j in failed], ck, art_scp=True, trajectories=False,
-                               fidelity=manifest["fidelity"])
+    stages = pipeline.Stages(art_scp=True, trajectories=False, fidelity=manifest["fidelity"])
+    outcomes = pipeline.run([problems[j] for j in failed], ck, stages).outcomes
     art = [dict(r["art_scp"]) if r.get("art_scp") else None for r in recs]
     for j, o in zip(failed, outcomes):
         art[j] = o.result("art_scp").to_dict()

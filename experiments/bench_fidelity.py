@@ -24,12 +24,14 @@ import numpy as np
 from tradespace import scenarios
 from tradespace.flight import fly_impulses
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.safety import DRIFT_OVERSAMPLE, FIDELITIES, SafetyModel
+from tradespace.fidelity import FIDELITIES
+from tradespace.optimize.model import Model
+from tradespace.optimize.safety import DRIFT_OVERSAMPLE
 
 
 def _exact_flight(p, lin, controls) -> tuple[float, float]:
     """(terminal miss m, min drift clearance m) of ``controls`` in the exact secular-J2 model."""
-    fine = SafetyModel.build(p, lin, fidelity="mean-j2", oversample=4 * DRIFT_OVERSAMPLE)
+    fine = Model.build(p, "mean-j2", lin, oversample=4 * DRIFT_OVERSAMPLE).safety
     x = fine.exact.propagate(p.x0, controls)
     arrival = fine.exact.impulse(p.n_steps - 1, x[-1], controls[-1])
     miss = float(np.linalg.norm((lin.psi[-1] @ (arrival - p.xf))[:3]))
@@ -46,9 +48,10 @@ def run(scenario: str, count: int, seed: int, osculating: int) -> dict:
         if not cvx.ok:
             continue
         for fid in FIDELITIES:
-            safety = SafetyModel.build(p, lin, fidelity=fid)
+            model = Model.build(p, fid, lin)
+            safety = model.safety  # built before the clock starts
             t0 = time.perf_counter()
-            sol = solve_scp(p, cvx, lin=lin, safety=safety)
+            sol = solve_scp(model, cvx)
             row = {"index": index, "converged": sol.converged, "runtime_s": time.perf_counter() - t0,
                    "iterations": sol.iterations, "cost": sol.cost}
             if sol.converged:

@@ -1,7 +1,7 @@
 """The least-dv terminal closing's number of reweighted steps, measured on an evaluation run's own
 scenarios: ART's delivered Δv against that run's J* (the cheaper converged refinement, held fixed),
 the closed rollout's c₁ (linear safety model) and the closing's time, for each step count. How
-``rollout.LEAST_DV_STEPS`` was chosen (docs/model.md, "The least-dv closing, iterated").
+``tradespace.optimize.closing.LEAST_DV_STEPS`` was chosen (docs/model.md, "The least-dv closing, iterated").
 
 J* stays the run's, so the refinements are not redone: this isolates what the closing does to the
 fast answer. Whether ART-SCP converges as often from the new closing is a separate check: rerun
@@ -21,6 +21,7 @@ import numpy as np
 from tradespace.evaluation.sources import ScenarioSource, debris_source
 from tradespace.model import checkpoint
 from tradespace.model.rollout import rollout
+from tradespace.optimize.model import Model
 
 
 def load(run: Path, catalog: Path | None):
@@ -53,16 +54,18 @@ def main() -> None:
     problems, cvx, jstar, manifest = load(args.run, args.catalog)
     ck = checkpoint.load(args.model or manifest["model_path"])
     lins = [p.dynamics() for p in problems]
+    safeties = [Model.build(p, "linear", lin).safety for p, lin in zip(problems, lins)]  # c₁ of the closed rollouts
     ok = np.isfinite(jstar)
     print(f"{args.run}: {ok.sum()} scenarios with J*; CVX's mean abs offset {np.mean(np.abs(cvx - jstar)[ok]):.3f} m/s")
     print("| least-dv steps | ART's mean abs offset from J*, m/s | median relative | p90 abs, m/s | mean Δv, m/s | mean c₁ "
           "| closing, ms per trajectory |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for steps in map(int, args.steps.split(",")):
-        r = rollout(ck, problems, cvx, lins, violations=True, closing_steps=steps)
+        r = rollout(ck, problems, cvx, lins, closing_steps=steps)
+        c1 = [s.evaluate(r.states[b, :n], r.controls[b, :n]).c1 for b, (s, n) in enumerate(zip(safeties, r.n_steps))]
         off = (r.dv - jstar)[ok]
         print(f"| {steps} | {np.mean(np.abs(off)):.3f} | {np.median(off / jstar[ok]):+.2%} | "
-              f"{np.quantile(np.abs(off), 0.9):.3f} | {np.mean(r.dv):.3f} | {np.mean(r.violations):.2f} | "
+              f"{np.quantile(np.abs(off), 0.9):.3f} | {np.mean(r.dv):.3f} | {np.mean(c1):.2f} | "
               f"{1e3 * r.timing['closing'] / len(problems):.3f} |")
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from tradespace import scenarios
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.model import Model
 
 
 def main() -> None:
@@ -30,11 +30,10 @@ def main() -> None:
     for index in range(args.count):
         p = scenarios.sample(args.scenario, args.seed, index)
         lin = p.dynamics()
-        sol = solve_scp(p, solve_cvx(p, lin), lin=lin,
-                        safety=SafetyModel.build(p, lin, fidelity="mean-j2", oversample=args.grid))
+        sol = solve_scp(Model.build(p, "mean-j2", lin, oversample=args.grid), solve_cvx(p, lin))
         row = [f"{index:3d} {sol.status:15s}"]
         for m in worst:
-            s = SafetyModel.build(p, lin, fidelity="mean-j2", oversample=m)
+            s = Model.build(p, "mean-j2", lin, oversample=m).safety
             ev = s.evaluate(sol.states, sol.controls)
             clearance = float((np.linalg.norm(s.positions(sol.states, sol.controls), axis=-1) - s.radius[:, None]).min())
             worst[m] = min(worst[m], clearance) if sol.converged else worst[m]

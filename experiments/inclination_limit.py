@@ -19,7 +19,7 @@ import numpy as np
 from tradespace.flight import fly
 from tradespace.mission import pareto
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.model import Model
 
 
 def main() -> None:
@@ -32,9 +32,9 @@ def main() -> None:
     for i_deg in args.inclinations:
         spec = replace(rep, chief=rep.chief.replace(i=np.radians(i_deg)))
         p = spec.problem(args.steps)
-        lin = p.dynamics()
-        safety = SafetyModel.build(p, lin, fidelity="mean-j2")
-        scp = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, safety=safety)
+        model = Model.build(p, "mean-j2")
+        lin, safety = model.lin, model.safety
+        scp = solve_scp(model, initial=solve_cvx(p, lin))
         c = fly(p, lin, scp.controls, safety).check(p, safety)
         print(f"{i_deg:8.4f} {scp.status:>16} {scp.cost:9.3f} {c.terminal_miss_m:9.2f} {c.min_drift_margin_m:11.1f}",
               flush=True)

@@ -15,8 +15,8 @@ import argparse
 import numpy as np
 
 from tradespace.dataset.reader import load
+from tradespace.optimize.model import Model
 from tradespace.optimize.result import Solution
-from tradespace.optimize.safety import SafetyModel
 from tradespace.optimize.scp import solve_scp
 from tradespace.scenarios import Problem
 
@@ -35,14 +35,15 @@ def main() -> None:
         p, n = Problem.from_json(tr.problem[j]), int(tr.n_steps[j])
         x, u = tr.states[j, :n], tr.controls[j, :n]
         lin = p.dynamics()
-        exact_model = SafetyModel.build(p, lin, fidelity="mean-j2")
+        mean_j2 = Model.build(p, "mean-j2", lin)
+        exact_model = mean_j2.safety
         own.append(int(tr.c1[j]))
-        dense.append(SafetyModel.build(p, lin, fidelity="linear").evaluate(x, u).c1)
-        exact.append(exact_model.evaluate(exact_model.exact.propagate(p.x0, u), u).c1)
+        dense.append(Model.build(p, "linear", lin).safety.evaluate(x, u).c1)
+        exact.append(exact_model.evaluate(mean_j2.exact.propagate(p.x0, u), u).c1)
         if n_done < args.refine:
             label = Solution(method="label", status="converged", states=x, controls=u, cost=float(tr.cost[j]),
                              runtime_s=0.0, converged=True)
-            sol = solve_scp(p, label, lin=lin, safety=exact_model)
+            sol = solve_scp(mean_j2, label)
             if sol.converged:
                 rel.append((tr.cost[j] - sol.cost) / sol.cost)
     dense, exact, rel = np.array(dense), np.array(exact), np.array(rel)

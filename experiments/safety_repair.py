@@ -25,9 +25,8 @@ from closing_steps import load
 from tradespace.cli import non_negative_int, positive
 from tradespace.model import checkpoint
 from tradespace.model.rollout import rollout
+from tradespace.optimize.model import Model
 from tradespace.optimize.repair import DV_CAP, repair
-from tradespace.optimize.safety import SafetyModel
-from tradespace.optimize.scp import Motion
 
 
 def polish_counts(text: str) -> list[int]:
@@ -58,7 +57,9 @@ def main() -> None:
     problems, cvx, jstar = problems[: args.count], cvx[: args.count], jstar[: args.count]
     ck = checkpoint.load(manifest["model_path"])
     lins = [p.dynamics() for p in problems]
-    models = [SafetyModel.build(p, lin, fidelity=manifest["fidelity"]) for p, lin in zip(problems, lins)]
+    models = [Model.build(p, manifest["fidelity"], lin) for p, lin in zip(problems, lins)]
+    for model in models:
+        model.safety  # built here, not inside the repair's timing
     r = rollout(ck, problems, cvx, lins)
     raw = rollout(ck, problems, cvx, lins, close_terminal=0)
     ok = np.isfinite(jstar)
@@ -67,35 +68,34 @@ def main() -> None:
     print("| ART's answer | mean abs offset from J*, m/s | median relative | mean c₁ | c₁ = 0 | arrival miss flown, m: median / p90 | repair, ms per trajectory |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
 
-    def flown(p, lin, model, u) -> tuple[float, float]:
-        """(c₁, arrival miss m) of controls ``u`` flown on the safety model's own model (the LTV
+    def flown(model, u) -> tuple[float, float]:
+        """(c₁, arrival miss m) of controls ``u`` flown on the model's trajectory model (the LTV
         propagation, or the exact secular-J2 one: what the refinement and a user fly)."""
-        motion = Motion(p, lin, model.exact)
+        motion = model.motion
         try:
             x = motion.propagate(u)
-            return model.evaluate(x, u).c1, float(np.max(np.abs(motion.arrival(x, u) - p.xf)))
+            return model.safety.evaluate(x, u).c1, float(np.max(np.abs(motion.arrival(x, u) - model.problem.xf)))
         except ValueError:  # outside the exact model's domain: counted as not evaluable
             return np.nan, np.nan
 
     n = [p.n_steps for p in problems]
-    c1_raw, miss_raw = np.array([flown(p, lin, m, raw.controls[b, :n[b]])
-                                 for b, (p, lin, m) in enumerate(zip(problems, lins, models))]).T
+    c1_raw, miss_raw = np.array([flown(m, raw.controls[b, :n[b]]) for b, m in enumerate(models)]).T
     print(f"| raw rollout (before the closing) | | | {np.nanmean(c1_raw):.2f} | {np.mean(c1_raw == 0):.0%} | "
           f"{np.nanmedian(miss_raw):.0f} / {np.nanpercentile(miss_raw, 90):.0f} | |")
     rows = [("closed rollout (no repair)", None, None)] + [(f"repaired, polish {k}, cap {c:g}", k, c)
                                                           for c in args.dv_cap for k in args.polish]
     for name, polish, cap in rows:
         controls, seconds = [], 0.0
-        for b, (p, lin, model) in enumerate(zip(problems, lins, models)):
+        for b, model in enumerate(models):
             if polish is None:
                 controls.append(r.controls[b, :n[b]])
                 continue
             t0 = time.perf_counter()
-            controls.append(repair(p, lin, model, r.controls[b, :n[b]], polish=polish, dv_cap=cap).controls)
+            controls.append(repair(model, r.controls[b, :n[b]], polish=polish, dv_cap=cap).controls)
             seconds += time.perf_counter() - t0
         ms = 1e3 * seconds / len(problems)
         dv = np.array([np.linalg.norm(u, axis=1).sum() for u in controls])
-        c1, miss = np.array([flown(p, lin, m, u) for p, lin, m, u in zip(problems, lins, models, controls)]).T
+        c1, miss = np.array([flown(m, u) for m, u in zip(models, controls)]).T
         off = (dv - jstar)[ok]
         print(f"| {name} | {np.mean(np.abs(off)):.3f} | {np.median(off / jstar[ok]):+.2%} | {np.nanmean(c1):.2f} | "
               f"{np.mean(c1 == 0):.0%} | {np.nanmedian(miss):.1f} / {np.nanpercentile(miss, 90):.1f} | "

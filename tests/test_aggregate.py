@@ -14,7 +14,7 @@ from tradespace.dataset.store import DatasetError, read_manifest, read_shard, wr
 from tradespace.model.aggregate import aggregate
 from tradespace.model.checkpoint import load as load_checkpoint
 from tradespace.model.checkpoint import shipped
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.model import Model
 from tradespace.scenarios import Problem
 
 ARGS = dict(scenario="elliptic", count=6, seed=5, shard_size=3, progress=False, fidelity="mean-j2")
@@ -60,7 +60,7 @@ def test_labels_are_replaced_only_by_cheaper_safe_refinements(source, relabelled
         n = after.n_steps[j]
         x, u = after.states[j, :n], after.controls[j, :n]
         assert after.cost[j] == pytest.approx(np.linalg.norm(u, axis=1).sum(), rel=1e-9)
-        safety = SafetyModel.build(p, p.dynamics(), fidelity="mean-j2")
+        safety = Model.build(p, "mean-j2").safety
         assert not safety.evaluate(x, u).violated.any() and after.c1[j] == 0
         np.testing.assert_array_equal(after.violated[j, :n], np.zeros(n, bool))
     info = dataset.info(relabelled)

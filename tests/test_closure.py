@@ -7,24 +7,25 @@ import pytest
 from tradespace import scenarios
 from tradespace.flight import fly, fly_batch, osculating_start
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M, biases, close, close_batch, model_margin
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.closure import (MARGIN_TOL_M, MISS_TOL_M, biases, model_margin, osculating_closure,
+                                         osculating_closure_batch)
+from tradespace.optimize.model import Model
 
 
 @pytest.fixture(scope="module")
 def refined():
     """An elliptic instance whose mean-j2 refinement misses by ~15 m in osculating flight (seed 500)."""
     p = scenarios.sample("elliptic", seed=500, index=13)
-    lin = p.dynamics()
-    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
-    sol = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, safety=safety)
+    model = Model.build(p, "mean-j2")
+    lin, safety = model.lin, model.safety
+    sol = solve_scp(model, initial=solve_cvx(p, lin))
     assert sol.converged
-    return p, lin, safety, sol
+    return p, model, safety, sol
 
 
 def test_closure_brings_the_flown_miss_below_a_metre_and_the_clearance_to_the_model(refined):
-    p, lin, safety, sol = refined
-    closed = close(p, lin, safety, sol)
+    p, model, safety, sol = refined
+    closed = osculating_closure(model, sol)
     before, after = closed.open_flown, closed.flown
     assert before.terminal_miss_m > MISS_TOL_M  # the case needs a round (else this tests nothing)
     assert closed.rounds >= 1 and closed.solution.converged
@@ -41,16 +42,15 @@ def test_a_re_solve_continues_the_refinement_and_reaches_what_starting_over_reac
     """The round's re-solve continues from the refinement's own SCvx* state: far fewer iterations
     than SCvx* started over on the same biased problem, the same trajectory's cost and a flown
     miss as small."""
-    from dataclasses import replace
+    from tradespace.optimize.closure import resolve
 
-    from tradespace.optimize.closure import resolve_one
-
-    p, lin, safety, sol = refined
+    p, model, safety, sol = refined
+    lin = model.lin
     start = osculating_start(p.chief, p.x0, p.kind, p.j2)
-    drift, arrival = biases(p, lin, safety, sol, fly(p, lin, sol.controls, safety, start))
-    job = (replace(p, xf=p.xf - arrival), lin, safety.with_bias(drift), sol)
-    continued = resolve_one(job)
-    over = solve_scp(*job[:1], initial=sol, lin=lin, safety=job[2])
+    drift, arrival = biases(model, safety, sol, fly(p, lin, sol.controls, safety, start))
+    job = (model.biased(p.xf - arrival, drift), sol)
+    continued = resolve(job)
+    over = solve_scp(job[0], initial=sol)
     assert continued.converged and over.converged
     assert continued.iterations <= 10 and 2 * continued.iterations < over.iterations
     # within 0.3 %: SCvx* stops where a step gains < ε, so runs from different states stop a
@@ -63,14 +63,13 @@ def test_a_continued_re_solve_that_fails_is_started_over(refined, monkeypatch):
     """Where continuing from the refinement's state does not converge (a trust radius shrunk to
     1e-4 with a large weight stalled Clarabel on elliptic #94 of seed 1000), the round's re-solve
     starts SCvx* over: a converged result, both runs' time counted."""
-    from dataclasses import replace
-
     from tradespace.optimize import closure
 
-    p, lin, safety, sol = refined
+    p, model, safety, sol = refined
+    lin = model.lin
     start = osculating_start(p.chief, p.x0, p.kind, p.j2)
-    drift, arrival = biases(p, lin, safety, sol, fly(p, lin, sol.controls, safety, start))
-    job = (replace(p, xf=p.xf - arrival), lin, safety.with_bias(drift), sol)
+    drift, arrival = biases(model, safety, sol, fly(p, lin, sol.controls, safety, start))
+    job = (model.biased(p.xf - arrival, drift), sol)
     calls = []
 
     def stalls_when_continued(*args, resume=None, **kw):
@@ -81,17 +80,17 @@ def test_a_continued_re_solve_that_fails_is_started_over(refined, monkeypatch):
         return out
 
     monkeypatch.setattr(closure, "solve_scp", stalls_when_continued)
-    got = closure.resolve_one(job)
+    got = closure.resolve(job)
     assert [c is None for c in calls] == [False, True]  # continued first, then started over
     assert got.converged and got.status == "converged"
-    over = solve_scp(job[0], initial=sol, lin=lin, safety=job[2])
+    over = solve_scp(job[0], initial=sol)
     assert got.cost == pytest.approx(over.cost, rel=1e-12) and got.runtime_s > over.runtime_s * 0.5
 
 
 def test_biases_are_flown_minus_model_and_the_biased_gradients_match_differences(refined):
-    p, lin, safety, sol = refined
-    path = fly(p, lin, sol.controls, safety)
-    drift, arrival = biases(p, lin, safety, sol, path)
+    p, model, safety, sol = refined
+    path = fly(p, model.lin, sol.controls, safety)
+    drift, arrival = biases(model, safety, sol, path)
     assert drift.shape == (safety.n_constrained, safety.tau.shape[0], 3) and arrival.shape == (6,)
     biased = safety.with_bias(drift)
     # with the bias, the model's drift positions are the flown ones (at the model's epochs)
@@ -113,10 +112,9 @@ def test_biases_are_flown_minus_model_and_the_biased_gradients_match_differences
 
 def test_a_flight_that_shows_no_model_error_costs_no_round():
     p = scenarios.sample("leo", seed=500, index=0)
-    lin = p.dynamics()
-    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
-    sol = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, safety=safety)
-    closed = close(p, lin, safety, sol, miss_tol_m=1e3, margin_tol_m=1e3)
+    model = Model.build(p, "mean-j2")
+    sol = solve_scp(model, initial=solve_cvx(p, model.lin))
+    closed = osculating_closure(model, sol, miss_tol_m=1e3, margin_tol_m=1e3)
     assert closed.rounds == 0 and closed.solution is sol and closed.flown == closed.open_flown
 
 
@@ -124,11 +122,12 @@ def test_flights_and_closures_batched_are_each_ones_own(refined):
     """A trade study's flights fly together (one start, mixed horizons): each path is the one its
     sequence flies alone, bit for bit (every body takes its own steps), and each closure ends where
     its own does."""
-    p, lin, safety, sol = refined
+    p, model, safety, sol = refined
+    lin = model.lin
     short = p.with_steps(p.n_steps - 3)
-    lin_s = short.dynamics()
-    safety_s = SafetyModel.build(short, lin_s, fidelity="mean-j2")
-    sol_s = solve_scp(short, initial=solve_cvx(short, lin_s), lin=lin_s, safety=safety_s)
+    model_s = Model.build(short, "mean-j2")
+    lin_s, safety_s = model_s.lin, model_s.safety
+    sol_s = solve_scp(model_s, initial=solve_cvx(short, lin_s))
     assert sol_s.converged
     start = osculating_start(p.chief, p.x0, p.kind, p.j2)
     flights = [(p, lin, sol.controls, safety), (short, lin_s, sol_s.controls, safety_s),
@@ -140,10 +139,10 @@ def test_flights_and_closures_batched_are_each_ones_own(refined):
         np.testing.assert_array_equal(batched.drift_rtn, alone.drift_rtn)  # over the whole drift
         np.testing.assert_array_equal(batched.controlled_ranges, alone.controlled_ranges)
         assert batched.controlled_ranges.shape == ((q.n_steps - 1) * 9,)
-    items = [(p, lin, safety, sol), (short, lin_s, safety_s, sol_s)]
-    both = close_batch(items, start)
-    for (q, lq, sq, s), c in zip(items, both):
-        own = close(q, lq, sq, s, start)
+    items = [(model, sol), (model_s, sol_s)]
+    both = osculating_closure_batch(items, start)
+    for (m, s), c in zip(items, both):
+        own = osculating_closure(m, s, start)
         assert c.rounds == own.rounds
         assert c.open_flown == own.open_flown and c.flown == own.flown
         assert c.solution.cost == own.solution.cost  # m/s

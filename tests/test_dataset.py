@@ -213,7 +213,7 @@ def test_mean_j2_labels_are_safe_on_the_dense_exact_check_and_never_mixed(clean,
     """Labels solved on mean-j2 are the exact propagation of their controls and have c₁ = 0 on the
     dense mean-j2 check refinement uses (a linear label need not be); a dataset of one fidelity
     refuses to be extended with the other, and an old manifest (no field) reads as linear."""
-    from tradespace.optimize.safety import SafetyModel
+    from tradespace.optimize.model import Model
     from tradespace.scenarios import Problem
 
     out = tmp_path / "mj2"
@@ -224,9 +224,9 @@ def test_mean_j2_labels_are_safe_on_the_dense_exact_check_and_never_mixed(clean,
     for j in range(len(scp)):
         p = Problem.from_json(scp.problem[j])
         n = scp.n_steps[j]
-        model = SafetyModel.build(p, p.dynamics(), fidelity="mean-j2")
+        model = Model.build(p, "mean-j2")
         np.testing.assert_allclose(model.exact.propagate(p.x0, scp.controls[j, :n]), scp.states[j, :n], atol=1e-6)
-        assert model.evaluate(scp.states[j, :n], scp.controls[j, :n]).c1 == 0
+        assert model.safety.evaluate(scp.states[j, :n], scp.controls[j, :n]).c1 == 0
     with pytest.raises(DatasetError, match="fidelity"):
         dataset.generate(out=out, workers=1, **{**ARGS, "count": 2})
     manifest = read_manifest(clean)

@@ -176,12 +176,12 @@ def test_debris_builder_reproduces_the_elliptic_sampler():
 
 def test_nonlinear_flight_of_a_converged_trajectory_lands_near_the_waypoint():
     from tradespace.optimize import solve_cvx, solve_scp
-    from tradespace.optimize.safety import SafetyModel
+    from tradespace.optimize.model import Model
 
     p = scenarios.sample("leo", seed=1000, index=0)
-    lin = p.dynamics()
-    safety = SafetyModel.build(p, lin)
-    sol = solve_scp(p, initial=solve_cvx(p, lin), lin=lin, safety=safety)
+    model = Model.build(p, "linear")
+    lin, safety = model.lin, model.safety
+    sol = solve_scp(model, initial=solve_cvx(p, lin))
     assert sol.converged
     flown = flight.fly_impulses(p, lin, sol.controls, safety)
     free = flight.fly_impulses(p, lin, np.zeros_like(sol.controls), safety)

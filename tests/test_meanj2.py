@@ -10,7 +10,7 @@ from reference.meanj2 import step
 from tradespace import roe, scenarios
 from tradespace.meanj2 import MeanJ2Dynamics, rv_jacobian
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.model import Model
 from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements, wrap_to_pi
 from tradespace.shortperiod import from_nonsingular, mean_to_osculating, nonsingular, osculating_to_mean, sense
 
@@ -151,7 +151,7 @@ def test_scp_on_the_exact_model_meets_the_waypoint_and_stays_safe(scenario, inde
     burn (the oracle) they still reach it to < 3 m."""
     p = scenarios.sample(scenario, 20261215, index)
     lin = p.dynamics()
-    sol = solve_scp(p, solve_cvx(p, lin), lin=lin, fidelity="mean-j2")
+    sol = solve_scp(Model.build(p, "mean-j2", lin), solve_cvx(p, lin))
     assert sol.converged and sol.violations == 0
     model = MeanJ2Dynamics(lin)
     x = [p.x0]
@@ -163,11 +163,11 @@ def test_scp_on_the_exact_model_meets_the_waypoint_and_stays_safe(scenario, inde
     x_full = _oracle(p, sol.controls)
     arrival_full = model.impulse(p.n_steps - 1, x_full[-1], sol.controls[-1])
     assert np.linalg.norm((lin.psi[-1] @ (arrival_full - p.xf))[:3]) < 3.0  # m
-    fine = SafetyModel.build(p, lin, fidelity="mean-j2", oversample=64)
+    fine = Model.build(p, "mean-j2", lin, oversample=64).safety
     clearance = np.linalg.norm(fine.positions(x, sol.controls), axis=-1) - fine.radius[:, None]
     assert clearance.min() > 0.0
     # the same problem refined on the linear model misses the waypoint in the exact dynamics
-    lin_sol = solve_scp(p, solve_cvx(p, lin), lin=lin, fidelity="linear")
+    lin_sol = solve_scp(Model.build(p, "linear", lin), solve_cvx(p, lin))
     x_lin = _oracle(p, lin_sol.controls)
     miss = np.linalg.norm((lin.psi[-1] @ (model.impulse(p.n_steps - 1, x_lin[-1], lin_sol.controls[-1]) - p.xf))[:3])
     assert miss > 10.0

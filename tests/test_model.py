@@ -373,13 +373,15 @@ def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_mo
         np.testing.assert_allclose(alone.controls[0, :n], u, rtol=1e-3, atol=1e-4)  # float32 rounding, fed back
     raw = rollout(ckpt, problems, rtg0, close_terminal=0)
     np.testing.assert_allclose(raw.terminal_error, res.terminal_error)
-    assert res.tensor().shape == (3, max(p.n_steps for p in problems), 9) and res.violations is None
+    assert res.tensor().shape == (3, max(p.n_steps for p in problems), 9)
     np.testing.assert_array_equal(res.tensor()[..., :6], res.states)
-    with_c1 = rollout(ckpt, problems, rtg0, violations=True)
-    from tradespace.optimize.safety import SafetyModel
+    again = rollout(ckpt, problems, rtg0)  # c₁ of each trajectory (the LTV model's), the same on a rerun
+    from tradespace.optimize.model import Model
     for b, p in enumerate(problems):
         n = p.n_steps
-        assert with_c1.violations[b] == SafetyModel.build(p).evaluate(res.states[b, :n], res.controls[b, :n]).c1
+        safety = Model.build(p, "linear").safety
+        c1 = safety.evaluate(again.states[b, :n], again.controls[b, :n]).c1
+        assert c1 == safety.evaluate(res.states[b, :n], res.controls[b, :n]).c1
     assert np.all(res.dv <= res.dv_raw + np.linalg.norm(res.controls - raw.controls, axis=2).sum(1) + 1e-9)
     three = rollout(ckpt, problems, rtg0, close_terminal=3)  # only the last 3 impulses corrected
     for b, p in enumerate(problems):

@@ -7,24 +7,25 @@ import pytest
 from tradespace import scenarios
 from tradespace.optimize import solve_cvx
 from tradespace.optimize.repair import DV_CAP, MISS_TOL, _least_fuel_step, repair, sensitivities
+from tradespace.optimize.model import Model
 from tradespace.optimize.result import control_cost
-from tradespace.optimize.safety import SafetyModel
 
 
 def _case(kind: str, index: int, fidelity: str = "linear"):
     p = scenarios.sample(kind, seed=77, index=index)
-    lin = p.dynamics()
-    return p, lin, SafetyModel.build(p, lin, fidelity=fidelity), solve_cvx(p, lin)
+    model = Model.build(p, fidelity)
+    return p, model.lin, model, solve_cvx(p, model.lin)
 
 
-def _flown(p, lin, safety, controls):
-    """States ``(N, 6)`` and arrival ``(6,)`` of ``controls`` on the model the safety model drifts
-    on: the LTV propagation (linear), the exact secular-J2 one (mean-j2)."""
-    if safety.exact is None:
+def _flown(model, controls):
+    """States ``(N, 6)`` and arrival ``(6,)`` of ``controls`` on the model's trajectory model (the
+    one its safety model drifts on): the LTV propagation (linear), the exact secular-J2 one (mean-j2)."""
+    p, lin, exact = model.problem, model.lin, model.exact
+    if exact is None:
         x = lin.propagate(p.x0, controls)
         return x, x[-1] + lin.cim[-1] @ controls[-1]
-    x = safety.exact.propagate(p.x0, controls)
-    return x, safety.exact.impulse(p.n_steps - 1, x[-1], controls[-1])
+    x = exact.propagate(p.x0, controls)
+    return x, exact.impulse(p.n_steps - 1, x[-1], controls[-1])
 
 
 def test_sensitivities_are_the_ltv_propagation():
@@ -50,9 +51,10 @@ def test_repair_makes_relaxations_safe_at_the_waypoint(kind, fidelity):
     h's linearization instead of the clearance φ's, 52 → 26, 51 → 35 on LTV states and 67 → 7.)"""
     before, after = [], []
     for index in range(6):
-        p, lin, safety, cvx = _case(kind, index, fidelity)
-        fixed = repair(p, lin, safety, cvx.controls)
-        states, arrival = _flown(p, lin, safety, fixed.controls)
+        p, lin, model, cvx = _case(kind, index, fidelity)
+        safety = model.safety
+        fixed = repair(model, cvx.controls)
+        states, arrival = _flown(model, fixed.controls)
         assert np.allclose(fixed.states, states, rtol=0, atol=1e-6)
         assert np.max(np.abs(arrival - p.xf)) < (1e-3 if fidelity == "linear" else MISS_TOL)  # m
         assert fixed.c1_after == safety.evaluate(fixed.states, fixed.controls).c1
@@ -73,11 +75,11 @@ def test_on_the_exact_model_the_repair_starts_on_the_waypoint():
     metres; the repair first closes that miss (Newton steps on the exact arrival), so the
     trajectory it reports, and the refinement starts from, is the one the controls fly."""
     for index in range(3):
-        p, lin, safety, cvx = _case("elliptic", index, "mean-j2")
-        _, miss_before = _flown(p, lin, safety, cvx.controls)
+        p, lin, model, cvx = _case("elliptic", index, "mean-j2")
+        _, miss_before = _flown(model, cvx.controls)
         assert np.max(np.abs(miss_before - p.xf)) > 50.0  # m: the mismatch the closing is for
-        fixed = repair(p, lin, safety, cvx.controls, rounds=0, polish=0)
-        states, arrival = _flown(p, lin, safety, fixed.controls)
+        fixed = repair(model, cvx.controls, rounds=0, polish=0)
+        states, arrival = _flown(model, fixed.controls)
         assert np.allclose(fixed.states, states, rtol=0, atol=1e-6)
         assert np.max(np.abs(arrival - p.xf)) < MISS_TOL / 10
         assert control_cost(fixed.controls) == pytest.approx(cvx.cost, rel=0.05)  # a correction, not a new plan
@@ -88,14 +90,14 @@ def test_a_safe_trajectory_is_only_made_cheaper():
     waypoint; without the polish the same controls come back, no round taken (a repair never
     re-plans a safe trajectory)."""
     for index in range(20):
-        p, lin, safety, cvx = _case("elliptic", index)
-        fixed = repair(p, lin, safety, cvx.controls)
+        p, lin, model, cvx = _case("elliptic", index)
+        fixed = repair(model, cvx.controls)
         if fixed.c1_after == 0 and fixed.rounds > 0:
-            again = repair(p, lin, safety, fixed.controls)
+            again = repair(model, fixed.controls)
             assert again.c1_before == 0 and again.c1_after == 0
             assert control_cost(again.controls) <= control_cost(fixed.controls)
-            assert np.max(np.abs(_flown(p, lin, safety, again.controls)[1] - p.xf)) < 1e-3
-            kept = repair(p, lin, safety, fixed.controls, polish=0)
+            assert np.max(np.abs(_flown(model, again.controls)[1] - p.xf)) < 1e-3
+            kept = repair(model, fixed.controls, polish=0)
             assert kept.rounds == 0 and np.array_equal(kept.controls, fixed.controls)
             return
     pytest.fail("no instance was repaired to c1 = 0 (the case tests nothing)")
@@ -108,22 +110,22 @@ def test_the_polish_lowers_the_dv_of_a_trajectory_that_was_safe_from_the_start()
     stays safe and stays on the waypoint."""
     rng = np.random.default_rng(5)
     for index in range(20):
-        p, lin, safety, cvx = _case("elliptic", index)
-        fixed = repair(p, lin, safety, cvx.controls)
+        p, lin, model, cvx = _case("elliptic", index)
+        fixed = repair(model, cvx.controls)
         if fixed.c1_after != 0:
             continue
         _, A = sensitivities(lin, p.n_steps)
         w = rng.normal(scale=0.005, size=A.shape[1])
         w -= np.linalg.pinv(A) @ (A @ w)  # no change of the arrival
         padded = fixed.controls + w.reshape(-1, 3)
-        start = repair(p, lin, safety, padded, polish=0)
+        start = repair(model, padded, polish=0)
         if start.c1_before != 0 or control_cost(padded) < control_cost(fixed.controls) + 0.1:
             continue
-        polished = repair(p, lin, safety, padded)
+        polished = repair(model, padded)
         assert polished.c1_before == 0 and polished.c1_after == 0 and polished.rounds > 0
         added = control_cost(padded) - control_cost(fixed.controls)
         assert control_cost(polished.controls) < control_cost(padded) - 0.5 * added
-        states, arrival = _flown(p, lin, safety, polished.controls)
+        states, arrival = _flown(model, polished.controls)
         assert np.max(np.abs(arrival - p.xf)) < 1e-3
         return
     pytest.fail("no padded safe instance (the case tests nothing)")
@@ -131,7 +133,7 @@ def test_the_polish_lowers_the_dv_of_a_trajectory_that_was_safe_from_the_start()
 
 def test_the_pipeline_delivers_the_repaired_rollout():
     """pipeline.run's ART is the closed rollout after the repair (on the pipeline's safety model),
-    never more violated, at the waypoint; with ``repair_art=False`` it is the closed rollout
+    never more violated, at the waypoint; with ``Stages(repair=False)`` it is the closed rollout
     itself. The closed rollout's Δv is recorded either way; the repair's time is added to ART's."""
     from tradespace.optimize.repair import repaired_solution
     from tradespace.mission import pipeline
@@ -139,15 +141,15 @@ def test_the_pipeline_delivers_the_repaired_rollout():
 
     problems = [scenarios.sample("elliptic", seed=77, index=i) for i in range(4)]
     ckpt = load("models/elliptic")
-    plain, _ = pipeline.run(problems, ckpt, fidelity="linear", repair_art=False)
-    fixed, _ = pipeline.run(problems, ckpt, fidelity="linear")
+    plain = pipeline.run(problems, ckpt, pipeline.Stages(repair=False, fidelity="linear")).outcomes
+    fixed = pipeline.run(problems, ckpt, pipeline.Stages(fidelity="linear")).outcomes
     for a, b in zip(plain, fixed):
         assert a.art.cost == a.art_closed_dv == b.art_closed_dv  # the same closed rollout under both
         assert b.art.cost == pytest.approx(control_cost(b.art.controls), rel=1e-12)
         assert b.result("art").c1 <= a.result("art").c1
-        again = repaired_solution(a.problem, a.lin, a.safety, a.art)
+        again = repaired_solution(a.model, a.art)
         assert np.array_equal(again.controls, b.art.controls) and again.runtime_s > a.art.runtime_s
-        arrival = b.art.states[-1] + b.lin.cim[-1] @ b.art.controls[-1]
+        arrival = b.art.states[-1] + b.model.lin.cim[-1] @ b.art.controls[-1]
         assert np.max(np.abs(arrival - b.problem.xf)) < 1e-3
     assert sum(b.result("art").c1 for b in fixed) < sum(a.result("art").c1 for a in plain)
 
@@ -181,8 +183,8 @@ def test_the_polish_lowers_the_fuel_and_keeps_the_trajectory_safe():
     than without it, is still violation-free at the waypoint, and together they cost less."""
     saved = 0.0
     for index in range(6):
-        p, lin, safety, cvx = _case("leo", index)
-        plain, polished = (repair(p, lin, safety, cvx.controls, polish=k) for k in (0, 4))
+        p, lin, model, cvx = _case("leo", index)
+        plain, polished = (repair(model, cvx.controls, polish=k) for k in (0, 4))
         if plain.c1_after != 0:
             continue
         assert polished.c1_after == 0
@@ -202,8 +204,8 @@ def test_a_linearization_outside_the_exact_model_ends_the_repair_instead_of_rais
     from tradespace.model.checkpoint import load
 
     problem = ScenarioSource("elliptic", 1000).problem(862)
-    (out,), _ = pipeline.run([problem], load("models/elliptic"), art_scp=True)
+    (out,) = pipeline.run([problem], load("models/elliptic"), pipeline.Stages(art_scp=True)).outcomes
     assert out.error is None and out.art is not None and out.art_scp is not None
-    states, arrival = _flown(problem, out.lin, out.safety, out.art.controls)
+    states, arrival = _flown(out.model, out.art.controls)
     assert np.allclose(out.art.states, states, rtol=0, atol=1e-6)
     assert np.max(np.abs(arrival - problem.xf)) < MISS_TOL

@@ -13,6 +13,7 @@ from reference.safety import (
 )
 from tradespace.optimize.safety import SafetyModel, execution_covariance, navigation_std, risk_quantile
 from tradespace.optimize import solve_cvx
+from tradespace.optimize.model import Model
 from tradespace.orbits import OrbitalElements, propagate_mean
 from tradespace.scenarios import Uncertainty
 
@@ -132,7 +133,7 @@ def test_clearance_is_the_constraint_in_metres_and_its_gradient_is_its_derivativ
     from tradespace.optimize.safety import SMOOTH_TAU
 
     problem, _, m = leo
-    exact = SafetyModel.build(problem, fidelity="mean-j2", oversample=1)
+    exact = Model.build(problem, "mean-j2", oversample=1).safety
     base, u = _hand_trajectory(problem.n_steps)
     for model in (m, exact):
         for target in (-0.02, 0.02):
@@ -248,7 +249,7 @@ def test_gradient_matches_finite_differences(leo, elliptic):
         np.testing.assert_array_equal(g2, grad)
     # millimetre burns, where the Gates blend and the range dependence weigh most, on the exact model
     problem = scenarios.sample("leo", 1000, 27)
-    m = SafetyModel.build(problem, fidelity="mean-j2")
+    m = Model.build(problem, "mean-j2").safety
     x, u = _hand_trajectory(problem.n_steps)
     u = 0.2 * u
     ev = m.evaluate(x, u)
@@ -290,7 +291,7 @@ def test_compiled_gradients_are_the_numpy_composition(fidelity):
     (the Gates blend) and elliptic metre-per-second ones (ranges on both sides of ρ1 and ρ2)."""
     rng = np.random.default_rng(3)
     for problem in (scenarios.sample("leo", 1000, 27), scenarios.sample("elliptic", 1000, 3)):
-        m = SafetyModel.build(problem, fidelity=fidelity)
+        m = Model.build(problem, fidelity).safety
         x, u = _hand_trajectory(problem.n_steps, 10.0 if problem.scenario == "elliptic" else 1.0)
         u = u * rng.uniform(0.01, 2.0, size=(problem.n_steps, 1))
         epochs = rng.integers(0, m.tau.shape[0], size=(m.n_constrained, 3))
@@ -507,12 +508,13 @@ def test_dense_grid_contains_the_papers_epochs_and_catches_what_falls_between():
     lin = problem.dynamics()
     from tradespace.optimize import solve_scp
 
-    paper = SafetyModel.build(problem, lin, oversample=1)
+    paper_model = Model.build(problem, "linear", lin, oversample=1)
+    paper = paper_model.safety
     dense = SafetyModel.build(problem, lin)
     np.testing.assert_allclose(dense.tau[:: dense.oversample], paper.tau)
     np.testing.assert_allclose(dense.B[:, :: dense.oversample], paper.B, atol=1e-12)
     np.testing.assert_allclose(dense.q_pos[:, :: dense.oversample], paper.q_pos, rtol=1e-9, atol=1e-12)
-    sol = solve_scp(problem, solve_cvx(problem, lin), lin=lin, safety=paper)  # safe at the 30 epochs only
+    sol = solve_scp(paper_model, solve_cvx(problem, lin))  # safe at the 30 epochs only
     assert sol.converged and paper.evaluate(sol.states, sol.controls).c1 == 0
     assert dense.evaluate(sol.states, sol.controls).c1 > 0
 
@@ -522,12 +524,12 @@ def test_shorter_horizon_model_is_a_slice_of_the_longest(fidelity):
     from tradespace.mission import pareto
 
     problems = pareto.representative(count=3).problems()
-    longest = SafetyModel.build(problems[-1], fidelity=fidelity)
+    longest = Model.build(problems[-1], fidelity)
     for p in problems[:-1]:
         lin = p.dynamics()
         c = solve_cvx(p, lin)
-        fresh = SafetyModel.build(p, lin, fidelity=fidelity).evaluate(c.states, c.controls)
-        model = longest.prefix(p, lin)
+        fresh = Model.build(p, fidelity, lin).safety.evaluate(c.states, c.controls)
+        model = longest.prefix(p).safety
         if fidelity == "mean-j2":  # the per-epoch chief maps are the longest's, sliced, not computed again
             assert model.exact.__dict__["_about_chief"][0].base is longest.exact.__dict__["_about_chief"][0]
         sliced = model.evaluate(c.states, c.controls)
@@ -542,7 +544,8 @@ def test_a_trajectory_the_exact_model_cannot_represent_is_not_a_crash():
 
     p = scenarios.elliptic_problem(0, 1, chief=OrbitalElements(8.0e6, 1.2e-3, 0.9, 0.3, 1.0, 2.0))
     lin = p.dynamics()
-    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
+    model = Model.build(p, "mean-j2", lin)
+    safety = model.safety
     x = np.tile(p.x0, (p.n_steps, 1))
     x[:, 2] = -2.0 * 1.2e-3 * 8.0e6  # a·δe_x: e_d cos ω_d below zero
     u = np.zeros((p.n_steps, 3))
@@ -551,4 +554,4 @@ def test_a_trajectory_the_exact_model_cannot_represent_is_not_a_crash():
     # SCvx* shoots from the problem's x0 (the guess's states are not used): from a start the model
     # cannot represent it stops at once with "numerical"
     bad = replace(p, x0=x[0])
-    assert solve_scp(bad, sol, lin=lin, safety=safety).status == "numerical"
+    assert solve_scp(Model(bad, lin, "mean-j2", model.oversample, model.exact, safety), sol).status == "numerical"

@@ -7,16 +7,17 @@ from tradespace import scenarios
 from tradespace.meanj2 import MeanJ2Dynamics
 from tradespace.optimize import Solution, solve_cvx, solve_scp
 from tradespace.optimize.result import control_cost
+from tradespace.optimize.model import Model
 from tradespace.optimize.montecarlo import monte_carlo
 from tradespace.optimize.safety import SafetyModel
 
 
 def _solve(scenario, index, seed=0):
     p = scenarios.sample(scenario, seed=seed, index=index)
-    lin = p.dynamics()
-    safety = SafetyModel.build(p, lin)
+    model = Model.build(p, "linear")
+    lin, safety = model.lin, model.safety
     cvx = solve_cvx(p, lin)
-    return p, lin, safety, cvx, solve_scp(p, initial=cvx, lin=lin, safety=safety)
+    return p, model, safety, cvx, solve_scp(model, initial=cvx)
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,8 @@ def elliptic_case():
 
 @pytest.mark.parametrize("case", ["leo_case", "elliptic_case"])
 def test_converged_solution_is_safe_feasible_and_costs_more_than_the_relaxation(case, request):
-    p, lin, safety, cvx, scp = request.getfixturevalue(case)
+    p, model, safety, cvx, scp = request.getfixturevalue(case)
+    lin = model.lin
     assert safety.evaluate(cvx.states, cvx.controls).c1 > 0, "test case must start unsafe"
     assert scp.converged and scp.status == "converged"
     assert scp.violations == 0 and safety.evaluate(scp.states, scp.controls).worst.max() <= 1e-3
@@ -53,7 +55,7 @@ def test_safe_initial_guess_converges_at_once_to_itself():
     p = scenarios.sample("leo", seed=0, index=2)  # its CVX solution happens to be safe (c1 = 0)
     cvx = solve_cvx(p)
     assert SafetyModel.build(p).evaluate(cvx.states, cvx.controls).c1 == 0
-    scp = solve_scp(p, initial=cvx, fidelity="linear")  # safe in the model it was solved in
+    scp = solve_scp(Model.build(p, "linear"), initial=cvx)  # safe in the model it was solved in
     assert scp.converged and scp.iterations <= 2
     assert scp.cost == pytest.approx(cvx.cost, abs=2e-3)
 
@@ -63,7 +65,7 @@ def test_any_initial_guess_is_accepted_even_one_that_misses_the_waypoint():
     lin = p.dynamics()
     u = np.zeros((p.n_steps, 3))
     guess = Solution("guess", "given", lin.propagate(p.x0, u), u, 0.0, 0.0)
-    scp = solve_scp(p, initial=guess, lin=lin)  # on the exact model (the default fidelity)
+    scp = solve_scp(Model.build(p, lin=lin), initial=guess)  # on the exact model (the default fidelity)
     assert scp.converged, scp.status
     arrival = MeanJ2Dynamics(lin).impulse(p.n_steps - 1, scp.states[-1], scp.controls[-1])
     assert np.abs(arrival - p.xf).max() < 1e-2
@@ -74,20 +76,20 @@ def test_failures_are_results_not_exceptions():
     p = scenarios.sample("leo", seed=0, index=1)
     cvx = solve_cvx(p)
     nan_guess = Solution("guess", "given", cvx.states * np.nan, cvx.controls, 0.0, 0.0)
-    assert solve_scp(p, initial=nan_guess).status == "numerical"
+    assert solve_scp(Model.build(p), initial=nan_guess).status == "numerical"
     # controls far above a tightened bound: the first trust region cannot reach ‖u‖ ≤ u_max
     d = p.to_dict()
     d["u_max"] = 1e-3
     tight = scenarios.Problem.from_dict(d)
-    res = solve_scp(tight, initial=cvx)
+    res = solve_scp(Model.build(tight), initial=cvx)
     assert res.status == "solver_failure" and not res.converged
     with pytest.raises(ValueError, match="initial guess"):
-        solve_scp(p, initial=Solution("guess", "given", cvx.states[:-1], cvx.controls[:-1], 0.0, 0.0))
+        solve_scp(Model.build(p), initial=Solution("guess", "given", cvx.states[:-1], cvx.controls[:-1], 0.0, 0.0))
 
 
 def test_deterministic(leo_case):
-    p, lin, safety, cvx, scp = leo_case
-    again = solve_scp(p, initial=cvx, lin=lin, safety=safety)
+    p, model, safety, cvx, scp = leo_case
+    again = solve_scp(model, initial=cvx)
     np.testing.assert_array_equal(again.controls, scp.controls)
     assert again.iterations == scp.iterations
 
@@ -95,16 +97,16 @@ def test_deterministic(leo_case):
 def test_a_run_continued_on_its_own_problem_stops_within_a_few_iterations_where_it_was(elliptic_case):
     """``resume``: the multipliers, weight and trust radius of a converged run, on the same problem,
     leave nothing to do; a state of another problem's size is refused."""
-    p, lin, safety, cvx, scp = elliptic_case
+    p, model, safety, cvx, scp = elliptic_case
     state = scp.scvx_state
     assert state is not None and state.w > 10.0 and np.all(state.mu >= 0)  # the penalty grew from w_init
-    again = solve_scp(p, initial=scp, lin=lin, safety=safety, resume=state)
+    again = solve_scp(model, initial=scp, resume=state)
     assert again.converged and again.iterations <= 5 and 2 * again.iterations < scp.iterations
     assert again.cost == pytest.approx(scp.cost, abs=1e-3)
     from dataclasses import replace
 
     with pytest.raises(ValueError, match="multipliers"):
-        solve_scp(p, initial=scp, lin=lin, safety=safety, resume=replace(state, mu=state.mu[:-1]))
+        solve_scp(model, initial=scp, resume=replace(state, mu=state.mu[:-1]))
     from tradespace.optimize.scp import SCvxState
 
     never = SCvxState.from_dict(replace(state, delta=np.inf).to_dict())  # δ never set: null in JSON, ∞ back
@@ -119,10 +121,10 @@ def test_rejections_skipped_without_a_solve_leave_the_iterates_unchanged(monkeyp
     p = scenarios.sample("elliptic", seed=1000, index=5)
     init = solve_cvx(p)
     lines: list[str] = []
-    fast = solve_scp(p, init, fidelity="linear", log=lines.append)
+    fast = solve_scp(Model.build(p, "linear"), init, log=lines.append)
     assert sum("same candidate" in line for line in lines) >= 3
     monkeypatch.setattr(scp_module, "_SAME_STEP", np.inf)  # never skip: every iteration solved
-    slow = solve_scp(p, init, fidelity="linear")
+    slow = solve_scp(Model.build(p, "linear"), init)
     assert (fast.status, fast.iterations) == (slow.status, slow.iterations)
     np.testing.assert_allclose(fast.cost_history, slow.cost_history, rtol=1e-7)
     np.testing.assert_allclose(fast.controls, slow.controls, atol=1e-6 * p.u_max)
@@ -135,7 +137,7 @@ def test_chance_constraint_holds_by_monte_carlo(case, request):
     4,000 samples per maneuver (σ ≈ 8.6e-4 at Δ = 0.003); the bound is Δ + 4σ because the maximum
     is taken over ~1,500 (maneuver, epoch) estimates. The full-size run is benchmarks/monte_carlo_safety.py.
     """
-    p, lin, safety, cvx, scp = request.getfixturevalue(case)
+    p, model, safety, cvx, scp = request.getfixturevalue(case)
     rng = np.random.default_rng(0)
     n = 4000
     mc_scp = monte_carlo(safety, scp.states, scp.controls, n, rng)
@@ -153,9 +155,9 @@ def test_chance_constraint_holds_when_the_sources_are_sampled():
     from tradespace.optimize.montecarlo import monte_carlo_sources
 
     p = scenarios.sample("elliptic", 0, 4)
-    lin = p.dynamics()
-    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
-    sol = solve_scp(p, solve_cvx(p, lin), lin=lin, safety=safety)
+    model = Model.build(p, "mean-j2")
+    lin, safety = model.lin, model.safety
+    sol = solve_scp(model, solve_cvx(p, lin))
     assert sol.converged
     n = 4000
     src = monte_carlo_sources(safety, sol.states, sol.controls, n, np.random.default_rng(1))
@@ -174,12 +176,11 @@ def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
     """A long step of the exact model (single shooting) misses the waypoint by its second-order
     term; the correction with the reference's sensitivity removes most of that miss by moving the
     controls much less than the step did, and leaves idle epochs nearly idle."""
-    from tradespace.optimize.scp import Motion, _Subproblem
+    from tradespace.optimize.scp import _Subproblem
 
     p = scenarios.sample("elliptic", seed=1000, index=1)
-    lin = p.dynamics()
-    safety = SafetyModel.build(p, lin, fidelity="mean-j2")
-    motion = Motion(p, lin, safety.exact)
+    model = Model.build(p, "mean-j2")
+    lin, safety, motion = model.lin, model.safety, model.motion
     cvx = solve_cvx(p, lin)
     u_ref = cvx.controls
     x_ref = motion.propagate(u_ref)
@@ -209,7 +210,7 @@ def test_millimetre_burns_converge_where_a_frozen_covariance_stalled():
     χ ≈ 1.4e-3; with Σ's sensitivity included it converges on both models."""
     p = scenarios.sample("leo", seed=1000, index=27)
     init = solve_cvx(p)
-    runs = {f: solve_scp(p, init, fidelity=f) for f in ("linear", "mean-j2")}
+    runs = {f: solve_scp(Model.build(p, f), init) for f in ("linear", "mean-j2")}
     for sol in runs.values():
         assert sol.converged and sol.iterations < 40 and sol.violations == 0
     assert runs["mean-j2"].cost == pytest.approx(runs["linear"].cost, rel=5e-3)

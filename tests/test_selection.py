@@ -17,7 +17,7 @@ def test_the_score_is_failures_plus_the_delivered_dv_error_against_scp_min():
     ckpt = load(shipped("leo"))
     s = score(ckpt, sset)
     # the same pipeline, by hand
-    outcomes, _ = pipeline.run(sset.problems, ckpt, art_scp=True, cvx_scp=True, fidelity="linear")
+    outcomes = pipeline.run(sset.problems, ckpt, pipeline.Stages(art_scp=True, cvx_scp=True, fidelity="linear")).outcomes
     ok = [o.art_scp.converged for o in outcomes]
     best = [min(c for c in (o.art_scp.cost if o.art_scp.converged else np.inf,
                             o.cvx_scp.cost if o.cvx_scp.converged else np.inf)) for o in outcomes]
