@@ -93,11 +93,11 @@ def test_step_and_propagation_match_the_numpy_maps(case):
 
 def test_drift_positions_match_the_plain_maps(case):
     """Kepler started from the chief's solution gives the positions of propagate → elements_to_rv."""
-    from tradespace.optimize.safety import SafetyModel
+    from tradespace.optimize.model import Model
 
     p, u = case
     lin = p.dynamics()
-    model = SafetyModel.build(p, lin, fidelity="mean-j2")
+    model = Model.build(p, "mean-j2", lin).safety
     x = lin.propagate(p.x0, u)
     xplus = model.post_maneuver(x, u)
     got = model.exact.drift_positions(model.steps, xplus, model.tau, frames=model.exact_frames)
@@ -211,11 +211,11 @@ def test_drift_jacobian_is_the_analytic_chain(case):
     """meanj2_loops.drift_jacobian (central differences) against the chain rule through the three maps:
     ∂r/∂x⁺ = C ∂r_ECI/∂oe(τ) ∂oe(τ)/∂oe⁺ ∂oe⁺/∂x⁺, with the positions those of drift_positions."""
     from tradespace.meanj2 import propagation_jacobian, roe_jacobian, rv_jacobian
-    from tradespace.optimize.safety import SafetyModel
+    from tradespace.optimize.model import Model
 
     p, u = case
     lin = p.dynamics()
-    model = SafetyModel.build(p, lin, fidelity="mean-j2")
+    model = Model.build(p, "mean-j2", lin).safety
     ex = model.exact
     x = lin.propagate(p.x0, u)
     xplus = model.post_maneuver(x, u)
