@@ -11,7 +11,7 @@ from tradespace.errors import TradespaceError
 
 SRC = Path(tradespace.__file__).parent
 # Layers from the bottom up: a module may import only from its own layer or the ones before it.
-LAYERS = ["errors", "constants", "jit", "jsonio", "atomic", "plotting", "parallel", "orbits", "orbit_loops", "shortperiod", "roe", "dynamics", "meanj2_loops", "meanj2", "flight_loops", "flight",
+LAYERS = ["errors", "constants", "jit", "fidelity", "jsonio", "atomic", "plotting", "parallel", "orbits", "orbit_loops", "shortperiod", "roe", "dynamics", "meanj2_loops", "meanj2", "flight_loops", "flight",
           "scenarios", "verification", "optimize", "dataset", "model", "mission", "evaluation", "cli"]
 
 

@@ -1,10 +1,12 @@
 """One problem's models: its LTV dynamics, the trajectory model the optimizers fly, its safety model.
 
-Every optimizer takes a :class:`Model` (the relaxation reads only ``lin``). The fidelity
-(:mod:`tradespace.fidelity`) is chosen here and only here: ``mean-j2`` (the default of every user command) flies the controls on the exact
-secular-J2 relative motion (:class:`tradespace.meanj2.MeanJ2Dynamics`, single shooting) and checks
-the drifts on it; ``linear`` is the paper's LTV model (Φ, Γ, Ψ). Why two: the paper's labels and
-the shipped models' data are LTV, what a user flies is not (docs/decisions/0001).
+Every optimizer whose answer depends on the fidelity takes a :class:`Model` (SCvx*, the safety
+repair, the osculating closure); the relaxation is the LTV model's and takes ``(problem, lin)``.
+The fidelity (:mod:`tradespace.fidelity`) is chosen here and only here: ``mean-j2`` (the default
+of every user command) flies the controls on the exact secular-J2 relative motion
+(:class:`tradespace.meanj2.MeanJ2Dynamics`, single shooting) and checks the drifts on it;
+``linear`` is the paper's LTV model (Φ, Γ, Ψ). Why two: the paper's labels and the shipped
+models' data are LTV, what a user flies is not (docs/decisions/0001).
 
     m = Model.build(problem)                 # fidelity "mean-j2"
     m.lin, m.motion, m.safety                # LTV model, trajectory model, SafetyModel (built on first use)
