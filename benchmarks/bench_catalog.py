@@ -17,7 +17,9 @@ from pathlib import Path
 from tradespace.mission.catalog import read_catalog
 from tradespace.orbits import OrbitalElements
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
+SHARED = (
+    Path(__file__).resolve().parents[1].parent / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
+)
 
 
 def main() -> None:
@@ -26,7 +28,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     if not Path(args.file).is_file():
-        raise SystemExit(f"bench_catalog: no catalog at {args.file} (give one as the first argument)")
+        raise SystemExit(
+            f"bench_catalog: no catalog at {args.file} (give one as the first argument)"
+        )
     best, catalog = float("inf"), None
     for _ in range(args.repeat):
         t0 = time.perf_counter()
@@ -37,8 +41,10 @@ def main() -> None:
     for _ in range(n):
         OrbitalElements(7.0e6, 0.01, 1.0, -1.0, 7.0, 100.0)
     per_set = (time.perf_counter() - t0) / n
-    print(f"{args.file}: {len(catalog.entries)} entries, {len(catalog.errors)} skipped records; "
-          f"read in {best:.2f} s (best of {args.repeat}); one element set of plain numbers {per_set * 1e6:.1f} µs")
+    print(
+        f"{args.file}: {len(catalog.entries)} entries, {len(catalog.errors)} skipped records; "
+        f"read in {best:.2f} s (best of {args.repeat}); one element set of plain numbers {per_set * 1e6:.1f} µs"
+    )
 
 
 if __name__ == "__main__":

@@ -37,32 +37,63 @@ def run(scenario: str, count: int, seed: int) -> dict:
             continue
         t0 = time.perf_counter()
         c = osculating_closure(model, sol)
-        rows.append(dict(index=index, rounds=c.rounds, refine_iterations=sol.iterations, seconds=time.perf_counter() - t0,
-                         miss_before=c.open_flown.terminal_miss_m, miss_after=c.flown.terminal_miss_m,
-                         margin_before=c.open_flown.min_drift_margin_m, margin_after=c.flown.min_drift_margin_m,
-                         model_margin_before=model_margin(safety, sol.states, sol.controls),
-                         model_margin_after=model_margin(c.safety, c.solution.states, c.solution.controls),
-                         cost_before=sol.cost, cost_after=c.solution.cost, c1_after=c.solution.violations,
-                         resolve_iterations=c.solution.iterations if c.rounds else None))
+        rows.append(
+            dict(
+                index=index,
+                rounds=c.rounds,
+                refine_iterations=sol.iterations,
+                seconds=time.perf_counter() - t0,
+                miss_before=c.open_flown.terminal_miss_m,
+                miss_after=c.flown.terminal_miss_m,
+                margin_before=c.open_flown.min_drift_margin_m,
+                margin_after=c.flown.min_drift_margin_m,
+                model_margin_before=model_margin(safety, sol.states, sol.controls),
+                model_margin_after=model_margin(c.safety, c.solution.states, c.solution.controls),
+                cost_before=sol.cost,
+                cost_after=c.solution.cost,
+                c1_after=c.solution.violations,
+                resolve_iterations=c.solution.iterations if c.rounds else None,
+            )
+        )
     print(file=sys.stderr)
     col = lambda k: np.array([r[k] for r in rows])  # noqa: E731
     loss_before = col("model_margin_before") - col("margin_before")
     loss_after = col("model_margin_after") - col("margin_after")
     return {
-        "scenario": scenario, "seed": seed, "count": count, "converged": len(rows),
-        "closed": int(np.sum(col("rounds") > 0)), "rounds_histogram": np.bincount(col("rounds")).tolist(),
-        "miss_median_max_before_m": [float(np.median(col("miss_before"))), float(col("miss_before").max())],
-        "miss_median_max_after_m": [float(np.median(col("miss_after"))), float(col("miss_after").max())],
-        "min_margin_before_m": float(col("margin_before").min()), "min_margin_after_m": float(col("margin_after").min()),
-        "entries_before": int(np.sum(col("margin_before") < 0)), "entries_after": int(np.sum(col("margin_after") < 0)),
+        "scenario": scenario,
+        "seed": seed,
+        "count": count,
+        "converged": len(rows),
+        "closed": int(np.sum(col("rounds") > 0)),
+        "rounds_histogram": np.bincount(col("rounds")).tolist(),
+        "miss_median_max_before_m": [
+            float(np.median(col("miss_before"))),
+            float(col("miss_before").max()),
+        ],
+        "miss_median_max_after_m": [
+            float(np.median(col("miss_after"))),
+            float(col("miss_after").max()),
+        ],
+        "min_margin_before_m": float(col("margin_before").min()),
+        "min_margin_after_m": float(col("margin_after").min()),
+        "entries_before": int(np.sum(col("margin_before") < 0)),
+        "entries_after": int(np.sum(col("margin_after") < 0)),
         "margin_loss_to_model_max_before_m": float(loss_before.max()),
         "margin_loss_to_model_max_after_m": float(loss_after.max()),
-        "cost_change_median_max_mps": [float(np.median(col("cost_after") - col("cost_before"))),
-                                       float(np.abs(col("cost_after") - col("cost_before")).max())],
+        "cost_change_median_max_mps": [
+            float(np.median(col("cost_after") - col("cost_before"))),
+            float(np.abs(col("cost_after") - col("cost_before")).max()),
+        ],
         "c1_after_max": int(col("c1_after").max()),
-        "seconds_median_closed": float(np.median(col("seconds")[col("rounds") > 0])) if np.any(col("rounds") > 0) else None,
-        "seconds_median_open": float(np.median(col("seconds")[col("rounds") == 0])) if np.any(col("rounds") == 0) else None,
-        "resolve_iterations_closed": sorted(r["resolve_iterations"] for r in rows if r["rounds"] > 0),
+        "seconds_median_closed": float(np.median(col("seconds")[col("rounds") > 0]))
+        if np.any(col("rounds") > 0)
+        else None,
+        "seconds_median_open": float(np.median(col("seconds")[col("rounds") == 0]))
+        if np.any(col("rounds") == 0)
+        else None,
+        "resolve_iterations_closed": sorted(
+            r["resolve_iterations"] for r in rows if r["rounds"] > 0
+        ),
         "refine_iterations": sorted(r["refine_iterations"] for r in rows),
         "rows": rows,
     }

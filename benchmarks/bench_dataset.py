@@ -17,16 +17,25 @@ import json
 import tempfile
 import time
 
-import numpy as np
-
 from tradespace import dataset, scenarios
 from tradespace.optimize import solve_cvx, solve_scp
 from tradespace.optimize.model import Model
 
 
 def profile(scenario: str, count: int, seed: int) -> dict[str, float]:
-    acc = {k: 0.0 for k in ("sample+discretize", "safety build", "cvx", "scp setup", "scp conic solves",
-                            "scp safety evaluation", "scp other", "record")}
+    acc = {
+        k: 0.0
+        for k in (
+            "sample+discretize",
+            "safety build",
+            "cvx",
+            "scp setup",
+            "scp conic solves",
+            "scp safety evaluation",
+            "scp other",
+            "record",
+        )
+    }
     t_all = time.perf_counter()
     for index in range(count):
         t0 = time.perf_counter()
@@ -50,10 +59,15 @@ def profile(scenario: str, count: int, seed: int) -> dict[str, float]:
         acc["scp setup"] += scp.runtime_split.get("setup", 0.0)
         acc["scp conic solves"] += scp.runtime_split.get("solver", 0.0)
         acc["scp safety evaluation"] += scp.runtime_split.get("model", 0.0)
-        acc["scp other"] += (t4 - t3) - sum(scp.runtime_split.get(k, 0.0) for k in ("setup", "solver", "model"))
+        acc["scp other"] += (t4 - t3) - sum(
+            scp.runtime_split.get(k, 0.0) for k in ("setup", "solver", "model")
+        )
         acc["record"] += t5 - t4
     total = time.perf_counter() - t_all
-    return {"per_instance_ms": {k: 1e3 * v / count for k, v in acc.items()}, "serial_instances_per_s": count / total}
+    return {
+        "per_instance_ms": {k: 1e3 * v / count for k, v in acc.items()},
+        "serial_instances_per_s": count / total,
+    }
 
 
 def main() -> None:
@@ -68,13 +82,22 @@ def main() -> None:
     for scenario in args.scenario:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            rep = dataset.generate(scenario, args.count, tmp, seed=args.seed, workers=args.workers, progress=False)
+            rep = dataset.generate(
+                scenario, args.count, tmp, seed=args.seed, workers=args.workers, progress=False
+            )
             wall = time.perf_counter() - t0
         rate = args.count / wall
-        res = {"scenario": scenario, "count": args.count, "workers": args.workers, "wall_s": wall,
-               "instances_per_s": rate, "kept_fraction": rep.kept / args.count, "failed": rep.failed,
-               "projected_hours_to_80000": 80000 / rate / 3600,
-               **profile(scenario, args.profile_count, args.seed + 1)}
+        res = {
+            "scenario": scenario,
+            "count": args.count,
+            "workers": args.workers,
+            "wall_s": wall,
+            "instances_per_s": rate,
+            "kept_fraction": rep.kept / args.count,
+            "failed": rep.failed,
+            "projected_hours_to_80000": 80000 / rate / 3600,
+            **profile(scenario, args.profile_count, args.seed + 1),
+        }
         results.append(res)
         print(json.dumps(res, indent=1), flush=True)
 

@@ -23,8 +23,14 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     n = args.chiefs
-    chiefs = OrbitalElements(rng.uniform(6.5e6, 1.1e7, n), rng.uniform(1e-3, 0.35, n), rng.uniform(1e-3, np.pi - 1e-3, n),
-                             rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n))
+    chiefs = OrbitalElements(
+        rng.uniform(6.5e6, 1.1e7, n),
+        rng.uniform(1e-3, 0.35, n),
+        rng.uniform(1e-3, np.pi - 1e-3, n),
+        rng.uniform(0, 2 * np.pi, n),
+        rng.uniform(0, 2 * np.pi, n),
+        rng.uniform(0, 2 * np.pi, n),
+    )
     for kind, dt in [("qns", 171.4), ("eroe", 440.8)]:
         discretize(chiefs, dt=dt, n_steps=args.steps, kind=kind)  # warm-up
         times = []
@@ -33,8 +39,10 @@ def main() -> None:
             discretize(chiefs, dt=dt, n_steps=args.steps, kind=kind)
             times.append(time.perf_counter() - t0)
         t = np.array(times)
-        print(f"discretize kind={kind:4s} chiefs={n} steps={args.steps}: median {np.median(t) * 1e3:7.1f} ms "
-              f"(min {t.min() * 1e3:.1f}, max {t.max() * 1e3:.1f}) = {np.median(t) / n * 1e6:.1f} µs per chief")
+        print(
+            f"discretize kind={kind:4s} chiefs={n} steps={args.steps}: median {np.median(t) * 1e3:7.1f} ms "
+            f"(min {t.min() * 1e3:.1f}, max {t.max() * 1e3:.1f}) = {np.median(t) / n * 1e6:.1f} µs per chief"
+        )
 
 
 if __name__ == "__main__":

@@ -48,17 +48,22 @@ def one_instance(p, repeat: int) -> dict[str, float]:
     x, u0 = c.states, c.controls
     row = {}
     for fid in ("linear", "mean-j2"):
-        row[f"{fid}: safety build"] = per_call_ms(lambda u: Model.build(p, fid, lin).safety, u0,
-                                                  max(3, repeat // 4))
+        row[f"{fid}: safety build"] = per_call_ms(
+            lambda u: Model.build(p, fid, lin).safety, u0, max(3, repeat // 4)
+        )
         m = Model.build(p, fid, lin).safety
         ev = m.evaluate(x, u0)
         row[f"{fid}: safety evaluation"] = per_call_ms(lambda u: m.evaluate(x, u), u0, repeat)
         row[f"{fid}: drift positions"] = per_call_ms(lambda u: m.positions(x, u), u0, repeat)
-        row[f"{fid}: smooth-max linearization"] = per_call_ms(lambda u: m.linearize_smooth(x, u, ev), u0, repeat)
+        row[f"{fid}: smooth-max linearization"] = per_call_ms(
+            lambda u: m.linearize_smooth(x, u, ev), u0, repeat
+        )
         if m.exact is not None:
             ex, k = m.exact, m.steps
             row["mean-j2: propagation"] = per_call_ms(lambda u: ex.propagate(p.x0, u), u0, repeat)
-            row["mean-j2: batched burn"] = per_call_ms(lambda u: ex.impulse(k, x[k], u[k]), u0, repeat)
+            row["mean-j2: batched burn"] = per_call_ms(
+                lambda u: ex.impulse(k, x[k], u[k]), u0, repeat
+            )
             row["mean-j2: step Jacobians"] = per_call_ms(lambda u: ex.linearize(x, u), u0, repeat)
     return row
 
@@ -70,12 +75,16 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=20)
     args = ap.parse_args()
-    rows = [one_instance(scenarios.sample(args.scenario, seed=args.seed, index=i), args.repeat)
-            for i in range(args.count)]
+    rows = [
+        one_instance(scenarios.sample(args.scenario, seed=args.seed, index=i), args.repeat)
+        for i in range(args.count)
+    ]
     import tradespace
 
-    print(f"{tradespace.__file__}; {args.scenario} seed {args.seed}, {args.count} instances at their CVX solution; "
-          f"median ms per call")
+    print(
+        f"{tradespace.__file__}; {args.scenario} seed {args.seed}, {args.count} instances at their CVX solution; "
+        f"median ms per call"
+    )
     for key in rows[0]:
         print(f"  {key:36s} {np.median([r[key] for r in rows]):8.2f}")
 

@@ -33,13 +33,21 @@ def random_states(rng: np.random.Generator, m: int) -> np.ndarray:
     """``m`` ECI states ``(m, 6)`` on random orbits (a 7000–10000 km, e < 0.3)."""
     out = []
     for _ in range(m):
-        oe = OrbitalElements(a=7.0e6 + 3.0e6 * rng.random(), e=0.3 * rng.random(), i=3.0 * rng.random(),
-                             raan=6.0 * rng.random(), argp=6.0 * rng.random(), M=6.0 * rng.random())
+        oe = OrbitalElements(
+            a=7.0e6 + 3.0e6 * rng.random(),
+            e=0.3 * rng.random(),
+            i=3.0 * rng.random(),
+            raan=6.0 * rng.random(),
+            argp=6.0 * rng.random(),
+            M=6.0 * rng.random(),
+        )
         out.append(np.concatenate(elements_to_rv(oe)))
     return np.array(out)
 
 
-def compiled(y0: np.ndarray, t: np.ndarray, rtol: float = _RTOL, atol: np.ndarray = _ATOL_6) -> np.ndarray:
+def compiled(
+    y0: np.ndarray, t: np.ndarray, rtol: float = _RTOL, atol: np.ndarray = _ATOL_6
+) -> np.ndarray:
     y, ok = flight_loops.fly_bodies(jit.contiguous(y0), t, True, rtol, atol, *_dop853())
     assert ok.all()
     return y
@@ -47,8 +55,16 @@ def compiled(y0: np.ndarray, t: np.ndarray, rtol: float = _RTOL, atol: np.ndarra
 
 def shared_steps(y0: np.ndarray, t: np.ndarray) -> np.ndarray:
     """scipy's one 6M-state system (every body the same steps), ``(T, M, 6)``."""
-    sol = integrate_bodies(y0[:, :3], y0[:, 3:], t[-1], j2=True, rtol=_RTOL, atol_pos=_ATOL[0], atol_vel=_ATOL[1],
-                           t_eval=t)
+    sol = integrate_bodies(
+        y0[:, :3],
+        y0[:, 3:],
+        t[-1],
+        j2=True,
+        rtol=_RTOL,
+        atol_pos=_ATOL[0],
+        atol_vel=_ATOL[1],
+        t_eval=t,
+    )
     return sol.y.T.reshape(len(t), len(y0), 6)
 
 
@@ -66,15 +82,28 @@ def main() -> None:
     got = compiled(y0, t)
     worst = 0.0
     for b in range(len(y0)):
-        ref = solve_ivp(lambda _t, y: flight_loops.gravity_rhs(y, True), (0.0, HOURS_6), y0[b], method="DOP853",
-                        rtol=_RTOL, atol=_ATOL_6, t_eval=t)
+        ref = solve_ivp(
+            lambda _t, y: flight_loops.gravity_rhs(y, True),
+            (0.0, HOURS_6),
+            y0[b],
+            method="DOP853",
+            rtol=_RTOL,
+            atol=_ATOL_6,
+            t_eval=t,
+        )
         worst = max(worst, float(np.abs(ref.y.T[:, :3] - got[:, b, :3]).max()))
-    print(f"1. against solve_ivp flown alone, {len(y0)} random orbits over 6 h: max |Δr| {worst:.1e} m")
+    print(
+        f"1. against solve_ivp flown alone, {len(y0)} random orbits over 6 h: max |Δr| {worst:.1e} m"
+    )
 
-    print("2. against the same method at rtol 1e-14 over 6 h (absolute | relative to the chief, max over 3 deputies):")
+    print(
+        "2. against the same method at rtol 1e-14 over 6 h (absolute | relative to the chief, max over 3 deputies):"
+    )
     t = np.linspace(0.0, HOURS_6, args.samples)
     for e in (0.001, 0.1, 0.3):
-        chief = OrbitalElements(a=8.0e6 if e < 0.2 else 1.0e7, e=e, i=0.9, raan=0.3, argp=0.5, M=0.2)
+        chief = OrbitalElements(
+            a=8.0e6 if e < 0.2 else 1.0e7, e=e, i=0.9, raan=0.3, argp=0.5, M=0.2
+        )
         r, v = elements_to_rv(chief)
         ys = [np.concatenate([r, v])]
         for sep in (100.0, 1000.0, 20000.0):
@@ -84,7 +113,10 @@ def main() -> None:
         y0 = np.array(ys)
         ref = compiled(y0, t, 1e-14, _ATOL_6 * 1e-4)
         rel_ref = ref[:, 1:, :3] - ref[:, :1, :3]
-        for name, y in (("compiled, per body", compiled(y0, t)), ("scipy, shared steps", shared_steps(y0, t))):
+        for name, y in (
+            ("compiled, per body", compiled(y0, t)),
+            ("scipy, shared steps", shared_steps(y0, t)),
+        ):
             ab = np.abs(y[..., :3] - ref[..., :3]).max()
             rel = np.abs(y[:, 1:, :3] - y[:, :1, :3] - rel_ref).max()
             print(f"   e = {e:<5}  {name:<20} {ab * 1e3:6.2f} mm | {rel * 1e3:6.2f} mm")
@@ -98,9 +130,11 @@ def main() -> None:
             fn(y0, t)
             runs.append(time.perf_counter() - t0)
         times[name] = float(np.median(runs))
-    print(f"3. {args.bodies} bodies over 6 h at {args.samples} samples, median of 3: "
-          + ", ".join(f"{k} {v:.3f} s" for k, v in times.items())
-          + f" ({times['scipy, shared steps'] / times['compiled, per body']:.1f}x)")
+    print(
+        f"3. {args.bodies} bodies over 6 h at {args.samples} samples, median of 3: "
+        + ", ".join(f"{k} {v:.3f} s" for k, v in times.items())
+        + f" ({times['scipy, shared steps'] / times['compiled, per body']:.1f}x)"
+    )
 
 
 if __name__ == "__main__":

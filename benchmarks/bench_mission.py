@@ -67,8 +67,10 @@ def timed_rollout(ckpt, problems, rtg, lins, backend, precision="fp32", device="
 def describe(r, flops: float) -> str:
     t = r.timing
     share = {k: t[k] / r.runtime_s for k in ("network", "loop", "closing")}
-    return (f"{flops / t['network'] / 1e9:6.1f} GFLOP/s in the network; time: network {share['network']:.0%}, "
-            f"loop {share['loop']:.0%}, closing {share['closing']:.0%}")
+    return (
+        f"{flops / t['network'] / 1e9:6.1f} GFLOP/s in the network; time: network {share['network']:.0%}, "
+        f"loop {share['loop']:.0%}, closing {share['closing']:.0%}"
+    )
 
 
 def main() -> None:
@@ -87,29 +89,37 @@ def main() -> None:
     cvx = [solve_cvx(p, lin) for p, lin in zip(problems, lins)]
     rtg = np.array([s.cost for s in cvx])
     flops = np.array([rollout_flops(cfg, p.n_steps) for p in problems])
-    print(f"torch {torch.__version__}, device {args.device}"
-          + (f" ({torch.cuda.get_device_name()})" if args.device == "cuda" else "")
-          + f"; elliptic seed {args.seed}, N = {min(p.n_steps for p in problems)}..{max(p.n_steps for p in problems)}; "
-          f"model {ckpt.net.n_params() / 1e6:.2f} M parameters, {flops.mean() / 1e6:.0f} MFLOP per trajectory "
-          f"({flops.mean() / np.mean([p.n_steps for p in problems]) / 1e6:.2f} MFLOP per step)")
+    print(
+        f"torch {torch.__version__}, device {args.device}"
+        + (f" ({torch.cuda.get_device_name()})" if args.device == "cuda" else "")
+        + f"; elliptic seed {args.seed}, N = {min(p.n_steps for p in problems)}..{max(p.n_steps for p in problems)}; "
+        f"model {ckpt.net.n_params() / 1e6:.2f} M parameters, {flops.mean() / 1e6:.0f} MFLOP per trajectory "
+        f"({flops.mean() / np.mean([p.n_steps for p in problems]) / 1e6:.2f} MFLOP per step)"
+    )
     if args.device == "cuda":
         return gpu(ckpt, problems, rtg, lins, flops)
 
     t0 = time.perf_counter()
     built = compiled.prepare(ckpt, ckpt.weights_sha256)
-    print(f"export of the decoding step: {'done in %.1f s' % (time.perf_counter() - t0) if built.exported else 'cached'}"
-          f" ({built.paths['next'].parent})")
+    print(
+        f"export of the decoding step: {'done in %.1f s' % (time.perf_counter() - t0) if built.exported else 'cached'}"
+        f" ({built.paths['next'].parent})"
+    )
 
     torch.set_num_threads(2)
-    print("\nB = 1: one rollout against CVX-initialized SCvx* on the same instance (2 torch threads)")
+    print(
+        "\nB = 1: one rollout against CVX-initialized SCvx* on the same instance (2 torch threads)"
+    )
     rows = {"eager": [], "auto": [], "scp mean-j2": [], "scp linear": []}
     last = {}
     for j in range(min(args.sequential, len(problems))):
         p, lin = problems[j], lins[j]
         for backend in ("eager", "auto"):
-            timed_rollout(ckpt, [p], rtg[j:j + 1], [lin], backend)  # warm-up
-            t, last[backend] = min((timed_rollout(ckpt, [p], rtg[j:j + 1], [lin], backend) for _ in range(2)),
-                                   key=lambda x: x[0])
+            timed_rollout(ckpt, [p], rtg[j : j + 1], [lin], backend)  # warm-up
+            t, last[backend] = min(
+                (timed_rollout(ckpt, [p], rtg[j : j + 1], [lin], backend) for _ in range(2)),
+                key=lambda x: x[0],
+            )
             rows[backend].append(t)
         for fidelity in ("mean-j2", "linear"):
             t0 = time.perf_counter()
@@ -117,23 +127,33 @@ def main() -> None:
             rows[f"scp {fidelity}"].append(time.perf_counter() - t0)
     art = {k: np.array(v) for k, v in rows.items()}
     for backend in ("eager", "auto"):
-        print(f"  ART {backend:5s} ({last[backend].backend}): median {np.median(art[backend]) * 1e3:7.1f} ms; "
-              + describe(last[backend], flops[min(args.sequential, len(problems)) - 1]))
+        print(
+            f"  ART {backend:5s} ({last[backend].backend}): median {np.median(art[backend]) * 1e3:7.1f} ms; "
+            + describe(last[backend], flops[min(args.sequential, len(problems)) - 1])
+        )
     for fidelity in ("mean-j2", "linear"):
         scp = art[f"scp {fidelity}"]
         for backend in ("eager", "auto"):
             ratio = scp / art[backend]
-            print(f"  SCP ({fidelity:7s}) median {np.median(scp) * 1e3:7.1f} ms / ART {backend:5s}: "
-                  f"median {np.median(ratio):5.1f}x, p10 {np.percentile(ratio, 10):5.1f}x")
+            print(
+                f"  SCP ({fidelity:7s}) median {np.median(scp) * 1e3:7.1f} ms / ART {backend:5s}: "
+                f"median {np.median(ratio):5.1f}x, p10 {np.percentile(ratio, 10):5.1f}x"
+            )
 
     print(f"\nbatched: ART per trajectory against CVX per trajectory, {args.rounds} paired rounds")
-    print(f"{'B':>5} {'backend':>7} {'precision':>9} {'threads':>7} {'CVX ms/traj':>11} {'ART ms/traj':>11} "
-          f"{'ART/CVX':>8}  achieved")
+    print(
+        f"{'B':>5} {'backend':>7} {'precision':>9} {'threads':>7} {'CVX ms/traj':>11} {'ART ms/traj':>11} "
+        f"{'ART/CVX':>8}  achieved"
+    )
     for b in (64, 256):
         if b > len(problems):
             continue
-        for backend, precision, threads in (("eager", "fp32", 2), ("onnx", "fp32", 1), ("eager", "fp32", 1),
-                                            ("eager", "bf16", 2)):
+        for backend, precision, threads in (
+            ("eager", "fp32", 2),
+            ("onnx", "fp32", 1),
+            ("eager", "fp32", 1),
+            ("eager", "bf16", 2),
+        ):
             torch.set_num_threads(threads)
             timed_rollout(ckpt, problems[:b], rtg[:b], lins[:b], backend, precision)  # warm-up
             t_cvx, t_art = [], []
@@ -145,16 +165,22 @@ def main() -> None:
                 t, r = timed_rollout(ckpt, problems[:b], rtg[:b], lins[:b], backend, precision)
                 t_art.append(t / b)
             ratio = np.median(np.array(t_art) / np.array(t_cvx))
-            print(f"{b:5d} {backend:>7} {precision:>9} {threads:7d} {np.median(t_cvx) * 1e3:11.2f} "
-                  f"{np.median(t_art) * 1e3:11.2f} {ratio:8.2f}  " + describe(r, flops[:b].sum()))
+            print(
+                f"{b:5d} {backend:>7} {precision:>9} {threads:7d} {np.median(t_cvx) * 1e3:11.2f} "
+                f"{np.median(t_art) * 1e3:11.2f} {ratio:8.2f}  " + describe(r, flops[:b].sum())
+            )
     torch.set_num_threads(2)
     fp32 = rollout(ckpt, problems, rtg, lins, backend="eager").dv
     fast = rollout(ckpt, problems[:16], rtg[:16], lins[:16], backend="onnx").dv
     bf16 = rollout(ckpt, problems, rtg, lins, precision="bf16").dv
-    print(f"\nonnx against eager over 16 rollouts: |Δv difference| max {np.abs(fast / fp32[:16] - 1).max():.1e} relative")
+    print(
+        f"\nonnx against eager over 16 rollouts: |Δv difference| max {np.abs(fast / fp32[:16] - 1).max():.1e} relative"
+    )
     rel = np.abs(bf16 / fp32 - 1)
-    print(f"bf16 against fp32 over {len(problems)} rollouts: |Δv difference| median {np.median(rel) * 100:.2f} %, "
-          f"max {rel.max() * 100:.2f} %")
+    print(
+        f"bf16 against fp32 over {len(problems)} rollouts: |Δv difference| median {np.median(rel) * 100:.2f} %, "
+        f"max {rel.max() * 100:.2f} %"
+    )
 
 
 def gpu(ckpt, problems, rtg, lins, flops) -> None:
@@ -162,8 +188,13 @@ def gpu(ckpt, problems, rtg, lins, flops) -> None:
     print(f"{'B':>5} {'ms/rollout':>10} {'ms/traj':>8}  achieved")
     for b in (1, 64, 256, 1024):
         timed_rollout(ckpt, problems[:b], rtg[:b], lins[:b], "eager", device="cuda")  # warm-up
-        t, r = min((timed_rollout(ckpt, problems[:b], rtg[:b], lins[:b], "eager", device="cuda") for _ in range(3)),
-                   key=lambda x: x[0])
+        t, r = min(
+            (
+                timed_rollout(ckpt, problems[:b], rtg[:b], lins[:b], "eager", device="cuda")
+                for _ in range(3)
+            ),
+            key=lambda x: x[0],
+        )
         print(f"{b:5d} {t * 1e3:10.1f} {t / b * 1e3:8.3f}  " + describe(r, flops[:b].sum()))
 
 

@@ -56,13 +56,19 @@ def main() -> None:
             t0 = time.perf_counter()
             u = None
             for k in range(N):
-                u = model.decode(cache, k, z(6), z(6), z(2), z(1), z(10) if cfg.obs_dim else None, u)
+                u = model.decode(
+                    cache, k, z(6), z(6), z(2), z(1), z(10) if cfg.obs_dim else None, u
+                )
             if dev == "cuda":
                 torch.cuda.synchronize()
             roll[b] = time.perf_counter() - t0
-        print(f"{name:5s} {model.n_params() / 1e6:6.2f} M params | train: {step:.3f} s/step at batch {B} "
-              f"(×{tc.grad_accum} accumulation) = {B / step:.0f} sequences/s | rollout of {N} steps: "
-              + ", ".join(f"B={b}: {t * 1e3:.0f} ms ({t / b * 1e3:.2f} ms/traj)" for b, t in roll.items()))
+        print(
+            f"{name:5s} {model.n_params() / 1e6:6.2f} M params | train: {step:.3f} s/step at batch {B} "
+            f"(×{tc.grad_accum} accumulation) = {B / step:.0f} sequences/s | rollout of {N} steps: "
+            + ", ".join(
+                f"B={b}: {t * 1e3:.0f} ms ({t / b * 1e3:.2f} ms/traj)" for b, t in roll.items()
+            )
+        )
 
 
 if __name__ == "__main__":

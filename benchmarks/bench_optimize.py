@@ -24,10 +24,10 @@ import time
 import numpy as np
 
 from tradespace import scenarios
-from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.reference import solve_cvx_cvxpy
 from tradespace.fidelity import FIDELITIES
+from tradespace.optimize import solve_cvx, solve_scp
 from tradespace.optimize.model import Model
+from tradespace.optimize.reference import solve_cvx_cvxpy
 
 
 def cvxpy_time(problem) -> float:
@@ -41,15 +41,30 @@ def scp_stats(rows: list[dict], count: int) -> dict:
     conv = [r for r in rows if r["status"] == "converged"]
     return {
         "scp_median_s": float(np.median([r["t_scp"] for r in rows])),
-        "scp_per_iteration_median_ms": 1e3 * float(np.median([r["t_scp"] / max(r["it"], 1) for r in rows])),
-        "scp_split_median_s": {k: float(np.median([r["split"][k] for r in rows])) for k in rows[0]["split"]},
+        "scp_per_iteration_median_ms": 1e3
+        * float(np.median([r["t_scp"] / max(r["it"], 1) for r in rows])),
+        "scp_split_median_s": {
+            k: float(np.median([r["split"][k] for r in rows])) for k in rows[0]["split"]
+        },
         "scp_convergence_rate": len(conv) / count,
         "scp_status": dict(collections.Counter(r["status"] for r in rows)),
-        "scp_iterations_converged": dict(sorted(collections.Counter(r["it"] for r in conv).items())),
+        "scp_iterations_converged": dict(
+            sorted(collections.Counter(r["it"] for r in conv).items())
+        ),
         "scp_iterations_median": float(np.median([r["it"] for r in conv])) if conv else None,
-        "scp_iterations_p10_p50_p90": np.percentile([r["it"] for r in conv], [10, 50, 90]).tolist() if conv else None,
-        "scp_cost_increase_median_mps": float(np.median([r["scp_cost"] - r["cvx_cost"] for r in conv])) if conv else None,
-        "scp_cost_increase_median_rel": float(np.median([r["scp_cost"] / r["cvx_cost"] - 1 for r in conv])) if conv else None,
+        "scp_iterations_p10_p50_p90": np.percentile([r["it"] for r in conv], [10, 50, 90]).tolist()
+        if conv
+        else None,
+        "scp_cost_increase_median_mps": float(
+            np.median([r["scp_cost"] - r["cvx_cost"] for r in conv])
+        )
+        if conv
+        else None,
+        "scp_cost_increase_median_rel": float(
+            np.median([r["scp_cost"] / r["cvx_cost"] - 1 for r in conv])
+        )
+        if conv
+        else None,
         "scp_converged_c1_max": int(max(r["scp_c1"] for r in conv)) if conv else None,
     }
 
@@ -67,24 +82,38 @@ def run(scenario: str, count: int, seed: int, cvxpy_count: int, fidelities: list
         for fid in fidelities:
             t0 = time.perf_counter()
             scp = solve_scp(Model.build(p, fid, lin), initial=cvx)
-            row["scp"][fid] = dict(t_scp=time.perf_counter() - t0, cvx_cost=cvx.cost, scp_cost=scp.cost,
-                                   status=scp.status, it=scp.iterations, split=scp.runtime_split,
-                                   scp_c1=scp.violations)
+            row["scp"][fid] = dict(
+                t_scp=time.perf_counter() - t0,
+                cvx_cost=cvx.cost,
+                scp_cost=scp.cost,
+                status=scp.status,
+                it=scp.iterations,
+                split=scp.runtime_split,
+                scp_c1=scp.violations,
+            )
         rows.append(row)
         print(f"\r{scenario}: {index + 1}/{count}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
-    t_cvxpy = [cvxpy_time(scenarios.sample(scenario, seed=seed, index=i)) for i in range(min(cvxpy_count, count))]
+    t_cvxpy = [
+        cvxpy_time(scenarios.sample(scenario, seed=seed, index=i))
+        for i in range(min(cvxpy_count, count))
+    ]
     t_cvx_paired = [r["t_cvx"] for r in rows[: len(t_cvxpy)]]
     c1 = np.array([r["c1"] for r in rows])
     scp = {fid: scp_stats([r["scp"][fid] for r in rows], count) for fid in fidelities}
     base = scp[fidelities[0]]
     for fid in fidelities:
         scp[fid]["scp_median_ratio"] = scp[fid]["scp_median_s"] / base["scp_median_s"]
-        scp[fid]["scp_per_iteration_ratio"] = scp[fid]["scp_per_iteration_median_ms"] / base["scp_per_iteration_median_ms"]
+        scp[fid]["scp_per_iteration_ratio"] = (
+            scp[fid]["scp_per_iteration_median_ms"] / base["scp_per_iteration_median_ms"]
+        )
     return {
-        "scenario": scenario, "count": count, "seed": seed,
+        "scenario": scenario,
+        "count": count,
+        "seed": seed,
         "cvx_median_ms": 1e3 * float(np.median([r["t_cvx"] for r in rows])),
-        "cvx_n50_median_ms": 1e3 * float(np.median([r["t_cvx"] for r in rows if r["n"] == 50] or [np.nan])),
+        "cvx_n50_median_ms": 1e3
+        * float(np.median([r["t_cvx"] for r in rows if r["n"] == 50] or [np.nan])),
         "cvxpy_median_ms": 1e3 * float(np.median(t_cvxpy)) if t_cvxpy else None,
         "cvxpy_speedup": float(np.median(t_cvxpy) / np.median(t_cvx_paired)) if t_cvxpy else None,
         "scp": scp,
@@ -96,15 +125,26 @@ def run(scenario: str, count: int, seed: int, cvxpy_count: int, fidelities: list
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", nargs="+", default=["leo", "elliptic"], choices=scenarios.SCENARIOS)
+    ap.add_argument(
+        "--scenario", nargs="+", default=["leo", "elliptic"], choices=scenarios.SCENARIOS
+    )
     ap.add_argument("--count", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1000)
-    ap.add_argument("--cvxpy-count", type=int, default=30, help="instances also built in CVXPY (slow)")
-    ap.add_argument("--fidelity", nargs="+", default=["linear", "mean-j2"], choices=FIDELITIES,
-                    help="SCP models, side by side; ratios are to the first (default: linear mean-j2)")
+    ap.add_argument(
+        "--cvxpy-count", type=int, default=30, help="instances also built in CVXPY (slow)"
+    )
+    ap.add_argument(
+        "--fidelity",
+        nargs="+",
+        default=["linear", "mean-j2"],
+        choices=FIDELITIES,
+        help="SCP models, side by side; ratios are to the first (default: linear mean-j2)",
+    )
     ap.add_argument("--json", help="write the results here as JSON")
     args = ap.parse_args()
-    results = [run(s, args.count, args.seed, args.cvxpy_count, args.fidelity) for s in args.scenario]
+    results = [
+        run(s, args.count, args.seed, args.cvxpy_count, args.fidelity) for s in args.scenario
+    ]
     for r in results:
         print(json.dumps(r, indent=1))
     if args.json:

@@ -34,8 +34,12 @@ def one_run(extra: list[str], env: dict[str, str]) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "study"
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "tradespace.cli", "pareto", "--out", str(out), *extra], check=True,
-                       stdout=subprocess.DEVNULL, env=env)
+        subprocess.run(
+            [sys.executable, "-m", "tradespace.cli", "pareto", "--out", str(out), *extra],
+            check=True,
+            stdout=subprocess.DEVNULL,
+            env=env,
+        )
         wall = time.perf_counter() - t0
         doc = json.loads((out / "pareto.json").read_text())
     row = {"wall": wall, "study": doc["total_runtime_s"], **doc.get("timing_s", {})}
@@ -47,30 +51,45 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("extra", nargs="*", help="more `tradespace pareto` arguments (after --)")
-    ap.add_argument("--against", help="another checkout's src directory, run in turn with this one (paired)")
+    ap.add_argument(
+        "--against", help="another checkout's src directory, run in turn with this one (paired)"
+    )
     args = ap.parse_args()
     env = dict(os.environ)
     sides = {"this": env}
     if args.against:
         other = Path(args.against).resolve()
         if not (other / "tradespace" / "__init__.py").is_file():
-            sys.exit(f"--against: {other} holds no tradespace package (give a checkout's src directory)")
-        sides["other"] = {**env, "PYTHONPATH": os.pathsep.join(filter(None, [str(other), env.get("PYTHONPATH")]))}
+            sys.exit(
+                f"--against: {other} holds no tradespace package (give a checkout's src directory)"
+            )
+        sides["other"] = {
+            **env,
+            "PYTHONPATH": os.pathsep.join(filter(None, [str(other), env.get("PYTHONPATH")])),
+        }
     for side_env in sides.values():
         one_run(args.extra, side_env)  # warm-up: the decoding graph's export, the page cache
     rows: dict[str, list[dict[str, float]]] = {name: [] for name in sides}
     for r in range(args.runs):
         for name, side_env in sides.items():
             rows[name].append(one_run(args.extra, side_env))
-            print(f"run {r + 1} ({name}): " + ", ".join(f"{k} {v:.2f} s" for k, v in rows[name][-1].items()),
-                  flush=True)
+            print(
+                f"run {r + 1} ({name}): "
+                + ", ".join(f"{k} {v:.2f} s" for k, v in rows[name][-1].items()),
+                flush=True,
+            )
     for name, mine in rows.items():
-        print(f"median of {args.runs} ({name}): "
-              + ", ".join(f"{k} {np.median([row[k] for row in mine]):.2f} s" for k in mine[0]))
+        print(
+            f"median of {args.runs} ({name}): "
+            + ", ".join(f"{k} {np.median([row[k] for row in mine]):.2f} s" for k in mine[0])
+        )
     if args.against:
         ratios = [a["wall"] / b["wall"] for a, b in zip(rows["this"], rows["other"])]
-        print("wall this/other per pair: " + ", ".join(f"{x:.2f}" for x in ratios)
-              + f"; median {np.median(ratios):.2f}")
+        print(
+            "wall this/other per pair: "
+            + ", ".join(f"{x:.2f}" for x in ratios)
+            + f"; median {np.median(ratios):.2f}"
+        )
 
 
 if __name__ == "__main__":

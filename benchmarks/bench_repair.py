@@ -42,10 +42,14 @@ def measure(catalog: str, targets: int, rounds: int) -> None:
     torch.set_num_threads(1)
     ckpt = load(str(shipped("elliptic")))
     a, e = ckpt.trained_range.a_km, ckpt.trained_range.e
-    entries = filter_entries(read_catalog(catalog).entries, a_range_m=(a[0] * 1e3, a[1] * 1e3), e_range=e)
+    entries = filter_entries(
+        read_catalog(catalog).entries, a_range_m=(a[0] * 1e3, a[1] * 1e3), e_range=e
+    )
     rep = pareto.representative()
-    spec = SweepSpec(scenarios.REPRESENTATIVE.start(), rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count)
-    problems = [p for entry in entries[100:100 + targets] for p in spec.trade(entry).problems()]
+    spec = SweepSpec(
+        scenarios.REPRESENTATIVE.start(), rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count
+    )
+    problems = [p for entry in entries[100 : 100 + targets] for p in spec.trade(entry).problems()]
     stages = pipeline.Stages(fidelity=spec.fidelity, trajectories=True, cvx_c1=False)
     outcomes = [o for o in pipeline.relax(problems, stages) if o.cvx is not None and o.cvx.ok]
     closed, _ = pipeline.roll_out(outcomes, ckpt)
@@ -56,10 +60,13 @@ def measure(catalog: str, targets: int, rounds: int) -> None:
         def wrapper(*args, **kwargs):
             counts[key] += 1
             return fn(*args, **kwargs)
+
         return wrapper
 
     safety.SafetyModel.evaluate = counted(safety.SafetyModel.evaluate, "evaluations")
-    safety.SafetyModel.linearize_clearance = counted(safety.SafetyModel.linearize_clearance, "linearizations")
+    safety.SafetyModel.linearize_clearance = counted(
+        safety.SafetyModel.linearize_clearance, "linearizations"
+    )
     repair.solve = counted(conic.solve, "conic solves")
     for case in cases[:3]:  # warm-up: the compiled loops' first calls
         repair.repair(*case)
@@ -73,8 +80,10 @@ def measure(catalog: str, targets: int, rounds: int) -> None:
     dv = sum(float(np.linalg.norm(o.controls, axis=1).sum()) for o in outs)
     c1 = sum(o.c1_after or 0 for o in outs)
     per = ", ".join(f"{n / len(cases):.1f} {k}" for k, n in counts.items())
-    print(f"repair of {len(cases)} rollouts: {best:.3f} s, {best / len(cases) * 1e3:.1f} ms per trajectory "
-          f"(best of {rounds}); per trajectory {per}; digest: Δv sum {dv:.6f} m/s, c1 sum {c1}")
+    print(
+        f"repair of {len(cases)} rollouts: {best:.3f} s, {best / len(cases) * 1e3:.1f} ms per trajectory "
+        f"(best of {rounds}); per trajectory {per}; digest: Δv sum {dv:.6f} m/s, c1 sum {c1}"
+    )
 
 
 def main() -> None:
@@ -82,7 +91,9 @@ def main() -> None:
     ap.add_argument("--catalog", required=True)
     ap.add_argument("--targets", type=int, default=25)
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--against", help="another checkout's src directory, run in turn with this one (paired)")
+    ap.add_argument(
+        "--against", help="another checkout's src directory, run in turn with this one (paired)"
+    )
     ap.add_argument("--pairs", type=int, default=3)
     args = ap.parse_args()
     if not args.against:
@@ -90,14 +101,33 @@ def main() -> None:
         return
     other = Path(args.against).resolve()
     if not (other / "tradespace" / "__init__.py").is_file():
-        ap.error(f"--against: {other} holds no tradespace package (give a checkout's src directory)")
+        ap.error(
+            f"--against: {other} holds no tradespace package (give a checkout's src directory)"
+        )
     env = dict(os.environ)
-    sides = {"this": env, "other": {**env, "PYTHONPATH": os.pathsep.join(filter(None, [str(other), env.get("PYTHONPATH")]))}}
-    cmd = [sys.executable, __file__, "--catalog", args.catalog, "--targets", str(args.targets), "--rounds", str(args.rounds)]
+    sides = {
+        "this": env,
+        "other": {
+            **env,
+            "PYTHONPATH": os.pathsep.join(filter(None, [str(other), env.get("PYTHONPATH")])),
+        },
+    }
+    cmd = [
+        sys.executable,
+        __file__,
+        "--catalog",
+        args.catalog,
+        "--targets",
+        str(args.targets),
+        "--rounds",
+        str(args.rounds),
+    ]
     for i in range(args.pairs):
         times = {}
         for name, side_env in sides.items():
-            line = subprocess.run(cmd, env=side_env, check=True, capture_output=True, text=True).stdout.strip()
+            line = subprocess.run(
+                cmd, env=side_env, check=True, capture_output=True, text=True
+            ).stdout.strip()
             times[name] = float(re.search(r": ([0-9.]+) s,", line).group(1))
             print(f"pair {i + 1} {name:5s} {line}", flush=True)
         print(f"pair {i + 1}: this / other = {times['this'] / times['other']:.2f}", flush=True)

@@ -5,17 +5,35 @@ Run:  python benchmarks/compare_outputs.py OLD_DIR NEW_DIR [REL_TOL]
       (REL_TOL > 0 also allows an absolute 1e-9 on each number; default 0: identical)
 Exit code 1 if any file differs or is missing.
 """
-import csv, json, sys
-from pathlib import Path
+
+import csv
+import json
 import math
-SKIP = {"runtime_s", "total_runtime_s", "art_batch_runtime_s", "elapsed_s", "runtime_split", "runtime",
-        "worker_seconds_per_scenario", "model", "model_path", "out"}
+import sys
+from pathlib import Path
+
+SKIP = {
+    "runtime_s",
+    "total_runtime_s",
+    "art_batch_runtime_s",
+    "elapsed_s",
+    "runtime_split",
+    "runtime",
+    "worker_seconds_per_scenario",
+    "model",
+    "model_path",
+    "out",
+}
+
+
 def strip(o, path=""):
     if isinstance(o, dict):
         return {k: strip(v, path + "/" + k) for k, v in o.items() if k not in SKIP}
     if isinstance(o, list):
         return [strip(v, path) for v in o]
     return o
+
+
 def diff(a, b, path="", out=None, tol=0.0):
     if isinstance(a, dict) and isinstance(b, dict):
         for k in set(a) | set(b):
@@ -25,21 +43,30 @@ def diff(a, b, path="", out=None, tol=0.0):
                 diff(a[k], b[k], f"{path}/{k}", out, tol)
     elif isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
-            out.append(f"{path}: length {len(a)} vs {len(b)}"); return
+            out.append(f"{path}: length {len(a)} vs {len(b)}")
+            return
         for i, (x, y) in enumerate(zip(a, b)):
             diff(x, y, f"{path}[{i}]", out, tol)
     elif isinstance(a, float) and isinstance(b, float):
-        if not (a == b or (math.isnan(a) and math.isnan(b)) or abs(a - b) <= tol * max(abs(a), abs(b)) + (1e-9 if tol else 0.0)):
+        if not (
+            a == b
+            or (math.isnan(a) and math.isnan(b))
+            or abs(a - b) <= tol * max(abs(a), abs(b)) + (1e-9 if tol else 0.0)
+        ):
             out.append(f"{path}: {a!r} vs {b!r}")
     elif a != b:
         out.append(f"{path}: {a!r} vs {b!r}")
     return out
+
+
 def load(p):
     if p.suffix == ".json":
         return strip(json.loads(p.read_text()))
     if p.suffix == ".csv":
         return list(csv.reader(p.open()))
     return p.read_text()
+
+
 old, new = Path(sys.argv[1]), Path(sys.argv[2])
 TOL = float(sys.argv[3]) if len(sys.argv) > 3 else 0.0
 bad = 0
@@ -48,7 +75,9 @@ for f in sorted(old.rglob("*")):
         continue
     g = new / f.relative_to(old)
     if not g.exists():
-        print(f"MISSING {g}"); bad += 1; continue
+        print(f"MISSING {g}")
+        bad += 1
+        continue
     d = diff(load(f), load(g), out=[], tol=TOL)
     if d:
         bad += 1

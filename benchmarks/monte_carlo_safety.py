@@ -26,8 +26,8 @@ import time
 import numpy as np
 
 from tradespace import scenarios
-from tradespace.optimize.montecarlo import monte_carlo, monte_carlo_sources
 from tradespace.optimize.model import Model
+from tradespace.optimize.montecarlo import monte_carlo, monte_carlo_sources
 
 
 def main() -> int:
@@ -35,24 +35,35 @@ def main() -> int:
     ap.add_argument("--scenario", choices=scenarios.SCENARIOS, default="leo")
     ap.add_argument("--count", type=int, default=20, help="number of instances")
     ap.add_argument("--samples", type=int, default=20000, help="Monte Carlo samples per maneuver")
-    ap.add_argument("--seed", type=int, default=0, help="scenario seed (also seeds the Monte Carlo)")
+    ap.add_argument(
+        "--seed", type=int, default=0, help="scenario seed (also seeds the Monte Carlo)"
+    )
     ap.add_argument("--start", type=int, default=0, help="first instance index")
     ap.add_argument("--fidelity", choices=["mean-j2", "linear"], default="mean-j2")
-    ap.add_argument("--sources", action="store_true", help="sample the uncertainty sources, not the model's Σ")
+    ap.add_argument(
+        "--sources", action="store_true", help="sample the uncertainty sources, not the model's Σ"
+    )
     args = ap.parse_args()
     sampler = monte_carlo_sources if args.sources else monte_carlo
     try:
         from tradespace.optimize import solve_cvx, solve_scp
     except ImportError as exc:
-        print(f"error: the solvers are not available yet ({exc}); this benchmark needs "
-              "tradespace.optimize.solve_cvx and solve_scp", file=sys.stderr)
+        print(
+            f"error: the solvers are not available yet ({exc}); this benchmark needs "
+            "tradespace.optimize.solve_cvx and solve_scp",
+            file=sys.stderr,
+        )
         return 2
 
     n = args.samples
-    print(f"scenario={args.scenario} seed={args.seed} instances {args.start}..{args.start + args.count - 1} "
-          f"samples/maneuver={n}")
-    print(f"{'idx':>4} {'N':>3} {'conv':>5} {'c1 scp':>6} {'c1 cvx':>6} {'MC scp':>8} {'MC cvx':>8} "
-          f"{'any scp':>8} {'dv scp':>8} {'dv cvx':>8} {'t_mc s':>7}")
+    print(
+        f"scenario={args.scenario} seed={args.seed} instances {args.start}..{args.start + args.count - 1} "
+        f"samples/maneuver={n}"
+    )
+    print(
+        f"{'idx':>4} {'N':>3} {'conv':>5} {'c1 scp':>6} {'c1 cvx':>6} {'MC scp':>8} {'MC cvx':>8} "
+        f"{'any scp':>8} {'dv scp':>8} {'dv cvx':>8} {'t_mc s':>7}"
+    )
     worst_scp, worst_cvx, delta, skipped, over, cells = [], [], None, [], [], []
     index = args.start - 1
     while len(worst_scp) < args.count and index < args.start + 10 * args.count:
@@ -78,11 +89,15 @@ def main() -> int:
         conv = bool(getattr(scp, "converged", False))
         if not conv:  # the chance constraint is only claimed for converged solutions
             skipped.append(index)
-            print(f"{index:4d} {problem.n_steps:3d} {str(conv):>5}   (SCP did not converge: {scp.status}; skipped)")
+            print(
+                f"{index:4d} {problem.n_steps:3d} {str(conv):>5}   (SCP did not converge: {scp.status}; skipped)"
+            )
             continue
-        print(f"{index:4d} {problem.n_steps:3d} {str(conv):>5} {ev_scp.c1:6d} {ev_cvx.c1:6d} "
-              f"{mc_scp.max_per_epoch:8.5f} {mc_cvx.max_per_epoch:8.5f} {mc_scp.max_per_step:8.5f} "
-              f"{dv(scp):8.3f} {dv(cvx):8.3f} {t_mc:7.2f}")
+        print(
+            f"{index:4d} {problem.n_steps:3d} {str(conv):>5} {ev_scp.c1:6d} {ev_cvx.c1:6d} "
+            f"{mc_scp.max_per_epoch:8.5f} {mc_cvx.max_per_epoch:8.5f} {mc_scp.max_per_step:8.5f} "
+            f"{dv(scp):8.3f} {dv(cvx):8.3f} {t_mc:7.2f}"
+        )
         worst_scp.append(mc_scp.max_per_epoch)
         worst_cvx.append(mc_cvx.max_per_epoch)
         over.append(int(np.sum(mc_scp.per_epoch > delta + 3.0 * mc_scp.stderr_delta)))
@@ -92,10 +107,12 @@ def main() -> int:
         return 1
     err3 = 3.0 * np.sqrt(delta * (1.0 - delta) / n)
     print(f"skipped (SCP not converged): {skipped}")
-    print(f"summary: max per-epoch violation rate over {len(worst_scp)} converged instances: SCP {max(worst_scp):.5f}, "
-          f"CVX {max(worst_cvx):.5f}; Δ = {delta}; samples/maneuver = {n}; 3σ Monte Carlo error at Δ = {err3:.5f} "
-          f"(SCP passes if ≤ {delta + err3:.5f}); (step, epoch) cells above Δ + 3 s.e.: {sum(over)} of "
-          f"{sum(cells)} ({'sources' if args.sources else 'model Σ'}, fidelity {args.fidelity})")
+    print(
+        f"summary: max per-epoch violation rate over {len(worst_scp)} converged instances: SCP {max(worst_scp):.5f}, "
+        f"CVX {max(worst_cvx):.5f}; Δ = {delta}; samples/maneuver = {n}; 3σ Monte Carlo error at Δ = {err3:.5f} "
+        f"(SCP passes if ≤ {delta + err3:.5f}); (step, epoch) cells above Δ + 3 s.e.: {sum(over)} of "
+        f"{sum(cells)} ({'sources' if args.sources else 'model Σ'}, fidelity {args.fidelity})"
+    )
     return 0
 
 

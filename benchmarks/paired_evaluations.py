@@ -46,21 +46,33 @@ def metrics(recs: dict[int, dict], idx: list[int]) -> dict[str, float]:
             cvx_rel.append(cvx_off[-1] / j)
             closer.append(art_off[-1] < cvx_off[-1])
     iters = [recs[i]["art_scp"]["iterations"] for i in idx if converged(recs[i], "art_scp")]
-    c1 = [recs[i]["art"]["c1"] for i in idx if recs[i].get("art") and recs[i]["art"]["c1"] is not None]
-    return {"art_scp": float(np.mean([converged(recs[i], "art_scp") for i in idx])),
-            "cvx_scp": float(np.mean([converged(recs[i], "cvx_scp") for i in idx])),
-            "art_off": float(np.mean(art_off)), "cvx_off": float(np.mean(cvx_off)),
-            "art_rel": float(np.median(art_rel)), "cvx_rel": float(np.median(cvx_rel)),
-            "closer": float(np.mean(closer)), "iterations": float(np.median(iters)), "c1": float(np.mean(c1)),
-            # training's closed-loop selection criterion (tradespace.evaluation.selection), lower is better
-            "score": float(1.0 - np.mean([converged(recs[i], "art_scp") for i in idx]) + np.mean(art_rel))}
+    c1 = [
+        recs[i]["art"]["c1"] for i in idx if recs[i].get("art") and recs[i]["art"]["c1"] is not None
+    ]
+    return {
+        "art_scp": float(np.mean([converged(recs[i], "art_scp") for i in idx])),
+        "cvx_scp": float(np.mean([converged(recs[i], "cvx_scp") for i in idx])),
+        "art_off": float(np.mean(art_off)),
+        "cvx_off": float(np.mean(cvx_off)),
+        "art_rel": float(np.median(art_rel)),
+        "cvx_rel": float(np.median(cvx_rel)),
+        "closer": float(np.mean(closer)),
+        "iterations": float(np.median(iters)),
+        "c1": float(np.mean(c1)),
+        # training's closed-loop selection criterion (tradespace.evaluation.selection), lower is better
+        "score": float(
+            1.0 - np.mean([converged(recs[i], "art_scp") for i in idx]) + np.mean(art_rel)
+        ),
+    }
 
 
 def summary(m: dict[str, float]) -> str:
-    return (f"ART-SCP {m['art_scp']:.1%}, CVX-SCP {m['cvx_scp']:.1%}; ART's delivered Δv: mean "
-            f"|Δv − J*| {m['art_off']:.3f} m/s (CVX {m['cvx_off']:.3f}), median relative {m['art_rel']:.1%} "
-            f"(CVX {m['cvx_rel']:.1%}), closer than CVX in {m['closer']:.1%}; ART-SCP median iterations "
-            f"{m['iterations']:.0f}; rollout c₁ mean {m['c1']:.2f}; selection score {m['score']:.3f}")
+    return (
+        f"ART-SCP {m['art_scp']:.1%}, CVX-SCP {m['cvx_scp']:.1%}; ART's delivered Δv: mean "
+        f"|Δv − J*| {m['art_off']:.3f} m/s (CVX {m['cvx_off']:.3f}), median relative {m['art_rel']:.1%} "
+        f"(CVX {m['cvx_rel']:.1%}), closer than CVX in {m['closer']:.1%}; ART-SCP median iterations "
+        f"{m['iterations']:.0f}; rollout c₁ mean {m['c1']:.2f}; selection score {m['score']:.3f}"
+    )
 
 
 def main() -> None:
@@ -76,13 +88,17 @@ def main() -> None:
         for name, recs in runs.items():
             print(f"{name}: {summary(metrics(recs, idx))}")
         return
-    print("| run | ART-SCP success | CVX-SCP success | ART Δv: mean abs offset from J*, m/s | CVX's | "
-          "median relative (ART / CVX) | ART closer | ART-SCP median iterations | rollout mean c₁ | selection score |")
+    print(
+        "| run | ART-SCP success | CVX-SCP success | ART Δv: mean abs offset from J*, m/s | CVX's | "
+        "median relative (ART / CVX) | ART closer | ART-SCP median iterations | rollout mean c₁ | selection score |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, recs in runs.items():
         m = metrics(recs, idx)
-        print(f"| {name} | {m['art_scp']:.1%} | {m['cvx_scp']:.1%} | {m['art_off']:.3f} | {m['cvx_off']:.3f} | "
-              f"{m['art_rel']:.1%} / {m['cvx_rel']:.1%} | {m['closer']:.1%} | {m['iterations']:.0f} | {m['c1']:.2f} | {m['score']:.3f} |")
+        print(
+            f"| {name} | {m['art_scp']:.1%} | {m['cvx_scp']:.1%} | {m['art_off']:.3f} | {m['cvx_off']:.3f} | "
+            f"{m['art_rel']:.1%} / {m['cvx_rel']:.1%} | {m['closer']:.1%} | {m['iterations']:.0f} | {m['c1']:.2f} | {m['score']:.3f} |"  # noqa: E501
+        )
 
 
 if __name__ == "__main__":

@@ -31,22 +31,28 @@ def main() -> None:
     model = str(shipped("elliptic"))
     ckpt = load(model)
     a, e = ckpt.trained_range.a_km, ckpt.trained_range.e
-    entries = filter_entries(read_catalog(args.catalog).entries, a_range_m=(a[0] * 1e3, a[1] * 1e3), e_range=e)
+    entries = filter_entries(
+        read_catalog(args.catalog).entries, a_range_m=(a[0] * 1e3, a[1] * 1e3), e_range=e
+    )
     rep = pareto.representative()
-    spec = SweepSpec(scenarios.REPRESENTATIVE.start(), rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count)
+    spec = SweepSpec(
+        scenarios.REPRESENTATIVE.start(), rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count
+    )
     # warm-up: imports, compiled loops, and torch's network (built on first use in a process, ≈ 4 s;
     # a batch of 36 ≥ ONNX_MAX_BATCH takes the eager network, as the profiled chunk does)
     run_chunk(SweepTask(entries[:6], spec, model))
-    chunk = entries[100:100 + args.targets]
+    chunk = entries[100 : 100 + args.targets]
     prof = cProfile.Profile()
     t0 = time.perf_counter()
     prof.enable()
     run_chunk(SweepTask(chunk, spec, model))
     prof.disable()
     wall = time.perf_counter() - t0
-    print(f"{len(entries)} targets in the trained range; one chunk of {len(chunk)} targets × {rep.count} flight times: "
-          f"{wall:.2f} s, {wall / len(chunk) * 1e3:.0f} ms per target (one core); the whole range on two cores at "
-          f"this rate: {len(entries) * wall / len(chunk) / 2 / 60:.1f} min")
+    print(
+        f"{len(entries)} targets in the trained range; one chunk of {len(chunk)} targets × {rep.count} flight times: "
+        f"{wall:.2f} s, {wall / len(chunk) * 1e3:.0f} ms per target (one core); the whole range on two cores at "
+        f"this rate: {len(entries) * wall / len(chunk) / 2 / 60:.1f} min"
+    )
     pstats.Stats(prof).sort_stats("cumulative").print_stats(args.rows)
 
 

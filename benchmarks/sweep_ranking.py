@@ -44,8 +44,11 @@ def sample(catalog_path: str, ckpt, count: int, seed: int, e_min: float | None =
     ``seed`` (catalog order kept)."""
     a_lo, a_hi = ckpt.trained_range.a_km
     e_lo, e_hi = ckpt.trained_range.e
-    entries = filter_entries(read_catalog(catalog_path).entries, a_range_m=(a_lo * 1e3, a_hi * 1e3),
-                             e_range=(max(e_lo, e_min or e_lo), e_hi))
+    entries = filter_entries(
+        read_catalog(catalog_path).entries,
+        a_range_m=(a_lo * 1e3, a_hi * 1e3),
+        e_range=(max(e_lo, e_min or e_lo), e_hi),
+    )
     if len(entries) < count:
         raise SystemExit(f"only {len(entries)} targets in the trained range, asked for {count}")
     pick = np.sort(np.random.default_rng(seed).choice(len(entries), size=count, replace=False))
@@ -68,14 +71,21 @@ def summarize(targets) -> dict:
             for m in ("art", "cvx"):
                 c = t.costs(m)
                 best[m].append(np.nanmin(c) if np.any(np.isfinite(c)) else np.nan)
-    out = {"trajectories": len(err["art"]), "targets_ranked": len(best["scp"]),
-           "targets": len(targets), "converged_share": float(np.mean(np.concatenate([t.converged() for t in targets])))}
+    out = {
+        "trajectories": len(err["art"]),
+        "targets_ranked": len(best["scp"]),
+        "targets": len(targets),
+        "converged_share": float(np.mean(np.concatenate([t.converged() for t in targets]))),
+    }
     for m in ("art", "cvx"):
         e = np.asarray(err[m])
         b = np.asarray(best[m])
         ok = np.isfinite(b)
-        out[m] = {"median_rel_error": float(np.median(e)), "mean_rel_error": float(np.mean(e)),
-                  "spearman": float(spearmanr(b[ok], np.asarray(best["scp"])[ok]).statistic)}
+        out[m] = {
+            "median_rel_error": float(np.median(e)),
+            "mean_rel_error": float(np.mean(e)),
+            "spearman": float(spearmanr(b[ok], np.asarray(best["scp"])[ok]).statistic),
+        }
     return out
 
 
@@ -84,14 +94,24 @@ def main() -> None:
     ap.add_argument("--catalog", required=True, help="TLE/3LE or OMM catalog")
     ap.add_argument("--targets", type=int, default=80)
     ap.add_argument("--seed", type=int, default=0, help="the sample of targets")
-    ap.add_argument("--e-min", type=float, default=None,
-                    help="only targets with e above this (with --start eroe, the paper's a·eROE numbers chosen for "
-                         "e = 0.195: on a near-circular target their δe is a large change of ω)")
-    ap.add_argument("--start", choices=["elements", "eroe"], default="elements",
-                    help="the start every target gets: the representative scenario's element offsets (the "
-                         "product's default), or its a·eROE numbers (the default before the sixteenth session)")
+    ap.add_argument(
+        "--e-min",
+        type=float,
+        default=None,
+        help="only targets with e above this (with --start eroe, the paper's a·eROE numbers chosen for "
+        "e = 0.195: on a near-circular target their δe is a large change of ω)",
+    )
+    ap.add_argument(
+        "--start",
+        choices=["elements", "eroe"],
+        default="elements",
+        help="the start every target gets: the representative scenario's element offsets (the "
+        "product's default), or its a·eROE numbers (the default before the sixteenth session)",
+    )
     ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--model", default=str(SHIPPED), help="elliptic checkpoint (default: the shipped one)")
+    ap.add_argument(
+        "--model", default=str(SHIPPED), help="elliptic checkpoint (default: the shipped one)"
+    )
     ap.add_argument("--out", default="sweep-ranking")
     args = ap.parse_args()
     if args.targets < 3:
@@ -99,26 +119,45 @@ def main() -> None:
     try:
         ckpt = checkpoint.load(args.model)
         entries = sample(args.catalog, ckpt, args.targets, args.seed, args.e_min)
-    except TradespaceError as exc:  # a missing or corrupt catalog or checkpoint: one line, no traceback
+    except (
+        TradespaceError
+    ) as exc:  # a missing or corrupt catalog or checkpoint: one line, no traceback
         ap.exit(2, f"sweep_ranking.py: error: {exc}\n")
     rep = pareto.representative()
-    start = scenarios.REPRESENTATIVE.start() if args.start == "elements" else scenarios.Start("eroe", tuple(rep.x0))
+    start = (
+        scenarios.REPRESENTATIVE.start()
+        if args.start == "elements"
+        else scenarios.Start("eroe", tuple(rep.x0))
+    )
     spec = SweepSpec(start, rep.xf_rtn, rep.tof_min_s, rep.tof_max_s, rep.count, refine=True)
     result = sweep(entries, spec, args.model, workers=args.workers)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(result, out / "sweep.csv")
-    summary = {"catalog": args.catalog, "seed": args.seed, "e_min": args.e_min, "start": args.start, "model": args.model, "elapsed_s": result.elapsed_s,
-               **summarize(result.targets)}
+    summary = {
+        "catalog": args.catalog,
+        "seed": args.seed,
+        "e_min": args.e_min,
+        "start": args.start,
+        "model": args.model,
+        "elapsed_s": result.elapsed_s,
+        **summarize(result.targets),
+    }
     (out / "ranking.json").write_text(json.dumps(summary, indent=1))
-    print(f"{summary['targets']} targets × {rep.count} flight times, {summary['trajectories']} converged "
-          f"refinements ({100 * summary['converged_share']:.1f} %), {summary['targets_ranked']} targets ranked; "
-          f"{result.elapsed_s:.0f} s")
-    print("| Δv predicted by | median relative error | mean relative error | Spearman vs refined ranking |")
+    print(
+        f"{summary['targets']} targets × {rep.count} flight times, {summary['trajectories']} converged "
+        f"refinements ({100 * summary['converged_share']:.1f} %), {summary['targets_ranked']} targets ranked; "
+        f"{result.elapsed_s:.0f} s"
+    )
+    print(
+        "| Δv predicted by | median relative error | mean relative error | Spearman vs refined ranking |"
+    )
     print("| --- | --- | --- | --- |")
     for m, label in (("art", "ART (delivered, closed)"), ("cvx", "CVX (relaxation)")):
         s = summary[m]
-        print(f"| {label} | {100 * s['median_rel_error']:.2f} % | {100 * s['mean_rel_error']:.2f} % | {s['spearman']:.3f} |")
+        print(
+            f"| {label} | {100 * s['median_rel_error']:.2f} % | {100 * s['mean_rel_error']:.2f} % | {s['spearman']:.3f} |"  # noqa: E501
+        )
 
 
 if __name__ == "__main__":

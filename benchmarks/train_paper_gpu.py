@@ -66,17 +66,32 @@ def gpu_train_config(max_steps: int, seed: int, keep_best_val: bool = True):
     ``keep_best_val``: score the validation loss every 250 steps and keep the best weights."""
     from tradespace.model.train import TrainConfig
 
-    return TrainConfig(lr=3e-4, batch_size=BATCH, grad_accum=1, warmup_steps=min(300, max(1, max_steps // 10)),
-                       max_steps=max_steps, eval_every=250, eval_sequences=1024, checkpoint_every=10**9,
-                       seed=seed, decay_from=0, final_lr_fraction=0.1,
-                       select_every=250 if keep_best_val else None)
+    return TrainConfig(
+        lr=3e-4,
+        batch_size=BATCH,
+        grad_accum=1,
+        warmup_steps=min(300, max(1, max_steps // 10)),
+        max_steps=max_steps,
+        eval_every=250,
+        eval_sequences=1024,
+        checkpoint_every=10**9,
+        seed=seed,
+        decay_from=0,
+        final_lr_fraction=0.1,
+        select_every=250 if keep_best_val else None,
+    )
 
 
 def tree_bytes(repo: Path) -> int:
     """Bytes of the repo that the device tool sends: tracked files and untracked ones git does not ignore."""
-    out = subprocess.run(["git", "-C", str(repo), "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
-                         check=True, capture_output=True).stdout
-    return sum((repo / p).stat().st_size for p in out.decode().split("\0") if p and (repo / p).is_file())
+    out = subprocess.run(
+        ["git", "-C", str(repo), "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+        check=True,
+        capture_output=True,
+    ).stdout
+    return sum(
+        (repo / p).stat().st_size for p in out.decode().split("\0") if p and (repo / p).is_file()
+    )
 
 
 def subset(src: Path, dst: Path, n_shards: int | None = None) -> int:
@@ -90,8 +105,9 @@ def subset(src: Path, dst: Path, n_shards: int | None = None) -> int:
             os.link(src / name, dst / name)
         except OSError:
             shutil.copy2(src / name, dst / name)
-    (dst / "manifest.json").write_text(json.dumps({**manifest, "shards": {k: manifest["shards"][k] for k in names}},
-                                                  indent=1))
+    (dst / "manifest.json").write_text(
+        json.dumps({**manifest, "shards": {k: manifest["shards"][k] for k in names}}, indent=1)
+    )
     return len(names)
 
 
@@ -102,7 +118,11 @@ def cmd_pack(args) -> int:
     if not (src / "manifest.json").is_file():
         raise SystemExit(f"{src}: not a dataset directory (no manifest.json)")
     repo = Path(__file__).resolve().parents[1]
-    limit = CARRY_LIMIT - MARGIN - tree_bytes(repo) if args.max_mib is None else int(args.max_mib * 2**20)
+    limit = (
+        CARRY_LIMIT - MARGIN - tree_bytes(repo)
+        if args.max_mib is None
+        else int(args.max_mib * 2**20)
+    )
     n = len(json.loads((src / "manifest.json").read_text())["shards"])
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(4):
@@ -113,10 +133,15 @@ def cmd_pack(args) -> int:
             with tarfile.open(part, "w:xz", preset=6) as tar:
                 tar.add(d, arcname=PACK_ROOT)
             size = part.stat().st_size
-            print(f"{n} shards: {size / 2**20:.1f} MiB (limit {limit / 2**20:.1f} MiB), {time.perf_counter() - t0:.0f} s")
+            print(
+                f"{n} shards: {size / 2**20:.1f} MiB (limit {limit / 2**20:.1f} MiB), {time.perf_counter() - t0:.0f} s"
+            )
             if size <= limit:
                 part.replace(out)
-                kept = sum(s["kept"] for s in json.loads((d / "manifest.json").read_text())["shards"].values())
+                kept = sum(
+                    s["kept"]
+                    for s in json.loads((d / "manifest.json").read_text())["shards"].values()
+                )
                 print(f"{out}: {n} shards, {kept} instances; carry it to the GPU machine")
                 return 0
             n = max(1, int(n * limit / size * 0.98))
@@ -124,21 +149,39 @@ def cmd_pack(args) -> int:
     raise SystemExit("the pack does not fit under the carry limit; pass fewer shards (--max-mib)")
 
 
-def _train_once(data: Path, out: Path, preset_name: str, device: str, steps: int, seed: int, progress: bool,
-                val=None):
+def _train_once(
+    data: Path,
+    out: Path,
+    preset_name: str,
+    device: str,
+    steps: int,
+    seed: int,
+    progress: bool,
+    val=None,
+):
     """One training run of ``preset_name``'s network; with ``val`` (the validation tokens that
     ``train.prepare`` builds for ``data``), keep the weights of the lowest loss on them."""
     from tradespace.model.train import evaluate, train
 
     selector = None
     if val is not None:
+
         def selector(ckpt) -> dict[str, float]:
             loss = evaluate(ckpt.net, val, device)
             return {"score": loss, "val_loss": loss}
 
     tcfg = gpu_train_config(steps, seed, keep_best_val=val is not None)
-    return train(data, out, preset_name=preset_name, device=device, seed=seed, progress=progress,
-                 train_config=tcfg, select_every=tcfg.select_every, selector=selector)
+    return train(
+        data,
+        out,
+        preset_name=preset_name,
+        device=device,
+        seed=seed,
+        progress=progress,
+        train_config=tcfg,
+        select_every=tcfg.select_every,
+        selector=selector,
+    )
 
 
 def cmd_train(args) -> int:
@@ -146,15 +189,21 @@ def cmd_train(args) -> int:
     import torch
 
     from tradespace.model import checkpoint
-    from tradespace.model.train import prepare
     from tradespace.model.network import preset
+    from tradespace.model.train import prepare
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.device == "cuda" and not torch.cuda.is_available():
         raise SystemExit("--device cuda: torch sees no CUDA device")
-    info = {"torch": torch.__version__, "python": platform.python_version(), "device": args.device,
-            "device_name": torch.cuda.get_device_name(0) if args.device == "cuda" else platform.processor()}
+    info = {
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "device": args.device,
+        "device_name": torch.cuda.get_device_name(0)
+        if args.device == "cuda"
+        else platform.processor(),
+    }
     print(json.dumps(info))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -169,34 +218,63 @@ def cmd_train(args) -> int:
         data = tmp / PACK_ROOT
         print(f"extracted {args.pack} in {time.perf_counter() - t0:.1f} s")
         t0 = time.perf_counter()
-        prep = prepare(data, preset(args.preset))  # the split and normalization train() builds again
+        prep = prepare(
+            data, preset(args.preset)
+        )  # the split and normalization train() builds again
         n_seq = len(prep.train)
-        print(f"{prep.n_train_instances} training instances ({n_seq} sequences), {prep.n_val_instances} "
-              f"validation; tokenized in {time.perf_counter() - t0:.1f} s")
+        print(
+            f"{prep.n_train_instances} training instances ({n_seq} sequences), {prep.n_val_instances} "
+            f"validation; tokenized in {time.perf_counter() - t0:.1f} s"
+        )
         epoch_steps = n_seq / min(BATCH, n_seq)  # train() caps the batch too
         steps = args.steps
         if steps is None:
             cal = tmp / "calibration"
             subset(data, cal / "data", 2)
-            r = _train_once(cal / "data", cal / "run", args.preset, args.device, args.calibration_steps, args.seed, False)
+            r = _train_once(
+                cal / "data",
+                cal / "run",
+                args.preset,
+                args.device,
+                args.calibration_steps,
+                args.seed,
+                False,
+            )
             step_s = r.wall_s / r.steps
             steps = max(1, min(int(args.budget_s / step_s), int(args.max_epochs * epoch_steps)))
             info.update(calibration_step_s=step_s)
-            print(f"calibration: {step_s * 1e3:.1f} ms per step; training {steps} steps "
-                  f"({steps / epoch_steps:.1f} epochs of {n_seq} sequences)")
-        res = _train_once(data, tmp / "run", args.preset, args.device, steps, args.seed, not args.quiet, prep.val)
-        info.update(steps=res.steps, epochs=res.steps / epoch_steps, train_sequences=n_seq, wall_s=res.wall_s,
-                    budget_s=args.budget_s, max_epochs=args.max_epochs, seed=args.seed, kept=res.selection,
-                    final_val_loss=res.val_loss, train=asdict(gpu_train_config(steps, args.seed)))
+            print(
+                f"calibration: {step_s * 1e3:.1f} ms per step; training {steps} steps "
+                f"({steps / epoch_steps:.1f} epochs of {n_seq} sequences)"
+            )
+        res = _train_once(
+            data, tmp / "run", args.preset, args.device, steps, args.seed, not args.quiet, prep.val
+        )
+        info.update(
+            steps=res.steps,
+            epochs=res.steps / epoch_steps,
+            train_sequences=n_seq,
+            wall_s=res.wall_s,
+            budget_s=args.budget_s,
+            max_epochs=args.max_epochs,
+            seed=args.seed,
+            kept=res.selection,
+            final_val_loss=res.val_loss,
+            train=asdict(gpu_train_config(steps, args.seed)),
+        )
         run = tmp / "run"
         blob = (run / checkpoint.WEIGHTS).read_bytes()
         for i in range(0, len(blob), PART_BYTES):
-            (out / f"{checkpoint.WEIGHTS}.part{i // PART_BYTES}").write_bytes(blob[i: i + PART_BYTES])
+            (out / f"{checkpoint.WEIGHTS}.part{i // PART_BYTES}").write_bytes(
+                blob[i : i + PART_BYTES]
+            )
         for name in (checkpoint.CONFIG, "history.json", "loss.png"):
             shutil.copy2(run / name, out / name)
         (out / "run.json").write_text(json.dumps(info, indent=1))
-    print(f"{res.steps} steps in {res.wall_s:.0f} s; kept step {res.selection['step']} "
-          f"(validation loss {res.selection['val_loss']:.4f}); files in {out}")
+    print(
+        f"{res.steps} steps in {res.wall_s:.0f} s; kept step {res.selection['step']} "
+        f"(validation loss {res.selection['val_loss']:.4f}); files in {out}"
+    )
     return 0
 
 
@@ -205,50 +283,88 @@ def cmd_unpack(args) -> int:
     from tradespace.model import checkpoint
 
     src, out = Path(args.files), Path(args.out)
-    parts = sorted(src.glob(f"{checkpoint.WEIGHTS}.part*"), key=lambda p: int(p.name.rsplit("part", 1)[1]))
+    parts = sorted(
+        src.glob(f"{checkpoint.WEIGHTS}.part*"), key=lambda p: int(p.name.rsplit("part", 1)[1])
+    )
     if not parts or not (src / checkpoint.CONFIG).is_file():
-        raise SystemExit(f"{src}: no weight parts or no {checkpoint.CONFIG} (the files of the train step)")
+        raise SystemExit(
+            f"{src}: no weight parts or no {checkpoint.CONFIG} (the files of the train step)"
+        )
     if (out / checkpoint.CONFIG).exists():
         raise SystemExit(f"{out}: already holds a checkpoint")
     blob = b"".join(p.read_bytes() for p in parts)
     recorded = json.loads((src / checkpoint.CONFIG).read_text()).get(checkpoint.CHECKSUM)
     if hashlib.sha256(blob).hexdigest() != recorded:  # checked before anything is written
-        raise SystemExit(f"{src}: the {len(parts)} weight parts do not join into the weights config.json records "
-                         "(a part is missing, truncated or damaged); nothing written")
+        raise SystemExit(
+            f"{src}: the {len(parts)} weight parts do not join into the weights config.json records "
+            "(a part is missing, truncated or damaged); nothing written"
+        )
     out.mkdir(parents=True, exist_ok=True)
     (out / checkpoint.WEIGHTS).write_bytes(blob)
     for name in (checkpoint.CONFIG, "history.json", "loss.png", "run.json"):
         if (src / name).is_file():
             shutil.copyfile(src / name, out / name)
     ck = checkpoint.load(out)
-    print(f"{out}: {ck.net.n_params() / 1e6:.2f} M parameters, {ck.meta.get('steps')} steps, "
-          f"weights {ck.weights_sha256[:12]}… verified")
+    print(
+        f"{out}: {ck.net.n_params() / 1e6:.2f} M parameters, {ck.meta.get('steps')} steps, "
+        f"weights {ck.weights_sha256[:12]}… verified"
+    )
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("pack", help="here: the dataset as a tarball that fits the carry limit")
     p.add_argument("--data", required=True)
-    p.add_argument("--out", required=True, help="the tarball (under data/: git-ignored, so carry can name it)")
-    p.add_argument("--max-mib", type=positive(float, "--max-mib"), default=None, help="size limit (default: what the repo leaves free)")
+    p.add_argument(
+        "--out", required=True, help="the tarball (under data/: git-ignored, so carry can name it)"
+    )
+    p.add_argument(
+        "--max-mib",
+        type=positive(float, "--max-mib"),
+        default=None,
+        help="size limit (default: what the repo leaves free)",
+    )
     p.set_defaults(func=cmd_pack)
     t = sub.add_parser("train", help="on the GPU machine: calibrate and train")
     t.add_argument("--pack", required=True)
     t.add_argument("--out", required=True, help="where the files to bring back go ($OUT)")
     t.add_argument("--device", choices=["cuda", "cpu"], default="cuda")
-    t.add_argument("--preset", choices=["paper", "cpu"], default="paper",
-                   help="the network (cpu: the small one, for a quick check of the whole path on a CPU)")
-    t.add_argument("--budget-s", type=positive(float, "--budget-s"), default=420.0, help="training time, s (default 420)")
-    t.add_argument("--max-epochs", type=positive(float, "--max-epochs"), default=40.0, help="cap on passes over the training sequences")
-    t.add_argument("--steps", type=positive(int, "--steps"), default=None, help="train exactly this many steps (no calibration)")
+    t.add_argument(
+        "--preset",
+        choices=["paper", "cpu"],
+        default="paper",
+        help="the network (cpu: the small one, for a quick check of the whole path on a CPU)",
+    )
+    t.add_argument(
+        "--budget-s",
+        type=positive(float, "--budget-s"),
+        default=420.0,
+        help="training time, s (default 420)",
+    )
+    t.add_argument(
+        "--max-epochs",
+        type=positive(float, "--max-epochs"),
+        default=40.0,
+        help="cap on passes over the training sequences",
+    )
+    t.add_argument(
+        "--steps",
+        type=positive(int, "--steps"),
+        default=None,
+        help="train exactly this many steps (no calibration)",
+    )
     t.add_argument("--calibration-steps", type=positive(int, "--calibration-steps"), default=150)
     t.add_argument("--seed", type=non_negative_int("--seed"), default=0)
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
     u = sub.add_parser("unpack", help="here: join the returned parts into a checkpoint directory")
-    u.add_argument("--files", required=True, help="the folder the device tool put the returned files in")
+    u.add_argument(
+        "--files", required=True, help="the folder the device tool put the returned files in"
+    )
     u.add_argument("--out", required=True)
     u.set_defaults(func=cmd_unpack)
     args = ap.parse_args(argv)

@@ -22,9 +22,9 @@ import time
 import numpy as np
 
 from tradespace import scenarios
+from tradespace.fidelity import FIDELITIES
 from tradespace.flight import fly_impulses
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.fidelity import FIDELITIES
 from tradespace.optimize.model import Model
 from tradespace.optimize.safety import DRIFT_OVERSAMPLE
 
@@ -52,13 +52,21 @@ def run(scenario: str, count: int, seed: int, osculating: int) -> dict:
             safety = model.safety  # built before the clock starts
             t0 = time.perf_counter()
             sol = solve_scp(model, cvx)
-            row = {"index": index, "converged": sol.converged, "runtime_s": time.perf_counter() - t0,
-                   "iterations": sol.iterations, "cost": sol.cost}
+            row = {
+                "index": index,
+                "converged": sol.converged,
+                "runtime_s": time.perf_counter() - t0,
+                "iterations": sol.iterations,
+                "cost": sol.cost,
+            }
             if sol.converged:
                 row["exact_miss_m"], row["exact_clearance_m"] = _exact_flight(p, lin, sol.controls)
                 if sum("osc_miss_m" in r for r in rows[fid]) < osculating:
                     nl = fly_impulses(p, lin, sol.controls, safety)
-                    row["osc_miss_m"], row["osc_margin_m"] = nl.terminal_miss_m, nl.min_drift_margin_m
+                    row["osc_miss_m"], row["osc_margin_m"] = (
+                        nl.terminal_miss_m,
+                        nl.min_drift_margin_m,
+                    )
             rows[fid].append(row)
     return rows
 
@@ -66,25 +74,44 @@ def run(scenario: str, count: int, seed: int, osculating: int) -> dict:
 def _summary(rows: list[dict]) -> dict:
     conv = [r for r in rows if r["converged"]]
     get = lambda key: np.array([r[key] for r in conv if key in r])  # noqa: E731
-    out = {"n": len(rows), "converged": len(conv), "median_runtime_s": float(np.median([r["runtime_s"] for r in rows])),
-           "median_iterations": float(np.median(get("iterations"))) if conv else None,
-           "median_cost_mps": float(np.median(get("cost"))) if conv else None}
+    out = {
+        "n": len(rows),
+        "converged": len(conv),
+        "median_runtime_s": float(np.median([r["runtime_s"] for r in rows])),
+        "median_iterations": float(np.median(get("iterations"))) if conv else None,
+        "median_cost_mps": float(np.median(get("cost"))) if conv else None,
+    }
     for key in ("exact_miss_m", "osc_miss_m"):
         v = get(key)
-        out[key] = {"median": float(np.median(v)), "max": float(v.max()), "k": int(v.size)} if v.size else None
+        out[key] = (
+            {"median": float(np.median(v)), "max": float(v.max()), "k": int(v.size)}
+            if v.size
+            else None
+        )
     for key in ("exact_clearance_m", "osc_margin_m"):
         v = get(key)
-        out[key] = {"min": float(v.min()), "entries": int(np.sum(v < 0)), "k": int(v.size)} if v.size else None
+        out[key] = (
+            {"min": float(v.min()), "entries": int(np.sum(v < 0)), "k": int(v.size)}
+            if v.size
+            else None
+        )
     return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", nargs="+", default=list(scenarios.SCENARIOS), choices=scenarios.SCENARIOS)
+    ap.add_argument(
+        "--scenario", nargs="+", default=list(scenarios.SCENARIOS), choices=scenarios.SCENARIOS
+    )
     ap.add_argument("--count", type=int, default=20)
     ap.add_argument("--seed", type=int, default=20261215)
-    ap.add_argument("--osculating", type=int, default=0, metavar="K",
-                    help="also fly the first K converged solutions through two-body + J2")
+    ap.add_argument(
+        "--osculating",
+        type=int,
+        default=0,
+        metavar="K",
+        help="also fly the first K converged solutions through two-body + J2",
+    )
     ap.add_argument("--json", help="write the per-instance rows and summaries here")
     args = ap.parse_args()
     doc = {}
@@ -93,16 +120,33 @@ def main() -> None:
         summ = {f: _summary(rows[f]) for f in FIDELITIES}
         doc[sc] = {"rows": rows, "summary": summ}
         lin_t, j2_t = summ["linear"]["median_runtime_s"], summ["mean-j2"]["median_runtime_s"]
-        print(f"{sc}: {args.count} instances (seed {args.seed}); runtime ratio mean-j2/linear {j2_t / lin_t:.2f}")
+        print(
+            f"{sc}: {args.count} instances (seed {args.seed}); runtime ratio mean-j2/linear {j2_t / lin_t:.2f}"
+        )
         for f in FIDELITIES:
             s = summ[f]
-            em, ec, om, og = s["exact_miss_m"], s["exact_clearance_m"], s["osc_miss_m"], s["osc_margin_m"]
-            print(f"  {f:8s} converged {s['converged']}/{s['n']}, median {1e3 * s['median_runtime_s']:.0f} ms, "
-                  f"{s['median_iterations']} it, cost {s['median_cost_mps']:.3f} m/s"
-                  + ("" if em is None else f"; exact flight: miss median {em['median']:.2f} m (max {em['max']:.2f}), "
-                     f"min clearance {ec['min']:.1f} m ({ec['entries']} entries)")
-                  + ("" if om is None else f"; osculating ({om['k']}): miss median {om['median']:.1f} m "
-                     f"(max {om['max']:.1f}), min margin {og['min']:.1f} m ({og['entries']} entries)"))
+            em, ec, om, og = (
+                s["exact_miss_m"],
+                s["exact_clearance_m"],
+                s["osc_miss_m"],
+                s["osc_margin_m"],
+            )
+            print(
+                f"  {f:8s} converged {s['converged']}/{s['n']}, median {1e3 * s['median_runtime_s']:.0f} ms, "
+                f"{s['median_iterations']} it, cost {s['median_cost_mps']:.3f} m/s"
+                + (
+                    ""
+                    if em is None
+                    else f"; exact flight: miss median {em['median']:.2f} m (max {em['max']:.2f}), "
+                    f"min clearance {ec['min']:.1f} m ({ec['entries']} entries)"
+                )
+                + (
+                    ""
+                    if om is None
+                    else f"; osculating ({om['k']}): miss median {om['median']:.1f} m "
+                    f"(max {om['max']:.1f}), min margin {og['min']:.1f} m ({og['entries']} entries)"
+                )
+            )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(doc, fh, indent=1, default=float)

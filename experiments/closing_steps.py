@@ -35,17 +35,30 @@ def load(run: Path, catalog: Path | None):
         source = debris_source(catalog, manifest["seed"])[0]
     else:
         source = ScenarioSource(manifest["experiment"], manifest["seed"])
-    recs = [r for f in sorted((run / "chunks").glob("*.json")) for r in json.loads(f.read_text())["records"]
-            if r.get("status") == "ok" and r.get("cvx")]
+    recs = [
+        r
+        for f in sorted((run / "chunks").glob("*.json"))
+        for r in json.loads(f.read_text())["records"]
+        if r.get("status") == "ok" and r.get("cvx")
+    ]
     if not recs:
         raise SystemExit(f"{run}: no chunk records (not a `tradespace evaluate` output directory)")
-    best = [[r[m]["cost"] for m in ("cvx_scp", "art_scp") if r.get(m) and r[m]["converged"]] for r in recs]
-    return ([source.problem(r["index"]) for r in recs], np.array([r["cvx"]["cost"] for r in recs]),
-            np.array([min(b) if b else np.nan for b in best]), manifest)
+    best = [
+        [r[m]["cost"] for m in ("cvx_scp", "art_scp") if r.get(m) and r[m]["converged"]]
+        for r in recs
+    ]
+    return (
+        [source.problem(r["index"]) for r in recs],
+        np.array([r["cvx"]["cost"] for r in recs]),
+        np.array([min(b) if b else np.nan for b in best]),
+        manifest,
+    )
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("run", type=Path)
     ap.add_argument("--steps", default="1,2,3,4,5,6,8")
     ap.add_argument("--model", type=Path, default=None, help="checkpoint (default: the run's)")
@@ -54,19 +67,30 @@ def main() -> None:
     problems, cvx, jstar, manifest = load(args.run, args.catalog)
     ck = checkpoint.load(args.model or manifest["model_path"])
     lins = [p.dynamics() for p in problems]
-    safeties = [Model.build(p, "linear", lin).safety for p, lin in zip(problems, lins)]  # c₁ of the closed rollouts
+    safeties = [
+        Model.build(p, "linear", lin).safety for p, lin in zip(problems, lins)
+    ]  # c₁ of the closed rollouts
     ok = np.isfinite(jstar)
-    print(f"{args.run}: {ok.sum()} scenarios with J*; CVX's mean abs offset {np.mean(np.abs(cvx - jstar)[ok]):.3f} m/s")
-    print("| least-dv steps | ART's mean abs offset from J*, m/s | median relative | p90 abs, m/s | mean Δv, m/s | mean c₁ "
-          "| closing, ms per trajectory |")
+    print(
+        f"{args.run}: {ok.sum()} scenarios with J*; CVX's mean abs offset {np.mean(np.abs(cvx - jstar)[ok]):.3f} m/s"
+    )
+    print(
+        "| least-dv steps | ART's mean abs offset from J*, m/s | median relative | p90 abs, m/s | mean Δv, m/s | mean c₁ "  # noqa: E501
+        "| closing, ms per trajectory |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for steps in map(int, args.steps.split(",")):
         r = rollout(ck, problems, cvx, lins, closing_steps=steps)
-        c1 = [s.evaluate(r.states[b, :n], r.controls[b, :n]).c1 for b, (s, n) in enumerate(zip(safeties, r.n_steps))]
+        c1 = [
+            s.evaluate(r.states[b, :n], r.controls[b, :n]).c1
+            for b, (s, n) in enumerate(zip(safeties, r.n_steps))
+        ]
         off = (r.dv - jstar)[ok]
-        print(f"| {steps} | {np.mean(np.abs(off)):.3f} | {np.median(off / jstar[ok]):+.2%} | "
-              f"{np.quantile(np.abs(off), 0.9):.3f} | {np.mean(r.dv):.3f} | {np.mean(c1):.2f} | "
-              f"{1e3 * r.timing['closing'] / len(problems):.3f} |")
+        print(
+            f"| {steps} | {np.mean(np.abs(off)):.3f} | {np.median(off / jstar[ok]):+.2%} | "
+            f"{np.quantile(np.abs(off), 0.9):.3f} | {np.mean(r.dv):.3f} | {np.mean(c1):.2f} | "
+            f"{1e3 * r.timing['closing'] / len(problems):.3f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -35,12 +35,21 @@ def main() -> None:
         for m in worst:
             s = Model.build(p, "mean-j2", lin, oversample=m).safety
             ev = s.evaluate(sol.states, sol.controls)
-            clearance = float((np.linalg.norm(s.positions(sol.states, sol.controls), axis=-1) - s.radius[:, None]).min())
+            clearance = float(
+                (
+                    np.linalg.norm(s.positions(sol.states, sol.controls), axis=-1)
+                    - s.radius[:, None]
+                ).min()
+            )
             worst[m] = min(worst[m], clearance) if sol.converged else worst[m]
-            row.append(f"m={m:3d}: c1 {ev.c1:2d} h_max {ev.worst.max():+.4f} clearance {clearance:7.1f} m")
+            row.append(
+                f"m={m:3d}: c1 {ev.c1:2d} h_max {ev.worst.max():+.4f} clearance {clearance:7.1f} m"
+            )
         print(" | ".join(row))
-    print("smallest clearance of converged solutions per evaluation grid:",
-          ", ".join(f"m={m}: {v:.1f} m" for m, v in worst.items()))
+    print(
+        "smallest clearance of converged solutions per evaluation grid:",
+        ", ".join(f"m={m}: {v:.1f} m" for m, v in worst.items()),
+    )
 
 
 if __name__ == "__main__":

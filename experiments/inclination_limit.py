@@ -24,7 +24,13 @@ from tradespace.optimize.model import Model
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--inclinations", type=float, nargs="+", default=[30, 0.0573, 0.047, 0.01, 0.002], metavar="DEG")
+    ap.add_argument(
+        "--inclinations",
+        type=float,
+        nargs="+",
+        default=[30, 0.0573, 0.047, 0.01, 0.002],
+        metavar="DEG",
+    )
     ap.add_argument("--steps", type=int, default=40, help="horizon N (default 40)")
     args = ap.parse_args()
     rep = pareto.representative()
@@ -36,8 +42,10 @@ def main() -> None:
         lin, safety = model.lin, model.safety
         scp = solve_scp(model, initial=solve_cvx(p, lin))
         c = fly(p, lin, scp.controls, safety).check(p, safety)
-        print(f"{i_deg:8.4f} {scp.status:>16} {scp.cost:9.3f} {c.terminal_miss_m:9.2f} {c.min_drift_margin_m:11.1f}",
-              flush=True)
+        print(
+            f"{i_deg:8.4f} {scp.status:>16} {scp.cost:9.3f} {c.terminal_miss_m:9.2f} {c.min_drift_margin_m:11.1f}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

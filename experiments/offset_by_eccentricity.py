@@ -28,28 +28,43 @@ def rows(run: Path) -> np.ndarray:
                 continue
             j = min(costs)
             c1 = r["art"]["c1"] if r["art"]["c1"] is not None else np.nan
-            out.append((r["chief"]["e"], abs(r["art"]["cost"] - j), abs(r["cvx"]["cost"] - j), c1,
-                        r["art_scp"]["converged"]))
+            out.append(
+                (
+                    r["chief"]["e"],
+                    abs(r["art"]["cost"] - j),
+                    abs(r["cvx"]["cost"] - j),
+                    c1,
+                    r["art_scp"]["converged"],
+                )
+            )
     if not out:
-        sys.exit(f"{run}: no chunk records with a converged refinement (not a `tradespace evaluate` output)")
+        sys.exit(
+            f"{run}: no chunk records with a converged refinement (not a `tradespace evaluate` output)"
+        )
     return np.array(out, dtype=float)
 
 
 def main(runs: list[str]) -> None:
     for run in runs:
         a = rows(Path(run))
-        print(f"{run}: {len(a)} scenarios; mean abs offset ART {a[:, 1].mean():.3f}, CVX {a[:, 2].mean():.3f} m/s")
+        print(
+            f"{run}: {len(a)} scenarios; mean abs offset ART {a[:, 1].mean():.3f}, CVX {a[:, 2].mean():.3f} m/s"
+        )
         print("| e | n | ART, m/s | CVX, m/s | ART c₁ | ART-SCP |")
         print("| --- | --- | --- | --- | --- | --- |")
         for lo, hi in BINS:
             m = (a[:, 0] >= lo) & (a[:, 0] < hi)
             if m.any():
-                print(f"| {lo}–{hi} | {m.sum()} | {a[m, 1].mean():.3f} | {a[m, 2].mean():.3f} | "
-                      f"{np.nanmean(a[m, 3]):.1f} | {100 * a[m, 4].mean():.1f} % |")
+                print(
+                    f"| {lo}–{hi} | {m.sum()} | {a[m, 1].mean():.3f} | {a[m, 2].mean():.3f} | "
+                    f"{np.nanmean(a[m, 3]):.1f} | {100 * a[m, 4].mean():.1f} % |"
+                )
         targets = Path(run, "debris_targets.json")
         if targets.exists():
             e = np.array([t["e"] for t in json.loads(targets.read_text())])
-            print(f"debris objects: {len(e)}; e < 0.01: {np.mean(e < 0.01):.1%}, e < 0.04: {np.mean(e < 0.04):.1%}")
+            print(
+                f"debris objects: {len(e)}; e < 0.01: {np.mean(e < 0.01):.1%}, e < 0.04: {np.mean(e < 0.04):.1%}"
+            )
 
 
 if __name__ == "__main__":

@@ -8,8 +8,14 @@ import pytest
 
 from tradespace.orbits import OrbitalElements
 
-LEO_CHIEF = OrbitalElements(6738.14e3, 5.58e-4, np.radians(51.641), np.radians(301.037),
-                            np.radians(26.18), np.radians(68.23))
+LEO_CHIEF = OrbitalElements(
+    6738.14e3,
+    5.58e-4,
+    np.radians(51.641),
+    np.radians(301.037),
+    np.radians(26.18),
+    np.radians(68.23),
+)
 """The paper's LEO scenario chief (Table: domain randomization)."""
 
 REPRESENTATIVE_CHIEF = OrbitalElements(9.50e6, 0.195, 0.629, 0.0, 4.40, 2.51)
@@ -38,7 +44,10 @@ def saved_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study") / "rep"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        assert main(["pareto", "--count", "2", "--out", str(out), "--export", "--epoch", STUDY_EPOCH]) == 0
+        assert (
+            main(["pareto", "--count", "2", "--out", str(out), "--export", "--epoch", STUDY_EPOCH])
+            == 0
+        )
     return out, buf.getvalue()
 
 
@@ -48,7 +57,23 @@ def leo_run(tmp_path_factory):
     from tradespace.cli import main
 
     out = tmp_path_factory.mktemp("eval") / "leo"
-    rc = main(["evaluate", "--experiment", "leo", "--count", "6", "--out", str(out), "--workers", "1", "--quiet",
-               "--monte-carlo", "1", "--nonlinear", "1"])
+    rc = main(
+        [
+            "evaluate",
+            "--experiment",
+            "leo",
+            "--count",
+            "6",
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+            "--quiet",
+            "--monte-carlo",
+            "1",
+            "--nonlinear",
+            "1",
+        ]
+    )
     assert rc == 0
     return out

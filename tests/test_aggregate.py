@@ -10,7 +10,13 @@ import pytest
 
 from tradespace import dataset
 from tradespace.dataset.reader import load
-from tradespace.dataset.store import DatasetError, read_manifest, read_shard, write_manifest, write_shard
+from tradespace.dataset.store import (
+    DatasetError,
+    read_manifest,
+    read_shard,
+    write_manifest,
+    write_shard,
+)
 from tradespace.model.aggregate import aggregate
 from tradespace.model.checkpoint import load as load_checkpoint
 from tradespace.model.checkpoint import shipped
@@ -39,7 +45,9 @@ def _same(a, b):
     for method in ("cvx", "scp"):
         x, y = load(a, method), load(b, method)
         for key in ("index", "states", "controls", "violated", "cost", "label_from"):
-            np.testing.assert_array_equal(getattr(x, key), getattr(y, key), err_msg=f"{method}.{key}")
+            np.testing.assert_array_equal(
+                getattr(x, key), getattr(y, key), err_msg=f"{method}.{key}"
+            )
 
 
 def test_labels_are_replaced_only_by_cheaper_safe_refinements(source, relabelled):
@@ -50,7 +58,9 @@ def test_labels_are_replaced_only_by_cheaper_safe_refinements(source, relabelled
     np.testing.assert_array_equal(cvx_before.violated, cvx_after.violated)
     assert set(before.label_from) == {"cvx"}
     art = after.label_from == "art"
-    assert art.any() and (~art).any()  # this fixed data has both kinds (seed 5: ART-SCP cheaper on 1 of 6)
+    assert (
+        art.any() and (~art).any()
+    )  # this fixed data has both kinds (seed 5: ART-SCP cheaper on 1 of 6)
     keep = ~art
     np.testing.assert_array_equal(after.controls[keep], before.controls[keep])
     np.testing.assert_array_equal(after.cost[keep], before.cost[keep])
@@ -95,8 +105,14 @@ def test_refuses_the_source_a_generated_dataset_and_a_changed_source(source, rel
     changed, out = tmp_path / "changed", tmp_path / "agg"
     shutil.copytree(source, changed)
     with pytest.raises(KeyboardInterrupt):
-        aggregate(changed, MODEL, out, workers=1, progress=False,
-                          on_shard=lambda e: (_ for _ in ()).throw(KeyboardInterrupt()))
+        aggregate(
+            changed,
+            MODEL,
+            out,
+            workers=1,
+            progress=False,
+            on_shard=lambda e: (_ for _ in ()).throw(KeyboardInterrupt()),
+        )
     (done,) = read_manifest(out)["shards"]
     data = read_shard(changed / done)
     data.kept[0].scp.cost += 1.0
@@ -110,9 +126,27 @@ def test_refuses_the_source_a_generated_dataset_and_a_changed_source(source, rel
 def test_cli_names_a_bad_model_or_source_in_one_line(source, tmp_path, capsys):
     from tradespace.cli import main
 
-    for data, model in ((source, tmp_path / "no-model"), (tmp_path, MODEL), (source, shipped("leo"))):
-        assert main(["dataset", "aggregate", "--data", str(data), "--model", str(model), "--out",
-                     str(tmp_path / "out"), "--quiet"]) == 2
+    for data, model in (
+        (source, tmp_path / "no-model"),
+        (tmp_path, MODEL),
+        (source, shipped("leo")),
+    ):
+        assert (
+            main(
+                [
+                    "dataset",
+                    "aggregate",
+                    "--data",
+                    str(data),
+                    "--model",
+                    str(model),
+                    "--out",
+                    str(tmp_path / "out"),
+                    "--quiet",
+                ]
+            )
+            == 2
+        )
         err = capsys.readouterr().err
         assert err.startswith("tradespace: error: ") and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "out").exists()

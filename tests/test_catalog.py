@@ -10,13 +10,23 @@ import pytest
 from sgp4.api import Satrec
 
 from tradespace.constants import MU_EARTH
-from tradespace.mission.catalog import Catalog, CatalogEntry, CatalogError, filter_entries, find_object, read_catalog
+from tradespace.mission.catalog import (
+    Catalog,
+    CatalogEntry,
+    CatalogError,
+    filter_entries,
+    find_object,
+    read_catalog,
+)
 from tradespace.orbits import OrbitalElements, rv_to_elements
 
-SHARED_CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
+SHARED_CATALOG = (
+    Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
+)
 
 
 # ----- the shared real catalog (skipped cleanly when absent) ------------------------------------
+
 
 @pytest.fixture(scope="module")
 def shared() -> tuple[Catalog, list[str]]:
@@ -115,7 +125,7 @@ def test_mean_a_is_the_one_orbit_average_of_sgp4(shared):
         sat = _satrec(lines, entry)
         if sat.method != "n" or abs(sat.bstar) > 1e-3:
             continue
-        period_min = 2 * np.pi / (sat.xke * sat.a ** -1.5)
+        period_min = 2 * np.pi / (sat.xke * sat.a**-1.5)
         t = np.arange(180) * period_min / 180
         err, r, v = sat.sgp4_array(np.full(t.shape, sat.jdsatepoch), sat.jdsatepochF + t / 1440)
         assert not err.any()
@@ -143,13 +153,22 @@ def test_the_checksum_table_counts_digits_and_minus_signs_only():
 
 # ----- synthetic files --------------------------------------------------------------------------
 
+
 def _checksum(body: str) -> str:
     return str((sum(int(c) for c in body if c.isdigit()) + body.count("-")) % 10)
 
 
-def _tle(satnum: int, epoch: str = "22022.55771106", incl: float = 34.2401, raan: float = 228.9165,
-         ecc: str = "1843365", argp: float = 100.8944, M: float = 280.3452, n: float = 10.84849428,
-         rev: int = 26869) -> tuple[str, str]:
+def _tle(
+    satnum: int,
+    epoch: str = "22022.55771106",
+    incl: float = 34.2401,
+    raan: float = 228.9165,
+    ecc: str = "1843365",
+    argp: float = 100.8944,
+    M: float = 280.3452,
+    n: float = 10.84849428,
+    rev: int = 26869,
+) -> tuple[str, str]:
     """Lines 1 and 2 of a TLE with valid checksums (defaults: VANGUARD 1's elements)."""
     l1 = f"1 {satnum:05d}U 58002B   {epoch}  .00000105  00000-0  15609-3 0  999"
     l2 = f"2 {satnum:05d} {incl:8.4f} {raan:8.4f} {ecc} {argp:8.4f} {M:8.4f} {n:11.8f}{rev:5d}"
@@ -158,12 +177,39 @@ def _tle(satnum: int, epoch: str = "22022.55771106", incl: float = 34.2401, raan
 
 OBJECTS = {  # name: TLE keyword arguments; distinct orbits (LEO, MEO-ish, elliptic)
     "VANGUARD 1": dict(satnum=5),
-    "ISS (ZARYA)": dict(satnum=25544, epoch="22022.91869596", incl=51.6445, raan=297.2574, ecc="0006723",
-                        argp=54.2853, M=72.1520, n=15.49597823, rev=32123),
-    "COSMOS 2251 DEB": dict(satnum=33759, epoch="22021.18470081", incl=74.0361, raan=171.3617, ecc="0057519",
-                            argp=204.8791, M=154.9698, n=14.38458430, rev=65071),
-    "NAVSTAR 43": dict(satnum=24876, epoch="22022.02093391", incl=55.5085, raan=171.6633, ecc="0048802",
-                       argp=51.9787, M=308.5168, n=2.00563276, rev=17981),
+    "ISS (ZARYA)": dict(
+        satnum=25544,
+        epoch="22022.91869596",
+        incl=51.6445,
+        raan=297.2574,
+        ecc="0006723",
+        argp=54.2853,
+        M=72.1520,
+        n=15.49597823,
+        rev=32123,
+    ),
+    "COSMOS 2251 DEB": dict(
+        satnum=33759,
+        epoch="22021.18470081",
+        incl=74.0361,
+        raan=171.3617,
+        ecc="0057519",
+        argp=204.8791,
+        M=154.9698,
+        n=14.38458430,
+        rev=65071,
+    ),
+    "NAVSTAR 43": dict(
+        satnum=24876,
+        epoch="22022.02093391",
+        incl=55.5085,
+        raan=171.6633,
+        ecc="0048802",
+        argp=51.9787,
+        M=308.5168,
+        n=2.00563276,
+        rev=17981,
+    ),
 }
 
 
@@ -182,8 +228,10 @@ def _write(tmp_path: Path, lines: list[str], name: str = "cat.txt", newline: str
 
 def test_tle_helper_reproduces_a_real_record():
     # The real VANGUARD 1 lines of the shared file (checksums 0 and 3).
-    assert _tle(5) == ("1 00005U 58002B   22022.55771106  .00000105  00000-0  15609-3 0  9990",
-                       "2 00005  34.2401 228.9165 1843365 100.8944 280.3452 10.84849428268693")
+    assert _tle(5) == (
+        "1 00005U 58002B   22022.55771106  .00000105  00000-0  15609-3 0  9990",
+        "2 00005  34.2401 228.9165 1843365 100.8944 280.3452 10.84849428268693",
+    )
 
 
 def test_bad_records_are_skipped_with_their_line_numbers(tmp_path):
@@ -233,7 +281,9 @@ def test_bad_records_are_skipped_with_their_line_numbers(tmp_path):
     assert checksum_error.line == 4 and "line 2 checksum" in checksum_error.reason
     # The good records are read exactly as a clean file reads them.
     clean = read_catalog(_write(tmp_path, _three_line({"X": dict(satnum=10001)}), "clean.txt"))
-    np.testing.assert_array_equal(catalog.entries[0].elements.as_array(), clean.entries[0].elements.as_array())
+    np.testing.assert_array_equal(
+        catalog.entries[0].elements.as_array(), clean.entries[0].elements.as_array()
+    )
 
 
 def test_undecodable_bytes_cost_only_their_record(tmp_path):
@@ -242,14 +292,20 @@ def test_undecodable_bytes_cost_only_their_record(tmp_path):
     path = tmp_path / "latin.txt"
     path.write_bytes(b"\xef\xbb\xbf" + text)  # with a UTF-8 BOM
     catalog = read_catalog(path)
-    assert [entry.name for entry in catalog.entries] == ["VANGUARD 1", "COSMOS 2251 DEB", "NAVSTAR 43"]
+    assert [entry.name for entry in catalog.entries] == [
+        "VANGUARD 1",
+        "COSMOS 2251 DEB",
+        "NAVSTAR 43",
+    ]
     assert [(err.line, "undecodable" in err.reason) for err in catalog.errors] == [(4, True)]
 
 
 def test_plain_tle_equals_3le(tmp_path):
     three = read_catalog(_write(tmp_path, _three_line(), "three.txt"))
     two_lines = [line for line in _three_line() if not line.startswith("0 ")]
-    two = read_catalog(_write(tmp_path, ["", *two_lines[:2], "not a TLE line", *two_lines[2:]], "two.tle"))
+    two = read_catalog(
+        _write(tmp_path, ["", *two_lines[:2], "not a TLE line", *two_lines[2:]], "two.tle")
+    )
     assert two.format == "tle"
     assert [entry.name for entry in two.entries] == [""] * 4
     assert [entry.line for entry in two.entries] == [2, 5, 7, 9]
@@ -261,20 +317,38 @@ def test_plain_tle_equals_3le(tmp_path):
 
 def _omm_fields(kw: dict, name: str) -> dict[str, str]:
     """CCSDS OMM field values of a TLE's keyword arguments (see OBJECTS), as sgp4.omm reads them."""
-    defaults = dict(epoch="22022.55771106", incl=34.2401, raan=228.9165, ecc="1843365", argp=100.8944,
-                    M=280.3452, n=10.84849428, rev=26869)
+    defaults = dict(
+        epoch="22022.55771106",
+        incl=34.2401,
+        raan=228.9165,
+        ecc="1843365",
+        argp=100.8944,
+        M=280.3452,
+        n=10.84849428,
+        rev=26869,
+    )
     kw = {**defaults, **kw}
     yy, day = int(kw["epoch"][:2]), float(kw["epoch"][2:])
     epoch = datetime(2000 + yy, 1, 1) + timedelta(days=day - 1)
     return {
-        "OBJECT_NAME": name, "OBJECT_ID": "1958-002B", "EPOCH": epoch.strftime("%Y-%m-%dT%H:%M:%S.%f"),
+        "OBJECT_NAME": name,
+        "OBJECT_ID": "1958-002B",
+        "EPOCH": epoch.strftime("%Y-%m-%dT%H:%M:%S.%f"),
         # 3 more digits than the TLE: a rounding it cannot show (3.3e-10 relative in a at most)
-        "MEAN_MOTION": f"{kw['n'] + 1e-9:.11f}", "ECCENTRICITY": "." + kw["ecc"],
-        "INCLINATION": f"{kw['incl']:.4f}", "RA_OF_ASC_NODE": f"{kw['raan']:.4f}",
-        "ARG_OF_PERICENTER": f"{kw['argp']:.4f}", "MEAN_ANOMALY": f"{kw['M']:.4f}",
-        "EPHEMERIS_TYPE": "0", "CLASSIFICATION_TYPE": "U", "NORAD_CAT_ID": str(kw["satnum"]),
-        "ELEMENT_SET_NO": "999", "REV_AT_EPOCH": str(kw["rev"]), "BSTAR": ".15609E-3",
-        "MEAN_MOTION_DOT": ".00000105", "MEAN_MOTION_DDOT": "0",
+        "MEAN_MOTION": f"{kw['n'] + 1e-9:.11f}",
+        "ECCENTRICITY": "." + kw["ecc"],
+        "INCLINATION": f"{kw['incl']:.4f}",
+        "RA_OF_ASC_NODE": f"{kw['raan']:.4f}",
+        "ARG_OF_PERICENTER": f"{kw['argp']:.4f}",
+        "MEAN_ANOMALY": f"{kw['M']:.4f}",
+        "EPHEMERIS_TYPE": "0",
+        "CLASSIFICATION_TYPE": "U",
+        "NORAD_CAT_ID": str(kw["satnum"]),
+        "ELEMENT_SET_NO": "999",
+        "REV_AT_EPOCH": str(kw["rev"]),
+        "BSTAR": ".15609E-3",
+        "MEAN_MOTION_DOT": ".00000105",
+        "MEAN_MOTION_DDOT": "0",
     }
 
 
@@ -297,7 +371,9 @@ def test_omm_csv_agrees_with_tle(tmp_path):
         out.append(",".join(f'"{row[k]}"' if "," in row[k] else row[k] for k in header))
     out.insert(4, "")  # a blank line between rows
     out.insert(0, "")  # and one before the header
-    catalog = read_catalog(_write(tmp_path, out, "objects.dat", newline="\r\n"))  # content, not extension
+    catalog = read_catalog(
+        _write(tmp_path, out, "objects.dat", newline="\r\n")
+    )  # content, not extension
     assert catalog.format == "omm-csv"
     _assert_same_as_tle(catalog, tle)
     assert [entry.line for entry in catalog.entries] == [3, 5, 7, 9]
@@ -310,34 +386,65 @@ def test_omm_xml_agrees_with_tle(tmp_path):
 
     def omm_element(fields: dict[str, str]) -> list[str]:
         meta = ("OBJECT_NAME", "OBJECT_ID")
-        mean = ("EPOCH", "MEAN_MOTION", "ECCENTRICITY", "INCLINATION", "RA_OF_ASC_NODE",
-                "ARG_OF_PERICENTER", "MEAN_ANOMALY")
-        tle_params = ("EPHEMERIS_TYPE", "CLASSIFICATION_TYPE", "NORAD_CAT_ID", "ELEMENT_SET_NO",
-                      "REV_AT_EPOCH", "BSTAR", "MEAN_MOTION_DOT", "MEAN_MOTION_DDOT")
+        mean = (
+            "EPOCH",
+            "MEAN_MOTION",
+            "ECCENTRICITY",
+            "INCLINATION",
+            "RA_OF_ASC_NODE",
+            "ARG_OF_PERICENTER",
+            "MEAN_ANOMALY",
+        )
+        tle_params = (
+            "EPHEMERIS_TYPE",
+            "CLASSIFICATION_TYPE",
+            "NORAD_CAT_ID",
+            "ELEMENT_SET_NO",
+            "REV_AT_EPOCH",
+            "BSTAR",
+            "MEAN_MOTION_DOT",
+            "MEAN_MOTION_DDOT",
+        )
 
         def tags(keys):
             return "".join(f"<{k}>{fields[k]}</{k}>" for k in keys)
 
-        return ['<omm id="CCSDS_OMM_VERS" version="2.0">',
-                "<header><CREATION_DATE/><ORIGINATOR/></header>",
-                (f"<body><segment><metadata>{tags(meta)}<CENTER_NAME>EARTH</CENTER_NAME>"
-                 "<REF_FRAME>TEME</REF_FRAME><TIME_SYSTEM>UTC</TIME_SYSTEM>"
-                 "<MEAN_ELEMENT_THEORY>SGP4</MEAN_ELEMENT_THEORY></metadata>"),
-                f"<data><meanElements>{tags(mean)}</meanElements>",
-                f"<tleParameters>{tags(tle_params)}</tleParameters></data></segment></body>",
-                "</omm>"]
+        return [
+            '<omm id="CCSDS_OMM_VERS" version="2.0">',
+            "<header><CREATION_DATE/><ORIGINATOR/></header>",
+            (
+                f"<body><segment><metadata>{tags(meta)}<CENTER_NAME>EARTH</CENTER_NAME>"
+                "<REF_FRAME>TEME</REF_FRAME><TIME_SYSTEM>UTC</TIME_SYSTEM>"
+                "<MEAN_ELEMENT_THEORY>SGP4</MEAN_ELEMENT_THEORY></metadata>"
+            ),
+            f"<data><meanElements>{tags(mean)}</meanElements>",
+            f"<tleParameters>{tags(tle_params)}</tleParameters></data></segment></body>",
+            "</omm>",
+        ]
 
     rows = [_omm_fields(kw, name) for name, kw in OBJECTS.items()]
     broken = omm_element({**rows[0], "NORAD_CAT_ID": "90003"})
     broken[3] = broken[3].replace("</ECCENTRICITY>", "")  # not well-formed
     no_params = omm_element({**rows[0], "NORAD_CAT_ID": "90004"})
-    no_params[4] = no_params[4].split("<tleParameters>")[0] + "</data></segment></body>"  # well-formed, incomplete
-    out = ['<?xml version="1.0" encoding="UTF-8"?>',
-           ('<ndm xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" '
-            'xsi:noNamespaceSchemaLocation="https://sanaregistry.org/r/ndmxml_unqualified/ndmxml-2.0.0-master-2.0.xsd">')]
+    no_params[4] = (
+        no_params[4].split("<tleParameters>")[0] + "</data></segment></body>"
+    )  # well-formed, incomplete
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        (
+            '<ndm xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" '
+            'xsi:noNamespaceSchemaLocation="https://sanaregistry.org/r/ndmxml_unqualified/ndmxml-2.0.0-master-2.0.xsd">'
+        ),
+    ]
     starts = []
-    for element in (omm_element(rows[0]), omm_element(rows[1]), broken, no_params, omm_element(rows[2]),
-                    omm_element(rows[3])):
+    for element in (
+        omm_element(rows[0]),
+        omm_element(rows[1]),
+        broken,
+        no_params,
+        omm_element(rows[2]),
+        omm_element(rows[3]),
+    ):
         starts.append(len(out) + 1)
         out += element
     out.append("</ndm>")
@@ -347,28 +454,44 @@ def test_omm_xml_agrees_with_tle(tmp_path):
     assert [entry.line for entry in catalog.entries] == [starts[0], starts[1], starts[4], starts[5]]
     assert [err.line for err in catalog.errors] == [starts[2], starts[3]]
     assert f"XML (file line {starts[2] + 3})" in catalog.errors[0].reason
-    assert catalog.errors[1].reason.startswith("no <tleParameters> in the <omm> element")  # not "'NoneType' ..."
-    assert (catalog.errors[1].norad_id, catalog.errors[1].name) == (None, rows[0]["OBJECT_NAME"])  # the id was in it
+    assert catalog.errors[1].reason.startswith(
+        "no <tleParameters> in the <omm> element"
+    )  # not "'NoneType' ..."
+    assert (catalog.errors[1].norad_id, catalog.errors[1].name) == (
+        None,
+        rows[0]["OBJECT_NAME"],
+    )  # the id was in it
 
 
 def test_duplicates_keep_the_latest_epoch(tmp_path):
-    objects = {"OLD": dict(satnum=5, epoch="22020.00000000"), "NEW": dict(satnum=5, epoch="22022.50000000"),
-               "OTHER": dict(satnum=11), "OLDER": dict(satnum=5, epoch="22019.00000000")}
+    objects = {
+        "OLD": dict(satnum=5, epoch="22020.00000000"),
+        "NEW": dict(satnum=5, epoch="22022.50000000"),
+        "OTHER": dict(satnum=11),
+        "OLDER": dict(satnum=5, epoch="22019.00000000"),
+    }
     catalog = read_catalog(_write(tmp_path, _three_line(objects)))
     assert [(entry.name, entry.line) for entry in catalog.entries] == [("NEW", 4), ("OTHER", 7)]
     assert catalog.entries[0].epoch == "2022-01-22T12:00:00.000Z"
     assert [err.line for err in catalog.errors] == [1, 10]
-    assert all("duplicate NORAD id 5" in err.reason and "line 4" in err.reason for err in catalog.errors)
+    assert all(
+        "duplicate NORAD id 5" in err.reason and "line 4" in err.reason for err in catalog.errors
+    )
     assert find_object(catalog, "5").name == "NEW"
 
 
 # ----- queries ----------------------------------------------------------------------------------
 
+
 @pytest.fixture
 def small(tmp_path) -> Catalog:
-    objects = {"COSMOS 2251": dict(satnum=22675), "COSMOS 2251 DEB": dict(satnum=33759),
-               "Cosmos 2251 deb": dict(satnum=33760), "ISS (ZARYA)": dict(satnum=25544),
-               "STARLINK-1007": dict(satnum=44713)}
+    objects = {
+        "COSMOS 2251": dict(satnum=22675),
+        "COSMOS 2251 DEB": dict(satnum=33759),
+        "Cosmos 2251 deb": dict(satnum=33760),
+        "ISS (ZARYA)": dict(satnum=25544),
+        "STARLINK-1007": dict(satnum=44713),
+    }
     return read_catalog(_write(tmp_path, _three_line(objects)))
 
 
@@ -389,10 +512,17 @@ def test_find_object(small):
 def test_find_object_says_why_a_skipped_object_is_missing(tmp_path):
     """'no object 5' for an object whose record was skipped sent users hunting; say where and why."""
     l1, l2 = _tle(5)
-    lines = ["0 VANGUARD 1", l1, l2[:-1] + str((int(l2[-1]) + 1) % 10), *_three_line({"ISS (ZARYA)": OBJECTS["ISS (ZARYA)"]})]
+    lines = [
+        "0 VANGUARD 1",
+        l1,
+        l2[:-1] + str((int(l2[-1]) + 1) % 10),
+        *_three_line({"ISS (ZARYA)": OBJECTS["ISS (ZARYA)"]}),
+    ]
     catalog = read_catalog(_write(tmp_path, lines))
     for query in ("5", "vanguard 1", "VANGUARD"):
-        with pytest.raises(CatalogError, match=r"object '.*' in .*cat\.txt was skipped: line 1: line 2 checksum"):
+        with pytest.raises(
+            CatalogError, match=r"object '.*' in .*cat\.txt was skipped: line 1: line 2 checksum"
+        ):
             find_object(catalog, query)
     with pytest.raises(CatalogError, match=r"^no object '6' in"):
         find_object(catalog, "6")
@@ -405,8 +535,11 @@ def test_find_object_digits_are_ids(small):
 
 
 def test_ambiguity_lists_at_most_five(tmp_path):
-    catalog = read_catalog(_write(tmp_path, _three_line({f"FENGYUN 1C DEB {k}": dict(satnum=29000 + k)
-                                                         for k in range(8)})))
+    catalog = read_catalog(
+        _write(
+            tmp_path, _three_line({f"FENGYUN 1C DEB {k}": dict(satnum=29000 + k) for k in range(8)})
+        )
+    )
     with pytest.raises(CatalogError) as info:
         find_object(catalog, "fengyun")
     message = str(info.value)
@@ -415,34 +548,50 @@ def test_ambiguity_lists_at_most_five(tmp_path):
 
 
 def _entry(name: str, a_km: float, e: float) -> CatalogEntry:
-    return CatalogEntry(name, 1, "2022-01-01T00:00:00.000Z", OrbitalElements.from_degrees(a_km, e, 50, 0, 0, 0), 1)
+    return CatalogEntry(
+        name, 1, "2022-01-01T00:00:00.000Z", OrbitalElements.from_degrees(a_km, e, 50, 0, 0, 0), 1
+    )
 
 
 def test_filter_entries_bounds_are_exclusive():
-    entries = [_entry("COSMOS 1408 DEB", 7000, 0.001), _entry("cosmos 2251", 7100, 0.01),
-               _entry("STARLINK-1", 7200, 0.1), _entry("ISS DEB", 7150, 0.3)]
+    entries = [
+        _entry("COSMOS 1408 DEB", 7000, 0.001),
+        _entry("cosmos 2251", 7100, 0.01),
+        _entry("STARLINK-1", 7200, 0.1),
+        _entry("ISS DEB", 7150, 0.3),
+    ]
 
     def names(out: list[CatalogEntry]) -> list[str]:
         return [x.name for x in out]
 
     assert names(filter_entries(entries, a_range_m=(7000e3, 7200e3))) == ["cosmos 2251", "ISS DEB"]
     assert names(filter_entries(entries, e_range=(0.001, 0.3))) == ["cosmos 2251", "STARLINK-1"]
-    assert names(filter_entries(entries, name_pattern="COSMOS*")) == ["COSMOS 1408 DEB", "cosmos 2251"]
+    assert names(filter_entries(entries, name_pattern="COSMOS*")) == [
+        "COSMOS 1408 DEB",
+        "cosmos 2251",
+    ]
     assert names(filter_entries(entries, name_pattern="*deb*")) == ["COSMOS 1408 DEB", "ISS DEB"]
-    assert names(filter_entries(entries, (6999e3, 7160e3), (0.0, 0.5), "*DEB")) == ["COSMOS 1408 DEB", "ISS DEB"]
+    assert names(filter_entries(entries, (6999e3, 7160e3), (0.0, 0.5), "*DEB")) == [
+        "COSMOS 1408 DEB",
+        "ISS DEB",
+    ]
     assert filter_entries(entries) == entries
 
 
 # ----- whole-file errors ------------------------------------------------------------------------
 
-@pytest.mark.parametrize("content, match", [
-    (None, "does not exist"),
-    (b"", "empty"),
-    (b"\r\n  \n\t\n", "empty"),
-    (bytes(range(256)) * 40, "binary"),
-    (b"hello\nworld\n", "unknown format"),
-    (b"<html><body>no</body></html>", "not an OMM"),
-])
+
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        (None, "does not exist"),
+        (b"", "empty"),
+        (b"\r\n  \n\t\n", "empty"),
+        (bytes(range(256)) * 40, "binary"),
+        (b"hello\nworld\n", "unknown format"),
+        (b"<html><body>no</body></html>", "not an OMM"),
+    ],
+)
 def test_unusable_files(tmp_path, content, match):
     path = tmp_path / "input.txt"
     if content is not None:

@@ -40,12 +40,19 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-def _interrupt(args: list[str], signals: list[int], gap_s: float, workers: int = 2) -> tuple[int, str, set[int]]:
+def _interrupt(
+    args: list[str], signals: list[int], gap_s: float, workers: int = 2
+) -> tuple[int, str, set[int]]:
     """Start ``tradespace ARGS`` in its own process group, wait until its workers run, send
     ``signals`` to the whole group ``gap_s`` apart (as a terminal's Ctrl-C does); return the exit
     code, stderr and the worker PIDs that were running."""
-    proc = subprocess.Popen([sys.executable, "-m", "tradespace.cli", *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tradespace.cli", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     deadline = time.monotonic() + 60
     kids: set[int] = set()
     while time.monotonic() < deadline and proc.poll() is None:
@@ -74,15 +81,34 @@ def _assert_one_line_stop(err: str, word: str) -> None:
     assert "Traceback" not in err and "Fatal Python error" not in err, err
     lines = [line for line in err.strip().splitlines() if line.strip()]
     assert lines[-1].startswith(f"tradespace: {word}"), err
-    notes = ("tradespace: skipped", "tradespace: warning")  # the catalog's notes and the sweep's warnings
+    notes = (
+        "tradespace: skipped",
+        "tradespace: warning",
+    )  # the catalog's notes and the sweep's warnings
     assert all(line.startswith(notes) for line in lines[:-1]), err
 
 
 def test_two_ctrl_c_end_a_dataset_run_at_once_with_no_orphans(tmp_path):
     out = tmp_path / "ds"
-    code, err, kids = _interrupt(["dataset", "generate", "--scenario", "leo", "--count", "200", "--out", str(out),
-                                  "--workers", "2", "--shard-size", "5", "--quiet"],
-                                 [signal.SIGINT, signal.SIGINT], gap_s=0.05)
+    code, err, kids = _interrupt(
+        [
+            "dataset",
+            "generate",
+            "--scenario",
+            "leo",
+            "--count",
+            "200",
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--shard-size",
+            "5",
+            "--quiet",
+        ],
+        [signal.SIGINT, signal.SIGINT],
+        gap_s=0.05,
+    )
     assert code == 130
     _assert_one_line_stop(err, "interrupted; finished shards are saved")
     time.sleep(0.5)
@@ -97,9 +123,24 @@ def test_two_ctrl_c_end_a_dataset_run_at_once_with_no_orphans(tmp_path):
 
 @pytest.mark.skipif(not CATALOG.exists(), reason="shared catalog not present")
 def test_sigterm_ends_a_sweep_at_once_with_no_orphans(tmp_path):
-    code, err, kids = _interrupt(["sweep", "--catalog", str(CATALOG), "--limit", "400", "--count", "2",
-                                  "--workers", "2", "--quiet", "--out", str(tmp_path / "sw")],
-                                 [signal.SIGTERM, signal.SIGINT, signal.SIGTERM], gap_s=0.01)
+    code, err, kids = _interrupt(
+        [
+            "sweep",
+            "--catalog",
+            str(CATALOG),
+            "--limit",
+            "400",
+            "--count",
+            "2",
+            "--workers",
+            "2",
+            "--quiet",
+            "--out",
+            str(tmp_path / "sw"),
+        ],
+        [signal.SIGTERM, signal.SIGINT, signal.SIGTERM],
+        gap_s=0.01,
+    )
     assert code == 143
     _assert_one_line_stop(err, "terminated")
     time.sleep(0.5)
@@ -107,8 +148,12 @@ def test_sigterm_ends_a_sweep_at_once_with_no_orphans(tmp_path):
 
 
 def test_a_closed_pipe_is_a_quiet_exit():
-    r = subprocess.run(f"{sys.executable} -m tradespace.cli drift --json --steps 500 | head -c 10", shell=True,
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        f"{sys.executable} -m tradespace.cli drift --json --steps 500 | head -c 10",
+        shell=True,
+        capture_output=True,
+        text=True,
+    )
     assert r.stdout == '{"kind": "' and r.stderr == "", r.stderr
 
 
@@ -125,12 +170,15 @@ def test_json_output_is_strict(capsys):
 
 # ----- files: read-only, full, taken ---------------------------------------------------------------
 
+
 @pytest.fixture()
 def tiny_fs(tmp_path):
     """A 160 KB tmpfs (root only; skipped elsewhere), unmounted afterwards."""
     mnt = tmp_path / "mnt"
     mnt.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=160k", "tmpfs", str(mnt)], capture_output=True)
+    r = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=160k", "tmpfs", str(mnt)], capture_output=True
+    )
     if r.returncode != 0:
         pytest.skip("cannot mount a tmpfs here (needs root)")
     try:
@@ -141,8 +189,23 @@ def tiny_fs(tmp_path):
 
 def test_a_full_disk_stops_a_dataset_run_in_one_line_and_keeps_it_consistent(tiny_fs, capsys):
     out = tiny_fs / "ds"
-    code = main(["dataset", "generate", "--scenario", "leo", "--count", "40", "--shard-size", "1", "--workers", "1",
-                 "--quiet", "--out", str(out)])
+    code = main(
+        [
+            "dataset",
+            "generate",
+            "--scenario",
+            "leo",
+            "--count",
+            "40",
+            "--shard-size",
+            "1",
+            "--workers",
+            "1",
+            "--quiet",
+            "--out",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "No space left on device" in err and str(out) in err, err
     assert len(err.strip().splitlines()) == 1
@@ -158,23 +221,30 @@ def test_a_read_only_out_is_refused_before_the_work(tiny_fs, monkeypatch, capsys
     subprocess.run(["mount", "-o", "remount,ro", str(tiny_fs)], check=True)
     from tradespace.mission import pareto
 
-    monkeypatch.setattr(pareto, "run", lambda *a, **k: pytest.fail("the study ran before --out was checked"))
+    monkeypatch.setattr(
+        pareto, "run", lambda *a, **k: pytest.fail("the study ran before --out was checked")
+    )
     for out in (tiny_fs / "ro", tiny_fs / "new"):
         assert main(["pareto", "--out", str(out)]) == 2
         err = capsys.readouterr().err
         assert "Read-only file system" in err and len(err.strip().splitlines()) == 1, err
 
 
-@pytest.mark.parametrize("command", [
-    ["pareto", "--out", "{file}"],
-    ["pareto", "--out", "{file}/sub"],
-    ["dataset", "generate", "--scenario", "leo", "--count", "1", "--out", "{file}"],
-    ["train", "--data", "{file}", "--out", "{file}/sub"],
-])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["pareto", "--out", "{file}"],
+        ["pareto", "--out", "{file}/sub"],
+        ["dataset", "generate", "--scenario", "leo", "--count", "1", "--out", "{file}"],
+        ["train", "--data", "{file}", "--out", "{file}/sub"],
+    ],
+)
 def test_an_impossible_out_is_one_line_before_the_work(tmp_path, monkeypatch, capsys, command):
     from tradespace.mission import pareto
 
-    monkeypatch.setattr(pareto, "run", lambda *a, **k: pytest.fail("the study ran before --out was checked"))
+    monkeypatch.setattr(
+        pareto, "run", lambda *a, **k: pytest.fail("the study ran before --out was checked")
+    )
     file = tmp_path / "a-file"
     file.write_text("not a directory")
     assert main([part.format(file=file) for part in command]) == 2
@@ -194,7 +264,9 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
 
     from tradespace.atomic import atomic_write
 
-    with pytest.raises(OutputError, match=r"report\.json: cannot write \(No space left on device\)"):
+    with pytest.raises(
+        OutputError, match=r"report\.json: cannot write \(No space left on device\)"
+    ):
         atomic_write(target, full)
     assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["report.json"]
     atomic_write_bytes(target, b"new")

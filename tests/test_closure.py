@@ -7,8 +7,14 @@ import pytest
 from tradespace import scenarios
 from tradespace.flight import fly, fly_batch, osculating_start
 from tradespace.optimize import solve_cvx, solve_scp
-from tradespace.optimize.closure import (MARGIN_TOL_M, MISS_TOL_M, biases, model_margin, osculating_closure,
-                                         osculating_closure_batch)
+from tradespace.optimize.closure import (
+    MARGIN_TOL_M,
+    MISS_TOL_M,
+    biases,
+    model_margin,
+    osculating_closure,
+    osculating_closure_batch,
+)
 from tradespace.optimize.model import Model
 
 
@@ -32,10 +38,15 @@ def test_closure_brings_the_flown_miss_below_a_metre_and_the_clearance_to_the_mo
     assert after.terminal_miss_m < 1.0
     assert after.min_drift_margin_m > 0.0 and not after.drift_enters_koz
     # the flown clearance is now the model's own (within the trigger tolerance), not ~15 m below it
-    assert after.min_drift_margin_m >= model_margin(closed.safety, closed.solution.states,
-                                                     closed.solution.controls) - MARGIN_TOL_M
+    assert (
+        after.min_drift_margin_m
+        >= model_margin(closed.safety, closed.solution.states, closed.solution.controls)
+        - MARGIN_TOL_M
+    )
     assert closed.solution.violations == 0  # on the biased model it was refined on
-    assert abs(closed.solution.cost - sol.cost) < 0.05 * sol.cost  # a correction, not another trajectory
+    assert (
+        abs(closed.solution.cost - sol.cost) < 0.05 * sol.cost
+    )  # a correction, not another trajectory
 
 
 def test_a_re_solve_continues_the_refinement_and_reaches_what_starting_over_reaches(refined):
@@ -94,14 +105,18 @@ def test_biases_are_flown_minus_model_and_the_biased_gradients_match_differences
     assert drift.shape == (safety.n_constrained, safety.tau.shape[0], 3) and arrival.shape == (6,)
     biased = safety.with_bias(drift)
     # with the bias, the model's drift positions are the flown ones (at the model's epochs)
-    np.testing.assert_allclose(biased.positions(sol.states, sol.controls), path.drift_at_model_epochs(), atol=1e-6)
+    np.testing.assert_allclose(
+        biased.positions(sol.states, sol.controls), path.drift_at_model_epochs(), atol=1e-6
+    )
     # h_{k,i} depends on (x_k, u_k) only: a control perturbation moves it by ε ∂h/∂u_k · d_k
     epochs = biased.evaluate(sol.states, sol.controls).worst_epoch
     value, _, gu = biased.linearize(sol.states, sol.controls, epochs)
     d = np.random.default_rng(0).normal(size=sol.controls.shape)
     eps = 1e-6  # m/s (central: the Gates covariance curves on the scale of σ_m1 = 2 mm/s)
     kk = np.arange(biased.n_constrained)
-    up, down = (biased.values(sol.states, sol.controls + s * eps * d)[kk, epochs] for s in (1.0, -1.0))
+    up, down = (
+        biased.values(sol.states, sol.controls + s * eps * d)[kk, epochs] for s in (1.0, -1.0)
+    )
     predicted = eps * np.einsum("kj,kj->k", gu, d[biased.steps])
     # Σ's dependence on u_k is part of the gradient
     np.testing.assert_allclose(0.5 * (up - down), predicted, atol=1e-4 * np.abs(predicted).max())
@@ -130,8 +145,11 @@ def test_flights_and_closures_batched_are_each_ones_own(refined):
     sol_s = solve_scp(model_s, initial=solve_cvx(short, lin_s))
     assert sol_s.converged
     start = osculating_start(p.chief, p.x0, p.kind, p.j2)
-    flights = [(p, lin, sol.controls, safety), (short, lin_s, sol_s.controls, safety_s),
-               (p, lin, np.zeros_like(sol.controls), safety)]  # the last: a free drift
+    flights = [
+        (p, lin, sol.controls, safety),
+        (short, lin_s, sol_s.controls, safety_s),
+        (p, lin, np.zeros_like(sol.controls), safety),
+    ]  # the last: a free drift
     paths = fly_batch(*[list(f) for f in zip(*flights)], start)
     for (q, lq, u, sq), batched in zip(flights, paths):
         alone = fly(q, lq, u, sq, start)

@@ -31,7 +31,9 @@ def _ckpt(obs_dim: int, seed: int = 0, directory=None, sha: str = "") -> checkpo
     torch.manual_seed(seed)
     net = ART(replace(TINY, obs_dim=obs_dim)).eval()
     norm = Normalization((0.0,) * 6, (1.0,) * 6, (1.0,) * 3, 1.0, TINY.context)
-    return checkpoint.Checkpoint(net, net.cfg, norm, "elliptic" if obs_dim else "leo", {}, directory, sha)
+    return checkpoint.Checkpoint(
+        net, net.cfg, norm, "elliptic" if obs_dim else "leo", {}, directory, sha
+    )
 
 
 def _decode_all(dec, ckpt, B: int, N: int, seed: int) -> np.ndarray:
@@ -86,8 +88,12 @@ def test_a_rollout_from_the_cached_graph_never_imports_torch(tmp_path):
     import sys
 
     model = tmp_path / "model"
-    shutil.copytree(checkpoint.shipped("elliptic"), model, ignore=shutil.ignore_patterns(".compiled"))
-    compiled.prepare(checkpoint.load(model), checkpoint.load(model).weights_sha256)  # the graphs, exported here
+    shutil.copytree(
+        checkpoint.shipped("elliptic"), model, ignore=shutil.ignore_patterns(".compiled")
+    )
+    compiled.prepare(
+        checkpoint.load(model), checkpoint.load(model).weights_sha256
+    )  # the graphs, exported here
     code = f"""
 import sys
 import numpy as np
@@ -108,8 +114,11 @@ print("ok", out.dv[0])
     (model / "config.json").write_text(json.dumps(doc))
     edited = checkpoint.load(model)
     assert compiled.cache_key(edited.weights_sha256, edited.config) != compiled.cache_key(
-        edited.weights_sha256, checkpoint.load(checkpoint.shipped("elliptic")).config)
-    with pytest.raises(checkpoint.CheckpointError, match="weights do not match config.json") as info:
+        edited.weights_sha256, checkpoint.load(checkpoint.shipped("elliptic")).config
+    )
+    with pytest.raises(
+        checkpoint.CheckpointError, match="weights do not match config.json"
+    ) as info:
         rollout(edited, [scenarios.sample("elliptic", 1000, 0)], np.array([10.0]))
     assert "\n" not in str(info.value)
 
@@ -124,7 +133,9 @@ def test_graphs_are_cached_next_to_the_checkpoint_and_keyed_by_its_weights(tmp_p
     assert not again.exported and again.paths == first.paths
     other = compiled.prepare(ckpt, "0" * 64)  # other weights: another graph
     assert other.exported and set(other.paths.values()).isdisjoint(first.paths.values())
-    assert sorted((model / ".compiled").glob("*.onnx")) == sorted(other.paths.values())  # the stale ones went
+    assert sorted((model / ".compiled").glob("*.onnx")) == sorted(
+        other.paths.values()
+    )  # the stale ones went
 
 
 def test_an_unwritable_checkpoint_directory_uses_the_user_cache(tmp_path):
@@ -164,7 +175,9 @@ def test_auto_picks_eager_for_large_batches_bf16_and_in_memory_networks(monkeypa
     ckpt = _ckpt(0, seed=6, sha="e" * 64)
     assert compiled.decoder(ckpt, compiled.ONNX_MAX_BATCH).name == "eager"
     monkeypatch.setattr(compiled, "export", lambda net, variant: pytest.fail("exported"))
-    assert compiled.decoder(_ckpt(0, seed=6), 2).name == "eager"  # training's networks: never exported
+    assert (
+        compiled.decoder(_ckpt(0, seed=6), 2).name == "eager"
+    )  # training's networks: never exported
     assert compiled.decoder(ckpt, 2, precision="bf16").name == "eager"
     with pytest.raises(ValueError, match="CPU in fp32"):
         compiled.decoder(ckpt, 2, backend="onnx", precision="bf16")

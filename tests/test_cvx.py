@@ -11,8 +11,10 @@ pytest.importorskip("cvxpy")
 from tradespace.optimize.reference import solve_cvx_cvxpy  # noqa: E402
 
 
-@pytest.mark.parametrize("scenario,index", [("leo", 0), ("leo", 3), ("leo", 11), ("elliptic", 0), ("elliptic", 5),
-                                            ("elliptic", 9)])
+@pytest.mark.parametrize(
+    "scenario,index",
+    [("leo", 0), ("leo", 3), ("leo", 11), ("elliptic", 0), ("elliptic", 5), ("elliptic", 9)],
+)
 def test_cvx_matches_cvxpy(scenario, index):
     p = scenarios.sample(scenario, seed=0, index=index)
     sol = solve_cvx(p)

@@ -69,8 +69,26 @@ def test_interrupted_run_resumes_without_loss_or_duplicates(clean, tmp_path):
 def test_killed_process_resumes(clean, tmp_path):
     """SIGKILL in the middle of a run: finished shards survive, the rerun completes the rest."""
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "tradespace.cli", "dataset", "generate", "--scenario", "leo", "--count", str(COUNT),
-           "--seed", "11", "--shard-size", str(SHARD), "--workers", "1", "--quiet", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "tradespace.cli",
+        "dataset",
+        "generate",
+        "--scenario",
+        "leo",
+        "--count",
+        str(COUNT),
+        "--seed",
+        "11",
+        "--shard-size",
+        str(SHARD),
+        "--workers",
+        "1",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 60
     while time.time() < deadline:
@@ -91,9 +109,16 @@ def test_killed_process_resumes(clean, tmp_path):
 def test_unrecorded_complete_shard_is_adopted_and_leftover_temp_is_ignored(clean, tmp_path):
     out = tmp_path / "partial"
     with pytest.raises(KeyboardInterrupt):
-        dataset.generate(out=out, workers=1, on_shard=lambda e: (_ for _ in ()).throw(KeyboardInterrupt()), **ARGS)
+        dataset.generate(
+            out=out,
+            workers=1,
+            on_shard=lambda e: (_ for _ in ()).throw(KeyboardInterrupt()),
+            **ARGS,
+        )
     # a shard written but not yet recorded when the run died, and a half-written temporary file
-    name = next(n for n in sorted(read_manifest(clean)["shards"]) if n not in read_manifest(out)["shards"])
+    name = next(
+        n for n in sorted(read_manifest(clean)["shards"]) if n not in read_manifest(out)["shards"]
+    )
     (out / name).write_bytes((clean / name).read_bytes())
     (out / ".shard-000003.h5.abc.tmp").write_bytes(b"half a shard")
     report = dataset.generate(out=out, workers=1, **ARGS)
@@ -110,7 +135,9 @@ def test_corrupt_and_foreign_shards_are_reported_by_name(clean, tmp_path):
     data = bytearray(shard.read_bytes())
     data[len(data) // 2] ^= 0xFF
     shard.write_bytes(bytes(data))
-    with pytest.raises(DatasetError, match="shard-000001.h5.*corrupt.*rerun `tradespace dataset generate"):
+    with pytest.raises(
+        DatasetError, match="shard-000001.h5.*corrupt.*rerun `tradespace dataset generate"
+    ):
         dataset.info(out)
     # following the advice repairs it: the corrupt file is set aside, the shard solved again
     report = dataset.generate(out=out, workers=1, **ARGS)
@@ -119,7 +146,9 @@ def test_corrupt_and_foreign_shards_are_reported_by_name(clean, tmp_path):
     _same_data(out, clean)
     # and so does deleting a shard (what an earlier message advised)
     (out / "shard-000002.h5").unlink()
-    with pytest.raises(DatasetError, match="shard-000002.h5: listed in the manifest but missing; rerun"):
+    with pytest.raises(
+        DatasetError, match="shard-000002.h5: listed in the manifest but missing; rerun"
+    ):
         dataset.info(out)
     report = dataset.generate(out=out, workers=1, **ARGS)
     assert any("shard-000002.h5" in n and "missing" in n for n in report.notes)
@@ -129,7 +158,12 @@ def test_corrupt_and_foreign_shards_are_reported_by_name(clean, tmp_path):
     dataset.generate(out=other, workers=1, **{**ARGS, "seed": 12, "count": 2})
     foreign = tmp_path / "foreign"
     with pytest.raises(KeyboardInterrupt):
-        dataset.generate(out=foreign, workers=1, on_shard=lambda e: (_ for _ in ()).throw(KeyboardInterrupt()), **ARGS)
+        dataset.generate(
+            out=foreign,
+            workers=1,
+            on_shard=lambda e: (_ for _ in ()).throw(KeyboardInterrupt()),
+            **ARGS,
+        )
     (foreign / "shard-000001.h5").write_bytes((other / "shard-000000.h5").read_bytes())
     with pytest.raises(DatasetError, match="shard-000001.h5.*another dataset"):
         dataset.generate(out=foreign, workers=1, **ARGS)
@@ -140,12 +174,22 @@ def test_second_writer_is_refused_and_a_dead_writer_leaves_no_lock(clean, tmp_pa
     from tradespace.atomic import OutputError
 
     out = tmp_path / "shared"
-    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom tradespace.atomic import output_directory\n"
-                               f"with output_directory({str(out)!r}):\n print('held', flush=True); time.sleep(60)"],
-                              stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time\nfrom tradespace.atomic import output_directory\n"
+            f"with output_directory({str(out)!r}):\n print('held', flush=True); time.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
-        with pytest.raises(OutputError, match=rf"--out {out}: in use by another tradespace process \(pid {holder.pid}\)"):
+        with pytest.raises(
+            OutputError,
+            match=rf"--out {out}: in use by another tradespace process \(pid {holder.pid}\)",
+        ):
             dataset.generate(out=out, workers=1, **ARGS)
         assert not (out / "manifest.json").exists()
     finally:
@@ -164,7 +208,9 @@ def test_local_process_pool_equals_serial(clean, tmp_path):
 def test_dask_local_cluster_equals_local_run(clean, tmp_path):
     distributed = pytest.importorskip("distributed")
     out = tmp_path / "dask"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cl:
         dataset.generate(out=out, scheduler=cl.scheduler_address, **ARGS)
     _same_data(out, clean)
 
@@ -198,15 +244,30 @@ def test_statistics_use_the_training_split_only(clean):
 
 
 def test_cli_info_json_and_errors(clean):
-    r = subprocess.run([sys.executable, "-m", "tradespace.cli", "dataset", "info", str(clean), "--json"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "tradespace.cli", "dataset", "info", str(clean), "--json"],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0
     out = json.loads(r.stdout)
-    assert isinstance(out["instances"], int) and isinstance(out["instance_ids"], list) and isinstance(out["failed"], dict)
-    for args in (["dataset", "info", "/nonexistent-dir"], ["dataset", "generate", "--scenario", "leo", "--count", "0",
-                                                            "--out", "/tmp/x"]):
-        r = subprocess.run([sys.executable, "-m", "tradespace.cli", *args], capture_output=True, text=True)
-        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert (
+        isinstance(out["instances"], int)
+        and isinstance(out["instance_ids"], list)
+        and isinstance(out["failed"], dict)
+    )
+    for args in (
+        ["dataset", "info", "/nonexistent-dir"],
+        ["dataset", "generate", "--scenario", "leo", "--count", "0", "--out", "/tmp/x"],
+    ):
+        r = subprocess.run(
+            [sys.executable, "-m", "tradespace.cli", *args], capture_output=True, text=True
+        )
+        assert (
+            r.returncode == 2
+            and len(r.stderr.strip().splitlines()) == 1
+            and "Traceback" not in r.stderr
+        )
 
 
 def test_mean_j2_labels_are_safe_on_the_dense_exact_check_and_never_mixed(clean, tmp_path):
@@ -218,14 +279,18 @@ def test_mean_j2_labels_are_safe_on_the_dense_exact_check_and_never_mixed(clean,
 
     out = tmp_path / "mj2"
     dataset.generate(out=out, workers=1, fidelity="mean-j2", **{**ARGS, "count": 2})
-    assert dataset.info(out)["fidelity"] == "mean-j2" and dataset.info(clean)["fidelity"] == "linear"
+    assert (
+        dataset.info(out)["fidelity"] == "mean-j2" and dataset.info(clean)["fidelity"] == "linear"
+    )
     scp = load(out, "scp")
     assert len(scp) >= 1
     for j in range(len(scp)):
         p = Problem.from_json(scp.problem[j])
         n = scp.n_steps[j]
         model = Model.build(p, "mean-j2")
-        np.testing.assert_allclose(model.exact.propagate(p.x0, scp.controls[j, :n]), scp.states[j, :n], atol=1e-6)
+        np.testing.assert_allclose(
+            model.exact.propagate(p.x0, scp.controls[j, :n]), scp.states[j, :n], atol=1e-6
+        )
         assert model.safety.evaluate(scp.states[j, :n], scp.controls[j, :n]).c1 == 0
     with pytest.raises(DatasetError, match="fidelity"):
         dataset.generate(out=out, workers=1, **{**ARGS, "count": 2})
@@ -280,5 +345,7 @@ def test_a_trajectory_outside_the_exact_model_counts_every_constrained_step_viol
         def evaluate(self, states, controls):
             raise ValueError("servicer elements outside 0 <= e < 1")
 
-    flags = _violated(Outside(), SimpleNamespace(states=np.zeros((5, 6)), controls=np.zeros((5, 3))))
+    flags = _violated(
+        Outside(), SimpleNamespace(states=np.zeros((5, 6)), controls=np.zeros((5, 3)))
+    )
     assert flags.tolist() == [True, True, False, True, False]

@@ -9,8 +9,14 @@ from tradespace.dynamics import discretize
 from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements
 
 CHIEFS = {
-    "leo": OrbitalElements(6738.14e3, 5.58e-4, np.radians(51.641), np.radians(301.037), np.radians(26.18),
-                           np.radians(68.23)),
+    "leo": OrbitalElements(
+        6738.14e3,
+        5.58e-4,
+        np.radians(51.641),
+        np.radians(301.037),
+        np.radians(26.18),
+        np.radians(68.23),
+    ),
     "e0.05": OrbitalElements(7.5e6, 0.05, 1.1, 0.3, 2.0, 4.0),
     "e0.2": OrbitalElements(9.5e6, 0.2, 0.629, 0.0, 4.40, 2.51),
     "e0.35": OrbitalElements(1.1e7, 0.35, 2.2, 5.0, 0.7, 1.3),
@@ -36,8 +42,11 @@ def _fd_control(chief, kind, h=1e-3):
 
 
 def _fd_rtn(chief, kind, h=1e-7):
-    cols = [(roe.to_rtn(chief, h * np.eye(6)[j], kind) - roe.to_rtn(chief, -h * np.eye(6)[j], kind)) / (2 * h)
-            for j in range(6)]
+    cols = [
+        (roe.to_rtn(chief, h * np.eye(6)[j], kind) - roe.to_rtn(chief, -h * np.eye(6)[j], kind))
+        / (2 * h)
+        for j in range(6)
+    ]
     return np.stack(cols, axis=-1)
 
 
@@ -55,8 +64,14 @@ def test_control_and_rtn_matrices_match_finite_differences(kind, e, M):
 def test_rtn_position_rows_alone_are_the_full_maps_rows(kind, near_circular):
     """The drift grids' position-only Ψ is the full Ψ's first three rows (batched, both kinds)."""
     rng = np.random.default_rng(3)
-    chief = OrbitalElements(rng.uniform(7e6, 1e7, (4, 5)), rng.uniform(1e-3, 0.3, (4, 5)), 1.0, 0.5, 2.2,
-                            rng.uniform(0, 2 * np.pi, (4, 5)))
+    chief = OrbitalElements(
+        rng.uniform(7e6, 1e7, (4, 5)),
+        rng.uniform(1e-3, 0.3, (4, 5)),
+        1.0,
+        0.5,
+        2.2,
+        rng.uniform(0, 2 * np.pi, (4, 5)),
+    )
     full = dynamics.rtn_matrix(chief, kind, near_circular)
     pos = dynamics.rtn_matrix(chief, kind, near_circular, position_only=True)
     assert pos.shape == (4, 5, 3, 6)
@@ -67,8 +82,10 @@ def test_rtn_position_rows_alone_are_the_full_maps_rows(kind, near_circular):
 @pytest.mark.parametrize("e", [1e-3, 1e-2])
 def test_near_circular_forms_are_off_by_order_e(kind, e):
     chief = OrbitalElements(7.0e6, e, 1.0, 0.5, 2.2, 0.4)
-    for exact_fd, approx in [(_fd_control(chief, kind), dynamics.control_matrix(chief, kind, near_circular=True)),
-                             (_fd_rtn(chief, kind), dynamics.rtn_matrix(chief, kind, near_circular=True))]:
+    for exact_fd, approx in [
+        (_fd_control(chief, kind), dynamics.control_matrix(chief, kind, near_circular=True)),
+        (_fd_rtn(chief, kind), dynamics.rtn_matrix(chief, kind, near_circular=True)),
+    ]:
         err = _rel_err(approx, exact_fd)
         assert 0.1 * e < err < 10 * e, err
 
@@ -78,8 +95,12 @@ def test_near_circular_forms_are_off_by_order_e(kind, e):
 def test_closed_form_stm_equals_jacobian_composition(kind, name):
     chief = CHIEFS[name]
     for tau in [171.4, 3 * 3600.0, 86400.0]:
-        np.testing.assert_allclose(dynamics.stm(chief, tau, kind), dynamics.stm_by_composition(chief, tau, kind),
-                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            dynamics.stm(chief, tau, kind),
+            dynamics.stm_by_composition(chief, tau, kind),
+            rtol=0,
+            atol=1e-9,
+        )
 
 
 @pytest.mark.parametrize("kind", roe.KINDS)
@@ -108,8 +129,10 @@ def _secular_truth_and_stm(chief, x0_m, tau, kind, j2=True):
 FORMATION_100M = np.array([30.0, -80.0, 60.0, -40.0, 70.0, -50.0])  # a·ROE, m: a ~100 m formation
 
 
-@pytest.mark.parametrize("kind,name", [("qns", "leo"), ("qns", "e0.05"), ("eroe", "e0.2"), ("eroe", "e0.35"),
-                                       ("eroe", "e0.7")])
+@pytest.mark.parametrize(
+    "kind,name",
+    [("qns", "leo"), ("qns", "e0.05"), ("eroe", "e0.2"), ("eroe", "e0.35"), ("eroe", "e0.7")],
+)
 def test_stm_against_exact_secular_j2_propagation(kind, name):
     chief = CHIEFS[name]
     day = 86400.0
@@ -136,19 +159,27 @@ def test_discretize_public_api_shapes_and_meaning():
     assert lin.chief.shape == (50,)
     k = 17
     ck = lin.chief[k]
-    np.testing.assert_allclose(ck.as_array(), propagate_mean(chief, lin.t[k]).as_array(), rtol=1e-13)
+    np.testing.assert_allclose(
+        ck.as_array(), propagate_mean(chief, lin.t[k]).as_array(), rtol=1e-13
+    )
     # x = a·ROE in metres; cim and psi carry the a-scaling.
     np.testing.assert_allclose(lin.cim[k], chief.a * dynamics.control_matrix(ck, "qns"), rtol=1e-13)
     np.testing.assert_allclose(lin.psi[k], dynamics.rtn_matrix(ck, "qns") / chief.a, rtol=1e-13)
     # A 1 m/s along-track burn raises δa by ~2/n in a·δa: the classic Hohmann sensitivity.
-    assert (lin.cim[0] @ np.array([0.0, 1.0, 0.0]))[0] == pytest.approx(2 / chief.mean_motion, rel=2e-3)
+    assert (lin.cim[0] @ np.array([0.0, 1.0, 0.0]))[0] == pytest.approx(
+        2 / chief.mean_motion, rel=2e-3
+    )
 
 
 def test_discretize_batched_equals_one_at_a_time():
     batch = OrbitalElements.from_array(np.stack([c.as_array() for c in CHIEFS.values()]))
     for kind in roe.KINDS:
         lin = discretize(batch, dt=440.8, n_steps=12, kind=kind)
-        assert lin.stm.shape == (5, 11, 6, 6) and lin.cim.shape == (5, 12, 6, 3) and lin.chief.shape == (5, 12)
+        assert (
+            lin.stm.shape == (5, 11, 6, 6)
+            and lin.cim.shape == (5, 12, 6, 3)
+            and lin.chief.shape == (5, 12)
+        )
         for j, chief in enumerate(CHIEFS.values()):
             one = discretize(chief, dt=440.8, n_steps=12, kind=kind)
             np.testing.assert_allclose(lin.stm[j], one.stm, rtol=1e-12, atol=1e-9)
@@ -156,8 +187,17 @@ def test_discretize_batched_equals_one_at_a_time():
             np.testing.assert_allclose(lin.psi[j], one.psi, rtol=1e-12, atol=1e-9)
 
 
-@pytest.mark.parametrize("bad", [dict(dt=0.0), dict(dt=-1.0), dict(dt=np.nan), dict(n_steps=1), dict(n_steps=2.5),
-                                 dict(kind="xyz")])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(dt=0.0),
+        dict(dt=-1.0),
+        dict(dt=np.nan),
+        dict(n_steps=1),
+        dict(n_steps=2.5),
+        dict(kind="xyz"),
+    ],
+)
 def test_discretize_rejects_bad_arguments(bad):
     args = dict(dt=171.4, n_steps=10, kind="qns")
     with pytest.raises(ValueError):
@@ -205,9 +245,13 @@ def test_propagate_is_the_model_for_one_and_for_a_padded_batch():
         assert x.shape == (p.n_steps, 6)
         np.testing.assert_array_equal(x[0], p.x0)
         for k in range(p.n_steps - 1):
-            np.testing.assert_allclose(x[k + 1], lin.stm[k] @ (x[k] + lin.cim[k] @ u[k]), rtol=1e-12, atol=1e-6)
+            np.testing.assert_allclose(
+                x[k + 1], lin.stm[k] @ (x[k] + lin.cim[k] @ u[k]), rtol=1e-12, atol=1e-6
+            )
         drift = lin.propagate(p.x0)  # no controls: free drift
-        np.testing.assert_allclose(drift[-1], np.linalg.multi_dot(lin.stm[::-1]) @ p.x0, rtol=1e-9, atol=1e-3)
+        np.testing.assert_allclose(
+            drift[-1], np.linalg.multi_dot(lin.stm[::-1]) @ p.x0, rtol=1e-9, atol=1e-3
+        )
     stm_b, cim_b = stack(lins)
     assert stm_b.shape == (2, 14, 6, 6) and cim_b.shape == (2, 14, 6, 3)
     u_b = np.zeros((2, 14, 3))

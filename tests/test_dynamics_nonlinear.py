@@ -54,36 +54,76 @@ from reference.flight import j2_acceleration
 
 from tradespace import roe
 from tradespace.constants import J2, MU_EARTH, R_EARTH
-from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean
 from tradespace.flight import integrate_pair, one_orbit_means
+from tradespace.orbits import propagate_mean
 from tradespace.verification import CASES, kepler_second_order_dlambda, run_case
 
 
 class Measured(NamedTuple):
-    stm: tuple    # max over the span of |x_stm − x_true| per a·ROE component, m
-    pos_psi: float    # max |psi·x_stm − r_true|, m
+    stm: tuple  # max over the span of |x_stm − x_true| per a·ROE component, m
+    pos_psi: float  # max |psi·x_stm − r_true|, m
     pos_exact: float  # max |to_rtn(x_stm) − r_true|, m
-    offset: float     # max |to_rtn(x_secular) − r_true|, m (osculating−mean offset)
-    sep: float        # max |a·δα| over the span, m
+    offset: float  # max |to_rtn(x_secular) − r_true|, m (osculating−mean offset)
+    sep: float  # max |a·δα| over the span, m
 
 
 MEASURED = {
-    "leo": Measured(stm=(0.0257, 69.2, 0.0171, 0.0179, 0.00999, 0.399), pos_psi=433, pos_exact=84.6, offset=47.8,
-                    sep=7.84e+04),
-    "leo-tight": Measured(stm=(0.000167, 0.00939, 9.69e-05, 0.00012, 6.62e-05, 0.00199), pos_psi=0.499,
-                          pos_exact=0.493, offset=0.492, sep=804),
-    "e0.05-rep": Measured(stm=(0.105, 2.33e+03, 105, 50.7, 0.022, 11.3), pos_psi=3.39e+04, pos_exact=2.62e+03,
-                          offset=441, sep=6.41e+05),
-    "e0.05-tight": Measured(stm=(0.0003, 0.944, 0.0468, 0.0188, 0.000336, 0.000164), pos_psi=15.7, pos_exact=9.4,
-                            offset=8.71, sep=1.28e+04),
-    "e0.2-rep": Measured(stm=(0.0514, 1.49e+03, 287, 80.5, 0.0435, 2.93), pos_psi=1.29e+04, pos_exact=1.63e+03,
-                         offset=197, sep=4.15e+05),
-    "e0.2-tight": Measured(stm=(0.000431, 0.648, 0.135, 0.0359, 0.000659, 0.0148), pos_psi=5.79, pos_exact=3.58,
-                           offset=3.94, sep=8.27e+03),
-    "e0.35-rep": Measured(stm=(0.0747, 1.25e+03, 284, 332, 0.0339, 5.5), pos_psi=1.86e+04, pos_exact=1.8e+03,
-                          offset=147, sep=3.45e+05),
-    "e0.35-tight": Measured(stm=(0.000287, 0.485, 0.128, 0.123, 0.000605, 0.00177), pos_psi=9.92, pos_exact=3.49,
-                            offset=2.88, sep=6.88e+03),
+    "leo": Measured(
+        stm=(0.0257, 69.2, 0.0171, 0.0179, 0.00999, 0.399),
+        pos_psi=433,
+        pos_exact=84.6,
+        offset=47.8,
+        sep=7.84e04,
+    ),
+    "leo-tight": Measured(
+        stm=(0.000167, 0.00939, 9.69e-05, 0.00012, 6.62e-05, 0.00199),
+        pos_psi=0.499,
+        pos_exact=0.493,
+        offset=0.492,
+        sep=804,
+    ),
+    "e0.05-rep": Measured(
+        stm=(0.105, 2.33e03, 105, 50.7, 0.022, 11.3),
+        pos_psi=3.39e04,
+        pos_exact=2.62e03,
+        offset=441,
+        sep=6.41e05,
+    ),
+    "e0.05-tight": Measured(
+        stm=(0.0003, 0.944, 0.0468, 0.0188, 0.000336, 0.000164),
+        pos_psi=15.7,
+        pos_exact=9.4,
+        offset=8.71,
+        sep=1.28e04,
+    ),
+    "e0.2-rep": Measured(
+        stm=(0.0514, 1.49e03, 287, 80.5, 0.0435, 2.93),
+        pos_psi=1.29e04,
+        pos_exact=1.63e03,
+        offset=197,
+        sep=4.15e05,
+    ),
+    "e0.2-tight": Measured(
+        stm=(0.000431, 0.648, 0.135, 0.0359, 0.000659, 0.0148),
+        pos_psi=5.79,
+        pos_exact=3.58,
+        offset=3.94,
+        sep=8.27e03,
+    ),
+    "e0.35-rep": Measured(
+        stm=(0.0747, 1.25e03, 284, 332, 0.0339, 5.5),
+        pos_psi=1.86e04,
+        pos_exact=1.8e03,
+        offset=147,
+        sep=3.45e05,
+    ),
+    "e0.35-tight": Measured(
+        stm=(0.000287, 0.485, 0.128, 0.123, 0.000605, 0.00177),
+        pos_psi=9.92,
+        pos_exact=3.49,
+        offset=2.88,
+        sep=6.88e03,
+    ),
 }
 MARGIN = 2.5
 FLOOR_M = 1e-3
@@ -98,13 +138,16 @@ def result():
         if name not in cache:
             cache[name] = run_case(CASES[name])
         return cache[name]
+
     return get
 
 
 # ----- the helpers themselves ----------------------------------------------------------------
 
+
 def test_j2_acceleration_is_the_gradient_of_the_j2_potential():
     """a_J2 = ∇[−(μ/r) J2 (R_E/r)² P2(z/r)] by central differences (h = 1 m), to 1e-7 relative."""
+
     def u_j2(r):
         rn = np.linalg.norm(r, axis=-1)
         return -MU_EARTH / rn * J2 * (R_EARTH / rn) ** 2 * 0.5 * (3.0 * (r[..., 2] / rn) ** 2 - 1.0)
@@ -114,8 +157,11 @@ def test_j2_acceleration_is_the_gradient_of_the_j2_potential():
     grad = np.stack([(u_j2(r + h * e) - u_j2(r - h * e)) / (2 * h) for e in np.eye(3)], axis=-1)
     a_j2 = j2_acceleration(r) - j2_acceleration(r, j2=False)
     np.testing.assert_allclose(a_j2, grad, rtol=1e-7, atol=0)
-    np.testing.assert_allclose(j2_acceleration(r, j2=False),
-                               -MU_EARTH * r / np.linalg.norm(r, axis=-1, keepdims=True) ** 3, rtol=1e-15)
+    np.testing.assert_allclose(
+        j2_acceleration(r, j2=False),
+        -MU_EARTH * r / np.linalg.norm(r, axis=-1, keepdims=True) ** 3,
+        rtol=1e-15,
+    )
 
 
 def test_means_of_keplerian_motion_are_the_osculating_constants():
@@ -128,7 +174,9 @@ def test_means_of_keplerian_motion_are_the_osculating_constants():
     chief_m, x_m = one_orbit_means(traj, t, T, "qns", 200, passes=2)
     c0 = case.chief
     d0 = roe.to_elements(c0, roe.from_rtn(c0, case.rtn, "qns"), "qns")
-    expect = roe.from_elements(propagate_mean(c0, t, j2=False), propagate_mean(d0, t, j2=False), "qns")
+    expect = roe.from_elements(
+        propagate_mean(c0, t, j2=False), propagate_mean(d0, t, j2=False), "qns"
+    )
     np.testing.assert_allclose(c0.a * x_m, c0.a * expect, rtol=0, atol=1e-5)
     np.testing.assert_allclose(chief_m.a, c0.a, rtol=1e-11)
     np.testing.assert_allclose(chief_m.e, c0.e, rtol=1e-7)
@@ -154,6 +202,7 @@ def test_single_average_leaves_a_drift_modulated_ripple(result):
 
 
 # ----- the STM against the nonlinear truth ---------------------------------------------------
+
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_mean_roe_from_stm_chain_matches_nonlinear_j2(result, name):
@@ -192,14 +241,19 @@ def test_stm_error_is_second_order(result, name):
     pred = kepler_second_order_dlambda(r)
     got = r.x_secular[-1, 1] - r.x_stm[-1, 1]
     assert got == pytest.approx(pred, rel=0.03), (got, pred)
-    assert r.err_linearization.max() <= 0.15 * r.second_order_scale(), (r.err_linearization, r.second_order_scale())
+    assert r.err_linearization.max() <= 0.15 * r.second_order_scale(), (
+        r.err_linearization,
+        r.second_order_scale(),
+    )
 
 
 @pytest.mark.parametrize("e", ["e0.05", "e0.2", "e0.35"])
 def test_linearization_error_quarters_when_separation_halves(result, e):
     """1/50 of the separation gives 1/2500 of the δλ linearization error (measured 2501–2508)."""
     rep, tight = result(f"{e}-rep"), result(f"{e}-tight")
-    ratio = (rep.x_secular[-1, 1] - rep.x_stm[-1, 1]) / (tight.x_secular[-1, 1] - tight.x_stm[-1, 1])
+    ratio = (rep.x_secular[-1, 1] - rep.x_stm[-1, 1]) / (
+        tight.x_secular[-1, 1] - tight.x_stm[-1, 1]
+    )
     assert ratio == pytest.approx(2500.0, rel=0.02)
 
 
@@ -221,6 +275,7 @@ def test_rtn_positions_against_osculating_truth(result, name):
 
 
 # ----- Keplerian chain for comparison --------------------------------------------------------
+
 
 def test_keplerian_chain_misses_by_much_more_on_leo(result):
     """j2=False from the same mean initial state, same truth.

@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import STUDY_EPOCH
+
 from tradespace import roe
 from tradespace.errors import InputError
 from tradespace.flight import propagate_bodies
@@ -23,8 +23,12 @@ def _states(path):
     segments = []
     for seg in OrbitEphemerisMessage.open(str(path)).segments:
         states = list(seg.states)
-        segments.append(([s.epoch for s in states],
-                         np.array([np.r_[s.position, s.velocity] for s in states]) * 1e3))
+        segments.append(
+            (
+                [s.epoch for s in states],
+                np.array([np.r_[s.position, s.velocity] for s in states]) * 1e3,
+            )
+        )
     return segments
 
 
@@ -54,7 +58,9 @@ def test_oem_reads_back_to_the_flown_states_in_kvn_and_xml(exported):
         kvn, xml = _states(files / f"{name}.oem"), _states(files / f"{name}.xml")
         assert len(kvn) == len(xml) == len(flown)
         for (t_k, x_k), (t_x, x_x), want in zip(kvn, xml, flown):
-            np.testing.assert_allclose(x_k, want, rtol=1e-12, atol=1e-5)  # 15 significant digits in km
+            np.testing.assert_allclose(
+                x_k, want, rtol=1e-12, atol=1e-5
+            )  # 15 significant digits in km
             np.testing.assert_allclose(x_x, x_k, rtol=0, atol=1e-9)
             assert [str(a) for a in t_k] == [str(b) for b in t_x]
     seg0 = OrbitEphemerisMessage.open(str(files / "servicer.oem")).segments[0]
@@ -88,8 +94,14 @@ def test_relative_states_agree_with_the_study(exported):
     errors, separations = np.array(errors), np.array(separations)
     # measured on this study: at most 1.8e-3 of the separation (168 m at 250 km), median 5.9e-4: the
     # short-period J2 terms of the relative motion, which the mean elements leave out by definition
-    print("relative position error / separation: max", np.max(errors / separations), "median",
-          np.median(errors / separations), "max m", errors.max())
+    print(
+        "relative position error / separation: max",
+        np.max(errors / separations),
+        "median",
+        np.median(errors / separations),
+        "max m",
+        errors.max(),
+    )
     assert np.max(errors / separations) < 3e-3, np.max(errors / separations)
     assert separations[0] > 1e5 and errors[0] < 3e-3 * separations[0]
 
@@ -100,7 +112,9 @@ def test_the_plan_flown_again_reproduces_the_ephemeris(exported):
     out, files, doc, plan = exported
     servicer, (target,) = _states(files / "servicer.oem"), _states(files / "target.oem")
     dv = np.array([[float(row[f"dv_{c}_mps"]) for c in "xyz"] for row in plan])
-    for row in plan:  # the magnitude column is the RTN vector's norm, and the GCRF vector has the same
+    for (
+        row
+    ) in plan:  # the magnitude column is the RTN vector's norm, and the GCRF vector has the same
         k = int(row["burn"])
         assert abs(np.linalg.norm(dv[k]) - float(row["dv_mps"])) < 1e-8
     r = np.stack([target[1][0, :3], servicer[0][1][0, :3]])
@@ -109,7 +123,11 @@ def test_the_plan_flown_again_reproduces_the_ephemeris(exported):
     for k, (times, states) in enumerate(servicer):
         if k:
             v[1] = v[1] + dv[k]
-            worst = max(worst, np.linalg.norm(r[1] - states[0, :3]), 1e3 * np.linalg.norm(v[1] - states[0, 3:]))
+            worst = max(
+                worst,
+                np.linalg.norm(r[1] - states[0, :3]),
+                1e3 * np.linalg.norm(v[1] - states[0, 3:]),
+            )
         dt = (times[-1] - times[0]).sec
         rr, vv = propagate_bodies(r, v, dt, 2)
         r, v = rr[-1].copy(), vv[-1].copy()
@@ -125,22 +143,34 @@ def test_teme_states_are_rotated_to_gcrf():
     r, v = rng.normal(size=(4, 3)) * 7e6, rng.normal(size=(4, 3)) * 7e3
     t = np.array([0.0, 600.0, 3600.0, 21600.0])
     out = export._to_output(epoch, "TEME")(t, r, v)
-    np.testing.assert_allclose(np.linalg.norm(out[:, :3], axis=1), np.linalg.norm(r, axis=1), rtol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.norm(out[:, :3], axis=1), np.linalg.norm(r, axis=1), rtol=1e-12
+    )
     angle = np.degrees(np.arccos(np.sum(out[:, :3] * r, 1) / np.linalg.norm(r, axis=1) ** 2))
     assert np.all((angle > 0.05) & (angle < 0.5)), angle
     same = export._to_output(epoch, "GCRF")(t, r, v)
     np.testing.assert_array_equal(same, np.concatenate([r, v], 1))
 
 
-@pytest.mark.parametrize("edit, args, match", [
-    (lambda d: d.pop("version"), dict(), "version 1; export reads version 2"),
-    (lambda d: None, dict(tof_h=3.0), "no flight time 3 h; it has"),
-    (lambda d: d["points"][0]["art_scp"].update(converged=False, status="iteration_limit"),
-     dict(method="art-scp"), "did not converge"),
-    (lambda d: d["points"][0].update(art_scp=None), dict(method="art-scp"), "no ART-SCP trajectory"),
-    (lambda d: None, dict(method="scp"), "--method must be one of"),
-    (lambda d: d["target"].update(epoch_utc=None), dict(), "no epoch"),
-])
+@pytest.mark.parametrize(
+    "edit, args, match",
+    [
+        (lambda d: d.pop("version"), dict(), "version 1; export reads version 2"),
+        (lambda d: None, dict(tof_h=3.0), "no flight time 3 h; it has"),
+        (
+            lambda d: d["points"][0]["art_scp"].update(converged=False, status="iteration_limit"),
+            dict(method="art-scp"),
+            "did not converge",
+        ),
+        (
+            lambda d: d["points"][0].update(art_scp=None),
+            dict(method="art-scp"),
+            "no ART-SCP trajectory",
+        ),
+        (lambda d: None, dict(method="scp"), "--method must be one of"),
+        (lambda d: d["target"].update(epoch_utc=None), dict(), "no epoch"),
+    ],
+)
 def test_bad_requests_are_one_line(exported, tmp_path, edit, args, match):
     out, files, doc, plan = exported
     doc = json.loads(json.dumps(doc))
@@ -158,13 +188,37 @@ def test_cli_export_and_its_errors(exported, tmp_path, capsys):
 
     out, files, doc, plan = exported
     tof = doc["points"][1]["tof_h"]
-    assert main(["export", str(out / "pareto.json"), "--tof", f"{tof:.2f}", "--method", "cvx-scp", "--step", "300",
-                 "--out", str(tmp_path / "x")]) == 0
+    assert (
+        main(
+            [
+                "export",
+                str(out / "pareto.json"),
+                "--tof",
+                f"{tof:.2f}",
+                "--method",
+                "cvx-scp",
+                "--step",
+                "300",
+                "--out",
+                str(tmp_path / "x"),
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "x" / "target.xml").exists() and "maneuvers.csv" in capsys.readouterr().out
-    assert main(["export", str(out / "pareto.json"), "--tof", "9", "--out", str(tmp_path / "y")]) == 2
+    assert (
+        main(["export", str(out / "pareto.json"), "--tof", "9", "--out", str(tmp_path / "y")]) == 2
+    )
     err = capsys.readouterr().err
-    assert err.startswith("tradespace: error:") and "no flight time 9 h" in err and len(err.splitlines()) == 1
-    assert main(["export", str(tmp_path / "none.json"), "--tof", "5", "--out", str(tmp_path / "z")]) == 2
+    assert (
+        err.startswith("tradespace: error:")
+        and "no flight time 9 h" in err
+        and len(err.splitlines()) == 1
+    )
+    assert (
+        main(["export", str(tmp_path / "none.json"), "--tof", "5", "--out", str(tmp_path / "z")])
+        == 2
+    )
     assert "no such file" in capsys.readouterr().err
 
 
@@ -174,7 +228,10 @@ def test_the_opm_holds_the_plan(exported):
     from ccsds_ndm.ndm_io import NdmIo
 
     out, files, doc, plan = exported
-    dv = {int(r["burn"]): (r["epoch_utc"], np.array([float(r[f"dv_{c}_mps"]) for c in "xyz"])) for r in plan}
+    dv = {
+        int(r["burn"]): (r["epoch_utc"], np.array([float(r[f"dv_{c}_mps"]) for c in "xyz"]))
+        for r in plan
+    }
     wanted = [k for k, (_, v) in dv.items() if np.linalg.norm(v) >= export.MIN_OPM_DV_MPS]
     first = _states(files / "servicer.oem")[0][1][0].copy()
     first[3:] -= dv[0][1]
@@ -183,10 +240,14 @@ def test_the_opm_holds_the_plan(exported):
         data = opm.body.segment.data
         assert opm.body.segment.metadata.ref_frame == "GCRF"
         sv = data.state_vector
-        got = 1e3 * np.array([sv.x.value, sv.y.value, sv.z.value, sv.x_dot.value, sv.y_dot.value, sv.z_dot.value])
+        got = 1e3 * np.array(
+            [sv.x.value, sv.y.value, sv.z.value, sv.x_dot.value, sv.y_dot.value, sv.z_dot.value]
+        )
         np.testing.assert_allclose(got, first, rtol=0, atol=1e-4)
         assert len(data.maneuver_parameters) == len(wanted) > 0
         for k, man in zip(wanted, data.maneuver_parameters):
-            assert man.man_epoch_ignition == dv[k][0].removesuffix("Z") and man.man_ref_frame == "GCRF"
+            assert (
+                man.man_epoch_ignition == dv[k][0].removesuffix("Z") and man.man_ref_frame == "GCRF"
+            )
             got = 1e3 * np.array([man.man_dv_1.value, man.man_dv_2.value, man.man_dv_3.value])
             np.testing.assert_allclose(got, dv[k][1], rtol=0, atol=2e-9)

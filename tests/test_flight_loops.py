@@ -28,8 +28,14 @@ def _orbits(rng, m):
     """``m`` ECI states ``(m, 6)`` on random orbits (a 7000–10000 km, e < 0.3)."""
     ys = []
     for _ in range(m):
-        oe = OrbitalElements(a=7.0e6 + 3.0e6 * rng.random(), e=0.3 * rng.random(), i=3.0 * rng.random(),
-                             raan=6.0 * rng.random(), argp=6.0 * rng.random(), M=6.0 * rng.random())
+        oe = OrbitalElements(
+            a=7.0e6 + 3.0e6 * rng.random(),
+            e=0.3 * rng.random(),
+            i=3.0 * rng.random(),
+            raan=6.0 * rng.random(),
+            argp=6.0 * rng.random(),
+            M=6.0 * rng.random(),
+        )
         ys.append(np.concatenate(elements_to_rv(oe)))
     return np.array(ys)
 
@@ -48,11 +54,18 @@ def test_compiled_flight_is_scipys_dop853_of_each_body_alone(rng, t_end):
     out, ok = fly_bodies(y0, t, True, _RTOL, _ATOL_6, *_dop853())
     assert ok.all() and out.shape == (301, 4, 6)
     for b in range(4):
-        ref = solve_ivp(lambda _t, y: gravity_rhs(y, True), (0.0, t_end), y0[b], method="DOP853", rtol=_RTOL,
-                        atol=_ATOL_6, t_eval=t)
+        ref = solve_ivp(
+            lambda _t, y: gravity_rhs(y, True),
+            (0.0, t_end),
+            y0[b],
+            method="DOP853",
+            rtol=_RTOL,
+            atol=_ATOL_6,
+            t_eval=t,
+        )
         np.testing.assert_allclose(out[:, b, :3], ref.y.T[:, :3], rtol=0, atol=1e-4)  # m
         np.testing.assert_allclose(out[:, b, 3:], ref.y.T[:, 3:], rtol=0, atol=1e-7)  # m/s
-        alone, _ = fly_bodies(y0[b:b + 1], t, True, _RTOL, _ATOL_6, *_dop853())
+        alone, _ = fly_bodies(y0[b : b + 1], t, True, _RTOL, _ATOL_6, *_dop853())
         np.testing.assert_array_equal(alone[:, 0], out[:, b])
     np.testing.assert_array_equal(out[0], y0)
 
@@ -60,7 +73,9 @@ def test_compiled_flight_is_scipys_dop853_of_each_body_alone(rng, t_end):
 def test_rtn_offsets_are_the_numpy_rtn_positions(rng):
     """Each deputy in its own chief's RTN frame, as roe.eci_to_rtn gives it."""
     chiefs, deputies = _orbits(rng, 2), _orbits(rng, 3)
-    y = np.stack([np.concatenate([chiefs, deputies]), np.concatenate([chiefs, deputies]) * 1.001])  # (T=2, 5, 6)
+    y = np.stack(
+        [np.concatenate([chiefs, deputies]), np.concatenate([chiefs, deputies]) * 1.001]
+    )  # (T=2, 5, 6)
     chief_of = np.array([1, 0, 1])
     got = rtn_offsets(y, chief_of, 2)
     for t in range(2):

@@ -36,7 +36,12 @@ def test_pack_keeps_the_first_shards_that_fit(gpu_script, four_shards, tmp_path)
     assert gpu_script.main(["pack", "--data", str(four_shards), "--out", str(full)]) == 0
     limit_mib = 0.6 * full.stat().st_size / 2**20
     small = tmp_path / "small.tar.xz"
-    assert gpu_script.main(["pack", "--data", str(four_shards), "--out", str(small), "--max-mib", str(limit_mib)]) == 0
+    assert (
+        gpu_script.main(
+            ["pack", "--data", str(four_shards), "--out", str(small), "--max-mib", str(limit_mib)]
+        )
+        == 0
+    )
     assert small.stat().st_size <= limit_mib * 2**20
     with tarfile.open(small, "r:xz") as tar:
         names = tar.getnames()
@@ -47,17 +52,42 @@ def test_pack_keeps_the_first_shards_that_fit(gpu_script, four_shards, tmp_path)
     assert starts == list(range(0, 2 * len(shards), 2))  # the first ones, by instance index
 
 
-def test_train_then_unpack_gives_the_trained_checkpoint(gpu_script, four_shards, tmp_path, monkeypatch):
+def test_train_then_unpack_gives_the_trained_checkpoint(
+    gpu_script, four_shards, tmp_path, monkeypatch
+):
     pack = tmp_path / "pack.tar.xz"
     gpu_script.main(["pack", "--data", str(four_shards), "--out", str(pack)])
     monkeypatch.setattr(gpu_script, "PART_BYTES", 2**20)  # the small model's 2.4 MB in three parts
     files = tmp_path / "returned"
-    assert gpu_script.main(["train", "--pack", str(pack), "--out", str(files), "--device", "cpu", "--preset", "cpu",
-                            "--calibration-steps", "2", "--budget-s", "1e6", "--max-epochs", "3", "--quiet"]) == 0
+    assert (
+        gpu_script.main(
+            [
+                "train",
+                "--pack",
+                str(pack),
+                "--out",
+                str(files),
+                "--device",
+                "cpu",
+                "--preset",
+                "cpu",
+                "--calibration-steps",
+                "2",
+                "--budget-s",
+                "1e6",
+                "--max-epochs",
+                "3",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     run = json.loads((files / "run.json").read_text())
     parts = sorted(files.glob("model.safetensors.part*"))
     assert len(parts) == 3 and all(p.stat().st_size <= 2**20 for p in parts)
-    assert run["steps"] == int(3 * run["train_sequences"] / min(128, run["train_sequences"]))  # the epoch cap
+    assert run["steps"] == int(
+        3 * run["train_sequences"] / min(128, run["train_sequences"])
+    )  # the epoch cap
     assert run["kept"]["step"] <= run["steps"] and run["calibration_step_s"] > 0
     ck_dir = tmp_path / "ck"
     assert gpu_script.main(["unpack", "--files", str(files), "--out", str(ck_dir)]) == 0

@@ -32,8 +32,13 @@ print(json.dumps({"load": after_load, "final": {n: len(f.signatures) for n, f in
 
 def _load_in_a_fresh_process(cache_dir, what: str) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
-    out = subprocess.run([sys.executable, "-c", _LOAD_AND_STUDY, what], env=env, capture_output=True, text=True,
-                         timeout=900)
+    out = subprocess.run(
+        [sys.executable, "-c", _LOAD_AND_STUDY, what],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -76,7 +81,11 @@ def test_every_entry_point_is_registered_once_and_the_cache_probe_reads_it():
     for name in jit.LOOP_MODULES:
         module = importlib.import_module(name)
         for attr, obj in vars(module).items():
-            if isinstance(obj, CPUDispatcher) and not attr.startswith("_") and obj.py_func.__module__ == name:
+            if (
+                isinstance(obj, CPUDispatcher)
+                and not attr.startswith("_")
+                and obj.py_func.__module__ == name
+            ):
                 defined[attr] = name
     registered = [loop.__name__ for _, _, loops in jit._WARM_UPS.values() for loop in loops]
     assert len(registered) == len(set(registered)), registered

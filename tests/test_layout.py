@@ -11,8 +11,33 @@ from tradespace.errors import TradespaceError
 
 SRC = Path(tradespace.__file__).parent
 # Layers from the bottom up: a module may import only from its own layer or the ones before it.
-LAYERS = ["errors", "constants", "jit", "fidelity", "jsonio", "atomic", "plotting", "parallel", "orbits", "orbit_loops", "shortperiod", "roe", "dynamics", "meanj2_loops", "meanj2", "flight_loops", "flight",
-          "scenarios", "verification", "optimize", "dataset", "model", "mission", "evaluation", "cli"]
+LAYERS = [
+    "errors",
+    "constants",
+    "jit",
+    "fidelity",
+    "jsonio",
+    "atomic",
+    "plotting",
+    "parallel",
+    "orbits",
+    "orbit_loops",
+    "shortperiod",
+    "roe",
+    "dynamics",
+    "meanj2_loops",
+    "meanj2",
+    "flight_loops",
+    "flight",
+    "scenarios",
+    "verification",
+    "optimize",
+    "dataset",
+    "model",
+    "mission",
+    "evaluation",
+    "cli",
+]
 
 
 def _layer(module: str) -> int:
@@ -29,8 +54,16 @@ def _runtime_imports(tree: ast.AST):
     for node in ast.walk(tree):
         if id(node) in skip:
             continue
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("tradespace"):
-            yield from ([f"tradespace.{a.name}" for a in node.names] if node.module == "tradespace" else [node.module])
+        if (
+            isinstance(node, ast.ImportFrom)
+            and node.module
+            and node.module.startswith("tradespace")
+        ):
+            yield from (
+                [f"tradespace.{a.name}" for a in node.names]
+                if node.module == "tradespace"
+                else [node.module]
+            )
         elif isinstance(node, ast.Import):
             yield from (a.name for a in node.names if a.name.startswith("tradespace."))
 
@@ -54,8 +87,15 @@ def test_every_error_class_derives_from_the_package_base():
     for info in pkgutil.walk_packages(tradespace.__path__, "tradespace."):
         mod = importlib.import_module(info.name)
         for name, obj in inspect.getmembers(mod, inspect.isclass):
-            if obj.__module__ == mod.__name__ and issubclass(obj, Exception) and not name.startswith("_"):
+            if (
+                obj.__module__ == mod.__name__
+                and issubclass(obj, Exception)
+                and not name.startswith("_")
+            ):
                 errors.append(obj)
-    assert len(errors) >= 7, [e.__name__ for e in errors]  # Cli, Catalog, Checkpoint, Dataset, Evaluation, ...
-    assert all(issubclass(e, TradespaceError) for e in errors), [e.__name__ for e in errors
-                                                                 if not issubclass(e, TradespaceError)]
+    assert len(errors) >= 7, [
+        e.__name__ for e in errors
+    ]  # Cli, Catalog, Checkpoint, Dataset, Evaluation, ...
+    assert all(issubclass(e, TradespaceError) for e in errors), [
+        e.__name__ for e in errors if not issubclass(e, TradespaceError)
+    ]

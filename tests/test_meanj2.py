@@ -4,15 +4,26 @@ and SCvx* on it (fidelity "mean-j2") re-propagated exactly."""
 
 import numpy as np
 import pytest
-
 from reference.meanj2 import step
 
 from tradespace import roe, scenarios
 from tradespace.meanj2 import MeanJ2Dynamics, rv_jacobian
 from tradespace.optimize import solve_cvx, solve_scp
 from tradespace.optimize.model import Model
-from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean, rv_to_elements, wrap_to_pi
-from tradespace.shortperiod import from_nonsingular, mean_to_osculating, nonsingular, osculating_to_mean, sense
+from tradespace.orbits import (
+    OrbitalElements,
+    elements_to_rv,
+    propagate_mean,
+    rv_to_elements,
+    wrap_to_pi,
+)
+from tradespace.shortperiod import (
+    from_nonsingular,
+    mean_to_osculating,
+    nonsingular,
+    osculating_to_mean,
+    sense,
+)
 
 
 def _oracle(p, controls, short_period: bool = True):
@@ -100,10 +111,14 @@ def test_drift_position_jacobian_matches_central_differences(case):
     for j in range(6):
         d = np.zeros(6)
         d[j] = 1e-2
-        fd[..., j] = (model.drift_positions(k, xp + d, tau) - model.drift_positions(k, xp - d, tau)) / 2e-2
+        fd[..., j] = (
+            model.drift_positions(k, xp + d, tau) - model.drift_positions(k, xp - d, tau)
+        ) / 2e-2
     np.testing.assert_allclose(J, fd, atol=2e-5)  # the positions carry ~1e-7 m of rounding
     # at τ = 0 the position is the exact RTN image of the post-maneuver state
-    np.testing.assert_allclose(pos[:, 0], roe.to_rtn(model.lin.chief[k], xp / model.a, p.kind)[:, :3], atol=1e-6)
+    np.testing.assert_allclose(
+        pos[:, 0], roe.to_rtn(model.lin.chief[k], xp / model.a, p.kind)[:, :3], atol=1e-6
+    )
 
 
 def test_rv_jacobian_matches_central_differences():
@@ -115,8 +130,12 @@ def test_rv_jacobian_matches_central_differences():
         hi, lo = base.copy(), base.copy()
         hi[j] += steps[j]
         lo[j] -= steps[j]
-        fd = np.concatenate(np.subtract(elements_to_rv(OrbitalElements(*hi)), elements_to_rv(OrbitalElements(*lo))))
-        np.testing.assert_allclose(J[:, j], fd / (2 * steps[j]), rtol=1e-6, atol=1e-6 * np.abs(J[:, j]).max())
+        fd = np.concatenate(
+            np.subtract(elements_to_rv(OrbitalElements(*hi)), elements_to_rv(OrbitalElements(*lo)))
+        )
+        np.testing.assert_allclose(
+            J[:, j], fd / (2 * steps[j]), rtol=1e-6, atol=1e-6 * np.abs(J[:, j]).max()
+        )
 
 
 @pytest.mark.parametrize("scenario, index", [("leo", 1), ("elliptic", 2)])
@@ -137,7 +156,9 @@ def test_small_separation_limit_is_the_linear_model(scenario, index):
         u = np.zeros((p.n_steps, 3))
         x = model.propagate(x0, u)
         A, B, _ = model.linearize(x, u)
-        gaps.append((np.abs(A - lin.stm).max(), np.abs(B - lin.stm @ lin.cim[:-1]).max() / np.abs(B).max()))
+        gaps.append(
+            (np.abs(A - lin.stm).max(), np.abs(B - lin.stm @ lin.cim[:-1]).max() / np.abs(B).max())
+        )
     (a1, b1), (a2, b2), (a3, b3) = gaps
     assert a3 < 1e-5 and b3 < 1e-4
     assert a2 < 0.2 * a1 and a3 < 0.2 * a2 and b2 < 0.2 * b1  # first order in the separation
@@ -169,7 +190,9 @@ def test_scp_on_the_exact_model_meets_the_waypoint_and_stays_safe(scenario, inde
     # the same problem refined on the linear model misses the waypoint in the exact dynamics
     lin_sol = solve_scp(Model.build(p, "linear", lin), solve_cvx(p, lin))
     x_lin = _oracle(p, lin_sol.controls)
-    miss = np.linalg.norm((lin.psi[-1] @ (model.impulse(p.n_steps - 1, x_lin[-1], lin_sol.controls[-1]) - p.xf))[:3])
+    miss = np.linalg.norm(
+        (lin.psi[-1] @ (model.impulse(p.n_steps - 1, x_lin[-1], lin_sol.controls[-1]) - p.xf))[:3]
+    )
     assert miss > 10.0
 
 
@@ -186,7 +209,9 @@ def test_trajectory_jacobians_are_the_impulses_and_steps_and_are_kept_for_one_re
     np.testing.assert_allclose(J.x_plus, x_plus, rtol=0, atol=1e-9)
     np.testing.assert_allclose(J.d_plus_dx, d_x, rtol=0, atol=1e-9)
     np.testing.assert_allclose(J.d_plus_du, d_u, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(J.f, x[1:], rtol=0, atol=1e-4)  # m: the steps of a propagated reference
+    np.testing.assert_allclose(
+        J.f, x[1:], rtol=0, atol=1e-4
+    )  # m: the steps of a propagated reference
     assert model.jacobians(x.copy(), u.copy()) is J
     u2 = u.copy()
     u2[3] += 0.1

@@ -11,8 +11,14 @@ from reference.meanj2 import step
 
 from tradespace import meanj2_loops, roe, scenarios
 from tradespace.meanj2 import MeanJ2Dynamics
-from tradespace.orbits import (OrbitalElements, elements_to_rv, mean_to_eccentric, propagate_mean, rv_to_elements,
-                               wrap_to_pi)
+from tradespace.orbits import (
+    OrbitalElements,
+    elements_to_rv,
+    mean_to_eccentric,
+    propagate_mean,
+    rv_to_elements,
+    wrap_to_pi,
+)
 from tradespace.shortperiod import from_nonsingular, nonsingular
 
 
@@ -81,13 +87,17 @@ def test_step_and_propagation_match_the_numpy_maps(case):
     x = lin.propagate(p.x0, u)
     k = np.arange(lin.n_steps - 1)
     after = OrbitalElements._derived(*_reference_burn(model, k, x[:-1], u[:-1]).T)
-    ref = model.a * roe.from_elements(lin.chief[k + 1], propagate_mean(after, lin.dt, lin.j2), p.kind)
+    ref = model.a * roe.from_elements(
+        lin.chief[k + 1], propagate_mean(after, lin.dt, lin.j2), p.kind
+    )
     np.testing.assert_allclose(step(model, k, x[:-1], u[:-1]), ref, rtol=0, atol=1e-5)  # m
     X = model.propagate(x[0], u)
     seq = [x[0]]
     for j in k:
         seq.append(step(model, j, seq[-1], u[j]))
-    np.testing.assert_allclose(X, np.array(seq), rtol=0, atol=1e-6)  # m: rounding of two formulations over 50 steps
+    np.testing.assert_allclose(
+        X, np.array(seq), rtol=0, atol=1e-6
+    )  # m: rounding of two formulations over 50 steps
     assert np.abs(X - lin.propagate(x[0], u)).max() > 1.0  # and it is not the LTV model
 
 
@@ -115,7 +125,9 @@ def test_drift_positions_match_the_plain_maps(case):
     assert np.abs(sub - ref[:, ::7]).max() < 1e-5
 
 
-@pytest.mark.parametrize("e_ref,de,dM", [(0.2, 2e-3, 0.03), (0.35, -5e-3, 0.1), (1e-3, 1e-3, 1.0), (0.0, 1e-4, -2.0)])
+@pytest.mark.parametrize(
+    "e_ref,de,dM", [(0.2, 2e-3, 0.03), (0.35, -5e-3, 0.1), (1e-3, 1e-3, 1.0), (0.0, 1e-4, -2.0)]
+)
 def test_drift_kepler_from_a_nearby_orbit_across_the_seam(rng, e_ref, de, dM):
     """One chief/servicer pair per drift epoch, the mean anomalies on either side of 0/2π and
     several turns apart: the positions equal those of the plain Kepler solve."""
@@ -131,8 +143,14 @@ def test_drift_kepler_from_a_nearby_orbit_across_the_seam(rng, e_ref, de, dM):
     got = np.empty((n, 3))
     for j in range(n):  # one servicer anomaly per epoch: n calls of one epoch each
         oe[0, 5] = M[j]
-        got[j] = meanj2_loops.drift_positions(oe, tau[:, j:j + 1], frames[0][:, j:j + 1], frames[1][:, j:j + 1],
-                                              *(f[:, j:j + 1] for f in kep), True)[0, 0]
+        got[j] = meanj2_loops.drift_positions(
+            oe,
+            tau[:, j : j + 1],
+            frames[0][:, j : j + 1],
+            frames[1][:, j : j + 1],
+            *(f[:, j : j + 1] for f in kep),
+            True,
+        )[0, 0]
     ref = elements_to_rv(OrbitalElements(8e6, e, 0.7, 0.2, 1.1, M % (2 * np.pi)))[0]
     assert np.abs(got - ref).max() < 1e-7  # m on an 8,000 km orbit: a few ulp of E
 
@@ -165,10 +183,19 @@ def test_chief_frames_are_the_numpy_maps(scenario):
     k = np.arange(0, p.n_steps, 7)
     rng = np.random.default_rng(1)
     for tau in (np.linspace(0.0, 2.0e4, 11), rng.uniform(0.0, 2.0e4, (len(k), 5))):
-        chief_t = propagate_mean(lin.chief[k][:, None], tau[None, :] if tau.ndim == 1 else tau, lin.j2)
+        chief_t = propagate_mean(
+            lin.chief[k][:, None], tau[None, :] if tau.ndim == 1 else tau, lin.j2
+        )
         E = mean_to_eccentric(chief_t.M, chief_t.e)
         r, v = elements_to_rv(chief_t)
-        want = (r, roe._rtn_basis(r, v)[0], np.broadcast_to(chief_t.e, E.shape), E, np.sin(E), np.cos(E))
+        want = (
+            r,
+            roe._rtn_basis(r, v)[0],
+            np.broadcast_to(chief_t.e, E.shape),
+            E,
+            np.sin(E),
+            np.cos(E),
+        )
         got = model.drift_frames(k, tau)
         assert np.abs(got[0] - want[0]).max() < 1e-7  # m, on 10⁷ m
         for g, w in zip(got[1:], want[1:]):
@@ -186,7 +213,9 @@ def test_impulse_jacobians_are_the_numpy_forward_differences(case):
     chief = lin.chief[k]
 
     def state(xs, us):
-        return model.a * roe.from_elements(chief, OrbitalElements._derived(*_reference_burn(model, k, xs, us).T), p.kind)
+        return model.a * roe.from_elements(
+            chief, OrbitalElements._derived(*_reference_burn(model, k, xs, us).T), p.kind
+        )
 
     ref = state(x, u)
     x_plus, oe_plus, d_x, d_u = model.impulse(k, x, u, jacobian=True)
@@ -224,10 +253,15 @@ def test_drift_jacobian_is_the_analytic_chain(case):
     frames = tuple(f[kk, epochs] for f in model.exact_frames)
     tau = model.tau[epochs]
     pos, J = ex.drift_positions(model.steps, xplus, tau, jacobian=True, frames=frames)
-    np.testing.assert_allclose(pos, ex.drift_positions(model.steps, xplus, tau, frames=frames), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(
+        pos, ex.drift_positions(model.steps, xplus, tau, frames=frames), rtol=0, atol=1e-6
+    )
     oe_plus = ex.servicer(model.steps, xplus)
     d_oe = np.linalg.inv(ex.a * roe_jacobian(lin.chief[model.steps], oe_plus, p.kind))
-    chain = (frames[1] @ rv_jacobian(propagate_mean(oe_plus[:, None], tau, lin.j2))[..., :3, :]
-             @ propagation_jacobian(oe_plus[:, None], tau, lin.j2) @ d_oe[:, None])
+    chain = (
+        frames[1]
+        @ rv_jacobian(propagate_mean(oe_plus[:, None], tau, lin.j2))[..., :3, :]
+        @ propagation_jacobian(oe_plus[:, None], tau, lin.j2)
+        @ d_oe[:, None]
+    )
     np.testing.assert_allclose(J, chain, rtol=0, atol=1e-6 * np.abs(chain).max())
-

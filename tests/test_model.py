@@ -11,13 +11,13 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from tradespace import dataset, scenarios  # noqa: E402
+from tradespace.dynamics import stack  # noqa: E402
+from tradespace.errors import InputError  # noqa: E402
 from tradespace.model import checkpoint  # noqa: E402
 from tradespace.model.network import ART, ARTConfig  # noqa: E402
 from tradespace.model.rollout import rollout  # noqa: E402
-from tradespace.dynamics import stack  # noqa: E402
 from tradespace.model.tokens import drift_to_end, tokenize, zero_effort_miss  # noqa: E402
 from tradespace.model.train import TRAIN_PRESETS, drift_maps, epoch_order, evaluate, prepare, train  # noqa: E402
-from tradespace.errors import InputError  # noqa: E402
 from tradespace.optimize import solve_cvx  # noqa: E402
 
 TINY = ARTConfig(n_layer=2, n_head=2, n_embd=32, dropout=0.0, attn_dropout=0.0, context=50)
@@ -26,7 +26,9 @@ TINY = ARTConfig(n_layer=2, n_head=2, n_embd=32, dropout=0.0, attn_dropout=0.0, 
 def _inputs(B, N, obs_dim=0, seed=0):
     g = torch.Generator().manual_seed(seed)
     r = lambda d: torch.randn(B, N, d, generator=g)  # noqa: E731
-    return dict(goal=r(6), state=r(6), rtg=r(2), ctg=r(1), obs=r(obs_dim) if obs_dim else None, control=r(3))
+    return dict(
+        goal=r(6), state=r(6), rtg=r(2), ctg=r(1), obs=r(obs_dim) if obs_dim else None, control=r(3)
+    )
 
 
 @pytest.mark.parametrize("obs_dim", [0, 10])
@@ -42,7 +44,7 @@ def test_padded_batch_equals_each_alone(obs_dim):
                 v[b, n:] = 1e3
     u_b, x_b = model(**batch)
     for b, n in enumerate(lengths):
-        alone = {k: (None if v is None else v[b: b + 1, :n]) for k, v in full.items()}
+        alone = {k: (None if v is None else v[b : b + 1, :n]) for k, v in full.items()}
         u_a, x_a = model(**alone)
         torch.testing.assert_close(u_b[b, :n], u_a[0], rtol=1e-5, atol=1e-5)
         torch.testing.assert_close(x_b[b, :n], x_a[0], rtol=1e-5, atol=1e-5)
@@ -75,8 +77,16 @@ def test_kv_cache_decoding_equals_the_full_pass():
     u_full, _ = model(**inp)
     cache = model.new_cache(3)
     for k in range(12):
-        u_k = model.decode(cache, k, inp["goal"][:, k], inp["state"][:, k], inp["rtg"][:, k],
-                           inp["ctg"][:, k], inp["obs"][:, k], None if k == 0 else inp["control"][:, k - 1])
+        u_k = model.decode(
+            cache,
+            k,
+            inp["goal"][:, k],
+            inp["state"][:, k],
+            inp["rtg"][:, k],
+            inp["ctg"][:, k],
+            inp["obs"][:, k],
+            None if k == 0 else inp["control"][:, k - 1],
+        )
         torch.testing.assert_close(u_k, u_full[:, k], rtol=1e-5, atol=1e-5)
     assert cache.length == 12 * 6 - 1
 
@@ -91,7 +101,14 @@ def tiny_data(tmp_path_factory):
 @pytest.fixture(scope="module")
 def tiny_model(tiny_data, tmp_path_factory):
     out = tmp_path_factory.mktemp("tiny-model")
-    cfg = replace(TRAIN_PRESETS["cpu"], lr=3e-3, batch_size=8, warmup_steps=0, eval_every=50, checkpoint_every=100)
+    cfg = replace(
+        TRAIN_PRESETS["cpu"],
+        lr=3e-3,
+        batch_size=8,
+        warmup_steps=0,
+        eval_every=50,
+        checkpoint_every=100,
+    )
     res = train(tiny_data, out, max_steps=400, progress=False, model_config=TINY, train_config=cfg)
     return out, res
 
@@ -120,11 +137,15 @@ def test_tiny_dataset_is_overfit(tiny_model, tiny_data):
     final = evaluate(ckpt.net, prepare(tiny_data, ckpt.config).train, "cpu")
     hist = json.loads((out / "history.json").read_text())
     assert hist[0]["train"] > 50 * final
-    assert final < 0.08  # measured 0.036-0.062 as the tiny dataset's SCP solutions move at the 1e-5 level
+    assert (
+        final < 0.08
+    )  # measured 0.036-0.062 as the tiny dataset's SCP solutions move at the 1e-5 level
     assert (out / "loss.png").stat().st_size > 1000
 
 
-def test_closed_loop_selection_keeps_the_best_scoring_network_and_resumes_with_it(tiny_data, tmp_path):
+def test_closed_loop_selection_keeps_the_best_scoring_network_and_resumes_with_it(
+    tiny_data, tmp_path
+):
     """The checkpoint holds the network of the lowest selector score, not the last one; resume.pt the
     latest; a resumed run keeps comparing against the best so far."""
     scores = {50: 0.5, 100: 0.2, 150: 0.9, 200: 0.3}
@@ -136,10 +157,25 @@ def test_closed_loop_selection_keeps_the_best_scoring_network_and_resumes_with_i
         assert not ck.net.training  # scored in eval mode (no dropout in the rollout)
         return {"score": scores[step], "art_scp_success": 1.0}
 
-    cfg = replace(TRAIN_PRESETS["cpu"], lr=3e-3, batch_size=8, warmup_steps=0, eval_every=50, checkpoint_every=50)
+    cfg = replace(
+        TRAIN_PRESETS["cpu"],
+        lr=3e-3,
+        batch_size=8,
+        warmup_steps=0,
+        eval_every=50,
+        checkpoint_every=50,
+    )
     out = tmp_path / "m"
-    res = train(tiny_data, out, max_steps=150, progress=False, model_config=TINY, train_config=cfg,
-                select_every=50, selector=selector)
+    res = train(
+        tiny_data,
+        out,
+        max_steps=150,
+        progress=False,
+        model_config=TINY,
+        train_config=cfg,
+        select_every=50,
+        selector=selector,
+    )
     assert res.selection["step"] == 100 and res.selection["score"] == 0.2
     doc = json.loads((out / "config.json").read_text())
     assert doc["selection"]["step"] == 100 and doc["steps"] == 100
@@ -147,12 +183,28 @@ def test_closed_loop_selection_keeps_the_best_scoring_network_and_resumes_with_i
         torch.testing.assert_close(v, seen[100][k], rtol=0, atol=0)
     hist = json.loads((out / "history.json").read_text())
     assert [h["select"]["score"] for h in hist if "select" in h] == [0.5, 0.2, 0.9]
-    res2 = train(tiny_data, out, max_steps=200, progress=False, model_config=TINY, train_config=cfg, resume=True,
-                 select_every=50, selector=selector)
+    res2 = train(
+        tiny_data,
+        out,
+        max_steps=200,
+        progress=False,
+        model_config=TINY,
+        train_config=cfg,
+        resume=True,
+        select_every=50,
+        selector=selector,
+    )
     assert res2.selection["step"] == 100  # 0.3 at step 200 does not beat 0.2 at step 100
     assert json.loads((out / "config.json").read_text())["selection"]["step"] == 100
     with pytest.raises(ValueError, match="selector"):
-        train(tiny_data, tmp_path / "other", max_steps=10, progress=False, model_config=TINY, select_every=5)
+        train(
+            tiny_data,
+            tmp_path / "other",
+            max_steps=10,
+            progress=False,
+            model_config=TINY,
+            select_every=5,
+        )
 
 
 def test_checkpoint_round_trip_gives_identical_outputs(tiny_model):
@@ -162,7 +214,9 @@ def test_checkpoint_round_trip_gives_identical_outputs(tiny_model):
     ua, xa = a.net(**inp)
     ub, xb = b.net(**inp)
     assert torch.equal(ua, ub) and torch.equal(xa, xb)
-    assert a.scenario == "leo" and a.meta["data"]["manifest_hash"] == dataset.manifest_hash(a.meta["data"]["dir"])
+    assert a.scenario == "leo" and a.meta["data"]["manifest_hash"] == dataset.manifest_hash(
+        a.meta["data"]["dir"]
+    )
 
 
 def test_bad_checkpoints_give_clear_errors(tiny_model, tmp_path):
@@ -176,8 +230,12 @@ def test_bad_checkpoints_give_clear_errors(tiny_model, tmp_path):
     cfg = json.loads((bad / "config.json").read_text())
     cfg["model"]["n_embd"] = 64
     (bad / "config.json").write_text(json.dumps(cfg))
-    loaded = checkpoint.load(bad)  # the config is valid on its own; the weights are checked against it
-    with pytest.raises(checkpoint.CheckpointError, match="do not match"):  # ... when the network is built
+    loaded = checkpoint.load(
+        bad
+    )  # the config is valid on its own; the weights are checked against it
+    with pytest.raises(
+        checkpoint.CheckpointError, match="do not match"
+    ):  # ... when the network is built
         loaded.net
     cfg["model"]["n_embd"] = 32
     cfg["version"] = 99
@@ -186,7 +244,9 @@ def test_bad_checkpoints_give_clear_errors(tiny_model, tmp_path):
         checkpoint.load(bad)
     cfg["version"] = 1
     (bad / "model.safetensors").write_bytes((out / "model.safetensors").read_bytes()[:1000])
-    cfg["weights_sha256"] = checkpoint.file_sha256(bad / "model.safetensors")  # past the checksum, to the parser
+    cfg["weights_sha256"] = checkpoint.file_sha256(
+        bad / "model.safetensors"
+    )  # past the checksum, to the parser
     (bad / "config.json").write_text(json.dumps(cfg))
     with pytest.raises(checkpoint.CheckpointError, match="unreadable weights"):
         checkpoint.load(bad)
@@ -221,7 +281,9 @@ def test_a_flipped_byte_in_the_weights_is_refused(shipped_copy):
     checkpoint.load(shipped_copy, scenario="elliptic")  # the untouched copy loads
     weights = shipped_copy / "model.safetensors"
     data = bytearray(weights.read_bytes())
-    data[len(data) // 2] ^= 0x01  # inside a tensor: safetensors itself would read it without complaint
+    data[len(data) // 2] ^= (
+        0x01  # inside a tensor: safetensors itself would read it without complaint
+    )
     weights.write_bytes(bytes(data))
     message = _one_line_error(shipped_copy, "checksum does not match config.json")
     assert message.startswith(str(weights)) and "restore the file or retrain" in message
@@ -237,9 +299,13 @@ def test_a_config_without_the_weights_checksum_is_refused(shipped_copy):
 def test_save_records_the_checksum_of_the_written_weights(shipped_copy, tmp_path):
     ckpt = checkpoint.load(shipped_copy)
     out = tmp_path / "resaved"
-    checkpoint.save(out, ckpt.net, ckpt.norm, ckpt.scenario, {**ckpt.meta, "weights_sha256": "0" * 64})
+    checkpoint.save(
+        out, ckpt.net, ckpt.norm, ckpt.scenario, {**ckpt.meta, "weights_sha256": "0" * 64}
+    )
     doc = json.loads((out / "config.json").read_text())
-    assert doc["weights_sha256"] == checkpoint.file_sha256(out / "model.safetensors")  # not the stale one in meta
+    assert doc["weights_sha256"] == checkpoint.file_sha256(
+        out / "model.safetensors"
+    )  # not the stale one in meta
     again = checkpoint.load(out)
     assert again.config == ckpt.config and again.norm == ckpt.norm and again.meta == ckpt.meta
     a, b = ckpt.net.state_dict(), again.net.state_dict()
@@ -267,32 +333,79 @@ MALFORMED = [  # (section, field, value, what the message must say)
     ("model", "n_head", 3, r"model\.n_head = 3: must divide model\.n_embd = 128"),
     ("model", "n_head", 0, r"model\.n_head = 0: must be an integer >= 1"),
     ("model", "dropout", 1.0, r"model\.dropout = 1\.0: must be a number in \[0, 1\)"),
-    ("model", "attn_dropout", float("nan"), r"model\.attn_dropout = nan: must be a number in \[0, 1\)"),
+    (
+        "model",
+        "attn_dropout",
+        float("nan"),
+        r"model\.attn_dropout = nan: must be a number in \[0, 1\)",
+    ),
     ("model", "state_dim", 7, r"model\.state_dim = 7: must be 6"),
     ("model", "obs_dim", 5, r"model\.obs_dim = 5: must be 0 or 10"),
     ("model", "obs_dim", 0, r"model\.obs_dim = 0: must be 10 for the elliptic scenario"),
     ("model", "zem", "yes", r"model\.zem = 'yes': must be true or false"),
     ("model", "zem", True, r"model\.obs_dim = 10: must be 6 or 16"),
     ("model", "colour", "blue", r"unknown model config fields: \['colour'\]"),
-    ("normalization", "state_std", "abc", r"normalization\.state_std = 'abc': must be a list of 6 numbers"),
-    ("normalization", "state_std", [0.0] * 6, r"normalization\.state_std = .*every entry must be > 0"),
-    ("normalization", "state_mean", [1.0] * 5, r"normalization\.state_mean = .*must be a list of 6 numbers"),
-    ("normalization", "control_std", [1.0, float("inf"), 1.0], r"normalization\.control_std = .*must be finite"),
-    ("normalization", "dv_scale", float("nan"), r"normalization\.dv_scale = nan: must be a finite number > 0"),
-    ("normalization", "dv_scale", "8.9", r"normalization\.dv_scale = '8\.9': must be a finite number > 0"),
-    ("normalization", "context", 49, r"normalization\.context = 49: must equal model\.context = 50"),
+    (
+        "normalization",
+        "state_std",
+        "abc",
+        r"normalization\.state_std = 'abc': must be a list of 6 numbers",
+    ),
+    (
+        "normalization",
+        "state_std",
+        [0.0] * 6,
+        r"normalization\.state_std = .*every entry must be > 0",
+    ),
+    (
+        "normalization",
+        "state_mean",
+        [1.0] * 5,
+        r"normalization\.state_mean = .*must be a list of 6 numbers",
+    ),
+    (
+        "normalization",
+        "control_std",
+        [1.0, float("inf"), 1.0],
+        r"normalization\.control_std = .*must be finite",
+    ),
+    (
+        "normalization",
+        "dv_scale",
+        float("nan"),
+        r"normalization\.dv_scale = nan: must be a finite number > 0",
+    ),
+    (
+        "normalization",
+        "dv_scale",
+        "8.9",
+        r"normalization\.dv_scale = '8\.9': must be a finite number > 0",
+    ),
+    (
+        "normalization",
+        "context",
+        49,
+        r"normalization\.context = 49: must equal model\.context = 50",
+    ),
     ("normalization", "context", 0, r"normalization\.context = 0: must be an integer >= 1"),
     (None, "scenario", "mars", r"scenario = 'mars': must be one of leo, elliptic"),
     (None, "weights_sha256", "abc", r"weights_sha256 = 'abc': must be 64 lowercase hex digits"),
 ]
 
 
-@pytest.mark.parametrize("section,field,value,needle", MALFORMED,
-                         ids=[f"{s or 'top'}.{f}={v!r}" for s, f, v, _ in MALFORMED])
-def test_a_malformed_config_is_refused_in_one_line_naming_the_field(shipped_copy, section, field, value, needle):
+@pytest.mark.parametrize(
+    "section,field,value,needle",
+    MALFORMED,
+    ids=[f"{s or 'top'}.{f}={v!r}" for s, f, v, _ in MALFORMED],
+)
+def test_a_malformed_config_is_refused_in_one_line_naming_the_field(
+    shipped_copy, section, field, value, needle
+):
     cfg = json.loads((shipped_copy / "config.json").read_text())
     (cfg if section is None else cfg[section])[field] = value
-    (shipped_copy / "config.json").write_text(json.dumps(cfg, indent=1) + "\n")  # json.dumps writes NaN as NaN
+    (shipped_copy / "config.json").write_text(
+        json.dumps(cfg, indent=1) + "\n"
+    )  # json.dumps writes NaN as NaN
     message = _one_line_error(shipped_copy, needle)
     assert message.startswith(f"{shipped_copy / 'config.json'}: malformed (")
 
@@ -328,7 +441,10 @@ def test_solve_with_a_damaged_model_is_a_one_line_error(shipped_copy, capsys, da
         cfg = json.loads((shipped_copy / "config.json").read_text())
         cfg["normalization"]["state_std"] = [0.0] * 6
         (shipped_copy / "config.json").write_text(json.dumps(cfg, indent=1) + "\n")
-    assert main(["solve", "--scenario", "elliptic", "--method", "art", "--model", str(shipped_copy)]) == 2
+    assert (
+        main(["solve", "--scenario", "elliptic", "--method", "art", "--model", str(shipped_copy)])
+        == 2
+    )
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("tradespace: error:"), captured.err
@@ -337,7 +453,9 @@ def test_solve_with_a_damaged_model_is_a_one_line_error(shipped_copy, capsys, da
 
 
 def test_resume_after_interruption_matches_an_uninterrupted_run(tiny_data, tmp_path):
-    cfg = replace(TRAIN_PRESETS["cpu"], batch_size=4, warmup_steps=5, eval_every=10, checkpoint_every=10)
+    cfg = replace(
+        TRAIN_PRESETS["cpu"], batch_size=4, warmup_steps=5, eval_every=10, checkpoint_every=10
+    )
     kw = dict(progress=False, model_config=replace(TINY, dropout=0.1), train_config=cfg)
     straight = tmp_path / "straight"
     train(tiny_data, straight, max_steps=30, **kw)
@@ -358,7 +476,9 @@ def test_resume_after_interruption_matches_an_uninterrupted_run(tiny_data, tmp_p
 def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_model):
     out, _ = tiny_model
     ckpt = checkpoint.load(out)
-    problems = [scenarios.sample("leo", 21, i) for i in (0, 1)] + [scenarios.sample("leo", 5, 3, n_steps=30)]
+    problems = [scenarios.sample("leo", 21, i) for i in (0, 1)] + [
+        scenarios.sample("leo", 5, 3, n_steps=30)
+    ]
     rtg0 = np.array([solve_cvx(p).cost for p in problems])
     res = rollout(ckpt, problems, rtg0)
     for b, p in enumerate(problems):
@@ -369,50 +489,70 @@ def test_rollout_is_dynamically_feasible_closes_the_terminal_and_batches(tiny_mo
             np.testing.assert_allclose(x[k + 1], lin.stm[k] @ (x[k] + lin.cim[k] @ u[k]), atol=1e-6)
         np.testing.assert_allclose(x[-1] + lin.cim[-1] @ u[-1], p.xf, atol=1e-6)
         assert np.all(res.controls[b, n:] == 0)
-        alone = rollout(ckpt, [p], rtg0[b: b + 1])
-        np.testing.assert_allclose(alone.controls[0, :n], u, rtol=1e-3, atol=1e-4)  # float32 rounding, fed back
+        alone = rollout(ckpt, [p], rtg0[b : b + 1])
+        np.testing.assert_allclose(
+            alone.controls[0, :n], u, rtol=1e-3, atol=1e-4
+        )  # float32 rounding, fed back
     raw = rollout(ckpt, problems, rtg0, close_terminal=0)
     np.testing.assert_allclose(raw.terminal_error, res.terminal_error)
     assert res.tensor().shape == (3, max(p.n_steps for p in problems), 9)
     np.testing.assert_array_equal(res.tensor()[..., :6], res.states)
-    again = rollout(ckpt, problems, rtg0)  # c₁ of each trajectory (the LTV model's), the same on a rerun
+    again = rollout(
+        ckpt, problems, rtg0
+    )  # c₁ of each trajectory (the LTV model's), the same on a rerun
     from tradespace.optimize.model import Model
+
     for b, p in enumerate(problems):
         n = p.n_steps
         safety = Model.build(p, "linear").safety
         c1 = safety.evaluate(again.states[b, :n], again.controls[b, :n]).c1
         assert c1 == safety.evaluate(res.states[b, :n], res.controls[b, :n]).c1
-    assert np.all(res.dv <= res.dv_raw + np.linalg.norm(res.controls - raw.controls, axis=2).sum(1) + 1e-9)
+    assert np.all(
+        res.dv <= res.dv_raw + np.linalg.norm(res.controls - raw.controls, axis=2).sum(1) + 1e-9
+    )
     three = rollout(ckpt, problems, rtg0, close_terminal=3)  # only the last 3 impulses corrected
     for b, p in enumerate(problems):
-        np.testing.assert_allclose(three.controls[b, : p.n_steps - 3], raw.controls[b, : p.n_steps - 3])
+        np.testing.assert_allclose(
+            three.controls[b, : p.n_steps - 3], raw.controls[b, : p.n_steps - 3]
+        )
     # mixed precision changes the controls only slightly and still closes the terminal exactly
     half = rollout(ckpt, problems, rtg0, precision="bf16")
     np.testing.assert_allclose(half.dv, res.dv, rtol=0.05)
     for b, p in enumerate(problems):
         n = p.n_steps
-        np.testing.assert_allclose(half.states[b, n - 1] + p.dynamics().cim[-1] @ half.controls[b, n - 1], p.xf,
-                                   atol=1e-6)
+        np.testing.assert_allclose(
+            half.states[b, n - 1] + p.dynamics().cim[-1] @ half.controls[b, n - 1], p.xf, atol=1e-6
+        )
     with pytest.raises(ValueError, match="precision"):
         rollout(ckpt, problems, rtg0, precision="fp8")
     with pytest.raises(ValueError, match="closing"):
         rollout(ckpt, problems, rtg0, closing="magic")
 
 
-def test_a_batch_in_any_order_of_horizons_gives_each_trajectory_its_own_rollout(tiny_model, monkeypatch):
+def test_a_batch_in_any_order_of_horizons_gives_each_trajectory_its_own_rollout(
+    tiny_model, monkeypatch
+):
     """The rollout sorts its batch by horizon and drops finished rows (and their cache) as it goes:
     the result must still come back in the caller's order, each row as if rolled out alone."""
     from tradespace.model import compiled
 
     out, _ = tiny_model
     ckpt = checkpoint.load(out)
-    problems = [scenarios.sample("leo", 5, 3, n_steps=n) for n in (12, 30, 20)] + [scenarios.sample("leo", 21, 0)]
+    problems = [scenarios.sample("leo", 5, 3, n_steps=n) for n in (12, 30, 20)] + [
+        scenarios.sample("leo", 21, 0)
+    ]
     rtg0 = np.array([solve_cvx(p).cost for p in problems])
     for backend in ("eager", "onnx"):
         cls = compiled.EagerDecoder if backend == "eager" else compiled.OnnxDecoder
         decoded, step = [], cls.step
-        monkeypatch.setattr(cls, "step", lambda self, cache, k, goal, *rest, _s=step: (
-            decoded.append(len(goal)), _s(self, cache, k, goal, *rest))[1])
+        monkeypatch.setattr(
+            cls,
+            "step",
+            lambda self, cache, k, goal, *rest, _s=step: (
+                decoded.append(len(goal)),
+                _s(self, cache, k, goal, *rest),
+            )[1],
+        )
         res = rollout(ckpt, problems, rtg0, backend=backend)
         n_all = np.array([p.n_steps for p in problems])  # only the rows still flying are decoded
         assert decoded == [int(np.sum(n_all > k)) for k in range(n_all.max())]
@@ -420,11 +560,18 @@ def test_a_batch_in_any_order_of_horizons_gives_each_trajectory_its_own_rollout(
         swapped = rollout(ckpt, problems[::-1], rtg0[::-1], backend=backend)
         for b, p in enumerate(problems):
             n = p.n_steps
-            alone = rollout(ckpt, [p], rtg0[b: b + 1], backend=backend)
-            np.testing.assert_allclose(res.controls[b, :n], alone.controls[0, :n], rtol=1e-3, atol=1e-4)
-            np.testing.assert_allclose(swapped.controls[len(problems) - 1 - b], res.controls[b], rtol=1e-3, atol=1e-4)
-            np.testing.assert_allclose(res.states[b, n - 1] + p.dynamics().cim[-1] @ res.controls[b, n - 1], p.xf,
-                                       atol=1e-6)
+            alone = rollout(ckpt, [p], rtg0[b : b + 1], backend=backend)
+            np.testing.assert_allclose(
+                res.controls[b, :n], alone.controls[0, :n], rtol=1e-3, atol=1e-4
+            )
+            np.testing.assert_allclose(
+                swapped.controls[len(problems) - 1 - b], res.controls[b], rtol=1e-3, atol=1e-4
+            )
+            np.testing.assert_allclose(
+                res.states[b, n - 1] + p.dynamics().cim[-1] @ res.controls[b, n - 1],
+                p.xf,
+                atol=1e-6,
+            )
             assert np.all(res.controls[b, n:] == 0) and np.all(res.states[b, n:] == 0)
 
 
@@ -459,16 +606,22 @@ def test_the_least_dv_closing_keeps_the_burn_pattern_and_adds_less_than_least_no
         np.testing.assert_allclose(res.dv_raw, raw.dv)  # the same rollout before its closing
         for b, (p, lin) in enumerate(zip(problems, lins)):
             n = p.n_steps
-            np.testing.assert_allclose(res.states[b, n - 1] + lin.cim[-1] @ res.controls[b, n - 1], p.xf, atol=1e-5)
+            np.testing.assert_allclose(
+                res.states[b, n - 1] + lin.cim[-1] @ res.controls[b, n - 1], p.xf, atol=1e-5
+            )
     assert np.mean(closed["least-dv"].dv) < np.mean(closed["least-norm"].dv)
-    idle = np.linalg.norm(raw.controls, axis=2) < 1e-3 * raw.controls.max()  # epochs ART leaves idle
+    idle = (
+        np.linalg.norm(raw.controls, axis=2) < 1e-3 * raw.controls.max()
+    )  # epochs ART leaves idle
     added = {c: np.linalg.norm(r.controls, axis=2)[idle].sum() for c, r in closed.items()}
     # measured, one step: 0.095 (the elliptic model shipped until the eighth session), 0.101 (its
     # mean-j2 fine-tune); four steps: 0.31 (the tenth session's model); a closing that fires at
     # every epoch, as least-norm does, gives 1
     assert added["least-dv"] < 0.5 * added["least-norm"]
     one_step = rollout(ckpt, problems, rtg0, lins, closing="least-dv", closing_steps=1)
-    assert np.mean(closed["least-dv"].dv) < np.mean(one_step.dv)  # the elliptic model's default: 4 steps
+    assert np.mean(closed["least-dv"].dv) < np.mean(
+        one_step.dv
+    )  # the elliptic model's default: 4 steps
     for bad in (0, 2.5, True):
         with pytest.raises(InputError, match="closing_steps"):
             rollout(ckpt, problems[:1], rtg0[:1], lins[:1], closing_steps=bad)
@@ -479,14 +632,33 @@ def test_train_command_from_the_cli(tiny_data, tmp_path):
     import sys
 
     out = tmp_path / "cli-model"
-    cmd = [sys.executable, "-m", "tradespace.cli", "train", "--data", str(tiny_data), "--preset", "cpu", "--out",
-           str(out), "--max-steps", "3", "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "tradespace.cli",
+        "train",
+        "--data",
+        str(tiny_data),
+        "--preset",
+        "cpu",
+        "--out",
+        str(out),
+        "--max-steps",
+        "3",
+        "--quiet",
+    ]
     r = subprocess.run(cmd, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "3 steps" in r.stdout and (out / "model.safetensors").exists() and (out / "loss.png").exists()
+    assert (
+        "3 steps" in r.stdout
+        and (out / "model.safetensors").exists()
+        and (out / "loss.png").exists()
+    )
     again = subprocess.run(cmd, capture_output=True, text=True)
     assert again.returncode == 2 and "--resume" in again.stderr and "Traceback" not in again.stderr
-    other = subprocess.run(cmd[:-2] + ["5", "--quiet", "--resume", "--zem"], capture_output=True, text=True)
+    other = subprocess.run(
+        cmd[:-2] + ["5", "--quiet", "--resume", "--zem"], capture_output=True, text=True
+    )
     assert other.returncode == 2 and "was started with another model (zem = False)" in other.stderr
     assert "Traceback" not in other.stderr and len(other.stderr.strip().splitlines()) == 1
     more = subprocess.run(cmd[:-2] + ["5", "--quiet", "--resume"], capture_output=True, text=True)
@@ -502,8 +674,13 @@ def test_the_zero_effort_miss_is_where_a_free_drift_arrives_and_training_compute
     stm, _ = stack(lins)  # the rollout's padded matrices
     drift = drift_to_end(stm, n)
     # training rebuilds the maps from a split's stored chiefs and Δt (a split of these three problems)
-    split = SimpleNamespace(scenario="elliptic", mask=np.arange(50)[None, :] < n[:, None], dt=np.full(3, problems[0].dt),
-                            chief=np.stack([p.chief.as_array() for p in problems]), n_steps=n)
+    split = SimpleNamespace(
+        scenario="elliptic",
+        mask=np.arange(50)[None, :] < n[:, None],
+        dt=np.full(3, problems[0].dt),
+        chief=np.stack([p.chief.as_array() for p in problems]),
+        n_steps=n,
+    )
     np.testing.assert_allclose(drift_maps(split), drift, rtol=1e-12, atol=1e-12)
     g = np.random.default_rng(0)
     states = g.standard_normal((3, 50, 6)) * 1e4
@@ -515,15 +692,28 @@ def test_the_zero_effort_miss_is_where_a_free_drift_arrives_and_training_compute
             for j in range(k, p.n_steps - 1):  # coast, no burn, to the last epoch
                 x = lin.stm[j] @ x
             np.testing.assert_allclose(zem[b, k], x - p.xf, rtol=1e-9, atol=1e-6)
-        np.testing.assert_array_equal(drift[b, p.n_steps - 1:], np.broadcast_to(np.eye(6), (50 - p.n_steps + 1, 6, 6)))
+        np.testing.assert_array_equal(
+            drift[b, p.n_steps - 1 :], np.broadcast_to(np.eye(6), (50 - p.n_steps + 1, 6, 6))
+        )
 
 
-def test_a_zem_model_is_fed_in_the_rollout_the_observation_it_was_trained_on(tiny_data, tmp_path, monkeypatch):
+def test_a_zem_model_is_fed_in_the_rollout_the_observation_it_was_trained_on(
+    tiny_data, tmp_path, monkeypatch
+):
     from tradespace.model import compiled
 
     out = tmp_path / "zem"
-    tcfg = replace(TRAIN_PRESETS["cpu"], batch_size=8, warmup_steps=0, eval_every=10, checkpoint_every=10)
-    train(tiny_data, out, max_steps=10, progress=False, model_config=replace(TINY, zem=True), train_config=tcfg)
+    tcfg = replace(
+        TRAIN_PRESETS["cpu"], batch_size=8, warmup_steps=0, eval_every=10, checkpoint_every=10
+    )
+    train(
+        tiny_data,
+        out,
+        max_steps=10,
+        progress=False,
+        model_config=replace(TINY, zem=True),
+        train_config=tcfg,
+    )
     ckpt = checkpoint.load(out)
     assert ckpt.config.zem and ckpt.config.obs_dim == 6 and ckpt.config.tokens_per_step == 6
     assert json.loads((out / "config.json").read_text())["model"]["zem"] is True
@@ -533,9 +723,10 @@ def test_a_zem_model_is_fed_in_the_rollout_the_observation_it_was_trained_on(tin
     def spy(*args, **kwargs):
         dec = real(*args, **kwargs)
         step = dec.step
-        dec.step = lambda cache, k, goal, state, rtg, ctg, obs, prev: (fed.append(obs.copy()),
-                                                                        step(cache, k, goal, state, rtg, ctg, obs,
-                                                                             prev))[1]
+        dec.step = lambda cache, k, goal, state, rtg, ctg, obs, prev: (
+            fed.append(obs.copy()),
+            step(cache, k, goal, state, rtg, ctg, obs, prev),
+        )[1]
         return dec
 
     monkeypatch.setattr(compiled, "decoder", spy)
@@ -544,15 +735,24 @@ def test_a_zem_model_is_fed_in_the_rollout_the_observation_it_was_trained_on(tin
     n = res.n_steps
     mask = np.arange(n.max())[None, :] < n[:, None]
     stm, _ = stack([p.dynamics() for p in problems])
-    tok = tokenize(res.states, res.controls, np.zeros(mask.shape, bool), mask, np.stack([p.xf for p in problems]),
-                   ckpt.norm, drift=drift_to_end(stm, n))
+    tok = tokenize(
+        res.states,
+        res.controls,
+        np.zeros(mask.shape, bool),
+        mask,
+        np.stack([p.xf for p in problems]),
+        ckpt.norm,
+        drift=drift_to_end(stm, n),
+    )
     np.testing.assert_allclose(np.stack(fed, axis=1)[mask], tok.obs[mask], rtol=1e-5, atol=1e-6)
 
 
 def test_learning_rate_schedule_warms_up_holds_and_decays():
     from tradespace.model.train import TrainConfig, learning_rate
 
-    cfg = TrainConfig(lr=1e-3, batch_size=8, grad_accum=1, warmup_steps=10, max_steps=100, decay_from=60)
+    cfg = TrainConfig(
+        lr=1e-3, batch_size=8, grad_accum=1, warmup_steps=10, max_steps=100, decay_from=60
+    )
     lr = np.array([learning_rate(cfg, s) for s in range(100)])
     assert lr[0] == pytest.approx(1e-4) and lr[9] == pytest.approx(1e-3)
     assert np.all(lr[10:61] == pytest.approx(1e-3))
@@ -560,13 +760,17 @@ def test_learning_rate_schedule_warms_up_holds_and_decays():
     assert learning_rate(replace(cfg, decay_from=None), 99) == pytest.approx(1e-3)
 
 
-def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalization(tiny_model, tiny_data, tmp_path):
+def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalization(
+    tiny_model, tiny_data, tmp_path
+):
     """--init: step 0 of the fine-tuned run is the checkpoint's network (its validation loss, not a
     random one's), the normalization is the checkpoint's, the config records where it came from,
     and a mismatched request is refused in one line."""
     src, _ = tiny_model
     start = checkpoint.load(src)
-    cfg = replace(TRAIN_PRESETS["cpu"], batch_size=8, warmup_steps=0, eval_every=1, checkpoint_every=5)
+    cfg = replace(
+        TRAIN_PRESETS["cpu"], batch_size=8, warmup_steps=0, eval_every=1, checkpoint_every=5
+    )
     out = tmp_path / "ft"
     res = train(tiny_data, out, max_steps=5, progress=False, train_config=cfg, init=src, lr=1e-4)
     tuned = checkpoint.load(out)
@@ -574,19 +778,45 @@ def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalization(tiny
     assert tuned.meta["init"]["weights_sha256"] == start.weights_sha256
     assert tuned.meta["train"]["lr"] == 1e-4
     # the seeds of every dataset behind the weights travel with each fine-tune (evaluation refuses them)
-    assert tuned.training_seeds == tuple(sorted({*start.training_seeds, tuned.meta["data"]["seed"]}))
+    assert tuned.training_seeds == tuple(
+        sorted({*start.training_seeds, tuned.meta["data"]["seed"]})
+    )
     older = tmp_path / "older"
     shutil.copytree(src, older)
     meta = json.loads((older / "config.json").read_text())
     (older / "config.json").write_text(json.dumps({**meta, "training_seeds": [99]}))
     train(tiny_data, tmp_path / "ft2", max_steps=1, progress=False, train_config=cfg, init=older)
     assert 99 in checkpoint.load(tmp_path / "ft2").training_seeds
-    fresh = train(tiny_data, tmp_path / "fresh", max_steps=1, progress=False, model_config=TINY,
-                  train_config=replace(cfg, lr=1e-12))
+    fresh = train(
+        tiny_data,
+        tmp_path / "fresh",
+        max_steps=1,
+        progress=False,
+        model_config=TINY,
+        train_config=replace(cfg, lr=1e-12),
+    )
     first = json.loads((out / "history.json").read_text())[0]["val"]
-    assert first < 0.5 * fresh.val_loss  # one tiny step from the trained weights, not from random ones
+    assert (
+        first < 0.5 * fresh.val_loss
+    )  # one tiny step from the trained weights, not from random ones
     assert res.steps == 5
     with pytest.raises(ValueError, match="do not give another model"):
-        train(tiny_data, tmp_path / "x", max_steps=2, progress=False, train_config=cfg, init=src, zem=True)
+        train(
+            tiny_data,
+            tmp_path / "x",
+            max_steps=2,
+            progress=False,
+            train_config=cfg,
+            init=src,
+            zem=True,
+        )
     with pytest.raises(ValueError, match="learning rate"):
-        train(tiny_data, tmp_path / "y", max_steps=2, progress=False, train_config=cfg, init=src, lr=-1.0)
+        train(
+            tiny_data,
+            tmp_path / "y",
+            max_steps=2,
+            progress=False,
+            train_config=cfg,
+            init=src,
+            lr=-1.0,
+        )

@@ -7,15 +7,28 @@ import pytest
 
 from tradespace import orbit_loops as ol
 from tradespace import roe
-from tradespace.orbits import (OrbitalElements, elements_to_rv, mean_to_eccentric, rv_to_elements, secular_rates,
-                               wrap_to_2pi, wrap_to_pi)
+from tradespace.orbits import (
+    OrbitalElements,
+    elements_to_rv,
+    mean_to_eccentric,
+    rv_to_elements,
+    secular_rates,
+    wrap_to_2pi,
+    wrap_to_pi,
+)
 from tradespace.shortperiod import from_nonsingular, nonsingular
 
 
 def _random_elements(rng, n: int, i_max: float = np.pi) -> np.ndarray:
     """``n`` element rows ``(n, 6)``: a 6,800–42,000 km, e < 0.7, i in (0, i_max), angles anywhere."""
-    return np.column_stack([rng.uniform(6.8e6, 4.2e7, n), rng.uniform(0.0, 0.7, n), rng.uniform(0.01, i_max - 0.01, n),
-                            *(rng.uniform(0.0, 2.0 * np.pi, (3, n)))])
+    return np.column_stack(
+        [
+            rng.uniform(6.8e6, 4.2e7, n),
+            rng.uniform(0.0, 0.7, n),
+            rng.uniform(0.01, i_max - 0.01, n),
+            *(rng.uniform(0.0, 2.0 * np.pi, (3, n))),
+        ]
+    )
 
 
 def _close(got, want, a_rtol=1e-13, atol=1e-10):
@@ -51,7 +64,9 @@ def test_to_rv_and_kepler_are_the_numpy_maps(rng):
     """Elements → ECI and Kepler's equation (mean anomalies across 0/2π and several turns away)."""
     oe = _random_elements(rng, 200)
     oe[:4, 5] = [0.0, 1e-12, 2 * np.pi - 1e-12, 7 * np.pi]
-    r_want, v_want = elements_to_rv(OrbitalElements.from_array(np.column_stack([oe[:, :5], oe[:, 5] % (2 * np.pi)])))
+    r_want, v_want = elements_to_rv(
+        OrbitalElements.from_array(np.column_stack([oe[:, :5], oe[:, 5] % (2 * np.pi)]))
+    )
     r, v = np.empty(3), np.empty(3)
     for j in range(len(oe)):
         ol.to_rv(oe[j], r, v)
@@ -100,8 +115,12 @@ def test_roe_maps_are_the_numpy_maps(rng, kind):
         ol.roe_to_elements(chiefs[j], x[j], code, deputy)
         _close(deputy[None], want[None])
         ol.roe_from_elements(chiefs[j], deputy, code, x_back)
-        np.testing.assert_allclose(x_back, roe.from_elements(chief, OrbitalElements.from_array(deputy), kind),
-                                   rtol=0, atol=1e-15)
+        np.testing.assert_allclose(
+            x_back,
+            roe.from_elements(chief, OrbitalElements.from_array(deputy), kind),
+            rtol=0,
+            atol=1e-15,
+        )
         np.testing.assert_allclose(x_back, x[j], rtol=0, atol=1e-12)
     far = np.zeros(6)
     far[2] = 2.0  # δe_x of 2: e ≥ 1 (qns) / far outside (eROE)
@@ -112,6 +131,19 @@ def test_roe_maps_are_the_numpy_maps(rng, kind):
 
 
 def test_angle_wraps_are_the_numpy_wraps():
-    x = np.array([-7 * np.pi, -np.pi, -1e-20, 0.0, 1e-20, np.pi, 2 * np.pi, 2 * np.pi - 1e-15, 9.5 * np.pi, 1e9])
+    x = np.array(
+        [
+            -7 * np.pi,
+            -np.pi,
+            -1e-20,
+            0.0,
+            1e-20,
+            np.pi,
+            2 * np.pi,
+            2 * np.pi - 1e-15,
+            9.5 * np.pi,
+            1e9,
+        ]
+    )
     assert [ol.wrap_pi(v) for v in x] == wrap_to_pi(x).tolist()
     assert [ol.wrap_2pi(v) for v in x] == wrap_to_2pi(x).tolist()

@@ -8,8 +8,17 @@ from tradespace.orbits import OrbitalElements
 
 def test_validation_names_the_field():
     good = dict(a=7e6, e=0.01, i=1.0, raan=0.0, argp=0.0, M=0.0)
-    for field, bad in [("a", -1.0), ("a", 0.0), ("e", 1.0), ("e", -0.1), ("i", -0.1), ("i", 3.2),
-                       ("M", np.nan), ("raan", np.inf), ("a", "seven")]:
+    for field, bad in [
+        ("a", -1.0),
+        ("a", 0.0),
+        ("e", 1.0),
+        ("e", -0.1),
+        ("i", -0.1),
+        ("i", 3.2),
+        ("M", np.nan),
+        ("raan", np.inf),
+        ("a", "seven"),
+    ]:
         with pytest.raises(ValueError, match=f"'{field}'"):
             OrbitalElements(**{**good, field: bad})
 
@@ -19,14 +28,22 @@ def test_one_set_of_plain_numbers_is_the_array_path(rng):
     arrays) gives the same fields, bit for bit, as the same values passed as 0-d arrays, and the
     same errors (a bool is not taken for a number: it goes the array way, as before)."""
     for _ in range(200):
-        vals = [7e6 * rng.uniform(0.9, 2.0), rng.uniform(0.0, 0.9), rng.uniform(0.0, np.pi),
-                *(rng.normal() * 10.0 ** rng.integers(-18, 3) for _ in range(3))]
+        vals = [
+            7e6 * rng.uniform(0.9, 2.0),
+            rng.uniform(0.0, 0.9),
+            rng.uniform(0.0, np.pi),
+            *(rng.normal() * 10.0 ** rng.integers(-18, 3) for _ in range(3)),
+        ]
         plain = OrbitalElements(*(float(v) for v in vals))
         arrays = OrbitalElements(*(np.array(v) for v in vals))
         assert plain.as_array().tolist() == arrays.as_array().tolist()
         assert all(type(getattr(plain, f)) is float for f in ("a", "e", "i", "raan", "argp", "M"))
-    assert OrbitalElements(7e6, 0, 1, -0.0, 2 * np.pi, -1e-300).as_array().tolist() == \
-        OrbitalElements(*np.array([7e6, 0, 1, -0.0, 2 * np.pi, -1e-300])[:, None]).as_array()[0].tolist()
+    assert (
+        OrbitalElements(7e6, 0, 1, -0.0, 2 * np.pi, -1e-300).as_array().tolist()
+        == OrbitalElements(*np.array([7e6, 0, 1, -0.0, 2 * np.pi, -1e-300])[:, None])
+        .as_array()[0]
+        .tolist()
+    )
     good = (7e6, 0.01, 1.0, 0.0, 0.0, 0.0)
     for k, bad in [(0, -1), (1, 1), (1, True), (2, np.float64(3.2)), (5, float("nan"))]:
         args = list(good)
@@ -63,12 +80,21 @@ def test_anomaly_round_trips(e):
 
 def test_rv_round_trip_and_energy(rng):
     n = 200
-    oe = OrbitalElements(rng.uniform(6.6e6, 4e7, n), rng.uniform(1e-4, 0.8, n), rng.uniform(0.01, np.pi - 0.01, n),
-                         rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n))
+    oe = OrbitalElements(
+        rng.uniform(6.6e6, 4e7, n),
+        rng.uniform(1e-4, 0.8, n),
+        rng.uniform(0.01, np.pi - 0.01, n),
+        rng.uniform(0, 2 * np.pi, n),
+        rng.uniform(0, 2 * np.pi, n),
+        rng.uniform(0, 2 * np.pi, n),
+    )
     r, v = orbits.elements_to_rv(oe)
     # vis-viva and angular momentum
-    np.testing.assert_allclose(np.sum(v * v, -1) / 2 - MU_EARTH / np.linalg.norm(r, axis=-1),
-                               -MU_EARTH / (2 * oe.a), rtol=1e-12)
+    np.testing.assert_allclose(
+        np.sum(v * v, -1) / 2 - MU_EARTH / np.linalg.norm(r, axis=-1),
+        -MU_EARTH / (2 * oe.a),
+        rtol=1e-12,
+    )
     h = np.linalg.norm(np.cross(r, v), axis=-1)
     np.testing.assert_allclose(h, np.sqrt(MU_EARTH * oe.a * (1 - oe.e**2)), rtol=1e-12)
     back = orbits.rv_to_elements(r, v)
@@ -76,7 +102,9 @@ def test_rv_round_trip_and_energy(rng):
     np.testing.assert_allclose(back.e, oe.e, atol=1e-12)
     np.testing.assert_allclose(back.i, oe.i, atol=1e-12)
     for name in ("raan", "argp", "M"):
-        np.testing.assert_allclose(orbits.wrap_to_pi(getattr(back, name) - getattr(oe, name)), 0, atol=1e-8)
+        np.testing.assert_allclose(
+            orbits.wrap_to_pi(getattr(back, name) - getattr(oe, name)), 0, atol=1e-8
+        )
 
 
 def test_secular_rates_sun_synchronous():

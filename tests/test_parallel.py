@@ -50,7 +50,9 @@ def test_workers_exit_when_the_coordinator_is_killed(tmp_path):
     deadline = time.time() + 10
     while any(Path(f"/proc/{pid}").exists() for pid in pids) and time.time() < deadline:
         time.sleep(0.2)
-    assert not any(Path(f"/proc/{pid}").exists() for pid in pids), "workers outlived their coordinator"
+    assert not any(Path(f"/proc/{pid}").exists() for pid in pids), (
+        "workers outlived their coordinator"
+    )
 
 
 def _pid(x):
@@ -90,7 +92,9 @@ def test_a_local_pool_serves_several_calls_with_the_same_workers_and_ends_them()
         first = sorted(run_tasks(_pid_after_warm, range(6), pool=pool))
         second = sorted(run_tasks(_pid_after_warm, range(4), pool=pool))
         procs = list(pool.executor._processes.values())
-        early = [pool.submit(_pid_after_warm, x) for x in range(3)]  # handed out before the rest exist
+        early = [
+            pool.submit(_pid_after_warm, x) for x in range(3)
+        ]  # handed out before the rest exist
         later = [pool.submit(_pid_after_warm, x) for x in range(3, 5)]
         third = sorted(completed(early + later))
     assert [x for x, _ in first] == list(range(6)) and [x for x, _ in second] == list(range(4))
@@ -144,7 +148,8 @@ def test_a_forked_pool_inherits_its_warm_up_and_falls_back_to_spawn_beside_a_thr
     """LocalPool(fork=True): in a process with no other thread (a fresh one: this test process may
     hold threads of earlier tests), the warm-up runs once, there, and the forked workers inherit it
     (no worker runs it again), and takes SIGTERM's default instead of the coordinator's handler,
-    so the workers it ends after an error print nothing. With another Python thread alive (a lock it holds would stay held in
+    so the workers it ends after an error print nothing. With another Python thread alive (a lock it
+    holds would stay held in
     a fork) the pool spawns, and each spawned worker warms up itself."""
     import threading
 
@@ -152,7 +157,9 @@ def test_a_forked_pool_inherits_its_warm_up_and_falls_back_to_spawn_beside_a_thr
 
     script = tmp_path / "fork.py"
     script.write_text(FORK_SCRIPT)
-    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, check=True)
+    out = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120, check=True
+    )
     assert out.stdout.split() == ["fork", "True", "True", "True"], out.stdout + out.stderr
     assert "Traceback" not in out.stderr, out.stderr  # the ended workers print nothing
     _WARMED.clear()

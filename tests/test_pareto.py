@@ -12,12 +12,12 @@ import pytest
 pytest.importorskip("torch")
 
 from tradespace import scenarios  # noqa: E402
+from tradespace.cli import main  # noqa: E402
 from tradespace.errors import InputError  # noqa: E402
 from tradespace.meanj2 import MeanJ2Dynamics  # noqa: E402
-from tradespace.cli import main  # noqa: E402
 from tradespace.mission import pareto  # noqa: E402
-from tradespace.optimize.repair import MISS_TOL  # noqa: E402
 from tradespace.model.checkpoint import load, shipped  # noqa: E402
+from tradespace.optimize.repair import MISS_TOL  # noqa: E402
 from tradespace.orbits import OrbitalElements  # noqa: E402
 
 CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
@@ -25,7 +25,14 @@ CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / 
 
 def test_representative_flight_times_are_the_trained_horizons():
     spec = pareto.representative()
-    assert list(spec.horizons()) == [35, 38, 41, 44, 47, 50]  # t_f = (N−1)·Δt: 4.16 h ↔ 35, 6.0 h ↔ 50
+    assert list(spec.horizons()) == [
+        35,
+        38,
+        41,
+        44,
+        47,
+        50,
+    ]  # t_f = (N−1)·Δt: 4.16 h ↔ 35, 6.0 h ↔ 50
     problems = spec.problems()
     for p in problems:
         lin = p.dynamics()
@@ -33,22 +40,45 @@ def test_representative_flight_times_are_the_trained_horizons():
         np.testing.assert_array_equal(p.x0, scenarios.REPRESENTATIVE.x0)
     assert pareto.check(spec, load(shipped("elliptic"))) == []
     # merged horizons: more requested flight times than steps in the range
-    assert len(pareto.TradeSpec(spec.chief, spec.x0, spec.xf_rtn, 5 * 3600, 5.05 * 3600, 10).horizons()) == 1
+    assert (
+        len(
+            pareto.TradeSpec(spec.chief, spec.x0, spec.xf_rtn, 5 * 3600, 5.05 * 3600, 10).horizons()
+        )
+        == 1
+    )
 
 
-@pytest.mark.parametrize("kw, match", [(dict(tof_min_s=7200, tof_max_s=3600), "shorter"),
-                                       (dict(count=0), "integer"), (dict(x0=np.full(6, np.nan)), "finite")])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(tof_min_s=7200, tof_max_s=3600), "shorter"),
+        (dict(count=0), "integer"),
+        (dict(x0=np.full(6, np.nan)), "finite"),
+    ],
+)
 def test_trade_spec_rejects_bad_requests(kw, match):
-    base = dict(chief=scenarios.REPRESENTATIVE.chief, x0=scenarios.REPRESENTATIVE.x0,
-                xf_rtn=scenarios.ELLIPTIC_TERMINAL_RTN, tof_min_s=4 * 3600, tof_max_s=5 * 3600, count=3)
+    base = dict(
+        chief=scenarios.REPRESENTATIVE.chief,
+        x0=scenarios.REPRESENTATIVE.x0,
+        xf_rtn=scenarios.ELLIPTIC_TERMINAL_RTN,
+        tof_min_s=4 * 3600,
+        tof_max_s=5 * 3600,
+        count=3,
+    )
     with pytest.raises(ValueError, match=match):
         pareto.TradeSpec(**{**base, **kw})
 
 
 def test_trained_range_issues_name_the_bound():
     spec = pareto.representative()
-    far = pareto.TradeSpec(scenarios.REPRESENTATIVE.chief.__class__(20000e3, 0.5, 1.0, 0, 0, 0), spec.x0, spec.xf_rtn,
-                           3600, 2 * 3600, 2)
+    far = pareto.TradeSpec(
+        scenarios.REPRESENTATIVE.chief.__class__(20000e3, 0.5, 1.0, 0, 0, 0),
+        spec.x0,
+        spec.xf_rtn,
+        3600,
+        2 * 3600,
+        2,
+    )
     ckpt = load(shipped("elliptic"))
     issues = " ".join(pareto.check(far, ckpt, force=True))
     assert "6500 .. 11000" in issues and "0.001 .. 0.35" in issues and "flight time" in issues
@@ -62,7 +92,9 @@ def test_a_start_state_the_linear_models_cannot_represent_is_warned():
     spec = pareto.representative()
     ckpt = load(shipped("elliptic"))
     assert pareto.start_issue(spec.chief, spec.x0) is None and pareto.check(spec, ckpt) == []
-    chief = spec.chief.__class__(9500e3, 0.002, spec.chief.i, spec.chief.raan, spec.chief.argp, spec.chief.M)
+    chief = spec.chief.__class__(
+        9500e3, 0.002, spec.chief.i, spec.chief.raan, spec.chief.argp, spec.chief.M
+    )
     near = pareto.TradeSpec(chief, spec.x0, spec.xf_rtn, spec.tof_min_s, spec.tof_max_s, 2)
     issues = pareto.check(near, ckpt)
     assert len(issues) == 1 and "mean anomaly" in issues[0] and "unreliable" in issues[0]
@@ -85,12 +117,19 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
         # every returned trajectory obeys the exact secular-J2 dynamics (fidelity mean-j2) and reaches
         # the waypoint: the refinements to 1 cm, ART's repaired rollout within the repair's MISS_TOL
         # (its LTV closing, flown there, missed by hundreds of metres)
-        np.testing.assert_allclose(p.art.states, exact.propagate(prob.x0, p.art.controls), atol=1e-3)
-        np.testing.assert_allclose(exact.impulse(prob.n_steps - 1, p.art.states[-1], p.art.controls[-1]), prob.xf,
-                                   atol=MISS_TOL)
+        np.testing.assert_allclose(
+            p.art.states, exact.propagate(prob.x0, p.art.controls), atol=1e-3
+        )
+        np.testing.assert_allclose(
+            exact.impulse(prob.n_steps - 1, p.art.states[-1], p.art.controls[-1]),
+            prob.xf,
+            atol=MISS_TOL,
+        )
         for m in (p.art_scp, p.cvx_scp):
             np.testing.assert_allclose(m.states, exact.propagate(prob.x0, m.controls), atol=1e-3)
-            np.testing.assert_allclose(exact.impulse(prob.n_steps - 1, m.states[-1], m.controls[-1]), prob.xf, atol=1e-2)
+            np.testing.assert_allclose(
+                exact.impulse(prob.n_steps - 1, m.states[-1], m.controls[-1]), prob.xf, atol=1e-2
+            )
         for m in (p.art_scp, p.cvx_scp):
             assert m.converged and m.c1 == 0 and m.iterations >= 1
         assert p.cvx.c1 > 0  # the relaxation ignores safety: this is why SCP is needed
@@ -98,7 +137,11 @@ def test_run_gives_all_four_methods_with_consistent_costs(study):
     dv = [p.art_scp.cost for p in study.points]
     assert dv[0] > dv[-1]
     assert study.art_batch_runtime_s > 0
-    assert set(study.timing_s) == {"cvx_and_art", "refinements", "closure"}  # the phases (in pareto.json too) that ran
+    assert set(study.timing_s) == {
+        "cvx_and_art",
+        "refinements",
+        "closure",
+    }  # the phases (in pareto.json too) that ran
     assert 0 < sum(study.timing_s.values()) <= study.total_runtime_s
 
 
@@ -106,11 +149,20 @@ def test_the_front_is_the_best_converged_safe_refinement_whichever_warm_start(st
     """SCP-min: at each flight time the cheaper of ART-SCP and CVX-SCP among those converged with
     c₁ = 0; the study's cheapest point is the lowest of those; a failed refinement never counts."""
     for p in study.points:
-        ok = {m: p.method(m).cost for m in ("art_scp", "cvx_scp") if p.method(m).converged and p.method(m).c1 == 0}
+        ok = {
+            m: p.method(m).cost
+            for m in ("art_scp", "cvx_scp")
+            if p.method(m).converged and p.method(m).c1 == 0
+        }
         assert p.best_refined() == min(ok, key=ok.get)
-        assert p.to_dict(trajectory=False)["best_refined"] == {"method": p.best_refined(), "dv": min(ok.values())}
+        assert p.to_dict(trajectory=False)["best_refined"] == {
+            "method": p.best_refined(),
+            "dv": min(ok.values()),
+        }
     point, method = study.cheapest()
-    assert point.method(method).cost == min(min(p.art_scp.cost, p.cvx_scp.cost) for p in study.points)
+    assert point.method(method).cost == min(
+        min(p.art_scp.cost, p.cvx_scp.cost) for p in study.points
+    )
     q = study.points[0]
     cheaper = "cvx_scp" if q.best_refined() == "art_scp" else "art_scp"
     failed = replace(q, **{cheaper: replace(q.method(cheaper), converged=False, cost=0.0)})
@@ -132,9 +184,15 @@ def test_refinements_in_worker_processes_equal_the_serial_ones(study):
     q = study.points[-1]
     assert p.n_steps == q.n_steps
     np.testing.assert_array_equal(p.cvx_scp.controls, q.cvx_scp.controls)
-    assert p.flown["cvx_scp"].terminal_miss_m == pytest.approx(q.flown["cvx_scp"].terminal_miss_m, abs=1e-4)
-    assert p.flown["cvx_scp"].min_drift_margin_m == pytest.approx(q.flown["cvx_scp"].min_drift_margin_m, abs=1e-4)
-    assert p.art_scp.converged and q.art_scp.converged  # from slightly different guesses: nearby optima
+    assert p.flown["cvx_scp"].terminal_miss_m == pytest.approx(
+        q.flown["cvx_scp"].terminal_miss_m, abs=1e-4
+    )
+    assert p.flown["cvx_scp"].min_drift_margin_m == pytest.approx(
+        q.flown["cvx_scp"].min_drift_margin_m, abs=1e-4
+    )
+    assert (
+        p.art_scp.converged and q.art_scp.converged
+    )  # from slightly different guesses: nearby optima
     assert p.art_scp.cost == pytest.approx(q.art_scp.cost, rel=3e-3)
 
 
@@ -170,8 +228,12 @@ def test_the_report_drawn_on_forked_workers_is_the_one_drawn_here(study, tmp_pat
 
     (tmp_path / "study.pkl").write_bytes(pickle.dumps(study))
     (tmp_path / "render.py").write_text(RENDER_SCRIPT)
-    out = subprocess.run([sys.executable, str(tmp_path / "render.py"), str(tmp_path / "study.pkl"), str(tmp_path)],
-                         capture_output=True, text=True, timeout=300)
+    out = subprocess.run(
+        [sys.executable, str(tmp_path / "render.py"), str(tmp_path / "study.pkl"), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0 and out.stdout.strip() == "same", out.stdout + out.stderr
 
 
@@ -185,7 +247,9 @@ def test_infeasible_flight_time_is_reported_not_fatal(tmp_path):
     res = pareto.run(short, load(shipped("elliptic")), refine=True)
     (p,) = res.points
     assert p.cvx.status != "optimal" and not p.cvx.usable and p.art is None and p.art_scp is None
-    with warnings.catch_warnings():  # nothing drawn: the figures are still written, with no warning for the user
+    with (
+        warnings.catch_warnings()
+    ):  # nothing drawn: the figures are still written, with no warning for the user
         warnings.simplefilter("error")
         for draw in (figures.trajectories, figures.front, figures.runtime_violations):
             assert draw(res, tmp_path / f"{draw.__name__}.png").is_file()
@@ -204,8 +268,13 @@ def test_cli_writes_table_json_figures_and_self_contained_report(saved_study):
         # every refined trajectory was flown through two-body + J2; the relaxation and the rollout were not
         for m in ("art_scp", "cvx_scp"):
             flown = point[m]["osculating"]
-            assert flown["initial_separation_m"] > 1e5 and 0 <= flown["terminal_miss_m"] < flown["initial_separation_m"]
-            assert flown["koz_margin_m"] >= flown["min_drift_margin_m"] - 1e-9  # the KOZ sits inside the AE
+            assert (
+                flown["initial_separation_m"] > 1e5
+                and 0 <= flown["terminal_miss_m"] < flown["initial_separation_m"]
+            )
+            assert (
+                flown["koz_margin_m"] >= flown["min_drift_margin_m"] - 1e-9
+            )  # the KOZ sits inside the AE
             # after the osculating closure: within its trigger tolerance of the waypoint, outside the spheres
             assert flown["closure_rounds"] in (0, 1, 2) and flown["terminal_miss_m"] <= 5.0
             assert not flown["drift_enters_active"]
@@ -213,7 +282,12 @@ def test_cli_writes_table_json_figures_and_self_contained_report(saved_study):
         assert point["best_refined"]["method"] in ("art_scp", "cvx_scp")
     assert doc["fidelity"] == "mean-j2"
     assert "cheapest passively safe trajectory:" in text and "whichever warm start" in text
-    assert "miss m" in text and "margin m" in text and "two-body + J2" in text and "osculating closure" in text
+    assert (
+        "miss m" in text
+        and "margin m" in text
+        and "two-body + J2" in text
+        and "osculating closure" in text
+    )
     for name in ("trajectories_rt.png", "pareto_front.png", "runtime_violations.png"):
         assert (out / name).stat().st_size > 10_000
     html = (out / "report.html").read_text()
@@ -223,22 +297,30 @@ def test_cli_writes_table_json_figures_and_self_contained_report(saved_study):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "tradespace.cli", "pareto", *args], capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "tradespace.cli", "pareto", *args], capture_output=True, text=True
+    )
 
 
-@pytest.mark.parametrize("args, match", [
-    (["--target", "20000,0.1,30,0,0,0"], "trained range 6500 .. 11000"),
-    (["--target", "9500,1.2,30,0,0,0"], "eccentricity"),
-    (["--tof-max", "9"], "context"),
-    (["--tof-max", "9", "--force"], "context"),
-    (["--tof-min", "5", "--tof-max", "4.5"], "shorter"),
-    (["--tof-min", "nan"], "--tof-min must be"),
-    (["--initial-roe", "1,2,3"], "expected 6"),
-    (["--initial-elements", "-15000,2e-4,nan,0,0,-1.7"], "--initial-elements"),
-    (["--target", "9500,0.1,179.985,0,0,0"], "invalid elements"),  # the default start's δi > 0 leaves [0°, 180°]
-    (["--object", "VANGUARD 1"], "--catalog"),
-    (["--model", "/nonexistent/model"], "no such checkpoint"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--target", "20000,0.1,30,0,0,0"], "trained range 6500 .. 11000"),
+        (["--target", "9500,1.2,30,0,0,0"], "eccentricity"),
+        (["--tof-max", "9"], "context"),
+        (["--tof-max", "9", "--force"], "context"),
+        (["--tof-min", "5", "--tof-max", "4.5"], "shorter"),
+        (["--tof-min", "nan"], "--tof-min must be"),
+        (["--initial-roe", "1,2,3"], "expected 6"),
+        (["--initial-elements", "-15000,2e-4,nan,0,0,-1.7"], "--initial-elements"),
+        (
+            ["--target", "9500,0.1,179.985,0,0,0"],
+            "invalid elements",
+        ),  # the default start's δi > 0 leaves [0°, 180°]
+        (["--object", "VANGUARD 1"], "--catalog"),
+        (["--model", "/nonexistent/model"], "no such checkpoint"),
+    ],
+)
 def test_cli_refuses_bad_input_in_one_line(args, match, tmp_path):
     r = _cli(*args, "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and match in r.stderr and "Traceback" not in r.stderr
@@ -246,7 +328,16 @@ def test_cli_refuses_bad_input_in_one_line(args, match, tmp_path):
 
 
 def test_cli_force_runs_outside_the_trained_range_with_a_warning(tmp_path):
-    r = _cli("--target", "12000,0.1,30,0,0,0", "--count", "1", "--no-refine", "--force", "--out", str(tmp_path / "f"))
+    r = _cli(
+        "--target",
+        "12000,0.1,30,0,0,0",
+        "--count",
+        "1",
+        "--no-refine",
+        "--force",
+        "--out",
+        str(tmp_path / "f"),
+    )
     assert r.returncode == 0, r.stderr
     assert "warning" in r.stderr and "outside the trained range" in r.stderr
     assert "outside the trained range" in (tmp_path / "f" / "report.html").read_text()
@@ -254,16 +345,32 @@ def test_cli_force_runs_outside_the_trained_range_with_a_warning(tmp_path):
 
 @pytest.mark.skipif(not CATALOG.exists(), reason="shared catalog not present")
 def test_cli_target_from_a_catalog(tmp_path):
-    r = _cli("--catalog", str(CATALOG), "--object", "5", "--count", "1", "--no-refine", "--json",
-             "--out", str(tmp_path / "c"))
+    r = _cli(
+        "--catalog",
+        str(CATALOG),
+        "--object",
+        "5",
+        "--count",
+        "1",
+        "--no-refine",
+        "--json",
+        "--out",
+        str(tmp_path / "c"),
+    )
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert "VANGUARD 1" in doc["target"]["name"] and doc["target"]["e"] == pytest.approx(0.1843365)
     # no start given: the representative scenario's element offsets about this target
     t = doc["target"]
-    chief = OrbitalElements(t["a_km"] * 1e3, t["e"], *np.radians([t["i_deg"], t["raan_deg"], t["argp_deg"], t["M_deg"]]))
-    np.testing.assert_allclose(doc["initial_roe_m"], scenarios.REPRESENTATIVE.start().x0(chief), atol=1e-6)
-    assert set(doc["timing_s"]) == {"cvx_and_art"}  # no refinement, no flights: only the phase that ran
+    chief = OrbitalElements(
+        t["a_km"] * 1e3, t["e"], *np.radians([t["i_deg"], t["raan_deg"], t["argp_deg"], t["M_deg"]])
+    )
+    np.testing.assert_allclose(
+        doc["initial_roe_m"], scenarios.REPRESENTATIVE.start().x0(chief), atol=1e-6
+    )
+    assert set(doc["timing_s"]) == {
+        "cvx_and_art"
+    }  # no refinement, no flights: only the phase that ran
 
 
 def test_verify_reflies_a_saved_study_and_a_saved_trajectory(saved_study, tmp_path, capsys):
@@ -276,10 +383,16 @@ def test_verify_reflies_a_saved_study_and_a_saved_trajectory(saved_study, tmp_pa
     assert main(["verify", str(out / "pareto.json"), "--json"]) == 0
     flown = json.loads(capsys.readouterr().out)
     assert [f["label"].split()[-1] for f in flown] == ["ART-SCP", "CVX-SCP"] * 2
-    for f, (point, m) in zip(flown, [(pt, m) for pt in doc["points"] for m in ("art_scp", "cvx_scp")]):
+    for f, (point, m) in zip(
+        flown, [(pt, m) for pt in doc["points"] for m in ("art_scp", "cvx_scp")]
+    ):
         assert f["safe"] and f["n_steps"] == point["n_steps"]
-        assert f["terminal_miss_m"] == pytest.approx(point[m]["osculating"]["terminal_miss_m"], rel=1e-5, abs=1e-4)
-        assert f["min_drift_margin_m"] == pytest.approx(point[m]["osculating"]["min_drift_margin_m"], rel=1e-6)
+        assert f["terminal_miss_m"] == pytest.approx(
+            point[m]["osculating"]["terminal_miss_m"], rel=1e-5, abs=1e-4
+        )
+        assert f["min_drift_margin_m"] == pytest.approx(
+            point[m]["osculating"]["min_drift_margin_m"], rel=1e-6
+        )
     every = verify.read(out / "pareto.json", everything=True)
     assert [t.refined for t in every] == [True, True, False, False] * 2
     bad = tmp_path / "bad.json"

@@ -18,7 +18,8 @@ def _case():
 
 def test_a_refinement_that_fails_restarts_from_the_second_start_and_counts_both_runs():
     """A first start SCvx* cannot use (non-finite: "numerical" at once) is followed by a run from
-    the second start: its converged solution, marked restarted, with both runs' iterations. A first start that converges never runs the second; two failures return the first."""
+    the second start: its converged solution, marked restarted, with both runs' iterations. A first
+    start that converges never runs the second; two failures return the first."""
     model, cvx = _case()
     bad = replace(cvx, controls=np.full_like(cvx.controls, np.nan))
     alone = pipeline.refine(model, cvx, "cvx_scp")
@@ -42,7 +43,9 @@ def test_art_scp_gets_the_closed_rollout_as_its_second_start():
     from tradespace.model.checkpoint import load
 
     problems = [scenarios.sample("elliptic", seed=77, index=i) for i in range(2)]
-    outcomes = pipeline.run(problems, load("models/elliptic"), pipeline.Stages(art_scp=True, fidelity="linear")).outcomes
+    outcomes = pipeline.run(
+        problems, load("models/elliptic"), pipeline.Stages(art_scp=True, fidelity="linear")
+    ).outcomes
     for o in outcomes:
         assert o.art_closed is not None and o.art_closed.cost == o.art_closed_dv
         assert "restarted" in o.result("art_scp").to_dict()

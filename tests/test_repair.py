@@ -6,8 +6,8 @@ import pytest
 
 from tradespace import scenarios
 from tradespace.optimize import solve_cvx
-from tradespace.optimize.repair import DV_CAP, MISS_TOL, _least_fuel_step, repair, sensitivities
 from tradespace.optimize.model import Model
+from tradespace.optimize.repair import DV_CAP, MISS_TOL, _least_fuel_step, repair, sensitivities
 from tradespace.optimize.result import control_cost
 
 
@@ -41,7 +41,9 @@ def test_sensitivities_are_the_ltv_propagation():
     assert np.allclose(A @ u.ravel() + arrival(np.zeros((n, 3))), arrival(u), rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("kind,fidelity", [("elliptic", "linear"), ("elliptic", "mean-j2"), ("leo", "linear")])
+@pytest.mark.parametrize(
+    "kind,fidelity", [("elliptic", "linear"), ("elliptic", "mean-j2"), ("leo", "linear")]
+)
 def test_repair_makes_relaxations_safe_at_the_waypoint(kind, fidelity):
     """CVX's trajectories ignore the keep-out spheres (c₁ > 0 on most): repaired, they arrive at
     the waypoint on the safety model's own flight (the LTV model exactly; the exact secular-J2
@@ -58,16 +60,30 @@ def test_repair_makes_relaxations_safe_at_the_waypoint(kind, fidelity):
         assert np.allclose(fixed.states, states, rtol=0, atol=1e-6)
         assert np.max(np.abs(arrival - p.xf)) < (1e-3 if fidelity == "linear" else MISS_TOL)  # m
         assert fixed.c1_after == safety.evaluate(fixed.states, fixed.controls).c1
-        if fidelity == "linear":  # on the exact model the repair starts from CVX flown there and put on the waypoint
+        if (
+            fidelity == "linear"
+        ):  # on the exact model the repair starts from CVX flown there and put on the waypoint
             assert fixed.c1_before == safety.evaluate(cvx.states, cvx.controls).c1
-            ev0, ev1 = (safety.evaluate(s, c) for s, c in ((cvx.states, cvx.controls), (fixed.states, fixed.controls)))
-            assert np.maximum(ev1.worst, 0).sum() <= np.maximum(ev0.worst, 0).sum() * (1 + 1e-9) + 1e-12
+            ev0, ev1 = (
+                safety.evaluate(s, c)
+                for s, c in ((cvx.states, cvx.controls), (fixed.states, fixed.controls))
+            )
+            assert (
+                np.maximum(ev1.worst, 0).sum()
+                <= np.maximum(ev0.worst, 0).sum() * (1 + 1e-9) + 1e-12
+            )
         assert fixed.c1_after <= fixed.c1_before
-        assert control_cost(fixed.controls) <= DV_CAP * cvx.cost * (1 + 1e-9) + (0 if fidelity == "linear" else 0.05)
+        assert control_cost(fixed.controls) <= DV_CAP * cvx.cost * (1 + 1e-9) + (
+            0 if fidelity == "linear" else 0.05
+        )
         before.append(fixed.c1_before)
         after.append(fixed.c1_after)
-    assert sum(b > 0 for b in before) >= 5  # the case has something to repair (else this tests nothing)
-    assert sum(after) < 0.25 * sum(before) and sum(a == 0 for a, b in zip(after, before) if b > 0) >= 3
+    assert (
+        sum(b > 0 for b in before) >= 5
+    )  # the case has something to repair (else this tests nothing)
+    assert (
+        sum(after) < 0.25 * sum(before) and sum(a == 0 for a, b in zip(after, before) if b > 0) >= 3
+    )
 
 
 def test_on_the_exact_model_the_repair_starts_on_the_waypoint():
@@ -82,7 +98,9 @@ def test_on_the_exact_model_the_repair_starts_on_the_waypoint():
         states, arrival = _flown(model, fixed.controls)
         assert np.allclose(fixed.states, states, rtol=0, atol=1e-6)
         assert np.max(np.abs(arrival - p.xf)) < MISS_TOL / 10
-        assert control_cost(fixed.controls) == pytest.approx(cvx.cost, rel=0.05)  # a correction, not a new plan
+        assert control_cost(fixed.controls) == pytest.approx(
+            cvx.cost, rel=0.05
+        )  # a correction, not a new plan
 
 
 def test_a_safe_trajectory_is_only_made_cheaper():
@@ -135,16 +153,18 @@ def test_the_pipeline_delivers_the_repaired_rollout():
     """pipeline.run's ART is the closed rollout after the repair (on the pipeline's safety model),
     never more violated, at the waypoint; with ``Stages(repair=False)`` it is the closed rollout
     itself. The closed rollout's Δv is recorded either way; the repair's time is added to ART's."""
-    from tradespace.optimize.repair import repaired_solution
     from tradespace.mission import pipeline
     from tradespace.model.checkpoint import load
+    from tradespace.optimize.repair import repaired_solution
 
     problems = [scenarios.sample("elliptic", seed=77, index=i) for i in range(4)]
     ckpt = load("models/elliptic")
     plain = pipeline.run(problems, ckpt, pipeline.Stages(repair=False, fidelity="linear")).outcomes
     fixed = pipeline.run(problems, ckpt, pipeline.Stages(fidelity="linear")).outcomes
     for a, b in zip(plain, fixed):
-        assert a.art.cost == a.art_closed_dv == b.art_closed_dv  # the same closed rollout under both
+        assert (
+            a.art.cost == a.art_closed_dv == b.art_closed_dv
+        )  # the same closed rollout under both
         assert b.art.cost == pytest.approx(control_cost(b.art.controls), rel=1e-12)
         assert b.result("art").c1 <= a.result("art").c1
         again = repaired_solution(a.model, a.art)
@@ -161,21 +181,29 @@ def test_the_polish_step_is_the_least_fuel_socp():
     p, lin, _, cvx = _case("elliptic", 1)
     n = p.n_steps
     _, A = sensitivities(lin, n)
-    v = cvx.controls.ravel() + np.random.default_rng(2).normal(scale=0.02, size=3 * n)  # burns at every epoch: not least fuel
+    v = cvx.controls.ravel() + np.random.default_rng(2).normal(
+        scale=0.02, size=3 * n
+    )  # burns at every epoch: not least fuel
     b = A @ v
     C = np.random.default_rng(3).normal(size=(5, 3 * n))
     d = C @ v + 0.01
     radius = 0.3 * np.abs(v).max()
     got = _least_fuel_step(A, b, C, d, v, radius)
     u = cp.Variable(3 * n)
-    prob = cp.Problem(cp.Minimize(cp.sum(cp.norm(cp.reshape(u, (n, 3), order="C"), axis=1))),
-                      [A @ u == b, C @ u <= d, cp.abs(u - v) <= radius])
+    prob = cp.Problem(
+        cp.Minimize(cp.sum(cp.norm(cp.reshape(u, (n, 3), order="C"), axis=1))),
+        [A @ u == b, C @ u <= d, cp.abs(u - v) <= radius],
+    )
     prob.solve(solver=cp.CLARABEL)
     assert got is not None
     fuel = lambda w: np.linalg.norm(w.reshape(n, 3), axis=1).sum()  # noqa: E731
     assert fuel(got) == pytest.approx(prob.value, rel=1e-6)
     assert fuel(got) < fuel(v)
-    assert np.max(np.abs(A @ got - b)) < 1e-6 and np.all(C @ got <= d + 1e-7) and np.all(np.abs(got - v) <= radius + 1e-7)
+    assert (
+        np.max(np.abs(A @ got - b)) < 1e-6
+        and np.all(C @ got <= d + 1e-7)
+        and np.all(np.abs(got - v) <= radius + 1e-7)
+    )
 
 
 def test_the_polish_lowers_the_fuel_and_keeps_the_trajectory_safe():
@@ -204,7 +232,9 @@ def test_a_linearization_outside_the_exact_model_ends_the_repair_instead_of_rais
     from tradespace.model.checkpoint import load
 
     problem = ScenarioSource("elliptic", 1000).problem(862)
-    (out,) = pipeline.run([problem], load("models/elliptic"), pipeline.Stages(art_scp=True)).outcomes
+    (out,) = pipeline.run(
+        [problem], load("models/elliptic"), pipeline.Stages(art_scp=True)
+    ).outcomes
     assert out.error is None and out.art is not None and out.art_scp is not None
     states, arrival = _flown(out.model, out.art.controls)
     assert np.allclose(out.art.states, states, rtol=0, atol=1e-6)

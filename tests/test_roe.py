@@ -7,7 +7,13 @@ from tradespace import roe
 from tradespace.orbits import OrbitalElements, wrap_to_pi
 
 ECCENTRICITIES = [1e-4, 1e-3, 0.05, 0.2, 0.35, 0.7]
-INCLINATIONS = [1e-3, 0.9, np.pi / 2, 2.5, np.pi - 1e-3]  # near-equatorial, prograde, polar, retrograde
+INCLINATIONS = [
+    1e-3,
+    0.9,
+    np.pi / 2,
+    2.5,
+    np.pi - 1e-3,
+]  # near-equatorial, prograde, polar, retrograde
 
 
 def _chief(e, i, M=5.0):
@@ -19,7 +25,9 @@ def _assert_same_elements(x: OrbitalElements, y: OrbitalElements, atol_angle=1e-
     np.testing.assert_allclose(x.e, y.e, atol=1e-13)
     np.testing.assert_allclose(x.i, y.i, atol=1e-13)
     for name in ("raan", "argp", "M"):
-        np.testing.assert_allclose(wrap_to_pi(getattr(x, name) - getattr(y, name)), 0, atol=atol_angle)
+        np.testing.assert_allclose(
+            wrap_to_pi(getattr(x, name) - getattr(y, name)), 0, atol=atol_angle
+        )
 
 
 @pytest.mark.parametrize("kind", roe.KINDS)
@@ -28,8 +36,14 @@ def _assert_same_elements(x: OrbitalElements, y: OrbitalElements, atol_angle=1e-
 def test_elements_roe_elements(kind, e, i):
     chief = _chief(e, i)
     # Deputy angles straddle 2π relative to the chief (Ω 6.2 → 0.0002, ω 6.25 → 0.0003).
-    deputy = OrbitalElements(chief.a + 120.0, e * (1 + 3e-3) + 2e-5, i + 2e-5, chief.raan + 0.0832,
-                             chief.argp + 0.0335, chief.M - 0.004)
+    deputy = OrbitalElements(
+        chief.a + 120.0,
+        e * (1 + 3e-3) + 2e-5,
+        i + 2e-5,
+        chief.raan + 0.0832,
+        chief.argp + 0.0335,
+        chief.M - 0.004,
+    )
     x = roe.from_elements(chief, deputy, kind)
     assert x.shape == (6,) and np.all(np.isfinite(x))
     _assert_same_elements(roe.to_elements(chief, x, kind), deputy, atol_angle=1e-9)
@@ -51,15 +65,23 @@ def test_roe_rtn_roe(kind, e, i):
 
 def test_batched_maps_match_loop(rng):
     n = 64
-    chief = OrbitalElements(rng.uniform(6.8e6, 1.1e7, n), rng.uniform(1e-3, 0.35, n), rng.uniform(0.1, 3.0, n),
-                            rng.uniform(0, 6.28, n), rng.uniform(0, 6.28, n), rng.uniform(0, 6.28, n))
+    chief = OrbitalElements(
+        rng.uniform(6.8e6, 1.1e7, n),
+        rng.uniform(1e-3, 0.35, n),
+        rng.uniform(0.1, 3.0, n),
+        rng.uniform(0, 6.28, n),
+        rng.uniform(0, 6.28, n),
+        rng.uniform(0, 6.28, n),
+    )
     x = rng.normal(scale=1e-4, size=(n, 6))
     for kind in roe.KINDS:
         batch = roe.to_rtn(chief, x, kind)
         # atol: the RTN position is a difference of two 10⁴ km ECI positions, each exact to a few ulp
         # (2e-9 m; numpy's SIMD and scalar sin/cos differ by one): 3e-8 m is ~10 ulp of either
         for j in (0, 17, 63):
-            np.testing.assert_allclose(batch[j], roe.to_rtn(chief[j], x[j], kind), rtol=1e-13, atol=3e-8)
+            np.testing.assert_allclose(
+                batch[j], roe.to_rtn(chief[j], x[j], kind), rtol=1e-13, atol=3e-8
+            )
 
 
 def test_wrapping_gives_small_roe_not_two_pi():
@@ -82,7 +104,9 @@ def test_singular_and_unknown_inputs_are_refused():
 def test_linear_change_of_variables_is_nonsingular_and_consistent():
     for e in [0.01, 0.2, 0.6]:
         chief = _chief(e, 1.1)
-        ref = roe.element_jacobian(chief, "eroe") @ np.linalg.inv(roe.element_jacobian(chief, "qns"))
+        ref = roe.element_jacobian(chief, "eroe") @ np.linalg.inv(
+            roe.element_jacobian(chief, "qns")
+        )
         np.testing.assert_allclose(roe.qns_to_eroe_matrix(chief), ref, atol=1e-12)
     # As e → 0 the matrix tends to the identity up to the η² scalings: no 1/e blow-up.
     m0 = roe.qns_to_eroe_matrix(_chief(0.0, 1.1))
@@ -100,11 +124,16 @@ def test_eroe_mean_anomaly_offset_is_the_inverse_s(e):
     """The ΔM the start-state check reads is the one the exact inverse puts on the deputy, and it
     grows as 1/e for a fixed a·δe (the reason near-circular targets are flagged)."""
     chief = _chief(e, 0.9)
-    x = np.array([-15.1, -300.0, 53.1, -19.6, 3.05, -0.18]) * 1e3 / chief.a  # the paper's start, a·eROE km
+    x = (
+        np.array([-15.1, -300.0, 53.1, -19.6, 3.05, -0.18]) * 1e3 / chief.a
+    )  # the paper's start, a·eROE km
     dM = roe.eroe_mean_anomaly_offset(chief, x)
     deputy = roe.to_elements(chief, x, "eroe")
     np.testing.assert_allclose(wrap_to_pi(deputy.M - chief.M), wrap_to_pi(dM), atol=1e-12)
-    np.testing.assert_allclose(dM * e / np.sqrt(1 - e**2), roe.eroe_mean_anomaly_offset(_chief(0.5, 0.9), x)
-                               * 0.5 / np.sqrt(1 - 0.25), rtol=1e-12)
+    np.testing.assert_allclose(
+        dM * e / np.sqrt(1 - e**2),
+        roe.eroe_mean_anomaly_offset(_chief(0.5, 0.9), x) * 0.5 / np.sqrt(1 - 0.25),
+        rtol=1e-12,
+    )
     with pytest.raises(ValueError, match="circular"):
         roe.eroe_mean_anomaly_offset(_chief(0.0, 0.9), x)

@@ -4,16 +4,25 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from reference.safety import (
+    execution_quadratic_gradient,
+    navigation_covariance,
+    navigation_variance_rate,
+    surrogate,
+    terms,
+)
 
 from tradespace import scenarios
 from tradespace.dynamics import rtn_matrix, stm
-from tradespace.optimize.montecarlo import monte_carlo
-from reference.safety import (
-    execution_quadratic_gradient, navigation_covariance, navigation_variance_rate, surrogate, terms,
-)
-from tradespace.optimize.safety import SafetyModel, execution_covariance, navigation_std, risk_quantile
 from tradespace.optimize import solve_cvx
 from tradespace.optimize.model import Model
+from tradespace.optimize.montecarlo import monte_carlo
+from tradespace.optimize.safety import (
+    SafetyModel,
+    execution_covariance,
+    navigation_std,
+    risk_quantile,
+)
 from tradespace.orbits import OrbitalElements, propagate_mean
 from tradespace.scenarios import Uncertainty
 
@@ -35,8 +44,17 @@ def elliptic():
 def _hand_trajectory(n, scale=1.0):
     """A family of drifting e/i-separated relative orbits (a·ROE, m) with small controls (m/s)."""
     k = np.arange(n)
-    base = scale * np.stack([np.zeros(n), 150.0 + 5.0 * k, np.zeros(n), np.full(n, 300.0), np.zeros(n),
-                             np.full(n, 250.0)], axis=1)
+    base = scale * np.stack(
+        [
+            np.zeros(n),
+            150.0 + 5.0 * k,
+            np.zeros(n),
+            np.full(n, 300.0),
+            np.zeros(n),
+            np.full(n, 250.0),
+        ],
+        axis=1,
+    )
     u = np.zeros((n, 3))
     u[:, 0] = 0.005
     u[:, 1] = 0.01 * np.cos(k)
@@ -65,11 +83,16 @@ def _scaled_to(model, base, u, target=0.0, iters=70):
 
 # ----- structure -------------------------------------------------------------------------------
 
+
 def test_shapes_and_domains(leo, elliptic):
     problem, lin, m = leo
     N, K, ns = problem.n_steps, problem.n_steps, problem.safety.n_s
     assert np.array_equal(m.steps, np.arange(N))
-    assert m.B.shape == (K, ns, 3, 6) and m.q_pos.shape == (K, ns, 3, 3) and m.phi.shape == (K, ns, 6, 6)
+    assert (
+        m.B.shape == (K, ns, 3, 6)
+        and m.q_pos.shape == (K, ns, 3, 3)
+        and m.phi.shape == (K, ns, 6, 6)
+    )
     assert m.phi_step.shape == (K, ns - 1, 6, 6) and m.radius.shape == (K,)
     assert m.q == pytest.approx(2.7477813854449926, rel=1e-12)
     sp = problem.safety
@@ -147,8 +170,13 @@ def test_clearance_is_the_constraint_in_metres_and_its_gradient_is_its_derivativ
             clear = (top2[:, 1] - top2[:, 0]) > 20 * SMOOTH_TAU
             assert clear.sum() >= 3
             np.testing.assert_allclose(value[clear], phi[clear], rtol=1e-6)
-            fds = _differences(model, x, u, ev.worst_epoch,
-                               value=lambda xx, uu, mm=model, ep=ev.worst_epoch: _clearance(mm, xx, uu, ep))
+            fds = _differences(
+                model,
+                x,
+                u,
+                ev.worst_epoch,
+                value=lambda xx, uu, mm=model, ep=ev.worst_epoch: _clearance(mm, xx, uu, ep),
+            )
             for grad, fd in zip((gx, gu), fds):
                 scale = np.linalg.norm(fd[clear], axis=1)
                 assert np.max(np.linalg.norm(fd[clear] - grad[clear], axis=1) / scale) <= 1e-4
@@ -192,7 +220,12 @@ def test_equivalent_to_paper_form(leo, elliptic):
                 h_paper = 1.0 - xplus[k] @ S @ xplus[k] + m.q * np.sqrt(g @ sig @ g)
                 assert h[k, i] == pytest.approx(h_paper, rel=1e-9, abs=1e-9)
                 if i < tau.shape[0] - 1:
-                    step = stm(propagate_mean(chief_k, tau[i], lin.j2), tau[i + 1] - tau[i], lin.kind, lin.j2)
+                    step = stm(
+                        propagate_mean(chief_k, tau[i], lin.j2),
+                        tau[i + 1] - tau[i],
+                        lin.kind,
+                        lin.j2,
+                    )
                     sig = step @ sig @ step.T + m.q_process * np.eye(6)
 
 
@@ -206,7 +239,9 @@ def test_fused_ltv_values_equal_the_positions_path(leo, elliptic):
         zero = m.with_bias(np.zeros((m.n_constrained, m.tau.shape[0], 3)))
         np.testing.assert_allclose(m.values(x, u), zero.values(x, u), rtol=1e-12, atol=1e-12)
         shifted = m.with_bias(np.full((m.n_constrained, m.tau.shape[0], 3), 50.0))
-        assert not np.allclose(m.values(x, u), shifted.values(x, u))  # the bias path is really another path
+        assert not np.allclose(
+            m.values(x, u), shifted.values(x, u)
+        )  # the bias path is really another path
 
 
 def _differences(m, x, u, epochs, eps_x=1e-2, eps_u=1e-6, value=None):
@@ -267,10 +302,14 @@ def _numpy_gradients(m, x, u, epochs):
     kk = np.arange(m.n_constrained)[:, None]
     Bk = m.B[kk, epochs]
     sigma_r = Bk @ sigma0[:, None] @ np.swapaxes(Bk, -1, -2) + m.q_pos[kk, epochs]
-    _, _, _, (r, jx, ju) = m._gradients(x, u, epochs)  # the positions and their Jacobians (not compiled)
+    _, _, _, (r, jx, ju) = m._gradients(
+        x, u, epochs
+    )  # the positions and their Jacobians (not compiled)
     xk, uk = x[m.steps], u[m.steps]
     h, r, sr, std, inv_r2 = terms(m, r, sigma_r)
-    coef = np.where(std > 1e-300, 2.0 * m.q * inv_r2[:, None] ** 2 / np.where(std > 1e-300, std, 1.0), 0.0)
+    coef = np.where(
+        std > 1e-300, 2.0 * m.q * inv_r2[:, None] ** 2 / np.where(std > 1e-300, std, 1.0), 0.0
+    )
     dr = -2.0 * inv_r2[:, None, None] * r + coef[..., None] * sr
     gx, gu = np.einsum("kpcj,kpc->kpj", jx, dr), np.einsum("kpcj,kpc->kpj", ju, dr)
     v = np.einsum("kpcj,kpc->kpj", Bk, r)
@@ -316,7 +355,10 @@ def test_covariance_sensitivities_match_differences():
     for j in range(3):
         e = np.zeros(3)
         e[j] = 1e-8
-        q = lambda v: np.einsum("na,nab,nb->n", w, execution_covariance(v, unc), w)
+
+        def q(v):
+            return np.einsum("na,nab,nb->n", w, execution_covariance(v, unc), w)
+
         fd[:, j] = (q(u + e) - q(u - e)) / 2e-8
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
     assert np.all(grad[0] == 0.0)  # at u = 0 the covariance is stationary (isotropic, even in u)
@@ -337,13 +379,16 @@ def test_gradient_guard_at_zero_spread(leo):
 
 # ----- classification ---------------------------------------------------------------------------
 
+
 def test_far_trajectory_is_safe_and_koz_trajectory_is_not():
     problem = scenarios.sample("leo", 0, 0)
     m = SafetyModel.build(problem)
     N = problem.n_steps
     u = np.zeros((N, 3))
     far = m.evaluate(np.tile([0.0, 20e3, 0, 0, 0, 0], (N, 1)), u)
-    assert far.c1 == 0 and not far.violated.any() and np.all(far.ctg == 0) and far.worst.max() < -100
+    assert (
+        far.c1 == 0 and not far.violated.any() and np.all(far.ctg == 0) and far.worst.max() < -100
+    )
     near = m.evaluate(np.tile([0.0, 100.0, 0, 0, 0, 0], (N, 1)), u)
     assert near.c1 == N and near.violated.all() and np.all(near.worst > 0.9)
     np.testing.assert_array_equal(near.ctg, np.arange(N, 0, -1))
@@ -367,18 +412,27 @@ def test_smaller_risk_only_increases_h(leo):
 
 # ----- uncertainty model -----------------------------------------------------------------------
 
+
 def test_navigation_interpolation_hand_values():
     unc = Uncertainty()
-    np.testing.assert_allclose(navigation_std(500.0, unc), [0.05, 2.0, 1.0, 1.0, 1.0, 1.0], rtol=1e-12)
-    np.testing.assert_allclose(navigation_std(20e3, unc), [0.8, 80.0, 0.8, 0.4, 0.4, 0.8], rtol=1e-12)
+    np.testing.assert_allclose(
+        navigation_std(500.0, unc), [0.05, 2.0, 1.0, 1.0, 1.0, 1.0], rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        navigation_std(20e3, unc), [0.8, 80.0, 0.8, 0.4, 0.4, 0.8], rtol=1e-12
+    )
     # ρ = 5 km: s = (4/9) s1 + (5/9) s2
-    np.testing.assert_allclose(navigation_std(5e3, unc), [11 / 30, 20.0, 50.8 / 9, 5.6, 5.6, 50.8 / 9], rtol=1e-12)
+    np.testing.assert_allclose(
+        navigation_std(5e3, unc), [11 / 30, 20.0, 50.8 / 9, 5.6, 5.6, 50.8 / 9], rtol=1e-12
+    )
     # the ends of the linear part are continuous
     np.testing.assert_allclose(navigation_std(1e3, unc), 1e3 * np.array(unc.s2), rtol=1e-12)
     np.testing.assert_allclose(navigation_std(1e4, unc), 1e4 * np.array(unc.s1), rtol=1e-12)
     cov = navigation_covariance(np.array([500.0, 5e3]), unc)
     assert cov.shape == (2, 6, 6)
-    np.testing.assert_allclose(np.diagonal(cov, axis1=-2, axis2=-1), navigation_std(np.array([500.0, 5e3]), unc) ** 2)
+    np.testing.assert_allclose(
+        np.diagonal(cov, axis1=-2, axis2=-1), navigation_std(np.array([500.0, 5e3]), unc) ** 2
+    )
     assert np.count_nonzero(cov - np.diagonal(cov, axis1=-2, axis2=-1)[..., None] * np.eye(6)) == 0
 
 
@@ -391,7 +445,9 @@ def test_navigation_uses_pre_maneuver_range(leo):
     cov = m.initial_covariance(x, u)
     rho = np.linalg.norm(np.einsum("kij,kj->ki", lin.psi[:, :3], x), axis=1)
     exe = execution_covariance(u, problem.uncertainty)
-    expect = navigation_covariance(rho, problem.uncertainty) + lin.cim @ exe @ np.swapaxes(lin.cim, -1, -2)
+    expect = navigation_covariance(rho, problem.uncertainty) + lin.cim @ exe @ np.swapaxes(
+        lin.cim, -1, -2
+    )
     np.testing.assert_allclose(cov, expect, rtol=1e-12)
 
 
@@ -409,7 +465,9 @@ def test_compiled_initial_covariance_is_the_numpy_composition(scenario, request)
     rho = np.linalg.norm(np.einsum("kij,kj->ki", m.psi_pos, xk), axis=1)
     assert rho.min() < problem.uncertainty.rho2 and rho.max() > problem.uncertainty.rho1
     exe = execution_covariance(uk, problem.uncertainty)
-    expect = navigation_covariance(rho, problem.uncertainty) + m.cim @ exe @ np.swapaxes(m.cim, -1, -2)
+    expect = navigation_covariance(rho, problem.uncertainty) + m.cim @ exe @ np.swapaxes(
+        m.cim, -1, -2
+    )
     got = m.initial_covariance(x, u)
     np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-12 * np.abs(expect).max())
     assert np.array_equal(got, np.swapaxes(got, -1, -2))  # symmetric to the bit
@@ -434,7 +492,9 @@ def test_gates_covariance():
     np.testing.assert_allclose(cov @ uh, (uh @ cov @ uh) * uh, rtol=1e-12)  # û is an eigenvector
     # zero burns: isotropic with the same trace
     a0, b0 = unc.sigma_m1**2, unc.sigma_p1**2
-    np.testing.assert_allclose(execution_covariance(np.zeros(3), unc), (a0 + 2 * b0) / 3 * np.eye(3), rtol=1e-12)
+    np.testing.assert_allclose(
+        execution_covariance(np.zeros(3), unc), (a0 + 2 * b0) / 3 * np.eye(3), rtol=1e-12
+    )
     batch = execution_covariance(np.stack([u, np.zeros(3)]), unc)
     assert batch.shape == (2, 3, 3)
     np.testing.assert_allclose(batch[0], cov)
@@ -457,6 +517,7 @@ def test_gates_covariance_is_continuous_at_zero_burn():
 
 # ----- Monte Carlo -----------------------------------------------------------------------------
 
+
 def test_monte_carlo_at_the_limit_stays_below_delta(leo):
     """Every step scaled so that max_i h = 0: the empirical rate at each (k, i) is ≤ Δ + 3 SE."""
     problem, _, m = leo
@@ -465,8 +526,12 @@ def test_monte_carlo_at_the_limit_stays_below_delta(leo):
     ev = m.evaluate(x, u)
     np.testing.assert_allclose(ev.worst, 0.0, atol=1e-9)
     res = monte_carlo(m, x, u, 20000, np.random.default_rng(2024))
-    assert res.per_epoch.shape == (m.n_constrained, m.tau.shape[0]) and res.per_step.shape == (m.n_constrained,)
-    assert res.n_samples == 20000 and res.stderr_delta == pytest.approx(np.sqrt(0.003 * 0.997 / 20000))
+    assert res.per_epoch.shape == (m.n_constrained, m.tau.shape[0]) and res.per_step.shape == (
+        m.n_constrained,
+    )
+    assert res.n_samples == 20000 and res.stderr_delta == pytest.approx(
+        np.sqrt(0.003 * 0.997 / 20000)
+    )
     assert res.max_per_epoch <= m.delta + 3 * res.stderr_delta
     at_worst = res.per_epoch[np.arange(m.n_constrained), ev.worst_epoch]
     assert res.max_per_epoch == pytest.approx(res.per_epoch.max())
@@ -483,8 +548,13 @@ def test_monte_carlo_positive_h_is_unsafe(leo):
     res = monte_carlo(m, x, u, 2000, np.random.default_rng(5), chunk=700)
     at_worst = res.per_epoch[np.arange(m.n_constrained), m.evaluate(x, u).worst_epoch]
     assert at_worst.min() > 30 * m.delta and np.median(at_worst) > 0.5  # far above Δ
-    inside = monte_carlo(m, np.tile([0.0, 100.0, 0, 0, 0, 0], (problem.n_steps, 1)), np.zeros((problem.n_steps, 3)),
-                         500, 11)
+    inside = monte_carlo(
+        m,
+        np.tile([0.0, 100.0, 0, 0, 0, 0], (problem.n_steps, 1)),
+        np.zeros((problem.n_steps, 3)),
+        500,
+        11,
+    )
     assert inside.per_step.min() == 1.0
 
 
@@ -500,6 +570,7 @@ def test_monte_carlo_is_seeded(leo):
 
 # ----- the dense drift grid and the exact model ---------------------------------------------------
 
+
 def test_dense_grid_contains_the_papers_epochs_and_catches_what_falls_between():
     """The paper's N_s epochs are every oversample-th dense one; a trajectory whose drift is safe at
     those 30 instants but not in between is violated on the dense grid (the safety promise is about
@@ -513,7 +584,9 @@ def test_dense_grid_contains_the_papers_epochs_and_catches_what_falls_between():
     dense = SafetyModel.build(problem, lin)
     np.testing.assert_allclose(dense.tau[:: dense.oversample], paper.tau)
     np.testing.assert_allclose(dense.B[:, :: dense.oversample], paper.B, atol=1e-12)
-    np.testing.assert_allclose(dense.q_pos[:, :: dense.oversample], paper.q_pos, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        dense.q_pos[:, :: dense.oversample], paper.q_pos, rtol=1e-9, atol=1e-12
+    )
     sol = solve_scp(paper_model, solve_cvx(problem, lin))  # safe at the 30 epochs only
     assert sol.converged and paper.evaluate(sol.states, sol.controls).c1 == 0
     assert dense.evaluate(sol.states, sol.controls).c1 > 0
@@ -530,8 +603,13 @@ def test_shorter_horizon_model_is_a_slice_of_the_longest(fidelity):
         c = solve_cvx(p, lin)
         fresh = Model.build(p, fidelity, lin).safety.evaluate(c.states, c.controls)
         model = longest.prefix(p).safety
-        if fidelity == "mean-j2":  # the per-epoch chief maps are the longest's, sliced, not computed again
-            assert model.exact.__dict__["_about_chief"][0].base is longest.exact.__dict__["_about_chief"][0]
+        if (
+            fidelity == "mean-j2"
+        ):  # the per-epoch chief maps are the longest's, sliced, not computed again
+            assert (
+                model.exact.__dict__["_about_chief"][0].base
+                is longest.exact.__dict__["_about_chief"][0]
+            )
         sliced = model.evaluate(c.states, c.controls)
         np.testing.assert_array_equal(fresh.h, sliced.h)
 
@@ -554,4 +632,7 @@ def test_a_trajectory_the_exact_model_cannot_represent_is_not_a_crash():
     # SCvx* shoots from the problem's x0 (the guess's states are not used): from a start the model
     # cannot represent it stops at once with "numerical"
     bad = replace(p, x0=x[0])
-    assert solve_scp(Model(bad, lin, "mean-j2", model.oversample, model.exact, safety), sol).status == "numerical"
+    assert (
+        solve_scp(Model(bad, lin, "mean-j2", model.oversample, model.exact, safety), sol).status
+        == "numerical"
+    )

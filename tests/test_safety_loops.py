@@ -24,7 +24,9 @@ def test_safety_drift_maps_are_the_numpy_formulas(scenario, index):
     sm = SafetyModel.build(p, lin)
     chief_k = lin.chief[sm.steps, None]
     chief_ki = propagate_mean(chief_k, sm.tau[None, :], lin.j2)
-    B = (rtn_matrix(chief_ki, "qns", position_only=True) / float(lin.a)) @ stm(chief_k, sm.tau[None, :], "qns", lin.j2)
+    B = (rtn_matrix(chief_ki, "qns", position_only=True) / float(lin.a)) @ stm(
+        chief_k, sm.tau[None, :], "qns", lin.j2
+    )
     if lin.kind == "eroe":
         B = B @ np.linalg.inv(qns_to_eroe_matrix(chief_k))
     phi_inv = np.linalg.inv(stm(chief_k, sm.tau[None, sm.noise_epochs], lin.kind, lin.j2))
@@ -34,8 +36,10 @@ def test_safety_drift_maps_are_the_numpy_formulas(scenario, index):
     assert np.abs(sm.B - B).max() <= 1e-12 * np.abs(B).max()
     assert np.abs(sm.q_pos - q_pos).max() <= 1e-12 * np.abs(q_pos).max()
     assert np.array_equal(sm.q_pos, np.swapaxes(sm.q_pos, -1, -2))
-    assert sm.noise_epochs.sum() == p.safety.n_s - 1 and np.abs(sm.q_pos[:, ~np.cumsum(sm.noise_epochs).astype(bool)]).max() == 0.0
-
+    assert (
+        sm.noise_epochs.sum() == p.safety.n_s - 1
+        and np.abs(sm.q_pos[:, ~np.cumsum(sm.noise_epochs).astype(bool)]).max() == 0.0
+    )
 
 
 def test_top_epochs_are_argmax_then_the_next_highest(rng):

@@ -11,14 +11,27 @@ from tradespace.scenarios import Problem
 
 def test_leo_table():
     p = scenarios.sample("leo", seed=3, index=5)
-    assert p.kind == "qns" and p.dt == 171.4 and p.u_max == 5.0 and p.n_steps in (30, 35, 40, 45, 50)
+    assert (
+        p.kind == "qns" and p.dt == 171.4 and p.u_max == 5.0 and p.n_steps in (30, 35, 40, 45, 50)
+    )
     np.testing.assert_allclose(p.chief.as_array(), scenarios.LEO_CHIEF.as_array())
     assert np.degrees(p.chief.i) == pytest.approx(51.641) and p.chief.a == 6738.14e3
     s = p.safety
-    assert (s.tau_s, s.n_s, s.r_ae, s.r_koz, s.t_switch, s.relax_final) == (91.7 * 60, 30, 1e3, 500.0, 77 * 60, False)
+    assert (s.tau_s, s.n_s, s.r_ae, s.r_koz, s.t_switch, s.relax_final) == (
+        91.7 * 60,
+        30,
+        1e3,
+        500.0,
+        77 * 60,
+        False,
+    )
     assert p.uncertainty.delta == 0.003 and p.uncertainty.q_process == 1e-6
-    assert scenarios.sample("leo", 0, 0, n_steps=50).tof / 60 == pytest.approx(140.0, abs=0.1)  # "t_f = 140 min"
-    assert scenarios.sample("elliptic", 0, 0, n_steps=50).tof / 60 == pytest.approx(360.0, abs=0.5)  # "360 min"
+    assert scenarios.sample("leo", 0, 0, n_steps=50).tof / 60 == pytest.approx(
+        140.0, abs=0.1
+    )  # "t_f = 140 min"
+    assert scenarios.sample("elliptic", 0, 0, n_steps=50).tof / 60 == pytest.approx(
+        360.0, abs=0.5
+    )  # "360 min"
 
 
 def test_leo_boundary_states_reproduce_the_rtn_table():
@@ -37,12 +50,19 @@ def test_elliptic_table_and_initial_element_offsets():
     grid = scenarios.ELLIPTIC_CHIEF_GRID
     for index in range(20):
         p = scenarios.sample("elliptic", seed=1, index=index)
-        assert p.kind == "eroe" and p.dt == 440.8 and p.u_max == 7.0 and p.n_steps in (35, 38, 41, 44, 47, 50)
+        assert (
+            p.kind == "eroe"
+            and p.dt == 440.8
+            and p.u_max == 7.0
+            and p.n_steps in (35, 38, 41, 44, 47, 50)
+        )
         assert p.safety.relax_final and p.safety.r_ae == 6e3 and p.safety.r_koz == 1e3
         for name, value in zip(("a", "e", "i", "raan", "argp", "M"), p.chief.as_array()):
             assert np.min(np.abs(getattr(grid, name) - value)) < 1e-9, name
         deputy = roe.to_elements(p.chief, p.x0 / p.chief.a, "eroe")
-        assert deputy.a - p.chief.a == pytest.approx(np.round((deputy.a - p.chief.a) / 1e3, 6) * 1e3)
+        assert deputy.a - p.chief.a == pytest.approx(
+            np.round((deputy.a - p.chief.a) / 1e3, 6) * 1e3
+        )
         assert -20e3 - 1e-3 <= deputy.a - p.chief.a <= -7e3 + 1e-3
         dM = np.angle(np.exp(1j * (deputy.M - p.chief.M)))
         assert dM == pytest.approx(-0.03, abs=1e-9)
@@ -84,10 +104,14 @@ def test_with_steps_keeps_the_rtn_waypoint():
     p = scenarios.sample("elliptic", seed=0, index=0)
     q = p.with_steps(50)
     assert q.n_steps == 50
-    np.testing.assert_allclose(q.dynamics().psi[-1] @ q.xf, scenarios.ELLIPTIC_TERMINAL_RTN, atol=1e-6)
+    np.testing.assert_allclose(
+        q.dynamics().psi[-1] @ q.xf, scenarios.ELLIPTIC_TERMINAL_RTN, atol=1e-6
+    )
 
 
-@pytest.mark.parametrize("kw", [dict(scenario="geo"), dict(seed=-1), dict(index=1.5), dict(n_steps=1)])
+@pytest.mark.parametrize(
+    "kw", [dict(scenario="geo"), dict(seed=-1), dict(index=1.5), dict(n_steps=1)]
+)
 def test_bad_arguments(kw):
     args = dict(scenario="leo", seed=0, index=0)
     with pytest.raises(ValueError):
@@ -101,16 +125,26 @@ def test_continuous_chiefs_cover_the_ranges_between_the_grid_and_keep_the_bounda
     draws = [scenarios.sample("elliptic", seed=3, index=i, chiefs="continuous") for i in range(400)]
     g = scenarios.ELLIPTIC_CHIEF_GRID
     el = np.array([p.chief.as_array() for p in draws])
-    assert np.all((el[:, 0] >= g.a[0]) & (el[:, 0] <= g.a[-1]) & (el[:, 1] >= g.e[0]) & (el[:, 1] <= g.e[-1]))
-    assert np.all((el[:, 2] >= g.i[0]) & (el[:, 2] <= g.i[-1])) and np.all((el[:, 3:] >= 0) & (el[:, 3:] < 2 * np.pi))
+    assert np.all(
+        (el[:, 0] >= g.a[0]) & (el[:, 0] <= g.a[-1]) & (el[:, 1] >= g.e[0]) & (el[:, 1] <= g.e[-1])
+    )
+    assert np.all((el[:, 2] >= g.i[0]) & (el[:, 2] <= g.i[-1])) and np.all(
+        (el[:, 3:] >= 0) & (el[:, 3:] < 2 * np.pi)
+    )
     assert not np.isin(el[:, 1], g.e).any() and not np.isin(el[:, 0], g.a).any()
     near_circular = np.mean((el[:, 1] > g.e[0]) & (el[:, 1] < g.e[1]))
     assert 0.25 < near_circular < 0.5 and np.mean(el[:, 1] > 0.2) > 0.15
     for i in (0, 7, 123):
         p = scenarios.sample("elliptic", seed=3, index=i, chiefs="continuous")
-        assert p.to_json() == scenarios.elliptic_problem(3, i, chief=scenarios.continuous_chief(3, i)).to_json()
+        assert (
+            p.to_json()
+            == scenarios.elliptic_problem(3, i, chief=scenarios.continuous_chief(3, i)).to_json()
+        )
         assert p.n_steps == scenarios.sample("elliptic", seed=3, index=i).n_steps
-        assert p.to_json() == scenarios.sample("elliptic", seed=3, index=i, chiefs="continuous").to_json()
+        assert (
+            p.to_json()
+            == scenarios.sample("elliptic", seed=3, index=i, chiefs="continuous").to_json()
+        )
     with pytest.raises(ValueError, match="fixed chief"):
         scenarios.sample("leo", 0, 0, chiefs="continuous")
     with pytest.raises(ValueError, match="unknown chief draw"):
@@ -131,11 +165,20 @@ def test_the_representative_start_as_element_offsets_is_the_same_approach_about_
     assert off[5] == pytest.approx(g.dM, abs=1e-3)
     np.testing.assert_array_equal(rep.start(rep.chief).x0(rep.chief), rep.x0)
     np.testing.assert_allclose(rep.start().x0(rep.chief), rep.x0, atol=1e-6)
-    for chief in (scenarios.OrbitalElements(7000e3, 0.002, 1.2, 0.4, 5.0, 3.0),
-                  scenarios.OrbitalElements(10500e3, 0.3, 2.0, 6.0, 0.1, 0.5)):
+    for chief in (
+        scenarios.OrbitalElements(7000e3, 0.002, 1.2, 0.4, 5.0, 3.0),
+        scenarios.OrbitalElements(10500e3, 0.3, 2.0, 6.0, 0.1, 0.5),
+    ):
         x0 = rep.start(chief).x0(chief)
         d = roe.to_elements(chief, x0 / chief.a, "eroe")
-        back = [d.a - chief.a, d.e - chief.e, d.i - chief.i, d.raan - chief.raan, d.argp - chief.argp, d.M - chief.M]
+        back = [
+            d.a - chief.a,
+            d.e - chief.e,
+            d.i - chief.i,
+            d.raan - chief.raan,
+            d.argp - chief.argp,
+            d.M - chief.M,
+        ]
         back[3:] = [(v + np.pi) % (2 * np.pi) - np.pi for v in back[3:]]
         np.testing.assert_allclose(back, off, rtol=1e-6, atol=1e-9)
         assert abs(float(roe.eroe_mean_anomaly_offset(chief, x0 / chief.a)) - g.dM) < 1e-3

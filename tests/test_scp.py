@@ -6,9 +6,9 @@ import pytest
 from tradespace import scenarios
 from tradespace.meanj2 import MeanJ2Dynamics
 from tradespace.optimize import Solution, solve_cvx, solve_scp
-from tradespace.optimize.result import control_cost
 from tradespace.optimize.model import Model
 from tradespace.optimize.montecarlo import monte_carlo
+from tradespace.optimize.result import control_cost
 from tradespace.optimize.safety import SafetyModel
 
 
@@ -38,8 +38,11 @@ def test_converged_solution_is_safe_feasible_and_costs_more_than_the_relaxation(
     assert scp.converged and scp.status == "converged"
     assert scp.violations == 0 and safety.evaluate(scp.states, scp.controls).worst.max() <= 1e-3
     for k in range(p.n_steps - 1):  # the returned states obey the model exactly
-        np.testing.assert_allclose(scp.states[k + 1], lin.stm[k] @ (scp.states[k] + lin.cim[k] @ scp.controls[k]),
-                                   atol=1e-6)
+        np.testing.assert_allclose(
+            scp.states[k + 1],
+            lin.stm[k] @ (scp.states[k] + lin.cim[k] @ scp.controls[k]),
+            atol=1e-6,
+        )
     assert np.abs(scp.states[-1] + lin.cim[-1] @ scp.controls[-1] - p.xf).max() < 1e-2  # m
     assert np.linalg.norm(scp.controls, axis=1).max() <= p.u_max + 1e-6
     assert scp.cost >= cvx.cost - 1e-6  # the relaxation is a lower bound
@@ -65,7 +68,9 @@ def test_any_initial_guess_is_accepted_even_one_that_misses_the_waypoint():
     lin = p.dynamics()
     u = np.zeros((p.n_steps, 3))
     guess = Solution("guess", "given", lin.propagate(p.x0, u), u, 0.0, 0.0)
-    scp = solve_scp(Model.build(p, lin=lin), initial=guess)  # on the exact model (the default fidelity)
+    scp = solve_scp(
+        Model.build(p, lin=lin), initial=guess
+    )  # on the exact model (the default fidelity)
     assert scp.converged, scp.status
     arrival = MeanJ2Dynamics(lin).impulse(p.n_steps - 1, scp.states[-1], scp.controls[-1])
     assert np.abs(arrival - p.xf).max() < 1e-2
@@ -84,7 +89,10 @@ def test_failures_are_results_not_exceptions():
     res = solve_scp(Model.build(tight), initial=cvx)
     assert res.status == "solver_failure" and not res.converged
     with pytest.raises(ValueError, match="initial guess"):
-        solve_scp(Model.build(p), initial=Solution("guess", "given", cvx.states[:-1], cvx.controls[:-1], 0.0, 0.0))
+        solve_scp(
+            Model.build(p),
+            initial=Solution("guess", "given", cvx.states[:-1], cvx.controls[:-1], 0.0, 0.0),
+        )
 
 
 def test_deterministic(leo_case):
@@ -94,12 +102,16 @@ def test_deterministic(leo_case):
     assert again.iterations == scp.iterations
 
 
-def test_a_run_continued_on_its_own_problem_stops_within_a_few_iterations_where_it_was(elliptic_case):
+def test_a_run_continued_on_its_own_problem_stops_within_a_few_iterations_where_it_was(
+    elliptic_case,
+):
     """``resume``: the multipliers, weight and trust radius of a converged run, on the same problem,
     leave nothing to do; a state of another problem's size is refused."""
     p, model, safety, cvx, scp = elliptic_case
     state = scp.scvx_state
-    assert state is not None and state.w > 10.0 and np.all(state.mu >= 0)  # the penalty grew from w_init
+    assert (
+        state is not None and state.w > 10.0 and np.all(state.mu >= 0)
+    )  # the penalty grew from w_init
     again = solve_scp(model, initial=scp, resume=state)
     assert again.converged and again.iterations <= 5 and 2 * again.iterations < scp.iterations
     assert again.cost == pytest.approx(scp.cost, abs=1e-3)
@@ -109,7 +121,9 @@ def test_a_run_continued_on_its_own_problem_stops_within_a_few_iterations_where_
         solve_scp(model, initial=scp, resume=replace(state, mu=state.mu[:-1]))
     from tradespace.optimize.scp import SCvxState
 
-    never = SCvxState.from_dict(replace(state, delta=np.inf).to_dict())  # δ never set: null in JSON, ∞ back
+    never = SCvxState.from_dict(
+        replace(state, delta=np.inf).to_dict()
+    )  # δ never set: null in JSON, ∞ back
     assert never.delta == np.inf and np.array_equal(never.mu, state.mu) and never.w == state.w
 
 
@@ -169,7 +183,12 @@ def test_chance_constraint_holds_when_the_sources_are_sampled():
     assert np.all(np.abs(src.per_epoch - cov.per_epoch) <= 5 * both)
     # and a CVX trajectory, sampled the same way, is unsafe
     cvx = solve_cvx(p, lin)
-    assert monte_carlo_sources(safety, cvx.states, cvx.controls, 500, np.random.default_rng(2)).max_per_epoch > 0.2
+    assert (
+        monte_carlo_sources(
+            safety, cvx.states, cvx.controls, 500, np.random.default_rng(2)
+        ).max_per_epoch
+        > 0.2
+    )
 
 
 def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
@@ -184,7 +203,14 @@ def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
     cvx = solve_cvx(p, lin)
     u_ref = cvx.controls
     x_ref = motion.propagate(u_ref)
-    sub = _Subproblem(p, motion, safety, np.maximum(np.abs(x_ref).max(axis=0), 1.0), float(np.abs(u_ref).max()), 1.0)
+    sub = _Subproblem(
+        p,
+        motion,
+        safety,
+        np.maximum(np.abs(x_ref).max(axis=0), 1.0),
+        float(np.abs(u_ref).max()),
+        1.0,
+    )
     sub._exact_zero_rows(x_ref, u_ref)  # the reference's rows and sensitivity
     # a step that the affine model says keeps the arrival: along the sensitivity's null space
     S = motion.terminal_sensitivity(x_ref, u_ref)
@@ -199,7 +225,10 @@ def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
     assert miss > 1.0 and miss_c < 0.05 * miss  # m: the second-order miss, mostly removed
     assert np.abs(u_c - u).max() < 0.1 * np.abs(u - u_ref).max()  # a correction, not another step
     idle = np.linalg.norm(u_ref, axis=1) <= 1e-3
-    assert idle.any() and np.linalg.norm(u_c - u, axis=1)[idle].max() < 1e-3 * np.linalg.norm(u_ref, axis=1).sum()
+    assert (
+        idle.any()
+        and np.linalg.norm(u_c - u, axis=1)[idle].max() < 1e-3 * np.linalg.norm(u_ref, axis=1).sum()
+    )
     np.testing.assert_array_equal(x_c, motion.propagate(u_c))  # still single shooting
 
 

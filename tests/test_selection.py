@@ -17,10 +17,20 @@ def test_the_score_is_failures_plus_the_delivered_dv_error_against_scp_min():
     ckpt = load(shipped("leo"))
     s = score(ckpt, sset)
     # the same pipeline, by hand
-    outcomes = pipeline.run(sset.problems, ckpt, pipeline.Stages(art_scp=True, cvx_scp=True, fidelity="linear")).outcomes
+    outcomes = pipeline.run(
+        sset.problems, ckpt, pipeline.Stages(art_scp=True, cvx_scp=True, fidelity="linear")
+    ).outcomes
     ok = [o.art_scp.converged for o in outcomes]
-    best = [min(c for c in (o.art_scp.cost if o.art_scp.converged else np.inf,
-                            o.cvx_scp.cost if o.cvx_scp.converged else np.inf)) for o in outcomes]
+    best = [
+        min(
+            c
+            for c in (
+                o.art_scp.cost if o.art_scp.converged else np.inf,
+                o.cvx_scp.cost if o.cvx_scp.converged else np.inf,
+            )
+        )
+        for o in outcomes
+    ]
     err = np.mean([abs(o.art.cost - b) / b for o, b in zip(outcomes, best) if np.isfinite(b)])
     assert s["art_scp_success"] == pytest.approx(np.mean(ok))
     assert s["dv_error"] == pytest.approx(err, rel=1e-6)

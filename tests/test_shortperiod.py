@@ -7,8 +7,14 @@ from tradespace import roe
 from tradespace.constants import J2, R_EARTH
 from tradespace.flight import averaging_window, integrate_pair, one_orbit_means
 from tradespace.orbits import OrbitalElements, elements_to_rv, rv_to_elements
-from tradespace.shortperiod import (from_nonsingular, mean_to_osculating, nonsingular, osculating_to_mean,
-                                    periodic_terms, sense)
+from tradespace.shortperiod import (
+    from_nonsingular,
+    mean_to_osculating,
+    nonsingular,
+    osculating_to_mean,
+    periodic_terms,
+    sense,
+)
 
 CASES = {
     "leo": OrbitalElements(6928e3, 1e-3, np.radians(97.5), 1.0, 0.5, 2.0),
@@ -67,8 +73,11 @@ def test_nonsingular_elements_round_trip_in_both_orientations(name):
         back = from_nonsingular(nonsingular(m, I), I)
         np.testing.assert_allclose(elements_to_rv(back)[0], elements_to_rv(m)[0], atol=1e-6)
     circular = m.replace(e=0.0)
-    np.testing.assert_allclose(elements_to_rv(from_nonsingular(nonsingular(circular), sense(circular)))[0],
-                               elements_to_rv(circular)[0], atol=1e-6)
+    np.testing.assert_allclose(
+        elements_to_rv(from_nonsingular(nonsingular(circular), sense(circular)))[0],
+        elements_to_rv(circular)[0],
+        atol=1e-6,
+    )
 
 
 def test_periodic_terms_expand_to_first_order():
@@ -88,7 +97,8 @@ def test_periodic_terms_expand_to_first_order():
 @pytest.mark.parametrize("axis", [0, 1, 2])
 def test_an_impulse_changes_the_flown_mean_as_the_map_predicts(axis):
     """One 1 m/s burn on a LEO orbit: the flown orbit's mean changes by the map's difference
-    m(osc⁺) − m(osc⁻) to a few centimetres (the mean longitude to ≈ 0.4 m), where the Keplerian change (mean as osculating) is off by
+    m(osc⁺) − m(osc⁻) to a few centimetres (the mean longitude to ≈ 0.4 m), where the Keplerian
+    change (mean as osculating) is off by
     ≈ 0.7 m in a along-track (≈ 7 m of along-track drift per orbit)."""
     m = CASES["leo"]
     period = averaging_window(m)

@@ -10,10 +10,10 @@ pytest.importorskip("torch")
 
 from tradespace import scenarios  # noqa: E402
 from tradespace.cli import main  # noqa: E402
-from tradespace.model.checkpoint import shipped  # noqa: E402
 from tradespace.mission import pareto  # noqa: E402
 from tradespace.mission.catalog import read_catalog  # noqa: E402
 from tradespace.mission.sweep import SweepSpec, sweep, write_csv  # noqa: E402
+from tradespace.model.checkpoint import shipped  # noqa: E402
 
 CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
 
@@ -45,7 +45,9 @@ def small_catalog(tmp_path):
 
 def _spec(refine=False):
     rep = pareto.representative()
-    return SweepSpec(scenarios.REPRESENTATIVE.start(), rep.xf_rtn, 4.2 * 3600, 6.0 * 3600, 2, refine=refine)
+    return SweepSpec(
+        scenarios.REPRESENTATIVE.start(), rep.xf_rtn, 4.2 * 3600, 6.0 * 3600, 2, refine=refine
+    )
 
 
 def test_sweep_ranks_targets_and_parallel_equals_serial(small_catalog):
@@ -57,12 +59,17 @@ def test_sweep_ranks_targets_and_parallel_equals_serial(small_catalog):
     best = [t.best()[0] for t in serial.targets]
     assert best == sorted(best) and all(np.isfinite(best))
     assert [t.norad_id for t in serial.targets] == [t.norad_id for t in parallel.targets]
-    np.testing.assert_allclose([t.costs("art") for t in serial.targets], [t.costs("art") for t in parallel.targets],
-                               rtol=1e-4)
+    np.testing.assert_allclose(
+        [t.costs("art") for t in serial.targets],
+        [t.costs("art") for t in parallel.targets],
+        rtol=1e-4,
+    )
     for t in serial.targets:
         assert len(t.tof_h) == 2 and t.status == "ok"
         assert np.all(t.costs("art") >= t.costs("cvx") * (1 - 1e-6))  # CVX is the lower bound
-        assert all(p.art.c1 is not None and p.art.states is None for p in t.points)  # costs only, no trajectories
+        assert all(
+            p.art.c1 is not None and p.art.states is None for p in t.points
+        )  # costs only, no trajectories
         assert t.best()[0] == min(t.costs("art"))
 
 
@@ -73,10 +80,17 @@ def test_sweep_on_a_dask_local_cluster_writes_the_local_csv(small_catalog, tmp_p
     entries = read_catalog(small_catalog).entries
     model = str(shipped("elliptic"))
     local = sweep(entries, _spec(), model, workers=2, progress=False, chunk_targets=2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-        dask = sweep(entries, _spec(), model, scheduler=cl.scheduler_address, progress=False, chunk_targets=2)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cl:
+        dask = sweep(
+            entries, _spec(), model, scheduler=cl.scheduler_address, progress=False, chunk_targets=2
+        )
     assert dask.workers.startswith("Dask tcp://")
-    texts = [write_csv(r, tmp_path / f"{name}.csv").read_text() for name, r in (("local", local), ("dask", dask))]
+    texts = [
+        write_csv(r, tmp_path / f"{name}.csv").read_text()
+        for name, r in (("local", local), ("dask", dask))
+    ]
     assert texts[0] == texts[1] and len(texts[0].splitlines()) == 5
 
 
@@ -93,38 +107,89 @@ def test_refined_sweep_ranks_by_converged_scp(small_catalog):
 
 def test_cli_sweep_writes_ranking_plot_and_skipped_records(small_catalog, tmp_path, capsys):
     out = tmp_path / "sw"
-    assert main(["sweep", "--catalog", str(small_catalog), "--count", "2", "--workers", "1", "--quiet",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--catalog",
+                str(small_catalog),
+                "--count",
+                "2",
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     captured = capsys.readouterr()
-    assert "skipped" in captured.err and ":7:" in captured.err  # the corrupt record's first line, reported
+    assert (
+        "skipped" in captured.err and ":7:" in captured.err
+    )  # the corrupt record's first line, reported
     rows = list(csv.DictReader((out / "sweep.csv").open()))
     assert [int(r["rank"]) for r in rows] == [1, 2, 3, 4]
     dv = [float(r["best_dv_mps"]) for r in rows]
     assert dv == sorted(dv)
-    assert {r["best_dv_source"] for r in rows} == {"art"}  # not refined: the rollout's Δv, and it says so
+    assert {r["best_dv_source"] for r in rows} == {
+        "art"
+    }  # not refined: the rollout's Δv, and it says so
     assert (out / "sweep.png").stat().st_size > 10_000
     assert "δM = -1.7156°" in (out / "sweep.html").read_text()  # the start every target got, stated
     assert ":7:" in (out / "skipped.txt").read_text()
     # a second sweep of a clean catalog into the same --out must not leave the first one's list behind
     clean = tmp_path / "clean.3le"
     clean.write_text("\n".join(THREE_LE.splitlines()[:6]) + "\n")
-    assert main(["sweep", "--catalog", str(clean), "--count", "1", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--catalog",
+                str(clean),
+                "--count",
+                "1",
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert not (out / "skipped.txt").exists()
     assert len(list(csv.DictReader((out / "sweep.csv").open()))) == 2
 
 
-@pytest.mark.parametrize("args, match", [
-    (["--a-range", "5000", "9000"], "trained range"),
-    (["--e-range", "0.2", "0.1"], "LOW < HIGH"),
-    (["--name", "NOTHING*"], "no target"),
-    (["--tof-min", "3"], "trained range 4.16 .. 6.00"),
-    (["--tof-max", "9"], "context"),  # a hard limit: --force cannot lift it
-    (["--tof-max", "9", "--force"], "context"),
-    (["--initial-elements", "1,2,3"], "expected 6"),
-    (["--initial-rtn", "0,0,0,0,0,0"], "--initial-elements or --initial-roe"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--a-range", "5000", "9000"], "trained range"),
+        (["--e-range", "0.2", "0.1"], "LOW < HIGH"),
+        (["--name", "NOTHING*"], "no target"),
+        (["--tof-min", "3"], "trained range 4.16 .. 6.00"),
+        (["--tof-max", "9"], "context"),  # a hard limit: --force cannot lift it
+        (["--tof-max", "9", "--force"], "context"),
+        (["--initial-elements", "1,2,3"], "expected 6"),
+        (["--initial-rtn", "0,0,0,0,0,0"], "--initial-elements or --initial-roe"),
+    ],
+)
 def test_cli_sweep_refusals(small_catalog, tmp_path, capsys, args, match):
-    assert main(["sweep", "--catalog", str(small_catalog), "--quiet", "--out", str(tmp_path / "r"), *args]) == 2
+    assert (
+        main(
+            [
+                "sweep",
+                "--catalog",
+                str(small_catalog),
+                "--quiet",
+                "--out",
+                str(tmp_path / "r"),
+                *args,
+            ]
+        )
+        == 2
+    )
     assert match in capsys.readouterr().err
 
 
@@ -138,13 +203,31 @@ def test_cli_sweep_flags_targets_the_start_state_does_not_fit(small_catalog, tmp
     is a mean-anomaly offset of radians there: the sweep runs, warns with the count and the
     eccentricities, and sweep.csv carries every target's offset. The default start (the same
     scenario's element offsets) is the trained δM = −0.03 rad about every target: no warning."""
-    near = THREE_LE.replace("1843365", "0021070")  # Vanguard 1 at e = 0.002107 (the same checksum digit)
+    near = THREE_LE.replace(
+        "1843365", "0021070"
+    )  # Vanguard 1 at e = 0.002107 (the same checksum digit)
     path = tmp_path / "near.3le"
     path.write_text(near)
     paper = ",".join(f"{v:.6g}" for v in scenarios.REPRESENTATIVE.x0)
     out = tmp_path / "nc"
-    assert main(["sweep", "--catalog", str(path), "--count", "1", "--workers", "1", "--quiet", "--out", str(out),
-                 f"--initial-roe={paper}"]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--catalog",
+                str(path),
+                "--count",
+                "1",
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+                str(out),
+                f"--initial-roe={paper}",
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     assert "warning: 1 of 4 targets (e 0.00211 .. 0.00211)" in err and "start_dM_rad" in err
     rows = {int(r["norad_id"]): r for r in csv.DictReader((out / "sweep.csv").open())}
@@ -152,7 +235,23 @@ def test_cli_sweep_flags_targets_the_start_state_does_not_fit(small_catalog, tmp
     assert all(abs(float(rows[k]["start_dM_rad"])) < 0.1 for k in (11, 12, 16))
 
     out = tmp_path / "default"
-    assert main(["sweep", "--catalog", str(path), "--count", "1", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--catalog",
+                str(path),
+                "--count",
+                "1",
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert "warning" not in capsys.readouterr().err
     rows = list(csv.DictReader((out / "sweep.csv").open()))
     assert len(rows) == 4 and all(abs(float(r["start_dM_rad"]) + 0.0299) < 1e-3 for r in rows)
@@ -161,9 +260,32 @@ def test_cli_sweep_flags_targets_the_start_state_does_not_fit(small_catalog, tmp
 @pytest.mark.skipif(not CATALOG.exists(), reason="shared catalog not present")
 def test_sweep_on_the_shared_catalog(tmp_path, capsys):
     out = tmp_path / "shared"
-    assert main(["sweep", "--catalog", str(CATALOG), "--a-range", "6500", "10000", "--e-range", "0.1", "0.3",
-                 "--limit", "20", "--count", "2", "--quiet", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--catalog",
+                str(CATALOG),
+                "--a-range",
+                "6500",
+                "10000",
+                "--e-range",
+                "0.1",
+                "0.3",
+                "--limit",
+                "20",
+                "--count",
+                "2",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     rows = list(csv.DictReader((out / "sweep.csv").open()))
     assert len(rows) == 20
     assert all(6500 < float(r["a_km"]) < 10000 and 0.1 < float(r["e"]) < 0.3 for r in rows)
-    assert "JWST" in (out / "skipped.txt").read_text() or "0.98" in (out / "skipped.txt").read_text()
+    assert (
+        "JWST" in (out / "skipped.txt").read_text() or "0.98" in (out / "skipped.txt").read_text()
+    )

@@ -19,9 +19,9 @@ import fcntl
 import hashlib
 import os
 import tempfile
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Iterator
 
 from tradespace.errors import TradespaceError
 
@@ -108,9 +108,11 @@ def output_directory(path: Path | str, what: str = "--out") -> Iterator[Path]:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
-            raise OutputError(f"{what} {out}: in use by another tradespace process"
-                              + (f" (pid {holder})" if holder.isdigit() else "")
-                              + "; wait for it to finish or choose another directory") from None
+            raise OutputError(
+                f"{what} {out}: in use by another tradespace process"
+                + (f" (pid {holder})" if holder.isdigit() else "")
+                + "; wait for it to finish or choose another directory"
+            ) from None
         try:  # the probe: a lock file can exist in a directory that is no longer writable
             os.ftruncate(fd, 0)
             os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)

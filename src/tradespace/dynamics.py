@@ -37,12 +37,17 @@ from tradespace.roe import Kind, check_kind, element_jacobian, qns_to_eroe_matri
 
 
 def _chief_arrays(chief: OrbitalElements, *extra):
-    arrs = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in
-                                 (chief.a, chief.e, chief.i, chief.raan, chief.argp, chief.M, *extra)))
+    arrs = np.broadcast_arrays(
+        *(
+            np.asarray(v, dtype=float)
+            for v in (chief.a, chief.e, chief.i, chief.raan, chief.argp, chief.M, *extra)
+        )
+    )
     return arrs
 
 
 # ----- state transition ------------------------------------------------------------------------
+
 
 def stm(chief: OrbitalElements, tau, kind: Kind = "qns", j2: bool = True) -> np.ndarray:
     """STM ``(..., 6, 6)`` of dimensionless (or a-scaled) mean ROE over τ seconds from the chief.
@@ -98,7 +103,9 @@ def secular_jacobian(chief: OrbitalElements, j2: bool = True) -> np.ndarray:
 
     Nilpotent (rates depend only on a, e, i), so exp(Aτ) = I + Aτ exactly.
     """
-    a, e, i = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (chief.a, chief.e, chief.i)))
+    a, e, i = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (chief.a, chief.e, chief.i))
+    )
     oe = OrbitalElements(a, e, i, 0.0, 0.0, 0.0)
     n = oe.mean_motion
     kappa = j2_kappa(oe) if j2 else np.zeros_like(a)
@@ -119,7 +126,9 @@ def secular_jacobian(chief: OrbitalElements, j2: bool = True) -> np.ndarray:
     return A
 
 
-def stm_by_composition(chief: OrbitalElements, tau, kind: Kind = "qns", j2: bool = True) -> np.ndarray:
+def stm_by_composition(
+    chief: OrbitalElements, tau, kind: Kind = "qns", j2: bool = True
+) -> np.ndarray:
     """Reference STM ``(..., 6, 6)`` by Jacobian composition T(t_f)·(I + Aτ)·T(t_i)⁻¹.
 
     An independent route to the same matrix as :func:`stm` (used to verify it). Singular at e = 0,
@@ -129,13 +138,19 @@ def stm_by_composition(chief: OrbitalElements, tau, kind: Kind = "qns", j2: bool
     chief_f = propagate_mean(chief, tau, j2)
     A = secular_jacobian(chief, j2)
     eye = np.eye(6)
-    return element_jacobian(chief_f, kind) @ (eye + A * tau[..., None, None]) @ np.linalg.inv(
-        element_jacobian(chief, kind))
+    return (
+        element_jacobian(chief_f, kind)
+        @ (eye + A * tau[..., None, None])
+        @ np.linalg.inv(element_jacobian(chief, kind))
+    )
 
 
 # ----- control input ---------------------------------------------------------------------------
 
-def control_matrix(chief: OrbitalElements, kind: Kind = "qns", near_circular: bool = False) -> np.ndarray:
+
+def control_matrix(
+    chief: OrbitalElements, kind: Kind = "qns", near_circular: bool = False
+) -> np.ndarray:
     """Γ ``(..., 6, 3)``, s/m: change of dimensionless ROE per RTN impulse Δv (m/s)."""
     check_kind(kind)
     a, e, i, _, w, M = _chief_arrays(chief)
@@ -180,8 +195,13 @@ def control_matrix(chief: OrbitalElements, kind: Kind = "qns", near_circular: bo
 
 # ----- map to RTN ------------------------------------------------------------------------------
 
-def rtn_matrix(chief: OrbitalElements, kind: Kind = "qns", near_circular: bool = False,
-               position_only: bool = False) -> np.ndarray:
+
+def rtn_matrix(
+    chief: OrbitalElements,
+    kind: Kind = "qns",
+    near_circular: bool = False,
+    position_only: bool = False,
+) -> np.ndarray:
     """Ψ ``(..., 6, 6)``: [r_RTN (m), v_RTN (m/s)] ≈ Ψ · ROE (dimensionless), first order.
     ``position_only``: the position rows alone ``(..., 3, 6)`` (the dense drift grids: half the work)."""
     check_kind(kind)
@@ -245,6 +265,7 @@ def rtn_matrix(chief: OrbitalElements, kind: Kind = "qns", near_circular: bool =
 
 # ----- discretization on a time grid -----------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class LinearDynamics:
     """The discrete LTV model on a grid of ``n_steps`` epochs t_k = k·dt.
@@ -276,7 +297,7 @@ class LinearDynamics:
         """Scale of the state: chief mean semi-major axis, m, shape ``(...)``."""
         return np.asarray(self.chief.a)[..., 0]
 
-    def prefix(self, n_steps: int) -> "LinearDynamics":
+    def prefix(self, n_steps: int) -> LinearDynamics:
         """The model of the first ``n_steps`` epochs: the same arrays cut (a shorter flight time of
         the same chief and Δt: step k depends only on t_k, so nothing is recomputed)."""
         n = int(n_steps)
@@ -284,8 +305,14 @@ class LinearDynamics:
             raise ValueError(f"a prefix of {n} steps does not exist in a model of {self.n_steps}")
         if n == self.n_steps:
             return self
-        return replace(self, stm=self.stm[..., : n - 1, :, :], cim=self.cim[..., :n, :, :],
-                       psi=self.psi[..., :n, :, :], t=self.t[:n], chief=self.chief[..., :n])
+        return replace(
+            self,
+            stm=self.stm[..., : n - 1, :, :],
+            cim=self.cim[..., :n, :, :],
+            psi=self.psi[..., :n, :, :],
+            t=self.t[:n],
+            chief=self.chief[..., :n],
+        )
 
     def propagate(self, x0: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
         """States ``(..., n_steps, 6)`` (a·ROE, m) from x0 ``(..., 6)`` under controls ``(..., n_steps, 3)``
@@ -301,7 +328,9 @@ def step(stm_k: np.ndarray, cim_k: np.ndarray, x: np.ndarray, u: np.ndarray) -> 
     return np.einsum("...ij,...j->...i", stm_k, x + np.einsum("...ij,...j->...i", cim_k, u))
 
 
-def propagate(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
+def propagate(
+    stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, controls: np.ndarray | None = None
+) -> np.ndarray:
     """The states of an impulsive trajectory: x[0] = x0, x[k+1] = Φ_k (x[k] + Γ_k u[k]).
 
     stm ``(..., ≥ N−1, 6, 6)``, cim ``(..., N, 6, 3)``, x0 ``(..., 6)`` a·ROE m, controls ``(..., N, 3)``
@@ -331,8 +360,14 @@ def stack(lins: list[LinearDynamics], n_max: int | None = None) -> tuple[np.ndar
     return stm_b, cim_b
 
 
-def discretize(chief: OrbitalElements, dt: float, n_steps: int, kind: Kind = "qns", j2: bool = True,
-               near_circular: bool = False) -> LinearDynamics:
+def discretize(
+    chief: OrbitalElements,
+    dt: float,
+    n_steps: int,
+    kind: Kind = "qns",
+    j2: bool = True,
+    near_circular: bool = False,
+) -> LinearDynamics:
     """Discretize the relative dynamics about ``chief`` (mean elements at t = 0) on t_k = k·dt.
 
     dt in s (> 0), n_steps ≥ 2 epochs. A chief with fields of shape ``(B,)`` gives matrices with
@@ -355,7 +390,9 @@ def discretize(chief: OrbitalElements, dt: float, n_steps: int, kind: Kind = "qn
     return LinearDynamics(stm=phi, cim=gamma, psi=psi, t=t, chief=chief_k, kind=kind, dt=dt, j2=j2)
 
 
-def coast_arcs(lin: LinearDynamics, states: np.ndarray, controls: np.ndarray, samples: int = 8) -> np.ndarray:
+def coast_arcs(
+    lin: LinearDynamics, states: np.ndarray, controls: np.ndarray, samples: int = 8
+) -> np.ndarray:
     """RTN positions (m) along an impulsive trajectory, ``samples`` points per coast arc, for plots.
 
     states (N, 6) a·ROE m, controls (N, 3) m/s on ``lin`` (one chief). Between impulses the
@@ -369,7 +406,9 @@ def coast_arcs(lin: LinearDynamics, states: np.ndarray, controls: np.ndarray, sa
     phi = stm(chief_k, tau[None, :], lin.kind, lin.j2)  # (N−1, S, 6, 6)
     x = np.einsum("ksij,kj->ksi", phi, post[:-1])
     a = float(lin.a)
-    psi = rtn_matrix(propagate_mean(chief_k, tau[None, :], lin.j2), lin.kind, position_only=True) / a
+    psi = (
+        rtn_matrix(propagate_mean(chief_k, tau[None, :], lin.j2), lin.kind, position_only=True) / a
+    )
     r = np.einsum("ksij,ksj->ksi", psi, x).reshape(-1, 3)
     r_end = lin.psi[n - 1, :3] @ post[-1]
     return np.concatenate([r, r_end[None]], axis=0)

@@ -38,7 +38,13 @@ import numpy as np
 
 from tradespace import flight_loops, roe
 from tradespace.jit import contiguous
-from tradespace.orbits import OrbitalElements, elements_to_rv, rv_to_elements, secular_rates, wrap_to_pi
+from tradespace.orbits import (
+    OrbitalElements,
+    elements_to_rv,
+    rv_to_elements,
+    secular_rates,
+    wrap_to_pi,
+)
 from tradespace.shortperiod import from_nonsingular, mean_to_osculating, nonsingular, sense
 
 if TYPE_CHECKING:
@@ -71,10 +77,13 @@ _RTOL = 1e-11  # propagate_bodies' tolerances (the evaluation's flights)
 _ATOL = (1e-5, 1e-8)  # m, m/s
 _ATOL_6 = np.r_[np.full(3, _ATOL[0]), np.full(3, _ATOL[1])]
 SEGMENT_SAMPLES = 9  # range samples per coast arc, ends included
-FLIGHT_SAMPLES = 4  # flown drift range samples per interval of the SafetyModel's (dense) drift epochs
+FLIGHT_SAMPLES = (
+    4  # flown drift range samples per interval of the SafetyModel's (dense) drift epochs
+)
 
 
 # ----- dynamics -------------------------------------------------------------------------------
+
 
 def _rhs(j2: bool):
     """d/dt of the stacked state ``(6M,)`` = [r_1, v_1, …, r_M, v_M] (m, m/s): [v_j, a(r_j)], the
@@ -84,8 +93,18 @@ def _rhs(j2: bool):
     return lambda _t, y: flight_loops.gravity_rhs(contiguous(y), j2)
 
 
-def integrate_bodies(r, v, t_end: float, *, j2: bool, rtol: float, atol_pos: float, atol_vel: float,
-                     t_eval: np.ndarray | None = None, dense_output: bool = False):
+def integrate_bodies(
+    r,
+    v,
+    t_end: float,
+    *,
+    j2: bool,
+    rtol: float,
+    atol_pos: float,
+    atol_vel: float,
+    t_eval: np.ndarray | None = None,
+    dense_output: bool = False,
+):
     """Fly M bodies (ECI r m, v m/s at t = 0, each ``(M, 3)``) from t = 0 to ``t_end`` s (either sign).
 
     One 6M-state DOP853 system (absolute tolerances ``atol_pos`` m and ``atol_vel`` m/s per
@@ -98,8 +117,16 @@ def integrate_bodies(r, v, t_end: float, *, j2: bool, rtol: float, atol_pos: flo
     m = r.shape[0]
     y0 = np.concatenate([r, v], axis=1).ravel()
     atol = np.tile(np.r_[np.full(3, atol_pos), np.full(3, atol_vel)], m)
-    return solve_ivp(_rhs(j2), (0.0, float(t_end)), y0, method="DOP853", rtol=rtol, atol=atol,
-                     t_eval=t_eval, dense_output=dense_output)
+    return solve_ivp(
+        _rhs(j2),
+        (0.0, float(t_end)),
+        y0,
+        method="DOP853",
+        rtol=rtol,
+        atol=atol,
+        t_eval=t_eval,
+        dense_output=dense_output,
+    )
 
 
 @dataclass(frozen=True)
@@ -107,10 +134,10 @@ class PairTrajectory:
     """Dense nonlinear trajectory of chief and deputy on [t_min, t_max] (s from the epoch t = 0)."""
 
     backward: object  # OdeSolution on [t_min, 0]
-    forward: object   # OdeSolution on [0, t_max]
+    forward: object  # OdeSolution on [0, t_max]
     t_min: float
     t_max: float
-    n_rhs: int        # right-hand-side evaluations used (cost)
+    n_rhs: int  # right-hand-side evaluations used (cost)
 
     def states(self, t):
         """(r_c, v_c, r_d, v_d) at times t (any shape ``(...)``), each ``(..., 3)``, m and m/s."""
@@ -128,8 +155,18 @@ class PairTrajectory:
         return y[..., 0:3], y[..., 3:6], y[..., 6:9], y[..., 9:12]
 
 
-def integrate_pair(r_c, v_c, r_d, v_d, t_min: float, t_max: float, j2: bool = True,
-                   rtol: float = 1e-12, atol_pos: float = 1e-6, atol_vel: float = 1e-9) -> PairTrajectory:
+def integrate_pair(
+    r_c,
+    v_c,
+    r_d,
+    v_d,
+    t_min: float,
+    t_max: float,
+    j2: bool = True,
+    rtol: float = 1e-12,
+    atol_pos: float = 1e-6,
+    atol_vel: float = 1e-9,
+) -> PairTrajectory:
     """Integrate chief and deputy (ECI states at t = 0, m and m/s, each ``(3,)``) over
     [t_min ≤ 0, t_max ≥ 0] s: :func:`integrate_bodies` backwards and forwards, with dense output.
     """
@@ -142,8 +179,9 @@ def integrate_pair(r_c, v_c, r_d, v_d, t_min: float, t_max: float, j2: bool = Tr
     return PairTrajectory(back.sol, fwd.sol, float(t_min), float(t_max), int(back.nfev + fwd.nfev))
 
 
-def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
-                     j2: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def propagate_bodies(
+    r: np.ndarray, v: np.ndarray, duration: float, n_eval: int, j2: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """Two-body (+ J2 unless ``j2`` is False) flight of M independent bodies (ECI r m, v m/s, each
     ``(M, 3)``) over ``duration`` s (either sign); returns r, v ``(n_eval, M, 3)`` at
     ``linspace(0, duration, n_eval)``.
@@ -157,8 +195,12 @@ def propagate_bodies(r: np.ndarray, v: np.ndarray, duration: float, n_eval: int,
     rtol 1e-14 over 6 h (e 0.001–0.3, deputies 0.1–20 km away), absolute ≤ 2.0 mm and relative to
     the chief ≤ 0.5 mm, as the shared-step system's (≤ 2.5 mm and ≤ 0.6 mm);
     ``tests/test_flight_loops.py`` holds it to ``solve_ivp`` flown alone."""
-    y = _fly_samples(np.concatenate([np.asarray(r, dtype=float), np.asarray(v, dtype=float)], axis=1), duration,
-                     n_eval, j2)
+    y = _fly_samples(
+        np.concatenate([np.asarray(r, dtype=float), np.asarray(v, dtype=float)], axis=1),
+        duration,
+        n_eval,
+        j2,
+    )
     return y[..., :3], y[..., 3:]
 
 
@@ -170,20 +212,31 @@ def _dop853() -> tuple[np.ndarray, ...]:
     (its osculating start imports it on a side thread)."""
     from scipy.integrate._ivp import dop853_coefficients as c
 
-    return tuple(np.ascontiguousarray(getattr(c, k), dtype=float) for k in ("A", "B", "E3", "E5", "D"))
+    return tuple(
+        np.ascontiguousarray(getattr(c, k), dtype=float) for k in ("A", "B", "E3", "E5", "D")
+    )
 
 
 def _fly_samples(y0: np.ndarray, duration: float, n_eval: int, j2: bool) -> np.ndarray:
     """:func:`propagate_bodies` on stacked states ``y0`` ``(M, 6)``: ``(n_eval, M, 6)``."""
-    y, ok = flight_loops.fly_bodies(contiguous(y0), np.linspace(0.0, float(duration), int(n_eval)), bool(j2), _RTOL,
-                                    _ATOL_6, *_dop853())
+    y, ok = flight_loops.fly_bodies(
+        contiguous(y0),
+        np.linspace(0.0, float(duration), int(n_eval)),
+        bool(j2),
+        _RTOL,
+        _ATOL_6,
+        *_dop853(),
+    )
     if not ok.all():
-        raise RuntimeError(f"integration failed for {int((~ok).sum())} of {len(ok)} bodies "
-                           "(the step size collapsed, or a state is not finite)")
+        raise RuntimeError(
+            f"integration failed for {int((~ok).sum())} of {len(ok)} bodies "
+            "(the step size collapsed, or a state is not finite)"
+        )
     return y
 
 
 # ----- one-orbit mean extraction --------------------------------------------------------------
+
 
 def _window_weights(samples_per_orbit: int, passes: int) -> np.ndarray:
     """Quadrature weights of ``passes`` nested one-period moving averages on a uniform grid.
@@ -210,8 +263,14 @@ def _average(values, weights):
     return np.tensordot(values, weights, axes=([-1], [0]))
 
 
-def one_orbit_means(traj: PairTrajectory, t, window: float, kind: str = "qns",
-                    samples_per_orbit: int = 400, passes: int = 1) -> tuple[OrbitalElements, np.ndarray]:
+def one_orbit_means(
+    traj: PairTrajectory,
+    t,
+    window: float,
+    kind: str = "qns",
+    samples_per_orbit: int = 400,
+    passes: int = 1,
+) -> tuple[OrbitalElements, np.ndarray]:
     """Mean chief elements and mean ROE (dimensionless) at epochs t ``(K,)`` s, by one-orbit averaging.
 
     At each epoch the osculating elements of chief and deputy are sampled at ``samples_per_orbit``
@@ -230,7 +289,7 @@ def one_orbit_means(traj: PairTrajectory, t, window: float, kind: str = "qns",
     t = np.atleast_1d(np.asarray(t, dtype=float))
     w = _window_weights(samples_per_orbit, passes)
     s = (np.arange(w.size) / samples_per_orbit - 0.5 * passes) * window
-    r_c, v_c, r_d, v_d = traj.states(t[:, None] + s[None, :])        # (K, S, 3) each
+    r_c, v_c, r_d, v_d = traj.states(t[:, None] + s[None, :])  # (K, S, 3) each
     oc = rv_to_elements(r_c, v_c)
     orientation = float(sense(oc[0, 0]))
 
@@ -255,8 +314,11 @@ def averaging_window(chief_mean: OrbitalElements, which: str = "keplerian") -> f
     of the mean argument of latitude, which carries the dominant near-circular J2 terms (in 2u).
     """
     raan_dot, argp_dot, M_dot = secular_rates(chief_mean)
-    values = {"keplerian": 2.0 * np.pi / chief_mean.mean_motion, "anomalistic": 2.0 * np.pi / M_dot,
-              "draconic": 2.0 * np.pi / (M_dot + argp_dot)}
+    values = {
+        "keplerian": 2.0 * np.pi / chief_mean.mean_motion,
+        "anomalistic": 2.0 * np.pi / M_dot,
+        "draconic": 2.0 * np.pi / (M_dot + argp_dot),
+    }
     if which not in values:
         raise ValueError(f"unknown window {which!r}; expected one of {', '.join(WINDOWS)}")
     return float(values[which])
@@ -264,8 +326,10 @@ def averaging_window(chief_mean: OrbitalElements, which: str = "keplerian") -> f
 
 # ----- impulses flown from mean initial conditions --------------------------------------------
 
-def osculating_start(chief: OrbitalElements, x0: np.ndarray, kind: str, j2: bool = True,
-                     iterations: int = 2) -> tuple[OrbitalElements, np.ndarray]:
+
+def osculating_start(
+    chief: OrbitalElements, x0: np.ndarray, kind: str, j2: bool = True, iterations: int = 2
+) -> tuple[OrbitalElements, np.ndarray]:
     """Osculating chief elements and ROE (dimensionless ``(6,)``) at t_0 whose one-orbit means are
     ``chief`` and ``x0`` (a·ROE, m ``(6,)``).
 
@@ -353,7 +417,7 @@ class FlownPath:
         """``(K, M, 3)`` the flown drift positions at the safety model's drift epochs, m."""
         return np.swapaxes(self.drift_rtn[::FLIGHT_SAMPLES], 0, 1)
 
-    def check(self, problem: Problem, safety: SafetyModel) -> "NonlinearCheck":
+    def check(self, problem: Problem, safety: SafetyModel) -> NonlinearCheck:
         """The summary of this flight against the problem's safety geometry."""
         drift = np.linalg.norm(self.drift_rtn, axis=-1)  # (n_eval, K)
         ctrl = self.controlled_ranges if self.controlled_ranges.size else np.array([np.inf])
@@ -361,20 +425,34 @@ class FlownPath:
         margin = drift - safety.radius[None, :]
         return NonlinearCheck(
             terminal_miss_m=float(np.linalg.norm(self.final_rtn[:3] - self.target_rtn[:3])),
-            terminal_velocity_miss_mps=float(np.linalg.norm(self.final_rtn[3:] - self.target_rtn[3:])),
-            initial_separation_m=self.initial_separation_m, min_controlled_range_m=float(ctrl.min()),
-            controlled_enters_koz=bool(ctrl.min() < koz), min_drift_range_m=float(drift.min()),
-            min_drift_margin_m=float(margin.min()), drift_enters_active=bool(margin.min() < 0),
-            drift_enters_koz=bool(drift.min() < koz), koz_margin_m=float(drift.min() - koz))
+            terminal_velocity_miss_mps=float(
+                np.linalg.norm(self.final_rtn[3:] - self.target_rtn[3:])
+            ),
+            initial_separation_m=self.initial_separation_m,
+            min_controlled_range_m=float(ctrl.min()),
+            controlled_enters_koz=bool(ctrl.min() < koz),
+            min_drift_range_m=float(drift.min()),
+            min_drift_margin_m=float(margin.min()),
+            drift_enters_active=bool(margin.min() < 0),
+            drift_enters_koz=bool(drift.min() < koz),
+            koz_margin_m=float(drift.min() - koz),
+        )
 
 
-def fly_impulses(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: SafetyModel,
-                 start: tuple[OrbitalElements, np.ndarray] | None = None) -> "NonlinearCheck":
+def fly_impulses(
+    problem: Problem,
+    lin: LinearDynamics,
+    controls: np.ndarray,
+    safety: SafetyModel,
+    start: tuple[OrbitalElements, np.ndarray] | None = None,
+) -> NonlinearCheck:
     """:func:`fly` summarized (:meth:`FlownPath.check`)."""
     return fly(problem, lin, controls, safety, start).check(problem, safety)
 
 
-def start_states(problem: Problem, start: tuple[OrbitalElements, np.ndarray]) -> tuple[np.ndarray, ...]:
+def start_states(
+    problem: Problem, start: tuple[OrbitalElements, np.ndarray]
+) -> tuple[np.ndarray, ...]:
     """(r_c, v_c, r_d, v_d) ECI (m, m/s) at t_0 of an :func:`osculating_start`, in the frame of the
     chief's elements."""
     chief, x_osc = start
@@ -383,8 +461,12 @@ def start_states(problem: Problem, start: tuple[OrbitalElements, np.ndarray]) ->
     return r_c, v_c, r_d, v_d
 
 
-def fly_controlled(problem: Problem, controls: np.ndarray, start: tuple[OrbitalElements, np.ndarray],
-                   samples_per_coast: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+def fly_controlled(
+    problem: Problem,
+    controls: np.ndarray,
+    start: tuple[OrbitalElements, np.ndarray],
+    samples_per_coast: int,
+) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
     """The controlled path: ``controls`` ``(N, 3)`` (RTN Δv, m/s) applied at t_k = k·Δt to the
     deputy's velocity in the chief's RTN frame, both bodies flown through two-body + J2 between
     burns. Returns the post-burn states ``(N, 4, 3)`` (r_c, v_c, r_d, v_d at each t_k, m and m/s)
@@ -395,8 +477,12 @@ def fly_controlled(problem: Problem, controls: np.ndarray, start: tuple[OrbitalE
     return post[0], coasts
 
 
-def fly_controlled_batch(problems: list[Problem], controls: list[np.ndarray], start: tuple[OrbitalElements, np.ndarray],
-                         samples_per_coast: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+def fly_controlled_batch(
+    problems: list[Problem],
+    controls: list[np.ndarray],
+    start: tuple[OrbitalElements, np.ndarray],
+    samples_per_coast: int,
+) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
     """The one impulse loop, for B impulse sequences from one start (a trade study's flight times:
     one chief, x0 and Δt; horizons N_b may differ): one chief and B deputies flown as one system,
     each deputy's burns ``controls[b]`` ``(N_b, 3)`` (RTN Δv, m/s) applied at t_k = k·Δt in the
@@ -416,18 +502,29 @@ def fly_controlled_batch(problems: list[Problem], controls: list[np.ndarray], st
     for k in range(n_max):
         burning = np.flatnonzero(k < n)
         u = np.array([controls[b][k] for b in burning])
-        v_d[burning] += roe.rtn_to_eci(r_c, v_c, np.concatenate([np.zeros_like(u), u], axis=1))[1] - v_c
-        post[burning, k] = np.stack(np.broadcast_arrays(r_c, v_c, r_d[burning], v_d[burning]), axis=1)
+        v_d[burning] += (
+            roe.rtn_to_eci(r_c, v_c, np.concatenate([np.zeros_like(u), u], axis=1))[1] - v_c
+        )
+        post[burning, k] = np.stack(
+            np.broadcast_arrays(r_c, v_c, r_d[burning], v_d[burning]), axis=1
+        )
         if k == n_max - 1:
             break
-        r, v = propagate_bodies(np.vstack([r_c, r_d]), np.vstack([v_c, v_d]), p0.dt, samples_per_coast, p0.j2)
+        r, v = propagate_bodies(
+            np.vstack([r_c, r_d]), np.vstack([v_c, v_d]), p0.dt, samples_per_coast, p0.j2
+        )
         coasts.append((r, v))
         r_c, v_c, r_d, v_d = r[-1, 0], v[-1, 0], r[-1, 1:], v[-1, 1:]
     return post, coasts
 
 
-def fly(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: SafetyModel,
-        start: tuple[OrbitalElements, np.ndarray] | None = None) -> FlownPath:
+def fly(
+    problem: Problem,
+    lin: LinearDynamics,
+    controls: np.ndarray,
+    safety: SafetyModel,
+    start: tuple[OrbitalElements, np.ndarray] | None = None,
+) -> FlownPath:
     """Fly ``controls`` ``(N, 3)`` (RTN Δv, m/s, applied at t_k in the chief's RTN frame) from x0
     (mean a·ROE about the mean chief, see :func:`osculating_start`) and drift after every constrained
     maneuver over τ^s (``safety``: the problem's SafetyModel; ``lin``: its linear dynamics, for the
@@ -439,8 +536,13 @@ def fly(problem: Problem, lin: LinearDynamics, controls: np.ndarray, safety: Saf
     return fly_batch([problem], [lin], [controls], [safety], start)[0]
 
 
-def fly_batch(problems: list[Problem], lins: list[LinearDynamics], controls: list[np.ndarray],
-              safeties: list[SafetyModel], start: tuple[OrbitalElements, np.ndarray]) -> list[FlownPath]:
+def fly_batch(
+    problems: list[Problem],
+    lins: list[LinearDynamics],
+    controls: list[np.ndarray],
+    safeties: list[SafetyModel],
+    start: tuple[OrbitalElements, np.ndarray],
+) -> list[FlownPath]:
     """:func:`fly` for B impulse sequences from one osculating ``start`` (a trade study's flight
     times and methods: one chief, x0 and Δt), flown together: the controlled paths coast by coast
     (:func:`fly_controlled_batch`), then every drift of every sequence in one compiled call
@@ -452,24 +554,45 @@ def fly_batch(problems: list[Problem], lins: list[LinearDynamics], controls: lis
     taus = {(float(s.tau[-1]), len(s.tau)) for s in safeties}
     if len(taus) != 1:
         raise ValueError("a batch of flights must share the drift grid (τ^s and its epochs)")
-    (tau_s, m), = taus
+    ((tau_s, m),) = taus
     n_eval = FLIGHT_SAMPLES * (m - 1) + 1
     steps = [s.steps for s in safeties]
-    k_all = np.unique(np.concatenate(steps))  # maneuver epochs some drift starts from: the chief once each
+    k_all = np.unique(
+        np.concatenate(steps)
+    )  # maneuver epochs some drift starts from: the chief once each
     owner = np.concatenate([np.full(len(ks), b) for b, ks in enumerate(steps)])
     k_d = np.concatenate(steps)
-    longest = int(np.argmax([p.n_steps for p in problems]))  # the chief's states at every maneuver epoch
-    y = _fly_samples(np.concatenate([post[longest, k_all, :2].reshape(-1, 6), post[owner, k_d, 2:].reshape(-1, 6)]),
-                     tau_s, n_eval, problems[0].j2)
-    drift = flight_loops.rtn_offsets(y, np.searchsorted(k_all, k_d), len(k_all))  # each drift in its chief's RTN frame
+    longest = int(
+        np.argmax([p.n_steps for p in problems])
+    )  # the chief's states at every maneuver epoch
+    y = _fly_samples(
+        np.concatenate(
+            [post[longest, k_all, :2].reshape(-1, 6), post[owner, k_d, 2:].reshape(-1, 6)]
+        ),
+        tau_s,
+        n_eval,
+        problems[0].j2,
+    )
+    drift = flight_loops.rtn_offsets(
+        y, np.searchsorted(k_all, k_d), len(k_all)
+    )  # each drift in its chief's RTN frame
     # ranges along the coasts (a rotation keeps lengths: no frame needed), (coasts, samples, B)
-    ranges = np.linalg.norm(np.stack([rr[:, 1:] - rr[:, :1] for rr, _ in coasts]), axis=-1) if coasts \
+    ranges = (
+        np.linalg.norm(np.stack([rr[:, 1:] - rr[:, :1] for rr, _ in coasts]), axis=-1)
+        if coasts
         else np.zeros((0, SEGMENT_SAMPLES, len(problems)))
+    )
     out, first = [], 0
     for b, (p, lin) in enumerate(zip(problems, lins)):
         n, K = p.n_steps, len(steps[b])
-        out.append(FlownPath(final_rtn=roe.eci_to_rtn(*post[b, n - 1]), target_rtn=lin.psi[-1] @ p.xf,
-                             drift_rtn=drift[:, first:first + K], controlled_ranges=ranges[: n - 1, :, b].ravel(),
-                             initial_separation_m=sep0))
+        out.append(
+            FlownPath(
+                final_rtn=roe.eci_to_rtn(*post[b, n - 1]),
+                target_rtn=lin.psi[-1] @ p.xf,
+                drift_rtn=drift[:, first : first + K],
+                controlled_ranges=ranges[: n - 1, :, b].ravel(),
+                initial_separation_m=sep0,
+            )
+        )
         first += K
     return out

@@ -46,7 +46,7 @@ def gravity_rhs(y, j2):
     (its numpy form, which the tests hold this to: tests/reference/flight.py)."""
     out = np.empty_like(y)
     for o in range(0, y.shape[0] - 5, 6):
-        _accel(y[o:o + 6], j2, out[o:o + 6])
+        _accel(y[o : o + 6], j2, out[o : o + 6])
     return out
 
 
@@ -90,8 +90,27 @@ def _initial_step(y, K, j2, rtol, atol, span, direction, scale, yy, f1, err5):
 
 
 @compiled(inline="always")
-def _accepted_step(y, t, h_abs, min_step, direction, t_end, j2, rtol, atol, A, B, E3, E5, K, y_new, yy, scale, err5,
-                   err3):
+def _accepted_step(
+    y,
+    t,
+    h_abs,
+    min_step,
+    direction,
+    t_end,
+    j2,
+    rtol,
+    atol,
+    A,
+    B,
+    E3,
+    E5,
+    K,
+    y_new,
+    yy,
+    scale,
+    err5,
+    err3,
+):
     """One accepted DOP853 step from (t, y), K[0] = f(y), tried at |h| = h_abs and shrunk until its
     error norm is below 1: (failed, t_new, h, the next |h|), y_new and K[:13] filled. ``failed``:
     the step size fell below ``min_step`` (or is NaN: a non-finite state never takes a step)."""
@@ -125,12 +144,12 @@ def _accepted_step(y, t, h_abs, min_step, direction, t_end, j2, rtol, atol, A, B
             n3 += err3[c] * err3[c]
         err = 0.0 if (n5 == 0.0 and n3 == 0.0) else h_abs * n5 / np.sqrt((n5 + 0.01 * n3) * 6.0)
         if err < 1.0:
-            factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.125)
+            factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err**-0.125)
             if rejected:
                 factor = min(1.0, factor)
             h_abs *= factor
             return False, t_new, h, h_abs
-        h_abs *= max(0.2, 0.9 * err ** -0.125) if np.isfinite(err) else 0.2
+        h_abs *= max(0.2, 0.9 * err**-0.125) if np.isfinite(err) else 0.2
         rejected = True
 
 
@@ -207,12 +226,33 @@ def fly_bodies(y0, t_out, j2, rtol, atol, A, B, E3, E5, D):
             min_step = 10.0 * abs(np.nextafter(t, direction * np.inf) - t)
             if h_abs < min_step:
                 h_abs = min_step
-            failed, t_new, h, h_abs = _accepted_step(y, t, h_abs, min_step, direction, t_end, j2, rtol, atol, A, B, E3,
-                                                     E5, K, y_new, yy, scale, err5, err3)
+            failed, t_new, h, h_abs = _accepted_step(
+                y,
+                t,
+                h_abs,
+                min_step,
+                direction,
+                t_end,
+                j2,
+                rtol,
+                atol,
+                A,
+                B,
+                E3,
+                E5,
+                K,
+                y_new,
+                yy,
+                scale,
+                err5,
+                err3,
+            )
             if failed:
                 break
             if direction * (t_out[nxt] - t_new) <= 0.0:  # samples in (t, t_new]: the dense output
-                nxt = _dense_samples(out, b, nxt, t_out, t, t_new, h, direction, y, y_new, A, D, K, j2, yy, F)
+                nxt = _dense_samples(
+                    out, b, nxt, t_out, t, t_new, h, direction, y, y_new, A, D, K, j2, yy, F
+                )
             t = t_new
             for c in range(6):
                 y[c] = y_new[c]
@@ -231,17 +271,32 @@ def rtn_offsets(y, chief_of, n_chiefs):
     C = np.empty((n_chiefs, 3, 3))
     for t in range(T):
         for c in range(n_chiefs):
-            rx, ry, rz, vx, vy, vz = y[t, c, 0], y[t, c, 1], y[t, c, 2], y[t, c, 3], y[t, c, 4], y[t, c, 5]
+            rx, ry, rz, vx, vy, vz = (
+                y[t, c, 0],
+                y[t, c, 1],
+                y[t, c, 2],
+                y[t, c, 3],
+                y[t, c, 4],
+                y[t, c, 5],
+            )
             rn = np.sqrt(rx * rx + ry * ry + rz * rz)
             hx, hy, hz = ry * vz - rz * vy, rz * vx - rx * vz, rx * vy - ry * vx
             hn = np.sqrt(hx * hx + hy * hy + hz * hz)
             R0, R1, R2, N0, N1, N2 = rx / rn, ry / rn, rz / rn, hx / hn, hy / hn, hz / hn
             C[c, 0, 0], C[c, 0, 1], C[c, 0, 2] = R0, R1, R2
-            C[c, 1, 0], C[c, 1, 1], C[c, 1, 2] = N1 * R2 - N2 * R1, N2 * R0 - N0 * R2, N0 * R1 - N1 * R0
+            C[c, 1, 0], C[c, 1, 1], C[c, 1, 2] = (
+                N1 * R2 - N2 * R1,
+                N2 * R0 - N0 * R2,
+                N0 * R1 - N1 * R0,
+            )
             C[c, 2, 0], C[c, 2, 1], C[c, 2, 2] = N0, N1, N2
         for d in range(K):
             c = chief_of[d]
-            dx, dy, dz = y[t, n_chiefs + d, 0] - y[t, c, 0], y[t, n_chiefs + d, 1] - y[t, c, 1], y[t, n_chiefs + d, 2] - y[t, c, 2]
+            dx, dy, dz = (
+                y[t, n_chiefs + d, 0] - y[t, c, 0],
+                y[t, n_chiefs + d, 1] - y[t, c, 1],
+                y[t, n_chiefs + d, 2] - y[t, c, 2],
+            )
             for i in range(3):
                 out[t, d, i] = C[c, i, 0] * dx + C[c, i, 1] * dy + C[c, i, 2] * dz
     return out
@@ -251,7 +306,13 @@ def rtn_offsets(y, chief_of, n_chiefs):
 def _warm_flight() -> None:
     """The flight, with arrays of the shapes of DOP853's tableau (tradespace.flight._dop853)."""
     tableau = (np.zeros((16, 16)), np.zeros(12), np.zeros(13), np.zeros(13), np.zeros((4, 16)))
-    fly_bodies(np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]), np.array([0.0, 10.0]), True, 1e-11, np.ones(6),
-               *tableau)
+    fly_bodies(
+        np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]),
+        np.array([0.0, 10.0]),
+        True,
+        1e-11,
+        np.ones(6),
+        *tableau,
+    )
     gravity_rhs(np.r_[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0], True)
     rtn_offsets(np.ones((1, 2, 6)), np.zeros(1, dtype=np.int64), 1)

@@ -32,20 +32,27 @@ import importlib
 import os
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numba
 import numpy as np
 
 __all__ = ["LOOP_MODULES", "compiled", "contiguous", "warms", "loops", "load"]
 
-LOOP_MODULES = ("tradespace.orbit_loops", "tradespace.meanj2_loops", "tradespace.flight_loops",
-                "tradespace.optimize.safety_loops", "tradespace.optimize.conic_loops")
+LOOP_MODULES = (
+    "tradespace.orbit_loops",
+    "tradespace.meanj2_loops",
+    "tradespace.flight_loops",
+    "tradespace.optimize.safety_loops",
+    "tradespace.optimize.conic_loops",
+)
 """Every module that holds compiled loops (the sources of :func:`sources_digest`)."""
 
 _PACKAGE = Path(__file__).resolve().parent
-_WARM_UPS: dict[str, tuple[int, Callable[[], None], tuple]] = {}  # "module.name" -> (group, warm-up, loops)
+_WARM_UPS: dict[
+    str, tuple[int, Callable[[], None], tuple]
+] = {}  # "module.name" -> (group, warm-up, loops)
 
 
 def contiguous(v, shape: tuple | None = None, dtype=float) -> np.ndarray:
@@ -88,6 +95,7 @@ def compiled(fn: Callable | None = None, *, inline: str = "never"):
     """``numba.njit`` with the options of every loop (``cache=True``, ``error_model="numpy"``;
     ``inline="always"`` for the small helpers numba should inline), keyed by :func:`sources_digest`
     as well. Use as ``@compiled`` or ``@compiled(inline="always")``."""
+
     def wrap(f: Callable):
         loop = numba.njit(cache=True, error_model="numpy", inline=inline)(f)
         _key_by_sources(loop)
@@ -156,8 +164,15 @@ def load(helper: bool = True) -> None:
     source directory (so that it writes the entries this process reads); if it fails or cannot
     start, this process compiles the rest itself. Otherwise no process is started."""
     _import_loop_modules()
-    cold = [any(not _cached(loop) for g, _, group_loops in _WARM_UPS.values() if g == group for loop in group_loops)
-            for group in (0, 1)]
+    cold = [
+        any(
+            not _cached(loop)
+            for g, _, group_loops in _WARM_UPS.values()
+            if g == group
+            for loop in group_loops
+        )
+        for group in (0, 1)
+    ]
     child = _start_helper() if all(cold) and helper and (os.cpu_count() or 1) > 1 else None
     _warm_up(0)
     if child is not None:
@@ -175,7 +190,12 @@ def _start_helper() -> subprocess.Popen | None:
     src = str(_PACKAGE.parent)
     env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     try:
-        return subprocess.Popen([sys.executable, "-c", "from tradespace import jit; jit._warm_up(1)"], env=env,
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return subprocess.Popen(
+            [sys.executable, "-c", "from tradespace import jit; jit._warm_up(1)"],
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
     except OSError:
         return None

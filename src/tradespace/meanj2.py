@@ -59,19 +59,34 @@ from tradespace import meanj2_loops, roe
 from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
 from tradespace.jit import contiguous
-from tradespace.orbits import (OrbitalElements, elements_to_rv, j2_kappa, mean_to_true,
-                               propagate_mean)
+from tradespace.orbits import (
+    OrbitalElements,
+    elements_to_rv,
+    j2_kappa,
+    mean_to_true,
+    propagate_mean,
+)
 from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
 
 _DU_MPS = 1e-3  # m/s: forward-difference step of ∂x⁺/∂u (rounding ~1e-6 m, curvature ~0.5 m/(m/s)²: < 1e-6 relative)
 _DX_M = 1.0  # m: forward-difference step of ∂x⁺/∂x (rounding ~1e-6 m, curvature ~1/a: ~1e-6)
-_DRIFT_DX_M = 1.0  # m: central-difference step of the drift's ∂r/∂x⁺ (truncation ~(1 m/a)², rounding ~1e-9)
+_DRIFT_DX_M = (
+    1.0  # m: central-difference step of the drift's ∂r/∂x⁺ (truncation ~(1 m/a)², rounding ~1e-9)
+)
 
-__all__ = ["rate_jacobian", "propagation_jacobian", "roe_jacobian", "rv_jacobian", "rtn_axes", "MeanJ2Dynamics",
-           "TrajectoryJacobians"]
+__all__ = [
+    "rate_jacobian",
+    "propagation_jacobian",
+    "roe_jacobian",
+    "rv_jacobian",
+    "rtn_axes",
+    "MeanJ2Dynamics",
+    "TrajectoryJacobians",
+]
 
 
 # ----- Jacobians of the three maps --------------------------------------------------------------
+
 
 def rate_jacobian(oe: OrbitalElements, j2: bool = True) -> np.ndarray:
     """∂(Ω̇, ω̇, Ṁ)/∂(a, e, i) ``(..., 3, 3)`` (rad/s per m, per 1, per rad) of the secular rates."""
@@ -136,6 +151,7 @@ def roe_jacobian(chief: OrbitalElements, deputy: OrbitalElements, kind: str) -> 
 
 def _rotations(oe: OrbitalElements) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Perifocal → ECI rotation R = R3(Ω) R1(i) R3(ω) and its derivatives by Ω, i, ω, each ``(..., 3, 3)``."""
+
     def r3(t):
         c, s = np.cos(t), np.sin(t)
         m = np.zeros(np.shape(t) + (3, 3))
@@ -152,8 +168,11 @@ def _rotations(oe: OrbitalElements) -> tuple[np.ndarray, np.ndarray, np.ndarray,
         d[..., 1, 1], d[..., 1, 2], d[..., 2, 1], d[..., 2, 2] = -s, -c, c, -s
         return m, d
 
-    (RO, dRO), (Ri, dRi), (Rw, dRw) = (r3(np.asarray(oe.raan, dtype=float)), r1(np.asarray(oe.i, dtype=float)),
-                                       r3(np.asarray(oe.argp, dtype=float)))
+    (RO, dRO), (Ri, dRi), (Rw, dRw) = (
+        r3(np.asarray(oe.raan, dtype=float)),
+        r1(np.asarray(oe.i, dtype=float)),
+        r3(np.asarray(oe.argp, dtype=float)),
+    )
     return RO @ Ri @ Rw, dRO @ Ri @ Rw, RO @ dRi @ Rw, RO @ Ri @ dRw
 
 
@@ -182,8 +201,22 @@ def rv_jacobian(oe: OrbitalElements) -> np.ndarray:
     df_e = sf * (2.0 + e * cf) / eta2  # at fixed M
     df_M = den**2 / eta2**1.5
     R, dR_O, dR_i, dR_w = _rotations(oe)
-    cols_r = [rp / a[..., None], rp_e + rp_f * df_e[..., None], None, None, None, rp_f * df_M[..., None]]
-    cols_v = [-0.5 * vp / a[..., None], vp_e + vp_f * df_e[..., None], None, None, None, vp_f * df_M[..., None]]
+    cols_r = [
+        rp / a[..., None],
+        rp_e + rp_f * df_e[..., None],
+        None,
+        None,
+        None,
+        rp_f * df_M[..., None],
+    ]
+    cols_v = [
+        -0.5 * vp / a[..., None],
+        vp_e + vp_f * df_e[..., None],
+        None,
+        None,
+        None,
+        vp_f * df_M[..., None],
+    ]
     J = np.empty(np.broadcast(a, e, oe.i, oe.raan, oe.argp).shape + (6, 6))
     for j, (cr, cv) in enumerate(zip(cols_r, cols_v)):
         if cr is not None:
@@ -202,6 +235,7 @@ def rtn_axes(oe: OrbitalElements) -> np.ndarray:
 
 
 # ----- the model on a problem's grid -------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class TrajectoryJacobians:
@@ -226,7 +260,9 @@ class MeanJ2Dynamics:
     """
 
     lin: LinearDynamics
-    short_period: bool = True  # impulses on the osculating state (module docstring); False: mean as osculating
+    short_period: bool = (
+        True  # impulses on the osculating state (module docstring); False: mean as osculating
+    )
 
     @property
     def a(self) -> float:
@@ -264,15 +300,19 @@ class MeanJ2Dynamics:
         z_c, d_c, _, _ = self._about_chief
         return rtn_axes(from_nonsingular(z_c + d_c, self._orientation))
 
-    def prefix(self, lin: LinearDynamics) -> "MeanJ2Dynamics":
+    def prefix(self, lin: LinearDynamics) -> MeanJ2Dynamics:
         """The model on ``lin``, a shorter horizon of this one's grid (same chief and Δt): the
         per-epoch chief maps already computed here are sliced, not recomputed."""
         out = MeanJ2Dynamics(lin, self.short_period)
         n = lin.n_steps
         names = ("_about_chief", "_axes") if self._osculating else ("_axes",)
-        for name in names:  # computed here once (cached_property keeps it in the instance dict), then sliced
+        for name in (
+            names
+        ):  # computed here once (cached_property keeps it in the instance dict), then sliced
             value = getattr(self, name)
-            out.__dict__[name] = tuple(v[:n] for v in value) if isinstance(value, tuple) else value[:n]
+            out.__dict__[name] = (
+                tuple(v[:n] for v in value) if isinstance(value, tuple) else value[:n]
+            )
         return out
 
     def _chief(self, k) -> OrbitalElements:
@@ -297,9 +337,24 @@ class MeanJ2Dynamics:
         if self._osculating:
             z_c, d_c, S, L = (contiguous(v) for v in self._about_chief)
         else:
-            z_c, d_c, S, L = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6, 6)), np.zeros((n, 6, 6))
-        return (chief, self.a, 0 if self.lin.kind == "qns" else 1, self._osculating, self._orientation,
-                z_c, d_c, S, L, contiguous(self._axes))
+            z_c, d_c, S, L = (
+                np.zeros((n, 6)),
+                np.zeros((n, 6)),
+                np.zeros((n, 6, 6)),
+                np.zeros((n, 6, 6)),
+            )
+        return (
+            chief,
+            self.a,
+            0 if self.lin.kind == "qns" else 1,
+            self._osculating,
+            self._orientation,
+            z_c,
+            d_c,
+            S,
+            L,
+            contiguous(self._axes),
+        )
 
     def _rows(self, k, x, u) -> tuple[tuple, np.ndarray, np.ndarray, np.ndarray]:
         """k, x, u broadcast together and flattened to rows ``(n,)``, ``(n, 6)``, ``(n, 3)``, with their shape."""
@@ -325,8 +380,9 @@ class MeanJ2Dynamics:
             # With the short-period terms' derivatives: forward differences (nine perturbed burns per
             # row), burns and the maps back to a·ROE in one compiled loop (meanj2_loops.jacobian_rows).
             shape, kf, xf, uf = self._rows(k, x, u)
-            oe_rows, x_plus, d_plus, _, _ = meanj2_loops.jacobian_rows(kf, xf, uf, _DX_M, _DU_MPS, False, *self._ctx,
-                                                                       float(self.lin.dt), bool(self.lin.j2))
+            oe_rows, x_plus, d_plus, _, _ = meanj2_loops.jacobian_rows(
+                kf, xf, uf, _DX_M, _DU_MPS, False, *self._ctx, float(self.lin.dt), bool(self.lin.j2)
+            )
             oe_plus = OrbitalElements._derived(*np.moveaxis(oe_rows.reshape(shape + (6,)), -1, 0))
             d_plus = d_plus.reshape(shape + (6, 9))
             return x_plus.reshape(shape + (6,)), oe_plus, d_plus[..., :6], d_plus[..., 6:]
@@ -353,14 +409,16 @@ class MeanJ2Dynamics:
         x0 = contiguous(x0, (6,))
         return meanj2_loops.propagate(x0, u, *self._ctx, float(self.lin.dt), bool(self.lin.j2))
 
-    def linearize(self, states: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def linearize(
+        self, states: np.ndarray, controls: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Step Jacobians at a reference, all steps at once: A ``(N−1, 6, 6)`` = ∂f_k/∂x_k,
         B ``(N−1, 6, 3)`` = ∂f_k/∂u_k, and f_k(x̄_k, ū_k) ``(N−1, 6)`` (the defect is
         f_k − x̄_{k+1}; zero when the reference is the propagation of its controls)."""
         J = self.jacobians(states, controls)
         return J.A, J.B, J.f
 
-    def jacobians(self, states: np.ndarray, controls: np.ndarray) -> "TrajectoryJacobians":
+    def jacobians(self, states: np.ndarray, controls: np.ndarray) -> TrajectoryJacobians:
         """Every impulse and every step of a trajectory (states ``(N, 6)`` m, controls ``(N, 3)`` m/s)
         with their Jacobians: what SCvx* linearizes at a reference (the safety gradients' ∂x⁺_k, the
         dynamics rows' ∂f_k, the terminal ∂x⁺_{N−1}). With short-period impulses all are forward
@@ -368,17 +426,25 @@ class MeanJ2Dynamics:
         (:func:`tradespace.meanj2_loops.jacobian_rows`; module docstring); the secular model's are
         analytic. The last trajectory's are kept: SCvx* asks for them twice at each reference,
         from the safety model and from the dynamics rows."""
-        last = self.__dict__.get("_last_jacobians")  # (states, controls, result); a frozen dataclass's memo
-        if last is not None and np.array_equal(last[0], states) and np.array_equal(last[1], controls):
+        last = self.__dict__.get(
+            "_last_jacobians"
+        )  # (states, controls, result); a frozen dataclass's memo
+        if (
+            last is not None
+            and np.array_equal(last[0], states)
+            and np.array_equal(last[1], controls)
+        ):
             return last[2]
         n = self.lin.n_steps
         k = np.arange(n)
         if self._osculating:
             x, u = contiguous(states, (n, 6)), contiguous(controls, (n, 3))
-            _, x_plus, d_plus, f, d_f = meanj2_loops.jacobian_rows(k, x, u, _DX_M, _DU_MPS, True, *self._ctx,
-                                                                   float(self.lin.dt), bool(self.lin.j2))
-            out = TrajectoryJacobians(x_plus, d_plus[..., :6], d_plus[..., 6:], f[:-1], d_f[:-1, :, :6],
-                                      d_f[:-1, :, 6:])
+            _, x_plus, d_plus, f, d_f = meanj2_loops.jacobian_rows(
+                k, x, u, _DX_M, _DU_MPS, True, *self._ctx, float(self.lin.dt), bool(self.lin.j2)
+            )
+            out = TrajectoryJacobians(
+                x_plus, d_plus[..., :6], d_plus[..., 6:], f[:-1], d_f[:-1, :, :6], d_f[:-1, :, 6:]
+            )
         else:
             x_plus, oe_plus, dx, du = self.impulse(k, states, controls, jacobian=True)
             chief_next = self._chief(k[1:])
@@ -386,10 +452,18 @@ class MeanJ2Dynamics:
             oe_next = propagate_mean(oe_plus[:-1], dt, j2)
             T_next = self.a * roe_jacobian(chief_next, oe_next, self.lin.kind)
             P = propagation_jacobian(oe_plus[:-1], dt, j2)
-            d_oe_plus = np.linalg.inv(self.a * roe_jacobian(self._chief(k[:-1]), oe_plus[:-1], self.lin.kind))
+            d_oe_plus = np.linalg.inv(
+                self.a * roe_jacobian(self._chief(k[:-1]), oe_plus[:-1], self.lin.kind)
+            )
             M = T_next @ P @ d_oe_plus  # ∂x_{k+1}/∂x⁺_k
-            out = TrajectoryJacobians(x_plus, dx, du, self.state(chief_next, oe_next), M @ dx[:-1], M @ du[:-1])
-        self.__dict__["_last_jacobians"] = (np.array(states, dtype=float), np.array(controls, dtype=float), out)
+            out = TrajectoryJacobians(
+                x_plus, dx, du, self.state(chief_next, oe_next), M @ dx[:-1], M @ du[:-1]
+            )
+        self.__dict__["_last_jacobians"] = (
+            np.array(states, dtype=float),
+            np.array(controls, dtype=float),
+            out,
+        )
         return out
 
     def drift_frames(self, k, tau) -> tuple[np.ndarray, ...]:
@@ -401,7 +475,9 @@ class MeanJ2Dynamics:
         k = np.asarray(k)
         tau = np.asarray(tau, dtype=float)
         chief = contiguous(self._chief(k).as_array(), (len(k), 6))
-        return meanj2_loops.chief_frames(chief, contiguous(tau, (len(k), tau.shape[-1])), bool(self.lin.j2))
+        return meanj2_loops.chief_frames(
+            chief, contiguous(tau, (len(k), tau.shape[-1])), bool(self.lin.j2)
+        )
 
     def drift_positions(self, k, x_plus, tau, jacobian: bool = False, frames=None):
         """Exact RTN positions ``(K, M, 3)`` (m) of drifts from post-maneuver states x_plus ``(K, 6)``
@@ -411,11 +487,19 @@ class MeanJ2Dynamics:
         grid = self._drift_grid(k, tau, frames)
         if jacobian:  # central differences in x⁺, one compiled loop (meanj2_loops.drift_jacobian)
             chief = contiguous(self._chief(k).as_array(), (len(k), 6))
-            return meanj2_loops.drift_jacobian(chief, contiguous(x_plus, (len(k), 6)), self.a,
-                                               0 if self.lin.kind == "qns" else 1, *grid, bool(self.lin.j2),
-                                               _DRIFT_DX_M)
+            return meanj2_loops.drift_jacobian(
+                chief,
+                contiguous(x_plus, (len(k), 6)),
+                self.a,
+                0 if self.lin.kind == "qns" else 1,
+                *grid,
+                bool(self.lin.j2),
+                _DRIFT_DX_M,
+            )
         oe_plus = self.servicer(k, x_plus)
-        return meanj2_loops.drift_positions(contiguous(oe_plus.as_array(), (len(k), 6)), *grid, bool(self.lin.j2))
+        return meanj2_loops.drift_positions(
+            contiguous(oe_plus.as_array(), (len(k), 6)), *grid, bool(self.lin.j2)
+        )
 
     def drift_positions_after(self, k, x, u, tau, frames=None) -> np.ndarray:
         """:meth:`drift_positions` after the impulses u ``(K, 3)`` (m/s) at epochs k ``(K,)`` from
@@ -424,7 +508,9 @@ class MeanJ2Dynamics:
         k = np.asarray(k)
         _, kf, xf, uf = self._rows(k, x, u)
         oe_plus = meanj2_loops.burn_rows(kf, xf, uf, *self._ctx)[0]
-        return meanj2_loops.drift_positions(oe_plus, *self._drift_grid(k, tau, frames), bool(self.lin.j2))
+        return meanj2_loops.drift_positions(
+            oe_plus, *self._drift_grid(k, tau, frames), bool(self.lin.j2)
+        )
 
     def _drift_grid(self, k, tau, frames) -> tuple[np.ndarray, ...]:
         """The drift loops' grid arguments: τ ``(K, M)`` s and the chief's frames at those epochs."""
@@ -432,5 +518,12 @@ class MeanJ2Dynamics:
         tau = tau[None, :] if tau.ndim == 1 else tau
         r_c, C, *kepler = self.drift_frames(k, tau) if frames is None else frames
         shape = r_c.shape[:2]
-        return tuple(contiguous(v, s) for v, s in ((tau, shape), (r_c, shape + (3,)), (C, shape + (3, 3)),
-                                                   *((f, shape) for f in kepler)))
+        return tuple(
+            contiguous(v, s)
+            for v, s in (
+                (tau, shape),
+                (r_c, shape + (3,)),
+                (C, shape + (3, 3)),
+                *((f, shape) for f in kepler),
+            )
+        )

@@ -21,10 +21,30 @@ from __future__ import annotations
 import numpy as np
 
 from tradespace.jit import compiled, contiguous, warms
-from tradespace.orbit_loops import (KEPLER_TOL, QNS, TWO_PI, from_nonsingular, from_rv, kepler, nonsingular,
-                                    roe_from_elements, roe_to_elements, secular, to_rv, to_rv_at, wrap_pi)
+from tradespace.orbit_loops import (
+    KEPLER_TOL,
+    QNS,
+    TWO_PI,
+    from_nonsingular,
+    from_rv,
+    kepler,
+    nonsingular,
+    roe_from_elements,
+    roe_to_elements,
+    secular,
+    to_rv,
+    to_rv_at,
+    wrap_pi,
+)
 
-__all__ = ["burn_rows", "jacobian_rows", "propagate", "drift_positions", "drift_jacobian", "chief_frames"]
+__all__ = [
+    "burn_rows",
+    "jacobian_rows",
+    "propagate",
+    "drift_positions",
+    "drift_jacobian",
+    "chief_frames",
+]
 
 
 @compiled
@@ -84,7 +104,21 @@ def burn_rows(k, x, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes):
     out, x_plus, y = np.empty((n, 6)), np.empty((n, 6)), np.empty(6)
     for r in range(n):
         j = k[r]
-        _burn(chief[j], x[r], u[r], a_ref, kind, osculating, I, z_c[j], d_c[j], S[j], L[j], axes[j], out[r])
+        _burn(
+            chief[j],
+            x[r],
+            u[r],
+            a_ref,
+            kind,
+            osculating,
+            I,
+            z_c[j],
+            d_c[j],
+            S[j],
+            L[j],
+            axes[j],
+            out[r],
+        )
         roe_from_elements(chief[j], out[r], kind, y)
         for m in range(6):
             x_plus[r, m] = a_ref * y[m]
@@ -114,7 +148,9 @@ def _step(j, x, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, 
 
 
 @compiled
-def jacobian_rows(k, x, u, dx, du, coast, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2):
+def jacobian_rows(
+    k, x, u, dx, du, coast, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2
+):
     """The impulses at epochs k ``(n,)`` from states x ``(n, 6)`` m with Δv u ``(n, 3)`` m/s and their
     forward-difference Jacobians (steps dx m, du m/s; the same nine perturbed burns per row serve
     both sets): mean elements after the burn ``(n, 6)``, x⁺ = a·ROE ``(n, 6)`` m and ∂x⁺/∂(x, u)
@@ -127,7 +163,21 @@ def jacobian_rows(k, x, u, dx, du, coast, chief, a_ref, kind, osculating, I, z_c
     for r in range(n):
         j = k[r]
         c = chief[j]
-        _burn(c, x[r], u[r], a_ref, kind, osculating, I, z_c[j], d_c[j], S[j], L[j], axes[j], oe_out[r])
+        _burn(
+            c,
+            x[r],
+            u[r],
+            a_ref,
+            kind,
+            osculating,
+            I,
+            z_c[j],
+            d_c[j],
+            S[j],
+            L[j],
+            axes[j],
+            oe_out[r],
+        )
         roe_from_elements(c, oe_out[r], kind, y)
         for m in range(6):
             x_plus[r, m] = a_ref * y[m]
@@ -160,7 +210,9 @@ def propagate(x0, u, chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt
     X = np.empty((n, 6))
     X[0] = x0
     for j in range(n - 1):
-        _step(j, X[j], u[j], chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2, X[j + 1])
+        _step(
+            j, X[j], u[j], chief, a_ref, kind, osculating, I, z_c, d_c, S, L, axes, dt, j2, X[j + 1]
+        )
     return X
 
 
@@ -215,9 +267,11 @@ def _position_at(oe, const, t, s, c, r_c, C, k, m):
     d0 = xn * cO - yn * ci * sO - r_c[k, m, 0]
     d1 = xn * sO + yn * ci * cO - r_c[k, m, 1]
     d2 = yn * si - r_c[k, m, 2]
-    return (C[k, m, 0, 0] * d0 + C[k, m, 0, 1] * d1 + C[k, m, 0, 2] * d2,
-            C[k, m, 1, 0] * d0 + C[k, m, 1, 1] * d1 + C[k, m, 1, 2] * d2,
-            C[k, m, 2, 0] * d0 + C[k, m, 2, 1] * d1 + C[k, m, 2, 2] * d2)
+    return (
+        C[k, m, 0, 0] * d0 + C[k, m, 0, 1] * d1 + C[k, m, 0, 2] * d2,
+        C[k, m, 1, 0] * d0 + C[k, m, 1, 1] * d1 + C[k, m, 1, 2] * d2,
+        C[k, m, 2, 0] * d0 + C[k, m, 2, 1] * d1 + C[k, m, 2, 2] * d2,
+    )
 
 
 @compiled(inline="always")
@@ -243,7 +297,14 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
     fails the stopping test of :func:`_kepler_from`, is solved again by it, from the start."""
     K, M = tau.shape
     out = np.empty((K, M, 3))
-    Mk, E, s, c, big, last = np.empty(M), np.empty(M), np.empty(M), np.empty(M), np.empty(M), np.empty(M)
+    Mk, E, s, c, big, last = (
+        np.empty(M),
+        np.empty(M),
+        np.empty(M),
+        np.empty(M),
+        np.empty(M),
+        np.empty(M),
+    )
     for k in range(K):
         oe = oe_plus[k]
         const = _drift_constants(oe, j2)
@@ -259,15 +320,21 @@ def drift_positions(oe_plus, tau, r_c, C, e_r, E_r, s_r, c_r, j2):
                 E[m] -= dE
                 d2 = dE * dE
                 sd = dE * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0))  # sin dE, error < dE⁷/5040
-                cd = 1.0 - 0.5 * d2 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))  # cos dE, error < dE⁸/40320
+                cd = 1.0 - 0.5 * d2 * (
+                    1.0 - d2 / 12.0 * (1.0 - d2 / 30.0)
+                )  # cos dE, error < dE⁸/40320
                 s[m], c[m] = s[m] * cd - c[m] * sd, c[m] * cd + s[m] * sd
                 big[m] = max(big[m], abs(dE))
                 last[m] = dE
         for m in range(M):
-            if big[m] >= 1e-2 or not (abs(last[m]) < 1e-7 and gain * last[m] * last[m] < KEPLER_TOL):
+            if big[m] >= 1e-2 or not (
+                abs(last[m]) < 1e-7 and gain * last[m] * last[m] < KEPLER_TOL
+            ):
                 start_M, start_E = _kepler_start(oe, const, tau, e_r, E_r, s_r, c_r, k, m)
                 s[m], c[m] = _kepler_from(e, gain, start_M, start_E)
-            out[k, m, 0], out[k, m, 1], out[k, m, 2] = _position_at(oe, const, tau[k, m], s[m], c[m], r_c, C, k, m)
+            out[k, m, 0], out[k, m, 1], out[k, m, 2] = _position_at(
+                oe, const, tau[k, m], s[m], c[m], r_c, C, k, m
+            )
     return out
 
 
@@ -304,7 +371,6 @@ def drift_jacobian(chief, x_plus, a_ref, kind, tau, r_c, C, e_r, E_r, s_r, c_r, 
     return pos, jac
 
 
-
 @compiled
 def chief_frames(chief, tau, j2):
     """The chief after τ_i s of secular motion from its mean elements ``chief`` ``(K, 6)`` at the
@@ -313,7 +379,12 @@ def chief_frames(chief, tau, j2):
     tradespace.roe._rtn_basis), and e, E, sin E, cos E ``(K, M)`` (its Kepler solution)."""
     K, M = tau.shape[0], tau.shape[1]
     r, C = np.empty((K, M, 3)), np.empty((K, M, 3, 3))
-    e_out, E_out, s_out, c_out = np.empty((K, M)), np.empty((K, M)), np.empty((K, M)), np.empty((K, M))
+    e_out, E_out, s_out, c_out = (
+        np.empty((K, M)),
+        np.empty((K, M)),
+        np.empty((K, M)),
+        np.empty((K, M)),
+    )
     oe = np.empty(6)
     rr, vv = np.empty(3), np.empty(3)
     for k in range(K):
@@ -321,17 +392,29 @@ def chief_frames(chief, tau, j2):
         oe[0], oe[1], oe[2] = chief[k, 0], chief[k, 1], chief[k, 2]
         for m in range(M):
             t = tau[k, m]
-            oe[3], oe[4], oe[5] = chief[k, 3] + raan_dot * t, chief[k, 4] + argp_dot * t, chief[k, 5] + M_dot * t
+            oe[3], oe[4], oe[5] = (
+                chief[k, 3] + raan_dot * t,
+                chief[k, 4] + argp_dot * t,
+                chief[k, 5] + M_dot * t,
+            )
             E = kepler(oe[5], oe[1])
             sE, cE = np.sin(E), np.cos(E)
             to_rv_at(oe, cE, sE, rr, vv)
             rn = np.sqrt(rr[0] ** 2 + rr[1] ** 2 + rr[2] ** 2)
-            h0, h1, h2 = rr[1] * vv[2] - rr[2] * vv[1], rr[2] * vv[0] - rr[0] * vv[2], rr[0] * vv[1] - rr[1] * vv[0]
+            h0, h1, h2 = (
+                rr[1] * vv[2] - rr[2] * vv[1],
+                rr[2] * vv[0] - rr[0] * vv[2],
+                rr[0] * vv[1] - rr[1] * vv[0],
+            )
             hn = np.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
             R0, R1, R2 = rr[0] / rn, rr[1] / rn, rr[2] / rn
             N0, N1, N2 = h0 / hn, h1 / hn, h2 / hn
             C[k, m, 0, 0], C[k, m, 0, 1], C[k, m, 0, 2] = R0, R1, R2
-            C[k, m, 1, 0], C[k, m, 1, 1], C[k, m, 1, 2] = N1 * R2 - N2 * R1, N2 * R0 - N0 * R2, N0 * R1 - N1 * R0
+            C[k, m, 1, 0], C[k, m, 1, 1], C[k, m, 1, 2] = (
+                N1 * R2 - N2 * R1,
+                N2 * R0 - N0 * R2,
+                N0 * R1 - N1 * R0,
+            )
             C[k, m, 2, 0], C[k, m, 2, 1], C[k, m, 2, 2] = N0, N1, N2
             r[k, m, 0], r[k, m, 1], r[k, m, 2] = rr[0], rr[1], rr[2]
             e_out[k, m], E_out[k, m], s_out[k, m], c_out[k, m] = oe[1], E, sE, cE
@@ -340,7 +423,9 @@ def chief_frames(chief, tau, j2):
 
 def _tiny_chief() -> tuple[np.ndarray, np.ndarray]:
     """Two epochs of chief elements ``(2, 6)`` and the ``(1, 6)`` state of one row, for the warm-ups."""
-    return np.array([[7.0e6, 0.01, 0.9, 0.1, 0.2, 0.3], [7.0e6, 0.01, 0.9, 0.1, 0.2, 0.31]]), np.zeros((1, 6))
+    return np.array(
+        [[7.0e6, 0.01, 0.9, 0.1, 0.2, 0.3], [7.0e6, 0.01, 0.9, 0.1, 0.2, 0.31]]
+    ), np.zeros((1, 6))
 
 
 @warms(0, burn_rows, propagate, jacobian_rows)
@@ -348,7 +433,18 @@ def _warm_steps() -> None:
     """The burns, steps and their Jacobians: one group, compiled once (they share their inlined helpers)."""
     chief, x = _tiny_chief()
     z6, z66 = np.zeros((2, 6)), np.zeros((2, 6, 6))
-    ctx = (chief, 7.0e6, QNS, True, 1.0, z6, z6, z66, z66, contiguous(np.broadcast_to(np.eye(3), (2, 3, 3))))
+    ctx = (
+        chief,
+        7.0e6,
+        QNS,
+        True,
+        1.0,
+        z6,
+        z6,
+        z66,
+        z66,
+        contiguous(np.broadcast_to(np.eye(3), (2, 3, 3))),
+    )
     k, u = np.zeros(1, dtype=np.int64), np.zeros((1, 3))
     burn_rows(k, x, u, *ctx)
     propagate(np.zeros(6), np.zeros((2, 3)), *ctx, 10.0, True)
@@ -363,5 +459,7 @@ def _warm_drifts() -> None:
     kepler_grid = (0.01 * one, 0.3 * one, np.sin(0.3) * one, np.cos(0.3) * one)
     axes = contiguous(np.broadcast_to(np.eye(3), (1, 1, 3, 3)))
     drift_positions(chief[:1], np.zeros((1, 1)), np.zeros((1, 1, 3)), axes, *kepler_grid, True)
-    drift_jacobian(chief[:1], x, 7.0e6, 0, np.zeros((1, 1)), np.zeros((1, 1, 3)), axes, *kepler_grid, True, 1.0)
+    drift_jacobian(
+        chief[:1], x, 7.0e6, 0, np.zeros((1, 1)), np.zeros((1, 1, 3)), axes, *kepler_grid, True, 1.0
+    )
     chief_frames(chief[:1], np.zeros((1, 2)), True)

@@ -21,8 +21,23 @@ import numpy as np
 from tradespace.constants import J2, MU_EARTH, R_EARTH
 from tradespace.jit import compiled
 
-__all__ = ["QNS", "EROE", "KEPLER_TOL", "TWO_PI", "wrap_2pi", "wrap_pi", "kepler", "secular", "to_rv", "to_rv_at",
-           "from_rv", "nonsingular", "from_nonsingular", "roe_to_elements", "roe_from_elements"]
+__all__ = [
+    "QNS",
+    "EROE",
+    "KEPLER_TOL",
+    "TWO_PI",
+    "wrap_2pi",
+    "wrap_pi",
+    "kepler",
+    "secular",
+    "to_rv",
+    "to_rv_at",
+    "from_rv",
+    "nonsingular",
+    "from_nonsingular",
+    "roe_to_elements",
+    "roe_from_elements",
+]
 
 TWO_PI = 2.0 * np.pi
 QNS, EROE = 0, 1  # the ROE kind as the loops take it
@@ -67,7 +82,11 @@ def secular(a, e, i, j2):
     p = a * (1.0 - e * e)
     kappa = 0.75 * n * J2 * (R_EARTH / p) ** 2
     ci = np.cos(i)
-    return -2.0 * kappa * ci, kappa * (5.0 * ci * ci - 1.0), n + kappa * np.sqrt(1.0 - e * e) * (3.0 * ci * ci - 1.0)
+    return (
+        -2.0 * kappa * ci,
+        kappa * (5.0 * ci * ci - 1.0),
+        n + kappa * np.sqrt(1.0 - e * e) * (3.0 * ci * ci - 1.0),
+    )
 
 
 @compiled
@@ -82,7 +101,14 @@ def to_rv_at(oe, cE, sE, r, v):
     """:func:`to_rv` with the eccentric anomaly's cosine and sine given."""
     a, e, i, raan, argp = oe[0], oe[1], oe[2], oe[3], oe[4]
     eta = np.sqrt(1.0 - e * e)
-    cO, sO, cw, sw, ci, si = np.cos(raan), np.sin(raan), np.cos(argp), np.sin(argp), np.cos(i), np.sin(i)
+    cO, sO, cw, sw, ci, si = (
+        np.cos(raan),
+        np.sin(raan),
+        np.cos(argp),
+        np.sin(argp),
+        np.cos(i),
+        np.sin(i),
+    )
     P0, P1, P2 = cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si
     Q0, Q1, Q2 = -cO * sw - sO * cw * ci, -sO * sw + cO * cw * ci, cw * si
     xp, yp = a * (cE - e), a * eta * sE
@@ -106,7 +132,9 @@ def from_rv(r, v, out):
     hn = np.sqrt(node_n * node_n + hz * hz)
     energy = 0.5 * (vx * vx + vy * vy + vz * vz) - MU_EARTH / rn
     if energy >= 0.0 or hn <= 0.0:
-        raise ValueError("state is not a bound, non-degenerate orbit (energy >= 0 or zero angular momentum)")
+        raise ValueError(
+            "state is not a bound, non-degenerate orbit (energy >= 0 or zero angular momentum)"
+        )
     a = -MU_EARTH / (2.0 * energy)
     ex = (vy * hz - vz * hy) / MU_EARTH - rx / rn
     ey = (vz * hx - vx * hz) / MU_EARTH - ry / rn
@@ -120,7 +148,9 @@ def from_rv(r, v, out):
     argp = 0.0 if e < 1e-14 else np.arctan2(ex * qx + ey * qy + ez * qz, ex * cO + ey * sO)
     theta = np.arctan2(rx * qx + ry * qy + rz * qz, rx * cO + ry * sO)
     f = wrap_2pi(theta - argp)
-    beta = e / (1.0 + np.sqrt(1.0 - e * e))  # true → eccentric → mean, as tradespace.orbits.true_to_mean
+    beta = e / (
+        1.0 + np.sqrt(1.0 - e * e)
+    )  # true → eccentric → mean, as tradespace.orbits.true_to_mean
     E = wrap_2pi(f - 2.0 * np.arctan2(beta * np.sin(f), 1.0 + beta * np.cos(f)))
     out[0], out[1], out[2] = a, e, i
     out[3], out[4], out[5] = wrap_2pi(raan), wrap_2pi(argp), wrap_2pi(E - e * np.sin(E))
@@ -162,7 +192,9 @@ def roe_to_elements(c, x, kind, oe):
         M_d = M + w + x[1] - dO * ci - w_d
     else:
         if e <= 0.0:
-            raise ValueError("eROE inverse is singular for a circular chief (e = 0); use kind='qns'")
+            raise ValueError(
+                "eROE inverse is singular for a circular chief (e = 0); use kind='qns'"
+            )
         eta2 = 1.0 - e * e
         eta = np.sqrt(eta2)
         a_d, i_d, dO = a * (1.0 + x[0] / eta2), i + x[4] / eta2, x[5] / (eta2 * si)
@@ -171,7 +203,13 @@ def roe_to_elements(c, x, kind, oe):
         e_d = e + cw * x[2] + sw * x[3]
         w_d = w + (x[1] - dM / eta) / eta2 - dO * ci
         M_d = M + dM
-    if not (np.isfinite(a_d) and np.isfinite(e_d) and np.isfinite(i_d) and np.isfinite(w_d) and np.isfinite(M_d)):
+    if not (
+        np.isfinite(a_d)
+        and np.isfinite(e_d)
+        and np.isfinite(i_d)
+        and np.isfinite(w_d)
+        and np.isfinite(M_d)
+    ):
         raise ValueError("servicer elements are not finite")
     if a_d <= 0.0 or e_d < 0.0 or e_d >= 1.0 or i_d < 0.0 or i_d > np.pi:
         raise ValueError("servicer elements outside 0 <= e < 1, 0 <= i <= pi, a > 0")

@@ -63,7 +63,7 @@ no longer converges (``python experiments/inclination_limit.py``). Below the gri
 is extrapolating (it saw no such chief)."""
 
 
-def physical_issues(oe: "OrbitalElements") -> list[str]:
+def physical_issues(oe: OrbitalElements) -> list[str]:
     """Why a target orbit cannot be flown by these models (empty if it can): a perigee below
     :data:`MIN_PERIGEE_ALTITUDE_M`, an apogee beyond :data:`MAX_APOGEE_RADIUS_M`, an equatorial
     inclination. The user-input rule (CLI elements, catalog records); the paper's sampled grids
@@ -73,19 +73,25 @@ def physical_issues(oe: "OrbitalElements") -> list[str]:
     perigee_alt = a * (1.0 - e) - R_EARTH
     if perigee_alt < MIN_PERIGEE_ALTITUDE_M:
         where = "below the Earth's surface" if perigee_alt < 0 else "inside the atmosphere"
-        out.append(f"perigee altitude a(1-e) - R_E = {perigee_alt / 1e3:.0f} km is {where} "
-                   f"(at least {MIN_PERIGEE_ALTITUDE_M / 1e3:.0f} km is needed)")
+        out.append(
+            f"perigee altitude a(1-e) - R_E = {perigee_alt / 1e3:.0f} km is {where} "
+            f"(at least {MIN_PERIGEE_ALTITUDE_M / 1e3:.0f} km is needed)"
+        )
     if a * (1.0 + e) > MAX_APOGEE_RADIUS_M:
-        out.append(f"apogee radius a(1+e) = {a * (1.0 + e) / 1e3:.4g} km is beyond "
-                   f"{MAX_APOGEE_RADIUS_M / 1e3:.0f} km, where J2 no longer shapes the motion")
+        out.append(
+            f"apogee radius a(1+e) = {a * (1.0 + e) / 1e3:.4g} km is beyond "
+            f"{MAX_APOGEE_RADIUS_M / 1e3:.0f} km, where J2 no longer shapes the motion"
+        )
     if np.sin(i) < MIN_SIN_INCLINATION:
-        out.append(f"inclination {np.degrees(i):.4g} deg is equatorial: the quasi-nonsingular relative elements "
-                   f"are singular there (supported: {np.degrees(np.arcsin(MIN_SIN_INCLINATION)):.2f} to "
-                   f"{180 - np.degrees(np.arcsin(MIN_SIN_INCLINATION)):.2f} deg)")
+        out.append(
+            f"inclination {np.degrees(i):.4g} deg is equatorial: the quasi-nonsingular relative elements "
+            f"are singular there (supported: {np.degrees(np.arcsin(MIN_SIN_INCLINATION)):.2f} to "
+            f"{180 - np.degrees(np.arcsin(MIN_SIN_INCLINATION)):.2f} deg)"
+        )
     return out
 
 
-def check_physical(oe: "OrbitalElements", what: str = "target") -> "OrbitalElements":
+def check_physical(oe: OrbitalElements, what: str = "target") -> OrbitalElements:
     """``oe`` if :func:`physical_issues` finds nothing, else InputError naming ``what`` and every reason."""
     found = physical_issues(oe)
     if found:
@@ -117,19 +123,32 @@ class OrbitalElements:
             # one element set of plain numbers (a catalog's 24,000): the same checks and wrap
             # (Python's float % is numpy's mod) without numpy's ~50 µs of array set-up
             a, e, i, raan, argp, M = (float(v) for v in vals)
-            if all(math.isfinite(v) for v in (a, e, i, raan, argp, M)) and a > 0.0 and 0.0 <= e < 1.0 \
-                    and 0.0 <= i <= math.pi:
+            if (
+                all(math.isfinite(v) for v in (a, e, i, raan, argp, M))
+                and a > 0.0
+                and 0.0 <= e < 1.0
+                and 0.0 <= i <= math.pi
+            ):
                 for name, v in zip(_FIELDS, (a, e, i, raan % TWO_PI, argp % TWO_PI, M % TWO_PI)):
                     object.__setattr__(self, name, v)
                 return
             self._validate()
             return
         try:  # the common case, valid elements, checked with a few whole-array tests
-            arr = np.stack(np.broadcast_arrays(*(np.asarray(getattr(self, n), dtype=float) for n in _FIELDS)))
+            arr = np.stack(
+                np.broadcast_arrays(*(np.asarray(getattr(self, n), dtype=float) for n in _FIELDS))
+            )
         except (TypeError, ValueError):
             arr = None
-        if arr is not None and np.isfinite(arr).all() and (arr[0] > 0.0).all() and (arr[1] >= 0.0).all() \
-                and (arr[1] < 1.0).all() and (arr[2] >= 0.0).all() and (arr[2] <= np.pi).all():
+        if (
+            arr is not None
+            and np.isfinite(arr).all()
+            and (arr[0] > 0.0).all()
+            and (arr[1] >= 0.0).all()
+            and (arr[1] < 1.0).all()
+            and (arr[2] >= 0.0).all()
+            and (arr[2] <= np.pi).all()
+        ):
             arr[3:] = wrap_to_2pi(arr[3:])
             for name, v in zip(_FIELDS, arr):
                 object.__setattr__(self, name, v if v.ndim else float(v))
@@ -144,17 +163,25 @@ class OrbitalElements:
             try:
                 val = np.asarray(raw, dtype=float)
             except (TypeError, ValueError):
-                raise InputError(f"orbital element {name!r} must be a number, got {raw!r}") from None
+                raise InputError(
+                    f"orbital element {name!r} must be a number, got {raw!r}"
+                ) from None
             if not np.all(np.isfinite(val)):
                 raise InputError(f"orbital element {name!r} must be finite, got {_show(raw)}")
             values[name] = val
         a, e, i = values["a"], values["e"], values["i"]
         if np.any(a <= 0.0):
-            raise InputError(f"orbital element 'a' (semi-major axis, m) must be > 0, got {_show(self.a)}")
+            raise InputError(
+                f"orbital element 'a' (semi-major axis, m) must be > 0, got {_show(self.a)}"
+            )
         if np.any(e < 0.0) or np.any(e >= 1.0):
-            raise InputError(f"orbital element 'e' (eccentricity) must satisfy 0 <= e < 1, got {_show(self.e)}")
+            raise InputError(
+                f"orbital element 'e' (eccentricity) must satisfy 0 <= e < 1, got {_show(self.e)}"
+            )
         if np.any(i < 0.0) or np.any(i > np.pi):
-            raise InputError(f"orbital element 'i' (inclination, rad) must satisfy 0 <= i <= pi, got {_show(self.i)}")
+            raise InputError(
+                f"orbital element 'i' (inclination, rad) must satisfy 0 <= i <= pi, got {_show(self.i)}"
+            )
         try:
             shape = np.broadcast_shapes(*(v.shape for v in values.values()))
         except ValueError:
@@ -167,18 +194,20 @@ class OrbitalElements:
 
     # ----- construction and views -------------------------------------------------------------
     @classmethod
-    def _derived(cls, a, e, i, raan, argp, M) -> "OrbitalElements":
+    def _derived(cls, a, e, i, raan, argp, M) -> OrbitalElements:
         """Elements derived from valid ones (a secular propagation, a slice, an inertial state): the
         fields broadcast to one shape, no checks and no re-wrapping of the angles. For the hot
         loops of the exact model, where validating every intermediate set cost a fifth of SCvx*."""
-        values = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a, e, i, raan, argp, M)))
+        values = np.broadcast_arrays(
+            *(np.asarray(v, dtype=float) for v in (a, e, i, raan, argp, M))
+        )
         obj = object.__new__(cls)
         for name, v in zip(_FIELDS, values):
             object.__setattr__(obj, name, v if v.ndim else float(v))
         return obj
 
     @classmethod
-    def from_array(cls, arr) -> "OrbitalElements":
+    def from_array(cls, arr) -> OrbitalElements:
         """Elements from an array ``(..., 6)`` ordered [a (m), e, i, Ω, ω, M (rad)]."""
         arr = np.asarray(arr, dtype=float)
         if arr.shape[-1:] != (6,):
@@ -186,11 +215,18 @@ class OrbitalElements:
         return cls(*np.moveaxis(arr, -1, 0))
 
     @classmethod
-    def from_degrees(cls, a_km: float, e: float, i_deg: float, raan_deg: float, argp_deg: float,
-                     M_deg: float) -> "OrbitalElements":
+    def from_degrees(
+        cls, a_km: float, e: float, i_deg: float, raan_deg: float, argp_deg: float, M_deg: float
+    ) -> OrbitalElements:
         """Elements from the customary input units: a in km, angles in degrees."""
-        return cls(a_km * 1e3, e, np.radians(i_deg), np.radians(raan_deg), np.radians(argp_deg),
-                   np.radians(M_deg))
+        return cls(
+            a_km * 1e3,
+            e,
+            np.radians(i_deg),
+            np.radians(raan_deg),
+            np.radians(argp_deg),
+            np.radians(M_deg),
+        )
 
     def as_array(self) -> np.ndarray:
         """Array ``(..., 6)`` ordered [a (m), e, i, Ω, ω, M (rad)]."""
@@ -200,7 +236,7 @@ class OrbitalElements:
     def shape(self) -> tuple[int, ...]:
         return np.shape(self.a)
 
-    def __getitem__(self, index) -> "OrbitalElements":
+    def __getitem__(self, index) -> OrbitalElements:
         """Index the batch dimensions, e.g. ``lin.chief[k]`` for the chief at step k."""
         if not self.shape:
             raise TypeError("scalar OrbitalElements cannot be indexed")
@@ -212,7 +248,7 @@ class OrbitalElements:
             raise TypeError("scalar OrbitalElements has no len()")
         return self.shape[0]
 
-    def replace(self, **changes) -> "OrbitalElements":
+    def replace(self, **changes) -> OrbitalElements:
         """A copy with some fields replaced (validated again)."""
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
         kw.update(changes)
@@ -242,6 +278,7 @@ class OrbitalElements:
 
 # ----- anomalies ------------------------------------------------------------------------------
 
+
 def mean_to_eccentric(M, e, tol: float = 1e-15, max_iter: int = 50):
     """Solve Kepler's equation M = E − e sin E for E (rad); vectorized Newton iteration.
 
@@ -253,7 +290,9 @@ def mean_to_eccentric(M, e, tol: float = 1e-15, max_iter: int = 50):
     large array oscillate at a few ulp, so |dE| < 1e-15 never holds: it ran all 50 iterations)."""
     M = wrap_to_2pi(np.asarray(M, dtype=float))
     e = np.asarray(e, dtype=float)
-    sM = np.sin(M)  # start: the series E ≈ M + e sin M + e² sin M cos M (Newton then needs ~3 steps for e ≤ 0.35)
+    sM = np.sin(
+        M
+    )  # start: the series E ≈ M + e sin M + e² sin M cos M (Newton then needs ~3 steps for e ≤ 0.35)
     E = np.where(e < 0.8, M + e * sM * (1.0 + e * np.cos(M)), np.pi * np.ones_like(M))
     gain = e / (2.0 * (1.0 - e))  # bounds the next error by gain·dE²
     for _ in range(max_iter):
@@ -297,14 +336,19 @@ def true_to_mean(f, e):
 
 # ----- inertial state -------------------------------------------------------------------------
 
+
 def _perifocal_axes(raan, argp, i) -> tuple[np.ndarray, np.ndarray]:
     """The perifocal P (to periapsis) and Q (90° ahead in the orbit plane) unit vectors in ECI,
     each ``(..., 3)``."""
     cO, sO = np.cos(raan), np.sin(raan)
     cw, sw = np.cos(argp), np.sin(argp)
     ci, si = np.cos(i), np.sin(i)
-    P = np.stack(np.broadcast_arrays(cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si), axis=-1)
-    Q = np.stack(np.broadcast_arrays(-cO * sw - sO * cw * ci, -sO * sw + cO * cw * ci, cw * si), axis=-1)
+    P = np.stack(
+        np.broadcast_arrays(cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si), axis=-1
+    )
+    Q = np.stack(
+        np.broadcast_arrays(-cO * sw - sO * cw * ci, -sO * sw + cO * cw * ci, cw * si), axis=-1
+    )
     return P, Q
 
 
@@ -343,7 +387,9 @@ def rv_to_elements(r, v) -> OrbitalElements:
     hn = np.sqrt(node_n * node_n + hz * hz)
     energy = 0.5 * (vx * vx + vy * vy + vz * vz) - MU_EARTH / rn
     if np.any(energy >= 0.0) or np.any(hn <= 0.0):
-        raise ValueError("state is not a bound, non-degenerate orbit (energy >= 0 or zero angular momentum)")
+        raise ValueError(
+            "state is not a bound, non-degenerate orbit (energy >= 0 or zero angular momentum)"
+        )
     a = -MU_EARTH / (2.0 * energy)
     # e = v × h / μ − r / |r|
     ex = (vy * hz - vz * hy) / MU_EARTH - rx / rn
@@ -369,6 +415,7 @@ def rv_to_elements(r, v) -> OrbitalElements:
 
 # ----- mean J2 secular motion -----------------------------------------------------------------
 
+
 def j2_kappa(oe: OrbitalElements):
     """κ = (3/4) n J2 (R_E/p)², rad/s: the common factor of the secular J2 rates."""
     a, e = np.asarray(oe.a), np.asarray(oe.e)
@@ -376,7 +423,9 @@ def j2_kappa(oe: OrbitalElements):
     return 0.75 * np.sqrt(MU_EARTH / a**3) * J2 * (R_EARTH / p) ** 2
 
 
-def secular_rates(oe: OrbitalElements, j2: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def secular_rates(
+    oe: OrbitalElements, j2: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean secular rates (dΩ/dt, dω/dt, dM/dt), rad/s; a, e, i have no secular J2 rate."""
     n = oe.mean_motion
     if not j2:
@@ -397,5 +446,6 @@ def propagate_mean(oe: OrbitalElements, dt, j2: bool = True) -> OrbitalElements:
     """
     raan_dot, argp_dot, M_dot = secular_rates(oe, j2)
     dt = np.asarray(dt, dtype=float)
-    return OrbitalElements._derived(oe.a, oe.e, oe.i, oe.raan + raan_dot * dt, oe.argp + argp_dot * dt,
-                                    oe.M + M_dot * dt)
+    return OrbitalElements._derived(
+        oe.a, oe.e, oe.i, oe.raan + raan_dot * dt, oe.argp + argp_dot * dt, oe.M + M_dot * dt
+    )

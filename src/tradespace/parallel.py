@@ -23,7 +23,8 @@ import signal
 import sys
 import threading
 import time
-from typing import Callable, Iterable, Iterator, TypeVar
+from collections.abc import Callable, Iterable, Iterator
+from typing import TypeVar
 
 from tradespace.errors import TradespaceError
 
@@ -91,7 +92,7 @@ class LocalPool:
         self.start_method = ""  # "fork" or "spawn", once started
         self.executor: cf.ProcessPoolExecutor | None = None
 
-    def __enter__(self) -> "LocalPool":
+    def __enter__(self) -> LocalPool:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         _quiet_resource_tracker()
         self.start_method = "fork" if self.fork and fork_safe() else "spawn"
@@ -99,9 +100,12 @@ class LocalPool:
         if self.start_method == "fork" and warm is not None:
             warm()  # once, here: the forks inherit it
             warm = None
-        self.executor = cf.ProcessPoolExecutor(max_workers=self.workers,
-                                               mp_context=multiprocessing.get_context(self.start_method),
-                                               initializer=_worker_init, initargs=(os.getpid(), warm))
+        self.executor = cf.ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=multiprocessing.get_context(self.start_method),
+            initializer=_worker_init,
+            initargs=(os.getpid(), warm),
+        )
         for _ in range(self.workers):  # one submission per worker: each starts (and warms up) now
             self.executor.submit(_nothing)
         return self
@@ -127,8 +131,13 @@ def _nothing() -> None:
     """A task that makes the executor start a worker (it starts them on demand)."""
 
 
-def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None,
-              scheduler: str | None = None, pool: LocalPool | None = None) -> Iterator[R]:
+def run_tasks(
+    fn: Callable[[T], R],
+    items: Iterable[T],
+    workers: int | None = None,
+    scheduler: str | None = None,
+    pool: LocalPool | None = None,
+) -> Iterator[R]:
     """``fn(item)`` for every item, yielded in completion order.
 
     ``scheduler``: a Dask scheduler address ("tcp://HOST:PORT") instead of local processes;
@@ -141,7 +150,9 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], workers: int | None = No
     if scheduler:
         yield from _dask(fn, items, scheduler)
         return
-    workers = (pool.workers if pool is not None else default_workers()) if workers is None else workers
+    workers = (
+        (pool.workers if pool is not None else default_workers()) if workers is None else workers
+    )
     if workers < 1:
         raise ParallelError(f"workers must be >= 1, got {workers}")
     if workers == 1 or len(items) <= 1:
@@ -163,8 +174,10 @@ def completed(futures: list[cf.Future]) -> Iterator:
             try:
                 result = fut.result()
             except cf.process.BrokenProcessPool:
-                raise ParallelError("a worker process died unexpectedly (killed, or out of memory); "
-                                    "finished work is kept, rerun to resume") from None
+                raise ParallelError(
+                    "a worker process died unexpectedly (killed, or out of memory); "
+                    "finished work is kept, rerun to resume"
+                ) from None
             yield result
     finally:
         for fut in futures:
@@ -195,7 +208,9 @@ class Work:
         """``[fn(item) for item in items]``, in order, on the pool where there is one."""
         if self.pool is None:
             return [fn(item) for item in items]
-        done = dict(self.results(self.start(_indexed, [(i, fn, item) for i, item in enumerate(items)])))
+        done = dict(
+            self.results(self.start(_indexed, [(i, fn, item) for i, item in enumerate(items)]))
+        )
         return [done[i] for i in range(len(items))]
 
 
@@ -235,7 +250,9 @@ def _dask(fn, items, scheduler: str):
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise ParallelError("--scheduler needs dask distributed: pip install 'tradespace[cluster]'") from None
+        raise ParallelError(
+            "--scheduler needs dask distributed: pip install 'tradespace[cluster]'"
+        ) from None
     try:
         client = Client(scheduler, timeout="10s")
     except Exception as exc:  # noqa: BLE001 - an unreachable scheduler is a user error

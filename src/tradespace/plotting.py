@@ -43,11 +43,19 @@ class Margins:
     def apply(self, fig) -> None:
         """Place ``fig``'s grid of subplots with these margins (converted to figure fractions)."""
         w, h = fig.get_size_inches()
-        rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry() if fig.axes else (1, 1)
+        rows, cols = (
+            fig.axes[0].get_subplotspec().get_gridspec().get_geometry() if fig.axes else (1, 1)
+        )
         ax_w = (w - self.left - self.right - (cols - 1) * self.wgap) / cols
         ax_h = (h - self.bottom - self.top - (rows - 1) * self.hgap) / rows
-        fig.subplots_adjust(left=self.left / w, right=1 - self.right / w, bottom=self.bottom / h, top=1 - self.top / h,
-                            wspace=self.wgap / ax_w, hspace=self.hgap / ax_h)
+        fig.subplots_adjust(
+            left=self.left / w,
+            right=1 - self.right / w,
+            bottom=self.bottom / h,
+            top=1 - self.top / h,
+            wspace=self.wgap / ax_w,
+            hspace=self.hgap / ax_h,
+        )
 
 
 def save(fig, path: Path | str, dpi: float | None = 110, margins: Margins | None = None) -> Path:

@@ -54,7 +54,10 @@ def check_kind(kind: str) -> str:
 
 # ----- nonlinear definitions and their exact inverses -----------------------------------------
 
-def from_elements(chief: OrbitalElements, deputy: OrbitalElements, kind: Kind = "qns") -> np.ndarray:
+
+def from_elements(
+    chief: OrbitalElements, deputy: OrbitalElements, kind: Kind = "qns"
+) -> np.ndarray:
     """ROE of the deputy relative to the chief, ``(..., 6)``, dimensionless."""
     check_kind(kind)
     a, e, i, w = chief.a, chief.e, chief.i, chief.argp
@@ -91,7 +94,9 @@ def to_elements(chief: OrbitalElements, x, kind: Kind = "qns") -> OrbitalElement
     if x.shape[-1:] != (6,):
         raise ValueError(f"ROE must have shape (..., 6), got {x.shape}")
     x1, x2, x3, x4, x5, x6 = np.moveaxis(x, -1, 0)
-    a, e, i, O, w, M = (np.asarray(v) for v in (chief.a, chief.e, chief.i, chief.raan, chief.argp, chief.M))
+    a, e, i, O, w, M = (
+        np.asarray(v) for v in (chief.a, chief.e, chief.i, chief.raan, chief.argp, chief.M)
+    )
     si = np.sin(i)
     if np.any(np.abs(si) < 1e-300):
         raise InputError("ROE inverse is singular for an exactly equatorial chief (sin i = 0)")
@@ -107,7 +112,9 @@ def to_elements(chief: OrbitalElements, x, kind: Kind = "qns") -> OrbitalElement
         M_d = u_d - w_d
     else:
         if np.any(e <= 0.0):
-            raise InputError("eROE inverse is singular for a circular chief (e = 0); use kind='qns'")
+            raise InputError(
+                "eROE inverse is singular for a circular chief (e = 0); use kind='qns'"
+            )
         eta = np.sqrt(1.0 - e**2)
         a_d = a * (1.0 + x1 / eta**2)
         i_d = i + x5 / eta**2
@@ -136,6 +143,7 @@ def eroe_mean_anomaly_offset(chief: OrbitalElements, x) -> np.ndarray:
 
 
 # ----- exact maps to and from the RTN relative state ------------------------------------------
+
 
 def _rtn_basis(r, v):
     """RTN unit vectors ``(..., 3, 3)`` (rows R, T, N) and frame rate |h|/r² (rad/s)."""
@@ -166,8 +174,10 @@ def rtn_to_eci(r_c, v_c, rtn) -> tuple[np.ndarray, np.ndarray]:
     omega = np.zeros_like(dr)
     omega[..., 2] = w
     dv_inertial = dv + np.cross(omega, dr)
-    return (r_c + np.einsum("...ji,...j->...i", C, dr),
-            v_c + np.einsum("...ji,...j->...i", C, dv_inertial))
+    return (
+        r_c + np.einsum("...ji,...j->...i", C, dr),
+        v_c + np.einsum("...ji,...j->...i", C, dv_inertial),
+    )
 
 
 def to_rtn(chief: OrbitalElements, x, kind: Kind = "qns") -> np.ndarray:
@@ -188,6 +198,7 @@ def from_rtn(chief: OrbitalElements, rtn, kind: Kind = "qns") -> np.ndarray:
 
 # ----- first-order (linear) relations ---------------------------------------------------------
 
+
 def element_jacobian(chief: OrbitalElements, kind: Kind = "qns") -> np.ndarray:
     """T ``(..., 6, 6)``: ROE ≈ T · [δa/a, δM, δe, δω, δi, δΩ] to first order.
 
@@ -195,7 +206,9 @@ def element_jacobian(chief: OrbitalElements, kind: Kind = "qns") -> np.ndarray:
     set; see ``tradespace.dynamics``. Its inverse is singular at e = 0 (δω undefined).
     """
     check_kind(kind)
-    e, i, w = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (chief.e, chief.i, chief.argp)))
+    e, i, w = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (chief.e, chief.i, chief.argp))
+    )
     T = np.zeros(e.shape + (6, 6))
     ci, si, cw, sw = np.cos(i), np.sin(i), np.cos(w), np.sin(w)
     if kind == "qns":
@@ -230,13 +243,15 @@ def qns_to_eroe_matrix(chief: OrbitalElements) -> np.ndarray:
     Equal to ``element_jacobian(chief, "eroe") @ inv(element_jacobian(chief, "qns"))`` but written
     so that no 1/e appears (the δω terms come in multiplied by e).
     """
-    e, i, w = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (chief.e, chief.i, chief.argp)))
+    e, i, w = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (chief.e, chief.i, chief.argp))
+    )
     eta = np.sqrt(1.0 - e**2)
     ci, si, cw, sw = np.cos(i), np.sin(i), np.cos(w), np.sin(w)
     cot = ci / si
     # (η³ − 1)/η written without cancellation, and the coefficient of e·δω in δλ_e.
     one_minus_eta3 = e**2 * (1.0 + eta + eta**2) / (1.0 + eta)
-    g = -one_minus_eta3 / eta                     # coefficient of δω (and cot i δi_y) in δλ_e
+    g = -one_minus_eta3 / eta  # coefficient of δω (and cot i δi_y) in δλ_e
     h = -e * (1.0 + eta + eta**2) / ((1.0 + eta) * eta)  # g / e: coefficient of e·δω
     m = np.zeros(e.shape + (6, 6))
     m[..., 0, 0] = eta**2

@@ -117,7 +117,7 @@ class Problem:
         """The discretized model this problem is posed on."""
         return discretize(self.chief, self.dt, self.n_steps, self.kind, self.j2)
 
-    def with_steps(self, n_steps: int) -> "Problem":
+    def with_steps(self, n_steps: int) -> Problem:
         """The same problem with another horizon; the RTN terminal waypoint is kept."""
         d = self.to_dict()
         d["n_steps"] = int(n_steps)
@@ -130,23 +130,44 @@ class Problem:
     # ----- plain-data round trip ------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         return {
-            "scenario": self.scenario, "seed": self.seed, "index": self.index,
-            "chief": dict(zip(("a", "e", "i", "raan", "argp", "M"), map(float, self.chief.as_array()))),
-            "kind": self.kind, "dt": self.dt, "n_steps": self.n_steps,
-            "x0": np.asarray(self.x0).tolist(), "xf": np.asarray(self.xf).tolist(), "u_max": self.u_max,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "index": self.index,
+            "chief": dict(
+                zip(("a", "e", "i", "raan", "argp", "M"), map(float, self.chief.as_array()))
+            ),
+            "kind": self.kind,
+            "dt": self.dt,
+            "n_steps": self.n_steps,
+            "x0": np.asarray(self.x0).tolist(),
+            "xf": np.asarray(self.xf).tolist(),
+            "u_max": self.u_max,
             "safety": asdict(self.safety),
-            "uncertainty": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.uncertainty).items()},
+            "uncertainty": {
+                k: list(v) if isinstance(v, tuple) else v
+                for k, v in asdict(self.uncertainty).items()
+            },
             "j2": self.j2,
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Problem":
-        unc = {k: tuple(v) if isinstance(v, list) else v for k, v in d.get("uncertainty", {}).items()}
+    def from_dict(cls, d: dict[str, Any]) -> Problem:
+        unc = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in d.get("uncertainty", {}).items()
+        }
         return cls(
-            scenario=d["scenario"], seed=int(d["seed"]), index=int(d["index"]),
-            chief=OrbitalElements(**d["chief"]), kind=roe.check_kind(d["kind"]), dt=float(d["dt"]),
-            n_steps=int(d["n_steps"]), x0=np.asarray(d["x0"], dtype=float), xf=np.asarray(d["xf"], dtype=float),
-            u_max=float(d["u_max"]), safety=SafetyParams(**d["safety"]), uncertainty=Uncertainty(**unc),
+            scenario=d["scenario"],
+            seed=int(d["seed"]),
+            index=int(d["index"]),
+            chief=OrbitalElements(**d["chief"]),
+            kind=roe.check_kind(d["kind"]),
+            dt=float(d["dt"]),
+            n_steps=int(d["n_steps"]),
+            x0=np.asarray(d["x0"], dtype=float),
+            xf=np.asarray(d["xf"], dtype=float),
+            u_max=float(d["u_max"]),
+            safety=SafetyParams(**d["safety"]),
+            uncertainty=Uncertainty(**unc),
             j2=bool(d.get("j2", True)),
         )
 
@@ -154,11 +175,12 @@ class Problem:
         return json.dumps(self.to_dict())
 
     @classmethod
-    def from_json(cls, text: str) -> "Problem":
+    def from_json(cls, text: str) -> Problem:
         return cls.from_dict(json.loads(text))
 
 
 # ----- the paper's table ---------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class ScenarioSpec:
@@ -217,29 +239,64 @@ class LeoStartGrid:
         return np.array([self.r[0], self.t[0], 0.0, 0.0, self.vt[0], 0.0])
 
 
-LEO_CHIEF = OrbitalElements(6738.14e3, 5.58e-4, np.radians(51.641), np.radians(301.037), np.radians(26.18),
-                            np.radians(68.23))
-LEO = ScenarioSpec("leo", dt=171.4, horizons=(30, 35, 40, 45, 50), kind="qns", u_max=5.0,
-                   safety=SafetyParams(tau_s=91.7 * 60, n_s=30, r_ae=1.0e3, r_koz=0.5e3, t_switch=77 * 60,
-                                       relax_final=False))
-ELLIPTIC = ScenarioSpec("elliptic", dt=440.8, horizons=(35, 38, 41, 44, 47, 50), kind="eroe", u_max=7.0,
-                        safety=SafetyParams(tau_s=360 * 60, n_s=30, r_ae=6.0e3, r_koz=1.0e3, t_switch=198 * 60,
-                                            relax_final=True))
+LEO_CHIEF = OrbitalElements(
+    6738.14e3,
+    5.58e-4,
+    np.radians(51.641),
+    np.radians(301.037),
+    np.radians(26.18),
+    np.radians(68.23),
+)
+LEO = ScenarioSpec(
+    "leo",
+    dt=171.4,
+    horizons=(30, 35, 40, 45, 50),
+    kind="qns",
+    u_max=5.0,
+    safety=SafetyParams(
+        tau_s=91.7 * 60, n_s=30, r_ae=1.0e3, r_koz=0.5e3, t_switch=77 * 60, relax_final=False
+    ),
+)
+ELLIPTIC = ScenarioSpec(
+    "elliptic",
+    dt=440.8,
+    horizons=(35, 38, 41, 44, 47, 50),
+    kind="eroe",
+    u_max=7.0,
+    safety=SafetyParams(
+        tau_s=360 * 60, n_s=30, r_ae=6.0e3, r_koz=1.0e3, t_switch=198 * 60, relax_final=True
+    ),
+)
 SPECS: dict[str, ScenarioSpec] = {"leo": LEO, "elliptic": ELLIPTIC}
 ELLIPTIC_CHIEF_GRID = ChiefGrid(
-    a=np.linspace(6.5e6, 11e6, 10), e=np.linspace(1e-3, 0.35, 10), i=np.linspace(1e-3, np.pi - 1e-3, 10),
-    raan=np.linspace(0, 9 * np.pi / 5, 10), argp=np.linspace(0, 9 * np.pi / 5, 10), M=np.linspace(0, 9 * np.pi / 5, 10),
+    a=np.linspace(6.5e6, 11e6, 10),
+    e=np.linspace(1e-3, 0.35, 10),
+    i=np.linspace(1e-3, np.pi - 1e-3, 10),
+    raan=np.linspace(0, 9 * np.pi / 5, 10),
+    argp=np.linspace(0, 9 * np.pi / 5, 10),
+    M=np.linspace(0, 9 * np.pi / 5, 10),
 )
 ELLIPTIC_INITIAL_GRID = OffsetGrid(
-    da=np.linspace(-20e3, -7e3, 10), de=np.linspace(-3e-4, 3e-4, 10), di=np.linspace(-6e-4, 6e-4, 10),
-    draan=np.linspace(-3e-4, 3e-4, 10), dargp=np.linspace(-3e-3, 3e-3, 10), dM=-0.03,
+    da=np.linspace(-20e3, -7e3, 10),
+    de=np.linspace(-3e-4, 3e-4, 10),
+    di=np.linspace(-6e-4, 6e-4, 10),
+    draan=np.linspace(-3e-4, 3e-4, 10),
+    dargp=np.linspace(-3e-3, 3e-3, 10),
+    dM=-0.03,
 )
 LEO_INITIAL_RTN = LeoStartGrid(
-    r=(-4.0e3, np.linspace(-1.4e3, 1.4e3, 1000)), t=(-17.5e3, np.linspace(-3.0e3, 3.0e3, 1000)),
+    r=(-4.0e3, np.linspace(-1.4e3, 1.4e3, 1000)),
+    t=(-17.5e3, np.linspace(-3.0e3, 3.0e3, 1000)),
     vt=(6.849, np.linspace(-1.0, 1.0, 100)),
 )
-LEO_TERMINAL_RTN = np.array([[750.0, 0, 0, 0, 0, 0], [-750.0, 0, 0, 0, 0, 0],
-                             [0, 750.0, 0, 0, 0, 0], [0, -750.0, 0, 0, 0, 0]])
+LEO_TERMINAL_RTN = np.array(
+    [
+        [750.0, 0, 0, 0, 0, 0],
+        [-750.0, 0, 0, 0, 0, 0],
+        [0, 750.0, 0, 0, 0, 0],
+        [0, -750.0, 0, 0, 0, 0],
+    ]
+)
 ELLIPTIC_TERMINAL_RTN = np.array([0, 1.5e3, 0, 0, 0, 0])
 
 
@@ -287,8 +344,9 @@ class Start:
 def describe_offsets(offsets: np.ndarray) -> str:
     """Element offsets (δa m, δe, δi, δΩ, δω, δM rad) as one line, angles in degrees."""
     v = offsets
-    return (f"δa = {v[0]:.1f} m, δe = {v[1]:.4g}, " +
-            ", ".join(f"{n} = {np.degrees(x):.4f}°" for n, x in zip(("δi", "δΩ", "δω", "δM"), v[2:])))
+    return f"δa = {v[0]:.1f} m, δe = {v[1]:.4g}, " + ", ".join(
+        f"{n} = {np.degrees(x):.4f}°" for n, x in zip(("δi", "δΩ", "δω", "δM"), v[2:])
+    )
 
 
 def offset_start(chief: OrbitalElements, offsets: np.ndarray) -> np.ndarray:
@@ -296,10 +354,18 @@ def offset_start(chief: OrbitalElements, offsets: np.ndarray) -> np.ndarray:
     (δa m, δe, δi, δΩ, δω, δM rad), with the exact eROE definition (as the elliptic draws)."""
     da, de, di, draan, dargp, dM = offsets
     try:
-        deputy = OrbitalElements(chief.a + da, chief.e + de, chief.i + di, chief.raan + draan,
-                                 chief.argp + dargp, chief.M + dM)
+        deputy = OrbitalElements(
+            chief.a + da,
+            chief.e + de,
+            chief.i + di,
+            chief.raan + draan,
+            chief.argp + dargp,
+            chief.M + dM,
+        )
     except ValueError as exc:
-        raise InputError(f"the start's element offsets give the servicer invalid elements: {exc}") from None
+        raise InputError(
+            f"the start's element offsets give the servicer invalid elements: {exc}"
+        ) from None
     return chief.a * roe.from_elements(chief, deputy, "eroe")
 
 
@@ -308,7 +374,9 @@ def element_offsets(chief: OrbitalElements, x0: np.ndarray) -> np.ndarray:
     δω, δM rad; angles wrapped to (−π, π]), shape (6,); the inverse of :func:`offset_start`."""
     c = chief
     d = roe.to_elements(c, np.asarray(x0, dtype=float) / c.a, "eroe")
-    off = np.array([d.a - c.a, d.e - c.e, d.i - c.i, d.raan - c.raan, d.argp - c.argp, d.M - c.M], dtype=float)
+    off = np.array(
+        [d.a - c.a, d.e - c.e, d.i - c.i, d.raan - c.raan, d.argp - c.argp, d.M - c.M], dtype=float
+    )
     off[3:] = np.pi - (np.pi - off[3:]) % (2 * np.pi)
     return off
 
@@ -337,9 +405,14 @@ class TradeScenario:
         return Start("elements", tuple(self.element_offsets()))
 
 
-REPRESENTATIVE = TradeScenario(  # the paper's representative scenario (its Eq. "rep_scenario"), a·x_e(t0) in km
-    chief=OrbitalElements(9.50e6, 0.195, 0.629, 0.0, 4.40, 2.51),
-    x0=np.array([-15.1, -300.0, 53.1, -19.6, 3.05, -0.18]) * 1e3, tof_h=(4.16, 6.0), count=6)
+REPRESENTATIVE = (
+    TradeScenario(  # the paper's representative scenario (its Eq. "rep_scenario"), a·x_e(t0) in km
+        chief=OrbitalElements(9.50e6, 0.195, 0.629, 0.0, 4.40, 2.51),
+        x0=np.array([-15.1, -300.0, 53.1, -19.6, 3.05, -0.18]) * 1e3,
+        tof_h=(4.16, 6.0),
+        count=6,
+    )
+)
 
 
 def spec(scenario: str) -> ScenarioSpec:
@@ -354,11 +427,15 @@ def _rtn_to_state(lin: LinearDynamics, k: int, rtn: np.ndarray) -> np.ndarray:
     return np.linalg.solve(lin.psi[k], rtn)
 
 
-def _draw_start(scenario: str, seed: int, index: int, n_steps: int | None) -> tuple[np.random.Generator, int]:
+def _draw_start(
+    scenario: str, seed: int, index: int, n_steps: int | None
+) -> tuple[np.random.Generator, int]:
     """The instance's generator, after its first draw (the horizon N, or ``n_steps`` if given)."""
     table = spec(scenario)
     if int(seed) != seed or seed < 0 or int(index) != index or index < 0:
-        raise InputError(f"seed and index must be non-negative integers, got seed={seed!r}, index={index!r}")
+        raise InputError(
+            f"seed and index must be non-negative integers, got seed={seed!r}, index={index!r}"
+        )
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(index), _SALT[scenario]]))
     n = int(rng.choice(table.horizons))
     if n_steps is not None:
@@ -375,8 +452,9 @@ def continuous_chief(seed: int, index: int) -> OrbitalElements:
     (seed, index), so instance (seed, index) keeps the grid draw's horizon and boundary conditions.
     """
     _draw_start("elliptic", seed, index, None)  # validates (seed, index)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(index), _SALT["elliptic"],
-                                                        _CONTINUOUS_CHIEF_STREAM]))
+    rng = np.random.default_rng(
+        np.random.SeedSequence([int(seed), int(index), _SALT["elliptic"], _CONTINUOUS_CHIEF_STREAM])
+    )
     g = ELLIPTIC_CHIEF_GRID
     a = rng.uniform(g.a[0], g.a[-1])
     e_lo, e_hi = g.e[0], g.e[-1]
@@ -384,7 +462,9 @@ def continuous_chief(seed: int, index: int) -> OrbitalElements:
     e = e_uniform if rng.random() < 0.5 else e_log
     i = rng.uniform(g.i[0], g.i[-1])
     raan, argp, mean_anomaly = rng.uniform(0.0, 2 * np.pi, 3)
-    return OrbitalElements(float(a), float(e), float(i), float(raan), float(argp), float(mean_anomaly))
+    return OrbitalElements(
+        float(a), float(e), float(i), float(raan), float(argp), float(mean_anomaly)
+    )
 
 
 def check_chiefs(scenario: str, chiefs: str) -> None:
@@ -392,11 +472,14 @@ def check_chiefs(scenario: str, chiefs: str) -> None:
     if chiefs not in CHIEF_DRAWS:
         raise InputError(f"unknown chief draw {chiefs!r}; expected one of {', '.join(CHIEF_DRAWS)}")
     if chiefs != "grid" and scenario != "elliptic":
-        raise InputError(f"the {scenario!r} scenario has one fixed chief; chiefs={chiefs!r} is for elliptic")
+        raise InputError(
+            f"the {scenario!r} scenario has one fixed chief; chiefs={chiefs!r} is for elliptic"
+        )
 
 
-def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = None,
-           chiefs: str = "grid") -> Problem:
+def sample(
+    scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = None, chiefs: str = "grid"
+) -> Problem:
     """Instance ``index`` of ``scenario`` ("leo" or "elliptic"), a function of (seed, index) only.
 
     ``n_steps`` overrides the randomized horizon (it must be one of the scenario's choices or any
@@ -411,16 +494,36 @@ def sample(scenario: str, seed: int = 0, index: int = 0, n_steps: int | None = N
     chief = LEO_CHIEF
     lin = discretize(chief, LEO.dt, n, LEO.kind)
     g = LEO_INITIAL_RTN
-    rtn0 = np.array([g.r[0] + rng.choice(g.r[1]), g.t[0] + rng.choice(g.t[1]), 0.0,
-                     0.0, g.vt[0] + rng.choice(g.vt[1]), 0.0])
+    rtn0 = np.array(
+        [
+            g.r[0] + rng.choice(g.r[1]),
+            g.t[0] + rng.choice(g.t[1]),
+            0.0,
+            0.0,
+            g.vt[0] + rng.choice(g.vt[1]),
+            0.0,
+        ]
+    )
     x0 = _rtn_to_state(lin, 0, rtn0)
     xf = _rtn_to_state(lin, n - 1, LEO_TERMINAL_RTN[rng.integers(len(LEO_TERMINAL_RTN))])
-    return Problem(scenario=scenario, seed=int(seed), index=int(index), chief=chief, kind=LEO.kind,
-                   dt=LEO.dt, n_steps=n, x0=x0, xf=xf, u_max=LEO.u_max, safety=LEO.safety)
+    return Problem(
+        scenario=scenario,
+        seed=int(seed),
+        index=int(index),
+        chief=chief,
+        kind=LEO.kind,
+        dt=LEO.dt,
+        n_steps=n,
+        x0=x0,
+        xf=xf,
+        u_max=LEO.u_max,
+        safety=LEO.safety,
+    )
 
 
-def elliptic_problem(seed: int, index: int, chief: OrbitalElements | None = None,
-                     n_steps: int | None = None) -> Problem:
+def elliptic_problem(
+    seed: int, index: int, chief: OrbitalElements | None = None, n_steps: int | None = None
+) -> Problem:
     """Elliptic-scenario instance (seed, index) about ``chief`` (mean elements, SI; default: the
     grid chief that :func:`sample` draws).
 
@@ -432,13 +535,34 @@ def elliptic_problem(seed: int, index: int, chief: OrbitalElements | None = None
     """
     rng, n = _draw_start("elliptic", seed, index, n_steps)
     cg = ELLIPTIC_CHIEF_GRID
-    grid_chief = OrbitalElements(*(rng.choice(v) for v in (cg.a, cg.e, cg.i, cg.raan, cg.argp, cg.M)))
+    grid_chief = OrbitalElements(
+        *(rng.choice(v) for v in (cg.a, cg.e, cg.i, cg.raan, cg.argp, cg.M))
+    )
     chief = grid_chief if chief is None else chief
     lin = discretize(chief, ELLIPTIC.dt, n, ELLIPTIC.kind)
     ig = ELLIPTIC_INITIAL_GRID
-    offsets = np.array([rng.choice(ig.da), rng.choice(ig.de), rng.choice(ig.di), rng.choice(ig.draan),
-                        rng.choice(ig.dargp), ig.dM])
+    offsets = np.array(
+        [
+            rng.choice(ig.da),
+            rng.choice(ig.de),
+            rng.choice(ig.di),
+            rng.choice(ig.draan),
+            rng.choice(ig.dargp),
+            ig.dM,
+        ]
+    )
     x0 = offset_start(chief, offsets)
     xf = _rtn_to_state(lin, n - 1, ELLIPTIC_TERMINAL_RTN)
-    return Problem(scenario="elliptic", seed=int(seed), index=int(index), chief=chief, kind=ELLIPTIC.kind,
-                   dt=ELLIPTIC.dt, n_steps=n, x0=x0, xf=xf, u_max=ELLIPTIC.u_max, safety=ELLIPTIC.safety)
+    return Problem(
+        scenario="elliptic",
+        seed=int(seed),
+        index=int(index),
+        chief=chief,
+        kind=ELLIPTIC.kind,
+        dt=ELLIPTIC.dt,
+        n_steps=n,
+        x0=x0,
+        xf=xf,
+        u_max=ELLIPTIC.u_max,
+        safety=ELLIPTIC.safety,
+    )

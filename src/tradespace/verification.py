@@ -36,6 +36,7 @@ __all__ = [
 
 # ----- one complete comparison ----------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Case:
     """One verification case.
@@ -64,7 +65,9 @@ class Case:
         if self.rtn is not None:
             r_d, v_d = roe.rtn_to_eci(r_c, v_c, np.asarray(self.rtn, dtype=float))
         else:
-            dep = roe.to_elements(self.chief, np.asarray(self.aroe, dtype=float) / self.chief.a, self.kind)
+            dep = roe.to_elements(
+                self.chief, np.asarray(self.aroe, dtype=float) / self.chief.a, self.kind
+            )
             r_d, v_d = elements_to_rv(dep)
         return r_c, v_c, r_d, v_d
 
@@ -139,7 +142,9 @@ class CaseResult:
     @property
     def err_pos_offset(self) -> float:
         """Max |r(exact map of x_secular) − r_true|, m: the osculating–mean offset alone."""
-        return float(np.max(np.linalg.norm(self.rtn_secular[:, :3] - self.rtn_true[:, :3], axis=-1)))
+        return float(
+            np.max(np.linalg.norm(self.rtn_secular[:, :3] - self.rtn_true[:, :3], axis=-1))
+        )
 
     @property
     def err_pos_kep(self) -> float:
@@ -160,7 +165,6 @@ class CaseResult:
     def second_order_scale(self) -> float:
         """a·|δα|·|Δδα| = separation·drift/a, m: the size of the STM linearization error (§8.2)."""
         return self.separation * self.drift / float(self.lin.a)
-
 
 
 def run_case(case: Case) -> CaseResult:
@@ -203,10 +207,22 @@ def run_case(case: Case) -> CaseResult:
     rtn_psi = np.einsum("kij,kj->ki", lin.psi, x_stm)
     rtn_exact = roe.to_rtn(lin.chief, x_stm / a, case.kind)
     rtn_secular = roe.to_rtn(lin.chief, x_secular / a, case.kind)
-    return CaseResult(case=case, lin=lin, t=t, x_true=x_true, x_stm=x_stm, x_kep=x_kep, x_secular=x_secular,
-                      rtn_true=rtn_true, rtn_psi=rtn_psi, rtn_exact=rtn_exact, rtn_secular=rtn_secular,
-                      window=window, n_rhs=traj.n_rhs,
-                      extra={"chief_mean": chief_m})
+    return CaseResult(
+        case=case,
+        lin=lin,
+        t=t,
+        x_true=x_true,
+        x_stm=x_stm,
+        x_kep=x_kep,
+        x_secular=x_secular,
+        rtn_true=rtn_true,
+        rtn_psi=rtn_psi,
+        rtn_exact=rtn_exact,
+        rtn_secular=rtn_secular,
+        window=window,
+        n_rhs=traj.n_rhs,
+        extra={"chief_mean": chief_m},
+    )
 
 
 def kepler_second_order_dlambda(result: CaseResult) -> float:
@@ -234,16 +250,32 @@ _ELLIPTIC_CHIEFS = {  # perigee altitudes 747 km, 1222 km, 772 km
     "e0.35": OrbitalElements(1.1e7, 0.35, 2.2, 5.0, 0.7, 1.3),
 }
 _REPRESENTATIVE_AROE = tuple(scenarios.REPRESENTATIVE.x0)  # m, eROE
-_LEO_RTN = tuple(scenarios.LEO_INITIAL_RTN.nominal_rtn)  # m, m/s: 4 km below, 17.5 km behind; vT = 1.5 n·4 km
+_LEO_RTN = tuple(
+    scenarios.LEO_INITIAL_RTN.nominal_rtn
+)  # m, m/s: 4 km below, 17.5 km behind; vT = 1.5 n·4 km
 
 CASES: dict[str, Case] = {
     # LEO, qns, dt = 171.4 s, 84 steps = 14,398 s ≈ 4 h (2.6 orbits).
     "leo": Case("leo", scenarios.LEO_CHIEF, "qns", scenarios.LEO.dt, 85, rtn=_LEO_RTN),
-    "leo-tight": Case("leo-tight", scenarios.LEO_CHIEF, "qns", scenarios.LEO.dt, 85,
-                      rtn=tuple(0.01 * np.array(_LEO_RTN))),
+    "leo-tight": Case(
+        "leo-tight",
+        scenarios.LEO_CHIEF,
+        "qns",
+        scenarios.LEO.dt,
+        85,
+        rtn=tuple(0.01 * np.array(_LEO_RTN)),
+    ),
 }
 for _name, _chief in _ELLIPTIC_CHIEFS.items():
     # eROE, dt = 440.8 s, 98 steps = 43,198 s ≈ 12 h; the representative (300 km) and a 1/50 one (6 km).
-    CASES[f"{_name}-rep"] = Case(f"{_name}-rep", _chief, "eroe", scenarios.ELLIPTIC.dt, 99, aroe=_REPRESENTATIVE_AROE)
-    CASES[f"{_name}-tight"] = Case(f"{_name}-tight", _chief, "eroe", scenarios.ELLIPTIC.dt, 99,
-                                   aroe=tuple(np.array(_REPRESENTATIVE_AROE) / 50.0))
+    CASES[f"{_name}-rep"] = Case(
+        f"{_name}-rep", _chief, "eroe", scenarios.ELLIPTIC.dt, 99, aroe=_REPRESENTATIVE_AROE
+    )
+    CASES[f"{_name}-tight"] = Case(
+        f"{_name}-tight",
+        _chief,
+        "eroe",
+        scenarios.ELLIPTIC.dt,
+        99,
+        aroe=tuple(np.array(_REPRESENTATIVE_AROE) / 50.0),
+    )

@@ -13,4 +13,6 @@ def step(model, k, x, u) -> np.ndarray:
     after the impulse at t_k and the coast of Δt (k, x, u batched alike: all steps of a trajectory
     in one call), composed of the model's burn and the numpy maps (secular propagation, ROE)."""
     k = np.asarray(k)
-    return model.state(model._chief(k + 1), propagate_mean(model._burn(k, x, u), model.lin.dt, model.lin.j2))
+    return model.state(
+        model._chief(k + 1), propagate_mean(model._burn(k, x, u), model.lin.dt, model.lin.j2)
+    )

@@ -67,4 +67,6 @@ def terms(model, r, sigma_r):
 def surrogate(model, xplus, sigma_r) -> np.ndarray:
     """h_{k,i} ``(K, N_s)`` of the LTV drift from post-maneuver states ``xplus`` ``(K, 6)`` (m) with
     the drifted position covariance ``sigma_r`` ``(K, N_s, 3, 3)`` (m²) held as given."""
-    return terms(model, np.einsum("kicj,kj->kic", model.B, np.asarray(xplus, dtype=float)), sigma_r)[0]
+    return terms(
+        model, np.einsum("kicj,kj->kic", model.B, np.asarray(xplus, dtype=float)), sigma_r
+    )[0]

@@ -18,25 +18,60 @@ import os
 import signal
 import sys
 import threading
-from typing import NoReturn, Sequence
+from collections.abc import Sequence
+from typing import NoReturn
 
 from tradespace import __version__
 from tradespace.cli import dataset, drift, evaluate, export, pareto, solve, sweep, train, verify
-from tradespace.cli.args import (EXIT_USAGE, CliError, Parser, hours, non_negative_int, number, parse_elements,
-                                 parse_floats, positive)
+from tradespace.cli.args import (
+    EXIT_USAGE,
+    CliError,
+    Parser,
+    hours,
+    non_negative_int,
+    number,
+    parse_elements,
+    parse_floats,
+    positive,
+)
 from tradespace.cli.signals import Stopped, end, on_signal, stop_message
 from tradespace.errors import TradespaceError
 
-__all__ = ["EXIT_USAGE", "CliError", "build_parser", "entry", "hours", "main", "non_negative_int", "number",
-           "parse_elements", "parse_floats", "positive"]
+__all__ = [
+    "EXIT_USAGE",
+    "CliError",
+    "build_parser",
+    "entry",
+    "hours",
+    "main",
+    "non_negative_int",
+    "number",
+    "parse_elements",
+    "parse_floats",
+    "positive",
+]
 
-COMMANDS = (drift, solve, dataset, train, pareto, sweep, evaluate, export, verify)  # in the order --help lists them
+COMMANDS = (
+    drift,
+    solve,
+    dataset,
+    train,
+    pareto,
+    sweep,
+    evaluate,
+    export,
+    verify,
+)  # in the order --help lists them
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = Parser(prog="tradespace", description=(
-        "Rendezvous tradespace exploration: passively safe trajectories, Δv against flight time. "
-        "Units: inputs state their units in each option's help; SI inside."))
+    parser = Parser(
+        prog="tradespace",
+        description=(
+            "Rendezvous tradespace exploration: passively safe trajectories, Δv against flight time. "
+            "Units: inputs state their units in each option's help; SI inside."
+        ),
+    )
     parser.add_argument("--version", action="version", version=f"tradespace {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for command in COMMANDS:
@@ -71,7 +106,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         except Stopped as exc:
             print(stop_message(args, exc.signum), file=sys.stderr)
-            if argv is None:  # a process of its own (the console script, python -m): leave at once, nothing left behind
+            if (
+                argv is None
+            ):  # a process of its own (the console script, python -m): leave at once, nothing left behind
                 end(128 + exc.signum)
             return 128 + exc.signum
         except KeyboardInterrupt:  # raised by the code itself (tests), not by a signal
@@ -83,7 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 signal.signal(sig, handler)
 
 
-def entry() -> "NoReturn":
+def entry() -> NoReturn:
     """The ``tradespace`` command: :func:`main`, then leave at once (:func:`.signals.end`). By the time
     main returns every file is written and closed and every pool ended; the interpreter's own shutdown
     would then spend ≈ 0.5 s here tearing down torch, numba and matplotlib, for nothing the user sees."""

@@ -2,5 +2,7 @@
 
 from tradespace.cli import entry
 
-if __name__ == "__main__":  # pragma: no cover - imported, as pkgutil.walk_packages does, it runs nothing
+if (
+    __name__ == "__main__"
+):  # pragma: no cover - imported, as pkgutil.walk_packages does, it runs nothing
     entry()

@@ -5,7 +5,7 @@ objects. Imports nothing heavy at the top: ``tradespace --help`` builds every pa
 from __future__ import annotations
 
 import argparse
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -28,11 +28,14 @@ class Parser(argparse.ArgumentParser):
 
 # ----- argparse types and text → numbers ---------------------------------------------------------
 
+
 def parse_floats(text: str, count: int, what: str) -> np.ndarray:
     """Parse ``count`` comma-separated finite numbers, or raise CliError naming ``what``."""
     parts = [p.strip() for p in text.split(",")]
     if len(parts) != count:
-        raise CliError(f"{what}: expected {count} comma-separated numbers, got {len(parts)} in {text!r}")
+        raise CliError(
+            f"{what}: expected {count} comma-separated numbers, got {len(parts)} in {text!r}"
+        )
     try:
         values = np.array([float(p) for p in parts])
     except ValueError:
@@ -52,19 +55,35 @@ def parse_elements(text: str, what: str):
     return check_physical(OrbitalElements.from_degrees(*values), what)
 
 
-def number(kind: Callable[[str], float | int], what: str, low: float = 0.0, high: float = np.inf,
-           low_inclusive: bool = False) -> Callable[[str], float | int]:
+def number(
+    kind: Callable[[str], float | int],
+    what: str,
+    low: float = 0.0,
+    high: float = np.inf,
+    low_inclusive: bool = False,
+) -> Callable[[str], float | int]:
     """An argparse type: a finite number of ``kind`` above ``low`` (or at it) and at most ``high``."""
 
     def convert(text: str):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{what} must be {'an integer' if kind is int else 'a number'}, "
-                                             f"got {text!r}") from None
-        if not np.isfinite(value) or value > high or value < low or (value == low and not low_inclusive):
-            rule = (f"between {low:g} and {high:g}" if np.isfinite(high)
-                    else f">= {low:g}" if low_inclusive else f"a finite number > {low:g}")
+            raise argparse.ArgumentTypeError(
+                f"{what} must be {'an integer' if kind is int else 'a number'}, got {text!r}"
+            ) from None
+        if (
+            not np.isfinite(value)
+            or value > high
+            or value < low
+            or (value == low and not low_inclusive)
+        ):
+            rule = (
+                f"between {low:g} and {high:g}"
+                if np.isfinite(high)
+                else f">= {low:g}"
+                if low_inclusive
+                else f"a finite number > {low:g}"
+            )
             raise argparse.ArgumentTypeError(f"{what} must be {rule}, got {text!r}")
         return value
 
@@ -89,41 +108,68 @@ def hours(what: str) -> Callable[[str], float]:
 
 # ----- option groups of several commands ---------------------------------------------------------
 
-def add_fidelity_option(p: argparse.ArgumentParser, default: str | None = DEFAULT_FIDELITY,
-                        note: str = "default") -> None:
+
+def add_fidelity_option(
+    p: argparse.ArgumentParser, default: str | None = DEFAULT_FIDELITY, note: str = "default"
+) -> None:
     """--fidelity linear|mean-j2 (solve, train, pareto, sweep, evaluate)."""
-    p.add_argument("--fidelity", choices=[DEFAULT_FIDELITY, PAPER_FIDELITY], default=default,
-                   help="the model SCvx* refines on and c₁ is counted on: mean-j2, the exact secular-J2 relative "
-                        f"motion ({note}), or linear, the paper's LTV model (datasets, ablations)")
+    p.add_argument(
+        "--fidelity",
+        choices=[DEFAULT_FIDELITY, PAPER_FIDELITY],
+        default=default,
+        help="the model SCvx* refines on and c₁ is counted on: mean-j2, the exact secular-J2 relative "
+        f"motion ({note}), or linear, the paper's LTV model (datasets, ablations)",
+    )
 
 
 def add_workers_options(p: argparse.ArgumentParser) -> None:
     """--workers N | --scheduler tcp://HOST:PORT (dataset generate and aggregate, sweep, evaluate)."""
     ex = p.add_mutually_exclusive_group()
-    ex.add_argument("--workers", type=positive(int, "--workers"), default=None,
-                    help="local worker processes (default: all cores)")
-    ex.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster instead")
+    ex.add_argument(
+        "--workers",
+        type=positive(int, "--workers"),
+        default=None,
+        help="local worker processes (default: all cores)",
+    )
+    ex.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster instead"
+    )
 
 
 def add_boundary_options(p: argparse.ArgumentParser) -> None:
     """--initial-elements | --initial-roe | --initial-rtn and --final-rtn (pareto and sweep), read by
     :func:`start_from_args` and :func:`final_from_args`."""
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--initial-elements", metavar="DA,DE,DI,DRAAN,DARGP,DM",
-                   help="servicer's initial mean elements minus the target's: δa in m, δe, then δi, δΩ, δω, δM in "
-                        "degrees (default: the paper's representative start, whose offsets are δa −15697 m, δe "
-                        "2.455e-4, δi 0.0191°, δΩ −0.0019°, δω −0.0610°, δM −1.716°: on its own target exactly "
-                        "the a·eROE below, on any other target the same kind of approach)")
-    g.add_argument("--initial-roe", metavar="X1,...,X6",
-                   help="servicer's initial a·eROE, m: a·(δa, δλ, δex, δey, δix, δiy), the same numbers about any "
-                        "target (the paper's representative: −15.1, −300, 53.1, −19.6, 3.05, −0.18 km)")
-    g.add_argument("--initial-rtn", metavar="R,T,N,VR,VT,VN",
-                   help="servicer's initial state in the target's RTN frame: m and m/s (instead of --initial-roe)")
-    p.add_argument("--final-rtn", default="0,1500,0,0,0,0", metavar="R,T,N,VR,VT,VN",
-                   help="terminal waypoint in the target's RTN frame: m and m/s (default 1.5 km along-track, at rest)")
+    g.add_argument(
+        "--initial-elements",
+        metavar="DA,DE,DI,DRAAN,DARGP,DM",
+        help="servicer's initial mean elements minus the target's: δa in m, δe, then δi, δΩ, δω, δM in "
+        "degrees (default: the paper's representative start, whose offsets are δa −15697 m, δe "
+        "2.455e-4, δi 0.0191°, δΩ −0.0019°, δω −0.0610°, δM −1.716°: on its own target exactly "
+        "the a·eROE below, on any other target the same kind of approach)",
+    )
+    g.add_argument(
+        "--initial-roe",
+        metavar="X1,...,X6",
+        help="servicer's initial a·eROE, m: a·(δa, δλ, δex, δey, δix, δiy), the same numbers about any "
+        "target (the paper's representative: −15.1, −300, 53.1, −19.6, 3.05, −0.18 km)",
+    )
+    g.add_argument(
+        "--initial-rtn",
+        metavar="R,T,N,VR,VT,VN",
+        help="servicer's initial state in the target's RTN frame: m and m/s (instead of --initial-roe)",
+    )
+    p.add_argument(
+        "--final-rtn",
+        default="0,1500,0,0,0,0",
+        metavar="R,T,N,VR,VT,VN",
+        help="terminal waypoint in the target's RTN frame: m and m/s (default 1.5 km along-track, at rest)",
+    )
 
 
-def add_flight_time_options(p: argparse.ArgumentParser, shortest: str, longest: str, count: str) -> None:
+def add_flight_time_options(
+    p: argparse.ArgumentParser, shortest: str, longest: str, count: str
+) -> None:
     """--tof-min H, --tof-max H (read by :func:`flight_times`) and --count B (pareto and sweep), with
     the command's help texts."""
     p.add_argument("--tof-min", type=hours("--tof-min"), default=None, metavar="H", help=shortest)
@@ -133,6 +179,7 @@ def add_flight_time_options(p: argparse.ArgumentParser, shortest: str, longest: 
 
 # ----- those options read -------------------------------------------------------------------------
 
+
 def start_from_args(args: argparse.Namespace, chief):
     """The servicer's :class:`tradespace.scenarios.Start` from --initial-elements/--initial-roe/
     --initial-rtn (about ``chief``; None: a sweep's many targets); none given: the representative
@@ -141,10 +188,14 @@ def start_from_args(args: argparse.Namespace, chief):
     from tradespace.dynamics import discretize
 
     if args.initial_elements is not None:
-        v = parse_floats(args.initial_elements, 6, "--initial-elements (δa m; δe; δi, δΩ, δω, δM deg)")
+        v = parse_floats(
+            args.initial_elements, 6, "--initial-elements (δa m; δe; δi, δΩ, δω, δM deg)"
+        )
         return scenarios.Start("elements", (v[0], v[1], *np.radians(v[2:])))
     if args.initial_roe is not None:
-        return scenarios.Start("eroe", tuple(parse_floats(args.initial_roe, 6, "--initial-roe (a·eROE, m)")))
+        return scenarios.Start(
+            "eroe", tuple(parse_floats(args.initial_roe, 6, "--initial-roe (a·eROE, m)"))
+        )
     if args.initial_rtn is not None:
         rtn = parse_floats(args.initial_rtn, 6, "--initial-rtn (R,T,N m; vR,vT,vN m/s)")
         psi0 = discretize(chief, scenarios.ELLIPTIC.dt, 2, scenarios.ELLIPTIC.kind).psi[0]
@@ -162,4 +213,6 @@ def flight_times(args: argparse.Namespace) -> tuple[float, float]:
     from tradespace import scenarios
 
     lo, hi = scenarios.REPRESENTATIVE.tof_h
-    return (lo * 3600 if args.tof_min is None else args.tof_min), (hi * 3600 if args.tof_max is None else args.tof_max)
+    return (lo * 3600 if args.tof_min is None else args.tof_min), (
+        hi * 3600 if args.tof_max is None else args.tof_max
+    )

@@ -6,32 +6,77 @@ import argparse
 import sys
 from pathlib import Path
 
-from tradespace.cli.args import CliError, add_fidelity_option, add_workers_options, non_negative_int, positive
+from tradespace.cli.args import (
+    CliError,
+    add_fidelity_option,
+    add_workers_options,
+    non_negative_int,
+    positive,
+)
 from tradespace.cli.common import print_json, shipped
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("evaluate", help="RQ1/RQ2: CVX-SCP against ART-SCP on held-out test scenarios",
-                       description=run.__doc__)
-    p.add_argument("--experiment", choices=["leo", "elliptic", "debris"], required=True,
-                   help="leo / elliptic: the scenario's sampler; debris: catalog objects as elliptic chiefs")
-    p.add_argument("--count", type=positive(int, "--count"), default=2000, help="test scenarios (default 2000)")
-    p.add_argument("--seed", type=non_negative_int("--seed"), default=1000,
-                   help="test-scenario seed; must differ from the model's training seed (default 1000)")
-    p.add_argument("--model", default=None,
-                   help="checkpoint directory (default: models/leo for leo, models/elliptic otherwise)")
-    p.add_argument("--catalog", metavar="FILE", default=None, help="TLE/3LE or OMM catalog (debris only; required)")
-    p.add_argument("--out", default=None, help="results directory (default ./tradespace-eval-<experiment>; "
-                                               "rerun the same command to resume)")
+    p = sub.add_parser(
+        "evaluate",
+        help="RQ1/RQ2: CVX-SCP against ART-SCP on held-out test scenarios",
+        description=run.__doc__,
+    )
+    p.add_argument(
+        "--experiment",
+        choices=["leo", "elliptic", "debris"],
+        required=True,
+        help="leo / elliptic: the scenario's sampler; debris: catalog objects as elliptic chiefs",
+    )
+    p.add_argument(
+        "--count", type=positive(int, "--count"), default=2000, help="test scenarios (default 2000)"
+    )
+    p.add_argument(
+        "--seed",
+        type=non_negative_int("--seed"),
+        default=1000,
+        help="test-scenario seed; must differ from the model's training seed (default 1000)",
+    )
+    p.add_argument(
+        "--model",
+        default=None,
+        help="checkpoint directory (default: models/leo for leo, models/elliptic otherwise)",
+    )
+    p.add_argument(
+        "--catalog",
+        metavar="FILE",
+        default=None,
+        help="TLE/3LE or OMM catalog (debris only; required)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="results directory (default ./tradespace-eval-<experiment>; "
+        "rerun the same command to resume)",
+    )
     add_workers_options(p)
-    p.add_argument("--monte-carlo", type=non_negative_int("--monte-carlo"), default=20, metavar="K",
-                   help="Monte Carlo check of the chance constraint on K converged ART-SCP solutions (default 20)")
-    p.add_argument("--nonlinear", type=non_negative_int("--nonlinear"), default=20, metavar="K",
-                   help="fly K converged ART-SCP solutions through two-body + J2 (default 20)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON instead of the tables")
+    p.add_argument(
+        "--monte-carlo",
+        type=non_negative_int("--monte-carlo"),
+        default=20,
+        metavar="K",
+        help="Monte Carlo check of the chance constraint on K converged ART-SCP solutions (default 20)",
+    )
+    p.add_argument(
+        "--nonlinear",
+        type=non_negative_int("--nonlinear"),
+        default=20,
+        metavar="K",
+        help="fly K converged ART-SCP solutions through two-body + J2 (default 20)",
+    )
+    p.add_argument(
+        "--json", action="store_true", help="print the summary as JSON instead of the tables"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_fidelity_option(p)
-    p.set_defaults(func=run, resume_hint="finished chunks are saved in {out}; rerun the same command to resume")
+    p.set_defaults(
+        func=run, resume_hint="finished chunks are saved in {out}; rerun the same command to resume"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,14 +87,26 @@ def run(args: argparse.Namespace) -> int:
     from tradespace.evaluation import run as evaluate
 
     if args.experiment == "debris" and args.catalog is None:
-        raise CliError("--experiment debris needs --catalog FILE (TLE/3LE or OMM catalog of the debris objects)")
+        raise CliError(
+            "--experiment debris needs --catalog FILE (TLE/3LE or OMM catalog of the debris objects)"
+        )
     if args.experiment != "debris" and args.catalog is not None:
         raise CliError(f"--catalog is for --experiment debris, not {args.experiment}")
     model_dir = Path(args.model) if args.model else shipped(SCENARIO_OF[args.experiment])
-    cfg = EvaluationConfig(args.experiment, args.count, Path(args.out or f"tradespace-eval-{args.experiment}"),
-                           model_dir, seed=args.seed, catalog=Path(args.catalog) if args.catalog else None,
-                           workers=args.workers, scheduler=args.scheduler, monte_carlo=args.monte_carlo,
-                           nonlinear=args.nonlinear, progress=not args.quiet, fidelity=args.fidelity)
+    cfg = EvaluationConfig(
+        args.experiment,
+        args.count,
+        Path(args.out or f"tradespace-eval-{args.experiment}"),
+        model_dir,
+        seed=args.seed,
+        catalog=Path(args.catalog) if args.catalog else None,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        monte_carlo=args.monte_carlo,
+        nonlinear=args.nonlinear,
+        progress=not args.quiet,
+        fidelity=args.fidelity,
+    )
     res = evaluate(cfg)
     for note in res.notes:
         print(f"note: {note}", file=sys.stderr)
@@ -57,7 +114,11 @@ def run(args: argparse.Namespace) -> int:
         return print_json(res.summary)
     print(results_markdown(res.summary), end="")
     per = res.summary.get("worker_seconds_per_scenario")
-    print(f"\n{res.solved} scenarios solved now, {res.summary['scenarios'] - res.solved} from earlier chunks"
-          + ("" if per is None else f"; {per:.2f} worker-s per scenario"))
-    print(f"results: {res.out / 'results.json'}; figures: " + ", ".join(p.name for p in res.files[1:]))
+    print(
+        f"\n{res.solved} scenarios solved now, {res.summary['scenarios'] - res.solved} from earlier chunks"
+        + ("" if per is None else f"; {per:.2f} worker-s per scenario")
+    )
+    print(
+        f"results: {res.out / 'results.json'}; figures: " + ", ".join(p.name for p in res.files[1:])
+    )
     return 0

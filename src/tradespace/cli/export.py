@@ -9,17 +9,43 @@ from tradespace.cli.args import hours, positive
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("export", help="a saved trajectory as CCSDS OEM ephemerides and a maneuver plan",
-                       description=run.__doc__)
+    p = sub.add_parser(
+        "export",
+        help="a saved trajectory as CCSDS OEM ephemerides and a maneuver plan",
+        description=run.__doc__,
+    )
     p.add_argument("file", help="a pareto.json written by `tradespace pareto`")
-    p.add_argument("--tof", type=hours("--tof"), required=True, metavar="H", help="the flight time, h (as in the table)")
-    p.add_argument("--method", choices=["art-scp", "cvx-scp", "art", "cvx"], default="art-scp",
-                   help="which trajectory at that flight time (default art-scp)")
-    p.add_argument("--epoch", metavar="ISO_UTC", default=None,
-                   help="UTC epoch of the study's t = 0 (default: the study's, from its catalog element set)")
-    p.add_argument("--step", type=positive(float, "--step"), default=60.0, metavar="S",
-                   help="ephemeris step, s (default 60; the largest step not above it that divides the burn interval)")
-    p.add_argument("--out", default="tradespace-export", help="directory for the files (default ./tradespace-export)")
+    p.add_argument(
+        "--tof",
+        type=hours("--tof"),
+        required=True,
+        metavar="H",
+        help="the flight time, h (as in the table)",
+    )
+    p.add_argument(
+        "--method",
+        choices=["art-scp", "cvx-scp", "art", "cvx"],
+        default="art-scp",
+        help="which trajectory at that flight time (default art-scp)",
+    )
+    p.add_argument(
+        "--epoch",
+        metavar="ISO_UTC",
+        default=None,
+        help="UTC epoch of the study's t = 0 (default: the study's, from its catalog element set)",
+    )
+    p.add_argument(
+        "--step",
+        type=positive(float, "--step"),
+        default=60.0,
+        metavar="S",
+        help="ephemeris step, s (default 60; the largest step not above it that divides the burn interval)",
+    )
+    p.add_argument(
+        "--out",
+        default="tradespace-export",
+        help="directory for the files (default ./tradespace-export)",
+    )
     p.set_defaults(func=run)
 
 
@@ -29,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
     plan (maneuvers.csv: UTC epoch, Δv in RTN and GCRF, m/s)."""
     from tradespace.mission import export
 
-    choice, epoch = export.prepare(args.file, args.tof / 3600, args.method, args.epoch)  # before any directory
+    choice, epoch = export.prepare(
+        args.file, args.tof / 3600, args.method, args.epoch
+    )  # before any directory
     with output_directory(args.out) as out:
         files = export.export(choice, epoch, out, args.step)
     for f in files:

@@ -39,7 +39,7 @@ def on_signal(signum: int, frame) -> None:
     raise Stopped(signum)
 
 
-def end(code: int) -> "NoReturn":
+def end(code: int) -> NoReturn:
     """Leave now: flush what was printed, end any worker processes, release multiprocessing's
     semaphores (its own exit hook), and skip the rest of the interpreter's shutdown: joining the
     executor threads there is where interrupted runs used to hang, and tearing down torch's threads
@@ -60,7 +60,9 @@ def end(code: int) -> "NoReturn":
 
 
 def stop_message(args: argparse.Namespace, signum: int) -> str:
-    hint = getattr(args, "resume_hint", None)  # what an interrupted command has kept, and how to go on
+    hint = getattr(
+        args, "resume_hint", None
+    )  # what an interrupted command has kept, and how to go on
     out = getattr(args, "out", None) or f"tradespace-eval-{getattr(args, 'experiment', '')}"
     what = "interrupted" if signum == signal.SIGINT else "terminated"
     return f"tradespace: {what}" + ("" if hint is None else "; " + hint.format(out=out))

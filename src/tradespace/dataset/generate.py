@@ -25,17 +25,14 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from tradespace import scenarios
-from tradespace.fidelity import FIDELITIES, PAPER_FIDELITY
 from tradespace.atomic import file_sha256, output_directory
-from tradespace.errors import InputError
-from tradespace.parallel import ParallelError, run_tasks
 from tradespace.dataset.store import (
     MANIFEST_FORMAT,
     VERSION,
@@ -51,6 +48,9 @@ from tradespace.dataset.store import (
     write_manifest,
     write_shard,
 )
+from tradespace.errors import InputError
+from tradespace.fidelity import FIDELITIES, PAPER_FIDELITY
+from tradespace.parallel import ParallelError, run_tasks
 
 DEFAULT_SHARD_SIZE = 100
 
@@ -67,9 +67,17 @@ class ShardSpec:
 
 
 def method_record(sol, violated: np.ndarray) -> MethodRecord:
-    return MethodRecord(states=np.asarray(sol.states), controls=np.asarray(sol.controls), violated=violated,
-                        cost=float(sol.cost), c1=int(violated.sum()), iterations=int(sol.iterations),
-                        converged=bool(sol.converged), status=str(sol.status), runtime_s=float(sol.runtime_s))
+    return MethodRecord(
+        states=np.asarray(sol.states),
+        controls=np.asarray(sol.controls),
+        violated=violated,
+        cost=float(sol.cost),
+        c1=int(violated.sum()),
+        iterations=int(sol.iterations),
+        converged=bool(sol.converged),
+        status=str(sol.status),
+        runtime_s=float(sol.runtime_s),
+    )
 
 
 def _violated(safety, sol) -> np.ndarray:
@@ -91,11 +99,16 @@ def label_model(p, fidelity: str, lin=None):
     exact propagation). ``lin``: the problem's dynamics if already discretized."""
     from tradespace.optimize.model import Model
 
-    return Model.build(p, fidelity, lin, oversample=1) if fidelity == PAPER_FIDELITY else Model.build(p, fidelity, lin)
+    return (
+        Model.build(p, fidelity, lin, oversample=1)
+        if fidelity == PAPER_FIDELITY
+        else Model.build(p, fidelity, lin)
+    )
 
 
-def solve_instance(scenario: str, seed: int, index: int, fidelity: str = PAPER_FIDELITY,
-                   chiefs: str = "grid") -> tuple[InstanceRecord | None, str]:
+def solve_instance(
+    scenario: str, seed: int, index: int, fidelity: str = PAPER_FIDELITY, chiefs: str = "grid"
+) -> tuple[InstanceRecord | None, str]:
     """Solve instance ``index``: (record, "converged") if SCP converged, else (None, why not).
     The violated flags of both records (the CTG labels) are counted on the same safety model."""
     from tradespace.optimize import solve_cvx, solve_scp
@@ -111,7 +124,12 @@ def solve_instance(scenario: str, seed: int, index: int, fidelity: str = PAPER_F
         return None, scp.status
     cvx.converged = True
     rec = InstanceRecord(
-        index=index, problem_json=p.to_json(), chief=p.chief.as_array(), dt=p.dt, x0=p.x0, xf=p.xf,
+        index=index,
+        problem_json=p.to_json(),
+        chief=p.chief.as_array(),
+        dt=p.dt,
+        x0=p.x0,
+        xf=p.xf,
         cvx=method_record(cvx, _violated(safety, cvx)),
         scp=method_record(scp, safety.evaluate(scp.states, scp.controls).violated),
     )
@@ -134,8 +152,16 @@ def solve_shard(spec: ShardSpec) -> ShardData:
 
 # ----- planning and resuming -------------------------------------------------------------------
 
-def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int,
-         fidelity: str = PAPER_FIDELITY, chiefs: str = "grid") -> tuple[dict, list[ShardSpec], list[str]]:
+
+def plan(
+    out: Path,
+    scenario: str,
+    count: int,
+    seed: int,
+    shard_size: int,
+    fidelity: str = PAPER_FIDELITY,
+    chiefs: str = "grid",
+) -> tuple[dict, list[ShardSpec], list[str]]:
     """Load or create the manifest; return it, the shards still to do, and messages about repairs.
 
     A shard file not in the manifest (the run was killed between writing it and recording it) is
@@ -148,16 +174,34 @@ def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int,
     manifest = read_manifest(out)
     if manifest is None:
         if any(out.glob("shard-*.h5")):
-            raise DatasetError(f"{out}: has shard files but no manifest.json; refusing to mix datasets")
-        manifest = {"format": MANIFEST_FORMAT, "version": VERSION, "scenario": scenario, "seed": seed,
-                    "count": count, "shard_size": shard_size, "fidelity": fidelity, "chiefs": chiefs, "shards": {}}
+            raise DatasetError(
+                f"{out}: has shard files but no manifest.json; refusing to mix datasets"
+            )
+        manifest = {
+            "format": MANIFEST_FORMAT,
+            "version": VERSION,
+            "scenario": scenario,
+            "seed": seed,
+            "count": count,
+            "shard_size": shard_size,
+            "fidelity": fidelity,
+            "chiefs": chiefs,
+            "shards": {},
+        }
     else:
         want = (scenario, seed, shard_size, fidelity, chiefs)
-        have = (manifest["scenario"], manifest["seed"], manifest["shard_size"], manifest_fidelity(manifest),
-                manifest_chiefs(manifest))
+        have = (
+            manifest["scenario"],
+            manifest["seed"],
+            manifest["shard_size"],
+            manifest_fidelity(manifest),
+            manifest_chiefs(manifest),
+        )
         if want != have:
-            raise DatasetError(f"{out}: holds a dataset with (scenario, seed, shard size, fidelity, chiefs) = {have}, "
-                               f"not {want}; use another --out")
+            raise DatasetError(
+                f"{out}: holds a dataset with (scenario, seed, shard size, fidelity, chiefs) = {have}, "
+                f"not {want}; use another --out"
+            )
         manifest["count"] = max(int(manifest["count"]), count)
     specs = []
     for shard_id, start in enumerate(range(0, count, shard_size)):
@@ -167,17 +211,21 @@ def plan(out: Path, scenario: str, count: int, seed: int, shard_size: int,
         entry = manifest["shards"].get(name)
         if entry is not None:
             if (entry["start"], entry["stop"]) != (start, stop):
-                raise DatasetError(f"{name}: covers [{entry['start']}, {entry['stop']}) but this run needs "
-                                   f"[{start}, {stop}); a count that is not a multiple of the shard size can "
-                                   "only be extended with a new --out")
+                raise DatasetError(
+                    f"{name}: covers [{entry['start']}, {entry['stop']}) but this run needs "
+                    f"[{start}, {stop}); a count that is not a multiple of the shard size can "
+                    "only be extended with a new --out"
+                )
             if path.exists() and file_sha256(path) == entry["sha256"]:
                 continue
             del manifest["shards"][name]
             if path.exists():
                 kept = path.with_name(name + ".corrupt")
                 os.replace(path, kept)
-                notes.append(f"{name}: checksum did not match the manifest (corrupt); moved to {kept.name}, solving "
-                             "it again")
+                notes.append(
+                    f"{name}: checksum did not match the manifest (corrupt); moved to {kept.name}, solving "
+                    "it again"
+                )
             else:
                 notes.append(f"{name}: listed in the manifest but missing; solving it again")
         elif path.exists():
@@ -198,8 +246,15 @@ def _entry_from_file(path: Path, start: int, stop: int) -> dict:
         failed: dict[str, int] = {}
         for s in f["failed/status"].asstr()[:]:
             failed[s] = failed.get(s, 0) + 1
-    return {"file": path.name, "start": start, "stop": stop, "kept": kept, "failed": failed,
-            "sha256": file_sha256(path), "runtime_s": None}
+    return {
+        "file": path.name,
+        "start": start,
+        "stop": stop,
+        "kept": kept,
+        "failed": failed,
+        "sha256": file_sha256(path),
+        "runtime_s": None,
+    }
 
 
 @dataclass
@@ -213,10 +268,19 @@ class GenerateReport:
     elapsed_s: float
 
 
-def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers: int | None = None,
-             scheduler: str | None = None, shard_size: int = DEFAULT_SHARD_SIZE, progress: bool = True,
-             on_shard: Callable[[dict], None] | None = None, fidelity: str = PAPER_FIDELITY,
-             chiefs: str = "grid") -> GenerateReport:
+def generate(
+    scenario: str,
+    count: int,
+    out: Path | str,
+    seed: int = 0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    shard_size: int = DEFAULT_SHARD_SIZE,
+    progress: bool = True,
+    on_shard: Callable[[dict], None] | None = None,
+    fidelity: str = PAPER_FIDELITY,
+    chiefs: str = "grid",
+) -> GenerateReport:
     """Generate (or resume) ``count`` instances of ``scenario`` into ``out``, labels solved on
     ``fidelity``, elliptic chiefs drawn by ``chiefs`` (module docstring).
 
@@ -226,40 +290,86 @@ def generate(scenario: str, count: int, out: Path | str, seed: int = 0, workers:
     KeyboardInterrupt through after the finished shards are safely recorded.
     """
     if scenario not in scenarios.SCENARIOS:
-        raise DatasetError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
+        raise DatasetError(
+            f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}"
+        )
     if count < 1 or shard_size < 1:
         raise DatasetError("count and shard size must be >= 1")
     if fidelity not in FIDELITIES:
-        raise DatasetError(f"unknown fidelity {fidelity!r}; expected one of {', '.join(FIDELITIES)}")
+        raise DatasetError(
+            f"unknown fidelity {fidelity!r}; expected one of {', '.join(FIDELITIES)}"
+        )
     try:
         scenarios.check_chiefs(scenario, chiefs)
     except InputError as exc:
         raise DatasetError(str(exc)) from None
     with output_directory(out) as out:
-        return _generate(scenario, count, out, seed, workers, scheduler, shard_size, progress, on_shard, fidelity,
-                         chiefs)
+        return _generate(
+            scenario,
+            count,
+            out,
+            seed,
+            workers,
+            scheduler,
+            shard_size,
+            progress,
+            on_shard,
+            fidelity,
+            chiefs,
+        )
 
 
-def _generate(scenario: str, count: int, out: Path, seed: int, workers: int | None, scheduler: str | None,
-              shard_size: int, progress: bool, on_shard: Callable[[dict], None] | None,
-              fidelity: str, chiefs: str) -> GenerateReport:
+def _generate(
+    scenario: str,
+    count: int,
+    out: Path,
+    seed: int,
+    workers: int | None,
+    scheduler: str | None,
+    shard_size: int,
+    progress: bool,
+    on_shard: Callable[[dict], None] | None,
+    fidelity: str,
+    chiefs: str,
+) -> GenerateReport:
     t0 = time.perf_counter()
     manifest, specs, notes = plan(out, scenario, count, seed, shard_size, fidelity, chiefs)
     total = -(-count // shard_size)
-    solve_into(out, manifest, solve_shard, specs, count, workers, scheduler, f"{scenario} dataset", progress,
-               on_shard)
+    solve_into(
+        out,
+        manifest,
+        solve_shard,
+        specs,
+        count,
+        workers,
+        scheduler,
+        f"{scenario} dataset",
+        progress,
+        on_shard,
+    )
     return report(out, manifest, total, notes, t0)
 
 
-def solve_into(out: Path, manifest: dict, fn: Callable, tasks: list, count: int, workers: int | None,
-               scheduler: str | None, desc: str, progress: bool,
-               on_shard: Callable[[dict], None] | None = None,
-               annotate: Callable[[dict], None] | None = None) -> None:
+def solve_into(
+    out: Path,
+    manifest: dict,
+    fn: Callable,
+    tasks: list,
+    count: int,
+    workers: int | None,
+    scheduler: str | None,
+    desc: str,
+    progress: bool,
+    on_shard: Callable[[dict], None] | None = None,
+    annotate: Callable[[dict], None] | None = None,
+) -> None:
     """Run ``fn`` (task → :class:`ShardData`) on ``tasks`` in parallel; write each shard as it comes
     back, then record it in the manifest (so a kill loses at most the shards in flight).
     ``count``: the instances the finished dataset covers (for the progress bar); ``annotate`` adds
     to a shard's manifest entry before it is recorded, ``on_shard`` sees it after."""
-    done_instances = sum(e["stop"] - e["start"] for e in manifest["shards"].values() if e["stop"] <= count)
+    done_instances = sum(
+        e["stop"] - e["start"] for e in manifest["shards"].values() if e["stop"] <= count
+    )
     bar = None
     if progress:
         from tqdm import tqdm
@@ -283,11 +393,15 @@ def solve_into(out: Path, manifest: dict, fn: Callable, tasks: list, count: int,
             bar.close()
 
 
-def report(out: Path, manifest: dict, total_shards: int, notes: list[str], t0: float) -> GenerateReport:
+def report(
+    out: Path, manifest: dict, total_shards: int, notes: list[str], t0: float
+) -> GenerateReport:
     """What a directory holds now, as a :class:`GenerateReport` (``t0``: the run's start, perf_counter)."""
     kept = sum(e["kept"] for e in manifest["shards"].values())
     failed: dict[str, int] = {}
     for e in manifest["shards"].values():
         for k, v in e["failed"].items():
             failed[k] = failed.get(k, 0) + v
-    return GenerateReport(out, len(manifest["shards"]), total_shards, kept, failed, notes, time.perf_counter() - t0)
+    return GenerateReport(
+        out, len(manifest["shards"]), total_shards, kept, failed, notes, time.perf_counter() - t0
+    )

@@ -16,8 +16,15 @@ import h5py
 import numpy as np
 
 from tradespace.atomic import file_sha256
-from tradespace.dataset.store import (METHODS, DatasetError, check_shard, label_from, manifest_chiefs,
-                                      manifest_fidelity, read_manifest)
+from tradespace.dataset.store import (
+    METHODS,
+    DatasetError,
+    check_shard,
+    label_from,
+    manifest_chiefs,
+    manifest_fidelity,
+    read_manifest,
+)
 
 SPLITS = ("train", "val", "test")
 SPLIT_FRACTIONS = (0.90, 0.05, 0.05)
@@ -26,7 +33,9 @@ SPLIT_FRACTIONS = (0.90, 0.05, 0.05)
 def split_of(seed: int, index) -> np.ndarray:
     """Split name(s) of instance id(s) ``index`` of a dataset generated with ``seed``."""
     idx = np.atleast_1d(np.asarray(index, dtype=np.int64))
-    u = np.array([int(hashlib.sha256(f"{seed}:{i}".encode()).hexdigest()[:8], 16) / 16**8 for i in idx])
+    u = np.array(
+        [int(hashlib.sha256(f"{seed}:{i}".encode()).hexdigest()[:8], 16) / 16**8 for i in idx]
+    )
     edges = np.cumsum(SPLIT_FRACTIONS)
     names = np.array(SPLITS)[np.searchsorted(edges[:-1], u, side="right")]
     return names if np.ndim(index) else names[0]
@@ -73,13 +82,17 @@ def verified_shards(directory: Path) -> tuple[dict, list[Path]]:
     paths = []
     for name, entry in sorted(manifest["shards"].items()):
         path = directory / name
-        again = (f"rerun `tradespace dataset generate --scenario {manifest['scenario']} --seed {manifest['seed']} "
-                 f"--shard-size {manifest['shard_size']} --count {manifest['count']} --out {directory}` to solve it again")
+        again = (
+            f"rerun `tradespace dataset generate --scenario {manifest['scenario']} --seed {manifest['seed']} "
+            f"--shard-size {manifest['shard_size']} --count {manifest['count']} --out {directory}` to solve it again"
+        )
         if not path.exists():
             raise DatasetError(f"{directory / name}: listed in the manifest but missing; {again}")
         if file_sha256(path) != entry["sha256"]:
-            raise DatasetError(f"{directory / name}: checksum does not match the manifest (corrupt); {again} "
-                               "(the corrupt file is kept as .corrupt)")
+            raise DatasetError(
+                f"{directory / name}: checksum does not match the manifest (corrupt); {again} "
+                "(the corrupt file is kept as .corrupt)"
+            )
         check_shard(path, manifest["scenario"], manifest["seed"], entry["start"], entry["stop"])
         paths.append(path)
     return manifest, paths
@@ -92,9 +105,25 @@ def load(directory: Path | str, method: str = "scp", split: str | None = None) -
     if split is not None and split not in SPLITS:
         raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
     manifest, paths = verified_shards(Path(directory))
-    parts: dict[str, list] = {k: [] for k in ("index", "n_steps", "chief", "dt", "x0", "xf", "cost", "c1",
-                                               "iterations", "problem", "label_from", "states", "controls",
-                                               "violated")}
+    parts: dict[str, list] = {
+        k: []
+        for k in (
+            "index",
+            "n_steps",
+            "chief",
+            "dt",
+            "x0",
+            "xf",
+            "cost",
+            "c1",
+            "iterations",
+            "problem",
+            "label_from",
+            "states",
+            "controls",
+            "violated",
+        )
+    }
     for path in paths:
         with h5py.File(path, "r") as f:
             off = f["offset"][:]
@@ -109,10 +138,15 @@ def load(directory: Path | str, method: str = "scp", split: str | None = None) -
             parts["states"] += [st[a:b] for a, b in zip(off[:-1], off[1:])]
             parts["controls"] += [ct[a:b] for a, b in zip(off[:-1], off[1:])]
             parts["violated"] += [vi[a:b] for a, b in zip(off[:-1], off[1:])]
-    cat = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in parts.items()
-           if k not in ("states", "controls", "violated")}
+    cat = {
+        k: (np.concatenate(v) if v else np.zeros(0))
+        for k, v in parts.items()
+        if k not in ("states", "controls", "violated")
+    }
     index = cat["index"].astype(np.int64)
-    keep = np.ones(len(index), bool) if split is None else split_of(manifest["seed"], index) == split
+    keep = (
+        np.ones(len(index), bool) if split is None else split_of(manifest["seed"], index) == split
+    )
     sel = np.flatnonzero(keep)
     n = cat["n_steps"].astype(int)[sel]
     n_max = int(n.max()) if len(n) else 0
@@ -126,11 +160,23 @@ def load(directory: Path | str, method: str = "scp", split: str | None = None) -
         controls[j, : n[j]] = parts["controls"][src]
         violated[j, : n[j]] = parts["violated"][src]
     return Trajectories(
-        scenario=manifest["scenario"], seed=int(manifest["seed"]), method=method, index=index[sel], n_steps=n,
-        states=states, controls=controls, violated=violated, mask=mask,
-        chief=cat["chief"].reshape(-1, 6)[sel], dt=cat["dt"][sel], x0=cat["x0"].reshape(-1, 6)[sel],
-        xf=cat["xf"].reshape(-1, 6)[sel], cost=cat["cost"][sel], c1=cat["c1"].astype(int)[sel],
-        iterations=cat["iterations"].astype(int)[sel], problem=cat["problem"][sel],
+        scenario=manifest["scenario"],
+        seed=int(manifest["seed"]),
+        method=method,
+        index=index[sel],
+        n_steps=n,
+        states=states,
+        controls=controls,
+        violated=violated,
+        mask=mask,
+        chief=cat["chief"].reshape(-1, 6)[sel],
+        dt=cat["dt"][sel],
+        x0=cat["x0"].reshape(-1, 6)[sel],
+        xf=cat["xf"].reshape(-1, 6)[sel],
+        cost=cat["cost"][sel],
+        c1=cat["c1"].astype(int)[sel],
+        iterations=cat["iterations"].astype(int)[sel],
+        problem=cat["problem"][sel],
         label_from=cat["label_from"][sel],
     )
 
@@ -148,8 +194,12 @@ def statistics(directory: Path | str) -> dict[str, list[float]]:
     x, u = np.concatenate(rows_x), np.concatenate(rows_u)
     if len(x) == 0:
         raise DatasetError(f"{directory}: the training split is empty")
-    return {"state_mean": x.mean(0).tolist(), "state_std": x.std(0).tolist(),
-            "control_mean": u.mean(0).tolist(), "control_std": u.std(0).tolist()}
+    return {
+        "state_mean": x.mean(0).tolist(),
+        "state_std": x.std(0).tolist(),
+        "control_mean": u.mean(0).tolist(),
+        "control_std": u.std(0).tolist(),
+    }
 
 
 def info(directory: Path | str) -> dict:
@@ -172,19 +222,35 @@ def info(directory: Path | str) -> dict:
         v = np.asarray(values, dtype=float)
         if len(v) == 0:
             return {}
-        return {"mean": float(v.mean()), "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
+        return {
+            "mean": float(v.mean()),
+            "median": float(np.median(v)),
+            "min": float(v.min()),
+            "max": float(v.max()),
+        }
 
     return {
-        "directory": str(directory), "scenario": manifest["scenario"], "seed": manifest["seed"],
+        "directory": str(directory),
+        "scenario": manifest["scenario"],
+        "seed": manifest["seed"],
         "fidelity": manifest_fidelity(manifest),
         "chiefs": manifest_chiefs(manifest),
         "aggregated": manifest.get("aggregated"),
-        "label_from": {str(k): int(v) for k, v in zip(*np.unique(scp.label_from.astype(str), return_counts=True))},
-        "requested": manifest["count"], "attempted": attempted, "instances": len(scp),
-        "instance_ids": scp.index.tolist(), "failed": failed,
+        "label_from": {
+            str(k): int(v)
+            for k, v in zip(*np.unique(scp.label_from.astype(str), return_counts=True))
+        },
+        "requested": manifest["count"],
+        "attempted": attempted,
+        "instances": len(scp),
+        "instance_ids": scp.index.tolist(),
+        "failed": failed,
         "shards": len(manifest["shards"]),
         "splits": {s: int(np.sum(splits == s)) for s in SPLITS},
-        "n_steps": hist(scp.n_steps), "cvx_c1": hist(cvx.c1), "scp_iterations": stats(scp.iterations),
-        "cvx_cost_mps": stats(cvx.cost), "scp_cost_mps": stats(scp.cost),
+        "n_steps": hist(scp.n_steps),
+        "cvx_c1": hist(cvx.c1),
+        "scp_iterations": stats(scp.iterations),
+        "cvx_cost_mps": stats(cvx.cost),
+        "scp_cost_mps": stats(scp.cost),
         "scp_minus_cvx_cost_mps": stats(scp.cost - cvx.cost),
     }

@@ -47,9 +47,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-from tradespace.errors import TradespaceError
 from tradespace import __version__
 from tradespace.atomic import atomic_write_bytes, file_sha256
+from tradespace.errors import TradespaceError
 
 SHARD_FORMAT = "tradespace-dataset-shard"
 MANIFEST_FORMAT = "tradespace-dataset"
@@ -66,6 +66,7 @@ def shard_name(shard_id: int) -> str:
 
 
 # ----- what one instance yields ------------------------------------------------------------------
+
 
 @dataclass
 class MethodRecord:
@@ -115,13 +116,21 @@ class ShardData:
 
 # ----- shard files -------------------------------------------------------------------------------
 
+
 def _shard_bytes(data: ShardData) -> bytes:
     """The shard as an HDF5 file image, built in memory: HDF5 never touches the disk, so a full disk
     is an ordinary OSError on the one write of these bytes (HDF5 writing to a full disk crashed)."""
     buf = io.BytesIO()
     with h5py.File(buf, "w") as f:
-        f.attrs.update(format=SHARD_FORMAT, version=VERSION, scenario=data.scenario, seed=data.seed,
-                       start=data.start, stop=data.stop, tradespace_version=__version__)
+        f.attrs.update(
+            format=SHARD_FORMAT,
+            version=VERSION,
+            scenario=data.scenario,
+            seed=data.seed,
+            start=data.start,
+            stop=data.stop,
+            tradespace_version=__version__,
+        )
         recs = data.kept
         n = np.array([r.n_steps for r in recs], dtype=np.int32)
         f["index"] = np.array([r.index for r in recs], dtype=np.int64)
@@ -138,7 +147,9 @@ def _shard_bytes(data: ShardData) -> bytes:
             mr = [getattr(r, m) for r in recs]
             g["states"] = np.concatenate([x.states for x in mr]) if mr else np.zeros((0, 6))
             g["controls"] = np.concatenate([x.controls for x in mr]) if mr else np.zeros((0, 3))
-            g["violated"] = np.concatenate([x.violated for x in mr]).astype(bool) if mr else np.zeros(0, bool)
+            g["violated"] = (
+                np.concatenate([x.violated for x in mr]).astype(bool) if mr else np.zeros(0, bool)
+            )
             g["cost"] = np.array([x.cost for x in mr], dtype=float)
             g["c1"] = np.array([x.c1 for x in mr], dtype=np.int32)
             g["iterations"] = np.array([x.iterations for x in mr], dtype=np.int32)
@@ -159,8 +170,15 @@ def write_shard(directory: Path, data: ShardData) -> dict[str, Any]:
     failed: dict[str, int] = {}
     for _, status in data.failed:
         failed[status] = failed.get(status, 0) + 1
-    return {"file": path.name, "start": data.start, "stop": data.stop, "kept": len(data.kept),
-            "failed": failed, "sha256": file_sha256(path), "runtime_s": data.runtime_s}
+    return {
+        "file": path.name,
+        "start": data.start,
+        "stop": data.stop,
+        "kept": len(data.kept),
+        "failed": failed,
+        "sha256": file_sha256(path),
+        "runtime_s": data.runtime_s,
+    }
 
 
 def label_from(f: h5py.File) -> np.ndarray:
@@ -176,25 +194,50 @@ def read_shard(path: Path) -> ShardData:
     with h5py.File(path, "r") as f:
         a = dict(f.attrs)
         shard_id = int(Path(path).stem.rsplit("-", 1)[1])  # shard-NNNNNN.h5
-        data = ShardData(str(a["scenario"]), int(a["seed"]), shard_id, int(a["start"]), int(a["stop"]))
+        data = ShardData(
+            str(a["scenario"]), int(a["seed"]), shard_id, int(a["start"]), int(a["stop"])
+        )
         off = f["offset"][:]
-        top = {k: f[k][:] for k in ("index", "chief", "dt", "x0", "xf")}  # whole columns: one read each
+        top = {
+            k: f[k][:] for k in ("index", "chief", "dt", "x0", "xf")
+        }  # whole columns: one read each
         top["problem"], top["label_from"] = f["problem"].asstr()[:], label_from(f)
-        groups = {m: {k: (f[m][k].asstr()[:] if k == "status" else f[m][k][:]) for k in f[m]} for m in METHODS}
+        groups = {
+            m: {k: (f[m][k].asstr()[:] if k == "status" else f[m][k][:]) for k in f[m]}
+            for m in METHODS
+        }
 
         def method(m: str, j: int) -> MethodRecord:
             g, rows = groups[m], slice(off[j], off[j + 1])
-            return MethodRecord(states=g["states"][rows], controls=g["controls"][rows], violated=g["violated"][rows],
-                                cost=float(g["cost"][j]), c1=int(g["c1"][j]), iterations=int(g["iterations"][j]),
-                                converged=bool(g["converged"][j]), status=str(g["status"][j]),
-                                runtime_s=float(g["runtime_s"][j]))
+            return MethodRecord(
+                states=g["states"][rows],
+                controls=g["controls"][rows],
+                violated=g["violated"][rows],
+                cost=float(g["cost"][j]),
+                c1=int(g["c1"][j]),
+                iterations=int(g["iterations"][j]),
+                converged=bool(g["converged"][j]),
+                status=str(g["status"][j]),
+                runtime_s=float(g["runtime_s"][j]),
+            )
 
         for j in range(len(top["index"])):
-            data.kept.append(InstanceRecord(
-                index=int(top["index"][j]), problem_json=str(top["problem"][j]), chief=top["chief"][j],
-                dt=float(top["dt"][j]), x0=top["x0"][j], xf=top["xf"][j], cvx=method("cvx", j), scp=method("scp", j),
-                label_from=str(top["label_from"][j])))
-        data.failed = [(int(i), str(s)) for i, s in zip(f["failed/index"][:], f["failed/status"].asstr()[:])]
+            data.kept.append(
+                InstanceRecord(
+                    index=int(top["index"][j]),
+                    problem_json=str(top["problem"][j]),
+                    chief=top["chief"][j],
+                    dt=float(top["dt"][j]),
+                    x0=top["x0"][j],
+                    xf=top["xf"][j],
+                    cvx=method("cvx", j),
+                    scp=method("scp", j),
+                    label_from=str(top["label_from"][j]),
+                )
+            )
+        data.failed = [
+            (int(i), str(s)) for i, s in zip(f["failed/index"][:], f["failed/status"].asstr()[:])
+        ]
     return data
 
 
@@ -207,8 +250,10 @@ def check_shard(path: Path, scenario: str, seed: int, start: int, stop: int) -> 
                 raise DatasetError(f"{path.name}: not a tradespace dataset shard")
             got = (str(a["scenario"]), int(a["seed"]), int(a["start"]), int(a["stop"]))
             if got != (scenario, seed, start, stop):
-                raise DatasetError(f"{path.name}: belongs to another dataset (scenario, seed, range = {got}, "
-                                   f"expected {(scenario, seed, start, stop)})")
+                raise DatasetError(
+                    f"{path.name}: belongs to another dataset (scenario, seed, range = {got}, "
+                    f"expected {(scenario, seed, start, stop)})"
+                )
             n = f["n_steps"][:]
             if f["offset"][-1] != n.sum() or f["scp/states"].shape[0] != n.sum():
                 raise DatasetError(f"{path.name}: inconsistent step arrays")
@@ -219,6 +264,7 @@ def check_shard(path: Path, scenario: str, seed: int, start: int, stop: int) -> 
 
 
 # ----- manifest ----------------------------------------------------------------------------------
+
 
 def manifest_fidelity(manifest: dict) -> str:
     """The model a dataset's labels were solved on (manifests from before the field: linear)."""
@@ -244,7 +290,9 @@ def read_manifest(directory: Path) -> dict[str, Any] | None:
 
 
 def write_manifest(directory: Path, manifest: dict[str, Any]) -> None:
-    atomic_write_bytes(Path(directory) / "manifest.json", (json.dumps(manifest, indent=1) + "\n").encode())
+    atomic_write_bytes(
+        Path(directory) / "manifest.json", (json.dumps(manifest, indent=1) + "\n").encode()
+    )
 
 
 def manifest_hash(directory: Path) -> str:
@@ -253,4 +301,6 @@ def manifest_hash(directory: Path) -> str:
     if manifest is None:
         raise DatasetError(f"{directory}: no manifest.json (not a dataset directory)")
     entries = sorted((s["file"], s["sha256"]) for s in manifest["shards"].values())
-    return hashlib.sha256(json.dumps([manifest["scenario"], manifest["seed"], entries]).encode()).hexdigest()
+    return hashlib.sha256(
+        json.dumps([manifest["scenario"], manifest["seed"], entries]).encode()
+    ).hexdigest()

@@ -6,14 +6,31 @@
 
 Modules: ``sources`` (experiments, debris chiefs), ``tasks`` (worker tasks: a chunk of scenarios,
 the checks of one), ``summary`` (c₁ bins, statistics, targets), ``runner`` (the resumable
-:func:`run`), ``markdown`` (the tables), ``figures`` (the PNGs), ``selection`` (closed-loop model selection during training). The nonlinear flight of the
+:func:`run`), ``markdown`` (the tables), ``figures`` (the PNGs), ``selection`` (closed-loop model
+selection during training). The nonlinear flight of the
 checks is :mod:`tradespace.flight`.
 """
 
 from tradespace.evaluation.markdown import results_markdown
-from tradespace.evaluation.runner import EvaluationConfig, EvaluationError, EvaluationResult, check, run
+from tradespace.evaluation.runner import (
+    EvaluationConfig,
+    EvaluationError,
+    EvaluationResult,
+    check,
+    run,
+)
 from tradespace.evaluation.sources import DEFAULT_SEED, EXPERIMENTS, SCENARIO_OF
 from tradespace.evaluation.summary import summarize
 
-__all__ = ["DEFAULT_SEED", "EXPERIMENTS", "SCENARIO_OF", "EvaluationConfig", "EvaluationError", "EvaluationResult",
-           "check", "results_markdown", "run", "summarize"]
+__all__ = [
+    "DEFAULT_SEED",
+    "EXPERIMENTS",
+    "SCENARIO_OF",
+    "EvaluationConfig",
+    "EvaluationError",
+    "EvaluationResult",
+    "check",
+    "results_markdown",
+    "run",
+    "summarize",
+]

@@ -19,18 +19,25 @@ from typing import Any
 
 import numpy as np
 
-from tradespace import scenarios
-from tradespace import jsonio
+from tradespace import jsonio, scenarios
 from tradespace.atomic import atomic_write_text, output_directory
 from tradespace.errors import TradespaceError
-from tradespace.evaluation.sources import DEFAULT_SEED, EXPERIMENTS, SCENARIO_OF, ScenarioSource, debris_source
 from tradespace.evaluation.markdown import results_markdown
+from tradespace.evaluation.sources import (
+    DEFAULT_SEED,
+    EXPERIMENTS,
+    SCENARIO_OF,
+    ScenarioSource,
+    debris_source,
+)
 from tradespace.evaluation.summary import C1_BINS, summarize
 from tradespace.evaluation.tasks import CheckTask, ChunkTask, run_check, run_chunk
 from tradespace.fidelity import DEFAULT_FIDELITY
 
 CHUNK_SIZE = 20  # scenarios per task and per chunk file
-_BEFORE_PINNED = {"fidelity": "linear"}  # what a manifest written before an entry was pinned meant by it
+_BEFORE_PINNED = {
+    "fidelity": "linear"
+}  # what a manifest written before an entry was pinned meant by it
 FORMAT = "tradespace-evaluation"
 VERSION = 1
 
@@ -111,7 +118,9 @@ def _progress(total: int, desc: str, enabled: bool):
     """A tqdm bar over ``total`` scenarios (disabled when not ``enabled`` or nothing to do)."""
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="scenario", desc=desc, smoothing=0.1, disable=not enabled or total == 0)
+    return tqdm(
+        total=total, unit="scenario", desc=desc, smoothing=0.1, disable=not enabled or total == 0
+    )
 
 
 def check(cfg: EvaluationConfig) -> list[str]:
@@ -124,16 +133,22 @@ def check(cfg: EvaluationConfig) -> list[str]:
     from tradespace.model.checkpoint import load
 
     if cfg.experiment not in EXPERIMENTS:
-        raise EvaluationError(f"unknown experiment {cfg.experiment!r}; expected one of {', '.join(EXPERIMENTS)}")
+        raise EvaluationError(
+            f"unknown experiment {cfg.experiment!r}; expected one of {', '.join(EXPERIMENTS)}"
+        )
     ckpt = load(cfg.model_dir, scenario=SCENARIO_OF[cfg.experiment])
     table = scenarios.spec(SCENARIO_OF[cfg.experiment])
-    ckpt.config.check_horizon(max(table.horizons), table.dt, what=f"{cfg.model_dir}: the scenario's longest horizon")
+    ckpt.config.check_horizon(
+        max(table.horizons), table.dt, what=f"{cfg.model_dir}: the scenario's longest horizon"
+    )
     if not ckpt.training_seeds:
         return [f"{cfg.model_dir} does not record its training seed; disjointness unchecked"]
     if cfg.seed in ckpt.training_seeds:
-        raise EvaluationError(f"--seed {cfg.seed} is a training seed of {cfg.model_dir} (its data or that of a "
-                              f"checkpoint it was fine-tuned from: {', '.join(map(str, ckpt.training_seeds))}); test "
-                              f"scenarios must be disjoint from training: pick another seed (default {DEFAULT_SEED})")
+        raise EvaluationError(
+            f"--seed {cfg.seed} is a training seed of {cfg.model_dir} (its data or that of a "
+            f"checkpoint it was fine-tuned from: {', '.join(map(str, ckpt.training_seeds))}); test "
+            f"scenarios must be disjoint from training: pick another seed (default {DEFAULT_SEED})"
+        )
     return []
 
 
@@ -146,8 +161,14 @@ def run(cfg: EvaluationConfig) -> EvaluationResult:
         return _run(cfg, _make_dirs(out), warnings, source, debris_info, pool)
 
 
-def _run(cfg: EvaluationConfig, out: Path, warnings: list[str], source: ScenarioSource,
-         debris_info: dict[str, Any] | None, pool: dict[str, np.ndarray] | None) -> EvaluationResult:
+def _run(
+    cfg: EvaluationConfig,
+    out: Path,
+    warnings: list[str],
+    source: ScenarioSource,
+    debris_info: dict[str, Any] | None,
+    pool: dict[str, np.ndarray] | None,
+) -> EvaluationResult:
     from tradespace.evaluation import figures
 
     manifest = _pin_manifest(cfg, out, source, debris_info)
@@ -155,13 +176,24 @@ def _run(cfg: EvaluationConfig, out: Path, warnings: list[str], source: Scenario
     solved = _solve_missing(cfg, out, source, records, work)
     recs = [records[i] for i in range(cfg.count)]
     checks, notes = _run_checks(cfg, out, source, recs)
-    summary = summarize(recs, cfg.experiment, checks, _summary_meta(cfg, manifest, work, debris_info))
-    files = figures.write_all(recs, summary, out, pool=pool,
-                              targets=[t.to_dict() for t in source.targets] if pool is not None else None)
-    _write_json(out / "results.json", {"manifest": manifest, "summary": summary,
-                                       "figures": [p.name for p in files]})
+    summary = summarize(
+        recs, cfg.experiment, checks, _summary_meta(cfg, manifest, work, debris_info)
+    )
+    files = figures.write_all(
+        recs,
+        summary,
+        out,
+        pool=pool,
+        targets=[t.to_dict() for t in source.targets] if pool is not None else None,
+    )
+    _write_json(
+        out / "results.json",
+        {"manifest": manifest, "summary": summary, "figures": [p.name for p in files]},
+    )
     page = figures.write_html(recs, summary, results_markdown(summary), files, out / "report.html")
-    return EvaluationResult(summary, out, [out / "results.json", *files, page], solved, warnings + notes)
+    return EvaluationResult(
+        summary, out, [out / "results.json", *files, page], solved, warnings + notes
+    )
 
 
 def _make_dirs(out: Path) -> Path:
@@ -174,7 +206,9 @@ def _make_dirs(out: Path) -> Path:
     return out
 
 
-def _source(cfg: EvaluationConfig) -> tuple[ScenarioSource, dict[str, Any] | None, dict[str, np.ndarray] | None]:
+def _source(
+    cfg: EvaluationConfig,
+) -> tuple[ScenarioSource, dict[str, Any] | None, dict[str, np.ndarray] | None]:
     """The scenario source; for debris also its catalog entries and the filtered catalog's arrays
     (:func:`tradespace.evaluation.sources.debris_source`, whose CatalogError passes through)."""
     if cfg.experiment != "debris":
@@ -184,8 +218,9 @@ def _source(cfg: EvaluationConfig) -> tuple[ScenarioSource, dict[str, Any] | Non
     return debris_source(cfg.catalog, cfg.seed)
 
 
-def _pin_manifest(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
-                  debris_info: dict[str, Any] | None) -> dict[str, Any]:
+def _pin_manifest(
+    cfg: EvaluationConfig, out: Path, source: ScenarioSource, debris_info: dict[str, Any] | None
+) -> dict[str, Any]:
     """Write ``out/manifest.json`` (and, for debris, ``debris_targets.json``) and return the manifest.
 
     The pinned entries (format, experiment, seed, model weights, catalog and debris targets) must
@@ -193,8 +228,14 @@ def _pin_manifest(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
     """
     from tradespace.atomic import file_sha256
 
-    pinned = {"format": FORMAT, "version": VERSION, "experiment": cfg.experiment, "seed": cfg.seed,
-              "model_sha256": file_sha256(Path(cfg.model_dir) / "model.safetensors"), "fidelity": cfg.fidelity}
+    pinned = {
+        "format": FORMAT,
+        "version": VERSION,
+        "experiment": cfg.experiment,
+        "seed": cfg.seed,
+        "model_sha256": file_sha256(Path(cfg.model_dir) / "model.safetensors"),
+        "fidelity": cfg.fidelity,
+    }
     if debris_info is not None:
         pinned["catalog_sha256"] = debris_info["catalog_sha256"]
         pinned["debris_targets"] = [t.norad_id for t in source.targets]
@@ -204,7 +245,11 @@ def _pin_manifest(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
         raise EvaluationError(f"{manifest_path}: unreadable; not an evaluation directory")
     if old is not None:
         _check_pinned(old, pinned, out)
-    manifest = {**pinned, "model_path": str(cfg.model_dir), "count": max(cfg.count, (old or {}).get("count", 0))}
+    manifest = {
+        **pinned,
+        "model_path": str(cfg.model_dir),
+        "count": max(cfg.count, (old or {}).get("count", 0)),
+    }
     _write_json(manifest_path, manifest)
     if debris_info is not None:
         _write_json(out / "debris_targets.json", [t.to_dict() for t in source.targets])
@@ -216,7 +261,9 @@ def _check_pinned(old: dict[str, Any], pinned: dict[str, Any], out: Path) -> Non
     for key, value in pinned.items():
         was = old.get(key, _BEFORE_PINNED.get(key))
         if was != value:
-            shown = "the debris targets" if key == "debris_targets" else f"{key} {was!r}, not {value!r}"
+            shown = (
+                "the debris targets" if key == "debris_targets" else f"{key} {was!r}, not {value!r}"
+            )
             raise EvaluationError(f"{out} holds another evaluation ({shown}); use another --out")
 
 
@@ -234,8 +281,9 @@ def _load_chunks(out: Path) -> tuple[dict[int, dict], _Work]:
     return records, work
 
 
-def _solve_missing(cfg: EvaluationConfig, out: Path, source: ScenarioSource, records: dict[int, dict],
-                   work: _Work) -> int:
+def _solve_missing(
+    cfg: EvaluationConfig, out: Path, source: ScenarioSource, records: dict[int, dict], work: _Work
+) -> int:
     """Solve the indices below ``cfg.count`` not in ``records``, chunk by chunk in parallel: each
     finished chunk is written to ``out/chunks`` and added to ``records`` and ``work``. Returns the
     number of scenarios solved."""
@@ -244,10 +292,19 @@ def _solve_missing(cfg: EvaluationConfig, out: Path, source: ScenarioSource, rec
     missing = _missing_ranges(set(records), cfg.count, cfg.chunk_size)
     tasks = [ChunkTask(source, a, b, str(cfg.model_dir), cfg.fidelity) for a, b in missing]
     solved = 0
-    with _progress(sum(b - a for a, b in missing), f"evaluate {cfg.experiment}", cfg.progress) as bar:
+    with _progress(
+        sum(b - a for a, b in missing), f"evaluate {cfg.experiment}", cfg.progress
+    ) as bar:
         for res in run_tasks(run_chunk, tasks, workers=cfg.workers, scheduler=cfg.scheduler):
-            _write_json(out / "chunks" / f"{res.start:06d}-{res.stop:06d}.json",
-                        {"start": res.start, "stop": res.stop, "elapsed_s": res.elapsed_s, "records": res.records})
+            _write_json(
+                out / "chunks" / f"{res.start:06d}-{res.stop:06d}.json",
+                {
+                    "start": res.start,
+                    "stop": res.stop,
+                    "elapsed_s": res.elapsed_s,
+                    "records": res.records,
+                },
+            )
             for r in res.records:
                 records[int(r["index"])] = r
             work.add(res.elapsed_s, len(res.records))
@@ -256,8 +313,9 @@ def _solve_missing(cfg: EvaluationConfig, out: Path, source: ScenarioSource, rec
     return solved
 
 
-def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
-                recs: list[dict]) -> tuple[list[dict], list[str]]:
+def _run_checks(
+    cfg: EvaluationConfig, out: Path, source: ScenarioSource, recs: list[dict]
+) -> tuple[list[dict], list[str]]:
     """Run the checks still missing on the first K converged ART-SCP scenarios (K = cfg.monte_carlo,
     cfg.nonlinear), each merged into ``out/checks/<index>.json``. Returns the check results that
     enter the summary and one note per check whose re-solve did not converge."""
@@ -272,11 +330,23 @@ def _run_checks(cfg: EvaluationConfig, out: Path, source: ScenarioSource,
     for i in sorted(want_mc | want_nl):
         have = _read_json(out / "checks" / f"{i:06d}.json") or {"index": i}
         checks[i] = have
-        need_mc, need_nl = (i in want_mc and not {"monte_carlo", "monte_carlo_sources"} <= set(have),
-                            i in want_nl and "closure_rounds" not in have and "nonlinear_error" not in have)
+        need_mc, need_nl = (
+            i in want_mc and not {"monte_carlo", "monte_carlo_sources"} <= set(have),
+            i in want_nl and "closure_rounds" not in have and "nonlinear_error" not in have,
+        )
         if need_mc or need_nl:
-            check_tasks.append(CheckTask(source, i, str(cfg.model_dir), need_mc, need_nl, cfg.fidelity, controls[i],
-                                         states[i]))
+            check_tasks.append(
+                CheckTask(
+                    source,
+                    i,
+                    str(cfg.model_dir),
+                    need_mc,
+                    need_nl,
+                    cfg.fidelity,
+                    controls[i],
+                    states[i],
+                )
+            )
     with _progress(len(check_tasks), "checks", cfg.progress) as bar:
         for res in run_tasks(run_check, check_tasks, workers=cfg.workers, scheduler=cfg.scheduler):
             merged = {**checks[res["index"]], **res}
@@ -290,8 +360,14 @@ def _used_checks(checks: dict[int, dict], want_mc: set[int], want_nl: set[int]) 
     """Per wanted index (sorted): {"index", "monte_carlo"?, "monte_carlo_sources"?, "nonlinear"?,
     "nonlinear_open"?, "closure_rounds"?, "nonlinear_error"?}, only the checks asked for."""
     use = []
-    wanted = (("monte_carlo", want_mc), ("monte_carlo_sources", want_mc), ("nonlinear", want_nl),
-              ("nonlinear_open", want_nl), ("closure_rounds", want_nl), ("nonlinear_error", want_nl))
+    wanted = (
+        ("monte_carlo", want_mc),
+        ("monte_carlo_sources", want_mc),
+        ("nonlinear", want_nl),
+        ("nonlinear_open", want_nl),
+        ("closure_rounds", want_nl),
+        ("nonlinear_error", want_nl),
+    )
     for i in sorted(want_mc | want_nl):
         c = checks[i]
         use.append({"index": i, **{k: c[k] for k, want in wanted if i in want and k in c}})
@@ -300,16 +376,26 @@ def _used_checks(checks: dict[int, dict], want_mc: set[int], want_nl: set[int]) 
 
 def _check_notes(checks: dict[int, dict]) -> list[str]:
     """A note for every checked scenario whose re-solved ART-SCP did not converge."""
-    return [f"check of scenario {i}: the re-solved ART-SCP did not converge (not reproducible)"
-            for i, c in sorted(checks.items()) if not c.get("converged", True)]
+    return [
+        f"check of scenario {i}: the re-solved ART-SCP did not converge (not reproducible)"
+        for i, c in sorted(checks.items())
+        if not c.get("converged", True)
+    ]
 
 
-def _summary_meta(cfg: EvaluationConfig, manifest: dict[str, Any], work: _Work,
-                  debris_info: dict[str, Any] | None) -> dict[str, Any]:
+def _summary_meta(
+    cfg: EvaluationConfig, manifest: dict[str, Any], work: _Work, debris_info: dict[str, Any] | None
+) -> dict[str, Any]:
     """The run's entries at the head of the summary: seed, count, model, bins, worker time, debris."""
-    meta = {"seed": cfg.seed, "count": cfg.count, "model": str(cfg.model_dir), "model_sha256": manifest["model_sha256"],
-            "fidelity": cfg.fidelity, "c1_bins": [list(b) for b in C1_BINS],
-            "worker_seconds_per_scenario": work.seconds / work.scenarios if work.scenarios else None}
+    meta = {
+        "seed": cfg.seed,
+        "count": cfg.count,
+        "model": str(cfg.model_dir),
+        "model_sha256": manifest["model_sha256"],
+        "fidelity": cfg.fidelity,
+        "c1_bins": [list(b) for b in C1_BINS],
+        "worker_seconds_per_scenario": work.seconds / work.scenarios if work.scenarios else None,
+    }
     if debris_info is not None:
         meta["debris"] = debris_info
     return meta

@@ -28,11 +28,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tradespace import scenarios
-from tradespace.mission import pipeline
 from tradespace.fidelity import DEFAULT_FIDELITY
+from tradespace.mission import pipeline
 from tradespace.scenarios import Problem
 
-SELECTION_SEED = 4242  # validation problems for selection: not a dataset seed, not the test seed 1000
+SELECTION_SEED = (
+    4242  # validation problems for selection: not a dataset seed, not the test seed 1000
+)
 
 
 @dataclass
@@ -44,14 +46,20 @@ class SelectionSet:
     fidelity: str
 
     @classmethod
-    def build(cls, scenario: str, count: int, seed: int = SELECTION_SEED,
-              fidelity: str = DEFAULT_FIDELITY) -> "SelectionSet":
+    def build(
+        cls, scenario: str, count: int, seed: int = SELECTION_SEED, fidelity: str = DEFAULT_FIDELITY
+    ) -> SelectionSet:
         """``count`` problems of ``scenario`` drawn with ``seed``, CVX-SCP solved on ``fidelity``."""
         problems = [scenarios.sample(scenario, seed, i) for i in range(int(count))]
-        outcomes = pipeline.run(problems, None, pipeline.Stages(cvx_scp=True, trajectories=False,
-                                                                 fidelity=fidelity)).outcomes
-        dv = np.array([o.cvx_scp.cost if o.cvx_scp is not None and o.cvx_scp.converged else np.nan
-                       for o in outcomes])
+        outcomes = pipeline.run(
+            problems, None, pipeline.Stages(cvx_scp=True, trajectories=False, fidelity=fidelity)
+        ).outcomes
+        dv = np.array(
+            [
+                o.cvx_scp.cost if o.cvx_scp is not None and o.cvx_scp.converged else np.nan
+                for o in outcomes
+            ]
+        )
         return cls(problems, dv, fidelity)
 
 
@@ -63,8 +71,11 @@ def score(ckpt, sset: SelectionSet) -> dict[str, float]:
     was_training = net.training
     net.eval()
     try:
-        outcomes = pipeline.run(sset.problems, ckpt, pipeline.Stages(art_scp=True, trajectories=False,
-                                                                     fidelity=sset.fidelity)).outcomes
+        outcomes = pipeline.run(
+            sset.problems,
+            ckpt,
+            pipeline.Stages(art_scp=True, trajectories=False, fidelity=sset.fidelity),
+        ).outcomes
     finally:
         net.train(was_training)
     ok, err, err_cvx, c1 = [], [], [], []
@@ -72,8 +83,11 @@ def score(ckpt, sset: SelectionSet) -> dict[str, float]:
         art_scp = o.result("art_scp")
         converged = art_scp is not None and art_scp.converged
         ok.append(converged)
-        best = np.nanmin([art_scp.cost if converged else np.nan, cvx_scp]) if (converged or np.isfinite(cvx_scp)) \
+        best = (
+            np.nanmin([art_scp.cost if converged else np.nan, cvx_scp])
+            if (converged or np.isfinite(cvx_scp))
             else np.nan
+        )
         art = o.result("art")
         if art is not None and art.c1 is not None:
             c1.append(art.c1)
@@ -82,9 +96,13 @@ def score(ckpt, sset: SelectionSet) -> dict[str, float]:
             err_cvx.append(abs(o.result("cvx").cost - best) / best)
     success = float(np.mean(ok)) if ok else 0.0
     dv_error = float(np.mean(err)) if err else float("inf")
-    return {"score": (1.0 - success) + dv_error, "art_scp_success": success, "dv_error": dv_error,
-            "art_c1": float(np.mean(c1)) if c1 else float("nan"),
-            "dv_error_cvx": float(np.mean(err_cvx)) if err_cvx else float("nan")}
+    return {
+        "score": (1.0 - success) + dv_error,
+        "art_scp_success": success,
+        "dv_error": dv_error,
+        "art_c1": float(np.mean(c1)) if c1 else float("nan"),
+        "dv_error_cvx": float(np.mean(err_cvx)) if err_cvx else float("nan"),
+    }
 
 
 @dataclass
@@ -103,7 +121,9 @@ class Selector:
     def __call__(self, ckpt) -> dict[str, float]:
         if self._set is None:
             if self.log is not None:
-                self.log(f"closed-loop selection: CVX-SCP on {self.count} {ckpt.scenario} problems of seed "
-                         f"{self.seed} ({self.fidelity}) ...")
+                self.log(
+                    f"closed-loop selection: CVX-SCP on {self.count} {ckpt.scenario} problems of seed "
+                    f"{self.seed} ({self.fidelity}) ..."
+                )
             self._set = SelectionSet.build(ckpt.scenario, self.count, self.seed, self.fidelity)
         return score(ckpt, self._set)

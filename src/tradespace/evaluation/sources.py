@@ -46,9 +46,16 @@ class DebrisTarget:
     def to_dict(self) -> dict[str, Any]:
         """JSON-able: NORAD id, name, a km, e, angles in degrees."""
         oe = self.elements
-        return {"norad_id": self.norad_id, "name": self.name, "a_km": float(oe.a) / 1e3, "e": float(oe.e),
-                "i_deg": float(np.degrees(oe.i)), "raan_deg": float(np.degrees(oe.raan)),
-                "argp_deg": float(np.degrees(oe.argp)), "M_deg": float(np.degrees(oe.M))}
+        return {
+            "norad_id": self.norad_id,
+            "name": self.name,
+            "a_km": float(oe.a) / 1e3,
+            "e": float(oe.e),
+            "i_deg": float(np.degrees(oe.i)),
+            "raan_deg": float(np.degrees(oe.raan)),
+            "argp_deg": float(np.degrees(oe.argp)),
+            "M_deg": float(np.degrees(oe.M)),
+        }
 
 
 @dataclass(frozen=True)
@@ -63,13 +70,17 @@ class ScenarioSource:
         """Debris: which of ``targets`` is the chief of scenario ``index`` (a function of (seed, index))."""
         if self.experiment != "debris":
             return None
-        rng = np.random.default_rng(np.random.SeedSequence([int(self.seed), int(index), _DEBRIS_SALT]))
+        rng = np.random.default_rng(
+            np.random.SeedSequence([int(self.seed), int(index), _DEBRIS_SALT])
+        )
         return int(rng.integers(len(self.targets)))
 
     def problem(self, index: int) -> Problem:
         """The test problem of scenario ``index``."""
         if self.experiment == "debris":
-            return scenarios.elliptic_problem(self.seed, index, chief=self.targets[self.target_index(index)].elements)
+            return scenarios.elliptic_problem(
+                self.seed, index, chief=self.targets[self.target_index(index)].elements
+            )
         return scenarios.sample(SCENARIO_OF[self.experiment], self.seed, index)
 
 
@@ -83,7 +94,9 @@ def debris_cells(a_m: np.ndarray, e: np.ndarray, grid: tuple[int, int] = DEBRIS_
     return ia * grid[1] + ie
 
 
-def debris_weights(a_m: np.ndarray, e: np.ndarray, grid: tuple[int, int] = DEBRIS_GRID) -> np.ndarray:
+def debris_weights(
+    a_m: np.ndarray, e: np.ndarray, grid: tuple[int, int] = DEBRIS_GRID
+) -> np.ndarray:
     """Sampling probability ``(n,)`` of each object: log(1 + n_c)/n_c for its cell's count n_c, normalized."""
     cells = debris_cells(a_m, e, grid)
     counts = np.bincount(cells, minlength=grid[0] * grid[1])[cells].astype(float)
@@ -97,8 +110,13 @@ def sample_debris(entries: list, seed: int, n: int = DEBRIS_TARGETS) -> tuple[De
     a = np.array([float(x.elements.a) for x in entries])
     e = np.array([float(x.elements.e) for x in entries])
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), _DEBRIS_SALT]))
-    pick = np.sort(rng.choice(len(entries), size=min(n, len(entries)), replace=False, p=debris_weights(a, e)))
-    return tuple(DebrisTarget(int(entries[j].norad_id), str(entries[j].name), entries[j].elements) for j in pick)
+    pick = np.sort(
+        rng.choice(len(entries), size=min(n, len(entries)), replace=False, p=debris_weights(a, e))
+    )
+    return tuple(
+        DebrisTarget(int(entries[j].norad_id), str(entries[j].name), entries[j].elements)
+        for j in pick
+    )
 
 
 def normalized_entropy(cells: np.ndarray, n_cells: int) -> float:
@@ -108,7 +126,9 @@ def normalized_entropy(cells: np.ndarray, n_cells: int) -> float:
     return float(-(p * np.log(p)).sum() / np.log(max(len(p), 2)))
 
 
-def debris_source(catalog_path: Path, seed: int) -> tuple[ScenarioSource, dict[str, Any], dict[str, np.ndarray]]:
+def debris_source(
+    catalog_path: Path, seed: int
+) -> tuple[ScenarioSource, dict[str, Any], dict[str, np.ndarray]]:
     """Read ``catalog_path``, filter it to the debris range and sample the chiefs from ``seed``.
 
     Returns the debris source, its manifest/summary entries (catalog, sha256, counts, grid,
@@ -122,18 +142,30 @@ def debris_source(catalog_path: Path, seed: int) -> tuple[ScenarioSource, dict[s
     catalog = read_catalog(catalog_path)
     entries = filter_entries(catalog.entries, a_range_m=DEBRIS_A_RANGE_M, e_range=DEBRIS_E_RANGE)
     if not entries:
-        raise CatalogError(f"{catalog_path}: no object with {DEBRIS_A_RANGE_M[0] / 1e3:g} < a < "
-                           f"{DEBRIS_A_RANGE_M[1] / 1e3:g} km and {DEBRIS_E_RANGE[0]:g} < e < {DEBRIS_E_RANGE[1]:g}")
+        raise CatalogError(
+            f"{catalog_path}: no object with {DEBRIS_A_RANGE_M[0] / 1e3:g} < a < "
+            f"{DEBRIS_A_RANGE_M[1] / 1e3:g} km and {DEBRIS_E_RANGE[0]:g} < e < {DEBRIS_E_RANGE[1]:g}"
+        )
     targets_ = sample_debris(entries, seed)
-    pool = {"a_km": np.array([float(x.elements.a) / 1e3 for x in entries]),
-            "e": np.array([float(x.elements.e) for x in entries]),
-            "i_deg": np.array([float(np.degrees(x.elements.i)) for x in entries])}
+    pool = {
+        "a_km": np.array([float(x.elements.a) / 1e3 for x in entries]),
+        "e": np.array([float(x.elements.e) for x in entries]),
+        "i_deg": np.array([float(np.degrees(x.elements.i)) for x in entries]),
+    }
     n_cells = DEBRIS_GRID[0] * DEBRIS_GRID[1]
     ta = np.array([float(t.elements.a) for t in targets_])
     te = np.array([float(t.elements.e) for t in targets_])
-    info = {"catalog": str(catalog_path), "catalog_sha256": file_sha256(Path(catalog_path)), "read": len(catalog.entries),
-            "skipped": len(catalog.errors), "filtered": len(entries), "targets": len(targets_),
-            "grid": list(DEBRIS_GRID),
-            "entropy_filtered": normalized_entropy(debris_cells(pool["a_km"] * 1e3, pool["e"]), n_cells),
-            "entropy_sampled": normalized_entropy(debris_cells(ta, te), n_cells)}
+    info = {
+        "catalog": str(catalog_path),
+        "catalog_sha256": file_sha256(Path(catalog_path)),
+        "read": len(catalog.entries),
+        "skipped": len(catalog.errors),
+        "filtered": len(entries),
+        "targets": len(targets_),
+        "grid": list(DEBRIS_GRID),
+        "entropy_filtered": normalized_entropy(
+            debris_cells(pool["a_km"] * 1e3, pool["e"]), n_cells
+        ),
+        "entropy_sampled": normalized_entropy(debris_cells(ta, te), n_cells),
+    }
     return ScenarioSource("debris", seed, targets_), info, pool

@@ -84,20 +84,34 @@ from xml.etree import ElementTree
 from sgp4 import omm
 from sgp4.api import SGP4_ERRORS, Satrec
 
-from tradespace.errors import TradespaceError
 from tradespace.constants import MU_EARTH
+from tradespace.errors import TradespaceError
 from tradespace.orbits import OrbitalElements, physical_issues
 
 FORMATS: tuple[str, ...] = ("tle", "3le", "omm-csv", "omm-xml")
 
 _OMM_CSV_KEYS = frozenset({"OBJECT_NAME", "NORAD_CAT_ID", "MEAN_MOTION"})
 # Fields sgp4.omm.initialize needs that shape the orbit; a record lacking one is an error.
-_OMM_NUMERIC = ("MEAN_MOTION", "ECCENTRICITY", "INCLINATION", "RA_OF_ASC_NODE", "ARG_OF_PERICENTER",
-                "MEAN_ANOMALY", "BSTAR", "MEAN_MOTION_DOT", "MEAN_MOTION_DDOT")
+_OMM_NUMERIC = (
+    "MEAN_MOTION",
+    "ECCENTRICITY",
+    "INCLINATION",
+    "RA_OF_ASC_NODE",
+    "ARG_OF_PERICENTER",
+    "MEAN_ANOMALY",
+    "BSTAR",
+    "MEAN_MOTION_DOT",
+    "MEAN_MOTION_DDOT",
+)
 _OMM_REQUIRED = ("NORAD_CAT_ID", "EPOCH") + _OMM_NUMERIC
 # Identification-only fields sgp4.omm.initialize reads; filled in when a file omits them.
-_OMM_DEFAULTS = (("CLASSIFICATION_TYPE", "U"), ("OBJECT_ID", ""), ("EPHEMERIS_TYPE", "0"),
-                 ("ELEMENT_SET_NO", "999"), ("REV_AT_EPOCH", "0"))
+_OMM_DEFAULTS = (
+    ("CLASSIFICATION_TYPE", "U"),
+    ("OBJECT_ID", ""),
+    ("EPHEMERIS_TYPE", "0"),
+    ("ELEMENT_SET_NO", "999"),
+    ("REV_AT_EPOCH", "0"),
+)
 _MAX_SGP4_SATNUM = 339999  # the largest Alpha-5 catalog number sgp4init accepts
 
 _IMPLIED_EXP = re.compile(r"[+-]?\d{1,5}[+-]\d")  # TLE ' 15609-3' = 0.15609e-3
@@ -106,7 +120,9 @@ _OMM_START = re.compile(r"<omm\b")
 _OMM_END = re.compile(r"</omm\s*>")
 # checksum values per byte: a digit its value, '-' 1, anything else 0 (a table, so that a line's
 # checksum is one C-level pass: the sum of its translated bytes)
-_CHECKSUM_VALUES = bytes(int(chr(b)) if chr(b).isdigit() and b < 128 else 1 if chr(b) == "-" else 0 for b in range(256))
+_CHECKSUM_VALUES = bytes(
+    int(chr(b)) if chr(b).isdigit() and b < 128 else 1 if chr(b) == "-" else 0 for b in range(256)
+)
 _J2000 = datetime(2000, 1, 1)
 _JD_J2000 = 2451544.5
 
@@ -132,7 +148,9 @@ class CatalogEntry:
 
     name: str  # object name ('' when the format has none, e.g. plain 2-line TLE)
     norad_id: int  # NORAD catalog number
-    epoch: str  # element-set epoch, ISO 8601 UTC to the millisecond, e.g. '2022-01-22T13:23:06.236Z'
+    epoch: (
+        str  # element-set epoch, ISO 8601 UTC to the millisecond, e.g. '2022-01-22T13:23:06.236Z'
+    )
     elements: OrbitalElements  # mean elements at the epoch (see the module docstring)
     line: int  # 1-based file line where the record starts (see the module docstring)
 
@@ -178,6 +196,7 @@ def _norad_of(line1: str) -> int | None:
 
 # ----- reading ----------------------------------------------------------------------------------
 
+
 def read_catalog(path: str | PathLike) -> Catalog:
     """Read a TLE, 3LE, OMM CSV or OMM XML catalog file (format detected from its content)."""
     shown = str(path)
@@ -207,8 +226,10 @@ def read_catalog(path: str | PathLike) -> Catalog:
         if not errors:
             raise CatalogError(f"no records in catalog file {shown} ({fmt})")
         first = errors[0]
-        raise CatalogError(f"no usable record in catalog file {shown} ({fmt}): {len(errors)} malformed, "
-                           f"the first at line {first.line}: {first.reason}")
+        raise CatalogError(
+            f"no usable record in catalog file {shown} ({fmt}): {len(errors)} malformed, "
+            f"the first at line {first.line}: {first.reason}"
+        )
     return Catalog(path=shown, format=fmt, entries=entries, errors=errors)
 
 
@@ -237,8 +258,10 @@ def _detect(text: str, shown: str) -> str:
                 named += 1
         previous = line
     if named + bare == 0:
-        raise CatalogError(f"catalog file {shown} has an unknown format (no TLE lines, no OMM CSV "
-                           f"header, not OMM XML)")
+        raise CatalogError(
+            f"catalog file {shown} has an unknown format (no TLE lines, no OMM CSV "
+            f"header, not OMM XML)"
+        )
     return "3le" if named > bare else "tle"
 
 
@@ -259,13 +282,17 @@ def _read_tle(text: str, three_line: bool) -> tuple[list[CatalogEntry], list[Rec
         elif three_line and i + 1 < count and lines[i + 1][1].startswith("1 "):
             name, j = s.removeprefix("0 ").strip(), i + 1
         else:
-            what = "a dangling name line (no TLE line 1 follows)" if three_line else "not a TLE line"
+            what = (
+                "a dangling name line (no TLE line 1 follows)" if three_line else "not a TLE line"
+            )
             errors.append(RecordError(start, f"{_clip(s)} is {what}"))
             i += 1
             continue
         if j + 1 >= count or not lines[j + 1][1].startswith("2 "):
             where = f" (file line {lines[j][0]})" if j != i else ""
-            errors.append(RecordError(start, f"line 1{where} is not followed by a line 2: truncated record"))
+            errors.append(
+                RecordError(start, f"line 1{where} is not followed by a line 2: truncated record")
+            )
             i = j + 1
             continue
         (n1, l1), (n2, l2) = lines[j], lines[j + 1]
@@ -297,12 +324,15 @@ def _check_tle(l1: str, l2: str, n1: int, n2: int) -> None:
             raise _Reject(f"{where}: checksum column {digit!r} is not a digit")
         computed = _checksum(line)
         if int(digit) != computed:
-            raise _Reject(f"line {k} checksum {digit} does not match computed {computed} (file line {n})")
+            raise _Reject(
+                f"line {k} checksum {digit} does not match computed {computed} (file line {n})"
+            )
     if not _ALPHA5.fullmatch(l1[2:7].replace(" ", "0")):
         raise _Reject(f"line 1 (file line {n1}): catalog number {l1[2:7]!r} is not a number")
     if l1[2:7] != l2[2:7]:
-        raise _Reject(f"catalog numbers differ: line 1 has {l1[2:7].strip()!r}, line 2 "
-                      f"{l2[2:7].strip()!r}")
+        raise _Reject(
+            f"catalog numbers differ: line 1 has {l1[2:7].strip()!r}, line 2 {l2[2:7].strip()!r}"
+        )
     for k, cols, field, kind in _TLE_FIELDS:
         value = (l1 if k == 1 else l2)[cols]
         if kind == "float":
@@ -316,13 +346,19 @@ def _check_tle(l1: str, l2: str, n1: int, n2: int) -> None:
         else:
             ok = value.replace(" ", "0").isdigit()
         if not ok:
-            raise _Reject(f"line {k} (file line {n1 if k == 1 else n2}): {field} {value.strip()!r} "
-                          f"is not a number")
+            raise _Reject(
+                f"line {k} (file line {n1 if k == 1 else n2}): {field} {value.strip()!r} "
+                f"is not a number"
+            )
     inclination = float(l2[8:16])
     if not 0.0 <= inclination <= 180.0:
-        raise _Reject(f"line 2 (file line {n2}): inclination {inclination:g} deg is outside [0, 180]")
+        raise _Reject(
+            f"line 2 (file line {n2}): inclination {inclination:g} deg is outside [0, 180]"
+        )
     if float(l2[52:63]) <= 0.0:
-        raise _Reject(f"line 2 (file line {n2}): mean motion {l2[52:63].strip()} rev/day is not positive")
+        raise _Reject(
+            f"line 2 (file line {n2}): mean motion {l2[52:63].strip()} rev/day is not positive"
+        )
 
 
 def _checksum(line: str) -> int:
@@ -333,7 +369,7 @@ def _checksum(line: str) -> int:
 def _read_omm_csv(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
     """Entries and errors of an OMM CSV text (header row, one object per row)."""
     body = text.lstrip()
-    offset = text[:len(text) - len(body)].count("\n")  # blank lines before the header
+    offset = text[: len(text) - len(body)].count("\n")  # blank lines before the header
     reader = omm.parse_csv(io.StringIO(body))
     if reader.fieldnames:
         reader.fieldnames = [name.strip().strip('"').strip().upper() for name in reader.fieldnames]
@@ -365,7 +401,9 @@ def _omm_identity(fields: dict | None) -> tuple[int | None, str]:
         return None, ""
     norad = str(fields.get("NORAD_CAT_ID") or "").strip()
     name = fields.get("OBJECT_NAME")
-    return (int(norad) if norad.isdigit() else None), (name.strip() if isinstance(name, str) else "")
+    return (int(norad) if norad.isdigit() else None), (
+        name.strip() if isinstance(name, str) else ""
+    )
 
 
 def _read_omm_xml(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
@@ -381,8 +419,10 @@ def _read_omm_xml(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
         following = starts[k + 1] if k + 1 < len(starts) else len(text)
         try:
             if end is None or end.start() > following:
-                raise _Reject("unterminated <omm> element (no </omm> before the next <omm> or the end)")
-            chunk = text[begin:end.end()]
+                raise _Reject(
+                    "unterminated <omm> element (no </omm> before the next <omm> or the end)"
+                )
+            chunk = text[begin : end.end()]
             if "\ufffd" in chunk:
                 raise _Reject("undecodable bytes (not UTF-8) in the <omm> element")
             try:
@@ -392,13 +432,19 @@ def _read_omm_xml(text: str) -> tuple[list[CatalogEntry], list[RecordError]]:
                 raise _Reject(f"malformed OMM XML{where}: {_one_line(exc)}") from None
             except Exception as exc:  # a missing <data>, <meanElements> or <tleParameters>
                 absent = [tag for tag in _OMM_SECTIONS if not re.search(rf"<(\w+:)?{tag}\b", chunk)]
-                raise _Reject(f"no <{absent[0]}> in the <omm> element (SGP4 needs its mean elements, mean-motion "
-                              "derivatives and B*)" if absent else f"malformed OMM XML: {_one_line(exc)}") from None
+                raise _Reject(
+                    f"no <{absent[0]}> in the <omm> element (SGP4 needs its mean elements, mean-motion "
+                    "derivatives and B*)"
+                    if absent
+                    else f"malformed OMM XML: {_one_line(exc)}"
+                ) from None
             if fields is None:
                 raise _Reject("no <segment> in the <omm> element")
             entries.append(_omm_entry(fields, line))
         except _Reject as exc:
-            errors.append(RecordError(line, str(exc), *_xml_identity(text[begin:following]), exc.kind))
+            errors.append(
+                RecordError(line, str(exc), *_xml_identity(text[begin:following]), exc.kind)
+            )
     return entries, errors
 
 
@@ -414,7 +460,11 @@ def _xml_identity(chunk: str) -> tuple[int | None, str]:
 
 def _omm_entry(fields: dict, line: int) -> CatalogEntry:
     """CatalogEntry of one OMM record (CSV row or XML fields) via sgp4.omm.initialize."""
-    f = {key: value.strip() for key, value in fields.items() if isinstance(key, str) and isinstance(value, str)}
+    f = {
+        key: value.strip()
+        for key, value in fields.items()
+        if isinstance(key, str) and isinstance(value, str)
+    }
     missing = [key for key in _OMM_REQUIRED if not f.get(key)]
     if missing:
         raise _Reject(f"missing OMM field(s): {', '.join(missing)}")
@@ -457,14 +507,16 @@ def _entry(sat: Satrec, name: str, norad: int, line: int) -> CatalogEntry:
     e = sat.ecco
     if not 0.0 <= e < 1.0:
         raise _Reject(f"eccentricity {e:g} is outside [0, 1)")
-    n = sat.xke * sat.a ** -1.5 / 60.0  # Brouwer mean motion no_unkozai, rad/s
+    n = sat.xke * sat.a**-1.5 / 60.0  # Brouwer mean motion no_unkozai, rad/s
     a = (MU_EARTH / n**2) ** (1.0 / 3.0)
     try:
         elements = OrbitalElements(a, e, sat.inclo, sat.nodeo, sat.argpo, sat.mo)
         epoch = _iso_epoch(sat.jdsatepoch, sat.jdsatepochF)
     except (ValueError, OverflowError) as exc:
         raise _Reject(_one_line(exc)) from None
-    issues = physical_issues(elements)  # decayed, sub-surface, equatorial: not a target these models can fly
+    issues = physical_issues(
+        elements
+    )  # decayed, sub-surface, equatorial: not a target these models can fly
     if issues:
         raise _Reject("not flyable: " + "; ".join(issues), kind="not flyable")
     return CatalogEntry(name=name, norad_id=int(norad), epoch=epoch, elements=elements, line=line)
@@ -486,9 +538,16 @@ def _latest_per_object(parsed: list[CatalogEntry]) -> tuple[list[CatalogEntry], 
             best[entry.norad_id] = k
             continue
         kept, dropped = (k, j) if entry.epoch >= parsed[j].epoch else (j, k)
-        superseded.append(RecordError(parsed[dropped].line, f"duplicate NORAD id {entry.norad_id}: superseded "
-                                      f"by the element set at line {parsed[kept].line} (epoch {parsed[kept].epoch})",
-                                      entry.norad_id, parsed[dropped].name, "superseded"))
+        superseded.append(
+            RecordError(
+                parsed[dropped].line,
+                f"duplicate NORAD id {entry.norad_id}: superseded "
+                f"by the element set at line {parsed[kept].line} (epoch {parsed[kept].epoch})",
+                entry.norad_id,
+                parsed[dropped].name,
+                "superseded",
+            )
+        )
         best[entry.norad_id] = kept
     return [parsed[k] for k in sorted(best.values())], superseded
 
@@ -505,6 +564,7 @@ def _one_line(exc: BaseException) -> str:
 
 # ----- queries ----------------------------------------------------------------------------------
 
+
 def find_object(catalog: Catalog, query: str) -> CatalogEntry:
     """The entry named by ``query``: a NORAD id (all digits), else a case-insensitive name.
 
@@ -519,7 +579,9 @@ def find_object(catalog: Catalog, query: str) -> CatalogEntry:
         for entry in catalog.entries:
             if entry.norad_id == norad:
                 return entry
-        raise CatalogError(_not_found(catalog, q, [e for e in catalog.errors if e.norad_id == norad]))
+        raise CatalogError(
+            _not_found(catalog, q, [e for e in catalog.errors if e.norad_id == norad])
+        )
     key = q.casefold()
     matches = [entry for entry in catalog.entries if entry.name.casefold() == key]
     if not matches:
@@ -527,12 +589,19 @@ def find_object(catalog: Catalog, query: str) -> CatalogEntry:
     if len(matches) == 1:
         return matches[0]
     if not matches:
-        raise CatalogError(_not_found(catalog, q, [e for e in catalog.errors if e.name.casefold() == key]
-                                      or [e for e in catalog.errors if e.name and key in e.name.casefold()]))
+        raise CatalogError(
+            _not_found(
+                catalog,
+                q,
+                [e for e in catalog.errors if e.name.casefold() == key]
+                or [e for e in catalog.errors if e.name and key in e.name.casefold()],
+            )
+        )
     shown = ", ".join(f"{entry.name} ({entry.norad_id})" for entry in matches[:5])
     more = f" and {len(matches) - 5} more" if len(matches) > 5 else ""
-    raise CatalogError(f"{q!r} matches {len(matches)} objects in {catalog.path}: {shown}{more}; "
-                       f"give the NORAD id")
+    raise CatalogError(
+        f"{q!r} matches {len(matches)} objects in {catalog.path}: {shown}{more}; give the NORAD id"
+    )
 
 
 def _not_found(catalog: Catalog, query: str, skipped: list[RecordError]) -> str:
@@ -544,15 +613,22 @@ def _not_found(catalog: Catalog, query: str, skipped: list[RecordError]) -> str:
     return f"object {query!r} in {catalog.path} was skipped: {shown}{more}"
 
 
-def filter_entries(entries: Iterable[CatalogEntry], a_range_m: tuple[float, float] | None = None,
-                   e_range: tuple[float, float] | None = None,
-                   name_pattern: str | None = None) -> list[CatalogEntry]:
+def filter_entries(
+    entries: Iterable[CatalogEntry],
+    a_range_m: tuple[float, float] | None = None,
+    e_range: tuple[float, float] | None = None,
+    name_pattern: str | None = None,
+) -> list[CatalogEntry]:
     """Entries with lo < a < hi (m), lo < e < hi (both bounds exclusive) and a name matching
     ``name_pattern`` (case-insensitive fnmatch glob, e.g. 'COSMOS*', '*DEB*'); None: no condition.
     """
     a_lo, a_hi = a_range_m if a_range_m is not None else (-float("inf"), float("inf"))
     e_lo, e_hi = e_range if e_range is not None else (-float("inf"), float("inf"))
     pattern = name_pattern.casefold() if name_pattern is not None else None
-    return [entry for entry in entries
-            if a_lo < entry.elements.a < a_hi and e_lo < entry.elements.e < e_hi
-            and (pattern is None or fnmatch.fnmatchcase(entry.name.casefold(), pattern))]
+    return [
+        entry
+        for entry in entries
+        if a_lo < entry.elements.a < a_hi
+        and e_lo < entry.elements.e < e_hi
+        and (pattern is None or fnmatch.fnmatchcase(entry.name.casefold(), pattern))
+    ]

@@ -41,9 +41,15 @@ from tradespace.atomic import atomic_write_text
 from tradespace.errors import InputError
 from tradespace.flight import fly_controlled, osculating_start
 from tradespace.mission.pareto import FORMAT, LABELS, VERSION
-from tradespace.mission.verify import Trajectory, read as read_trajectories
+from tradespace.mission.verify import Trajectory
+from tradespace.mission.verify import read as read_trajectories
 
-METHODS = {"art-scp": "art_scp", "cvx-scp": "cvx_scp", "art": "art", "cvx": "cvx"}  # CLI name → pareto.json key
+METHODS = {
+    "art-scp": "art_scp",
+    "cvx-scp": "cvx_scp",
+    "art": "art",
+    "cvx": "cvx",
+}  # CLI name → pareto.json key
 OUTPUT_FRAME = "GCRF"
 SOURCE_FRAMES = ("GCRF", "TEME")
 
@@ -53,9 +59,13 @@ def parse_epoch(text: str, what: str = "--epoch"):
     from astropy.time import Time
 
     try:
-        return Time(str(text).strip().removesuffix("Z").removesuffix("z"), format="isot", scale="utc")
+        return Time(
+            str(text).strip().removesuffix("Z").removesuffix("z"), format="isot", scale="utc"
+        )
     except ValueError:
-        raise InputError(f"{what}: not an ISO 8601 UTC epoch (like 2022-01-22T13:23:06.236Z): {text!r}") from None
+        raise InputError(
+            f"{what}: not an ISO 8601 UTC epoch (like 2022-01-22T13:23:06.236Z): {text!r}"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -77,30 +87,46 @@ def choose(path: Path | str, tof_h: float, method: str) -> Choice:
     if method not in METHODS:
         raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
     key = METHODS[method]
-    trajectories = read_trajectories(path, everything=True)  # every malformed-file error, in one line
+    trajectories = read_trajectories(
+        path, everything=True
+    )  # every malformed-file error, in one line
     doc = json.loads(path.read_text(encoding="utf-8"))
     if doc.get("format") != FORMAT or doc.get("version") != VERSION:
-        raise InputError(f"{path}: a pareto.json of version {doc.get('version', 1)}; export reads version {VERSION} "
-                         "(rerun `tradespace pareto` with this tradespace)")
+        raise InputError(
+            f"{path}: a pareto.json of version {doc.get('version', 1)}; export reads version {VERSION} "
+            "(rerun `tradespace pareto` with this tradespace)"
+        )
     tofs = [float(p["tof_h"]) for p in doc["points"]]
     j = int(np.argmin([abs(t - tof_h) for t in tofs]))
     if abs(tofs[j] - tof_h) > 0.005:
-        raise InputError(f"{path}: no flight time {tof_h:g} h; it has " + ", ".join(f"{t:.2f}" for t in tofs) + " h")
+        raise InputError(
+            f"{path}: no flight time {tof_h:g} h; it has "
+            + ", ".join(f"{t:.2f}" for t in tofs)
+            + " h"
+        )
     r = doc["points"][j].get(key)
     if r is None or r.get("controls_mps") is None:
-        raise InputError(f"{path}: no {LABELS[key]} trajectory at {tofs[j]:.2f} h (not run; a study without "
-                         "refinement has only ART and CVX)")
+        raise InputError(
+            f"{path}: no {LABELS[key]} trajectory at {tofs[j]:.2f} h (not run; a study without "
+            "refinement has only ART and CVX)"
+        )
     if key.endswith("_scp") and not r.get("converged"):
-        raise InputError(f"{path}: {LABELS[key]} at {tofs[j]:.2f} h did not converge (status {r.get('status')}); "
-                         "export a converged method")
+        raise InputError(
+            f"{path}: {LABELS[key]} at {tofs[j]:.2f} h did not converge (status {r.get('status')}); "
+            "export a converged method"
+        )
     label = f"{tofs[j]:.2f} h {LABELS[key]}"
     trajectory = next(t for t in trajectories if t.label == label)
     target = doc["target"]
     frame = str(target.get("frame") or "GCRF")
     if frame not in SOURCE_FRAMES:
-        raise InputError(f"{path}: unknown frame of the target's elements {frame!r} (expected one of "
-                         f"{', '.join(SOURCE_FRAMES)})")
-    return Choice(trajectory, key, tofs[j], str(target.get("name", "target")), target.get("epoch_utc"), frame)
+        raise InputError(
+            f"{path}: unknown frame of the target's elements {frame!r} (expected one of "
+            f"{', '.join(SOURCE_FRAMES)})"
+        )
+    return Choice(
+        trajectory, key, tofs[j], str(target.get("name", "target")), target.get("epoch_utc"), frame
+    )
 
 
 @dataclass
@@ -133,20 +159,42 @@ def fly(choice: Choice, epoch, step_s: float) -> Ephemerides:
     dt_arc = np.linspace(0.0, p.dt, samples)
     arc_t = [k * p.dt + dt_arc for k in range(len(coasts))]
     # burns: Δv applied to the deputy's velocity in the chief's RTN frame at the post-burn chief state
-    dv_src = np.stack([roe.rtn_to_eci(post[k, 0], post[k, 1], np.r_[0.0, 0.0, 0.0, u[k]])[1] - post[k, 1]
-                       for k in range(p.n_steps)])
+    dv_src = np.stack(
+        [
+            roe.rtn_to_eci(post[k, 0], post[k, 1], np.r_[0.0, 0.0, 0.0, u[k]])[1] - post[k, 1]
+            for k in range(p.n_steps)
+        ]
+    )
     burn_t = np.arange(p.n_steps) * p.dt
     chief_t = np.concatenate([arc_t[0]] + [t[1:] for t in arc_t[1:]]) if coasts else np.zeros(1)
-    chief_r = np.concatenate([coasts[0][0][:, 0]] + [r[1:, 0] for r, _ in coasts[1:]]) if coasts else post[:1, 0]
-    chief_v = np.concatenate([coasts[0][1][:, 0]] + [v[1:, 0] for _, v in coasts[1:]]) if coasts else post[:1, 1]
+    chief_r = (
+        np.concatenate([coasts[0][0][:, 0]] + [r[1:, 0] for r, _ in coasts[1:]])
+        if coasts
+        else post[:1, 0]
+    )
+    chief_v = (
+        np.concatenate([coasts[0][1][:, 0]] + [v[1:, 0] for _, v in coasts[1:]])
+        if coasts
+        else post[:1, 1]
+    )
     rotate = _to_output(epoch, choice.frame)
     servicer = [rotate(t, r[:, 1], v[:, 1]) for t, (r, v) in zip(arc_t, coasts)]
     target = rotate(chief_t, chief_r, chief_v)
     # a direction rotates with the frame: Δv in the output frame = v'(r, v + Δv) − v'(r, v)
     after = rotate(burn_t, post[:, 2], post[:, 3])[:, 3:]
     before = rotate(burn_t, post[:, 2], post[:, 3] - dv_src)[:, 3:]
-    return Ephemerides(epoch, p.dt / (samples - 1), arc_t, servicer, chief_t, target, burn_t, np.asarray(u, float),
-                       after - before, choice.frame)
+    return Ephemerides(
+        epoch,
+        p.dt / (samples - 1),
+        arc_t,
+        servicer,
+        chief_t,
+        target,
+        burn_t,
+        np.asarray(u, float),
+        after - before,
+        choice.frame,
+    )
 
 
 def _to_output(epoch, frame: str):
@@ -156,26 +204,33 @@ def _to_output(epoch, frame: str):
     from astropy import units
     from astropy.coordinates import GCRS, TEME, CartesianDifferential, CartesianRepresentation
     from astropy.time import TimeDelta
-
     from astropy.utils import iers
 
     def rotate(t, r, v):
         when = epoch + TimeDelta(np.asarray(t, dtype=float), format="sec")
-        rep = CartesianRepresentation(r.T * units.m, differentials=CartesianDifferential(v.T * units.m / units.s))
+        rep = CartesianRepresentation(
+            r.T * units.m, differentials=CartesianDifferential(v.T * units.m / units.s)
+        )
         # offline: astropy's bundled Earth-orientation tables; beyond them (a future epoch) polar motion
         # and UT1 − UTC are extrapolated, an arcsecond-level effect, so their warnings are not shown
-        with iers.conf.set_temp("auto_download", False), iers.conf.set_temp("iers_degraded_accuracy", "warn"), \
-                warnings.catch_warnings():
+        with (
+            iers.conf.set_temp("auto_download", False),
+            iers.conf.set_temp("iers_degraded_accuracy", "warn"),
+            warnings.catch_warnings(),
+        ):
             warnings.simplefilter("ignore")
             g = TEME(rep, obstime=when).transform_to(GCRS(obstime=when))
         c = g.cartesian
-        return np.concatenate([c.xyz.to_value(units.m).T, c.differentials["s"].d_xyz.to_value(units.m / units.s).T],
-                              axis=1)
+        return np.concatenate(
+            [c.xyz.to_value(units.m).T, c.differentials["s"].d_xyz.to_value(units.m / units.s).T],
+            axis=1,
+        )
 
     return rotate
 
 
 # ----- files ----------------------------------------------------------------------------------------
+
 
 def _oem(name: str, epoch, segments: list[tuple[np.ndarray, np.ndarray]]):
     """An OrbitEphemerisMessage of one object: segments of (t_s (S,), states (S, 6) m, m/s)."""
@@ -184,14 +239,25 @@ def _oem(name: str, epoch, segments: list[tuple[np.ndarray, np.ndarray]]):
     from oem.components import EphemerisSegment, HeaderSection, MetaDataSection
     from oem.tools import parse_epoch as oem_epoch
 
-    header = HeaderSection({"CCSDS_OEM_VERS": "2.0", "CREATION_DATE": Time.now().utc.isot,
-                            "ORIGINATOR": "tradespace"})
+    header = HeaderSection(
+        {"CCSDS_OEM_VERS": "2.0", "CREATION_DATE": Time.now().utc.isot, "ORIGINATOR": "tradespace"}
+    )
     out = []
     for t, x in segments:
         when = [(epoch + TimeDelta(float(s), format="sec")).isot for s in t]
-        meta = MetaDataSection({"OBJECT_NAME": name, "OBJECT_ID": name, "CENTER_NAME": "EARTH",
-                                "REF_FRAME": OUTPUT_FRAME, "TIME_SYSTEM": "UTC", "START_TIME": when[0],
-                                "STOP_TIME": when[-1], "INTERPOLATION": "LAGRANGE", "INTERPOLATION_DEGREE": "7"})
+        meta = MetaDataSection(
+            {
+                "OBJECT_NAME": name,
+                "OBJECT_ID": name,
+                "CENTER_NAME": "EARTH",
+                "REF_FRAME": OUTPUT_FRAME,
+                "TIME_SYSTEM": "UTC",
+                "START_TIME": when[0],
+                "STOP_TIME": when[-1],
+                "INTERPOLATION": "LAGRANGE",
+                "INTERPOLATION_DEGREE": "7",
+            }
+        )
         km = np.asarray(x, dtype=float) / 1e3
         out.append(EphemerisSegment(meta, (tuple(oem_epoch(w, meta) for w in when), *km.T)))
     return OrbitEphemerisMessage(header, out)
@@ -205,24 +271,33 @@ def _write_oem(message, comments: list[str], path: Path, file_format: str) -> No
         scratch = Path(tmp) / path.name
         message.save_as(str(scratch), file_format=file_format)
         text = scratch.read_text(encoding="utf-8")
-    if file_format == "kvn":  # COMMENT lines belong after the header keywords (CCSDS 502.0-B-2, 7.8)
+    if (
+        file_format == "kvn"
+    ):  # COMMENT lines belong after the header keywords (CCSDS 502.0-B-2, 7.8)
         lines = text.splitlines(keepends=True)
         at = next(k for k, line in enumerate(lines) if line.startswith("ORIGINATOR"))
-        text = "".join(lines[: at + 1] + [f"COMMENT {c}\n" for c in comments] + lines[at + 1:])
+        text = "".join(lines[: at + 1] + [f"COMMENT {c}\n" for c in comments] + lines[at + 1 :])
     atomic_write_text(path, text)
 
 
 def write(choice: Choice, eph: Ephemerides, out: Path) -> list[Path]:
     """servicer.oem/.xml, target.oem/.xml and maneuvers.csv in ``out``; returns their paths."""
-    source = ("SGP4 mean elements in TEME of date, flown in TEME and rotated to GCRF" if eph.source_frame == "TEME"
-              else "typed mean elements, taken as GCRF")
-    comments = [f"tradespace {LABELS[choice.method]} trajectory, flight time {choice.tof_h:.2f} h, target "
-                f"{choice.target_name}",
-                f"two-body + J2 flight from the osculating states of the study's mean elements ({source})",
-                f"step {eph.step_s:.3f} s; servicer: one segment per coast arc between impulses"]
+    source = (
+        "SGP4 mean elements in TEME of date, flown in TEME and rotated to GCRF"
+        if eph.source_frame == "TEME"
+        else "typed mean elements, taken as GCRF"
+    )
+    comments = [
+        f"tradespace {LABELS[choice.method]} trajectory, flight time {choice.tof_h:.2f} h, target "
+        f"{choice.target_name}",
+        f"two-body + J2 flight from the osculating states of the study's mean elements ({source})",
+        f"step {eph.step_s:.3f} s; servicer: one segment per coast arc between impulses",
+    ]
     files = []
-    for name, segments in (("servicer", list(zip(eph.arc_t_s, eph.servicer))),
-                           ("target", [(eph.target_t_s, eph.target)])):
+    for name, segments in (
+        ("servicer", list(zip(eph.arc_t_s, eph.servicer))),
+        ("target", [(eph.target_t_s, eph.target)]),
+    ):
         message = _oem(name.upper(), eph.epoch, segments)
         for ext, fmt in (("oem", "kvn"), ("xml", "xml")):
             path = out / f"{name}.{ext}"
@@ -251,35 +326,86 @@ def write_opm(eph: Ephemerides, out: Path, comments: list[str]) -> list[Path]:
     first = eph.servicer[0][0].copy()
     first[3:] -= eph.dv_frame[0]  # before burn 0
     km = first / 1e3
-    pos, vel = (lambda v: ndm.PositionType(value=float(v))), (lambda v: ndm.VelocityType(value=float(v)))
-    burns = [ndm.ManeuverParametersType(
-        comment=[f"burn {k}: RTN (target frame) {', '.join(f'{x:.6f}' for x in eph.dv_rtn[k])} m/s"],
-        man_epoch_ignition=at(t), man_duration=ndm.DurationType(value=0.0), man_delta_mass=ndm.DeltamassType(value=0.0),
-        man_ref_frame=OUTPUT_FRAME, man_dv_1=vel(eph.dv_frame[k, 0] / 1e3), man_dv_2=vel(eph.dv_frame[k, 1] / 1e3),
-        man_dv_3=vel(eph.dv_frame[k, 2] / 1e3))
-        for k, t in enumerate(eph.burn_t_s) if np.linalg.norm(eph.dv_rtn[k]) >= MIN_OPM_DV_MPS]
+    pos, vel = (
+        (lambda v: ndm.PositionType(value=float(v))),
+        (lambda v: ndm.VelocityType(value=float(v))),
+    )
+    burns = [
+        ndm.ManeuverParametersType(
+            comment=[
+                f"burn {k}: RTN (target frame) {', '.join(f'{x:.6f}' for x in eph.dv_rtn[k])} m/s"
+            ],
+            man_epoch_ignition=at(t),
+            man_duration=ndm.DurationType(value=0.0),
+            man_delta_mass=ndm.DeltamassType(value=0.0),
+            man_ref_frame=OUTPUT_FRAME,
+            man_dv_1=vel(eph.dv_frame[k, 0] / 1e3),
+            man_dv_2=vel(eph.dv_frame[k, 1] / 1e3),
+            man_dv_3=vel(eph.dv_frame[k, 2] / 1e3),
+        )
+        for k, t in enumerate(eph.burn_t_s)
+        if np.linalg.norm(eph.dv_rtn[k]) >= MIN_OPM_DV_MPS
+    ]
     message = ndm.Opm(
-        header=ndm.NdmHeader(comment=[], creation_date=Time.now().utc.isot, originator="tradespace"),
-        body=ndm.OpmBody(segment=ndm.OpmSegment(
-            metadata=ndm.OpmMetadata(comment=comments + ["impulsive maneuvers; the mass is not modelled "
-                                                         "(MAN_DELTA_MASS = 0)"],
-                                     object_name="SERVICER", object_id="SERVICER", center_name="EARTH",
-                                     ref_frame=OUTPUT_FRAME, ref_frame_epoch=None, time_system="UTC"),
-            data=ndm.OpmData(comment=[], state_vector=ndm.StateVectorType(
-                comment=[], epoch=at(0.0), x=pos(km[0]), y=pos(km[1]), z=pos(km[2]), x_dot=vel(km[3]),
-                y_dot=vel(km[4]), z_dot=vel(km[5])),
-                keplerian_elements=None, spacecraft_parameters=None, covariance_matrix=None,
-                user_defined_parameters=None, maneuver_parameters=burns))))
+        header=ndm.NdmHeader(
+            comment=[], creation_date=Time.now().utc.isot, originator="tradespace"
+        ),
+        body=ndm.OpmBody(
+            segment=ndm.OpmSegment(
+                metadata=ndm.OpmMetadata(
+                    comment=comments
+                    + ["impulsive maneuvers; the mass is not modelled (MAN_DELTA_MASS = 0)"],
+                    object_name="SERVICER",
+                    object_id="SERVICER",
+                    center_name="EARTH",
+                    ref_frame=OUTPUT_FRAME,
+                    ref_frame_epoch=None,
+                    time_system="UTC",
+                ),
+                data=ndm.OpmData(
+                    comment=[],
+                    state_vector=ndm.StateVectorType(
+                        comment=[],
+                        epoch=at(0.0),
+                        x=pos(km[0]),
+                        y=pos(km[1]),
+                        z=pos(km[2]),
+                        x_dot=vel(km[3]),
+                        y_dot=vel(km[4]),
+                        z_dot=vel(km[5]),
+                    ),
+                    keplerian_elements=None,
+                    spacecraft_parameters=None,
+                    covariance_matrix=None,
+                    user_defined_parameters=None,
+                    maneuver_parameters=burns,
+                ),
+            )
+        ),
+    )
     io_ = NdmIo()
     files = []
-    for name, fmt in (("maneuvers.opm", NDMFileFormats.KVN), ("maneuvers_opm.xml", NDMFileFormats.XML)):
+    for name, fmt in (
+        ("maneuvers.opm", NDMFileFormats.KVN),
+        ("maneuvers_opm.xml", NDMFileFormats.XML),
+    ):
         atomic_write_text(out / name, io_.to_string(message, fmt))
         files.append(out / name)
     return files
 
 
-PLAN_COLUMNS = ("burn", "epoch_utc", "t_s", "dv_r_mps", "dv_t_mps", "dv_n_mps", "dv_x_mps", "dv_y_mps", "dv_z_mps",
-                "dv_mps")
+PLAN_COLUMNS = (
+    "burn",
+    "epoch_utc",
+    "t_s",
+    "dv_r_mps",
+    "dv_t_mps",
+    "dv_n_mps",
+    "dv_x_mps",
+    "dv_y_mps",
+    "dv_z_mps",
+    "dv_mps",
+)
 
 
 def write_plan(eph: Ephemerides, path: Path) -> Path:
@@ -292,24 +418,38 @@ def write_plan(eph: Ephemerides, path: Path) -> Path:
     w.writerow(PLAN_COLUMNS)
     for k, t in enumerate(eph.burn_t_s):
         when = (eph.epoch + TimeDelta(float(t), format="sec")).isot + "Z"
-        w.writerow([k, when, f"{t:.3f}", *(f"{x:.9f}" for x in eph.dv_rtn[k]), *(f"{x:.9f}" for x in eph.dv_frame[k]),
-                    f"{np.linalg.norm(eph.dv_rtn[k]):.9f}"])
+        w.writerow(
+            [
+                k,
+                when,
+                f"{t:.3f}",
+                *(f"{x:.9f}" for x in eph.dv_rtn[k]),
+                *(f"{x:.9f}" for x in eph.dv_frame[k]),
+                f"{np.linalg.norm(eph.dv_rtn[k]):.9f}",
+            ]
+        )
     atomic_write_text(path, buf.getvalue())
     return path
 
 
-def prepare(path: Path | str, tof_h: float, method: str, epoch: str | None = None) -> tuple[Choice, object]:
+def prepare(
+    path: Path | str, tof_h: float, method: str, epoch: str | None = None
+) -> tuple[Choice, object]:
     """The trajectory to export and its epoch (astropy Time, UTC): every check of the request, done
     before anything is written. ``epoch``: ISO UTC, overriding (or supplying) the study's."""
     choice = choose(path, tof_h, method)
     text = epoch if epoch is not None else choice.epoch_utc
     if text is None:
-        raise InputError(f"{path}: the study has no epoch (typed elements); pass --epoch YYYY-MM-DDTHH:MM:SS[.sss]Z")
+        raise InputError(
+            f"{path}: the study has no epoch (typed elements); pass --epoch YYYY-MM-DDTHH:MM:SS[.sss]Z"
+        )
     return choice, parse_epoch(text)
 
 
 def export(choice: Choice, epoch, out: Path, step_s: float = 60.0) -> list[Path]:
     """The export of a :func:`prepare`d trajectory into ``out`` (which the caller holds)."""
-    with warnings.catch_warnings():  # an epoch past the bundled leap-second table: UTC is extrapolated, as it must be
+    with (
+        warnings.catch_warnings()
+    ):  # an epoch past the bundled leap-second table: UTC is extrapolated, as it must be
         warnings.filterwarnings("ignore", message=".*dubious year.*")
         return write(choice, fly(choice, epoch, step_s), out)

@@ -32,7 +32,9 @@ def _legend(ax, **kw) -> None:
 
 def trajectories(result: ParetoResult, path: Path) -> Path:
     plt = pyplot()
-    methods = [m for m in ("art", "art_scp") if any(p.method(m) is not None for p in result.points)] or ["cvx"]
+    methods = [
+        m for m in ("art", "art_scp") if any(p.method(m) is not None for p in result.points)
+    ] or ["cvx"]
     if methods == ["art"]:
         methods = ["cvx", "art"]
     safety = result.problems[0].safety
@@ -50,12 +52,28 @@ def trajectories(result: ParetoResult, path: Path) -> Path:
                     continue
                 rtn = coast_arcs(lin, r.states, r.controls) / 1e3
                 colour = cmap((p.tof_h - tofs.min()) / span)
-                ax.plot(rtn[:, 1], rtn[:, 0], color=colour, lw=1.2, label=f"{p.tof_h:.2f} h" if row == 0 else None)
+                ax.plot(
+                    rtn[:, 1],
+                    rtn[:, 0],
+                    color=colour,
+                    lw=1.2,
+                    label=f"{p.tof_h:.2f} h" if row == 0 else None,
+                )
                 imp = np.einsum("kij,kj->ki", lin.psi[:, :3], r.states) / 1e3
                 ax.plot(imp[:, 1], imp[:, 0], ".", color=colour, ms=3)
-            for radius, style, name in ((safety.r_ae, "--", "approach ellipsoid"), (safety.r_koz, "-", "keep-out zone")):
-                circ = plt.Circle((0, 0), radius / 1e3, fill=False, ls=style, color="tab:red", lw=1.2,
-                                  label=name if row == 1 else None)
+            for radius, style, name in (
+                (safety.r_ae, "--", "approach ellipsoid"),
+                (safety.r_koz, "-", "keep-out zone"),
+            ):
+                circ = plt.Circle(
+                    (0, 0),
+                    radius / 1e3,
+                    fill=False,
+                    ls=style,
+                    color="tab:red",
+                    lw=1.2,
+                    label=name if row == 1 else None,
+                )
                 ax.add_patch(circ)
             ax.plot(0, 0, "k+", ms=8)
             ax.set_aspect("equal", adjustable="box" if row == 1 else "datalim")
@@ -76,20 +94,41 @@ def front(result: ParetoResult, path: Path) -> Path:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for m in METHODS:
-        pts = [(p.tof_h, p.method(m)) for p in result.points if p.method(m) is not None and p.method(m).usable]
+        pts = [
+            (p.tof_h, p.method(m))
+            for p in result.points
+            if p.method(m) is not None and p.method(m).usable
+        ]
         if not pts:
             continue
         t = np.array([a for a, _ in pts])
         dv = np.array([r.cost for _, r in pts])
         safe = np.array([r.c1 == 0 for _, r in pts])
         ax.plot(t, dv, "-", color=COLORS[m], lw=1, alpha=0.7)
-        ax.plot(t[safe], dv[safe], MARKERS[m], color=COLORS[m], label=LABELS[m] if safe.any() else None)
-        ax.plot(t[~safe], dv[~safe], MARKERS[m], mfc="none", color=COLORS[m],
-                label=f"{LABELS[m]} (c₁ > 0)" if (~safe).any() else None)
-    best = [(p.tof_h, p.method(m).cost) for p in result.points if (m := p.best_refined()) is not None]
+        ax.plot(
+            t[safe], dv[safe], MARKERS[m], color=COLORS[m], label=LABELS[m] if safe.any() else None
+        )
+        ax.plot(
+            t[~safe],
+            dv[~safe],
+            MARKERS[m],
+            mfc="none",
+            color=COLORS[m],
+            label=f"{LABELS[m]} (c₁ > 0)" if (~safe).any() else None,
+        )
+    best = [
+        (p.tof_h, p.method(m).cost) for p in result.points if (m := p.best_refined()) is not None
+    ]
     if best:
-        ax.plot(*zip(*best), "-", color="black", lw=2.2, alpha=0.5, zorder=0,
-                label="front: best converged safe refinement")
+        ax.plot(
+            *zip(*best),
+            "-",
+            color="black",
+            lw=2.2,
+            alpha=0.5,
+            zorder=0,
+            label="front: best converged safe refinement",
+        )
     ax.set_xlabel("flight time [h]")
     ax.set_ylabel("Δv = Σ‖Δv_k‖ [m/s]")
     ax.set_title("Δv against flight time (filled: passively safe)")
@@ -104,8 +143,14 @@ def runtime_violations(result: ParetoResult, path: Path) -> Path:
     for m in METHODS:
         rs = [p.method(m) for p in result.points if p.method(m) is not None and p.method(m).usable]
         if rs:
-            ax.scatter([r.runtime_s for r in rs], [r.c1 for r in rs], marker=MARKERS[m], color=COLORS[m],
-                       label=LABELS[m], alpha=0.8)
+            ax.scatter(
+                [r.runtime_s for r in rs],
+                [r.c1 for r in rs],
+                marker=MARKERS[m],
+                color=COLORS[m],
+                label=LABELS[m],
+                alpha=0.8,
+            )
     ax.set_xscale("log")
     ax.set_xlabel("runtime per trajectory [s] (ART: its share of the batch)")
     ax.set_ylabel("constraint violations c₁")
@@ -118,4 +163,8 @@ def runtime_violations(result: ParetoResult, path: Path) -> Path:
 # the three panels by name, and their files (tradespace.mission.report.render draws them, with the
 # interactive figures, at once)
 PANELS = {"trajectories": trajectories, "front": front, "runtime": runtime_violations}
-FILES = {"trajectories": "trajectories_rt.png", "front": "pareto_front.png", "runtime": "runtime_violations.png"}
+FILES = {
+    "trajectories": "trajectories_rt.png",
+    "front": "pareto_front.png",
+    "runtime": "runtime_violations.png",
+}

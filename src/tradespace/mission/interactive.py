@@ -27,9 +27,11 @@ def page_script() -> str:
     return f'<script type="text/javascript">{get_plotlyjs()}</script>'
 
 
-BASE_CSS = ("body { font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }\n"
-            "table { border-collapse: collapse; } td, th { border: 1px solid #ccc; padding: 3px 8px; }\n"
-            "img { max-width: 100%; }")
+BASE_CSS = (
+    "body { font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }\n"
+    "table { border-collapse: collapse; } td, th { border: 1px solid #ccc; padding: 3px 8px; }\n"
+    "img { max-width: 100%; }"
+)
 
 
 def page(title: str, body: str, css: str = "") -> str:
@@ -37,14 +39,20 @@ def page(title: str, body: str, css: str = "") -> str:
     and ``body`` (HTML). ``title`` is text (escaped here)."""
     import html
 
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>\n'
-            f"{page_script()}\n<style>\n{BASE_CSS}\n{css}\n</style></head><body>\n{body}\n</body></html>\n")
+    return (
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>\n'
+        f"{page_script()}\n<style>\n{BASE_CSS}\n{css}\n</style></head><body>\n{body}\n</body></html>\n"
+    )
 
 
 def div(fig, div_id: str) -> str:
     """One figure as a ``<div>`` for a page that already holds plotly.js (:func:`page_script`)."""
-    return fig.to_html(full_html=False, include_plotlyjs=False, div_id=div_id,
-                       config={"displaylogo": False, "responsive": True})
+    return fig.to_html(
+        full_html=False,
+        include_plotlyjs=False,
+        div_id=div_id,
+        config={"displaylogo": False, "responsive": True},
+    )
 
 
 def pareto_figures(result) -> list[str]:
@@ -56,28 +64,57 @@ def pareto_figures(result) -> list[str]:
 
     front = go.Figure()
     for m in METHODS:
-        pts = [(p, p.method(m)) for p in result.points if p.method(m) is not None and p.method(m).usable]
+        pts = [
+            (p, p.method(m))
+            for p in result.points
+            if p.method(m) is not None and p.method(m).usable
+        ]
         if not pts:
             continue
-        front.add_trace(go.Scatter(
-            x=[p.tof_h for p, _ in pts], y=[r.cost for _, r in pts], name=LABELS[m], mode="lines+markers",
-            line=dict(color=PLOTLY_COLORS[m], width=1),
-            marker=dict(symbol=[SYMBOLS[m] if r.c1 == 0 else SYMBOLS[m] + "-open" for _, r in pts], size=10,
-                        color=PLOTLY_COLORS[m]),
-            customdata=[[r.c1, 1e3 * r.runtime_s, p.n_steps, "yes" if r.c1 == 0 else "no"] for p, r in pts],
-            hovertemplate=(f"<b>{LABELS[m]}</b><br>flight time %{{x:.2f}} h (N = %{{customdata[2]}})<br>"
-                           "Δv %{y:.3f} m/s<br>c₁ = %{customdata[0]} (passively safe: %{customdata[3]})<br>"
-                           "runtime %{customdata[1]:.1f} ms<extra></extra>")))
+        front.add_trace(
+            go.Scatter(
+                x=[p.tof_h for p, _ in pts],
+                y=[r.cost for _, r in pts],
+                name=LABELS[m],
+                mode="lines+markers",
+                line=dict(color=PLOTLY_COLORS[m], width=1),
+                marker=dict(
+                    symbol=[SYMBOLS[m] if r.c1 == 0 else SYMBOLS[m] + "-open" for _, r in pts],
+                    size=10,
+                    color=PLOTLY_COLORS[m],
+                ),
+                customdata=[
+                    [r.c1, 1e3 * r.runtime_s, p.n_steps, "yes" if r.c1 == 0 else "no"]
+                    for p, r in pts
+                ],
+                hovertemplate=(
+                    f"<b>{LABELS[m]}</b><br>flight time %{{x:.2f}} h (N = %{{customdata[2]}})<br>"
+                    "Δv %{y:.3f} m/s<br>c₁ = %{customdata[0]} (passively safe: %{customdata[3]})<br>"
+                    "runtime %{customdata[1]:.1f} ms<extra></extra>"
+                ),
+            )
+        )
     best = [(p, m) for p in result.points if (m := p.best_refined()) is not None]
     if best:
-        front.add_trace(go.Scatter(
-            x=[p.tof_h for p, _ in best], y=[p.method(m).cost for p, m in best], mode="lines",
-            name="front: best converged safe refinement", line=dict(color="black", width=5), opacity=0.35,
-            customdata=[LABELS[m] for _, m in best],
-            hovertemplate="<b>front</b><br>%{x:.2f} h: %{y:.3f} m/s (%{customdata})<extra></extra>"))
-    front.update_layout(title="Δv against flight time (filled: passively safe, c₁ = 0; click the legend to toggle)",
-                        xaxis_title="flight time [h]", yaxis_title="Δv = Σ‖Δv_k‖ [m/s]", height=480,
-                        template="plotly_white")
+        front.add_trace(
+            go.Scatter(
+                x=[p.tof_h for p, _ in best],
+                y=[p.method(m).cost for p, m in best],
+                mode="lines",
+                name="front: best converged safe refinement",
+                line=dict(color="black", width=5),
+                opacity=0.35,
+                customdata=[LABELS[m] for _, m in best],
+                hovertemplate="<b>front</b><br>%{x:.2f} h: %{y:.3f} m/s (%{customdata})<extra></extra>",
+            )
+        )
+    front.update_layout(
+        title="Δv against flight time (filled: passively safe, c₁ = 0; click the legend to toggle)",
+        xaxis_title="flight time [h]",
+        yaxis_title="Δv = Σ‖Δv_k‖ [m/s]",
+        height=480,
+        template="plotly_white",
+    )
 
     rt = go.Figure()
     safety = result.problems[0].safety
@@ -88,24 +125,62 @@ def pareto_figures(result) -> list[str]:
             if r is None or not r.usable:
                 continue
             rtn = coast_arcs(lin, r.states, r.controls) / 1e3
-            rt.add_trace(go.Scatter(
-                x=rtn[:, 1], y=rtn[:, 0], mode="lines", name=LABELS[m], legendgroup=m, showlegend=first,
-                line=dict(color=PLOTLY_COLORS[m], width=1.2),
-                hovertemplate=f"{LABELS[m]}, t_f {p.tof_h:.2f} h<br>T %{{x:.3f}} km<br>R %{{y:.3f}} km<extra></extra>"))
+            rt.add_trace(
+                go.Scatter(
+                    x=rtn[:, 1],
+                    y=rtn[:, 0],
+                    mode="lines",
+                    name=LABELS[m],
+                    legendgroup=m,
+                    showlegend=first,
+                    line=dict(color=PLOTLY_COLORS[m], width=1.2),
+                    hovertemplate=f"{LABELS[m]}, t_f {p.tof_h:.2f} h<br>T %{{x:.3f}} km<br>R %{{y:.3f}} km<extra></extra>",  # noqa: E501
+                )
+            )
             first = False
-    for radius, dash, name in ((safety.r_ae, "dash", "approach ellipsoid"), (safety.r_koz, "solid", "keep-out zone")):
+    for radius, dash, name in (
+        (safety.r_ae, "dash", "approach ellipsoid"),
+        (safety.r_koz, "solid", "keep-out zone"),
+    ):
         th = np.linspace(0, 2 * np.pi, 181)
-        rt.add_trace(go.Scatter(x=radius / 1e3 * np.cos(th), y=radius / 1e3 * np.sin(th), mode="lines", name=name,
-                                line=dict(color="#d62728", dash=dash), hoverinfo="name"))
+        rt.add_trace(
+            go.Scatter(
+                x=radius / 1e3 * np.cos(th),
+                y=radius / 1e3 * np.sin(th),
+                mode="lines",
+                name=name,
+                line=dict(color="#d62728", dash=dash),
+                hoverinfo="name",
+            )
+        )
     zoom = 2.5 * safety.r_ae / 1e3
-    rt.update_layout(title="Trajectories in the target's RT plane (drag to zoom; the safety domain is at the origin)",
-                     xaxis_title="T (along-track) [km]", yaxis_title="R (radial) [km]", height=600,
-                     template="plotly_white",
-                     updatemenus=[dict(type="buttons", direction="left", x=0, y=1.12, buttons=[
-                         dict(label="whole approach", method="relayout",
-                              args=[{"xaxis.autorange": True, "yaxis.autorange": True}]),
-                         dict(label="safety domain", method="relayout",
-                              args=[{"xaxis.range": [-zoom, zoom], "yaxis.range": [-zoom, zoom]}])])])
+    rt.update_layout(
+        title="Trajectories in the target's RT plane (drag to zoom; the safety domain is at the origin)",
+        xaxis_title="T (along-track) [km]",
+        yaxis_title="R (radial) [km]",
+        height=600,
+        template="plotly_white",
+        updatemenus=[
+            dict(
+                type="buttons",
+                direction="left",
+                x=0,
+                y=1.12,
+                buttons=[
+                    dict(
+                        label="whole approach",
+                        method="relayout",
+                        args=[{"xaxis.autorange": True, "yaxis.autorange": True}],
+                    ),
+                    dict(
+                        label="safety domain",
+                        method="relayout",
+                        args=[{"xaxis.range": [-zoom, zoom], "yaxis.range": [-zoom, zoom]}],
+                    ),
+                ],
+            )
+        ],
+    )
     rt.update_yaxes(scaleanchor="x", scaleratio=1)
     return [div(front, "pareto-front"), div(rt, "trajectories-rt")]
 
@@ -119,19 +194,43 @@ def sweep_figure(result) -> str:
     bad = [k for k, (dv, _) in enumerate(best) if not np.isfinite(dv)]
     fig = go.Figure()
     targets = result.targets
-    fig.add_trace(go.Scatter(
-        x=[targets[k].a_km for k in ok], y=[targets[k].e for k in ok], mode="markers", name="targets",
-        marker=dict(color=[best[k][0] for k in ok], colorscale="Viridis", reversescale=True, size=8,
-                    colorbar=dict(title="best Δv [m/s]")),
-        customdata=[[targets[k].name, targets[k].norad_id, best[k][0], best[k][1]] for k in ok],
-        hovertemplate=("<b>%{customdata[0]}</b> (NORAD %{customdata[1]})<br>a %{x:.1f} km, e %{y:.4f}<br>"
-                       "best Δv %{customdata[2]:.3f} m/s at %{customdata[3]:.2f} h<extra></extra>")))
+    fig.add_trace(
+        go.Scatter(
+            x=[targets[k].a_km for k in ok],
+            y=[targets[k].e for k in ok],
+            mode="markers",
+            name="targets",
+            marker=dict(
+                color=[best[k][0] for k in ok],
+                colorscale="Viridis",
+                reversescale=True,
+                size=8,
+                colorbar=dict(title="best Δv [m/s]"),
+            ),
+            customdata=[[targets[k].name, targets[k].norad_id, best[k][0], best[k][1]] for k in ok],
+            hovertemplate=(
+                "<b>%{customdata[0]}</b> (NORAD %{customdata[1]})<br>a %{x:.1f} km, e %{y:.4f}<br>"
+                "best Δv %{customdata[2]:.3f} m/s at %{customdata[3]:.2f} h<extra></extra>"
+            ),
+        )
+    )
     if bad:
-        fig.add_trace(go.Scatter(
-            x=[targets[k].a_km for k in bad], y=[targets[k].e for k in bad], mode="markers",
-            name="no feasible flight time", marker=dict(symbol="x", color="#d62728", size=8),
-            customdata=[[targets[k].name, targets[k].norad_id] for k in bad],
-            hovertemplate="<b>%{customdata[0]}</b> (NORAD %{customdata[1]})<extra></extra>"))
-    fig.update_layout(title=f"{len(targets)} candidate targets (hover for name, NORAD id, best Δv)",
-                      xaxis_title="a [km]", yaxis_title="e", height=560, template="plotly_white")
+        fig.add_trace(
+            go.Scatter(
+                x=[targets[k].a_km for k in bad],
+                y=[targets[k].e for k in bad],
+                mode="markers",
+                name="no feasible flight time",
+                marker=dict(symbol="x", color="#d62728", size=8),
+                customdata=[[targets[k].name, targets[k].norad_id] for k in bad],
+                hovertemplate="<b>%{customdata[0]}</b> (NORAD %{customdata[1]})<extra></extra>",
+            )
+        )
+    fig.update_layout(
+        title=f"{len(targets)} candidate targets (hover for name, NORAD id, best Δv)",
+        xaxis_title="a [km]",
+        yaxis_title="e",
+        height=560,
+        template="plotly_white",
+    )
     return div(fig, "sweep-targets")

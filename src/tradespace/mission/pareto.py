@@ -22,27 +22,30 @@ unless ``force`` is given, and then returns the issues as warnings for the repor
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
-from typing import Callable
 
 import numpy as np
 
 from tradespace import jit, roe, scenarios
 from tradespace.dynamics import LinearDynamics, discretize
 from tradespace.errors import InputError
+from tradespace.fidelity import DEFAULT_FIDELITY
 from tradespace.flight import NonlinearCheck
 from tradespace.mission import pipeline
 from tradespace.mission.pipeline import METHODS, REFINED, Outcome
-from tradespace.fidelity import DEFAULT_FIDELITY
 from tradespace.optimize.result import MethodResult
-from tradespace.parallel import LocalPool, Work, default_workers
 from tradespace.orbits import OrbitalElements
+from tradespace.parallel import LocalPool, Work, default_workers
 from tradespace.scenarios import Problem
 
 SCENARIO = "elliptic"  # the template: Δt, control bound, safety, uncertainty
 LABELS = {"cvx": "CVX", "art": "ART", "art_scp": "ART-SCP", "cvx_scp": "CVX-SCP"}
-FORMAT, VERSION = "tradespace-pareto", 2  # pareto.json; version 2 added the target's epoch and frame
+FORMAT, VERSION = (
+    "tradespace-pareto",
+    2,
+)  # pareto.json; version 2 added the target's epoch and frame
 
 
 @dataclass(frozen=True)
@@ -57,8 +60,11 @@ class TradeSpec:
     tof_max_s: float
     count: int
     name: str = "target"
-    epoch_utc: str | None = None  # ISO 8601 UTC epoch of the elements (a catalog's element set), if known
-    frame: str = "GCRF"  # the inertial frame of the elements: TEME for SGP4 catalog elements; typed ones are taken as GCRF
+    epoch_utc: str | None = (
+        None  # ISO 8601 UTC epoch of the elements (a catalog's element set), if known
+    )
+    # the inertial frame of the elements: TEME for SGP4 catalog elements; typed ones are taken as GCRF
+    frame: str = "GCRF"
 
     def __post_init__(self):
         for what, v in (("x0", self.x0), ("xf_rtn", self.xf_rtn)):
@@ -66,12 +72,18 @@ class TradeSpec:
             if v.shape != (6,) or not np.all(np.isfinite(v)):
                 raise InputError(f"{what} must be 6 finite numbers, got {v.tolist()}")
         if not (np.isfinite(self.tof_min_s) and np.isfinite(self.tof_max_s)) or self.tof_min_s <= 0:
-            raise InputError(f"flight times must be positive and finite, got {self.tof_min_s} .. {self.tof_max_s} s")
+            raise InputError(
+                f"flight times must be positive and finite, got {self.tof_min_s} .. {self.tof_max_s} s"
+            )
         if self.tof_max_s < self.tof_min_s:
-            raise InputError(f"the longest flight time ({self.tof_max_s / 3600:g} h) is shorter than the shortest "
-                             f"({self.tof_min_s / 3600:g} h)")
+            raise InputError(
+                f"the longest flight time ({self.tof_max_s / 3600:g} h) is shorter than the shortest "
+                f"({self.tof_min_s / 3600:g} h)"
+            )
         if int(self.count) != self.count or self.count < 1:
-            raise InputError(f"the number of flight times must be an integer >= 1, got {self.count!r}")
+            raise InputError(
+                f"the number of flight times must be an integer >= 1, got {self.count!r}"
+            )
 
     @property
     def dt(self) -> float:
@@ -87,8 +99,10 @@ class TradeSpec:
         out = []
         for j, n in enumerate(self.horizons()):
             if n < 2:
-                raise InputError(f"flight time {self.tof_min_s / 3600:g} h is shorter than one step "
-                                 f"({self.dt:g} s)")
+                raise InputError(
+                    f"flight time {self.tof_min_s / 3600:g} h is shorter than one step "
+                    f"({self.dt:g} s)"
+                )
             out.append(self.problem(int(n), j))
         return out
 
@@ -96,9 +110,19 @@ class TradeSpec:
         """The problem of horizon N = ``n_steps``; the waypoint is mapped to a·ROE with the model's Ψ
         at arrival."""
         table = scenarios.ELLIPTIC
-        p = Problem(scenario=SCENARIO, seed=0, index=index, chief=self.chief, kind=table.kind, dt=self.dt,
-                    n_steps=int(n_steps), x0=np.asarray(self.x0, dtype=float), xf=np.zeros(6), u_max=table.u_max,
-                    safety=table.safety)
+        p = Problem(
+            scenario=SCENARIO,
+            seed=0,
+            index=index,
+            chief=self.chief,
+            kind=table.kind,
+            dt=self.dt,
+            n_steps=int(n_steps),
+            x0=np.asarray(self.x0, dtype=float),
+            xf=np.zeros(6),
+            u_max=table.u_max,
+            safety=table.safety,
+        )
         # Ψ at arrival alone: the same map a discretization of all N steps ends with (t_N = (N−1)·Δt)
         psi_f = discretize(p.chief, p.tof, 2, p.kind, p.j2).psi[-1]
         return replace(p, xf=np.linalg.solve(psi_f, np.asarray(self.xf_rtn, dtype=float)))
@@ -108,8 +132,15 @@ def representative(count: int = scenarios.REPRESENTATIVE.count) -> TradeSpec:
     """The paper's representative scenario: a = 9500 km, e = 0.195, 4.16 h ≤ t_f ≤ 6.0 h."""
     rep = scenarios.REPRESENTATIVE
     lo, hi = rep.tof_h
-    return TradeSpec(rep.chief, rep.x0, scenarios.ELLIPTIC_TERMINAL_RTN.astype(float), lo * 3600, hi * 3600, count,
-                     name="representative (paper)")
+    return TradeSpec(
+        rep.chief,
+        rep.x0,
+        scenarios.ELLIPTIC_TERMINAL_RTN.astype(float),
+        lo * 3600,
+        hi * 3600,
+        count,
+        name="representative (paper)",
+    )
 
 
 # The largest servicer mean-anomaly offset ΔM (rad) a start state may imply before the study warns
@@ -129,9 +160,11 @@ def start_issue(chief: OrbitalElements, x0: np.ndarray) -> str | None:
     dM = float(roe.eroe_mean_anomaly_offset(chief, np.asarray(x0, dtype=float) / float(chief.a)))
     if abs(dM) <= MAX_MEAN_ANOMALY_OFFSET_RAD:
         return None
-    return (f"the start state puts the servicer's mean anomaly {dM:+.2f} rad from the target's (e = "
-            f"{float(chief.e):.4g}; trained: -0.03 rad, reliable to about ±{MAX_MEAN_ANOMALY_OFFSET_RAD:g}): "
-            f"the linear models are first order in it, so the Δv are unreliable")
+    return (
+        f"the start state puts the servicer's mean anomaly {dM:+.2f} rad from the target's (e = "
+        f"{float(chief.e):.4g}; trained: -0.03 rad, reliable to about ±{MAX_MEAN_ANOMALY_OFFSET_RAD:g}): "
+        f"the linear models are first order in it, so the Δv are unreliable"
+    )
 
 
 def check(spec: TradeSpec, ckpt, force: bool = False) -> list[str]:
@@ -141,22 +174,36 @@ def check(spec: TradeSpec, ckpt, force: bool = False) -> list[str]:
     (:func:`start_issue`) as warnings (empty if neither)."""
     longest = max(p.n_steps for p in spec.problems())
     ckpt.config.check_horizon(longest, spec.dt, what="the longest flight time")
-    found = ckpt.trained_range.admit(spec.chief.a / 1e3, float(spec.chief.e),
-                                     (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force)
+    found = ckpt.trained_range.admit(
+        spec.chief.a / 1e3,
+        float(spec.chief.e),
+        (spec.tof_min_s / 3600, spec.tof_max_s / 3600),
+        force,
+    )
     issue = start_issue(spec.chief, spec.x0)
     return found + ([issue] if issue else [])
 
 
-def method_dict(r: MethodResult | None, trajectory: bool = True, flown: NonlinearCheck | None = None,
-                closure_rounds: int | None = None) -> dict | None:
+def method_dict(
+    r: MethodResult | None,
+    trajectory: bool = True,
+    flown: NonlinearCheck | None = None,
+    closure_rounds: int | None = None,
+) -> dict | None:
     """One method in pareto.json: dv (Σ‖Δv‖ m/s) and violations (c₁) only for a usable
     trajectory (else null), runtime_s, status, converged, iterations, states_m, controls_mps, and
     for a refined one ``osculating``: its flight through two-body + J2 (:class:`NonlinearCheck`)
     after the osculating closure, with ``closure_rounds`` (0: the first flight needed none)."""
     if r is None:
         return None
-    d = {"dv": r.cost if r.usable else None, "violations": r.c1 if r.usable else None, "runtime_s": r.runtime_s,
-         "status": r.status, "converged": r.converged, "iterations": r.iterations}
+    d = {
+        "dv": r.cost if r.usable else None,
+        "violations": r.c1 if r.usable else None,
+        "runtime_s": r.runtime_s,
+        "status": r.status,
+        "converged": r.converged,
+        "iterations": r.iterations,
+    }
     if flown is not None:
         d["osculating"] = {**flown.to_dict(), "closure_rounds": closure_rounds}
     if trajectory and r.states is not None:
@@ -175,14 +222,23 @@ class ParetoPoint:
     art: MethodResult | None = None
     art_scp: MethodResult | None = None
     cvx_scp: MethodResult | None = None
-    flown: dict[str, NonlinearCheck] = field(default_factory=dict)  # refined methods through two-body + J2
-    closure_rounds: dict[str, int] = field(default_factory=dict)  # osculating-closure rounds per refined method
+    flown: dict[str, NonlinearCheck] = field(
+        default_factory=dict
+    )  # refined methods through two-body + J2
+    closure_rounds: dict[str, int] = field(
+        default_factory=dict
+    )  # osculating-closure rounds per refined method
 
     @classmethod
-    def of(cls, o: Outcome) -> "ParetoPoint":
+    def of(cls, o: Outcome) -> ParetoPoint:
         """The point of one flight time's pipeline outcome."""
-        return cls(o.problem.tof / 3600, o.problem.n_steps, **o.results, flown=dict(o.flown),
-                   closure_rounds=dict(o.closure_rounds))
+        return cls(
+            o.problem.tof / 3600,
+            o.problem.n_steps,
+            **o.results,
+            flown=dict(o.flown),
+            closure_rounds=dict(o.closure_rounds),
+        )
 
     def method(self, name: str) -> MethodResult | None:
         return getattr(self, name)
@@ -191,15 +247,28 @@ class ParetoPoint:
         """The paper's SCP-min at this flight time: the refinement ("art_scp" or "cvx_scp") with the
         lowest Δv among those that converged passively safe (c₁ = 0), whichever warm start reached
         it; None if neither did. What the front, the "cheapest" line and ``--export`` use."""
-        ok = [m for m in REFINED if (r := self.method(m)) is not None and r.converged and r.usable and r.c1 == 0]
+        ok = [
+            m
+            for m in REFINED
+            if (r := self.method(m)) is not None and r.converged and r.usable and r.c1 == 0
+        ]
         return min(ok, key=lambda m: self.method(m).cost, default=None)
 
     def to_dict(self, trajectory: bool = True) -> dict:
         best = self.best_refined()
-        return {"tof_h": self.tof_h, "n_steps": self.n_steps,
-                **{m: method_dict(self.method(m), trajectory, self.flown.get(m), self.closure_rounds.get(m))
-                   for m in METHODS},
-                "best_refined": None if best is None else {"method": best, "dv": self.method(best).cost}}
+        return {
+            "tof_h": self.tof_h,
+            "n_steps": self.n_steps,
+            **{
+                m: method_dict(
+                    self.method(m), trajectory, self.flown.get(m), self.closure_rounds.get(m)
+                )
+                for m in METHODS
+            },
+            "best_refined": None
+            if best is None
+            else {"method": best, "dv": self.method(best).cost},
+        }
 
 
 @dataclass
@@ -218,7 +287,7 @@ class ParetoResult:
     timing_s: dict[str, float] = field(default_factory=dict)
     fidelity: str = DEFAULT_FIDELITY  # the model SCvx* refined on and c₁ counts on
 
-    def cheapest(self) -> tuple["ParetoPoint", str] | None:
+    def cheapest(self) -> tuple[ParetoPoint, str] | None:
         """(flight time, method) of the study's cheapest passively safe refined trajectory: the
         lowest :meth:`ParetoPoint.best_refined`; None if no refinement converged safe."""
         best = [(p, m) for p in self.points if (m := p.best_refined()) is not None]
@@ -227,17 +296,30 @@ class ParetoResult:
     def to_dict(self, trajectory: bool = True) -> dict:
         s = self.spec
         return {
-            "format": FORMAT, "version": VERSION,
-            "target": {"name": s.name, "a_km": float(s.chief.a) / 1e3, "e": float(s.chief.e),
-                       "i_deg": float(np.degrees(s.chief.i)), "raan_deg": float(np.degrees(s.chief.raan)),
-                       "argp_deg": float(np.degrees(s.chief.argp)), "M_deg": float(np.degrees(s.chief.M)),
-                       "epoch_utc": s.epoch_utc, "frame": s.frame},
-            "initial_roe_m": np.asarray(s.x0).tolist(), "final_rtn": np.asarray(s.xf_rtn).tolist(),
-            "tof_range_h": [s.tof_min_s / 3600, s.tof_max_s / 3600], "dt_s": s.dt, "model": self.model,
-            "art_batch_runtime_s": self.art_batch_runtime_s, "total_runtime_s": self.total_runtime_s,
+            "format": FORMAT,
+            "version": VERSION,
+            "target": {
+                "name": s.name,
+                "a_km": float(s.chief.a) / 1e3,
+                "e": float(s.chief.e),
+                "i_deg": float(np.degrees(s.chief.i)),
+                "raan_deg": float(np.degrees(s.chief.raan)),
+                "argp_deg": float(np.degrees(s.chief.argp)),
+                "M_deg": float(np.degrees(s.chief.M)),
+                "epoch_utc": s.epoch_utc,
+                "frame": s.frame,
+            },
+            "initial_roe_m": np.asarray(s.x0).tolist(),
+            "final_rtn": np.asarray(s.xf_rtn).tolist(),
+            "tof_range_h": [s.tof_min_s / 3600, s.tof_max_s / 3600],
+            "dt_s": s.dt,
+            "model": self.model,
+            "art_batch_runtime_s": self.art_batch_runtime_s,
+            "total_runtime_s": self.total_runtime_s,
             "timing_s": self.timing_s,
             "fidelity": self.fidelity,
-            "warnings": self.warnings, "points": [p.to_dict(trajectory) for p in self.points],
+            "warnings": self.warnings,
+            "points": [p.to_dict(trajectory) for p in self.points],
         }
 
 
@@ -249,9 +331,17 @@ def _prepare_worker() -> None:
     jit.load()
 
 
-def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force: bool = True,
-        fidelity: str = DEFAULT_FIDELITY, osculating: bool = True, workers: int | None = None,
-        side_tasks: tuple[Callable[[], object], ...] = ()) -> ParetoResult:
+def run(
+    spec: TradeSpec,
+    ckpt,
+    refine: bool = True,
+    model_name: str = "",
+    force: bool = True,
+    fidelity: str = DEFAULT_FIDELITY,
+    osculating: bool = True,
+    workers: int | None = None,
+    side_tasks: tuple[Callable[[], object], ...] = (),
+) -> ParetoResult:
     """The trade study: its problems through :func:`tradespace.mission.pipeline.run` (CVX and ART
     for every flight time, ART in one batch; with ``refine`` also ART-SCP and CVX-SCP, and with
     ``osculating`` their osculating closure: each flown through two-body + J2 and corrected on its
@@ -268,15 +358,30 @@ def run(spec: TradeSpec, ckpt, refine: bool = True, model_name: str = "", force:
     t_start = time.perf_counter()
     warnings = check(spec, ckpt, force)  # before any worker starts
     n_workers = default_workers() if workers is None else int(workers)
-    stages = pipeline.Stages(art_scp=refine, cvx_scp=refine, closure=refine and osculating, fidelity=fidelity)
+    stages = pipeline.Stages(
+        art_scp=refine, cvx_scp=refine, closure=refine and osculating, fidelity=fidelity
+    )
     problems = spec.problems()
     # forked before CVX and ART: before this process runs torch or the decoding graph's threads
-    with LocalPool(n_workers, warm=_prepare_worker, fork=True) if refine and n_workers > 1 else nullcontext() as pool:
+    with (
+        LocalPool(n_workers, warm=_prepare_worker, fork=True)
+        if refine and n_workers > 1
+        else nullcontext() as pool
+    ):
         done = pipeline.run(problems, ckpt, stages, Work(pool), while_waiting=side_tasks)
     failed = next((o.error for o in done.outcomes if o.error), None)
     if failed:
         raise InputError(f"{spec.name}: {failed}")
     points = [ParetoPoint.of(o) for o in done.outcomes]
-    return ParetoResult(spec, problems, [o.model.lin for o in done.outcomes], points, done.art_s, model_name,
-                        warnings, total_runtime_s=time.perf_counter() - t_start, fidelity=fidelity,
-                        timing_s=done.timing_s)
+    return ParetoResult(
+        spec,
+        problems,
+        [o.model.lin for o in done.outcomes],
+        points,
+        done.art_s,
+        model_name,
+        warnings,
+        total_runtime_s=time.perf_counter() - t_start,
+        fidelity=fidelity,
+        timing_s=done.timing_s,
+    )

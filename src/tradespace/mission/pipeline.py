@@ -19,16 +19,16 @@ where they run. A problem whose dynamics cannot be built gets an ``error`` and n
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
-from typing import Callable
 
 import numpy as np
 
+from tradespace.fidelity import DEFAULT_FIDELITY
 from tradespace.flight import NonlinearCheck, osculating_start
 from tradespace.optimize import solve_cvx, solve_scp
 from tradespace.optimize.closure import ClosureResult, osculating_closure_batch
-from tradespace.fidelity import DEFAULT_FIDELITY
 from tradespace.optimize.model import Model
 from tradespace.optimize.repair import repaired_solution
 from tradespace.optimize.result import MethodResult, Solution
@@ -99,13 +99,20 @@ class Outcome:
         """The record of ``method`` ("cvx", "art", "art_scp", "cvx_scp"), None if it did not run."""
         return self.results.get(method)
 
-    def record(self, method: str, sol: Solution, trajectory: bool, safety: SafetyModel | None = None,
-               count: bool = True) -> None:
+    def record(
+        self,
+        method: str,
+        sol: Solution,
+        trajectory: bool,
+        safety: SafetyModel | None = None,
+        count: bool = True,
+    ) -> None:
         """Keep ``sol`` as ``method``'s solution and its record (c₁ on ``safety``, default the
         model's; the osculating closure passes the biased model it refined on; none without ``count``)."""
         setattr(self, method, sol)
-        self.results[method] = MethodResult.of(sol, self.model.safety if safety is None else safety, trajectory,
-                                               count)
+        self.results[method] = MethodResult.of(
+            sol, self.model.safety if safety is None else safety, trajectory, count
+        )
 
 
 @dataclass
@@ -143,8 +150,13 @@ def _run_job(job: _Job) -> tuple[int, str, Solution | None, Solution | None]:
     return job.index, "art_scp", sol, art
 
 
-def run(problems: list[Problem], ckpt=None, stages: Stages = Stages(), work: Work | None = None,
-        while_waiting: tuple[Callable[[], object], ...] = ()) -> PipelineRun:
+def run(
+    problems: list[Problem],
+    ckpt=None,
+    stages: Stages = Stages(),
+    work: Work | None = None,
+    while_waiting: tuple[Callable[[], object], ...] = (),
+) -> PipelineRun:
     """The pipeline on ``problems`` (module docstring); outcomes in the given order.
 
     ``ckpt``: a loaded :class:`tradespace.model.checkpoint.Checkpoint`, or None for no ART.
@@ -157,15 +169,28 @@ def run(problems: list[Problem], ckpt=None, stages: Stages = Stages(), work: Wor
     outcomes = relax(problems, stages)
     solved = [(b, o) for b, o in enumerate(outcomes) if o.solved]
     longest_first = lambda jobs: sorted(jobs, key=lambda j: -j.model.problem.n_steps)  # noqa: E731
-    tasks = work.start(_run_job, longest_first([_Job(b, "cvx_scp", o.model, o.cvx)
-                                                for b, o in solved if stages.cvx_scp]))
-    rolled, art_s = roll_out([o for _, o in solved], ckpt, stages.precision) if ckpt is not None else ([], 0.0)
+    tasks = work.start(
+        _run_job,
+        longest_first([_Job(b, "cvx_scp", o.model, o.cvx) for b, o in solved if stages.cvx_scp]),
+    )
+    rolled, art_s = (
+        roll_out([o for _, o in solved], ckpt, stages.precision) if ckpt is not None else ([], 0.0)
+    )
     timing = {"cvx_and_art": time.perf_counter() - t_start}
-    tasks += work.start(_run_job, longest_first([_Job(b, "art", o.model, closed, stages.art_scp, stages.repair)
-                                                 for (b, o), closed in zip(solved, rolled)]))
+    tasks += work.start(
+        _run_job,
+        longest_first(
+            [
+                _Job(b, "art", o.model, closed, stages.art_scp, stages.repair)
+                for (b, o), closed in zip(solved, rolled)
+            ]
+        ),
+    )
     refining = stages.art_scp or stages.cvx_scp
     with ThreadPoolExecutor(1) as side:  # this process only waits for the workers meanwhile
-        starting = side.submit(_osculating_starts, problems) if stages.closure and refining else None
+        starting = (
+            side.submit(_osculating_starts, problems) if stages.closure and refining else None
+        )
         extra = [side.submit(task) for task in while_waiting]
         finished = sorted(work.results(tasks), key=lambda r: (r[0], r[1]))
         if refining and finished:
@@ -182,7 +207,9 @@ def run(problems: list[Problem], ckpt=None, stages: Stages = Stages(), work: Wor
     closures: dict[tuple[int, str], ClosureResult] = {}
     if starts is not None:
         t_close = time.perf_counter()
-        closures = _close(outcomes, [(b, m, sol) for b, m, sol in done if sol.converged], starts, work)
+        closures = _close(
+            outcomes, [(b, m, sol) for b, m, sol in done if sol.converged], starts, work
+        )
         timing["closure"] = time.perf_counter() - t_close
     for b, m, sol in done:
         o = outcomes[b]
@@ -214,7 +241,9 @@ def relax(problems: list[Problem], stages: Stages = Stages()) -> list[Outcome]:
     return outcomes
 
 
-def roll_out(outcomes: list[Outcome], ckpt, precision: str = "fp32") -> tuple[list[Solution], float]:
+def roll_out(
+    outcomes: list[Outcome], ckpt, precision: str = "fp32"
+) -> tuple[list[Solution], float]:
     """One batched ART rollout over ``outcomes`` (each with a solved CVX: RTG₀ = its optimum),
     terminal closing included: the closed rollouts, in order, and the rollout's wall time in s.
     Fills each outcome's ``art_raw_dv``, ``art_terminal_error`` and ``art_closed_dv``."""
@@ -222,8 +251,13 @@ def roll_out(outcomes: list[Outcome], ckpt, precision: str = "fp32") -> tuple[li
         return [], 0.0
     from tradespace.model.rollout import rollout
 
-    roll = rollout(ckpt, [o.problem for o in outcomes], np.array([o.cvx.cost for o in outcomes]),
-                   [o.model.lin for o in outcomes], precision=precision)
+    roll = rollout(
+        ckpt,
+        [o.problem for o in outcomes],
+        np.array([o.cvx.cost for o in outcomes]),
+        [o.model.lin for o in outcomes],
+        precision=precision,
+    )
     closed = []
     for b, o in enumerate(outcomes):
         sol = roll.solution(b)
@@ -233,7 +267,9 @@ def roll_out(outcomes: list[Outcome], ckpt, precision: str = "fp32") -> tuple[li
     return closed, roll.runtime_s
 
 
-def refine(model: Model, initial: Solution, method: str, second: Solution | None = None) -> Solution:
+def refine(
+    model: Model, initial: Solution, method: str, second: Solution | None = None
+) -> Solution:
     """SCvx* from ``initial`` on ``model``, the solution named ``method`` ("art_scp", "cvx_scp");
     where it does not converge and a ``second`` start is given, SCvx* once more from that one. The
     second run's solution is returned if it converged (``restarted`` set), else the first's; either
@@ -242,7 +278,10 @@ def refine(model: Model, initial: Solution, method: str, second: Solution | None
     sol = solve_scp(model, initial=initial)
     if not sol.converged and second is not None:
         again = solve_scp(model, initial=second)
-        total = {"iterations": sol.iterations + again.iterations, "runtime_s": sol.runtime_s + again.runtime_s}
+        total = {
+            "iterations": sol.iterations + again.iterations,
+            "runtime_s": sol.runtime_s + again.runtime_s,
+        }
         sol = replace(again, restarted=True, **total) if again.converged else replace(sol, **total)
     sol.method = method
     return sol
@@ -250,8 +289,12 @@ def refine(model: Model, initial: Solution, method: str, second: Solution | None
 
 def _start_key(p: Problem) -> bytes:
     """Problems with equal keys share their osculating start (chief, x0, ROE set, J2)."""
-    return (p.chief.as_array().tobytes() + np.asarray(p.x0, dtype=float).tobytes() + p.kind.encode()
-            + bytes([p.j2]))
+    return (
+        p.chief.as_array().tobytes()
+        + np.asarray(p.x0, dtype=float).tobytes()
+        + p.kind.encode()
+        + bytes([p.j2])
+    )
 
 
 def _osculating_starts(problems: list[Problem]) -> dict[bytes, object]:
@@ -262,8 +305,9 @@ def _osculating_starts(problems: list[Problem]) -> dict[bytes, object]:
     return {k: osculating_start(p.chief, p.x0, p.kind, p.j2) for k, p in firsts.items()}
 
 
-def _close(outcomes: list[Outcome], converged: list[tuple[int, str, Solution]], starts: dict,
-           work: Work) -> dict[tuple[int, str], ClosureResult]:
+def _close(
+    outcomes: list[Outcome], converged: list[tuple[int, str, Solution]], starts: dict, work: Work
+) -> dict[tuple[int, str], ClosureResult]:
     """The osculating closure of every converged refinement, those that share a start flown as one
     batch per round, the re-solves on ``work``."""
     groups: dict[bytes, list[tuple[int, str, Solution]]] = {}
@@ -272,7 +316,9 @@ def _close(outcomes: list[Outcome], converged: list[tuple[int, str, Solution]], 
     out = {}
     for key, members in groups.items():
         items = [(outcomes[b].model, sol) for b, _, sol in members]
-        for (b, m, _), c in zip(members, osculating_closure_batch(items, starts[key], map=work.map)):
+        for (b, m, _), c in zip(
+            members, osculating_closure_batch(items, starts[key], map=work.map)
+        ):
             out[b, m] = c
     return out
 

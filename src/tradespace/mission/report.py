@@ -10,11 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tradespace import __version__
-from tradespace import jsonio, scenarios
+from tradespace import __version__, jsonio, scenarios
+from tradespace.atomic import atomic_write_text
 from tradespace.mission import figures as panels
 from tradespace.mission import interactive
-from tradespace.atomic import atomic_write_text
 from tradespace.mission.pareto import LABELS, METHODS, ParetoResult
 from tradespace.optimize.closure import MARGIN_TOL_M, MISS_TOL_M
 from tradespace.parallel import LocalPool, default_workers, fork_safe, run_tasks
@@ -49,7 +48,11 @@ def table(result: ParetoResult) -> tuple[list[str], list[list[str]]]:
             row += list(_fmt_method(p.method(m)))
             if m in flown:
                 f = p.flown.get(m)
-                row += ["", ""] if f is None else [f"{f.terminal_miss_m:.0f}", f"{f.min_drift_margin_m:.0f}"]
+                row += (
+                    ["", ""]
+                    if f is None
+                    else [f"{f.terminal_miss_m:.0f}", f"{f.min_drift_margin_m:.0f}"]
+                )
         rows.append(row)
     return header, rows
 
@@ -62,7 +65,11 @@ def text_table(result: ParetoResult) -> str:
     return "\n".join(out)
 
 
-_PHASES = {"cvx_and_art": "CVX and ART", "refinements": "refinements", "closure": "flights and closure"}
+_PHASES = {
+    "cvx_and_art": "CVX and ART",
+    "refinements": "refinements",
+    "closure": "flights and closure",
+}
 
 
 def summary_lines(result: ParetoResult) -> list[str]:
@@ -71,33 +78,57 @@ def summary_lines(result: ParetoResult) -> list[str]:
     cheapest = result.cheapest()
     if cheapest is not None:
         p, m = cheapest
-        lines.append(f"cheapest passively safe trajectory: {p.method(m).cost:.3f} m/s at t_f = {p.tof_h:.2f} h "
-                     f"(the best converged refinement at each flight time, whichever warm start reached it; "
-                     f"here {LABELS[m]})")
+        lines.append(
+            f"cheapest passively safe trajectory: {p.method(m).cost:.3f} m/s at t_f = {p.tof_h:.2f} h "
+            f"(the best converged refinement at each flight time, whichever warm start reached it; "
+            f"here {LABELS[m]})"
+        )
     else:
         safe = [p for p in result.points if p.art is not None and p.art.usable and p.art.c1 == 0]
         if safe:
             best = min(safe, key=lambda p: p.art.cost)
-            lines.append(f"no refined trajectory; cheapest passively safe ART rollout: {best.art.cost:.3f} m/s at "
-                         f"t_f = {best.tof_h:.2f} h")
+            lines.append(
+                f"no refined trajectory; cheapest passively safe ART rollout: {best.art.cost:.3f} m/s at "
+                f"t_f = {best.tof_h:.2f} h"
+            )
     flown = [f for p in result.points for f in p.flown.values()]
     if flown:
         miss = np.array([f.terminal_miss_m for f in flown])
-        lines.append(f"flown through two-body + J2 from osculating states ({len(flown)} refined trajectories): "
-                     f"terminal miss median {np.median(miss):.0f} m (max {miss.max():.0f} m); smallest drift margin "
-                     f"to the active sphere {min(f.min_drift_margin_m for f in flown):.0f} m, to the keep-out zone "
-                     f"{min(f.koz_margin_m for f in flown):.0f} m (negative: a drift enters)")
+        lines.append(
+            f"flown through two-body + J2 from osculating states ({len(flown)} refined trajectories): "
+            f"terminal miss median {np.median(miss):.0f} m (max {miss.max():.0f} m); smallest drift margin "
+            f"to the active sphere {min(f.min_drift_margin_m for f in flown):.0f} m, to the keep-out zone "
+            f"{min(f.koz_margin_m for f in flown):.0f} m (negative: a drift enters)"
+        )
         rounds = [n for p in result.points for n in p.closure_rounds.values()]
-        lines.append(f"osculating closure: {sum(n > 0 for n in rounds)} of {len(rounds)} re-solved on their flown "
-                     f"offsets (a terminal miss above {MISS_TOL_M:g} m or a drift margin {MARGIN_TOL_M:g} m below "
-                     f"the model's); the figures above are after it")
-    lines.append(f"ART: {len([p for p in result.points if p.art is not None])} trajectories in one batch, "
-                 f"{result.art_batch_runtime_s * 1e3:.0f} ms; whole study {result.total_runtime_s:.2f} s"
-                 + (" (" + ", ".join(f"{_PHASES[k]} {v:.2f} s" for k, v in result.timing_s.items() if k in _PHASES) + ")"
-                    if result.timing_s else ""))
-    scp = [p.method(m) for p in result.points for m in ("art_scp", "cvx_scp") if p.method(m) is not None]
+        lines.append(
+            f"osculating closure: {sum(n > 0 for n in rounds)} of {len(rounds)} re-solved on their flown "
+            f"offsets (a terminal miss above {MISS_TOL_M:g} m or a drift margin {MARGIN_TOL_M:g} m below "
+            f"the model's); the figures above are after it"
+        )
+    lines.append(
+        f"ART: {len([p for p in result.points if p.art is not None])} trajectories in one batch, "
+        f"{result.art_batch_runtime_s * 1e3:.0f} ms; whole study {result.total_runtime_s:.2f} s"
+        + (
+            " ("
+            + ", ".join(
+                f"{_PHASES[k]} {v:.2f} s" for k, v in result.timing_s.items() if k in _PHASES
+            )
+            + ")"
+            if result.timing_s
+            else ""
+        )
+    )
+    scp = [
+        p.method(m)
+        for p in result.points
+        for m in ("art_scp", "cvx_scp")
+        if p.method(m) is not None
+    ]
     if any(not r.converged for r in scp):
-        lines.append("* SCP stopped without converging (iteration limit or solver failure): not a certified optimum")
+        lines.append(
+            "* SCP stopped without converging (iteration limit or solver failure): not a certified optimum"
+        )
     return lines
 
 
@@ -114,7 +145,9 @@ def _draw(task: tuple[str, ParetoResult, Path]) -> tuple[str, object]:
     return name, panels.PANELS[name](result, out / panels.FILES[name])
 
 
-def render(result: ParetoResult, out: Path, workers: int | None = None) -> tuple[dict[str, Path], list[str]]:
+def render(
+    result: ParetoResult, out: Path, workers: int | None = None
+) -> tuple[dict[str, Path], list[str]]:
     """The report's figures: the three PNG panels in ``out`` (:mod:`tradespace.mission.figures`,
     {name: path}) and the interactive ``<div>``s (:func:`interactive.pareto_figures`). Each is one
     task on forked local processes (``workers``, default all cores): matplotlib and plotly draw one
@@ -142,7 +175,9 @@ def _offsets_text(chief, x0) -> str:
     return scenarios.describe_offsets(d)
 
 
-def write_html(result: ParetoResult, figures: dict[str, Path], path: Path, plots: list[str] | None = None) -> Path:
+def write_html(
+    result: ParetoResult, figures: dict[str, Path], path: Path, plots: list[str] | None = None
+) -> Path:
     """report.html: the inputs, the table, the summary, the interactive figures (``plots``: the
     ``<div>``s of :func:`render`; drawn here if None) and the PNG ``figures`` embedded."""
     s = result.spec
@@ -153,18 +188,29 @@ def write_html(result: ParetoResult, figures: dict[str, Path], path: Path, plots
     imgs = "".join(
         f'<figure><img alt="{esc(name)}" src="data:image/png;base64,'
         f'{base64.b64encode(Path(p).read_bytes()).decode()}"/><figcaption>{esc(name)}</figcaption></figure>'
-        for name, p in figures.items())
+        for name, p in figures.items()
+    )
     c = s.chief
     inputs = [
         ("target", s.name),
-        ("mean elements", f"a = {c.a / 1e3:.1f} km, e = {float(c.e):.4f}, i = {np.degrees(c.i):.3f}°, "
-                          f"Ω = {np.degrees(c.raan):.3f}°, ω = {np.degrees(c.argp):.3f}°, M = {np.degrees(c.M):.3f}°"),
+        (
+            "mean elements",
+            f"a = {c.a / 1e3:.1f} km, e = {float(c.e):.4f}, i = {np.degrees(c.i):.3f}°, "
+            f"Ω = {np.degrees(c.raan):.3f}°, ω = {np.degrees(c.argp):.3f}°, M = {np.degrees(c.M):.3f}°",
+        ),
         ("initial a·eROE [km]", ", ".join(f"{v / 1e3:.3f}" for v in s.x0)),
         ("initial mean elements, servicer − target", _offsets_text(c, s.x0)),
-        ("terminal waypoint RTN [km, m/s]", ", ".join(f"{v / 1e3:.3f}" for v in s.xf_rtn[:3]) + "; "
-         + ", ".join(f"{v:.3f}" for v in s.xf_rtn[3:])),
-        ("flight times", f"{s.tof_min_s / 3600:.2f} .. {s.tof_max_s / 3600:.2f} h, {s.count} requested, "
-                         f"Δt = {s.dt:.1f} s, t_f = (N−1)·Δt"),
+        (
+            "terminal waypoint RTN [km, m/s]",
+            ", ".join(f"{v / 1e3:.3f}" for v in s.xf_rtn[:3])
+            + "; "
+            + ", ".join(f"{v:.3f}" for v in s.xf_rtn[3:]),
+        ),
+        (
+            "flight times",
+            f"{s.tof_min_s / 3600:.2f} .. {s.tof_max_s / 3600:.2f} h, {s.count} requested, "
+            f"Δt = {s.dt:.1f} s, t_f = (N−1)·Δt",
+        ),
         ("model", result.model),
         ("tradespace", __version__),
     ]

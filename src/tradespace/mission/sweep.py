@@ -2,7 +2,8 @@
 
 Every target gets the same relative boundary conditions (the servicer's start, by default the
 representative scenario's mean element offsets, which are the same kind of approach about every
-target: :class:`tradespace.scenarios.Start`; and the terminal RTN waypoint) and the same flight times; for each (target, flight time) the pipeline is
+target: :class:`tradespace.scenarios.Start`; and the terminal RTN waypoint) and the same flight
+times; for each (target, flight time) the pipeline is
 the one of :mod:`tradespace.mission.pareto`: CVX (the RTG's initial value), the ART rollout, the
 passive-safety check c₁ of the rollout and, with ``refine``, SCvx* from the rollout.
 
@@ -26,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tradespace.fidelity import DEFAULT_FIDELITY, PAPER_FIDELITY
 from tradespace import roe
 from tradespace.atomic import atomic_write, atomic_write_text
+from tradespace.fidelity import DEFAULT_FIDELITY, PAPER_FIDELITY
 from tradespace.mission.catalog import CatalogEntry
 from tradespace.mission.pareto import MAX_MEAN_ANOMALY_OFFSET_RAD, TradeSpec
 from tradespace.optimize.result import MethodResult
@@ -56,30 +57,51 @@ class SweepSpec:
 
     def __post_init__(self):
         if self.fidelity is None:
-            object.__setattr__(self, "fidelity", DEFAULT_FIDELITY if self.refine else PAPER_FIDELITY)
+            object.__setattr__(
+                self, "fidelity", DEFAULT_FIDELITY if self.refine else PAPER_FIDELITY
+            )
 
     def trade(self, entry: CatalogEntry) -> TradeSpec:
-        return TradeSpec(entry.elements, self.start.x0(entry.elements), self.xf_rtn, self.tof_min_s, self.tof_max_s, self.count,
-                         name=entry.name)
+        return TradeSpec(
+            entry.elements,
+            self.start.x0(entry.elements),
+            self.xf_rtn,
+            self.tof_min_s,
+            self.tof_max_s,
+            self.count,
+            name=entry.name,
+        )
 
 
-def check(spec: SweepSpec, ckpt, a_range_km: tuple[float, float], e_range: tuple[float, float],
-          entries: list[CatalogEntry], force: bool = False) -> list[str]:
+def check(
+    spec: SweepSpec,
+    ckpt,
+    a_range_km: tuple[float, float],
+    e_range: tuple[float, float],
+    entries: list[CatalogEntry],
+    force: bool = False,
+) -> list[str]:
     """Validate a sweep before any work, as :func:`tradespace.mission.pareto.check` does a study
     (the first target's horizons are every target's); the trained-range test covers the a and e
     filters and the flight times. Returns the warnings (issues under ``force``, and how many
     targets the start state does not fit: :func:`start_offsets`)."""
     trade = spec.trade(entries[0])
-    ckpt.config.check_horizon(max(p.n_steps for p in trade.problems()), trade.dt, what="the longest flight time")
-    found = ckpt.trained_range.admit(a_range_km, e_range, (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force)
+    ckpt.config.check_horizon(
+        max(p.n_steps for p in trade.problems()), trade.dt, what="the longest flight time"
+    )
+    found = ckpt.trained_range.admit(
+        a_range_km, e_range, (spec.tof_min_s / 3600, spec.tof_max_s / 3600), force
+    )
     dM = np.abs(start_offsets(spec, entries))
     bad = dM > MAX_MEAN_ANOMALY_OFFSET_RAD
     if bad.any():
         e = np.array([float(t.elements.e) for t in entries])[bad]
-        found.append(f"{int(bad.sum())} of {len(entries)} targets (e {e.min():.3g} .. {e.max():.3g}) need the servicer's "
-                     f"mean anomaly more than {MAX_MEAN_ANOMALY_OFFSET_RAD:g} rad from the target's for this start "
-                     f"state (up to {dM.max():.2f} rad; trained: 0.03): the linear models are first order in it, so "
-                     f"their Δv are unreliable (column start_dM_rad in sweep.csv; --e-range or --initial-elements avoid it)")
+        found.append(
+            f"{int(bad.sum())} of {len(entries)} targets (e {e.min():.3g} .. {e.max():.3g}) need the servicer's "
+            f"mean anomaly more than {MAX_MEAN_ANOMALY_OFFSET_RAD:g} rad from the target's for this start "
+            f"state (up to {dM.max():.2f} rad; trained: 0.03): the linear models are first order in it, so "
+            f"their Δv are unreliable (column start_dM_rad in sweep.csv; --e-range or --initial-elements avoid it)"
+        )
     return found
 
 
@@ -88,8 +110,18 @@ def start_offsets(spec: SweepSpec, entries: list[CatalogEntry]) -> np.ndarray:
     (:func:`tradespace.roe.eroe_mean_anomaly_offset`; large on near-circular targets)."""
     if spec.start.form == "elements":  # the offsets' own δM, whatever the target
         return np.full(len(entries), spec.start.values[5])
-    return np.array([float(roe.eroe_mean_anomaly_offset(t.elements, spec.start.x0(t.elements) / float(t.elements.a)))
-                     if float(t.elements.e) > 0.0 else np.inf for t in entries])  # e = 0: no eROE at all
+    return np.array(
+        [
+            float(
+                roe.eroe_mean_anomaly_offset(
+                    t.elements, spec.start.x0(t.elements) / float(t.elements.a)
+                )
+            )
+            if float(t.elements.e) > 0.0
+            else np.inf
+            for t in entries
+        ]
+    )  # e = 0: no eROE at all
 
 
 @dataclass
@@ -116,7 +148,9 @@ class TargetResult:
     points: list[SweepPoint] = field(default_factory=list)
     refined: bool = False
     status: str = "ok"
-    start_dM_rad: float = float("nan")  # the servicer's mean-anomaly offset the start state implies (start_offsets)
+    start_dM_rad: float = float(
+        "nan"
+    )  # the servicer's mean-anomaly offset the start state implies (start_offsets)
 
     @property
     def tof_h(self) -> list[float]:
@@ -125,7 +159,9 @@ class TargetResult:
     def costs(self, method: str) -> np.ndarray:
         """Σ‖Δv‖ (m/s) of ``method`` ("cvx", "art", "scp") per flight time; NaN where it did not
         run or has no finite cost (an unconverged SCP keeps its cost: see ``converged``)."""
-        return np.array([np.nan if getattr(p, method) is None else getattr(p, method).cost for p in self.points])
+        return np.array(
+            [np.nan if getattr(p, method) is None else getattr(p, method).cost for p in self.points]
+        )
 
     def converged(self) -> np.ndarray:
         """Per flight time: whether the refinement converged (all False without refinement)."""
@@ -139,7 +175,11 @@ class TargetResult:
 
     def best(self) -> tuple[float, float]:
         """(lowest Δv m/s, its flight time h): refined and converged if refined, else ART's."""
-        dv = np.where(self.converged(), self.costs("scp"), np.nan) if self.refined else self.costs("art")
+        dv = (
+            np.where(self.converged(), self.costs("scp"), np.nan)
+            if self.refined
+            else self.costs("art")
+        )
         if dv.size == 0 or not np.any(np.isfinite(dv)):
             return float("nan"), float("nan")
         j = int(np.nanargmin(dv))
@@ -166,8 +206,15 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
     results, problems, owner = [], [], []  # owner[j]: the result that problem j belongs to
     for entry in task.entries:
         oe = entry.elements
-        res = TargetResult(entry.norad_id, entry.name, float(oe.a) / 1e3, float(oe.e), float(np.degrees(oe.i)),
-                           refined=task.spec.refine, start_dM_rad=float(start_offsets(task.spec, [entry])[0]))
+        res = TargetResult(
+            entry.norad_id,
+            entry.name,
+            float(oe.a) / 1e3,
+            float(oe.e),
+            float(np.degrees(oe.i)),
+            refined=task.spec.refine,
+            start_dM_rad=float(start_offsets(task.spec, [entry])[0]),
+        )
         results.append(res)
         try:
             mine = task.spec.trade(entry).problems()
@@ -176,11 +223,23 @@ def run_chunk(task: SweepTask) -> list[TargetResult]:
             continue
         problems += mine
         owner += [res] * len(mine)
-    stages = pipeline.Stages(art_scp=task.spec.refine, precision=task.precision, trajectories=False,
-                             fidelity=task.spec.fidelity, cvx_c1=False)
+    stages = pipeline.Stages(
+        art_scp=task.spec.refine,
+        precision=task.precision,
+        trajectories=False,
+        fidelity=task.spec.fidelity,
+        cvx_c1=False,
+    )
     for res, o in zip(owner, pipeline.run(problems, ckpt, stages).outcomes):
-        res.points.append(SweepPoint(o.problem.tof / 3600, o.problem.n_steps, o.result("cvx"), o.result("art"),
-                                     o.result("art_scp")))
+        res.points.append(
+            SweepPoint(
+                o.problem.tof / 3600,
+                o.problem.n_steps,
+                o.result("cvx"),
+                o.result("art"),
+                o.result("art_scp"),
+            )
+        )
         if o.error and res.status == "ok":
             res.status = f"failed: {o.error}"
     for res in results:
@@ -197,14 +256,21 @@ class SweepResult:
     workers: str
 
 
-def sweep(entries: list[CatalogEntry], spec: SweepSpec, model_dir: str, workers: int | None = None,
-          scheduler: str | None = None, progress: bool = True, precision: str = "fp32",
-          chunk_targets: int = CHUNK_TARGETS) -> SweepResult:
+def sweep(
+    entries: list[CatalogEntry],
+    spec: SweepSpec,
+    model_dir: str,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    precision: str = "fp32",
+    chunk_targets: int = CHUNK_TARGETS,
+) -> SweepResult:
     """Run the study on every entry in parallel and rank the targets (see the module docstring)."""
     from tradespace.parallel import default_workers, run_tasks
 
     t0 = time.perf_counter()
-    chunks = [entries[i:i + chunk_targets] for i in range(0, len(entries), chunk_targets)]
+    chunks = [entries[i : i + chunk_targets] for i in range(0, len(entries), chunk_targets)]
     tasks = [SweepTask(c, spec, str(model_dir), precision) for c in chunks]
     bar = None
     if progress:
@@ -220,8 +286,13 @@ def sweep(entries: list[CatalogEntry], spec: SweepSpec, model_dir: str, workers:
     finally:
         if bar is not None:
             bar.close()
-    out.sort(key=lambda r: (not np.isfinite(r.best()[0]), r.best()[0] if np.isfinite(r.best()[0]) else 0.0,
-                            r.norad_id))
+    out.sort(
+        key=lambda r: (
+            not np.isfinite(r.best()[0]),
+            r.best()[0] if np.isfinite(r.best()[0]) else 0.0,
+            r.norad_id,
+        )
+    )
     where = f"Dask {scheduler}" if scheduler else f"{workers or default_workers()} local processes"
     return SweepResult(spec, out, time.perf_counter() - t0, where)
 
@@ -234,8 +305,19 @@ def write_csv(result: SweepResult, path: Path) -> Path:
     n_tof = max((len(t.tof_h) for t in result.targets), default=0)
     tofs = next((t.tof_h for t in result.targets if len(t.tof_h) == n_tof), [])
     refined = result.spec.refine
-    header = ["rank", "norad_id", "name", "a_km", "e", "i_deg", "best_dv_mps", "best_tof_h", "best_dv_source",
-              "status", "start_dM_rad"]
+    header = [
+        "rank",
+        "norad_id",
+        "name",
+        "a_km",
+        "e",
+        "i_deg",
+        "best_dv_mps",
+        "best_tof_h",
+        "best_dv_source",
+        "status",
+        "start_dM_rad",
+    ]
     for tof in tofs:
         header += [f"art_dv_{tof:.2f}h", f"art_c1_{tof:.2f}h", f"cvx_dv_{tof:.2f}h"]
         if refined:
@@ -246,13 +328,30 @@ def write_csv(result: SweepResult, path: Path) -> Path:
     fmt = lambda v: "" if not np.isfinite(v) else f"{v:.4f}"  # noqa: E731
     for rank, t in enumerate(result.targets, 1):
         dv, tof = t.best()
-        row = [rank, t.norad_id, t.name, f"{t.a_km:.3f}", f"{t.e:.6f}", f"{t.i_deg:.4f}", fmt(dv), fmt(tof),
-               t.best_source if np.isfinite(dv) else "", t.status, fmt(t.start_dM_rad)]
+        row = [
+            rank,
+            t.norad_id,
+            t.name,
+            f"{t.a_km:.3f}",
+            f"{t.e:.6f}",
+            f"{t.i_deg:.4f}",
+            fmt(dv),
+            fmt(tof),
+            t.best_source if np.isfinite(dv) else "",
+            t.status,
+            fmt(t.start_dM_rad),
+        ]
         for p in t.points:
-            row += [fmt(np.nan if p.art is None else p.art.cost), "" if p.art is None else p.art.c1,
-                    fmt(np.nan if p.cvx is None else p.cvx.cost)]
+            row += [
+                fmt(np.nan if p.art is None else p.art.cost),
+                "" if p.art is None else p.art.c1,
+                fmt(np.nan if p.cvx is None else p.cvx.cost),
+            ]
             if refined:
-                row += [fmt(np.nan if p.scp is None else p.scp.cost), int(p.scp is not None and p.scp.converged)]
+                row += [
+                    fmt(np.nan if p.scp is None else p.scp.cost),
+                    int(p.scp is not None and p.scp.converged),
+                ]
         w.writerow(row)
     text = buf.getvalue()
     atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
@@ -273,7 +372,9 @@ def plot(result: SweepResult, path: Path, top: int = 10) -> Path:
         sc = ax1.scatter(a[ok], e[ok], c=best[ok], cmap="viridis_r", s=14)
         fig.colorbar(sc, ax=ax1, label="best predicted Δv [m/s]")
     if (~ok).any():
-        ax1.scatter(a[~ok], e[~ok], marker="x", color="tab:red", s=14, label="no feasible flight time")
+        ax1.scatter(
+            a[~ok], e[~ok], marker="x", color="tab:red", s=14, label="no feasible flight time"
+        )
         ax1.legend(fontsize=8)
     ax1.set_xlabel("a [km]")
     ax1.set_ylabel("e")
@@ -302,9 +403,11 @@ def write_html(result: SweepResult, png: Path, path: Path, top: int = 20) -> Pat
     rows = []
     for rank, t in enumerate(result.targets[:top], 1):
         dv, tof = t.best()
-        rows.append(f"<tr><td>{rank}</td><td>{t.norad_id}</td><td>{esc(t.name)}</td><td>{t.a_km:.1f}</td>"
-                    f"<td>{t.e:.4f}</td><td>{'' if not np.isfinite(dv) else f'{dv:.3f}'}</td>"
-                    f"<td>{'' if not np.isfinite(tof) else f'{tof:.2f}'}</td><td>{esc(t.status)}</td></tr>")
+        rows.append(
+            f"<tr><td>{rank}</td><td>{t.norad_id}</td><td>{esc(t.name)}</td><td>{t.a_km:.1f}</td>"
+            f"<td>{t.e:.4f}</td><td>{'' if not np.isfinite(dv) else f'{dv:.3f}'}</td>"
+            f"<td>{'' if not np.isfinite(tof) else f'{tof:.2f}'}</td><td>{esc(t.status)}</td></tr>"
+        )
     body = f"""<h1>Catalog sweep: {len(result.targets)} targets ranked by {"refined" if result.spec.refine else "ART-predicted"} Δv</h1>
 {interactive.sweep_figure(result)}
 <h2>Ranking (first {min(top, len(result.targets))}; all in sweep.csv)</h2>

@@ -6,7 +6,8 @@ dataset layer's own shard loop and format.
 Issue 13's lever "training on SCP solutions reached from ART warm starts as well": for every kept
 instance of a dataset, roll the model out (RTG₀ = the stored CVX cost, as everywhere), repair the
 closed rollout's passive safety as the product does (:mod:`tradespace.optimize.repair`; since the
-thirteenth session, after the measurements in docs/model.md), refine it with SCvx* on the dataset's own label model (:func:`tradespace.dataset.generate.label_model`),
+thirteenth session, after the measurements in docs/model.md), refine it with SCvx* on the dataset's
+own label model (:func:`tradespace.dataset.generate.label_model`),
 and keep as the instance's SCP label the cheaper converged of the stored CVX-SCP label and this
 ART-SCP solution. Everything else (the CVX copy, the split, the failures) is the source's.
 
@@ -26,17 +27,32 @@ shards); a source shard that changed since it was relabelled is an error, never 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from tradespace.atomic import output_directory
-from tradespace.dataset.generate import GenerateReport, label_model, method_record, plan, report, solve_into
+from tradespace.dataset.generate import (
+    GenerateReport,
+    label_model,
+    method_record,
+    plan,
+    report,
+    solve_into,
+)
 from tradespace.dataset.reader import verified_shards
-from tradespace.dataset.store import (DatasetError, ShardData, manifest_chiefs, manifest_fidelity, read_manifest,
-                                      read_shard, shard_name, write_manifest)
+from tradespace.dataset.store import (
+    DatasetError,
+    ShardData,
+    manifest_chiefs,
+    manifest_fidelity,
+    read_manifest,
+    read_shard,
+    shard_name,
+    write_manifest,
+)
 from tradespace.model.checkpoint import load
 
 
@@ -71,15 +87,23 @@ def aggregate_shard(task: AggregateTask) -> ShardData:
             start = repaired_solution(model, roll.solution(b))  # the product's warm start
             sol = solve_scp(model, initial=start)
             if sol.converged and sol.cost < rec.scp.cost:
-                rec.scp = method_record(sol, model.safety.evaluate(sol.states, sol.controls).violated)
+                rec.scp = method_record(
+                    sol, model.safety.evaluate(sol.states, sol.controls).violated
+                )
                 rec.label_from = "art"
     data.runtime_s = time.perf_counter() - t0
     return data
 
 
-def aggregate(data: Path | str, model: Path | str, out: Path | str, workers: int | None = None,
-              scheduler: str | None = None, progress: bool = True,
-              on_shard: Callable[[dict], None] | None = None) -> GenerateReport:
+def aggregate(
+    data: Path | str,
+    model: Path | str,
+    out: Path | str,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    on_shard: Callable[[dict], None] | None = None,
+) -> GenerateReport:
     """Relabel (or resume relabelling) dataset ``data`` with checkpoint ``model``'s ART-SCP into
     ``out`` (module docstring). Raises DatasetError for an unusable source or output directory,
     CheckpointError for an unusable model or one trained for another scenario."""
@@ -92,25 +116,53 @@ def aggregate(data: Path | str, model: Path | str, out: Path | str, workers: int
         raise DatasetError(f"{out}: the output must be a new directory, not the source dataset")
     with output_directory(out) as out:
         existing = read_manifest(out)
-        if existing is not None and existing.get("aggregated", {}).get("weights_sha256") != ckpt.weights_sha256:
-            raise DatasetError(f"{out}: holds {'another aggregation' if 'aggregated' in existing else 'a generated dataset'}"
-                               f" (not this model's relabelling of {data}); use another --out")
-        manifest, specs, notes = plan(out, scenario, int(source["count"]), int(source["seed"]),
-                                      int(source["shard_size"]), manifest_fidelity(source), manifest_chiefs(source))
+        if (
+            existing is not None
+            and existing.get("aggregated", {}).get("weights_sha256") != ckpt.weights_sha256
+        ):
+            raise DatasetError(
+                f"{out}: holds {'another aggregation' if 'aggregated' in existing else 'a generated dataset'}"
+                f" (not this model's relabelling of {data}); use another --out"
+            )
+        manifest, specs, notes = plan(
+            out,
+            scenario,
+            int(source["count"]),
+            int(source["seed"]),
+            int(source["shard_size"]),
+            manifest_fidelity(source),
+            manifest_chiefs(source),
+        )
         manifest["aggregated"] = origin
         write_manifest(out, manifest)
         for name, entry in manifest["shards"].items():
             src = source["shards"].get(name)
             if src is None or entry.get("source_sha256", src["sha256"]) != src["sha256"]:
-                raise DatasetError(f"{out / name}: its source shard {data / name} changed or vanished since it was "
-                                   "relabelled; use another --out")
+                raise DatasetError(
+                    f"{out / name}: its source shard {data / name} changed or vanished since it was "
+                    "relabelled; use another --out"
+                )
         todo = [s for s in specs if shard_name(s.shard_id) in source["shards"]]
-        tasks = [AggregateTask(str(data / shard_name(s.shard_id)), str(model), manifest_fidelity(source)) for s in todo]
+        tasks = [
+            AggregateTask(str(data / shard_name(s.shard_id)), str(model), manifest_fidelity(source))
+            for s in todo
+        ]
         total = sum(e["stop"] - e["start"] for e in source["shards"].values())
 
         def annotate(entry: dict) -> None:  # the source shard each relabelled one came from
             entry["source_sha256"] = source["shards"][entry["file"]]["sha256"]
 
-        solve_into(out, manifest, aggregate_shard, tasks, total, workers, scheduler, f"{scenario} aggregation",
-                   progress, on_shard, annotate)
+        solve_into(
+            out,
+            manifest,
+            aggregate_shard,
+            tasks,
+            total,
+            workers,
+            scheduler,
+            f"{scenario} aggregation",
+            progress,
+            on_shard,
+            annotate,
+        )
         return report(out, manifest, len(source["shards"]), notes, t0)

@@ -23,8 +23,14 @@ class KVCache:
     attention over the whole buffer then reads at most ``initial`` free slots per sequence.
     """
 
-    def __init__(self, cfg: "ARTConfig", batch: int, limit: int | None = None, initial: int = 64,
-                 device="cpu"):
+    def __init__(
+        self,
+        cfg: ARTConfig,
+        batch: int,
+        limit: int | None = None,
+        initial: int = 64,
+        device="cpu",
+    ):
         self.cfg = cfg
         self.batch = int(batch)
         self.limit = cfg.context * cfg.tokens_per_step if limit is None else int(limit)
@@ -83,16 +89,22 @@ class KVCache:
         if end > self.limit:
             raise ValueError(f"KV cache full: {end} tokens > limit {self.limit}")
         if end > self.capacity:
-            self._alloc(min(self.limit, self.capacity + self.block * -(-(end - self.capacity) // self.block)))
+            self._alloc(
+                min(
+                    self.limit, self.capacity + self.block * -(-(end - self.capacity) // self.block)
+                )
+            )
         for layer in range(self.cfg.n_layer):
             k, v = kT_new[layer], v_new[layer]
-            if self._cpu and not isinstance(k, np.ndarray):  # a torch tensor from the eager step: torch's
+            if self._cpu and not isinstance(
+                k, np.ndarray
+            ):  # a torch tensor from the eager step: torch's
                 import torch  # strided copy into the numpy buffer is ~2.5x numpy's at B = 256
 
-                torch.from_numpy(self.kT[layer])[..., self.length:end].copy_(k)
-                torch.from_numpy(self.v[layer])[:, :, self.length:end].copy_(v)
+                torch.from_numpy(self.kT[layer])[..., self.length : end].copy_(k)
+                torch.from_numpy(self.v[layer])[:, :, self.length : end].copy_(v)
                 continue
-            self.kT[layer][..., self.length:end] = k
-            self.v[layer][:, :, self.length:end] = v
-        self.bias[self.length:end] = 0.0
+            self.kT[layer][..., self.length : end] = k
+            self.v[layer][:, :, self.length : end] = v
+        self.bias[self.length : end] = 0.0
         self.length = end

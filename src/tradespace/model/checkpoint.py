@@ -32,7 +32,14 @@ VERSION = 1
 WEIGHTS = "model.safetensors"
 CONFIG = "config.json"
 CHECKSUM = "weights_sha256"  # config.json's key for the SHA-256 (hex) of the weights file
-_RESERVED = ("format", "version", "scenario", CHECKSUM, "model", "normalization")  # not training metadata
+_RESERVED = (
+    "format",
+    "version",
+    "scenario",
+    CHECKSUM,
+    "model",
+    "normalization",
+)  # not training metadata
 
 
 class CheckpointError(TradespaceError):
@@ -49,7 +56,7 @@ class TrainedRange:
     tof_h: tuple[float, float]
 
     @classmethod
-    def of(cls, scenario: str) -> "TrainedRange":
+    def of(cls, scenario: str) -> TrainedRange:
         """The range of ``scenario``'s table (LEO: its one chief; elliptic: the chief grid)."""
         table = scenarios.spec(scenario)
         if scenario == "leo":
@@ -60,8 +67,13 @@ class TrainedRange:
         lo, hi = table.tof_range_s
         return cls((a[0] / 1e3, a[1] / 1e3), e, (lo / 3600, hi / 3600))
 
-    def issues(self, a_km: float | tuple[float, float], e: float | tuple[float, float],
-               tof_h: tuple[float, float], tol: float = 0.01) -> list[str]:
+    def issues(
+        self,
+        a_km: float | tuple[float, float],
+        e: float | tuple[float, float],
+        tof_h: tuple[float, float],
+        tol: float = 0.01,
+    ) -> list[str]:
         """How a request leaves the range (empty if inside): the target's a (km) and e, each a value
         or an interval (a catalog sweep), and the shortest and longest flight time (h); ``tol`` is
         the relative slack on each bound. The one statement of this policy (pareto and sweep)."""
@@ -71,7 +83,9 @@ class TrainedRange:
             lo, hi = (req, req) if np.isscalar(req) else req
             if lo < bounds[0] * (1 - tol) or hi > bounds[1] * (1 + tol):
                 shown = f"{lo:{fmt}}" if lo == hi else f"{lo:{fmt}} .. {hi:{fmt}}"
-                out.append(f"{what} {shown} is outside the trained range {bounds[0]:{fmt}} .. {bounds[1]:{fmt}}")
+                out.append(
+                    f"{what} {shown} is outside the trained range {bounds[0]:{fmt}} .. {bounds[1]:{fmt}}"
+                )
 
         check("target a [km]", a_km, self.a_km, ".0f")
         check("target e", e, self.e, ".3g")
@@ -79,14 +93,21 @@ class TrainedRange:
         check("longest flight time [h]", tof_h[1], self.tof_h, ".2f")
         return out
 
-    def admit(self, a_km: float | tuple[float, float], e: float | tuple[float, float], tof_h: tuple[float, float],
-              force: bool = False) -> list[str]:
+    def admit(
+        self,
+        a_km: float | tuple[float, float],
+        e: float | tuple[float, float],
+        tof_h: tuple[float, float],
+        force: bool = False,
+    ) -> list[str]:
         """The policy for a request outside the range: refused (InputError naming the range)
         unless ``force``, and then its issues are returned as warnings to show and to report."""
         found = self.issues(a_km, e, tof_h)
         if found and not force:
-            raise InputError("; ".join(found) + " (the model was not trained there; --force runs it anyway, "
-                             "with a warning)")
+            raise InputError(
+                "; ".join(found) + " (the model was not trained there; --force runs it anyway, "
+                "with a warning)"
+            )
         return found
 
 
@@ -105,9 +126,15 @@ class Checkpoint:
     scenario: str
     meta: dict[str, Any]
     directory: Path | None = None  # where it was loaded from (None: built in memory)
-    weights_sha256: str = ""  # of model.safetensors, as config.json records it ("" when built in memory)
-    runtime: dict = field(default_factory=dict, repr=False)  # built on use: ONNX Runtime sessions (model.compiled)
-    _weights: dict | None = field(default=None, repr=False)  # name → numpy array, read and checked by load
+    weights_sha256: str = (
+        ""  # of model.safetensors, as config.json records it ("" when built in memory)
+    )
+    runtime: dict = field(
+        default_factory=dict, repr=False
+    )  # built on use: ONNX Runtime sessions (model.compiled)
+    _weights: dict | None = field(
+        default=None, repr=False
+    )  # name → numpy array, read and checked by load
     _device: str = "cpu"
 
     @property
@@ -142,7 +169,9 @@ def shipped(scenario: str) -> Path:
     return base / scenario
 
 
-def save(directory: Path | str, net: ART, norm: Normalization, scenario: str, meta: dict[str, Any]) -> None:
+def save(
+    directory: Path | str, net: ART, norm: Normalization, scenario: str, meta: dict[str, Any]
+) -> None:
     """Write the weights, then config.json with their SHA-256 (each atomically). Interrupted in
     between, the directory holds new weights under an old checksum: :func:`load` refuses it."""
     from safetensors.torch import save as serialize
@@ -153,8 +182,15 @@ def save(directory: Path | str, net: ART, norm: Normalization, scenario: str, me
     weights = serialize(state)  # in memory: a full disk is then one clean OSError on the write
     atomic_write_bytes(directory / WEIGHTS, weights)
     digest = hashlib.sha256(weights).hexdigest()  # of the bytes written, not of the tensors
-    doc = {"format": FORMAT, "version": VERSION, "scenario": scenario, CHECKSUM: digest, "model": net.cfg.to_dict(),
-           "normalization": norm.to_dict(), **{k: v for k, v in meta.items() if k not in _RESERVED}}
+    doc = {
+        "format": FORMAT,
+        "version": VERSION,
+        "scenario": scenario,
+        CHECKSUM: digest,
+        "model": net.cfg.to_dict(),
+        "normalization": norm.to_dict(),
+        **{k: v for k, v in meta.items() if k not in _RESERVED},
+    }
     text = json.dumps(doc, indent=1) + "\n"
     atomic_write_text(directory / CONFIG, text)
 
@@ -180,26 +216,40 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise CheckpointError(f"{directory / CONFIG}: not a tradespace ART checkpoint")
     if doc.get("version") != VERSION:
-        raise CheckpointError(f"{directory / CONFIG}: checkpoint version {doc.get('version')} is not supported "
-                              f"(this tradespace reads version {VERSION})")
+        raise CheckpointError(
+            f"{directory / CONFIG}: checkpoint version {doc.get('version')} is not supported "
+            f"(this tradespace reads version {VERSION})"
+        )
     if CHECKSUM not in doc:
-        raise CheckpointError(f"{directory / CONFIG}: no {CHECKSUM} (the checkpoint predates weight checksums and "
-                              f"its weights cannot be verified); retrain it or use a shipped model")
+        raise CheckpointError(
+            f"{directory / CONFIG}: no {CHECKSUM} (the checkpoint predates weight checksums and "
+            f"its weights cannot be verified); retrain it or use a shipped model"
+        )
     try:
         expected = doc[CHECKSUM]
-        if not (isinstance(expected, str) and len(expected) == 64 and set(expected) <= set("0123456789abcdef")):
+        if not (
+            isinstance(expected, str)
+            and len(expected) == 64
+            and set(expected) <= set("0123456789abcdef")
+        ):
             raise ValueError(f"{CHECKSUM} = {expected!r:.80}: must be 64 lowercase hex digits")
         cfg = ARTConfig.from_dict(doc["model"])
         norm = Normalization.from_dict(doc["normalization"])
         trained_for = doc["scenario"]
         if trained_for not in scenarios.SCENARIOS:
-            raise ValueError(f"scenario = {trained_for!r:.80}: must be one of {', '.join(scenarios.SCENARIOS)}")
+            raise ValueError(
+                f"scenario = {trained_for!r:.80}: must be one of {', '.join(scenarios.SCENARIOS)}"
+            )
         obs_dim = observation_width(trained_for, cfg.zem)
         if cfg.obs_dim != obs_dim:
-            raise ValueError(f"model.obs_dim = {cfg.obs_dim}: must be {obs_dim} for the {trained_for} scenario"
-                             + (" with the zero-effort miss" if cfg.zem else ""))
+            raise ValueError(
+                f"model.obs_dim = {cfg.obs_dim}: must be {obs_dim} for the {trained_for} scenario"
+                + (" with the zero-effort miss" if cfg.zem else "")
+            )
         if norm.context != cfg.context:  # training fits the time-to-go scale to the model's context
-            raise ValueError(f"normalization.context = {norm.context}: must equal model.context = {cfg.context}")
+            raise ValueError(
+                f"normalization.context = {norm.context}: must equal model.context = {cfg.context}"
+            )
     except KeyError as exc:
         raise CheckpointError(f"{directory / CONFIG}: malformed (missing {exc})") from None
     except (TypeError, ValueError) as exc:
@@ -207,23 +257,39 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
     try:
         actual = file_sha256(directory / WEIGHTS)
     except OSError as exc:
-        raise CheckpointError(f"{directory / WEIGHTS}: unreadable weights ({_one_line(exc)})") from None
+        raise CheckpointError(
+            f"{directory / WEIGHTS}: unreadable weights ({_one_line(exc)})"
+        ) from None
     if actual != expected:
-        raise CheckpointError(f"{directory / WEIGHTS}: checksum does not match {CONFIG} (corrupt or replaced "
-                              f"weights); restore the file or retrain")
+        raise CheckpointError(
+            f"{directory / WEIGHTS}: checksum does not match {CONFIG} (corrupt or replaced "
+            f"weights); restore the file or retrain"
+        )
     try:
         state = load_file(str(directory / WEIGHTS))
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
-        raise CheckpointError(f"{directory / WEIGHTS}: unreadable weights ({_one_line(exc)})") from None
-    bad = next((k for k, v in state.items() if np.issubdtype(v.dtype, np.floating) and not np.isfinite(v).all()),
-               None)
+        raise CheckpointError(
+            f"{directory / WEIGHTS}: unreadable weights ({_one_line(exc)})"
+        ) from None
+    bad = next(
+        (
+            k
+            for k, v in state.items()
+            if np.issubdtype(v.dtype, np.floating) and not np.isfinite(v).all()
+        ),
+        None,
+    )
     if bad is not None:
-        raise CheckpointError(f"{directory / WEIGHTS}: tensor {bad} holds NaN or infinite values (a diverged "
-                              f"training run?); retrain")
+        raise CheckpointError(
+            f"{directory / WEIGHTS}: tensor {bad} holds NaN or infinite values (a diverged "
+            f"training run?); retrain"
+        )
     if scenario is not None and trained_for != scenario:
         raise CheckpointError(f"{directory}: a model of the {trained_for} scenario, not {scenario}")
     meta = {k: v for k, v in doc.items() if k not in _RESERVED}
-    return Checkpoint(None, cfg, norm, trained_for, meta, directory, expected, _weights=state, _device=device)
+    return Checkpoint(
+        None, cfg, norm, trained_for, meta, directory, expected, _weights=state, _device=device
+    )
 
 
 def _build(weights: dict, cfg: ARTConfig, device: str, directory: Path | None) -> ART:
@@ -235,11 +301,15 @@ def _build(weights: dict, cfg: ARTConfig, device: str, directory: Path | None) -
     with torch.device("meta"):  # no storage and no random initialization: the weights replace it
         net = ART(cfg)
     try:
-        net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in weights.items()}, strict=True, assign=True)
+        net.load_state_dict(
+            {k: torch.from_numpy(np.array(v)) for k, v in weights.items()}, strict=True, assign=True
+        )
     except RuntimeError as exc:
         first = str(exc).strip().splitlines()
-        raise CheckpointError(f"{directory / WEIGHTS}: weights do not match config.json "
-                              f"({first[1].strip() if len(first) > 1 else first[0]})") from None
+        raise CheckpointError(
+            f"{directory / WEIGHTS}: weights do not match config.json "
+            f"({first[1].strip() if len(first) > 1 else first[0]})"
+        ) from None
     return net.to(device).eval()
 
 

@@ -28,7 +28,6 @@ import logging
 import os
 from dataclasses import dataclass
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -61,8 +60,17 @@ class Decoder:
         """An empty cache for ``batch`` sequences of at most ``limit`` tokens, laid out for this decoder."""
         raise NotImplementedError
 
-    def step(self, cache: KVCache, k: int, goal: np.ndarray, state: np.ndarray, rtg: np.ndarray, ctg: np.ndarray,
-             obs: np.ndarray | None, prev_control: np.ndarray | None) -> np.ndarray:
+    def step(
+        self,
+        cache: KVCache,
+        k: int,
+        goal: np.ndarray,
+        state: np.ndarray,
+        rtg: np.ndarray,
+        ctg: np.ndarray,
+        obs: np.ndarray | None,
+        prev_control: np.ndarray | None,
+    ) -> np.ndarray:
         """Step k: inputs normalized float32 (B, ·) (``prev_control`` None at k = 0); returns the
         normalized u_k (B, 3) float32 and appends the step's tokens to ``cache``."""
         raise NotImplementedError
@@ -81,16 +89,22 @@ class EagerDecoder(Decoder):
 
     def new_cache(self, batch: int, limit: int) -> KVCache:
         """Eager attention reads only the stored tokens: one buffer of the full size, never grown."""
-        return KVCache(self.cfg, batch, limit, initial=limit, device=self.net.embed_time.weight.device)
+        return KVCache(
+            self.cfg, batch, limit, initial=limit, device=self.net.embed_time.weight.device
+        )
 
     def step(self, cache, k, goal, state, rtg, ctg, obs, prev_control):
         import torch
 
         dev = self.device
         t = lambda a: None if a is None else torch.as_tensor(a, device=dev)  # noqa: E731
-        amp = torch.autocast(device_type=dev.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
+        amp = torch.autocast(
+            device_type=dev.type, dtype=torch.bfloat16, enabled=self.precision == "bf16"
+        )
         with torch.inference_mode(), amp:
-            u = self.net.decode(cache, k, t(goal), t(state), t(rtg), t(ctg), t(obs), t(prev_control))
+            u = self.net.decode(
+                cache, k, t(goal), t(state), t(rtg), t(ctg), t(obs), t(prev_control)
+            )
         return u.float().cpu().numpy()
 
 
@@ -109,7 +123,13 @@ class OnnxDecoder(Decoder):
         return KVCache(self.cfg, batch, limit, device="cpu")
 
     def step(self, cache, k, goal, state, rtg, ctg, obs, prev_control):
-        feeds = {"t": np.array([k], dtype=np.int64), "goal": goal, "state": state, "rtg": rtg, "ctg": ctg}
+        feeds = {
+            "t": np.array([k], dtype=np.int64),
+            "goal": goal,
+            "state": state,
+            "rtg": rtg,
+            "ctg": ctg,
+        }
         if self.has_obs:
             feeds["obs"] = obs
         if k == 0:
@@ -123,7 +143,7 @@ class OnnxDecoder(Decoder):
             feeds["past_bias"] = cache.bias
         out = sess.run(None, feeds)
         L = self.cfg.n_layer
-        cache.append(out[1:1 + L], out[1 + L:])
+        cache.append(out[1 : 1 + L], out[1 + L :])
         return out[0]
 
 
@@ -142,9 +162,21 @@ def _step_graph(net: ART, variant: str):
             L = net.cfg.n_layer
             past = None
             if variant == "next":
-                past = ([d[f"past_kT{i}"] for i in range(L)], [d[f"past_v{i}"] for i in range(L)], d["past_bias"])
-            u, kT, v = self.net.step(d["t"], d["goal"], d["state"], d["rtg"], d["ctg"], d.get("obs"),
-                                     d.get("prev_control"), past)
+                past = (
+                    [d[f"past_kT{i}"] for i in range(L)],
+                    [d[f"past_v{i}"] for i in range(L)],
+                    d["past_bias"],
+                )
+            u, kT, v = self.net.step(
+                d["t"],
+                d["goal"],
+                d["state"],
+                d["rtg"],
+                d["ctg"],
+                d.get("obs"),
+                d.get("prev_control"),
+                past,
+            )
             return (u, *kT, *v)
 
     return StepGraph()
@@ -155,7 +187,13 @@ def _input_names(cfg: ARTConfig, variant: str) -> list[str]:
     if variant == "first":
         return names
     L = cfg.n_layer
-    return names + ["prev_control"] + [f"past_kT{i}" for i in range(L)] + [f"past_v{i}" for i in range(L)] + ["past_bias"]
+    return (
+        names
+        + ["prev_control"]
+        + [f"past_kT{i}" for i in range(L)]
+        + [f"past_v{i}" for i in range(L)]
+        + ["past_bias"]
+    )
 
 
 def _output_names(cfg: ARTConfig) -> list[str]:
@@ -167,8 +205,14 @@ def _example(cfg: ARTConfig, variant: str, batch: int = 2, past: int = 7) -> tup
     import torch
 
     H, D = cfg.n_head, cfg.n_embd // cfg.n_head
-    widths = {"goal": cfg.state_dim, "state": cfg.state_dim, "rtg": cfg.rtg_dim, "ctg": cfg.ctg_dim,
-              "obs": cfg.obs_dim, "prev_control": cfg.control_dim}
+    widths = {
+        "goal": cfg.state_dim,
+        "state": cfg.state_dim,
+        "rtg": cfg.rtg_dim,
+        "ctg": cfg.ctg_dim,
+        "obs": cfg.obs_dim,
+        "prev_control": cfg.control_dim,
+    }
     out = []
     for name in _input_names(cfg, variant):
         if name == "t":
@@ -204,8 +248,16 @@ def export(net: ART, variant: str) -> bytes:
     graph = _step_graph(net, variant).eval()
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer notes
-        torch.onnx.export(graph, _example(net.cfg, variant), buf, dynamo=False, input_names=names,
-                          output_names=_output_names(net.cfg), dynamic_axes=dynamic, opset_version=17)
+        torch.onnx.export(
+            graph,
+            _example(net.cfg, variant),
+            buf,
+            dynamo=False,
+            input_names=names,
+            output_names=_output_names(net.cfg),
+            dynamic_axes=dynamic,
+            opset_version=17,
+        )
     return buf.getvalue()
 
 
@@ -216,8 +268,13 @@ def cache_key(weights_sha256: str, cfg: ARTConfig) -> str:
     from importlib.metadata import version
 
     source = Path(__file__).with_name("network.py").read_bytes() + Path(__file__).read_bytes()
-    parts = [weights_sha256, repr(sorted(cfg.to_dict().items())), version("torch"), version("onnx"),
-             hashlib.sha256(source).hexdigest()]
+    parts = [
+        weights_sha256,
+        repr(sorted(cfg.to_dict().items())),
+        version("torch"),
+        version("onnx"),
+        hashlib.sha256(source).hexdigest(),
+    ]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:20]
 
 
@@ -232,7 +289,9 @@ def _state_sha256(net: ART) -> str:
 
 def cache_directories(checkpoint_dir: Path | None) -> list[Path]:
     """Where graphs are looked up and written, in order: next to the checkpoint, then the user cache."""
-    user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tradespace" / "compiled"
+    user = (
+        Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tradespace" / "compiled"
+    )
     return ([Path(checkpoint_dir) / _CACHE_DIR] if checkpoint_dir is not None else []) + [user]
 
 
@@ -261,7 +320,9 @@ def prepare(ckpt, weights_sha256: str, force: bool = False) -> _Built:
             d.mkdir(parents=True, exist_ok=True)
             for v in _VARIANTS:
                 atomic_write_bytes(paths[v], graphs[v])
-            if checkpoint_dir is not None and d == dirs[0]:  # this checkpoint's own: older graphs are stale
+            if (
+                checkpoint_dir is not None and d == dirs[0]
+            ):  # this checkpoint's own: older graphs are stale
                 for old in d.glob("decode-*.onnx"):
                     if old not in paths.values():
                         old.unlink(missing_ok=True)
@@ -291,8 +352,14 @@ def _session(path: Path, threads: int):
 ONNX_MAX_BATCH = 32
 
 
-def decoder(ckpt, batch: int, backend: str = "auto", device: str = "cpu", precision: str = "fp32",
-            threads: int = 1) -> Decoder:
+def decoder(
+    ckpt,
+    batch: int,
+    backend: str = "auto",
+    device: str = "cpu",
+    precision: str = "fp32",
+    threads: int = 1,
+) -> Decoder:
     """The decoder of a loaded checkpoint for ``batch`` sequences. ``backend``: "onnx" (ONNX
     Runtime, CPU, fp32, ``threads`` intra-op threads), "eager" (torch on ``device``), or "auto":
     ONNX Runtime where it is the faster (CPU, fp32, batch < ``ONNX_MAX_BATCH``) and works, for a
@@ -302,11 +369,15 @@ def decoder(ckpt, batch: int, backend: str = "auto", device: str = "cpu", precis
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     cpu32 = str(device).split(":")[0] == "cpu" and precision == "fp32"
     if backend == "onnx" and not cpu32:
-        raise InputError(f"the onnx backend runs on the CPU in fp32, not on {device} in {precision}; use eager")
+        raise InputError(
+            f"the onnx backend runs on the CPU in fp32, not on {device} in {precision}; use eager"
+        )
     # a checkpoint built in memory (training's closed-loop selection) changes with every step: an
     # export would be paid at each call and left in the user cache
     on_disk = bool(ckpt.weights_sha256)
-    if backend == "eager" or (backend == "auto" and (not cpu32 or batch >= ONNX_MAX_BATCH or not on_disk)):
+    if backend == "eager" or (
+        backend == "auto" and (not cpu32 or batch >= ONNX_MAX_BATCH or not on_disk)
+    ):
         return EagerDecoder(ckpt.net, device, precision)
     try:
         key = ("onnx", int(threads))
@@ -321,11 +392,15 @@ def decoder(ckpt, batch: int, backend: str = "auto", device: str = "cpu", precis
                 sessions = {v: _session(p, threads) for v, p in built.paths.items()}
             ckpt.runtime[key] = sessions
         return OnnxDecoder(ckpt.config, ckpt.runtime[key])
-    except TradespaceError:  # the checkpoint itself is bad (its weights do not fit its config): no fallback
+    except (
+        TradespaceError
+    ):  # the checkpoint itself is bad (its weights do not fit its config): no fallback
         raise
     except Exception as exc:  # noqa: BLE001 - any export or runtime failure: the eager step still works
         if backend == "onnx":
             raise
-        log.warning("tradespace: the compiled decoding step is unavailable (%s); using eager torch",
-                    " ".join(f"{type(exc).__name__}: {exc}".split())[:300])
+        log.warning(
+            "tradespace: the compiled decoding step is unavailable (%s); using eager torch",
+            " ".join(f"{type(exc).__name__}: {exc}".split())[:300],
+        )
         return EagerDecoder(ckpt.net, device, precision)

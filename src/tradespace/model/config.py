@@ -33,21 +33,28 @@ class ARTConfig:
     def tokens_per_step(self) -> int:
         return 6 if self.obs_dim else 5
 
-    def check_horizon(self, n_steps: int, dt_s: float | None = None, what: str = "the horizon") -> None:
+    def check_horizon(
+        self, n_steps: int, dt_s: float | None = None, what: str = "the horizon"
+    ) -> None:
         """Refuse a horizon the model cannot see at once (InputError): N ≤ ``context`` steps. With
         ``dt_s`` (s) the message also gives the longest flight time (N−1)·Δt the model covers.
         The one place this rule lives: training, rollout and every command call it."""
         if int(n_steps) > self.context:
-            limit = "" if dt_s is None else (f", i.e. t_f <= {(self.context - 1) * dt_s / 3600:.2f} h "
-                                             f"at Δt = {dt_s:g} s")
-            raise InputError(f"{what} ({int(n_steps)} steps) exceeds the model's context of {self.context} steps"
-                             + limit)
+            limit = (
+                ""
+                if dt_s is None
+                else (f", i.e. t_f <= {(self.context - 1) * dt_s / 3600:.2f} h at Δt = {dt_s:g} s")
+            )
+            raise InputError(
+                f"{what} ({int(n_steps)} steps) exceeds the model's context of {self.context} steps"
+                + limit
+            )
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ARTConfig":
+    def from_dict(cls, d: dict) -> ARTConfig:
         """The config a checkpoint's ``model`` object describes, validated (InputError, a ValueError,
         naming the field, its value and the rule): every field present and no other; the sizes are
         integers ≥ 1 (not bools, not 128.5); n_embd divisible by n_head; the dropouts in [0, 1);
@@ -61,7 +68,9 @@ class ARTConfig:
         for name in ("n_layer", "n_head", "n_embd", "context"):
             _require_int(name, d[name], 1)
         if d["n_embd"] % d["n_head"]:
-            raise InputError(f"model.n_head = {d['n_head']}: must divide model.n_embd = {d['n_embd']}")
+            raise InputError(
+                f"model.n_head = {d['n_head']}: must divide model.n_embd = {d['n_embd']}"
+            )
         for name in ("dropout", "attn_dropout"):
             v = d[name]
             if not is_number(v) or not 0.0 <= v < 1.0:
@@ -72,14 +81,21 @@ class ARTConfig:
                 allowed = tuple(w + ZEM_DIM for w in allowed)
             if d[name] not in allowed:
                 rule = " or ".join(map(str, allowed))
-                raise InputError(f"model.{name} = {d[name]}: must be {rule} (the width of its tokens)")
+                raise InputError(
+                    f"model.{name} = {d[name]}: must be {rule} (the width of its tokens)"
+                )
         return cls(**{k: float(v) if k in ("dropout", "attn_dropout") else v for k, v in d.items()})
 
 
 # The token widths the tokens and the rollout produce (tokens.py: states and goals 6, controls 3,
 # reward-to-go 2, constraint-to-go 1, observation 10 or none, plus the zero-effort miss's 6 with zem).
-_TOKEN_WIDTHS: dict[str, tuple[int, ...]] = {"obs_dim": (0, OBS_DIM), "state_dim": (6,), "control_dim": (3,),
-                                             "rtg_dim": (2,), "ctg_dim": (1,)}
+_TOKEN_WIDTHS: dict[str, tuple[int, ...]] = {
+    "obs_dim": (0, OBS_DIM),
+    "state_dim": (6,),
+    "control_dim": (3,),
+    "rtg_dim": (2,),
+    "ctg_dim": (1,),
+}
 
 
 def _require_int(name: str, v, minimum: int) -> None:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
@@ -30,7 +29,13 @@ import torch.nn.functional as F
 from tradespace.model.cache import KVCache
 from tradespace.model.config import PRESETS, ARTConfig, preset
 
-__all__ = ["ART", "ARTConfig", "KVCache", "PRESETS", "preset"]  # the config and the cache live beside, torch-free
+__all__ = [
+    "ART",
+    "ARTConfig",
+    "KVCache",
+    "PRESETS",
+    "preset",
+]  # the config and the cache live beside, torch-free
 
 
 class CausalSelfAttention(nn.Module):
@@ -52,8 +57,13 @@ class CausalSelfAttention(nn.Module):
         y = F.scaled_dot_product_attention(q, k, v, dropout_p=drop, is_causal=True)
         return self.resid_drop(self.proj(y.transpose(1, 2).contiguous().view(B, T, C)))
 
-    def step(self, x: torch.Tensor, past: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None, n_tokens: int,
-             last_only: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def step(
+        self,
+        x: torch.Tensor,
+        past: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None,
+        n_tokens: int,
+        last_only: bool,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """T = ``n_tokens`` new tokens per sequence, as rows x (B·T, C), against the cache ``past`` =
         (kT (B, heads, d, P), v (B, heads, P, d), bias (P,)) or None (nothing cached). Returns
         (output rows (B·T, C), or (B, C) with ``last_only``: the last new token's only; the new keys
@@ -92,8 +102,12 @@ class Block(nn.Module):
         self.ln1 = nn.LayerNorm(cfg.n_embd)
         self.attn = CausalSelfAttention(cfg)
         self.ln2 = nn.LayerNorm(cfg.n_embd)
-        self.mlp = nn.Sequential(nn.Linear(cfg.n_embd, 4 * cfg.n_embd), nn.ReLU(),
-                                 nn.Linear(4 * cfg.n_embd, cfg.n_embd), nn.Dropout(cfg.dropout))
+        self.mlp = nn.Sequential(
+            nn.Linear(cfg.n_embd, 4 * cfg.n_embd),
+            nn.ReLU(),
+            nn.Linear(4 * cfg.n_embd, cfg.n_embd),
+            nn.Dropout(cfg.dropout),
+        )
 
     def forward(self, x):
         x = x + self.attn(self.ln1(x))
@@ -147,7 +161,12 @@ class ART(nn.Module):
     def _context_tokens(self, goal, state, rtg, ctg, obs, time):
         """(..., n_ctx, H): the step's tokens before u, in order [g, x, r, c, (o)]; inputs (..., ·),
         ``time`` the timestep embedding (..., H) or anything that broadcasts to it."""
-        parts = [self.embed_goal(goal), self.embed_state(state), self.embed_rtg(rtg), self.embed_ctg(ctg)]
+        parts = [
+            self.embed_goal(goal),
+            self.embed_state(state),
+            self.embed_rtg(rtg),
+            self.embed_ctg(ctg),
+        ]
         if self.embed_obs is not None:
             parts.append(self.embed_obs(obs))
         return torch.stack(parts, dim=-2) + time[..., None, :]
@@ -178,11 +197,15 @@ class ART(nn.Module):
         their values per layer (B, heads, T, d)). The last layer computes only the token the
         control head reads.
         """
-        tokens = self._context_tokens(goal, state, rtg, ctg, obs, self.embed_time(t))  # (B, n_ctx, H)
+        tokens = self._context_tokens(
+            goal, state, rtg, ctg, obs, self.embed_time(t)
+        )  # (B, n_ctx, H)
         if prev_control is not None:
             u_tok = self.embed_control(prev_control) + self.embed_time(t - 1)
             tokens = torch.cat([u_tok[:, None], tokens], dim=1)
-        n_tokens = self.cfg.tokens_per_step - (prev_control is None)  # a constant: no shape arithmetic in a graph
+        n_tokens = self.cfg.tokens_per_step - (
+            prev_control is None
+        )  # a constant: no shape arithmetic in a graph
         h = self.ln_in(tokens).reshape(-1, self.cfg.n_embd)  # rows (B·T, H)
         keys, values = [], []
         for layer, block in enumerate(self.blocks):
@@ -197,12 +220,16 @@ class ART(nn.Module):
         return KVCache(self.cfg, batch, limit, device=self.embed_time.weight.device)
 
     @torch.no_grad()
-    def decode(self, cache: KVCache, k: int, goal, state, rtg, ctg, obs=None, prev_control=None) -> torch.Tensor:
+    def decode(
+        self, cache: KVCache, k: int, goal, state, rtg, ctg, obs=None, prev_control=None
+    ) -> torch.Tensor:
         """:meth:`step` in eager torch on ``cache`` (appended to): feed u_{k-1} (``prev_control``,
         normalized (B, 3); None at k = 0) and step k's tokens (each (B, ·)); return u_k (B, 3)."""
         if (k == 0) != (prev_control is None):
             raise ValueError("prev_control is required for k > 0 and must be None at k = 0")
         t = torch.full((1,), k, dtype=torch.long, device=state.device)
-        u, kT, v = self.step(t, goal, state, rtg, ctg, obs, prev_control, cache.past() if cache.length else None)
+        u, kT, v = self.step(
+            t, goal, state, rtg, ctg, obs, prev_control, cache.past() if cache.length else None
+        )
         cache.append([x.float() for x in kT], [x.float() for x in v])
         return u

@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+
 from tradespace.dynamics import LinearDynamics, propagate, stack, step
 from tradespace.errors import InputError
 from tradespace.model.checkpoint import Checkpoint
@@ -45,12 +46,23 @@ class RolloutResult:
     runtime_s: float
     dv_raw: np.ndarray
     backend: str = "eager"  # how the network's step ran: "onnx" or "eager"
-    timing: dict[str, float] | None = None  # s: setup, network, loop (dynamics, RTG, clipping), closing
+    timing: dict[str, float] | None = (
+        None  # s: setup, network, loop (dynamics, RTG, clipping), closing
+    )
 
-    def reordered(self, rows: np.ndarray) -> "RolloutResult":
+    def reordered(self, rows: np.ndarray) -> RolloutResult:
         """The same batch with its trajectories in the order ``rows`` (indices into this one)."""
-        return RolloutResult(self.states[rows], self.controls[rows], self.n_steps[rows], self.dv[rows],
-                             self.terminal_error[rows], self.runtime_s, self.dv_raw[rows], self.backend, self.timing)
+        return RolloutResult(
+            self.states[rows],
+            self.controls[rows],
+            self.n_steps[rows],
+            self.dv[rows],
+            self.terminal_error[rows],
+            self.runtime_s,
+            self.dv_raw[rows],
+            self.backend,
+            self.timing,
+        )
 
     def tensor(self) -> np.ndarray:
         """The batch as one (B, N_max, 9) array: [x (a·ROE, m), u (RTN Δv, m/s)] per step, zero-padded."""
@@ -58,19 +70,33 @@ class RolloutResult:
 
     def solution(self, b: int) -> Solution:
         n = int(self.n_steps[b])
-        return Solution(method="art", status="optimal", states=self.states[b, :n].copy(),
-                        controls=self.controls[b, :n].copy(), cost=float(self.dv[b]),
-                        runtime_s=self.runtime_s / len(self.n_steps))
+        return Solution(
+            method="art",
+            status="optimal",
+            states=self.states[b, :n].copy(),
+            controls=self.controls[b, :n].copy(),
+            cost=float(self.dv[b]),
+            runtime_s=self.runtime_s / len(self.n_steps),
+        )
 
 
-def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics] | None = None,
-            close_terminal: int | None = None, device: str = "cpu", precision: str = "fp32",
-            backend: str = "auto", closing: str = "least-dv",
-            closing_steps: int | None = None) -> RolloutResult:
+def rollout(
+    ckpt: Checkpoint,
+    problems: list[Problem],
+    rtg0: np.ndarray,
+    lins: list[LinearDynamics] | None = None,
+    close_terminal: int | None = None,
+    device: str = "cpu",
+    precision: str = "fp32",
+    backend: str = "auto",
+    closing: str = "least-dv",
+    closing_steps: int | None = None,
+) -> RolloutResult:
     """Roll out ART on ``problems``; ``rtg0`` (B,) m/s initial reward-to-go (the CVX optima).
 
     ``backend``: how the network's step runs (:func:`tradespace.model.compiled.decoder`): "auto"
-    (ONNX Runtime for small CPU fp32 batches, where it is the faster, else eager torch), "onnx" or "eager". ``precision``: "fp32"
+    (ONNX Runtime for small CPU fp32 batches, where it is the faster, else eager torch), "onnx" or
+    "eager". ``precision``: "fp32"
     (default: a trajectory's result depends on its batch mates only through float32 rounding in the
     kernels, ~1e-6 relative), or "bf16" (eager torch under autocast; faster only on CPUs with AMX,
     controls change by ~1e-3 relative). ``closing_steps``: the reweighted steps of the "least-dv"
@@ -84,22 +110,43 @@ def rollout(ckpt: Checkpoint, problems: list[Problem], rtg0: np.ndarray, lins: l
         raise InputError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
     if closing not in terminal.CLOSINGS:
         raise InputError(f"closing must be one of {', '.join(terminal.CLOSINGS)}, got {closing!r}")
-    closing_steps = terminal.LEAST_DV_STEPS.get(ckpt.scenario, 1) if closing_steps is None else closing_steps
+    closing_steps = (
+        terminal.LEAST_DV_STEPS.get(ckpt.scenario, 1) if closing_steps is None else closing_steps
+    )
     if isinstance(closing_steps, bool) or not isinstance(closing_steps, int) or closing_steps < 1:
         raise InputError(f"closing_steps must be an integer >= 1, got {closing_steps!r}")
     t0 = time.perf_counter()
     lins = [p.dynamics() for p in problems] if lins is None else lins
-    order = np.argsort([-p.n_steps for p in problems], kind="stable")  # longest horizon first (see below)
+    order = np.argsort(
+        [-p.n_steps for p in problems], kind="stable"
+    )  # longest horizon first (see below)
     sort = lambda items: [items[i] for i in order]  # noqa: E731
     dec = decoder(ckpt, len(problems), backend, device, precision)
-    r = _rollout_sorted(ckpt, dec, sort(problems), np.asarray(rtg0, dtype=float)[order], sort(lins), close_terminal,
-                        closing, closing_steps, t0)
+    r = _rollout_sorted(
+        ckpt,
+        dec,
+        sort(problems),
+        np.asarray(rtg0, dtype=float)[order],
+        sort(lins),
+        close_terminal,
+        closing,
+        closing_steps,
+        t0,
+    )
     return r.reordered(np.argsort(order))
 
 
-def _rollout_sorted(ckpt: Checkpoint, dec, problems: list[Problem], rtg0: np.ndarray, lins: list[LinearDynamics],
-                    close_terminal: int | None, closing: str, closing_steps: int,
-                    t0: float) -> RolloutResult:
+def _rollout_sorted(
+    ckpt: Checkpoint,
+    dec,
+    problems: list[Problem],
+    rtg0: np.ndarray,
+    lins: list[LinearDynamics],
+    close_terminal: int | None,
+    closing: str,
+    closing_steps: int,
+    t0: float,
+) -> RolloutResult:
     """:func:`rollout` on problems ordered by horizon, longest first; ``dec`` the network's step."""
     norm, cfg = ckpt.norm, ckpt.config
     B = len(problems)
@@ -112,8 +159,9 @@ def _rollout_sorted(ckpt: Checkpoint, dec, problems: list[Problem], rtg0: np.nda
     u_max = np.array([p.u_max for p in problems])
     obs = np.zeros((B, N, 0), np.float32) if cfg.obs_dim else None
     if cfg.obs_dim - ZEM_DIM * cfg.zem:
-        obs = observation(np.stack([p.chief.as_array() for p in problems]), np.array([p.dt for p in problems]),
-                          N).astype(np.float32)
+        obs = observation(
+            np.stack([p.chief.as_array() for p in problems]), np.array([p.dt for p in problems]), N
+        ).astype(np.float32)
     drift = drift_to_end(stm, n) if cfg.zem else None
     f32 = lambda a: np.asarray(a, dtype=np.float32)  # noqa: E731  (the network's inputs)
     goal = f32(norm.state(xf))
@@ -142,8 +190,17 @@ def _rollout_sorted(ckpt: Checkpoint, dec, problems: list[Problem], rtg0: np.nda
         t1 = time.perf_counter()
         o = None if obs is None else obs[:live, k]
         if drift is not None:  # the zero-effort miss of this step's state
-            o = np.concatenate([o, f32(norm.zem(zero_effort_miss(drift[:live, k: k + 1], xs[:, None], xf[:live])[:, 0]))],
-                               axis=1)
+            o = np.concatenate(
+                [
+                    o,
+                    f32(
+                        norm.zem(
+                            zero_effort_miss(drift[:live, k : k + 1], xs[:, None], xf[:live])[:, 0]
+                        )
+                    ),
+                ],
+                axis=1,
+            )
         u_n = dec.step(cache, k, goal[:live], f32(norm.state(xs)), r, ctg[:live], o, u_prev)
         t_net += time.perf_counter() - t1
         u = norm.control_inverse(u_n.astype(float))
@@ -159,13 +216,23 @@ def _rollout_sorted(ckpt: Checkpoint, dec, problems: list[Problem], rtg0: np.nda
     last = n - 1
     rows = np.arange(B)
     dv_raw = np.linalg.norm(controls, axis=2).sum(1)
-    term = np.linalg.norm(terminal.arrival(states[rows, last], cim[rows, last], controls[rows, last]) - xf, axis=1)
+    term = np.linalg.norm(
+        terminal.arrival(states[rows, last], cim[rows, last], controls[rows, last]) - xf, axis=1
+    )
     if close_terminal is None or close_terminal > 0:
         for horizon in np.unique(n):  # trajectories of one horizon are closed together
             g = np.flatnonzero(n == horizon)
             m = int(horizon) if close_terminal is None else close_terminal
-            controls[g, :horizon] = terminal.close_terminal(stm[g, : horizon - 1], cim[g, :horizon], x0[g],
-                                                             controls[g, :horizon], xf[g], m, closing, closing_steps)
+            controls[g, :horizon] = terminal.close_terminal(
+                stm[g, : horizon - 1],
+                cim[g, :horizon],
+                x0[g],
+                controls[g, :horizon],
+                xf[g],
+                m,
+                closing,
+                closing_steps,
+            )
     states = propagate(stm, cim, x0, controls)
     states[np.arange(N)[None, :] >= n[:, None]] = 0.0
     dv = np.linalg.norm(controls, axis=2).sum(1)

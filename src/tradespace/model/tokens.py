@@ -49,7 +49,7 @@ class Normalization:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Normalization":
+    def from_dict(cls, d: dict) -> Normalization:
         """The normalization a checkpoint stores, validated (InputError, a ValueError, naming the field,
         its value and the rule): state_mean 6 finite numbers, state_std 6 and control_std 3 finite
         numbers > 0, dv_scale finite > 0, context an integer ≥ 1; no field missing, none unknown.
@@ -60,19 +60,30 @@ class Normalization:
         cstd = _vector("control_std", d["control_std"], 3, positive=True)
         dv = d["dv_scale"]
         if not is_number(dv) or not math.isfinite(dv) or dv <= 0:
-            raise InputError(f"normalization.dv_scale = {shown(dv)}: must be a finite number > 0 (m/s)")
+            raise InputError(
+                f"normalization.dv_scale = {shown(dv)}: must be a finite number > 0 (m/s)"
+            )
         ctx = d["context"]
         if not isinstance(ctx, int) or isinstance(ctx, bool) or ctx < 1:
-            raise InputError(f"normalization.context = {shown(ctx)}: must be an integer >= 1 (steps)")
+            raise InputError(
+                f"normalization.context = {shown(ctx)}: must be an integer >= 1 (steps)"
+            )
         return cls(mean, std, cstd, float(dv), ctx)
 
     @classmethod
-    def fit(cls, states: np.ndarray, controls: np.ndarray, costs: np.ndarray, context: int) -> "Normalization":
+    def fit(
+        cls, states: np.ndarray, controls: np.ndarray, costs: np.ndarray, context: int
+    ) -> Normalization:
         """From training rows: states (R, 6) m, controls (R, 3) m/s, per-trajectory costs (M,) m/s."""
         sd = np.maximum(states.std(0), 1e-3)
         cd = np.maximum(np.sqrt(np.mean(controls**2, 0)), 1e-6)
-        return cls(tuple(map(float, states.mean(0))), tuple(map(float, sd)), tuple(map(float, cd)),
-                   float(max(np.mean(costs), 1e-3)), int(context))
+        return cls(
+            tuple(map(float, states.mean(0))),
+            tuple(map(float, sd)),
+            tuple(map(float, cd)),
+            float(max(np.mean(costs), 1e-3)),
+            int(context),
+        )
 
     def state(self, x):
         return (x - np.asarray(self.state_mean)) / np.asarray(self.state_std)
@@ -92,7 +103,9 @@ class Normalization:
 
     def rtg(self, dv_to_go, steps_to_go):
         """(..., 2): [−Δv to go / dv_scale, steps to go / context]."""
-        return np.stack([-np.asarray(dv_to_go) / self.dv_scale, np.asarray(steps_to_go) / self.context], axis=-1)
+        return np.stack(
+            [-np.asarray(dv_to_go) / self.dv_scale, np.asarray(steps_to_go) / self.context], axis=-1
+        )
 
     def ctg(self, violations_to_go):
         return (np.asarray(violations_to_go, dtype=float) / self.context)[..., None]
@@ -159,8 +172,21 @@ def observation(chief: np.ndarray, dt: np.ndarray, n_max: int) -> np.ndarray:
     """o_k ``(M, n_max, 10)`` from mean chief elements at t_1 ``(M, 6)`` and Δt ``(M,)`` s."""
     t = np.asarray(dt)[:, None] * np.arange(n_max)[None, :]
     oe = propagate_mean(OrbitalElements.from_array(np.asarray(chief)[:, None, :]), t)
-    return np.stack([np.asarray(oe.a) / A_SCALE, oe.e, np.sin(oe.i), np.cos(oe.i), np.sin(oe.raan), np.cos(oe.raan),
-                     np.sin(oe.argp), np.cos(oe.argp), np.sin(oe.M), np.cos(oe.M)], axis=-1)
+    return np.stack(
+        [
+            np.asarray(oe.a) / A_SCALE,
+            oe.e,
+            np.sin(oe.i),
+            np.cos(oe.i),
+            np.sin(oe.raan),
+            np.cos(oe.raan),
+            np.sin(oe.argp),
+            np.cos(oe.argp),
+            np.sin(oe.M),
+            np.cos(oe.M),
+        ],
+        axis=-1,
+    )
 
 
 @dataclass
@@ -185,14 +211,28 @@ class TokenArrays:
     def __len__(self) -> int:
         return int(self.state.shape[0])
 
-    def take(self, idx) -> "TokenArrays":
-        return TokenArrays(*(None if a is None else a[idx] for a in (
-            self.goal, self.state, self.rtg, self.ctg, self.obs, self.control, self.next_state, self.mask,
-            self.next_mask)))
+    def take(self, idx) -> TokenArrays:
+        return TokenArrays(
+            *(
+                None if a is None else a[idx]
+                for a in (
+                    self.goal,
+                    self.state,
+                    self.rtg,
+                    self.ctg,
+                    self.obs,
+                    self.control,
+                    self.next_state,
+                    self.mask,
+                    self.next_mask,
+                )
+            )
+        )
 
 
-def tokenize(states, controls, violated, mask, xf, norm: Normalization, chief=None, dt=None,
-             drift=None) -> TokenArrays:
+def tokenize(
+    states, controls, violated, mask, xf, norm: Normalization, chief=None, dt=None, drift=None
+) -> TokenArrays:
     """Token arrays from padded trajectories: states (M, N, 6) m, controls (M, N, 3) m/s, violated (M, N),
     mask (M, N), xf (M, 6) m; chief (M, 6) and dt (M,) s give the chief's observation (elliptic);
     drift (M, N, 6, 6) (:func:`drift_to_end`) the zero-effort miss's."""
@@ -213,7 +253,14 @@ def tokenize(states, controls, violated, mask, xf, norm: Normalization, chief=No
         parts.append(norm.zem(zero_effort_miss(drift, states, xf)))
     obs = np.concatenate(parts, axis=-1) * mask[..., None] if parts else None
     f32 = lambda a: None if a is None else np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
-    return TokenArrays(f32(goal), f32(state), f32(norm.rtg(dv_to_go, steps_to_go) * mask[..., None]),
-                       f32(norm.ctg(viol_to_go) * mask[..., None]), f32(obs),
-                       f32(norm.control(controls) * mask[..., None]), f32(next_state), mask.astype(bool),
-                       next_mask.astype(bool))
+    return TokenArrays(
+        f32(goal),
+        f32(state),
+        f32(norm.rtg(dv_to_go, steps_to_go) * mask[..., None]),
+        f32(norm.ctg(viol_to_go) * mask[..., None]),
+        f32(obs),
+        f32(norm.control(controls) * mask[..., None]),
+        f32(next_state),
+        mask.astype(bool),
+        next_mask.astype(bool),
+    )

@@ -30,15 +30,20 @@ import torch
 
 from tradespace import __version__, jsonio
 from tradespace.atomic import atomic_write_bytes, atomic_write_text, output_directory
-from tradespace.dataset import Trajectories
+from tradespace.dataset import Trajectories, manifest_hash
 from tradespace.dataset import load as load_split
-from tradespace.dataset import manifest_hash
 from tradespace.dataset.store import read_manifest
 from tradespace.dynamics import discretize
 from tradespace.errors import InputError
 from tradespace.model import checkpoint
 from tradespace.model.network import ART, ARTConfig, preset
-from tradespace.model.tokens import Normalization, TokenArrays, drift_to_end, observation_width, tokenize
+from tradespace.model.tokens import (
+    Normalization,
+    TokenArrays,
+    drift_to_end,
+    observation_width,
+    tokenize,
+)
 from tradespace.orbits import OrbitalElements
 from tradespace.scenarios import spec
 
@@ -60,7 +65,9 @@ class TrainConfig:
     seed: int = 0
     decay_from: int | None = None  # linear learning-rate decay from this step to max_steps ...
     final_lr_fraction: float = 0.1  # ... down to this fraction of lr (None: constant after warm-up)
-    select_every: int | None = None  # closed-loop selection interval, steps (None: keep the last network)
+    select_every: int | None = (
+        None  # closed-loop selection interval, steps (None: keep the last network)
+    )
 
 
 def learning_rate(cfg: TrainConfig, step: int) -> float:
@@ -85,9 +92,13 @@ def _tensors(tok: TokenArrays, idx, device) -> dict[str, torch.Tensor]:
     """A batch as tensors, trimmed to its longest horizon (the rest is padding)."""
     t = tok.take(idx)
     n = int(t.mask.sum(1).max())
-    out = {k: torch.from_numpy(np.ascontiguousarray(getattr(t, k)[:, :n])).to(device) for k in
-           ("goal", "state", "rtg", "ctg", "control", "next_state", "mask", "next_mask")}
-    out["obs"] = None if t.obs is None else torch.from_numpy(np.ascontiguousarray(t.obs[:, :n])).to(device)
+    out = {
+        k: torch.from_numpy(np.ascontiguousarray(getattr(t, k)[:, :n])).to(device)
+        for k in ("goal", "state", "rtg", "ctg", "control", "next_state", "mask", "next_mask")
+    }
+    out["obs"] = (
+        None if t.obs is None else torch.from_numpy(np.ascontiguousarray(t.obs[:, :n])).to(device)
+    )
     return out
 
 
@@ -102,7 +113,10 @@ def epoch_order(rng: np.random.Generator, lengths: np.ndarray, batch_size: int) 
     n_full = len(lengths) // batch_size
     perm = rng.permutation(len(lengths))[: n_full * batch_size]
     chunk = 64 * batch_size
-    parts = [p[np.argsort(lengths[p], kind="stable")] for p in np.split(perm, range(chunk, len(perm), chunk))]
+    parts = [
+        p[np.argsort(lengths[p], kind="stable")]
+        for p in np.split(perm, range(chunk, len(perm), chunk))
+    ]
     batches = np.concatenate(parts).reshape(n_full, batch_size)
     return batches[rng.permutation(n_full)].ravel()
 
@@ -111,7 +125,9 @@ def mixed_precision(device: str):
     """The context the network runs its training and validation passes in: bf16 autocast on CUDA
     (weights, optimizer and the loss stay fp32; about twice fp32's throughput on a recent GPU), plain
     fp32 on the CPU, where bf16 is slower and every shipped model was trained."""
-    return torch.autocast(device_type="cuda", dtype=torch.bfloat16, enabled=str(device).startswith("cuda"))
+    return torch.autocast(
+        device_type="cuda", dtype=torch.bfloat16, enabled=str(device).startswith("cuda")
+    )
 
 
 def loss_fn(net: ART, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
@@ -146,7 +162,9 @@ def drift_maps(t: Trajectories) -> np.ndarray:
     out = np.empty((M, N, 6, 6))
     for dt in np.unique(t.dt):
         g = np.flatnonzero(t.dt == dt)
-        lin = discretize(OrbitalElements.from_array(t.chief[g]), float(dt), N, spec(t.scenario).kind)
+        lin = discretize(
+            OrbitalElements.from_array(t.chief[g]), float(dt), N, spec(t.scenario).kind
+        )
         out[g] = drift_to_end(lin.stm, t.n_steps[g])
     return out
 
@@ -171,10 +189,21 @@ def prepare(data_dir: Path | str, cfg: ARTConfig, norm: Normalization | None = N
     def tok(t, drift):
         if len(t) == 0:
             return None
-        return tokenize(t.states, t.controls, t.violated, t.mask, t.xf, norm,
-                        chief=t.chief if elliptic else None, dt=t.dt if elliptic else None, drift=drift)
+        return tokenize(
+            t.states,
+            t.controls,
+            t.violated,
+            t.mask,
+            t.xf,
+            norm,
+            chief=t.chief if elliptic else None,
+            dt=t.dt if elliptic else None,
+            drift=drift,
+        )
 
-    def drift(split):  # one split's maps, shared by its CVX and SCP copies (the same instances, same order)
+    def drift(
+        split,
+    ):  # one split's maps, shared by its CVX and SCP copies (the same instances, same order)
         return drift_maps(split["scp"]) if cfg.zem and len(split["scp"]) else None
 
     def cat(parts):
@@ -188,27 +217,54 @@ def prepare(data_dir: Path | str, cfg: ARTConfig, norm: Normalization | None = N
             w[1] = (0, n_max - a.shape[1])
             return np.pad(a, w)
 
-        fields = ("goal", "state", "rtg", "ctg", "obs", "control", "next_state", "mask", "next_mask")
-        return TokenArrays(*(None if getattr(parts[0], f) is None else
-                             np.concatenate([pad(getattr(p, f)) for p in parts]) for f in fields))
+        fields = (
+            "goal",
+            "state",
+            "rtg",
+            "ctg",
+            "obs",
+            "control",
+            "next_state",
+            "mask",
+            "next_mask",
+        )
+        return TokenArrays(
+            *(
+                None
+                if getattr(parts[0], f) is None
+                else np.concatenate([pad(getattr(p, f)) for p in parts])
+                for f in fields
+            )
+        )
 
     d_tr, d_va = drift(tr), drift(va)
     train = cat([tok(tr["cvx"], d_tr), tok(tr["scp"], d_tr)])
-    val = (cat([tok(va["cvx"], d_va), tok(va["scp"], d_va)]) if len(va["scp"])
-           else train.take(slice(0, min(64, len(train)))))
-    return Prepared(scenario, norm, train, val, manifest_hash(data_dir), len(tr["scp"]), len(va["scp"]))
+    val = (
+        cat([tok(va["cvx"], d_va), tok(va["scp"], d_va)])
+        if len(va["scp"])
+        else train.take(slice(0, min(64, len(train))))
+    )
+    return Prepared(
+        scenario, norm, train, val, manifest_hash(data_dir), len(tr["scp"]), len(va["scp"])
+    )
 
 
 @torch.no_grad()
-def evaluate(net: ART, tok: TokenArrays, device, batch_size: int = 128, limit: int | None = None) -> float:
+def evaluate(
+    net: ART, tok: TokenArrays, device, batch_size: int = 128, limit: int | None = None
+) -> float:
     """Mean loss over ``tok`` (eval mode), or over ``limit`` sequences evenly spread through it (the
     arrays hold the CVX copies first, then the SCP copies: a prefix would see only CVX ones)."""
     net.eval()
     n = len(tok)
-    rows = np.arange(n) if limit is None or limit >= n else np.unique(np.linspace(0, n - 1, limit).astype(int))
+    rows = (
+        np.arange(n)
+        if limit is None or limit >= n
+        else np.unique(np.linspace(0, n - 1, limit).astype(int))
+    )
     total, weight = 0.0, 0
     for a in range(0, len(rows), batch_size):
-        b = _tensors(tok, rows[a: a + batch_size], device)
+        b = _tensors(tok, rows[a : a + batch_size], device)
         loss, _ = loss_fn(net, b)
         w = int(b["mask"].shape[0])
         total += float(loss) * w
@@ -243,7 +299,9 @@ class TrainResult:
     val_loss: float
     wall_s: float
     n_params: int
-    selection: dict | None = None  # the selected network's closed-loop record (step, score, metrics)
+    selection: dict | None = (
+        None  # the selected network's closed-loop record (step, score, metrics)
+    )
 
 
 @dataclass
@@ -268,7 +326,9 @@ def _check_request(out: Path, resume: bool, tcfg: TrainConfig, device: str, cfg:
     """Refuse a run that would overwrite a checkpoint, resume nothing or another model (a run started
     with another preset or ``zem`` setting), or cannot start (InputError), before any data is read."""
     if (out / checkpoint.CONFIG).exists() and not resume:
-        raise InputError(f"{out}: already holds a checkpoint; pass --resume to continue it or choose another --out")
+        raise InputError(
+            f"{out}: already holds a checkpoint; pass --resume to continue it or choose another --out"
+        )
     if resume and not (out / RESUME).exists():
         raise InputError(f"{out}: nothing to resume (no {RESUME})")
     if resume:
@@ -276,65 +336,129 @@ def _check_request(out: Path, resume: bool, tcfg: TrainConfig, device: str, cfg:
             saved = {"zem": False, **json.loads((out / checkpoint.CONFIG).read_text())["model"]}
         except (OSError, ValueError, KeyError, TypeError):
             saved = None  # no readable config.json yet: resume.pt's weights are checked when loaded
-        asked = {k: v for k, v in cfg.to_dict().items() if k != "obs_dim"}  # obs_dim follows the dataset
+        asked = {
+            k: v for k, v in cfg.to_dict().items() if k != "obs_dim"
+        }  # obs_dim follows the dataset
         differ = [] if saved is None else sorted(k for k, v in asked.items() if saved.get(k) != v)
         if differ:
             was = ", ".join(f"{k} = {saved.get(k)}" for k in differ)
-            raise InputError(f"{out}: was started with another model ({was}); resume it with the options it was "
-                             "started with, or train into another --out")
+            raise InputError(
+                f"{out}: was started with another model ({was}); resume it with the options it was "
+                "started with, or train into another --out"
+            )
     if tcfg.decay_from is not None and not 0 <= tcfg.decay_from < tcfg.max_steps:
-        raise InputError(f"--lr-decay-from must be in [0, max steps = {tcfg.max_steps}), got {tcfg.decay_from}")
+        raise InputError(
+            f"--lr-decay-from must be in [0, max steps = {tcfg.max_steps}), got {tcfg.decay_from}"
+        )
     if device == "cuda" and not torch.cuda.is_available():
         raise InputError("--device cuda: no CUDA device available")
 
 
-def _restore(out: Path, net: ART, opt: torch.optim.Optimizer, rng: np.random.Generator, data_hash: str,
-             device: str) -> _Progress:
+def _restore(
+    out: Path,
+    net: ART,
+    opt: torch.optim.Optimizer,
+    rng: np.random.Generator,
+    data_hash: str,
+    device: str,
+) -> _Progress:
     """Load ``resume.pt`` into ``net``, ``opt``, ``rng`` and torch's generator; the run's progress."""
     st = torch.load(out / RESUME, map_location=device, weights_only=False)
     if st["data_hash"] != data_hash:
-        raise InputError(f"{out}: was trained on another dataset (manifest hash differs); cannot resume")
+        raise InputError(
+            f"{out}: was trained on another dataset (manifest hash differs); cannot resume"
+        )
     try:
         net.load_state_dict(st["model"])
     except RuntimeError:
-        raise InputError(f"{out}: its {RESUME} holds another model (another preset or --zem setting); resume it "
-                         "with the options it was started with, or train into another --out") from None
+        raise InputError(
+            f"{out}: its {RESUME} holds another model (another preset or --zem setting); resume it "
+            "with the options it was started with, or train into another --out"
+        ) from None
     opt.load_state_dict(st["optimizer"])
     rng.bit_generator.state = st["numpy_rng"]
     torch.set_rng_state(st["torch_rng"])
-    return _Progress(st["step"], st["history"], st["order"], st["pos"], st.get("running"), st["wall_s"],
-                     st.get("best"))
+    return _Progress(
+        st["step"],
+        st["history"],
+        st["order"],
+        st["pos"],
+        st.get("running"),
+        st["wall_s"],
+        st.get("best"),
+    )
 
 
-def _save(out: Path, net: ART, opt: torch.optim.Optimizer, rng: np.random.Generator, data: Prepared,
-          prog: _Progress, meta: dict, val_loss: float, wall_s: float, title: str, weights: bool = True) -> None:
+def _save(
+    out: Path,
+    net: ART,
+    opt: torch.optim.Optimizer,
+    rng: np.random.Generator,
+    data: Prepared,
+    prog: _Progress,
+    meta: dict,
+    val_loss: float,
+    wall_s: float,
+    title: str,
+    weights: bool = True,
+) -> None:
     """The checkpoint (unless not ``weights``: closed-loop selection writes it only for a new best),
     ``resume.pt``, ``history.json`` and ``loss.png``, each written atomically."""
     if weights:
         _save_checkpoint(out, net, data, prog, meta, val_loss, wall_s)
-    state = {"model": net.state_dict(), "optimizer": opt.state_dict(), "step": prog.step, "history": prog.history,
-             "order": prog.order, "pos": prog.pos, "wall_s": wall_s, "numpy_rng": rng.bit_generator.state,
-             "torch_rng": torch.get_rng_state(), "data_hash": data.data_hash, "running": prog.running,
-             "best": prog.best}
-    buf = io.BytesIO()  # serialized in memory: a full disk is then one clean OSError, not a torch RuntimeError
+    state = {
+        "model": net.state_dict(),
+        "optimizer": opt.state_dict(),
+        "step": prog.step,
+        "history": prog.history,
+        "order": prog.order,
+        "pos": prog.pos,
+        "wall_s": wall_s,
+        "numpy_rng": rng.bit_generator.state,
+        "torch_rng": torch.get_rng_state(),
+        "data_hash": data.data_hash,
+        "running": prog.running,
+        "best": prog.best,
+    }
+    buf = (
+        io.BytesIO()
+    )  # serialized in memory: a full disk is then one clean OSError, not a torch RuntimeError
     torch.save(state, buf)
     atomic_write_bytes(out / RESUME, buf.getvalue())
     atomic_write_text(out / "history.json", jsonio.dumps(prog.history))
     plot_history(prog.history, out / "loss.png", title)
 
 
-def _save_checkpoint(out: Path, net: ART, data: Prepared, prog: _Progress, meta: dict, val_loss: float,
-                     wall_s: float) -> None:
+def _save_checkpoint(
+    out: Path, net: ART, data: Prepared, prog: _Progress, meta: dict, val_loss: float, wall_s: float
+) -> None:
     extra = {} if prog.best is None else {"selection": prog.best}
-    checkpoint.save(out, net, data.norm, data.scenario,
-                    {**meta, "steps": prog.step, "train_loss": prog.running, "val_loss": val_loss, "wall_s": wall_s,
-                     "n_params": net.n_params(), **extra})
+    checkpoint.save(
+        out,
+        net,
+        data.norm,
+        data.scenario,
+        {
+            **meta,
+            "steps": prog.step,
+            "train_loss": prog.running,
+            "val_loss": val_loss,
+            "wall_s": wall_s,
+            "n_params": net.n_params(),
+            **extra,
+        },
+    )
 
 
 def _select(net: ART, data: Prepared, selector: Callable, prog: _Progress) -> tuple[dict, bool]:
     """Score the network in its current state, in eval mode; (the record, whether it is the best so far)."""
     net.eval()
-    metrics = {k: float(v) for k, v in selector(checkpoint.Checkpoint(net, net.cfg, data.norm, data.scenario, {})).items()}
+    metrics = {
+        k: float(v)
+        for k, v in selector(
+            checkpoint.Checkpoint(net, net.cfg, data.norm, data.scenario, {})
+        ).items()
+    }
     rec = {"step": prog.step, **metrics}
     better = prog.best is None or metrics["score"] < prog.best["score"]
     if better:
@@ -342,8 +466,17 @@ def _select(net: ART, data: Prepared, selector: Callable, prog: _Progress) -> tu
     return rec, better
 
 
-def _optimizer_step(net: ART, opt: torch.optim.Optimizer, tcfg: TrainConfig, data: Prepared, prog: _Progress,
-                    rng: np.random.Generator, lengths: np.ndarray, bs: int, device: str) -> None:
+def _optimizer_step(
+    net: ART,
+    opt: torch.optim.Optimizer,
+    tcfg: TrainConfig,
+    data: Prepared,
+    prog: _Progress,
+    rng: np.random.Generator,
+    lengths: np.ndarray,
+    bs: int,
+    device: str,
+) -> None:
     """One optimizer step over ``grad_accum`` batches; advances ``prog`` (step, epoch position, running loss)."""
     for g in opt.param_groups:
         g["lr"] = learning_rate(tcfg, prog.step)
@@ -352,7 +485,7 @@ def _optimizer_step(net: ART, opt: torch.optim.Optimizer, tcfg: TrainConfig, dat
     for _ in range(tcfg.grad_accum):
         if prog.pos + bs > len(prog.order):
             prog.order, prog.pos = epoch_order(rng, lengths, bs), 0
-        idx = np.sort(prog.order[prog.pos: prog.pos + bs])
+        idx = np.sort(prog.order[prog.pos : prog.pos + bs])
         prog.pos += bs
         loss, _ = loss_fn(net, _tensors(data.train, idx, device))
         (loss / tcfg.grad_accum).backward()
@@ -363,12 +496,24 @@ def _optimizer_step(net: ART, opt: torch.optim.Optimizer, tcfg: TrainConfig, dat
     prog.running = acc if prog.running is None else 0.98 * prog.running + 0.02 * acc
 
 
-def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", device: str = "cpu",
-          max_steps: int | None = None, resume: bool = False, seed: int = 0, progress: bool = True,
-          decay_from: int | None = None,
-          model_config: ARTConfig | None = None, train_config: TrainConfig | None = None,
-          select_every: int | None = None, selector: Callable | None = None, zem: bool = False,
-          init: Path | str | None = None, lr: float | None = None) -> TrainResult:
+def train(
+    data_dir: Path | str,
+    out: Path | str,
+    preset_name: str = "cpu",
+    device: str = "cpu",
+    max_steps: int | None = None,
+    resume: bool = False,
+    seed: int = 0,
+    progress: bool = True,
+    decay_from: int | None = None,
+    model_config: ARTConfig | None = None,
+    train_config: TrainConfig | None = None,
+    select_every: int | None = None,
+    selector: Callable | None = None,
+    zem: bool = False,
+    init: Path | str | None = None,
+    lr: float | None = None,
+) -> TrainResult:
     """Train (or resume) an ART model on ``data_dir`` into ``out``; see the module docstring. ``out``
     is created, checked writable and locked for the run (:func:`tradespace.atomic.output_directory`).
     ``selector``: a function Checkpoint → {"score": lower is better, ...} for closed-loop selection
@@ -380,35 +525,77 @@ def train(data_dir: Path | str, out: Path | str, preset_name: str = "cpu", devic
         raise InputError("closed-loop selection needs both a selection interval and a selector")
     if lr is not None and not (np.isfinite(lr) and lr > 0):
         raise InputError(f"the learning rate must be finite and > 0, got {lr}")
-    start = None if init is None else checkpoint.load(init)  # before ``out`` is created: a bad one leaves nothing
+    start = (
+        None if init is None else checkpoint.load(init)
+    )  # before ``out`` is created: a bad one leaves nothing
     with output_directory(out) as out:
-        return _train(data_dir, out, preset_name, device, max_steps, resume, seed, progress, decay_from,
-                      model_config, train_config, select_every, selector, zem, start, lr)
+        return _train(
+            data_dir,
+            out,
+            preset_name,
+            device,
+            max_steps,
+            resume,
+            seed,
+            progress,
+            decay_from,
+            model_config,
+            train_config,
+            select_every,
+            selector,
+            zem,
+            start,
+            lr,
+        )
 
 
-def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_steps: int | None, resume: bool,
-           seed: int, progress: bool, decay_from: int | None, model_config: ARTConfig | None,
-           train_config: TrainConfig | None, select_every: int | None, selector: Callable | None,
-           zem: bool, start: checkpoint.Checkpoint | None, lr: float | None) -> TrainResult:
+def _train(
+    data_dir: Path | str,
+    out: Path,
+    preset_name: str,
+    device: str,
+    max_steps: int | None,
+    resume: bool,
+    seed: int,
+    progress: bool,
+    decay_from: int | None,
+    model_config: ARTConfig | None,
+    train_config: TrainConfig | None,
+    select_every: int | None,
+    selector: Callable | None,
+    zem: bool,
+    start: checkpoint.Checkpoint | None,
+    lr: float | None,
+) -> TrainResult:
     tcfg = train_config or TRAIN_PRESETS[preset_name]
-    tcfg = replace(tcfg, seed=seed, max_steps=max_steps if max_steps is not None else tcfg.max_steps,
-                   decay_from=decay_from if decay_from is not None else tcfg.decay_from,
-                   select_every=select_every if select_every is not None else tcfg.select_every,
-                   lr=lr if lr is not None else tcfg.lr)
+    tcfg = replace(
+        tcfg,
+        seed=seed,
+        max_steps=max_steps if max_steps is not None else tcfg.max_steps,
+        decay_from=decay_from if decay_from is not None else tcfg.decay_from,
+        select_every=select_every if select_every is not None else tcfg.select_every,
+        lr=lr if lr is not None else tcfg.lr,
+    )
     if tcfg.select_every is not None and selector is None:
-        raise InputError("the training config asks for closed-loop selection but no selector was given")
+        raise InputError(
+            "the training config asks for closed-loop selection but no selector was given"
+        )
     init = None if start is None else start.directory
     if start is not None:
         if model_config is not None or zem != start.config.zem:
-            raise InputError(f"--init {init}: the network is the checkpoint's (zem = {start.config.zem}); "
-                             "do not give another model")
+            raise InputError(
+                f"--init {init}: the network is the checkpoint's (zem = {start.config.zem}); "
+                "do not give another model"
+            )
         cfg = start.config
     else:
         cfg = model_config or preset(preset_name, zem=zem)
     _check_request(out, resume, tcfg, device, cfg)
     data = prepare(data_dir, cfg, None if start is None else start.norm)
     if start is not None and start.scenario != data.scenario:
-        raise InputError(f"--init {init}: a {start.scenario} model cannot be fine-tuned on {data.scenario} data")
+        raise InputError(
+            f"--init {init}: a {start.scenario} model cannot be fine-tuned on {data.scenario} data"
+        )
     cfg = replace(cfg, obs_dim=observation_width(data.scenario, cfg.zem))
     torch.manual_seed(tcfg.seed)
     net = ART(cfg).to(device)
@@ -418,24 +605,44 @@ def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_s
     rng = np.random.default_rng(tcfg.seed)
     lengths = data.train.mask.sum(1)
     bs = min(tcfg.batch_size, len(data.train))
-    prog = (_restore(out, net, opt, rng, data.data_hash, device) if resume
-            else _Progress(0, [], epoch_order(rng, lengths, bs), 0, None, 0.0))
-    meta = {"preset": preset_name, "train": asdict(tcfg), "data": {
-        "dir": str(data_dir), "seed": int(read_manifest(Path(data_dir))["seed"]), "manifest_hash": data.data_hash,
-        "train_instances": data.n_train_instances,
-        "val_instances": data.n_val_instances, "train_sequences": len(data.train)}, "tradespace_version": __version__}
+    prog = (
+        _restore(out, net, opt, rng, data.data_hash, device)
+        if resume
+        else _Progress(0, [], epoch_order(rng, lengths, bs), 0, None, 0.0)
+    )
+    meta = {
+        "preset": preset_name,
+        "train": asdict(tcfg),
+        "data": {
+            "dir": str(data_dir),
+            "seed": int(read_manifest(Path(data_dir))["seed"]),
+            "manifest_hash": data.data_hash,
+            "train_instances": data.n_train_instances,
+            "val_instances": data.n_val_instances,
+            "train_sequences": len(data.train),
+        },
+        "tradespace_version": __version__,
+    }
     if start is not None:  # what it was fine-tuned from
-        meta["init"] = {"dir": str(init), "weights_sha256": start.weights_sha256, "steps": start.meta.get("steps"),
-                        "data": start.meta.get("data")}
+        meta["init"] = {
+            "dir": str(init),
+            "weights_sha256": start.weights_sha256,
+            "steps": start.meta.get("steps"),
+            "data": start.meta.get("data"),
+        }
     # every dataset behind the weights, so that an evaluation can refuse test scenarios of any of them
-    meta["training_seeds"] = sorted({meta["data"]["seed"], *(start.training_seeds if start is not None else ())})
+    meta["training_seeds"] = sorted(
+        {meta["data"]["seed"], *(start.training_seeds if start is not None else ())}
+    )
     title = f"{data.scenario}: ART {preset_name} preset, {net.n_params() / 1e6:.2f} M parameters"
     wall_before, val_loss = prog.wall_s, float("nan")
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=tcfg.max_steps, initial=prog.step, unit="step", desc=f"train {data.scenario}")
+        bar = tqdm(
+            total=tcfg.max_steps, initial=prog.step, unit="step", desc=f"train {data.scenario}"
+        )
     t0 = time.perf_counter()
     net.train()
     try:
@@ -445,7 +652,9 @@ def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_s
             if prog.step % tcfg.eval_every == 0 or prog.step == tcfg.max_steps:
                 val_loss = evaluate(net, data.val, device, limit=tcfg.eval_sequences)
                 rec["val"] = val_loss
-            selecting = selector is not None and (prog.step % tcfg.select_every == 0 or prog.step == tcfg.max_steps)
+            selecting = selector is not None and (
+                prog.step % tcfg.select_every == 0 or prog.step == tcfg.max_steps
+            )
             improved = False
             if selecting:
                 rec["select"], improved = _select(net, data, selector, prog)
@@ -453,19 +662,47 @@ def _train(data_dir: Path | str, out: Path, preset_name: str, device: str, max_s
             prog.history.append(rec)
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(train=f"{prog.running:.4f}", val=f"{val_loss:.4f}",
-                                **({"best": f"{prog.best['score']:.3f}@{prog.best['step']}"} if prog.best else {}))
+                bar.set_postfix(
+                    train=f"{prog.running:.4f}",
+                    val=f"{val_loss:.4f}",
+                    **(
+                        {"best": f"{prog.best['score']:.3f}@{prog.best['step']}"}
+                        if prog.best
+                        else {}
+                    ),
+                )
             wall = wall_before + time.perf_counter() - t0
             if improved:
                 _save_checkpoint(out, net, data, prog, meta, val_loss, wall)
             if prog.step % tcfg.checkpoint_every == 0:
-                _save(out, net, opt, rng, data, prog, meta, val_loss, wall, title, weights=selector is None)
+                _save(
+                    out,
+                    net,
+                    opt,
+                    rng,
+                    data,
+                    prog,
+                    meta,
+                    val_loss,
+                    wall,
+                    title,
+                    weights=selector is None,
+                )
         final_val = evaluate(net, data.val, device)
         prog.history[-1]["val"] = final_val
         wall = wall_before + time.perf_counter() - t0
-        _save(out, net, opt, rng, data, prog, meta, final_val, wall, title, weights=selector is None)
+        _save(
+            out, net, opt, rng, data, prog, meta, final_val, wall, title, weights=selector is None
+        )
     finally:
         if bar is not None:
             bar.close()
-    return TrainResult(out, prog.step, float(prog.running if prog.running is not None else np.nan), final_val, wall,
-                       net.n_params(), prog.best)
+    return TrainResult(
+        out,
+        prog.step,
+        float(prog.running if prog.running is not None else np.nan),
+        final_val,
+        wall,
+        net.n_params(),
+        prog.best,
+    )

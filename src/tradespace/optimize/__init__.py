@@ -1,10 +1,10 @@
 """Trajectory optimization: convex relaxation, chance-constrained passive safety, SCvx*.
 
-    from tradespace import scenarios, optimize
-    p = scenarios.sample("leo", seed=0, index=7)
-    m = optimize.Model.build(p)               # the problem's models (fidelity "mean-j2")
-    c = optimize.solve_cvx(p, m.lin)          # convex relaxation (no safety): the lower bound
-    s = optimize.solve_scp(m, initial=c)      # SCvx*: passively safe under the chance constraint
+from tradespace import scenarios, optimize
+p = scenarios.sample("leo", seed=0, index=7)
+m = optimize.Model.build(p)               # the problem's models (fidelity "mean-j2")
+c = optimize.solve_cvx(p, m.lin)          # convex relaxation (no safety): the lower bound
+s = optimize.solve_scp(m, initial=c)      # SCvx*: passively safe under the chance constraint
 """
 
 from tradespace.optimize.cvx import solve_cvx

@@ -34,13 +34,23 @@ def _least_norm(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     through the 6 × 6 normal matrices (a tenth of the time of the pseudo-inverse's SVD of A), with
     the pseudo-inverse for a batch where one of them is singular."""
     try:
-        return np.einsum("gji,gj->gi", A, np.linalg.solve(A @ A.transpose(0, 2, 1), b[..., None])[..., 0])
+        return np.einsum(
+            "gji,gj->gi", A, np.linalg.solve(A @ A.transpose(0, 2, 1), b[..., None])[..., 0]
+        )
     except np.linalg.LinAlgError:
         return np.einsum("gij,gj->gi", np.linalg.pinv(A), b)
 
 
-def close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndarray, xf: np.ndarray,
-                    m: int, closing: str = "least-dv", steps: int = 1) -> np.ndarray:
+def close_terminal(
+    stm: np.ndarray,
+    cim: np.ndarray,
+    x0: np.ndarray,
+    u: np.ndarray,
+    xf: np.ndarray,
+    m: int,
+    closing: str = "least-dv",
+    steps: int = 1,
+) -> np.ndarray:
     """The last m impulses of G same-horizon trajectories corrected so that x_N + Γ_N u_N = x_f
     holds exactly. stm ``(G, N−1, 6, 6)``, cim ``(G, N, 6, 3)``, x0/xf ``(G, 6)`` m, u ``(G, N, 3)``
     m/s; returns the corrected controls ``(G, N, 3)``.
@@ -64,13 +74,17 @@ def close_terminal(stm: np.ndarray, cim: np.ndarray, x0: np.ndarray, u: np.ndarr
     miss = arrival(propagate(stm, cim, x0, u)[:, -1], cim[:, n - 1], u[:, n - 1]) - xf
     out = u.copy()
     if closing == "least-norm":
-        out[:, n - m:] -= _least_norm(A, miss).reshape(G, m, 3)
+        out[:, n - m :] -= _least_norm(A, miss).reshape(G, m, 3)
         return out
-    target = np.einsum("gij,gj->gi", A, u[:, n - m:].reshape(G, 3 * m)) - miss  # what the m impulses must do
-    v = u[:, n - m:]
+    target = (
+        np.einsum("gij,gj->gi", A, u[:, n - m :].reshape(G, 3 * m)) - miss
+    )  # what the m impulses must do
+    v = u[:, n - m :]
     for _ in range(steps):  # each step reweighted by the last one's burns
         mag = np.linalg.norm(v, axis=2)  # (G, m)
-        root = np.repeat(np.sqrt(mag + IDLE_WEIGHT * mag.mean(axis=1, keepdims=True) + 1e-12), 3, axis=1)  # W^(1/2)
+        root = np.repeat(
+            np.sqrt(mag + IDLE_WEIGHT * mag.mean(axis=1, keepdims=True) + 1e-12), 3, axis=1
+        )  # W^(1/2)
         v = (root * _least_norm(A * root[:, None, :], target)).reshape(G, m, 3)
-    out[:, n - m:] = v
+    out[:, n - m :] = v
     return out

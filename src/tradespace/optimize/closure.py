@@ -19,8 +19,8 @@ Decision and evidence: docs/decisions/0007-osculating-closure.md (``benchmarks/b
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import Callable
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,7 +31,8 @@ from tradespace.optimize.safety import SafetyModel
 from tradespace.optimize.scp import solve_scp
 
 MISS_TOL_M = 5.0  # m: a flown terminal miss above this starts a round
-MARGIN_TOL_M = 5.0  # m: a flown drift margin this much below the model's (mean) margin starts one (≈ 20 % of a typical 3σ term)
+# m: a flown drift margin this much below the model's (mean) margin starts one (≈ 20 % of a typical 3σ term)
+MARGIN_TOL_M = 5.0
 ROUNDS = 2  # rounds at most
 
 
@@ -55,27 +56,38 @@ def model_margin(safety: SafetyModel, states: np.ndarray, controls: np.ndarray) 
     return float((np.linalg.norm(r, axis=-1) - safety.radius[:, None]).min())
 
 
-def biases(model: Model, safety: SafetyModel, sol: Solution, path: FlownPath) -> tuple[np.ndarray, np.ndarray]:
+def biases(
+    model: Model, safety: SafetyModel, sol: Solution, path: FlownPath
+) -> tuple[np.ndarray, np.ndarray]:
     """(drift position bias ``(K, M, 3)`` m, arrival bias ``(6,)`` a·ROE m) of ``sol`` (a solution of
     ``model.problem``, last refined on ``safety``) from its flight ``path``: flown minus the model
     without bias (so repeated rounds do not accumulate)."""
     unbiased = safety.with_bias(None)
     drift = path.drift_at_model_epochs() - unbiased.positions(sol.states, sol.controls)
     arrival = model.motion.arrival(sol.states, sol.controls)
-    flown_roe = np.linalg.solve(model.lin.psi[-1], path.final_rtn - path.target_rtn)  # flown miss as a·ROE
+    flown_roe = np.linalg.solve(
+        model.lin.psi[-1], path.final_rtn - path.target_rtn
+    )  # flown miss as a·ROE
     return drift, flown_roe - (arrival - model.problem.xf)
 
 
-def osculating_closure(model: Model, sol: Solution, start=None, rounds: int = ROUNDS,
-                       miss_tol_m: float = MISS_TOL_M, margin_tol_m: float = MARGIN_TOL_M) -> ClosureResult:
+def osculating_closure(
+    model: Model,
+    sol: Solution,
+    start=None,
+    rounds: int = ROUNDS,
+    miss_tol_m: float = MISS_TOL_M,
+    margin_tol_m: float = MARGIN_TOL_M,
+) -> ClosureResult:
     """Fly ``sol`` (a refinement on ``model``) and, while the flight shows the model's error and
     rounds are left, re-solve on the model biased by it (module docstring). ``start``: the
     problem's ``flight.osculating_start`` if already computed. :func:`osculating_closure_batch` of one."""
     p = model.problem
     if start is None:
         start = osculating_start(p.chief, p.x0, p.kind, p.j2)
-    return osculating_closure_batch([(model, sol)], start, rounds=rounds, miss_tol_m=miss_tol_m,
-                                    margin_tol_m=margin_tol_m)[0]
+    return osculating_closure_batch(
+        [(model, sol)], start, rounds=rounds, miss_tol_m=miss_tol_m, margin_tol_m=margin_tol_m
+    )[0]
 
 
 def resolve(job: tuple[Model, Solution]) -> Solution:
@@ -116,9 +128,14 @@ class _Item:
     runtime_s: float
 
 
-def osculating_closure_batch(items: list[tuple[Model, Solution]], start, rounds: int = ROUNDS,
-                             miss_tol_m: float = MISS_TOL_M, margin_tol_m: float = MARGIN_TOL_M,
-                             map: Map = _map_here) -> list[ClosureResult]:
+def osculating_closure_batch(
+    items: list[tuple[Model, Solution]],
+    start,
+    rounds: int = ROUNDS,
+    miss_tol_m: float = MISS_TOL_M,
+    margin_tol_m: float = MARGIN_TOL_M,
+    map: Map = _map_here,
+) -> list[ClosureResult]:
     """:func:`osculating_closure` of several refinements that share one osculating ``start`` (a
     trade study's flight times and methods), their flights flown together in each round
     (:func:`tradespace.flight.fly_batch`). ``items``: (model, converged solution) each. ``map``:
@@ -133,13 +150,24 @@ def osculating_closure_batch(items: list[tuple[Model, Solution]], start, rounds:
 
     def flights(which: list[int], solutions: list[Solution]) -> list[FlownPath]:
         models = [items[j][0] for j in which]
-        return fly_batch([m.problem for m in models], [m.lin for m in models], [s.controls for s in solutions],
-                         [m.safety for m in models], start) if which else []
+        return (
+            fly_batch(
+                [m.problem for m in models],
+                [m.lin for m in models],
+                [s.controls for s in solutions],
+                [m.safety for m in models],
+                start,
+            )
+            if which
+            else []
+        )
 
     state = []
     for (model, sol), path in zip(items, flights(list(range(len(items))), [it[1] for it in items])):
         flown = path.check(model.problem, model.safety)
-        state.append(_Item(sol, model.safety, 0, path, flown, error(flown, model.safety, sol), sol.runtime_s))
+        state.append(
+            _Item(sol, model.safety, 0, path, flown, error(flown, model.safety, sol), sol.runtime_s)
+        )
     first = [st.flown for st in state]
     active = list(range(len(items)))
     for _ in range(rounds):
@@ -154,19 +182,29 @@ def osculating_closure_batch(items: list[tuple[Model, Solution]], start, rounds:
         new = map(resolve, jobs)
         for j, s_new in zip(active, new):
             state[j].runtime_s += s_new.runtime_s
-        kept = [(j, s_new, job[0].safety) for j, s_new, job in zip(active, new, jobs) if s_new.converged]
+        kept = [
+            (j, s_new, job[0].safety) for j, s_new, job in zip(active, new, jobs) if s_new.converged
+        ]
         paths = flights([j for j, _, _ in kept], [s_new for _, s_new, _ in kept])
         still = []
         for (j, s_new, biased), new_path in zip(kept, paths):
             model = items[j][0]
             new_flown = new_path.check(model.problem, model.safety)
             new_err = error(new_flown, biased, s_new)
-            if new_err >= state[j].error:  # the re-solve moved to another trajectory, whose error the biases do not describe
+            if (
+                new_err >= state[j].error
+            ):  # the re-solve moved to another trajectory, whose error the biases do not describe
                 continue
             s_new.method = state[j].solution.method
             st = state[j]
-            st.solution, st.safety, st.rounds, st.path, st.flown, st.error = (s_new, biased, st.rounds + 1, new_path,
-                                                                              new_flown, new_err)
+            st.solution, st.safety, st.rounds, st.path, st.flown, st.error = (
+                s_new,
+                biased,
+                st.rounds + 1,
+                new_path,
+                new_flown,
+                new_err,
+            )
             still.append(j)
         active = still  # an item whose round was discarded (no convergence, no less error) is done
     out = []

@@ -18,7 +18,6 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from tradespace.dynamics import LinearDynamics
 from tradespace.optimize.conic_loops import csc_from_coo
 
 
@@ -63,13 +62,23 @@ class Layout:
     def scale(self, s_x: np.ndarray, s_u: float, s_extra: np.ndarray | float = 1.0) -> np.ndarray:
         """Per-variable magnitudes (size,): s_x (6,) for every state, s_u for u and t (one value, so
         that the second-order cones survive the scaling), s_extra for the trailing variables."""
-        return np.concatenate([np.tile(s_x, self.n_steps), np.full(4 * self.n_steps, float(s_u)),
-                               np.broadcast_to(np.asarray(s_extra, dtype=float), (self.n_extra,))])
+        return np.concatenate(
+            [
+                np.tile(s_x, self.n_steps),
+                np.full(4 * self.n_steps, float(s_u)),
+                np.broadcast_to(np.asarray(s_extra, dtype=float), (self.n_extra,)),
+            ]
+        )
 
     def split(self, z: np.ndarray):
         """(states (N,6), controls (N,3), epigraph (N,), extra (n_extra,)) views of z."""
         n = self.n_steps
-        return (z[: 6 * n].reshape(n, 6), z[6 * n: 9 * n].reshape(n, 3), z[9 * n: 10 * n], z[10 * n:])
+        return (
+            z[: 6 * n].reshape(n, 6),
+            z[6 * n : 9 * n].reshape(n, 3),
+            z[9 * n : 10 * n],
+            z[10 * n :],
+        )
 
 
 @dataclass
@@ -86,13 +95,17 @@ class Block:
         return int(self.b.shape[0])
 
     @staticmethod
-    def stack(blocks: list["Block"]) -> "Block":
+    def stack(blocks: list[Block]) -> Block:
         offset, rows = 0, []
         for blk in blocks:
             rows.append(blk.rows + offset)
             offset += blk.n_rows
-        return Block(np.concatenate(rows), np.concatenate([b.cols for b in blocks]),
-                     np.concatenate([b.vals for b in blocks]), np.concatenate([b.b for b in blocks]))
+        return Block(
+            np.concatenate(rows),
+            np.concatenate([b.cols for b in blocks]),
+            np.concatenate([b.vals for b in blocks]),
+            np.concatenate([b.b for b in blocks]),
+        )
 
 
 def _dense_rows(row0: np.ndarray, cols: np.ndarray, mats: np.ndarray):
@@ -103,8 +116,9 @@ def _dense_rows(row0: np.ndarray, cols: np.ndarray, mats: np.ndarray):
     return rows.ravel(), cc.ravel(), mats.ravel()
 
 
-def dynamics_block(layout: Layout, x_init: np.ndarray, A: np.ndarray, Bu: np.ndarray,
-                   c: np.ndarray | None = None) -> Block:
+def dynamics_block(
+    layout: Layout, x_init: np.ndarray, A: np.ndarray, Bu: np.ndarray, c: np.ndarray | None = None
+) -> Block:
     """Zero-cone rows: x_0 = x_init and x_{k+1} − A_k x_k − Bu_k u_k = c_k (6N rows).
 
     A ``(N−1, 6, 6)``, Bu ``(N−1, 6, 3)``, c ``(N−1, 6)`` (default 0): the LTV model is A = Φ,
@@ -125,12 +139,22 @@ def dynamics_block(layout: Layout, x_init: np.ndarray, A: np.ndarray, Bu: np.nda
     return Block(*(np.concatenate(p) for p in zip(*parts)), b)
 
 
-def terminal_block(layout: Layout, x_final: np.ndarray, Ju: np.ndarray, Jx: np.ndarray | None = None,
-                   slack_cols: np.ndarray | None = None, slack_scale: np.ndarray | None = None) -> Block:
+def terminal_block(
+    layout: Layout,
+    x_final: np.ndarray,
+    Ju: np.ndarray,
+    Jx: np.ndarray | None = None,
+    slack_cols: np.ndarray | None = None,
+    slack_scale: np.ndarray | None = None,
+) -> Block:
     """Zero-cone rows Jx x_{N−1} + Ju u_{N−1} (− diag(scale) ξ) = x_final (6 rows): the post-maneuver
     state at arrival, x_{N−1} + Γ_{N−1} u_{N−1} in the LTV model (Jx = I, Ju = Γ_{N−1})."""
     xi, ui = layout.x_index(), layout.u_index()
-    x_part = (np.arange(6), xi[-1], np.ones(6)) if Jx is None else _dense_rows(np.array([0]), xi[-1:], Jx[None])
+    x_part = (
+        (np.arange(6), xi[-1], np.ones(6))
+        if Jx is None
+        else _dense_rows(np.array([0]), xi[-1:], Jx[None])
+    )
     parts = [x_part, _dense_rows(np.array([0]), ui[-1:], np.asarray(Ju)[None])]
     if slack_cols is not None:
         parts.append((np.arange(6), slack_cols, -slack_scale))
@@ -159,8 +183,14 @@ class ConicSolution:
     iterations: int
 
 
-_STATUS = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate", "PrimalInfeasible": "infeasible",
-           "AlmostPrimalInfeasible": "infeasible", "DualInfeasible": "unbounded", "AlmostDualInfeasible": "unbounded"}
+_STATUS = {
+    "Solved": "optimal",
+    "AlmostSolved": "optimal_inaccurate",
+    "PrimalInfeasible": "infeasible",
+    "AlmostPrimalInfeasible": "infeasible",
+    "DualInfeasible": "unbounded",
+    "AlmostDualInfeasible": "unbounded",
+}
 
 
 def settings(tol: float = 1e-8) -> clarabel.DefaultSettings:
@@ -178,8 +208,17 @@ def settings(tol: float = 1e-8) -> clarabel.DefaultSettings:
     return s
 
 
-def solve(n_vars: int, q: np.ndarray, zero: Block, nonneg: Block, soc: Block, n_soc: int,
-          P_diag: np.ndarray | None = None, scale: np.ndarray | None = None, tol: float = 1e-8) -> ConicSolution:
+def solve(
+    n_vars: int,
+    q: np.ndarray,
+    zero: Block,
+    nonneg: Block,
+    soc: Block,
+    n_soc: int,
+    P_diag: np.ndarray | None = None,
+    scale: np.ndarray | None = None,
+    tol: float = 1e-8,
+) -> ConicSolution:
     """Solve min ½zᵀdiag(P)z + qᵀz over the three row blocks with Clarabel.
 
     ``soc`` holds ``n_soc`` cones of dimension 4 (one per step). ``scale`` (n_vars,) is the
@@ -199,12 +238,16 @@ def solve(n_vars: int, q: np.ndarray, zero: Block, nonneg: Block, soc: Block, n_
     row_norm[:n_lin] = np.where(row_max[:n_lin] > 0, row_max[:n_lin], 1.0)
     vals = vals / row_norm[blk.rows]
     b = blk.b / row_norm
-    A = sp.csc_matrix(csc_from_coo(blk.rows.astype(np.int64), blk.cols.astype(np.int64), vals, n_vars)[::-1],
-                      shape=(blk.n_rows, n_vars))
+    A = sp.csc_matrix(
+        csc_from_coo(blk.rows.astype(np.int64), blk.cols.astype(np.int64), vals, n_vars)[::-1],
+        shape=(blk.n_rows, n_vars),
+    )
     q = np.asarray(q, dtype=float) * scale
     idx = np.arange(n_vars)
     P_scaled = np.zeros(n_vars) if P_diag is None else np.asarray(P_diag, dtype=float) * scale**2
-    P = sp.csc_matrix((P_scaled, idx, np.arange(n_vars + 1)), shape=(n_vars, n_vars))  # diagonal, zeros kept
+    P = sp.csc_matrix(
+        (P_scaled, idx, np.arange(n_vars + 1)), shape=(n_vars, n_vars)
+    )  # diagonal, zeros kept
     cones = [clarabel.ZeroConeT(zero.n_rows), clarabel.NonnegativeConeT(nonneg.n_rows)]
     cones += [clarabel.SecondOrderConeT(4)] * n_soc
     t0 = time.perf_counter()
@@ -212,7 +255,9 @@ def solve(n_vars: int, q: np.ndarray, zero: Block, nonneg: Block, soc: Block, n_
         solver = clarabel.DefaultSolver(P, q, A, b, cones, settings(tol))
         sol = solver.solve()
     except Exception:  # noqa: BLE001 - a failure of the solver is a result, not a crash
-        return ConicSolution("solver_failure", np.full(n_vars, np.nan), np.nan, time.perf_counter() - t0, 0)
+        return ConicSolution(
+            "solver_failure", np.full(n_vars, np.nan), np.nan, time.perf_counter() - t0, 0
+        )
     elapsed = time.perf_counter() - t0
     status = _STATUS.get(str(sol.status).split(".")[-1], "solver_failure")
     z = np.asarray(sol.x) * scale

@@ -29,13 +29,29 @@ def solve_cvx(problem: Problem, lin: LinearDynamics | None = None) -> Solution:
     layout = conic.Layout(problem.n_steps)
     q = np.zeros(layout.size)
     q[layout.t_index()] = 1.0
-    zero = conic.Block.stack([conic.dynamics_block(layout, problem.x0, lin.stm, lin.stm @ lin.cim[:-1]),
-                              conic.terminal_block(layout, problem.xf, lin.cim[-1])])
-    res = conic.solve(layout.size, q, zero, conic.control_bound_block(layout, problem.u_max),
-                      conic.epigraph_block(layout), problem.n_steps)
+    zero = conic.Block.stack(
+        [
+            conic.dynamics_block(layout, problem.x0, lin.stm, lin.stm @ lin.cim[:-1]),
+            conic.terminal_block(layout, problem.xf, lin.cim[-1]),
+        ]
+    )
+    res = conic.solve(
+        layout.size,
+        q,
+        zero,
+        conic.control_bound_block(layout, problem.u_max),
+        conic.epigraph_block(layout),
+        problem.n_steps,
+    )
     x, u, _, _ = layout.split(res.z)
     elapsed = time.perf_counter() - t_start
-    return Solution(method="cvx", status=res.status, states=x.copy(), controls=u.copy(),
-                    cost=control_cost(u) if res.status.startswith("optimal") else float("nan"),
-                    runtime_s=elapsed, iterations=res.iterations,
-                    runtime_split={"setup": elapsed - res.solve_time_s, "solver": res.solve_time_s})
+    return Solution(
+        method="cvx",
+        status=res.status,
+        states=x.copy(),
+        controls=u.copy(),
+        cost=control_cost(u) if res.status.startswith("optimal") else float("nan"),
+        runtime_s=elapsed,
+        iterations=res.iterations,
+        runtime_split={"setup": elapsed - res.solve_time_s, "solver": res.solve_time_s},
+    )

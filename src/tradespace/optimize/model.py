@@ -67,15 +67,28 @@ class Model:
     dense drift grid costs ≈ 80 ms and the relaxation does not need it.
     """
 
-    def __init__(self, problem: Problem, lin: LinearDynamics, fidelity: str, oversample: int,
-                 exact=None, safety: SafetyModel | None = None, parent: "Model | None" = None):
+    def __init__(
+        self,
+        problem: Problem,
+        lin: LinearDynamics,
+        fidelity: str,
+        oversample: int,
+        exact=None,
+        safety: SafetyModel | None = None,
+        parent: Model | None = None,
+    ):
         self.problem, self.lin, self.fidelity, self.oversample = problem, lin, fidelity, oversample
         self.motion = Motion(problem, lin, exact)
         self._safety, self._parent = safety, parent
 
     @classmethod
-    def build(cls, problem: Problem, fidelity: str = DEFAULT_FIDELITY, lin: LinearDynamics | None = None,
-              oversample: int = DRIFT_OVERSAMPLE) -> "Model":
+    def build(
+        cls,
+        problem: Problem,
+        fidelity: str = DEFAULT_FIDELITY,
+        lin: LinearDynamics | None = None,
+        oversample: int = DRIFT_OVERSAMPLE,
+    ) -> Model:
         """The models of ``problem`` at ``fidelity`` (one of ``FIDELITIES``); ``lin``: its dynamics
         if already discretized; ``oversample``: dense drift epochs per interval of the paper's grid
         (1: the paper's N_s epochs, as the linear dataset labels use)."""
@@ -100,11 +113,13 @@ class Model:
             if self._parent is not None:  # a shorter horizon of a built model: sliced, not rebuilt
                 self._safety = self._parent.safety.prefix(self.problem, self.lin, self.exact)
             else:
-                self._safety = SafetyModel.build(self.problem, self.lin, exact=self.exact, oversample=self.oversample)
+                self._safety = SafetyModel.build(
+                    self.problem, self.lin, exact=self.exact, oversample=self.oversample
+                )
             self._parent = None
         return self._safety
 
-    def prefix(self, problem: Problem) -> "Model":
+    def prefix(self, problem: Problem) -> Model:
         """The model of ``problem``, a shorter horizon of this one's (the same chief, Δt, ROE set,
         safety and uncertainty: the flight times of one target), by slicing: step k depends only on t_k."""
         if problem.n_steps == self.problem.n_steps:
@@ -113,11 +128,17 @@ class Model:
         exact = None if self.exact is None else self.exact.prefix(lin)
         return Model(problem, lin, self.fidelity, self.oversample, exact, parent=self)
 
-    def biased(self, xf: np.ndarray, position_bias: np.ndarray | None) -> "Model":
+    def biased(self, xf: np.ndarray, position_bias: np.ndarray | None) -> Model:
         """This model with the waypoint moved to ``xf`` (a·ROE m) and every drift position offset by
         ``position_bias`` ``(K, M, 3)`` m (None: no offset): the osculating closure's re-solve."""
-        return Model(replace(self.problem, xf=np.asarray(xf, dtype=float)), self.lin, self.fidelity,
-                     self.oversample, self.exact, self.safety.with_bias(position_bias))
+        return Model(
+            replace(self.problem, xf=np.asarray(xf, dtype=float)),
+            self.lin,
+            self.fidelity,
+            self.oversample,
+            self.exact,
+            self.safety.with_bias(position_bias),
+        )
 
     def __getstate__(self):
         state = dict(self.__dict__)

@@ -58,8 +58,9 @@ def _psd_sqrt(cov: np.ndarray) -> np.ndarray:
     return v * np.sqrt(np.maximum(w, 0.0))[..., None, :]
 
 
-def monte_carlo(safety: SafetyModel, states, controls, n_samples: int, rng=None,
-                chunk: int | None = None) -> MonteCarloResult:
+def monte_carlo(
+    safety: SafetyModel, states, controls, n_samples: int, rng=None, chunk: int | None = None
+) -> MonteCarloResult:
     """Entry rates with the post-maneuver state sampled from the model's own Σ_{k,0}.
 
     ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s; ``n_samples`` per step;
@@ -79,11 +80,14 @@ def monte_carlo(safety: SafetyModel, states, controls, n_samples: int, rng=None,
     def sample(z: np.ndarray) -> np.ndarray:
         return L @ z[:, :6]
 
-    return _entry_rates(safety, safety.positions(states, controls), safety.B, sample, 6, n_samples, rng, chunk)
+    return _entry_rates(
+        safety, safety.positions(states, controls), safety.B, sample, 6, n_samples, rng, chunk
+    )
 
 
-def monte_carlo_sources(safety: SafetyModel, states, controls, n_samples: int, rng=None,
-                        chunk: int | None = None) -> MonteCarloResult:
+def monte_carlo_sources(
+    safety: SafetyModel, states, controls, n_samples: int, rng=None, chunk: int | None = None
+) -> MonteCarloResult:
     """Entry rates with the uncertainty sources sampled and flown through the model's own dynamics.
 
     Per constrained maneuver k and sample: a navigation error ν of the pre-maneuver state, ν_j ~
@@ -104,16 +108,28 @@ def monte_carlo_sources(safety: SafetyModel, states, controls, n_samples: int, r
         d_x, d_u, J = np.broadcast_to(np.eye(6), (safety.n_constrained, 6, 6)), safety.cim, safety.B
     else:
         xplus, _, d_x, d_u = safety.exact.impulse(safety.steps, xk, uk, jacobian=True)
-        _, J = safety.exact.drift_positions(safety.steps, xplus, safety.tau, jacobian=True, frames=safety.exact_frames)
+        _, J = safety.exact.drift_positions(
+            safety.steps, xplus, safety.tau, jacobian=True, frames=safety.exact_frames
+        )
 
     def sample(z: np.ndarray) -> np.ndarray:
         return d_x @ (nav_sd[:, :, None] * z[:, :6]) + d_u @ (exe_L @ z[:, 6:])
 
-    return _entry_rates(safety, safety.positions(states, controls), J, sample, 9, n_samples, rng, chunk)
+    return _entry_rates(
+        safety, safety.positions(states, controls), J, sample, 9, n_samples, rng, chunk
+    )
 
 
-def _entry_rates(safety: SafetyModel, r_mean: np.ndarray, J: np.ndarray, sample, n_draw: int, n_samples: int,
-                 rng, chunk: int | None) -> MonteCarloResult:
+def _entry_rates(
+    safety: SafetyModel,
+    r_mean: np.ndarray,
+    J: np.ndarray,
+    sample,
+    n_draw: int,
+    n_samples: int,
+    rng,
+    chunk: int | None,
+) -> MonteCarloResult:
     """Count entries of r_mean ``(K, M, 3)`` + J ``(K, M, 3, 6)`` δ + process noise, δ = sample(z)
     ``(K, 6, m)`` from standard normals z ``(K, n_draw, m)``, per (maneuver, epoch)."""
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
@@ -142,7 +158,9 @@ def _entry_rates(safety: SafetyModel, r_mean: np.ndarray, J: np.ndarray, sample,
             any_in |= inside
             if i < ns - 1:
                 noise = safety.phi_step[:, i] @ noise
-                if sq > 0.0 and safety.noise_epochs[i + 1]:  # N(0, q I6); float32 draws (its std is ~1 mm)
+                if (
+                    sq > 0.0 and safety.noise_epochs[i + 1]
+                ):  # N(0, q I6); float32 draws (its std is ~1 mm)
                     rng.standard_normal(w.shape, dtype=np.float32, out=w)
                     noise += sq * w
         hits_any += any_in.sum(axis=1)
@@ -150,8 +168,14 @@ def _entry_rates(safety: SafetyModel, r_mean: np.ndarray, J: np.ndarray, sample,
     p = hits / n_samples
     p_any = hits_any / n_samples
     return MonteCarloResult(
-        per_epoch=p, per_step=p_any, max_per_epoch=float(p.max(initial=0.0)),
-        max_per_step=float(p_any.max(initial=0.0)), stderr=np.sqrt(p * (1.0 - p) / n_samples),
+        per_epoch=p,
+        per_step=p_any,
+        max_per_epoch=float(p.max(initial=0.0)),
+        max_per_step=float(p_any.max(initial=0.0)),
+        stderr=np.sqrt(p * (1.0 - p) / n_samples),
         stderr_per_step=np.sqrt(p_any * (1.0 - p_any) / n_samples),
-        stderr_delta=float(np.sqrt(safety.delta * (1.0 - safety.delta) / n_samples)), n_samples=n_samples,
-        delta=safety.delta, steps=safety.steps)
+        stderr_delta=float(np.sqrt(safety.delta * (1.0 - safety.delta) / n_samples)),
+        n_samples=n_samples,
+        delta=safety.delta,
+        steps=safety.steps,
+    )

@@ -41,13 +41,17 @@ from tradespace.optimize.conic import Block, solve
 from tradespace.optimize.model import Model
 from tradespace.optimize.result import Solution, control_cost
 
-MARGIN = 0.01  # h target of a repaired step (dimensionless: ≈ 0.5 % of the sphere's radius in clearance)
+MARGIN = (
+    0.01  # h target of a repaired step (dimensionless: ≈ 0.5 % of the sphere's radius in clearance)
+)
 ROUNDS = 8  # rounds at most
 DV_CAP = 1.3  # a round may not take the Δv above this multiple of the repair's starting Δv
 STEP_FRACTIONS = (1.0, 0.5, 0.25)  # the line search over each round's step
 POLISH = 4  # least-fuel rounds at most (accepted or not) that lower the Δv of a repaired (violation-free) trajectory
 POLISH_GAIN = 1e-4  # ... each accepted only if it lowers the Δv by at least this fraction
-POLISH_BAND = 0.3  # the polish holds every step with h above −this (dimensionless) at its linearized margin
+POLISH_BAND = (
+    0.3  # the polish holds every step with h above −this (dimensionless) at its linearized margin
+)
 POLISH_RADIUS = 0.3  # the polish's first trust radius, of the largest control component ...
 POLISH_SHRINK = 0.3  # ... multiplied by this after a round that no step fraction passes
 MISS_TOL = 1.0  # m: on the exact model, a round may leave the arrival this far from the waypoint (or as far as it was)
@@ -62,12 +66,16 @@ class Repaired:
 
     states: np.ndarray
     controls: np.ndarray
-    c1_before: int | None  # None: the safety model could not evaluate the trajectory (returned as given)
+    c1_before: (
+        int | None
+    )  # None: the safety model could not evaluate the trajectory (returned as given)
     c1_after: int | None
     rounds: int
 
 
-def chained(A: np.ndarray, Bu: np.ndarray, Tx: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def chained(
+    A: np.ndarray, Bu: np.ndarray, Tx: np.ndarray, Tu: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The step maps x_{k+1} = A_k x_k + Bu_k u_k + c_k (A ``(n−1, 6, 6)``, Bu ``(n−1, 6, 3)``) and
     the arrival x⁺ = Tx x_{n−1} + Tu u_{n−1} (``(6, 6)``, ``(6, 3)``) chained into X ``(n, 6, 3n)``
     (∂x_k/∂u, the pre-maneuver states' dependence on the stacked controls) and T ``(6, 3n)`` (the
@@ -76,9 +84,9 @@ def chained(A: np.ndarray, Bu: np.ndarray, Tx: np.ndarray, Tu: np.ndarray) -> tu
     X = np.zeros((n, 6, 3 * n))
     for k in range(n - 1):
         X[k + 1] = A[k] @ X[k]
-        X[k + 1][:, 3 * k: 3 * k + 3] += Bu[k]
+        X[k + 1][:, 3 * k : 3 * k + 3] += Bu[k]
     T = Tx @ X[n - 1]
-    T[:, 3 * (n - 1):] += Tu
+    T[:, 3 * (n - 1) :] += Tu
     return X, T
 
 
@@ -114,7 +122,9 @@ class _Flight:
         """How far the arrival x⁺_{N−1} is from the waypoint, m (∞-norm of a·ROE)."""
         return float(np.max(np.abs(self.motion.arrival(x, u) - self.problem.xf)))
 
-    def retarget(self, v: np.ndarray, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def retarget(
+        self, v: np.ndarray, x: np.ndarray, w: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(v, x) with the arrival put on the waypoint by up to ``CLOSE_STEPS`` Newton steps of
         least Σ Δv_i²/w_i (the exact model; each taken only if it lowers the miss)."""
         for _ in range(CLOSE_STEPS):
@@ -151,8 +161,9 @@ def _weighted_least_norm(M: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndar
     return w * (M.T @ lam)
 
 
-def _least_fuel_step(A: np.ndarray, b: np.ndarray, C: np.ndarray, d: np.ndarray, v: np.ndarray,
-                     radius: float) -> np.ndarray | None:
+def _least_fuel_step(
+    A: np.ndarray, b: np.ndarray, C: np.ndarray, d: np.ndarray, v: np.ndarray, radius: float
+) -> np.ndarray | None:
     """argmin Σ_j ‖u′_j‖ subject to A u′ = b, C u′ ≤ d and ‖u′ − v‖_∞ ≤ radius (u′, v ``(3N,)`` m/s;
     A ``(6, 3N)``, C ``(r, 3N)``): the polish's step, one SOCP over z = [u′ | t (N)] solved by
     Clarabel; None where the solver does not reach an optimum."""
@@ -164,13 +175,28 @@ def _least_fuel_step(A: np.ndarray, b: np.ndarray, C: np.ndarray, d: np.ndarray,
         return Block(rows.ravel(), cols.ravel(), M.ravel(), rhs)
 
     eye = np.arange(m)
-    box = Block(np.concatenate([eye, m + eye]), np.concatenate([eye, eye]), np.r_[np.ones(m), -np.ones(m)],
-                np.r_[v + radius, radius - v])
-    soc_cols = np.concatenate([m + np.arange(n)[:, None], np.arange(m).reshape(n, 3)], axis=1).ravel()
-    soc = Block(np.arange(4 * n), soc_cols, -np.ones(4 * n), np.zeros(4 * n))  # (t_j, u′_j) ∈ SOC(4)
+    box = Block(
+        np.concatenate([eye, m + eye]),
+        np.concatenate([eye, eye]),
+        np.r_[np.ones(m), -np.ones(m)],
+        np.r_[v + radius, radius - v],
+    )
+    soc_cols = np.concatenate(
+        [m + np.arange(n)[:, None], np.arange(m).reshape(n, 3)], axis=1
+    ).ravel()
+    soc = Block(
+        np.arange(4 * n), soc_cols, -np.ones(4 * n), np.zeros(4 * n)
+    )  # (t_j, u′_j) ∈ SOC(4)
     scale = np.full(4 * n, max(float(np.abs(v).max()), radius, 1e-9))
-    res = solve(4 * n, np.r_[np.zeros(m), np.ones(n)], dense(A, b), Block.stack([dense(C, d), box]), soc, n,
-                scale=scale)
+    res = solve(
+        4 * n,
+        np.r_[np.zeros(m), np.ones(n)],
+        dense(A, b),
+        Block.stack([dense(C, d), box]),
+        soc,
+        n,
+        scale=scale,
+    )
     return res.z[:m] if res.status.startswith("optimal") else None
 
 
@@ -179,8 +205,14 @@ def _excess(ev) -> float:
     return float(np.maximum(ev.worst, 0.0).sum())
 
 
-def repair(model: Model, controls: np.ndarray, margin: float = MARGIN, rounds: int = ROUNDS,
-           dv_cap: float = DV_CAP, polish: int = POLISH) -> Repaired:
+def repair(
+    model: Model,
+    controls: np.ndarray,
+    margin: float = MARGIN,
+    rounds: int = ROUNDS,
+    dv_cap: float = DV_CAP,
+    polish: int = POLISH,
+) -> Repaired:
     """Repair ``controls`` ``(N, 3)`` m/s (a trajectory of ``model.problem`` that reaches its
     waypoint on ``model.lin``) against ``model.safety``, then polish it if nothing is left violated
     (module docstring).
@@ -208,14 +240,18 @@ def repair(model: Model, controls: np.ndarray, margin: float = MARGIN, rounds: i
 
     try:
         v, x, uu, ev = at(v)
-    except ValueError:  # the model cannot fly or evaluate the trajectory (it leaves the exact model's domain)
+    except (
+        ValueError
+    ):  # the model cannot fly or evaluate the trajectory (it leaves the exact model's domain)
         return Repaired(lin.propagate(problem.x0, u), u.copy(), None, None, 0)
     c1_before, taken = ev.c1, 0
 
     def rows(v, x, uu, ev, held, X):
         """The held steps' clearance rows: C ``(r, 3N)`` (∂φ_k/∂u, m per m/s) and C v − φ_k −
         margin·r_k/2, the right-hand side that puts φ_k at −margin·r_k/2 (≈ h = −margin)."""
-        val, gx, gu = safety.linearize_clearance(x, uu, ev)  # φ in m: h's gradient fails near the centre
+        val, gx, gu = safety.linearize_clearance(
+            x, uu, ev
+        )  # φ in m: h's gradient fails near the centre
         ks = safety.steps[held]
         C = np.einsum("kj,kjc->kc", gx[held], X[ks])
         C[np.arange(len(ks))[:, None], 3 * ks[:, None] + np.arange(3)] += gu[held]
@@ -226,7 +262,9 @@ def repair(model: Model, controls: np.ndarray, margin: float = MARGIN, rounds: i
         for frac in STEP_FRACTIONS:
             try:
                 cand, xc, uc, evc = at(v + frac * (full - v))
-            except ValueError:  # the candidate leaves the exact model's domain (servicer e < 0 or ≥ 1)
+            except (
+                ValueError
+            ):  # the candidate leaves the exact model's domain (servicer e < 0 or ≥ 1)
                 continue
             if accept(xc, uc, evc) and flight.miss(xc, uc) <= miss_cap:
                 return cand, xc, uc, evc
@@ -240,11 +278,18 @@ def repair(model: Model, controls: np.ndarray, margin: float = MARGIN, rounds: i
                 active[:] |= ev.worst > -margin
                 X, T, b = flight.linearize(v, x, uu)
                 C, d = rows(v, x, uu, ev, active, X)
-                full = _weighted_least_norm(np.concatenate([T, C]), np.concatenate([b, d]), weights(uu))
-            except ValueError:  # the exact model's Jacobian leaves its domain here (its differences cross e = 0)
+                full = _weighted_least_norm(
+                    np.concatenate([T, C]), np.concatenate([b, d]), weights(uu)
+                )
+            except (
+                ValueError
+            ):  # the exact model's Jacobian leaves its domain here (its differences cross e = 0)
                 break
-            found = search(v, full, lambda xc, uc, evc: _excess(evc) < _excess(ev)
-                           and control_cost(uc) <= dv_cap * dv0)
+            found = search(
+                v,
+                full,
+                lambda xc, uc, evc: _excess(evc) < _excess(ev) and control_cost(uc) <= dv_cap * dv0,
+            )
             if found is None:
                 break
             (v, x, uu, ev), taken = found, taken + 1
@@ -260,8 +305,17 @@ def repair(model: Model, controls: np.ndarray, margin: float = MARGIN, rounds: i
                 break
             full = _least_fuel_step(T, b, C, d, v, radius)
             dv_now = control_cost(uu)
-            found = None if full is None else search(
-                v, full, lambda xc, uc, evc: _excess(evc) == 0.0 and control_cost(uc) < (1.0 - POLISH_GAIN) * dv_now)
+            found = (
+                None
+                if full is None
+                else search(
+                    v,
+                    full,
+                    lambda xc, uc, evc: (
+                        _excess(evc) == 0.0 and control_cost(uc) < (1.0 - POLISH_GAIN) * dv_now
+                    ),
+                )
+            )
             if found is None:
                 radius *= POLISH_SHRINK
                 continue
@@ -274,5 +328,10 @@ def repaired_solution(model: Model, sol: Solution) -> Solution:
     and the repair's wall time added to its runtime: what ART delivers and ART-SCP starts from."""
     t0 = time.perf_counter()
     fixed = repair(model, sol.controls)
-    return replace(sol, states=fixed.states, controls=fixed.controls, cost=control_cost(fixed.controls),
-                   runtime_s=sol.runtime_s + time.perf_counter() - t0)
+    return replace(
+        sol,
+        states=fixed.states,
+        controls=fixed.controls,
+        cost=control_cost(fixed.controls),
+        runtime_s=sol.runtime_s + time.perf_counter() - t0,
+    )

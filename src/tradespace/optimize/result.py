@@ -36,20 +36,32 @@ class Solution:
     cost_history: list[float] = field(default_factory=list)
     violation_history: list[float] = field(default_factory=list)
     runtime_split: dict[str, float] = field(default_factory=dict)
-    scvx_state: Any = field(default=None, repr=False)  # SCvx*: where it stopped (tradespace.optimize.scp.SCvxState), to continue from
+    scvx_state: Any = field(
+        default=None, repr=False
+    )  # SCvx*: where it stopped (tradespace.optimize.scp.SCvxState), to continue from
     restarted: bool = False  # a refinement that converged from its second start (tradespace.mission.pipeline.refine)
 
     @property
     def ok(self) -> bool:
         """A usable trajectory (solver finished with finite numbers)."""
-        return self.status in ("optimal", "optimal_inaccurate", "converged") and bool(np.all(np.isfinite(self.states)))
+        return self.status in ("optimal", "optimal_inaccurate", "converged") and bool(
+            np.all(np.isfinite(self.states))
+        )
 
     def to_dict(self, trajectory: bool = True) -> dict:
-        d = {"method": self.method, "status": self.status, "converged": self.converged, "cost": self.cost,
-             "iterations": self.iterations, "runtime_s": self.runtime_s, "violations": self.violations,
-             "restarted": self.restarted,
-             "cost_history": self.cost_history, "violation_history": self.violation_history,
-             "runtime_split": self.runtime_split}
+        d = {
+            "method": self.method,
+            "status": self.status,
+            "converged": self.converged,
+            "cost": self.cost,
+            "iterations": self.iterations,
+            "runtime_s": self.runtime_s,
+            "violations": self.violations,
+            "restarted": self.restarted,
+            "cost_history": self.cost_history,
+            "violation_history": self.violation_history,
+            "runtime_split": self.runtime_split,
+        }
         if trajectory:
             d["states"] = np.asarray(self.states).tolist()
             d["controls"] = np.asarray(self.controls).tolist()
@@ -86,7 +98,9 @@ class MethodResult:
     restarted: bool = False
 
     @classmethod
-    def of(cls, sol: Solution, safety: "SafetyModel", trajectory: bool = True, count: bool = True) -> "MethodResult":
+    def of(
+        cls, sol: Solution, safety: SafetyModel, trajectory: bool = True, count: bool = True
+    ) -> MethodResult:
         """The record of ``sol``; c₁ is the solver's own where it reported one (SCvx*, even when it
         stopped unconverged), else evaluated with ``safety`` (the problem's passive-safety model) for
         a usable trajectory (unless not ``count``), else None. This is the one place c₁ is filled in."""
@@ -94,17 +108,34 @@ class MethodResult:
         if c1 is None and sol.ok and count:
             try:
                 c1 = int(safety.evaluate(sol.states, sol.controls).c1)
-            except ValueError:  # the trajectory leaves the exact model's domain (servicer e < 0 or ≥ 1)
+            except (
+                ValueError
+            ):  # the trajectory leaves the exact model's domain (servicer e < 0 or ≥ 1)
                 c1 = None
         cost = float(sol.cost)
-        return cls(sol.method, sol.status, sol.ok, cost if np.isfinite(cost) else float("nan"), c1,
-                   bool(sol.converged), int(sol.iterations), float(sol.runtime_s),
-                   np.asarray(sol.states) if trajectory else None, np.asarray(sol.controls) if trajectory else None,
-                   bool(sol.restarted))
+        return cls(
+            sol.method,
+            sol.status,
+            sol.ok,
+            cost if np.isfinite(cost) else float("nan"),
+            c1,
+            bool(sol.converged),
+            int(sol.iterations),
+            float(sol.runtime_s),
+            np.asarray(sol.states) if trajectory else None,
+            np.asarray(sol.controls) if trajectory else None,
+            bool(sol.restarted),
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON record (no trajectory): status, converged, cost (m/s, null if not finite),
         iterations, runtime_s, c1, restarted. The evaluation's chunk records store exactly this."""
-        return {"status": self.status, "converged": self.converged,
-                "cost": self.cost if np.isfinite(self.cost) else None, "iterations": self.iterations,
-                "runtime_s": self.runtime_s, "c1": self.c1, "restarted": self.restarted}
+        return {
+            "status": self.status,
+            "converged": self.converged,
+            "cost": self.cost if np.isfinite(self.cost) else None,
+            "iterations": self.iterations,
+            "runtime_s": self.runtime_s,
+            "c1": self.c1,
+            "restarted": self.restarted,
+        }

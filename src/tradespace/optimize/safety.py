@@ -47,16 +47,19 @@ from functools import cached_property
 import numpy as np
 from scipy.special import ndtri  # the standard normal quantile (scipy.stats costs 1 s of import)
 
-from tradespace.jit import contiguous
 from tradespace.dynamics import LinearDynamics, rtn_matrix, stm
-from tradespace.roe import qns_to_eroe_matrix
 from tradespace.errors import InputError
+from tradespace.jit import contiguous
 from tradespace.optimize import safety_loops
 from tradespace.orbits import propagate_mean
+from tradespace.roe import qns_to_eroe_matrix
 
 __all__ = [
-    "SafetyModel", "SafetyEvaluation",
-    "navigation_std", "execution_covariance", "risk_quantile",
+    "SafetyModel",
+    "SafetyEvaluation",
+    "navigation_std",
+    "execution_covariance",
+    "risk_quantile",
 ]
 
 _U_EPS = 1e-9  # m/s: guard of û = u/‖u‖ in the Gates covariance
@@ -83,6 +86,7 @@ def risk_quantile(delta: float) -> float:
 
 
 # ----- uncertainty model -----------------------------------------------------------------------
+
 
 def navigation_std(rho, unc) -> np.ndarray:
     """Navigation standard deviations ρ·s(ρ), m of a·ROE, shape ``(..., 6)``.
@@ -133,6 +137,7 @@ def execution_covariance(u, unc) -> np.ndarray:
 
 # ----- results ---------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class SafetyEvaluation:
     """The surrogate at one trajectory (Σ evaluated at that trajectory).
@@ -163,10 +168,13 @@ class SafetyEvaluation:
 
     @cached_property
     def smooth(self) -> np.ndarray:
-        return self.worst + SMOOTH_TAU * np.log(np.exp((self.h - self.worst[:, None]) / SMOOTH_TAU).sum(axis=1))
+        return self.worst + SMOOTH_TAU * np.log(
+            np.exp((self.h - self.worst[:, None]) / SMOOTH_TAU).sum(axis=1)
+        )
 
 
 # ----- the model -------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class SafetyModel:
@@ -220,7 +228,9 @@ class SafetyModel:
     noise_epochs: np.ndarray
     oversample: int = 1
     exact: object | None = None
-    exact_frames: tuple | None = None  # the chief's drift positions and axes (exact model), precomputed
+    exact_frames: tuple | None = (
+        None  # the chief's drift positions and axes (exact model), precomputed
+    )
     kind: str = "qns"
     j2: bool = True
     position_bias: np.ndarray | None = None
@@ -237,7 +247,9 @@ class SafetyModel:
     @cached_property
     def psi_drift(self) -> np.ndarray:
         """``(K, N_s, 3, 6)`` Ψ_pos(t_k + τ_i)/a (computed on use: the Monte Carlo's position map)."""
-        return rtn_matrix(self.chief_drift, self.kind, position_only=True) / float(self.chief_drift.a[0, 0])
+        return rtn_matrix(self.chief_drift, self.kind, position_only=True) / float(
+            self.chief_drift.a[0, 0]
+        )
 
     @cached_property
     def phi_step(self) -> np.ndarray:
@@ -248,8 +260,14 @@ class SafetyModel:
 
     # ----- construction ------------------------------------------------------------------------
     @classmethod
-    def build(cls, problem, lin: LinearDynamics | None = None, delta: float | None = None,
-              exact=None, oversample: int = DRIFT_OVERSAMPLE) -> "SafetyModel":
+    def build(
+        cls,
+        problem,
+        lin: LinearDynamics | None = None,
+        delta: float | None = None,
+        exact=None,
+        oversample: int = DRIFT_OVERSAMPLE,
+    ) -> SafetyModel:
         """Precompute the model for ``problem`` (a :class:`tradespace.scenarios.Problem`); a caller
         normally gets it as :attr:`tradespace.optimize.model.Model.safety`, which picks ``exact``.
 
@@ -273,7 +291,6 @@ class SafetyModel:
         tau = np.linspace(0.0, sp.tau_s, dense) if sp.n_s > 1 else sp.drift_times()
         noise = (np.arange(dense) % m == 0) & (np.arange(dense) > 0)
         t = lin.t[steps]
-        a = float(lin.a)
         kind, j2 = lin.kind, lin.j2
 
         chief_k = lin.chief[steps, None]  # fields (K, 1)
@@ -290,21 +307,40 @@ class SafetyModel:
         # i.e. q Φ_i [Σ_j Φ_j⁻¹ Φ_j⁻ᵀ] Φ_iᵀ (and B_i = Ψ_i Φ_i absorbs the outer Φ_i).
         qp = float(unc.q_process)
         phi_inv = np.linalg.inv(stm(chief_k, tau[None, noise], kind, j2))
-        q_pos = safety_loops.process_noise(contiguous(B), contiguous(phi_inv), contiguous(noise, dtype=bool), qp)
+        q_pos = safety_loops.process_noise(
+            contiguous(B), contiguous(phi_inv), contiguous(noise, dtype=bool), qp
+        )
 
         radius = np.where(t < sp.t_switch, sp.r_ae, sp.r_koz).astype(float)
         d = unc.delta if delta is None else delta
-        return cls(steps=steps, n_steps=n, t=t, tau=tau, radius=radius, q=risk_quantile(d), delta=float(d),
-                   cim=lin.cim[steps], psi_pos=lin.psi[steps, :3, :], chief_drift=chief_ki,
-                   B=B, q_pos=q_pos, q_process=qp, uncertainty=unc, noise_epochs=noise,
-                   oversample=m, exact=exact, exact_frames=None if exact is None else exact.drift_frames(steps, tau),
-                   kind=kind, j2=j2)
+        return cls(
+            steps=steps,
+            n_steps=n,
+            t=t,
+            tau=tau,
+            radius=radius,
+            q=risk_quantile(d),
+            delta=float(d),
+            cim=lin.cim[steps],
+            psi_pos=lin.psi[steps, :3, :],
+            chief_drift=chief_ki,
+            B=B,
+            q_pos=q_pos,
+            q_process=qp,
+            uncertainty=unc,
+            noise_epochs=noise,
+            oversample=m,
+            exact=exact,
+            exact_frames=None if exact is None else exact.drift_frames(steps, tau),
+            kind=kind,
+            j2=j2,
+        )
 
-    def with_delta(self, delta: float) -> "SafetyModel":
+    def with_delta(self, delta: float) -> SafetyModel:
         """The same model at another risk level Δ."""
         return replace(self, delta=float(delta), q=risk_quantile(delta))
 
-    def prefix(self, problem, lin: LinearDynamics, exact=None) -> "SafetyModel":
+    def prefix(self, problem, lin: LinearDynamics, exact=None) -> SafetyModel:
         """The model of ``problem``, a shorter horizon of this one's (same chief, Δt, ROE set, safety
         and uncertainty: every flight time of a trade study), by slicing instead of rebuilding: the
         drift after maneuver k depends only on t_k. ``lin``: the problem's own dynamics; ``exact``:
@@ -315,11 +351,21 @@ class SafetyModel:
             raise ValueError(f"a horizon of {n} steps is not a prefix of {self.n_steps}")
         cut = slice(0, K)
         frames = None if self.exact_frames is None else tuple(f[cut] for f in self.exact_frames)
-        return replace(self, steps=self.steps[cut], n_steps=n, t=self.t[cut], radius=self.radius[cut],
-                       cim=lin.cim[self.steps[cut]], psi_pos=lin.psi[self.steps[cut], :3, :],
-                       chief_drift=self.chief_drift[cut], B=self.B[cut], q_pos=self.q_pos[cut],
-                       exact=exact, exact_frames=frames,
-                       position_bias=None if self.position_bias is None else self.position_bias[cut])
+        return replace(
+            self,
+            steps=self.steps[cut],
+            n_steps=n,
+            t=self.t[cut],
+            radius=self.radius[cut],
+            cim=lin.cim[self.steps[cut]],
+            psi_pos=lin.psi[self.steps[cut], :3, :],
+            chief_drift=self.chief_drift[cut],
+            B=self.B[cut],
+            q_pos=self.q_pos[cut],
+            exact=exact,
+            exact_frames=frames,
+            position_bias=None if self.position_bias is None else self.position_bias[cut],
+        )
 
     @property
     def n_constrained(self) -> int:
@@ -331,8 +377,10 @@ class SafetyModel:
         x = np.asarray(states, dtype=float)
         u = np.asarray(controls, dtype=float)
         if x.shape != (self.n_steps, 6) or u.shape != (self.n_steps, 3):
-            raise ValueError(f"expected states ({self.n_steps}, 6) and controls ({self.n_steps}, 3), "
-                             f"got {x.shape} and {u.shape}")
+            raise ValueError(
+                f"expected states ({self.n_steps}, 6) and controls ({self.n_steps}, 3), "
+                f"got {x.shape} and {u.shape}"
+            )
         return x[self.steps], u[self.steps]
 
     def post_maneuver(self, states, controls) -> np.ndarray:
@@ -351,15 +399,26 @@ class SafetyModel:
             r = np.einsum("kicj,kj->kic", self.B, self.post_maneuver(states, controls))
         else:
             xk, uk = self._check(states, controls)
-            r = self.exact.drift_positions_after(self.steps, xk, uk, self.tau, frames=self.exact_frames)
+            r = self.exact.drift_positions_after(
+                self.steps, xk, uk, self.tau, frames=self.exact_frames
+            )
         return r if self.position_bias is None else r + self.position_bias
 
-    def with_bias(self, position_bias: np.ndarray | None) -> "SafetyModel":
+    def with_bias(self, position_bias: np.ndarray | None) -> SafetyModel:
         """The same model with ``position_bias`` ``(K, N_s, 3)`` m added to its drift positions."""
-        if position_bias is not None and np.shape(position_bias) != (self.n_constrained, self.tau.shape[0], 3):
-            raise ValueError(f"position bias must have shape {(self.n_constrained, self.tau.shape[0], 3)}, "
-                             f"got {np.shape(position_bias)}")
-        return replace(self, position_bias=None if position_bias is None else np.asarray(position_bias, dtype=float))
+        if position_bias is not None and np.shape(position_bias) != (
+            self.n_constrained,
+            self.tau.shape[0],
+            3,
+        ):
+            raise ValueError(
+                f"position bias must have shape {(self.n_constrained, self.tau.shape[0], 3)}, "
+                f"got {np.shape(position_bias)}"
+            )
+        return replace(
+            self,
+            position_bias=None if position_bias is None else np.asarray(position_bias, dtype=float),
+        )
 
     def initial_covariance(self, states, controls) -> np.ndarray:
         """Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ, m² (a·ROE), shape ``(K, 6, 6)``.
@@ -372,9 +431,20 @@ class SafetyModel:
         xk, uk = self._check(states, controls)
         unc = self.uncertainty
         return safety_loops.initial_covariance(
-            contiguous(self.psi_pos), contiguous(self.cim), contiguous(xk), contiguous(uk),
-            contiguous(unc.s1), contiguous(unc.s2), float(unc.rho1), float(unc.rho2), float(unc.sigma_m1),
-            float(unc.sigma_m2), float(unc.sigma_p1), float(unc.sigma_p2), _U_EPS)
+            contiguous(self.psi_pos),
+            contiguous(self.cim),
+            contiguous(xk),
+            contiguous(uk),
+            contiguous(unc.s1),
+            contiguous(unc.s2),
+            float(unc.rho1),
+            float(unc.rho2),
+            float(unc.sigma_m1),
+            float(unc.sigma_m2),
+            float(unc.sigma_p1),
+            float(unc.sigma_p2),
+            _U_EPS,
+        )
 
     def _position(self, xk) -> np.ndarray:
         """The pre-maneuver RTN positions Ψ_pos x_k ``(K, 3)`` m whose norm is the navigation range."""
@@ -414,11 +484,20 @@ class SafetyModel:
         violated = np.zeros(self.n_steps, dtype=bool)
         violated[self.steps] = worst > tol
         ctg = np.cumsum(violated[::-1])[::-1].astype(int)
-        return SafetyEvaluation(h=h, worst=worst, worst_epoch=worst_epoch, violated=violated,
-                                c1=int(violated.sum()), ctg=ctg, steps=self.steps, sigma0=sigma0)
+        return SafetyEvaluation(
+            h=h,
+            worst=worst,
+            worst_epoch=worst_epoch,
+            violated=violated,
+            c1=int(violated.sum()),
+            ctg=ctg,
+            steps=self.steps,
+            sigma0=sigma0,
+        )
 
-    def linearize_smooth(self, states, controls, ev: SafetyEvaluation | None = None
-                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def linearize_smooth(
+        self, states, controls, ev: SafetyEvaluation | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`linearize` of the smooth maximum over the drift epochs (``SafetyEvaluation.smooth``):
         value ``(K,)``, and the softmax-weighted gradients ``(K, 6)``, ``(K, 3)`` of the
         ``SMOOTH_EPOCHS`` highest epochs (the others weigh < e^(−Δh/τ)). Still one conic constraint
@@ -438,8 +517,9 @@ class SafetyModel:
         w = np.exp((val - ev.worst[:, None]) / SMOOTH_TAU)
         return top, w / w.sum(axis=1, keepdims=True)
 
-    def linearize_clearance(self, states, controls, ev: SafetyEvaluation | None = None
-                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def linearize_clearance(
+        self, states, controls, ev: SafetyEvaluation | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The same constraint in metres, linearized: φ = r_k·sqrt(1 + 2q·std) − |r| (the 3σ-inflated
         sphere's radius minus the drift's distance; φ ≤ 0 exactly where h ≤ 0, and φ ≈ h·r_k/2 near
         the boundary), softmax-weighted over the epochs of :meth:`linearize_smooth`: value ``(K,)`` m,
@@ -457,12 +537,18 @@ class SafetyModel:
         h, gx, gu, (r, jx, ju) = self._gradients(states, controls, top, ev.sigma0)
         r2 = (self.radius**2)[:, None]
         s = np.sum(r * r, axis=-1)
-        dist = np.sqrt(np.maximum(s, 1e-12))  # m; the guard only where the drift hits the centre exactly
+        dist = np.sqrt(
+            np.maximum(s, 1e-12)
+        )  # m; the guard only where the drift hits the centre exactly
         big = np.sqrt(np.maximum(r2 * h + s, 1e-12))  # r_k·sqrt(1 + 2q std) > 0, m
         a, b = r2 / (2.0 * big), 1.0 / (2.0 * big) - 1.0 / (2.0 * dist)
         px = a[..., None] * gx + (2.0 * b)[..., None] * np.einsum("kpcj,kpc->kpj", jx, r)
         pu = a[..., None] * gu + (2.0 * b)[..., None] * np.einsum("kpcj,kpc->kpj", ju, r)
-        return (np.einsum("kp,kp->k", w, big - dist), np.einsum("kp,kpj->kj", w, px), np.einsum("kp,kpj->kj", w, pu))
+        return (
+            np.einsum("kp,kp->k", w, big - dist),
+            np.einsum("kp,kpj->kj", w, px),
+            np.einsum("kp,kpj->kj", w, pu),
+        )
 
     def linearize(self, states, controls, epochs=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Value and gradients of h at one epoch per constrained step, for the SCP subproblem.
@@ -481,8 +567,9 @@ class SafetyModel:
         value, gx, gu, _ = self._gradients(states, controls, np.asarray(epochs, dtype=int)[:, None])
         return value[:, 0], gx[:, 0], gu[:, 0]
 
-    def _gradients(self, states, controls, epochs, sigma0: np.ndarray | None = None
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+    def _gradients(
+        self, states, controls, epochs, sigma0: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
         """:meth:`linearize` at P epochs per constrained step, ``epochs`` ``(K, P)``: values ``(K, P)``,
         grad_x ``(K, P, 6)``, grad_u ``(K, P, 3)`` (one impulse Jacobian and one drift call for all P),
         and the drifted positions with their Jacobians (r ``(K, P, 3)`` m, ∂r/∂x_k ``(K, P, 3, 6)``,
@@ -495,10 +582,20 @@ class SafetyModel:
             r = np.einsum("kpcj,kj->kpc", Bk, xk + np.einsum("kij,kj->ki", self.cim, uk))
             jx, ju = Bk, Bk @ self.cim[:, None]  # (K, P, 3, 6), (K, P, 3, 3)
         else:
-            J = self.exact.jacobians(states, controls)  # the dynamics rows' at this reference: computed once
-            xplus, dplus_dx, dplus_du = J.x_plus[self.steps], J.d_plus_dx[self.steps], J.d_plus_du[self.steps]
-            frames = tuple(f[kk, epochs] for f in self.exact_frames)  # the chief's, at these grid epochs
-            r, jp = self.exact.drift_positions(self.steps, xplus, self.tau[epochs], jacobian=True, frames=frames)
+            J = self.exact.jacobians(
+                states, controls
+            )  # the dynamics rows' at this reference: computed once
+            xplus, dplus_dx, dplus_du = (
+                J.x_plus[self.steps],
+                J.d_plus_dx[self.steps],
+                J.d_plus_du[self.steps],
+            )
+            frames = tuple(
+                f[kk, epochs] for f in self.exact_frames
+            )  # the chief's, at these grid epochs
+            r, jp = self.exact.drift_positions(
+                self.steps, xplus, self.tau[epochs], jacobian=True, frames=frames
+            )
             jx, ju = jp @ dplus_dx[:, None], jp @ dplus_du[:, None]
         if self.position_bias is not None:
             r = r + self.position_bias[kk, epochs]
@@ -508,8 +605,19 @@ class SafetyModel:
         # loop (tests/test_safety.py holds it to those numpy forms, tests/reference/safety.py).
         unc = self.uncertainty
         h, gx, gu = safety_loops.chance_gradients(
-            *(contiguous(a) for a in (r, jx, ju, Bk, sigma0, self.q_pos[kk, epochs], 1.0 / self.radius**2)),
-            float(self.q), *(contiguous(a) for a in (xk, uk, self.psi_pos, self.cim, unc.s1, unc.s2)),
-            float(unc.rho1), float(unc.rho2), float(unc.sigma_m1), float(unc.sigma_m2), float(unc.sigma_p1),
-            float(unc.sigma_p2), _U_EPS, _SQRT_EPS)
+            *(
+                contiguous(a)
+                for a in (r, jx, ju, Bk, sigma0, self.q_pos[kk, epochs], 1.0 / self.radius**2)
+            ),
+            float(self.q),
+            *(contiguous(a) for a in (xk, uk, self.psi_pos, self.cim, unc.s1, unc.s2)),
+            float(unc.rho1),
+            float(unc.rho2),
+            float(unc.sigma_m1),
+            float(unc.sigma_m2),
+            float(unc.sigma_p1),
+            float(unc.sigma_p2),
+            _U_EPS,
+            _SQRT_EPS,
+        )
         return h, gx, gu, (r, jx, ju)

@@ -22,8 +22,15 @@ from tradespace.constants import J2, MU_EARTH, R_EARTH
 from tradespace.jit import compiled, contiguous, warms
 from tradespace.orbit_loops import kepler, secular
 
-__all__ = ["chance_values", "ltv_chance_values", "initial_covariance", "top_epochs", "chance_gradients", "drift_maps",
-           "process_noise"]
+__all__ = [
+    "chance_values",
+    "ltv_chance_values",
+    "initial_covariance",
+    "top_epochs",
+    "chance_gradients",
+    "drift_maps",
+    "process_noise",
+]
 
 
 @compiled(inline="always")
@@ -38,8 +45,11 @@ def _chance_at(r0, r1, r2, Bk, S, Q, inv_r2, q, w):
         for l in range(6):
             acc += S[j, l] * w[l]
         var += w[j] * acc
-    var += (r0 * (Q[0, 0] * r0 + Q[0, 1] * r1 + Q[0, 2] * r2) + r1 * (Q[1, 0] * r0 + Q[1, 1] * r1 + Q[1, 2] * r2)
-            + r2 * (Q[2, 0] * r0 + Q[2, 1] * r1 + Q[2, 2] * r2))
+    var += (
+        r0 * (Q[0, 0] * r0 + Q[0, 1] * r1 + Q[0, 2] * r2)
+        + r1 * (Q[1, 0] * r0 + Q[1, 1] * r1 + Q[1, 2] * r2)
+        + r2 * (Q[2, 0] * r0 + Q[2, 1] * r1 + Q[2, 2] * r2)
+    )
     var *= inv_r2 * inv_r2
     return 1.0 - inv_r2 * (r0 * r0 + r1 * r1 + r2 * r2) + 2.0 * q * np.sqrt(max(var, 0.0))
 
@@ -55,7 +65,9 @@ def chance_values(r, B, sigma0, q_pos, inv_r2, q):
     w = np.empty(6)
     for k in range(K):
         for m in range(M):
-            out[k, m] = _chance_at(r[k, m, 0], r[k, m, 1], r[k, m, 2], B[k, m], sigma0[k], q_pos[k, m], inv_r2[k], q, w)
+            out[k, m] = _chance_at(
+                r[k, m, 0], r[k, m, 1], r[k, m, 2], B[k, m], sigma0[k], q_pos[k, m], inv_r2[k], q, w
+            )
     return out
 
 
@@ -82,7 +94,9 @@ def ltv_chance_values(x_plus, B, sigma0, q_pos, inv_r2, q):
 
 
 @compiled
-def initial_covariance(psi_pos, cim, xk, uk, s1, s2, rho1, rho2, sigma_m1, sigma_m2, sigma_p1, sigma_p2, u_eps):
+def initial_covariance(
+    psi_pos, cim, xk, uk, s1, s2, rho1, rho2, sigma_m1, sigma_m2, sigma_p1, sigma_p2, u_eps
+):
     """Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ ``(K, 6, 6)`` m² (a·ROE) of
     :meth:`tradespace.optimize.safety.SafetyModel.initial_covariance`, one step at a time: the
     navigation diag((ρ s(ρ))²) at the pre-maneuver range ρ = |Ψ_pos x_k| (m) and Gates's execution
@@ -192,8 +206,30 @@ def _navigation_rate(psi_pos, xk, k, s1, s2, rho2, span, drho, rate):
 
 
 @compiled
-def chance_gradients(r, jx, ju, Bk, sigma0, q_k, inv_r2, q, xk, uk, psi_pos, cim, s1, s2, rho1, rho2,
-                     sigma_m1, sigma_m2, sigma_p1, sigma_p2, u_eps, sqrt_eps):
+def chance_gradients(
+    r,
+    jx,
+    ju,
+    Bk,
+    sigma0,
+    q_k,
+    inv_r2,
+    q,
+    xk,
+    uk,
+    psi_pos,
+    cim,
+    s1,
+    s2,
+    rho1,
+    rho2,
+    sigma_m1,
+    sigma_m2,
+    sigma_p1,
+    sigma_p2,
+    u_eps,
+    sqrt_eps,
+):
     """h and its gradients at P drift epochs per constrained step, Σ₀'s own dependence on the
     trajectory included (what :meth:`tradespace.optimize.safety.SafetyModel._gradients` returns; its
     numpy form, term by term: tests/test_safety.py's ``_numpy_gradients``): values ``(K, P)``,
@@ -210,7 +246,15 @@ def chance_gradients(r, jx, ju, Bk, sigma0, q_k, inv_r2, q, xk, uk, psi_pos, cim
     gu = np.zeros((K, P, 3))
     span = rho1 - rho2
     e2 = max(sigma_m1, u_eps) ** 2
-    sr, dr, v, S3, rate, drho, wv = np.empty(3), np.empty(3), np.empty(6), np.empty((3, 3)), np.empty(6), np.empty(6), np.empty(3)
+    sr, dr, v, S3, rate, drho, wv = (
+        np.empty(3),
+        np.empty(3),
+        np.empty(6),
+        np.empty((3, 3)),
+        np.empty(6),
+        np.empty(6),
+        np.empty(3),
+    )
     for k in range(K):
         _navigation_rate(psi_pos, xk, k, s1, s2, rho2, span, drho, rate)
         # the burn's execution-covariance terms (execution_quadratic_gradient, tests/reference/safety.py)
@@ -245,10 +289,14 @@ def chance_gradients(r, jx, ju, Bk, sigma0, q_k, inv_r2, q, xk, uk, psi_pos, cim
             dr[1] = -2.0 * ir2 * x1 + coef * sr[1]
             dr[2] = -2.0 * ir2 * x2 + coef * sr[2]
             for j in range(6):
-                gx[k, pp, j] = jx[k, pp, 0, j] * dr[0] + jx[k, pp, 1, j] * dr[1] + jx[k, pp, 2, j] * dr[2]
+                gx[k, pp, j] = (
+                    jx[k, pp, 0, j] * dr[0] + jx[k, pp, 1, j] * dr[1] + jx[k, pp, 2, j] * dr[2]
+                )
                 v[j] = B[0, j] * x0 + B[1, j] * x1 + B[2, j] * x2
             for j in range(3):
-                gu[k, pp, j] = ju[k, pp, 0, j] * dr[0] + ju[k, pp, 1, j] * dr[1] + ju[k, pp, 2, j] * dr[2]
+                gu[k, pp, j] = (
+                    ju[k, pp, 0, j] * dr[0] + ju[k, pp, 1, j] * dr[1] + ju[k, pp, 2, j] * dr[2]
+                )
             half = 0.5 * coef
             nav = 0.0
             for j in range(6):
@@ -269,10 +317,14 @@ def chance_gradients(r, jx, ju, Bk, sigma0, q_k, inv_r2, q, xk, uk, psi_pos, cim
                 ua = uk[k, a]
                 da, db = 2.0 * sigma_m2 * sigma_m2 * ua, 2.0 * sigma_p2 * sigma_p2 * ua
                 dblend = 2.0 * e2 * ua / (su + e2) ** 2
-                dproj = 2.0 * c * wv[a] / s_safe - (2.0 * c * c * ua / s_safe**2 if su > u_eps * u_eps else 0.0)
+                dproj = 2.0 * c * wv[a] / s_safe - (
+                    2.0 * c * c * ua / s_safe**2 if su > u_eps * u_eps else 0.0
+                )
                 daligned = W * db + (da - db) * proj + (a_m - b_p) * dproj
                 diso = (da + 2.0 * db) * W / 3.0
-                gu[k, pp, a] += half * (dblend * (aligned - iso) + blend * daligned + (1.0 - blend) * diso)
+                gu[k, pp, a] += half * (
+                    dblend * (aligned - iso) + blend * daligned + (1.0 - blend) * diso
+                )
     return h, gx, gu
 
 
@@ -397,19 +449,64 @@ def process_noise(B, phi_inv, noise, q):
 def _warm_gradients_and_maps() -> None:
     """The highest epochs, the gradients, and the drift maps with their process noise."""
     top_epochs(np.zeros((1, 4)), 3)
-    z6, r3, j6, j3 = np.zeros((1, 6)), np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 1, 3, 3))
-    chance_gradients(r3, j6, j3, j6, np.zeros((1, 6, 6)), j3, np.ones(1), 3.0, z6, np.zeros((1, 3)),
-                     np.zeros((1, 3, 6)), np.zeros((1, 6, 3)), z6[0], z6[0], 1e4, 1e3, 2e-3, 3e-4, 3e-4, 3e-4,
-                     1e-9, 1e-300)
+    z6, r3, j6, j3 = (
+        np.zeros((1, 6)),
+        np.ones((1, 1, 3)),
+        np.zeros((1, 1, 3, 6)),
+        np.zeros((1, 1, 3, 3)),
+    )
+    chance_gradients(
+        r3,
+        j6,
+        j3,
+        j6,
+        np.zeros((1, 6, 6)),
+        j3,
+        np.ones(1),
+        3.0,
+        z6,
+        np.zeros((1, 3)),
+        np.zeros((1, 3, 6)),
+        np.zeros((1, 6, 3)),
+        z6[0],
+        z6[0],
+        1e4,
+        1e3,
+        2e-3,
+        3e-4,
+        3e-4,
+        3e-4,
+        1e-9,
+        1e-300,
+    )
     maps = drift_maps(np.array([[7.0e6, 0.01, 0.9, 0.1, 0.2, 0.3]]), np.zeros(2), True)
-    process_noise(maps, contiguous(np.broadcast_to(np.eye(6), (1, 1, 6, 6))), np.array([False, True]), 1e-6)
+    process_noise(
+        maps, contiguous(np.broadcast_to(np.eye(6), (1, 1, 6, 6))), np.array([False, True]), 1e-6
+    )
 
 
 @warms(1, initial_covariance, chance_values, ltv_chance_values)
 def _warm_values() -> None:
     """Σ₀ and the values."""
     z6, j3 = np.zeros((1, 6)), np.zeros((1, 1, 3, 3))
-    initial_covariance(np.zeros((1, 3, 6)), np.zeros((1, 6, 3)), z6, np.zeros((1, 3)), z6[0], z6[0], 1e4, 1e3, 2e-3,
-                       3e-4, 3e-4, 3e-4, 1e-9)
-    chance_values(np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), j3, np.ones(1), 3.0)
-    ltv_chance_values(np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), j3, np.ones(1), 3.0)
+    initial_covariance(
+        np.zeros((1, 3, 6)),
+        np.zeros((1, 6, 3)),
+        z6,
+        np.zeros((1, 3)),
+        z6[0],
+        z6[0],
+        1e4,
+        1e3,
+        2e-3,
+        3e-4,
+        3e-4,
+        3e-4,
+        1e-9,
+    )
+    chance_values(
+        np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), j3, np.ones(1), 3.0
+    )
+    ltv_chance_values(
+        np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), j3, np.ones(1), 3.0
+    )

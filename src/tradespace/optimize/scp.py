@@ -44,8 +44,8 @@ subproblem's predicted L. The LTV model needs none (its arrival is exact).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -84,8 +84,15 @@ class SCvxParams:
 class _Subproblem:
     """Static conic blocks of one problem plus the per-iteration rows of SCvx*."""
 
-    def __init__(self, problem: Problem, motion: Motion, safety: SafetyModel, s_x: np.ndarray, s_u: float,
-                 terminal_unit: float):
+    def __init__(
+        self,
+        problem: Problem,
+        motion: Motion,
+        safety: SafetyModel,
+        s_x: np.ndarray,
+        s_u: float,
+        terminal_unit: float,
+    ):
         self.problem, self.motion, self.safety = problem, motion, safety
         self.n = problem.n_steps
         self.K = len(safety.steps)
@@ -95,21 +102,31 @@ class _Subproblem:
         self.s_x, self.s_u, self.terminal_unit = s_x, s_u, terminal_unit
         self.scale = self.layout.scale(s_x, s_u)
         self.zero = self._zero_rows() if motion.exact is None else None
-        self._last_zero = None  # (x̄, ū, rows, terminal sensitivity) of the exact model's last affine rows
-        self.static_nonneg = conic.Block.stack([
-            conic.control_bound_block(self.layout, problem.u_max),
-            conic.Block(np.arange(self.K), self.zeta_cols, -np.ones(self.K), np.zeros(self.K)),  # ζ ≥ 0
-        ])
+        self._last_zero = (
+            None  # (x̄, ū, rows, terminal sensitivity) of the exact model's last affine rows
+        )
+        self.static_nonneg = conic.Block.stack(
+            [
+                conic.control_bound_block(self.layout, problem.u_max),
+                conic.Block(
+                    np.arange(self.K), self.zeta_cols, -np.ones(self.K), np.zeros(self.K)
+                ),  # ζ ≥ 0
+            ]
+        )
         self.soc = conic.epigraph_block(self.layout)
         # Trust-region rows are ±I on (x, u): fixed sparsity, right-hand side changes.
         nxu = 9 * self.n
-        self.tr_cols = np.concatenate([self.layout.x_index().ravel(), self.layout.u_index().ravel()])
+        self.tr_cols = np.concatenate(
+            [self.layout.x_index().ravel(), self.layout.u_index().ravel()]
+        )
         self.tr_scale = np.concatenate([np.tile(s_x, self.n), np.full(3 * self.n, s_u)])
         self.tr_rows = np.arange(2 * nxu)
         self.tr_vals = np.concatenate([np.ones(nxu), -np.ones(nxu)])
         steps = safety.steps
         # h̄_k depends on (x_k, u_k) of the constrained steps: their columns.
-        self.safety_cols = np.concatenate([self.layout.x_index()[steps], self.layout.u_index()[steps]], axis=1)
+        self.safety_cols = np.concatenate(
+            [self.layout.x_index()[steps], self.layout.u_index()[steps]], axis=1
+        )
 
     def solve(self, x_ref, u_ref, h_ref, grad_x, grad_u, lam, mu, w, r) -> conic.ConicSolution:
         steps = self.safety.steps
@@ -120,11 +137,17 @@ class _Subproblem:
             np.concatenate([rows, np.arange(self.K)]),
             np.concatenate([self.safety_cols.ravel(), self.zeta_cols]),
             np.concatenate([coef.ravel(), -np.ones(self.K)]),
-            np.einsum("ki,ki->k", grad_x, x_ref[steps]) + np.einsum("ki,ki->k", grad_u, u_ref[steps]) - h_ref,
+            np.einsum("ki,ki->k", grad_x, x_ref[steps])
+            + np.einsum("ki,ki->k", grad_u, u_ref[steps])
+            - h_ref,
         )
         ref = np.concatenate([x_ref.ravel(), u_ref.ravel()])
-        tr = conic.Block(self.tr_rows, np.concatenate([self.tr_cols, self.tr_cols]), self.tr_vals,
-                         np.concatenate([ref + r * self.tr_scale, -ref + r * self.tr_scale]))
+        tr = conic.Block(
+            self.tr_rows,
+            np.concatenate([self.tr_cols, self.tr_cols]),
+            self.tr_vals,
+            np.concatenate([ref + r * self.tr_scale, -ref + r * self.tr_scale]),
+        )
         nonneg = conic.Block.stack([self.static_nonneg, safety, tr])
         zero = self.zero if self.zero is not None else self._exact_zero_rows(x_ref, u_ref)
         q = np.zeros(self.layout.size)
@@ -139,7 +162,9 @@ class _Subproblem:
         g_ref = self.terminal_residual(x_ref, u_ref)
         scale = self.scale.copy()
         scale[self.xi_cols] = max(1.0, float(np.max(np.abs(g_ref))))
-        return conic.solve(self.layout.size, q, zero, nonneg, self.soc, self.n, P_diag=P, scale=scale)
+        return conic.solve(
+            self.layout.size, q, zero, nonneg, self.soc, self.n, P_diag=P, scale=scale
+        )
 
     def _zero_rows(self, x_ref=None, u_ref=None) -> conic.Block:
         """Dynamics and softened terminal rows: constant for the LTV model; for the exact model the
@@ -147,15 +172,26 @@ class _Subproblem:
         motion, layout, xi_cols = self.motion, self.layout, self.xi_cols
         lin, p, scale = motion.lin, self.problem, np.full(6, self.terminal_unit)
         if motion.exact is None:
-            return conic.Block.stack([conic.dynamics_block(layout, p.x0, lin.stm, lin.stm @ lin.cim[:-1]),
-                                      conic.terminal_block(layout, p.xf, lin.cim[-1], None, xi_cols, scale)])
-        J = motion.exact.jacobians(x_ref, u_ref)  # the safety gradients' at this reference: computed once
+            return conic.Block.stack(
+                [
+                    conic.dynamics_block(layout, p.x0, lin.stm, lin.stm @ lin.cim[:-1]),
+                    conic.terminal_block(layout, p.xf, lin.cim[-1], None, xi_cols, scale),
+                ]
+            )
+        J = motion.exact.jacobians(
+            x_ref, u_ref
+        )  # the safety gradients' at this reference: computed once
         A, Bu, f = J.A, J.B, J.f
         c = f - np.einsum("kij,kj->ki", A, x_ref[:-1]) - np.einsum("kij,kj->ki", Bu, u_ref[:-1])
         arr, jx, ju = J.x_plus[-1], J.d_plus_dx[-1], J.d_plus_du[-1]
-        return conic.Block.stack([conic.dynamics_block(layout, p.x0, A, Bu, c),
-                                  conic.terminal_block(layout, p.xf - (arr - jx @ x_ref[-1] - ju @ u_ref[-1]), ju, jx,
-                                                       xi_cols, scale)])
+        return conic.Block.stack(
+            [
+                conic.dynamics_block(layout, p.x0, A, Bu, c),
+                conic.terminal_block(
+                    layout, p.xf - (arr - jx @ x_ref[-1] - ju @ u_ref[-1]), ju, jx, xi_cols, scale
+                ),
+            ]
+        )
 
     def _exact_zero_rows(self, x_ref, u_ref) -> conic.Block:
         """The exact model's affine rows about (x̄, ū), kept for the next solve: after a rejected
@@ -164,7 +200,12 @@ class _Subproblem:
         if last is not None and np.array_equal(last[0], x_ref) and np.array_equal(last[1], u_ref):
             return last[2]
         rows = self._zero_rows(x_ref, u_ref)
-        self._last_zero = (x_ref.copy(), u_ref.copy(), rows, self.motion.terminal_sensitivity(x_ref, u_ref))
+        self._last_zero = (
+            x_ref.copy(),
+            u_ref.copy(),
+            rows,
+            self.motion.terminal_sensitivity(x_ref, u_ref),
+        )
         return rows
 
     def corrected(self, x, u, xi):
@@ -177,7 +218,9 @@ class _Subproblem:
         Why: without it a long step is judged by a terminal penalty of its own nonlinearity, and
         SCvx* shrinks its trust region for it (module docstring). Returns (x, u)."""
         S = self._last_zero[3]
-        predicted = self.problem.xf + self.terminal_unit * xi  # the subproblem's own arrival (its slack kept)
+        predicted = (
+            self.problem.xf + self.terminal_unit * xi
+        )  # the subproblem's own arrival (its slack kept)
         miss = self.motion.arrival(x, u) - predicted
         mag = np.linalg.norm(u, axis=1)
         w = np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
@@ -188,7 +231,9 @@ class _Subproblem:
         u_c = u + du.reshape(u.shape)
         try:
             x_c = self.motion.propagate(u_c)
-        except ValueError:  # the corrected controls leave the model's domain: keep the candidate as it is
+        except (
+            ValueError
+        ):  # the corrected controls leave the model's domain: keep the candidate as it is
             return x, u
         if np.max(np.abs(self.motion.arrival(x_c, u_c) - predicted)) < np.max(np.abs(miss)):
             return x_c, u_c
@@ -198,7 +243,9 @@ class _Subproblem:
         """The subproblem step's scaled ∞-norm max(|x − x̄|/s_x, |u − ū|/s_u): the smallest trust
         radius that admits it (dimensionless, like r)."""
         x, u, _, _ = self.layout.split(res.z)
-        return float(max(np.max(np.abs(x - x_ref) / self.s_x), np.max(np.abs(u - u_ref)) / self.s_u))
+        return float(
+            max(np.max(np.abs(x - x_ref) / self.s_x), np.max(np.abs(u - u_ref)) / self.s_u)
+        )
 
     def terminal_residual(self, x, u) -> np.ndarray:
         """g(z) = (x_N⁺ − x_f)/terminal_unit, dimensionless (6,): the arrival miss."""
@@ -224,15 +271,29 @@ class SCvxState:
 
     def to_dict(self) -> dict:
         """JSON-able (an evaluation record keeps it for its checks' closure); δ = ∞ (never set) is null."""
-        return {"lam": self.lam.tolist(), "mu": self.mu.tolist(), "w": self.w,
-                "delta": None if np.isinf(self.delta) else self.delta, "r": self.r, "s_x": self.s_x.tolist(),
-                "s_u": self.s_u, "terminal_unit": self.terminal_unit}
+        return {
+            "lam": self.lam.tolist(),
+            "mu": self.mu.tolist(),
+            "w": self.w,
+            "delta": None if np.isinf(self.delta) else self.delta,
+            "r": self.r,
+            "s_x": self.s_x.tolist(),
+            "s_u": self.s_u,
+            "terminal_unit": self.terminal_unit,
+        }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "SCvxState":
-        return cls(np.asarray(d["lam"], dtype=float), np.asarray(d["mu"], dtype=float), float(d["w"]),
-                   np.inf if d["delta"] is None else float(d["delta"]), float(d["r"]),
-                   np.asarray(d["s_x"], dtype=float), float(d["s_u"]), float(d["terminal_unit"]))
+    def from_dict(cls, d: dict) -> SCvxState:
+        return cls(
+            np.asarray(d["lam"], dtype=float),
+            np.asarray(d["mu"], dtype=float),
+            float(d["w"]),
+            np.inf if d["delta"] is None else float(d["delta"]),
+            float(d["r"]),
+            np.asarray(d["s_x"], dtype=float),
+            float(d["s_u"]),
+            float(d["terminal_unit"]),
+        )
 
 
 @dataclass
@@ -279,16 +340,26 @@ def _guess(problem: Problem, initial: Solution) -> tuple[np.ndarray, np.ndarray]
     """Copies of the initial states (N, 6) and controls (N, 3); ValueError if they do not fit the problem."""
     x, u = np.array(initial.states, dtype=float), np.array(initial.controls, dtype=float)
     if x.shape != (problem.n_steps, 6) or u.shape != (problem.n_steps, 3):
-        raise ValueError(f"initial guess must have states ({problem.n_steps}, 6) and controls "
-                         f"({problem.n_steps}, 3), got {x.shape} and {u.shape}")
+        raise ValueError(
+            f"initial guess must have states ({problem.n_steps}, 6) and controls "
+            f"({problem.n_steps}, 3), got {x.shape} and {u.shape}"
+        )
     return x, u
 
 
 def _unusable(x: np.ndarray, u: np.ndarray, t_start: float) -> Solution:
     """The result for a guess SCvx* cannot start from (non-finite, or outside the exact model's
     domain): "numerical", no iteration, the guess itself."""
-    return Solution(method="scp", status="numerical", states=x, controls=u, cost=float("nan"),
-                    runtime_s=time.perf_counter() - t_start, converged=False, iterations=0)
+    return Solution(
+        method="scp",
+        status="numerical",
+        states=x,
+        controls=u,
+        cost=float("nan"),
+        runtime_s=time.perf_counter() - t_start,
+        converged=False,
+        iterations=0,
+    )
 
 
 def _candidate(motion: Motion, safety: SafetyModel, sub: _Subproblem, res: conic.ConicSolution):
@@ -312,8 +383,13 @@ def _trust_radius(r: float, rho: float, params: SCvxParams) -> float:
     return r
 
 
-def solve_scp(model: Model, initial: Solution, params: SCvxParams = SCvxParams(),
-              log: Callable[[str], None] | None = None, resume: SCvxState | None = None) -> Solution:
+def solve_scp(
+    model: Model,
+    initial: Solution,
+    params: SCvxParams = SCvxParams(),
+    log: Callable[[str], None] | None = None,
+    resume: SCvxState | None = None,
+) -> Solution:
     """Refine ``initial`` (any trajectory: a CVX solution, an ART rollout) into a passively safe one
     on ``model`` (:class:`tradespace.optimize.model.Model`: its trajectory model and safety model).
 
@@ -329,13 +405,17 @@ def solve_scp(model: Model, initial: Solution, params: SCvxParams = SCvxParams()
     t_start = time.perf_counter()
     problem, safety, motion = model.problem, model.safety, model.motion
     if resume is not None and len(resume.mu) != len(safety.steps):
-        raise ValueError(f"resume: the state has {len(resume.mu)} safety multipliers, the problem "
-                         f"{len(safety.steps)} constrained maneuvers")
+        raise ValueError(
+            f"resume: the state has {len(resume.mu)} safety multipliers, the problem "
+            f"{len(safety.steps)} constrained maneuvers"
+        )
     x_ref, u_ref = _guess(problem, initial)
     try:
         if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
             raise ValueError("non-finite initial guess")
-        if motion.exact is not None:  # single shooting: the guess's states are those of its controls
+        if (
+            motion.exact is not None
+        ):  # single shooting: the guess's states are those of its controls
             x_ref = motion.propagate(u_ref)
     except ValueError:  # ... or it leaves the exact model's domain (servicer e < 0 or ≥ 1)
         return _unusable(x_ref, u_ref, t_start)
@@ -354,7 +434,9 @@ def solve_scp(model: Model, initial: Solution, params: SCvxParams = SCvxParams()
     try:
         ev = _timed(clock, safety.evaluate, x_ref, u_ref)
         lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
-    except ValueError:  # the guess's drifts, or the differences of its Jacobian, leave the exact model's domain
+    except (
+        ValueError
+    ):  # the guess's drifts, or the differences of its Jacobian, leave the exact model's domain
         return _unusable(x_ref, u_ref, t_start)
     g_ref = sub.terminal_residual(x_ref, u_ref)
     J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
@@ -368,7 +450,9 @@ def solve_scp(model: Model, initial: Solution, params: SCvxParams = SCvxParams()
             status, it = "solver_failure", it - 1
             break
         candidate = _timed(clock, _candidate, motion, safety, sub, res)
-        if candidate is None:  # the step leaves the exact model's domain: reject it, shrink the trust region
+        if (
+            candidate is None
+        ):  # the step leaves the exact model's domain: reject it, shrink the trust region
             r = max(r / params.alpha1, params.r_min)
             cost_history.append(control_cost(u_ref))
             chi_history.append(_violation(g_ref, ev.smooth))
@@ -386,9 +470,11 @@ def solve_scp(model: Model, initial: Solution, params: SCvxParams = SCvxParams()
         rho = 1.0 if abs(dL) < 1e-12 else dJ / dL
         chi = _violation(g_new, ev_new.smooth)
         if log is not None:
-            log(f"it {it:2d} J {J_new:10.5f} L {L:10.5f} dJ {dJ:+.3e} dL {dL:+.3e} rho {rho:+.3f} "
+            log(
+                f"it {it:2d} J {J_new:10.5f} L {L:10.5f} dJ {dJ:+.3e} dL {dL:+.3e} rho {rho:+.3f} "
                 f"r {r:.2e} chi {chi:.3e} w {pen.w:.1e} cost {cost_new:.4f} c1 {ev_new.c1} "
-                f"viol {np.flatnonzero(ev_new.worst > 0).tolist()}")
+                f"viol {np.flatnonzero(ev_new.worst > 0).tolist()}"
+            )
         if abs(dJ) <= params.eps and chi <= params.eps:
             x_ref, u_ref, ev = x_new, u_new, ev_new
             cost_history.append(cost_new)
@@ -401,7 +487,9 @@ def solve_scp(model: Model, initial: Solution, params: SCvxParams = SCvxParams()
             pen.update(g_new, ev_new.smooth, dJ, params)
             try:
                 lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
-            except ValueError:  # the Jacobian's differences leave the exact model's domain at the new reference
+            except (
+                ValueError
+            ):  # the Jacobian's differences leave the exact model's domain at the new reference
                 status = "numerical"
                 break
             J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
@@ -415,7 +503,9 @@ def solve_scp(model: Model, initial: Solution, params: SCvxParams = SCvxParams()
                 cost_history.append(control_cost(u_ref))
                 chi_history.append(_violation(g_ref, ev.smooth))
                 if log is not None:
-                    log(f"it {it:2d} same candidate (the step {step:.2e} < r {r:.2e}): rejected again")
+                    log(
+                        f"it {it:2d} same candidate (the step {step:.2e} < r {r:.2e}): rejected again"
+                    )
                 r = max(r / params.alpha1, params.r_min)
         cost_history.append(control_cost(u_ref))
         chi_history.append(_violation(g_ref, ev.smooth))
@@ -426,9 +516,17 @@ def solve_scp(model: Model, initial: Solution, params: SCvxParams = SCvxParams()
     x_out = motion.propagate(u_ref)
     elapsed = time.perf_counter() - t_start
     return Solution(
-        method="scp", status=status, states=x_out, controls=u_ref.copy(), cost=control_cost(u_ref),
-        runtime_s=elapsed, violations=int(safety.evaluate(x_out, u_ref).c1), converged=converged, iterations=it,
-        cost_history=cost_history, violation_history=chi_history,
+        method="scp",
+        status=status,
+        states=x_out,
+        controls=u_ref.copy(),
+        cost=control_cost(u_ref),
+        runtime_s=elapsed,
+        violations=int(safety.evaluate(x_out, u_ref).c1),
+        converged=converged,
+        iterations=it,
+        cost_history=cost_history,
+        violation_history=chi_history,
         runtime_split={**clock, "other": elapsed - sum(clock.values())},
         scvx_state=SCvxState(pen.lam.copy(), pen.mu.copy(), pen.w, pen.delta, r, s_x, s_u, unit),
     )
