@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
+from tradespace import jsonio
 from tradespace.atomic import atomic_write_text, output_directory
 from tradespace.cli.args import (
     CliError,
@@ -201,7 +203,11 @@ def _export_cheapest(result, out: Path, args: argparse.Namespace) -> list[Path]:
         raise CliError(
             "--export: no refined trajectory of the study is passively safe; nothing to export"
         )
-    choice, epoch = export.prepare(out / "pareto.json", best[0].tof_h, best[1].replace("_", "-"))
+    doc = json.loads(
+        jsonio.dumps(result.to_dict())
+    )  # pareto.json's document, not read back from disk
+    where = str(out / "pareto.json")
+    choice, epoch = export.prepare_in(doc, where, best[0].tof_h, best[1].replace("_", "-"))
     target = out / "export"
     target.mkdir(exist_ok=True)
     return export.export(choice, epoch, target, args.export_step)

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import warnings
 from dataclasses import dataclass
@@ -41,8 +40,7 @@ from tradespace.atomic import atomic_write_text
 from tradespace.errors import InputError
 from tradespace.flight import fly_controlled, osculating_start
 from tradespace.mission.pareto import FORMAT, LABELS, VERSION
-from tradespace.mission.verify import Trajectory
-from tradespace.mission.verify import read as read_trajectories
+from tradespace.mission.verify import Trajectory, load, parse
 
 METHODS = {
     "art-scp": "art_scp",
@@ -83,14 +81,18 @@ class Choice:
 def choose(path: Path | str, tof_h: float, method: str) -> Choice:
     """The ``method`` trajectory at flight time ``tof_h`` (h, to 0.01 h) of a pareto.json; InputError
     (one line) for another file version, a flight time not in it, a method that did not converge."""
-    path = Path(path)
+    return choose_in(load(path), tof_h, method, str(path))
+
+
+def choose_in(doc: dict, tof_h: float, method: str, where: str) -> Choice:
+    """:func:`choose` on a pareto.json document already in memory (``where`` names it in errors)."""
+    path = where
     if method not in METHODS:
         raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
     key = METHODS[method]
-    trajectories = read_trajectories(
-        path, everything=True
+    trajectories = parse(
+        doc, everything=True, where=where
     )  # every malformed-file error, in one line
-    doc = json.loads(path.read_text(encoding="utf-8"))
     if doc.get("format") != FORMAT or doc.get("version") != VERSION:
         raise InputError(
             f"{path}: a pareto.json of version {doc.get('version', 1)}; export reads version {VERSION} "
@@ -437,7 +439,15 @@ def prepare(
 ) -> tuple[Choice, object]:
     """The trajectory to export and its epoch (astropy Time, UTC): every check of the request, done
     before anything is written. ``epoch``: ISO UTC, overriding (or supplying) the study's."""
-    choice = choose(path, tof_h, method)
+    return prepare_in(load(path), str(path), tof_h, method, epoch)
+
+
+def prepare_in(
+    doc: dict, where: str, tof_h: float, method: str, epoch: str | None = None
+) -> tuple[Choice, object]:
+    """:func:`prepare` on a pareto.json document already in memory (``where`` names it in errors)."""
+    path = where
+    choice = choose_in(doc, tof_h, method, where)
     text = epoch if epoch is not None else choice.epoch_utc
     if text is None:
         raise InputError(

@@ -63,16 +63,26 @@ class Verified:
         }
 
 
-def read(path: Path | str, everything: bool = False) -> list[Trajectory]:
-    """The trajectories of a pareto.json (``everything``: ART and CVX too) or a trajectory JSON;
-    InputError (one line) if the file is neither, or is unreadable."""
+def load(path: Path | str) -> object:
+    """The JSON document in ``path``; InputError (one line) if it is missing or unreadable."""
     path = Path(path)
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: not readable JSON ({exc})") from None
+
+
+def read(path: Path | str, everything: bool = False) -> list[Trajectory]:
+    """The trajectories of a pareto.json (``everything``: ART and CVX too) or a trajectory JSON;
+    InputError (one line) if the file is neither, or is unreadable."""
+    return parse(load(path), everything, str(path))
+
+
+def parse(doc: object, everything: bool = False, where: str = "the study") -> list[Trajectory]:
+    """:func:`read` of a loaded document; ``where`` names it in the one-line errors."""
+    path = where
     try:
         if isinstance(doc, dict) and "points" in doc:
             return _study(doc, REFINED + UNREFINED if everything else REFINED)
