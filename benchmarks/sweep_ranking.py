@@ -106,7 +106,7 @@ def main() -> None:
         choices=["elements", "eroe"],
         default="elements",
         help="the start every target gets: the representative scenario's element offsets (the "
-        "product's default), or its a·eROE numbers (the default before the sixteenth session)",
+        "product's default), or its a·eROE numbers",
     )
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument(

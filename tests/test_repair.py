@@ -122,10 +122,9 @@ def test_a_safe_trajectory_is_only_made_cheaper():
 
 
 def test_the_polish_lowers_the_dv_of_a_trajectory_that_was_safe_from_the_start():
-    """A trajectory with no violation gets the least-fuel polish too (until the sixteenth session
-    it came back as it was): a repaired safe trajectory padded with wasted Δv (a perturbation in
-    the null space of the arrival map, so still on the waypoint) and still safe is made cheaper,
-    stays safe and stays on the waypoint."""
+    """A trajectory with no violation gets the least-fuel polish too, not only a repaired one: a
+    safe trajectory padded with wasted Δv (a perturbation in the null space of the arrival map, so
+    still on the waypoint) and still safe is made cheaper, stays safe and stays on the waypoint."""
     rng = np.random.default_rng(5)
     for index in range(20):
         p, lin, model, cvx = _case("elliptic", index)

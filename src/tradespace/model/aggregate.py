@@ -3,12 +3,11 @@
 It sits in the model layer (it rolls a checkpoint out) and writes an ordinary dataset through the
 dataset layer's own shard loop and format.
 
-Issue 13's lever "training on SCP solutions reached from ART warm starts as well": for every kept
-instance of a dataset, roll the model out (RTG₀ = the stored CVX cost, as everywhere), repair the
-closed rollout's passive safety as the product does (:mod:`tradespace.optimize.repair`; since the
-thirteenth session, after the measurements in docs/model.md), refine it with SCvx* on the dataset's
-own label model (:func:`tradespace.dataset.generate.label_model`),
-and keep as the instance's SCP label the cheaper converged of the stored CVX-SCP label and this
+Training on SCP solutions reached from ART's own warm starts: for every kept instance of a
+dataset, roll the model out (RTG₀ = the stored CVX cost, as everywhere), repair the closed
+rollout's passive safety as the product does (:mod:`tradespace.optimize.repair`), refine it with
+SCvx* on the dataset's own label model (:func:`tradespace.dataset.generate.label_model`), and keep
+as the instance's SCP label the cheaper converged of the stored CVX-SCP label and this
 ART-SCP solution. Everything else (the CVX copy, the split, the failures) is the source's.
 
 Why one label per instance and not both: CVX-SCP and ART-SCP often converge to different local
