@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from tradespace import roe, scenarios
+from tradespace.errors import InputError
+from tradespace.orbits import OrbitalElements
 from tradespace.scenarios import Problem
 
 
@@ -166,8 +168,8 @@ def test_the_representative_start_as_element_offsets_is_the_same_approach_about_
     np.testing.assert_array_equal(rep.start(rep.chief).x0(rep.chief), rep.x0)
     np.testing.assert_allclose(rep.start().x0(rep.chief), rep.x0, atol=1e-6)
     for chief in (
-        scenarios.OrbitalElements(7000e3, 0.002, 1.2, 0.4, 5.0, 3.0),
-        scenarios.OrbitalElements(10500e3, 0.3, 2.0, 6.0, 0.1, 0.5),
+        OrbitalElements(7000e3, 0.002, 1.2, 0.4, 5.0, 3.0),
+        OrbitalElements(10500e3, 0.3, 2.0, 6.0, 0.1, 0.5),
     ):
         x0 = rep.start(chief).x0(chief)
         d = roe.to_elements(chief, x0 / chief.a, "eroe")
@@ -182,15 +184,15 @@ def test_the_representative_start_as_element_offsets_is_the_same_approach_about_
         back[3:] = [(v + np.pi) % (2 * np.pi) - np.pi for v in back[3:]]
         np.testing.assert_allclose(back, off, rtol=1e-6, atol=1e-9)
         assert abs(float(roe.eroe_mean_anomaly_offset(chief, x0 / chief.a)) - g.dM) < 1e-3
-    near = scenarios.OrbitalElements(7000e3, 0.002, 1.2, 0.4, 5.0, 3.0)
+    near = OrbitalElements(7000e3, 0.002, 1.2, 0.4, 5.0, 3.0)
     assert abs(float(roe.eroe_mean_anomaly_offset(near, rep.x0 / near.a))) > 0.5
 
 
 def test_start_rejects_bad_values():
-    with pytest.raises(scenarios.InputError, match="6 finite"):
+    with pytest.raises(InputError, match="6 finite"):
         scenarios.Start("elements", (0, 0, 0, float("nan"), 0, 0))
-    with pytest.raises(scenarios.InputError, match="form"):
+    with pytest.raises(InputError, match="form"):
         scenarios.Start("rtn", (0,) * 6)
-    polar = scenarios.OrbitalElements(7000e3, 0.01, np.pi, 0, 0, 0)  # δi > 0 would leave [0, π]
-    with pytest.raises(scenarios.InputError, match="invalid elements"):
+    polar = OrbitalElements(7000e3, 0.01, np.pi, 0, 0, 0)  # δi > 0 would leave [0, π]
+    with pytest.raises(InputError, match="invalid elements"):
         scenarios.Start("elements", (0, 0, 1e-3, 0, 0, 0)).x0(polar)
