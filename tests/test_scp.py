@@ -195,7 +195,7 @@ def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
     """A long step of the exact model (single shooting) misses the waypoint by its second-order
     term; the correction with the reference's sensitivity removes most of that miss by moving the
     controls much less than the step did, and leaves idle epochs nearly idle."""
-    from tradespace.optimize.scp import _Subproblem
+    from tradespace.optimize.subproblem import Subproblem
 
     p = scenarios.sample("elliptic", seed=1000, index=1)
     model = Model.build(p, "mean-j2")
@@ -203,7 +203,7 @@ def test_the_exact_models_candidate_correction_cancels_the_second_order_miss():
     cvx = solve_cvx(p, lin)
     u_ref = cvx.controls
     x_ref = motion.propagate(u_ref)
-    sub = _Subproblem(
+    sub = Subproblem(
         p,
         motion,
         safety,

@@ -40,6 +40,7 @@ from tradespace.optimize.closing import IDLE_WEIGHT
 from tradespace.optimize.conic import Block, solve
 from tradespace.optimize.model import Model
 from tradespace.optimize.result import Solution, control_cost
+from tradespace.optimize.safety import SafetyModel
 
 MARGIN = (
     0.01  # h target of a repaired step (dimensionless: ≈ 0.5 % of the sphere's radius in clearance)
@@ -205,6 +206,109 @@ def _excess(ev) -> float:
     return float(np.maximum(ev.worst, 0.0).sum())
 
 
+def _weights(u: np.ndarray) -> np.ndarray:
+    """The least-norm weights ``(3N,)`` of controls ``(N, 3)``: w_j = ‖u_j‖ + ``IDLE_WEIGHT`` × the
+    mean impulse (idle epochs stay idle), repeated per component."""
+    mag = np.linalg.norm(u, axis=1)
+    return np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
+
+
+class _Repair:
+    """One repair in progress: the flight, and the current trajectory (stacked controls ``v``
+    ``(3N,)`` m/s, states ``x`` ``(N, 6)`` a·ROE m, controls ``uu`` ``(N, 3)``, its safety
+    evaluation ``ev``) with the rounds taken; :meth:`rounds` and :meth:`polish` are the phases."""
+
+    def __init__(self, safety: SafetyModel, flight: _Flight, margin: float):
+        self.safety, self.n, self.margin = safety, flight.problem.n_steps, margin
+        self.flight, self.taken = flight, 0
+
+    def move(self, state) -> None:
+        """Make ``state`` (:meth:`at`'s tuple) the current trajectory."""
+        self.v, self.x, self.uu, self.ev = state
+
+    def at(self, v):
+        """(v, x, u, ev) of controls ``v``: on the exact model first put back on the waypoint
+        (:meth:`_Flight.retarget`, a round's step moves the arrival by the model's curvature)."""
+        flight = self.flight
+        uu = v.reshape(self.n, 3)
+        x = flight.states(v)
+        if flight.exact is not None and flight.miss(x, uu) > MISS_TOL:
+            v, x = flight.retarget(v, x, _weights(uu))
+            uu = v.reshape(self.n, 3)
+        return v, x, uu, self.safety.evaluate(x, uu)
+
+    def rows(self, held: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The held steps' clearance rows: C ``(r, 3N)`` (∂φ_k/∂u, m per m/s) and C v − φ_k −
+        margin·r_k/2, the right-hand side that puts φ_k at −margin·r_k/2 (≈ h = −margin)."""
+        safety, v = self.safety, self.v
+        # φ in m: h's gradient fails near the centre
+        val, gx, gu = safety.linearize_clearance(self.x, self.uu, self.ev)
+        ks = safety.steps[held]
+        C = np.einsum("kj,kjc->kc", gx[held], X[ks])
+        C[np.arange(len(ks))[:, None], 3 * ks[:, None] + np.arange(3)] += gu[held]
+        return C, C @ v - val[held] - 0.5 * self.margin * safety.radius[held]
+
+    def search(self, full: np.ndarray, accept) -> bool:
+        """Take the first of the step fractions towards ``full`` whose trajectory ``accept``s and
+        stays within the miss cap (the exact model's arrival may not drift off); False if none."""
+        v, flight = self.v, self.flight
+        miss_cap = max(MISS_TOL, flight.miss(self.x, self.uu))
+        for frac in STEP_FRACTIONS:
+            try:
+                cand, xc, uc, evc = self.at(v + frac * (full - v))
+            except ValueError:  # the candidate leaves the exact model's domain (e < 0 or ≥ 1)
+                continue
+            if accept(xc, uc, evc) and flight.miss(xc, uc) <= miss_cap:
+                self.move((cand, xc, uc, evc))
+                self.taken += 1
+                return True
+        return False
+
+    def rounds(self, rounds: int, dv_cap: float) -> None:
+        """The repair rounds: least Σ‖u′‖²/w at the waypoint with the active rows at −margin,
+        each taken if it lowers the violation within ``dv_cap`` × the starting Δv."""
+        dv0 = control_cost(self.uu)
+        active = np.zeros(self.safety.n_constrained, dtype=bool)
+        for _ in range(rounds):
+            try:  # the full step
+                active[:] |= self.ev.worst > -self.margin
+                X, T, b = self.flight.linearize(self.v, self.x, self.uu)
+                C, d = self.rows(active, X)
+                full = _weighted_least_norm(
+                    np.concatenate([T, C]), np.concatenate([b, d]), _weights(self.uu)
+                )
+            except ValueError:  # the exact model's Jacobian leaves its domain here
+                break
+            ev = self.ev
+            if not self.search(
+                full,
+                lambda xc, uc, evc: _excess(evc) < _excess(ev) and control_cost(uc) <= dv_cap * dv0,
+            ):
+                break
+            if _excess(self.ev) == 0.0:
+                break
+
+    def polish(self, polish: int) -> None:
+        """The least-fuel rounds of a violation-free trajectory, the trust radius shrunk after a
+        round that no step fraction passes."""
+        radius = POLISH_RADIUS * float(np.abs(self.v).max())
+        for _ in range(polish):
+            try:
+                X, T, b = self.flight.linearize(self.v, self.x, self.uu)
+                C, d = self.rows(self.ev.worst > -POLISH_BAND, X)
+            except ValueError:  # as in the repair rounds
+                break
+            full = _least_fuel_step(T, b, C, d, self.v, radius)
+            dv_now = control_cost(self.uu)
+            if full is None or not self.search(
+                full,
+                lambda xc, uc, evc: (
+                    _excess(evc) == 0.0 and control_cost(uc) < (1.0 - POLISH_GAIN) * dv_now
+                ),
+            ):
+                radius *= POLISH_SHRINK
+
+
 def repair(
     model: Model,
     controls: np.ndarray,
@@ -219,108 +323,19 @@ def repair(
     ``polish`` = 0: controls that violate nothing come back as they are (on the exact model: put
     on the waypoint)."""
     problem, lin, safety = model.problem, model.lin, model.safety
-    n = problem.n_steps
     u = np.asarray(controls, dtype=float)
     v = u.reshape(-1).copy()
-    flight = _Flight(model, v)
-
-    def weights(uu):
-        mag = np.linalg.norm(uu, axis=1)
-        return np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
-
-    def at(v):
-        """(v, x, u, ev) of controls ``v``: on the exact model first put back on the waypoint
-        (:meth:`_Flight.retarget`, a round's step moves the arrival by the model's curvature)."""
-        uu = v.reshape(n, 3)
-        x = flight.states(v)
-        if flight.exact is not None and flight.miss(x, uu) > MISS_TOL:
-            v, x = flight.retarget(v, x, weights(uu))
-            uu = v.reshape(n, 3)
-        return v, x, uu, safety.evaluate(x, uu)
-
+    run = _Repair(safety, _Flight(model, v), margin)
     try:
-        v, x, uu, ev = at(v)
-    except (
-        ValueError
-    ):  # the model cannot fly or evaluate the trajectory (it leaves the exact model's domain)
+        run.move(run.at(v))
+    except ValueError:  # the model cannot fly or evaluate the trajectory (it leaves its domain)
         return Repaired(lin.propagate(problem.x0, u), u.copy(), None, None, 0)
-    c1_before, taken = ev.c1, 0
-
-    def rows(v, x, uu, ev, held, X):
-        """The held steps' clearance rows: C ``(r, 3N)`` (∂φ_k/∂u, m per m/s) and C v − φ_k −
-        margin·r_k/2, the right-hand side that puts φ_k at −margin·r_k/2 (≈ h = −margin)."""
-        val, gx, gu = safety.linearize_clearance(
-            x, uu, ev
-        )  # φ in m: h's gradient fails near the centre
-        ks = safety.steps[held]
-        C = np.einsum("kj,kjc->kc", gx[held], X[ks])
-        C[np.arange(len(ks))[:, None], 3 * ks[:, None] + np.arange(3)] += gu[held]
-        return C, C @ v - val[held] - 0.5 * margin * safety.radius[held]
-
-    def search(v, full, accept):
-        miss_cap = max(MISS_TOL, flight.miss(x, uu))  # the exact model's arrival may not drift off
-        for frac in STEP_FRACTIONS:
-            try:
-                cand, xc, uc, evc = at(v + frac * (full - v))
-            except (
-                ValueError
-            ):  # the candidate leaves the exact model's domain (servicer e < 0 or ≥ 1)
-                continue
-            if accept(xc, uc, evc) and flight.miss(xc, uc) <= miss_cap:
-                return cand, xc, uc, evc
-        return None
-
-    if _excess(ev) > 0.0:
-        dv0 = control_cost(uu)
-        active = np.zeros(safety.n_constrained, dtype=bool)
-        for _ in range(rounds):
-            try:  # the full step: least Σ‖u′‖²/w at the waypoint with the active rows at −margin
-                active[:] |= ev.worst > -margin
-                X, T, b = flight.linearize(v, x, uu)
-                C, d = rows(v, x, uu, ev, active, X)
-                full = _weighted_least_norm(
-                    np.concatenate([T, C]), np.concatenate([b, d]), weights(uu)
-                )
-            except (
-                ValueError
-            ):  # the exact model's Jacobian leaves its domain here (its differences cross e = 0)
-                break
-            found = search(
-                v,
-                full,
-                lambda xc, uc, evc: _excess(evc) < _excess(ev) and control_cost(uc) <= dv_cap * dv0,
-            )
-            if found is None:
-                break
-            (v, x, uu, ev), taken = found, taken + 1
-            if _excess(ev) == 0.0:
-                break
-    if _excess(ev) == 0.0:
-        radius = POLISH_RADIUS * float(np.abs(v).max())
-        for _ in range(polish):
-            try:
-                X, T, b = flight.linearize(v, x, uu)
-                C, d = rows(v, x, uu, ev, ev.worst > -POLISH_BAND, X)
-            except ValueError:  # as above
-                break
-            full = _least_fuel_step(T, b, C, d, v, radius)
-            dv_now = control_cost(uu)
-            found = (
-                None
-                if full is None
-                else search(
-                    v,
-                    full,
-                    lambda xc, uc, evc: (
-                        _excess(evc) == 0.0 and control_cost(uc) < (1.0 - POLISH_GAIN) * dv_now
-                    ),
-                )
-            )
-            if found is None:
-                radius *= POLISH_SHRINK
-                continue
-            (v, x, uu, ev), taken = found, taken + 1
-    return Repaired(x, uu.copy(), c1_before, ev.c1, taken)
+    c1_before = run.ev.c1
+    if _excess(run.ev) > 0.0:
+        run.rounds(rounds, dv_cap)
+    if _excess(run.ev) == 0.0:
+        run.polish(polish)
+    return Repaired(run.x, run.uu.copy(), c1_before, run.ev.c1, run.taken)
 
 
 def repaired_solution(model: Model, sol: Solution) -> Solution:

@@ -34,7 +34,7 @@ The exact model (``mean-j2``) is single shooting: a candidate's states are the e
 of the subproblem's controls, whose arrival then misses the waypoint by the dynamics' second-order
 term (≈ step²/a: metres to kilometres on a long step of a 300 km approach), and J would judge the
 step by that penalty. So each candidate first gets a second-order correction
-(:meth:`_Subproblem.corrected`, as in trust-region SQP, Nocedal & Wright §18.3): the controls
+(``subproblem.Subproblem.corrected``, as in trust-region SQP, Nocedal & Wright §18.3): the controls
 moved by the least-weighted δu that cancels, to first order with the reference's sensitivity
 ∂x⁺_{N−1}/∂u, the deviation of the exact arrival from the subproblem's own (the waypoint plus the
 terminal slack it kept); kept only if it lowers that deviation; ρ still compares with the
@@ -50,10 +50,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from tradespace.optimize import conic
-from tradespace.optimize.closing import IDLE_WEIGHT
 from tradespace.optimize.model import Model, Motion
 from tradespace.optimize.result import Solution, control_cost
-from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.safety import SafetyEvaluation, SafetyModel
+from tradespace.optimize.subproblem import Subproblem
 from tradespace.scenarios import Problem
 
 TERMINAL_UNIT = 1.0  # m: unit of the softened terminal residual in the penalty ...
@@ -79,177 +79,6 @@ class SCvxParams:
     w_init: float = 10.0
     w_max: float = 1e9
     max_iter: int = 50
-
-
-class _Subproblem:
-    """Static conic blocks of one problem plus the per-iteration rows of SCvx*."""
-
-    def __init__(
-        self,
-        problem: Problem,
-        motion: Motion,
-        safety: SafetyModel,
-        s_x: np.ndarray,
-        s_u: float,
-        terminal_unit: float,
-    ):
-        self.problem, self.motion, self.safety = problem, motion, safety
-        self.n = problem.n_steps
-        self.K = len(safety.steps)
-        self.layout = conic.Layout(self.n, n_extra=6 + self.K)
-        self.xi_cols = self.layout.extra0 + np.arange(6)
-        self.zeta_cols = self.layout.extra0 + 6 + np.arange(self.K)
-        self.s_x, self.s_u, self.terminal_unit = s_x, s_u, terminal_unit
-        self.scale = self.layout.scale(s_x, s_u)
-        self.zero = self._zero_rows() if motion.exact is None else None
-        self._last_zero = (
-            None  # (x̄, ū, rows, terminal sensitivity) of the exact model's last affine rows
-        )
-        self.static_nonneg = conic.Block.stack(
-            [
-                conic.control_bound_block(self.layout, problem.u_max),
-                conic.Block(
-                    np.arange(self.K), self.zeta_cols, -np.ones(self.K), np.zeros(self.K)
-                ),  # ζ ≥ 0
-            ]
-        )
-        self.soc = conic.epigraph_block(self.layout)
-        # Trust-region rows are ±I on (x, u): fixed sparsity, right-hand side changes.
-        nxu = 9 * self.n
-        self.tr_cols = np.concatenate(
-            [self.layout.x_index().ravel(), self.layout.u_index().ravel()]
-        )
-        self.tr_scale = np.concatenate([np.tile(s_x, self.n), np.full(3 * self.n, s_u)])
-        self.tr_rows = np.arange(2 * nxu)
-        self.tr_vals = np.concatenate([np.ones(nxu), -np.ones(nxu)])
-        steps = safety.steps
-        # h̄_k depends on (x_k, u_k) of the constrained steps: their columns.
-        self.safety_cols = np.concatenate(
-            [self.layout.x_index()[steps], self.layout.u_index()[steps]], axis=1
-        )
-
-    def solve(self, x_ref, u_ref, h_ref, grad_x, grad_u, lam, mu, w, r) -> conic.ConicSolution:
-        steps = self.safety.steps
-        # ∇ₓᵀx_k + ∇ᵤᵀu_k − ζ_k ≤ ∇ₓᵀx̄_k + ∇ᵤᵀū_k − h̄_k
-        coef = np.concatenate([grad_x, grad_u], axis=1)  # (K, 9)
-        rows = np.repeat(np.arange(self.K), 9)
-        safety = conic.Block(
-            np.concatenate([rows, np.arange(self.K)]),
-            np.concatenate([self.safety_cols.ravel(), self.zeta_cols]),
-            np.concatenate([coef.ravel(), -np.ones(self.K)]),
-            np.einsum("ki,ki->k", grad_x, x_ref[steps])
-            + np.einsum("ki,ki->k", grad_u, u_ref[steps])
-            - h_ref,
-        )
-        ref = np.concatenate([x_ref.ravel(), u_ref.ravel()])
-        tr = conic.Block(
-            self.tr_rows,
-            np.concatenate([self.tr_cols, self.tr_cols]),
-            self.tr_vals,
-            np.concatenate([ref + r * self.tr_scale, -ref + r * self.tr_scale]),
-        )
-        nonneg = conic.Block.stack([self.static_nonneg, safety, tr])
-        zero = self.zero if self.zero is not None else self._exact_zero_rows(x_ref, u_ref)
-        q = np.zeros(self.layout.size)
-        q[self.layout.t_index()] = 1.0
-        q[self.xi_cols] = lam
-        q[self.zeta_cols] = mu
-        P = np.zeros(self.layout.size)
-        P[self.xi_cols] = w
-        P[self.zeta_cols] = w
-        # The terminal slack is as large as the reference's terminal miss (up to 10⁴ in 1 m units for a
-        # guess that ignores the waypoint): scale its columns by that, so the solver sees O(1).
-        g_ref = self.terminal_residual(x_ref, u_ref)
-        scale = self.scale.copy()
-        scale[self.xi_cols] = max(1.0, float(np.max(np.abs(g_ref))))
-        return conic.solve(
-            self.layout.size, q, zero, nonneg, self.soc, self.n, P_diag=P, scale=scale
-        )
-
-    def _zero_rows(self, x_ref=None, u_ref=None) -> conic.Block:
-        """Dynamics and softened terminal rows: constant for the LTV model; for the exact model the
-        affine model about the reference (x̄ the propagation of ū, so it carries no defect there)."""
-        motion, layout, xi_cols = self.motion, self.layout, self.xi_cols
-        lin, p, scale = motion.lin, self.problem, np.full(6, self.terminal_unit)
-        if motion.exact is None:
-            return conic.Block.stack(
-                [
-                    conic.dynamics_block(layout, p.x0, lin.stm, lin.stm @ lin.cim[:-1]),
-                    conic.terminal_block(layout, p.xf, lin.cim[-1], None, xi_cols, scale),
-                ]
-            )
-        J = motion.exact.jacobians(
-            x_ref, u_ref
-        )  # the safety gradients' at this reference: computed once
-        A, Bu, f = J.A, J.B, J.f
-        c = f - np.einsum("kij,kj->ki", A, x_ref[:-1]) - np.einsum("kij,kj->ki", Bu, u_ref[:-1])
-        arr, jx, ju = J.x_plus[-1], J.d_plus_dx[-1], J.d_plus_du[-1]
-        return conic.Block.stack(
-            [
-                conic.dynamics_block(layout, p.x0, A, Bu, c),
-                conic.terminal_block(
-                    layout, p.xf - (arr - jx @ x_ref[-1] - ju @ u_ref[-1]), ju, jx, xi_cols, scale
-                ),
-            ]
-        )
-
-    def _exact_zero_rows(self, x_ref, u_ref) -> conic.Block:
-        """The exact model's affine rows about (x̄, ū), kept for the next solve: after a rejected
-        step the reference is the same (about half the solves near convergence), and so are they."""
-        last = self._last_zero
-        if last is not None and np.array_equal(last[0], x_ref) and np.array_equal(last[1], u_ref):
-            return last[2]
-        rows = self._zero_rows(x_ref, u_ref)
-        self._last_zero = (
-            x_ref.copy(),
-            u_ref.copy(),
-            rows,
-            self.motion.terminal_sensitivity(x_ref, u_ref),
-        )
-        return rows
-
-    def corrected(self, x, u, xi):
-        """The exact model's second-order correction of a candidate (x, u) (states ``(N, 6)`` the
-        propagation of controls ``(N, 3)``; xi ``(6,)`` the subproblem's terminal slack): on its
-        affine dynamics the subproblem arrives at x_f + unit·ξ, the exact dynamics miss that by
-        O(step²). The correction δu of least Σ‖δu_j‖²/w_j, w_j = ‖u_j‖ + IDLE_WEIGHT × the mean impulse
-        (idle epochs stay idle), that cancels this deviation to first order (with the reference's
-        sensitivity), kept if it lowers it; the slack the subproblem chose to keep stays its own.
-        Why: without it a long step is judged by a terminal penalty of its own nonlinearity, and
-        SCvx* shrinks its trust region for it (module docstring). Returns (x, u)."""
-        S = self._last_zero[3]
-        predicted = (
-            self.problem.xf + self.terminal_unit * xi
-        )  # the subproblem's own arrival (its slack kept)
-        miss = self.motion.arrival(x, u) - predicted
-        mag = np.linalg.norm(u, axis=1)
-        w = np.repeat(mag + IDLE_WEIGHT * mag.mean() + 1e-12, 3)
-        try:
-            du = -w * (S.T @ np.linalg.solve((S * w) @ S.T, miss))
-        except np.linalg.LinAlgError:
-            return x, u
-        u_c = u + du.reshape(u.shape)
-        try:
-            x_c = self.motion.propagate(u_c)
-        except (
-            ValueError
-        ):  # the corrected controls leave the model's domain: keep the candidate as it is
-            return x, u
-        if np.max(np.abs(self.motion.arrival(x_c, u_c) - predicted)) < np.max(np.abs(miss)):
-            return x_c, u_c
-        return x, u
-
-    def step_length(self, x_ref, u_ref, res: conic.ConicSolution) -> float:
-        """The subproblem step's scaled ∞-norm max(|x − x̄|/s_x, |u − ū|/s_u): the smallest trust
-        radius that admits it (dimensionless, like r)."""
-        x, u, _, _ = self.layout.split(res.z)
-        return float(
-            max(np.max(np.abs(x - x_ref) / self.s_x), np.max(np.abs(u - u_ref)) / self.s_u)
-        )
-
-    def terminal_residual(self, x, u) -> np.ndarray:
-        """g(z) = (x_N⁺ − x_f)/terminal_unit, dimensionless (6,): the arrival miss."""
-        return (self.motion.arrival(x, u) - self.problem.xf) / self.terminal_unit
 
 
 @dataclass(frozen=True)
@@ -362,7 +191,7 @@ def _unusable(x: np.ndarray, u: np.ndarray, t_start: float) -> Solution:
     )
 
 
-def _candidate(motion: Motion, safety: SafetyModel, sub: _Subproblem, res: conic.ConicSolution):
+def _candidate(motion: Motion, safety: SafetyModel, sub: Subproblem, res: conic.ConicSolution):
     """The subproblem's solution as a candidate (x, u, its safety evaluation); the states are the
     exact propagation of its controls for the exact model. None if it leaves the model's domain."""
     x_new, u_new, _, extra = sub.layout.split(res.z)
@@ -381,6 +210,204 @@ def _trust_radius(r: float, rho: float, params: SCvxParams) -> float:
     if rho >= params.rho2:
         return min(params.alpha2 * r, params.r_max)
     return r
+
+
+def _scaling(problem: Problem, motion: Motion, x_ref, u_ref, params: SCvxParams, n_safety: int):
+    """(s_x ``(6,)`` m, s_u m/s, terminal unit m, penalty, trust radius) of a fresh run: the guess's
+    ranges, its terminal unit, and the paper's initial w and r (module docstring)."""
+    s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
+    s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
+    miss = float(np.max(np.abs(motion.arrival(x_ref, u_ref) - problem.xf)))
+    unit = max(TERMINAL_UNIT, miss / TERMINAL_SPAN)
+    pen, r = _Penalty(np.zeros(6), np.zeros(n_safety), params.w_init), params.r_init
+    return s_x, s_u, unit, pen, r
+
+
+def _resumed(resume: SCvxState, params: SCvxParams):
+    """:func:`_scaling`'s tuple where a run continues from ``resume`` (its radius clipped to r's range)."""
+    s_x, s_u, unit = resume.s_x, resume.s_u, resume.terminal_unit
+    pen = _Penalty(resume.lam.copy(), resume.mu.copy(), resume.w, resume.delta)
+    r = float(np.clip(resume.r, params.r_min, params.r_max))
+    return s_x, s_u, unit, pen, r
+
+
+@dataclass
+class _Run:
+    """One SCvx* run between iterations: the reference z̄ = (x̄ ``(N, 6)`` m, ū ``(N, 3)`` m/s), its
+    safety evaluation, terminal residual g, penalized cost J and safety linearization, the penalty,
+    the trust radius r, the iteration count, the histories and the wall-time clock (s)."""
+
+    model: Model
+    sub: Subproblem
+    params: SCvxParams
+    log: Callable[[str], None] | None
+    clock: dict[str, float]
+    pen: _Penalty
+    r: float
+    x_ref: np.ndarray
+    u_ref: np.ndarray
+    ev: SafetyEvaluation
+    g_ref: np.ndarray
+    J_ref: float
+    lin_ref: tuple
+    cost_history: list[float]
+    chi_history: list[float]
+    status: str = "iteration_limit"
+    converged: bool = False
+    it: int = 0
+
+    def record(self) -> None:
+        """Append the reference's Δv and violation χ to the histories."""
+        self.cost_history.append(control_cost(self.u_ref))
+        self.chi_history.append(_violation(self.g_ref, self.ev.smooth))
+
+    def stop(self, status: str) -> bool:
+        """Set the status the run stopped with; True (for ``iterate``'s return)."""
+        self.status = status
+        return True
+
+    def iterate(self) -> bool:
+        """One SCvx* iteration (already counted in ``it``): solve, candidate, ρ, accept or reject
+        (module docstring). True where the run stops."""
+        p, pen, clock = self.params, self.pen, self.clock
+        res = self.sub.solve(self.x_ref, self.u_ref, *self.lin_ref, pen.lam, pen.mu, pen.w, self.r)
+        clock["solver"] += res.solve_time_s
+        if not res.status.startswith("optimal"):
+            self.status, self.it = "solver_failure", self.it - 1
+            return True
+        safety, motion = self.model.safety, self.model.motion
+        candidate = _timed(clock, _candidate, motion, safety, self.sub, res)
+        if candidate is None:  # the step leaves the exact model's domain: reject it, shrink r
+            self.r = max(self.r / p.alpha1, p.r_min)
+            self.record()
+            return self.r <= p.r_min and self.stop("numerical")
+        x_new, u_new, ev_new = candidate
+        g_new, cost_new = self.sub.terminal_residual(x_new, u_new), control_cost(u_new)
+        J_new, L = pen.cost(cost_new, g_new, ev_new.smooth), res.objective
+        dJ, dL = self.J_ref - J_new, self.J_ref - L
+        if not np.isfinite(J_new) or not np.isfinite(L):
+            return self.stop("numerical")
+        rho = 1.0 if abs(dL) < 1e-12 else dJ / dL
+        chi = _violation(g_new, ev_new.smooth)
+        if self.log is not None:
+            self.log(
+                f"it {self.it:2d} J {J_new:10.5f} L {L:10.5f} dJ {dJ:+.3e} dL {dL:+.3e} "
+                f"rho {rho:+.3f} r {self.r:.2e} chi {chi:.3e} w {pen.w:.1e} cost {cost_new:.4f} "
+                f"c1 {ev_new.c1} viol {np.flatnonzero(ev_new.worst > 0).tolist()}"
+            )
+        if abs(dJ) <= p.eps and chi <= p.eps:
+            self.x_ref, self.u_ref, self.ev = x_new, u_new, ev_new
+            self.cost_history.append(cost_new)
+            self.chi_history.append(chi)
+            self.status, self.converged = "converged", True
+            return True
+        self.r = _trust_radius(self.r, rho, p)
+        if rho >= p.rho0:
+            if not self.accept(x_new, u_new, ev_new, g_new, dJ):
+                return self.stop("numerical")
+        else:
+            self.skip_rejections(self.sub.step_length(self.x_ref, self.u_ref, res))
+        self.record()
+        # the trust region collapsed: the linearization cannot make progress
+        return self.r <= p.r_min and rho < p.rho1 and self.stop("numerical")
+
+    def accept(self, x_new, u_new, ev_new, g_new, dJ: float) -> bool:
+        """Make the candidate the reference, update the penalty and relinearize; False where the
+        Jacobian's differences leave the exact model's domain at the new reference."""
+        self.x_ref, self.u_ref, self.ev, self.g_ref = x_new, u_new, ev_new, g_new
+        self.pen.update(g_new, ev_new.smooth, dJ, self.params)
+        try:
+            args = (self.x_ref, self.u_ref, self.ev)
+            self.lin_ref = _timed(self.clock, self.model.safety.linearize_smooth, *args)
+        except ValueError:
+            return False
+        self.J_ref = self.pen.cost(control_cost(self.u_ref), self.g_ref, self.ev.smooth)
+        return True
+
+    def skip_rejections(self, step: float) -> None:
+        """After a rejection the reference and the penalty stay, so while the shrunk radius still
+        admits this step (its scaled length) the next subproblem has the same solution and is
+        rejected again: those iterations are counted (the reference algorithm's iterates), not solved."""
+        p = self.params
+        while self.it < p.max_iter and self.r > p.r_min and self.r >= step * (1.0 + _SAME_STEP):
+            self.it += 1
+            self.record()
+            if self.log is not None:
+                self.log(
+                    f"it {self.it:2d} same candidate (the step {step:.2e} < r {self.r:.2e}): "
+                    "rejected again"
+                )
+            self.r = max(self.r / p.alpha1, p.r_min)
+
+    def solution(self, t_start: float) -> Solution:
+        """The result: the reference's controls, their states re-propagated (the dynamics hold
+        exactly), where the run stopped, and the runtime split (s)."""
+        x_out = self.model.motion.propagate(self.u_ref)
+        elapsed = time.perf_counter() - t_start
+        pen, sub, clock = self.pen, self.sub, self.clock
+        state = SCvxState(
+            pen.lam.copy(),
+            pen.mu.copy(),
+            pen.w,
+            pen.delta,
+            self.r,
+            sub.s_x,
+            sub.s_u,
+            sub.terminal_unit,
+        )
+        return Solution(
+            method="scp",
+            status=self.status,
+            states=x_out,
+            controls=self.u_ref.copy(),
+            cost=control_cost(self.u_ref),
+            runtime_s=elapsed,
+            violations=int(self.model.safety.evaluate(x_out, self.u_ref).c1),
+            converged=self.converged,
+            iterations=self.it,
+            cost_history=self.cost_history,
+            violation_history=self.chi_history,
+            runtime_split={**clock, "other": elapsed - sum(clock.values())},
+            scvx_state=state,
+        )
+
+
+def _start(
+    model: Model, initial: Solution, params: SCvxParams, log, resume: SCvxState | None, t_start
+) -> _Run | Solution:
+    """The run at the guess (single shooting on the exact model: the states of its controls), or
+    :func:`_unusable`'s result where the guess is non-finite or leaves the exact model's domain."""
+    problem, safety, motion = model.problem, model.safety, model.motion
+    if resume is not None and len(resume.mu) != len(safety.steps):
+        raise ValueError(
+            f"resume: the state has {len(resume.mu)} safety multipliers, the problem "
+            f"{len(safety.steps)} constrained maneuvers"
+        )
+    x_ref, u_ref = _guess(problem, initial)
+    try:
+        if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
+            raise ValueError("non-finite initial guess")
+        if motion.exact is not None:  # single shooting: the guess's states are its controls'
+            x_ref = motion.propagate(u_ref)
+    except ValueError:  # ... or it leaves the exact model's domain (servicer e < 0 or ≥ 1)
+        return _unusable(x_ref, u_ref, t_start)
+    if resume is None:
+        s_x, s_u, unit, pen, r = _scaling(problem, motion, x_ref, u_ref, params, len(safety.steps))
+    else:
+        s_x, s_u, unit, pen, r = _resumed(resume, params)
+    sub = Subproblem(problem, motion, safety, s_x, s_u, unit)
+    clock = {"setup": time.perf_counter() - t_start, "solver": 0.0, "model": 0.0}
+    try:
+        ev = _timed(clock, safety.evaluate, x_ref, u_ref)
+        lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
+    except ValueError:  # the guess's drifts or its Jacobian's differences leave the model's domain
+        return _unusable(x_ref, u_ref, t_start)
+    g_ref = sub.terminal_residual(x_ref, u_ref)
+    J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
+    histories = [control_cost(u_ref)], [_violation(g_ref, ev.smooth)]
+    return _Run(
+        model, sub, params, log, clock, pen, r, x_ref, u_ref, ev, g_ref, J_ref, lin_ref, *histories
+    )
 
 
 def solve_scp(
@@ -403,130 +430,11 @@ def solve_scp(
     number of constrained maneuvers differs); the result's ``scvx_state`` is where this run stopped.
     """
     t_start = time.perf_counter()
-    problem, safety, motion = model.problem, model.safety, model.motion
-    if resume is not None and len(resume.mu) != len(safety.steps):
-        raise ValueError(
-            f"resume: the state has {len(resume.mu)} safety multipliers, the problem "
-            f"{len(safety.steps)} constrained maneuvers"
-        )
-    x_ref, u_ref = _guess(problem, initial)
-    try:
-        if not (np.all(np.isfinite(x_ref)) and np.all(np.isfinite(u_ref))):
-            raise ValueError("non-finite initial guess")
-        if (
-            motion.exact is not None
-        ):  # single shooting: the guess's states are those of its controls
-            x_ref = motion.propagate(u_ref)
-    except ValueError:  # ... or it leaves the exact model's domain (servicer e < 0 or ≥ 1)
-        return _unusable(x_ref, u_ref, t_start)
-    if resume is None:
-        s_x = np.maximum(np.max(np.abs(x_ref), axis=0), 1.0)
-        s_u = max(float(np.max(np.abs(u_ref))), 1e-2 * problem.u_max)
-        miss = float(np.max(np.abs(motion.arrival(x_ref, u_ref) - problem.xf)))
-        unit = max(TERMINAL_UNIT, miss / TERMINAL_SPAN)
-        pen, r = _Penalty(np.zeros(6), np.zeros(len(safety.steps)), params.w_init), params.r_init
-    else:
-        s_x, s_u, unit = resume.s_x, resume.s_u, resume.terminal_unit
-        pen = _Penalty(resume.lam.copy(), resume.mu.copy(), resume.w, resume.delta)
-        r = float(np.clip(resume.r, params.r_min, params.r_max))
-    sub = _Subproblem(problem, motion, safety, s_x, s_u, unit)
-    clock = {"setup": time.perf_counter() - t_start, "solver": 0.0, "model": 0.0}
-    try:
-        ev = _timed(clock, safety.evaluate, x_ref, u_ref)
-        lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
-    except (
-        ValueError
-    ):  # the guess's drifts, or the differences of its Jacobian, leave the exact model's domain
-        return _unusable(x_ref, u_ref, t_start)
-    g_ref = sub.terminal_residual(x_ref, u_ref)
-    J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
-    cost_history, chi_history = [control_cost(u_ref)], [_violation(g_ref, ev.smooth)]
-    status, converged, it = "iteration_limit", False, 0
-    while it < params.max_iter:
-        it += 1
-        res = sub.solve(x_ref, u_ref, *lin_ref, pen.lam, pen.mu, pen.w, r)
-        clock["solver"] += res.solve_time_s
-        if not res.status.startswith("optimal"):
-            status, it = "solver_failure", it - 1
+    run = _start(model, initial, params, log, resume, t_start)
+    if isinstance(run, Solution):
+        return run
+    while run.it < params.max_iter:
+        run.it += 1
+        if run.iterate():
             break
-        candidate = _timed(clock, _candidate, motion, safety, sub, res)
-        if (
-            candidate is None
-        ):  # the step leaves the exact model's domain: reject it, shrink the trust region
-            r = max(r / params.alpha1, params.r_min)
-            cost_history.append(control_cost(u_ref))
-            chi_history.append(_violation(g_ref, ev.smooth))
-            if r <= params.r_min:
-                status = "numerical"
-                break
-            continue
-        x_new, u_new, ev_new = candidate
-        g_new, cost_new = sub.terminal_residual(x_new, u_new), control_cost(u_new)
-        J_new, L = pen.cost(cost_new, g_new, ev_new.smooth), res.objective
-        dJ, dL = J_ref - J_new, J_ref - L
-        if not np.isfinite(J_new) or not np.isfinite(L):
-            status = "numerical"
-            break
-        rho = 1.0 if abs(dL) < 1e-12 else dJ / dL
-        chi = _violation(g_new, ev_new.smooth)
-        if log is not None:
-            log(
-                f"it {it:2d} J {J_new:10.5f} L {L:10.5f} dJ {dJ:+.3e} dL {dL:+.3e} rho {rho:+.3f} "
-                f"r {r:.2e} chi {chi:.3e} w {pen.w:.1e} cost {cost_new:.4f} c1 {ev_new.c1} "
-                f"viol {np.flatnonzero(ev_new.worst > 0).tolist()}"
-            )
-        if abs(dJ) <= params.eps and chi <= params.eps:
-            x_ref, u_ref, ev = x_new, u_new, ev_new
-            cost_history.append(cost_new)
-            chi_history.append(chi)
-            status, converged = "converged", True
-            break
-        r = _trust_radius(r, rho, params)
-        if rho >= params.rho0:
-            x_ref, u_ref, ev, g_ref = x_new, u_new, ev_new, g_new
-            pen.update(g_new, ev_new.smooth, dJ, params)
-            try:
-                lin_ref = _timed(clock, safety.linearize_smooth, x_ref, u_ref, ev)
-            except (
-                ValueError
-            ):  # the Jacobian's differences leave the exact model's domain at the new reference
-                status = "numerical"
-                break
-            J_ref = pen.cost(control_cost(u_ref), g_ref, ev.smooth)
-        else:
-            # Rejected: the reference and the penalty stay, so while the shrunk radius still admits
-            # this step the next subproblem has the same solution and is rejected again. Those
-            # iterations are counted (the iterates are the reference algorithm's) but not solved.
-            step = sub.step_length(x_ref, u_ref, res)
-            while it < params.max_iter and r > params.r_min and r >= step * (1.0 + _SAME_STEP):
-                it += 1
-                cost_history.append(control_cost(u_ref))
-                chi_history.append(_violation(g_ref, ev.smooth))
-                if log is not None:
-                    log(
-                        f"it {it:2d} same candidate (the step {step:.2e} < r {r:.2e}): rejected again"
-                    )
-                r = max(r / params.alpha1, params.r_min)
-        cost_history.append(control_cost(u_ref))
-        chi_history.append(_violation(g_ref, ev.smooth))
-        if r <= params.r_min and rho < params.rho1:
-            status = "numerical"  # trust region collapsed: the linearization cannot make progress
-            break
-    # The returned trajectory is re-propagated from the controls so it satisfies the dynamics exactly.
-    x_out = motion.propagate(u_ref)
-    elapsed = time.perf_counter() - t_start
-    return Solution(
-        method="scp",
-        status=status,
-        states=x_out,
-        controls=u_ref.copy(),
-        cost=control_cost(u_ref),
-        runtime_s=elapsed,
-        violations=int(safety.evaluate(x_out, u_ref).c1),
-        converged=converged,
-        iterations=it,
-        cost_history=cost_history,
-        violation_history=chi_history,
-        runtime_split={**clock, "other": elapsed - sum(clock.values())},
-        scvx_state=SCvxState(pen.lam.copy(), pen.mu.copy(), pen.w, pen.delta, r, s_x, s_u, unit),
-    )
+    return run.solution(t_start)
