@@ -47,7 +47,7 @@ def test_compiled_flight_is_scipys_dop853_of_each_body_alone(rng, t_end):
     either direction; a body's samples do not depend on the others in the batch, bit for bit."""
     from scipy.integrate import solve_ivp
 
-    from tradespace.flight import _ATOL_6, _RTOL, _dop853
+    from tradespace.flight.integrate import _ATOL_6, _RTOL, _dop853
 
     y0 = _orbits(rng, 4)
     t = np.linspace(0.0, t_end, 301)
@@ -87,7 +87,7 @@ def test_rtn_offsets_are_the_numpy_rtn_positions(rng):
 def test_a_flight_from_a_non_finite_state_fails_at_once():
     """A NaN start (or one inside the Earth, whose acceleration blows up) ends as a failed body and
     propagate_bodies' RuntimeError, not an endless loop of ever smaller steps; the other bodies fly."""
-    from tradespace.flight import _ATOL_6, _RTOL, _dop853, propagate_bodies
+    from tradespace.flight.integrate import _ATOL_6, _RTOL, _dop853, propagate_bodies
 
     good = np.array([7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0])
     y0 = np.array([good, [np.nan, 0.0, 0.0, 0.0, 7.5e3, 0.0], [0.0, 0.0, 0.0, 0.0, 7.5e3, 0.0]])

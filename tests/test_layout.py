@@ -26,6 +26,7 @@ LAYERS = [
     "roe",
     "dynamics",
     "meanj2_loops",
+    "meanj2_jacobians",
     "meanj2",
     "flight_loops",
     "flight",

@@ -7,7 +7,8 @@ import pytest
 from reference.meanj2 import step
 
 from tradespace import roe, scenarios
-from tradespace.meanj2 import MeanJ2Dynamics, rv_jacobian
+from tradespace.meanj2 import MeanJ2Dynamics
+from tradespace.meanj2_jacobians import rv_jacobian
 from tradespace.optimize import solve_cvx, solve_scp
 from tradespace.optimize.model import Model
 from tradespace.orbits import (

@@ -239,7 +239,7 @@ def test_impulse_jacobians_are_the_numpy_forward_differences(case):
 def test_drift_jacobian_is_the_analytic_chain(case):
     """meanj2_loops.drift_jacobian (central differences) against the chain rule through the three maps:
     ∂r/∂x⁺ = C ∂r_ECI/∂oe(τ) ∂oe(τ)/∂oe⁺ ∂oe⁺/∂x⁺, with the positions those of drift_positions."""
-    from tradespace.meanj2 import propagation_jacobian, roe_jacobian, rv_jacobian
+    from tradespace.meanj2_jacobians import propagation_jacobian, roe_jacobian, rv_jacobian
     from tradespace.optimize.model import Model
 
     p, u = case

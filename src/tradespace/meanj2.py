@@ -10,42 +10,33 @@ impulsive trajectory is, with no linearization::
                               → the mean change of the burn → secular propagation over Δt
                               (servicer and chief) → x_{k+1}
 
-Choices (docs/optimization.md):
+Choices (docs/optimization.md, docs/decisions/0001-refine-on-exact-secular-j2.md):
 
 * **The impulse** u (m/s) is given in the CHIEF's RTN frame at t_k (C_k: its rows R, T, N in
-  ECI), the frame of the LTV model's Γ and of the osculating check in :mod:`tradespace.flight`;
-  the two frames differ by the separation angle (≈ 3e-2 rad at 300 km on a 9,500 km orbit).
-* **The impulse acts on the osculating state** (``short_period=True``, the default). A Δv changes
-  the osculating elements; the mean ones change by that minus the change of the short-period
-  terms, ≈ 1e-3 of it (:mod:`tradespace.shortperiod`). Treating mean elements as osculating at
-  the burn misstates the mean Δa by ≈ 0.7 m per m/s of along-track Δv in LEO, ≈ 7 m of
-  along-track drift per orbit. So the burn is: mean → osculating (r, v), v += Cᵀu with C the
-  OSCULATING chief's RTN axes, → osculating elements, and the mean after it is
-  mean⁻ + m(osc⁺) − m(osc⁻) in nonsingular elements (m: the osculating → mean map). The
-  difference form cancels the map's O(J2²) round-trip error: u = 0 leaves the state unchanged.
-  Both maps are expanded to first order about the chief's state at t_k (precomputed per epoch,
-  :meth:`MeanJ2Dynamics._about_chief`): 2–3× cheaper than the full maps at the servicer, and
-  within 0.7 m of them over 50 random burns at 300 km (``tests/test_meanj2.py``).
-  The impulse's Jacobians are then taken by forward differences (one batched call of nine burns,
-  accurate to ~1e-6): the secular ones miss the short-period terms' derivatives, ≈ 1e-3 of ∂x⁺/∂u
-  and 3e-4 of ∂x⁺/∂x, enough for SCvx*'s trust region to collapse near convergence (measured:
-  the linear prediction and the actual decrease disagree in sign at r ≈ 1e-4).
+  ECI), the frame of the LTV model's Γ and of the osculating check in :mod:`tradespace.flight`.
+* **The impulse acts on the osculating state** (``short_period=True``, the default): a Δv changes
+  the osculating elements, and treating mean elements as osculating at the burn misstates the
+  mean Δa, hence the along-track drift (:mod:`tradespace.shortperiod`). So the burn is: mean →
+  osculating (r, v), v += Cᵀu with C the OSCULATING chief's RTN axes, → osculating elements, and
+  the mean after it is mean⁻ + m(osc⁺) − m(osc⁻) in nonsingular elements (m: the osculating →
+  mean map). The difference form cancels the map's O(J2²) round-trip error: u = 0 leaves the
+  state unchanged. Both maps are expanded to first order about the chief's state at t_k
+  (precomputed per epoch, :meth:`MeanJ2Dynamics._about_chief`; ``tests/test_meanj2.py`` holds
+  the expansion to the full maps). The impulse's Jacobians are forward differences (one batched
+  call of nine burns): the secular ones miss the short-period terms' derivatives, enough for
+  SCvx*'s trust region to collapse near convergence.
 * **Drift positions** are the exact RTN position of the drifted pair (both elements → ECI →
   chief RTN), not Ψ's first-order image.
 
-With the secular impulse (``short_period=False``) the step Jacobians are analytic (chain rule
-through the three maps): ∂ROE/∂(servicer elements) (:func:`roe_jacobian`), ∂(r, v)/∂elements
-(:func:`rv_jacobian`) and the secular propagation I + τ ∂(Ω̇, ω̇, Ṁ)/∂(a, e, i)
-(:func:`propagation_jacobian`); as the separation → 0 they become the STM Φ and ΦΓ of
-:mod:`tradespace.dynamics` (tested). With the short-period impulse (the default) the whole step's
-Jacobians are forward differences, as the impulse's are, ten steps per row in one compiled loop;
-they agree with the analytic coast times the differenced impulse to ≈ 2e-7 relative. The drift's
-∂r/∂x⁺ is central differences in one compiled loop (:func:`tradespace.meanj2_loops.drift_jacobian`),
-equal to the analytic chain to ≈ 1e-9 relative (``tests/test_meanj2_loops.py``). Why not the chain:
-each of its maps is a dozen numpy operations on small batches, and SCvx* asks for both Jacobians
-at every accepted step (`benchmarks/bench_exact_model.py`: the step Jacobians 1.34 → 0.60 ms, the
-smooth maximum's linearization with the drift's 3.1 → 1.55 ms). Units: SI (m, s, rad, m/s);
-everything is batched over leading axes.
+With the secular impulse (``short_period=False``) the step Jacobians are analytic, the chain rule
+through the three maps (:mod:`tradespace.meanj2_jacobians`). With the short-period impulse (the
+default) the whole step's Jacobians are forward differences, as the impulse's are, ten steps per
+row in one compiled loop. The drift's ∂r/∂x⁺ is central differences in one compiled loop
+(:func:`tradespace.meanj2_loops.drift_jacobian`), held to the analytic chain by
+``tests/test_meanj2_loops.py``. Why not the chain: each of its maps is a dozen numpy operations on
+small batches, and SCvx* asks for both Jacobians at every accepted step
+(``benchmarks/bench_exact_model.py``, docs/decisions/0009-compiled-loops.md). Units: SI (m, s,
+rad, m/s); everything is batched over leading axes.
 """
 
 from __future__ import annotations
@@ -56,176 +47,19 @@ from functools import cached_property
 import numpy as np
 
 from tradespace import meanj2_loops, roe
-from tradespace.constants import MU_EARTH
 from tradespace.dynamics import LinearDynamics
 from tradespace.jit import contiguous
-from tradespace.orbits import (
-    OrbitalElements,
-    elements_to_rv,
-    j2_kappa,
-    mean_to_true,
-    propagate_mean,
-)
+from tradespace.meanj2_jacobians import propagation_jacobian, roe_jacobian, rv_jacobian
+from tradespace.orbits import OrbitalElements, elements_to_rv, propagate_mean
 from tradespace.shortperiod import from_nonsingular, nonsingular, periodic_terms, sense
 
-_DU_MPS = 1e-3  # m/s: forward-difference step of ∂x⁺/∂u (rounding ~1e-6 m, curvature ~0.5 m/(m/s)²: < 1e-6 relative)
+# m/s: forward-difference step of ∂x⁺/∂u (rounding ~1e-6 m, curvature ~0.5 m/(m/s)²: < 1e-6 relative)
+_DU_MPS = 1e-3
 _DX_M = 1.0  # m: forward-difference step of ∂x⁺/∂x (rounding ~1e-6 m, curvature ~1/a: ~1e-6)
-_DRIFT_DX_M = (
-    1.0  # m: central-difference step of the drift's ∂r/∂x⁺ (truncation ~(1 m/a)², rounding ~1e-9)
-)
+# m: central-difference step of the drift's ∂r/∂x⁺ (truncation ~(1 m/a)², rounding ~1e-9)
+_DRIFT_DX_M = 1.0
 
-__all__ = [
-    "rate_jacobian",
-    "propagation_jacobian",
-    "roe_jacobian",
-    "rv_jacobian",
-    "rtn_axes",
-    "MeanJ2Dynamics",
-    "TrajectoryJacobians",
-]
-
-
-# ----- Jacobians of the three maps --------------------------------------------------------------
-
-
-def rate_jacobian(oe: OrbitalElements, j2: bool = True) -> np.ndarray:
-    """∂(Ω̇, ω̇, Ṁ)/∂(a, e, i) ``(..., 3, 3)`` (rad/s per m, per 1, per rad) of the secular rates."""
-    a, e, i = (np.asarray(v, dtype=float) for v in (oe.a, oe.e, oe.i))
-    n = np.sqrt(MU_EARTH / a**3)
-    out = np.zeros(np.broadcast(a, e, i).shape + (3, 3))
-    out[..., 2, 0] = -1.5 * n / a
-    if not j2:
-        return out
-    kappa = j2_kappa(oe)
-    eta2 = 1.0 - e**2
-    eta = np.sqrt(eta2)
-    dk_da, dk_de = -3.5 * kappa / a, 4.0 * kappa * e / eta2  # κ ∝ a^(−7/2) η^(−4)
-    c, s = np.cos(i), np.sin(i)
-    P, Q = 3.0 * c**2 - 1.0, 5.0 * c**2 - 1.0
-    out[..., 0, :] = np.stack([-2.0 * c * dk_da, -2.0 * c * dk_de, 2.0 * kappa * s], axis=-1)
-    out[..., 1, :] = np.stack([Q * dk_da, Q * dk_de, -10.0 * kappa * c * s], axis=-1)
-    out[..., 2, 0] += eta * P * dk_da
-    out[..., 2, 1] = P * (eta * dk_de - kappa * e / eta)
-    out[..., 2, 2] = -6.0 * kappa * eta * c * s
-    return out
-
-
-def propagation_jacobian(oe: OrbitalElements, tau, j2: bool = True) -> np.ndarray:
-    """∂ propagate_mean(oe, τ) / ∂oe ``(..., 6, 6)``: I + τ ∂(Ω̇, ω̇, Ṁ)/∂(a, e, i) (τ in s, broadcast)."""
-    rj = rate_jacobian(oe, j2)
-    tau = np.asarray(tau, dtype=float)
-    shape = np.broadcast_shapes(rj.shape[:-2], tau.shape)
-    out = np.broadcast_to(np.eye(6), shape + (6, 6)).copy()
-    out[..., 3:, :3] += tau[..., None, None] * rj
-    return out
-
-
-def roe_jacobian(chief: OrbitalElements, deputy: OrbitalElements, kind: str) -> np.ndarray:
-    """∂ from_elements(chief, deputy) / ∂(a_d, e_d, i_d, Ω_d, ω_d, M_d) ``(..., 6, 6)`` (ROE per m, per rad).
-
-    eROE is affine in the deputy's elements (chief-dependent coefficients); qns only through
-    (e_d cos ω_d, e_d sin ω_d)."""
-    a, e, i, w = (np.asarray(v, dtype=float) for v in (chief.a, chief.e, chief.i, chief.argp))
-    e_d, w_d = np.asarray(deputy.e, dtype=float), np.asarray(deputy.argp, dtype=float)
-    shape = np.broadcast(a, e, i, w, e_d, w_d).shape
-    J = np.zeros(shape + (6, 6))
-    ci, si = np.cos(i), np.sin(i)
-    if kind == "qns":
-        J[..., 0, 0] = 1.0 / a
-        J[..., 1, 3], J[..., 1, 4], J[..., 1, 5] = ci, 1.0, 1.0
-        J[..., 2, 1], J[..., 2, 4] = np.cos(w_d), -e_d * np.sin(w_d)
-        J[..., 3, 1], J[..., 3, 4] = np.sin(w_d), e_d * np.cos(w_d)
-        J[..., 4, 2] = 1.0
-        J[..., 5, 3] = si
-        return J
-    eta2 = 1.0 - e**2
-    eta = np.sqrt(eta2)
-    J[..., 0, 0] = eta2 / a
-    J[..., 1, 3], J[..., 1, 4], J[..., 1, 5] = eta2 * ci, eta2, 1.0 / eta
-    J[..., 2, 1], J[..., 2, 5] = np.cos(w), e / eta * np.sin(w)
-    J[..., 3, 1], J[..., 3, 5] = np.sin(w), -e / eta * np.cos(w)
-    J[..., 4, 2] = eta2
-    J[..., 5, 3] = eta2 * si
-    return J
-
-
-def _rotations(oe: OrbitalElements) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Perifocal → ECI rotation R = R3(Ω) R1(i) R3(ω) and its derivatives by Ω, i, ω, each ``(..., 3, 3)``."""
-
-    def r3(t):
-        c, s = np.cos(t), np.sin(t)
-        m = np.zeros(np.shape(t) + (3, 3))
-        m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1], m[..., 2, 2] = c, -s, s, c, 1.0
-        d = np.zeros_like(m)
-        d[..., 0, 0], d[..., 0, 1], d[..., 1, 0], d[..., 1, 1] = -s, -c, c, -s
-        return m, d
-
-    def r1(t):
-        c, s = np.cos(t), np.sin(t)
-        m = np.zeros(np.shape(t) + (3, 3))
-        m[..., 0, 0], m[..., 1, 1], m[..., 1, 2], m[..., 2, 1], m[..., 2, 2] = 1.0, c, -s, s, c
-        d = np.zeros_like(m)
-        d[..., 1, 1], d[..., 1, 2], d[..., 2, 1], d[..., 2, 2] = -s, -c, c, -s
-        return m, d
-
-    (RO, dRO), (Ri, dRi), (Rw, dRw) = (
-        r3(np.asarray(oe.raan, dtype=float)),
-        r1(np.asarray(oe.i, dtype=float)),
-        r3(np.asarray(oe.argp, dtype=float)),
-    )
-    return RO @ Ri @ Rw, dRO @ Ri @ Rw, RO @ dRi @ Rw, RO @ Ri @ dRw
-
-
-def rv_jacobian(oe: OrbitalElements) -> np.ndarray:
-    """∂(r, v)/∂(a, e, i, Ω, ω, M) ``(..., 6, 6)`` of :func:`tradespace.orbits.elements_to_rv`
-    (m and m/s per m, per 1, per rad)."""
-    a, e = np.asarray(oe.a, dtype=float), np.asarray(oe.e, dtype=float)
-    f = mean_to_true(oe.M, e)
-    cf, sf = np.cos(f), np.sin(f)
-    p = a * (1.0 - e**2)
-    den = 1.0 + e * cf
-    r = p / den
-    k = np.sqrt(MU_EARTH / p)
-    zero = np.zeros_like(r)
-    rp = np.stack([r * cf, r * sf, zero], -1)
-    vp = np.stack([-k * sf, k * (e + cf), zero], -1)
-    dr_f = r * e * sf / den  # dr/df
-    rp_f = np.stack([dr_f * cf - r * sf, dr_f * sf + r * cf, zero], -1)
-    vp_f = np.stack([-k * cf, -k * sf, zero], -1)
-    dp_e = -2.0 * a * e
-    dr_e = dp_e / den - p * cf / den**2
-    dk_e = -0.5 * k / p * dp_e
-    rp_e = np.stack([dr_e * cf, dr_e * sf, zero], -1)
-    vp_e = np.stack([-dk_e * sf, dk_e * (e + cf) + k, zero], -1)
-    eta2 = 1.0 - e**2
-    df_e = sf * (2.0 + e * cf) / eta2  # at fixed M
-    df_M = den**2 / eta2**1.5
-    R, dR_O, dR_i, dR_w = _rotations(oe)
-    cols_r = [
-        rp / a[..., None],
-        rp_e + rp_f * df_e[..., None],
-        None,
-        None,
-        None,
-        rp_f * df_M[..., None],
-    ]
-    cols_v = [
-        -0.5 * vp / a[..., None],
-        vp_e + vp_f * df_e[..., None],
-        None,
-        None,
-        None,
-        vp_f * df_M[..., None],
-    ]
-    J = np.empty(np.broadcast(a, e, oe.i, oe.raan, oe.argp).shape + (6, 6))
-    for j, (cr, cv) in enumerate(zip(cols_r, cols_v)):
-        if cr is not None:
-            J[..., :3, j] = np.einsum("...ij,...j->...i", R, cr)
-            J[..., 3:, j] = np.einsum("...ij,...j->...i", R, cv)
-    for j, dR in ((2, dR_i), (3, dR_O), (4, dR_w)):
-        J[..., :3, j] = np.einsum("...ij,...j->...i", dR, rp)
-        J[..., 3:, j] = np.einsum("...ij,...j->...i", dR, vp)
-    return J
+__all__ = ["rtn_axes", "MeanJ2Dynamics", "TrajectoryJacobians"]
 
 
 def rtn_axes(oe: OrbitalElements) -> np.ndarray:
@@ -260,9 +94,8 @@ class MeanJ2Dynamics:
     """
 
     lin: LinearDynamics
-    short_period: bool = (
-        True  # impulses on the osculating state (module docstring); False: mean as osculating
-    )
+    # impulses on the osculating state (module docstring); False: mean as osculating
+    short_period: bool = True
 
     @property
     def a(self) -> float:
@@ -306,9 +139,8 @@ class MeanJ2Dynamics:
         out = MeanJ2Dynamics(lin, self.short_period)
         n = lin.n_steps
         names = ("_about_chief", "_axes") if self._osculating else ("_axes",)
-        for name in (
-            names
-        ):  # computed here once (cached_property keeps it in the instance dict), then sliced
+        # computed here once (cached_property keeps it in the instance dict), then sliced
+        for name in names:
             value = getattr(self, name)
             out.__dict__[name] = (
                 tuple(v[:n] for v in value) if isinstance(value, tuple) else value[:n]
@@ -426,9 +258,8 @@ class MeanJ2Dynamics:
         (:func:`tradespace.meanj2_loops.jacobian_rows`; module docstring); the secular model's are
         analytic. The last trajectory's are kept: SCvx* asks for them twice at each reference,
         from the safety model and from the dynamics rows."""
-        last = self.__dict__.get(
-            "_last_jacobians"
-        )  # (states, controls, result); a frozen dataclass's memo
+        # (states, controls, result); a frozen dataclass's memo
+        last = self.__dict__.get("_last_jacobians")
         if (
             last is not None
             and np.array_equal(last[0], states)
