@@ -1,87 +1,34 @@
-"""Chance-constrained passive safety: model, surrogate, gradient, uncertainty model, Monte Carlo."""
+"""Chance-constrained passive safety (tradespace.optimize.safety): the model's structure, the
+surrogate against the paper's form, its gradients against finite differences, classification, the
+dense drift grid and the exact model."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from reference.safety import (
-    execution_quadratic_gradient,
-    navigation_covariance,
-    navigation_variance_rate,
-    surrogate,
-    terms,
-)
+from reference.safety import navigation_covariance, surrogate
+from safety_cases import elliptic_case, hand_trajectory, leo_case, scaled_to
 
 from tradespace import scenarios
 from tradespace.dynamics import rtn_matrix, stm
 from tradespace.optimize import solve_cvx
 from tradespace.optimize.model import Model
-from tradespace.optimize.montecarlo import monte_carlo
-from tradespace.optimize.safety import (
-    SafetyModel,
-    execution_covariance,
-    navigation_std,
-    risk_quantile,
-)
+from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.uncertainty import execution_covariance
 from tradespace.orbits import OrbitalElements, propagate_mean
-from tradespace.scenarios import Uncertainty
 
 
 @pytest.fixture(scope="module")
 def leo():
-    problem = scenarios.sample("leo", 0, 0, n_steps=30)
-    lin = problem.dynamics()
-    return problem, lin, SafetyModel.build(problem, lin, oversample=1)  # the paper's N_s epochs
+    return leo_case()
 
 
 @pytest.fixture(scope="module")
 def elliptic():
-    problem = scenarios.sample("elliptic", 0, 3)
-    lin = problem.dynamics()
-    return problem, lin, SafetyModel.build(problem, lin, oversample=1)  # the paper's N_s epochs
+    return elliptic_case()
 
 
-def _hand_trajectory(n, scale=1.0):
-    """A family of drifting e/i-separated relative orbits (a·ROE, m) with small controls (m/s)."""
-    k = np.arange(n)
-    base = scale * np.stack(
-        [
-            np.zeros(n),
-            150.0 + 5.0 * k,
-            np.zeros(n),
-            np.full(n, 300.0),
-            np.zeros(n),
-            np.full(n, 250.0),
-        ],
-        axis=1,
-    )
-    u = np.zeros((n, 3))
-    u[:, 0] = 0.005
-    u[:, 1] = 0.01 * np.cos(k)
-    return base, u
-
-
-def _scaled_to(model, base, u, target=0.0, iters=70):
-    """States α_k·base_k with α_k (per constrained step, bisection) such that max_i h_{k,i} = target."""
-    K = model.n_constrained
-    lo, hi = np.full(K, 1e-2), np.full(K, 50.0)
-
-    def worst(alpha):
-        a = np.ones(model.n_steps)
-        a[model.steps] = alpha
-        return model.evaluate(a[:, None] * base, u).worst - target
-
-    assert np.all(worst(lo) > 0) and np.all(worst(hi) < 0)
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        pos = worst(mid) > 0
-        lo, hi = np.where(pos, mid, lo), np.where(pos, hi, mid)
-    a = np.ones(model.n_steps)
-    a[model.steps] = hi
-    return a[:, None] * base
-
-
-# ----- structure -------------------------------------------------------------------------------
+# ----- structure ----------------------------------------------------------------------------------
 
 
 def test_shapes_and_domains(leo, elliptic):
@@ -102,7 +49,7 @@ def test_shapes_and_domains(leo, elliptic):
     np.testing.assert_allclose(m.B[:, 0], lin.psi[:, :3, :], rtol=0, atol=1e-14)
     assert np.all(m.q_pos[:, 0] == 0.0)
     np.testing.assert_allclose(m.phi_step @ m.phi[:, :-1], m.phi[:, 1:], atol=1e-10)
-    x, u = _hand_trajectory(N)
+    x, u = hand_trajectory(N)
     ev = m.evaluate(x, u)
     assert ev.h.shape == (K, ns) and ev.worst.shape == (K,) and ev.worst_epoch.shape == (K,)
     assert ev.violated.shape == (N,) and ev.ctg.shape == (N,)
@@ -126,7 +73,7 @@ def test_smooth_maximum_bounds_the_worst_epoch_and_its_gradient_is_its_derivativ
     from tradespace.optimize.safety import SMOOTH_TAU
 
     problem, lin, m = leo
-    x, u = _hand_trajectory(problem.n_steps)
+    x, u = hand_trajectory(problem.n_steps)
     ev = m.evaluate(x, u)
     assert np.all(ev.smooth >= ev.worst)
     assert np.all(ev.smooth - ev.worst <= SMOOTH_TAU * np.log(ev.h.shape[1]) + 1e-15)
@@ -157,10 +104,10 @@ def test_clearance_is_the_constraint_in_metres_and_its_gradient_is_its_derivativ
 
     problem, _, m = leo
     exact = Model.build(problem, "mean-j2", oversample=1).safety
-    base, u = _hand_trajectory(problem.n_steps)
+    base, u = hand_trajectory(problem.n_steps)
     for model in (m, exact):
         for target in (-0.02, 0.02):
-            x = _scaled_to(model, base, u, target=target, iters=40)
+            x = scaled_to(model, base, u, target=target, iters=40)
             ev = model.evaluate(x, u)
             phi = _clearance(model, x, u, ev.worst_epoch)
             assert np.all(np.sign(phi) == np.sign(ev.worst))
@@ -229,21 +176,6 @@ def test_equivalent_to_paper_form(leo, elliptic):
                     sig = step @ sig @ step.T + m.q_process * np.eye(6)
 
 
-def test_fused_ltv_values_equal_the_positions_path(leo, elliptic):
-    """The LTV values' fused loop (r = B x⁺ formed per epoch, safety_loops.ltv_chance_values) gives the
-    positions-then-values path's h (taken here through a zero position bias) to rounding."""
-    rng = np.random.default_rng(11)
-    for problem, _, m in (leo, elliptic):
-        x = rng.normal(scale=2.0 * m.radius.max(), size=(problem.n_steps, 6))
-        u = rng.normal(scale=0.2, size=(problem.n_steps, 3))
-        zero = m.with_bias(np.zeros((m.n_constrained, m.tau.shape[0], 3)))
-        np.testing.assert_allclose(m.values(x, u), zero.values(x, u), rtol=1e-12, atol=1e-12)
-        shifted = m.with_bias(np.full((m.n_constrained, m.tau.shape[0], 3), 50.0))
-        assert not np.allclose(
-            m.values(x, u), shifted.values(x, u)
-        )  # the bias path is really another path
-
-
 def _differences(m, x, u, epochs, eps_x=1e-2, eps_u=1e-6, value=None):
     """Central differences of h_{k, epochs_k} (or of ``value(x, u)`` ``(K,)``) with Σ recomputed at
     every point: ``(K, 6)`` per m and ``(K, 3)`` per m/s (step k's value depends on x_k and u_k
@@ -269,8 +201,8 @@ def test_gradient_matches_finite_differences(leo, elliptic):
     LEO's millimetre-per-second burns, and SCvx*'s trust region collapsed on that error)."""
     for problem, _, m in (leo, elliptic):
         sc = 10.0 if problem.scenario == "elliptic" else 1.0
-        x, u = _hand_trajectory(problem.n_steps, sc)
-        x = _scaled_to(m, x, u, target=0.05, iters=40)
+        x, u = hand_trajectory(problem.n_steps, sc)
+        x = scaled_to(m, x, u, target=0.05, iters=40)
         value, grad, grad_u = m.linearize(x, u)
         ev = m.evaluate(x, u)
         fd_x, fd_u = _differences(m, x, u, ev.worst_epoch)
@@ -285,83 +217,13 @@ def test_gradient_matches_finite_differences(leo, elliptic):
     # millimetre burns, where the Gates blend and the range dependence weigh most, on the exact model
     problem = scenarios.sample("leo", 1000, 27)
     m = Model.build(problem, "mean-j2").safety
-    x, u = _hand_trajectory(problem.n_steps)
+    x, u = hand_trajectory(problem.n_steps)
     u = 0.2 * u
     ev = m.evaluate(x, u)
     _, grad, grad_u = m.linearize(x, u)
     fd_x, fd_u = _differences(m, x, u, ev.worst_epoch, eps_u=1e-7)
     np.testing.assert_allclose(grad, fd_x, rtol=1e-5, atol=1e-6 * np.abs(fd_x).max())
     np.testing.assert_allclose(grad_u, fd_u, rtol=1e-4, atol=1e-5 * np.abs(fd_u).max())
-
-
-def _numpy_gradients(m, x, u, epochs):
-    """SafetyModel._gradients's h, ∂h/∂x_k, ∂h/∂u_k at ``epochs`` ``(K, P)`` in plain numpy, from the
-    numpy pieces (tests/reference/safety.py: terms, navigation_variance_rate,
-    execution_quadratic_gradient): the reference of the compiled loop (safety_loops.chance_gradients)."""
-    sigma0 = m.initial_covariance(x, u)
-    kk = np.arange(m.n_constrained)[:, None]
-    Bk = m.B[kk, epochs]
-    sigma_r = Bk @ sigma0[:, None] @ np.swapaxes(Bk, -1, -2) + m.q_pos[kk, epochs]
-    _, _, _, (r, jx, ju) = m._gradients(
-        x, u, epochs
-    )  # the positions and their Jacobians (not compiled)
-    xk, uk = x[m.steps], u[m.steps]
-    h, r, sr, std, inv_r2 = terms(m, r, sigma_r)
-    coef = np.where(
-        std > 1e-300, 2.0 * m.q * inv_r2[:, None] ** 2 / np.where(std > 1e-300, std, 1.0), 0.0
-    )
-    dr = -2.0 * inv_r2[:, None, None] * r + coef[..., None] * sr
-    gx, gu = np.einsum("kpcj,kpc->kpj", jx, dr), np.einsum("kpcj,kpc->kpj", ju, dr)
-    v = np.einsum("kpcj,kpc->kpj", Bk, r)
-    pos = np.einsum("kij,kj->ki", m.psi_pos, xk)
-    rng = np.linalg.norm(pos, axis=-1)
-    drho = np.einsum("kij,ki->kj", m.psi_pos, pos) / rng[:, None]
-    nav = np.einsum("kpi,ki->kp", v * v, navigation_variance_rate(rng, m.uncertainty))
-    gx = gx + (0.5 * coef * nav)[..., None] * drho[:, None]
-    w = np.einsum("kia,kpi->kpa", m.cim, v)
-    gu = gu + (0.5 * coef)[..., None] * execution_quadratic_gradient(uk[:, None], w, m.uncertainty)
-    return h, gx, gu
-
-
-@pytest.mark.parametrize("fidelity", ["linear", "mean-j2"])
-def test_compiled_gradients_are_the_numpy_composition(fidelity):
-    """safety_loops.chance_gradients (h and its gradients at three epochs per step, Σ₀'s dependence on
-    the range and the burn included) against the same formulas in numpy, on LEO millimetre burns
-    (the Gates blend) and elliptic metre-per-second ones (ranges on both sides of ρ1 and ρ2)."""
-    rng = np.random.default_rng(3)
-    for problem in (scenarios.sample("leo", 1000, 27), scenarios.sample("elliptic", 1000, 3)):
-        m = Model.build(problem, fidelity).safety
-        x, u = _hand_trajectory(problem.n_steps, 10.0 if problem.scenario == "elliptic" else 1.0)
-        u = u * rng.uniform(0.01, 2.0, size=(problem.n_steps, 1))
-        epochs = rng.integers(0, m.tau.shape[0], size=(m.n_constrained, 3))
-        got = m._gradients(x, u, epochs)[:3]
-        for g, e in zip(got, _numpy_gradients(m, x, u, epochs)):
-            np.testing.assert_allclose(g, e, rtol=1e-10, atol=1e-12 * np.abs(e).max())
-
-
-def test_covariance_sensitivities_match_differences():
-    """The two derivatives the gradient adds for Σ_{k,0}: of Σ_nav's diagonal in the range, and of
-    wᵀ Σ_exe(u) w in the burn, from zero through the blend to large burns."""
-    unc = Uncertainty()
-    rho = np.array([300.0, 1.5e3, 4e3, 9.9e3, 2e4])  # both sides of ρ2 = 1 km and ρ1 = 10 km
-    h = 1e-3
-    fd = (navigation_std(rho + h, unc) ** 2 - navigation_std(rho - h, unc) ** 2) / (2 * h)
-    np.testing.assert_allclose(navigation_variance_rate(rho, unc), fd, rtol=1e-7)
-    rng = np.random.default_rng(5)
-    w = rng.normal(size=(6, 3))
-    u = rng.normal(size=(6, 3)) * np.array([0.0, 1e-4, 2e-3, 1e-2, 0.3, 2.0])[:, None]
-    grad = execution_quadratic_gradient(u, w, unc)
-    fd = np.empty_like(u)
-    for j in range(3):
-        e = np.zeros(3)
-        e[j] = 1e-8
-
-        def q(v):
-            return np.einsum("na,nab,nb->n", w, execution_covariance(v, unc), w)
-
-        fd[:, j] = (q(u + e) - q(u - e)) / 2e-8
-    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
-    assert np.all(grad[0] == 0.0)  # at u = 0 the covariance is stationary (isotropic, even in u)
 
 
 def test_gradient_guard_at_zero_spread(leo):
@@ -377,7 +239,7 @@ def test_gradient_guard_at_zero_spread(leo):
     assert np.all(np.isfinite(value)) and np.all(np.isfinite(grad)) and np.all(np.isfinite(grad_u))
 
 
-# ----- classification ---------------------------------------------------------------------------
+# ----- classification -----------------------------------------------------------------------------
 
 
 def test_far_trajectory_is_safe_and_koz_trajectory_is_not():
@@ -405,35 +267,9 @@ def test_smaller_risk_only_increases_h(leo):
     h2 = strict.evaluate(x, u).h
     assert np.all(h2 >= h1) and np.any(h2 > h1)
     assert np.all(m.with_delta(0.5).evaluate(x, u).h <= h1)  # q(0.5) = 0: deterministic constraint
-    assert risk_quantile(0.5) == 0.0
-    with pytest.raises(ValueError):
-        risk_quantile(0.0)
 
 
-# ----- uncertainty model -----------------------------------------------------------------------
-
-
-def test_navigation_interpolation_hand_values():
-    unc = Uncertainty()
-    np.testing.assert_allclose(
-        navigation_std(500.0, unc), [0.05, 2.0, 1.0, 1.0, 1.0, 1.0], rtol=1e-12
-    )
-    np.testing.assert_allclose(
-        navigation_std(20e3, unc), [0.8, 80.0, 0.8, 0.4, 0.4, 0.8], rtol=1e-12
-    )
-    # ρ = 5 km: s = (4/9) s1 + (5/9) s2
-    np.testing.assert_allclose(
-        navigation_std(5e3, unc), [11 / 30, 20.0, 50.8 / 9, 5.6, 5.6, 50.8 / 9], rtol=1e-12
-    )
-    # the ends of the linear part are continuous
-    np.testing.assert_allclose(navigation_std(1e3, unc), 1e3 * np.array(unc.s2), rtol=1e-12)
-    np.testing.assert_allclose(navigation_std(1e4, unc), 1e4 * np.array(unc.s1), rtol=1e-12)
-    cov = navigation_covariance(np.array([500.0, 5e3]), unc)
-    assert cov.shape == (2, 6, 6)
-    np.testing.assert_allclose(
-        np.diagonal(cov, axis1=-2, axis2=-1), navigation_std(np.array([500.0, 5e3]), unc) ** 2
-    )
-    assert np.count_nonzero(cov - np.diagonal(cov, axis1=-2, axis2=-1)[..., None] * np.eye(6)) == 0
+# ----- the covariance at a trajectory -------------------------------------------------------------
 
 
 def test_navigation_uses_pre_maneuver_range(leo):
@@ -449,123 +285,6 @@ def test_navigation_uses_pre_maneuver_range(leo):
         lin.cim, -1, -2
     )
     np.testing.assert_allclose(cov, expect, rtol=1e-12)
-
-
-@pytest.mark.parametrize("scenario", ["leo", "elliptic"])
-def test_compiled_initial_covariance_is_the_numpy_composition(scenario, request):
-    """safety_loops.initial_covariance = Σ_nav(ρ) + Γ Σ_exe(u) Γᵀ of the numpy forms, over ranges on both
-    sides of ρ2 and ρ1 and burns from zero through the blend (≪ σ_m1) to 1 m/s."""
-    problem, lin, m = request.getfixturevalue(scenario)
-    rng = np.random.default_rng(7)
-    N = problem.n_steps
-    x = rng.normal(size=(N, 6)) * np.geomspace(200.0, 5e4, N)[:, None]
-    u = rng.normal(size=(N, 3)) * np.geomspace(1e-7, 1.0, N)[:, None]
-    u[::7] = 0.0
-    xk, uk = x[m.steps], u[m.steps]
-    rho = np.linalg.norm(np.einsum("kij,kj->ki", m.psi_pos, xk), axis=1)
-    assert rho.min() < problem.uncertainty.rho2 and rho.max() > problem.uncertainty.rho1
-    exe = execution_covariance(uk, problem.uncertainty)
-    expect = navigation_covariance(rho, problem.uncertainty) + m.cim @ exe @ np.swapaxes(
-        m.cim, -1, -2
-    )
-    got = m.initial_covariance(x, u)
-    np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-12 * np.abs(expect).max())
-    assert np.array_equal(got, np.swapaxes(got, -1, -2))  # symmetric to the bit
-
-
-def test_gates_covariance():
-    unc = Uncertainty()
-    u = np.array([0.3, -0.4, 1.2])  # |u| = 1.3 m/s
-    a_m = unc.sigma_m1**2 + unc.sigma_m2**2 * 1.69
-    b_p = unc.sigma_p1**2 + unc.sigma_p2**2 * 1.69
-    w = 1.69 / (1.69 + unc.sigma_m1**2)  # blend towards isotropic, ≈ 1 for a real burn
-    iso = (a_m + 2 * b_p) / 3
-    cov = execution_covariance(u, unc)
-    np.testing.assert_allclose(cov, cov.T, rtol=0, atol=0)
-    assert np.trace(cov) == pytest.approx(a_m + 2 * b_p, rel=1e-12)
-    uh = u / 1.3
-    assert uh @ cov @ uh == pytest.approx(w * a_m + (1 - w) * iso, rel=1e-12)
-    assert uh @ cov @ uh == pytest.approx(a_m, rel=1e-5)  # Gates, to 1e-5, for a 1.3 m/s burn
-    perp = np.cross(uh, [1.0, 0, 0])
-    perp /= np.linalg.norm(perp)
-    assert perp @ cov @ perp == pytest.approx(w * b_p + (1 - w) * iso, rel=1e-12)
-    np.testing.assert_allclose(cov @ uh, (uh @ cov @ uh) * uh, rtol=1e-12)  # û is an eigenvector
-    # zero burns: isotropic with the same trace
-    a0, b0 = unc.sigma_m1**2, unc.sigma_p1**2
-    np.testing.assert_allclose(
-        execution_covariance(np.zeros(3), unc), (a0 + 2 * b0) / 3 * np.eye(3), rtol=1e-12
-    )
-    batch = execution_covariance(np.stack([u, np.zeros(3)]), unc)
-    assert batch.shape == (2, 3, 3)
-    np.testing.assert_allclose(batch[0], cov)
-
-
-def test_gates_covariance_is_continuous_at_zero_burn():
-    """Tiny burns in opposite or orthogonal directions give nearly the same covariance (the raw
-    Gates model would flip a 20:1 anisotropy with the direction of a 1e-7 m/s solver residue)."""
-    unc = Uncertainty()
-    dirs = np.eye(3)
-    for mag in (1e-7, 1e-5):
-        covs = execution_covariance(mag * dirs, unc)
-        spread = np.max(np.abs(covs - covs[0]))
-        assert spread < 1e-3 * np.max(np.abs(covs)) * (mag / 1e-5) ** 2 + 1e-18
-    # and it is Gates for burns well above the 2 mm/s magnitude noise
-    big = execution_covariance(np.array([0.05, 0, 0]), unc)
-    a_m = unc.sigma_m1**2 + unc.sigma_m2**2 * 0.05**2
-    assert big[0, 0] == pytest.approx(a_m, rel=3e-3)
-
-
-# ----- Monte Carlo -----------------------------------------------------------------------------
-
-
-def test_monte_carlo_at_the_limit_stays_below_delta(leo):
-    """Every step scaled so that max_i h = 0: the empirical rate at each (k, i) is ≤ Δ + 3 SE."""
-    problem, _, m = leo
-    x, u = _hand_trajectory(problem.n_steps)
-    x = _scaled_to(m, x, u, target=0.0)
-    ev = m.evaluate(x, u)
-    np.testing.assert_allclose(ev.worst, 0.0, atol=1e-9)
-    res = monte_carlo(m, x, u, 20000, np.random.default_rng(2024))
-    assert res.per_epoch.shape == (m.n_constrained, m.tau.shape[0]) and res.per_step.shape == (
-        m.n_constrained,
-    )
-    assert res.n_samples == 20000 and res.stderr_delta == pytest.approx(
-        np.sqrt(0.003 * 0.997 / 20000)
-    )
-    assert res.max_per_epoch <= m.delta + 3 * res.stderr_delta
-    at_worst = res.per_epoch[np.arange(m.n_constrained), ev.worst_epoch]
-    assert res.max_per_epoch == pytest.approx(res.per_epoch.max())
-    # not vacuous: at the limit the surrogate is close to tight where the sphere looks flat
-    assert at_worst.mean() > m.delta / 4
-    # the any-epoch rate is at least the per-epoch rate
-    assert np.all(res.per_step >= res.per_epoch.max(axis=1))
-
-
-def test_monte_carlo_positive_h_is_unsafe(leo):
-    problem, _, m = leo
-    x, u = _hand_trajectory(problem.n_steps)
-    x = _scaled_to(m, x, u, target=0.1)
-    res = monte_carlo(m, x, u, 2000, np.random.default_rng(5), chunk=700)
-    at_worst = res.per_epoch[np.arange(m.n_constrained), m.evaluate(x, u).worst_epoch]
-    assert at_worst.min() > 30 * m.delta and np.median(at_worst) > 0.5  # far above Δ
-    inside = monte_carlo(
-        m,
-        np.tile([0.0, 100.0, 0, 0, 0, 0], (problem.n_steps, 1)),
-        np.zeros((problem.n_steps, 3)),
-        500,
-        11,
-    )
-    assert inside.per_step.min() == 1.0
-
-
-def test_monte_carlo_is_seeded(leo):
-    problem, _, m = leo
-    x, u = _hand_trajectory(problem.n_steps)
-    a = monte_carlo(m, x, u, 300, np.random.default_rng(9))
-    b = monte_carlo(m, x, u, 300, np.random.default_rng(9))
-    np.testing.assert_array_equal(a.per_epoch, b.per_epoch)
-    with pytest.raises(ValueError):
-        monte_carlo(m, x, u, 0, 1)
 
 
 # ----- the dense drift grid and the exact model ---------------------------------------------------

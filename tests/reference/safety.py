@@ -9,35 +9,35 @@ from __future__ import annotations
 
 import numpy as np
 
-from tradespace.optimize.safety import _U_EPS, _navigation_scale, navigation_std
+from tradespace.optimize.uncertainty import U_EPS, navigation_scale, navigation_std
 
 
 def navigation_variance_rate(rho, unc) -> np.ndarray:
     """d(ρ s(ρ))²/dρ per component, m, shape ``(..., 6)``: the derivative of Σ_nav's diagonal
-    (:func:`tradespace.optimize.safety.navigation_std`; one-sided where s(ρ) has a kink, at ρ1 and
+    (:func:`tradespace.optimize.uncertainty.navigation_std`; one-sided where s(ρ) has a kink, at ρ1 and
     ρ2: the outer segment's)."""
     rho = np.asarray(rho, dtype=float)
-    scale, d_scale = _navigation_scale(rho, unc)
+    scale, d_scale = navigation_scale(rho, unc)
     return 2.0 * rho[..., None] * scale * (scale + rho[..., None] * d_scale)
 
 
 def execution_quadratic_gradient(u, w, unc) -> np.ndarray:
     """∂(wᵀ Σ_exe(u) w)/∂u, (m/s) per unit w², shape ``(..., 3)``: how the Gates covariance
-    (:func:`tradespace.optimize.safety.execution_covariance`, its blend included) seen along a fixed
+    (:func:`tradespace.optimize.uncertainty.execution_covariance`, its blend included) seen along a fixed
     direction w ``(..., 3)`` changes with the burn u ``(..., 3)`` m/s."""
     u, w = np.asarray(u, dtype=float), np.asarray(w, dtype=float)
     s = np.sum(u * u, axis=-1)[..., None]
     c = np.sum(u * w, axis=-1)[..., None]
     W = np.sum(w * w, axis=-1)[..., None]
-    e2 = max(unc.sigma_m1, _U_EPS) ** 2
+    e2 = max(unc.sigma_m1, U_EPS) ** 2
     a_m = unc.sigma_m1**2 + unc.sigma_m2**2 * s
     b_p = unc.sigma_p1**2 + unc.sigma_p2**2 * s
     da, db = 2.0 * unc.sigma_m2**2 * u, 2.0 * unc.sigma_p2**2 * u
     blend = s / (s + e2)
     dblend = 2.0 * e2 * u / (s + e2) ** 2
-    s_safe = np.maximum(s, _U_EPS**2)
+    s_safe = np.maximum(s, U_EPS**2)
     proj = c * c / s_safe  # (û·w)²
-    dproj = 2.0 * c * w / s_safe - np.where(s > _U_EPS**2, 2.0 * c * c * u / s_safe**2, 0.0)
+    dproj = 2.0 * c * w / s_safe - np.where(s > U_EPS**2, 2.0 * c * c * u / s_safe**2, 0.0)
     aligned = b_p * W + (a_m - b_p) * proj
     daligned = W * db + (da - db) * proj + (a_m - b_p) * dproj
     iso = (a_m + 2.0 * b_p) * W / 3.0

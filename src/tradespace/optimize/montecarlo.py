@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tradespace.optimize.safety import SafetyModel, execution_covariance, navigation_std
+from tradespace.optimize.safety import SafetyModel
+from tradespace.optimize.uncertainty import execution_covariance, navigation_std
 
 
 @dataclass(frozen=True)
@@ -93,7 +94,7 @@ def monte_carlo_sources(
     Per constrained maneuver k and sample: a navigation error ν of the pre-maneuver state, ν_j ~
     N(0, (ρ_k s_j(ρ_k))²) (a·ROE, m; ρ_k its range, the table's s); an execution error ε of the
     burn from the Gates model (magnitude along û, pointing across it; the isotropic blend for a
-    burn below σ_m1, as :func:`tradespace.optimize.safety.execution_covariance` states it); the
+    burn below σ_m1, as :func:`tradespace.optimize.uncertainty.execution_covariance` states it); the
     post-maneuver deviation D_x ν + D_u ε with D the impulse's Jacobians in the model's dynamics
     (LTV: I and Γ_k; mean-j2: the exact impulse's); the drift of that deviation with the model's
     drift Jacobian (LTV: B; mean-j2: the exact drift's ∂r/∂x⁺ at every dense epoch) about the mean

@@ -1,4 +1,4 @@
-"""Chance-constrained passive safety: the paper's Gaussian surrogate, its linearization, Monte Carlo.
+"""Chance-constrained passive safety: the paper's Gaussian surrogate and its linearization.
 
 After maneuver k the servicer may lose control and drift. The drift starts from the post-maneuver
 state x⁺_k = x_k + Γ_k u_k (a·ROE, m) and is checked at the drift epochs t_k + τ_i,
@@ -21,22 +21,15 @@ The surrogate linearizes the (concave) function 1 − yᵀΨᵀPΨy about the dr
 function bounds it from above, so h ≤ 0 implies Pr(inside the sphere at epoch i) ≤ Δ exactly for a
 Gaussian drifted state (the linearized unsafe half-space contains the sphere).
 
-Uncertainty model (paper, appendix "Uncertainty models"; the reading of Σ_nav is the one fixed in
-:class:`tradespace.scenarios.Uncertainty`):
+Uncertainty model: :mod:`tradespace.optimize.uncertainty` (navigation and Gates execution
+covariances, the risk quantile). Here they are composed and propagated:
 
-* Navigation, at the PRE-maneuver state x_k: Σ_nav = diag((ρ_k s_j(ρ_k))²) in m² of a·ROE, ρ_k the
-  range |r_RTN(x_k)| (m), s piecewise linear in ρ between s1 (ρ ≥ ρ1) and s2 (ρ ≤ ρ2).
-* Execution (Gates), in RTN: Σ_exe = a_m ûûᵀ + b_p (I − ûûᵀ), a_m = σ_m1² + σ_m2²‖u‖²,
-  b_p = σ_p1² + σ_p2²‖u‖² (m²/s²), û = u/‖u‖. For ‖u‖ < 1e-9 m/s the thrust direction is
-  undefined; it is blended smoothly into the isotropic covariance of the same trace (see
-  :func:`execution_covariance`).
 * Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ; Σ_{k,i+1} = Φ_step Σ_{k,i} Φ_stepᵀ + q_process I₆,
   Φ_step the STM from t_k + τ_i to t_k + τ_{i+1} (no process noise at τ_0). The process-noise part
   does not depend on the trajectory and is precomputed, already mapped to position.
 
-Everything is vectorized over the constrained steps k and the drift epochs i (batched STMs and Ψ of
-:mod:`tradespace.dynamics`, einsum / matmul); there is no Python loop over k or i except the
-sequential drift of the Monte Carlo samples.
+The arithmetic per (k, i) runs in compiled loops (:mod:`tradespace.optimize.safety_loops`); the
+Monte Carlo checks of the surrogate are :mod:`tradespace.optimize.montecarlo`'s.
 """
 
 from __future__ import annotations
@@ -45,94 +38,28 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
-from scipy.special import ndtri  # the standard normal quantile (scipy.stats costs 1 s of import)
 
 from tradespace.dynamics import LinearDynamics, rtn_matrix, stm
 from tradespace.errors import InputError
 from tradespace.jit import contiguous
 from tradespace.optimize import safety_loops
+from tradespace.optimize.uncertainty import loop_parameters, risk_quantile
 from tradespace.orbits import propagate_mean
 from tradespace.roe import qns_to_eroe_matrix
 
-__all__ = [
-    "SafetyModel",
-    "SafetyEvaluation",
-    "navigation_std",
-    "execution_covariance",
-    "risk_quantile",
-]
+__all__ = ["SafetyModel", "SafetyEvaluation"]
 
-_U_EPS = 1e-9  # m/s: guard of û = u/‖u‖ in the Gates covariance
 SMOOTH_TAU = 3e-4  # temperature of the smooth maximum over drift epochs (h is dimensionless: 1 − |r|²/r_k² + ...)
 SMOOTH_EPOCHS = 3  # highest epochs whose weighted gradients make the smooth maximum's gradient
 DRIFT_OVERSAMPLE = 16
 """Dense drift epochs per interval of the paper's N_s grid: passive safety is checked on
 (N_s − 1)·16 + 1 = 465 epochs (46 s apart on the elliptic 6 h drift, 12 s in LEO), and the worst
-of them is the one SCvx* linearizes (docs/optimization.md has the measured clearance this buys:
-on an 8× finer grid no converged drift comes closer to the sphere than 16 m)."""
+of them is the one SCvx* linearizes (why 16: docs/decisions/0002-dense-drift-grid.md)."""
 VIOLATION_TOL = 1e-3
 """h above which a step counts as violated (c_1, CTG): SCvx*'s ε. h is dimensionless; 1e-3 is
 about 0.05 % of r², i.e. a quarter of a metre on the 500 m keep-out sphere, so a trajectory that
 SCvx* calls feasible is not counted as violating by rounding."""
 _SQRT_EPS = 1e-300  # guard of sqrt(rᵀPΣPr) in the gradient
-
-
-def risk_quantile(delta: float) -> float:
-    """q(Δ) = Φ_N⁻¹(1 − Δ), the one-sided standard-normal quantile (Δ = 0.003 → 2.748)."""
-    delta = float(delta)
-    if not 0.0 < delta < 1.0:
-        raise InputError(f"risk level delta must lie in (0, 1), got {delta!r}")
-    return float(ndtri(1.0 - delta))
-
-
-# ----- uncertainty model -----------------------------------------------------------------------
-
-
-def navigation_std(rho, unc) -> np.ndarray:
-    """Navigation standard deviations ρ·s(ρ), m of a·ROE, shape ``(..., 6)``.
-
-    ``rho``: range, m, shape ``(...)``. ``unc``: :class:`tradespace.scenarios.Uncertainty`.
-    s = s1 for ρ ≥ ρ1, s2 for ρ ≤ ρ2, linear in between (the paper's table).
-    """
-    rho = np.asarray(rho, dtype=float)
-    return rho[..., None] * _navigation_scale(rho, unc)[0]
-
-
-def _navigation_scale(rho: np.ndarray, unc) -> tuple[np.ndarray, np.ndarray]:
-    """s(ρ) ``(..., 6)`` (the paper's interpolation between s2 near and s1 far) and ds/dρ per m
-    (zero outside ρ2 < ρ < ρ1: one-sided at the kinks, the outer segment's)."""
-    s1, s2 = np.asarray(unc.s1, dtype=float), np.asarray(unc.s2, dtype=float)
-    span = unc.rho1 - unc.rho2
-    t = (rho - unc.rho2) / span
-    w = np.clip(t, 0.0, 1.0)[..., None]
-    dw = ((t > 0.0) & (t < 1.0)).astype(float)[..., None] / span
-    return w * s1 + (1.0 - w) * s2, dw * (s1 - s2)
-
-
-def execution_covariance(u, unc) -> np.ndarray:
-    """Gates execution-error covariance in RTN, (m/s)², shape ``(..., 3, 3)``.
-
-    ``u``: RTN Δv, m/s, shape ``(..., 3)``. Gates: Σ = a_m ûûᵀ + b_p (I − ûûᵀ) with
-    a_m = σ_m1² + σ_m2²‖u‖² (magnitude, along û), b_p = σ_p1² + σ_p2²‖u‖² (pointing, across û).
-
-    Choice (the paper is silent): the direction û of a burn much smaller than the magnitude noise
-    σ_m1 is itself noise, and the raw model jumps discontinuously with it (an interior-point solver
-    returns "zero" burns of 1e-7 m/s in arbitrary directions, and each would carry a 20:1
-    anisotropic covariance). So the aligned covariance is blended with the isotropic one of the
-    same trace, (a_m + 2 b_p)/3 · I, by the weight w = ‖u‖²/(‖u‖² + σ_m1²): Gates exactly for
-    ‖u‖ ≫ σ_m1 (w = 0.96 at 10 mm/s), isotropic at ‖u‖ = 0, smooth in between.
-    """
-    u = np.asarray(u, dtype=float)
-    un2 = np.sum(u * u, axis=-1)
-    a_m = unc.sigma_m1**2 + unc.sigma_m2**2 * un2
-    b_p = unc.sigma_p1**2 + unc.sigma_p2**2 * un2
-    blend = un2 / (un2 + max(unc.sigma_m1, _U_EPS) ** 2)
-    uhat = u / np.sqrt(np.maximum(un2, _U_EPS**2))[..., None]
-    outer = uhat[..., :, None] * uhat[..., None, :]
-    eye = np.eye(3)
-    aligned = b_p[..., None, None] * eye + (a_m - b_p)[..., None, None] * outer
-    iso = ((a_m + 2.0 * b_p) / 3.0)[..., None, None] * eye
-    return blend[..., None, None] * aligned + (1.0 - blend)[..., None, None] * iso
 
 
 # ----- results ---------------------------------------------------------------------------------
@@ -168,9 +95,8 @@ class SafetyEvaluation:
 
     @cached_property
     def smooth(self) -> np.ndarray:
-        return self.worst + SMOOTH_TAU * np.log(
-            np.exp((self.h - self.worst[:, None]) / SMOOTH_TAU).sum(axis=1)
-        )
+        spread = np.exp((self.h - self.worst[:, None]) / SMOOTH_TAU).sum(axis=1)
+        return self.worst + SMOOTH_TAU * np.log(spread)
 
 
 # ----- the model -------------------------------------------------------------------------------
@@ -202,8 +128,7 @@ class SafetyModel:
     chief_drift: mean chief elements at t_k + τ_i, fields ``(K, N_s)``; kind, j2: the ROE set and J2 flag.
     psi_drift: ``(K, N_s, 3, 6)`` Ψ_pos(t_k + τ_i)/a.
     B:         ``(K, N_s, 3, 6)`` psi_drift @ phi: x⁺_k → drifted RTN position, m per m.
-    q_pos:     ``(K, N_s, 3, 3)`` accumulated process noise mapped to position, m²
-               (zero at τ_0).
+    q_pos:     ``(K, N_s, 3, 3)`` accumulated process noise mapped to position, m² (zero at τ_0).
     q_process: process-noise variance added per drift step, m² (Q = q_process I₆).
     uncertainty: the :class:`tradespace.scenarios.Uncertainty` used.
     position_bias: ``(K, N_s, 3)`` m added to every drifted position, or None: the flown-minus-model
@@ -228,9 +153,7 @@ class SafetyModel:
     noise_epochs: np.ndarray
     oversample: int = 1
     exact: object | None = None
-    exact_frames: tuple | None = (
-        None  # the chief's drift positions and axes (exact model), precomputed
-    )
+    exact_frames: tuple | None = None  # the chief's drift positions and axes (exact), precomputed
     kind: str = "qns"
     j2: bool = True
     position_bias: np.ndarray | None = None
@@ -247,9 +170,8 @@ class SafetyModel:
     @cached_property
     def psi_drift(self) -> np.ndarray:
         """``(K, N_s, 3, 6)`` Ψ_pos(t_k + τ_i)/a (computed on use: the Monte Carlo's position map)."""
-        return rtn_matrix(self.chief_drift, self.kind, position_only=True) / float(
-            self.chief_drift.a[0, 0]
-        )
+        a = float(self.chief_drift.a[0, 0])
+        return rtn_matrix(self.chief_drift, self.kind, position_only=True) / a
 
     @cached_property
     def phi_step(self) -> np.ndarray:
@@ -307,9 +229,8 @@ class SafetyModel:
         # i.e. q Φ_i [Σ_j Φ_j⁻¹ Φ_j⁻ᵀ] Φ_iᵀ (and B_i = Ψ_i Φ_i absorbs the outer Φ_i).
         qp = float(unc.q_process)
         phi_inv = np.linalg.inv(stm(chief_k, tau[None, noise], kind, j2))
-        q_pos = safety_loops.process_noise(
-            contiguous(B), contiguous(phi_inv), contiguous(noise, dtype=bool), qp
-        )
+        flags = contiguous(noise, dtype=bool)
+        q_pos = safety_loops.process_noise(contiguous(B), contiguous(phi_inv), flags, qp)
 
         radius = np.where(t < sp.t_switch, sp.r_ae, sp.r_koz).astype(float)
         d = unc.delta if delta is None else delta
@@ -406,19 +327,13 @@ class SafetyModel:
 
     def with_bias(self, position_bias: np.ndarray | None) -> SafetyModel:
         """The same model with ``position_bias`` ``(K, N_s, 3)`` m added to its drift positions."""
-        if position_bias is not None and np.shape(position_bias) != (
-            self.n_constrained,
-            self.tau.shape[0],
-            3,
-        ):
+        shape = (self.n_constrained, self.tau.shape[0], 3)
+        if position_bias is not None and np.shape(position_bias) != shape:
             raise ValueError(
-                f"position bias must have shape {(self.n_constrained, self.tau.shape[0], 3)}, "
-                f"got {np.shape(position_bias)}"
+                f"position bias must have shape {shape}, got {np.shape(position_bias)}"
             )
-        return replace(
-            self,
-            position_bias=None if position_bias is None else np.asarray(position_bias, dtype=float),
-        )
+        bias = None if position_bias is None else np.asarray(position_bias, dtype=float)
+        return replace(self, position_bias=bias)
 
     def initial_covariance(self, states, controls) -> np.ndarray:
         """Σ_{k,0} = Σ_nav(x_k) + Γ_k Σ_exe(u_k) Γ_kᵀ, m² (a·ROE), shape ``(K, 6, 6)``.
@@ -426,34 +341,13 @@ class SafetyModel:
         ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s. The range is that of
         the pre-maneuver state x_k. Σ_nav = diag(:func:`navigation_std`²) and :func:`execution_covariance`
         composed, in one compiled loop (:func:`tradespace.optimize.safety_loops.initial_covariance`,
-        held to their numpy forms by tests/test_safety.py).
+        held to their numpy forms by tests/test_safety_loops.py).
         """
         xk, uk = self._check(states, controls)
-        unc = self.uncertainty
         return safety_loops.initial_covariance(
-            contiguous(self.psi_pos),
-            contiguous(self.cim),
-            contiguous(xk),
-            contiguous(uk),
-            contiguous(unc.s1),
-            contiguous(unc.s2),
-            float(unc.rho1),
-            float(unc.rho2),
-            float(unc.sigma_m1),
-            float(unc.sigma_m2),
-            float(unc.sigma_p1),
-            float(unc.sigma_p2),
-            _U_EPS,
+            *(contiguous(a) for a in (self.psi_pos, self.cim, xk, uk)),
+            *loop_parameters(self.uncertainty),
         )
-
-    def _position(self, xk) -> np.ndarray:
-        """The pre-maneuver RTN positions Ψ_pos x_k ``(K, 3)`` m whose norm is the navigation range."""
-        return np.einsum("kij,kj->ki", self.psi_pos, xk)
-
-    def position_covariance(self, sigma0) -> np.ndarray:
-        """Σ_r = B Σ_{k,0} Bᵀ + Q^pos, m², shape ``(K, N_s, 3, 3)``; ``sigma0`` ``(K, 6, 6)`` m²."""
-        sigma0 = np.asarray(sigma0, dtype=float)
-        return self.B @ sigma0[:, None] @ np.swapaxes(self.B, -1, -2) + self.q_pos
 
     def values(self, states, controls, sigma0: np.ndarray | None = None) -> np.ndarray:
         """h_{k,i} ``(K, N_s)`` at a trajectory (Σ recomputed at it, or ``sigma0`` ``(K, 6, 6)`` m² given:
@@ -503,7 +397,7 @@ class SafetyModel:
         ``SMOOTH_EPOCHS`` highest epochs (the others weigh < e^(−Δh/τ)). Still one conic constraint
         per maneuver. Why: the worst of 465 dense epochs switches between neighbours as the
         trajectory moves, and the hard maximum's kinks made SCvx*'s trust region collapse near
-        convergence (LEO, seed 1000: of 10 instances where it collapsed, 7 converge with this)."""
+        convergence (docs/decisions/0002-dense-drift-grid.md)."""
         ev = self.evaluate(states, controls) if ev is None else ev
         top, w = self._smooth_epochs(ev)
         _, gx, gu, _ = self._gradients(states, controls, top, ev.sigma0)
@@ -527,9 +421,8 @@ class SafetyModel:
 
         Why: where a drift passes close to the target's centre, h's gradient is useless. Its
         −|r|²/r_k² part vanishes at r = 0, and its 3σ part (a cone in r) points outward, so −∇h
-        points the drift INTO the centre. φ's −|r| part has a unit gradient, so it points outward.
-        Measured on 100 LEO validation scenarios (seed 4242, mean-j2; docs/model.md): the safety
-        repair made 75 % of ART's trajectories passively safe with φ, against 57 % with h.
+        points the drift INTO the centre. φ's −|r| part has a unit gradient, so it points outward
+        (docs/optimization.md, docs/decisions/0005-safety-repair-of-art.md).
         Written with s = |r|²: φ = sqrt(r_k² h + s) − sqrt(s), so
         ∇φ = r_k²/(2S)·∇h + (1/(2S) − 1/(2|r|))·∇s, where S = sqrt(r_k² h + s) and ∇s = 2 Jᵀ r."""
         ev = self.evaluate(states, controls) if ev is None else ev
@@ -537,18 +430,13 @@ class SafetyModel:
         h, gx, gu, (r, jx, ju) = self._gradients(states, controls, top, ev.sigma0)
         r2 = (self.radius**2)[:, None]
         s = np.sum(r * r, axis=-1)
-        dist = np.sqrt(
-            np.maximum(s, 1e-12)
-        )  # m; the guard only where the drift hits the centre exactly
+        dist = np.sqrt(np.maximum(s, 1e-12))  # m; guarded only where the drift hits the centre
         big = np.sqrt(np.maximum(r2 * h + s, 1e-12))  # r_k·sqrt(1 + 2q std) > 0, m
         a, b = r2 / (2.0 * big), 1.0 / (2.0 * big) - 1.0 / (2.0 * dist)
         px = a[..., None] * gx + (2.0 * b)[..., None] * np.einsum("kpcj,kpc->kpj", jx, r)
         pu = a[..., None] * gu + (2.0 * b)[..., None] * np.einsum("kpcj,kpc->kpj", ju, r)
-        return (
-            np.einsum("kp,kp->k", w, big - dist),
-            np.einsum("kp,kpj->kj", w, px),
-            np.einsum("kp,kpj->kj", w, pu),
-        )
+        value = np.einsum("kp,kp->k", w, big - dist)
+        return value, np.einsum("kp,kpj->kj", w, px), np.einsum("kp,kpj->kj", w, pu)
 
     def linearize(self, states, controls, epochs=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Value and gradients of h at one epoch per constrained step, for the SCP subproblem.
@@ -582,17 +470,12 @@ class SafetyModel:
             r = np.einsum("kpcj,kj->kpc", Bk, xk + np.einsum("kij,kj->ki", self.cim, uk))
             jx, ju = Bk, Bk @ self.cim[:, None]  # (K, P, 3, 6), (K, P, 3, 3)
         else:
-            J = self.exact.jacobians(
-                states, controls
-            )  # the dynamics rows' at this reference: computed once
-            xplus, dplus_dx, dplus_du = (
-                J.x_plus[self.steps],
-                J.d_plus_dx[self.steps],
-                J.d_plus_du[self.steps],
-            )
-            frames = tuple(
-                f[kk, epochs] for f in self.exact_frames
-            )  # the chief's, at these grid epochs
+            # the dynamics rows' Jacobians at this reference (computed once), and the chief's
+            # frames at these grid epochs
+            J = self.exact.jacobians(states, controls)
+            st = self.steps
+            xplus, dplus_dx, dplus_du = J.x_plus[st], J.d_plus_dx[st], J.d_plus_du[st]
+            frames = tuple(f[kk, epochs] for f in self.exact_frames)
             r, jp = self.exact.drift_positions(
                 self.steps, xplus, self.tau[epochs], jacobian=True, frames=frames
             )
@@ -602,22 +485,13 @@ class SafetyModel:
         # ∂h/∂r = −2Pr + 2qPΣ_rPr/std chained through r's Jacobians, plus Σ_{k,0}'s own dependence on
         # the trajectory: ∂h/∂Σ₀ = q/(r_k⁴ std) v vᵀ with v = Bᵀr, through the range of x_k
         # (navigation_variance_rate) and the burn u_k (execution_quadratic_gradient): one compiled
-        # loop (tests/test_safety.py holds it to those numpy forms, tests/reference/safety.py).
-        unc = self.uncertainty
+        # loop (tests/test_safety_loops.py holds it to those numpy forms, tests/reference/safety.py).
+        fixed = (r, jx, ju, Bk, sigma0, self.q_pos[kk, epochs], 1.0 / self.radius**2)
         h, gx, gu = safety_loops.chance_gradients(
-            *(
-                contiguous(a)
-                for a in (r, jx, ju, Bk, sigma0, self.q_pos[kk, epochs], 1.0 / self.radius**2)
-            ),
+            *(contiguous(a) for a in fixed),
             float(self.q),
-            *(contiguous(a) for a in (xk, uk, self.psi_pos, self.cim, unc.s1, unc.s2)),
-            float(unc.rho1),
-            float(unc.rho2),
-            float(unc.sigma_m1),
-            float(unc.sigma_m2),
-            float(unc.sigma_p1),
-            float(unc.sigma_p2),
-            _U_EPS,
+            *(contiguous(a) for a in (xk, uk, self.psi_pos, self.cim)),
+            *loop_parameters(self.uncertainty),
             _SQRT_EPS,
         )
         return h, gx, gu, (r, jx, ju)

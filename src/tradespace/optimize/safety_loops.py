@@ -11,7 +11,7 @@ Why compiled (numba, ``cache=True``, :mod:`tradespace.jit`): the numpy forms are
 operations on arrays of (K, 3, 3) or (K, M, 3, 6) elements, each paying numpy's dispatch
 (measurements: docs/mission.md). The numpy forms the tests hold these to are
 :mod:`tradespace.dynamics`' (B) and, for the rest, tests/reference/safety.py
-(``tests/test_safety_loops.py``, ``tests/test_safety.py``).
+(``tests/test_safety_loops.py``).
 """
 
 from __future__ import annotations
@@ -101,11 +101,11 @@ def initial_covariance(
     :meth:`tradespace.optimize.safety.SafetyModel.initial_covariance`, one step at a time: the
     navigation diag((ρ s(ρ))²) at the pre-maneuver range ρ = |Ψ_pos x_k| (m) and Gates's execution
     covariance of the burn u_k (m/s), blended toward its isotropic part below σ_m1
-    (:func:`tradespace.optimize.safety.execution_covariance`). psi_pos ``(K, 3, 6)``, cim ``(K, 6, 3)``
+    (:func:`tradespace.optimize.uncertainty.execution_covariance`). psi_pos ``(K, 3, 6)``, cim ``(K, 6, 3)``
     m per m/s, xk ``(K, 6)`` m, uk ``(K, 3)`` m/s, s1, s2 ``(6,)``; the rest the
     :class:`tradespace.scenarios.Uncertainty`'s scalars. Why compiled: the numpy form is ~30 array
     operations on (K, 3, 3) arrays (docs/mission.md). Its numpy form: tests/reference/safety.py's
-    navigation_covariance and :func:`tradespace.optimize.safety.execution_covariance`."""
+    navigation_covariance and :func:`tradespace.optimize.uncertainty.execution_covariance`."""
     K = xk.shape[0]
     out = np.zeros((K, 6, 6))
     span = rho1 - rho2
@@ -205,6 +205,62 @@ def _navigation_rate(psi_pos, xk, k, s1, s2, rho2, span, drho, rate):
         rate[j] = 2.0 * rng * scale * (scale + rng * (dw * (s1[j] - s2[j])))
 
 
+@compiled(inline="always")
+def _burn_terms(u, sigma_m1, sigma_m2, sigma_p1, sigma_p2, e2, u_eps):
+    """The Gates covariance's scalars of one burn u ``(3,)`` m/s: ‖u‖² and max(‖u‖², u_eps²)
+    ((m/s)²), a_m and b_p ((m/s)²), and the isotropic blend's weight (execution_quadratic_gradient,
+    tests/reference/safety.py)."""
+    su = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+    a_m = sigma_m1 * sigma_m1 + sigma_m2 * sigma_m2 * su
+    b_p = sigma_p1 * sigma_p1 + sigma_p2 * sigma_p2 * su
+    blend = su / (su + e2)
+    return su, max(su, u_eps * u_eps), a_m, b_p, blend
+
+
+@compiled(inline="always")
+def _drift_covariance(B, S0, Q, out):
+    """Σ_r = B Σ₀ Bᵀ + Q^pos ``(3, 3)`` m² of one drift epoch into ``out``, from B ``(3, 6)``,
+    Σ₀ ``(6, 6)`` m² and Q^pos ``(3, 3)`` m²."""
+    for a in range(3):
+        for b in range(3):
+            acc = 0.0
+            for i in range(6):
+                row = 0.0
+                for j in range(6):
+                    row += S0[i, j] * B[b, j]
+                acc += B[a, i] * row
+            out[a, b] = acc + Q[a, b]
+
+
+@compiled(inline="always")
+def _execution_gradient(G, v, u, burn, e2, sigma_m2, sigma_p2, u_eps, half, wv, out):
+    """Adds half·∂(wᵀ Σ_exe(u) w)/∂u (w = Γᵀv) into ``out`` ``(3,)``, per m/s: how Σ₀ seen along
+    v = Bᵀr ``(6,)`` changes with the burn u ``(3,)`` m/s. G ``(6, 3)`` Γ_k, ``burn``
+    :func:`_burn_terms`'s, wv a scratch ``(3,)`` (execution_quadratic_gradient,
+    tests/reference/safety.py)."""
+    su, s_safe, a_m, b_p, blend = burn
+    for a in range(3):
+        acc = 0.0
+        for i in range(6):
+            acc += G[i, a] * v[i]
+        wv[a] = acc
+    c = u[0] * wv[0] + u[1] * wv[1] + u[2] * wv[2]
+    W = wv[0] * wv[0] + wv[1] * wv[1] + wv[2] * wv[2]
+    proj = c * c / s_safe
+    aligned = b_p * W + (a_m - b_p) * proj
+    iso = (a_m + 2.0 * b_p) * W / 3.0
+    for a in range(3):
+        ua = u[a]
+        da, db = 2.0 * sigma_m2 * sigma_m2 * ua, 2.0 * sigma_p2 * sigma_p2 * ua
+        dblend = 2.0 * e2 * ua / (su + e2) ** 2
+        dproj = 2.0 * c * wv[a] / s_safe - (
+            2.0 * c * c * ua / s_safe**2 if su > u_eps * u_eps else 0.0
+        )
+        daligned = W * db + (da - db) * proj + (a_m - b_p) * dproj
+        diso = (da + 2.0 * db) * W / 3.0
+        out[a] += half * (dblend * (aligned - iso) + blend * daligned + (1.0 - blend) * diso)
+
+
 @compiled
 def chance_gradients(
     r,
@@ -232,7 +288,7 @@ def chance_gradients(
 ):
     """h and its gradients at P drift epochs per constrained step, Σ₀'s own dependence on the
     trajectory included (what :meth:`tradespace.optimize.safety.SafetyModel._gradients` returns; its
-    numpy form, term by term: tests/test_safety.py's ``_numpy_gradients``): values ``(K, P)``,
+    numpy form, term by term: tests/test_safety_loops.py's ``_numpy_gradients``): values ``(K, P)``,
     ∂h/∂x_k ``(K, P, 6)`` per m, ∂h/∂u_k ``(K, P, 3)`` per m/s. r ``(K, P, 3)`` m the drifted
     positions, jx ``(K, P, 3, 6)`` and ju ``(K, P, 3, 3)`` their Jacobians in x_k and u_k (linear: B
     and BΓ; mean-j2: the exact drift's), Bk ``(K, P, 3, 6)`` and q_k ``(K, P, 3, 3)`` m² the LTV maps
@@ -246,37 +302,16 @@ def chance_gradients(
     gu = np.zeros((K, P, 3))
     span = rho1 - rho2
     e2 = max(sigma_m1, u_eps) ** 2
-    sr, dr, v, S3, rate, drho, wv = (
-        np.empty(3),
-        np.empty(3),
-        np.empty(6),
-        np.empty((3, 3)),
-        np.empty(6),
-        np.empty(6),
-        np.empty(3),
-    )
+    sr, dr, wv, S3 = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3))
+    v, rate, drho = np.empty(6), np.empty(6), np.empty(6)
     for k in range(K):
         _navigation_rate(psi_pos, xk, k, s1, s2, rho2, span, drho, rate)
-        # the burn's execution-covariance terms (execution_quadratic_gradient, tests/reference/safety.py)
-        u0, u1, u2 = uk[k, 0], uk[k, 1], uk[k, 2]
-        su = u0 * u0 + u1 * u1 + u2 * u2
-        a_m = sigma_m1 * sigma_m1 + sigma_m2 * sigma_m2 * su
-        b_p = sigma_p1 * sigma_p1 + sigma_p2 * sigma_p2 * su
-        blend = su / (su + e2)
-        s_safe = max(su, u_eps * u_eps)
+        burn = _burn_terms(uk[k], sigma_m1, sigma_m2, sigma_p1, sigma_p2, e2, u_eps)
         ir2 = inv_r2[k]
         for pp in range(P):
             B = Bk[k, pp]
-            # Σ_r = B Σ₀ Bᵀ + Q, then h (terms, tests/reference/safety.py)
-            for a in range(3):
-                for b in range(3):
-                    acc = 0.0
-                    for i in range(6):
-                        row = 0.0
-                        for j in range(6):
-                            row += sigma0[k, i, j] * B[b, j]
-                        acc += B[a, i] * row
-                    S3[a, b] = acc + q_k[k, pp, a, b]
+            # Σ_r = B Σ₀ Bᵀ + Q, then h and ∂h/∂r (terms, tests/reference/safety.py)
+            _drift_covariance(B, sigma0[k], q_k[k, pp], S3)
             x0, x1, x2 = r[k, pp, 0], r[k, pp, 1], r[k, pp, 2]
             for a in range(3):
                 sr[a] = S3[a, 0] * x0 + S3[a, 1] * x1 + S3[a, 2] * x2
@@ -297,34 +332,15 @@ def chance_gradients(
                 gu[k, pp, j] = (
                     ju[k, pp, 0, j] * dr[0] + ju[k, pp, 1, j] * dr[1] + ju[k, pp, 2, j] * dr[2]
                 )
+            # Σ₀'s own dependence: through the navigation range of x_k, and the burn u_k
             half = 0.5 * coef
             nav = 0.0
             for j in range(6):
                 nav += v[j] * v[j] * rate[j]
             for j in range(6):
                 gx[k, pp, j] += half * nav * drho[j]
-            for a in range(3):
-                acc = 0.0
-                for i in range(6):
-                    acc += cim[k, i, a] * v[i]
-                wv[a] = acc
-            c = u0 * wv[0] + u1 * wv[1] + u2 * wv[2]
-            W = wv[0] * wv[0] + wv[1] * wv[1] + wv[2] * wv[2]
-            proj = c * c / s_safe
-            aligned = b_p * W + (a_m - b_p) * proj
-            iso = (a_m + 2.0 * b_p) * W / 3.0
-            for a in range(3):
-                ua = uk[k, a]
-                da, db = 2.0 * sigma_m2 * sigma_m2 * ua, 2.0 * sigma_p2 * sigma_p2 * ua
-                dblend = 2.0 * e2 * ua / (su + e2) ** 2
-                dproj = 2.0 * c * wv[a] / s_safe - (
-                    2.0 * c * c * ua / s_safe**2 if su > u_eps * u_eps else 0.0
-                )
-                daligned = W * db + (da - db) * proj + (a_m - b_p) * dproj
-                diso = (da + 2.0 * db) * W / 3.0
-                gu[k, pp, a] += half * (
-                    dblend * (aligned - iso) + blend * daligned + (1.0 - blend) * diso
-                )
+            G, u = cim[k], uk[k]
+            _execution_gradient(G, v, u, burn, e2, sigma_m2, sigma_p2, u_eps, half, wv, gu[k, pp])
     return h, gx, gu
 
 
@@ -445,39 +461,19 @@ def process_noise(B, phi_inv, noise, q):
     return out
 
 
+_WARM_UNCERTAINTY = (1e4, 1e3, 2e-3, 3e-4, 3e-4, 3e-4, 1e-9)
+"""ρ1, ρ2 (m), σ_m1, σ_m2, σ_p1, σ_p2 and u_eps of the warm-ups' uncertainty."""
+
+
 @warms(0, top_epochs, chance_gradients, drift_maps, process_noise)
 def _warm_gradients_and_maps() -> None:
     """The highest epochs, the gradients, and the drift maps with their process noise."""
     top_epochs(np.zeros((1, 4)), 3)
-    z6, r3, j6, j3 = (
-        np.zeros((1, 6)),
-        np.ones((1, 1, 3)),
-        np.zeros((1, 1, 3, 6)),
-        np.zeros((1, 1, 3, 3)),
-    )
+    z6, r3, z3 = np.zeros((1, 6)), np.ones((1, 1, 3)), np.zeros((1, 3))
+    j6, j3, s0 = np.zeros((1, 1, 3, 6)), np.zeros((1, 1, 3, 3)), np.zeros((1, 6, 6))
+    p36, c63, unc = np.zeros((1, 3, 6)), np.zeros((1, 6, 3)), _WARM_UNCERTAINTY
     chance_gradients(
-        r3,
-        j6,
-        j3,
-        j6,
-        np.zeros((1, 6, 6)),
-        j3,
-        np.ones(1),
-        3.0,
-        z6,
-        np.zeros((1, 3)),
-        np.zeros((1, 3, 6)),
-        np.zeros((1, 6, 3)),
-        z6[0],
-        z6[0],
-        1e4,
-        1e3,
-        2e-3,
-        3e-4,
-        3e-4,
-        3e-4,
-        1e-9,
-        1e-300,
+        r3, j6, j3, j6, s0, j3, np.ones(1), 3.0, z6, z3, p36, c63, z6[0], z6[0], *unc, 1e-300
     )
     maps = drift_maps(np.array([[7.0e6, 0.01, 0.9, 0.1, 0.2, 0.3]]), np.zeros(2), True)
     process_noise(
@@ -488,25 +484,9 @@ def _warm_gradients_and_maps() -> None:
 @warms(1, initial_covariance, chance_values, ltv_chance_values)
 def _warm_values() -> None:
     """Σ₀ and the values."""
-    z6, j3 = np.zeros((1, 6)), np.zeros((1, 1, 3, 3))
-    initial_covariance(
-        np.zeros((1, 3, 6)),
-        np.zeros((1, 6, 3)),
-        z6,
-        np.zeros((1, 3)),
-        z6[0],
-        z6[0],
-        1e4,
-        1e3,
-        2e-3,
-        3e-4,
-        3e-4,
-        3e-4,
-        1e-9,
-    )
-    chance_values(
-        np.ones((1, 1, 3)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), j3, np.ones(1), 3.0
-    )
-    ltv_chance_values(
-        np.ones((1, 6)), np.zeros((1, 1, 3, 6)), np.zeros((1, 6, 6)), j3, np.ones(1), 3.0
-    )
+    z6, j3, s0 = np.zeros((1, 6)), np.zeros((1, 1, 3, 3)), np.zeros((1, 6, 6))
+    b36 = np.zeros((1, 1, 3, 6))
+    p36, c63, z3 = np.zeros((1, 3, 6)), np.zeros((1, 6, 3)), np.zeros((1, 3))
+    initial_covariance(p36, c63, z6, z3, z6[0], z6[0], *_WARM_UNCERTAINTY)
+    chance_values(np.ones((1, 1, 3)), b36, s0, j3, np.ones(1), 3.0)
+    ltv_chance_values(np.ones((1, 6)), b36, s0, j3, np.ones(1), 3.0)
