@@ -2,7 +2,7 @@
 
 Run:  python benchmarks/bench_flights.py [--bodies 547] [--samples 1857] [--seed 0]
 
-Three measurements, the source of the figures in `flight.propagate_bodies` and docs/mission.md:
+Three measurements, the source of the figures in docs/mission.md:
 
 1. **Against `solve_ivp` flown alone** (DOP853, the flights' rtol 1e-11 and atol 1e-5 m / 1e-8 m/s),
    on random orbits (a 7000–10000 km, e < 0.3) over 6 h: the largest position difference.
@@ -23,7 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from tradespace import flight_loops, jit
-from tradespace.flight import _ATOL, _ATOL_6, _RTOL, _dop853, integrate_bodies
+from tradespace.flight.integrate import _ATOL, _ATOL_6, _RTOL, _dop853, integrate_bodies
 from tradespace.orbits import OrbitalElements, elements_to_rv
 
 HOURS_6 = 21600.0

@@ -304,7 +304,7 @@ def rtn_offsets(y, chief_of, n_chiefs):
 
 @warms(1, fly_bodies, gravity_rhs, rtn_offsets)
 def _warm_flight() -> None:
-    """The flight, with arrays of the shapes of DOP853's tableau (tradespace.flight._dop853)."""
+    """The flight, with arrays of the shapes of DOP853's tableau (tradespace.flight.integrate._dop853)."""
     tableau = (np.zeros((16, 16)), np.zeros(12), np.zeros(13), np.zeros(13), np.zeros((4, 16)))
     fly_bodies(
         np.array([[7.0e6, 0.0, 0.0, 0.0, 7.5e3, 0.0]]),
