@@ -221,18 +221,10 @@ def _cost_rows(records: list[dict]) -> list[tuple]:
     return rows
 
 
-def write_html(
-    records: list[dict], summary: dict[str, Any], markdown: str, files: list[Path], path: Path
-) -> Path:
-    """report.html of an evaluation: one self-contained page (offline) with interactive success rates
-    per c₁ bin (hover: n and rate; click the legend to toggle a method), the cost prediction per
-    scenario (hover: scenario, J*, J_ART, J_CVX), the summary tables and the PNG figures."""
-    import base64
-    import html
-
+def _success_bars(summary: dict[str, Any]):
+    """The SCP success rate (%) per c₁ bin of the CVX solution, one bar group per SCP method."""
     import plotly.graph_objects as go
 
-    from tradespace.atomic import atomic_write_text
     from tradespace.mission import interactive
 
     bars = go.Figure()
@@ -258,6 +250,13 @@ def write_html(
         height=460,
         template="plotly_white",
     )
+    return bars
+
+
+def _cost_scatter(records: list[dict]):
+    """J_ART − J_CVX against J* − J_CVX (m/s) per scenario, with the lines y = x and y = 2x."""
+    import plotly.graph_objects as go
+
     scatter = go.Figure()
     rows = _cost_rows(_ok(records))
     if rows:
@@ -306,6 +305,23 @@ def write_html(
         height=520,
         template="plotly_white",
     )
+    return scatter
+
+
+def write_html(
+    records: list[dict], summary: dict[str, Any], markdown: str, files: list[Path], path: Path
+) -> Path:
+    """report.html of an evaluation: one self-contained page (offline) with interactive success rates
+    per c₁ bin (hover: n and rate; click the legend to toggle a method), the cost prediction per
+    scenario (hover: scenario, J*, J_ART, J_CVX), the summary tables and the PNG figures."""
+    import base64
+    import html
+
+    from tradespace.atomic import atomic_write_text
+    from tradespace.mission import interactive
+
+    bars = _success_bars(summary)
+    scatter = _cost_scatter(records)
     imgs = "".join(
         f'<figure><img alt="{html.escape(f.stem)}" src="data:image/png;base64,'
         f'{base64.b64encode(Path(f).read_bytes()).decode()}"/></figure>'

@@ -57,9 +57,13 @@ def div(fig, div_id: str) -> str:
 
 def pareto_figures(result) -> list[str]:
     """The trade study's interactive figures (``result``: a ParetoResult) as ``<div>``s."""
+    return [div(_front_figure(result), "pareto-front"), div(_rt_figure(result), "trajectories-rt")]
+
+
+def _front_figure(result):
+    """Δv (m/s) against flight time (h) per method, and the front of the best safe refinements."""
     import plotly.graph_objects as go
 
-    from tradespace.dynamics import coast_arcs
     from tradespace.mission.pareto import LABELS, METHODS
 
     front = go.Figure()
@@ -115,6 +119,15 @@ def pareto_figures(result) -> list[str]:
         height=480,
         template="plotly_white",
     )
+    return front
+
+
+def _rt_figure(result):
+    """The trajectories in the target's RT plane (km), with the safety domain drawn to scale."""
+    import plotly.graph_objects as go
+
+    from tradespace.dynamics import coast_arcs
+    from tradespace.mission.pareto import LABELS, METHODS
 
     rt = go.Figure()
     safety = result.problems[0].safety
@@ -182,7 +195,7 @@ def pareto_figures(result) -> list[str]:
         ],
     )
     rt.update_yaxes(scaleanchor="x", scaleratio=1)
-    return [div(front, "pareto-front"), div(rt, "trajectories-rt")]
+    return rt
 
 
 def sweep_figure(result) -> str:
