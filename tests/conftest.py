@@ -77,3 +77,35 @@ def leo_run(tmp_path_factory):
     )
     assert rc == 0
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_data(tmp_path_factory):
+    """A six-instance LEO dataset (seed 21) shared by the model's tests."""
+    from tradespace import dataset
+
+    out = tmp_path_factory.mktemp("tiny-data")
+    dataset.generate("leo", 6, out, seed=21, shard_size=3, workers=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_model(tiny_data, tmp_path_factory):
+    """model_helpers.TINY trained 400 steps on ``tiny_data``: (its directory, the TrainResult)."""
+    from dataclasses import replace
+
+    from model_helpers import TINY
+
+    from tradespace.model.train import TRAIN_PRESETS, train
+
+    out = tmp_path_factory.mktemp("tiny-model")
+    cfg = replace(
+        TRAIN_PRESETS["cpu"],
+        lr=3e-3,
+        batch_size=8,
+        warmup_steps=0,
+        eval_every=50,
+        checkpoint_every=100,
+    )
+    res = train(tiny_data, out, max_steps=400, progress=False, model_config=TINY, train_config=cfg)
+    return out, res

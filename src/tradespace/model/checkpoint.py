@@ -118,7 +118,7 @@ class Checkpoint:
 
     The torch network (:attr:`net`) is built from the weights on first use: a rollout run by ONNX
     Runtime from the cached graph (:mod:`tradespace.model.compiled`) never needs it, and importing
-    torch costs seconds (3 s, and 0.6 s more at exit, on the 2-core machine)."""
+    torch costs seconds (docs/decisions/0008-onnx-decoding-step.md)."""
 
     _net: ART | None  # the network, or None until :attr:`net` builds it from ``_weights``
     config: ARTConfig
@@ -200,10 +200,21 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
     The config, the weights' checksum and their values (finite) are checked here; that the weights
     fit the config is checked when the torch network is built (:attr:`Checkpoint.net`), and an
     exported graph is keyed by the config, so a stale one is never run with another."""
-    from safetensors import SafetensorError
-    from safetensors.numpy import load_file
-
     directory = Path(directory)
+    doc = _read_config(directory)
+    expected, cfg, norm, trained_for = _parse_config(directory, doc)
+    state = _read_weights(directory, expected)
+    if scenario is not None and trained_for != scenario:
+        raise CheckpointError(f"{directory}: a model of the {trained_for} scenario, not {scenario}")
+    meta = {k: v for k, v in doc.items() if k not in _RESERVED}
+    return Checkpoint(
+        None, cfg, norm, trained_for, meta, directory, expected, _weights=state, _device=device
+    )
+
+
+def _read_config(directory: Path) -> dict:
+    """config.json of a checkpoint directory, read and checked for its format, its version and a
+    weights checksum (CheckpointError otherwise)."""
     if not directory.is_dir():
         raise CheckpointError(f"{directory}: no such checkpoint directory")
     for name in (CONFIG, WEIGHTS):
@@ -225,6 +236,12 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
             f"{directory / CONFIG}: no {CHECKSUM} (the checkpoint predates weight checksums and "
             f"its weights cannot be verified); retrain it or use a shipped model"
         )
+    return doc
+
+
+def _parse_config(directory: Path, doc: dict) -> tuple[str, ARTConfig, Normalization, str]:
+    """config.json's weights checksum, model config, normalization and scenario, each validated
+    and checked against the others (a one-line CheckpointError naming the field otherwise)."""
     try:
         expected = doc[CHECKSUM]
         if not (
@@ -254,6 +271,15 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
         raise CheckpointError(f"{directory / CONFIG}: malformed (missing {exc})") from None
     except (TypeError, ValueError) as exc:
         raise CheckpointError(f"{directory / CONFIG}: malformed ({_one_line(exc)})") from None
+    return expected, cfg, norm, trained_for
+
+
+def _read_weights(directory: Path, expected: str) -> dict:
+    """The weights file, name → numpy array, once its SHA-256 matches ``expected`` and every
+    floating-point tensor is finite (CheckpointError otherwise)."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load_file
+
     try:
         actual = file_sha256(directory / WEIGHTS)
     except OSError as exc:
@@ -284,12 +310,7 @@ def load(directory: Path | str, device: str = "cpu", scenario: str | None = None
             f"{directory / WEIGHTS}: tensor {bad} holds NaN or infinite values (a diverged "
             f"training run?); retrain"
         )
-    if scenario is not None and trained_for != scenario:
-        raise CheckpointError(f"{directory}: a model of the {trained_for} scenario, not {scenario}")
-    meta = {k: v for k, v in doc.items() if k not in _RESERVED}
-    return Checkpoint(
-        None, cfg, norm, trained_for, meta, directory, expected, _weights=state, _device=device
-    )
+    return state
 
 
 def _build(weights: dict, cfg: ARTConfig, device: str, directory: Path | None) -> ART:

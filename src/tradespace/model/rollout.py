@@ -26,7 +26,14 @@ import numpy as np
 from tradespace.dynamics import LinearDynamics, propagate, stack, step
 from tradespace.errors import InputError
 from tradespace.model.checkpoint import Checkpoint
-from tradespace.model.tokens import ZEM_DIM, drift_to_end, observation, zero_effort_miss
+from tradespace.model.config import ARTConfig
+from tradespace.model.tokens import (
+    ZEM_DIM,
+    Normalization,
+    drift_to_end,
+    observation,
+    zero_effort_miss,
+)
 from tradespace.optimize import closing as terminal
 from tradespace.optimize.result import Solution
 from tradespace.scenarios import Problem
@@ -46,9 +53,8 @@ class RolloutResult:
     runtime_s: float
     dv_raw: np.ndarray
     backend: str = "eager"  # how the network's step ran: "onnx" or "eager"
-    timing: dict[str, float] | None = (
-        None  # s: setup, network, loop (dynamics, RTG, clipping), closing
-    )
+    # s: setup, network, loop (dynamics, RTG, clipping), closing
+    timing: dict[str, float] | None = None
 
     def reordered(self, rows: np.ndarray) -> RolloutResult:
         """The same batch with its trajectories in the order ``rows`` (indices into this one)."""
@@ -157,11 +163,7 @@ def _rollout_sorted(
     x0 = np.stack([p.x0 for p in problems]).astype(float)
     xf = np.stack([p.xf for p in problems])
     u_max = np.array([p.u_max for p in problems])
-    obs = np.zeros((B, N, 0), np.float32) if cfg.obs_dim else None
-    if cfg.obs_dim - ZEM_DIM * cfg.zem:
-        obs = observation(
-            np.stack([p.chief.as_array() for p in problems]), np.array([p.dt for p in problems]), N
-        ).astype(np.float32)
+    obs = _observations(cfg, problems, N)
     drift = drift_to_end(stm, n) if cfg.zem else None
     f32 = lambda a: np.asarray(a, dtype=np.float32)  # noqa: E731  (the network's inputs)
     goal = f32(norm.state(xf))
@@ -190,17 +192,7 @@ def _rollout_sorted(
         t1 = time.perf_counter()
         o = None if obs is None else obs[:live, k]
         if drift is not None:  # the zero-effort miss of this step's state
-            o = np.concatenate(
-                [
-                    o,
-                    f32(
-                        norm.zem(
-                            zero_effort_miss(drift[:live, k : k + 1], xs[:, None], xf[:live])[:, 0]
-                        )
-                    ),
-                ],
-                axis=1,
-            )
+            o = np.concatenate([o, _zem(norm, drift[:live, k : k + 1], xs, xf[:live])], axis=1)
         u_n = dec.step(cache, k, goal[:live], f32(norm.state(xs)), r, ctg[:live], o, u_prev)
         t_net += time.perf_counter() - t1
         u = norm.control_inverse(u_n.astype(float))
@@ -219,6 +211,46 @@ def _rollout_sorted(
     term = np.linalg.norm(
         terminal.arrival(states[rows, last], cim[rows, last], controls[rows, last]) - xf, axis=1
     )
+    states = _close(stm, cim, x0, controls, xf, n, close_terminal, closing, closing_steps)
+    dv = np.linalg.norm(controls, axis=2).sum(1)
+    t3 = time.perf_counter()
+    timing = {"setup": t_loop0 - t0, "network": t_net, "loop": t_loop, "closing": t3 - t2}
+    return RolloutResult(states, controls, n, dv, term, t3 - t0, dv_raw, dec.name, timing)
+
+
+def _observations(cfg: ARTConfig, problems: list[Problem], N: int) -> np.ndarray | None:
+    """The observation of every step but its zero-effort miss, (B, N, obs_dim − 6·zem) float32:
+    the chief's elements and Δt where the model observes them, else (B, N, 0) for a zem-only
+    model, or None for a model without observations."""
+    B = len(problems)
+    obs = np.zeros((B, N, 0), np.float32) if cfg.obs_dim else None
+    if cfg.obs_dim - ZEM_DIM * cfg.zem:
+        obs = observation(
+            np.stack([p.chief.as_array() for p in problems]), np.array([p.dt for p in problems]), N
+        ).astype(np.float32)
+    return obs
+
+
+def _zem(norm: Normalization, drift: np.ndarray, xs: np.ndarray, xf: np.ndarray) -> np.ndarray:
+    """The normalized zero-effort miss of the states ``xs`` (L, 6) m, float32 (L, 6), from their
+    drift maps to the last epoch ``drift`` (L, 1, 6, 6) and waypoints ``xf`` (L, 6) m."""
+    return np.asarray(norm.zem(zero_effort_miss(drift, xs[:, None], xf)[:, 0]), dtype=np.float32)
+
+
+def _close(
+    stm: np.ndarray,
+    cim: np.ndarray,
+    x0: np.ndarray,
+    controls: np.ndarray,
+    xf: np.ndarray,
+    n: np.ndarray,
+    close_terminal: int | None,
+    closing: str,
+    closing_steps: int,
+) -> np.ndarray:
+    """The terminal closing of the rolled-out ``controls`` (B, N, 3) m/s, in place (the last
+    ``close_terminal`` impulses, None: all; 0: none), and the states flown with them (B, N, 6) m,
+    zero past each horizon ``n``."""
     if close_terminal is None or close_terminal > 0:
         for horizon in np.unique(n):  # trajectories of one horizon are closed together
             g = np.flatnonzero(n == horizon)
@@ -234,8 +266,6 @@ def _rollout_sorted(
                 closing_steps,
             )
     states = propagate(stm, cim, x0, controls)
+    N = controls.shape[1]
     states[np.arange(N)[None, :] >= n[:, None]] = 0.0
-    dv = np.linalg.norm(controls, axis=2).sum(1)
-    t3 = time.perf_counter()
-    timing = {"setup": t_loop0 - t0, "network": t_net, "loop": t_loop, "closing": t3 - t2}
-    return RolloutResult(states, controls, n, dv, term, t3 - t0, dv_raw, dec.name, timing)
+    return states

@@ -2,12 +2,13 @@
 
 Data: both copies of every instance (CVX: c_k > 0 where it violates; SCP: c_k = 0) of the
 training split; validation on the validation split; normalization fitted on the training split
-only. Loss (the paper's): mean squared error of the normalized controls plus that of the
-normalized next states, each averaged over real (unpadded) steps.
+only (:mod:`tradespace.model.batches`). Loss (the paper's): mean squared error of the normalized
+controls plus that of the normalized next states, each averaged over real (unpadded) steps.
 
 Files in the output directory: ``model.safetensors`` + ``config.json`` (the checkpoint, rewritten
 at every checkpoint interval and at the end), ``resume.pt`` (optimizer, step, random states: what
-``--resume`` needs), ``history.json`` and ``loss.png`` (train/validation loss against step).
+``--resume`` needs), ``history.json`` and ``loss.png`` (train/validation loss against step); see
+:mod:`tradespace.model.resume`.
 
 Closed-loop selection (``select_every`` with a ``selector``, e.g.
 :func:`tradespace.evaluation.selection.score`): every ``select_every`` steps and at the end the
@@ -18,7 +19,6 @@ metrics), ``resume.pt`` the latest, and ``history.json`` every score.
 
 from __future__ import annotations
 
-import io
 import json
 import time
 from collections.abc import Callable
@@ -28,26 +28,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tradespace import __version__, jsonio
-from tradespace.atomic import atomic_write_bytes, atomic_write_text, output_directory
-from tradespace.dataset import Trajectories, manifest_hash
-from tradespace.dataset import load as load_split
+from tradespace import __version__
+from tradespace.atomic import output_directory
 from tradespace.dataset.store import read_manifest
-from tradespace.dynamics import discretize
 from tradespace.errors import InputError
 from tradespace.model import checkpoint
+from tradespace.model.batches import Prepared, epoch_order, prepare, tensors
 from tradespace.model.network import ART, ARTConfig, preset
-from tradespace.model.tokens import (
-    Normalization,
-    TokenArrays,
-    drift_to_end,
-    observation_width,
-    tokenize,
-)
-from tradespace.orbits import OrbitalElements
-from tradespace.scenarios import spec
-
-RESUME = "resume.pt"  # optimizer, step, random states: what --resume needs
+from tradespace.model.resume import RESUME, Progress, restore, save, save_checkpoint
+from tradespace.model.tokens import TokenArrays, observation_width
 
 
 @dataclass(frozen=True)
@@ -65,9 +54,8 @@ class TrainConfig:
     seed: int = 0
     decay_from: int | None = None  # linear learning-rate decay from this step to max_steps ...
     final_lr_fraction: float = 0.1  # ... down to this fraction of lr (None: constant after warm-up)
-    select_every: int | None = (
-        None  # closed-loop selection interval, steps (None: keep the last network)
-    )
+    # closed-loop selection interval, steps (None: keep the last network)
+    select_every: int | None = None
 
 
 def learning_rate(cfg: TrainConfig, step: int) -> float:
@@ -88,51 +76,18 @@ TRAIN_PRESETS: dict[str, TrainConfig] = {
 }
 
 
-def _tensors(tok: TokenArrays, idx, device) -> dict[str, torch.Tensor]:
-    """A batch as tensors, trimmed to its longest horizon (the rest is padding)."""
-    t = tok.take(idx)
-    n = int(t.mask.sum(1).max())
-    out = {
-        k: torch.from_numpy(np.ascontiguousarray(getattr(t, k)[:, :n])).to(device)
-        for k in ("goal", "state", "rtg", "ctg", "control", "next_state", "mask", "next_mask")
-    }
-    out["obs"] = (
-        None if t.obs is None else torch.from_numpy(np.ascontiguousarray(t.obs[:, :n])).to(device)
-    )
-    return out
-
-
-def epoch_order(rng: np.random.Generator, lengths: np.ndarray, batch_size: int) -> np.ndarray:
-    """A shuffled epoch in which consecutive batches hold similar horizons (less padding).
-
-    Shuffle and leave out the remainder of a whole number of batches (a random one); sort each
-    chunk of 64 batches by horizon; cut into batches; shuffle the batches. (The remainder used to be
-    cut after the sort: the longest horizons of the last chunk, so on a dataset of fewer than 64
-    batches the same longest sequences were never trained on.)
-    """
-    n_full = len(lengths) // batch_size
-    perm = rng.permutation(len(lengths))[: n_full * batch_size]
-    chunk = 64 * batch_size
-    parts = [
-        p[np.argsort(lengths[p], kind="stable")]
-        for p in np.split(perm, range(chunk, len(perm), chunk))
-    ]
-    batches = np.concatenate(parts).reshape(n_full, batch_size)
-    return batches[rng.permutation(n_full)].ravel()
-
-
 def mixed_precision(device: str):
     """The context the network runs its training and validation passes in: bf16 autocast on CUDA
-    (weights, optimizer and the loss stay fp32; about twice fp32's throughput on a recent GPU), plain
-    fp32 on the CPU, where bf16 is slower and every shipped model was trained."""
+    (weights, optimizer and the loss stay fp32), plain fp32 on the CPU, where bf16 is slower and
+    every shipped model was trained (docs/model.md)."""
     return torch.autocast(
         device_type="cuda", dtype=torch.bfloat16, enabled=str(device).startswith("cuda")
     )
 
 
 def loss_fn(net: ART, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
-    """The paper's loss on a batch from :func:`_tensors` (normalized units): the control error plus
-    the next-state error, squared, summed over components and averaged over real steps."""
+    """The paper's loss on a batch from :func:`batches.tensors` (normalized units): the control
+    error plus the next-state error, squared, summed over components and averaged over real steps."""
     with mixed_precision(b["state"].device.type):
         u_hat, x_hat = net(b["goal"], b["state"], b["rtg"], b["ctg"], b["obs"], b["control"])
     u_hat, x_hat = u_hat.float(), x_hat.float()
@@ -140,113 +95,6 @@ def loss_fn(net: ART, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[st
     lu = ((u_hat - b["control"]) ** 2).sum(-1)[m].mean()
     lx = ((x_hat - b["next_state"]) ** 2).sum(-1)[nm].mean()
     return lu + lx, {"control": float(lu.detach()), "state": float(lx.detach())}
-
-
-@dataclass
-class Prepared:
-    scenario: str
-    norm: Normalization
-    train: TokenArrays
-    val: TokenArrays
-    data_hash: str
-    n_train_instances: int
-    n_val_instances: int
-
-
-def drift_maps(t: Trajectories) -> np.ndarray:
-    """The free-drift maps to the last epoch, T_k ``(M, N_max, 6, 6)`` (:func:`tokens.drift_to_end`),
-    of a split's trajectories: their LTV models rebuilt from the stored chiefs and Δt, as
-    :meth:`tradespace.scenarios.Problem.dynamics` builds them for the rollout (one vectorized
-    discretization per distinct Δt)."""
-    M, N = t.mask.shape
-    out = np.empty((M, N, 6, 6))
-    for dt in np.unique(t.dt):
-        g = np.flatnonzero(t.dt == dt)
-        lin = discretize(
-            OrbitalElements.from_array(t.chief[g]), float(dt), N, spec(t.scenario).kind
-        )
-        out[g] = drift_to_end(lin.stm, t.n_steps[g])
-    return out
-
-
-def prepare(data_dir: Path | str, cfg: ARTConfig, norm: Normalization | None = None) -> Prepared:
-    """Token arrays for the training and validation splits (CVX and SCP copies of each instance);
-    ``cfg.zem`` adds the zero-effort miss to the observation. ``norm``: a given normalization (a
-    fine-tuned checkpoint's own) instead of the one fitted on the training split."""
-    data_dir = Path(data_dir)
-    tr = {m: load_split(data_dir, m, split="train") for m in ("cvx", "scp")}
-    va = {m: load_split(data_dir, m, split="val") for m in ("cvx", "scp")}
-    scenario = tr["scp"].scenario
-    if len(tr["scp"]) == 0:
-        raise InputError(f"{data_dir}: the training split is empty")
-    cfg.check_horizon(int(tr["scp"].n_steps.max()), what=f"{data_dir}: its longest horizon")
-    rows_x = np.concatenate([t.states[t.mask] for t in tr.values()])
-    rows_u = np.concatenate([t.controls[t.mask] for t in tr.values()])
-    costs = np.concatenate([t.cost for t in tr.values()])
-    norm = Normalization.fit(rows_x, rows_u, costs, cfg.context) if norm is None else norm
-    elliptic = scenario == "elliptic"
-
-    def tok(t, drift):
-        if len(t) == 0:
-            return None
-        return tokenize(
-            t.states,
-            t.controls,
-            t.violated,
-            t.mask,
-            t.xf,
-            norm,
-            chief=t.chief if elliptic else None,
-            dt=t.dt if elliptic else None,
-            drift=drift,
-        )
-
-    def drift(
-        split,
-    ):  # one split's maps, shared by its CVX and SCP copies (the same instances, same order)
-        return drift_maps(split["scp"]) if cfg.zem and len(split["scp"]) else None
-
-    def cat(parts):
-        parts = [p for p in parts if p is not None]
-        n_max = max(p.state.shape[1] for p in parts)
-
-        def pad(a):
-            if a is None:
-                return None
-            w = [(0, 0)] * a.ndim
-            w[1] = (0, n_max - a.shape[1])
-            return np.pad(a, w)
-
-        fields = (
-            "goal",
-            "state",
-            "rtg",
-            "ctg",
-            "obs",
-            "control",
-            "next_state",
-            "mask",
-            "next_mask",
-        )
-        return TokenArrays(
-            *(
-                None
-                if getattr(parts[0], f) is None
-                else np.concatenate([pad(getattr(p, f)) for p in parts])
-                for f in fields
-            )
-        )
-
-    d_tr, d_va = drift(tr), drift(va)
-    train = cat([tok(tr["cvx"], d_tr), tok(tr["scp"], d_tr)])
-    val = (
-        cat([tok(va["cvx"], d_va), tok(va["scp"], d_va)])
-        if len(va["scp"])
-        else train.take(slice(0, min(64, len(train))))
-    )
-    return Prepared(
-        scenario, norm, train, val, manifest_hash(data_dir), len(tr["scp"]), len(va["scp"])
-    )
 
 
 @torch.no_grad()
@@ -264,31 +112,13 @@ def evaluate(
     )
     total, weight = 0.0, 0
     for a in range(0, len(rows), batch_size):
-        b = _tensors(tok, rows[a : a + batch_size], device)
+        b = tensors(tok, rows[a : a + batch_size], device)
         loss, _ = loss_fn(net, b)
         w = int(b["mask"].shape[0])
         total += float(loss) * w
         weight += w
     net.train()
     return total / max(weight, 1)
-
-
-def plot_history(history: list[dict], path: Path, title: str) -> None:
-    from tradespace.plotting import pyplot, save
-
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=120)
-    st = [h["step"] for h in history if "train" in h]
-    ax.plot(st, [h["train"] for h in history if "train" in h], lw=1, label="train (running mean)")
-    sv = [h["step"] for h in history if "val" in h]
-    ax.plot(sv, [h["val"] for h in history if "val" in h], "o-", ms=3, label="validation")
-    ax.set_yscale("log")
-    ax.set_xlabel("optimizer step")
-    ax.set_ylabel("loss (normalized MSE, u + x)")
-    ax.set_title(title, fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    save(fig, path, dpi=None)
 
 
 @dataclass
@@ -299,27 +129,8 @@ class TrainResult:
     val_loss: float
     wall_s: float
     n_params: int
-    selection: dict | None = (
-        None  # the selected network's closed-loop record (step, score, metrics)
-    )
-
-
-@dataclass
-class _Progress:
-    """Where a run stands: everything ``resume.pt`` keeps besides the weights and optimizer.
-
-    step: optimizer steps done; history: [{"step", "train", "val"?}]; order/pos: this epoch's
-    sequence order and position in it; running: the training loss's running mean; wall_s: training
-    wall time before this process, s.
-    """
-
-    step: int
-    history: list[dict]
-    order: np.ndarray
-    pos: int
-    running: float | None
-    wall_s: float
-    best: dict | None = None  # the best closed-loop score so far: {"step", metrics...}
+    # the selected network's closed-loop record (step, score, metrics)
+    selection: dict | None = None
 
 
 def _check_request(out: Path, resume: bool, tcfg: TrainConfig, device: str, cfg: ARTConfig) -> None:
@@ -336,9 +147,8 @@ def _check_request(out: Path, resume: bool, tcfg: TrainConfig, device: str, cfg:
             saved = {"zem": False, **json.loads((out / checkpoint.CONFIG).read_text())["model"]}
         except (OSError, ValueError, KeyError, TypeError):
             saved = None  # no readable config.json yet: resume.pt's weights are checked when loaded
-        asked = {
-            k: v for k, v in cfg.to_dict().items() if k != "obs_dim"
-        }  # obs_dim follows the dataset
+        # obs_dim follows the dataset
+        asked = {k: v for k, v in cfg.to_dict().items() if k != "obs_dim"}
         differ = [] if saved is None else sorted(k for k, v in asked.items() if saved.get(k) != v)
         if differ:
             was = ", ".join(f"{k} = {saved.get(k)}" for k in differ)
@@ -354,103 +164,7 @@ def _check_request(out: Path, resume: bool, tcfg: TrainConfig, device: str, cfg:
         raise InputError("--device cuda: no CUDA device available")
 
 
-def _restore(
-    out: Path,
-    net: ART,
-    opt: torch.optim.Optimizer,
-    rng: np.random.Generator,
-    data_hash: str,
-    device: str,
-) -> _Progress:
-    """Load ``resume.pt`` into ``net``, ``opt``, ``rng`` and torch's generator; the run's progress."""
-    st = torch.load(out / RESUME, map_location=device, weights_only=False)
-    if st["data_hash"] != data_hash:
-        raise InputError(
-            f"{out}: was trained on another dataset (manifest hash differs); cannot resume"
-        )
-    try:
-        net.load_state_dict(st["model"])
-    except RuntimeError:
-        raise InputError(
-            f"{out}: its {RESUME} holds another model (another preset or --zem setting); resume it "
-            "with the options it was started with, or train into another --out"
-        ) from None
-    opt.load_state_dict(st["optimizer"])
-    rng.bit_generator.state = st["numpy_rng"]
-    torch.set_rng_state(st["torch_rng"])
-    return _Progress(
-        st["step"],
-        st["history"],
-        st["order"],
-        st["pos"],
-        st.get("running"),
-        st["wall_s"],
-        st.get("best"),
-    )
-
-
-def _save(
-    out: Path,
-    net: ART,
-    opt: torch.optim.Optimizer,
-    rng: np.random.Generator,
-    data: Prepared,
-    prog: _Progress,
-    meta: dict,
-    val_loss: float,
-    wall_s: float,
-    title: str,
-    weights: bool = True,
-) -> None:
-    """The checkpoint (unless not ``weights``: closed-loop selection writes it only for a new best),
-    ``resume.pt``, ``history.json`` and ``loss.png``, each written atomically."""
-    if weights:
-        _save_checkpoint(out, net, data, prog, meta, val_loss, wall_s)
-    state = {
-        "model": net.state_dict(),
-        "optimizer": opt.state_dict(),
-        "step": prog.step,
-        "history": prog.history,
-        "order": prog.order,
-        "pos": prog.pos,
-        "wall_s": wall_s,
-        "numpy_rng": rng.bit_generator.state,
-        "torch_rng": torch.get_rng_state(),
-        "data_hash": data.data_hash,
-        "running": prog.running,
-        "best": prog.best,
-    }
-    buf = (
-        io.BytesIO()
-    )  # serialized in memory: a full disk is then one clean OSError, not a torch RuntimeError
-    torch.save(state, buf)
-    atomic_write_bytes(out / RESUME, buf.getvalue())
-    atomic_write_text(out / "history.json", jsonio.dumps(prog.history))
-    plot_history(prog.history, out / "loss.png", title)
-
-
-def _save_checkpoint(
-    out: Path, net: ART, data: Prepared, prog: _Progress, meta: dict, val_loss: float, wall_s: float
-) -> None:
-    extra = {} if prog.best is None else {"selection": prog.best}
-    checkpoint.save(
-        out,
-        net,
-        data.norm,
-        data.scenario,
-        {
-            **meta,
-            "steps": prog.step,
-            "train_loss": prog.running,
-            "val_loss": val_loss,
-            "wall_s": wall_s,
-            "n_params": net.n_params(),
-            **extra,
-        },
-    )
-
-
-def _select(net: ART, data: Prepared, selector: Callable, prog: _Progress) -> tuple[dict, bool]:
+def _select(net: ART, data: Prepared, selector: Callable, prog: Progress) -> tuple[dict, bool]:
     """Score the network in its current state, in eval mode; (the record, whether it is the best so far)."""
     net.eval()
     metrics = {
@@ -471,7 +185,7 @@ def _optimizer_step(
     opt: torch.optim.Optimizer,
     tcfg: TrainConfig,
     data: Prepared,
-    prog: _Progress,
+    prog: Progress,
     rng: np.random.Generator,
     lengths: np.ndarray,
     bs: int,
@@ -487,7 +201,7 @@ def _optimizer_step(
             prog.order, prog.pos = epoch_order(rng, lengths, bs), 0
         idx = np.sort(prog.order[prog.pos : prog.pos + bs])
         prog.pos += bs
-        loss, _ = loss_fn(net, _tensors(data.train, idx, device))
+        loss, _ = loss_fn(net, tensors(data.train, idx, device))
         (loss / tcfg.grad_accum).backward()
         acc += float(loss.detach()) / tcfg.grad_accum
     torch.nn.utils.clip_grad_norm_(net.parameters(), tcfg.grad_clip)
@@ -525,9 +239,8 @@ def train(
         raise InputError("closed-loop selection needs both a selection interval and a selector")
     if lr is not None and not (np.isfinite(lr) and lr > 0):
         raise InputError(f"the learning rate must be finite and > 0, got {lr}")
-    start = (
-        None if init is None else checkpoint.load(init)
-    )  # before ``out`` is created: a bad one leaves nothing
+    # before ``out`` is created: a bad one leaves nothing
+    start = None if init is None else checkpoint.load(init)
     with output_directory(out) as out:
         return _train(
             data_dir,
@@ -549,6 +262,80 @@ def train(
         )
 
 
+def _configs(
+    preset_name: str,
+    max_steps: int | None,
+    seed: int,
+    decay_from: int | None,
+    model_config: ARTConfig | None,
+    train_config: TrainConfig | None,
+    select_every: int | None,
+    selector: Callable | None,
+    zem: bool,
+    start: checkpoint.Checkpoint | None,
+    lr: float | None,
+) -> tuple[TrainConfig, ARTConfig]:
+    """The run's training config (the preset's or the given one, with the overrides) and its
+    model config (a fine-tune's checkpoint's, else the given one or the preset's)."""
+    tcfg = train_config or TRAIN_PRESETS[preset_name]
+    tcfg = replace(
+        tcfg,
+        seed=seed,
+        max_steps=max_steps if max_steps is not None else tcfg.max_steps,
+        decay_from=decay_from if decay_from is not None else tcfg.decay_from,
+        select_every=select_every if select_every is not None else tcfg.select_every,
+        lr=lr if lr is not None else tcfg.lr,
+    )
+    if tcfg.select_every is not None and selector is None:
+        raise InputError(
+            "the training config asks for closed-loop selection but no selector was given"
+        )
+    if start is None:
+        return tcfg, model_config or preset(preset_name, zem=zem)
+    if model_config is not None or zem != start.config.zem:
+        raise InputError(
+            f"--init {start.directory}: the network is the checkpoint's (zem = {start.config.zem}); "
+            "do not give another model"
+        )
+    return tcfg, start.config
+
+
+def _meta(
+    preset_name: str,
+    tcfg: TrainConfig,
+    data_dir: Path | str,
+    data: Prepared,
+    start: checkpoint.Checkpoint | None,
+) -> dict:
+    """The training record config.json keeps: preset, training config, dataset, version, the
+    checkpoint a fine-tune started from, and the seeds of every dataset behind the weights."""
+    meta = {
+        "preset": preset_name,
+        "train": asdict(tcfg),
+        "data": {
+            "dir": str(data_dir),
+            "seed": int(read_manifest(Path(data_dir))["seed"]),
+            "manifest_hash": data.data_hash,
+            "train_instances": data.n_train_instances,
+            "val_instances": data.n_val_instances,
+            "train_sequences": len(data.train),
+        },
+        "tradespace_version": __version__,
+    }
+    if start is not None:  # what it was fine-tuned from
+        meta["init"] = {
+            "dir": str(start.directory),
+            "weights_sha256": start.weights_sha256,
+            "steps": start.meta.get("steps"),
+            "data": start.meta.get("data"),
+        }
+    # every dataset behind the weights, so that an evaluation can refuse test scenarios of any of them
+    meta["training_seeds"] = sorted(
+        {meta["data"]["seed"], *(start.training_seeds if start is not None else ())}
+    )
+    return meta
+
+
 def _train(
     data_dir: Path | str,
     out: Path,
@@ -567,34 +354,25 @@ def _train(
     start: checkpoint.Checkpoint | None,
     lr: float | None,
 ) -> TrainResult:
-    tcfg = train_config or TRAIN_PRESETS[preset_name]
-    tcfg = replace(
-        tcfg,
-        seed=seed,
-        max_steps=max_steps if max_steps is not None else tcfg.max_steps,
-        decay_from=decay_from if decay_from is not None else tcfg.decay_from,
-        select_every=select_every if select_every is not None else tcfg.select_every,
-        lr=lr if lr is not None else tcfg.lr,
+    tcfg, cfg = _configs(
+        preset_name,
+        max_steps,
+        seed,
+        decay_from,
+        model_config,
+        train_config,
+        select_every,
+        selector,
+        zem,
+        start,
+        lr,
     )
-    if tcfg.select_every is not None and selector is None:
-        raise InputError(
-            "the training config asks for closed-loop selection but no selector was given"
-        )
-    init = None if start is None else start.directory
-    if start is not None:
-        if model_config is not None or zem != start.config.zem:
-            raise InputError(
-                f"--init {init}: the network is the checkpoint's (zem = {start.config.zem}); "
-                "do not give another model"
-            )
-        cfg = start.config
-    else:
-        cfg = model_config or preset(preset_name, zem=zem)
     _check_request(out, resume, tcfg, device, cfg)
     data = prepare(data_dir, cfg, None if start is None else start.norm)
     if start is not None and start.scenario != data.scenario:
         raise InputError(
-            f"--init {init}: a {start.scenario} model cannot be fine-tuned on {data.scenario} data"
+            f"--init {start.directory}: a {start.scenario} model cannot be fine-tuned on "
+            f"{data.scenario} data"
         )
     cfg = replace(cfg, obs_dim=observation_width(data.scenario, cfg.zem))
     torch.manual_seed(tcfg.seed)
@@ -606,36 +384,12 @@ def _train(
     lengths = data.train.mask.sum(1)
     bs = min(tcfg.batch_size, len(data.train))
     prog = (
-        _restore(out, net, opt, rng, data.data_hash, device)
+        restore(out, net, opt, rng, data.data_hash, device)
         if resume
-        else _Progress(0, [], epoch_order(rng, lengths, bs), 0, None, 0.0)
+        else Progress(0, [], epoch_order(rng, lengths, bs), 0, None, 0.0)
     )
-    meta = {
-        "preset": preset_name,
-        "train": asdict(tcfg),
-        "data": {
-            "dir": str(data_dir),
-            "seed": int(read_manifest(Path(data_dir))["seed"]),
-            "manifest_hash": data.data_hash,
-            "train_instances": data.n_train_instances,
-            "val_instances": data.n_val_instances,
-            "train_sequences": len(data.train),
-        },
-        "tradespace_version": __version__,
-    }
-    if start is not None:  # what it was fine-tuned from
-        meta["init"] = {
-            "dir": str(init),
-            "weights_sha256": start.weights_sha256,
-            "steps": start.meta.get("steps"),
-            "data": start.meta.get("data"),
-        }
-    # every dataset behind the weights, so that an evaluation can refuse test scenarios of any of them
-    meta["training_seeds"] = sorted(
-        {meta["data"]["seed"], *(start.training_seeds if start is not None else ())}
-    )
+    meta = _meta(preset_name, tcfg, data_dir, data, start)
     title = f"{data.scenario}: ART {preset_name} preset, {net.n_params() / 1e6:.2f} M parameters"
-    wall_before, val_loss = prog.wall_s, float("nan")
     bar = None
     if progress:
         from tqdm import tqdm
@@ -643,56 +397,9 @@ def _train(
         bar = tqdm(
             total=tcfg.max_steps, initial=prog.step, unit="step", desc=f"train {data.scenario}"
         )
-    t0 = time.perf_counter()
-    net.train()
     try:
-        while prog.step < tcfg.max_steps:
-            _optimizer_step(net, opt, tcfg, data, prog, rng, lengths, bs, device)
-            rec = {"step": prog.step, "train": prog.running}
-            if prog.step % tcfg.eval_every == 0 or prog.step == tcfg.max_steps:
-                val_loss = evaluate(net, data.val, device, limit=tcfg.eval_sequences)
-                rec["val"] = val_loss
-            selecting = selector is not None and (
-                prog.step % tcfg.select_every == 0 or prog.step == tcfg.max_steps
-            )
-            improved = False
-            if selecting:
-                rec["select"], improved = _select(net, data, selector, prog)
-                net.train()
-            prog.history.append(rec)
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(
-                    train=f"{prog.running:.4f}",
-                    val=f"{val_loss:.4f}",
-                    **(
-                        {"best": f"{prog.best['score']:.3f}@{prog.best['step']}"}
-                        if prog.best
-                        else {}
-                    ),
-                )
-            wall = wall_before + time.perf_counter() - t0
-            if improved:
-                _save_checkpoint(out, net, data, prog, meta, val_loss, wall)
-            if prog.step % tcfg.checkpoint_every == 0:
-                _save(
-                    out,
-                    net,
-                    opt,
-                    rng,
-                    data,
-                    prog,
-                    meta,
-                    val_loss,
-                    wall,
-                    title,
-                    weights=selector is None,
-                )
-        final_val = evaluate(net, data.val, device)
-        prog.history[-1]["val"] = final_val
-        wall = wall_before + time.perf_counter() - t0
-        _save(
-            out, net, opt, rng, data, prog, meta, final_val, wall, title, weights=selector is None
+        final_val, wall = _loop(
+            out, net, opt, rng, tcfg, data, prog, lengths, bs, device, meta, title, selector, bar
         )
     finally:
         if bar is not None:
@@ -706,3 +413,57 @@ def _train(
         net.n_params(),
         prog.best,
     )
+
+
+def _loop(
+    out: Path,
+    net: ART,
+    opt: torch.optim.Optimizer,
+    rng: np.random.Generator,
+    tcfg: TrainConfig,
+    data: Prepared,
+    prog: Progress,
+    lengths: np.ndarray,
+    bs: int,
+    device: str,
+    meta: dict,
+    title: str,
+    selector: Callable | None,
+    bar,
+) -> tuple[float, float]:
+    """The optimizer steps from ``prog.step`` to ``max_steps``, with validation, closed-loop
+    selection and the files written at their intervals and at the end; (the final validation
+    loss over the whole validation split, the run's training wall time in s)."""
+    wall_before, val_loss = prog.wall_s, float("nan")
+    t0 = time.perf_counter()
+    net.train()
+    while prog.step < tcfg.max_steps:
+        _optimizer_step(net, opt, tcfg, data, prog, rng, lengths, bs, device)
+        rec = {"step": prog.step, "train": prog.running}
+        if prog.step % tcfg.eval_every == 0 or prog.step == tcfg.max_steps:
+            val_loss = evaluate(net, data.val, device, limit=tcfg.eval_sequences)
+            rec["val"] = val_loss
+        selecting = selector is not None and (
+            prog.step % tcfg.select_every == 0 or prog.step == tcfg.max_steps
+        )
+        improved = False
+        if selecting:
+            rec["select"], improved = _select(net, data, selector, prog)
+            net.train()
+        prog.history.append(rec)
+        if bar is not None:
+            bar.update(1)
+            best = prog.best
+            shown = {"best": f"{best['score']:.3f}@{best['step']}"} if best else {}
+            bar.set_postfix(train=f"{prog.running:.4f}", val=f"{val_loss:.4f}", **shown)
+        wall = wall_before + time.perf_counter() - t0
+        if improved:
+            save_checkpoint(out, net, data, prog, meta, val_loss, wall)
+        if prog.step % tcfg.checkpoint_every == 0:
+            weights = selector is None
+            save(out, net, opt, rng, data, prog, meta, val_loss, wall, title, weights=weights)
+    final_val = evaluate(net, data.val, device)
+    prog.history[-1]["val"] = final_val
+    wall = wall_before + time.perf_counter() - t0
+    save(out, net, opt, rng, data, prog, meta, final_val, wall, title, weights=selector is None)
+    return final_val, wall
