@@ -144,9 +144,8 @@ def test_the_least_dv_closing_keeps_the_burn_pattern_and_adds_less_than_least_no
         np.linalg.norm(raw.controls, axis=2) < 1e-3 * raw.controls.max()
     )  # epochs ART leaves idle
     added = {c: np.linalg.norm(r.controls, axis=2)[idle].sum() for c, r in closed.items()}
-    # measured, one step: 0.095 (the elliptic model shipped until the eighth session), 0.101 (its
-    # mean-j2 fine-tune); four steps: 0.31 (the tenth session's model); a closing that fires at
-    # every epoch, as least-norm does, gives 1
+    # the share of the added Δv that lands on idle epochs: a closing that fires at every epoch,
+    # as least-norm does, gives 1; least-dv keeps ART's idle epochs nearly idle
     assert added["least-dv"] < 0.5 * added["least-norm"]
     one_step = rollout(ckpt, problems, rtg0, lins, closing="least-dv", closing_steps=1)
     assert np.mean(closed["least-dv"].dv) < np.mean(
