@@ -52,7 +52,7 @@ def measure(catalog: str, targets: int, rounds: int) -> None:
     problems = [p for entry in entries[100 : 100 + targets] for p in spec.trade(entry).problems()]
     stages = pipeline.Stages(fidelity=spec.fidelity, trajectories=True, cvx_c1=False)
     outcomes = [o for o in pipeline.relax(problems, stages) if o.cvx is not None and o.cvx.ok]
-    closed, _ = pipeline.roll_out(outcomes, ckpt)
+    closed, _ = pipeline.art_rollouts(outcomes, ckpt)
     cases = [(o.model, s.controls) for o, s in zip(outcomes, closed)]
     counts = {"evaluations": 0, "linearizations": 0, "conic solves": 0}
 

@@ -41,7 +41,7 @@ def main() -> None:
         model = Model.build(p, "mean-j2")
         lin, safety = model.lin, model.safety
         scp = solve_scp(model, initial=solve_cvx(p, lin))
-        c = fly(p, lin, scp.controls, safety).check(p, safety)
+        c = fly(p, lin, scp.controls, safety).assess(p, safety)
         print(
             f"{i_deg:8.4f} {scp.status:>16} {scp.cost:9.3f} {c.terminal_miss_m:9.2f} {c.min_drift_margin_m:11.1f}",
             flush=True,

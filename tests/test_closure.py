@@ -67,7 +67,7 @@ def test_a_re_solve_continues_the_refinement_and_reaches_what_starting_over_reac
     # within 0.3 %: SCvx* stops where a step gains < ε, so runs from different states stop a
     # little apart (here 0.2 %, the restart lower)
     assert continued.cost == pytest.approx(over.cost, rel=3e-3)
-    assert fly(p, lin, continued.controls, safety, start).check(p, safety).terminal_miss_m < 1.0
+    assert fly(p, lin, continued.controls, safety, start).assess(p, safety).terminal_miss_m < 1.0
 
 
 def test_a_continued_re_solve_that_fails_is_started_over(refined, monkeypatch):

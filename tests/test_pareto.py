@@ -38,7 +38,7 @@ def test_representative_flight_times_are_the_trained_horizons():
         lin = p.dynamics()
         np.testing.assert_allclose(lin.psi[-1] @ p.xf, scenarios.ELLIPTIC_TERMINAL_RTN, atol=1e-6)
         np.testing.assert_array_equal(p.x0, scenarios.REPRESENTATIVE.x0)
-    assert pareto.check(spec, load(shipped("elliptic"))) == []
+    assert pareto.validate(spec, load(shipped("elliptic"))) == []
     # merged horizons: more requested flight times than steps in the range
     assert (
         len(
@@ -80,10 +80,10 @@ def test_trained_range_issues_name_the_bound():
         2,
     )
     ckpt = load(shipped("elliptic"))
-    issues = " ".join(pareto.check(far, ckpt, force=True))
+    issues = " ".join(pareto.validate(far, ckpt, force=True))
     assert "6500 .. 11000" in issues and "0.001 .. 0.35" in issues and "flight time" in issues
     with pytest.raises(InputError, match="--force"):
-        pareto.check(far, ckpt)
+        pareto.validate(far, ckpt)
 
 
 def test_a_start_state_the_linear_models_cannot_represent_is_warned():
@@ -91,12 +91,12 @@ def test_a_start_state_the_linear_models_cannot_represent_is_warned():
     target the same a·eROE need the servicer's mean anomaly radians away, and the study says so."""
     spec = pareto.representative()
     ckpt = load(shipped("elliptic"))
-    assert pareto.start_issue(spec.chief, spec.x0) is None and pareto.check(spec, ckpt) == []
+    assert pareto.start_issue(spec.chief, spec.x0) is None and pareto.validate(spec, ckpt) == []
     chief = spec.chief.__class__(
         9500e3, 0.002, spec.chief.i, spec.chief.raan, spec.chief.argp, spec.chief.M
     )
     near = pareto.TradeSpec(chief, spec.x0, spec.xf_rtn, spec.tof_min_s, spec.tof_max_s, 2)
-    issues = pareto.check(near, ckpt)
+    issues = pareto.validate(near, ckpt)
     assert len(issues) == 1 and "mean anomaly" in issues[0] and "unreliable" in issues[0]
 
 

@@ -1,8 +1,9 @@
-"""The pipeline's refinement: ART-SCP's second start (pipeline.refine)."""
+"""The pipeline: ART-SCP's second start (pipeline.refine), and its stages run on a Dask cluster."""
 
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from tradespace import scenarios
 from tradespace.mission import pipeline
@@ -49,3 +50,35 @@ def test_art_scp_gets_the_closed_rollout_as_its_second_start():
     for o in outcomes:
         assert o.art_closed is not None and o.art_closed.cost == o.art_closed_dv
         assert "restarted" in o.result("art_scp").to_dict()
+
+
+def test_the_pipeline_on_a_dask_cluster_gives_what_it_gives_here():
+    """pipeline.run's per-trajectory stages (repairs, both refinements) handed to a Dask cluster
+    (a LocalCluster, threads) give the same records as run in this process: the map is pluggable
+    and the results do not depend on where the stages run."""
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    from tradespace.mission.pareto import representative
+    from tradespace.model.checkpoint import load, shipped
+    from tradespace.parallel import Work
+
+    problems = representative(count=2).problems()
+    ckpt = load(shipped("elliptic"))
+    stages = pipeline.Stages(art_scp=True, cvx_scp=True, fidelity="linear")
+    here = pipeline.run(problems, ckpt, stages)
+    with LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    ) as cluster:
+        with Client(cluster) as client:
+            there = pipeline.run(problems, ckpt, stages, Work(client))
+    for a, b in zip(here.outcomes, there.outcomes):
+        for m in pipeline.METHODS:
+            ra, rb = a.result(m), b.result(m)
+            assert (ra.cost, ra.c1, ra.converged, ra.iterations) == (
+                rb.cost,
+                rb.c1,
+                rb.converged,
+                rb.iterations,
+            )
+            np.testing.assert_array_equal(ra.controls, rb.controls)

@@ -185,23 +185,31 @@ def completed(futures: list[cf.Future]) -> Iterator:
 
 
 class Work:
-    """Tasks handed out as soon as they exist: on a :class:`LocalPool`'s workers (``pool``), or,
-    without one, run here, in order, when their results are asked for. The pipeline's one way of
-    running its per-trajectory stages (:func:`tradespace.mission.pipeline.run`)."""
+    """Tasks handed out as soon as they exist: on a :class:`LocalPool`'s workers or a Dask
+    ``distributed.Client``'s cluster (``pool``), or, without one, run here, in order, when their
+    results are asked for. The pipeline's one way of running its per-trajectory stages
+    (:func:`tradespace.mission.pipeline.run`); the results do not depend on where they run."""
 
-    def __init__(self, pool: LocalPool | None = None):
+    def __init__(self, pool=None):
         self.pool = pool
+        self.dask = pool is not None and type(pool).__module__.startswith("distributed")
 
     def start(self, fn: Callable[[T], R], items: list[T]) -> list:
         """``fn(item)`` for every item: futures on the pool, or the deferred calls."""
         if self.pool is None:
             return [(fn, item) for item in items]
+        if self.dask:  # pure=False: two equal items are two tasks (their arguments are not hashed)
+            return [self.pool.submit(fn, item, pure=False) for item in items]
         return [self.pool.submit(fn, item) for item in items]
 
     def results(self, started: list) -> Iterator:
         """The results of :meth:`start`'s ``started``: in completion order on a pool, else in order."""
         if self.pool is None:
             return (fn(item) for fn, item in started)
+        if self.dask:
+            from distributed import as_completed
+
+            return (future.result() for future in as_completed(started))
         return completed(started)
 
     def map(self, fn: Callable[[T], R], items: list[T]) -> list[R]:

@@ -157,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         frame=frame,
     )
     ckpt = load_model(args.model, "elliptic")
-    warn(pareto.check(spec, ckpt, args.force))
+    warn(pareto.validate(spec, ckpt, args.force))
     with output_directory(
         args.out
     ) as out:  # checked writable before the study, ours alone while it runs

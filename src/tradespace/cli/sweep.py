@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     """Rank the targets of a catalog by the Δv ART predicts over a range of flight times (same
     relative boundary conditions for every target); parallel over targets; CSV and a plot."""
     from tradespace.mission.catalog import filter_entries, read_catalog
-    from tradespace.mission.sweep import SweepSpec, check, plot, sweep, write_csv, write_html
+    from tradespace.mission.sweep import SweepSpec, plot, sweep, validate, write_csv, write_html
 
     if args.initial_rtn is not None:
         raise CliError(
@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
         refine=args.refine,
         fidelity=args.fidelity,
     )
-    warn(check(spec, ckpt, a_range, e_range, entries, args.force))
+    warn(validate(spec, ckpt, a_range, e_range, entries, args.force))
     _report_skipped(catalog, args)
     with output_directory(args.out) as out:
         skipped = out / "skipped.txt"

@@ -16,8 +16,8 @@ from tradespace.evaluation.runner import (
     EvaluationConfig,
     EvaluationError,
     EvaluationResult,
-    check,
     run,
+    validate,
 )
 from tradespace.evaluation.sources import DEFAULT_SEED, EXPERIMENTS, SCENARIO_OF
 from tradespace.evaluation.summary import summarize
@@ -29,7 +29,7 @@ __all__ = [
     "EvaluationConfig",
     "EvaluationError",
     "EvaluationResult",
-    "check",
+    "validate",
     "results_markdown",
     "run",
     "summarize",

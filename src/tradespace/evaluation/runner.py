@@ -123,7 +123,7 @@ def _progress(total: int, desc: str, enabled: bool):
     )
 
 
-def check(cfg: EvaluationConfig) -> list[str]:
+def validate(cfg: EvaluationConfig) -> list[str]:
     """Validate a run against its model before any work: EvaluationError for an unknown experiment
     or test scenarios drawn with the seed of any dataset behind the model (its own, or that of a
     checkpoint it was fine-tuned from: they must be disjoint from training), CheckpointError for
@@ -155,7 +155,7 @@ def check(cfg: EvaluationConfig) -> list[str]:
 def run(cfg: EvaluationConfig) -> EvaluationResult:
     """Evaluate (or resume) ``cfg.experiment`` into ``cfg.out``: chunks, checks, results.json, figures.
     The run is first validated (:func:`check`); its warnings lead the result's notes."""
-    warnings = check(cfg)
+    warnings = validate(cfg)
     source, debris_info, pool = _source(cfg)  # a bad catalog is refused before anything is written
     with output_directory(cfg.out) as out:  # writable, and ours alone while the run lasts
         return _run(cfg, _make_dirs(out), warnings, source, debris_info, pool)

@@ -98,7 +98,7 @@ class FlownPath:
         """``(K, M, 3)`` the flown drift positions at the safety model's drift epochs, m."""
         return np.swapaxes(self.drift_rtn[::FLIGHT_SAMPLES], 0, 1)
 
-    def check(self, problem: Problem, safety: SafetyModel) -> NonlinearCheck:
+    def assess(self, problem: Problem, safety: SafetyModel) -> NonlinearCheck:
         """The summary of this flight against the problem's safety geometry."""
         drift = np.linalg.norm(self.drift_rtn, axis=-1)  # (n_eval, K)
         ctrl = self.controlled_ranges if self.controlled_ranges.size else np.array([np.inf])
@@ -128,7 +128,7 @@ def fly_impulses(
     start: tuple[OrbitalElements, np.ndarray] | None = None,
 ) -> NonlinearCheck:
     """:func:`fly` summarized (:meth:`FlownPath.check`)."""
-    return fly(problem, lin, controls, safety, start).check(problem, safety)
+    return fly(problem, lin, controls, safety, start).assess(problem, safety)
 
 
 def start_states(

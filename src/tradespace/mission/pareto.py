@@ -167,7 +167,7 @@ def start_issue(chief: OrbitalElements, x0: np.ndarray) -> str | None:
     )
 
 
-def check(spec: TradeSpec, ckpt, force: bool = False) -> list[str]:
+def validate(spec: TradeSpec, ckpt, force: bool = False) -> list[str]:
     """Validate a study against the model before any work: InputError if a flight time is not a
     valid horizon or exceeds the model's context, or (unless ``force``) leaves the trained range;
     returns the trained-range issues and a start state the linear models cannot represent
@@ -356,7 +356,7 @@ def run(
     on a side thread while the workers refine (the report's imports).
     """
     t_start = time.perf_counter()
-    warnings = check(spec, ckpt, force)  # before any worker starts
+    warnings = validate(spec, ckpt, force)  # before any worker starts
     n_workers = default_workers() if workers is None else int(workers)
     stages = pipeline.Stages(
         art_scp=refine, cvx_scp=refine, closure=refine and osculating, fidelity=fidelity

@@ -174,7 +174,9 @@ def run(
         longest_first([_Job(b, "cvx_scp", o.model, o.cvx) for b, o in solved if stages.cvx_scp]),
     )
     rolled, art_s = (
-        roll_out([o for _, o in solved], ckpt, stages.precision) if ckpt is not None else ([], 0.0)
+        art_rollouts([o for _, o in solved], ckpt, stages.precision)
+        if ckpt is not None
+        else ([], 0.0)
     )
     timing = {"cvx_and_art": time.perf_counter() - t_start}
     tasks += work.start(
@@ -241,7 +243,7 @@ def relax(problems: list[Problem], stages: Stages = Stages()) -> list[Outcome]:
     return outcomes
 
 
-def roll_out(
+def art_rollouts(
     outcomes: list[Outcome], ckpt, precision: str = "fp32"
 ) -> tuple[list[Solution], float]:
     """One batched ART rollout over ``outcomes`` (each with a solved CVX: RTG₀ = its optimum),

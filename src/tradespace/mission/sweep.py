@@ -73,7 +73,7 @@ class SweepSpec:
         )
 
 
-def check(
+def validate(
     spec: SweepSpec,
     ckpt,
     a_range_km: tuple[float, float],
@@ -81,7 +81,7 @@ def check(
     entries: list[CatalogEntry],
     force: bool = False,
 ) -> list[str]:
-    """Validate a sweep before any work, as :func:`tradespace.mission.pareto.check` does a study
+    """Validate a sweep before any work, as :func:`tradespace.mission.pareto.validate` does a study
     (the first target's horizons are every target's); the trained-range test covers the a and e
     filters and the flight times. Returns the warnings (issues under ``force``, and how many
     targets the start state does not fit: :func:`start_offsets`)."""

@@ -181,5 +181,5 @@ def verify(trajectories: list[Trajectory]) -> list[Verified]:
         ]  # the drift grid and the spheres
         paths = fly_batch(probs, lins, [trajectories[j].controls for j in members], safeties, start)
         for j, q, safety, path in zip(members, probs, safeties, paths):
-            out[j] = Verified(trajectories[j], path.check(q, safety))
+            out[j] = Verified(trajectories[j], path.assess(q, safety))
     return out

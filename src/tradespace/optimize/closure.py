@@ -164,7 +164,7 @@ def osculating_closure_batch(
 
     state = []
     for (model, sol), path in zip(items, flights(list(range(len(items))), [it[1] for it in items])):
-        flown = path.check(model.problem, model.safety)
+        flown = path.assess(model.problem, model.safety)
         state.append(
             _Item(sol, model.safety, 0, path, flown, error(flown, model.safety, sol), sol.runtime_s)
         )
@@ -189,7 +189,7 @@ def osculating_closure_batch(
         still = []
         for (j, s_new, biased), new_path in zip(kept, paths):
             model = items[j][0]
-            new_flown = new_path.check(model.problem, model.safety)
+            new_flown = new_path.assess(model.problem, model.safety)
             new_err = error(new_flown, biased, s_new)
             if (
                 new_err >= state[j].error

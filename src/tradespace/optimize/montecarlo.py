@@ -101,7 +101,7 @@ def monte_carlo_sources(
     drift, and the process noise as in :func:`monte_carlo`. The deviations are metres on 10⁴ km
     orbits, so first order in them is exact to ~1e-6 of themselves.
     """
-    xk, uk = safety._check(states, controls)
+    xk, uk = safety.at_constrained_steps(states, controls)
     rho = np.linalg.norm(np.einsum("kij,kj->ki", safety.psi_pos, xk), axis=-1)
     nav_sd = navigation_std(rho, safety.uncertainty)  # (K, 6), m
     exe_L = _psd_sqrt(execution_covariance(uk, safety.uncertainty))  # (K, 3, 3), m/s

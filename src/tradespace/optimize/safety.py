@@ -294,7 +294,9 @@ class SafetyModel:
         return int(self.steps.shape[0])
 
     # ----- trajectory-dependent pieces -----------------------------------------------------------
-    def _check(self, states, controls) -> tuple[np.ndarray, np.ndarray]:
+    def at_constrained_steps(self, states, controls) -> tuple[np.ndarray, np.ndarray]:
+        """(x_k, u_k) at the constrained steps ``(K, 6)``, ``(K, 3)`` of a trajectory ``(N, 6)``,
+        ``(N, 3)``; ValueError if its shape is not the problem's."""
         x = np.asarray(states, dtype=float)
         u = np.asarray(controls, dtype=float)
         if x.shape != (self.n_steps, 6) or u.shape != (self.n_steps, 3):
@@ -309,7 +311,7 @@ class SafetyModel:
 
         ``states``: ``(N, 6)`` a·ROE, m; ``controls``: ``(N, 3)`` RTN Δv, m/s.
         """
-        xk, uk = self._check(states, controls)
+        xk, uk = self.at_constrained_steps(states, controls)
         if self.exact is None:
             return xk + np.einsum("kij,kj->ki", self.cim, uk)
         return self.exact.impulse(self.steps, xk, uk)
@@ -319,7 +321,7 @@ class SafetyModel:
         if self.exact is None:
             r = np.einsum("kicj,kj->kic", self.B, self.post_maneuver(states, controls))
         else:
-            xk, uk = self._check(states, controls)
+            xk, uk = self.at_constrained_steps(states, controls)
             r = self.exact.drift_positions_after(
                 self.steps, xk, uk, self.tau, frames=self.exact_frames
             )
@@ -343,7 +345,7 @@ class SafetyModel:
         composed, in one compiled loop (:func:`tradespace.optimize.safety_loops.initial_covariance`,
         held to their numpy forms by tests/test_safety_loops.py).
         """
-        xk, uk = self._check(states, controls)
+        xk, uk = self.at_constrained_steps(states, controls)
         return safety_loops.initial_covariance(
             *(contiguous(a) for a in (self.psi_pos, self.cim, xk, uk)),
             *loop_parameters(self.uncertainty),
@@ -465,7 +467,7 @@ class SafetyModel:
         sigma0 = self.initial_covariance(states, controls) if sigma0 is None else sigma0
         kk = np.arange(self.n_constrained)[:, None]
         Bk = self.B[kk, epochs]  # (K, P, 3, 6)
-        xk, uk = self._check(states, controls)
+        xk, uk = self.at_constrained_steps(states, controls)
         if self.exact is None:
             r = np.einsum("kpcj,kj->kpc", Bk, xk + np.einsum("kij,kj->ki", self.cim, uk))
             jx, ju = Bk, Bk @ self.cim[:, None]  # (K, P, 3, 6), (K, P, 3, 3)
