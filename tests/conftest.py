@@ -53,7 +53,8 @@ def saved_study(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def leo_run(tmp_path_factory):
-    """One small LEO evaluation (6 scenarios) shared by the evaluation and browser tests."""
+    """One small LEO evaluation (6 scenarios; its Monte Carlo check at 2,000 samples: tests/test_scp.py
+    holds the chance constraint to 20,000) shared by the evaluation and browser tests."""
     from tradespace.cli import main
 
     out = tmp_path_factory.mktemp("eval") / "leo"
@@ -73,6 +74,8 @@ def leo_run(tmp_path_factory):
             "1",
             "--nonlinear",
             "1",
+            "--mc-samples",
+            "2000",
         ]
     )
     assert rc == 0

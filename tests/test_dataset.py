@@ -215,8 +215,13 @@ def test_dask_local_cluster_equals_local_run(clean, tmp_path):
     _same_data(out, clean)
 
 
-def test_unreachable_scheduler_is_a_clear_error(tmp_path):
+def test_unreachable_scheduler_is_a_clear_error(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
+    from tradespace import parallel
+
+    monkeypatch.setattr(
+        parallel, "SCHEDULER_TIMEOUT_S", 1.0
+    )  # the wait, not the error, is the default's
     with pytest.raises(DatasetError, match="Dask scheduler"):
         dataset.generate(out=tmp_path / "x", scheduler="tcp://127.0.0.1:9", **ARGS)
 

@@ -19,6 +19,8 @@ SMALL = [
     "1",
     "--nonlinear",
     "1",
+    "--mc-samples",
+    "2000",
 ]  # as conftest's leo_run
 
 
@@ -36,6 +38,8 @@ def test_cli_end_to_end_writes_results(leo_run):
     # the flight after the osculating closure, and the same flight before it
     assert s["checks"]["nonlinear_open"]["k"] == 1 and s["checks"]["nonlinear"]["closed"] in (0, 1)
     assert s["checks"]["monte_carlo_sources"]["k"] == 1 and s["fidelity"] == "mean-j2"
+    (check,) = [json.loads(f.read_text()) for f in (leo_run / "checks").glob("*.json")]
+    assert check["monte_carlo"]["n_samples"] == check["monte_carlo_sources"]["n_samples"] == 2000
     for name in (
         "success_rate.png",
         "delta_j.png",
@@ -333,3 +337,15 @@ def test_osculating_start_of_a_near_circular_chief_reproduces_its_means():
     assert abs(float(c_mean[0].a) - chief.a) < 0.05  # m
     assert abs(float(c_mean[0].e) - chief.e) < 1e-8
     assert np.max(np.abs(x_mean[0] * chief.a - p.x0)) < 0.1  # m, at 190 km (two fixed-point steps)
+
+
+def test_a_resume_with_other_monte_carlo_samples_redoes_that_check():
+    """A check record counts as done only at the requested --mc-samples (both Monte Carlo checks),
+    so a resumed run never mixes sample sizes."""
+    from tradespace.evaluation.runner import _has_monte_carlo
+
+    done = {"monte_carlo": {"n_samples": 2000}, "monte_carlo_sources": {"n_samples": 2000}}
+    assert _has_monte_carlo(done, 2000)
+    assert not _has_monte_carlo(done, 20000)
+    assert not _has_monte_carlo({"monte_carlo": {"n_samples": 2000}}, 2000)
+    assert not _has_monte_carlo({"index": 3}, 2000)

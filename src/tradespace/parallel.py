@@ -32,6 +32,10 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 
+SCHEDULER_TIMEOUT_S = 10.0
+"""How long ``--scheduler ADDR`` waits for the Dask scheduler before one-line failing, s."""
+
+
 class ParallelError(TradespaceError):
     """The executor itself is unusable (no Dask installed, unreachable scheduler)."""
 
@@ -262,7 +266,7 @@ def _dask(fn, items, scheduler: str):
             "--scheduler needs dask distributed: pip install 'tradespace[cluster]'"
         ) from None
     try:
-        client = Client(scheduler, timeout="10s")
+        client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")
     except Exception as exc:  # noqa: BLE001 - an unreachable scheduler is a user error
         raise ParallelError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
     futures = []

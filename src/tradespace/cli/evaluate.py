@@ -11,6 +11,7 @@ from tradespace.cli.args import (
     add_fidelity_option,
     add_workers_options,
     non_negative_int,
+    number,
     positive,
 )
 from tradespace.cli.common import print_json, shipped
@@ -70,6 +71,14 @@ def add_parser(sub) -> None:
         help="fly K converged ART-SCP solutions through two-body + J2 (default 20)",
     )
     p.add_argument(
+        "--mc-samples",
+        type=number(int, "--mc-samples", 100, 10_000_000, low_inclusive=True),
+        default=None,
+        metavar="N",
+        help="Monte Carlo samples per constrained maneuver, 100 to 10^7 (default 20000: a binomial "
+        "standard error of 3.9e-4 at the risk level 0.003)",
+    )
+    p.add_argument(
         "--json", action="store_true", help="print the summary as JSON instead of the tables"
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -106,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
         nonlinear=args.nonlinear,
         progress=not args.quiet,
         fidelity=args.fidelity,
+        **({} if args.mc_samples is None else {"mc_samples": args.mc_samples}),
     )
     res = evaluate(cfg)
     for note in res.notes:

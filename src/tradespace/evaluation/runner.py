@@ -31,7 +31,7 @@ from tradespace.evaluation.sources import (
     debris_source,
 )
 from tradespace.evaluation.summary import C1_BINS, summarize
-from tradespace.evaluation.tasks import CheckTask, ChunkTask, run_check, run_chunk
+from tradespace.evaluation.tasks import MC_SAMPLES, CheckTask, ChunkTask, run_check, run_chunk
 from tradespace.fidelity import DEFAULT_FIDELITY
 
 CHUNK_SIZE = 20  # scenarios per task and per chunk file
@@ -60,6 +60,7 @@ class EvaluationConfig:
     scheduler: str | None = None
     monte_carlo: int = 20
     nonlinear: int = 20
+    mc_samples: int = MC_SAMPLES  # Monte Carlo samples per constrained maneuver
     chunk_size: int = CHUNK_SIZE
     progress: bool = True
     fidelity: str = DEFAULT_FIDELITY
@@ -331,7 +332,7 @@ def _run_checks(
         have = _read_json(out / "checks" / f"{i:06d}.json") or {"index": i}
         checks[i] = have
         need_mc, need_nl = (
-            i in want_mc and not {"monte_carlo", "monte_carlo_sources"} <= set(have),
+            i in want_mc and not _has_monte_carlo(have, cfg.mc_samples),
             i in want_nl and "closure_rounds" not in have and "nonlinear_error" not in have,
         )
         if need_mc or need_nl:
@@ -345,6 +346,7 @@ def _run_checks(
                     cfg.fidelity,
                     controls[i],
                     states[i],
+                    cfg.mc_samples,
                 )
             )
     with _progress(len(check_tasks), "checks", cfg.progress) as bar:
@@ -354,6 +356,14 @@ def _run_checks(
             checks[res["index"]] = merged
             bar.update(1)
     return _used_checks(checks, want_mc, want_nl), _check_notes(checks)
+
+
+def _has_monte_carlo(check: dict, samples: int) -> bool:
+    """Whether a check record holds both Monte Carlo checks at ``samples`` samples (a resumed run
+    with another ``--mc-samples`` redoes them)."""
+    return all(
+        check.get(k, {}).get("n_samples") == samples for k in ("monte_carlo", "monte_carlo_sources")
+    )
 
 
 def _used_checks(checks: dict[int, dict], want_mc: set[int], want_nl: set[int]) -> list[dict]:

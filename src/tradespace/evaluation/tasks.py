@@ -27,9 +27,8 @@ from tradespace.optimize.closure import osculating_closure
 from tradespace.optimize.result import MethodResult
 from tradespace.optimize.scp import SCvxState
 
-MC_SAMPLES = (
-    20_000  # Monte Carlo samples per constrained maneuver (binomial s.e. at Δ = 0.003: 3.9e-4)
-)
+MC_SAMPLES = 20_000
+"""Monte Carlo samples per constrained maneuver by default (binomial s.e. at Δ = 0.003: 3.9e-4)."""
 _MC_SALT = 32
 _MC_SOURCES_SALT = 33
 
@@ -158,6 +157,7 @@ class CheckTask:
     scvx_state: dict | None = (
         None  # and where its SCvx* stopped (SCvxState.to_dict), if it kept that
     )
+    mc_samples: int = MC_SAMPLES  # Monte Carlo samples per constrained maneuver
 
 
 def _recorded(p, controls: np.ndarray, fidelity: str):
@@ -211,7 +211,9 @@ def run_check(task: CheckTask) -> dict[str, Any]:
             rng = np.random.default_rng(
                 np.random.SeedSequence([task.source.seed, task.index, salt])
             )
-            out[key] = _mc_record(sampler(safety, sol.states, sol.controls, MC_SAMPLES, rng=rng))
+            out[key] = _mc_record(
+                sampler(safety, sol.states, sol.controls, task.mc_samples, rng=rng)
+            )
     if task.nonlinear:  # flown, and closed on the flight where it shows the model's error
         try:
             closed = osculating_closure(model, sol)
