@@ -113,42 +113,38 @@ def test_resume_after_interruption_matches_an_uninterrupted_run(tiny_data, tmp_p
     np.testing.assert_allclose([h["train"] for h in ha], [h["train"] for h in hb], rtol=1e-5)
 
 
-def test_train_command_from_the_cli(tiny_data, tmp_path):
+def test_train_command_from_the_cli(tiny_data, tmp_path, capsys):
+    """`tradespace train` as its own process trains and writes the checkpoint; run again (in this
+    process, through the same main) it refuses to overwrite without --resume, refuses a resume with
+    another model in one line, and resumes to more steps."""
     import subprocess
     import sys
 
+    from tradespace.cli import main
+
     out = tmp_path / "cli-model"
-    cmd = [
-        sys.executable,
-        "-m",
-        "tradespace.cli",
-        "train",
-        "--data",
-        str(tiny_data),
-        "--preset",
-        "cpu",
-        "--out",
-        str(out),
-        "--max-steps",
-        "3",
-        "--quiet",
-    ]
-    r = subprocess.run(cmd, capture_output=True, text=True)
+    args = ["train", "--data", str(tiny_data), "--preset", "cpu", "--out", str(out)]
+    r = subprocess.run(
+        [sys.executable, "-m", "tradespace.cli", *args, "--max-steps", "3", "--quiet"],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     assert (
         "3 steps" in r.stdout
         and (out / "model.safetensors").exists()
         and (out / "loss.png").exists()
     )
-    again = subprocess.run(cmd, capture_output=True, text=True)
-    assert again.returncode == 2 and "--resume" in again.stderr and "Traceback" not in again.stderr
-    other = subprocess.run(
-        cmd[:-2] + ["5", "--quiet", "--resume", "--zem"], capture_output=True, text=True
+    capsys.readouterr()
+    assert main([*args, "--max-steps", "3", "--quiet"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main([*args, "--max-steps", "5", "--quiet", "--resume", "--zem"]) == 2
+    err = capsys.readouterr().err
+    assert (
+        "was started with another model (zem = False)" in err and len(err.strip().splitlines()) == 1
     )
-    assert other.returncode == 2 and "was started with another model (zem = False)" in other.stderr
-    assert "Traceback" not in other.stderr and len(other.stderr.strip().splitlines()) == 1
-    more = subprocess.run(cmd[:-2] + ["5", "--quiet", "--resume"], capture_output=True, text=True)
-    assert more.returncode == 0 and "5 steps" in more.stdout
+    assert main([*args, "--max-steps", "5", "--quiet", "--resume"]) == 0
+    assert "5 steps" in capsys.readouterr().out
 
 
 def test_learning_rate_schedule_warms_up_holds_and_decays():
