@@ -20,6 +20,7 @@ SKIP = {
     "runtime_split",
     "runtime",
     "worker_seconds_per_scenario",
+    "timing_s",
     "model",
     "model_path",
     "out",

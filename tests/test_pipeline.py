@@ -82,3 +82,19 @@ def test_the_pipeline_on_a_dask_cluster_gives_what_it_gives_here():
                 rb.iterations,
             )
             np.testing.assert_array_equal(ra.controls, rb.controls)
+
+
+def test_problems_that_share_a_chief_get_their_own_start_and_waypoint():
+    """Problems that share one model (the same chief, Δt and horizon, as LEO scenarios do) differ in
+    x0 and x_f: in one pipeline run each gets exactly what it gets alone."""
+    a = scenarios.sample("leo", seed=5, index=0)
+    b = scenarios.sample("leo", seed=5, index=1).with_steps(a.n_steps)
+    assert not np.array_equal(a.x0, b.x0)
+    stages = pipeline.Stages(cvx_scp=True, fidelity="linear")
+    both = pipeline.run([a, b], None, stages).outcomes
+    for o, p in zip(both, (a, b)):
+        (alone,) = pipeline.run([p], None, stages).outcomes
+        assert o.model.problem is p and o.model.motion.problem is p
+        for m in ("cvx", "cvx_scp"):
+            np.testing.assert_array_equal(o.result(m).controls, alone.result(m).controls)
+            assert o.result(m).c1 == alone.result(m).c1

@@ -110,7 +110,13 @@ class Model:
     @property
     def safety(self) -> SafetyModel:
         if self._safety is None:
-            if self._parent is not None:  # a shorter horizon of a built model: sliced, not rebuilt
+            if self._parent is not None and self._parent.problem.n_steps == self.problem.n_steps:
+                self._safety = (
+                    self._parent.safety
+                )  # trajectory-independent: x0 and x_f do not enter
+            elif (
+                self._parent is not None
+            ):  # a shorter horizon of a built model: sliced, not rebuilt
                 self._safety = self._parent.safety.prefix(self.problem, self.lin, self.exact)
             else:
                 self._safety = SafetyModel.build(
@@ -120,10 +126,16 @@ class Model:
         return self._safety
 
     def prefix(self, problem: Problem) -> Model:
-        """The model of ``problem``, a shorter horizon of this one's (the same chief, Δt, ROE set,
-        safety and uncertainty: the flight times of one target), by slicing: step k depends only on t_k."""
-        if problem.n_steps == self.problem.n_steps:
+        """The model of ``problem``, which shares this one's chief, Δt, ROE set, safety and
+        uncertainty and has at most its horizon (the flight times of one target, or problems that
+        differ only in their start and waypoint): the dynamics and the safety model are this one's,
+        sliced to the horizon (step k depends only on t_k), and never rebuilt."""
+        if problem is self.problem:
             return self
+        if problem.n_steps == self.problem.n_steps:  # the same grid: everything but x0, x_f shared
+            return Model(
+                problem, self.lin, self.fidelity, self.oversample, self.exact, self._safety, self
+            )
         lin = self.lin.prefix(problem.n_steps)
         exact = None if self.exact is None else self.exact.prefix(lin)
         return Model(problem, lin, self.fidelity, self.oversample, exact, parent=self)
