@@ -118,3 +118,20 @@ def test_omm_xml_agrees_with_tle(tmp_path):
         None,
         rows[0]["OBJECT_NAME"],
     )  # the id was in it
+
+
+def test_an_omm_xml_name_with_a_newline_is_one_line(tmp_path):
+    """OBJECT_NAME 'A&#10;META_START&#9;B' (a newline and a tab as XML character references) is
+    read as one line, 'A META_START B': no control character reaches an export or a table."""
+    row = omm_fields(OBJECTS["VANGUARD 1"], "VANGUARD 1")
+    fields = "".join(f"<{k}>{v}</{k}>" for k, v in row.items() if k != "OBJECT_NAME")
+    text = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<ndm><omm id="CCSDS_OMM_VERS" version="2.0"><header/><body><segment><metadata>',
+        "<OBJECT_NAME>A&#10;META_START&#9;B&#13;&#x85;C</OBJECT_NAME></metadata>",
+        f"<data><meanElements>{fields}</meanElements><tleParameters/></data>",
+        "</segment></body></omm></ndm>",
+    ]
+    catalog = read_catalog(write_catalog(tmp_path, text, "names.xml"))
+    assert catalog.format == "omm-xml"
+    assert [entry.name for entry in catalog.entries] == ["A META_START B C"], catalog.errors

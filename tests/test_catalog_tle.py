@@ -118,3 +118,36 @@ def test_plain_tle_equals_3le(tmp_path):
     for a, b in zip(two.entries, three.entries, strict=True):
         assert (a.norad_id, a.epoch) == (b.norad_id, b.epoch)
         np.testing.assert_array_equal(a.elements.as_array(), b.elements.as_array())
+
+
+def test_an_epoch_day_outside_the_year_is_a_malformed_record(tmp_path):
+    """Day-of-year 400, 000 and 366 of a non-leap year do not roll over into another date: the
+    record is skipped as malformed; day 366 of a leap year and day 365.99999999 are read."""
+    cases = {  # name: (epoch field, accepted)
+        "DAY 400": ("22400.50000000", False),
+        "DAY 000": ("22000.50000000", False),
+        "DAY 366 OF 2022": ("22366.50000000", False),
+        "DAY 366 OF 2020": ("20366.50000000", True),
+        "LAST INSTANT": ("22365.99999999", True),
+        "DAY 366 OF 1996": ("96366.25000000", True),
+        "DAY 366 OF 1997": ("97366.25000000", False),
+    }
+    lines = []
+    for k, (name, (epoch, _)) in enumerate(cases.items()):
+        lines += [f"0 {name}", *tle_lines(20001 + k, epoch=epoch)]
+    catalog = read_catalog(write_catalog(tmp_path, lines))
+    assert [entry.name for entry in catalog.entries] == [n for n, (_, ok) in cases.items() if ok]
+    assert [err.name for err in catalog.errors] == [n for n, (_, ok) in cases.items() if not ok]
+    for err in catalog.errors:
+        assert err.kind == "malformed" and "epoch day" in err.reason, err
+    by_name = {entry.name: entry for entry in catalog.entries}
+    assert by_name["DAY 366 OF 2020"].epoch.startswith("2020-12-31T12:00:00")
+    assert by_name["LAST INSTANT"].epoch.startswith("2022-12-31T23:59:59")
+
+
+def test_control_characters_in_a_name_line_are_blanks(tmp_path):
+    """A 3LE name cannot carry a control character (a carriage return, a form feed) into a file or
+    a table: each run of them becomes one space."""
+    lines = ["0 ISS\r(ZARYA)\x0c\x1b[2J  X", *tle_lines(25544)]
+    (entry,) = read_catalog(write_catalog(tmp_path, lines)).entries
+    assert entry.name == "ISS (ZARYA) [2J  X"

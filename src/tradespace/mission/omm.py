@@ -7,6 +7,8 @@
 
 Every record needs ``_OMM_REQUIRED`` (the fields that shape the orbit, numeric where they are
 numbers); identification-only fields sgp4 reads are filled in when absent (``_OMM_DEFAULTS``).
+``OBJECT_NAME`` is read through :func:`tradespace.mission.tle.printable_name` (one line: an XML
+``&#10;`` is a space).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from tradespace.mission.records import (
     one_line,
     sgp4_entry,
 )
+from tradespace.mission.tle import printable_name
 
 OMM_CSV_KEYS = frozenset({"OBJECT_NAME", "NORAD_CAT_ID", "MEAN_MOTION"})
 # Fields sgp4.omm.initialize needs that shape the orbit; a record lacking one is an error.
@@ -93,7 +96,7 @@ def _omm_identity(fields: dict | None) -> tuple[int | None, str]:
     norad = str(fields.get("NORAD_CAT_ID") or "").strip()
     name = fields.get("OBJECT_NAME")
     return (int(norad) if norad.isdigit() else None), (
-        name.strip() if isinstance(name, str) else ""
+        printable_name(name) if isinstance(name, str) else ""
     )
 
 
@@ -147,7 +150,7 @@ def _xml_identity(chunk: str) -> tuple[int | None, str]:
     """(NORAD id or None, name) from the raw text of a rejected <omm> element."""
     norad = re.search(r"<(?:\w+:)?NORAD_CAT_ID>\s*(\d+)\s*<", chunk)
     name = re.search(r"<(?:\w+:)?OBJECT_NAME>([^<]*)<", chunk)
-    return (int(norad.group(1)) if norad else None), (name.group(1).strip() if name else "")
+    return (int(norad.group(1)) if norad else None), (printable_name(name.group(1)) if name else "")
 
 
 def _omm_entry(fields: dict, line: int) -> CatalogEntry:
@@ -179,7 +182,7 @@ def _omm_entry(fields: dict, line: int) -> CatalogEntry:
         sgp4_omm.initialize(sat, f)
     except Exception as exc:  # a non-integer EPHEMERIS_TYPE, an impossible date, ...
         raise _Reject(f"sgp4 cannot initialise the OMM record: {one_line(exc)}") from None
-    return sgp4_entry(sat, f.get("OBJECT_NAME", ""), norad, line)
+    return sgp4_entry(sat, printable_name(f.get("OBJECT_NAME", "")), norad, line)
 
 
 def _omm_epoch(epoch: str) -> str:

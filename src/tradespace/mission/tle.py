@@ -7,8 +7,13 @@ by a line 1 is a dangling name (an error), and a pair without a name is accepted
 
 Checks on each record, beyond what ``sgp4`` checks: line lengths (69 columns after trailing
 whitespace is removed), both checksums (mod 10, digits plus 1 per ``-``), equal catalog numbers on
-lines 1 and 2, every numeric field numeric, inclination in [0°, 180°], a positive mean motion. A
-reason that concerns another line of the record names it, e.g. ``line 2 (file line 17): ...``.
+lines 1 and 2, every numeric field numeric, an epoch day of the year within the year (1 ≤ day <
+366, or < 367 in a leap year: day 400, 000, or 366 of a common year is malformed, not rolled over into
+another date), inclination in [0°, 180°], a positive mean motion. A reason that concerns another
+line of the record names it, e.g. ``line 2 (file line 17): ...``.
+
+Names (3LE name lines, OMM ``OBJECT_NAME``) are read through :func:`printable_name`: every run of
+control characters is one space, so a name is always one line.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from sgp4.api import Satrec
 from tradespace.mission.records import CatalogEntry, RecordError, _Reject, clip, sgp4_entry
 
 _IMPLIED_EXP = re.compile(r"[+-]?\d{1,5}[+-]\d")  # TLE ' 15609-3' = 0.15609e-3
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]+")
 _ALPHA5 = re.compile(r"[0-9A-HJ-NP-Z]\d{4}")
 # checksum values per byte: a digit its value, '-' 1, anything else 0 (a table, so that a line's
 # checksum is one C-level pass: the sum of its translated bytes)
@@ -41,6 +47,12 @@ _TLE_FIELDS = (
     (2, slice(43, 51), "mean anomaly", "float"),
     (2, slice(52, 63), "mean motion", "float"),
 )
+
+
+def printable_name(text: str) -> str:
+    """A catalog name on one line: every run of control characters (C0, DEL and C1: newlines, tabs,
+    carriage returns, escapes) becomes one space; leading and trailing blanks are dropped."""
+    return _CONTROL.sub(" ", text).strip()
 
 
 def _norad_of(line1: str) -> int | None:
@@ -84,7 +96,7 @@ def read_tle(text: str, three_line: bool) -> tuple[list[CatalogEntry], list[Reco
             i += 1
             continue
         elif three_line and i + 1 < count and lines[i + 1][1].startswith("1 "):
-            name, j = s.removeprefix("0 ").strip(), i + 1
+            name, j = printable_name(s.removeprefix("0 ")), i + 1
         else:
             what = (
                 "a dangling name line (no TLE line 1 follows)" if three_line else "not a TLE line"
@@ -138,6 +150,7 @@ def check_tle(l1: str, l2: str, n1: int, n2: int) -> None:
             f"catalog numbers differ: line 1 has {l1[2:7].strip()!r}, line 2 {l2[2:7].strip()!r}"
         )
     _check_fields(l1, l2, n1, n2)
+    _check_epoch_day(l1, n1)
     inclination = float(l2[8:16])
     if not 0.0 <= inclination <= 180.0:
         raise _Reject(
@@ -168,6 +181,21 @@ def _check_fields(l1: str, l2: str, n1: int, n2: int) -> None:
                 f"line {k} (file line {n1 if k == 1 else n2}): {field} {value.strip()!r} "
                 f"is not a number"
             )
+
+
+def _check_epoch_day(l1: str, n1: int) -> None:
+    """Raise _Reject unless line 1's epoch day (columns 21-32) lies in its year (columns 19-20:
+    57-99 are 1957-1999, 00-56 are 2000-2056, as sgp4 reads them): 1 ≤ day < 366 (367 in a leap
+    year), its fraction of a day included."""
+    yy = int(l1[18:20].replace(" ", "0"))
+    year = 1900 + yy if yy >= 57 else 2000 + yy
+    days = 366 if year % 4 == 0 and (year % 100 != 0 or year % 400 == 0) else 365
+    day = float(l1[20:32])
+    if not 1.0 <= day < days + 1:
+        raise _Reject(
+            f"line 1 (file line {n1}): epoch day {l1[20:32].strip()} is not a day of {year} "
+            f"(1 to {days}.99...)"
+        )
 
 
 def checksum(line: str) -> int:
