@@ -181,3 +181,90 @@ def test_auto_picks_eager_for_large_batches_bf16_and_in_memory_networks(monkeypa
     assert compiled.decoder(ckpt, 2, precision="bf16").name == "eager"
     with pytest.raises(ValueError, match="CPU in fp32"):
         compiled.decoder(ckpt, 2, backend="onnx", precision="bf16")
+
+
+def _scale_largest_weight(path, factor: float = 1.5) -> None:
+    """Rewrite a graph file with its largest weight matrix scaled (a valid graph, other numbers)."""
+    import onnx
+    from onnx import numpy_helper
+
+    model = onnx.load(str(path))
+    init = max(model.graph.initializer, key=lambda t: int(np.prod(t.dims)))
+    scaled = numpy_helper.to_array(init) * np.float32(factor)
+    init.CopyFrom(numpy_helper.from_array(scaled, init.name))
+    onnx.save(model, str(path))
+
+
+def _leo_dv(model) -> float:
+    p = scenarios.sample("leo", 1000, 0)
+    return float(rollout(checkpoint.load(model), [p], np.array([10.0]), backend="onnx").dv[0])
+
+
+def _one_reexport_line(caplog) -> str:
+    msgs = [r.getMessage() for r in caplog.records if r.name == compiled.__name__]
+    assert len(msgs) == 1 and "\n" not in msgs[0] and "exporting it again" in msgs[0], msgs
+    return msgs[0]
+
+
+@pytest.mark.parametrize("case", ["scaled", "swapped", "foreign", "forged", "no-manifest"])
+def test_a_cached_graph_that_fails_its_check_is_exported_again(tmp_path, caplog, case):
+    """Each cached graph is checked against the SHA-256 recorded beside it, for this key and
+    variant: an edited weight, first/next swapped, another model's entry under this key, a
+    manifest rewritten to fit swapped graphs (ONNX Runtime's inputs then differ) or a missing
+    manifest is logged in one line and exported again; the Δv is the untampered one, and the
+    next load uses the new entry silently."""
+    import json
+
+    model = tmp_path / "model"
+    shutil.copytree(checkpoint.shipped("leo"), model, ignore=shutil.ignore_patterns(".compiled"))
+    base = _leo_dv(model)
+    ckpt = checkpoint.load(model)
+    paths = compiled.prepare(ckpt, ckpt.weights_sha256).paths
+    manifest = compiled.manifest_path(paths["first"])
+    assert json.loads(manifest.read_text())["key"] in paths["first"].name
+    if case == "scaled":
+        _scale_largest_weight(paths["next"])
+    elif case in ("swapped", "forged"):
+        first, second = paths["first"].read_bytes(), paths["next"].read_bytes()
+        paths["first"].write_bytes(second)
+        paths["next"].write_bytes(first)
+        if case == "forged":
+            doc = json.loads(manifest.read_text())
+            for v, p in paths.items():
+                doc["graphs"][v]["sha256"] = compiled.hashlib.sha256(p.read_bytes()).hexdigest()
+            manifest.write_text(json.dumps(doc))
+    elif case == "foreign":  # the elliptic model's entry (graphs and manifest) under this key
+        other = tmp_path / "other"
+        shutil.copytree(
+            checkpoint.shipped("elliptic"), other, ignore=shutil.ignore_patterns(".compiled")
+        )
+        theirs = compiled.prepare(checkpoint.load(other), checkpoint.load(other).weights_sha256)
+        for v in paths:
+            shutil.copyfile(theirs.paths[v], paths[v])
+        shutil.copyfile(compiled.manifest_path(theirs.paths["first"]), manifest)
+    else:
+        manifest.unlink()
+    with caplog.at_level(logging.WARNING):
+        assert _leo_dv(model) == base
+    assert str(paths["first"].parent) in _one_reexport_line(caplog)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        assert _leo_dv(model) == base
+        assert not compiled.prepare(ckpt, ckpt.weights_sha256).exported
+    assert not [r for r in caplog.records if r.name == compiled.__name__]
+
+
+def test_a_graph_planted_in_the_user_cache_is_exported_again(caplog):
+    """A checkpoint without a writable directory of its own uses the user cache: a graph written
+    there under its key (here: the right graph with a weight scaled) fails its check and is
+    exported again, so that the step is the network's."""
+    ckpt = _ckpt(0, seed=3, sha="c" * 64)
+    built = compiled.prepare(ckpt, ckpt.weights_sha256)
+    assert all("xdg" in str(p) for p in built.paths.values())
+    ref = _decode_all(compiled.decoder(ckpt, 2, backend="onnx"), ckpt, 2, 5, seed=1)
+    _scale_largest_weight(built.paths["first"])
+    fresh = _ckpt(0, seed=3, sha="c" * 64)
+    with caplog.at_level(logging.WARNING):
+        dec = compiled.decoder(fresh, 2, backend="onnx")
+    _one_reexport_line(caplog)
+    np.testing.assert_array_equal(_decode_all(dec, fresh, 2, 5, seed=1), ref)

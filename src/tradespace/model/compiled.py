@@ -13,8 +13,12 @@ Both have a dynamic batch size and cache length. They are cached on disk next to
 (``<checkpoint>/.compiled/``, or the user cache directory where that is not writable), under a key
 made of the weights' SHA-256, the torch and onnx versions and this package's network source, so a
 retrained model, another library version or an edited network is exported again and a stale graph
-is never used (writing a checkpoint's own directory removes its older graphs). Export or load
-failures fall back to the eager step with one logged line.
+is never used (writing a checkpoint's own directory removes its older graphs). Each entry's
+manifest (``decode-<key>.json``, written after its graphs) records the key and each graph's file
+name and SHA-256; a graph is used only if its bytes hash to the recorded value for this key and
+variant and ONNX Runtime reads from it the inputs and outputs of that variant. Any other entry
+(edited, truncated, swapped, another model's, without a manifest) is logged in one line and
+exported again. Export or load failures fall back to the eager step with one logged line.
 
 ``Decoder.step`` is the interface the rollout uses: normalized float32 arrays in, u_k out, the cache
 appended.
@@ -24,6 +28,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import json
 import logging
 import os
 from dataclasses import dataclass
@@ -299,40 +304,129 @@ def cache_directories(checkpoint_dir: Path | None) -> list[Path]:
 class _Built:
     paths: dict[str, Path]
     exported: bool  # whether this call exported (False: found on disk)
+    graphs: dict[str, bytes]  # the bytes of each graph file, as checked (what the sessions read)
+
+
+_MANIFEST_FORMAT = "tradespace.compiled-graphs"
+
+
+def _graph_paths(d: Path, key: str) -> dict[str, Path]:
+    return {v: d / f"decode-{key}-{v}.onnx" for v in _VARIANTS}
+
+
+def manifest_path(graph: Path) -> Path:
+    """The manifest of the cache entry that ``graph`` (one of its files) belongs to."""
+    key = graph.name.removeprefix("decode-").rsplit("-", 1)[0]
+    return graph.with_name(f"decode-{key}.json")
+
+
+def _manifest(key: str, weights_sha256: str, graphs: dict[str, bytes]) -> str:
+    entries = {
+        v: {"file": f"decode-{key}-{v}.onnx", "sha256": hashlib.sha256(graphs[v]).hexdigest()}
+        for v in _VARIANTS
+    }
+    doc = {"format": _MANIFEST_FORMAT, "key": key, "weights_sha256": weights_sha256}
+    return json.dumps({**doc, "graphs": entries}, indent=1) + "\n"
+
+
+def _checked_entry(d: Path, key: str) -> tuple[dict[str, bytes] | None, str]:
+    """The graphs of ``d``'s entry for ``key`` where each hashes to what its manifest records for
+    this key and variant: (graphs, ""); (None, "") where ``d`` holds no graph of the entry (a
+    manifest alone: its graphs were removed, e.g. by another version's clean-up), and (None, why)
+    where it holds one that fails the check."""
+    paths = _graph_paths(d, key)
+    manifest = manifest_path(paths["first"])
+    if not any(p.exists() for p in paths.values()):
+        return None, ""
+    try:
+        doc = json.loads(manifest.read_bytes())
+    except FileNotFoundError:
+        return None, f"{d}: the entry {key} has no manifest"
+    except (OSError, ValueError) as exc:
+        return None, f"{manifest}: unreadable ({type(exc).__name__})"
+    if not isinstance(doc, dict) or doc.get("format") != _MANIFEST_FORMAT or doc.get("key") != key:
+        return None, f"{manifest}: not the manifest of the entry {key}"
+    graphs = {}
+    for v, path in paths.items():
+        entry = (doc.get("graphs") or {}).get(v) if isinstance(doc.get("graphs"), dict) else None
+        if not isinstance(entry, dict) or entry.get("file") != path.name:
+            return None, f"{manifest}: no {v} graph recorded as {path.name}"
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            return None, f"{path}: {exc.strerror or type(exc).__name__}"
+        if hashlib.sha256(data).hexdigest() != entry.get("sha256"):
+            return None, f"{path}: does not match the SHA-256 its manifest records"
+        graphs[v] = data
+    return graphs, ""
+
+
+def _reexporting(why: str) -> None:
+    log.warning(
+        "tradespace: the cached decoding graph failed its check (%s); exporting it again",
+        " ".join(why.split())[:300],
+    )
 
 
 def prepare(ckpt, weights_sha256: str, force: bool = False) -> _Built:
-    """The two graph files of a loaded checkpoint, exported from its network (built only then) and
-    written now if no directory has them (``force``: export and write again, e.g. over a damaged
-    file)."""
+    """The two graph files of a loaded checkpoint, read from the first directory whose entry passes
+    its check (:func:`_checked_entry`), else exported from its network (built only then) and
+    written now, with one logged line where an entry failed its check (``force``: export and write
+    again, e.g. over a graph ONNX Runtime cannot read)."""
     checkpoint_dir = ckpt.directory
     key = cache_key(weights_sha256, ckpt.config)
     dirs = cache_directories(checkpoint_dir)
     for d in dirs if not force else []:
-        paths = {v: d / f"decode-{key}-{v}.onnx" for v in _VARIANTS}
-        if all(p.is_file() for p in paths.values()):
-            return _Built(paths, False)
+        graphs, why = _checked_entry(d, key)
+        if graphs is not None:
+            return _Built(_graph_paths(d, key), False, graphs)
+        if why:  # a damaged or foreign entry: export again (over it, where its directory is first)
+            _reexporting(why)
+            break
     graphs = {v: export(ckpt.net, v) for v in _VARIANTS}
     errors = []
     for d in dirs:
-        paths = {v: d / f"decode-{key}-{v}.onnx" for v in _VARIANTS}
+        paths = _graph_paths(d, key)
+        manifest = manifest_path(paths["first"])
         try:
             d.mkdir(parents=True, exist_ok=True)
             for v in _VARIANTS:
                 atomic_write_bytes(paths[v], graphs[v])
+            atomic_write_bytes(manifest, _manifest(key, weights_sha256, graphs).encode())
             if (
                 checkpoint_dir is not None and d == dirs[0]
-            ):  # this checkpoint's own: older graphs are stale
-                for old in d.glob("decode-*.onnx"):
-                    if old not in paths.values():
+            ):  # this checkpoint's own: older entries are stale
+                ours = {*paths.values(), manifest}
+                for old in [*d.glob("decode-*.onnx"), *d.glob("decode-*.json")]:
+                    if old not in ours:
                         old.unlink(missing_ok=True)
-            return _Built(paths, True)
+            return _Built(paths, True, graphs)
         except OSError as exc:
             errors.append(f"{d}: {exc.strerror or exc}")
     raise OSError("cannot write the exported graph to " + "; ".join(errors))
 
 
-def _session(path: Path, threads: int):
+class _WrongGraph(ValueError):
+    """A graph whose inputs or outputs are not those of its variant (another model's, or swapped)."""
+
+
+def _sessions(cfg: ARTConfig, graphs: dict[str, bytes], threads: int) -> dict:
+    """An ONNX Runtime session per variant, read from the checked bytes, its inputs and outputs
+    those of the variant for ``cfg`` (else :class:`_WrongGraph`)."""
+    sessions = {}
+    for v, data in graphs.items():
+        sess = _session(data, threads)
+        names = (
+            [i.name for i in sess.get_inputs()],
+            [o.name for o in sess.get_outputs()],
+        )
+        if names != (_input_names(cfg, v), _output_names(cfg)):
+            raise _WrongGraph(f"the {v} graph's inputs or outputs are not those of this model")
+        sessions[v] = sess
+    return sessions
+
+
+def _session(graph: bytes, threads: int):
     import onnxruntime as ort
 
     so = ort.SessionOptions()
@@ -341,7 +435,7 @@ def _session(path: Path, threads: int):
     so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     so.log_severity_level = 3  # errors only
-    return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    return ort.InferenceSession(graph, so, providers=["CPUExecutionProvider"])
 
 
 # Below this batch size "auto" runs the exported step. Measured on the 2-core CPU machine (shipped
@@ -385,11 +479,13 @@ def decoder(
             sha = ckpt.weights_sha256 or _state_sha256(ckpt.net)
             built = prepare(ckpt, sha)
             try:
-                sessions = {v: _session(p, threads) for v, p in built.paths.items()}
-            except Exception:  # noqa: BLE001 - a damaged cached file (truncated, edited): export again
-                if not built.exported:
-                    built = prepare(ckpt, sha, force=True)
-                sessions = {v: _session(p, threads) for v, p in built.paths.items()}
+                sessions = _sessions(ckpt.config, built.graphs, threads)
+            except Exception as exc:  # noqa: BLE001 - a cached graph ONNX Runtime cannot use
+                if built.exported:
+                    raise
+                _reexporting(f"{built.paths['first'].parent}: {type(exc).__name__}: {exc}")
+                built = prepare(ckpt, sha, force=True)
+                sessions = _sessions(ckpt.config, built.graphs, threads)
             ckpt.runtime[key] = sessions
         return OnnxDecoder(ckpt.config, ckpt.runtime[key])
     except (
