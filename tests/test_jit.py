@@ -129,3 +129,53 @@ def test_contiguous_is_the_one_array_type():
     assert b.flags.c_contiguous and b.flags.writeable and b.shape == (2, 3, 3)
     assert jit.contiguous([1, 2], (3, 2), dtype=np.int64).dtype == np.int64
     assert jit.contiguous(5.0, (4,)).tolist() == [5.0] * 4
+
+
+_ONE_LOOP = """
+import json
+from tradespace.optimize import conic_loops
+conic_loops._warm_csc()
+stats = conic_loops.csc_from_coo.stats
+print(json.dumps([sum(stats.cache_hits.values()), sum(stats.cache_misses.values())]))
+"""
+
+
+def _one_loop_in_a_fresh_process(cache_dir) -> tuple[list, str]:
+    """(cache hits, misses) of one small loop's first call in a new process; its stderr."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+    out = subprocess.run(
+        [sys.executable, "-c", _ONE_LOOP], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1]), out.stderr
+
+
+def test_a_damaged_compile_cache_is_discarded_and_compiled_again(tmp_path):
+    """A truncated or overwritten data (.nbc) or index (.nbi) file of a loop in numba's cache
+    (numba itself raises UnpicklingError or EOFError on every later call) is discarded: the loop is
+    compiled again with one logged line and no traceback, and the next process reads the new
+    entry. Only that loop's files are touched."""
+    import shutil
+
+    seed = tmp_path / "seed"
+    assert _one_loop_in_a_fresh_process(seed)[0] == [0, 1]
+    (index,) = seed.rglob("*csc_from_coo*.nbi")
+    planted = index.parent / "not-numbas.nbc"
+    planted.write_bytes(b"a file of someone else")
+    damage = {
+        "truncated nbc": ("*.nbc", lambda b: b[:100]),
+        "empty nbc": ("*.nbc", lambda b: b""),
+        "truncated nbi": ("*.nbi", lambda b: b[: len(b) // 2]),
+    }
+    for case, (pattern, cut) in damage.items():
+        cache = tmp_path / case.replace(" ", "-")
+        shutil.copytree(seed, cache)
+        (path,) = [p for p in cache.rglob(pattern) if "csc_from_coo" in p.name]
+        path.write_bytes(cut(path.read_bytes()))
+        counts, err = _one_loop_in_a_fresh_process(cache)
+        lines = [line for line in err.splitlines() if "tradespace:" in line]
+        assert counts == [0, 1] and len(lines) == 1, (case, counts, err[-2000:])
+        assert "csc_from_coo" in lines[0] and "compiling it again" in lines[0], lines
+        assert next(cache.rglob("not-numbas.nbc")).read_bytes() == planted.read_bytes()
+        counts, err = _one_loop_in_a_fresh_process(cache)
+        assert counts == [1, 0] and "tradespace:" not in err, (case, counts, err[-2000:])

@@ -18,6 +18,9 @@ see the files of the loops it calls (the element maps of orbit_loops are compile
 model's and the safety model's loops). So :func:`compiled` keys every loop by a digest of all the
 sources a loop is compiled from as well (the loop modules, this file, and tradespace.constants,
 whose values are frozen into the code): an edit to any of them leaves every entry stale.
+A damaged entry (a truncated or overwritten index or data file: numba raises UnpicklingError or
+EOFError on every later call) is discarded, the loop's own files only, and the loop compiled again,
+with one logged line per process (:func:`_discard_damaged`).
 
 Loading: each loop module registers warm-ups (:func:`warms`), each in one of two groups of about
 the same compile time; :func:`load` runs them all. It imports the loop modules by name
@@ -29,7 +32,9 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib
+import logging
 import os
+import re
 import subprocess
 import sys
 from collections.abc import Callable
@@ -50,6 +55,8 @@ LOOP_MODULES = (
 """Every module that holds compiled loops (the sources of :func:`sources_digest`)."""
 
 _PACKAGE = Path(__file__).resolve().parent
+log = logging.getLogger(__name__)
+_LOGGED_DAMAGE: list[str] = []  # the loop whose damaged cache entry was logged (one line a process)
 _WARM_UPS: dict[
     str, tuple[int, Callable[[], None], tuple]
 ] = {}  # "module.name" -> (group, warm-up, loops)
@@ -91,6 +98,63 @@ def _key_by_sources(loop) -> None:
         cache_file._source_stamp = (stamp, digest)
 
 
+def _discard_damaged(loop, cache_file, exc: Exception) -> None:
+    """Remove ``loop``'s index and data files from numba's cache (the names numba's cache file
+    gives them: ``<base>.nbi`` and ``<base>.<n>.nbc`` in its cache directory, nothing else), after
+    reading one of them failed with ``exc``; the first in a process is logged in one line."""
+    index = Path(cache_file._index_path)
+    head, _, tail = cache_file._data_name_pattern.partition("{number:d}")
+    data = re.compile(re.escape(head) + r"[0-9]+" + re.escape(tail))
+    try:
+        for path in [index, *index.parent.iterdir()]:
+            if path == index or data.fullmatch(path.name):
+                path.unlink(missing_ok=True)
+    except OSError:
+        pass  # unremovable (read-only cache): numba compiles in memory and overwrites what it can
+    if not _LOGGED_DAMAGE:
+        _LOGGED_DAMAGE.append(loop.__name__)
+        log.warning(
+            "tradespace: the compile cache of %s in %s was unreadable (%s); "
+            "discarded it, compiling it again",
+            loop.__name__,
+            index.parent,
+            " ".join(f"{type(exc).__name__}: {exc}".split())[:200],
+        )
+
+
+def _guard_against_damage(loop) -> None:
+    """Make a damaged cache entry of ``loop`` read as a missing one (discarded, compiled again)
+    instead of raising: numba's index read and its load of a compiled entry, each wrapped. Nothing
+    where the cache is off or numba's internals differ (the versions of :func:`_key_by_sources`)."""
+    cache = getattr(loop, "_cache", None)
+    cache_file = getattr(cache, "_cache_file", None)
+    needed = ("_load_index", "_index_path", "_data_name_pattern")
+    if cache_file is None or not all(hasattr(cache_file, a) for a in needed):
+        return
+    load_index, load_overload = cache_file._load_index, cache.load_overload
+
+    def guarded_index():
+        try:
+            return load_index()
+        except OSError:
+            raise  # an unreadable directory or file: numba's own handling
+        except Exception as exc:  # noqa: BLE001 - a truncated or overwritten index
+            _discard_damaged(loop, cache_file, exc)
+            return {}
+
+    def guarded_load(sig, target_context):
+        try:
+            return load_overload(sig, target_context)
+        except OSError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a truncated or overwritten data file
+            _discard_damaged(loop, cache_file, exc)
+            return None  # numba compiles, and writes a new entry
+
+    cache_file._load_index = guarded_index
+    cache.load_overload = guarded_load
+
+
 def compiled(fn: Callable | None = None, *, inline: str = "never"):
     """``numba.njit`` with the options of every loop (``cache=True``, ``error_model="numpy"``;
     ``inline="always"`` for the small helpers numba should inline), keyed by :func:`sources_digest`
@@ -99,6 +163,7 @@ def compiled(fn: Callable | None = None, *, inline: str = "never"):
     def wrap(f: Callable):
         loop = numba.njit(cache=True, error_model="numpy", inline=inline)(f)
         _key_by_sources(loop)
+        _guard_against_damage(loop)
         return loop
 
     return wrap if fn is None else wrap(fn)
