@@ -206,13 +206,15 @@ def _one_reexport_line(caplog) -> str:
     return msgs[0]
 
 
-@pytest.mark.parametrize("case", ["scaled", "swapped", "foreign", "forged", "no-manifest"])
+@pytest.mark.parametrize(
+    "case", ["scaled", "swapped", "foreign", "forged", "unloadable", "no-manifest"]
+)
 def test_a_cached_graph_that_fails_its_check_is_exported_again(tmp_path, caplog, case):
     """Each cached graph is checked against the SHA-256 recorded beside it, for this key and
     variant: an edited weight, first/next swapped, another model's entry under this key, a
-    manifest rewritten to fit swapped graphs (ONNX Runtime's inputs then differ) or a missing
-    manifest is logged in one line and exported again; the Δv is the untampered one, and the
-    next load uses the new entry silently."""
+    manifest rewritten to fit swapped graphs (ONNX Runtime's inputs then differ) or a graph ONNX
+    Runtime cannot read (its hash recorded too), or a missing manifest is logged in one line and
+    exported again; the Δv is the untampered one, and the next load uses the new entry silently."""
     import json
 
     model = tmp_path / "model"
@@ -224,11 +226,11 @@ def test_a_cached_graph_that_fails_its_check_is_exported_again(tmp_path, caplog,
     assert json.loads(manifest.read_text())["key"] in paths["first"].name
     if case == "scaled":
         _scale_largest_weight(paths["next"])
-    elif case in ("swapped", "forged"):
+    elif case in ("swapped", "forged", "unloadable"):
         first, second = paths["first"].read_bytes(), paths["next"].read_bytes()
-        paths["first"].write_bytes(second)
+        paths["first"].write_bytes(second if case != "unloadable" else b"not a graph")
         paths["next"].write_bytes(first)
-        if case == "forged":
+        if case != "swapped":
             doc = json.loads(manifest.read_text())
             for v, p in paths.items():
                 doc["graphs"][v]["sha256"] = compiled.hashlib.sha256(p.read_bytes()).hexdigest()
