@@ -162,11 +162,6 @@ def test_teme_states_are_rotated_to_gcrf():
             dict(method="art-scp"),
             "did not converge",
         ),
-        (
-            lambda d: d["points"][0].update(art_scp=None),
-            dict(method="art-scp"),
-            "no ART-SCP trajectory",
-        ),
         (lambda d: None, dict(method="scp"), "--method must be one of"),
         (lambda d: d["target"].update(epoch_utc=None), dict(), "no epoch"),
     ],
@@ -180,6 +175,21 @@ def test_bad_requests_are_one_line(exported, tmp_path, edit, args, match):
     kw = {"tof_h": doc["points"][0]["tof_h"], "method": "art-scp", **args}
     with pytest.raises(InputError, match=match) as err:
         export.prepare(path, kw["tof_h"], kw["method"])
+    assert "\n" not in str(err.value)
+
+
+def test_a_method_that_was_not_run_is_one_line(exported, tmp_path):
+    """A refined method with no trajectory at a flight time (the one the point's best_refined does
+    not name, so that the file stays consistent): one line."""
+    out, files, doc, plan = exported
+    doc = json.loads(json.dumps(doc))
+    point = doc["points"][0]
+    key = "cvx_scp" if point.get("best_refined", {}).get("method") == "art_scp" else "art_scp"
+    point[key] = None
+    path = tmp_path / "pareto.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=f"no {key.upper().replace('_', '-')} trajectory") as err:
+        export.prepare(path, point["tof_h"], key.replace("_", "-"))
     assert "\n" not in str(err.value)
 
 
@@ -251,3 +261,298 @@ def test_the_opm_holds_the_plan(exported):
             )
             got = 1e3 * np.array([man.man_dv_1.value, man.man_dv_2.value, man.man_dv_3.value])
             np.testing.assert_allclose(got, dv[k][1], rtol=0, atol=2e-9)
+
+
+# ----- files other tools can read; times; numbers (issue 43) ----------------------------------------
+
+
+def _edited(doc, tmp_path, edit, name="pareto.json"):
+    """A copy of the study's pareto.json with ``edit`` applied (returns its path)."""
+    doc = json.loads(json.dumps(doc))
+    edit(doc)
+    path = tmp_path / name
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _cli(capsys, *args):
+    """(exit code, stdout, stderr) of `tradespace export ...`."""
+    from tradespace.cli import main
+
+    rc = main(["export", *map(str, args)])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _refused(capsys, match, *args):
+    try:
+        rc, _, err = _cli(capsys, *args)
+    except SystemExit as exc:  # argparse: the option's own bounds
+        rc, err = exc.code, capsys.readouterr().err
+        err = err.strip().splitlines()[-1]
+        err = "tradespace: error:" + err.split("error:", 1)[1] if "error:" in err else err
+    assert rc == 2 and err.startswith("tradespace: error:") and len(err.splitlines()) == 1, err
+    assert match in err, err
+    return err
+
+
+def _check_kvn(path):
+    """Every line of a KVN file: printable ASCII, at most 254 characters (CCSDS 502.0-B-2)."""
+    for line in path.read_bytes().decode("ascii").splitlines():
+        assert len(line) <= 254 and all(" " <= c <= "~" for c in line), line
+
+
+def _check_oem(path):
+    """The file parses with the oem library, and every segment interpolates between its states
+    at the degree it declares, which it has the states for."""
+    for seg in OrbitEphemerisMessage.open(str(path)).segments:
+        states = list(seg.states)
+        degree = seg.metadata["INTERPOLATION_DEGREE"]
+        assert degree == min(7, len(states) - 1) and seg.metadata["INTERPOLATION"] == "LAGRANGE"
+        a, b = states[0], states[1]
+        mid = seg(a.epoch + (b.epoch - a.epoch) / 2)
+        assert (
+            np.linalg.norm(mid.position - (a.position + b.position) / 2)
+            < 0.05 * (np.linalg.norm(b.position - a.position) + 1e-9) + 1.0
+        )  # km: between its neighbours
+    return OrbitEphemerisMessage.open(str(path))
+
+
+def test_a_name_cannot_inject_kvn_lines(exported, tmp_path, capsys):
+    """target.name with newlines, 200 characters and non-ASCII: every KVN line stays printable
+    ASCII within 254 characters, the files parse, and the name is one (shortened) COMMENT."""
+    out, files, doc, plan = exported
+    name = "ÉVIL\nMETA_START\nOBJECT_NAME = X\r\x1b[1m Ωmega " + "x" * 200
+    path = _edited(doc, tmp_path, lambda d: d["target"].update(name=name))
+    tof = doc["points"][0]["tof_h"]
+    rc, _, err = _cli(
+        capsys, path, "--tof", f"{tof:.2f}", "--method", "cvx-scp", "--out", tmp_path / "x"
+    )
+    assert rc == 0, err
+    for stem in ("servicer", "target"):
+        _check_kvn(tmp_path / "x" / f"{stem}.oem")
+        oem = _check_oem(tmp_path / "x" / f"{stem}.oem")
+        assert oem.segments[0].metadata["OBJECT_NAME"] == stem.upper()
+        _check_oem(tmp_path / "x" / f"{stem}.xml")
+    _check_kvn(tmp_path / "x" / "maneuvers.opm")
+    text = (tmp_path / "x" / "servicer.oem").read_text()
+    assert text.splitlines().count("META_START") == len(
+        OrbitEphemerisMessage.open(str(tmp_path / "x" / "servicer.oem")).segments
+    )
+    (line,) = [s for s in text.splitlines() if "target EVIL META_START OBJECT_NAME = X" in s]
+    assert "?mega" in line and line.endswith("...")
+    from ccsds_ndm.ndm_io import NdmIo
+
+    assert NdmIo().from_path(tmp_path / "x" / "maneuvers.opm").body.segment.data.maneuver_parameters
+
+
+@pytest.mark.parametrize("step", ["60", "63.5", "100", "300", "440.8", "3600"])
+def test_the_interpolation_degree_fits_the_states_of_each_segment(exported, tmp_path, capsys, step):
+    """Degree min(7, states − 1) per segment: at any step the oem library interpolates every segment
+    (a step of 3600 s, above the burn interval, leaves two states per arc: degree 1)."""
+    out, files, doc, plan = exported
+    tof = doc["points"][0]["tof_h"]
+    rc, _, err = _cli(
+        capsys, out / "pareto.json", "--tof", f"{tof:.2f}", "--step", step, "--out", tmp_path / "x"
+    )
+    assert rc == 0, err
+    for stem in ("servicer.oem", "servicer.xml", "target.oem", "target.xml"):
+        _check_oem(tmp_path / "x" / stem)
+
+
+def test_an_export_across_a_leap_second(exported, tmp_path, capsys):
+    """--epoch 2016-12-31T23:59:05Z: samples 55.1 s apart in SI seconds, one of them 23:59:60.100
+    (astropy's UTC); the files parse back to the same SI spacing across the leap second."""
+    out, files, doc, plan = exported
+    tof = doc["points"][0]["tof_h"]
+    args = ("--tof", f"{tof:.2f}", "--epoch", "2016-12-31T23:59:05Z", "--out", tmp_path / "x")
+    rc, _, err = _cli(capsys, out / "pareto.json", *args)
+    assert rc == 0, err
+    text = (tmp_path / "x" / "servicer.oem").read_text()
+    assert "2016-12-31T23:59:60.100000 " in text
+    for stem in ("servicer.oem", "servicer.xml", "target.oem", "target.xml"):
+        oem = _check_oem(tmp_path / "x" / stem)
+        epochs = [s.epoch for seg in oem.segments for s in seg.states]
+        steps = np.diff([(t - epochs[0]).sec for t in epochs])
+        assert np.all((np.abs(steps - 55.1) < 1e-5) | (np.abs(steps) < 1e-5)), steps
+    rows = list(csv.DictReader((tmp_path / "x" / "maneuvers.csv").read_text().splitlines()))
+    assert (
+        rows[1]["epoch_utc"] == "2017-01-01T00:06:24.800Z"
+    )  # 440.8 SI seconds, one of them 23:59:60
+    # `pareto --export` takes the same path: its leap-second epochs no longer raise after pareto.json
+
+
+def test_a_burn_inside_a_leap_second_is_refused(exported, tmp_path, capsys):
+    """A segment boundary (the epoch or a burn) inside 23:59:60: the oem library cannot read a
+    START_TIME there; refused in one line before anything is written."""
+    out, files, doc, plan = exported
+    tof = doc["points"][0]["tof_h"]
+    _refused(
+        capsys,
+        "leap second",
+        out / "pareto.json",
+        "--tof",
+        f"{tof:.2f}",
+        "--epoch",
+        "2016-12-31T23:59:60.5Z",
+        "--out",
+        tmp_path / "x",
+    )
+    assert not (tmp_path / "x").exists()
+    # burn 1 at 23:59:60.3 (the epoch 440.8 s before it, in SI seconds)
+    _refused(
+        capsys,
+        "burn 1",
+        out / "pareto.json",
+        "--tof",
+        f"{tof:.2f}",
+        "--epoch",
+        "2016-12-31T23:52:39.5Z",
+        "--out",
+        tmp_path / "x",
+    )
+
+
+@pytest.mark.parametrize(
+    "epoch, match",
+    [
+        ("2017-06-30T23:59:60Z", "no leap second"),
+        ("2016-12-31T23:59:61Z", "not a valid UTC time"),
+        ("2016-12-31T23:60:00Z", "not a valid UTC time"),
+        ("2016-13-01T00:00:00Z", "not a valid UTC time"),
+        ("2016-02-30T00:00:00Z", "not a valid UTC time"),
+        ("2016-12-31T24:00:00Z", "not a valid UTC time"),
+        ("1800-01-01T00:00:00Z", "1960"),
+        ("2200-01-01T00:00:00Z", "1960-2099"),
+        ("2016-12-31 23:59:59", "not an ISO 8601 UTC epoch"),
+        ("yesterday", "not an ISO 8601 UTC epoch"),
+    ],
+)
+def test_invalid_epochs_are_refused_in_one_line(epoch, match):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ErfaWarning ('dubious year', 'after end of day')
+        with pytest.raises(InputError, match=match) as err:
+            export.parse_epoch(epoch)
+    assert "\n" not in str(err.value)
+
+
+def test_valid_epochs_parse_without_warnings():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert export.parse_epoch("2016-12-31T23:59:60.5Z").ymdhms[5] == 60.5
+        assert export.parse_epoch("1960-01-01T00:00:00Z").isot == "1960-01-01T00:00:00.000"
+        assert export.parse_epoch("2099-12-31T23:59:59.999Z").isot.startswith("2099")
+        assert export.parse_epoch(" 2026-12-16T00:00:00.000z ").isot == "2026-12-16T00:00:00.000"
+
+
+def test_a_far_future_export_writes_no_warning(exported, tmp_path, capsys):
+    """2090: past the leap-second table (ERFA's 'dubious year'); UTC is extrapolated (no new leap
+    second), and nothing is printed on stderr."""
+    import warnings
+
+    out, files, doc, plan = exported
+    tof = doc["points"][0]["tof_h"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rc, _, err = _cli(
+            capsys,
+            out / "pareto.json",
+            "--tof",
+            f"{tof:.2f}",
+            "--epoch",
+            "2090-06-01T00:00:00Z",
+            "--out",
+            tmp_path / "x",
+        )
+    assert rc == 0 and err == "", err
+    with export.quiet_utc():  # the oem library's reading of 2090 epochs: ERFA's own warning
+        _check_oem(tmp_path / "x" / "target.oem")
+    _refused(
+        capsys,
+        "2100",
+        out / "pareto.json",
+        "--tof",
+        f"{tof:.2f}",
+        "--epoch",
+        "2099-12-31T23:00:00Z",
+        "--out",
+        tmp_path / "y",
+    )  # the flight would end in 2100
+
+
+@pytest.mark.parametrize(
+    "step, match",
+    [
+        ("1e300", "--step must be between 0.1 and 3600"),
+        ("1e-6", "--step must be between 0.1 and 3600"),
+        ("0.05", "--step must be between 0.1 and 3600"),
+        ("nan", "--step must be between 0.1 and 3600"),
+        ("-60", "--step must be between 0.1 and 3600"),
+        ("abc", "--step must be a number"),
+    ],
+)
+def test_the_step_is_bounded(exported, tmp_path, capsys, step, match):
+    out, files, doc, plan = exported
+    tof = doc["points"][0]["tof_h"]
+    _refused(
+        capsys,
+        match,
+        out / "pareto.json",
+        "--tof",
+        f"{tof:.2f}",
+        "--step",
+        step,
+        "--out",
+        tmp_path / "x",
+    )
+    assert not (tmp_path / "x").exists()
+
+
+def test_the_number_of_samples_is_bounded(exported):
+    """Within the step's bounds the samples of one ephemeris are at most MAX_SAMPLES (a long flight
+    at 1 s): refused in one line before flying."""
+    out, files, doc, plan = exported
+    tof = doc["points"][1]["tof_h"]
+    choice, epoch = export.prepare(out / "pareto.json", tof, "art-scp", step_s=1.0)
+    assert export.samples_of(choice.trajectory.problem, 1.0) < export.MAX_SAMPLES
+    with pytest.raises(InputError, match="samples") as err:
+        export.check_samples(choice.trajectory.problem, 1.0, max_samples=1000)
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "edit, tof, match",
+    [
+        (lambda d: d["points"][0].update(tof_h=float("nan")), None, "tof_h"),
+        (lambda d: d["points"][0].update(tof_h=float("nan")), 1000.0, "tof_h"),
+        (lambda d: d["points"][0].update(tof_h=float("inf")), None, "tof_h"),
+        (lambda d: d["points"][0].update(tof_h="4.16"), None, "tof_h"),
+        (lambda d: d["points"][0].update(tof_h=9.0), 9.0, "tof_h"),  # not its n_steps × Δt
+        (lambda d: None, 1000.0, "no flight time 1000 h"),
+        (lambda d: d["target"].update(frame=None), None, "frame"),
+        (lambda d: d["target"].pop("frame"), None, "frame"),
+        (lambda d: d["target"].update(frame=7), None, "frame"),
+        (lambda d: d.update(version="2"), None, "'2' is not a version number"),
+        (lambda d: d.update(version=2.0), None, "2.0 is not a version number"),
+        (lambda d: d.update(version=True), None, "True is not a version number"),
+        (lambda d: d.update(version=3), None, "version 3; export reads version 2"),
+        (lambda d: d.update(format="other"), None, "not a pareto.json"),
+        (lambda d: d["target"].update(name=None), None, "name"),
+    ],
+)
+def test_malformed_files_are_refused_in_one_line(exported, tmp_path, capsys, edit, tof, match):
+    """NaN, inf or a string as a flight time, a flight time that is not the trajectory's, a null or
+    missing frame (version 2 always writes one: never taken as GCRF), a version that is not a
+    number: the file is malformed, in one line, whatever --tof asks."""
+    out, files, doc, plan = exported
+    path = _edited(doc, tmp_path, edit)
+    tof = doc["points"][0]["tof_h"] if tof is None else tof
+    err = _refused(
+        capsys, match, path, "--tof", f"{tof:.2f}", "--method", "cvx-scp", "--out", tmp_path / "x"
+    )
+    assert "version 2;" not in err or "version 3" in err
+    assert not (tmp_path / "x").exists()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from tradespace.atomic import output_directory
-from tradespace.cli.args import hours, positive
+from tradespace.cli.args import hours, number
 
 
 def add_parser(sub) -> None:
@@ -36,10 +36,11 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--step",
-        type=positive(float, "--step"),
+        type=step_seconds("--step"),
         default=60.0,
         metavar="S",
-        help="ephemeris step, s (default 60; the largest step not above it that divides the burn interval)",
+        help="ephemeris step, s, 0.1 to 3600 (default 60; the largest step not above it that divides the "
+        "burn interval; at most 200,000 samples)",
     )
     p.add_argument(
         "--out",
@@ -49,6 +50,14 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+def step_seconds(what: str):
+    """An argparse type: an ephemeris step in [MIN_STEP_S, MAX_STEP_S] s (``pareto --export-step``
+    can use it too)."""
+    from tradespace.mission.export import MAX_STEP_S, MIN_STEP_S
+
+    return number(float, what, low=MIN_STEP_S, high=MAX_STEP_S, low_inclusive=True)
+
+
 def run(args: argparse.Namespace) -> int:
     """Export one trajectory of a saved pareto.json for other tools: the servicer's and the target's
     ephemerides as CCSDS OEM (KVN and XML, GCRF, UTC) flown through two-body + J2, and the maneuver
@@ -56,8 +65,8 @@ def run(args: argparse.Namespace) -> int:
     from tradespace.mission import export
 
     choice, epoch = export.prepare(
-        args.file, args.tof / 3600, args.method, args.epoch
-    )  # before any directory
+        args.file, args.tof / 3600, args.method, args.epoch, args.step
+    )  # every check before any directory
     with output_directory(args.out) as out:
         files = export.export(choice, epoch, out, args.step)
     for f in files:
