@@ -1,65 +1,159 @@
-"""`tradespace verify FILE`: fly saved trajectories through two-body + J2, independently of how
-they were made.
+"""`tradespace verify FILE`: an independent check of saved trajectories, flown through two-body + J2.
 
-A file is either a trade study's ``pareto.json`` (its refined trajectories, ART-SCP and CVX-SCP,
-at every flight time: the ones it reports as passively safe; with ``everything`` also the ART
-rollouts and the relaxations, which make no such claim) or one trajectory as ``tradespace solve
---json`` prints it (its ``problem`` and
-``controls``). Each trajectory's controls are flown from the osculating states whose one-orbit
-means are the problem's chief and x0 (:func:`tradespace.flight.fly_batch`, the flight `pareto` and
-`evaluate` report), with the free drift after every constrained maneuver; the states in the file
-are not used. A trajectory is **safe** when no drift enters its active sphere (the approach
-ellipsoid, then the keep-out zone) and no controlled coast enters the keep-out zone.
+A file is either a trade study's ``pareto.json`` (format ``tradespace-pareto``, the current
+version only) or one trajectory as ``tradespace solve --json`` prints it (its ``problem`` and
+``controls``). Verify reads only the states it is given and recomputes every figure from them: the
+problem of every trajectory is rebuilt from the scenario's table (Δt, u_max, the safety geometry and
+the uncertainty model: the elliptic scenario's for a study, the named scenario's for a solve file,
+which is refused if it states other values), the file's target elements, initial a·eROE, terminal
+RTN waypoint and each trajectory's horizon ``n_steps``. Each trajectory's controls are flown from the
+osculating states whose one-orbit means are the problem's chief and x0
+(:func:`tradespace.flight.fly_batch`, the flight `pareto` and `evaluate` report), with the free
+drift after every constrained maneuver. The file's states, stored verdicts (``osculating``,
+``violations``, ``status``, ``converged``) and ``method`` are not used.
+
+A trajectory **passes** when
+
+* every burn is at most u_max (+ :data:`U_MAX_TOLERANCE_MPS`); one that is not is not flown;
+* a stored Δv (``dv`` and its point's ``best_refined``, a solve file's ``cost``) is Σ‖Δv‖ of its
+  controls (± :data:`DV_TOLERANCE_MPS`);
+* its flight ends within :data:`MAX_TERMINAL_MISS_M` and :data:`MAX_TERMINAL_VELOCITY_MISS_MPS` of the
+  waypoint after the last burn;
+* it is **passively safe**: no drift enters its active sphere (the approach ellipsoid, then the
+  keep-out zone) and no controlled coast enters the keep-out zone.
+
+Every point's every method that has controls is checked. A study's refinements (ART-SCP, CVX-SCP)
+and a solve file's trajectory, whatever its ``method``, claim to pass; a study's ART rollouts and
+relaxations (``everything``) are reported and make no claim. A malformed file, another format or
+version, a horizon that is not an integer, or non-finite numbers are refused in one line
+(:class:`InputError`).
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import math
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
 
 from tradespace.errors import InputError
 from tradespace.flight import NonlinearCheck, fly_batch, osculating_start
-from tradespace.mission.pareto import LABELS, TradeSpec
+from tradespace.mission.pareto import FORMAT, LABELS, VERSION, TradeSpec
 from tradespace.optimize.safety import SafetyModel
 from tradespace.orbits import OrbitalElements
-from tradespace.scenarios import ELLIPTIC, Problem
+from tradespace.scenarios import ELLIPTIC, Problem, Uncertainty
+from tradespace.scenarios.tables import SPECS
 
 REFINED = ("art_scp", "cvx_scp")  # a study's trajectories that claim passive safety
 UNREFINED = ("art", "cvx")
+SOLVE_METHODS = ("cvx", "scp", "art", "art-scp")  # the `method` a solve file names (a label only)
+
+MAX_TERMINAL_MISS_M = 10.0
+"""The largest terminal position miss, m, of a passing trajectory: |flown − waypoint| in RTN after
+the last burn. The refined trajectories of the default study (`tradespace pareto`, after the
+osculating closure) miss by at most 1.5 m. `solve` does not run the osculating closure: its LEO
+refinements miss by at most 1.8 m, its elliptic ones by up to about 80 m (48 sampled
+trajectories, 13 of them beyond 10 m), and those fail."""
+
+MAX_TERMINAL_VELOCITY_MISS_MPS = 0.01
+"""The largest terminal velocity miss, m/s, of a passing trajectory (the default study's refined
+trajectories: at most 0.0013 m/s; `solve`'s elliptic refinements: up to 0.03 m/s)."""
+
+U_MAX_TOLERANCE_MPS = 1e-6
+"""How far, m/s, a burn may exceed the scenario's u_max (the conic solvers' tolerance)."""
+
+DV_TOLERANCE_MPS = 1e-6
+"""How far, m/s, a stored Δv may differ from Σ‖Δv‖ of the stored controls."""
+
+MIN_PERIGEE_M = 3.0e6
+"""The lowest perigee radius, m, of a target verify flies (the scenarios' tables go down to
+4,225 km; near the Earth's centre the flight cannot be integrated)."""
+
+MAX_STEPS = 500
+"""The longest horizon N a file may state (`solve --steps`' bound)."""
+
+TOF_TOLERANCE_H = 1e-6
+"""How far, h, a point's ``tof_h`` may differ from the flight time (N − 1)·Δt of its ``n_steps``."""
 
 
 @dataclass(frozen=True)
 class Trajectory:
     """One saved trajectory: a label (flight time and method), its problem, controls ``(N, 3)``
-    m/s, and whether it claims passive safety (a refinement; ART and CVX make no such claim)."""
+    m/s, whether it claims to pass (:attr:`refined`: a study's refinement or a solve file's
+    trajectory; a study's ART and CVX make no claim), its stored Δv (m/s, None if the file has
+    none), its source ("study" or "solve") and the Δv its point's ``best_refined`` states for it."""
 
     label: str
     problem: Problem
     controls: np.ndarray
     refined: bool = True
+    stored_dv: float | None = None
+    source: str = "study"
+    best_dv: float | None = None  # the Δv its point's best_refined states for it, m/s
+
+
+def burns(controls: np.ndarray) -> np.ndarray:
+    """‖Δv_k‖, m/s, of controls ``(N, 3)``, without overflow for absurd values."""
+    u = np.asarray(controls, dtype=float)
+    return np.hypot(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
 
 
 @dataclass(frozen=True)
 class Verified:
-    """A trajectory and its flight."""
+    """A trajectory, its flight (None when a burn above u_max kept it on the ground) and the checks
+    it fails: ``(check, message)`` pairs, check one of "u_max", "dv", "flight", "terminal miss",
+    "terminal velocity", "passive safety"."""
 
     trajectory: Trajectory
-    flown: NonlinearCheck
+    flown: NonlinearCheck | None
+    failures: tuple[tuple[str, str], ...] = ()
 
     @property
     def safe(self) -> bool:
+        """Flown and passively safe (no drift in the active sphere, no coast in the keep-out zone)."""
         f = self.flown
-        return not (f.drift_enters_active or f.drift_enters_koz or f.controlled_enters_koz)
+        return f is not None and not (
+            f.drift_enters_active or f.drift_enters_koz or f.controlled_enters_koz
+        )
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures
+
+    @property
+    def failed_checks(self) -> list[str]:
+        return [c for c, _ in self.failures]
+
+    @property
+    def max_burn_mps(self) -> float:
+        return float(burns(self.trajectory.controls).max(initial=0.0))
+
+    @property
+    def dv_mps(self) -> float:
+        with np.errstate(over="ignore"):
+            return float(burns(self.trajectory.controls).sum())
 
     def to_dict(self) -> dict:
+        flown = (
+            self.flown.to_dict()
+            if self.flown is not None
+            else {**{f.name: None for f in fields(NonlinearCheck)}, "relative_miss": None}
+        )
         return {
             "label": self.trajectory.label,
             "n_steps": self.trajectory.problem.n_steps,
+            "claimed": self.trajectory.refined,
+            "passed": self.passed,
+            "failures": [m for _, m in self.failures],
+            "failed_checks": self.failed_checks,
             "safe": self.safe,
-            **self.flown.to_dict(),
+            "dv_mps": self.dv_mps,
+            "stored_dv_mps": self.trajectory.stored_dv,
+            "max_burn_mps": self.max_burn_mps,
+            "u_max_mps": self.trajectory.problem.u_max,
+            **flown,
         }
 
 
@@ -70,73 +164,174 @@ def load(path: Path | str) -> object:
         return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise InputError(f"{path}: not readable JSON ({exc})") from None
 
 
 def read(path: Path | str, everything: bool = False) -> list[Trajectory]:
     """The trajectories of a pareto.json (``everything``: ART and CVX too) or a trajectory JSON;
-    InputError (one line) if the file is neither, or is unreadable."""
-    return parse(load(path), everything, str(path))
+    InputError (one line) if the file is neither, is malformed, is another format or version of
+    pareto.json (:func:`check_format`), or is unreadable."""
+    doc = load(path)
+    if isinstance(doc, dict) and "points" in doc:
+        check_format(doc, str(path))
+    return parse(doc, everything, str(path))
+
+
+def check_format(doc: dict, where: str = "the study") -> None:
+    """InputError (one line) unless ``doc`` is a pareto.json of this tradespace's format and version
+    (the integer :data:`tradespace.mission.pareto.VERSION`, not a string or a bool)."""
+    fmt, version = doc.get("format"), doc.get("version")
+    if fmt != FORMAT or type(version) is not int or version != VERSION:
+        raise InputError(
+            f"{where}: malformed or another version: format {fmt!r} version {version!r}; verify "
+            f"reads format {FORMAT!r} version "
+            f"{VERSION} (rerun `tradespace pareto` with this tradespace)"
+        )
 
 
 def parse(doc: object, everything: bool = False, where: str = "the study") -> list[Trajectory]:
-    """:func:`read` of a loaded document; ``where`` names it in the one-line errors."""
+    """:func:`read` of a loaded document, less the format check (:func:`check_format`, which the
+    caller makes); ``where`` names it in the one-line errors."""
     path = where
     try:
-        if isinstance(doc, dict) and "points" in doc:
-            return _study(doc, REFINED + UNREFINED if everything else REFINED)
-        if isinstance(doc, dict) and "problem" in doc and "controls" in doc:
-            problem = Problem.from_dict(doc["problem"])
-            method = str(doc.get("method", "trajectory"))
-            return [
-                Trajectory(
-                    method,
-                    problem,
-                    _controls(doc["controls"], problem),
-                    method not in ("cvx", "art"),
-                )
-            ]
-    except (KeyError, TypeError, ValueError) as exc:
+        with np.errstate(all="ignore"):  # absurd elements are refused in one line, not warned about
+            return _parse(doc, everything)
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
         if isinstance(exc, InputError):
             raise InputError(f"{path}: {exc}") from None
         raise InputError(f"{path}: malformed ({type(exc).__name__}: {exc})") from None
+
+
+def _parse(doc: object, everything: bool) -> list[Trajectory]:
+    if isinstance(doc, dict) and "points" in doc:
+        return _study(doc, REFINED + UNREFINED if everything else REFINED)
+    if isinstance(doc, dict) and "problem" in doc and "controls" in doc:
+        return [_solved(doc)]
     raise InputError(
-        f"{path}: neither a pareto.json (no 'points') nor a trajectory JSON ('problem' and 'controls')"
+        "neither a pareto.json (no 'points') nor a trajectory JSON ('problem' and 'controls')"
     )
+
+
+# ----- strict reading: every number a JSON number, every horizon an integer ------------------------
+
+
+def _is_number(v) -> bool:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:  # an integer beyond any float
+        return False
+
+
+def _number(v, what: str) -> float:
+    if not _is_number(v):
+        raise InputError(f"{what} must be a finite number, got {_show(v)}")
+    return float(v)
+
+
+def _vector(v, n: int, what: str) -> np.ndarray:
+    if not (isinstance(v, list) and len(v) == n and all(_is_number(x) for x in v)):
+        raise InputError(f"{what} must be {n} finite numbers, got {_show(v)}")
+    return np.array(v, dtype=float)
+
+
+def _obj(v, what: str) -> dict:
+    if not isinstance(v, dict):
+        raise InputError(f"{what} must be an object, got {_show(v)}")
+    return v
+
+
+def _steps(v, what: str) -> int:
+    """A horizon N: a JSON integer 2..MAX_STEPS (not 35.0, "35" or true)."""
+    if isinstance(v, bool) or not isinstance(v, int) or not 2 <= v <= MAX_STEPS:
+        raise InputError(f"{what} must be an integer horizon 2..{MAX_STEPS}, got {_show(v)}")
+    return v
+
+
+def _controls(raw, n: int, what: str) -> np.ndarray:
+    if not (
+        isinstance(raw, list)
+        and len(raw) == n
+        and all(
+            isinstance(row, list) and len(row) == 3 and all(_is_number(x) for x in row)
+            for row in raw
+        )
+    ):
+        shape = np.shape(raw) if isinstance(raw, list) else type(raw).__name__
+        raise InputError(
+            f"{what} must be {n} RTN Δv triples of finite numbers (m/s, one per step), got "
+            f"{_show(shape)}"
+        )
+    return np.array(raw, dtype=float)
+
+
+def _perigee(chief: OrbitalElements, what: str) -> OrbitalElements:
+    rp = float(chief.a) * (1.0 - float(chief.e))
+    if rp < MIN_PERIGEE_M:
+        raise InputError(
+            f"{what}: perigee radius {rp / 1e3:.0f} km is below the {MIN_PERIGEE_M / 1e3:.0f} km "
+            "verify flies"
+        )
+    return chief
+
+
+def _show(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+# ----- the two kinds of file -------------------------------------------------------------------------
 
 
 def _study(doc: dict, methods: tuple[str, ...]) -> list[Trajectory]:
-    t = doc["target"]
-    if abs(float(doc["dt_s"]) - float(ELLIPTIC.dt)) > 1e-9:
-        raise InputError(f"dt_s {doc['dt_s']} is not the elliptic scenario's {ELLIPTIC.dt} s")
-    chief = OrbitalElements.from_degrees(
-        t["a_km"], t["e"], t["i_deg"], t["raan_deg"], t["argp_deg"], t["M_deg"]
+    t = _obj(doc.get("target"), "target")
+    keys = ("a_km", "e", "i_deg", "raan_deg", "argp_deg", "M_deg")
+    chief = _perigee(
+        OrbitalElements.from_degrees(*(_number(t.get(k), f"target.{k}") for k in keys)), "target"
     )
-    lo, hi = doc["tof_range_h"]
-    spec = TradeSpec(
-        chief,
-        np.asarray(doc["initial_roe_m"], dtype=float),
-        np.asarray(doc["final_rtn"], dtype=float),
-        lo * 3600,
-        hi * 3600,
-        max(len(doc["points"]), 1),
-        name=t.get("name", "target"),
-    )
+    dt = _number(doc.get("dt_s"), "dt_s")
+    if abs(dt - float(ELLIPTIC.dt)) > 1e-9:
+        raise InputError(f"dt_s {dt:g} is not the elliptic scenario's {ELLIPTIC.dt} s")
+    x0 = _vector(doc.get("initial_roe_m"), 6, "initial_roe_m")
+    xf = _vector(doc.get("final_rtn"), 6, "final_rtn")
+    lo, hi = _vector(doc.get("tof_range_h"), 2, "tof_range_h")
+    points = doc.get("points")
+    if not isinstance(points, list) or not points:
+        raise InputError(f"points must be a non-empty list, got {_show(points)}")
+    spec = TradeSpec(chief, x0, xf, lo * 3600, hi * 3600, len(points))
     out = []
-    for j, point in enumerate(doc["points"]):
-        problem = spec.problem(int(point["n_steps"]), j)
-        for m in methods:
+    for j, point in enumerate(points):
+        where = f"point {j + 1}"
+        point = _obj(point, where)
+        n = _steps(point.get("n_steps"), f"{where}: n_steps")
+        problem = spec.problem(n, j)
+        tof_h = problem.tof / 3600  # as the study writes it
+        stored = _number(point.get("tof_h"), f"{where}: tof_h")
+        if abs(stored - tof_h) > TOF_TOLERANCE_H:
+            raise InputError(
+                f"{where}: tof_h {stored:g} h is not the flight time of its n_steps {n} "
+                f"({tof_h:.6g} h)"
+            )
+        found: dict[str, Trajectory] = {}
+        for m in LABELS:  # every method the file holds is read, the requested ones returned
             r = point.get(m)
-            if r and r.get("controls_mps") is not None and r.get("dv") is not None:
-                out.append(
-                    Trajectory(
-                        f"{point['tof_h']:.2f} h {LABELS[m]}",
-                        problem,
-                        _controls(r["controls_mps"], problem),
-                        m in REFINED,
-                    )
-                )
+            if r is None:
+                continue
+            label = f"{tof_h:.2f} h {LABELS[m]}"
+            r = _obj(r, f"{where}: {m}")
+            dv = None if r.get("dv") is None else _number(r["dv"], f"{label}: dv")
+            if r.get("controls_mps") is None:
+                if dv is not None:
+                    raise InputError(f"{label}: a dv of {dv:g} m/s but no controls_mps to fly")
+                continue
+            controls = _controls(r["controls_mps"], n, f"{label}: controls_mps")
+            found[m] = Trajectory(label, problem, controls, m in REFINED, dv)
+        best = _best_dv(point.get("best_refined"), found, f"{tof_h:.2f} h")
+        if best is not None:
+            found[best[0]] = replace(found[best[0]], best_dv=best[1])
+        out += [found[m] for m in methods if m in found]
     if not out:
         raise InputError(
             "no trajectory of "
@@ -147,20 +342,173 @@ def _study(doc: dict, methods: tuple[str, ...]) -> list[Trajectory]:
     return out
 
 
-def _controls(raw, problem: Problem) -> np.ndarray:
-    u = np.asarray(raw, dtype=float)
-    if u.shape != (problem.n_steps, 3) or not np.all(np.isfinite(u)):
+def _best_dv(best, found: dict[str, Trajectory], where: str) -> tuple[str, float] | None:
+    """A point's ``best_refined``: (the refined method it names, its Δv, m/s), or None; InputError
+    if it names no refined trajectory of the point (its Δv is checked against the controls)."""
+    if best is None:
+        return None
+    best = _obj(best, f"{where}: best_refined")
+    m = best.get("method")
+    if m not in REFINED or m not in found:
         raise InputError(
-            f"controls must be {problem.n_steps} finite RTN Δv triples, got shape {u.shape}"
+            f"{where}: best_refined names {_show(m)}, which is not a refined trajectory of this "
+            "flight time"
         )
-    return u
+    return m, _number(best.get("dv"), f"{where}: best_refined.dv")
+
+
+def _solved(doc: dict) -> Trajectory:
+    """A `solve --json` trajectory, on its scenario's table: a problem that states another Δt,
+    ROE set, u_max, safety geometry, uncertainty model or force model is refused."""
+    p = _obj(doc["problem"], "problem")
+    name = p.get("scenario")
+    if name not in SPECS:
+        raise InputError(f"problem.scenario {_show(name)} is not one of {', '.join(SPECS)}")
+    table = SPECS[name]
+    n = _steps(p.get("n_steps"), "problem.n_steps")
+    if "n_steps" in doc and doc["n_steps"] != n:
+        raise InputError(f"n_steps {_show(doc['n_steps'])} is not the problem's {n}")
+    if "scenario" in doc and doc["scenario"] != name:
+        raise InputError(f"scenario {_show(doc['scenario'])} is not the problem's {name!r}")
+
+    def differs(what: str, have, want) -> InputError:
+        return InputError(
+            f"problem.{what} {_show(have)} is not the {name} scenario's {_show(want)}: verify "
+            "checks with the scenario's parameters only"
+        )
+
+    dt = _number(p.get("dt"), "problem.dt")
+    if abs(dt - table.dt) > 1e-9:
+        raise differs("dt", dt, table.dt)
+    if p.get("kind") != table.kind:
+        raise differs("kind", p.get("kind"), table.kind)
+    u_max = _number(p.get("u_max"), "problem.u_max")
+    if u_max != table.u_max:
+        raise differs("u_max", u_max, table.u_max)
+    want = asdict(table.safety)
+    have = _obj(p.get("safety"), "problem.safety")
+    bad = [k for k in sorted(set(want) | set(have)) if have.get(k) != want.get(k)]
+    if bad:
+        k = bad[0]
+        raise differs(f"safety.{k}", have.get(k), want.get(k))
+    want = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(Uncertainty()).items()}
+    have = _obj(p.get("uncertainty", want), "problem.uncertainty")
+    bad = [k for k in sorted(set(want) | set(have)) if have.get(k) != want.get(k)]
+    if bad:
+        k = bad[0]
+        raise differs(f"uncertainty.{k}", have.get(k), want.get(k))
+    if p.get("j2", True) is not True:
+        raise differs("j2", p.get("j2"), True)
+    c = _obj(p.get("chief"), "problem.chief")
+    chief = _perigee(
+        OrbitalElements(
+            *(_number(c.get(k), f"problem.chief.{k}") for k in ("a", "e", "i", "raan", "argp", "M"))
+        ),
+        "problem.chief",
+    )
+    problem = Problem(
+        scenario=name,
+        seed=int(_number(p.get("seed", 0), "problem.seed")),
+        index=int(_number(p.get("index", 0), "problem.index")),
+        chief=chief,
+        kind=table.kind,
+        dt=table.dt,
+        n_steps=n,
+        x0=_vector(p.get("x0"), 6, "problem.x0"),
+        xf=_vector(p.get("xf"), 6, "problem.xf"),
+        u_max=table.u_max,
+        safety=table.safety,
+        uncertainty=Uncertainty(),
+        j2=True,
+    )
+    method = doc.get("method")
+    cost = doc.get("cost")
+    return Trajectory(
+        method if method in SOLVE_METHODS else "trajectory",
+        problem,
+        _controls(doc["controls"], n, "controls"),
+        True,  # a solve file's trajectory is checked whatever its method
+        None if cost is None else _number(cost, "cost"),
+        source="solve",
+    )
+
+
+# ----- the checks ------------------------------------------------------------------------------------
+
+
+def _ground_checks(tr: Trajectory) -> list[tuple[str, str]]:
+    """The checks made before flying: u_max and the stored Δv."""
+    out = []
+    norms = burns(tr.controls)
+    u_max = tr.problem.u_max
+    above = np.flatnonzero(~(norms <= u_max + U_MAX_TOLERANCE_MPS))
+    if above.size:
+        k = int(above[np.argmax(norms[above])])
+        out.append(
+            (
+                "u_max",
+                f"burn {k + 1} of {len(norms)} is {norms[k]:.6g} m/s, above u_max {u_max:g} m/s"
+                + (f" ({above.size} burns above it)" if above.size > 1 else ""),
+            )
+        )
+    with np.errstate(over="ignore"):
+        dv = float(norms.sum())
+    for what, stored in (("stored dv", tr.stored_dv), ("best_refined's dv", tr.best_dv)):
+        if stored is not None and not abs(stored - dv) <= DV_TOLERANCE_MPS:
+            out.append(("dv", f"{what} {stored:g} m/s, its controls give {dv:.6g} m/s"))
+    return out
+
+
+def _flight_checks(f: NonlinearCheck) -> list[tuple[str, str]]:
+    """The checks of a flight: terminal position and velocity, passive safety."""
+    values = (
+        f.terminal_miss_m,
+        f.terminal_velocity_miss_mps,
+        f.min_drift_range_m,
+        f.min_drift_margin_m,
+        f.min_controlled_range_m,
+    )
+    if not all(math.isfinite(v) or v == math.inf for v in values):
+        return [("flight", "its flight is not finite")]
+    out = []
+    if f.terminal_miss_m > MAX_TERMINAL_MISS_M:
+        out.append(
+            (
+                "terminal miss",
+                f"terminal miss {f.terminal_miss_m:.1f} m > {MAX_TERMINAL_MISS_M:g} m",
+            )
+        )
+    if f.terminal_velocity_miss_mps > MAX_TERMINAL_VELOCITY_MISS_MPS:
+        out.append(
+            (
+                "terminal velocity",
+                f"terminal velocity miss {f.terminal_velocity_miss_mps:.4f} m/s > "
+                f"{MAX_TERMINAL_VELOCITY_MISS_MPS:g} m/s",
+            )
+        )
+    why = []
+    if f.drift_enters_active:
+        why.append(f"a drift enters the active sphere (margin {f.min_drift_margin_m:.1f} m)")
+    if f.drift_enters_koz:
+        why.append(f"a drift enters the keep-out zone (margin {f.koz_margin_m:.1f} m)")
+    if f.controlled_enters_koz:
+        why.append(
+            f"a controlled coast enters the keep-out zone (closest {f.min_controlled_range_m:.1f} m)"
+        )
+    if why:
+        out.append(("passive safety", "not passively safe: " + "; ".join(why)))
+    return out
 
 
 def verify(trajectories: list[Trajectory]) -> list[Verified]:
-    """Fly every trajectory, those that share a chief, x0 and Δt (a study's) from one osculating
-    start and as one system (:func:`tradespace.flight.fly_batch`); results in the given order."""
+    """Check every trajectory (the module docstring): those whose burns are within u_max are flown,
+    those that share a chief, x0 and Δt (a study's) from one osculating start and as one system
+    (:func:`tradespace.flight.fly_batch`); results in the given order."""
+    ground = [_ground_checks(tr) for tr in trajectories]
     groups: dict[bytes, list[int]] = {}
     for j, tr in enumerate(trajectories):
+        if any(c == "u_max" for c, _ in ground[j]):
+            continue  # not flown: its burns are beyond what the force model is asked to fly
         p = tr.problem
         key = (
             p.chief.as_array().tobytes()
@@ -170,16 +518,31 @@ def verify(trajectories: list[Trajectory]) -> list[Verified]:
             + bytes([p.j2])
         )
         groups.setdefault(key, []).append(j)
-    out: list[Verified | None] = [None] * len(trajectories)
-    for members in groups.values():
-        probs = [trajectories[j].problem for j in members]
-        p = probs[0]
-        start = osculating_start(p.chief, p.x0, p.kind, p.j2)
-        lins = [q.dynamics() for q in probs]
-        safeties = [
-            SafetyModel.build(q, lin) for q, lin in zip(probs, lins)
-        ]  # the drift grid and the spheres
-        paths = fly_batch(probs, lins, [trajectories[j].controls for j in members], safeties, start)
-        for j, q, safety, path in zip(members, probs, safeties, paths):
-            out[j] = Verified(trajectories[j], path.assess(q, safety))
-    return out
+    flown: list[NonlinearCheck | None] = [None] * len(trajectories)
+    with np.errstate(all="ignore"):  # a flight that is not finite fails its check
+        for members in groups.values():
+            try:
+                _fly(trajectories, members, flown)
+            except RuntimeError as exc:  # the integrator gave up (a state near the Earth's centre)
+                if not str(exc).startswith("integration failed"):
+                    raise
+                for j in members:
+                    ground[j].append(("flight", f"its flight cannot be integrated ({exc})"))
+    return [
+        Verified(tr, f, tuple(g + ([] if f is None else _flight_checks(f))))
+        for tr, f, g in zip(trajectories, flown, ground)
+    ]
+
+
+def _fly(trajectories: list[Trajectory], members: list[int], flown: list) -> None:
+    """Fly ``trajectories[j]`` for j in ``members`` (one chief, x0 and Δt) into ``flown[j]``."""
+    probs = [trajectories[j].problem for j in members]
+    p = probs[0]
+    start = osculating_start(p.chief, p.x0, p.kind, p.j2)
+    lins = [q.dynamics() for q in probs]
+    safeties = [
+        SafetyModel.build(q, lin) for q, lin in zip(probs, lins)
+    ]  # the drift grid and the spheres
+    paths = fly_batch(probs, lins, [trajectories[j].controls for j in members], safeties, start)
+    for j, q, safety, path in zip(members, probs, safeties, paths):
+        flown[j] = path.assess(q, safety)
