@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import stat
 from pathlib import Path
 
 from tradespace import jsonio
-from tradespace.atomic import atomic_write_text, output_directory
+from tradespace.atomic import atomic_write_text, os_reason, output_directory
 from tradespace.cli.args import (
     CliError,
     add_boundary_options,
@@ -138,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
     from tradespace import plotting
     from tradespace.mission import pareto, report
 
+    if args.export:
+        _export_directory(Path(args.out), create=False)  # a file there: refused before the study
     name, chief, epoch, frame = target_from_args(args)
     rep = pareto.representative()
     chief = rep.chief if chief is None else chief
@@ -208,6 +212,29 @@ def _export_cheapest(result, out: Path, args: argparse.Namespace) -> list[Path]:
     )  # pareto.json's document, not read back from disk
     where = str(out / "pareto.json")
     choice, epoch = export.prepare_in(doc, where, best[0].tof_h, best[1].replace("_", "-"))
+    return export.export(choice, epoch, _export_directory(out, create=True), args.export_step)
+
+
+def _export_directory(out: Path, create: bool) -> Path:
+    """``OUT/export``: a directory, or nothing yet (made with ``create``); a file, a link or
+    anything else there is refused in one line (never replaced, never written through)."""
     target = out / "export"
-    target.mkdir(exist_ok=True)
-    return export.export(choice, epoch, target, args.export_step)
+    if create:
+        try:
+            target.mkdir()
+        except FileExistsError:
+            pass
+        except OSError as exc:
+            raise CliError(f"--export: cannot create {target} ({os_reason(exc)})") from None
+    try:
+        st = os.lstat(target)
+    except FileNotFoundError:
+        return target
+    except OSError as exc:
+        raise CliError(f"--export: {target}: {os_reason(exc)}") from None
+    if not stat.S_ISDIR(st.st_mode):
+        what = "a symbolic link" if stat.S_ISLNK(st.st_mode) else "a file"
+        raise CliError(
+            f"--export: {target} is {what}, not a directory; move it or choose another --out"
+        )
+    return target

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tradespace.atomic import atomic_write_text, output_directory
+from tradespace.atomic import atomic_write_text, output_directory, record_own, remove_own
 from tradespace.cli.args import (
     CliError,
     add_boundary_options,
@@ -155,8 +155,12 @@ def run(args: argparse.Namespace) -> int:
             atomic_write_text(
                 skipped, "".join(f"{args.catalog}:{e.line}: {e.reason}\n" for e in catalog.errors)
             )
-        else:
-            skipped.unlink(missing_ok=True)  # an earlier sweep's list describes another run
+            record_own(skipped)
+        elif not remove_own(skipped):  # an earlier sweep's list describes another run
+            warn(
+                [f"{skipped} was not written by tradespace, or was changed since: left as it is"],
+                "this sweep skipped no catalog records",
+            )
         result = sweep(
             entries,
             spec,
