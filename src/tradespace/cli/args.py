@@ -55,6 +55,28 @@ def parse_elements(text: str, what: str):
     return check_physical(OrbitalElements.from_degrees(*values), what)
 
 
+# Bounds: every size or count an option takes has one, stated in its help and refused at parse time
+# in one line (a typo such as --count 1000000000 must not start an unbounded plan). Far above what
+# any real run asks for.
+MAX_INSTANCES = 10_000_000  # dataset generate --count, evaluate --count/--monte-carlo/--nonlinear
+MAX_SHARDS = 100_000  # dataset generate: --count / --shard-size (tradespace.dataset.generate)
+MAX_TARGETS = 10_000_000  # sweep --limit, --show
+MAX_FLIGHT_TIMES = 1000  # pareto and sweep --count
+MAX_TOF_H = 240.0  # --tof-min, --tof-max: ten days (the models' context is far shorter)
+MAX_WORKERS = 1024  # --workers
+MAX_OPTIMIZER_STEPS = 100_000_000  # train --max-steps, --select-every, --lr-decay-from
+MAX_SELECT_COUNT = 10_000  # train --select-count
+MAX_SEED = 2**63 - 1  # --seed, --index: a 64-bit signed integer (HDF5 attributes, torch)
+
+
+def _show(v: float) -> str:
+    if v == MAX_SEED:
+        return "2^63 - 1"
+    if float(v).is_integer() and abs(v) < 1e15:
+        return f"{int(v):,}"
+    return f"{v:g}"
+
+
 def number(
     kind: Callable[[str], float | int],
     what: str,
@@ -67,27 +89,41 @@ def number(
     def convert(text: str):
         try:
             value = kind(text)
-        except ValueError:
+        except (ValueError, OverflowError):
             raise argparse.ArgumentTypeError(
                 f"{what} must be {'an integer' if kind is int else 'a number'}, got {text!r}"
             ) from None
         if (
-            not np.isfinite(value)
+            not (kind is int or np.isfinite(value))
             or value > high
             or value < low
             or (value == low and not low_inclusive)
         ):
+            show = _show if kind is int else (lambda v: f"{v:g}")
+            first, inclusive = low, low_inclusive
+            if kind is int:  # an integer's bounds as the first and last allowed values
+                first, inclusive = int(np.floor(low)) + (0 if low_inclusive else 1), True
             rule = (
-                f"between {low:g} and {high:g}"
+                f"between {show(first)} and {show(high)}"
                 if np.isfinite(high)
-                else f">= {low:g}"
-                if low_inclusive
-                else f"a finite number > {low:g}"
+                else f">= {show(first)}"
+                if inclusive
+                else f"a finite number > {show(first)}"
             )
             raise argparse.ArgumentTypeError(f"{what} must be {rule}, got {text!r}")
         return value
 
     return convert
+
+
+def integer(what: str, high: float, low: int = 1) -> Callable[[str], int]:
+    """An argparse type: an integer from ``low`` to ``high``."""
+    return number(int, what, low, high, low_inclusive=True)
+
+
+def seed(what: str) -> Callable[[str], int]:
+    """An argparse type: a seed or index, 0 to 2^63 - 1."""
+    return integer(what, MAX_SEED, low=0)
 
 
 def positive(kind: Callable[[str], float | int], what: str) -> Callable[[str], float | int]:
@@ -100,9 +136,9 @@ def non_negative_int(what: str) -> Callable[[str], int]:
     return number(int, what, low_inclusive=True)
 
 
-def hours(what: str) -> Callable[[str], float]:
-    """An argparse type: a positive, finite number of hours, returned in seconds."""
-    convert = positive(float, what)
+def hours(what: str, high: float = np.inf) -> Callable[[str], float]:
+    """An argparse type: a positive, finite number of hours (at most ``high``), returned in seconds."""
+    convert = number(float, what, high=high)
     return lambda text: convert(text) * 3600.0
 
 
@@ -127,9 +163,9 @@ def add_workers_options(p: argparse.ArgumentParser) -> None:
     ex = p.add_mutually_exclusive_group()
     ex.add_argument(
         "--workers",
-        type=positive(int, "--workers"),
+        type=integer("--workers", MAX_WORKERS),
         default=None,
-        help="local worker processes (default: all cores)",
+        help=f"local worker processes, 1 to {MAX_WORKERS:,} (default: all cores)",
     )
     ex.add_argument(
         "--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster instead"
@@ -171,10 +207,19 @@ def add_flight_time_options(
     p: argparse.ArgumentParser, shortest: str, longest: str, count: str
 ) -> None:
     """--tof-min H, --tof-max H (read by :func:`flight_times`) and --count B (pareto and sweep), with
-    the command's help texts."""
-    p.add_argument("--tof-min", type=hours("--tof-min"), default=None, metavar="H", help=shortest)
-    p.add_argument("--tof-max", type=hours("--tof-max"), default=None, metavar="H", help=longest)
-    p.add_argument("--count", type=positive(int, "--count"), default=6, metavar="B", help=count)
+    the command's help texts (the bounds are added to them)."""
+    bound = f"; above 0, at most {MAX_TOF_H:g} h"
+    for option, text in (("--tof-min", shortest), ("--tof-max", longest)):
+        p.add_argument(
+            option, type=hours(option, MAX_TOF_H), default=None, metavar="H", help=text + bound
+        )
+    p.add_argument(
+        "--count",
+        type=integer("--count", MAX_FLIGHT_TIMES),
+        default=6,
+        metavar="B",
+        help=f"{count}; 1 to {MAX_FLIGHT_TIMES:,}",
+    )
 
 
 # ----- those options read -------------------------------------------------------------------------

@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tradespace.cli.args import Parser, add_workers_options, non_negative_int, positive
+from tradespace.cli.args import (
+    MAX_INSTANCES,
+    MAX_SHARDS,
+    Parser,
+    add_workers_options,
+    integer,
+    seed,
+)
 from tradespace.cli.common import print_json
 from tradespace.fidelity import DEFAULT_FIDELITY, PAPER_FIDELITY
 
@@ -25,20 +32,21 @@ def add_parser(sub) -> None:
     g.add_argument("--scenario", choices=["leo", "elliptic"], required=True)
     g.add_argument(
         "--count",
-        type=positive(int, "--count"),
+        type=integer("--count", MAX_INSTANCES),
         required=True,
-        help="number of instances (ids 0..N-1)",
+        help=f"number of instances (ids 0..N-1), 1 to {MAX_INSTANCES:,}, in at most {MAX_SHARDS:,} "
+        "shards",
     )
     g.add_argument("--out", required=True, help="dataset directory (created; rerun to resume)")
     g.add_argument(
-        "--seed", type=non_negative_int("--seed"), default=0, help="sampler seed (default 0)"
+        "--seed", type=seed("--seed"), default=0, help="sampler seed, 0 to 2^63 - 1 (default 0)"
     )
     add_workers_options(g)
     g.add_argument(
         "--shard-size",
-        type=positive(int, "--shard-size"),
+        type=integer("--shard-size", MAX_SHARDS),
         default=100,
-        help="instances per shard file (default 100)",
+        help=f"instances per shard file, 1 to {MAX_SHARDS:,} (default 100)",
     )
     g.add_argument(
         "--fidelity",

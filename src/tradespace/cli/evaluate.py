@@ -7,12 +7,13 @@ import sys
 from pathlib import Path
 
 from tradespace.cli.args import (
+    MAX_INSTANCES,
     CliError,
     add_fidelity_option,
     add_workers_options,
-    non_negative_int,
+    integer,
     number,
-    positive,
+    seed,
 )
 from tradespace.cli.common import print_json, shipped
 
@@ -30,13 +31,17 @@ def add_parser(sub) -> None:
         help="leo / elliptic: the scenario's sampler; debris: catalog objects as elliptic chiefs",
     )
     p.add_argument(
-        "--count", type=positive(int, "--count"), default=2000, help="test scenarios (default 2000)"
+        "--count",
+        type=integer("--count", MAX_INSTANCES),
+        default=2000,
+        help=f"test scenarios, 1 to {MAX_INSTANCES:,} (default 2000)",
     )
     p.add_argument(
         "--seed",
-        type=non_negative_int("--seed"),
+        type=seed("--seed"),
         default=1000,
-        help="test-scenario seed; must differ from the model's training seed (default 1000)",
+        help="test-scenario seed, 0 to 2^63 - 1; must differ from the model's training seed "
+        "(default 1000)",
     )
     p.add_argument(
         "--model",
@@ -58,17 +63,19 @@ def add_parser(sub) -> None:
     add_workers_options(p)
     p.add_argument(
         "--monte-carlo",
-        type=non_negative_int("--monte-carlo"),
+        type=integer("--monte-carlo", MAX_INSTANCES, low=0),
         default=20,
         metavar="K",
-        help="Monte Carlo check of the chance constraint on K converged ART-SCP solutions (default 20)",
+        help="Monte Carlo check of the chance constraint on K converged ART-SCP solutions, 0 to "
+        f"{MAX_INSTANCES:,} (default 20)",
     )
     p.add_argument(
         "--nonlinear",
-        type=non_negative_int("--nonlinear"),
+        type=integer("--nonlinear", MAX_INSTANCES, low=0),
         default=20,
         metavar="K",
-        help="fly K converged ART-SCP solutions through two-body + J2 (default 20)",
+        help=f"fly K converged ART-SCP solutions through two-body + J2, 0 to {MAX_INSTANCES:,} "
+        "(default 20)",
     )
     p.add_argument(
         "--mc-samples",

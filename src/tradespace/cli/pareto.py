@@ -18,10 +18,10 @@ from tradespace.cli.args import (
     final_from_args,
     flight_times,
     parse_elements,
-    positive,
     start_from_args,
 )
 from tradespace.cli.common import load_model, print_json, shipped, warn
+from tradespace.cli.export import step_seconds
 
 
 def add_parser(sub) -> None:
@@ -94,10 +94,10 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--export-step",
-        type=positive(float, "--export-step"),
+        type=step_seconds("--export-step"),
         default=60.0,
         metavar="S",
-        help="ephemeris step for --export, s (default 60)",
+        help="ephemeris step for --export, s, 0.1 to 3600 (default 60)",
     )
     p.add_argument(
         "--osculating",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from tradespace.cli.args import CliError, add_fidelity_option, non_negative_int, number
+from tradespace.cli.args import CliError, add_fidelity_option, number, seed
 from tradespace.cli.common import load_model, print_json
 
 MAX_STEPS = (
@@ -26,16 +26,19 @@ def add_parser(sub) -> None:
         "--scenario", choices=["leo", "elliptic"], required=True, help="the paper's scenario"
     )
     p.add_argument(
-        "--seed", type=non_negative_int("--seed"), default=0, help="sampler seed (default 0)"
+        "--seed", type=seed("--seed"), default=0, help="sampler seed, 0 to 2^63 - 1 (default 0)"
     )
     p.add_argument(
-        "--index", type=non_negative_int("--index"), default=0, help="instance index (default 0)"
+        "--index",
+        type=seed("--index"),
+        default=0,
+        help="instance index, 0 to 2^63 - 1 (default 0)",
     )
     p.add_argument(
         "--steps",
         type=number(int, "--steps", 2, MAX_STEPS, low_inclusive=True),
         default=None,
-        help="horizon N in steps of the scenario's Δt (default: the sampled one)",
+        help=f"horizon N in steps of the scenario's Δt, 2 to {MAX_STEPS} (default: the sampled one)",
     )
     p.add_argument(
         "--method",

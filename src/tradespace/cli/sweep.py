@@ -10,6 +10,7 @@ import numpy as np
 
 from tradespace.atomic import atomic_write_text, output_directory, record_own, remove_own
 from tradespace.cli.args import (
+    MAX_TARGETS,
     CliError,
     add_boundary_options,
     add_fidelity_option,
@@ -17,8 +18,7 @@ from tradespace.cli.args import (
     add_workers_options,
     final_from_args,
     flight_times,
-    non_negative_int,
-    positive,
+    integer,
     start_from_args,
 )
 from tradespace.cli.common import load_model, shipped, warn
@@ -54,10 +54,10 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--limit",
-        type=positive(int, "--limit"),
+        type=integer("--limit", MAX_TARGETS),
         default=None,
         metavar="K",
-        help="only the first K matching targets, in catalog order",
+        help=f"only the first K matching targets, in catalog order (1 to {MAX_TARGETS:,})",
     )
     add_boundary_options(p)
     add_flight_time_options(
@@ -91,9 +91,9 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--show",
-        type=non_negative_int("--show"),
+        type=integer("--show", MAX_TARGETS, low=0),
         default=10,
-        help="rows of the ranking to print (default 10)",
+        help=f"rows of the ranking to print, 0 to {MAX_TARGETS:,} (default 10)",
     )
     p.add_argument(
         "--force",

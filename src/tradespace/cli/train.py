@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tradespace.cli.args import add_fidelity_option, non_negative_int, positive
+from tradespace.cli.args import (
+    MAX_OPTIMIZER_STEPS,
+    MAX_SELECT_COUNT,
+    add_fidelity_option,
+    integer,
+    number,
+    seed,
+)
 
 
 def add_parser(sub) -> None:
@@ -18,20 +25,22 @@ def add_parser(sub) -> None:
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument(
         "--max-steps",
-        type=positive(int, "--max-steps"),
+        type=integer("--max-steps", MAX_OPTIMIZER_STEPS),
         default=None,
-        help="optimizer steps (default: the preset's)",
+        help=f"optimizer steps, 1 to {MAX_OPTIMIZER_STEPS:,} (default: the preset's)",
     )
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument(
         "--lr-decay-from",
-        type=non_negative_int("--lr-decay-from"),
+        type=integer("--lr-decay-from", MAX_OPTIMIZER_STEPS, low=0),
         default=None,
         metavar="STEP",
         help="decay the learning rate linearly from STEP to a tenth of it at --max-steps "
-        "(default: constant after warm-up)",
+        f"(0 to {MAX_OPTIMIZER_STEPS:,}; default: constant after warm-up)",
     )
-    p.add_argument("--seed", type=non_negative_int("--seed"), default=0)
+    p.add_argument(
+        "--seed", type=seed("--seed"), default=0, help="training seed, 0 to 2^63 - 1 (default 0)"
+    )
     p.add_argument(
         "--init",
         metavar="DIR",
@@ -40,14 +49,18 @@ def add_parser(sub) -> None:
         "from random weights; give it again with --resume",
     )
     p.add_argument(
-        "--lr", type=float, default=None, help="peak learning rate (default: the preset's)"
+        "--lr",
+        type=number(float, "--lr", 0.0, 1.0),
+        default=None,
+        help="peak learning rate, above 0 and at most 1 (default: the preset's)",
     )
     p.add_argument(
         "--select-every",
-        type=positive(int, "--select-every"),
+        type=integer("--select-every", MAX_OPTIMIZER_STEPS),
         default=None,
         metavar="STEPS",
-        help="closed-loop model selection: every STEPS steps score the network on fixed validation "
+        help=f"closed-loop model selection (STEPS 1 to {MAX_OPTIMIZER_STEPS:,}): every STEPS steps "
+        "score the network on fixed validation "
         "problems (ART-SCP failures + ART's Δv error against the refined cost) and keep the best "
         "(default: keep the last network)",
     )
@@ -59,10 +72,11 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--select-count",
-        type=positive(int, "--select-count"),
+        type=integer("--select-count", MAX_SELECT_COUNT),
         default=32,
         metavar="K",
-        help="validation problems of the closed-loop selection (default 32)",
+        help=f"validation problems of the closed-loop selection, 1 to {MAX_SELECT_COUNT:,} "
+        "(default 32)",
     )
     add_fidelity_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -53,6 +53,9 @@ from tradespace.fidelity import FIDELITIES, PAPER_FIDELITY
 from tradespace.parallel import ParallelError, run_tasks
 
 DEFAULT_SHARD_SIZE = 100
+MAX_SHARDS = (
+    100_000  # shards of one dataset: its plan and manifest stay small (cli.args.MAX_SHARDS)
+)
 
 
 @dataclass(frozen=True)
@@ -295,6 +298,12 @@ def generate(
         )
     if count < 1 or shard_size < 1:
         raise DatasetError("count and shard size must be >= 1")
+    if -(-count // shard_size) > MAX_SHARDS:
+        raise DatasetError(
+            f"--count {count:,} in shards of {shard_size:,} makes {-(-count // shard_size):,} "
+            f"shards, more than {MAX_SHARDS:,}; use a --shard-size of at least "
+            f"{-(-count // MAX_SHARDS):,}"
+        )
     if fidelity not in FIDELITIES:
         raise DatasetError(
             f"unknown fidelity {fidelity!r}; expected one of {', '.join(FIDELITIES)}"
