@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     chief = rep.chief if chief is None else chief
     x0, xf_rtn = start_from_args(args, chief).x0(chief), final_from_args(args)
     if args.epoch is not None:
-        from tradespace.mission.export import parse_epoch
+        from tradespace.mission.epochs import parse_epoch
 
         epoch = parse_epoch(args.epoch, "--epoch").isot + "Z"
     spec = pareto.TradeSpec(
