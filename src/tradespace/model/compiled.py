@@ -1,12 +1,12 @@
 """The decoding step, run eagerly by torch or exported once and run by ONNX Runtime.
 
-Why: a rollout is N calls of :meth:`tradespace.model.network.ART.step`. In eager torch each call is
-about a hundred small kernels, each paying the framework's dispatch (tens of µs on this project's
-CPUs), so at B = 1 the rollout was almost all overhead. The step is a pure function of arrays (the
-key/value cache is an input, the new keys and values are outputs), so the *same* function is
-exported to an ONNX graph (torch's TorchScript-based exporter, about 2 s) and run by ONNX Runtime,
-whose per-node overhead is a few µs. There is no second implementation of the network: the graph is
-a trace of ``ART.step``, and tests hold its output to the eager step's within float32 rounding.
+Why: a rollout is N calls of :meth:`tradespace.model.network.ART.step`, and in eager torch each
+call is about a hundred small kernels, each paying the framework's dispatch; ONNX Runtime's
+per-node overhead is far smaller (docs/decisions/0008-onnx-decoding-step.md). The step is a pure
+function of arrays (the key/value cache an input, the new keys and values outputs), so the *same*
+function is exported to an ONNX graph (torch's TorchScript-based exporter). There is no second
+implementation of the network: the graph is a trace of ``ART.step``, and tests hold its output to
+the eager step's within float32 rounding.
 
 Two graphs per checkpoint: ``first`` (k = 0: no previous control, nothing cached) and ``next``.
 Both have a dynamic batch size and cache length. They are cached on disk next to the checkpoint
@@ -393,9 +393,8 @@ def prepare(ckpt, weights_sha256: str, force: bool = False) -> _Built:
             for v in _VARIANTS:
                 atomic_write_bytes(paths[v], graphs[v])
             atomic_write_bytes(manifest, _manifest(key, weights_sha256, graphs).encode())
-            if (
-                checkpoint_dir is not None and d == dirs[0]
-            ):  # this checkpoint's own: older entries are stale
+            # this checkpoint's own directory: its older entries are stale
+            if checkpoint_dir is not None and d == dirs[0]:
                 ours = {*paths.values(), manifest}
                 for old in [*d.glob("decode-*.onnx"), *d.glob("decode-*.json")]:
                     if old not in ours:
@@ -438,11 +437,9 @@ def _session(graph: bytes, threads: int):
     return ort.InferenceSession(graph, so, providers=["CPUExecutionProvider"])
 
 
-# Below this batch size "auto" runs the exported step. Measured on the 2-core CPU machine (shipped
-# elliptic model, benchmarks/bench_mission.py): at B = 1 ONNX Runtime is 3x faster than eager
-# torch (the eager step is dispatch-bound), at B = 16 1.2x, at B = 32 even; above, eager torch with
-# two threads wins (MKL's batched GEMMs over the cache use both cores, ONNX Runtime's thread pool
-# did not speed up on this machine). Both run the same ART.step.
+# Below this batch size "auto" runs the exported step (the eager step is dispatch-bound at small
+# batches; above it, eager torch's multi-threaded GEMMs over the cache win): measured with
+# benchmarks/bench_mission.py, docs/decisions/0008-onnx-decoding-step.md. Both run the same ART.step.
 ONNX_MAX_BATCH = 32
 
 
@@ -488,9 +485,8 @@ def decoder(
                 sessions = _sessions(ckpt.config, built.graphs, threads)
             ckpt.runtime[key] = sessions
         return OnnxDecoder(ckpt.config, ckpt.runtime[key])
-    except (
-        TradespaceError
-    ):  # the checkpoint itself is bad (its weights do not fit its config): no fallback
+    # the checkpoint itself is bad (its weights do not fit its config): no fallback
+    except TradespaceError:
         raise
     except Exception as exc:  # noqa: BLE001 - any export or runtime failure: the eager step still works
         if backend == "onnx":
