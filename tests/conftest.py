@@ -5,6 +5,7 @@ import io
 
 import numpy as np
 import pytest
+from evaluation_args import SMALL
 
 from tradespace.orbits import OrbitalElements
 
@@ -67,15 +68,7 @@ def leo_run(tmp_path_factory):
             "6",
             "--out",
             str(out),
-            "--workers",
-            "1",
-            "--quiet",
-            "--monte-carlo",
-            "1",
-            "--nonlinear",
-            "1",
-            "--mc-samples",
-            "2000",
+            *SMALL,
         ]
     )
     assert rc == 0

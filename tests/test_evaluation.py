@@ -5,23 +5,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from evaluation_args import SMALL
 
 from tradespace import flight, scenarios
 from tradespace.cli import main
 from tradespace.evaluation import markdown, sources, summary
 
 CATALOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "catalog" / "odap_3le_2022.txt"
-SMALL = [
-    "--workers",
-    "1",
-    "--quiet",
-    "--monte-carlo",
-    "1",
-    "--nonlinear",
-    "1",
-    "--mc-samples",
-    "2000",
-]  # as conftest's leo_run
 
 
 def test_cli_end_to_end_writes_results(leo_run):

@@ -101,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
     results.json and figures."""
     from tradespace.evaluation import SCENARIO_OF, EvaluationConfig, results_markdown
     from tradespace.evaluation import run as evaluate
+    from tradespace.evaluation.tasks import MC_SAMPLES
 
     if args.experiment == "debris" and args.catalog is None:
         raise CliError(
@@ -122,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         nonlinear=args.nonlinear,
         progress=not args.quiet,
         fidelity=args.fidelity,
-        **({} if args.mc_samples is None else {"mc_samples": args.mc_samples}),
+        mc_samples=MC_SAMPLES if args.mc_samples is None else args.mc_samples,
     )
     res = evaluate(cfg)
     for note in res.notes:

@@ -97,31 +97,30 @@ def choose(path: Path | str, tof_h: float, method: str) -> Choice:
 
 def choose_in(doc: dict, tof_h: float, method: str, where: str) -> Choice:
     """:func:`choose` on a pareto.json document already in memory (``where`` names it in errors)."""
-    path = where
     if method not in METHODS:
         raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
     key = METHODS[method]
-    _check_version(doc, path)
+    _check_version(doc, where)
     trajectories = parse(
         doc, everything=True, where=where
     )  # every malformed-file error, in one line
-    tofs = _flight_times(doc, path)
+    tofs = _flight_times(doc, where)
     j = int(np.argmin([abs(t - tof_h) for t in tofs]))
     if not abs(tofs[j] - tof_h) <= 0.005:
         raise InputError(
-            f"{path}: no flight time {tof_h:g} h; it has "
+            f"{where}: no flight time {tof_h:g} h; it has "
             + ", ".join(f"{t:.2f}" for t in tofs)
             + " h"
         )
     r = doc["points"][j].get(key)
     if r is None or r.get("controls_mps") is None:
         raise InputError(
-            f"{path}: no {LABELS[key]} trajectory at {tofs[j]:.2f} h (not run; a study without "
+            f"{where}: no {LABELS[key]} trajectory at {tofs[j]:.2f} h (not run; a study without "
             "refinement has only ART and CVX)"
         )
     if key.endswith("_scp") and not r.get("converged"):
         raise InputError(
-            f"{path}: {LABELS[key]} at {tofs[j]:.2f} h did not converge (status {r.get('status')}); "
+            f"{where}: {LABELS[key]} at {tofs[j]:.2f} h did not converge (status {r.get('status')}); "
             "export a converged method"
         )
     label = f"{tofs[j]:.2f} h {LABELS[key]}"
@@ -130,20 +129,20 @@ def choose_in(doc: dict, tof_h: float, method: str, where: str) -> Choice:
     frame = target.get("frame")
     if frame is None:  # version 2 always writes it: a missing one is never taken as GCRF
         raise InputError(
-            f"{path}: malformed: target.frame is missing or null (a version-{VERSION} pareto.json "
+            f"{where}: malformed: target.frame is missing or null (a version-{VERSION} pareto.json "
             f"names the frame of its elements, one of {', '.join(SOURCE_FRAMES)})"
         )
     if frame not in SOURCE_FRAMES:
         raise InputError(
-            f"{path}: unknown frame of the target's elements {frame!r} (expected one of "
+            f"{where}: unknown frame of the target's elements {frame!r} (expected one of "
             f"{', '.join(SOURCE_FRAMES)})"
         )
     name = target.get("name", "target")
     if not isinstance(name, str):
-        raise InputError(f"{path}: malformed: target.name {name!r} is not a string")
+        raise InputError(f"{where}: malformed: target.name {name!r} is not a string")
     epoch = target.get("epoch_utc")
     if epoch is not None and not isinstance(epoch, str):
-        raise InputError(f"{path}: malformed: target.epoch_utc {epoch!r} is not a string")
+        raise InputError(f"{where}: malformed: target.epoch_utc {epoch!r} is not a string")
     return Choice(trajectory, key, tofs[j], name, epoch, frame)
 
 
@@ -313,16 +312,15 @@ def prepare_in(
     step_name: str = "--step",
 ) -> tuple[Choice, object]:
     """:func:`prepare` on a pareto.json document already in memory (``where`` names it in errors)."""
-    path = where
     choice = choose_in(doc, tof_h, method, where)
     if step_s is not None:
         check_samples(choice.trajectory.problem, check_step(step_s, step_name), step_name)
     text = epoch if epoch is not None else choice.epoch_utc
     if text is None:
         raise InputError(
-            f"{path}: the study has no epoch (typed elements); pass --epoch YYYY-MM-DDTHH:MM:SS[.sss]Z"
+            f"{where}: the study has no epoch (typed elements); pass --epoch YYYY-MM-DDTHH:MM:SS[.sss]Z"
         )
-    t0 = parse_epoch(text, "--epoch" if epoch is not None else f"{path}: target.epoch_utc")
+    t0 = parse_epoch(text, "--epoch" if epoch is not None else f"{where}: target.epoch_utc")
     check_span(choice.trajectory.problem, t0)
     return choice, t0
 

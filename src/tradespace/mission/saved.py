@@ -89,14 +89,13 @@ def check_format(doc: dict, where: str = "the study") -> None:
 def parse(doc: object, everything: bool = False, where: str = "the study") -> list[Trajectory]:
     """:func:`read` of a loaded document, less the format check (:func:`check_format`, which the
     caller makes); ``where`` names it in the one-line errors."""
-    path = where
     try:
         with np.errstate(all="ignore"):  # absurd elements are refused in one line, not warned about
             return _parse(doc, everything)
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
         if isinstance(exc, InputError):
-            raise InputError(f"{path}: {exc}") from None
-        raise InputError(f"{path}: malformed ({type(exc).__name__}: {exc})") from None
+            raise InputError(f"{where}: {exc}") from None
+        raise InputError(f"{where}: malformed ({type(exc).__name__}: {exc})") from None
 
 
 def _parse(doc: object, everything: bool) -> list[Trajectory]:
