@@ -6,6 +6,10 @@
 # Run:  bash benchmarks/behaviour_outputs.sh SRC OUT [CATALOG]   (a venv with tradespace active;
 #       CATALOG defaults to ../shared/data/catalog/odap_3le_2022.txt)
 set -euo pipefail
+if [ $# -lt 2 ]; then
+  echo "usage: bash benchmarks/behaviour_outputs.sh SRC OUT [CATALOG]" >&2
+  exit 2
+fi
 SRC=$(cd "$1" && pwd); OUT=$2
 CAT=${3:-$(cd "$(dirname "$0")/.." && pwd)/../shared/data/catalog/odap_3le_2022.txt}
 rm -rf "$OUT"; mkdir -p "$OUT"; OUT=$(cd "$OUT" && pwd); cd "$OUT"
