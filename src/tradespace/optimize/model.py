@@ -109,19 +109,19 @@ class Model:
 
     @property
     def safety(self) -> SafetyModel:
+        """The :class:`SafetyModel`, built on first use: the one of the model this one was cut from
+        (the same object on the same horizon: x0 and x_f do not enter it; sliced on a shorter one),
+        else built."""
         if self._safety is None:
-            if self._parent is not None and self._parent.problem.n_steps == self.problem.n_steps:
-                self._safety = (
-                    self._parent.safety
-                )  # trajectory-independent: x0 and x_f do not enter
-            elif (
-                self._parent is not None
-            ):  # a shorter horizon of a built model: sliced, not rebuilt
-                self._safety = self._parent.safety.prefix(self.problem, self.lin, self.exact)
-            else:
+            parent = self._parent
+            if parent is None:
                 self._safety = SafetyModel.build(
                     self.problem, self.lin, exact=self.exact, oversample=self.oversample
                 )
+            elif parent.problem.n_steps == self.problem.n_steps:
+                self._safety = parent.safety
+            else:
+                self._safety = parent.safety.prefix(self.problem, self.lin, self.exact)
             self._parent = None
         return self._safety
 
@@ -133,9 +133,7 @@ class Model:
         if problem is self.problem:
             return self
         if problem.n_steps == self.problem.n_steps:  # the same grid: everything but x0, x_f shared
-            return Model(
-                problem, self.lin, self.fidelity, self.oversample, self.exact, self._safety, self
-            )
+            return Model(problem, self.lin, self.fidelity, self.oversample, self.exact, parent=self)
         lin = self.lin.prefix(problem.n_steps)
         exact = None if self.exact is None else self.exact.prefix(lin)
         return Model(problem, lin, self.fidelity, self.oversample, exact, parent=self)
